@@ -1,0 +1,134 @@
+#include "common/parallel.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <map>
+#include <memory>
+
+namespace assocvae {
+
+namespace {
+thread_local bool t_in_worker = false;
+}
+
+int resolve_threads(int threads) {
+  if (threads > 0) return threads;
+  unsigned hw = std::thread::hardware_concurrency();
+  return hw == 0 ? 1 : static_cast<int>(hw);
+}
+
+ThreadPool::ThreadPool(int threads) {
+  int t = resolve_threads(threads);
+  for (int i = 1; i < t; ++i) workers_.emplace_back([this, i] { worker_loop(i); });
+}
+
+ThreadPool::~ThreadPool() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  wake_.notify_all();
+  for (auto& w : workers_) w.join();
+}
+
+void ThreadPool::worker_loop(int index) {
+  t_in_worker = true;
+  unsigned long seen = 0;
+  for (;;) {
+    const std::function<void(int)>* job = nullptr;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
+      if (stop_) return;
+      seen = generation_;
+      if (index < job_chunks_) job = job_;
+    }
+    if (job) {
+      (*job)(index);
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (--pending_ == 0) done_.notify_all();
+    }
+  }
+}
+
+void ThreadPool::run_job(int chunks, const std::function<void(int)>& job) {
+  if (chunks <= 1 || workers_.empty() || t_in_worker) {
+    for (int c = 0; c < chunks; ++c) job(c);
+    return;
+  }
+  std::lock_guard<std::mutex> run_lock(run_mutex_);
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    job_ = &job;
+    job_chunks_ = chunks;
+    pending_ = chunks - 1;
+    ++generation_;
+  }
+  wake_.notify_all();
+  bool was_worker = t_in_worker;
+  t_in_worker = true;  // nested parallel_for from chunk 0 runs serially
+  job(0);
+  t_in_worker = was_worker;
+  std::unique_lock<std::mutex> lock(mutex_);
+  done_.wait(lock, [&] { return pending_ == 0; });
+  job_ = nullptr;
+  job_chunks_ = 0;
+}
+
+void ThreadPool::parallel_for(std::ptrdiff_t n,
+                              const std::function<void(std::ptrdiff_t, std::ptrdiff_t, int)>& fn) {
+  if (n <= 0) return;
+  int chunks = static_cast<int>(std::min<std::ptrdiff_t>(n, num_threads()));
+  std::vector<std::exception_ptr> errors(chunks);
+  std::function<void(int)> job = [&](int c) {
+    std::ptrdiff_t b = n * c / chunks, e = n * (c + 1) / chunks;
+    try {
+      fn(b, e, c);
+    } catch (...) {
+      errors[c] = std::current_exception();
+    }
+  };
+  run_job(chunks, job);
+  for (auto& err : errors)
+    if (err) std::rethrow_exception(err);
+}
+
+void ThreadPool::for_each_dynamic(std::ptrdiff_t n, const std::function<void(std::ptrdiff_t)>& fn) {
+  if (n <= 0) return;
+  int chunks = static_cast<int>(std::min<std::ptrdiff_t>(n, num_threads()));
+  std::atomic<std::ptrdiff_t> next{0};
+  std::vector<std::exception_ptr> errors(chunks);
+  std::atomic<bool> failed{false};
+  std::function<void(int)> job = [&](int c) {
+    for (;;) {
+      if (failed.load(std::memory_order_relaxed)) return;
+      std::ptrdiff_t i = next.fetch_add(1);
+      if (i >= n) return;
+      try {
+        fn(i);
+      } catch (...) {
+        errors[c] = std::current_exception();
+        failed = true;
+        return;
+      }
+    }
+  };
+  run_job(chunks, job);
+  for (auto& err : errors)
+    if (err) std::rethrow_exception(err);
+}
+
+ThreadPool& ThreadPool::shared(int threads) {
+  // One pool per thread count, kept for the life of the process, so a pool
+  // handed out is never destroyed under a caller.
+  static std::mutex m;
+  static std::map<int, std::unique_ptr<ThreadPool>>* pools =
+      new std::map<int, std::unique_ptr<ThreadPool>>();
+  int t = resolve_threads(threads);
+  std::lock_guard<std::mutex> lock(m);
+  auto& slot = (*pools)[t];
+  if (!slot) slot = std::make_unique<ThreadPool>(t);
+  return *slot;
+}
+
+}  // namespace assocvae

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Set up .venv with assocvae built and installed from this checkout.
+#   scripts/setup.sh [EXTRAS]   e.g. "test", "test,bench"
+# Installs Debian's Eigen headers (libeigen3-dev) with apt-get when missing.
+# Safe to run again: the C++ build is incremental (build/{wheel_tag}).
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+extras="${1:-}"
+
+if [ ! -f /usr/include/eigen3/Eigen/Core ]; then
+  echo "[setup] installing libeigen3-dev (Eigen 3.4 headers)"
+  if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libeigen3-dev >/dev/null
+fi
+
+if [ ! -x .venv/bin/python ]; then
+  echo "[setup] creating .venv"
+  python3 -m venv .venv
+fi
+# shellcheck disable=SC1091
+source .venv/bin/activate
+export PIP_DISABLE_PIP_VERSION_CHECK=1
+
+stamp=.venv/.assocvae-deps
+want="$(cat pyproject.toml | sha256sum | cut -c1-16)-$extras"
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  echo "[setup] installing build tools and dependencies"
+  python -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" cmake ninja
+  if [[ ",$extras," == *",bench,"* ]]; then
+    # torch first and pinned, so nothing pulls a CUDA build
+    python -m pip install -q "torch==2.13.0"
+  fi
+fi
+echo "[setup] building and installing assocvae${extras:+[$extras]}"
+python -m pip install -q --no-build-isolation ".${extras:+[$extras]}"
+echo "$want" > "$stamp"
