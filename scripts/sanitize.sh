@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Build the C++ unit tests with AddressSanitizer + UndefinedBehaviorSanitizer
+# (CMake option ASSOCVAE_SANITIZE) and run them. Any report fails the run.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+cmake -S . -B build/sanitize -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+      -DASSOCVAE_PYTHON=OFF -DASSOCVAE_TESTS=ON -DASSOCVAE_SANITIZE=ON >/dev/null
+cmake --build build/sanitize -j "$(nproc)"
+export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+./build/sanitize/cpp/tests/assocvae_cpp_tests "$@"
