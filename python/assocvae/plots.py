@@ -1,0 +1,228 @@
+"""Figures: image grids, 3-D Cartesian letters, and the paper's Figures 4-6.
+
+All functions take plain arrays and return a matplotlib ``Figure``; nothing
+is shown. :func:`save_figure` writes a figure atomically. The non-interactive
+Agg backend is used unless another backend was already selected.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ._io import atomic_write
+from ._validate import as_array
+
+__all__ = [
+    "save_figure",
+    "image_grid",
+    "plot_letter_3d",
+    "motion_from_images_figure",
+    "model_comparison_figure",
+    "occlusion_figure",
+    "latent_grid_figure",
+    "latent_scatter_figure",
+]
+
+
+def _plt():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+        try:
+            matplotlib.use("Agg", force=False)
+        except Exception:  # pragma: no cover - backend already fixed by the user
+            pass
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path: str | os.PathLike, *, dpi: int = 120) -> Path:
+    """Save ``fig`` to ``path`` (format from the suffix) atomically and close it."""
+    path = Path(path)
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches="tight")
+    _plt().close(fig)
+    return atomic_write(path, lambda f: f.write(buf.getvalue()))
+
+
+def _as_images(images, name="images") -> np.ndarray:
+    arr = as_array(images, name, dtype=np.float32, ndim=(2, 3))
+    if arr.ndim == 2:
+        side = int(round(np.sqrt(arr.shape[1])))
+        if side * side != arr.shape[1]:
+            raise ValueError(f"{name}: rows of {arr.shape[1]} values are not square images")
+        arr = arr.reshape(-1, side, side)
+    return arr
+
+
+def image_grid(images, labels: Sequence[str] | None = None, *, ncols: int = 10, title: str | None = None):
+    """A grid of grayscale images (ink = 1 shown dark on white)."""
+    plt = _plt()
+    imgs = _as_images(images)
+    n = len(imgs)
+    ncols = max(1, min(ncols, n))
+    nrows = int(np.ceil(n / ncols))
+    fig, axes = plt.subplots(nrows, ncols, figsize=(1.1 * ncols, 1.25 * nrows), squeeze=False)
+    for i, ax in enumerate(axes.flat):
+        ax.axis("off")
+        if i < n:
+            ax.imshow(1.0 - imgs[i], cmap="gray", vmin=0, vmax=1, interpolation="nearest")
+            if labels is not None:
+                ax.set_title(str(labels[i]), fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_letter_3d(ax, path, *, color="C0", label: str | None = None, mark_start: bool = True):
+    """Draw a Cartesian pen path (T, 3) in metres on a 3-D axis."""
+    p = as_array(path, "path", shape=(None, 3))
+    ax.plot(p[:, 0], p[:, 1], p[:, 2], color=color, lw=1.5, label=label)
+    if mark_start:
+        ax.scatter(p[:1, 0], p[:1, 1], p[:1, 2], color=color, s=12)
+    ax.set_xlabel("x [m]", fontsize=7)
+    ax.set_ylabel("y [m]", fontsize=7)
+    ax.set_zlabel("z [m]", fontsize=7)
+    ax.tick_params(labelsize=6)
+    return ax
+
+
+def motion_from_images_figure(images, paths_by_model: Mapping[str, np.ndarray], *, titles=None):
+    """Figure 4: each input image next to the Cartesian letter each model derives from it.
+
+    ``paths_by_model`` maps a model name to an array (N, T, 3) of pen paths.
+    """
+    plt = _plt()
+    imgs = _as_images(images)
+    n = len(imgs)
+    models = list(paths_by_model)
+    for m in models:
+        arr = as_array(paths_by_model[m], f"paths_by_model[{m!r}]", ndim=3)
+        if arr.shape[0] != n or arr.shape[2] != 3:
+            raise ValueError(f"paths_by_model[{m!r}]: expected shape ({n}, T, 3), got {arr.shape}")
+    cols = 1 + len(models)
+    fig = plt.figure(figsize=(2.2 * cols, 2.1 * n))
+    for i in range(n):
+        ax = fig.add_subplot(n, cols, i * cols + 1)
+        ax.imshow(1.0 - imgs[i], cmap="gray", vmin=0, vmax=1)
+        ax.axis("off")
+        if titles is not None:
+            ax.set_title(str(titles[i]), fontsize=8)
+        for j, m in enumerate(models):
+            ax3 = fig.add_subplot(n, cols, i * cols + 2 + j, projection="3d")
+            plot_letter_3d(ax3, np.asarray(paths_by_model[m])[i], color=f"C{j}")
+            ax3.view_init(elev=90, azim=-90)
+            if i == 0:
+                ax3.set_title(m, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def model_comparison_figure(errors_by_model: Mapping[str, Sequence[float]], *, ylabel: str = "basis-space error"):
+    """Figure 5: bar chart of the mean error per model with error bars (std over seeds)."""
+    plt = _plt()
+    names = list(errors_by_model)
+    if not names:
+        raise ValueError("errors_by_model: is empty")
+    vals = [as_array(errors_by_model[k], f"errors_by_model[{k!r}]", ndim=1) for k in names]
+    means = [float(v.mean()) for v in vals]
+    stds = [float(v.std(ddof=1)) if len(v) > 1 else 0.0 for v in vals]
+    fig, ax = plt.subplots(figsize=(1.3 * len(names) + 1.5, 3.2))
+    ax.bar(range(len(names)), means, yerr=stds, capsize=4, color=[f"C{i}" for i in range(len(names))])
+    ax.set_xticks(range(len(names)))
+    ax.set_xticklabels(names, rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel(ylabel)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def occlusion_figure(occluded, snapshots, paths, *, iterations: Sequence[int] = (3, 8, 13, 18)):
+    """Figure 6: occluded input, recovered images at the given iterations, final Cartesian letter.
+
+    ``snapshots`` is (N, len(iterations), 784) or (N, len(iterations), 28, 28); ``paths`` (N, T, 3).
+    """
+    plt = _plt()
+    occ = _as_images(occluded, "occluded")
+    snaps = as_array(snapshots, "snapshots", dtype=np.float32, ndim=(3, 4))
+    n = len(occ)
+    if snaps.shape[0] != n or snaps.shape[1] != len(iterations):
+        raise ValueError(f"snapshots: expected shape ({n}, {len(iterations)}, ...), got {snaps.shape}")
+    snaps = snaps.reshape(n, len(iterations), occ.shape[1], occ.shape[2])
+    p = as_array(paths, "paths", ndim=3)
+    if p.shape[0] != n or p.shape[2] != 3:
+        raise ValueError(f"paths: expected shape ({n}, T, 3), got {p.shape}")
+    cols = 2 + len(iterations)
+    fig = plt.figure(figsize=(1.6 * cols, 1.7 * n))
+    for i in range(n):
+        ax = fig.add_subplot(n, cols, i * cols + 1)
+        ax.imshow(1.0 - occ[i], cmap="gray", vmin=0, vmax=1)
+        ax.axis("off")
+        if i == 0:
+            ax.set_title("input", fontsize=8)
+        for j, it in enumerate(iterations):
+            ax = fig.add_subplot(n, cols, i * cols + 2 + j)
+            ax.imshow(1.0 - snaps[i, j], cmap="gray", vmin=0, vmax=1)
+            ax.axis("off")
+            if i == 0:
+                ax.set_title(f"iter {it}", fontsize=8)
+        ax3 = fig.add_subplot(n, cols, i * cols + cols, projection="3d")
+        plot_letter_3d(ax3, p[i])
+        ax3.view_init(elev=90, azim=-90)
+        if i == 0:
+            ax3.set_title("motion", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def latent_grid_figure(images, paths, *, nrows: int, ncols: int):
+    """A grid of decoded images (top) and decoded Cartesian letters (bottom) over two latent axes.
+
+    ``images`` (nrows*ncols, 784) and ``paths`` (nrows*ncols, T, 3), row-major over the grid.
+    """
+    plt = _plt()
+    imgs = _as_images(images)
+    p = as_array(paths, "paths", ndim=3)
+    if len(imgs) != nrows * ncols or len(p) != nrows * ncols:
+        raise ValueError(f"images/paths: expected {nrows * ncols} grid points, got {len(imgs)} and {len(p)}")
+    fig = plt.figure(figsize=(1.2 * ncols * 2, 1.2 * nrows))
+    for r in range(nrows):
+        for c in range(ncols):
+            k = r * ncols + c
+            ax = fig.add_subplot(nrows, 2 * ncols, r * 2 * ncols + c + 1)
+            ax.imshow(1.0 - imgs[k], cmap="gray", vmin=0, vmax=1)
+            ax.axis("off")
+            ax2 = fig.add_subplot(nrows, 2 * ncols, r * 2 * ncols + ncols + c + 1)
+            ax2.plot(p[k, :, 0], p[k, :, 1], lw=1)
+            ax2.set_aspect("equal")
+            ax2.axis("off")
+    fig.suptitle("decoded images (left) and motions (right) over two latent dimensions", fontsize=9)
+    return fig
+
+
+def latent_scatter_figure(codes_by_modality: Mapping[str, np.ndarray], labels, *, dims=(0, 1)):
+    """Scatter of latent codes (N, d) per modality, coloured by class label."""
+    plt = _plt()
+    labels = np.asarray(labels)
+    classes = sorted(set(labels.tolist()))
+    cmap = plt.get_cmap("tab20", max(len(classes), 1))
+    index = {c: i for i, c in enumerate(classes)}
+    fig, axes = plt.subplots(1, len(codes_by_modality), figsize=(4.2 * len(codes_by_modality), 4), squeeze=False)
+    for ax, (name, codes) in zip(axes.flat, codes_by_modality.items()):
+        z = as_array(codes, f"codes_by_modality[{name!r}]", ndim=2)
+        if len(z) != len(labels):
+            raise ValueError(f"codes_by_modality[{name!r}]: {len(z)} codes for {len(labels)} labels")
+        colors = [cmap(index[c]) for c in labels.tolist()]
+        ax.scatter(z[:, dims[0]], z[:, dims[1]], c=colors, s=4)
+        ax.set_title(f"{name} codes", fontsize=9)
+        ax.set_xlabel(f"z{dims[0]}")
+        ax.set_ylabel(f"z{dims[1]}")
+    fig.tight_layout()
+    return fig

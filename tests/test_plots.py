@@ -1,0 +1,36 @@
+import numpy as np
+import pytest
+
+from assocvae import plots
+
+
+def _paths(n, t=50):
+    s = np.linspace(0, 2 * np.pi, t)
+    base = np.stack([np.cos(s), np.sin(s), np.zeros_like(s)], axis=1) * 0.03 + [0.8, -0.3, 0.25]
+    return np.repeat(base[None], n, axis=0)
+
+
+def test_figures_render_to_png(tmp_path):
+    rng = np.random.default_rng(0)
+    imgs = rng.random((3, 784)).astype(np.float32)
+    figs = {
+        "grid": plots.image_grid(imgs, ["a", "b", "c"]),
+        "fig4": plots.motion_from_images_figure(imgs, {"VAE": _paths(3), "GMM": _paths(3)}),
+        "fig5": plots.model_comparison_figure({"VAE": [1.0, 1.2], "GMM": [2.0, 2.5]}),
+        "fig6": plots.occlusion_figure(imgs, rng.random((3, 4, 784)), _paths(3)),
+        "grid2": plots.latent_grid_figure(rng.random((4, 784)), _paths(4), nrows=2, ncols=2),
+        "scatter": plots.latent_scatter_figure({"image": rng.normal(size=(3, 4))}, ["a", "b", "a"]),
+    }
+    for name, fig in figs.items():
+        out = plots.save_figure(fig, tmp_path / f"{name}.png")
+        assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_figure_inputs_are_checked():
+    imgs = np.zeros((2, 784), np.float32)
+    with pytest.raises(ValueError, match="paths_by_model"):
+        plots.motion_from_images_figure(imgs, {"VAE": _paths(3)})
+    with pytest.raises(ValueError, match="not square"):
+        plots.image_grid(np.zeros((2, 10)))
+    with pytest.raises(ValueError, match="snapshots"):
+        plots.occlusion_figure(imgs, np.zeros((2, 3, 784)), _paths(2))
