@@ -33,5 +33,10 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   fi
 fi
 echo "[setup] building and installing assocvae${extras:+[$extras]}"
-python -m pip install -q --no-build-isolation ".${extras:+[$extras]}"
+build_args=()
+if [[ ",$extras," == *",test,"* ]]; then
+  # build the C++ unit tests in the same (incremental) build tree as the wheel
+  build_args=(--config-settings=cmake.define.ASSOCVAE_TESTS=ON)
+fi
+python -m pip install -q --no-build-isolation "${build_args[@]}" ".${extras:+[$extras]}"
 echo "$want" > "$stamp"

@@ -7,10 +7,9 @@ bash scripts/setup.sh test
 source .venv/bin/activate
 
 echo "[test] C++ unit tests"
-cmake -S . -B build/cpp-tests -G Ninja -DASSOCVAE_PYTHON=OFF -DASSOCVAE_TESTS=ON \
-      -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build/cpp-tests -j "$(nproc)"
-ctest --test-dir build/cpp-tests --output-on-failure
+# built by setup.sh in the wheel's build tree (build/<wheel tag>)
+tree="$(python -c 'import sys,sysconfig; v="".join(map(str,sys.version_info[:2])); print(f"build/cp{v}-cp{v}-" + sysconfig.get_platform().replace("-","_").replace(".","_"))')"
+ctest --test-dir "$tree" --output-on-failure
 
 echo "[test] Python tests"
 python -m pytest "$@"
