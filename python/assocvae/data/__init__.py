@@ -1,0 +1,31 @@
+"""Handwriting data: UJI and UniPen loaders, preprocessing, rendering, synthesis.
+
+Every source yields :class:`Sample` objects (label, writer, strokes with y
+up); :func:`preprocess` turns them into ``(N, 100, 2)`` normalised,
+arc-length-resampled strokes and :func:`render` into 28x28 thumbnails;
+:class:`HandwritingSet` bundles the (stroke, image) pairs the model learns
+from.
+"""
+
+from __future__ import annotations
+
+from ._render import render
+from ._sample import Sample, normalize, preprocess, resample, single_stroke
+from ._uji import UJI_URL, download_uji, load_uji, parse_uji
+from ._unipen import UNIPEN_CATEGORIES, load_unipen, parse_unipen
+
+__all__ = [
+    "Sample",
+    "single_stroke",
+    "preprocess",
+    "resample",
+    "normalize",
+    "render",
+    "load_uji",
+    "parse_uji",
+    "download_uji",
+    "UJI_URL",
+    "load_unipen",
+    "parse_unipen",
+    "UNIPEN_CATEGORIES",
+]

@@ -1,0 +1,147 @@
+// assocvae._core.data: UniPen parsing, stroke resampling, sigma-lognormal
+// synthesis and extraction.
+#include <pybind11/stl.h>
+
+#include <memory>
+#include <vector>
+
+#include "data/render.hpp"
+#include "data/render.hpp"
+#include "data/strokes.hpp"
+#include "data/unipen.hpp"
+#include "registry.hpp"
+
+namespace py = pybind11;
+using assocvae::bind::CArray;
+
+namespace {
+
+// Hand a vector to numpy without copying.
+template <typename T>
+py::array_t<T> to_numpy(std::vector<T>&& v, std::vector<py::ssize_t> shape) {
+  auto* heap = new std::vector<T>(std::move(v));
+  py::capsule owner(heap, [](void* p) { delete static_cast<std::vector<T>*>(p); });
+  return py::array_t<T>(shape, heap->data(), owner);
+}
+
+py::dict segments_to_dict(assocvae::data::UnipenSegments&& s) {
+  py::dict d;
+  const auto npts = static_cast<py::ssize_t>(s.xy.size() / 2);
+  const auto nstr = static_cast<py::ssize_t>(s.stroke_point.size());
+  const auto nseg = static_cast<py::ssize_t>(s.seg_stroke.size());
+  py::list label, writer, kind;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    label.append(py::bytes(s.label[i]));
+    writer.append(py::bytes(s.writer[i]));
+    kind.append(py::bytes(s.kind[i]));
+  }
+  d["xy"] = to_numpy(std::move(s.xy), {npts, 2});
+  d["stroke_point"] = to_numpy(std::move(s.stroke_point), {nstr});
+  d["seg_stroke"] = to_numpy(std::move(s.seg_stroke), {nseg});
+  d["file"] = to_numpy(std::move(s.file), {static_cast<py::ssize_t>(s.size())});
+  d["line"] = to_numpy(std::move(s.line), {static_cast<py::ssize_t>(s.size())});
+  d["rate"] = to_numpy(std::move(s.rate), {static_cast<py::ssize_t>(s.size())});
+  d["label"] = label;
+  d["writer"] = writer;
+  d["kind"] = kind;
+  return d;
+}
+
+void check_offsets(const CArray<std::int64_t>& offsets, py::ssize_t npts, const char* name) {
+  assocvae::bind::check_ndim(offsets, 1, name);
+  if (offsets.shape(0) < 1) throw py::value_error(std::string(name) + ": expected shape (N+1,), got (0,)");
+  const auto* o = offsets.data();
+  if (o[0] != 0) throw py::value_error(std::string(name) + ": must start at 0");
+  for (py::ssize_t i = 0; i + 1 < offsets.shape(0); ++i)
+    if (o[i + 1] <= o[i]) throw py::value_error(std::string(name) + ": must increase strictly (empty polyline " + std::to_string(i) + ")");
+  if (o[offsets.shape(0) - 1] != npts)
+    throw py::value_error(std::string(name) + ": must end at the number of points " + std::to_string(npts));
+}
+
+}  // namespace
+
+ASSOCVAE_BIND(data, m) {
+  m.doc() = "Handwriting data engine: UniPen parsing, resampling, sigma-lognormal model";
+
+  m.def(
+      "parse_unipen_files",
+      [](const std::vector<std::string>& paths, const std::string& include_root, int threads) {
+        assocvae::data::UnipenSegments s;
+        {
+          py::gil_scoped_release release;
+          s = assocvae::data::parse_unipen_files(paths, include_root, threads);
+        }
+        return segments_to_dict(std::move(s));
+      },
+      py::arg("paths"), py::arg("include_root"), py::arg("threads") = 0,
+      "Parse UniPen segment files (includes below include_root) on `threads` threads.\n"
+      "Returns a dict: xy (P, 2) float64, stroke_point (S+1,), seg_stroke (N+1,) int64,\n"
+      "file, line (N,) int32, rate (N,) float64, label/writer/kind lists of bytes.");
+
+  m.def(
+      "parse_unipen_text",
+      [](const py::bytes& text, const std::string& name, const std::string& include_root) {
+        std::string t = text;
+        assocvae::data::UnipenSegments s;
+        {
+          py::gil_scoped_release release;
+          s = assocvae::data::parse_unipen_text(t, name, include_root);
+        }
+        return segments_to_dict(std::move(s));
+      },
+      py::arg("text"), py::arg("name"), py::arg("include_root"),
+      "Parse one UniPen text given as bytes (see parse_unipen_files).");
+
+  m.def(
+      "resample",
+      [](const CArray<double>& xy, const CArray<std::int64_t>& offsets, int n, bool normalize, int threads) {
+        assocvae::bind::check_ndim(xy, 2, "xy");
+        assocvae::bind::check_dim(xy, 1, 2, "xy");
+        check_offsets(offsets, xy.shape(0), "offsets");
+        if (n < 2) throw py::value_error("n_points: must be >= 2");
+        const py::ssize_t count = offsets.shape(0) - 1;
+        py::array_t<double> out({count, static_cast<py::ssize_t>(n), py::ssize_t(2)});
+        double* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          assocvae::data::resample_batch(xy.data(), xy.shape(0), offsets.data(), count, n, normalize, o,
+                                         threads);
+        }
+        return out;
+      },
+      py::arg("xy"), py::arg("offsets"), py::arg("n_points") = 100, py::arg("normalize") = true,
+      py::arg("threads") = 0,
+      "Resample polylines (xy (P, 2), offsets (N+1,)) to n points by arc length -> (N, n, 2);\n"
+      "normalize centres on the mean and scales into [-1.5, 1.5] keeping aspect.");
+
+
+  m.def(
+      "render",
+      [](const CArray<double>& xy, const CArray<std::int64_t>& stroke_point, const CArray<std::int64_t>& item_stroke,
+         int size, double canvas, double line_width, int supersample, int threads) {
+        assocvae::bind::check_ndim(xy, 2, "xy");
+        assocvae::bind::check_dim(xy, 1, 2, "xy");
+        check_offsets(stroke_point, xy.shape(0), "stroke_point");
+        check_offsets(item_stroke, stroke_point.shape(0) - 1, "item_stroke");
+        if (size < 1 || size > 4096) throw py::value_error("size: must be in [1, 4096]");
+        if (supersample < 1 || supersample > 32) throw py::value_error("supersample: must be in [1, 32]");
+        if (!(canvas > 0) || !(line_width > 0)) throw py::value_error("canvas, line_width: must be positive");
+        const py::ssize_t count = item_stroke.shape(0) - 1;
+        py::array_t<float> out({count, static_cast<py::ssize_t>(size) * size});
+        float* o = out.mutable_data();
+        assocvae::data::RenderOptions opt;
+        opt.size = size;
+        opt.canvas = canvas;
+        opt.line_width = line_width;
+        opt.supersample = supersample;
+        {
+          py::gil_scoped_release release;
+          assocvae::data::render_batch(xy.data(), stroke_point.data(), item_stroke.data(), count, opt, o, threads);
+        }
+        return out;
+      },
+      py::arg("xy"), py::arg("stroke_point"), py::arg("item_stroke"), py::arg("size") = 28,
+      py::arg("canvas") = 400.0, py::arg("line_width") = 12.0, py::arg("supersample") = 3, py::arg("threads") = 0,
+      "Render items (strokes item_stroke[i]..item_stroke[i+1]-1, points stroke_point[k]..) as\n"
+      "thick anti-aliased lines cropped to their bounding box -> (N, size*size) float32 in [0, 1].");
+}
