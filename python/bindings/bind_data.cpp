@@ -6,7 +6,9 @@
 #include <vector>
 
 #include "data/render.hpp"
+#include "data/sigma_lognormal.hpp"
 #include "data/render.hpp"
+#include "data/sigma_lognormal.hpp"
 #include "data/strokes.hpp"
 #include "data/unipen.hpp"
 #include "registry.hpp"
@@ -144,4 +146,94 @@ ASSOCVAE_BIND(data, m) {
       py::arg("canvas") = 400.0, py::arg("line_width") = 12.0, py::arg("supersample") = 3, py::arg("threads") = 0,
       "Render items (strokes item_stroke[i]..item_stroke[i+1]-1, points stroke_point[k]..) as\n"
       "thick anti-aliased lines cropped to their bounding box -> (N, size*size) float32 in [0, 1].");
+
+  m.def(
+      "sl_synthesize",
+      [](const CArray<double>& params, const CArray<std::int64_t>& offsets, int n, int threads) {
+        assocvae::bind::check_ndim(params, 2, "params");
+        assocvae::bind::check_dim(params, 1, 6, "params");
+        check_offsets(offsets, params.shape(0), "offsets");
+        if (n < 2) throw py::value_error("n_times: must be >= 2");
+        const py::ssize_t count = offsets.shape(0) - 1;
+        py::array_t<double> out({count, static_cast<py::ssize_t>(n), py::ssize_t(2)});
+        double* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          assocvae::data::sigma_lognormal_synthesize(reinterpret_cast<const assocvae::data::Lognormal*>(params.data()),
+                                                     offsets.data(), count, n, o, threads);
+        }
+        return out;
+      },
+      py::arg("params"), py::arg("offsets"), py::arg("n_times") = 200, py::arg("threads") = 0,
+      "Pen positions of sigma-lognormal strokes: params (M, 6) rows (D, t0, mu, sigma, theta_s, theta_e),\n"
+      "item i = rows offsets[i]..offsets[i+1]-1 -> (N, n_times, 2) at equal times over each span.");
+
+  m.def(
+      "sl_velocity",
+      [](const CArray<double>& params, const CArray<double>& t) {
+        assocvae::bind::check_ndim(params, 2, "params");
+        assocvae::bind::check_dim(params, 1, 6, "params");
+        assocvae::bind::check_ndim(t, 1, "t");
+        py::array_t<double> out({t.shape(0), py::ssize_t(2)});
+        double* o = out.mutable_data();
+        const auto* c = reinterpret_cast<const assocvae::data::Lognormal*>(params.data());
+        for (py::ssize_t k = 0; k < t.shape(0); ++k)
+          assocvae::data::sigma_lognormal_velocity(c, static_cast<int>(params.shape(0)), t.data()[k], o[2 * k], o[2 * k + 1]);
+        return out;
+      },
+      py::arg("params"), py::arg("t"), "Velocity (T, 2) of one sigma-lognormal stroke at times t (T,).");
+
+  m.def(
+      "sl_extract",
+      [](const CArray<double>& xy, const CArray<std::int64_t>& offsets, const CArray<double>& rates,
+         double target_snr_db, int max_components, int max_iterations, double smooth, int threads) {
+        assocvae::bind::check_ndim(xy, 2, "xy");
+        assocvae::bind::check_dim(xy, 1, 2, "xy");
+        check_offsets(offsets, xy.shape(0), "offsets");
+        assocvae::bind::check_ndim(rates, 1, "rates");
+        const py::ssize_t count = offsets.shape(0) - 1;
+        assocvae::bind::check_dim(rates, 0, count, "rates");
+        if (max_components < 1 || max_components > 64) throw py::value_error("max_components: must be in [1, 64]");
+        if (max_iterations < 1) throw py::value_error("max_iterations: must be >= 1");
+        if (!(smooth >= 0)) throw py::value_error("smooth: must be >= 0");
+        assocvae::data::ExtractOptions opt;
+        opt.target_snr_db = target_snr_db;
+        opt.max_components = max_components;
+        opt.max_iterations = max_iterations;
+        opt.smooth = smooth;
+        std::vector<assocvae::data::ExtractResult> res;
+        {
+          py::gil_scoped_release release;
+          res = assocvae::data::sigma_lognormal_extract_batch(xy.data(), offsets.data(), rates.data(), count, opt,
+                                                             threads);
+        }
+        std::vector<std::int64_t> off{0};
+        std::vector<double> params, snr;
+        for (auto& r : res) {
+          for (auto& c : r.comps) params.insert(params.end(), {c.D, c.t0, c.mu, c.sigma, c.theta_s, c.theta_e});
+          off.push_back(off.back() + static_cast<std::int64_t>(r.comps.size()));
+          snr.push_back(r.snr_db);
+        }
+        const auto M = static_cast<py::ssize_t>(params.size() / 6);
+        return py::make_tuple(to_numpy(std::move(params), {M, 6}),
+                              to_numpy(std::move(off), {count + 1}), to_numpy(std::move(snr), {count}));
+      },
+      py::arg("xy"), py::arg("offsets"), py::arg("rates"), py::arg("target_snr_db") = 25.0,
+      py::arg("max_components") = 16, py::arg("max_iterations") = 60, py::arg("smooth") = 1.0, py::arg("threads") = 0,
+      "Fit sigma-lognormal components to strokes (xy (P, 2), offsets (N+1,), rates (N,) Hz)\n"
+      "-> (params (M, 6), component offsets (N+1,), velocity SNR in dB (N,)).");
+
+  m.def(
+      "stroke_velocity",
+      [](const CArray<double>& xy, double rate, double smooth) {
+        assocvae::bind::check_ndim(xy, 2, "xy");
+        assocvae::bind::check_dim(xy, 1, 2, "xy");
+        if (xy.shape(0) < 2) throw py::value_error("xy: needs at least 2 points");
+        if (!(rate > 0)) throw py::value_error("rate: must be positive");
+        py::array_t<double> out({xy.shape(0), py::ssize_t(2)});
+        assocvae::data::stroke_velocity(xy.data(), static_cast<int>(xy.shape(0)), rate, smooth, out.mutable_data());
+        return out;
+      },
+      py::arg("xy"), py::arg("rate"), py::arg("smooth") = 1.0,
+      "Smoothed central-difference velocity (m, 2) of a stroke sampled at `rate` Hz.");
 }

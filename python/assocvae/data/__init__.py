@@ -9,9 +9,22 @@ from.
 
 from __future__ import annotations
 
+from ._lognormal import (
+    ANGLE_RANGE,
+    D_RANGE,
+    SPAN_RANGE,
+    augment,
+    extract,
+    lognormal_velocity,
+    perturb,
+    stroke_velocity,
+    synthesize,
+)
 from ._render import render
 from ._sample import Sample, normalize, preprocess, resample, single_stroke
 from ._uji import UJI_URL, download_uji, load_uji, parse_uji
+from ._set import HandwritingSet, Item
+from ._synthetic import SYNTHETIC_CLASSES, TEMPLATES, generate_synthetic, template_params
 from ._unipen import UNIPEN_CATEGORIES, load_unipen, parse_unipen
 
 __all__ = [
@@ -28,4 +41,19 @@ __all__ = [
     "load_unipen",
     "parse_unipen",
     "UNIPEN_CATEGORIES",
+    "HandwritingSet",
+    "Item",
+    "generate_synthetic",
+    "template_params",
+    "TEMPLATES",
+    "SYNTHETIC_CLASSES",
+    "synthesize",
+    "extract",
+    "perturb",
+    "augment",
+    "stroke_velocity",
+    "lognormal_velocity",
+    "D_RANGE",
+    "ANGLE_RANGE",
+    "SPAN_RANGE",
 ]

@@ -69,10 +69,18 @@ def resample(strokes, n_points: int = 100, *, normalize: bool = True, threads: i
     seq = [strokes] if single else list(strokes)
     if not seq:
         return np.zeros((0, n_points, 2))
-    arrs = [as_array(s, f"strokes[{i}]", shape=(None, 2)) for i, s in enumerate(seq)]
+    arrs = [
+        s if isinstance(s, np.ndarray) and s.ndim == 2 and s.shape[1] == 2 and s.dtype.kind == "f" and len(s)
+        else as_array(s, f"strokes[{i}]", shape=(None, 2))
+        for i, s in enumerate(seq)
+    ]
     offsets = np.zeros(len(arrs) + 1, dtype=np.int64)
     np.cumsum([len(a) for a in arrs], out=offsets[1:])
-    out = _core.data.resample(np.concatenate(arrs), offsets, n_points, bool(normalize), threads)
+    xy = np.concatenate(arrs).astype(np.float64, copy=False)
+    if not np.all(np.isfinite(xy)):
+        bad = int(np.searchsorted(offsets, np.flatnonzero(~np.isfinite(xy).all(axis=1))[0], side="right") - 1)
+        raise ValueError(f"strokes[{bad}]: contains NaN or Inf")
+    out = _core.data.resample(xy, offsets, n_points, bool(normalize), threads)
     return out[0] if single else out
 
 
