@@ -1,0 +1,423 @@
+"""The serial-chain arm: kinematics, dynamics and inverse kinematics.
+
+:class:`Arm` wraps the compiled model (``assocvae._core.robot.ArmModel``).
+Every method accepts one configuration ``q`` of shape ``(n,)`` or a batch
+``(N, n)`` and returns results with the same leading shape; batches run in
+C++ without the GIL, split over ``threads`` threads (0 = all cores).
+
+Conventions (all in the base-link frame, SI units, float64):
+
+* ``fk(q) -> (p, R)``: tip position ``(3,)`` and rotation ``(3, 3)``.
+* ``jacobian(q)``: ``(6, n)`` geometric Jacobian, linear rows first,
+  ``[pdot; omega] = J(q) qdot``.
+* ``position_jacobian_derivative(q)``: ``(3, n, n)``, entry ``[a, k, j]`` is
+  ``d J_v[a, k] / d q_j``.
+* ``mass_matrix(q)``: ``(n, n)`` joint-space inertia ``M(q)``.
+* ``inverse_dynamics(q, qd, qdd, gravity=True)``:
+  ``tau = M(q) qdd + C(q, qd) qd + g(q)``, gravity ``9.81 m/s^2`` along ``-z``.
+* ``mass_times(q, u) = M(q) u`` and ``mass_times_derivative(q, u)`` which also
+  gives ``d(M(q) u)/dq`` ``(n, n)``, exact (forward-mode dual numbers).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .._core import robot as _robot
+from .._validate import as_array, check_float, check_int
+from .urdf import Chain, read_chain
+
+__all__ = ["Arm", "IKReport", "UnreachableTargetError", "baxter_right_urdf"]
+
+
+def baxter_right_urdf() -> Path:
+    """Path of the Baxter right-arm URDF shipped with the package (39 mm pen tip)."""
+    return Path(str(resources.files("assocvae.robot") / "data" / "baxter_right_arm.urdf"))
+
+
+class UnreachableTargetError(ValueError):
+    """Raised by the IK with ``raise_on_failure=True`` when targets are not reached."""
+
+    def __init__(self, report: IKReport):
+        super().__init__(report.summary())
+        self.report = report
+
+
+@dataclass
+class IKReport:
+    """Per-point outcome of a path IK.
+
+    Attributes are arrays over the path points: ``converged`` (bool),
+    ``iterations`` (int), ``position_error_mm`` and ``orientation_error_deg``
+    (the residual at the returned configuration).
+    """
+
+    converged: np.ndarray
+    iterations: np.ndarray
+    position_error_mm: np.ndarray
+    orientation_error_deg: np.ndarray
+
+    @property
+    def ok(self) -> bool:
+        """Whether every point was reached within tolerance."""
+        return bool(np.all(self.converged))
+
+    @property
+    def failed(self) -> np.ndarray:
+        """Indices of the points that were not reached."""
+        return np.flatnonzero(~self.converged)
+
+    @property
+    def max_position_error_mm(self) -> float:
+        return float(np.max(self.position_error_mm))
+
+    def summary(self, limit: int = 5) -> str:
+        """One line: all reached, or which points missed and by how far."""
+        n = self.converged.size
+        if self.ok:
+            return f"all {n} targets reached (max position error {self.max_position_error_mm:.2e} mm)"
+        bad = self.failed
+        parts = [
+            f"point {i} misses by {self.position_error_mm[i]:.3g} mm / {self.orientation_error_deg[i]:.3g} deg"
+            for i in bad[:limit]
+        ]
+        more = f", ... ({bad.size - limit} more)" if bad.size > limit else ""
+        return f"{bad.size} of {n} targets unreachable: " + "; ".join(parts) + more
+
+    def __str__(self) -> str:
+        return self.summary()
+
+
+def _offset(tip_offset):
+    if tip_offset is None:
+        return np.eye(3), np.zeros(3)
+    a = as_array(tip_offset, "tip_offset", ndim=(1, 2))
+    if a.shape == (3,):
+        return np.eye(3), a.copy()
+    if a.shape == (4, 4):
+        R = a[:3, :3]
+        if not np.allclose(a[3], [0, 0, 0, 1]) or not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) <= 0:
+            raise ValueError("tip_offset: a (4, 4) offset must be a rigid transform (rotation + translation)")
+        return R.copy(), a[:3, 3].copy()
+    raise ValueError(f"tip_offset: expected shape (3,) or (4, 4), got {a.shape}")
+
+
+class Arm:
+    """A fixed-base serial chain of revolute joints (see the module docstring)."""
+
+    def __init__(self, chain: Chain, tip_offset=None, *, source: str | None = None):
+        if not isinstance(chain, Chain):
+            raise TypeError(f"chain: expected a robot.urdf.Chain, got {type(chain).__name__}")
+        tR, tp = _offset(tip_offset)
+        segs = chain.segments
+        self._model = _robot.ArmModel(
+            [s.name for s in segs],
+            [bool(s.revolute) for s in segs],
+            np.array([s.rotation for s in segs], dtype=float),
+            np.array([s.translation for s in segs], dtype=float),
+            np.array([s.axis for s in segs], dtype=float),
+            np.array([s.lower for s in segs], dtype=float),
+            np.array([s.upper for s in segs], dtype=float),
+            np.array([s.mass for s in segs], dtype=float),
+            np.array([s.com for s in segs], dtype=float),
+            np.array([s.inertia for s in segs], dtype=float),
+            chain.base_link,
+            chain.tip_link,
+            tR,
+            tp,
+        )
+        self.chain = chain
+        self.tip_rotation = tR
+        self.tip_translation = tp
+        self.source = source
+        self._n = self._model.nq
+        self._lower = np.asarray(self._model.lower)
+        self._upper = np.asarray(self._model.upper)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_urdf(cls, path, base_link: str, tip_link: str, tip_offset=None) -> Arm:
+        """Arm from the chain ``base_link`` -> ``tip_link`` of a URDF file.
+
+        ``tip_offset``: ``None``, a translation ``(3,)`` or a rigid transform
+        ``(4, 4)`` of the tool point in the ``tip_link`` frame.
+        """
+        if not isinstance(base_link, str) or not isinstance(tip_link, str):
+            raise TypeError("base_link and tip_link must be link names (str)")
+        return cls(read_chain(path, base_link, tip_link), tip_offset, source=str(path))
+
+    @classmethod
+    def baxter_right(cls, tip_offset=None) -> Arm:
+        """The Baxter right arm as in the paper: ``base`` -> ``right_gripper``, 39 mm pen tip."""
+        return cls.from_urdf(baxter_right_urdf(), "base", "right_gripper", tip_offset)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def model(self):
+        """The compiled ``ArmModel`` (for the C++ solvers built on the arm)."""
+        return self._model
+
+    @property
+    def n_joints(self) -> int:
+        return self._n
+
+    @property
+    def joint_names(self) -> list:
+        return list(self._model.joint_names)
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower joint limits (rad; -inf for continuous joints)."""
+        return self._lower.copy()
+
+    @property
+    def upper(self) -> np.ndarray:
+        return self._upper.copy()
+
+    @property
+    def base_link(self) -> str:
+        return self.chain.base_link
+
+    @property
+    def tip_link(self) -> str:
+        return self.chain.tip_link
+
+    @property
+    def moving_mass(self) -> float:
+        """Total mass of the moving bodies (kg)."""
+        return float(self._model.moving_mass)
+
+    def __repr__(self) -> str:
+        return (
+            f"Arm({self.chain.robot_name!r}: {self.base_link!r} -> {self.tip_link!r}, "
+            f"{self._n} joints, {self.moving_mass:.3f} kg)"
+        )
+
+    # ------------------------------------------------------------------ helpers
+    def _q(self, q, name="q"):
+        a = as_array(q, name, ndim=(1, 2))
+        if a.shape[-1] != self._n:
+            raise ValueError(f"{name}: expected shape ({self._n},) or (N, {self._n}), got {a.shape}")
+        return a.reshape(-1, self._n), a.ndim == 1
+
+    def _like(self, q, x, name):
+        a = as_array(x, name, ndim=(1, 2))
+        if a.shape[-1] != self._n or a.size != q.size:
+            raise ValueError(f"{name}: expected the shape of q {q.shape}, got {a.shape}")
+        return a.reshape(-1, self._n)
+
+    @staticmethod
+    def _threads(threads):
+        return check_int(threads, "threads", min_value=0)
+
+    # ------------------------------------------------------------------ kinematics
+    def fk(self, q, threads: int = 0):
+        """Tip pose: ``(p (..., 3), R (..., 3, 3))`` for ``q (..., n)``."""
+        qb, single = self._q(q)
+        p, R = self._model.fk(qb, self._threads(threads))
+        return (p[0], R[0]) if single else (p, R)
+
+    def position(self, q, threads: int = 0) -> np.ndarray:
+        """Tip position ``(..., 3)``."""
+        return self.fk(q, threads)[0]
+
+    def jacobian(self, q, threads: int = 0) -> np.ndarray:
+        """Geometric Jacobian ``(..., 6, n)``: linear rows, then angular (base frame)."""
+        qb, single = self._q(q)
+        J = self._model.jacobian(qb, self._threads(threads))
+        return J[0] if single else J
+
+    def position_jacobian(self, q, threads: int = 0) -> np.ndarray:
+        """Position Jacobian ``dp/dq`` ``(..., 3, n)``."""
+        return self.jacobian(q, threads)[..., :3, :]
+
+    def position_jacobian_derivative(self, q, threads: int = 0) -> np.ndarray:
+        """``dJ[..., a, k, j] = d J_v[a, k] / d q_j`` ``(..., 3, n, n)`` (exact)."""
+        qb, single = self._q(q)
+        D = self._model.position_jacobian_derivative(qb, self._threads(threads))
+        return D[0] if single else D
+
+    # ------------------------------------------------------------------ dynamics
+    def mass_matrix(self, q, threads: int = 0) -> np.ndarray:
+        """Joint-space inertia ``M(q)`` ``(..., n, n)``."""
+        qb, single = self._q(q)
+        M = self._model.mass_matrix(qb, self._threads(threads))
+        return M[0] if single else M
+
+    def inverse_dynamics(self, q, qd, qdd, gravity: bool = True, threads: int = 0) -> np.ndarray:
+        """``tau = M(q) qdd + C(q, qd) qd + g(q)`` ``(..., n)`` (Newton-Euler)."""
+        qb, single = self._q(q)
+        if not isinstance(gravity, (bool, np.bool_)):
+            raise TypeError(f"gravity: expected a bool, got {type(gravity).__name__}")
+        tau = self._model.inverse_dynamics(
+            qb, self._like(qb, qd, "qd"), self._like(qb, qdd, "qdd"), bool(gravity), self._threads(threads)
+        )
+        return tau[0] if single else tau
+
+    def inverse_dynamics_derivatives(self, q, qd, qdd, gravity: bool = True, threads: int = 0):
+        """``(tau, dtau/dq, dtau/dqd)``; ``dtau/dqdd`` is ``M(q)``. Exact (dual numbers)."""
+        qb, single = self._q(q)
+        if not isinstance(gravity, (bool, np.bool_)):
+            raise TypeError(f"gravity: expected a bool, got {type(gravity).__name__}")
+        out = self._model.inverse_dynamics_derivatives(
+            qb, self._like(qb, qd, "qd"), self._like(qb, qdd, "qdd"), bool(gravity), self._threads(threads)
+        )
+        return tuple(o[0] for o in out) if single else out
+
+    def gravity_torque(self, q, threads: int = 0) -> np.ndarray:
+        """Static holding torque ``g(q)`` ``(..., n)``."""
+        qb, single = self._q(q)
+        z = np.zeros_like(qb)
+        tau = self._model.inverse_dynamics(qb, z, z, True, self._threads(threads))
+        return tau[0] if single else tau
+
+    def mass_times(self, q, u, threads: int = 0) -> np.ndarray:
+        """``M(q) u`` ``(..., n)`` in one O(n) pass (no gravity, no velocity)."""
+        qb, single = self._q(q)
+        out = self._model.mass_times(qb, self._like(qb, u, "u"), self._threads(threads))
+        return out[0] if single else out
+
+    def mass_times_derivative(self, q, u, threads: int = 0):
+        """``(M(q) u (..., n), d(M(q) u)/dq (..., n, n))``, exact."""
+        qb, single = self._q(q)
+        Mu, D = self._model.mass_times_derivative(qb, self._like(qb, u, "u"), self._threads(threads))
+        return (Mu[0], D[0]) if single else (Mu, D)
+
+    # ------------------------------------------------------------------ limits
+    def within_limits(self, q, tol: float = 0.0):
+        """Whether each configuration lies within the joint limits (+- ``tol``)."""
+        qb, single = self._q(q)
+        tol = check_float(tol, "tol", min_value=0.0)
+        ok = np.all((qb >= self._lower - tol) & (qb <= self._upper + tol), axis=1)
+        return bool(ok[0]) if single else ok
+
+    def clip(self, q) -> np.ndarray:
+        """``q`` clipped into the joint limits."""
+        qb, single = self._q(q)
+        out = np.clip(qb, self._lower, self._upper)
+        return out[0] if single else out
+
+    def random_configurations(self, n: int, seed: int = 0, margin: float = 0.0) -> np.ndarray:
+        """``n`` configurations uniform within the limits shrunk by ``margin`` (rad)
+        (continuous joints: uniform in [-pi, pi])."""
+        n = check_int(n, "n", min_value=1)
+        seed = check_int(seed, "seed", min_value=0)
+        margin = check_float(margin, "margin", min_value=0.0)
+        lo = np.where(np.isfinite(self._lower), self._lower + margin, -math.pi)
+        hi = np.where(np.isfinite(self._upper), self._upper - margin, math.pi)
+        if np.any(lo > hi):
+            raise ValueError("margin: larger than half a joint range")
+        return np.random.default_rng(seed).uniform(lo, hi, size=(n, self._n))
+
+    # ------------------------------------------------------------------ inverse kinematics
+    def _ik_options(self, max_iterations, position_tolerance_mm, orientation_tolerance_deg,
+                    orientation_weight, damping, max_step):
+        return dict(
+            max_iterations=check_int(max_iterations, "max_iterations", min_value=1, max_value=100000),
+            position_tolerance=check_float(position_tolerance_mm, "position_tolerance_mm", min_value=0.0, strict_min=True) * 1e-3,
+            orientation_tolerance=math.radians(
+                check_float(orientation_tolerance_deg, "orientation_tolerance_deg", min_value=0.0, strict_min=True)
+            ),
+            orientation_weight=check_float(orientation_weight, "orientation_weight", min_value=0.0, strict_min=True),
+            damping=check_float(damping, "damping", min_value=0.0),
+            max_step=check_float(max_step, "max_step", min_value=0.0, strict_min=True),
+        )
+
+    def _orientation(self, orientation):
+        if orientation is None:
+            return None
+        R = as_array(orientation, "orientation", shape=(3, 3))
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) <= 0:
+            raise ValueError("orientation: expected a rotation matrix (orthonormal, det +1)")
+        return R
+
+    def ik_paths(
+        self,
+        targets,
+        orientation=None,
+        q_seed=None,
+        *,
+        max_iterations: int = 200,
+        position_tolerance_mm: float = 1e-4,
+        orientation_tolerance_deg: float = 1e-4,
+        orientation_weight: float = 0.1,
+        damping: float = 1e-8,
+        max_step: float = 0.3,
+        threads: int = 0,
+        progress: bool = True,
+        chunk: int = 256,
+    ):
+        """Path IK for many paths: ``targets (N, T, 3)`` -> ``(q (N, T, n), [IKReport] * N)``.
+
+        Each path starts from ``q_seed`` (``(n,)`` or ``(N, n)``; default the
+        middle of the joint ranges) and every point is seeded with the
+        solution of the previous one. ``orientation (3, 3)`` holds the tip
+        orientation along the path (``None``: position only).
+        """
+        P = as_array(targets, "targets", ndim=3)
+        if P.shape[2] != 3:
+            raise ValueError(f"targets: expected shape (N, T, 3), got {P.shape}")
+        N = P.shape[0]
+        R = self._orientation(orientation)
+        if q_seed is None:
+            seed = np.clip(0.5 * (np.nan_to_num(self._lower, neginf=0.0) + np.nan_to_num(self._upper, posinf=0.0)),
+                           self._lower, self._upper)[None]
+        else:
+            seed = as_array(q_seed, "q_seed", ndim=(1, 2))
+            if seed.shape[-1] != self._n or (seed.ndim == 2 and seed.shape[0] not in (1, N)):
+                raise ValueError(f"q_seed: expected shape ({self._n},), (1, {self._n}) or ({N}, {self._n}), got {seed.shape}")
+            seed = seed.reshape(-1, self._n)
+        opts = self._ik_options(max_iterations, position_tolerance_mm, orientation_tolerance_deg,
+                                orientation_weight, damping, max_step)
+        threads = self._threads(threads)
+        chunk = check_int(chunk, "chunk", min_value=1)
+        qs = np.empty((N, P.shape[1], self._n))
+        conv = np.empty(P.shape[:2], dtype=bool)
+        its = np.empty(P.shape[:2], dtype=np.int32)
+        perr = np.empty(P.shape[:2])
+        rerr = np.empty(P.shape[:2])
+        bar = None
+        if progress and N > chunk:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=N, desc="IK", unit="path")
+        for b in range(0, N, chunk):
+            e = min(N, b + chunk)
+            s = seed if seed.shape[0] == 1 else seed[b:e]
+            out = self._model.ik_paths(P[b:e], R, s, threads=threads, **opts)
+            qs[b:e], conv[b:e], its[b:e], perr[b:e], rerr[b:e] = out
+            if bar is not None:
+                bar.update(e - b)
+        if bar is not None:
+            bar.close()
+        reports = [IKReport(conv[i], its[i], perr[i] * 1e3, np.degrees(rerr[i])) for i in range(N)]
+        return qs, reports
+
+    def ik_path(self, targets, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs):
+        """Path IK along ``targets (T, 3)`` -> ``(q (T, n), IKReport)``.
+
+        See :meth:`ik_paths` for the options. ``raise_on_failure=True`` raises
+        :class:`UnreachableTargetError` (a ``ValueError`` naming the points
+        and their distance in mm) instead of returning a failed report.
+        """
+        P = as_array(targets, "targets", ndim=2)
+        if P.shape[1] != 3:
+            raise ValueError(f"targets: expected shape (T, 3), got {P.shape}")
+        if q_seed is not None:
+            q_seed = as_array(q_seed, "q_seed", shape=(self._n,))
+        kwargs.setdefault("progress", False)
+        q, reports = self.ik_paths(P[None], orientation, q_seed, **kwargs)
+        if raise_on_failure and not reports[0].ok:
+            raise UnreachableTargetError(reports[0])
+        return q[0], reports[0]
+
+    def ik(self, target, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs):
+        """Single-target IK: ``target (3,)`` -> ``(q (n,), IKReport)`` (one point)."""
+        p = as_array(target, "target", shape=(3,))
+        q, rep = self.ik_path(p[None], orientation, q_seed, raise_on_failure=raise_on_failure, **kwargs)
+        return q[0], rep
