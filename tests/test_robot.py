@@ -155,6 +155,10 @@ def test_mass_times_derivative_matches_finite_differences(baxter):
     Mu, D = baxter.mass_times_derivative(q, u)
     np.testing.assert_allclose(Mu, np.einsum("nij,nj->ni", baxter.mass_matrix(q), u), atol=1e-12)
     np.testing.assert_allclose(baxter.mass_times(q, u), Mu, atol=1e-13)
+    # The analytic derivative against the independent dual-number one.
+    Mu2, D2 = baxter.model.mass_times_derivative_dual(q, u, 0)
+    np.testing.assert_allclose(Mu2, Mu, atol=1e-13)
+    np.testing.assert_allclose(D2, D, atol=1e-12)
     for i in range(q.shape[0]):
         fd = _central(lambda x: baxter.mass_times(x, u[i]), q[i])
         np.testing.assert_allclose(D[i], fd, atol=1e-8)

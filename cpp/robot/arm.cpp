@@ -138,6 +138,7 @@ ArmData Arm::create_data() const {
   d.cm.resize(n + 1);
   d.ch.resize(n + 1);
   d.cI.resize(n + 1);
+  for (auto* v : {&d.sv, &d.aw, &d.av, &d.fn, &d.ff, &d.hn, &d.hf}) v->resize(n + 1);
   return d;
 }
 
@@ -338,6 +339,70 @@ void Arm::mass_times(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const {
 }
 
 void Arm::mass_times_derivative(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const {
+  check_vector(q, "q");
+  check_vector(u, "u");
+  const int n = nq();
+  ArmWork<double>& w = d.wd;
+  for (int i = 0; i < n; ++i) w.q[i] = q(i);
+  kinematics(w);
+  // Joint twists, accelerations and body forces in the world frame (about the origin).
+  V3<double> aw, av;
+  for (int j = 0; j < n; ++j) {
+    const Body& b = bodies_[j];
+    const V3<double>& z = w.z[j];
+    d.sv[j] = cross(w.o[j], z);
+    aw = aw + u(j) * z;
+    av = av + u(j) * d.sv[j];
+    d.aw[j] = aw;
+    d.av[j] = av;
+    const M3<double>& R = w.R[j];
+    const V3<double> c = w.o[j] + R * b.com;
+    M3<double> I;  // rotational inertia about the world origin
+    for (int r = 0; r < 3; ++r)
+      for (int s = 0; s < 3; ++s) {
+        double v = 0.0;
+        for (int k = 0; k < 3; ++k)
+          for (int l = 0; l < 3; ++l) v += R(r, k) * b.Ic(k, l) * R(s, l);
+        I(r, s) = v - b.mass * c[r] * c[s];
+      }
+    const double cc = dot(c, c) * b.mass;
+    for (int r = 0; r < 3; ++r) I(r, r) += cc;
+    const V3<double> h = b.mass * c;
+    d.cI[j] = I;
+    d.ch[j] = h;
+    d.cm[j] = b.mass;
+    d.fn[j] = I * aw + cross(h, av);
+    d.ff[j] = b.mass * av + cross(aw, h);
+  }
+  // Suffix sums: composite inertias and forces.
+  for (int j = n - 2; j >= 0; --j) {
+    d.cm[j] += d.cm[j + 1];
+    d.ch[j] += d.ch[j + 1];
+    for (int r = 0; r < 3; ++r)
+      for (int s = 0; s < 3; ++s) d.cI[j](r, s) += d.cI[j + 1](r, s);
+    d.fn[j] += d.fn[j + 1];
+    d.ff[j] += d.ff[j + 1];
+  }
+  for (int i = 0; i < n; ++i) {  // IC_i S_i (a force)
+    d.hn[i] = d.cI[i] * w.z[i] + cross(d.ch[i], d.sv[i]);
+    d.hf[i] = d.cm[i] * d.sv[i] + cross(w.z[i], d.ch[i]);
+  }
+  for (int j = 0; j < n; ++j) {
+    const V3<double>& z = w.z[j];
+    const V3<double>& v = d.sv[j];
+    // psi = S_j x a_j (motion cross product)
+    const V3<double> pw = cross(z, d.aw[j]);
+    const V3<double> pv = cross(z, d.av[j]) + cross(v, d.aw[j]);
+    // G = S_j x* F_j - IC_j psi (a force)
+    const V3<double> Gn = cross(z, d.fn[j]) + cross(v, d.ff[j]) - (d.cI[j] * pw + cross(d.ch[j], pv));
+    const V3<double> Gf = cross(z, d.ff[j]) - (d.cm[j] * pv + cross(pw, d.ch[j]));
+    for (int i = 0; i <= j; ++i) d.dtau_dq(i, j) = dot(w.z[i], Gn) + dot(d.sv[i], Gf);
+    for (int i = j + 1; i < n; ++i) d.dtau_dq(i, j) = -(dot(d.hn[i], pw) + dot(d.hf[i], pv));
+  }
+  for (int i = 0; i < n; ++i) d.tau(i) = dot(w.z[i], d.fn[i]) + dot(d.sv[i], d.ff[i]);
+}
+
+void Arm::mass_times_derivative_dual(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const {
   check_vector(q, "q");
   check_vector(u, "u");
   const int n = nq();

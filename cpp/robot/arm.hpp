@@ -117,6 +117,8 @@ struct ArmData {
   std::vector<double> cm;
   std::vector<V3<double>> ch;
   std::vector<M3<double>> cI;
+  // world-frame spatial scratch for the analytic d(M u)/dq
+  std::vector<V3<double>> sv, aw, av, fn, ff, hn, hf;
 };
 
 /// A fixed-base serial chain of revolute joints.
@@ -156,8 +158,19 @@ class Arm {
                         ArmData& d) const;
   /// d.tau = M(q) u (no velocity, no gravity: O(n) Newton-Euler pass).
   void mass_times(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const;
-  /// d.tau = M(q) u and d.dtau_dq = d(M(q) u)/dq (exact).
+  /// d.tau = M(q) u and d.dtau_dq = d(M(q) u)/dq, analytic, O(n^2).
+  ///
+  /// With world-frame joint twists S_k = (z_k, o_k x z_k), accelerations
+  /// a_j = sum_{k<=j} S_k u_k, body forces f_m = I_m a_m, F_j = sum_{m>=j} f_m
+  /// and composite inertias IC_j = sum_{m>=j} I_m (so (M u)_i = S_i . F_i):
+  ///     d(M u)_i/dq_j = -(IC_i S_i) . (S_j x a_j)                 for j < i,
+  ///     d(M u)_i/dq_j =  S_i . (S_j x* F_j - IC_j (S_j x a_j))    for j >= i,
+  /// using dS_k/dq_j = S_j x S_k (k > j), dI_m/dq_j = S_j x* I_m - I_m S_j x
+  /// (m >= j) and (v x* f) . s = -f . (v x s).
   void mass_times_derivative(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const;
+  /// The same by forward-mode dual numbers through the Newton-Euler pass
+  /// (independent implementation, kept as a cross-check).
+  void mass_times_derivative_dual(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const;
   /// d.tau = inverse dynamics, d.dtau_dq and d.dtau_dqd its exact partial
   /// derivatives (dtau/dqdd is M(q)).
   void inverse_dynamics_derivatives(CRef<VectorXd> q, CRef<VectorXd> qd, CRef<VectorXd> qdd,

@@ -199,20 +199,30 @@ class Arm:
         )
 
     # ------------------------------------------------------------------ helpers
+    def _arr(self, x, name):
+        # Fast path for float64 arrays (finiteness is checked in C++, which
+        # raises ValueError naming the argument); anything else goes through
+        # the full validation.
+        if type(x) is np.ndarray and x.dtype == np.float64 and x.size and x.ndim in (1, 2):
+            return x
+        return as_array(x, name, ndim=(1, 2))
+
     def _q(self, q, name="q"):
-        a = as_array(q, name, ndim=(1, 2))
+        a = self._arr(q, name)
         if a.shape[-1] != self._n:
             raise ValueError(f"{name}: expected shape ({self._n},) or (N, {self._n}), got {a.shape}")
         return a.reshape(-1, self._n), a.ndim == 1
 
     def _like(self, q, x, name):
-        a = as_array(x, name, ndim=(1, 2))
+        a = self._arr(x, name)
         if a.shape[-1] != self._n or a.size != q.size:
             raise ValueError(f"{name}: expected the shape of q {q.shape}, got {a.shape}")
         return a.reshape(-1, self._n)
 
     @staticmethod
     def _threads(threads):
+        if type(threads) is int and threads >= 0:
+            return threads
         return check_int(threads, "threads", min_value=0)
 
     # ------------------------------------------------------------------ kinematics
@@ -283,7 +293,11 @@ class Arm:
         return out[0] if single else out
 
     def mass_times_derivative(self, q, u, threads: int = 0):
-        """``(M(q) u (..., n), d(M(q) u)/dq (..., n, n))``, exact."""
+        """``(M(q) u (..., n), d(M(q) u)/dq (..., n, n))``, exact (analytic, O(n^2)).
+
+        ``d(M(q) u)/dq`` equals ``d RNEA(q, 0, u)/dq`` with gravity off; it is
+        what the torque-effort cost ``||M(q) u||^2`` needs.
+        """
         qb, single = self._q(q)
         Mu, D = self._model.mass_times_derivative(qb, self._like(qb, u, "u"), self._threads(threads))
         return (Mu[0], D[0]) if single else (Mu, D)
