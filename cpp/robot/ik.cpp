@@ -14,8 +14,9 @@ Eigen::Vector3d rotation_log(const Eigen::Matrix3d& R) {
                           0.5 * (R(1, 0) - R(0, 1)));  // sin(theta) * axis
   if (theta < 1e-8) return v;
   if (theta < M_PI - 1e-4) return v * (theta / std::sin(theta));
-  // Near pi: axis from the symmetric part, sign from v.
-  Eigen::Matrix3d B = 0.5 * (R + Eigen::Matrix3d::Identity());
+  // Near pi: axis from the symmetric part (R + R^T)/2 = cos(t) I + (1 - cos(t)) a a^T,
+  // sign from v.
+  Eigen::Matrix3d B = (0.5 * (R + R.transpose()) - c * Eigen::Matrix3d::Identity()) / (1.0 - c);
   int k;
   B.diagonal().maxCoeff(&k);
   Eigen::Vector3d axis = B.col(k) / std::sqrt(std::max(B(k, k), 1e-300));
