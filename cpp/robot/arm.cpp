@@ -11,6 +11,22 @@ namespace assocvae::robot {
 
 namespace {
 
+// R I R^T - m c c^T + m |c|^2 1: rotational inertia about the world origin of
+// a body with com-inertia I (body frame), rotation R and world com c.
+M3<double> world_inertia(const M3<double>& R, const M3<double>& Ic, double m, const V3<double>& c) {
+  M3<double> RI = R * Ic;
+  M3<double> out;
+  const double cc = m * dot(c, c);
+  for (int r = 0; r < 3; ++r)
+    for (int s = r; s < 3; ++s) {
+      const double v = RI.m[r][0] * R.m[s][0] + RI.m[r][1] * R.m[s][1] + RI.m[r][2] * R.m[s][2] -
+                       m * c[r] * c[s] + (r == s ? cc : 0.0);
+      out.m[r][s] = v;
+      out.m[s][r] = v;
+    }
+  return out;
+}
+
 M3<double> to_m3(const Eigen::Matrix3d& a) { return M3<double>::from(a); }
 V3<double> to_v3(const Eigen::Vector3d& a) { return V3<double>::from(a); }
 
@@ -92,6 +108,7 @@ Arm::Arm(const std::vector<Segment>& chain, std::string base_link, std::string t
     const Eigen::Matrix3d K = skew(axes[i]);
     b.K = to_m3(K);
     b.K2 = to_m3(K * K);
+    if (axes[i](0) == 0.0 && axes[i](1) == 0.0) b.zsign = axes[i](2) > 0 ? 1 : -1;
     const MassAccumulator& a = acc[i];
     b.mass = a.m;
     b.h = to_v3(a.h);
@@ -170,11 +187,28 @@ M3<S> Arm::joint_rotation(const Body& b, const S& q) const {
 }
 
 template <class S>
+M3<S> Arm::joint_frame(const Body& b, const S& q) const {
+  if (b.zsign == 0) return b.R0 * joint_rotation(b, q);
+  using std::cos;
+  using std::sin;
+  const S c = cos(q);
+  const S s = b.zsign > 0 ? sin(q) : -sin(q);
+  // R0 * [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+  M3<S> r;
+  for (int i = 0; i < 3; ++i) {
+    r.m[i][0] = c * b.R0.m[i][0] + s * b.R0.m[i][1];
+    r.m[i][1] = c * b.R0.m[i][1] - s * b.R0.m[i][0];
+    r.m[i][2] = S(b.R0.m[i][2]);
+  }
+  return r;
+}
+
+template <class S>
 void Arm::kinematics(ArmWork<S>& w) const {
   const int n = nq();
   for (int i = 0; i < n; ++i) {
     const Body& b = bodies_[i];
-    w.Rrel[i] = b.R0 * joint_rotation(b, w.q[i]);
+    w.Rrel[i] = joint_frame(b, w.q[i]);
     if (i == 0) {
       w.o[i] = V3<S>(b.p0);
       w.R[i] = w.Rrel[i];
@@ -196,7 +230,7 @@ void Arm::rnea(ArmWork<S>& w, bool velocity, bool gravity) const {
   if (gravity) ap.z = S(kGravity);  // base accelerates upwards <=> gravity downwards
   for (int i = 0; i < n; ++i) {
     const Body& b = bodies_[i];
-    const M3<S> Rr = b.R0 * joint_rotation(b, w.q[i]);
+    const M3<S> Rr = joint_frame(b, w.q[i]);
     w.Rrel[i] = Rr;
     const V3<S> ai = velocity ? tmul(Rr, ap + cross(dwp, b.p0) + cross(wp, cross(wp, b.p0)))
                               : tmul(Rr, ap + cross(dwp, b.p0));
@@ -284,16 +318,9 @@ void Arm::mass_matrix(CRef<VectorXd> q, ArmData& d) const {
     const Body& b = bodies_[i];
     const M3<double>& R = w.R[i];
     const V3<double> c = w.o[i] + R * b.com;
-    M3<double> I;
+    M3<double> I = world_inertia(R, b.Ic, b.mass, c);
     for (int r = 0; r < 3; ++r)
-      for (int s = 0; s < 3; ++s) {
-        double v = 0.0;
-        for (int k = 0; k < 3; ++k)
-          for (int l = 0; l < 3; ++l) v += R(r, k) * b.Ic(k, l) * R(s, l);
-        I(r, s) = v + d.cI[i + 1](r, s) - b.mass * c[r] * c[s];
-      }
-    const double cc = dot(c, c) * b.mass;
-    for (int r = 0; r < 3; ++r) I(r, r) += cc;
+      for (int s = 0; s < 3; ++s) I(r, s) += d.cI[i + 1](r, s);
     d.cI[i] = I;
     d.cm[i] = d.cm[i + 1] + b.mass;
     d.ch[i] = d.ch[i + 1] + b.mass * c;
@@ -357,16 +384,7 @@ void Arm::mass_times_derivative(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) 
     d.av[j] = av;
     const M3<double>& R = w.R[j];
     const V3<double> c = w.o[j] + R * b.com;
-    M3<double> I;  // rotational inertia about the world origin
-    for (int r = 0; r < 3; ++r)
-      for (int s = 0; s < 3; ++s) {
-        double v = 0.0;
-        for (int k = 0; k < 3; ++k)
-          for (int l = 0; l < 3; ++l) v += R(r, k) * b.Ic(k, l) * R(s, l);
-        I(r, s) = v - b.mass * c[r] * c[s];
-      }
-    const double cc = dot(c, c) * b.mass;
-    for (int r = 0; r < 3; ++r) I(r, r) += cc;
+    const M3<double> I = world_inertia(R, b.Ic, b.mass, c);  // about the world origin
     const V3<double> h = b.mass * c;
     d.cI[j] = I;
     d.ch[j] = h;

@@ -195,6 +195,7 @@ class Arm {
     V3<double> p0;
     V3<double> axis;
     M3<double> K, K2;  // [axis]x and its square (Rodrigues)
+    int zsign = 0;     // +1 / -1 when the axis is +z / -z (fast path), else 0
     double mass = 0.0;
     V3<double> h;      // first moment mass * com (body frame)
     M3<double> Io;     // rotational inertia about the body origin (body frame)
@@ -203,6 +204,9 @@ class Arm {
   };
   template <class S>
   M3<S> joint_rotation(const Body& b, const S& q) const;
+  /// R0_b * Rot(axis_b, q), with a fast path for z axes.
+  template <class S>
+  M3<S> joint_frame(const Body& b, const S& q) const;
 
   std::vector<Body> bodies_;
   std::vector<std::string> names_;

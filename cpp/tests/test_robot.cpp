@@ -30,7 +30,7 @@ Inertial random_inertial(Rng& rng) {
   return in;
 }
 
-// A 5-joint arm with general axes and fixed segments between the joints.
+// A 5-joint arm with general (and +-z) axes and fixed segments between the joints.
 Arm test_arm() {
   Rng rng(42);
   std::vector<Segment> chain;
@@ -48,6 +48,8 @@ Arm test_arm() {
     s.rotation = random_rotation(rng);
     s.translation = Eigen::Vector3d(rng.uniform(-.1, .1), 0.0, rng.uniform(0.05, .3));
     s.axis = Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal());
+    if (i == 1) s.axis = Eigen::Vector3d(0, 0, -2);  // the z-axis fast paths, both signs
+    if (i == 2) s.axis = Eigen::Vector3d(0, 0, 1);
     s.lower = -2.5;
     s.upper = 2.5;
     s.child = random_inertial(rng);
