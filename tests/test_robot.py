@@ -131,6 +131,23 @@ def test_shipped_baxter_equals_shared_copy(baxter, baxter_urdf):
     np.testing.assert_allclose(baxter.moving_mass, other.moving_mass, rtol=1e-14)
 
 
+def test_shipped_baxter_kinematics_match_example_robot_data(baxter):
+    """Independent copy of the parameters: example-robot-data's Baxter (electric
+    gripper, original tool length) has the same arm up to the wrist."""
+    erd = pytest.importorskip("example_robot_data")
+    path = Path(erd.getModelPath("baxter_description/urdf/baxter.urdf")) / "baxter_description/urdf/baxter.urdf"
+    if not path.is_file():
+        pytest.skip(f"Baxter URDF of example-robot-data not found at {path}")
+    theirs = Arm.from_urdf(path, "base", "right_wrist")
+    ours = Arm.from_urdf(baxter_right_urdf(), "base", "right_wrist")
+    q = baxter.random_configurations(20, seed=15)
+    np.testing.assert_allclose(theirs.fk(q)[0], ours.fk(q)[0], atol=1e-12)
+    np.testing.assert_allclose(theirs.fk(q)[1], ours.fk(q)[1], atol=1e-12)
+    np.testing.assert_array_equal(theirs.lower, ours.lower)
+    np.testing.assert_array_equal(theirs.upper, ours.upper)
+    assert Arm.from_urdf(path, "base", "right_gripper").n_joints == 7
+
+
 # ----------------------------------------------------------------------------- derivatives
 def test_jacobian_matches_finite_differences(baxter):
     for q in baxter.random_configurations(3, seed=5):
