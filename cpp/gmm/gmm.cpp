@@ -1,0 +1,556 @@
+// EM for Gaussian mixtures, k-means++ seeding and sampling (see gmm.hpp).
+#include "gmm/gmm.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include "common/error.hpp"
+#include "common/parallel.hpp"
+#include "common/random.hpp"
+
+namespace assocvae::gmm {
+
+namespace {
+
+constexpr double kLog2Pi = 1.8378770664093454835606594728112;
+constexpr double kEps = std::numeric_limits<double>::epsilon();
+constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+
+using ColMap = Eigen::Map<Eigen::MatrixXd>;
+using ConstColMap = Eigen::Map<const Eigen::MatrixXd>;
+
+/// Rows per chunk of the E-step: about 1 MiB of doubles per chunk buffer,
+/// a function of D only so that chunking never depends on the thread count.
+std::ptrdiff_t chunk_rows(std::ptrdiff_t D) {
+  return std::clamp<std::ptrdiff_t>(131072 / std::max<std::ptrdiff_t>(D, 1), 64, 1024);
+}
+
+/// Factor one covariance block; on failure add `reg` (x10 each time) to its
+/// diagonal. Returns true when a repair was needed.
+bool factor_full(Eigen::Ref<RowMatrixXd> cov, Eigen::Ref<RowMatrixXd> L, double& log_det_half,
+                 double reg) {
+  const auto D = cov.rows();
+  bool repaired = false;
+  for (int attempt = 0; attempt < 40; ++attempt) {
+    bool finite = cov.allFinite();
+    if (finite) {
+      Eigen::LLT<Eigen::MatrixXd> llt(cov);
+      if (llt.info() == Eigen::Success) {
+        Eigen::MatrixXd l = llt.matrixL();
+        L = l;
+        double s = 0.0;
+        bool ok = true;
+        for (Eigen::Index d = 0; d < D; ++d) {
+          if (!(l(d, d) > 0.0)) ok = false;
+          s += std::log(l(d, d));
+        }
+        if (ok && std::isfinite(s)) {
+          log_det_half = s;
+          return repaired;
+        }
+      }
+    } else {
+      ASSOCVAE_THROW(Error, "covariance has non-finite entries");
+    }
+    const double scale = std::max(1.0, cov.diagonal().cwiseAbs().maxCoeff());
+    cov.diagonal().array() += reg * scale;
+    reg *= 10.0;
+    repaired = true;
+  }
+  ASSOCVAE_THROW(Error, "covariance could not be made positive definite");
+}
+
+struct Workspace {
+  // CSR-like transpose of the non-zero responsibilities: per component, the
+  // rows and weights of the samples it explains.
+  std::vector<std::vector<std::ptrdiff_t>> rows;
+  std::vector<std::vector<double>> vals;
+  std::vector<RowMatrixXd> partial1, partial2;  // per pool slot (dense diag M-step)
+  std::vector<Eigen::VectorXd> partial_nk;
+};
+
+/// E-step core. mode 0: weighted log-probs; 1: log-responsibilities; 2: responsibilities.
+void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::VectorXd& lse,
+           int mode, int threads) {
+  const auto N = X.rows(), D = X.cols();
+  const int K = mix.n_components();
+  ASSOCVAE_CHECK(D == mix.n_features(), "X: expected ", mix.n_features(), " columns, got ", D);
+  out.resize(N, K);
+  lse.resize(N);
+  const auto CH = chunk_rows(D);
+  const auto n_chunks = (N + CH - 1) / CH;
+  const Eigen::ArrayXd logw = mix.weights.array().log();
+  const double cst = 0.5 * static_cast<double>(D) * kLog2Pi;
+
+  // Diagonal: precompute W = [p_k, -2 mu_k p_k] (K x 2D) and c_k = sum mu^2 p.
+  RowMatrixXd W;
+  Eigen::VectorXd c;
+  if (mix.type == CovType::Diag) {
+    W.resize(K, 2 * D);
+    W.leftCols(D) = mix.chol;
+    W.rightCols(D) = -2.0 * mix.means.cwiseProduct(mix.chol);
+    c = mix.means.cwiseAbs2().cwiseProduct(mix.chol).rowwise().sum();
+  }
+  ThreadPool& pool = ThreadPool::shared(threads);
+  pool.parallel_for(n_chunks, [&](std::ptrdiff_t cb, std::ptrdiff_t ce, int) {
+    thread_local RowMatrixXd buf;
+    const auto width = mix.type == CovType::Diag ? 2 * D : D;
+    if (buf.rows() != CH || buf.cols() != width) buf.resize(CH, width);
+    for (auto ch = cb; ch < ce; ++ch) {
+      const auto r0 = ch * CH;
+      const auto n = std::min(CH, N - r0);
+      auto Xc = X.middleRows(r0, n);
+      auto O = out.middleRows(r0, n);
+      if (mix.type == CovType::Full) {
+        for (int k = 0; k < K; ++k) {
+          buf.topRows(n) = Xc.rowwise() - mix.means.row(k);
+          ColMap Yt(buf.data(), D, n);  // (x - mu)^T, one sample per column
+          mix.chol.middleRows(k * D, D).triangularView<Eigen::Lower>().solveInPlace(Yt);
+          O.col(k) = (-0.5 * Yt.colwise().squaredNorm().array() - cst - mix.log_det_half(k) +
+                      logw(k))
+                         .matrix()
+                         .transpose();
+        }
+      } else {
+        buf.topLeftCorner(n, D) = Xc.cwiseAbs2();
+        buf.block(0, D, n, D) = Xc;
+        O.noalias() = buf.topRows(n) * W.transpose();
+        for (Eigen::Index i = 0; i < n; ++i)
+          O.row(i) = (-0.5 * (O.row(i).array() + c.transpose().array()) - cst -
+                      mix.log_det_half.transpose().array() + logw.transpose())
+                             .matrix();
+      }
+      for (Eigen::Index i = 0; i < n; ++i) {
+        auto row = O.row(i);
+        const double m = row.maxCoeff();
+        double s = 0.0;
+        if (std::isfinite(m)) {
+          s = m + std::log((row.array() - m).exp().sum());
+        } else {
+          s = m;
+        }
+        lse(r0 + i) = s;
+        if (mode == 1) {
+          row.array() -= s;
+        } else if (mode == 2) {
+          row = (row.array() - s).exp().matrix();
+        }
+      }
+    }
+  });
+}
+
+double mean_in_order(const Eigen::VectorXd& v, int threads) {
+  // Chunked partial sums (chunk = fixed 4096 rows) combined in chunk order.
+  const auto N = v.size();
+  const std::ptrdiff_t CH = 4096;
+  const auto nc = (N + CH - 1) / CH;
+  std::vector<double> part(static_cast<std::size_t>(nc), 0.0);
+  ThreadPool::shared(threads).parallel_for(nc, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
+    for (auto c = b; c < e; ++c) part[c] = v.segment(c * CH, std::min(CH, N - c * CH)).sum();
+  });
+  double s = 0.0;
+  for (double p : part) s += p;
+  return s / static_cast<double>(N);
+}
+
+int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double reg_covar,
+              Mixture& mix, int threads, int* empty_out, Workspace& ws) {
+  const auto N = X.rows(), D = X.cols();
+  const int K = static_cast<int>(resp.cols());
+  ThreadPool& pool = ThreadPool::shared(threads);
+  mix.type = type;
+  mix.means.resize(K, D);
+  mix.covariances.resize(type == CovType::Full ? K * D : K, D);
+  mix.chol.resize(mix.covariances.rows(), D);
+  mix.log_det_half.resize(K);
+
+  // Transpose the non-zero responsibilities into per-component lists (serial:
+  // a single pass over N x K, in row order).
+  ws.rows.resize(K);
+  ws.vals.resize(K);
+  for (int k = 0; k < K; ++k) {
+    ws.rows[k].clear();
+    ws.vals[k].clear();
+  }
+  std::ptrdiff_t nnz = 0;
+  for (Eigen::Index i = 0; i < N; ++i) {
+    const double* r = resp.data() + i * K;
+    for (int k = 0; k < K; ++k)
+      if (r[k] > 0.0) {
+        ws.rows[k].push_back(i);
+        ws.vals[k].push_back(r[k]);
+        ++nnz;
+      }
+  }
+  Eigen::VectorXd nk(K);
+  for (int k = 0; k < K; ++k) {
+    double s = 0.0;
+    for (double r : ws.vals[k]) s += r;
+    nk(k) = s + 10.0 * kEps;
+  }
+  int empty = 0;
+  for (int k = 0; k < K; ++k)
+    if (nk(k) < 1e-3) ++empty;
+  if (empty_out) *empty_out = empty;
+  mix.weights = nk / nk.sum();
+
+  std::vector<int> repaired(static_cast<std::size_t>(K), 0);
+  const bool dense_diag = type == CovType::Diag && nnz > N * static_cast<std::ptrdiff_t>(K) / 4;
+  if (dense_diag) {
+    // Dense responsibilities: per pool slot, GEMMs resp^T [X, X o X] over row
+    // chunks, combined in slot order.
+    const int T = pool.num_threads();
+    ws.partial1.resize(T);
+    ws.partial2.resize(T);
+    for (int t = 0; t < T; ++t) {
+      ws.partial1[t].setZero(K, D);
+      ws.partial2[t].setZero(K, D);
+    }
+    const auto CH = chunk_rows(D);
+    const auto n_chunks = (N + CH - 1) / CH;
+    pool.parallel_for(n_chunks, [&](std::ptrdiff_t cb, std::ptrdiff_t ce, int slot) {
+      thread_local RowMatrixXd sq;
+      for (auto ch = cb; ch < ce; ++ch) {
+        const auto r0 = ch * CH;
+        const auto n = std::min(CH, N - r0);
+        sq = X.middleRows(r0, n).cwiseAbs2();
+        ws.partial1[slot].noalias() += resp.middleRows(r0, n).transpose() * X.middleRows(r0, n);
+        ws.partial2[slot].noalias() += resp.middleRows(r0, n).transpose() * sq;
+      }
+    });
+    for (int t = 1; t < T; ++t) {
+      ws.partial1[0] += ws.partial1[t];
+      ws.partial2[0] += ws.partial2[t];
+    }
+    for (int k = 0; k < K; ++k) {
+      mix.means.row(k) = ws.partial1[0].row(k) / nk(k);
+      mix.covariances.row(k) = ws.partial2[0].row(k) / nk(k) - mix.means.row(k).cwiseAbs2();
+    }
+  }
+
+  pool.for_each_dynamic(K, [&](std::ptrdiff_t k) {
+    const auto& rows = ws.rows[k];
+    const auto& vals = ws.vals[k];
+    const auto m = static_cast<std::ptrdiff_t>(rows.size());
+    if (type == CovType::Diag) {
+      if (!dense_diag) {
+        thread_local Eigen::RowVectorXd s1, s2;
+        s1.setZero(D);
+        s2.setZero(D);
+        for (std::ptrdiff_t j = 0; j < m; ++j) {
+          auto x = X.row(rows[j]);
+          s1.noalias() += vals[j] * x;
+          s2.array() += vals[j] * x.array().square();
+        }
+        mix.means.row(k) = s1 / nk(k);
+        mix.covariances.row(k) = s2 / nk(k) - mix.means.row(k).cwiseAbs2();
+      }
+      auto v = mix.covariances.row(k);
+      v.array() += reg_covar;
+      for (Eigen::Index d = 0; d < D; ++d) {
+        if (!(v(d) > 0.0)) {  // singular feature: regularise
+          v(d) = std::max(reg_covar, 1e-10) * std::max(1.0, std::abs(mix.means(k, d)));
+          repaired[k] = 1;
+        }
+      }
+      mix.chol.row(k) = v.cwiseInverse();
+      mix.log_det_half(k) = 0.5 * v.array().log().sum();
+      return;
+    }
+    // Full covariance: mean, then the centred scatter by rank-k updates of
+    // gathered rows sqrt(r_ik) (x_i - mu_k), CH rows at a time.
+    Eigen::RowVectorXd mu = Eigen::RowVectorXd::Zero(D);
+    for (std::ptrdiff_t j = 0; j < m; ++j) mu.noalias() += vals[j] * X.row(rows[j]);
+    mu /= nk(k);
+    mix.means.row(k) = mu;
+    const auto CH = chunk_rows(D);
+    thread_local RowMatrixXd buf;
+    thread_local Eigen::MatrixXd S;
+    if (buf.rows() != CH || buf.cols() != D) buf.resize(CH, D);
+    S.setZero(D, D);
+    std::ptrdiff_t fill = 0;
+    for (std::ptrdiff_t j = 0; j <= m; ++j) {
+      if (fill == CH || (j == m && fill > 0)) {
+        S.selfadjointView<Eigen::Lower>().rankUpdate(ConstColMap(buf.data(), D, fill));
+        fill = 0;
+      }
+      if (j == m) break;
+      buf.row(fill++) = std::sqrt(vals[j]) * (X.row(rows[j]) - mu);
+    }
+    auto cov = mix.covariances.middleRows(k * D, D);
+    S.triangularView<Eigen::StrictlyUpper>() = S.transpose();
+    cov = S / nk(k);
+    cov.diagonal().array() += reg_covar;
+    repaired[k] = factor_full(cov, mix.chol.middleRows(k * D, D), mix.log_det_half(k),
+                              std::max(reg_covar, 1e-10)) ? 1 : 0;
+  });
+  return std::accumulate(repaired.begin(), repaired.end(), 0);
+}
+
+FitResult run_em(CRef<RowMatrixXd> X, Mixture mix, const FitOptions& opt, int init,
+                 const Progress& progress, Workspace& ws, RowMatrixXd& resp, int repaired0,
+                 int empty0) {
+  FitResult res;
+  res.repaired = repaired0;
+  res.empty = empty0;
+  Eigen::VectorXd lse;
+  double lb = kNegInf;
+  for (int it = 1; it <= opt.max_iter; ++it) {
+    const double prev = lb;
+    estep(mix, X, resp, lse, 2, opt.threads);
+    lb = mean_in_order(lse, opt.threads);
+    if (!std::isfinite(lb))
+      ASSOCVAE_THROW(Error, "EM: the log-likelihood became non-finite at iteration ", it);
+    res.history.push_back(lb);
+    int empty = 0;
+    res.repaired += m_step_ws(X, resp, mix.type, opt.reg_covar, mix, opt.threads, &empty, ws);
+    res.empty = empty;
+    res.n_iter = it;
+    const bool stop = progress && !progress(init, it, lb);
+    if (std::abs(lb - prev) < opt.tol) {
+      res.converged = true;
+      break;
+    }
+    if (stop) break;
+  }
+  res.lower_bound = lb;
+  res.mixture = std::move(mix);
+  return res;
+}
+
+void check_data(CRef<RowMatrixXd> X, int K) {
+  ASSOCVAE_CHECK(X.rows() > 0 && X.cols() > 0, "X: is empty");
+  ASSOCVAE_CHECK(K >= 1, "n_components: must be >= 1, got ", K);
+  ASSOCVAE_CHECK(X.rows() >= K, "X: n_samples=", X.rows(),
+                 " must be >= n_components=", K);
+  ASSOCVAE_CHECK(X.allFinite(), "X: contains NaN or Inf");
+}
+
+void check_options(const FitOptions& opt) {
+  ASSOCVAE_CHECK(opt.max_iter >= 1, "max_iter: must be >= 1, got ", opt.max_iter);
+  ASSOCVAE_CHECK(opt.tol >= 0.0, "tol: must be >= 0, got ", opt.tol);
+  ASSOCVAE_CHECK(opt.reg_covar >= 0.0, "reg_covar: must be >= 0, got ", opt.reg_covar);
+  ASSOCVAE_CHECK(opt.n_init >= 1, "n_init: must be >= 1, got ", opt.n_init);
+  ASSOCVAE_CHECK(opt.kmeans_iter >= 0, "kmeans_iter: must be >= 0");
+}
+
+}  // namespace
+
+double Mixture::n_parameters() const {
+  const double K = n_components(), D = n_features();
+  const double cov = type == CovType::Full ? K * D * (D + 1) / 2 : K * D;
+  return cov + K * D + K - 1;
+}
+
+void Mixture::validate() const {
+  const auto K = means.rows(), D = means.cols();
+  ASSOCVAE_CHECK(K >= 1 && D >= 1, "mixture: means must be a non-empty K x D matrix");
+  ASSOCVAE_CHECK(weights.size() == K, "weights: expected ", K, " entries, got ", weights.size());
+  ASSOCVAE_CHECK(weights.allFinite() && (weights.array() > 0).all(),
+                 "weights: must be finite and positive");
+  ASSOCVAE_CHECK(std::abs(weights.sum() - 1.0) < 1e-6, "weights: must sum to 1, got ",
+                 weights.sum());
+  ASSOCVAE_CHECK(means.allFinite(), "means: contains NaN or Inf");
+  const auto rows = type == CovType::Full ? K * D : K;
+  ASSOCVAE_CHECK(covariances.rows() == rows && covariances.cols() == D,
+                 "covariances: expected shape ", type == CovType::Full ? "(K, D, D)" : "(K, D)");
+  ASSOCVAE_CHECK(covariances.allFinite(), "covariances: contains NaN or Inf");
+  if (type == CovType::Diag)
+    ASSOCVAE_CHECK((covariances.array() > 0).all(), "covariances: diagonal variances must be > 0");
+  else
+    for (Eigen::Index k = 0; k < K; ++k) {
+      auto b = covariances.middleRows(k * D, D);
+      ASSOCVAE_CHECK((b - b.transpose()).cwiseAbs().maxCoeff() <=
+                         1e-8 * std::max(1.0, b.cwiseAbs().maxCoeff()),
+                     "covariances[", k, "]: not symmetric");
+    }
+}
+
+int Mixture::refresh(double extra_reg) {
+  const int K = n_components();
+  const auto D = n_features();
+  chol.resize(covariances.rows(), D);
+  log_det_half.resize(K);
+  int repaired = 0;
+  for (int k = 0; k < K; ++k) {
+    if (type == CovType::Full) {
+      repaired += factor_full(covariances.middleRows(k * D, D), chol.middleRows(k * D, D),
+                              log_det_half(k), extra_reg);
+    } else {
+      auto v = covariances.row(k);
+      ASSOCVAE_CHECK(v.allFinite(), "covariances: contains NaN or Inf");
+      bool rep = false;
+      for (Eigen::Index d = 0; d < D; ++d)
+        if (!(v(d) > 0.0)) {
+          v(d) = extra_reg;
+          rep = true;
+        }
+      repaired += rep;
+      chol.row(k) = v.cwiseInverse();
+      log_det_half(k) = 0.5 * v.array().log().sum();
+    }
+  }
+  return repaired;
+}
+
+void weighted_log_prob(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out,
+                       Eigen::VectorXd& lse, bool normalize, int threads) {
+  ASSOCVAE_CHECK(X.allFinite(), "X: contains NaN or Inf");
+  estep(mix, X, out, lse, normalize ? 1 : 0, threads);
+}
+
+std::vector<int> kmeans_labels(CRef<RowMatrixXd> X, int K, int kmeans_iter, std::uint64_t seed,
+                               int threads) {
+  check_data(X, K);
+  const auto N = X.rows(), D = X.cols();
+  ThreadPool& pool = ThreadPool::shared(threads);
+  Rng rng(seed);
+  RowMatrixXd C(K, D);
+  Eigen::VectorXd d2(N);
+  // k-means++ (Arthur and Vassilvitskii 2007): first centre uniform, then
+  // each next one drawn with probability proportional to D(x)^2.
+  auto first = static_cast<Eigen::Index>(rng.below(static_cast<std::uint64_t>(N)));
+  C.row(0) = X.row(first);
+  pool.parallel_for(N, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
+    for (auto i = b; i < e; ++i) d2(i) = (X.row(i) - C.row(0)).squaredNorm();
+  });
+  for (int k = 1; k < K; ++k) {
+    double total = 0.0;
+    for (Eigen::Index i = 0; i < N; ++i) total += d2(i);
+    Eigen::Index pick = 0;
+    if (total > 0.0) {
+      const double u = rng.uniform() * total;
+      double acc = 0.0;
+      pick = N - 1;
+      for (Eigen::Index i = 0; i < N; ++i) {
+        acc += d2(i);
+        if (acc > u && d2(i) > 0.0) {
+          pick = i;
+          break;
+        }
+      }
+    } else {
+      pick = static_cast<Eigen::Index>(rng.below(static_cast<std::uint64_t>(N)));
+    }
+    C.row(k) = X.row(pick);
+    pool.parallel_for(N, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
+      for (auto i = b; i < e; ++i) d2(i) = std::min(d2(i), (X.row(i) - C.row(k)).squaredNorm());
+    });
+  }
+  // Lloyd iterations with GEMM distances |x|^2 - 2 x.c + |c|^2.
+  std::vector<int> labels(static_cast<std::size_t>(N), 0);
+  const auto CH = chunk_rows(D);
+  const auto n_chunks = (N + CH - 1) / CH;
+  const int T = pool.num_threads();
+  std::vector<RowMatrixXd> sums(T);
+  std::vector<Eigen::VectorXd> counts(T);
+  for (int it = 0; it <= kmeans_iter; ++it) {
+    const Eigen::VectorXd cn = C.rowwise().squaredNorm();
+    for (int t = 0; t < T; ++t) {
+      sums[t].setZero(K, D);
+      counts[t].setZero(K);
+    }
+    pool.parallel_for(n_chunks, [&](std::ptrdiff_t cb, std::ptrdiff_t ce, int slot) {
+      thread_local RowMatrixXd dist;
+      for (auto ch = cb; ch < ce; ++ch) {
+        const auto r0 = ch * CH;
+        const auto n = std::min(CH, N - r0);
+        dist.noalias() = X.middleRows(r0, n) * C.transpose();
+        for (Eigen::Index i = 0; i < n; ++i) {
+          Eigen::Index best = 0;
+          (cn.transpose().array() - 2.0 * dist.row(i).array()).minCoeff(&best);
+          labels[r0 + i] = static_cast<int>(best);
+          sums[slot].row(best) += X.row(r0 + i);
+          counts[slot](best) += 1.0;
+        }
+      }
+    });
+    if (it == kmeans_iter) break;
+    for (int t = 1; t < T; ++t) {
+      sums[0] += sums[t];
+      counts[0] += counts[t];
+    }
+    for (int k = 0; k < K; ++k)
+      if (counts[0](k) > 0) C.row(k) = sums[0].row(k) / counts[0](k);
+  }
+  return labels;
+}
+
+int m_step(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double reg_covar,
+           Mixture& mix, int threads, int* empty) {
+  ASSOCVAE_CHECK(resp.rows() == X.rows() && resp.cols() >= 1, "resp: expected ", X.rows(),
+                 " rows");
+  Workspace ws;
+  return m_step_ws(X, resp, type, reg_covar, mix, threads, empty, ws);
+}
+
+FitResult fit(CRef<RowMatrixXd> X, int K, CovType type, const FitOptions& opt,
+              const Progress& progress) {
+  check_data(X, K);
+  check_options(opt);
+  Workspace ws;
+  RowMatrixXd resp;
+  FitResult best;
+  bool have = false;
+  for (int init = 0; init < opt.n_init; ++init) {
+    Rng r = Rng::stream(opt.seed, static_cast<std::uint64_t>(init));
+    const auto labels = kmeans_labels(X, K, opt.kmeans_iter, r.next_u64(), opt.threads);
+    resp.setZero(X.rows(), K);
+    for (Eigen::Index i = 0; i < X.rows(); ++i) resp(i, labels[i]) = 1.0;
+    Mixture mix;
+    int empty = 0;
+    const int rep = m_step_ws(X, resp, type, opt.reg_covar, mix, opt.threads, &empty, ws);
+    FitResult res = run_em(X, std::move(mix), opt, init, progress, ws, resp, rep, empty);
+    if (!have || res.lower_bound > best.lower_bound) {
+      best = std::move(res);
+      best.best_init = init;
+      have = true;
+    }
+  }
+  return best;
+}
+
+FitResult fit_from(CRef<RowMatrixXd> X, const Mixture& start, const FitOptions& opt,
+                   const Progress& progress) {
+  check_data(X, start.n_components());
+  check_options(opt);
+  start.validate();
+  ASSOCVAE_CHECK(X.cols() == start.n_features(), "X: expected ", start.n_features(),
+                 " columns, got ", X.cols());
+  Mixture mix = start;
+  const int rep = mix.refresh(std::max(opt.reg_covar, 1e-10));
+  Workspace ws;
+  RowMatrixXd resp;
+  return run_em(X, std::move(mix), opt, 0, progress, ws, resp, rep, 0);
+}
+
+void sample(const Mixture& mix, int n, std::uint64_t seed, RowMatrixXd& X, std::vector<int>& labels) {
+  ASSOCVAE_CHECK(n >= 1, "n_samples: must be >= 1, got ", n);
+  const int K = mix.n_components();
+  const auto D = mix.n_features();
+  ASSOCVAE_CHECK(mix.chol.rows() == mix.covariances.rows(), "mixture: not factored");
+  Rng rng(seed);
+  X.resize(n, D);
+  labels.assign(static_cast<std::size_t>(n), 0);
+  Eigen::VectorXd cum(K);
+  std::partial_sum(mix.weights.data(), mix.weights.data() + K, cum.data());
+  Eigen::VectorXd z(D);
+  for (int i = 0; i < n; ++i) {
+    const double u = rng.uniform() * cum(K - 1);
+    int k = 0;
+    while (k < K - 1 && cum(k) <= u) ++k;
+    labels[i] = k;
+    for (Eigen::Index d = 0; d < D; ++d) z(d) = rng.normal();
+    if (mix.type == CovType::Full)
+      X.row(i) = mix.means.row(k) +
+                 (mix.chol.middleRows(k * D, D).triangularView<Eigen::Lower>() * z).transpose();
+    else
+      X.row(i) = mix.means.row(k).array() + mix.covariances.row(k).array().sqrt() * z.transpose().array();
+  }
+}
+
+}  // namespace assocvae::gmm

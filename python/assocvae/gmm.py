@@ -1,0 +1,551 @@
+"""Gaussian mixture models, PCA and Gaussian mixture regression (float64, C++ engine).
+
+:class:`GaussianMixture` fits ``p(x) = sum_k w_k N(x; mu_k, Sigma_k)`` by EM with
+full or diagonal covariances, in scikit-learn's conventions (``weights_``,
+``means_``, ``covariances_``, ``converged_``, ``n_iter_``, ``lower_bound_``;
+``fit``, ``score_samples``, ``score``, ``bic``, ``aic``, ``predict_proba``,
+``predict``, ``sample``). :func:`select_by_bic` picks the number of components.
+:class:`PCA` keeps a fraction of the variance. :class:`GMR` conditions a fitted
+mixture on some of its dimensions and predicts the others (the mean of
+``p(x_out | x_in)``).
+
+All heavy work runs in C++ on every core with the GIL released; results are
+deterministic for a given ``seed`` and ``threads``. Fitted objects are saved
+with :func:`assocvae._io.save_bundle` (``.npz`` + JSON header, never pickle).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+
+from . import _core
+from ._io import load_bundle, save_bundle
+from ._validate import as_array, check_choice, check_float, check_int
+
+__all__ = [
+    "GaussianMixture",
+    "ConvergenceWarning",
+    "RegularizationWarning",
+    "select_by_bic",
+    "PCA",
+    "GMR",
+]
+
+_C = _core.gmm
+_COV_TYPES = ("full", "diag")
+
+
+class ConvergenceWarning(UserWarning):
+    """EM stopped at ``max_iter`` before the log-likelihood settled within ``tol``."""
+
+
+class RegularizationWarning(UserWarning):
+    """A covariance was singular and got extra regularisation on its diagonal."""
+
+
+def _seed(seed) -> int:
+    if seed is None:
+        return int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0])
+    return check_int(seed, "seed", min_value=0, max_value=2**64 - 1)
+
+
+def _progress_bar(enabled: bool, total: int, desc: str):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, leave=False)
+
+
+class GaussianMixture:
+    """Gaussian mixture fitted by EM (scikit-learn's conventions).
+
+    Parameters
+    ----------
+    n_components : number of components K (>= 1).
+    covariance_type : ``"full"`` (one D x D matrix per component) or ``"diag"``.
+    tol : stop when the mean log-likelihood changes by less than ``tol``.
+    reg_covar : added to the covariance diagonals at every M-step (>= 0).
+    max_iter : EM iteration cap per start.
+    n_init : number of k-means++ starts; the one with the best lower bound is kept.
+    init_params : ``"k-means++"`` (seeding followed by ``kmeans_iter`` Lloyd
+        steps, then one M-step from the hard labels).
+    kmeans_iter : Lloyd steps after k-means++ seeding.
+    weights_init, means_init, precisions_init, covariances_init : start EM from
+        these parameters instead (weights and means plus exactly one of
+        precisions/covariances: (K, D, D) for full, (K, D) for diag).
+    warm_start : start each ``fit`` from the previous solution when fitted.
+    seed : seed of the initialisation (None: fresh entropy).
+    threads : worker threads (0: all cores).
+    verbose : print one line per start when > 0.
+    progress : show a progress bar over EM iterations.
+    """
+
+    def __init__(
+        self,
+        n_components: int = 1,
+        *,
+        covariance_type: str = "full",
+        tol: float = 1e-3,
+        reg_covar: float = 1e-6,
+        max_iter: int = 100,
+        n_init: int = 1,
+        init_params: str = "k-means++",
+        kmeans_iter: int = 5,
+        weights_init=None,
+        means_init=None,
+        precisions_init=None,
+        covariances_init=None,
+        warm_start: bool = False,
+        seed: int | None = None,
+        threads: int = 0,
+        verbose: int = 0,
+        progress: bool = False,
+    ):
+        self.n_components = check_int(n_components, "n_components", min_value=1)
+        self.covariance_type = check_choice(covariance_type, "covariance_type", _COV_TYPES)
+        self.tol = check_float(tol, "tol", min_value=0.0)
+        self.reg_covar = check_float(reg_covar, "reg_covar", min_value=0.0)
+        self.max_iter = check_int(max_iter, "max_iter", min_value=1)
+        self.n_init = check_int(n_init, "n_init", min_value=1)
+        self.init_params = check_choice(init_params, "init_params", ("k-means++",))
+        self.kmeans_iter = check_int(kmeans_iter, "kmeans_iter", min_value=0)
+        self.warm_start = bool(warm_start)
+        self.seed = seed if seed is None else check_int(seed, "seed", min_value=0)
+        self.threads = check_int(threads, "threads", min_value=0)
+        self.verbose = check_int(int(verbose), "verbose", min_value=0)
+        self.progress = bool(progress)
+        given = [a is not None for a in (weights_init, means_init)]
+        n_cov = (precisions_init is not None) + (covariances_init is not None)
+        if any(given) or n_cov:
+            if not all(given) or n_cov != 1:
+                raise ValueError(
+                    "weights_init, means_init and exactly one of precisions_init/"
+                    "covariances_init must be given together"
+                )
+            self._init = self._check_params(weights_init, means_init, precisions_init, covariances_init)
+        else:
+            self._init = None
+
+    # ------------------------------------------------------------------ params
+    def _check_params(self, weights, means, precisions, covariances):
+        K = self.n_components
+        means = as_array(means, "means_init", shape=(K, None))
+        D = means.shape[1]
+        weights = as_array(weights, "weights_init", shape=(K,), min_value=0.0)
+        if np.any(weights <= 0) or abs(weights.sum() - 1.0) > 1e-6:
+            raise ValueError("weights_init: must be positive and sum to 1")
+        shape = (K, D, D) if self.covariance_type == "full" else (K, D)
+        if covariances is not None:
+            cov = as_array(covariances, "covariances_init", shape=shape)
+        else:
+            prec = as_array(precisions, "precisions_init", shape=shape)
+            if self.covariance_type == "diag":
+                if np.any(prec <= 0):
+                    raise ValueError("precisions_init: diagonal precisions must be > 0")
+                cov = 1.0 / prec
+            else:
+                try:
+                    np.linalg.cholesky(prec)
+                except np.linalg.LinAlgError:
+                    raise ValueError("precisions_init: must be symmetric positive definite") from None
+                cov = np.linalg.inv(prec)
+                cov = 0.5 * (cov + np.transpose(cov, (0, 2, 1)))
+        if self.covariance_type == "diag":
+            if np.any(cov <= 0):
+                raise ValueError("covariances_init: diagonal variances must be > 0")
+        else:
+            if not np.allclose(cov, np.transpose(cov, (0, 2, 1)), rtol=1e-8, atol=1e-12):
+                raise ValueError("covariances_init: must be symmetric")
+            try:
+                np.linalg.cholesky(cov)
+            except np.linalg.LinAlgError:
+                raise ValueError("covariances_init: must be positive definite") from None
+        return np.ascontiguousarray(weights / weights.sum()), means, np.ascontiguousarray(cov)
+
+    def _check_fitted(self):
+        if not hasattr(self, "means_"):
+            raise RuntimeError("this GaussianMixture is not fitted yet: call fit(X) first")
+
+    def _check_X(self, X, name="X"):
+        self._check_fitted()
+        return as_array(X, name, shape=(None, self.means_.shape[1]))
+
+    def _set(self, weights, means, covariances):
+        self.weights_ = np.asarray(weights, dtype=np.float64)
+        self.means_ = np.asarray(means, dtype=np.float64)
+        self.covariances_ = np.asarray(covariances, dtype=np.float64)
+        self.n_features_in_ = self.means_.shape[1]
+
+    @property
+    def precisions_(self) -> np.ndarray:
+        """Inverse covariances ((K, D, D) full, (K, D) diag)."""
+        self._check_fitted()
+        if self.covariance_type == "diag":
+            return 1.0 / self.covariances_
+        return np.linalg.inv(self.covariances_)
+
+    @property
+    def precisions_cholesky_(self) -> np.ndarray:
+        """scikit-learn's ``precisions_cholesky_``: ``L_k^{-T}`` with ``Sigma_k = L_k L_k^T``."""
+        self._check_fitted()
+        if self.covariance_type == "diag":
+            return 1.0 / np.sqrt(self.covariances_)
+        L = np.linalg.cholesky(self.covariances_)
+        eye = np.broadcast_to(np.eye(L.shape[1]), L.shape)
+        return np.transpose(np.linalg.solve(L, eye), (0, 2, 1))
+
+    # --------------------------------------------------------------------- fit
+    def fit(self, X, y=None) -> GaussianMixture:
+        """Estimate the parameters by EM; returns ``self``. ``y`` is ignored."""
+        X = as_array(X, "X", ndim=2)
+        N, D = X.shape
+        K = self.n_components
+        if N < K:
+            raise ValueError(f"X: n_samples={N} must be >= n_components={K}")
+        if N < 2:
+            raise ValueError("X: at least 2 samples are needed")
+        start = None
+        if self.warm_start and hasattr(self, "means_"):
+            start = (self.weights_, self.means_, self.covariances_)
+        elif self._init is not None:
+            start = self._init
+        if start is not None and start[1].shape[1] != D:
+            raise ValueError(f"X: expected {start[1].shape[1]} features (from the initial means), got {D}")
+        n_runs = 1 if start is not None else self.n_init
+        bar = _progress_bar(self.progress, n_runs * self.max_iter, "GMM EM")
+        state = {"init": 0}
+
+        def cb(init, it, lb):
+            if bar is not None:
+                if init != state["init"]:
+                    bar.update(self.max_iter * init - bar.n)
+                    state["init"] = init
+                bar.update(1)
+                bar.set_postfix(loglik=f"{lb:.4f}")
+            if self.verbose > 1:
+                print(f"[GaussianMixture] init {init} iter {it} mean log-likelihood {lb:.6f}")
+            return True
+
+        callback = cb if (bar is not None or self.verbose > 1) else None
+        try:
+            if start is not None:
+                r = _C.fit_from(X, *start, self.covariance_type, self.max_iter, self.tol,
+                                self.reg_covar, self.threads, callback)
+            else:
+                r = _C.fit(X, K, self.covariance_type, self.max_iter, self.tol, self.reg_covar,
+                           self.n_init, self.kmeans_iter, _seed(self.seed), self.threads, callback)
+        finally:
+            if bar is not None:
+                bar.close()
+        self._set(r["weights"], r["means"], r["covariances"])
+        self.converged_ = bool(r["converged"])
+        self.n_iter_ = int(r["n_iter"])
+        self.lower_bound_ = float(r["lower_bound"])
+        self.lower_bounds_ = np.asarray(r["history"], dtype=np.float64)
+        self.best_init_ = int(r["best_init"])
+        if self.verbose:
+            print(f"[GaussianMixture] K={K} {self.covariance_type}: {self.n_iter_} iterations, "
+                  f"converged={self.converged_}, lower bound {self.lower_bound_:.6f}")
+        if r["repaired"]:
+            warnings.warn(
+                f"{r['repaired']} covariance(s) were singular and got extra regularisation; "
+                "consider a larger reg_covar",
+                RegularizationWarning,
+                stacklevel=2,
+            )
+        if r["empty"]:
+            warnings.warn(
+                f"{r['empty']} component(s) explain (almost) no samples; consider fewer components",
+                RegularizationWarning,
+                stacklevel=2,
+            )
+        if not self.converged_:
+            warnings.warn(
+                f"EM did not converge within max_iter={self.max_iter} iterations "
+                f"(tol={self.tol}); increase max_iter or tol",
+                ConvergenceWarning,
+                stacklevel=2,
+            )
+        return self
+
+    def fit_predict(self, X, y=None) -> np.ndarray:
+        """Fit, then return the component labels of ``X``."""
+        return self.fit(X).predict(X)
+
+    # ------------------------------------------------------------------ scores
+    def _log_prob(self, X, normalize):
+        out, lse, _ = _C.log_prob(self.weights_, self.means_, self.covariances_,
+                                  self.covariance_type, X, normalize, self.threads)
+        return out, lse
+
+    def score_samples(self, X) -> np.ndarray:
+        """Log-likelihood ``log p(x_i)`` of every sample, shape (N,)."""
+        return self._log_prob(self._check_X(X), False)[1]
+
+    def score(self, X, y=None) -> float:
+        """Mean log-likelihood of ``X``."""
+        return float(np.mean(self.score_samples(X)))
+
+    def predict_proba(self, X) -> np.ndarray:
+        """Responsibilities ``p(k | x_i)``, shape (N, K)."""
+        return np.exp(self._log_prob(self._check_X(X), True)[0])
+
+    def predict(self, X) -> np.ndarray:
+        """Most likely component of every sample, shape (N,)."""
+        return np.argmax(self._log_prob(self._check_X(X), False)[0], axis=1)
+
+    def n_parameters(self) -> int:
+        """Free parameters: weights K-1, means K*D, covariances K*D*(D+1)/2 (full) or K*D."""
+        self._check_fitted()
+        K, D = self.means_.shape
+        cov = K * D * (D + 1) // 2 if self.covariance_type == "full" else K * D
+        return int(cov + K * D + K - 1)
+
+    def bic(self, X) -> float:
+        """Bayesian information criterion ``-2 log L + p log N`` (lower is better)."""
+        X = self._check_X(X)
+        return float(-2.0 * self.score(X) * X.shape[0] + self.n_parameters() * math.log(X.shape[0]))
+
+    def aic(self, X) -> float:
+        """Akaike information criterion ``-2 log L + 2 p`` (lower is better)."""
+        X = self._check_X(X)
+        return float(-2.0 * self.score(X) * X.shape[0] + 2.0 * self.n_parameters())
+
+    def sample(self, n_samples: int = 1, seed: int | None = None):
+        """Draw ``(X, labels)``: ``n_samples`` points and the component of each."""
+        self._check_fitted()
+        n = check_int(n_samples, "n_samples", min_value=1)
+        X, y = _C.sample(self.weights_, self.means_, self.covariances_, self.covariance_type, n,
+                         _seed(seed))
+        return X, y.astype(np.int64)
+
+    # -------------------------------------------------------------------- I/O
+    def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """The fitted parameters as named arrays (for bundles)."""
+        self._check_fitted()
+        return {f"{prefix}weights": self.weights_, f"{prefix}means": self.means_,
+                f"{prefix}covariances": self.covariances_}
+
+    def settings(self) -> dict:
+        """The constructor settings and fit diagnostics as plain JSON values."""
+        d = {"n_components": self.n_components, "covariance_type": self.covariance_type,
+             "tol": self.tol, "reg_covar": self.reg_covar, "max_iter": self.max_iter,
+             "n_init": self.n_init, "kmeans_iter": self.kmeans_iter, "seed": self.seed,
+             "threads": self.threads}
+        if hasattr(self, "converged_"):
+            d.update(converged=self.converged_, n_iter=self.n_iter_, lower_bound=self.lower_bound_)
+        return d
+
+    @classmethod
+    def from_arrays(cls, arrays, settings: dict, prefix: str = "") -> GaussianMixture:
+        """Rebuild a fitted mixture from :meth:`to_arrays` output and :meth:`settings`."""
+        keys = ("n_components", "covariance_type", "tol", "reg_covar", "max_iter", "n_init",
+                "kmeans_iter", "seed", "threads")
+        g = cls(**{k: settings[k] for k in keys if k in settings})
+        w, mu, cov = (arrays[f"{prefix}{n}"] for n in ("weights", "means", "covariances"))
+        g._check_params(w, mu, None, cov)
+        g._set(w, mu, cov)
+        for k in ("converged", "n_iter", "lower_bound"):
+            if k in settings:
+                setattr(g, k + "_", settings[k])
+        return g
+
+    def save(self, path: str | os.PathLike):
+        """Write the fitted mixture to ``path`` (checksummed ``.npz``)."""
+        return save_bundle(path, self.to_arrays(), kind="gmm", version=1, meta=self.settings())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> GaussianMixture:
+        """Read a mixture written by :meth:`save`."""
+        arrays, header = load_bundle(path, kind="gmm", versions=(1,))
+        return cls.from_arrays(arrays, header["meta"])
+
+
+def select_by_bic(
+    X,
+    candidates: Sequence[int],
+    *,
+    covariance_type: str = "full",
+    progress: bool = True,
+    **kwargs,
+) -> tuple[GaussianMixture, dict[int, float]]:
+    """Fit one mixture per candidate number of components; keep the lowest BIC.
+
+    ``kwargs`` go to :class:`GaussianMixture`. Candidates larger than the number
+    of samples are refused. Returns ``(best model, {K: BIC})``.
+    """
+    X = as_array(X, "X", ndim=2)
+    cands = [check_int(k, "candidates[]", min_value=1) for k in candidates]
+    if not cands:
+        raise ValueError("candidates: must not be empty")
+    if max(cands) > X.shape[0]:
+        raise ValueError(f"candidates: {max(cands)} components for only {X.shape[0]} samples")
+    best, table = None, {}
+    bar = _progress_bar(progress, len(cands), f"BIC ({covariance_type})")
+    try:
+        for k in cands:
+            g = GaussianMixture(k, covariance_type=covariance_type, **kwargs).fit(X)
+            table[k] = g.bic(X)
+            if best is None or table[k] < table[best.n_components]:
+                best = g
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return best, table
+
+
+class PCA:
+    """Principal component analysis keeping a fraction of the variance.
+
+    ``variance`` in (0, 1]: keep the fewest leading directions whose explained
+    variance reaches that fraction (the paper: 0.99); or fix ``n_components``.
+    ``transform(X) = (X - mean_) @ components_.T``;
+    ``inverse_transform(Z) = Z @ components_ + mean_``.
+    """
+
+    def __init__(self, variance: float = 0.99, *, n_components: int | None = None, threads: int = 0):
+        self.variance = check_float(variance, "variance", min_value=0.0, max_value=1.0, strict_min=True)
+        self.n_components = None if n_components is None else check_int(n_components, "n_components", min_value=1)
+        self.threads = check_int(threads, "threads", min_value=0)
+
+    def fit(self, X, y=None) -> PCA:
+        """Estimate mean and principal directions from ``X`` (N, D); returns ``self``."""
+        X = as_array(X, "X", ndim=2)
+        if X.shape[0] < 2:
+            raise ValueError(f"X: PCA needs at least 2 samples, got {X.shape[0]}")
+        if self.n_components is not None and self.n_components > min(X.shape):
+            raise ValueError(f"n_components: must be <= min(N, D) = {min(X.shape)}, got {self.n_components}")
+        r = _C.pca_fit(X, self.variance, self.n_components or 0, self.threads)
+        self.mean_ = r["mean"]
+        self.components_ = r["components"]
+        self.explained_variance_ = r["explained_variance"]
+        self.total_variance_ = float(r["total_variance"])
+        tv = self.total_variance_ if self.total_variance_ > 0 else 1.0
+        self.explained_variance_ratio_ = self.explained_variance_ / tv
+        self.n_components_ = int(self.components_.shape[0])
+        self.n_features_in_ = int(X.shape[1])
+        return self
+
+    def _check_fitted(self):
+        if not hasattr(self, "components_"):
+            raise RuntimeError("this PCA is not fitted yet: call fit(X) first")
+
+    def transform(self, X) -> np.ndarray:
+        """Project ``X`` (N, D) onto the kept directions: (N, n_components_)."""
+        self._check_fitted()
+        X = as_array(X, "X", shape=(None, self.n_features_in_))
+        return _C.pca_transform(self.mean_, self.components_, X, self.threads)
+
+    def fit_transform(self, X, y=None) -> np.ndarray:
+        """``fit(X)`` then ``transform(X)``."""
+        return self.fit(X).transform(X)
+
+    def inverse_transform(self, Z) -> np.ndarray:
+        """Map codes (N, n_components_) back to the data space (N, D)."""
+        self._check_fitted()
+        Z = as_array(Z, "Z", shape=(None, self.n_components_))
+        return _C.pca_inverse(self.mean_, self.components_, Z, self.threads)
+
+    def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """The fitted state as named arrays (for bundles)."""
+        self._check_fitted()
+        return {f"{prefix}mean": self.mean_, f"{prefix}components": self.components_,
+                f"{prefix}explained_variance": self.explained_variance_,
+                f"{prefix}total_variance": np.array(self.total_variance_)}
+
+    @classmethod
+    def from_arrays(cls, arrays, prefix: str = "", variance: float = 0.99, threads: int = 0) -> PCA:
+        """Rebuild a fitted PCA from :meth:`to_arrays` output."""
+        p = cls(variance, threads=threads)
+        p.mean_ = np.asarray(arrays[f"{prefix}mean"], dtype=np.float64)
+        p.components_ = np.asarray(arrays[f"{prefix}components"], dtype=np.float64)
+        p.explained_variance_ = np.asarray(arrays[f"{prefix}explained_variance"], dtype=np.float64)
+        p.total_variance_ = float(arrays[f"{prefix}total_variance"])
+        tv = p.total_variance_ if p.total_variance_ > 0 else 1.0
+        p.explained_variance_ratio_ = p.explained_variance_ / tv
+        p.n_components_ = int(p.components_.shape[0])
+        p.n_features_in_ = int(p.components_.shape[1])
+        if p.mean_.shape != (p.n_features_in_,):
+            raise ValueError("PCA arrays: mean and components disagree in size")
+        return p
+
+    def save(self, path: str | os.PathLike):
+        """Write the fitted PCA to ``path``."""
+        return save_bundle(path, self.to_arrays(), kind="pca", version=1,
+                           meta={"variance": self.variance})
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> PCA:
+        """Read a PCA written by :meth:`save`."""
+        arrays, header = load_bundle(path, kind="pca", versions=(1,))
+        return cls.from_arrays(arrays, variance=header["meta"].get("variance", 0.99))
+
+
+def _dims(d, name: str, D: int) -> list[int]:
+    a = as_array(d, name, dtype=np.int64, ndim=1)
+    if np.any(a < 0) or np.any(a >= D):
+        raise ValueError(f"{name}: indices must be in [0, {D}), got min {a.min()} max {a.max()}")
+    if len(np.unique(a)) != len(a):
+        raise ValueError(f"{name}: repeated indices")
+    return [int(v) for v in a]
+
+
+class GMR:
+    """Gaussian mixture regression: predict ``x_out`` from ``x_in`` with a fitted mixture.
+
+    ``p(x_out | x_in) = sum_k h_k(x_in) N(m_k(x_in), S_k)`` with gating
+    ``h_k`` proportional to ``w_k N(x_in; mu_k,in, Sigma_k,in,in)``, component
+    means ``m_k = mu_k,out + Sigma_k,out,in Sigma_k,in,in^{-1} (x_in - mu_k,in)``
+    and covariances ``S_k = Sigma_k,out,out - Sigma_k,out,in Sigma_k,in,in^{-1} Sigma_k,in,out``.
+    The prediction is the mixture mean ``sum_k h_k m_k``.
+    """
+
+    def __init__(self, gmm: GaussianMixture, in_dims, out_dims, *, threads: int | None = None):
+        if not isinstance(gmm, GaussianMixture):
+            raise TypeError(f"gmm: expected a GaussianMixture, got {type(gmm).__name__}")
+        gmm._check_fitted()
+        D = gmm.means_.shape[1]
+        self.gmm = gmm
+        self.in_dims = _dims(in_dims, "in_dims", D)
+        self.out_dims = _dims(out_dims, "out_dims", D)
+        if set(self.in_dims) & set(self.out_dims):
+            raise ValueError("in_dims and out_dims: must be disjoint")
+        self.threads = gmm.threads if threads is None else check_int(threads, "threads", min_value=0)
+        self._args = (gmm.weights_, gmm.means_, gmm.covariances_, gmm.covariance_type,
+                      self.in_dims, self.out_dims)
+
+    def predict(self, X_in, *, return_gating: bool = False, return_components: bool = False):
+        """Conditional mean (N, len(out_dims)) of ``x_out`` given ``X_in`` (N, len(in_dims)).
+
+        With ``return_gating`` also the log gating weights (N, K); with
+        ``return_components`` also the per-component means (N, K, len(out_dims)).
+        """
+        X = as_array(X_in, "X_in", ndim=(1, 2))
+        if X.ndim == 1:
+            X = X[None, :]
+        if X.shape[1] != len(self.in_dims):
+            raise ValueError(f"X_in: expected shape (N, {len(self.in_dims)}) (len(in_dims)), got {X.shape}")
+        mean, gating, comps = _C.gmr_predict(*self._args, X, bool(return_gating),
+                                             bool(return_components), self.threads)
+        extra = [a for a, want in ((gating, return_gating), (comps, return_components)) if want]
+        return (mean, *extra) if extra else mean
+
+    def conditional(self):
+        """``(mu_out (K, O), A (K, O, I), S (K, O, O))``: the affine maps and conditional covariances."""
+        return _C.gmr_conditional(*self._args)
+
+    def predict_covariance(self, X_in) -> np.ndarray:
+        """Covariance of the conditional mixture for every row: (N, O, O)."""
+        mean, log_h, comps = self.predict(X_in, return_gating=True, return_components=True)
+        _, _, S = self.conditional()
+        h = np.exp(log_h)
+        second = np.einsum("nk,kab->nab", h, S) + np.einsum("nk,nka,nkb->nab", h, comps, comps)
+        return second - mean[:, :, None] * mean[:, None, :]

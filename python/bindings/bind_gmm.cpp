@@ -1,0 +1,314 @@
+// assocvae._core.gmm: Gaussian mixtures (EM), PCA and Gaussian mixture regression.
+// Covariances cross the boundary as (K, D, D) (full) or (K, D) (diag) arrays.
+#include <pybind11/functional.h>
+#include <pybind11/stl.h>
+
+#include "common/eigen.hpp"
+#include "gmm/gmm.hpp"
+#include "registry.hpp"
+
+namespace py = pybind11;
+using namespace assocvae;
+using assocvae::bind::CArray;
+
+namespace {
+
+using RMap = Eigen::Map<const RowMatrixXd>;
+
+RMap as_matrix(const CArray<double>& a, const char* name) {
+  bind::check_ndim(a, 2, name);
+  return RMap(a.data(), a.shape(0), a.shape(1));
+}
+
+gmm::CovType cov_type(const std::string& s) {
+  if (s == "full") return gmm::CovType::Full;
+  if (s == "diag") return gmm::CovType::Diag;
+  throw py::value_error("covariance_type: must be 'full' or 'diag', got '" + s + "'");
+}
+
+py::array_t<double> to_numpy(const RowMatrixXd& m) {
+  py::array_t<double> a({m.rows(), m.cols()});
+  std::copy(m.data(), m.data() + m.size(), a.mutable_data());
+  return a;
+}
+
+py::array_t<double> to_numpy(const Eigen::VectorXd& v) {
+  py::array_t<double> a(v.size());
+  std::copy(v.data(), v.data() + v.size(), a.mutable_data());
+  return a;
+}
+
+py::array_t<double> covs_to_numpy(const gmm::Mixture& m) {
+  if (m.type == gmm::CovType::Diag) return to_numpy(m.covariances);
+  const auto K = m.means.rows(), D = m.means.cols();
+  py::array_t<double> a({K, D, D});
+  std::copy(m.covariances.data(), m.covariances.data() + m.covariances.size(), a.mutable_data());
+  return a;
+}
+
+gmm::Mixture make_mixture(const CArray<double>& weights, const CArray<double>& means,
+                          const CArray<double>& covariances, const std::string& type) {
+  gmm::Mixture m;
+  m.type = cov_type(type);
+  bind::check_ndim(weights, 1, "weights");
+  auto M = as_matrix(means, "means");
+  const auto K = M.rows(), D = M.cols();
+  bind::check_dim(weights, 0, K, "weights");
+  m.weights = Eigen::Map<const Eigen::VectorXd>(weights.data(), K);
+  m.means = M;
+  if (m.type == gmm::CovType::Full) {
+    bind::check_ndim(covariances, 3, "covariances");
+    bind::check_dim(covariances, 0, K, "covariances");
+    bind::check_dim(covariances, 1, D, "covariances");
+    bind::check_dim(covariances, 2, D, "covariances");
+    m.covariances = RMap(covariances.data(), K * D, D);
+  } else {
+    bind::check_ndim(covariances, 2, "covariances");
+    bind::check_dim(covariances, 0, K, "covariances");
+    bind::check_dim(covariances, 1, D, "covariances");
+    m.covariances = RMap(covariances.data(), K, D);
+  }
+  m.validate();
+  return m;
+}
+
+py::dict result_dict(const gmm::FitResult& r) {
+  py::dict d;
+  d["weights"] = to_numpy(r.mixture.weights);
+  d["means"] = to_numpy(r.mixture.means);
+  d["covariances"] = covs_to_numpy(r.mixture);
+  d["converged"] = r.converged;
+  d["n_iter"] = r.n_iter;
+  d["lower_bound"] = r.lower_bound;
+  d["history"] = r.history;
+  d["repaired"] = r.repaired;
+  d["empty"] = r.empty;
+  d["best_init"] = r.best_init;
+  return d;
+}
+
+gmm::Progress wrap_progress(const py::object& cb) {
+  if (cb.is_none()) return nullptr;
+  return [cb](int init, int it, double lb) {
+    py::gil_scoped_acquire gil;
+    py::object r = cb(init, it, lb);
+    return r.is_none() ? true : r.cast<bool>();
+  };
+}
+
+gmm::FitOptions options(int max_iter, double tol, double reg_covar, int n_init, int kmeans_iter,
+                        std::uint64_t seed, int threads) {
+  gmm::FitOptions o;
+  o.max_iter = max_iter;
+  o.tol = tol;
+  o.reg_covar = reg_covar;
+  o.n_init = n_init;
+  o.kmeans_iter = kmeans_iter;
+  o.seed = seed;
+  o.threads = threads;
+  return o;
+}
+
+}  // namespace
+
+ASSOCVAE_BIND(gmm, m) {
+  m.doc() = "Gaussian mixtures by EM (full/diag), PCA and Gaussian mixture regression, float64.";
+
+  m.def(
+      "fit",
+      [](const CArray<double>& X, int K, const std::string& type, int max_iter, double tol,
+         double reg_covar, int n_init, int kmeans_iter, std::uint64_t seed, int threads,
+         const py::object& progress) {
+        auto Xm = as_matrix(X, "X");
+        auto ct = cov_type(type);
+        auto opt = options(max_iter, tol, reg_covar, n_init, kmeans_iter, seed, threads);
+        auto cb = wrap_progress(progress);
+        gmm::FitResult r;
+        {
+          py::gil_scoped_release nogil;
+          r = gmm::fit(Xm, K, ct, opt, cb);
+        }
+        return result_dict(r);
+      },
+      py::arg("X"), py::arg("n_components"), py::arg("covariance_type"), py::arg("max_iter"),
+      py::arg("tol"), py::arg("reg_covar"), py::arg("n_init"), py::arg("kmeans_iter"),
+      py::arg("seed"), py::arg("threads"), py::arg("progress") = py::none(),
+      "EM from k-means++ starts; returns a dict of the fitted parameters and diagnostics.");
+
+  m.def(
+      "fit_from",
+      [](const CArray<double>& X, const CArray<double>& w, const CArray<double>& mu,
+         const CArray<double>& cov, const std::string& type, int max_iter, double tol,
+         double reg_covar, int threads, const py::object& progress) {
+        auto Xm = as_matrix(X, "X");
+        auto mix = make_mixture(w, mu, cov, type);
+        auto opt = options(max_iter, tol, reg_covar, 1, 0, 0, threads);
+        auto cb = wrap_progress(progress);
+        gmm::FitResult r;
+        {
+          py::gil_scoped_release nogil;
+          r = gmm::fit_from(Xm, mix, opt, cb);
+        }
+        return result_dict(r);
+      },
+      py::arg("X"), py::arg("weights"), py::arg("means"), py::arg("covariances"),
+      py::arg("covariance_type"), py::arg("max_iter"), py::arg("tol"), py::arg("reg_covar"),
+      py::arg("threads"), py::arg("progress") = py::none(),
+      "EM started from the given parameters.");
+
+  m.def(
+      "log_prob",
+      [](const CArray<double>& w, const CArray<double>& mu, const CArray<double>& cov,
+         const std::string& type, const CArray<double>& X, bool normalize, int threads) {
+        auto mix = make_mixture(w, mu, cov, type);
+        auto Xm = as_matrix(X, "X");
+        RowMatrixXd out;
+        Eigen::VectorXd lse;
+        int repaired = 0;
+        {
+          py::gil_scoped_release nogil;
+          repaired = mix.refresh(1e-10);
+          gmm::weighted_log_prob(mix, Xm, out, lse, normalize, threads);
+        }
+        return py::make_tuple(to_numpy(out), to_numpy(lse), repaired);
+      },
+      py::arg("weights"), py::arg("means"), py::arg("covariances"), py::arg("covariance_type"),
+      py::arg("X"), py::arg("normalize"), py::arg("threads"),
+      "(log w_k N(x_i; k) or log-responsibilities (N, K), log p(x_i) (N,), repaired count).");
+
+  m.def(
+      "sample",
+      [](const CArray<double>& w, const CArray<double>& mu, const CArray<double>& cov,
+         const std::string& type, int n, std::uint64_t seed) {
+        auto mix = make_mixture(w, mu, cov, type);
+        mix.refresh(1e-10);
+        RowMatrixXd X;
+        std::vector<int> labels;
+        gmm::sample(mix, n, seed, X, labels);
+        return py::make_tuple(to_numpy(X), py::array_t<int>(labels.size(), labels.data()));
+      },
+      py::arg("weights"), py::arg("means"), py::arg("covariances"), py::arg("covariance_type"),
+      py::arg("n_samples"), py::arg("seed"), "Draw samples and their component labels.");
+
+  m.def(
+      "kmeans_labels",
+      [](const CArray<double>& X, int K, int kmeans_iter, std::uint64_t seed, int threads) {
+        auto Xm = as_matrix(X, "X");
+        std::vector<int> l;
+        {
+          py::gil_scoped_release nogil;
+          l = gmm::kmeans_labels(Xm, K, kmeans_iter, seed, threads);
+        }
+        return py::array_t<int>(l.size(), l.data());
+      },
+      py::arg("X"), py::arg("n_components"), py::arg("kmeans_iter"), py::arg("seed"),
+      py::arg("threads"), "k-means++ seeding plus Lloyd steps: hard labels.");
+
+  m.def(
+      "pca_fit",
+      [](const CArray<double>& X, double variance, int n_components, int threads) {
+        auto Xm = as_matrix(X, "X");
+        gmm::Pca p;
+        {
+          py::gil_scoped_release nogil;
+          p = gmm::pca_fit(Xm, variance, n_components, threads);
+        }
+        py::dict d;
+        d["mean"] = to_numpy(p.mean);
+        d["components"] = to_numpy(p.components);
+        d["explained_variance"] = to_numpy(p.explained_variance);
+        d["total_variance"] = p.total_variance;
+        return d;
+      },
+      py::arg("X"), py::arg("variance"), py::arg("n_components"), py::arg("threads"),
+      "PCA keeping `variance` of the total (or n_components > 0 directions).");
+
+  auto make_pca = [](const CArray<double>& mean, const CArray<double>& comps) {
+    gmm::Pca p;
+    bind::check_ndim(mean, 1, "mean");
+    auto C = as_matrix(comps, "components");
+    bind::check_dim(mean, 0, C.cols(), "mean");
+    p.mean = Eigen::Map<const Eigen::VectorXd>(mean.data(), mean.shape(0));
+    p.components = C;
+    return p;
+  };
+  m.def(
+      "pca_transform",
+      [make_pca](const CArray<double>& mean, const CArray<double>& comps, const CArray<double>& X,
+                 int threads) {
+        auto p = make_pca(mean, comps);
+        auto Xm = as_matrix(X, "X");
+        RowMatrixXd Z;
+        {
+          py::gil_scoped_release nogil;
+          Z = gmm::pca_transform(p, Xm, threads);
+        }
+        return to_numpy(Z);
+      },
+      py::arg("mean"), py::arg("components"), py::arg("X"), py::arg("threads"));
+  m.def(
+      "pca_inverse",
+      [make_pca](const CArray<double>& mean, const CArray<double>& comps, const CArray<double>& Z,
+                 int threads) {
+        auto p = make_pca(mean, comps);
+        auto Zm = as_matrix(Z, "Z");
+        RowMatrixXd X;
+        {
+          py::gil_scoped_release nogil;
+          X = gmm::pca_inverse(p, Zm, threads);
+        }
+        return to_numpy(X);
+      },
+      py::arg("mean"), py::arg("components"), py::arg("Z"), py::arg("threads"));
+
+  m.def(
+      "gmr_conditional",
+      [](const CArray<double>& w, const CArray<double>& mu, const CArray<double>& cov,
+         const std::string& type, const std::vector<int>& in_dims,
+         const std::vector<int>& out_dims) {
+        auto mix = make_mixture(w, mu, cov, type);
+        gmm::Gmr g = gmm::gmr_build(mix, in_dims, out_dims);
+        const auto K = mix.means.rows();
+        const auto I = static_cast<py::ssize_t>(in_dims.size());
+        const auto O = static_cast<py::ssize_t>(out_dims.size());
+        py::array_t<double> A({K, O, I}), S({K, O, O});
+        std::copy(g.regression.data(), g.regression.data() + g.regression.size(),
+                  A.mutable_data());
+        std::copy(g.cond_cov.data(), g.cond_cov.data() + g.cond_cov.size(), S.mutable_data());
+        return py::make_tuple(to_numpy(g.mean_out), A, S);
+      },
+      py::arg("weights"), py::arg("means"), py::arg("covariances"), py::arg("covariance_type"),
+      py::arg("in_dims"), py::arg("out_dims"),
+      "(mu_out (K, O), regression A_k (K, O, I), conditional covariances S_k (K, O, O)).");
+
+  m.def(
+      "gmr_predict",
+      [](const CArray<double>& w, const CArray<double>& mu, const CArray<double>& cov,
+         const std::string& type, const std::vector<int>& in_dims,
+         const std::vector<int>& out_dims, const CArray<double>& X_in, bool return_gating,
+         bool return_components, int threads) {
+        auto mix = make_mixture(w, mu, cov, type);
+        auto Xm = as_matrix(X_in, "X_in");
+        RowMatrixXd mean, gating, comps;
+        {
+          py::gil_scoped_release nogil;
+          gmm::Gmr g = gmm::gmr_build(mix, in_dims, out_dims);
+          gmm::gmr_predict(g, Xm, mean, return_gating ? &gating : nullptr,
+                           return_components ? &comps : nullptr, threads);
+        }
+        py::object G = return_gating ? py::object(to_numpy(gating)) : py::none();
+        py::object C = py::none();
+        if (return_components) {
+          const auto N = Xm.rows(), K = mix.means.rows();
+          const auto O = static_cast<py::ssize_t>(out_dims.size());
+          py::array_t<double> a({N, K, O});
+          std::copy(comps.data(), comps.data() + comps.size(), a.mutable_data());
+          C = a;
+        }
+        return py::make_tuple(to_numpy(mean), G, C);
+      },
+      py::arg("weights"), py::arg("means"), py::arg("covariances"), py::arg("covariance_type"),
+      py::arg("in_dims"), py::arg("out_dims"), py::arg("X_in"), py::arg("return_gating"),
+      py::arg("return_components"), py::arg("threads"),
+      "GMR: (mean prediction (N, O), log gating (N, K) or None, component means (N, K, O) or None).");
+}
