@@ -43,8 +43,10 @@ bool factor_full(Eigen::Ref<RowMatrixXd> cov, Eigen::Ref<RowMatrixXd> L, double&
         L = l;
         double s = 0.0;
         bool ok = true;
+        // Numerically singular: a pivot below D eps of the largest variance.
+        const double floor = static_cast<double>(D) * kEps * cov.diagonal().cwiseAbs().maxCoeff();
         for (Eigen::Index d = 0; d < D; ++d) {
-          if (!(l(d, d) > 0.0)) ok = false;
+          if (!(l(d, d) * l(d, d) > floor)) ok = false;
           s += std::log(l(d, d));
         }
         if (ok && std::isfinite(s)) {
@@ -251,9 +253,11 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
       }
       auto v = mix.covariances.row(k);
       v.array() += reg_covar;
+      const double vmax = v.cwiseAbs().maxCoeff();
+      const double floor = static_cast<double>(D) * kEps * vmax;
       for (Eigen::Index d = 0; d < D; ++d) {
-        if (!(v(d) > 0.0)) {  // singular feature: regularise
-          v(d) = std::max(reg_covar, 1e-10) * std::max(1.0, std::abs(mix.means(k, d)));
+        if (!(v(d) > floor)) {  // (numerically) singular feature: regularise
+          v(d) = std::max(v(d), 0.0) + std::max(reg_covar, 1e-10) * std::max(1.0, vmax);
           repaired[k] = 1;
         }
       }

@@ -1,0 +1,147 @@
+// Gaussian mixtures, PCA and GMR in the engine: densities against the
+// textbook formula, EM monotonicity, determinism, PCA reconstruction and the
+// one-component GMR as the linear-Gaussian conditional.
+#include <Eigen/Dense>
+#include <cmath>
+
+#include "common/error.hpp"
+#include "common/random.hpp"
+#include "gmm/gmm.hpp"
+#include "harness.hpp"
+
+using namespace assocvae;
+using namespace assocvae::gmm;
+
+namespace {
+
+RowMatrixXd two_clusters(int n, int d, std::uint64_t seed) {
+  Rng rng(seed);
+  RowMatrixXd X(n, d);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < d; ++j) X(i, j) = rng.normal() + (i % 2 ? 5.0 : -5.0) + 0.3 * j;
+  return X;
+}
+
+Mixture random_mixture(CovType t, int K, int D, std::uint64_t seed) {
+  Rng rng(seed);
+  Mixture m;
+  m.type = t;
+  m.weights = Eigen::VectorXd::Constant(K, 1.0 / K);
+  m.means = RowMatrixXd::NullaryExpr(K, D, [&] { return rng.normal(); });
+  if (t == CovType::Full) {
+    m.covariances.resize(K * D, D);
+    for (int k = 0; k < K; ++k) {
+      Eigen::MatrixXd A = Eigen::MatrixXd::NullaryExpr(D, D, [&] { return rng.normal(); });
+      m.covariances.middleRows(k * D, D) = A * A.transpose() + Eigen::MatrixXd::Identity(D, D);
+    }
+  } else {
+    m.covariances = RowMatrixXd::NullaryExpr(K, D, [&] { return 0.5 + rng.uniform(); });
+  }
+  m.refresh();
+  return m;
+}
+
+}  // namespace
+
+ASSOCVAE_TEST(gmm_log_density_matches_formula) {
+  for (CovType t : {CovType::Full, CovType::Diag}) {
+    const int K = 3, D = 4;
+    Mixture m = random_mixture(t, K, D, 1);
+    RowMatrixXd X = two_clusters(7, D, 2);
+    RowMatrixXd out;
+    Eigen::VectorXd lse;
+    weighted_log_prob(m, X, out, lse, false, 2);
+    for (int i = 0; i < 7; ++i) {
+      double p = 0.0;
+      for (int k = 0; k < K; ++k) {
+        Eigen::MatrixXd S = t == CovType::Full
+                                ? Eigen::MatrixXd(m.covariances.middleRows(k * D, D))
+                                : Eigen::MatrixXd(m.covariances.row(k).asDiagonal());
+        Eigen::VectorXd r = (X.row(i) - m.means.row(k)).transpose();
+        const double q = r.dot(S.inverse() * r);
+        const double lp = std::log(m.weights(k)) - 0.5 * (D * std::log(2 * M_PI) +
+                                                          std::log(S.determinant()) + q);
+        CHECK_NEAR(out(i, k), lp, 1e-10);
+        p += std::exp(lp);
+      }
+      CHECK_NEAR(lse(i), std::log(p), 1e-10);
+    }
+  }
+}
+
+ASSOCVAE_TEST(gmm_em_monotone_and_deterministic) {
+  RowMatrixXd X = two_clusters(400, 3, 3);
+  for (CovType t : {CovType::Full, CovType::Diag}) {
+    FitOptions o;
+    o.seed = 7;
+    o.threads = 2;
+    o.tol = 1e-8;
+    FitResult a = fit(X, 3, t, o);
+    FitResult b = fit(X, 3, t, o);
+    CHECK(a.lower_bound == b.lower_bound);
+    CHECK((a.mixture.means - b.mixture.means).cwiseAbs().maxCoeff() == 0.0);
+    for (std::size_t i = 1; i < a.history.size(); ++i) CHECK(a.history[i] >= a.history[i - 1] - 1e-10);
+    CHECK(std::abs(a.mixture.weights.sum() - 1.0) < 1e-12);
+  }
+}
+
+ASSOCVAE_TEST(gmm_bad_input) {
+  RowMatrixXd X = two_clusters(5, 2, 4);
+  FitOptions o;
+  CHECK_THROWS(fit(X, 6, CovType::Full, o), assocvae::InvalidArgument);
+  X(0, 0) = std::nan("");
+  CHECK_THROWS(fit(X, 2, CovType::Full, o), assocvae::InvalidArgument);
+  Mixture m = random_mixture(CovType::Full, 2, 3, 5);
+  CHECK_THROWS(gmr_build(m, {0, 1}, {1}), assocvae::InvalidArgument);
+  CHECK_THROWS(gmr_build(m, {0, 3}, {1}), assocvae::InvalidArgument);
+}
+
+ASSOCVAE_TEST(gmm_singular_covariance_repaired) {
+  RowMatrixXd X = two_clusters(50, 3, 6);
+  X.col(1).setConstant(2.0);
+  FitOptions o;
+  o.reg_covar = 0.0;
+  o.max_iter = 5;
+  FitResult r = fit(X, 2, CovType::Full, o);
+  CHECK(r.repaired > 0);
+  CHECK(r.mixture.covariances.allFinite());
+  CHECK(std::isfinite(r.lower_bound));
+}
+
+ASSOCVAE_TEST(gmm_pca_reconstructs) {
+  Rng rng(8);
+  RowMatrixXd Z = RowMatrixXd::NullaryExpr(200, 3, [&] { return rng.normal(); });
+  RowMatrixXd A = RowMatrixXd::NullaryExpr(3, 8, [&] { return rng.normal(); });
+  RowMatrixXd X = Z * A;
+  X.rowwise() += Eigen::RowVectorXd::LinSpaced(8, 1, 8);
+  Pca p = pca_fit(X, 0.999999, 0, 2);
+  CHECK(p.components.rows() == 3);
+  RowMatrixXd back = pca_inverse(p, pca_transform(p, X, 2), 2);
+  CHECK((back - X).cwiseAbs().maxCoeff() < 1e-8);
+  CHECK(((p.components * p.components.transpose()) - Eigen::MatrixXd::Identity(3, 3))
+            .cwiseAbs()
+            .maxCoeff() < 1e-10);
+}
+
+ASSOCVAE_TEST(gmm_gmr_single_component_is_conditional_gaussian) {
+  Mixture m = random_mixture(CovType::Full, 1, 4, 9);
+  Gmr g = gmr_build(m, {0, 2}, {1, 3});
+  RowMatrixXd Xin(2, 2);
+  Xin << 0.1, -0.4, 1.0, 2.0;
+  RowMatrixXd mean;
+  gmr_predict(g, Xin, mean, nullptr, nullptr, 1);
+  Eigen::MatrixXd S = m.covariances;
+  Eigen::MatrixXd Sii(2, 2), Soi(2, 2);
+  const int in[2] = {0, 2}, out[2] = {1, 3};
+  for (int a = 0; a < 2; ++a)
+    for (int b = 0; b < 2; ++b) {
+      Sii(a, b) = S(in[a], in[b]);
+      Soi(a, b) = S(out[a], in[b]);
+    }
+  for (int i = 0; i < 2; ++i) {
+    Eigen::Vector2d dx(Xin(i, 0) - m.means(0, 0), Xin(i, 1) - m.means(0, 2));
+    Eigen::Vector2d want = Eigen::Vector2d(m.means(0, 1), m.means(0, 3)) + Soi * Sii.inverse() * dx;
+    CHECK_NEAR(mean(i, 0), want(0), 1e-10);
+    CHECK_NEAR(mean(i, 1), want(1), 1e-10);
+  }
+}
