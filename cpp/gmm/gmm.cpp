@@ -138,7 +138,12 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
         if (mode == 1) {
           row.array() -= s;
         } else if (mode == 2) {
-          row = (row.array() - s).exp().matrix();
+          // Responsibilities below 1e-300 are set to zero: they change no
+          // sum (n_k >= 10 eps) and denormal arithmetic would stall the M-step.
+          for (Eigen::Index k = 0; k < K; ++k) {
+            const double v = row(k) - s;
+            row(k) = v < -690.0 ? 0.0 : std::exp(v);
+          }
         }
       }
     }

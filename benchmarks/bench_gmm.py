@@ -1,0 +1,237 @@
+"""EM for Gaussian mixtures: assocvae.gmm against scikit-learn, side by side.
+
+Two cases from the paper's baselines (Figure 5):
+  full: N = 20,000, D = 240 + 37 = 277 (PCA codes of letter images and of
+        their motions), K = 10;
+  diag: N = 70,000, D = 784 + 147 = 931 (raw images and motions), K = 350.
+The data are rendered letter-like images (strokes of 26 templates under random
+affine jitter, splatted and blurred on a 28 x 28 canvas) paired with smooth
+7-joint x 21-step "motion" vectors derived from the same strokes.
+
+Both implementations start EM from the same parameters (k-means++ on a
+subsample, then every row labelled by its nearest centre) and run at the same
+tol, reg_covar and max_iter. Each runs in its own subprocess so that its peak
+resident memory (getrusage maxrss) is its own; the resident size just before
+fitting (data loaded) is printed too. Reported: EM seconds total and per
+iteration, iterations, converged, lower bound, final mean log-likelihood
+(score(X) after fitting), and the ratio of sklearn's time to ours.
+
+  python benchmarks/bench_gmm.py            # full sizes (minutes on 2 cores)
+  python benchmarks/bench_gmm.py --quick    # small smoke run
+  python benchmarks/bench_gmm.py --case diag --max-iter 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+SIDE = 28
+
+
+def _templates(n_letters: int, n_points: int, rng) -> np.ndarray:
+    """Smooth random strokes: (n_letters, n_points, 2) in [-1, 1]^2."""
+    t = np.linspace(0, 1, n_points)
+    out = np.empty((n_letters, n_points, 2))
+    for k in range(n_letters):
+        ctrl = rng.uniform(-0.8, 0.8, size=(5, 2))
+        tc = np.linspace(0, 1, 5)
+        out[k, :, 0] = np.interp(t, tc, ctrl[:, 0])
+        out[k, :, 1] = np.interp(t, tc, ctrl[:, 1])
+        # smooth the polyline corners
+        for _ in range(3):
+            out[k, 1:-1] = 0.25 * out[k, :-2] + 0.5 * out[k, 1:-1] + 0.25 * out[k, 2:]
+    return out
+
+
+def letter_data(n: int, seed: int = 0):
+    """(images (n, 784) in [0, 1], motions (n, 147)) from jittered strokes."""
+    rng = np.random.default_rng(seed)
+    P = 60
+    tmpl = _templates(26, P, np.random.default_rng(1234))
+    cls = rng.integers(0, 26, size=n)
+    ang = rng.normal(scale=0.12, size=n)
+    sc = 1.0 + rng.normal(scale=0.08, size=(n, 2))
+    shear = rng.normal(scale=0.1, size=n)
+    shift = rng.normal(scale=0.06, size=(n, 2))
+    c, s = np.cos(ang), np.sin(ang)
+    A = np.empty((n, 2, 2))
+    A[:, 0, 0] = c * sc[:, 0]
+    A[:, 0, 1] = -s * sc[:, 1] + shear
+    A[:, 1, 0] = s * sc[:, 0]
+    A[:, 1, 1] = c * sc[:, 1]
+    pts = np.einsum("nij,npj->npi", A, tmpl[cls]) + shift[:, None, :]
+    pts += np.cumsum(rng.normal(scale=0.01, size=pts.shape), axis=1)  # wobble
+    # images: splat the stroke points bilinearly, then blur
+    u = (pts[..., 0] + 1) * 0.5 * (SIDE - 1)
+    v = (1 - (pts[..., 1] + 1) * 0.5) * (SIDE - 1)
+    u = np.clip(u, 0, SIDE - 1.001)
+    v = np.clip(v, 0, SIDE - 1.001)
+    iu, iv = np.floor(u).astype(int), np.floor(v).astype(int)
+    fu, fv = u - iu, v - iv
+    img = np.zeros((n, SIDE, SIDE))
+    rows = np.repeat(np.arange(n), P)
+    for du, dv, w in ((0, 0, (1 - fu) * (1 - fv)), (1, 0, fu * (1 - fv)), (0, 1, (1 - fu) * fv),
+                      (1, 1, fu * fv)):
+        np.add.at(img, (rows, (iv + dv).ravel(), (iu + du).ravel()), w.ravel())
+    k = np.exp(-0.5 * (np.arange(-2, 3) / 0.9) ** 2)
+    k /= k.sum()
+    for axis in (1, 2):
+        img = sum(w * np.roll(img, sh, axis=axis) for sh, w in zip(range(-2, 3), k))
+    img = np.clip(img * 1.5, 0, 1).reshape(n, -1)
+    # motions: 7 joint trajectories sampled at 21 steps, smooth maps of the stroke
+    idx = np.linspace(0, P - 1, 21).astype(int)
+    xy = pts[:, idx, :]
+    W = np.random.default_rng(99).normal(size=(7, 3))
+    feats = np.concatenate([xy, np.ones((n, 21, 1))], axis=2)
+    q = np.tanh(np.einsum("jc,ntc->njt", W, feats)) + rng.normal(scale=0.005, size=(n, 7, 21))
+    return img, q.reshape(n, 147)
+
+
+def _pca_codes(X: np.ndarray, k: int) -> np.ndarray:
+    Xc = X - X.mean(0)
+    C = Xc.T @ Xc / (len(X) - 1)
+    w, V = np.linalg.eigh(C)
+    return Xc @ V[:, ::-1][:, :k]
+
+
+def make_case(case: str, quick: bool, seed: int):
+    if case == "full":
+        N, K = (3000, 5) if quick else (20000, 10)
+        img, mot = letter_data(N, seed)
+        X = np.hstack([_pca_codes(img, 240 if not quick else 60), _pca_codes(mot, 37 if not quick else 12)])
+    else:
+        N, K = (5000, 40) if quick else (70000, 350)
+        img, mot = letter_data(N, seed)
+        X = np.hstack([img, mot])
+    return np.ascontiguousarray(X), K
+
+
+def initial_params(X: np.ndarray, K: int, ct: str, reg: float, seed: int):
+    """Same start for both: k-means++ (+2 Lloyd steps) on a subsample, nearest-centre labels."""
+    from assocvae import _core
+
+    rng = np.random.default_rng(seed)
+    sub = X[rng.choice(len(X), size=min(len(X), max(20 * K, 5000)), replace=False)]
+    lab = _core.gmm.kmeans_labels(sub, K, 2, seed, 0)
+    C = np.stack([sub[lab == k].mean(0) if np.any(lab == k) else sub[k] for k in range(K)])
+    d = (X**2).sum(1)[:, None] - 2 * X @ C.T + (C**2).sum(1)[None]
+    labels = np.argmin(d, axis=1)
+    D = X.shape[1]
+    w = np.bincount(labels, minlength=K).astype(float) + 1.0
+    w /= w.sum()
+    means = np.empty((K, D))
+    covs = np.empty((K, D, D)) if ct == "full" else np.empty((K, D))
+    for k in range(K):
+        pts = X[labels == k]
+        if len(pts) < 2:
+            pts = np.vstack([pts, C[k : k + 1], X[rng.integers(0, len(X), 2)]])
+        means[k] = pts.mean(0)
+        if ct == "full":
+            covs[k] = np.cov(pts, rowvar=False) + (reg + 1e-3) * np.eye(D)
+        else:
+            covs[k] = pts.var(0) + reg + 1e-3
+    return w, means, covs
+
+
+def worker(args) -> None:
+    z = np.load(args.data)
+    X, w, mu, cov = z["X"], z["w"], z["mu"], z["cov"]
+    ct = args.case
+    if args.impl == "ours":
+        from assocvae.gmm import GaussianMixture
+
+        g = GaussianMixture(len(w), covariance_type=ct, tol=args.tol, reg_covar=args.reg,
+                            max_iter=args.max_iter, weights_init=w, means_init=mu,
+                            covariances_init=cov)
+    else:
+        from sklearn.mixture import GaussianMixture
+
+        prec = 1.0 / cov if ct == "diag" else np.linalg.inv(cov)
+        g = GaussianMixture(len(w), covariance_type=ct, tol=args.tol, reg_covar=args.reg,
+                            max_iter=args.max_iter, weights_init=w, means_init=mu,
+                            precisions_init=prec)
+    rss_before = _rss_now_mb()  # data loaded, libraries imported
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        t0 = time.perf_counter()
+        g.fit(X)
+        t_fit = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    score = float(g.score(X))
+    t_score = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(json.dumps({"impl": args.impl, "fit_s": t_fit, "n_iter": int(g.n_iter_),
+                      "per_iter_s": t_fit / max(int(g.n_iter_), 1), "converged": bool(g.converged_),
+                      "lower_bound": float(g.lower_bound_), "score": score, "score_s": t_score,
+                      "peak_rss_mb": peak, "rss_before_fit_mb": rss_before}))
+
+
+def _rss_now_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="small smoke run")
+    ap.add_argument("--case", choices=["full", "diag", "both"], default="both")
+    ap.add_argument("--max-iter", type=int, default=100)
+    ap.add_argument("--tol", type=float, default=1e-3)
+    ap.add_argument("--reg", type=float, default=1e-6)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--impl", choices=["ours", "sklearn"], help=argparse.SUPPRESS)
+    ap.add_argument("--data", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.impl:
+        args.case = args.case if args.case != "both" else "full"
+        worker(args)
+        return
+    cases = ["full", "diag"] if args.case == "both" else [args.case]
+    with tempfile.TemporaryDirectory() as tmp:
+        for case in cases:
+            t0 = time.perf_counter()
+            X, K = make_case(case, args.quick, args.seed)
+            w, mu, cov = initial_params(X, K, case, args.reg, args.seed)
+            path = Path(tmp) / f"{case}.npz"
+            np.savez(path, X=X, w=w, mu=mu, cov=cov)
+            print(f"\n== {case}: N={X.shape[0]} D={X.shape[1]} K={K} tol={args.tol} "
+                  f"reg_covar={args.reg} max_iter={args.max_iter} "
+                  f"(data + start {time.perf_counter() - t0:.1f} s)", flush=True)
+            res = {}
+            for impl in ("ours", "sklearn"):
+                cmd = [sys.executable, __file__, "--impl", impl, "--case", case, "--data", str(path),
+                       "--max-iter", str(args.max_iter), "--tol", str(args.tol), "--reg", str(args.reg)]
+                out = subprocess.run(cmd, capture_output=True, text=True)
+                if out.returncode != 0:
+                    print(out.stderr)
+                    raise SystemExit(f"{impl} worker failed")
+                res[impl] = json.loads(out.stdout.strip().splitlines()[-1])
+            hdr = f"{'':10s}{'EM s':>9s}{'iters':>7s}{'s/iter':>9s}{'conv':>6s}{'lower bound':>14s}" \
+                  f"{'final loglik':>14s}{'peak MB':>9s}{'pre-fit MB':>11s}"
+            print(hdr)
+            for impl in ("ours", "sklearn"):
+                r = res[impl]
+                print(f"{impl:10s}{r['fit_s']:9.2f}{r['n_iter']:7d}{r['per_iter_s']:9.3f}"
+                      f"{str(r['converged']):>6s}{r['lower_bound']:14.4f}{r['score']:14.4f}"
+                      f"{r['peak_rss_mb']:9.0f}{r['rss_before_fit_mb']:11.0f}")
+            o, s = res["ours"], res["sklearn"]
+            print(f"speed-up (sklearn / ours): total {s['fit_s'] / o['fit_s']:.2f}x, "
+                  f"per iteration {s['per_iter_s'] / o['per_iter_s']:.2f}x; "
+                  f"final loglik ours - sklearn = {o['score'] - s['score']:+.3e}; "
+                  f"extra peak memory ours {o['peak_rss_mb'] - o['rss_before_fit_mb']:.0f} MB, "
+                  f"sklearn {s['peak_rss_mb'] - s['rss_before_fit_mb']:.0f} MB", flush=True)
+
+
+if __name__ == "__main__":
+    main()
