@@ -170,11 +170,29 @@ def worker(args) -> None:
     t0 = time.perf_counter()
     score = float(g.score(X))
     t_score = time.perf_counter() - t0
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    peak = _peak_rss_mb()
     print(json.dumps({"impl": args.impl, "fit_s": t_fit, "n_iter": int(g.n_iter_),
                       "per_iter_s": t_fit / max(int(g.n_iter_), 1), "converged": bool(g.converged_),
                       "lower_bound": float(g.lower_bound_), "score": score, "score_s": t_score,
                       "peak_rss_mb": peak, "rss_before_fit_mb": rss_before}))
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident memory of this process: VmHWM of its own address space.
+
+    getrusage's ru_maxrss survives execve on Linux, so in a child started by
+    the parent it may report the parent's (data-holding) peak; VmHWM belongs
+    to the new address space. The larger of the two is taken only when VmHWM
+    is unavailable.
+    """
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def _rss_now_mb() -> float:
@@ -204,8 +222,10 @@ def main() -> None:
             X, K = make_case(case, args.quick, args.seed)
             w, mu, cov = initial_params(X, K, case, args.reg, args.seed)
             path = Path(tmp) / f"{case}.npz"
+            N, D = X.shape
             np.savez(path, X=X, w=w, mu=mu, cov=cov)
-            print(f"\n== {case}: N={X.shape[0]} D={X.shape[1]} K={K} tol={args.tol} "
+            del X, w, mu, cov
+            print(f"\n== {case}: N={N} D={D} K={K} tol={args.tol} "
                   f"reg_covar={args.reg} max_iter={args.max_iter} "
                   f"(data + start {time.perf_counter() - t0:.1f} s)", flush=True)
             res = {}
