@@ -74,9 +74,11 @@ def as_array(
             )
     if not allow_empty and arr.size == 0:
         raise ValueError(f"{name}: is empty (shape {arr.shape})")
+    if finite and arr.dtype.kind == "f" and arr.size and not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: contains NaN or Inf")
     if want.kind == "f" and arr.dtype.kind == "f" and np.finfo(arr.dtype).max > np.finfo(want).max:
         with np.errstate(over="ignore", invalid="ignore"):
-            big = arr.size and np.nanmax(np.abs(arr)) > np.finfo(want).max
+            big = arr.size and np.any(np.abs(arr[np.isfinite(arr)]) > np.finfo(want).max)
         if big:
             raise ValueError(f"{name}: values exceed the range of {want.name}")
     out = np.ascontiguousarray(arr, dtype=want)
