@@ -47,6 +47,29 @@ void sigma_lognormal_velocity(const Lognormal* comps, int k, double t, double& v
   }
 }
 
+void lognormal_velocity_gradient(const Lognormal& p, double t, double g[2][6]) {
+  for (int q = 0; q < 6; ++q) g[0][q] = g[1][q] = 0.0;
+  const Eval e = eval(p, t);
+  if (!e.active) return;
+  const double dth = p.theta_e - p.theta_s;
+  const double phi = p.theta_s + dth * e.Lambda;
+  const double cs = std::cos(phi), sn = std::sin(phi);
+  const double lam = e.lambda;
+  const double dl[3] = {lam * (1.0 + e.z / p.sigma) / e.tau, lam * e.z / p.sigma, lam * (e.z * e.z - 1.0) / p.sigma};
+  const double dL[3] = {-lam, -lam * e.tau, -lam * e.tau * e.z};
+  g[0][0] = lam * cs;
+  g[1][0] = lam * sn;
+  for (int q = 0; q < 3; ++q) {
+    const double dphi = dth * dL[q];
+    g[0][1 + q] = p.D * (dl[q] * cs - lam * sn * dphi);
+    g[1][1 + q] = p.D * (dl[q] * sn + lam * cs * dphi);
+  }
+  g[0][4] = -p.D * lam * sn * (1.0 - e.Lambda);
+  g[1][4] = p.D * lam * cs * (1.0 - e.Lambda);
+  g[0][5] = -p.D * lam * sn * e.Lambda;
+  g[1][5] = p.D * lam * cs * e.Lambda;
+}
+
 void sigma_lognormal_position(const Lognormal* comps, int k, double t, double& x, double& y) {
   x = y = 0.0;
   for (int i = 0; i < k; ++i) {
@@ -172,33 +195,16 @@ class Fitter {
   void jacobian(const std::vector<Lognormal>& c, Mat& J) const {
     const int K = static_cast<int>(c.size());
     J.setZero(2 * m_, 6 * K);
-    for (int i = 0; i < K; ++i) {
-      const Lognormal& p = c[i];
-      const double dth = p.theta_e - p.theta_s;
+    double g[2][6];
+    for (int i = 0; i < K; ++i)
       for (int k = 0; k < m_; ++k) {
-        const Eval e = eval(p, t_[k]);
-        if (!e.active) continue;
-        const double phi = p.theta_s + dth * e.Lambda;
-        const double cs = std::cos(phi), sn = std::sin(phi);
-        const double lam = e.lambda;
-        // d lambda / d(t0, mu, sigma), d Lambda / d(t0, mu, sigma)
-        const double dl[3] = {lam * (1.0 + e.z / p.sigma) / e.tau, lam * e.z / p.sigma,
-                              lam * (e.z * e.z - 1.0) / p.sigma};
-        const double dL[3] = {-lam, -lam * e.tau, -lam * e.tau * e.z};
-        J(2 * k, 6 * i) = lam * cs;
-        J(2 * k + 1, 6 * i) = lam * sn;
-        for (int q = 0; q < 3; ++q) {
-          const double dphi = dth * dL[q];
-          J(2 * k, 6 * i + 1 + q) = p.D * (dl[q] * cs - lam * sn * dphi);
-          J(2 * k + 1, 6 * i + 1 + q) = p.D * (dl[q] * sn + lam * cs * dphi);
+        if (t_[k] <= c[i].t0) continue;
+        lognormal_velocity_gradient(c[i], t_[k], g);
+        for (int q = 0; q < 6; ++q) {
+          J(2 * k, 6 * i + q) = g[0][q];
+          J(2 * k + 1, 6 * i + q) = g[1][q];
         }
-        const double ds = 1.0 - e.Lambda, de = e.Lambda;
-        J(2 * k, 6 * i + 4) = -p.D * lam * sn * ds;
-        J(2 * k + 1, 6 * i + 4) = p.D * lam * cs * ds;
-        J(2 * k, 6 * i + 5) = -p.D * lam * sn * de;
-        J(2 * k + 1, 6 * i + 5) = p.D * lam * cs * de;
       }
-    }
   }
 
   static void add(std::vector<Lognormal>& c, const Vec& d, std::vector<Lognormal>& out) {

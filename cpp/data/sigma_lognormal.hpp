@@ -40,6 +40,15 @@ static_assert(sizeof(Lognormal) == 6 * sizeof(double), "Lognormal is read from (
 /// Velocity of the components at time t (vx, vy).
 void sigma_lognormal_velocity(const Lognormal* comps, int k, double t, double& vx, double& vy);
 
+/// Gradient of one component's velocity at time t with respect to its
+/// parameters (D, t0, mu, sigma, theta_s, theta_e): g[0][j] = d vx / d p_j,
+/// g[1][j] = d vy / d p_j (zero before t0). With Lambda' = lambda:
+///   d lambda/d t0 = lambda (1 + z/sigma) / tau,  d Lambda/d t0 = -lambda
+///   d lambda/d mu = lambda z / sigma,            d Lambda/d mu = -lambda tau
+///   d lambda/d sigma = lambda (z^2 - 1) / sigma, d Lambda/d sigma = -lambda tau z
+///   d phi/d theta_s = 1 - Lambda,                d phi/d theta_e = Lambda.
+void lognormal_velocity_gradient(const Lognormal& c, double t, double g[2][6]);
+
 /// Displacement from the start (t -> -inf) at time t.
 void sigma_lognormal_position(const Lognormal* comps, int k, double t, double& x, double& y);
 

@@ -13,7 +13,7 @@ from .._validate import as_array, check_int
 __all__ = ["Sample", "single_stroke", "preprocess", "resample", "normalize"]
 
 
-@dataclass(frozen=True)
+@dataclass
 class Sample:
     """One handwritten character.
 

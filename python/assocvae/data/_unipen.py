@@ -35,28 +35,40 @@ def _decode(b: bytes) -> str:
         return b.decode("latin-1")
 
 
+def _decode_all(items: list) -> list:
+    """Decode a list of bytes at once (UTF-8, else latin-1 item by item)."""
+    if not items:
+        return []
+    joined = b"\x00".join(items)
+    try:
+        return joined.decode("utf-8").split("\x00")
+    except UnicodeDecodeError:
+        return [_decode(b) for b in items]
+
+
 def _to_samples(d: dict, names: Sequence[str], contributors: Sequence[str], splits: Sequence[str]) -> list:
     xy = d["xy"]
-    sp = d["stroke_point"]
-    ss = d["seg_stroke"]
-    strokes_all = np.split(xy, sp[1:-1]) if len(sp) > 2 else ([xy] if len(sp) == 2 else [])
-    out = []
+    sp = d["stroke_point"].tolist()
+    strokes_all = [xy[a:b] for a, b in zip(sp[:-1], sp[1:])]
     files = d["file"].tolist()
     lines = d["line"].tolist()
     rates = d["rate"].tolist()
-    ss_l = ss.tolist()
-    for i, (lab, wr) in enumerate(zip(d["label"], d["writer"])):
+    ss = d["seg_stroke"].tolist()
+    labels = _decode_all(d["label"])
+    writers = _decode_all(d["writer"])
+    nan = float("nan")
+    out = []
+    for i, (lab, wr) in enumerate(zip(labels, writers)):
         f = files[i]
-        w = _decode(wr) or Path(names[f]).stem
         out.append(
             Sample(
-                label=_decode(lab),
-                writer=f"{contributors[f]}/{w}",
-                strokes=tuple(strokes_all[ss_l[i] : ss_l[i + 1]]),
-                source="unipen",
-                split=splits[f],
-                rate=rates[i] if rates[i] > 0 else float("nan"),
-                origin=f"{names[f]}:{lines[i]}",
+                lab,
+                f"{contributors[f]}/{wr or Path(names[f]).stem}",
+                tuple(strokes_all[ss[i] : ss[i + 1]]),
+                "unipen",
+                splits[f],
+                rates[i] if rates[i] > 0 else nan,
+                f"{names[f]}:{lines[i]}",
             )
         )
     return out
