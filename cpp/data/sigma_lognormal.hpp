@@ -61,7 +61,7 @@ void sigma_lognormal_synthesize(const Lognormal* comps, const std::int64_t* comp
                                 int n, double* out, int threads);
 
 struct ExtractOptions {
-  double target_snr_db = 25.0;  ///< stop adding components once reached
+  double target_snr_db = 20.0;  ///< stop adding components once reached
   int max_components = 16;
   int max_iterations = 60;      ///< Levenberg-Marquardt iterations per refit
   double smooth = 1.0;          ///< Gaussian smoothing of positions, in samples (0: none)

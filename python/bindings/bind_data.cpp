@@ -218,7 +218,7 @@ ASSOCVAE_BIND(data, m) {
         return py::make_tuple(to_numpy(std::move(params), {M, 6}),
                               to_numpy(std::move(off), {count + 1}), to_numpy(std::move(snr), {count}));
       },
-      py::arg("xy"), py::arg("offsets"), py::arg("rates"), py::arg("target_snr_db") = 25.0,
+      py::arg("xy"), py::arg("offsets"), py::arg("rates"), py::arg("target_snr_db") = 20.0,
       py::arg("max_components") = 16, py::arg("max_iterations") = 60, py::arg("smooth") = 1.0, py::arg("threads") = 0,
       "Fit sigma-lognormal components to strokes (xy (P, 2), offsets (N+1,), rates (N,) Hz)\n"
       "-> (params (M, 6), component offsets (N+1,), velocity SNR in dB (N,)).");
