@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <set>
@@ -174,7 +175,8 @@ class Parser {
     double x = 0, y = 0;
     for (std::string_view t = next_token(line); !t.empty(); t = next_token(line)) {
       double v;
-      if (!parse_double(t, v)) fail(file, line_no, "expected a number in a pen block, got '" + std::string(t) + "'");
+      if (!parse_double(t, v) || !std::isfinite(v))
+        fail(file, line_no, "expected a finite number in a pen block, got '" + std::string(t) + "'");
       if (col == ix_) x = v;
       if (col == iy_) y = v;
       if (++col == ncol_) {
