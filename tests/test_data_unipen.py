@@ -151,3 +151,17 @@ def test_real_copy_upright(unipen_root):
     s = [x for x in data.single_stroke(data.load_unipen(unipen_root, ("1a",))) if x.label in "17"]
     up = np.mean([x.strokes[0][0, 1] > x.strokes[0][-1, 1] for x in s])
     assert up > 0.8
+
+
+def test_shared_include_parsed_once_gives_same_result(tmp_path):
+    # the same data file included from two categories (the engine caches it)
+    root, seg = write_copy(tmp_path, '.SEGMENT CHARACTER 0 ? "1"\n.SEGMENT CHARACTER 2 ? "2"\n')
+    (root / "data" / "1b" / "abc").mkdir(parents=True)
+    (root / "data" / "1b" / "abc" / "g.dat").write_text(
+        '.VERSION 1.0\n.INCLUDE abc/data/f.dat\n.SEGMENT CHARACTER 3 ? "Z"\n.SEGMENT CHARACTER 0-2 ? "A"\n')
+    both = data.load_unipen(root, ("1a", "1b"))
+    assert [s.label for s in both] == ["1", "2", "Z", "A"]
+    single = data.parse_unipen((root / "data" / "1b" / "abc" / "g.dat").read_text(), "g", root / "include")
+    for a, b in zip(both[2:], single):
+        assert a.writer.endswith(b.writer.split("/")[-1]) and a.rate == b.rate
+        assert all(np.array_equal(x, y) for x, y in zip(a.strokes, b.strokes))

@@ -5,6 +5,9 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <memory>
+#include <mutex>
+#include <unordered_map>
 #include <set>
 #include <sstream>
 #include <string_view>
@@ -85,10 +88,65 @@ struct PendingSegment {
   double rate;
 };
 
+// A parsed include file that only holds pen data and header keywords (no
+// .SEGMENT, .START_SET, .INCLUDE or .KEYWORD): its effect on the parser state
+// does not depend on what came before, except the .COORD layout (part of the key).
+struct CachedInclude {
+  std::vector<double> xy;
+  std::vector<Component> comps;
+  std::string writer;
+  bool has_writer = false;
+  double rate = 0.0;
+  int ncol = 2, ix = 0, iy = 1;
+};
+
+// Include files referenced more than once by a batch of segment files are
+// parsed once; an entry is dropped after its last expected use.
+class IncludeCache {
+ public:
+  void expect(const std::string& name) { ++uses_[name]; }
+  bool shared(const std::string& name) const {
+    auto it = uses_.find(name);
+    return it != uses_.end() && it->second > 1;
+  }
+  std::shared_ptr<const CachedInclude> take(const std::string& key) {
+    std::lock_guard<std::mutex> lock(m_);
+    auto it = entries_.find(key);
+    if (it == entries_.end()) return nullptr;
+    auto hit = it->second;
+    if (--remaining_[key] <= 0) {
+      entries_.erase(it);
+      remaining_.erase(key);
+    }
+    return hit;
+  }
+  void reject(const std::string& key) {
+    std::lock_guard<std::mutex> lock(m_);
+    rejected_.insert(key);
+  }
+  bool rejected(const std::string& key) {
+    std::lock_guard<std::mutex> lock(m_);
+    return rejected_.count(key) > 0;
+  }
+  void put(const std::string& key, const std::string& name, std::shared_ptr<const CachedInclude> e) {
+    std::lock_guard<std::mutex> lock(m_);
+    if (entries_.count(key)) return;  // another thread parsed it meanwhile
+    entries_[key] = std::move(e);
+    remaining_[key] = uses_.at(name) - 1;
+  }
+
+ private:
+  std::unordered_map<std::string, int> uses_;  // filled before the parallel phase, then read-only
+  std::mutex m_;
+  std::unordered_map<std::string, std::shared_ptr<const CachedInclude>> entries_;
+  std::unordered_map<std::string, int> remaining_;
+  std::set<std::string> rejected_;
+};
+
 class Parser {
  public:
-  Parser(std::string include_root, UnipenSegments& out)
-      : include_root_(std::move(include_root)), out_(out) {}
+  Parser(std::string include_root, UnipenSegments& out, IncludeCache* cache = nullptr)
+      : include_root_(std::move(include_root)), out_(out), cache_(cache) {}
 
   void run(const std::string& text, const std::string& name, int depth) {
     std::size_t line_no = 0;
@@ -129,12 +187,16 @@ class Parser {
       block_start_ = static_cast<std::int64_t>(xy_.size() / 2);
       if (!trim(rest).empty()) points(rest, file, line_no);
     } else if (kw == "SEGMENT") {
+      impure_ = true;
       segment(rest, file, line_no);
     } else if (kw == "INCLUDE") {
       std::string inc(trim(rest));
       if (inc.empty()) fail(file, line_no, ".INCLUDE without a file name");
       if (depth >= 16) fail(file, line_no, "includes nested deeper than 16 levels");
       std::string path = include_root_.empty() ? inc : include_root_ + "/" + inc;
+      if (cache_ && depth == 0 && cache_->shared(inc)) {
+        if (include_cached(inc, path, file, line_no, depth)) return;
+      }
       std::string text;
       if (!read_file(path, text)) fail(file, line_no, "missing include '" + inc + "' (no file " + path + ")");
       run(text, path, depth + 1);
@@ -142,20 +204,67 @@ class Parser {
       coord(rest, file, line_no);
     } else if (kw == "WRITER_ID") {
       writer_ = std::string(trim(rest));
+      has_writer_ = true;
     } else if (kw == "POINTS_PER_SECOND") {
       double r;
       std::string_view tok = next_token(rest);
       if (!parse_double(tok, r) || !(r > 0)) fail(file, line_no, ".POINTS_PER_SECOND needs a positive number");
       rate_ = r;
     } else if (kw == "START_SET") {
+      impure_ = true;
       resolve();
       components_.clear();
       xy_.clear();
     } else if (kw == "KEYWORD") {
+      impure_ = true;
       std::string_view name = next_token(rest);
       if (name.size() < 2 || name[0] != '.') fail(file, line_no, ".KEYWORD needs a keyword name");
       declared_.insert(std::string(name.substr(1)));
     }
+  }
+
+  // Apply a shared include from the cache (parsing it in isolation on a
+  // miss); false if the file turned out not to be cacheable.
+  bool include_cached(const std::string& inc, const std::string& path, const std::string& file,
+                      std::size_t line_no, int depth) {
+    const std::string key = path + "|" + std::to_string(ncol_) + "," + std::to_string(ix_) + "," + std::to_string(iy_);
+    if (cache_->rejected(key)) return false;
+    std::shared_ptr<const CachedInclude> hit = cache_->take(key);
+    if (!hit) {
+      std::string text;
+      if (!read_file(path, text)) fail(file, line_no, "missing include '" + inc + "' (no file " + path + ")");
+      UnipenSegments none;
+      Parser sub(include_root_, none, nullptr);
+      sub.ncol_ = ncol_;
+      sub.ix_ = ix_;
+      sub.iy_ = iy_;
+      sub.declared_ = declared_;
+      sub.run(text, path, depth + 1);
+      if (sub.impure_) {  // segments or sets inside: parse it inline, now and later
+        cache_->reject(key);
+        return false;
+      }
+      auto e = std::make_shared<CachedInclude>();
+      e->xy = std::move(sub.xy_);
+      e->comps = std::move(sub.components_);
+      e->writer = sub.writer_;
+      e->has_writer = sub.has_writer_;
+      e->rate = sub.rate_;
+      e->ncol = sub.ncol_;
+      e->ix = sub.ix_;
+      e->iy = sub.iy_;
+      hit = e;
+      cache_->put(key, inc, e);
+    }
+    const auto base = static_cast<std::int64_t>(xy_.size() / 2);
+    xy_.insert(xy_.end(), hit->xy.begin(), hit->xy.end());
+    for (const Component& c : hit->comps) components_.push_back({c.start + base, c.count, c.down});
+    if (hit->has_writer) writer_ = hit->writer;
+    if (hit->rate > 0) rate_ = hit->rate;
+    ncol_ = hit->ncol;
+    ix_ = hit->ix;
+    iy_ = hit->iy;
+    return true;
   }
 
   void coord(std::string_view rest, const std::string& file, std::size_t line_no) {
@@ -318,6 +427,8 @@ class Parser {
  private:
   std::string include_root_;
   UnipenSegments& out_;
+  IncludeCache* cache_ = nullptr;
+  bool impure_ = false, has_writer_ = false;
   std::vector<double> xy_;
   std::vector<Component> components_;
   std::vector<PendingSegment> pending_;
@@ -363,13 +474,36 @@ UnipenSegments parse_unipen_file(const std::string& path, const std::string& inc
 UnipenSegments parse_unipen_files(const std::vector<std::string>& paths,
                                   const std::string& include_root, int threads) {
   const auto n = static_cast<std::ptrdiff_t>(paths.size());
+  // Read the segment files and count how often each include is referenced.
+  std::vector<std::string> texts(paths.size());
+  std::vector<char> readable(paths.size(), 0);
+  IncludeCache cache;
+  for (std::size_t i = 0; i < paths.size(); ++i) {
+    readable[i] = Parser::read_file(paths[i], texts[i]);
+    if (!readable[i]) continue;
+    std::size_t pos = 0;
+    const std::string& t = texts[i];
+    while ((pos = t.find(".INCLUDE", pos)) != std::string::npos) {
+      if (pos == 0 || t[pos - 1] == '\n') {
+        std::size_t eol = t.find('\n', pos);
+        std::string_view rest(t.data() + pos + 8, (eol == std::string::npos ? t.size() : eol) - pos - 8);
+        cache.expect(std::string(trim(rest)));
+      }
+      pos += 8;
+    }
+  }
   std::vector<UnipenSegments> parts(paths.size());
   std::vector<std::exception_ptr> errors(paths.size());
   ThreadPool::shared(threads).for_each_dynamic(n, [&](std::ptrdiff_t i) {
+    const auto k = static_cast<std::size_t>(i);
     try {
-      parts[static_cast<std::size_t>(i)] = parse_unipen_file(paths[static_cast<std::size_t>(i)], include_root);
+      if (!readable[k]) ASSOCVAE_THROW(ParseError, paths[k], ": cannot read the file");
+      Parser p(include_root, parts[k], &cache);
+      p.run(texts[k], paths[k], 0);
+      p.finish();
+      std::string().swap(texts[k]);
     } catch (...) {
-      errors[static_cast<std::size_t>(i)] = std::current_exception();
+      errors[k] = std::current_exception();
     }
   });
   for (auto& e : errors)
