@@ -18,6 +18,7 @@ __all__ = ["register", "prepare", "show", "build_set", "save_grid"]
 
 
 def register(subparsers) -> None:
+    """Add ``assocvae data prepare`` and ``assocvae data show``."""
     p = subparsers.add_parser("data", help="build and inspect handwriting sets")
     sub = p.add_subparsers(dest="data_command", metavar="ACTION")
 
@@ -139,6 +140,7 @@ def _categories(text: str) -> tuple:
 
 
 def prepare(args: argparse.Namespace) -> int:
+    """``assocvae data prepare``: build a set and save it to ``--out``."""
     try:
         hset = build_set(
             args.source, path=args.path, root=args.root, categories=_categories(args.categories),
@@ -156,6 +158,7 @@ def prepare(args: argparse.Namespace) -> int:
 
 
 def show(args: argparse.Namespace) -> int:
+    """``assocvae data show``: write a PNG grid of a saved set."""
     from ..data import HandwritingSet
 
     hset = HandwritingSet.load(args.set)

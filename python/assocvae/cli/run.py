@@ -15,6 +15,7 @@ __all__ = ["register", "run_pipeline"]
 
 
 def register(subparsers) -> None:
+    """Add ``assocvae run``."""
     p = subparsers.add_parser("run", help="run the main job end to end on the built-in data")
     p.add_argument("--out", default="report", help="output folder (default ./report)")
     p.add_argument("--quick", action="store_true", help="small settings (a quick check)")
