@@ -62,3 +62,15 @@ def test_prepare_unipen_real(unipen_root, tmp_path):
                  "--out", str(out), "--no-progress"]) == 0
     h = data.HandwritingSet.load(out)
     assert set(h.classes) == set("0123456789") and len(h) > 10_000
+
+
+def test_example_quickstart(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "data_quickstart.py"
+    spec = importlib.util.spec_from_file_location("data_quickstart", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(str(tmp_path)) == 0
+    assert (tmp_path / "quickstart.npz").exists() and (tmp_path / "quickstart.png").exists()
