@@ -209,6 +209,7 @@ Report Solver::solve(Problem& p, CRef<Eigen::VectorXd> x0, Eigen::Ref<RowMatrixX
 
   StopReason reason = StopReason::IterationLimit;
   bool need_linearise = true;
+  double alpha = 1.0;
   int it = 0;
   for (; it < opt_.max_iterations; ++it) {
     if (need_linearise) linearise(p);
@@ -217,6 +218,7 @@ Report Solver::solve(Problem& p, CRef<Eigen::VectorXd> x0, Eigen::Ref<RowMatrixX
     bool ok = false;
     while (!ok) {
       ok = backward(mu);
+      ++rep.backward_passes;
       if (!ok) {
         increase();
         if (mu > opt_.mu_max) break;
@@ -240,9 +242,10 @@ Report Solver::solve(Problem& p, CRef<Eigen::VectorXd> x0, Eigen::Ref<RowMatrixX
     // Line search.
     bool accepted = false;
     double Jn = J, expected = 0.0;
-    double alpha = 1.0;
+    alpha = 1.0;
     for (int j = 0; j < opt_.line_search_steps; ++j, alpha *= opt_.alpha_decay) {
       Jn = forward(p, alpha);
+      ++rep.forward_passes;
       expected = -(alpha * dv1_ + alpha * alpha * dv2_);
       if (!std::isfinite(Jn)) continue;
       const double actual = J - Jn;
@@ -257,7 +260,9 @@ Report Solver::solve(Problem& p, CRef<Eigen::VectorXd> x0, Eigen::Ref<RowMatrixX
       U_.swap(Un_);
       J = Jn;
       rep.cost_history.push_back(J);
-      decrease();
+      // Trust-region flavour: a full step means the model held, so loosen
+      // the regularisation; a shortened step means it did not, so tighten.
+      if (alpha == 1.0) decrease(); else increase();
       need_linearise = true;
       if (change < opt_.cost_tol) {
         reason = StopReason::CostChange;

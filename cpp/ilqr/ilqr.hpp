@@ -29,9 +29,10 @@
 //                   dJ(alpha) = -(alpha \sum k^T Q_u + alpha^2/2 \sum k^T Q_uu k).
 //   schedule        Levenberg-Marquardt style: mu grows by a factor that
 //                   itself grows (delta <- max(d0, delta d0), mu <- max(mu_min,
-//                   mu delta)) after a failed pass or rejected step, and
-//                   shrinks the same way after an accepted step (mu drops to
-//                   0 below mu_min).
+//                   mu delta)) after a failed pass, a rejected step or a step
+//                   accepted only with alpha < 1 (the model overreached), and
+//                   shrinks the same way after a full step (alpha = 1) is
+//                   accepted (mu drops to 0 below mu_min).
 //   convergence     relative cost change |J - J^| / max(|J|, eps) < cost_tol,
 //                   or the feed-forward gradient measure
 //                   max_t |k_t|_inf / (|u_t|_inf + 1) < grad_tol, or the
@@ -123,6 +124,8 @@ struct Report {
   StopReason reason = StopReason::IterationLimit;
   double mu = 0.0;             ///< final regularisation
   double gradient = 0.0;       ///< last gradient measure
+  int backward_passes = 0;     ///< including those restarted for a non-PD Q_uu
+  int forward_passes = 0;      ///< line-search rollouts
   std::vector<double> cost_history;  ///< cost after each iteration (index 0: initial)
 };
 

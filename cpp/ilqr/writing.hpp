@@ -111,8 +111,15 @@ class WritingProblem : public Problem {
 /// Settings of a full writing solve (IK path in, optimised motion out).
 struct WritingOptions {
   WritingCost cost;
-  Options solver;  ///< defaults: 25 iterations as in the paper
-  WritingOptions() { solver.max_iterations = 25; }
+  /// Defaults: 25 iterations as in the paper; regularisation on the value
+  /// Hessian (V_xx + mu I), which keeps the feedback gains tame in the
+  /// arm's null space where only the effort term curves the cost.
+  Options solver;
+  WritingOptions() {
+    solver.max_iterations = 25;
+    solver.regularisation = Regularisation::State;
+    solver.mu_init = 1.0;
+  }
 };
 
 /// Result of one writing solve.
