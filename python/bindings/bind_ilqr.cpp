@@ -1,4 +1,5 @@
 // assocvae._core.ilqr: the writing problem and its batched solver.
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <memory>
@@ -10,7 +11,9 @@
 #include "ilqr/numdiff.hpp"
 #include "ilqr/writing.hpp"
 #include "registry.hpp"
+#include "motion/basis.hpp"
 #include "robot/arm.hpp"
+#include "robot/ik.hpp"
 
 namespace py = pybind11;
 using namespace assocvae;
@@ -89,116 +92,277 @@ py::dict derivs_to_dict(const StepDerivatives& d) {
   return r;
 }
 
+// The compiled arm the solvers run on, built from the same chain description
+// as assocvae.robot.Arm (see assocvae.ilqr._arm_handle).
+struct ArmHandle {
+  std::shared_ptr<const robot::Arm> arm;
+};
+
+ArmHandle make_handle(const std::vector<std::string>& names, const std::vector<bool>& revolute,
+                      CArray<double> rotations, CArray<double> translations, CArray<double> axes,
+                      CArray<double> lower, CArray<double> upper, CArray<double> masses,
+                      CArray<double> coms, CArray<double> inertias, const std::string& base,
+                      const std::string& tip, CArray<double> tip_rotation,
+                      CArray<double> tip_translation) {
+  const py::ssize_t J = static_cast<py::ssize_t>(names.size());
+  if (static_cast<py::ssize_t>(revolute.size()) != J) throw py::value_error("revolute: one flag per joint");
+  bind::check_ndim(rotations, 3, "rotations");
+  bind::check_dim(rotations, 0, J, "rotations");
+  bind::check_ndim(translations, 2, "translations");
+  bind::check_dim(translations, 0, J, "translations");
+  bind::check_ndim(axes, 2, "axes");
+  bind::check_dim(axes, 0, J, "axes");
+  bind::check_ndim(coms, 2, "coms");
+  bind::check_dim(coms, 0, J, "coms");
+  bind::check_ndim(inertias, 3, "inertias");
+  bind::check_dim(inertias, 0, J, "inertias");
+  for (auto* a : {&lower, &upper, &masses}) {
+    bind::check_ndim(*a, 1, "limits/masses");
+    bind::check_dim(*a, 0, J, "limits/masses");
+  }
+  std::vector<robot::Segment> chain(J);
+  for (py::ssize_t j = 0; j < J; ++j) {
+    robot::Segment& sg = chain[j];
+    sg.name = names[j];
+    sg.type = revolute[j] ? robot::JointType::Revolute : robot::JointType::Fixed;
+    for (int r = 0; r < 3; ++r) {
+      sg.translation(r) = translations.at(j, r);
+      sg.axis(r) = axes.at(j, r);
+      sg.child.com(r) = coms.at(j, r);
+      for (int c = 0; c < 3; ++c) {
+        sg.rotation(r, c) = rotations.at(j, r, c);
+        sg.child.inertia(r, c) = inertias.at(j, r, c);
+      }
+    }
+    sg.lower = lower.at(j);
+    sg.upper = upper.at(j);
+    sg.child.mass = masses.at(j);
+  }
+  Eigen::Matrix3d tR;
+  Eigen::Vector3d tp;
+  for (int r = 0; r < 3; ++r) {
+    tp(r) = tip_translation.at(r);
+    for (int c = 0; c < 3; ++c) tR(r, c) = tip_rotation.at(r, c);
+  }
+  return ArmHandle{std::make_shared<const robot::Arm>(chain, base, tip, tR, tp)};
+}
+
+
+// IK (when q_init is null) and the writing iLQR for B letters of T points,
+// in parallel over samples (GIL released by the caller).
+struct BatchIk {
+  const Eigen::Matrix3d* R = nullptr;
+  Eigen::VectorXd seed;
+  robot::IkOptions opt;
+};
+
+py::dict run_batch(const robot::Arm& arm, const double* tp, py::ssize_t B, py::ssize_t T,
+                   const double* qp, const BatchIk* ik, const WritingCost& c, const Options& o,
+                   int threads) {
+  const int n = arm.nq();
+  CArray<double> q({B, T, (py::ssize_t)n}), qd({B, T, (py::ssize_t)n}),
+      u({B, T - 1, (py::ssize_t)n}), path({B, T, (py::ssize_t)3}), q_ik({B, T, (py::ssize_t)n});
+  CArray<int> iterations(B), reason(B), ik_worst(B);
+  CArray<bool> converged(B), within(B), ok(B), ik_ok(B);
+  CArray<double> fcost(B), icost(B), mean_err(B), max_err(B), tcost(B), ecost(B), lcost(B),
+      ik_err(B);
+  std::vector<std::string> errors(B);
+  double *q_o = q.mutable_data(), *qd_o = qd.mutable_data(), *u_o = u.mutable_data(),
+         *p_o = path.mutable_data(), *qik_o = q_ik.mutable_data();
+  int *it_o = iterations.mutable_data(), *rs_o = reason.mutable_data(), *iw_o = ik_worst.mutable_data();
+  bool *cv_o = converged.mutable_data(), *wl_o = within.mutable_data(), *ok_o = ok.mutable_data(),
+       *iok_o = ik_ok.mutable_data();
+  double *fc = fcost.mutable_data(), *ic = icost.mutable_data(), *me = mean_err.mutable_data(),
+         *mx = max_err.mutable_data(), *tc = tcost.mutable_data(), *ec = ecost.mutable_data(),
+         *lc = lcost.mutable_data(), *ie = ik_err.mutable_data();
+  {
+    py::gil_scoped_release release;
+    ThreadPool& pool = ThreadPool::shared(threads);
+    const int nt = static_cast<int>(std::min<py::ssize_t>(pool.num_threads(), std::max<py::ssize_t>(B, 1)));
+    // Samples are taken from a shared counter by one worker per thread, each
+    // with its own problem, solver and IK workspaces; a sample's result does
+    // not depend on which worker solved it.
+    std::atomic<std::ptrdiff_t> next{0};
+    pool.parallel_for(nt, [&](std::ptrdiff_t, std::ptrdiff_t, int) {
+      WritingProblem problem(arm, c);
+      Solver solver(o);
+      WritingResult r;
+      std::unique_ptr<robot::IkSolver> iks;
+      std::vector<robot::IkResult> ikr;
+      if (ik) iks = std::make_unique<robot::IkSolver>(arm);
+      for (std::ptrdiff_t s; (s = next.fetch_add(1)) < B;) {
+        ok_o[s] = false;
+        iok_o[s] = true;
+        ie[s] = 0.0;
+        iw_o[s] = -1;
+        it_o[s] = 0;
+        rs_o[s] = -1;
+        cv_o[s] = false;
+        wl_o[s] = false;
+        fc[s] = ic[s] = me[s] = mx[s] = tc[s] = ec[s] = lc[s] = std::nan("");
+        try {
+          const double* targets = tp + s * T * 3;
+          const double* qinit;
+          if (ik) {
+            iks->solve_path(targets, static_cast<int>(T), ik->R, ik->seed, qik_o + s * T * n, ikr, ik->opt);
+            double worst = 0.0;
+            for (py::ssize_t t = 0; t < T; ++t) {
+              if (!ikr[t].converged) iok_o[s] = false;
+              if (ikr[t].position_error > worst) {
+                worst = ikr[t].position_error;
+                iw_o[s] = static_cast<int>(t);
+              }
+            }
+            ie[s] = worst * 1000.0;
+            qinit = qik_o + s * T * n;
+          } else {
+            qinit = qp + s * T * n;
+            std::copy(qinit, qinit + T * n, qik_o + s * T * n);
+          }
+          solve_writing(problem, solver, mat(targets, T, 3), mat(qinit, T, n), r);
+          Eigen::Map<RowMatrixXd>(q_o + s * T * n, T, n) = r.q;
+          Eigen::Map<RowMatrixXd>(qd_o + s * T * n, T, n) = r.qd;
+          Eigen::Map<RowMatrixXd>(u_o + s * (T - 1) * n, T - 1, n) = r.u;
+          Eigen::Map<RowMatrixXd>(p_o + s * T * 3, T, 3) = r.path;
+          it_o[s] = r.report.iterations;
+          rs_o[s] = static_cast<int>(r.report.reason);
+          cv_o[s] = r.report.converged;
+          wl_o[s] = r.within_limits;
+          fc[s] = r.report.cost;
+          ic[s] = r.initial_cost;
+          me[s] = r.mean_error_mm;
+          mx[s] = r.max_error_mm;
+          tc[s] = r.tracking_cost;
+          ec[s] = r.effort_cost;
+          lc[s] = r.limit_cost;
+          ok_o[s] = std::isfinite(r.report.cost) && r.report.reason != StopReason::NonFinite;
+          if (!ok_o[s]) errors[s] = std::string("ilqr: ") + to_string(r.report.reason);
+        } catch (const Error& ex) {
+          errors[s] = ex.message();
+        } catch (const std::exception& ex) {
+          errors[s] = ex.what();
+        }
+      }
+    });
+  }
+  py::dict out;
+  out["q"] = q;
+  out["qd"] = qd;
+  out["u"] = u;
+  out["path"] = path;
+  out["q_init"] = q_ik;
+  out["iterations"] = iterations;
+  out["reason"] = reason;
+  out["converged"] = converged;
+  out["within_limits"] = within;
+  out["ok"] = ok;
+  out["cost"] = fcost;
+  out["initial_cost"] = icost;
+  out["mean_error_mm"] = mean_err;
+  out["max_error_mm"] = max_err;
+  out["tracking_cost"] = tcost;
+  out["effort_cost"] = ecost;
+  out["limit_cost"] = lcost;
+  out["ik_converged"] = ik_ok;
+  out["ik_max_error_mm"] = ik_err;
+  out["ik_worst_point"] = ik_worst;
+  out["errors"] = errors;
+  return out;
+}
+
 }  // namespace
 
 ASSOCVAE_BIND(ilqr, m) {
   m.doc() = "iLQR for the letter-writing problem (see assocvae.ilqr)";
 
+  py::class_<ArmHandle>(m, "WritingArm", "Compiled arm for the writing solvers (see assocvae.ilqr).")
+      .def(py::init(&make_handle), py::arg("names"), py::arg("revolute"), py::arg("rotations"),
+           py::arg("translations"), py::arg("axes"), py::arg("lower"), py::arg("upper"),
+           py::arg("masses"), py::arg("coms"), py::arg("inertias"), py::arg("base_link"),
+           py::arg("tip_link"), py::arg("tip_rotation"), py::arg("tip_translation"))
+      .def_property_readonly("nq", [](const ArmHandle& h) { return h.arm->nq(); });
+
   m.def(
       "solve_writing",
-      [](const robot::Arm& arm, CArray<double> targets, CArray<double> q_init, py::dict cost,
+      [](const ArmHandle& handle, CArray<double> targets, CArray<double> q_init, py::dict cost,
          py::dict solver, int threads) {
+        const robot::Arm& arm = *handle.arm;
         bind::check_ndim(targets, 3, "targets");
         bind::check_ndim(q_init, 3, "q_init");
         bind::check_dim(targets, 2, 3, "targets");
         bind::check_dim(q_init, 0, targets.shape(0), "q_init");
         bind::check_dim(q_init, 1, targets.shape(1), "q_init");
         bind::check_dim(q_init, 2, arm.nq(), "q_init");
-        const py::ssize_t B = targets.shape(0), T = targets.shape(1);
-        const int n = arm.nq();
-        if (T < 2) throw py::value_error("targets: need at least 2 points per sample");
+        if (targets.shape(1) < 2) throw py::value_error("targets: need at least 2 points per sample");
         const WritingCost c = to_cost(cost);
         const Options o = to_options(solver);
-        CArray<double> q({B, T, (py::ssize_t)n}), qd({B, T, (py::ssize_t)n}),
-            u({B, T - 1, (py::ssize_t)n}), path({B, T, (py::ssize_t)3});
-        CArray<int> iterations(B), reason(B);
-        CArray<bool> converged(B), within(B), ok(B);
-        CArray<double> fcost(B), icost(B), mean_err(B), max_err(B), tcost(B), ecost(B), lcost(B);
-        std::vector<std::string> errors(B);
-        const double* tp = targets.data();
-        const double* qp = q_init.data();
-        double *q_o = q.mutable_data(), *qd_o = qd.mutable_data(), *u_o = u.mutable_data(),
-               *p_o = path.mutable_data();
-        int *it_o = iterations.mutable_data(), *rs_o = reason.mutable_data();
-        bool *cv_o = converged.mutable_data(), *wl_o = within.mutable_data(), *ok_o = ok.mutable_data();
-        double *fc = fcost.mutable_data(), *ic = icost.mutable_data(), *me = mean_err.mutable_data(),
-               *mx = max_err.mutable_data(), *tc = tcost.mutable_data(), *ec = ecost.mutable_data(),
-               *lc = lcost.mutable_data();
-        {
-          py::gil_scoped_release release;
-          ThreadPool& pool = ThreadPool::shared(threads);
-          const int nt = pool.num_threads();
-          std::vector<std::unique_ptr<WritingProblem>> problems(nt);
-          std::vector<std::unique_ptr<Solver>> solvers(nt);
-          std::vector<WritingResult> results(nt);
-          pool.parallel_for(nt, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
-            for (auto i = b; i < e; ++i) {
-              problems[i] = std::make_unique<WritingProblem>(arm, c);
-              solvers[i] = std::make_unique<Solver>(o);
-            }
-          });
-          // Dynamic scheduling over samples: one chunk per thread, each with
-          // its own problem/solver, samples taken from a shared counter (the
-          // result of a sample does not depend on which thread solved it).
-          std::atomic<std::ptrdiff_t> next{0};
-          pool.parallel_for(nt, [&](std::ptrdiff_t, std::ptrdiff_t, int slot) {
-           for (std::ptrdiff_t s; (s = next.fetch_add(1)) < B;) {
-            WritingResult& r = results[slot];
-            try {
-              solve_writing(*problems[slot], *solvers[slot], mat(tp + s * T * 3, T, 3),
-                            mat(qp + s * T * n, T, n), r);
-              Eigen::Map<RowMatrixXd>(q_o + s * T * n, T, n) = r.q;
-              Eigen::Map<RowMatrixXd>(qd_o + s * T * n, T, n) = r.qd;
-              Eigen::Map<RowMatrixXd>(u_o + s * (T - 1) * n, T - 1, n) = r.u;
-              Eigen::Map<RowMatrixXd>(p_o + s * T * 3, T, 3) = r.path;
-              it_o[s] = r.report.iterations;
-              rs_o[s] = static_cast<int>(r.report.reason);
-              cv_o[s] = r.report.converged;
-              wl_o[s] = r.within_limits;
-              fc[s] = r.report.cost;
-              ic[s] = r.initial_cost;
-              me[s] = r.mean_error_mm;
-              mx[s] = r.max_error_mm;
-              tc[s] = r.tracking_cost;
-              ec[s] = r.effort_cost;
-              lc[s] = r.limit_cost;
-              ok_o[s] = std::isfinite(r.report.cost);
-              if (!ok_o[s]) errors[s] = to_string(r.report.reason);
-            } catch (const std::exception& ex) {
-              ok_o[s] = false;
-              errors[s] = ex.what();
-            }
-           }
-          });
-        }
-        py::dict out;
-        out["q"] = q;
-        out["qd"] = qd;
-        out["u"] = u;
-        out["path"] = path;
-        out["iterations"] = iterations;
-        out["reason"] = reason;
-        out["converged"] = converged;
-        out["within_limits"] = within;
-        out["ok"] = ok;
-        out["cost"] = fcost;
-        out["initial_cost"] = icost;
-        out["mean_error_mm"] = mean_err;
-        out["max_error_mm"] = max_err;
-        out["tracking_cost"] = tcost;
-        out["effort_cost"] = ecost;
-        out["limit_cost"] = lcost;
-        out["errors"] = errors;
-        return out;
+        return run_batch(arm, targets.data(), targets.shape(0), targets.shape(1), q_init.data(),
+                         nullptr, c, o, threads);
       },
       py::arg("arm"), py::arg("targets"), py::arg("q_init"), py::arg("cost"), py::arg("solver"),
       py::arg("threads") = 0,
       "Batched writing iLQR: targets (B, T, 3), q_init (B, T, n) -> dict of results.");
 
   m.def(
+      "generate",
+      [](const ArmHandle& handle, CArray<double> targets, CArray<double> orientation,
+         CArray<double> q_seed, py::dict ik_options, py::dict cost, py::dict solver,
+         const std::string& basis, int n_basis, int threads) {
+        const robot::Arm& arm = *handle.arm;
+        const int n = arm.nq();
+        bind::check_ndim(targets, 3, "targets");
+        bind::check_dim(targets, 2, 3, "targets");
+        bind::check_ndim(orientation, 2, "orientation");
+        bind::check_dim(orientation, 0, 3, "orientation");
+        bind::check_dim(orientation, 1, 3, "orientation");
+        bind::check_ndim(q_seed, 1, "q_seed");
+        bind::check_dim(q_seed, 0, n, "q_seed");
+        const py::ssize_t B = targets.shape(0), T = targets.shape(1);
+        if (T < 2) throw py::value_error("targets: need at least 2 points per sample");
+        const WritingCost c = to_cost(cost);
+        const Options o = to_options(solver);
+        BatchIk ik;
+        Eigen::Matrix3d R;
+        for (int r = 0; r < 3; ++r)
+          for (int cc = 0; cc < 3; ++cc) R(r, cc) = orientation.at(r, cc);
+        ik.R = &R;
+        ik.seed = Eigen::Map<const Eigen::VectorXd>(q_seed.data(), n);
+        ik.opt.max_iterations = get(ik_options, "max_iterations", ik.opt.max_iterations);
+        ik.opt.position_tolerance = get(ik_options, "position_tolerance", ik.opt.position_tolerance);
+        ik.opt.orientation_tolerance = get(ik_options, "orientation_tolerance", ik.opt.orientation_tolerance);
+        ik.opt.orientation_weight = get(ik_options, "orientation_weight", ik.opt.orientation_weight);
+        ik.opt.damping = get(ik_options, "damping", ik.opt.damping);
+        ik.opt.max_step = get(ik_options, "max_step", ik.opt.max_step);
+        motion::BasisKind kind;
+        if (basis == "sigmoid")
+          kind = motion::BasisKind::Sigmoid;
+        else if (basis == "gaussian")
+          kind = motion::BasisKind::Gaussian;
+        else
+          throw py::value_error("basis: must be 'sigmoid' or 'gaussian'");
+        if (n_basis < 1) throw py::value_error("n_basis: must be >= 1");
+        motion::BasisFeatures features(kind, n_basis, static_cast<int>(T));
+        py::dict out = run_batch(arm, targets.data(), B, T, nullptr, &ik, c, o, threads);
+        CArray<double> q = out["q"].cast<CArray<double>>();
+        CArray<double> w({B, (py::ssize_t)(n * (n_basis + 1))});
+        {
+          py::gil_scoped_release release;
+          features.fit(q.data(), B, n, w.mutable_data(), threads);
+        }
+        out["xm"] = w;
+        return out;
+      },
+      py::arg("arm"), py::arg("targets"), py::arg("orientation"), py::arg("q_seed"),
+      py::arg("ik_options"), py::arg("cost"), py::arg("solver"), py::arg("basis") = "sigmoid",
+      py::arg("n_basis") = 20, py::arg("threads") = 0,
+      "IK + writing iLQR + basis-weight fit for B letters: targets (B, T, 3) -> dict of results"
+      " (as solve_writing, plus q_init from IK, its errors and xm (B, n (n_basis + 1))).");
+
+  m.def(
       "writing_step",
-      [](const robot::Arm& arm, CArray<double> targets, int t, CArray<double> x, CArray<double> u,
+      [](const ArmHandle& handle, CArray<double> targets, int t, CArray<double> x, CArray<double> u,
          py::dict cost, bool numdiff, double h) {
+        const robot::Arm& arm = *handle.arm;
         bind::check_ndim(targets, 2, "targets");
         bind::check_dim(targets, 1, 3, "targets");
         WritingProblem p(arm, to_cost(cost));
