@@ -32,10 +32,11 @@
 //   l_qq = 2 (s W J)^T (s W J) + 2 R D^T D + b_qq,   l_uu = 2 R M^2,   l_uq = 2 R M D.
 //
 // Units: W = diag(10, 10, 50) and R = 0.01 are the paper's numbers. With
-// positions in metres (s = 1) the effort term outweighs a millimetre of
-// tracking error by orders of magnitude; the default s = 1000 expresses the
-// tracking residual in millimetres (see the README section "iLQR" for the
-// measurements behind this choice).
+// positions in metres (s = 1) the effort term outweighs millimetres of
+// tracking error (measured: letters miss their targets by several mm); the
+// default s = 1000 expresses the tracking residual in millimetres, which
+// meets the 1 mm mean / 3 mm max tracking bounds with a wide margin (see
+// assocvae/ilqr.py and the README section "iLQR" for the measurements).
 #pragma once
 
 #include <string>
@@ -50,7 +51,7 @@ namespace assocvae::ilqr {
 struct WritingCost {
   Eigen::Vector3d weights{10.0, 10.0, 50.0};  ///< W = diag(weights) on (x, y, z) of the base frame
   double effort = 0.01;                        ///< R
-  double position_scale = 1000.0;              ///< s: residual units per metre (1000 = mm)
+  double position_scale = 1000.0;              ///< s: residual units per metre (1000: millimetres)
   double dt = 0.01;                            ///< time step (s)
   double limit_weight = 1e6;                   ///< c_lim (0 disables the guard)
   double limit_margin = 0.01;                  ///< m (rad)

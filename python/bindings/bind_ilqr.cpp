@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include <pybind11/stl.h>
+
 #include "common/parallel.hpp"
 #include "ilqr/ilqr.hpp"
 #include "ilqr/numdiff.hpp"

@@ -1,0 +1,357 @@
+"""Motion data generation: handwriting set -> (image, arm motion) pairs.
+
+For every letter: Cartesian targets on the writing plane, path IK seeded from
+:data:`assocvae.robot.WRITING_Q0`, the writing iLQR (:mod:`assocvae.ilqr`)
+and the basis-function weights x_m of the optimised joint trajectories -- all
+in one C++ pass per chunk of samples over every core, with the GIL released.
+
+:func:`generate_motions` works in chunks: a progress bar advances between
+chunks, and with ``out=`` every finished chunk is saved atomically into
+``<out>.parts/``; a restarted run with the same input and settings reuses the
+finished chunks, so an interrupted generation resumes where it stopped. The
+result is the same for any thread count and chunk size.
+
+:class:`MotionPairs` is the result (file kind ``"motion-pairs"``): images,
+strokes, joint trajectories, Cartesian paths and targets, x_m with its
+standardisation statistics, labels, writers, basis settings, the per-sample
+solver report, and the failed samples (index and reason) -- failures are
+listed, never dropped silently.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import ilqr as _ilqr
+from ._io import FileFormatError, load_bundle, save_bundle
+from ._validate import as_array, check_choice, check_int
+
+__all__ = ["MotionPairs", "generate_motions", "load_handwriting"]
+
+_KIND = "motion-pairs"
+_VERSION = 1
+_CHUNK_KIND = "motion-pairs-chunk"
+
+_REPORT_FIELDS = (
+    "iterations",
+    "converged",
+    "cost",
+    "initial_cost",
+    "tracking_cost",
+    "effort_cost",
+    "mean_error_mm",
+    "max_error_mm",
+    "within_limits",
+    "reason",
+    "ik_max_error_mm",
+)
+_ARRAY_FIELDS = ("images", "strokes", "q", "qd", "path", "targets", "xm", "labels", "writers", "index")
+
+
+@dataclass
+class MotionPairs:
+    """Paired images and arm motions (rows = successfully generated samples).
+
+    ``images (N, 784)`` float32, ``strokes (N, T, 2)``, ``q``/``qd (N, T, n)``,
+    ``path (N, T, 3)`` = FK(q), ``targets (N, T, 3)``, ``xm (N, n (K+1))``
+    basis weights, ``xm_mean``/``xm_std`` their per-dimension statistics,
+    ``labels``, ``writers``, ``index`` (row -> sample index in the source
+    set), ``report`` (per-sample arrays: iterations, converged, cost, ...,
+    mean/max tracking error in mm), ``failed_index``/``failed_reason`` (the
+    samples that could not be generated), ``meta`` (basis and solver
+    settings, joint names, source).
+    """
+
+    images: np.ndarray
+    strokes: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    path: np.ndarray
+    targets: np.ndarray
+    xm: np.ndarray
+    xm_mean: np.ndarray
+    xm_std: np.ndarray
+    labels: np.ndarray
+    writers: np.ndarray
+    index: np.ndarray
+    report: dict
+    failed_index: np.ndarray
+    failed_reason: list
+    meta: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.q.shape[0])
+
+    def __repr__(self) -> str:
+        return (f"MotionPairs({len(self)} pairs, {len(self.failed_index)} failed, xm dim {self.xm.shape[1]}, "
+                f"basis {self.meta.get('basis', {}).get('kind')})")
+
+    @property
+    def xm_standardized(self) -> np.ndarray:
+        """``(xm - xm_mean) / xm_std`` (what the motion VAE trains on)."""
+        return (self.xm - self.xm_mean) / self.xm_std
+
+    def summary(self) -> str:
+        """Tracking errors, iterations and failures in one paragraph."""
+        r = self.report
+        if len(self) == 0:
+            return f"0 pairs, {len(self.failed_index)} failed"
+        return (
+            f"{len(self)} pairs, {len(self.failed_index)} failed; tracking error mean "
+            f"{r['mean_error_mm'].mean():.4f} mm (worst letter {r['mean_error_mm'].max():.4f} mm), max "
+            f"{r['max_error_mm'].max():.4f} mm; iterations mean {r['iterations'].mean():.1f}, converged "
+            f"{int(r['converged'].sum())}/{len(self)}; final cost mean {r['cost'].mean():.4g} (from "
+            f"{r['initial_cost'].mean():.4g}); within joint limits {int(r['within_limits'].sum())}/{len(self)}"
+        )
+
+    # ------------------------------------------------------------------ files
+    def save(self, path) -> Path:
+        """Write atomically as a checksummed ``.npz`` bundle of kind ``motion-pairs``."""
+        arrays = {k: getattr(self, k) for k in _ARRAY_FIELDS}
+        arrays["xm_mean"] = self.xm_mean
+        arrays["xm_std"] = self.xm_std
+        arrays["failed_index"] = np.asarray(self.failed_index, dtype=np.int64)
+        arrays["failed_reason"] = np.asarray(self.failed_reason, dtype=str).reshape(-1)
+        for k, v in self.report.items():
+            arrays[f"report_{k}"] = v
+        return save_bundle(path, arrays, kind=_KIND, version=_VERSION, meta=self.meta)
+
+    @classmethod
+    def load(cls, path) -> MotionPairs:
+        """Read a file written by :meth:`save` (kind, version and checksum checked)."""
+        arrays, header = load_bundle(path, kind=_KIND, versions=(_VERSION,))
+        missing = [k for k in (*_ARRAY_FIELDS, "xm_mean", "xm_std", "failed_index", "failed_reason") if k not in arrays]
+        if missing:
+            raise FileFormatError(f"{path}: missing arrays {missing}")
+        report = {k[len("report_"):]: v for k, v in arrays.items() if k.startswith("report_")}
+        return cls(
+            **{k: arrays[k] for k in _ARRAY_FIELDS},
+            xm_mean=arrays["xm_mean"],
+            xm_std=arrays["xm_std"],
+            report=report,
+            failed_index=arrays["failed_index"],
+            failed_reason=[str(s) for s in arrays["failed_reason"]],
+            meta=header.get("meta", {}),
+        )
+
+
+# ---------------------------------------------------------------------- input
+def load_handwriting(path):
+    """Load a handwriting set file with :class:`assocvae.data.HandwritingSet`."""
+    from . import data
+
+    loader = getattr(data, "HandwritingSet", None)
+    if loader is None:  # pragma: no cover - depends on the data capability
+        raise RuntimeError("assocvae.data.HandwritingSet is not available to read handwriting set files")
+    return loader.load(path)
+
+
+def _field(ds, name):
+    if isinstance(ds, dict):
+        return ds.get(name)
+    return getattr(ds, name, None)
+
+
+def _inputs(dataset):
+    if isinstance(dataset, (str, os.PathLike)):
+        dataset = load_handwriting(dataset)
+    strokes = _field(dataset, "strokes")
+    if strokes is None:
+        raise TypeError("dataset: expected a handwriting set (with .strokes, .images, .labels, .writers), "
+                        f"a mapping with those keys or a file path; got {type(dataset).__name__}")
+    S = as_array(strokes, "dataset.strokes", ndim=3)
+    if S.shape[2] != 2 or S.shape[1] < 2:
+        raise ValueError(f"dataset.strokes: expected shape (N, T, 2) with T >= 2, got {S.shape}")
+    N = S.shape[0]
+    images = _field(dataset, "images")
+    if images is None:
+        images = np.zeros((N, 0), dtype=np.float32)
+    images = as_array(images, "dataset.images", dtype=np.float32, ndim=2, allow_empty=True)
+    if images.shape[0] != N:
+        raise ValueError(f"dataset.images: expected {N} rows like strokes, got {images.shape[0]}")
+
+    def per_sample(name, default):
+        v = _field(dataset, name)
+        v = np.asarray(default if v is None else v)
+        if v.shape[:1] != (N,):
+            raise ValueError(f"dataset.{name}: expected {N} entries like strokes, got shape {v.shape}")
+        if v.dtype == object:
+            v = v.astype(str)
+        return v
+
+    labels = per_sample("labels", np.full(N, "", dtype=str))
+    writers = per_sample("writers", np.full(N, -1, dtype=np.int64))
+    return S, images, labels, writers
+
+
+def _fingerprint(settings: dict) -> str:
+    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _digest(a: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()[:16]
+
+
+# ---------------------------------------------------------------------- generation
+def generate_motions(
+    dataset,
+    *,
+    arm=None,
+    out=None,
+    cost: _ilqr.WritingCost | None = None,
+    options: _ilqr.SolverOptions | None = None,
+    basis: str = "sigmoid",
+    n_basis: int = 20,
+    chunk_size: int = 256,
+    threads: int = 0,
+    progress: bool = True,
+    resume: bool = True,
+    keep_parts: bool = False,
+    max_mean_error_mm: float | None = None,
+    max_max_error_mm: float | None = None,
+) -> MotionPairs:
+    """IK + iLQR + basis features for every letter of ``dataset``.
+
+    ``dataset``: a handwriting set (``.strokes (N, T, 2)`` in [-1.5, 1.5] with
+    y up, ``.images (N, 784)``, ``.labels``, ``.writers``), a mapping with
+    those keys, or the path of a handwriting set file. ``arm``: an
+    :class:`assocvae.robot.Arm` (default Baxter's right arm with the pen tip).
+    ``out``: where to save the :class:`MotionPairs` (chunks go to
+    ``<out>.parts/`` while running; reused on restart when ``resume`` and the
+    settings and input match; removed at the end unless ``keep_parts``).
+    A sample fails -- and is listed in ``failed_index``/``failed_reason``,
+    not in the pairs -- when its IK does not reach every target, the solve
+    breaks down, or its tracking error exceeds the optional
+    ``max_mean_error_mm``/``max_max_error_mm``; non-convergence within the
+    iteration cap is not a failure, it is recorded in ``report['converged']``.
+    """
+    from .robot import Arm
+
+    S, images, labels, writers = _inputs(dataset)
+    N, T = S.shape[:2]
+    if arm is None:
+        arm = Arm.baxter_right()
+    cost, options = _ilqr._settings(cost, options)
+    check_choice(basis, "basis", ("sigmoid", "gaussian"))
+    n_basis = check_int(n_basis, "n_basis", min_value=1, max_value=T - 1)
+    chunk_size = check_int(chunk_size, "chunk_size", min_value=1)
+    threads = check_int(threads, "threads", min_value=0)
+    for name, v in (("max_mean_error_mm", max_mean_error_mm), ("max_max_error_mm", max_max_error_mm)):
+        if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0):
+            raise ValueError(f"{name}: must be a positive number or None, got {v!r}")
+
+    settings = {
+        "cost": cost.to_dict(),
+        "solver": options.to_dict(),
+        "basis": {"kind": basis, "n_basis": n_basis, "n_steps": int(T)},
+        "arm": {"source": str(getattr(arm, "source", None)), "joints": list(arm.joint_names),
+                "tip": [float(x) for x in np.asarray(arm.tip_translation).ravel()]},
+        "ik": {"max_iterations": 200},
+        "thresholds": {"max_mean_error_mm": max_mean_error_mm, "max_max_error_mm": max_max_error_mm},
+        "format": _VERSION,
+    }
+    fp = _fingerprint(settings)
+    parts = None
+    if out is not None:
+        out = Path(out)
+        parts = out.parent / (out.name + ".parts")
+        parts.mkdir(parents=True, exist_ok=True)
+
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=N, desc="motions", unit="letter")
+    chunks = []
+    try:
+        for c, b in enumerate(range(0, N, chunk_size)):
+            e = min(N, b + chunk_size)
+            digest = _digest(S[b:e])
+            chunk = None
+            cpath = parts / f"chunk-{c:05d}.npz" if parts is not None else None
+            if cpath is not None and resume and cpath.exists():
+                try:
+                    arr, hdr = load_bundle(cpath, kind=_CHUNK_KIND, versions=(_VERSION,))
+                    m = hdr.get("meta", {})
+                    if m.get("fingerprint") == fp and m.get("begin") == b and m.get("end") == e and m.get("input") == digest:
+                        chunk = (arr, list(m.get("errors", [])))
+                except (FileFormatError, OSError, ValueError):
+                    chunk = None  # unreadable or stale: recompute
+            if chunk is None:
+                sol = _ilqr.write_letters(S[b:e], arm, cost=cost, options=options, basis=basis,
+                                          n_basis=n_basis, threads=threads)
+                arr = {
+                    "q": sol.q, "qd": sol.qd, "path": sol.path, "targets": sol.targets, "xm": sol.extra["xm"],
+                    "ok": sol.ok, "ik_converged": sol.extra["ik_converged"],
+                    "ik_worst_point": sol.extra["ik_worst_point"],
+                    **{k: (sol.extra[k] if k in sol.extra else getattr(sol, k)) for k in _REPORT_FIELDS},
+                }
+                errs = list(sol.errors)
+                if cpath is not None:
+                    save_bundle(cpath, arr, kind=_CHUNK_KIND, version=_VERSION,
+                                meta={"fingerprint": fp, "begin": b, "end": e, "input": digest, "errors": errs})
+                chunk = (arr, errs)
+            chunks.append(chunk)
+            if bar is not None:
+                bar.update(e - b)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    def cat(key):
+        return np.concatenate([c[0][key] for c in chunks]) if chunks else np.zeros((0,))
+
+    ok = cat("ok").astype(bool)
+    reasons = [""] * N
+    errors = [msg for c in chunks for msg in c[1]]
+    ik_conv = cat("ik_converged").astype(bool)
+    ik_err = cat("ik_max_error_mm")
+    ik_pt = cat("ik_worst_point")
+    mean_err = cat("mean_error_mm")
+    max_err = cat("max_error_mm")
+    good = ok.copy()
+    for i in range(N):
+        if not ok[i]:
+            reasons[i] = errors[i] or "solver failed"
+        elif not ik_conv[i]:
+            good[i] = False
+            reasons[i] = f"ik: target {int(ik_pt[i])} unreachable ({ik_err[i]:.3f} mm away)"
+        elif max_mean_error_mm is not None and mean_err[i] > max_mean_error_mm:
+            good[i] = False
+            reasons[i] = f"tracking: mean error {mean_err[i]:.3f} mm > {max_mean_error_mm} mm"
+        elif max_max_error_mm is not None and max_err[i] > max_max_error_mm:
+            good[i] = False
+            reasons[i] = f"tracking: max error {max_err[i]:.3f} mm > {max_max_error_mm} mm"
+    rows = np.flatnonzero(good)
+    bad = np.flatnonzero(~good)
+    xm = cat("xm")[rows] if N else np.zeros((0, arm.n_joints * (n_basis + 1)))
+    if len(rows):
+        mean = xm.mean(axis=0)
+        std = xm.std(axis=0)
+        std = np.where(std > 1e-12, std, 1.0)
+    else:
+        mean = np.zeros(xm.shape[1])
+        std = np.ones(xm.shape[1])
+    report = {k: cat(k)[rows] for k in _REPORT_FIELDS}
+    report["reason"] = report["reason"].astype(np.int32)
+    meta = dict(settings)
+    meta["n_source"] = int(N)
+    meta["stop_reasons"] = list(_ilqr.STOP_REASONS)
+    pairs = MotionPairs(
+        images=images[rows], strokes=S[rows], q=cat("q")[rows], qd=cat("qd")[rows], path=cat("path")[rows],
+        targets=cat("targets")[rows], xm=xm, xm_mean=mean, xm_std=std, labels=labels[rows],
+        writers=writers[rows], index=rows.astype(np.int64), report=report,
+        failed_index=bad.astype(np.int64), failed_reason=[reasons[i] for i in bad], meta=meta,
+    )
+    if out is not None:
+        pairs.save(out)
+        if not keep_parts and parts is not None:
+            shutil.rmtree(parts, ignore_errors=True)
+    return pairs
