@@ -59,13 +59,15 @@ def test_resume_reuses_finished_chunks_and_is_deterministic(tmp_path):
     # Simulate an interruption: the last chunk is lost, an earlier one is stale garbage.
     parts[-1].unlink()
     parts[0].write_bytes(b"not a bundle")
+    mtime = parts[1].stat().st_mtime_ns
     again = generate_motions(ds, out=out, chunk_size=2, progress=False, threads=2, keep_parts=True)
     assert parts[1].stat().st_mtime_ns == mtime  # reused, not recomputed
     assert parts[0].stat().st_size > 100 and parts[2].exists()  # recomputed
-    # other settings invalidate the chunks
+    # other settings do not reuse the chunks
     from assocvae import ilqr
 
-    generate_motions(ds, out=out, chunk_size=2, progress=False, options=ilqr.SolverOptions(max_iterations=5))
+    short = generate_motions(ds, out=out, chunk_size=2, progress=False, options=ilqr.SolverOptions(max_iterations=5))
+    assert (short.report["iterations"] == 5).all()
     assert not (tmp_path / "pairs.npz.parts").exists()
     np.testing.assert_array_equal(again.q, full.q)
     np.testing.assert_array_equal(again.xm, full.xm)
