@@ -1,0 +1,299 @@
+// Associative VAE engine: GEMM kernels against a naive product, every
+// gradient against central finite differences (double precision), float vs
+// double, determinism over thread counts, training progress, NaN handling.
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <vector>
+
+#include "common/random.hpp"
+#include "common/error.hpp"
+#include "harness.hpp"
+#include "vae/gemm.hpp"
+#include "vae/model.hpp"
+#include "vae/trainer.hpp"
+
+using namespace assocvae;
+using namespace assocvae::vae;
+
+namespace {
+
+template <typename T>
+std::vector<T> randv(std::size_t n, std::uint64_t seed, double lo = -1, double hi = 1) {
+  Rng r(seed);
+  std::vector<T> v(n);
+  for (auto& x : v) x = static_cast<T>(r.uniform(lo, hi));
+  return v;
+}
+
+Architecture small_arch() {
+  Architecture a;
+  a.image_dim = 9;
+  a.motion_dim = 5;
+  a.latent_dim = 3;
+  a.image_hidden = {7, 6};
+  a.motion_hidden = {4};
+  return a;
+}
+
+}  // namespace
+
+ASSOCVAE_TEST(vae_gemm_matches_naive_all_kernels) {
+  const int shapes[][3] = {{1, 1, 1}, {5, 7, 3}, {64, 500, 300}, {37, 33, 70}, {8, 32, 257}, {100, 4, 9}};
+  for (int isa_i = 0; isa_i < 3; ++isa_i) {
+    const Isa isa = static_cast<Isa>(isa_i);
+    if (!isa_supported(isa)) continue;
+    for (auto& s : shapes) {
+      const int M = s[0], N = s[1], K = s[2];
+      for (int ta = 0; ta < 2; ++ta)
+        for (int tb = 0; tb < 2; ++tb)
+          for (int acc = 0; acc < 2; ++acc) {
+            auto A = randv<float>(static_cast<std::size_t>(M) * K, 1);
+            auto B = randv<float>(static_cast<std::size_t>(K) * N, 2);
+            auto C = randv<float>(static_cast<std::size_t>(M) * N, 3);
+            std::vector<double> ref(C.begin(), C.end());
+            const int lda = ta ? M : K, ldb = tb ? K : N;
+            for (int i = 0; i < M; ++i)
+              for (int j = 0; j < N; ++j) {
+                double sum = 0;
+                for (int k = 0; k < K; ++k)
+                  sum += static_cast<double>(ta ? A[k * lda + i] : A[i * lda + k]) *
+                         (tb ? B[j * ldb + k] : B[k * ldb + j]);
+                ref[i * N + j] = (acc ? ref[i * N + j] : 0.0) + sum;
+              }
+            std::vector<float> pack(gemm_pack_size(M, N, K));
+            gemm<float>(isa, ta, tb, M, N, K, A.data(), lda, B.data(), ldb, C.data(), N, acc, pack.data());
+            double err = 0;
+            for (std::size_t i = 0; i < C.size(); ++i) err = std::max(err, std::abs(C[i] - ref[i]));
+            CHECK(err < 1e-4 * std::sqrt(static_cast<double>(K)) + 1e-5);
+          }
+    }
+  }
+}
+
+ASSOCVAE_TEST(vae_gemm_column_split_is_bit_identical) {
+  for (int isa_i = 0; isa_i < 3; ++isa_i) {
+    const Isa isa = static_cast<Isa>(isa_i);
+    if (!isa_supported(isa)) continue;
+    const int M = 45, N = 300, K = 600;
+    auto A = randv<float>(M * K, 4), B = randv<float>(K * N, 5);
+    std::vector<float> C1(M * N), C2(M * N), pack(gemm_pack_size(M, N, K));
+    gemm<float>(isa, false, false, M, N, K, A.data(), K, B.data(), N, C1.data(), N, false, pack.data());
+    for (int c0 = 0; c0 < N; c0 += 96) {
+      const int c1 = std::min(N, c0 + 96);
+      gemm<float>(isa, false, false, M, c1 - c0, K, A.data(), K, B.data() + c0, N, C2.data() + c0, N,
+                  false, pack.data());
+    }
+    CHECK(std::memcmp(C1.data(), C2.data(), sizeof(float) * C1.size()) == 0);
+  }
+}
+
+namespace {
+// Central-difference check of the full gradient of the batch loss.
+void gradient_check(Assoc assoc, bool use_v, bool use_m, int threads) {
+  ModelT<double> model(small_arch(), 11);
+  // non-zero biases so that their gradients are exercised off the initial point
+  {
+    Rng r(3);
+    for (const auto& pi : model.param_info())
+      if (pi.cols == 0)
+        for (int i = 0; i < pi.rows; ++i) model.params()[pi.offset + i] = r.uniform(-0.3, 0.3);
+  }
+  TrainOptions o;
+  o.batch_size = 6;
+  o.assoc = assoc;
+  o.threads = threads;
+  o.w_v = 2.0;
+  o.w_m = 0.7;
+  o.assoc_weight = 1.5;
+  TrainerT<double> tr(model, o);
+  const int b = 5, d = 3;
+  auto xv = randv<double>(b * 9, 21, 0.0, 1.0);
+  auto xm = randv<double>(b * 5, 22, -2.0, 2.0);
+  auto ev = randv<double>(b * d, 23, -1.5, 1.5), em = randv<double>(b * d, 24, -1.5, 1.5);
+  const double* pv = use_v ? xv.data() : nullptr;
+  const double* pm = use_m ? xm.data() : nullptr;
+  Losses l0 = tr.loss_and_grad(pv, pm, b, ev.data(), em.data());
+  CHECK(std::isfinite(l0.total));
+  std::vector<double> g = tr.grad();
+  const double h = 1e-6;
+  double worst = 0;
+  for (std::size_t i = 0; i < model.num_params(); ++i) {
+    const double keep = model.params()[i];
+    model.params()[i] = keep + h;
+    const double lp = tr.loss_and_grad(pv, pm, b, ev.data(), em.data()).total;
+    model.params()[i] = keep - h;
+    const double lm = tr.loss_and_grad(pv, pm, b, ev.data(), em.data()).total;
+    model.params()[i] = keep;
+    const double fd = (lp - lm) / (2 * h);
+    worst = std::max(worst, std::abs(fd - g[i]) / (1e-3 + std::abs(fd)));
+  }
+  CHECK(worst < 1e-5);
+  // parameters of an absent modality get no gradient
+  for (int m = 0; m < 2; ++m) {
+    if ((m == 0 && use_v) || (m == 1 && use_m)) continue;
+    const Modality mod = static_cast<Modality>(m);
+    for (std::size_t i = model.modality_begin(mod); i < model.modality_end(mod); ++i) CHECK(g[i] == 0.0);
+  }
+}
+}  // namespace
+
+ASSOCVAE_TEST(vae_gradient_joint_symmetric) { gradient_check(Assoc::Symmetric, true, true, 1); }
+ASSOCVAE_TEST(vae_gradient_joint_forward) { gradient_check(Assoc::Forward, true, true, 1); }
+ASSOCVAE_TEST(vae_gradient_joint_two_threads) { gradient_check(Assoc::Symmetric, true, true, 2); }
+ASSOCVAE_TEST(vae_gradient_image_only) { gradient_check(Assoc::Symmetric, true, false, 1); }
+ASSOCVAE_TEST(vae_gradient_motion_only) { gradient_check(Assoc::Symmetric, false, true, 2); }
+
+ASSOCVAE_TEST(vae_float_gradient_matches_double) {
+  Architecture a = small_arch();
+  a.image_dim = 40;
+  a.image_hidden = {33, 20};
+  ModelT<double> md(a, 5);
+  ModelT<float> mf(a, 5);
+  for (std::size_t i = 0; i < md.num_params(); ++i) mf.params()[i] = static_cast<float>(md.params()[i]);
+  TrainOptions o;
+  o.batch_size = 16;
+  TrainerT<double> td(md, o);
+  TrainerT<float> tf(mf, o);
+  const int b = 16, d = 3;
+  auto xv = randv<double>(b * 40, 1, 0, 1), xm = randv<double>(b * 5, 2);
+  auto ev = randv<double>(b * d, 3), em = randv<double>(b * d, 4);
+  std::vector<float> xvf(xv.begin(), xv.end()), xmf(xm.begin(), xm.end()), evf(ev.begin(), ev.end()),
+      emf(em.begin(), em.end());
+  Losses ld = td.loss_and_grad(xv.data(), xm.data(), b, ev.data(), em.data());
+  Losses lf = tf.loss_and_grad(xvf.data(), xmf.data(), b, evf.data(), emf.data());
+  CHECK_NEAR(lf.total, ld.total, 1e-4 * std::abs(ld.total));
+  double gmax = 0, err = 0;
+  for (std::size_t i = 0; i < md.num_params(); ++i) {
+    gmax = std::max(gmax, std::abs(td.grad()[i]));
+    err = std::max(err, std::abs(td.grad()[i] - tf.grad()[i]));
+  }
+  CHECK(err < 1e-4 * gmax);
+}
+
+namespace {
+std::vector<float> train_params(int threads, Isa isa, std::uint64_t seed, int epochs) {
+  Architecture a;
+  a.image_dim = 60;
+  a.image_hidden = {50, 40};
+  a.motion_dim = 21;
+  a.motion_hidden = {30};
+  a.latent_dim = 2;
+  ModelT<float> model(a, seed);
+  model.set_isa(isa);
+  TrainOptions o;
+  o.batch_size = 16;
+  o.threads = threads;
+  TrainerT<float> tr(model, o);
+  const int n = 150;
+  auto xv = randv<float>(n * 60, 7, 0, 1), xm = randv<float>(n * 21, 8);
+  for (int e = 0; e < epochs; ++e) tr.train_epoch(xv.data(), xm.data(), n, seed + e);
+  return std::vector<float>(model.params(), model.params() + model.num_params());
+}
+}  // namespace
+
+ASSOCVAE_TEST(vae_training_is_deterministic_over_threads) {
+  for (int isa_i = 0; isa_i < 3; ++isa_i) {
+    const Isa isa = static_cast<Isa>(isa_i);
+    if (!isa_supported(isa)) continue;
+    auto p1 = train_params(1, isa, 3, 2);
+    auto p1b = train_params(1, isa, 3, 2);
+    auto p2 = train_params(2, isa, 3, 2);
+    auto p3 = train_params(3, isa, 3, 2);
+    CHECK(p1 == p1b);
+    CHECK(p1 == p2);
+    CHECK(p1 == p3);
+    auto other = train_params(1, isa, 4, 2);
+    CHECK(p1 != other);
+  }
+}
+
+ASSOCVAE_TEST(vae_training_reduces_loss_and_associates) {
+  // Two views of the same 2-D factor: images = smooth bumps placed by the
+  // factor, motions = a fixed linear map of it.
+  Architecture a;
+  a.image_dim = 64;
+  a.image_hidden = {64, 64};
+  a.motion_dim = 6;
+  a.motion_hidden = {32, 32};
+  a.latent_dim = 2;
+  ModelT<float> model(a, 1);
+  TrainOptions o;
+  o.batch_size = 32;
+  o.threads = 2;
+  o.w_v = 1;
+  o.w_m = 1;
+  o.assoc_weight = 2;
+  TrainerT<float> tr(model, o);
+  const int n = 512;
+  Rng r(9);
+  std::vector<float> xv(n * 64), xm(n * 6);
+  for (int i = 0; i < n; ++i) {
+    const double u = r.uniform(-1, 1), v = r.uniform(-1, 1);
+    for (int j = 0; j < 64; ++j) {
+      const double px = (j % 8) / 3.5 - 1, py = (j / 8) / 3.5 - 1;
+      xv[i * 64 + j] = static_cast<float>(std::exp(-((px - u) * (px - u) + (py - v) * (py - v)) / 0.2));
+    }
+    const double f[6] = {u, v, u + v, u - v, 0.5 * u, -v};
+    for (int j = 0; j < 6; ++j) xm[i * 6 + j] = static_cast<float>(f[j]);
+  }
+  Losses before = tr.evaluate(xv.data(), xm.data(), n, 1);
+  for (int e = 0; e < 40; ++e) {
+    EpochResult res = tr.train_epoch(xv.data(), xm.data(), n, 100 + e);
+    CHECK(res.finite);
+  }
+  Losses after = tr.evaluate(xv.data(), xm.data(), n, 1);
+  CHECK(after.total < 0.6 * before.total);
+  CHECK(after.recon_motion < 0.5 * before.recon_motion);
+  CHECK(after.assoc < before.assoc);
+  CHECK(tr.step_count() == 40 * (n / 32));
+  // cross-modal: decode the image latent mean with the motion decoder
+  auto ws = model.make_workspace(64);
+  std::vector<float> mu(n * 2), lv(n * 2), pred(n * 6);
+  model.encode(Modality::Image, xv.data(), n, mu.data(), lv.data(), ws);
+  model.decode(Modality::Motion, mu.data(), n, pred.data(), ws);
+  double err = 0, base = 0;
+  for (int i = 0; i < n * 6; ++i) {
+    err += (pred[i] - xm[i]) * (pred[i] - xm[i]);
+    base += xm[i] * xm[i];
+  }
+  CHECK(err < 0.3 * base);
+}
+
+ASSOCVAE_TEST(vae_nan_loss_stops_and_keeps_last_weights) {
+  ModelT<float> model(small_arch(), 2);
+  TrainOptions o;
+  o.batch_size = 4;
+  o.threads = 2;
+  TrainerT<float> tr(model, o);
+  auto xv = randv<float>(12 * 9, 1, 0, 1), xm = randv<float>(12 * 5, 2);
+  xm[7 * 5 + 1] = std::numeric_limits<float>::infinity();  // row 7: motion loss becomes Inf
+  std::vector<float> before(model.params(), model.params() + model.num_params());
+  EpochResult res = tr.train_epoch(xv.data(), xm.data(), 12, 5);
+  CHECK(!res.finite);
+  CHECK(res.bad_term == "recon_motion");
+  CHECK(res.steps == res.bad_step);
+  for (std::size_t i = 0; i < model.num_params(); ++i) CHECK(std::isfinite(model.params()[i]));
+  CHECK(tr.step_count() == res.steps);
+}
+
+ASSOCVAE_TEST(vae_elbo_and_inference_chunking) {
+  ModelT<float> model(small_arch(), 4);
+  const int n = 23;
+  auto x = randv<float>(n * 9, 3, 0, 1);
+  auto ws_small = model.make_workspace(5), ws_big = model.make_workspace(64);
+  std::vector<float> e1(n), e2(n), m1(n * 3), m2(n * 3), l1(n * 3), l2(n * 3);
+  model.elbo(Modality::Image, x.data(), n, 3, 9, e1.data(), ws_small);
+  model.elbo(Modality::Image, x.data(), n, 3, 9, e2.data(), ws_big);
+  for (int i = 0; i < n; ++i) CHECK_NEAR(e1[i], e2[i], 1e-5 * std::abs(e2[i]));
+  for (int i = 0; i < n; ++i) CHECK(e1[i] < 0);
+  model.encode(Modality::Image, x.data(), n, m1.data(), l1.data(), ws_small);
+  model.encode(Modality::Image, x.data(), n, m2.data(), l2.data(), ws_big);
+  CHECK(m1 == m2 && l1 == l2);
+  std::vector<float> p(n * 9);
+  model.decode(Modality::Image, m1.data(), n, p.data(), ws_small);
+  for (float v : p) CHECK(v > 0 && v < 1);
+  ModelT<float> other(Architecture(), 0);
+  CHECK_THROWS(other.encode(Modality::Image, x.data(), 1, m1.data(), l1.data(), ws_small), InvalidArgument);
+}

@@ -1,0 +1,47 @@
+// Dense matrix products for the networks: packed, cache-blocked GEMM with
+// micro-kernels chosen at run time for the CPU (AVX-512, AVX2/FMA, or
+// portable C++), so that the default build needs no -march flag.
+//
+//   C[M x N] = op(A)[M x K] * op(B)[K x N]        (accumulate = false)
+//   C[M x N] += op(A)[M x K] * op(B)[K x N]       (accumulate = true)
+//
+// All matrices are row-major with leading dimensions lda, ldb, ldc;
+// op(A) = A (stored M x K) or A^T (stored K x M) when trans_a, likewise B.
+// `pack` is caller-owned scratch of at least gemm_pack_size(...) elements,
+// so a call allocates nothing. Each element of C is computed by the same
+// sequence of operations whatever the shape of the sub-problem it falls in
+// (full or edge tile, position in C), so splitting a product into column or
+// row blocks over threads gives bit-identical results.
+//
+// float uses the vector kernels; double uses the portable kernel only (it
+// serves the finite-difference gradient checks).
+#pragma once
+
+#include <cstddef>
+#include <string>
+
+namespace assocvae::vae {
+
+/// Instruction-set family of the float GEMM micro-kernel.
+enum class Isa { Generic = 0, Avx2 = 1, Avx512 = 2 };
+
+/// The best kernel this CPU supports (cpuid at run time).
+Isa best_isa();
+/// Whether this CPU can run kernels of `isa`.
+bool isa_supported(Isa isa);
+const char* isa_name(Isa isa);
+/// Parse "generic" | "avx2" | "avx512" | "auto" (auto = best_isa()).
+Isa parse_isa(const std::string& name);
+
+/// Scratch elements needed by gemm() for products with at most these sizes.
+std::size_t gemm_pack_size(int max_m, int max_n, int max_k);
+
+template <typename T>
+void gemm(Isa isa, bool trans_a, bool trans_b, int m, int n, int k, const T* a, int lda,
+          const T* b, int ldb, T* c, int ldc, bool accumulate, T* pack);
+
+/// Column granularity used when splitting a product over threads: a multiple
+/// of every kernel's panel width.
+constexpr int kSplitAlign = 32;
+
+}  // namespace assocvae::vae

@@ -1,0 +1,233 @@
+#include "vae/model.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/error.hpp"
+#include "common/random.hpp"
+#include "vae/ops.hpp"
+
+namespace assocvae::vae {
+
+void validate(const Architecture& a) {
+  auto ok = [](int w) { return w >= 1 && w <= 65536; };
+  ASSOCVAE_CHECK(ok(a.image_dim), "image_dim must be in [1, 65536], got ", a.image_dim);
+  ASSOCVAE_CHECK(ok(a.motion_dim), "motion_dim must be in [1, 65536], got ", a.motion_dim);
+  ASSOCVAE_CHECK(a.latent_dim >= 1 && a.latent_dim <= 4096, "latent_dim must be in [1, 4096], got ",
+                 a.latent_dim);
+  for (int w : a.image_hidden) ASSOCVAE_CHECK(ok(w), "image_hidden widths must be in [1, 65536], got ", w);
+  for (int w : a.motion_hidden) ASSOCVAE_CHECK(ok(w), "motion_hidden widths must be in [1, 65536], got ", w);
+}
+
+namespace {
+std::size_t hash_mix(std::size_t h, std::size_t v) {
+  return h ^ (v + 0x9E3779B97F4A7C15ULL + (h << 6) + (h >> 2));
+}
+const char* mod_name(int m) { return m == 0 ? "image" : "motion"; }
+}  // namespace
+
+template <typename T>
+ModelT<T>::ModelT(const Architecture& arch, std::uint64_t seed) : arch_(arch) {
+  validate(arch_);
+  isa_ = best_isa();
+  std::size_t off = 0;
+  signature_ = 1469598103934665603ULL;
+  for (int m = 0; m < 2; ++m) {
+    const int D = m == 0 ? arch_.image_dim : arch_.motion_dim;
+    const std::vector<int>& hid = m == 0 ? arch_.image_hidden : arch_.motion_hidden;
+    mod_begin_[m] = off;
+    for (int dec = 0; dec < 2; ++dec) {
+      std::vector<int> dims;
+      if (!dec) {
+        dims.push_back(D);
+        dims.insert(dims.end(), hid.begin(), hid.end());
+        dims.push_back(2 * arch_.latent_dim);
+      } else {
+        dims.push_back(arch_.latent_dim);
+        dims.insert(dims.end(), hid.rbegin(), hid.rend());
+        dims.push_back(D);
+      }
+      auto& net = nets_[2 * m + dec];
+      for (std::size_t l = 0; l + 1 < dims.size(); ++l) {
+        Layer L;
+        L.in = dims[l];
+        L.out = dims[l + 1];
+        L.relu = l + 2 < dims.size();
+        L.w = off;
+        off += static_cast<std::size_t>(L.in) * L.out;
+        L.b = off;
+        off += L.out;
+        net.push_back(L);
+        const std::string base = std::string(mod_name(m)) + (dec ? "_decoder." : "_encoder.") +
+                                 std::to_string(l);
+        info_.push_back({base + ".weight", L.w, L.in, L.out});
+        info_.push_back({base + ".bias", L.b, L.out, 0});
+        max_width_ = std::max({max_width_, L.in, L.out});
+        signature_ = hash_mix(hash_mix(signature_, L.in), L.out);
+      }
+    }
+    mod_end_[m] = off;
+  }
+  params_.assign(off, T(0));
+  initialize(seed);
+}
+
+template <typename T>
+int ModelT<T>::input_dim(Modality m) const {
+  return m == Modality::Image ? arch_.image_dim : arch_.motion_dim;
+}
+
+template <typename T>
+std::size_t ModelT<T>::modality_begin(Modality m) const {
+  return mod_begin_[static_cast<int>(m)];
+}
+template <typename T>
+std::size_t ModelT<T>::modality_end(Modality m) const {
+  return mod_end_[static_cast<int>(m)];
+}
+
+template <typename T>
+void ModelT<T>::set_isa(Isa isa) {
+  ASSOCVAE_CHECK(isa_supported(isa), "this CPU does not support the ", isa_name(isa), " kernels");
+  isa_ = isa;
+}
+
+template <typename T>
+void ModelT<T>::initialize(std::uint64_t seed) {
+  Rng rng(seed);
+  std::fill(params_.begin(), params_.end(), T(0));
+  for (int k = 0; k < 4; ++k) {
+    const bool encoder = k % 2 == 0;
+    const auto& net = nets_[k];
+    for (std::size_t l = 0; l < net.size(); ++l) {
+      const Layer& L = net[l];
+      const bool heads = encoder && l + 1 == net.size();
+      const int fan_out = heads ? arch_.latent_dim : L.out;
+      const double a = std::sqrt(6.0 / (L.in + fan_out));
+      T* w = params_.data() + L.w;
+      for (std::size_t i = 0; i < static_cast<std::size_t>(L.in) * L.out; ++i)
+        w[i] = static_cast<T>(rng.uniform(-a, a));
+    }
+  }
+}
+
+template <typename T>
+WorkspaceT<T> ModelT<T>::make_workspace(int max_rows) const {
+  ASSOCVAE_CHECK(max_rows >= 1, "max_rows must be >= 1, got ", max_rows);
+  WorkspaceT<T> ws;
+  ws.max_rows_ = max_rows;
+  ws.width_ = max_width_;
+  ws.signature_ = signature_;
+  const std::size_t act = static_cast<std::size_t>(max_rows) * max_width_;
+  ws.a_.assign(act, T(0));
+  ws.b_.assign(act, T(0));
+  ws.lat_.assign(static_cast<std::size_t>(max_rows) * 2 * arch_.latent_dim, T(0));
+  ws.z_.assign(static_cast<std::size_t>(max_rows) * arch_.latent_dim, T(0));
+  ws.pack_.assign(gemm_pack_size(max_rows, max_width_, max_width_), T(0));
+  return ws;
+}
+
+template <typename T>
+void ModelT<T>::check_workspace(const WorkspaceT<T>& ws) const {
+  ASSOCVAE_CHECK(ws.signature_ == signature_ && ws.max_rows_ > 0,
+                 "workspace was not made by this model's architecture (use make_workspace)");
+}
+
+template <typename T>
+const T* ModelT<T>::forward(Modality m, bool decoder, const T* x, int n, WorkspaceT<T>& ws) const {
+  const auto& net = layers(m, decoder);
+  const T* in = x;
+  T* bufs[2] = {ws.a_.data(), ws.b_.data()};
+  int which = 0;
+  for (const Layer& L : net) {
+    T* out = bufs[which];
+    which ^= 1;
+    gemm<T>(isa_, false, false, n, L.out, L.in, in, L.in, params_.data() + L.w, L.out, out, L.out,
+            false, ws.pack_.data());
+    ops::bias_act(out, n, L.out, L.out, 0, L.out, params_.data() + L.b, L.relu);
+    in = out;
+  }
+  return in;
+}
+
+template <typename T>
+void ModelT<T>::encode(Modality m, const T* x, int n, T* mean, T* log_var, WorkspaceT<T>& ws) const {
+  check_workspace(ws);
+  const int D = input_dim(m), d = arch_.latent_dim;
+  for (int r0 = 0; r0 < n; r0 += ws.max_rows_) {
+    const int rows = std::min(ws.max_rows_, n - r0);
+    const T* out = forward(m, false, x + static_cast<std::size_t>(r0) * D, rows, ws);
+    for (int i = 0; i < rows; ++i) {
+      const T* o = out + static_cast<std::size_t>(i) * 2 * d;
+      std::copy(o, o + d, mean + static_cast<std::size_t>(r0 + i) * d);
+      std::copy(o + d, o + 2 * d, log_var + static_cast<std::size_t>(r0 + i) * d);
+    }
+  }
+}
+
+template <typename T>
+void ModelT<T>::decode(Modality m, const T* z, int n, T* out, WorkspaceT<T>& ws, bool logits) const {
+  check_workspace(ws);
+  const int D = input_dim(m), d = arch_.latent_dim;
+  for (int r0 = 0; r0 < n; r0 += ws.max_rows_) {
+    const int rows = std::min(ws.max_rows_, n - r0);
+    const T* y = forward(m, true, z + static_cast<std::size_t>(r0) * d, rows, ws);
+    T* dst = out + static_cast<std::size_t>(r0) * D;
+    const std::size_t cnt = static_cast<std::size_t>(rows) * D;
+    if (m == Modality::Image && !logits) {
+      for (std::size_t i = 0; i < cnt; ++i) dst[i] = ops::sigmoid(y[i]);
+    } else {
+      std::copy(y, y + cnt, dst);
+    }
+  }
+}
+
+template <typename T>
+void ModelT<T>::elbo(Modality m, const T* x, int n, int n_samples, std::uint64_t seed, T* out,
+                     WorkspaceT<T>& ws) const {
+  check_workspace(ws);
+  ASSOCVAE_CHECK(n_samples >= 1, "n_samples must be >= 1, got ", n_samples);
+  const int D = input_dim(m), d = arch_.latent_dim;
+  const double log2pi = std::log(2.0 * 3.14159265358979323846);
+  for (int r0 = 0; r0 < n; r0 += ws.max_rows_) {
+    const int rows = std::min(ws.max_rows_, n - r0);
+    const T* xr = x + static_cast<std::size_t>(r0) * D;
+    const T* enc = forward(m, false, xr, rows, ws);
+    std::copy(enc, enc + static_cast<std::size_t>(rows) * 2 * d, ws.lat_.data());
+    // KL term per row (closed form), then Monte-Carlo reconstruction term.
+    for (int i = 0; i < rows; ++i) {
+      const T* mu = ws.lat_.data() + static_cast<std::size_t>(i) * 2 * d;
+      const T* lv = mu + d;
+      out[r0 + i] = static_cast<T>(-ops::kl_std_normal(mu, lv, d));
+    }
+    for (int s = 0; s < n_samples; ++s) {
+      for (int i = 0; i < rows; ++i) {
+        Rng rng = Rng::stream(seed, static_cast<std::uint64_t>(r0 + i));
+        // sample s of row i: skip the draws of earlier samples
+        for (int k = 0; k < s * d; ++k) rng.normal();
+        const T* mu = ws.lat_.data() + static_cast<std::size_t>(i) * 2 * d;
+        const T* lv = mu + d;
+        T* z = ws.z_.data() + static_cast<std::size_t>(i) * d;
+        for (int k = 0; k < d; ++k)
+          z[k] = mu[k] + std::exp(T(0.5) * lv[k]) * static_cast<T>(rng.normal());
+      }
+      const T* y = forward(m, true, ws.z_.data(), rows, ws);
+      for (int i = 0; i < rows; ++i) {
+        const T* yi = y + static_cast<std::size_t>(i) * D;
+        const T* xi = xr + static_cast<std::size_t>(i) * D;
+        double ll;
+        if (m == Modality::Image) {
+          ll = -ops::bce_logits(yi, xi, D);
+        } else {
+          ll = -ops::half_sq_error(yi, xi, D) - 0.5 * D * log2pi;
+        }
+        out[r0 + i] += static_cast<T>(ll / n_samples);
+      }
+    }
+  }
+}
+
+template class ModelT<float>;
+template class ModelT<double>;
+
+}  // namespace assocvae::vae

@@ -1,0 +1,140 @@
+// Training of the associative VAE (paper eqs. 4-5) with a hand-written
+// backward pass and Adam.
+//
+// Per minibatch of b rows, with z_v = mu_v + sigma_v * eps_v (and the same
+// for motion), the minimised loss is the batch mean of
+//   L = w_v (BCE(x_v, dec_v(z_v)) + KL(q_v || N(0,I)))
+//     + w_m (1/2 ||x_m - dec_m(z_m)||^2 + KL(q_m || N(0,I)))
+//     + lambda L_assoc,
+//   L_assoc = KL(q_v || q_m) + KL(q_m || q_v)     (Assoc::Symmetric, eq. 5)
+//           = KL(q_v || q_m)                      (Assoc::Forward)
+// between the diagonal Gaussians q_v = q(z|x_v), q_m = q(z|x_m). With only one
+// modality's data the other terms vanish (a plain VAE) and only that
+// modality's networks change.
+//
+// Adam (Kingma & Ba, as in PyTorch): m <- b1 m + (1-b1) g, v <- b2 v + (1-b2) g^2,
+// theta <- theta - lr/(1-b1^t) * m / (sqrt(v)/sqrt(1-b2^t) + eps).
+//
+// Threads: the step runs as one parallel region on the project's ThreadPool
+// (one region per epoch); every product is split over the threads by output
+// columns (forward) or by weight rows (backward: each thread computes, for its
+// rows of W, dW and the matching columns of the input gradient, and updates
+// those rows with Adam at once), with a spin barrier between layers. The
+// split never changes how an element is computed, so the weights are
+// identical for the same seed whatever the thread count. A training step
+// allocates nothing: all buffers are made when the trainer is built.
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <cstdint>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "vae/model.hpp"
+
+namespace assocvae {
+class ThreadPool;
+}
+
+namespace assocvae::vae {
+
+enum class Assoc { Symmetric = 0, Forward = 1 };
+
+struct TrainOptions {
+  double w_v = 50.0;          ///< weight of the image VAE loss
+  double w_m = 1.0;           ///< weight of the motion VAE loss
+  double assoc_weight = 8.0;  ///< lambda
+  Assoc assoc = Assoc::Symmetric;
+  double lr = 1e-3;  ///< the paper states 1e-4; the authors' code uses 1e-3
+  double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
+  int batch_size = 64;
+  int threads = 0;  ///< <= 0: all hardware threads
+};
+
+/// Batch-mean loss terms (unweighted) and the weighted total.
+struct Losses {
+  double total = 0, recon_image = 0, kl_image = 0, recon_motion = 0, kl_motion = 0, assoc = 0;
+  long rows = 0;
+};
+
+struct EpochResult {
+  Losses losses;           ///< row-weighted mean over the steps that ran
+  int steps = 0;           ///< steps completed (updates applied)
+  bool finite = true;      ///< false: a loss term became NaN/Inf, training stopped
+  std::string bad_term;    ///< which term ("recon_image", ..., "assoc")
+  int bad_step = -1;       ///< step within the epoch whose loss was not finite
+};
+
+template <typename T>
+class TrainerT {
+ public:
+  TrainerT(ModelT<T>& model, const TrainOptions& options);
+  ~TrainerT();
+  TrainerT(const TrainerT&) = delete;
+  TrainerT& operator=(const TrainerT&) = delete;
+
+  /// One epoch over n rows (xv: n x D_v or null, xm: n x D_m or null; not
+  /// both null): shuffle with `seed`, minibatches of batch_size (the last one
+  /// may be smaller), one Adam step each. A step whose loss is not finite is
+  /// not applied and ends the epoch (result.finite = false).
+  EpochResult train_epoch(const T* xv, const T* xm, std::size_t n, std::uint64_t seed);
+
+  /// Mean losses over n rows in order, one reparameterised draw per row from
+  /// `seed` (no update).
+  Losses evaluate(const T* xv, const T* xm, std::size_t n, std::uint64_t seed);
+
+  /// Loss and gradient (into grad()) of one batch of b <= batch_size rows
+  /// with the given noise eps (b x d per present modality); no update. This
+  /// is the code path of a training step, exposed for gradient checks.
+  Losses loss_and_grad(const T* xv, const T* xm, int b, const T* eps_v, const T* eps_m);
+
+  const std::vector<T>& grad() const { return grad_; }
+  long step_count() const { return t_; }
+  const TrainOptions& options() const { return opt_; }
+  void set_lr(double lr);
+  int threads() const { return threads_; }
+
+ private:
+  enum class Mode { Train, Grad, Eval };
+  struct Net {
+    std::vector<T*> act, delta;  // per layer output and its gradient (batch x out)
+  };
+  void region(const std::function<void(int, int)>& body);
+  void barrier();
+  // runs one step on the gathered batch; returns false when the loss is not finite
+  bool step_body(int r, int R, int b, Mode mode, long t, Losses* losses);
+  void gather(int r, int R, const T* const* data, const std::size_t* rows, int b);
+  void forward_phase(int r, int R, int b, bool decoder);
+  void backward_phase(int r, int R, int b, bool decoder, Mode mode, long t);
+  void adam(std::size_t begin, std::size_t end, long t);
+
+  ModelT<T>& model_;
+  TrainOptions opt_;
+  int threads_ = 1;
+  ThreadPool* pool_ = nullptr;
+  bool active_[2] = {false, false};
+  int B_ = 64, d_ = 4;
+
+  std::vector<T> grad_, m1_, m2_;
+  std::vector<T> arena_;
+  T* X_[2] = {nullptr, nullptr};
+  T* Z_[2] = {nullptr, nullptr};
+  T* E_[2] = {nullptr, nullptr};
+  T* dZ_[2] = {nullptr, nullptr};
+  Net enc_[2], dec_[2];
+  std::vector<std::vector<T>> pack_;  // per thread
+  std::vector<double> part_;          // per thread loss partials (padded)
+  std::vector<std::size_t> perm_;
+  std::vector<std::thread::id> probe_;
+  long t_ = 0;
+
+  int R_ = 1;
+  std::atomic<int> bar_count_{0};
+  std::atomic<unsigned> bar_gen_{0};
+};
+
+using Trainer = TrainerT<float>;
+
+}  // namespace assocvae::vae
