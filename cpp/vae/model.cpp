@@ -184,7 +184,7 @@ void ModelT<T>::decode(Modality m, const T* z, int n, T* out, WorkspaceT<T>& ws,
 
 template <typename T>
 void ModelT<T>::elbo(Modality m, const T* x, int n, int n_samples, std::uint64_t seed, T* out,
-                     WorkspaceT<T>& ws) const {
+                     WorkspaceT<T>& ws, std::uint64_t first_row) const {
   check_workspace(ws);
   ASSOCVAE_CHECK(n_samples >= 1, "n_samples must be >= 1, got ", n_samples);
   const int D = input_dim(m), d = arch_.latent_dim;
@@ -202,7 +202,7 @@ void ModelT<T>::elbo(Modality m, const T* x, int n, int n_samples, std::uint64_t
     }
     for (int s = 0; s < n_samples; ++s) {
       for (int i = 0; i < rows; ++i) {
-        Rng rng = Rng::stream(seed, static_cast<std::uint64_t>(r0 + i));
+        Rng rng = Rng::stream(seed, first_row + static_cast<std::uint64_t>(r0 + i));
         // sample s of row i: skip the draws of earlier samples
         for (int k = 0; k < s * d; ++k) rng.normal();
         const T* mu = ws.lat_.data() + static_cast<std::size_t>(i) * 2 * d;

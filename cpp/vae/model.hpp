@@ -122,10 +122,12 @@ class ModelT {
   void decode(Modality m, const T* z, int n, T* out, WorkspaceT<T>& ws, bool logits = false) const;
   /// Evidence lower bound per row, E_q[log p(x|z)] - KL(q(z|x) || N(0, I)),
   /// averaged over n_samples >= 1 reparameterised draws from a seeded stream
-  /// (row i uses Rng::stream(seed, i), so chunking does not change it). The
-  /// motion likelihood includes its -D/2 log(2 pi) constant.
+  /// . The
+  /// motion likelihood includes its -D/2 log(2 pi) constant. Row i draws
+  /// from Rng::stream(seed, first_row + i), so a caller splitting a batch into
+  /// pieces passes each piece's first row to get the same numbers.
   void elbo(Modality m, const T* x, int n, int n_samples, std::uint64_t seed, T* out,
-            WorkspaceT<T>& ws) const;
+            WorkspaceT<T>& ws, std::uint64_t first_row = 0) const;
 
   /// Apply one network (encoder or decoder) to n <= ws.max_rows() rows;
   /// returns a pointer to the output inside the workspace.

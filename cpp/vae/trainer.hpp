@@ -91,6 +91,7 @@ class TrainerT {
   Losses loss_and_grad(const T* xv, const T* xm, int b, const T* eps_v, const T* eps_m);
 
   const std::vector<T>& grad() const { return grad_; }
+  const ModelT<T>& model() const { return model_; }
   long step_count() const { return t_; }
   const TrainOptions& options() const { return opt_; }
   void set_lr(double lr);

@@ -1,0 +1,350 @@
+// assocvae._core.vae: the associative VAE engine (cpp/vae).
+//
+// `Model` is the float32 model object; other bindings in this module accept
+// it as `const assocvae::vae::Model&` (py::cast of the Python object), e.g.
+//   const auto& model = obj.cast<const assocvae::vae::Model&>();
+//   auto ws = model.make_workspace(rows);  model.decode(Modality::Image, z, n, out, ws);
+// Inference methods release the GIL and split rows over the thread pool.
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/parallel.hpp"
+#include "registry.hpp"
+#include "vae/gemm.hpp"
+#include "vae/model.hpp"
+#include "vae/trainer.hpp"
+
+namespace py = pybind11;
+using namespace assocvae;
+using namespace assocvae::vae;
+using assocvae::bind::CArray;
+
+namespace {
+
+Modality to_modality(const std::string& s) {
+  if (s == "image") return Modality::Image;
+  if (s == "motion") return Modality::Motion;
+  throw py::value_error("modality must be 'image' or 'motion', got '" + s + "'");
+}
+
+const float* matrix(const CArray<float>& a, int cols, const char* name, py::ssize_t* rows) {
+  if (a.ndim() != 2 || a.shape(1) != cols)
+    throw py::value_error(std::string(name) + ": expected shape (N, " + std::to_string(cols) +
+                          "), got " + std::to_string(a.ndim()) + "-D array" +
+                          (a.ndim() == 2 ? " with " + std::to_string(a.shape(1)) + " columns" : ""));
+  *rows = a.shape(0);
+  return a.data();
+}
+
+py::dict losses_dict(const Losses& l) {
+  py::dict d;
+  d["total"] = l.total;
+  d["recon_image"] = l.recon_image;
+  d["kl_image"] = l.kl_image;
+  d["recon_motion"] = l.recon_motion;
+  d["kl_motion"] = l.kl_motion;
+  d["assoc"] = l.assoc;
+  d["rows"] = l.rows;
+  return d;
+}
+
+// Run fn(begin, end) over row blocks of n rows on `threads` threads.
+template <typename F>
+void rows_parallel(py::ssize_t n, int threads, F&& fn) {
+  const int t = resolve_threads(threads);
+  if (t <= 1 || n < 64) {
+    fn(0, n);
+    return;
+  }
+  ThreadPool::shared(t).parallel_for(n, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) { fn(b, e); });
+}
+
+const float* optional_data(const py::object& o, int cols, const char* name, py::ssize_t* rows,
+                           CArray<float>* keep) {
+  if (o.is_none()) return nullptr;
+  *keep = o.cast<CArray<float>>();
+  return matrix(*keep, cols, name, rows);
+}
+
+}  // namespace
+
+ASSOCVAE_BIND(vae, m) {
+  m.doc() = "Associative VAE engine: float32 networks, training with Adam, inference.";
+  m.def("best_isa", [] { return std::string(isa_name(best_isa())); },
+        "The fastest GEMM kernel family this CPU supports ('avx512', 'avx2' or 'generic').");
+  m.def("isa_supported", [](const std::string& s) { return isa_supported(parse_isa(s)); },
+        py::arg("isa"), "Whether this CPU can run the given kernel family.");
+
+  m.def(
+      "gemm",
+      [](CArray<float> a, CArray<float> b, const std::string& isa, int repeat) {
+        if (a.ndim() != 2 || b.ndim() != 2 || a.shape(1) != b.shape(0))
+          throw py::value_error("gemm: expected a (M, K) and b (K, N)");
+        ASSOCVAE_CHECK(repeat >= 1, "repeat must be >= 1");
+        const int M = static_cast<int>(a.shape(0)), K = static_cast<int>(a.shape(1)),
+                  N = static_cast<int>(b.shape(1));
+        const Isa which = parse_isa(isa);
+        ASSOCVAE_CHECK(isa_supported(which), "this CPU does not support ", isa);
+        CArray<float> c({M, N});
+        std::vector<float> pack(gemm_pack_size(M, N, K));
+        const float* pa = a.data();
+        const float* pb = b.data();
+        float* pc = c.mutable_data();
+        {
+          py::gil_scoped_release nogil;
+          for (int r = 0; r < repeat; ++r)
+            gemm<float>(which, false, false, M, N, K, pa, K, pb, N, pc, N, false, pack.data());
+        }
+        return c;
+      },
+      py::arg("a"), py::arg("b"), py::arg("isa") = "auto", py::arg("repeat") = 1,
+      "C = A B with the engine's single-thread GEMM (repeat times; for benchmarks and tests).");
+
+  py::class_<Model>(m, "Model", R"doc(
+Associative VAE parameters and inference (float32).
+
+Model(image_dim=784, motion_dim=147, latent_dim=4, image_hidden=[500, 500],
+      motion_hidden=[200, 200], seed=0): Xavier-uniform weights, zero biases.
+Encoders map x to [mean | log-variance]; decoders map z to image logits /
+motion mean (standardised units). Inference methods are const and
+thread-safe.)doc")
+      .def(py::init([](int image_dim, int motion_dim, int latent_dim, std::vector<int> image_hidden,
+                       std::vector<int> motion_hidden, std::uint64_t seed) {
+             Architecture a;
+             a.image_dim = image_dim;
+             a.motion_dim = motion_dim;
+             a.latent_dim = latent_dim;
+             a.image_hidden = std::move(image_hidden);
+             a.motion_hidden = std::move(motion_hidden);
+             return std::make_unique<Model>(a, seed);
+           }),
+           py::arg("image_dim") = 784, py::arg("motion_dim") = 147, py::arg("latent_dim") = 4,
+           py::arg("image_hidden") = std::vector<int>{500, 500},
+           py::arg("motion_hidden") = std::vector<int>{200, 200}, py::arg("seed") = 0)
+      .def_property_readonly("image_dim", [](const Model& s) { return s.architecture().image_dim; })
+      .def_property_readonly("motion_dim", [](const Model& s) { return s.architecture().motion_dim; })
+      .def_property_readonly("latent_dim", [](const Model& s) { return s.architecture().latent_dim; })
+      .def_property_readonly("image_hidden", [](const Model& s) { return s.architecture().image_hidden; })
+      .def_property_readonly("motion_hidden", [](const Model& s) { return s.architecture().motion_hidden; })
+      .def_property_readonly("num_params", &Model::num_params)
+      .def_property(
+          "isa", [](const Model& s) { return std::string(isa_name(s.isa())); },
+          [](Model& s, const std::string& v) { s.set_isa(parse_isa(v)); },
+          "GEMM kernel family used by this model ('avx512', 'avx2', 'generic'; set 'auto' for the best).")
+      .def("initialize", &Model::initialize, py::arg("seed"),
+           "Re-draw all weights (Xavier-uniform) and zero the biases.")
+      .def("param_shapes",
+           [](const Model& s) {
+             py::dict d;
+             for (const auto& p : s.param_info())
+               d[py::str(p.name)] = p.cols ? py::tuple(py::make_tuple(p.rows, p.cols)) : py::tuple(py::make_tuple(p.rows));
+             return d;
+           },
+           "Name -> shape of every weight/bias block, in storage order.")
+      .def("get_params",
+           [](const Model& s) {
+             py::dict d;
+             for (const auto& p : s.param_info()) {
+               CArray<float> a = p.cols ? CArray<float>({p.rows, p.cols}) : CArray<float>({p.rows});
+               std::memcpy(a.mutable_data(), s.params() + p.offset, sizeof(float) * p.size());
+               d[py::str(p.name)] = a;
+             }
+             return d;
+           },
+           "Copies of every weight/bias block as a dict name -> float32 array.")
+      .def("set_params",
+           [](Model& s, const py::dict& d) {
+             // check everything first, then copy, so a bad dict changes nothing
+             std::vector<CArray<float>> arrays;
+             for (const auto& p : s.param_info()) {
+               if (!d.contains(p.name)) throw py::value_error("set_params: missing array '" + p.name + "'");
+               auto a = d[py::str(p.name)].cast<CArray<float>>();
+               const bool ok = p.cols ? (a.ndim() == 2 && a.shape(0) == p.rows && a.shape(1) == p.cols)
+                                      : (a.ndim() == 1 && a.shape(0) == p.rows);
+               if (!ok)
+                 throw py::value_error("set_params: array '" + p.name + "' has the wrong shape (expected (" +
+                                       std::to_string(p.rows) + (p.cols ? ", " + std::to_string(p.cols) : std::string(",")) + "))");
+               for (py::ssize_t i = 0; i < a.size(); ++i)
+                 if (!std::isfinite(a.data()[i]))
+                   throw py::value_error("set_params: array '" + p.name + "' contains NaN or Inf");
+               arrays.push_back(a);
+             }
+             for (std::size_t k = 0; k < arrays.size(); ++k) {
+               const auto& p = s.param_info()[k];
+               std::memcpy(s.params() + p.offset, arrays[k].data(), sizeof(float) * p.size());
+             }
+           },
+           py::arg("params"), "Replace every weight/bias block from a dict name -> array.")
+      .def("encode",
+           [](const Model& s, const std::string& modality, CArray<float> x, int threads) {
+             const Modality mod = to_modality(modality);
+             py::ssize_t n;
+             const float* px = matrix(x, s.input_dim(mod), "x", &n);
+             const int d = s.latent_dim();
+             CArray<float> mean({n, static_cast<py::ssize_t>(d)}), lv({n, static_cast<py::ssize_t>(d)});
+             float* pm = mean.mutable_data();
+             float* pl = lv.mutable_data();
+             const int D = s.input_dim(mod);
+             {
+               py::gil_scoped_release nogil;
+               rows_parallel(n, threads, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
+                 auto ws = s.make_workspace(static_cast<int>(std::min<std::ptrdiff_t>(256, e - b)));
+                 s.encode(mod, px + b * D, static_cast<int>(e - b), pm + b * d, pl + b * d, ws);
+               });
+             }
+             return py::make_tuple(mean, lv);
+           },
+           py::arg("modality"), py::arg("x"), py::arg("threads") = 0,
+           "q(z|x): (mean, log_var), each (N, latent_dim), for x of shape (N, D).")
+      .def("decode",
+           [](const Model& s, const std::string& modality, CArray<float> z, int threads, bool logits) {
+             const Modality mod = to_modality(modality);
+             py::ssize_t n;
+             const int d = s.latent_dim(), D = s.input_dim(mod);
+             const float* pz = matrix(z, d, "z", &n);
+             CArray<float> out({n, static_cast<py::ssize_t>(D)});
+             float* po = out.mutable_data();
+             {
+               py::gil_scoped_release nogil;
+               rows_parallel(n, threads, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
+                 auto ws = s.make_workspace(static_cast<int>(std::min<std::ptrdiff_t>(256, e - b)));
+                 s.decode(mod, pz + b * d, static_cast<int>(e - b), po + b * D, ws, logits);
+               });
+             }
+             return out;
+           },
+           py::arg("modality"), py::arg("z"), py::arg("threads") = 0, py::arg("logits") = false,
+           "Decoder output (N, D) for latents z (N, latent_dim): image probabilities (or logits), "
+           "or the standardised motion mean.")
+      .def("elbo",
+           [](const Model& s, const std::string& modality, CArray<float> x, int n_samples,
+              std::uint64_t seed, int threads) {
+             const Modality mod = to_modality(modality);
+             py::ssize_t n;
+             const int D = s.input_dim(mod);
+             const float* px = matrix(x, D, "x", &n);
+             ASSOCVAE_CHECK(n_samples >= 1, "n_samples must be >= 1, got ", n_samples);
+             CArray<float> out({n});
+             float* po = out.mutable_data();
+             {
+               py::gil_scoped_release nogil;
+               rows_parallel(n, threads, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
+                 auto ws = s.make_workspace(static_cast<int>(std::min<std::ptrdiff_t>(256, e - b)));
+                 s.elbo(mod, px + b * D, static_cast<int>(e - b), n_samples, seed, po + b, ws,
+                        static_cast<std::uint64_t>(b));
+               });
+             }
+             return out;
+           },
+           py::arg("modality"), py::arg("x"), py::arg("n_samples") = 1, py::arg("seed") = 0,
+           py::arg("threads") = 0, "ELBO per row (N,), averaged over n_samples draws.");
+
+  py::class_<TrainOptions>(m, "TrainOptions", "Loss weights, Adam settings, batch size, threads.")
+      .def(py::init([](double w_v, double w_m, double assoc_weight, const std::string& assoc, double lr,
+                       double beta1, double beta2, double eps, int batch_size, int threads) {
+             TrainOptions o;
+             o.w_v = w_v;
+             o.w_m = w_m;
+             o.assoc_weight = assoc_weight;
+             if (assoc == "symmetric") o.assoc = Assoc::Symmetric;
+             else if (assoc == "forward") o.assoc = Assoc::Forward;
+             else throw py::value_error("assoc must be 'symmetric' or 'forward', got '" + assoc + "'");
+             o.lr = lr;
+             o.beta1 = beta1;
+             o.beta2 = beta2;
+             o.eps = eps;
+             o.batch_size = batch_size;
+             o.threads = threads;
+             return o;
+           }),
+           py::arg("w_v") = 50.0, py::arg("w_m") = 1.0, py::arg("assoc_weight") = 8.0,
+           py::arg("assoc") = "symmetric", py::arg("lr") = 1e-3, py::arg("beta1") = 0.9,
+           py::arg("beta2") = 0.999, py::arg("eps") = 1e-8, py::arg("batch_size") = 64,
+           py::arg("threads") = 0);
+
+  py::class_<Trainer>(m, "Trainer", R"doc(
+Adam training of a Model (keeps the model alive). train_epoch / evaluate take
+image rows (N, image_dim) and/or motion rows (N, motion_dim) (either may be
+None: a plain VAE of the other) and release the GIL.)doc")
+      .def(py::init<Model&, const TrainOptions&>(), py::arg("model"), py::arg("options"),
+           py::keep_alive<1, 2>())
+      .def_property_readonly("threads", &Trainer::threads)
+      .def_property_readonly("step_count", &Trainer::step_count)
+      .def("set_lr", &Trainer::set_lr, py::arg("lr"))
+      .def("train_epoch",
+           [](Trainer& t, const py::object& images, const py::object& motions, std::uint64_t seed) {
+             const Model& mdl = t.model();
+             CArray<float> kv, km;
+             py::ssize_t nv = -1, nm = -1;
+             const float* pv = optional_data(images, mdl.architecture().image_dim, "images", &nv, &kv);
+             const float* pm = optional_data(motions, mdl.architecture().motion_dim, "motions", &nm, &km);
+             if (!pv && !pm) throw py::value_error("train_epoch: images and motions are both None");
+             if (pv && pm && nv != nm)
+               throw py::value_error("train_epoch: images and motions have different row counts (" +
+                                     std::to_string(nv) + " vs " + std::to_string(nm) + ")");
+             const py::ssize_t n = pv ? nv : nm;
+             if (n < 1) throw py::value_error("train_epoch: no rows");
+             EpochResult r;
+             {
+               py::gil_scoped_release nogil;
+               r = t.train_epoch(pv, pm, static_cast<std::size_t>(n), seed);
+             }
+             py::dict d = losses_dict(r.losses);
+             d["steps"] = r.steps;
+             d["finite"] = r.finite;
+             d["bad_term"] = r.bad_term;
+             d["bad_step"] = r.bad_step;
+             return d;
+           },
+           py::arg("images"), py::arg("motions"), py::arg("seed"),
+           "One shuffled epoch; returns mean losses, steps, and whether every loss was finite.")
+      .def("evaluate",
+           [](Trainer& t, const py::object& images, const py::object& motions, std::uint64_t seed) {
+             const Model& mdl = t.model();
+             CArray<float> kv, km;
+             py::ssize_t nv = -1, nm = -1;
+             const float* pv = optional_data(images, mdl.architecture().image_dim, "images", &nv, &kv);
+             const float* pm = optional_data(motions, mdl.architecture().motion_dim, "motions", &nm, &km);
+             if (!pv && !pm) throw py::value_error("evaluate: images and motions are both None");
+             if (pv && pm && nv != nm) throw py::value_error("evaluate: row counts differ");
+             const py::ssize_t n = pv ? nv : nm;
+             if (n < 1) throw py::value_error("evaluate: no rows");
+             Losses l;
+             {
+               py::gil_scoped_release nogil;
+               l = t.evaluate(pv, pm, static_cast<std::size_t>(n), seed);
+             }
+             return losses_dict(l);
+           },
+           py::arg("images"), py::arg("motions"), py::arg("seed") = 0,
+           "Mean losses without updating (one seeded draw per row).")
+      .def("loss_and_grad",
+           [](Trainer& t, const py::object& images, const py::object& motions, const py::object& eps_v,
+              const py::object& eps_m) {
+             const Model& mdl = t.model();
+             CArray<float> kv, km, kev, kem;
+             py::ssize_t nv = -1, nm = -1, nev = -1, nem = -1;
+             const float* pv = optional_data(images, mdl.architecture().image_dim, "images", &nv, &kv);
+             const float* pm = optional_data(motions, mdl.architecture().motion_dim, "motions", &nm, &km);
+             const float* pev = optional_data(eps_v, mdl.latent_dim(), "eps_image", &nev, &kev);
+             const float* pem = optional_data(eps_m, mdl.latent_dim(), "eps_motion", &nem, &kem);
+             const py::ssize_t n = pv ? nv : nm;
+             if ((pv && (nev != n)) || (pm && (nm != n || nem != n)))
+               throw py::value_error("loss_and_grad: row counts of data and noise differ");
+             Losses l;
+             {
+               py::gil_scoped_release nogil;
+               l = t.loss_and_grad(pv, pm, static_cast<int>(n), pev, pem);
+             }
+             CArray<float> g({static_cast<py::ssize_t>(t.grad().size())});
+             std::memcpy(g.mutable_data(), t.grad().data(), sizeof(float) * t.grad().size());
+             return py::make_tuple(losses_dict(l), g);
+           },
+           py::arg("images"), py::arg("motions"), py::arg("eps_image"), py::arg("eps_motion"),
+           "Losses and flat gradient (storage order of Model.param_shapes) for one batch with given noise.");
+}
