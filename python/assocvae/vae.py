@@ -1,0 +1,548 @@
+"""The associative variational auto-encoder (paper eqs. 4-6).
+
+Two VAEs, one per modality -- letter images ``x_v`` (28x28 = 784 values in
+[0, 1]) and motion features ``x_m`` (147 basis weights) -- whose latent
+Gaussians ``q(z|x_v)`` and ``q(z|x_m)`` are tied by the symmetric KL
+divergence of eq. (5). The minimised loss per pair is::
+
+    w_v [BCE(x_v, dec_v(z_v)) + KL(q_v || N(0, I))]
+  + w_m [1/2 ||x_m - dec_m(z_m)||^2 + KL(q_m || N(0, I))]
+  + lambda [KL(q_v || q_m) + KL(q_m || q_v)]
+
+with ``z = mu + sigma * eps`` (one draw per pair and step), ``x_m``
+standardised per dimension (the statistics are kept in the model, so every
+method takes and returns motions in their original units). The engine is C++
+(float32, hand-written backward pass, Adam, threads); this module validates
+inputs, standardises motions, runs epochs with a progress bar, and saves or
+loads models.
+
+Defaults follow the authors' setup: image 784-500-500-4, motion 147-200-200-4,
+ReLU hidden units, Xavier-uniform weights, zero biases, ``w_v = 50``,
+``w_m = 1``, ``lambda = 8``, Adam with batch 64. The learning rate defaults to
+1e-3 (the authors' code); the paper's text says 1e-4 -- pass ``lr=1e-4`` for
+that.
+
+Image -> motion (eq. 6): ``image_to_motion`` decodes the latent mean of
+``q(z|x_v)`` with the motion decoder (``n_samples=0``) or averages the decoded
+motions of ``n_samples`` draws from ``q(z|x_v)``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+from collections.abc import Sequence
+from contextlib import contextmanager
+
+import numpy as np
+
+from . import _core
+from ._io import FileFormatError, load_bundle, save_bundle
+from ._validate import as_array, check_choice, check_float, check_int
+
+__all__ = ["AssociativeVAE", "TrainingDiverged", "MODALITIES", "FILE_KIND", "FILE_VERSION"]
+
+MODALITIES = ("image", "motion")
+FILE_KIND = "assocvae.vae"
+FILE_VERSION = 1
+_TERMS = ("total", "recon_image", "kl_image", "recon_motion", "kl_motion", "assoc")
+_core_vae = _core.vae
+
+
+class TrainingDiverged(RuntimeError):
+    """A loss term became NaN or Inf during :meth:`AssociativeVAE.fit`.
+
+    ``epoch`` (1-based), ``term`` and ``history`` (the epochs completed so
+    far) are attributes; the model keeps the weights of the last finite step.
+    """
+
+    def __init__(self, message: str, *, epoch: int, term: str, history: dict):
+        super().__init__(message)
+        self.epoch = epoch
+        self.term = term
+        self.history = history
+
+
+def _hidden(x, name: str) -> tuple[int, ...]:
+    if isinstance(x, (str, bytes)) or not isinstance(x, Sequence):
+        raise TypeError(f"{name}: expected a sequence of layer widths, got {type(x).__name__}")
+    return tuple(check_int(w, f"{name}[{i}]", min_value=1, max_value=65536) for i, w in enumerate(x))
+
+
+class AssociativeVAE:
+    """Associative VAE over images and motions (see the module docstring).
+
+    Parameters
+    ----------
+    image_dim, motion_dim, latent_dim : int
+        Widths of x_v, x_m and z.
+    image_hidden, motion_hidden : sequence of int
+        Hidden widths of each encoder; the decoder uses them in reverse.
+    w_v, w_m, assoc_weight : float
+        Weights of the image VAE loss, the motion VAE loss and L_assoc (lambda).
+    assoc : "symmetric" or "forward"
+        L_assoc = KL(q_v||q_m) + KL(q_m||q_v) (eq. 5), or KL(q_v||q_m) alone.
+    lr : float
+        Adam learning rate (default 1e-3; the paper states 1e-4).
+    threads : int
+        Engine threads (0: all hardware threads).
+    seed : int
+        Seed of the weight initialisation.
+    """
+
+    def __init__(
+        self,
+        image_dim: int = 784,
+        motion_dim: int = 147,
+        latent_dim: int = 4,
+        image_hidden: Sequence[int] = (500, 500),
+        motion_hidden: Sequence[int] = (200, 200),
+        w_v: float = 50.0,
+        w_m: float = 1.0,
+        assoc_weight: float = 8.0,
+        assoc: str = "symmetric",
+        lr: float = 1e-3,
+        threads: int = 0,
+        seed: int = 0,
+    ):
+        self._config = {
+            "image_dim": check_int(image_dim, "image_dim", min_value=1, max_value=65536),
+            "motion_dim": check_int(motion_dim, "motion_dim", min_value=1, max_value=65536),
+            "latent_dim": check_int(latent_dim, "latent_dim", min_value=1, max_value=4096),
+            "image_hidden": list(_hidden(image_hidden, "image_hidden")),
+            "motion_hidden": list(_hidden(motion_hidden, "motion_hidden")),
+            "w_v": check_float(w_v, "w_v", min_value=0.0),
+            "w_m": check_float(w_m, "w_m", min_value=0.0),
+            "assoc_weight": check_float(assoc_weight, "assoc_weight", min_value=0.0),
+            "assoc": check_choice(assoc, "assoc", ("symmetric", "forward")),
+            "lr": check_float(lr, "lr", min_value=0.0, strict_min=True),
+            "threads": check_int(threads, "threads", min_value=0, max_value=1024),
+            "seed": check_int(seed, "seed", min_value=0, max_value=2**63 - 1),
+        }
+        c = self._config
+        self._model = _core_vae.Model(
+            image_dim=c["image_dim"],
+            motion_dim=c["motion_dim"],
+            latent_dim=c["latent_dim"],
+            image_hidden=c["image_hidden"],
+            motion_hidden=c["motion_hidden"],
+            seed=c["seed"],
+        )
+        self._motion_mean: np.ndarray | None = None
+        self._motion_std: np.ndarray | None = None
+        self._cond = threading.Condition()
+        self._training = False
+        self._readers = 0
+
+    # ------------------------------------------------------------ properties
+    @property
+    def config(self) -> dict:
+        """Architecture, loss weights and optimiser settings (a copy)."""
+        return {k: (list(v) if isinstance(v, list) else v) for k, v in self._config.items()}
+
+    @property
+    def core(self):
+        """The engine's ``assocvae._core.vae.Model`` (for other engines, e.g. completion)."""
+        return self._model
+
+    @property
+    def latent_dim(self) -> int:
+        return self._config["latent_dim"]
+
+    @property
+    def lr(self) -> float:
+        """Adam learning rate used by the next :meth:`fit`."""
+        return self._config["lr"]
+
+    @lr.setter
+    def lr(self, value: float) -> None:
+        self._config["lr"] = check_float(value, "lr", min_value=0.0, strict_min=True)
+
+    @property
+    def motion_mean(self) -> np.ndarray | None:
+        """Per-dimension mean used to standardise motions (None before fitting motions)."""
+        return None if self._motion_mean is None else self._motion_mean.copy()
+
+    @property
+    def motion_std(self) -> np.ndarray | None:
+        """Per-dimension standard deviation used to standardise motions."""
+        return None if self._motion_std is None else self._motion_std.copy()
+
+    def __repr__(self) -> str:
+        c = self._config
+        return (
+            f"AssociativeVAE(image {c['image_dim']}-{'-'.join(map(str, c['image_hidden']))}-{c['latent_dim']}, "
+            f"motion {c['motion_dim']}-{'-'.join(map(str, c['motion_hidden']))}-{c['latent_dim']}, "
+            f"assoc={c['assoc']!r}, lambda={c['assoc_weight']})"
+        )
+
+    # ------------------------------------------------------------ locking
+    @contextmanager
+    def _reading(self):
+        with self._cond:
+            if self._training:
+                raise RuntimeError("the model is being trained (fit is running); call it after fit returns")
+            self._readers += 1
+        try:
+            yield
+        finally:
+            with self._cond:
+                self._readers -= 1
+                self._cond.notify_all()
+
+    @contextmanager
+    def _writing(self):
+        with self._cond:
+            if self._training:
+                raise RuntimeError("fit is already running on this model")
+            self._training = True
+            self._cond.wait_for(lambda: self._readers == 0)
+        try:
+            yield
+        finally:
+            with self._cond:
+                self._training = False
+                self._cond.notify_all()
+
+    # ------------------------------------------------------------ checks
+    def _dim(self, modality: str) -> int:
+        return self._config["image_dim" if modality == "image" else "motion_dim"]
+
+    def _images(self, x, name: str) -> np.ndarray:
+        return as_array(x, name, dtype=np.float32, shape=(None, self._config["image_dim"]),
+                        min_value=0.0, max_value=1.0)
+
+    def _motions_raw(self, x, name: str) -> np.ndarray:
+        return as_array(x, name, dtype=np.float64, shape=(None, self._config["motion_dim"]))
+
+    def _standardise(self, xm: np.ndarray) -> np.ndarray:
+        if self._motion_mean is None:
+            return np.ascontiguousarray(xm, dtype=np.float32)
+        z = (xm - self._motion_mean) / self._motion_std
+        if not np.all(np.abs(z) < 1e30):
+            raise ValueError("motions: standardised values overflow float32 (check motion_std)")
+        return np.ascontiguousarray(z, dtype=np.float32)
+
+    def _unstandardise(self, y: np.ndarray) -> np.ndarray:
+        if self._motion_mean is None:
+            return y.astype(np.float64)
+        return y.astype(np.float64) * self._motion_std + self._motion_mean
+
+    def _data(self, x, modality: str, name: str) -> np.ndarray:
+        """Validated float32 engine input (motions standardised)."""
+        if modality == "image":
+            return self._images(x, name)
+        return self._standardise(self._motions_raw(x, name))
+
+    def _latents(self, z, name: str = "z") -> np.ndarray:
+        return as_array(z, name, dtype=np.float32, shape=(None, self.latent_dim))
+
+    # ------------------------------------------------------------ training
+    def fit(
+        self,
+        images=None,
+        motions=None,
+        validation=None,
+        epochs: int = 100,
+        batch_size: int = 64,
+        seed: int = 0,
+        early_stopping: int | None = None,
+        progress: bool = True,
+        motion_mean=None,
+        motion_std=None,
+    ) -> dict:
+        """Train with Adam on pairs (or on one modality alone).
+
+        Parameters
+        ----------
+        images : (N, image_dim) array in [0, 1], or None
+        motions : (N, motion_dim) array, or None
+            Paired rows; with one of them None a plain VAE of the other is
+            trained (only its networks change).
+        validation : (images, motions) tuple or None
+            Held-out pairs (same modalities as the training data) whose loss
+            is reported after each epoch.
+        epochs, batch_size, seed : int
+            Epoch count, minibatch size (the last batch of an epoch may be
+            smaller), seed of the shuffling and the reparameterisation noise.
+        early_stopping : int or None
+            Patience: stop after this many epochs without improvement of the
+            validation total (the training total without validation) and
+            restore the best weights.
+        progress : bool
+            Show a tqdm progress bar (one tick per epoch).
+        motion_mean, motion_std : (motion_dim,) arrays or None
+            Standardisation of motions. By default the first fit on motions
+            computes them from ``motions`` (std floor 1e-8 -> 1); later fits
+            keep the model's.
+
+        Returns
+        -------
+        dict
+            ``{"train": {term: [per epoch]}, "validation": {term: [...]} or None,
+            "epochs": int, "best_epoch": int, "stopped_early": bool}``; terms
+            are total, recon_image, kl_image, recon_motion, kl_motion, assoc
+            (per-pair means; total is the weighted sum).
+
+        Each call starts a fresh Adam state. Raises :class:`TrainingDiverged`
+        when a loss term becomes NaN/Inf (weights stay at the last finite step).
+        """
+        epochs = check_int(epochs, "epochs", min_value=1)
+        batch_size = check_int(batch_size, "batch_size", min_value=1, max_value=1 << 20)
+        seed = check_int(seed, "seed", min_value=0, max_value=2**62)
+        if early_stopping is not None:
+            early_stopping = check_int(early_stopping, "early_stopping", min_value=1)
+        if images is None and motions is None:
+            raise ValueError("fit: images and motions are both None; give at least one modality")
+        xv = self._images(images, "images") if images is not None else None
+        xm_raw = self._motions_raw(motions, "motions") if motions is not None else None
+        if xv is not None and xm_raw is not None and len(xv) != len(xm_raw):
+            raise ValueError(
+                f"fit: images and motions must have the same number of rows, got {len(xv)} and {len(xm_raw)}"
+            )
+        mean = std = None
+        if (motion_mean is None) != (motion_std is None):
+            raise ValueError("fit: give both motion_mean and motion_std, or neither")
+        D_m = self._config["motion_dim"]
+        if motion_mean is not None:
+            mean = as_array(motion_mean, "motion_mean", shape=(D_m,))
+            std = as_array(motion_std, "motion_std", shape=(D_m,))
+            if np.any(std <= 0):
+                raise ValueError("motion_std: values must be > 0")
+        elif xm_raw is not None and self._motion_mean is None:
+            mean = xm_raw.mean(axis=0)
+            std = xm_raw.std(axis=0)
+            std = np.where(std > 1e-8, std, 1.0)
+        val = None
+        if validation is not None:
+            if not isinstance(validation, (tuple, list)) or len(validation) != 2:
+                raise TypeError("validation: expected a tuple (images, motions) or None")
+            vi, vm = validation
+            if (vi is None) != (xv is None) or (vm is None) != (xm_raw is None):
+                raise ValueError("validation: must hold the same modalities as the training data")
+            vv = self._images(vi, "validation images") if vi is not None else None
+            vmr = self._motions_raw(vm, "validation motions") if vm is not None else None
+            if vv is not None and vmr is not None and len(vv) != len(vmr):
+                raise ValueError("validation: images and motions have different row counts")
+            val = (vv, vmr)
+
+        with self._writing():
+            if mean is not None:
+                self._motion_mean, self._motion_std = mean.astype(np.float64), std.astype(np.float64)
+            xm = self._standardise(xm_raw) if xm_raw is not None else None
+            val_std = None
+            if val is not None:
+                val_std = (val[0], self._standardise(val[1]) if val[1] is not None else None)
+            return self._fit(xv, xm, val_std, epochs, batch_size, seed, early_stopping, progress)
+
+    def _fit(self, xv, xm, val, epochs, batch_size, seed, early_stopping, progress) -> dict:
+        c = self._config
+        opts = _core_vae.TrainOptions(
+            w_v=c["w_v"], w_m=c["w_m"], assoc_weight=c["assoc_weight"], assoc=c["assoc"],
+            lr=c["lr"], batch_size=batch_size, threads=c["threads"],
+        )
+        trainer = _core_vae.Trainer(self._model, opts)
+        history = {
+            "train": {t: [] for t in _TERMS},
+            "validation": {t: [] for t in _TERMS} if val is not None else None,
+            "epochs": 0,
+            "best_epoch": 0,
+            "stopped_early": False,
+        }
+        best = math.inf
+        best_params = None
+        since_best = 0
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=epochs, desc="fit", unit="epoch", leave=True)
+        try:
+            for epoch in range(1, epochs + 1):
+                res = trainer.train_epoch(xv, xm, seed * 1_000_003 + epoch)
+                if not res["finite"]:
+                    raise TrainingDiverged(
+                        f"training diverged in epoch {epoch} (step {res['bad_step'] + 1}): the loss term "
+                        f"'{res['bad_term']}' is not finite; the weights are those of the last finite step "
+                        f"(try a smaller lr, currently {c['lr']:g})",
+                        epoch=epoch, term=res["bad_term"], history=history,
+                    )
+                for t in _TERMS:
+                    history["train"][t].append(float(res[t]))
+                monitor = res["total"]
+                if val is not None:
+                    v = trainer.evaluate(val[0], val[1], seed=12345)
+                    for t in _TERMS:
+                        history["validation"][t].append(float(v[t]))
+                    monitor = v["total"]
+                history["epochs"] = epoch
+                if monitor < best:
+                    best, since_best = monitor, 0
+                    history["best_epoch"] = epoch
+                    if early_stopping is not None:
+                        best_params = self._model.get_params()
+                else:
+                    since_best += 1
+                if bar is not None:
+                    post = {"loss": f"{res['total']:.4g}"}
+                    if val is not None:
+                        post["val"] = f"{monitor:.4g}"
+                    bar.set_postfix(post, refresh=False)
+                    bar.update(1)
+                if early_stopping is not None and since_best >= early_stopping:
+                    history["stopped_early"] = True
+                    break
+        finally:
+            if bar is not None:
+                bar.close()
+        if early_stopping is not None and best_params is not None:
+            self._model.set_params(best_params)
+        return history
+
+    def evaluate(self, images=None, motions=None, seed: int = 0) -> dict:
+        """Mean loss terms on pairs (or one modality) without training (one seeded draw per row)."""
+        seed = check_int(seed, "seed", min_value=0)
+        if images is None and motions is None:
+            raise ValueError("evaluate: images and motions are both None")
+        xv = self._images(images, "images") if images is not None else None
+        xm = self._data(motions, "motion", "motions") if motions is not None else None
+        if xv is not None and xm is not None and len(xv) != len(xm):
+            raise ValueError("evaluate: images and motions must have the same number of rows")
+        c = self._config
+        opts = _core_vae.TrainOptions(w_v=c["w_v"], w_m=c["w_m"], assoc_weight=c["assoc_weight"],
+                                      assoc=c["assoc"], lr=c["lr"], threads=c["threads"])
+        with self._reading():
+            trainer = _core_vae.Trainer(self._model, opts)
+            out = trainer.evaluate(xv, xm, seed)
+        return {t: float(out[t]) for t in _TERMS}
+
+    # ------------------------------------------------------------ inference
+    def encode(self, x, modality: str) -> tuple[np.ndarray, np.ndarray]:
+        """q(z|x): ``(mean, log_var)``, each (N, latent_dim), for x (N, D) of ``modality``."""
+        modality = check_choice(modality, "modality", MODALITIES)
+        data = self._data(x, modality, "x")
+        with self._reading():
+            return self._model.encode(modality, data, self._config["threads"])
+
+    def decode(self, z, modality: str) -> np.ndarray:
+        """Decoder output for latents z (N, latent_dim): image probabilities (N, image_dim) in
+        (0, 1), or motions (N, motion_dim) in original units (the Gaussian mean)."""
+        modality = check_choice(modality, "modality", MODALITIES)
+        zz = self._latents(z)
+        with self._reading():
+            y = self._model.decode(modality, zz, self._config["threads"])
+        return y if modality == "image" else self._unstandardise(y)
+
+    def _latent_draws(self, mean, log_var, n_samples: int, seed: int) -> np.ndarray:
+        rng = np.random.default_rng(seed)
+        eps = rng.standard_normal((n_samples,) + mean.shape).astype(np.float32)
+        z = mean[None] + np.exp(0.5 * log_var)[None] * eps
+        return z.reshape(-1, mean.shape[1])
+
+    def _cross(self, x, src: str, dst: str, n_samples, seed) -> np.ndarray:
+        n_samples = check_int(n_samples, "n_samples", min_value=0, max_value=100000)
+        seed = check_int(seed, "seed", min_value=0)
+        data = self._data(x, src, "x" if src == dst else ("images" if src == "image" else "motions"))
+        th = self._config["threads"]
+        with self._reading():
+            mean, log_var = self._model.encode(src, data, th)
+            if n_samples == 0:
+                y = self._model.decode(dst, mean, th)
+                return y if dst == "image" else self._unstandardise(y)
+            z = self._latent_draws(mean, log_var, n_samples, seed)
+            y = self._model.decode(dst, z, th)
+        y = y if dst == "image" else self._unstandardise(y)
+        return y.reshape(n_samples, len(data), -1).mean(axis=0)
+
+    def image_to_motion(self, images, n_samples: int = 0, seed: int = 0) -> np.ndarray:
+        """Eq. (6): motions (N, motion_dim, original units) for images (N, image_dim).
+
+        ``n_samples=0`` decodes the latent mean of q(z|x_v); otherwise the
+        decoded motions of ``n_samples`` draws z ~ q(z|x_v) are averaged.
+        """
+        return self._cross(images, "image", "motion", n_samples, seed)
+
+    def motion_to_image(self, motions, n_samples: int = 0, seed: int = 0) -> np.ndarray:
+        """Image probabilities (N, image_dim) for motions (N, motion_dim), as :meth:`image_to_motion`."""
+        return self._cross(motions, "motion", "image", n_samples, seed)
+
+    def reconstruct(self, x, modality: str, n_samples: int = 0, seed: int = 0) -> np.ndarray:
+        """Encode and decode within one modality (latent mean, or the average over draws)."""
+        modality = check_choice(modality, "modality", MODALITIES)
+        return self._cross(x, modality, modality, n_samples, seed)
+
+    def sample(self, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Draw z ~ N(0, I) and decode it: ``(images (n, image_dim), motions (n, motion_dim))``."""
+        n = check_int(n, "n", min_value=1, max_value=10_000_000)
+        seed = check_int(seed, "seed", min_value=0)
+        z = np.random.default_rng(seed).standard_normal((n, self.latent_dim)).astype(np.float32)
+        th = self._config["threads"]
+        with self._reading():
+            img = self._model.decode("image", z, th)
+            mot = self._model.decode("motion", z, th)
+        return img, self._unstandardise(mot)
+
+    def elbo(self, x, modality: str, n_samples: int = 1, seed: int = 0) -> np.ndarray:
+        """Evidence lower bound of log p(x) per row (N,), averaged over ``n_samples`` draws.
+
+        Images: Bernoulli likelihood of the pixel values. Motions: unit-variance
+        Gaussian in standardised units, converted to the density of the
+        original units (minus sum(log std)).
+        """
+        modality = check_choice(modality, "modality", MODALITIES)
+        n_samples = check_int(n_samples, "n_samples", min_value=1, max_value=100000)
+        seed = check_int(seed, "seed", min_value=0)
+        data = self._data(x, modality, "x")
+        with self._reading():
+            out = self._model.elbo(modality, data, n_samples, seed, self._config["threads"])
+        out = out.astype(np.float64)
+        if modality == "motion" and self._motion_std is not None:
+            out -= float(np.sum(np.log(self._motion_std)))
+        return out
+
+    # ------------------------------------------------------------ persistence
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the model (weights, motion statistics, configuration) to one ``.npz`` file, atomically."""
+        with self._reading():
+            arrays = {f"param/{k}": v for k, v in self._model.get_params().items()}
+        if self._motion_mean is not None:
+            arrays["motion_mean"] = self._motion_mean
+            arrays["motion_std"] = self._motion_std
+        save_bundle(path, arrays, kind=FILE_KIND, version=FILE_VERSION, meta={"config": self.config})
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> AssociativeVAE:
+        """Read a model written by :meth:`save`; refuses truncated, corrupted or mismatched files."""
+        arrays, header = load_bundle(path, kind=FILE_KIND, versions=(FILE_VERSION,))
+        cfg = header.get("meta", {}).get("config")
+        if not isinstance(cfg, dict):
+            raise FileFormatError(f"{path}: no model configuration in the header")
+        try:
+            model = cls(**cfg)
+        except (TypeError, ValueError) as exc:
+            raise FileFormatError(f"{path}: invalid model configuration ({exc})") from None
+        params = {k[len("param/"):]: v for k, v in arrays.items() if k.startswith("param/")}
+        expected = model._model.param_shapes()
+        if set(params) != set(expected):
+            missing = sorted(set(expected) - set(params))
+            extra = sorted(set(params) - set(expected))
+            raise FileFormatError(f"{path}: weight arrays do not match the configuration "
+                                  f"(missing {missing[:3]}, unexpected {extra[:3]})")
+        for k, shape in expected.items():
+            if tuple(params[k].shape) != tuple(shape) or params[k].dtype != np.float32:
+                raise FileFormatError(f"{path}: array {k!r} has shape {params[k].shape} "
+                                      f"{params[k].dtype}, expected {tuple(shape)} float32")
+        try:
+            model._model.set_params(params)
+        except ValueError as exc:
+            raise FileFormatError(f"{path}: {exc}") from None
+        if ("motion_mean" in arrays) != ("motion_std" in arrays):
+            raise FileFormatError(f"{path}: motion statistics incomplete")
+        if "motion_mean" in arrays:
+            D = model._config["motion_dim"]
+            mm, ms = arrays["motion_mean"], arrays["motion_std"]
+            if mm.shape != (D,) or ms.shape != (D,) or not np.all(np.isfinite(mm)) or not np.all(ms > 0):
+                raise FileFormatError(f"{path}: motion statistics have the wrong shape or values")
+            model._motion_mean, model._motion_std = mm.astype(np.float64), ms.astype(np.float64)
+        return model
