@@ -263,3 +263,20 @@ def test_elbo_motion_units():
     e = m.elbo(y, "motion", n_samples=3, seed=2)
     e_std = m.core.elbo("motion", ((y - m.motion_mean) / m.motion_std).astype(np.float32), 3, 2, 1)
     np.testing.assert_allclose(e, e_std - np.log(m.motion_std).sum(), rtol=1e-6)
+
+
+def test_cli_train(tmp_path):
+    from assocvae.cli import main
+
+    x, y = pairs(120, 14)
+    p = tmp_path / "pairs.npz"
+    np.savez(p, images=x, xm=y)
+    out = tmp_path / "model.npz"
+    rc = main(["train", str(p), "--out", str(out), "--epochs", "3", "--latent-dim", "2", "--no-progress",
+               "--history", str(tmp_path / "h.json"), "--threads", "1"])
+    assert rc == 0 and out.exists()
+    m = AssociativeVAE.load(out)
+    assert m.config["image_dim"] == 36 and m.config["motion_dim"] == 10
+    assert m.image_to_motion(x[:3]).shape == (3, 10)
+    np.savez(tmp_path / "empty.npz", other=np.zeros(3))
+    assert main(["train", str(tmp_path / "empty.npz"), "--out", str(out)]) == 1

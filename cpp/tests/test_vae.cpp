@@ -12,6 +12,7 @@
 #include "harness.hpp"
 #include "vae/gemm.hpp"
 #include "vae/model.hpp"
+#include "vae/simd.hpp"
 #include "vae/trainer.hpp"
 
 using namespace assocvae;
@@ -296,4 +297,27 @@ ASSOCVAE_TEST(vae_elbo_and_inference_chunking) {
   for (float v : p) CHECK(v > 0 && v < 1);
   ModelT<float> other(Architecture(), 0);
   CHECK_THROWS(other.encode(Modality::Image, x.data(), 1, m1.data(), l1.data(), ws_small), InvalidArgument);
+}
+
+ASSOCVAE_TEST(vae_bce_kernels_agree) {
+  for (int isa_i = 0; isa_i < 3; ++isa_i) {
+    const Isa isa = static_cast<Isa>(isa_i);
+    if (!isa_supported(isa)) continue;
+    for (int n : {1, 15, 16, 17, 784}) {
+      auto l = randv<float>(n, 40 + n, -30, 30);
+      auto x = randv<float>(n, 50 + n, 0, 1);
+      if (n > 3) l[2] = 0.0f, l[3] = -1e-3f;
+      std::vector<float> g(n), gref(n);
+      const double s = simd::bce_logits_grad<float>(isa, n, l.data(), x.data(), g.data(), 0.5f);
+      double ref = 0;
+      for (int j = 0; j < n; ++j) {
+        const double v = l[j];
+        ref += std::max(v, 0.0) - v * x[j] + std::log1p(std::exp(-std::abs(v)));
+        CHECK_NEAR(g[j], 0.5 * (1.0 / (1.0 + std::exp(-v)) - x[j]), 1e-6);
+      }
+      CHECK_NEAR(s, ref, 1e-6 * (1 + std::abs(ref)));
+    }
+    float nan_l = std::numeric_limits<float>::quiet_NaN(), x0 = 0.5f, g0;
+    CHECK(std::isnan(simd::bce_logits_grad<float>(isa, 1, &nan_l, &x0, &g0, 1.0f)));
+  }
 }

@@ -29,7 +29,7 @@ constexpr int kMC = 96;   // rows of a packed A block (multiple of every MR)
 // (written directly) or an edge tile (written through a temporary).
 
 template <typename T, int MR, int NR>
-void kernel_generic(int kc, const T* a, const T* b, T* c, int ldc, bool acc) {
+void kernel_generic(int kc, const T* a, const T* b, int ldb, T* c, int ldc, bool acc) {
   T r[MR][NR] = {};
   for (int p = 0; p < kc; ++p) {
     for (int i = 0; i < MR; ++i) {
@@ -37,7 +37,7 @@ void kernel_generic(int kc, const T* a, const T* b, T* c, int ldc, bool acc) {
       for (int j = 0; j < NR; ++j) r[i][j] += ai * b[j];
     }
     a += MR;
-    b += NR;
+    b += ldb;
   }
   for (int i = 0; i < MR; ++i)
     for (int j = 0; j < NR; ++j) c[i * ldc + j] = acc ? c[i * ldc + j] + r[i][j] : r[i][j];
@@ -45,7 +45,7 @@ void kernel_generic(int kc, const T* a, const T* b, T* c, int ldc, bool acc) {
 
 #ifdef ASSOCVAE_X86
 __attribute__((target("avx2,fma"))) void kernel_avx2(int kc, const float* a, const float* b,
-                                                     float* c, int ldc, bool acc) {
+                                                     int ldb, float* c, int ldc, bool acc) {
   constexpr int MR = 6;
   __m256 r00 = _mm256_setzero_ps(), r01 = _mm256_setzero_ps();
   __m256 r10 = _mm256_setzero_ps(), r11 = _mm256_setzero_ps();
@@ -63,7 +63,7 @@ __attribute__((target("avx2,fma"))) void kernel_avx2(int kc, const float* a, con
     x = _mm256_broadcast_ss(a + 4); r40 = _mm256_fmadd_ps(x, b0, r40); r41 = _mm256_fmadd_ps(x, b1, r41);
     x = _mm256_broadcast_ss(a + 5); r50 = _mm256_fmadd_ps(x, b0, r50); r51 = _mm256_fmadd_ps(x, b1, r51);
     a += MR;
-    b += 16;
+    b += ldb;
   }
 #define ASSOCVAE_ST8(i, lo, hi)                                        \
   do {                                                                 \
@@ -82,7 +82,7 @@ __attribute__((target("avx2,fma"))) void kernel_avx2(int kc, const float* a, con
 }
 
 __attribute__((target("avx512f"))) void kernel_avx512(int kc, const float* a, const float* b,
-                                                      float* c, int ldc, bool acc) {
+                                                      int ldb, float* c, int ldc, bool acc) {
   constexpr int MR = 8;
   __m512 r00 = _mm512_setzero_ps(), r01 = _mm512_setzero_ps();
   __m512 r10 = _mm512_setzero_ps(), r11 = _mm512_setzero_ps();
@@ -104,7 +104,7 @@ __attribute__((target("avx512f"))) void kernel_avx512(int kc, const float* a, co
     x = _mm512_set1_ps(a[6]); r60 = _mm512_fmadd_ps(x, b0, r60); r61 = _mm512_fmadd_ps(x, b1, r61);
     x = _mm512_set1_ps(a[7]); r70 = _mm512_fmadd_ps(x, b0, r70); r71 = _mm512_fmadd_ps(x, b1, r71);
     a += MR;
-    b += 32;
+    b += ldb;
   }
 #define ASSOCVAE_ST16(i, lo, hi)                                       \
   do {                                                                 \
@@ -150,14 +150,18 @@ void pack_b(bool trans, const T* b, int ldb, int n, int p0, int kc, T* dst) {
     const int cols = std::min(NR, n - jp);
     for (int p = 0; p < kc; ++p) {
       T* d = dst + p * NR;
-      if (trans) {
-        const T* s = b + static_cast<std::ptrdiff_t>(jp) * ldb + p0 + p;
-        for (int j = 0; j < cols; ++j) d[j] = s[static_cast<std::ptrdiff_t>(j) * ldb];
-      } else {
+      if (!trans) {
         const T* s = b + static_cast<std::ptrdiff_t>(p0 + p) * ldb + jp;
         std::memcpy(d, s, sizeof(T) * cols);
       }
       for (int j = cols; j < NR; ++j) d[j] = T(0);
+    }
+    if (trans) {
+      // op(B)[p][j] = B[j][p]: read each row of B contiguously
+      for (int j = 0; j < cols; ++j) {
+        const T* s = b + static_cast<std::ptrdiff_t>(jp + j) * ldb + p0;
+        for (int p = 0; p < kc; ++p) dst[p * NR + j] = s[p];
+      }
     }
     dst += static_cast<std::ptrdiff_t>(kc) * NR;
   }
@@ -174,27 +178,43 @@ void gemm_driver(Kernel kernel, bool ta, bool tb, int m, int n, int k, const T* 
       for (int i = 0; i < m; ++i) std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc, c + static_cast<std::ptrdiff_t>(i) * ldc + n, T(0));
     return;
   }
+  // Non-transposed B is read in place (full NR-wide panels, row stride ldb);
+  // only its last, partial panel is packed (zero-padded). Transposed B is
+  // packed whole.
+  const int n_full = tb ? 0 : n / NR * NR;
+  const int n_packed = n - n_full;
   T* pa = pack;
   T* pb = pa + kMC * kKC;
-  T* tmp = pb + static_cast<std::ptrdiff_t>(kKC) * round_up(n, NR);
+  T* tmp = pb + static_cast<std::ptrdiff_t>(kKC) * round_up(std::max(n_packed, 1), NR);
   for (int p0 = 0; p0 < k; p0 += kKC) {
     const int kc = std::min(kKC, k - p0);
     const bool acc = accumulate || p0 > 0;
-    pack_b<T, NR>(tb, b, ldb, n, p0, kc, pb);
+    if (n_packed > 0) {
+      const T* bsrc = tb ? b : b + n_full;
+      pack_b<T, NR>(tb, bsrc, ldb, n_packed, p0, kc, pb);
+    }
     for (int i0 = 0; i0 < m; i0 += kMC) {
       const int mc = std::min(kMC, m - i0);
       pack_a<T, MR>(ta, a, lda, i0, mc, p0, kc, pa);
       for (int jp = 0; jp < n; jp += NR) {
         const int cols = std::min(NR, n - jp);
-        const T* bp = pb + static_cast<std::ptrdiff_t>(jp / NR) * kc * NR;
+        const T* bp;
+        int bld;
+        if (jp < n_full) {
+          bp = b + static_cast<std::ptrdiff_t>(p0) * ldb + jp;
+          bld = ldb;
+        } else {
+          bp = pb + static_cast<std::ptrdiff_t>((jp - n_full) / NR) * kc * NR;
+          bld = NR;
+        }
         for (int ip = 0; ip < mc; ip += MR) {
           const int rows = std::min(MR, mc - ip);
           const T* ap = pa + static_cast<std::ptrdiff_t>(ip / MR) * kc * MR;
           T* cij = c + static_cast<std::ptrdiff_t>(i0 + ip) * ldc + jp;
           if (rows == MR && cols == NR) {
-            kernel(kc, ap, bp, cij, ldc, acc);
+            kernel(kc, ap, bp, bld, cij, ldc, acc);
           } else {
-            kernel(kc, ap, bp, tmp, NR, false);
+            kernel(kc, ap, bp, bld, tmp, NR, false);
             for (int i = 0; i < rows; ++i)
               for (int j = 0; j < cols; ++j) {
                 T& dst = cij[static_cast<std::ptrdiff_t>(i) * ldc + j];
@@ -249,8 +269,9 @@ Isa parse_isa(const std::string& name) {
                               "' (expected auto, generic, avx2 or avx512)");
 }
 
-std::size_t gemm_pack_size(int /*max_m*/, int max_n, int /*max_k*/) {
-  const std::size_t nmax = static_cast<std::size_t>(round_up(std::max(max_n, 1), kSplitAlign));
+std::size_t gemm_pack_size(int /*max_m*/, int max_n, int /*max_k*/, bool trans_b) {
+  const std::size_t nmax =
+      trans_b ? static_cast<std::size_t>(round_up(std::max(max_n, 1), kSplitAlign)) : kSplitAlign;
   return static_cast<std::size_t>(kMC) * kKC + static_cast<std::size_t>(kKC) * nmax + 32 * 16;
 }
 

@@ -33,8 +33,10 @@ const char* isa_name(Isa isa);
 /// Parse "generic" | "avx2" | "avx512" | "auto" (auto = best_isa()).
 Isa parse_isa(const std::string& name);
 
-/// Scratch elements needed by gemm() for products with at most these sizes.
-std::size_t gemm_pack_size(int max_m, int max_n, int max_k);
+/// Scratch elements needed by gemm() for products with at most these sizes
+/// (trans_b: whether any call has a transposed B, which is packed whole;
+/// a non-transposed B is read in place).
+std::size_t gemm_pack_size(int max_m, int max_n, int max_k, bool trans_b = true);
 
 template <typename T>
 void gemm(Isa isa, bool trans_a, bool trans_b, int m, int n, int k, const T* a, int lda,

@@ -123,7 +123,7 @@ WorkspaceT<T> ModelT<T>::make_workspace(int max_rows) const {
   ws.b_.assign(act, T(0));
   ws.lat_.assign(static_cast<std::size_t>(max_rows) * 2 * arch_.latent_dim, T(0));
   ws.z_.assign(static_cast<std::size_t>(max_rows) * arch_.latent_dim, T(0));
-  ws.pack_.assign(gemm_pack_size(max_rows, max_width_, max_width_), T(0));
+  ws.pack_.assign(gemm_pack_size(max_rows, max_width_, max_width_, false), T(0));
   return ws;
 }
 

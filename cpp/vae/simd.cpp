@@ -38,6 +38,10 @@ double bce_generic(int n, const T* l, const T* x, T* g, T scale) {
 }
 
 #ifdef ASSOCVAE_X86
+// GCC 12 reports its own _mm512_undefined_ps() placeholders inside the
+// AVX-512 intrinsics as "maybe uninitialized"; the warning is spurious.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 __attribute__((target("avx512f"))) void adam_avx512(std::size_t n, float* p, const float* g,
                                                     float* m, float* v, float step, float b1,
                                                     float b2, float isb, float eps) {
@@ -47,8 +51,6 @@ __attribute__((target("avx512f"))) void adam_avx512(std::size_t n, float* p, con
   std::size_t i = 0;
   for (; i + 16 <= n; i += 16) {
     const __m512 gi = _mm512_loadu_ps(g + i);
-    // same operation order as the generic loop (no fused multiply-add), so
-    // both paths give the same numbers
     const __m512 mi = _mm512_add_ps(_mm512_mul_ps(vb1, _mm512_loadu_ps(m + i)), _mm512_mul_ps(va1, gi));
     const __m512 vi = _mm512_add_ps(_mm512_mul_ps(vb2, _mm512_loadu_ps(v + i)),
                                     _mm512_mul_ps(_mm512_mul_ps(va2, gi), gi));
@@ -60,6 +62,65 @@ __attribute__((target("avx512f"))) void adam_avx512(std::size_t n, float* p, con
   }
   if (i < n) adam_generic<float>(n - i, p + i, g + i, m + i, v + i, step, b1, b2, isb, eps);
 }
+
+// e^t for t in [-87.3, 0]: t = n ln2 + r, |r| <= ln2/2, e^r by its degree-7
+// Taylor polynomial, scaled by 2^n.
+__attribute__((target("avx512f"))) inline __m512 exp_neg_avx512(__m512 t) {
+  t = _mm512_max_ps(t, _mm512_set1_ps(-87.3f));
+  const __m512 n = _mm512_roundscale_ps(_mm512_mul_ps(t, _mm512_set1_ps(1.44269504088896341f)),
+                                        _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  __m512 r = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693145751953125f), t);
+  r = _mm512_fnmadd_ps(n, _mm512_set1_ps(1.428606765330187045e-06f), r);
+  __m512 p = _mm512_set1_ps(1.0f / 5040);
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 720));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 120));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 24));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 6));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(0.5f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f));
+  return _mm512_scalef_ps(p, n);
+}
+
+// log(1 + e) for e in [0, 1]: 2 atanh(u), u = e / (2 + e) <= 1/3, odd series to u^15.
+__attribute__((target("avx512f"))) inline __m512 log1p_unit_avx512(__m512 e) {
+  const __m512 u = _mm512_div_ps(e, _mm512_add_ps(_mm512_set1_ps(2.0f), e));
+  const __m512 u2 = _mm512_mul_ps(u, u);
+  __m512 p = _mm512_set1_ps(2.0f / 15);
+  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 13));
+  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 11));
+  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 9));
+  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 7));
+  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 5));
+  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 3));
+  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f));
+  return _mm512_mul_ps(p, u);
+}
+
+__attribute__((target("avx512f"))) double bce_avx512(int n, const float* l, const float* x, float* g,
+                                                     float scale) {
+  const __m512 zero = _mm512_setzero_ps(), one = _mm512_set1_ps(1.0f), vs = _mm512_set1_ps(scale);
+  __m512d acc0 = _mm512_setzero_pd(), acc1 = _mm512_setzero_pd();
+  for (int j = 0; j < n; j += 16) {
+    const __mmask16 msk = n - j >= 16 ? static_cast<__mmask16>(0xFFFF)
+                                      : static_cast<__mmask16>((1u << (n - j)) - 1u);
+    const __m512 lv = _mm512_maskz_loadu_ps(msk, l + j);
+    const __m512 xv = _mm512_maskz_loadu_ps(msk, x + j);
+    const __m512 e = exp_neg_avx512(_mm512_sub_ps(zero, _mm512_abs_ps(lv)));  // e^{-|l|}
+    // max(0, l) keeps a NaN logit (the second operand is returned on NaN)
+    __m512 loss = _mm512_add_ps(_mm512_sub_ps(_mm512_max_ps(zero, lv), _mm512_mul_ps(lv, xv)),
+                                log1p_unit_avx512(e));
+    loss = _mm512_maskz_mov_ps(msk, loss);
+    const __m512 inv = _mm512_div_ps(one, _mm512_add_ps(one, e));
+    const __mmask16 pos = _mm512_cmp_ps_mask(lv, zero, _CMP_GE_OQ);
+    const __m512 sig = _mm512_mask_blend_ps(pos, _mm512_mul_ps(e, inv), inv);
+    _mm512_mask_storeu_ps(g + j, msk, _mm512_mul_ps(vs, _mm512_sub_ps(sig, xv)));
+    acc0 = _mm512_add_pd(acc0, _mm512_cvtps_pd(_mm512_castps512_ps256(loss)));
+    acc1 = _mm512_add_pd(acc1, _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(loss), 1))));
+  }
+  return _mm512_reduce_add_pd(_mm512_add_pd(acc0, acc1));
+}
+#pragma GCC diagnostic pop
 #endif
 
 }  // namespace
@@ -82,7 +143,11 @@ void adam_update<double>(Isa, std::size_t n, double* p, const double* g, double*
 }
 
 template <>
-double bce_logits_grad<float>(Isa, int n, const float* l, const float* x, float* g, float scale) {
+double bce_logits_grad<float>(Isa isa, int n, const float* l, const float* x, float* g, float scale) {
+#ifdef ASSOCVAE_X86
+  if (isa == Isa::Avx512 && isa_supported(Isa::Avx512)) return bce_avx512(n, l, x, g, scale);
+#endif
+  (void)isa;
   return bce_generic<float>(n, l, x, g, scale);
 }
 

@@ -1,0 +1,97 @@
+"""``assocvae train``: fit an associative VAE on image/motion pairs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+__all__ = ["register", "run"]
+
+_IMAGE_KEYS = ("images", "x_v", "xv")
+_MOTION_KEYS = ("xm", "x_m", "motions")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="train an associative VAE on image/motion pairs",
+        description="Train an associative VAE on an .npz of pairs: images (N, 784) in [0, 1] under "
+        "'images' and motion features (N, 147) under 'xm' (or 'motions'); either may be absent for "
+        "a single-modality VAE. A random validation split is held out for the loss report and "
+        "early stopping.",
+    )
+    p.add_argument("pairs", help="input .npz with 'images' and/or 'xm'")
+    p.add_argument("--out", required=True, help="output model file (.npz)")
+    p.add_argument("--epochs", type=int, default=100)
+    p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (paper: 1e-4; default 1e-3)")
+    p.add_argument("--latent-dim", type=int, default=4)
+    p.add_argument("--assoc-weight", type=float, default=8.0, help="lambda (0: no association)")
+    p.add_argument("--assoc", choices=("symmetric", "forward"), default="symmetric")
+    p.add_argument("--w-v", type=float, default=50.0)
+    p.add_argument("--w-m", type=float, default=1.0)
+    p.add_argument("--val-fraction", type=float, default=0.1, help="held-out fraction (0: none)")
+    p.add_argument("--early-stopping", type=int, default=None, help="patience in epochs")
+    p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--history", default=None, help="write the loss history as JSON here")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run)
+
+
+def _pick(z, keys):
+    for k in keys:
+        if k in z.files:
+            return z[k]
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    from .._io import atomic_write
+    from .._validate import check_float
+    from ..vae import AssociativeVAE
+
+    check_float(args.val_fraction, "--val-fraction", min_value=0.0, max_value=0.9)
+    try:
+        z = np.load(args.pairs, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{args.pairs}: cannot read ({exc})") from None
+    with z:
+        images, motions = _pick(z, _IMAGE_KEYS), _pick(z, _MOTION_KEYS)
+    if images is None and motions is None:
+        raise ValueError(f"{args.pairs}: holds neither images ({'/'.join(_IMAGE_KEYS)}) nor motions "
+                         f"({'/'.join(_MOTION_KEYS)})")
+    if images is not None and images.ndim == 3:  # (N, 28, 28)
+        images = images.reshape(len(images), -1)
+    n = len(images) if images is not None else len(motions)
+    model = AssociativeVAE(
+        image_dim=images.shape[1] if images is not None and images.ndim == 2 else 784,
+        motion_dim=motions.shape[1] if motions is not None and motions.ndim == 2 else 147,
+        latent_dim=args.latent_dim, w_v=args.w_v, w_m=args.w_m, assoc_weight=args.assoc_weight,
+        assoc=args.assoc, lr=args.lr, threads=args.threads, seed=args.seed,
+    )
+    order = np.random.default_rng(args.seed).permutation(n)
+    n_val = int(round(args.val_fraction * n))
+    val_idx, tr_idx = order[:n_val], order[n_val:]
+
+    def take(a, idx):
+        return None if a is None else a[idx]
+
+    validation = (take(images, val_idx), take(motions, val_idx)) if n_val > 0 else None
+    hist = model.fit(
+        take(images, tr_idx), take(motions, tr_idx), validation=validation, epochs=args.epochs,
+        batch_size=args.batch_size, seed=args.seed, early_stopping=args.early_stopping,
+        progress=not args.no_progress,
+    )
+    model.save(args.out)
+    last = {k: v[-1] for k, v in hist["train"].items()}
+    msg = f"trained {hist['epochs']} epochs on {len(tr_idx)} pairs; final train loss {last['total']:.4g}"
+    if hist["validation"] is not None:
+        msg += f", validation {hist['validation']['total'][-1]:.4g} (best epoch {hist['best_epoch']})"
+    print(msg)
+    print(f"model written to {args.out}")
+    if args.history:
+        atomic_write(args.history, lambda f: f.write(json.dumps(hist, indent=1).encode()))
+    return 0
