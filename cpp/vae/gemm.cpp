@@ -122,6 +122,75 @@ __attribute__((target("avx512f"))) void kernel_avx512(int kc, const float* a, co
   ASSOCVAE_ST16(6, r60, r61); ASSOCVAE_ST16(7, r70, r71);
 #undef ASSOCVAE_ST16
 }
+
+// C = op(A) B^T with A (m x k, lda) and B (n x k, ldb) both read in place:
+// each element is a dot product of two contiguous rows, accumulated 16 lanes
+// at a time (masked tail) and reduced at the end, in 4 x 4 tiles. Used for
+// products with a transposed weight matrix, which would otherwise be
+// re-packed on every call.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+template <int MI, int NJ>
+__attribute__((target("avx512f"))) inline void nt_tile(int k, const float* a, int lda, const float* b,
+                                                       int ldb, float* c, int ldc, bool acc) {
+  __m512 r[MI][NJ];
+  for (int i = 0; i < MI; ++i)
+    for (int j = 0; j < NJ; ++j) r[i][j] = _mm512_setzero_ps();
+  int p = 0;
+  for (; p + 16 <= k; p += 16) {
+    __m512 av[MI];
+    for (int i = 0; i < MI; ++i) av[i] = _mm512_loadu_ps(a + static_cast<std::ptrdiff_t>(i) * lda + p);
+    for (int j = 0; j < NJ; ++j) {
+      const __m512 bj = _mm512_loadu_ps(b + static_cast<std::ptrdiff_t>(j) * ldb + p);
+      for (int i = 0; i < MI; ++i) r[i][j] = _mm512_fmadd_ps(av[i], bj, r[i][j]);
+    }
+  }
+  if (p < k) {
+    const __mmask16 msk = static_cast<__mmask16>((1u << (k - p)) - 1u);
+    __m512 av[MI], bv[NJ];
+    for (int i = 0; i < MI; ++i) av[i] = _mm512_maskz_loadu_ps(msk, a + static_cast<std::ptrdiff_t>(i) * lda + p);
+    for (int j = 0; j < NJ; ++j) bv[j] = _mm512_maskz_loadu_ps(msk, b + static_cast<std::ptrdiff_t>(j) * ldb + p);
+    for (int i = 0; i < MI; ++i)
+      for (int j = 0; j < NJ; ++j) r[i][j] = _mm512_fmadd_ps(av[i], bv[j], r[i][j]);
+  }
+  for (int i = 0; i < MI; ++i)
+    for (int j = 0; j < NJ; ++j) {
+      const float v = _mm512_reduce_add_ps(r[i][j]);
+      float& dst = c[static_cast<std::ptrdiff_t>(i) * ldc + j];
+      dst = acc ? dst + v : v;
+    }
+}
+
+template <int MI>
+__attribute__((target("avx512f"))) inline void nt_row_block(int n, int k, const float* a, int lda,
+                                                            const float* b, int ldb, float* c, int ldc,
+                                                            bool acc, int j0, int j1) {
+  int j = j0;
+  for (; j + 4 <= j1; j += 4) nt_tile<MI, 4>(k, a, lda, b + static_cast<std::ptrdiff_t>(j) * ldb, ldb, c + j, ldc, acc);
+  for (; j < j1; ++j) nt_tile<MI, 1>(k, a, lda, b + static_cast<std::ptrdiff_t>(j) * ldb, ldb, c + j, ldc, acc);
+  (void)n;
+}
+
+__attribute__((target("avx512f"))) void gemm_nt_avx512(int m, int n, int k, const float* a, int lda,
+                                                       const float* b, int ldb, float* c, int ldc,
+                                                       bool acc) {
+  // 64 rows of B (~ k * 256 bytes) stay in cache while all rows of A pass.
+  for (int j0 = 0; j0 < n; j0 += 64) {
+    const int j1 = std::min(n, j0 + 64);
+    int i = 0;
+    for (; i + 6 <= m; i += 6)
+      nt_row_block<6>(n, k, a + static_cast<std::ptrdiff_t>(i) * lda, lda, b, ldb,
+                      c + static_cast<std::ptrdiff_t>(i) * ldc, ldc, acc, j0, j1);
+    for (; i + 4 <= m; i += 4)
+      nt_row_block<4>(n, k, a + static_cast<std::ptrdiff_t>(i) * lda, lda, b, ldb,
+                      c + static_cast<std::ptrdiff_t>(i) * ldc, ldc, acc, j0, j1);
+    for (; i < m; ++i)
+      nt_row_block<1>(n, k, a + static_cast<std::ptrdiff_t>(i) * lda, lda, b, ldb,
+                      c + static_cast<std::ptrdiff_t>(i) * ldc, ldc, acc, j0, j1);
+  }
+}
+#pragma GCC diagnostic pop
 #endif
 
 // ---------------------------------------------------------------- packing
@@ -279,6 +348,8 @@ template <>
 void gemm<float>(Isa isa, bool ta, bool tb, int m, int n, int k, const float* a, int lda,
                  const float* b, int ldb, float* c, int ldc, bool accumulate, float* pack) {
 #ifdef ASSOCVAE_X86
+  if (isa == Isa::Avx512 && cpu_has(Isa::Avx512) && !ta && tb && k > 0)
+    return gemm_nt_avx512(m, n, k, a, lda, b, ldb, c, ldc, accumulate);
   if (isa == Isa::Avx512 && cpu_has(Isa::Avx512))
     return gemm_driver<float, 8, 32>(kernel_avx512, ta, tb, m, n, k, a, lda, b, ldb, c, ldc,
                                      accumulate, pack);

@@ -42,6 +42,7 @@ double bce_generic(int n, const T* l, const T* x, T* g, T scale) {
 // AVX-512 intrinsics as "maybe uninitialized"; the warning is spurious.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 __attribute__((target("avx512f"))) void adam_avx512(std::size_t n, float* p, const float* g,
                                                     float* m, float* v, float step, float b1,
                                                     float b2, float isb, float eps) {

@@ -82,12 +82,13 @@ ASSOCVAE_BIND(vae, m) {
 
   m.def(
       "gemm",
-      [](CArray<float> a, CArray<float> b, const std::string& isa, int repeat) {
-        if (a.ndim() != 2 || b.ndim() != 2 || a.shape(1) != b.shape(0))
-          throw py::value_error("gemm: expected a (M, K) and b (K, N)");
+      [](CArray<float> a, CArray<float> b, const std::string& isa, int repeat, bool trans_b) {
+        if (a.ndim() != 2 || b.ndim() != 2 || a.shape(1) != b.shape(trans_b ? 1 : 0))
+          throw py::value_error(trans_b ? "gemm: expected a (M, K) and b (N, K)"
+                                        : "gemm: expected a (M, K) and b (K, N)");
         ASSOCVAE_CHECK(repeat >= 1, "repeat must be >= 1");
         const int M = static_cast<int>(a.shape(0)), K = static_cast<int>(a.shape(1)),
-                  N = static_cast<int>(b.shape(1));
+                  N = static_cast<int>(b.shape(trans_b ? 0 : 1));
         const Isa which = parse_isa(isa);
         ASSOCVAE_CHECK(isa_supported(which), "this CPU does not support ", isa);
         CArray<float> c({M, N});
@@ -98,12 +99,15 @@ ASSOCVAE_BIND(vae, m) {
         {
           py::gil_scoped_release nogil;
           for (int r = 0; r < repeat; ++r)
-            gemm<float>(which, false, false, M, N, K, pa, K, pb, N, pc, N, false, pack.data());
+            gemm<float>(which, false, trans_b, M, N, K, pa, K, pb, trans_b ? K : N, pc, N, false,
+                        pack.data());
         }
         return c;
       },
       py::arg("a"), py::arg("b"), py::arg("isa") = "auto", py::arg("repeat") = 1,
-      "C = A B with the engine's single-thread GEMM (repeat times; for benchmarks and tests).");
+      py::arg("trans_b") = false,
+      "C = A B (or A B^T with trans_b) with the engine's single-thread GEMM, repeat times "
+      "(for benchmarks and tests).");
 
   py::class_<Model>(m, "Model", R"doc(
 Associative VAE parameters and inference (float32).
