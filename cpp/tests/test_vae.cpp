@@ -321,3 +321,24 @@ ASSOCVAE_TEST(vae_bce_kernels_agree) {
     CHECK(std::isnan(simd::bce_logits_grad<float>(isa, 1, &nan_l, &x0, &g0, 1.0f)));
   }
 }
+
+ASSOCVAE_TEST(vae_adam_kernels_agree) {
+  const std::size_t n = 1000;
+  auto g = randv<float>(n, 61, -2, 2);
+  g[0] = 0.0f;
+  for (int isa_i = 1; isa_i < 3; ++isa_i) {
+    const Isa isa = static_cast<Isa>(isa_i);
+    if (!isa_supported(isa)) continue;
+    std::vector<float> p1 = randv<float>(n, 62), m1(n, 0.0f), v1(n, 0.0f);
+    std::vector<float> p2 = p1, m2 = m1, v2 = v1;
+    for (int t = 1; t <= 3; ++t) {
+      const float step = static_cast<float>(1e-3 / (1 - std::pow(0.9, t)));
+      const float isb = static_cast<float>(1 / std::sqrt(1 - std::pow(0.999, t)));
+      simd::adam_update<float>(isa, n, p1.data(), g.data(), m1.data(), v1.data(), step, 0.9f, 0.999f, isb, 1e-8f);
+      simd::adam_update<float>(Isa::Generic, n, p2.data(), g.data(), m2.data(), v2.data(), step, 0.9f, 0.999f,
+                               isb, 1e-8f);
+    }
+    for (std::size_t i = 0; i < n; ++i) CHECK_NEAR(p1[i], p2[i], 1e-8 + 1e-6 * std::abs(p2[i]));
+    CHECK(std::isfinite(p1[0]));
+  }
+}

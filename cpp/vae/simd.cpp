@@ -49,6 +49,8 @@ __attribute__((target("avx512f"))) void adam_avx512(std::size_t n, float* p, con
   const __m512 vb1 = _mm512_set1_ps(b1), vb2 = _mm512_set1_ps(b2);
   const __m512 va1 = _mm512_set1_ps(1.0f - b1), va2 = _mm512_set1_ps(1.0f - b2);
   const __m512 vstep = _mm512_set1_ps(step), visb = _mm512_set1_ps(isb), veps = _mm512_set1_ps(eps);
+  const __m512 half = _mm512_set1_ps(0.5f), three = _mm512_set1_ps(3.0f), two = _mm512_set1_ps(2.0f);
+  const __m512 zero = _mm512_setzero_ps();
   std::size_t i = 0;
   for (; i + 16 <= n; i += 16) {
     const __m512 gi = _mm512_loadu_ps(g + i);
@@ -57,8 +59,17 @@ __attribute__((target("avx512f"))) void adam_avx512(std::size_t n, float* p, con
                                     _mm512_mul_ps(_mm512_mul_ps(va2, gi), gi));
     _mm512_storeu_ps(m + i, mi);
     _mm512_storeu_ps(v + i, vi);
-    const __m512 den = _mm512_add_ps(_mm512_mul_ps(_mm512_sqrt_ps(vi), visb), veps);
-    const __m512 upd = _mm512_div_ps(_mm512_mul_ps(vstep, mi), den);
+    // sqrt(v) = v / sqrt(v) from rsqrt14 with one Newton step (0 for v = 0),
+    // 1 / den from rcp14 with one Newton step: ~1e-7 relative error, and
+    // much cheaper than vsqrtps + vdivps, which bound this loop otherwise.
+    __m512 y = _mm512_rsqrt14_ps(vi);
+    y = _mm512_mul_ps(_mm512_mul_ps(half, y),
+                      _mm512_fnmadd_ps(_mm512_mul_ps(vi, y), y, three));
+    const __m512 sq = _mm512_maskz_mul_ps(_mm512_cmp_ps_mask(vi, zero, _CMP_GT_OQ), vi, y);
+    const __m512 den = _mm512_fmadd_ps(sq, visb, veps);
+    __m512 q = _mm512_rcp14_ps(den);
+    q = _mm512_mul_ps(q, _mm512_fnmadd_ps(den, q, two));
+    const __m512 upd = _mm512_mul_ps(_mm512_mul_ps(vstep, mi), q);
     _mm512_storeu_ps(p + i, _mm512_sub_ps(_mm512_loadu_ps(p + i), upd));
   }
   if (i < n) adam_generic<float>(n - i, p + i, g + i, m + i, v + i, step, b1, b2, isb, eps);
