@@ -1,0 +1,130 @@
+#include "cem/completion.hpp"
+
+#include <cmath>
+
+#include "common/error.hpp"
+
+namespace assocvae::cem {
+
+Distance parse_distance(const std::string& name) {
+  if (name == "euclidean") return Distance::Euclidean;
+  if (name == "squared") return Distance::Squared;
+  if (name == "mean_squared") return Distance::MeanSquared;
+  ASSOCVAE_THROW(InvalidArgument, "distance must be 'euclidean', 'squared' or 'mean_squared', got '",
+                 name, "'");
+}
+
+void check_observation(CRef<VectorXf> observed, CRef<VectorXf> mask, int n) {
+  ASSOCVAE_CHECK(observed.size() == n, "image: expected ", n, " values, got ", observed.size());
+  ASSOCVAE_CHECK(mask.size() == n, "mask: expected ", n, " values, got ", mask.size());
+  ASSOCVAE_CHECK(observed.allFinite(), "image: contains NaN or Inf");
+  int visible = 0;
+  for (int j = 0; j < n; ++j) {
+    ASSOCVAE_CHECK(mask[j] == 0.0f || mask[j] == 1.0f, "mask: entries must be 0 or 1, got ",
+                   mask[j], " at index ", j);
+    visible += mask[j] == 1.0f;
+  }
+  ASSOCVAE_CHECK(visible > 0, "mask: every pixel is hidden (at least one must be visible)");
+}
+
+CompletionCost::CompletionCost(BatchDecoder& decoder, CRef<VectorXf> observed, CRef<VectorXf> mask,
+                               double eta, Distance distance, int max_batch, double prior_weight)
+    : decoder_(decoder),
+      d_(decoder.latent_dim()),
+      n_(decoder.output_dim()),
+      observed_(observed),
+      eta_(eta),
+      prior_weight_(prior_weight),
+      distance_(distance) {
+  ASSOCVAE_CHECK(d_ >= 1 && n_ >= 1, "completion: decoder has no dimensions");
+  check_observation(observed, mask, n_);
+  ASSOCVAE_CHECK(std::isfinite(eta) && eta > 0, "eta must be finite and > 0, got ", eta);
+  ASSOCVAE_CHECK(std::isfinite(prior_weight) && prior_weight >= 0,
+                 "prior_weight must be finite and >= 0, got ", prior_weight);
+  ASSOCVAE_CHECK(max_batch >= 1, "completion: max_batch must be >= 1");
+  for (int j = 0; j < n_; ++j)
+    if (mask[j] == 1.0f) visible_.push_back(j);
+  zf_.resize(max_batch, d_);
+  xf_.resize(max_batch, n_);
+}
+
+double CompletionCost::distance(const float* x) const {
+  double s = 0.0;
+  for (int j : visible_) {
+    const double e = static_cast<double>(x[j]) - static_cast<double>(observed_[j]);
+    s += e * e;
+  }
+  switch (distance_) {
+    case Distance::Euclidean: return std::sqrt(s);
+    case Distance::Squared: return s;
+    case Distance::MeanSquared: return s / static_cast<double>(visible_.size());
+  }
+  return s;
+}
+
+void CompletionCost::evaluate(CRef<RowMatrixXd> z, Eigen::Ref<VectorXd> costs) {
+  const Eigen::Index S = z.rows();
+  ASSOCVAE_CHECK(z.cols() == d_, "completion: latent batch has ", z.cols(), " columns, expected ", d_);
+  ASSOCVAE_CHECK(S <= zf_.rows(), "completion: batch of ", S, " exceeds the workspace (",
+                 zf_.rows(), ")");
+  ASSOCVAE_CHECK(costs.size() == S, "completion: costs has ", costs.size(), " entries, expected ", S);
+  auto zf = zf_.topRows(S);
+  auto xf = xf_.topRows(S);
+  zf = z.cast<float>();
+  decoder_.decode(zf, xf);
+  for (Eigen::Index i = 0; i < S; ++i) {
+    const double prior = 0.5 * z.row(i).squaredNorm();
+    costs[i] = prior_weight_ * prior + eta_ * distance(xf.row(i).data());
+  }
+}
+
+std::pair<double, double> CompletionCost::terms(CRef<VectorXd> z) {
+  ASSOCVAE_CHECK(z.size() == d_, "completion: latent has ", z.size(), " entries, expected ", d_);
+  zf_.row(0) = z.transpose().cast<float>();
+  decoder_.decode(zf_.topRows(1), xf_.topRows(1));
+  return {0.5 * z.squaredNorm(), distance(xf_.row(0).data())};
+}
+
+CompletionResult complete(BatchDecoder& decoder, CRef<VectorXf> start, CRef<VectorXf> observed,
+                          CRef<VectorXf> mask, const CompletionOptions& options) {
+  const int d = decoder.latent_dim();
+  const int n = decoder.output_dim();
+  ASSOCVAE_CHECK(start.size() == d, "start: expected ", d, " latent values, got ", start.size());
+  ASSOCVAE_CHECK(start.allFinite(), "start: contains NaN or Inf");
+  ASSOCVAE_CHECK(std::isfinite(options.initial_std) && options.initial_std > 0,
+                 "initial_std must be finite and > 0, got ", options.initial_std);
+  options.cem.validate();
+  const int T = options.cem.iterations;
+  CompletionCost cost(decoder, observed, mask, options.eta, options.distance,
+                      std::max(options.cem.samples, T));
+  Optimizer opt(d, options.cem);
+  Result r = opt.minimize(cost, start.cast<double>(), VectorXd::Constant(d, options.initial_std));
+
+  CompletionResult out;
+  out.best_latent = r.best.cast<float>();
+  out.best_cost = r.best_cost;
+  out.start_cost = r.start_cost;
+  out.iterations_run = r.iterations_run;
+  out.converged = r.converged;
+  out.evaluations = r.evaluations;
+  out.best_cost_history = r.history.best_cost;
+  out.mean_cost_history = r.history.mean_sample_cost;
+  const auto [prior, data] = cost.terms(r.best);
+  out.prior_term = prior;
+  out.data_term = data;
+
+  // Decode the snapshots and z* in two batches.
+  const int Tr = r.iterations_run;
+  out.iteration_latents =
+      (options.snapshot == Snapshot::Mean ? r.history.mean : r.history.best_sample).cast<float>();
+  out.iteration_images.resize(Tr, n);
+  if (Tr > 0) decoder.decode(out.iteration_latents, out.iteration_images);
+  RowMatrixXf zb = out.best_latent.transpose();
+  RowMatrixXf xb(1, n);
+  decoder.decode(zb, xb);
+  out.decoded = xb.row(0).transpose();
+  out.recovered = (mask.array() * observed.array() + (1.0f - mask.array()) * out.decoded.array()).matrix();
+  return out;
+}
+
+}  // namespace assocvae::cem

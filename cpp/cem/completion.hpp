@@ -1,0 +1,108 @@
+// Completion of a partially observed input by search in a latent space
+// (the paper's eq. (8)):
+//
+//   z* = argmin_z  -log p0(z) + eta * D(x(z), x~; m)
+//
+// with p0 = N(0, I) the latent prior, so -log p0(z) = 0.5 ||z||^2 + (d/2) log 2pi
+// (the constant is dropped), x(z) the decoder's output for z, x~ the observed
+// input and m in {0, 1}^n its visibility mask (1 = visible). The distance over
+// the visible entries V = {j : m_j = 1} is one of
+//
+//   euclidean     : sqrt(sum_{j in V} (x_j - x~_j)^2)       (eq. 8 as written)
+//   squared       : sum_{j in V} (x_j - x~_j)^2
+//   mean_squared  : (1/|V|) sum_{j in V} (x_j - x~_j)^2
+//
+// The search is the cross-entropy method (cem.hpp) started at a given latent
+// (the encoder mean of the observed input). The recovered input keeps the
+// visible entries of x~ and fills the hidden ones from x(z*).
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "cem/cem.hpp"
+#include "common/eigen.hpp"
+
+namespace assocvae::cem {
+
+/// A batched decoder: rows of z (S, latent_dim) -> rows of x (S, output_dim).
+/// decode may use internal workspaces (one instance per thread).
+class BatchDecoder {
+ public:
+  virtual ~BatchDecoder() = default;
+  virtual int latent_dim() const = 0;
+  virtual int output_dim() const = 0;
+  virtual void decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) = 0;
+};
+
+enum class Distance { Euclidean, Squared, MeanSquared };
+
+/// "euclidean" | "squared" | "mean_squared" -> Distance (InvalidArgument otherwise).
+Distance parse_distance(const std::string& name);
+
+/// The objective of eq. (8) as a BatchCost over latents.
+class CompletionCost : public BatchCost {
+ public:
+  /// `observed` and `mask` have decoder.output_dim() entries; mask entries
+  /// must be exactly 0 or 1 with at least one 1. `max_batch` bounds the batch
+  /// sizes evaluate() will see (workspaces are sized once).
+  CompletionCost(BatchDecoder& decoder, CRef<VectorXf> observed, CRef<VectorXf> mask, double eta,
+                 Distance distance, int max_batch, double prior_weight = 1.0);
+
+  int dim() const override { return d_; }
+  void evaluate(CRef<RowMatrixXd> z, Eigen::Ref<VectorXd> costs) override;
+
+  /// The two terms separately for one latent: (0.5 ||z||^2, D(x(z), x~; m)).
+  std::pair<double, double> terms(CRef<VectorXd> z);
+  int visible_count() const { return static_cast<int>(visible_.size()); }
+
+ private:
+  double distance(const float* x) const;
+
+  BatchDecoder& decoder_;
+  int d_, n_;
+  VectorXf observed_;
+  std::vector<int> visible_;
+  double eta_, prior_weight_;
+  Distance distance_;
+  RowMatrixXf zf_, xf_;
+};
+
+/// Which latent the per-iteration image is decoded from.
+enum class Snapshot { Mean, Best };
+
+struct CompletionOptions {
+  Options cem;                        ///< the search (seed included)
+  double eta = 10.0;                  ///< weight of the data term (> 0)
+  Distance distance = Distance::Euclidean;
+  double initial_std = 1.0;           ///< std of the first proposal around the start (> 0)
+  Snapshot snapshot = Snapshot::Mean; ///< proposal mean after each refit, or the iteration's best sample
+};
+
+struct CompletionResult {
+  VectorXf best_latent;     ///< z*
+  double best_cost = 0.0;
+  double prior_term = 0.0;  ///< 0.5 ||z*||^2
+  double data_term = 0.0;   ///< D(x(z*), x~; m)
+  VectorXf decoded;         ///< x(z*)
+  VectorXf recovered;       ///< m * x~ + (1 - m) * x(z*)
+  RowMatrixXf iteration_images;  ///< (T, n): decoded snapshot latent of each iteration
+  RowMatrixXf iteration_latents; ///< (T, d): that latent
+  VectorXd best_cost_history;    ///< (T)
+  VectorXd mean_cost_history;    ///< (T): average sample cost per iteration
+  double start_cost = 0.0;
+  int iterations_run = 0;
+  bool converged = false;
+  long evaluations = 0;
+};
+
+/// Run the completion from latent `start` (float32 latents, as the decoder's).
+CompletionResult complete(BatchDecoder& decoder, CRef<VectorXf> start, CRef<VectorXf> observed,
+                          CRef<VectorXf> mask, const CompletionOptions& options);
+
+/// Check observed/mask for a decoder of output size n (shape, finiteness, binary
+/// mask with at least one visible entry); throws InvalidArgument.
+void check_observation(CRef<VectorXf> observed, CRef<VectorXf> mask, int n);
+
+}  // namespace assocvae::cem
