@@ -3,6 +3,8 @@
 #include <cmath>
 
 #include "common/error.hpp"
+#include "common/parallel.hpp"
+#include "common/random.hpp"
 
 namespace assocvae::cem {
 
@@ -124,6 +126,53 @@ CompletionResult complete(BatchDecoder& decoder, CRef<VectorXf> start, CRef<Vect
   decoder.decode(zb, xb);
   out.decoded = xb.row(0).transpose();
   out.recovered = (mask.array() * observed.array() + (1.0f - mask.array()) * out.decoded.array()).matrix();
+  return out;
+}
+
+std::uint64_t item_seed(std::uint64_t seed, std::int64_t i) {
+  return Rng::stream(seed, static_cast<std::uint64_t>(i)).next_u64();
+}
+
+std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
+                                             CRef<RowMatrixXf> starts, CRef<RowMatrixXf> observed,
+                                             CRef<RowMatrixXf> masks,
+                                             const CompletionOptions& options, int threads) {
+  const Eigen::Index N = observed.rows();
+  ASSOCVAE_CHECK(starts.rows() == N && masks.rows() == N, "complete_batch: starts (", starts.rows(),
+                 "), images (", N, ") and masks (", masks.rows(), ") must have the same number of rows");
+  ASSOCVAE_CHECK(masks.cols() == observed.cols(), "complete_batch: masks have ", masks.cols(),
+                 " columns, images ", observed.cols());
+  options.cem.validate();
+  {
+    std::unique_ptr<BatchDecoder> probe = make_decoder();
+    ASSOCVAE_CHECK(starts.cols() == probe->latent_dim(), "starts: expected ", probe->latent_dim(),
+                   " latent values per row, got ", starts.cols());
+    for (Eigen::Index i = 0; i < N; ++i) {
+      try {
+        check_observation(observed.row(i).transpose(), masks.row(i).transpose(), probe->output_dim());
+      } catch (const InvalidArgument& e) {
+        ASSOCVAE_THROW(InvalidArgument, "item ", i, ": ", e.message());
+      }
+      ASSOCVAE_CHECK(starts.row(i).allFinite(), "starts: row ", i, " contains NaN or Inf");
+    }
+  }
+  std::vector<CompletionResult> out(static_cast<std::size_t>(N));
+  ThreadPool& pool = ThreadPool::shared(threads);
+  const int T = static_cast<int>(std::min<Eigen::Index>(pool.num_threads(), std::max<Eigen::Index>(N, 1)));
+  std::vector<std::unique_ptr<BatchDecoder>> decoders(static_cast<std::size_t>(T));
+  for (auto& d : decoders) d = make_decoder();
+  // parallel_for gives chunk c (< T) the contiguous items [b, e); each chunk
+  // owns decoder c.
+  pool.parallel_for(N, [&](std::ptrdiff_t b, std::ptrdiff_t e, int c) {
+    BatchDecoder& dec = *decoders[static_cast<std::size_t>(c)];
+    for (std::ptrdiff_t i = b; i < e; ++i) {
+      CompletionOptions o = options;
+      o.cem.seed = item_seed(options.cem.seed, i);
+      out[static_cast<std::size_t>(i)] = complete(dec, starts.row(i).transpose(),
+                                                  observed.row(i).transpose(),
+                                                  masks.row(i).transpose(), o);
+    }
+  });
   return out;
 }
 

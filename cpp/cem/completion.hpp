@@ -17,6 +17,8 @@
 // visible entries of x~ and fills the hidden ones from x(z*).
 #pragma once
 
+#include <functional>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -100,6 +102,21 @@ struct CompletionResult {
 /// Run the completion from latent `start` (float32 latents, as the decoder's).
 CompletionResult complete(BatchDecoder& decoder, CRef<VectorXf> start, CRef<VectorXf> observed,
                           CRef<VectorXf> mask, const CompletionOptions& options);
+
+/// One decoder instance per worker thread.
+using DecoderFactory = std::function<std::unique_ptr<BatchDecoder>()>;
+
+/// Seed of item i of a batch run with seed `seed`: Rng::stream(seed, i).next_u64().
+std::uint64_t item_seed(std::uint64_t seed, std::int64_t i);
+
+/// Complete N inputs (rows of starts (N, d), observed (N, n), masks (N, n)) in
+/// parallel on ThreadPool::shared(threads); item i runs with
+/// options.cem.seed = item_seed(options.cem.seed, i), so results do not depend
+/// on the thread count. Every input is checked before any search starts.
+std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
+                                             CRef<RowMatrixXf> starts, CRef<RowMatrixXf> observed,
+                                             CRef<RowMatrixXf> masks,
+                                             const CompletionOptions& options, int threads);
 
 /// Check observed/mask for a decoder of output size n (shape, finiteness, binary
 /// mask with at least one visible entry); throws InvalidArgument.

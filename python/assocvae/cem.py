@@ -1,0 +1,508 @@
+"""Inference on incomplete input: completing occluded images in latent space.
+
+The paper's eq. (8): starting from the encoder mean of an occluded image x~,
+search the latent space with the cross-entropy method for
+
+    z* = argmin_z  -log p0(z) + eta * D(x(z), x~)   over the visible pixels,
+
+with p0 = N(0, I) (so -log p0(z) = 0.5 ||z||^2 + const) and x(z) the image
+decoder's output; then derive the motion from z* with the motion decoder. The
+search runs in the C++ engine (:mod:`assocvae._core.cem`), a batch of
+``samples`` latents decoded at once per iteration, with the GIL released.
+
+Functions:
+
+* :func:`complete` -- one image and its visibility mask (1 = visible).
+* :func:`complete_batch` -- many images, in parallel over images.
+* :func:`occlude` -- the paper's occlusions: one random 14x14 quarter hidden.
+* :func:`minimize` -- the general cross-entropy optimiser for a Python cost.
+
+Hidden pixels never enter the data term; the encoder that gives the starting
+latent sees them as background (0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from ._validate import as_array, check_choice, check_float, check_int
+
+__all__ = [
+    "CompletionResult",
+    "MinimizeResult",
+    "complete",
+    "complete_batch",
+    "occlude",
+    "minimize",
+    "quarter_mask",
+    "IMAGE_SIDE",
+    "DEFAULT_ETA",
+]
+
+IMAGE_SIDE = 28
+#: Default weight of the data term (Euclidean distance over visible pixels).
+DEFAULT_ETA = 10.0
+
+_WEIGHTINGS = ("elite", "exponential")
+_COVARIANCES = ("diagonal", "full")
+_DISTANCES = ("euclidean", "squared", "mean_squared")
+_SNAPSHOTS = ("mean", "best")
+
+
+@dataclass(frozen=True)
+class CompletionResult:
+    """Outcome of one completion.
+
+    Attributes:
+        latent: z*, the best latent found, shape (d,), float32.
+        start_latent: the encoder mean of the occluded image the search started from.
+        recovered: the observed image with its hidden pixels filled from the decoder
+            (visible pixels kept exactly), same shape as the input image.
+        decoded: the decoder's image for z*, same shape as the input image.
+        iteration_images: (T, *image shape): the image at every iteration -- by default
+            the decoded proposal mean after that iteration's refit (``snapshot="mean"``),
+            or the decoded cheapest sample of that iteration (``snapshot="best"``).
+        iteration_latents: (T, d): the latents those images were decoded from.
+        cost_history: (T,): the best cost found up to each iteration.
+        mean_cost_history: (T,): the average cost of each iteration's samples.
+        cost: cost of z*; ``prior_term`` (0.5 ||z*||^2) + eta * ``data_term``.
+        prior_term, data_term: the two terms of the cost at z*.
+        start_cost: cost of the starting latent.
+        motion: the motion derived from z* (the model's motion decoder, un-standardised),
+            or None when the model has no motion decoder or ``motion=False``.
+        iterations_run: iterations performed (fewer than asked when a tolerance stopped it).
+        converged: whether a tolerance test stopped the search.
+        evaluations: number of latents whose cost was evaluated.
+    """
+
+    latent: np.ndarray
+    start_latent: np.ndarray
+    recovered: np.ndarray
+    decoded: np.ndarray
+    iteration_images: np.ndarray
+    iteration_latents: np.ndarray
+    cost_history: np.ndarray
+    mean_cost_history: np.ndarray
+    cost: float
+    prior_term: float
+    data_term: float
+    start_cost: float
+    motion: np.ndarray | None
+    iterations_run: int
+    converged: bool
+    evaluations: int
+
+
+@dataclass(frozen=True)
+class MinimizeResult:
+    """Outcome of :func:`minimize` (see that function for the meaning of each history)."""
+
+    x: np.ndarray
+    cost: float
+    mean: np.ndarray
+    covariance: np.ndarray
+    start_cost: float
+    final_mean_cost: float
+    iterations_run: int
+    converged: bool
+    evaluations: int
+    mean_history: np.ndarray
+    best_sample_history: np.ndarray
+    best_sample_cost_history: np.ndarray
+    mean_sample_cost_history: np.ndarray
+    cost_history: np.ndarray
+    max_std_history: np.ndarray
+
+
+def _cem_options(
+    *, iterations, samples, elite, weighting, temperature, covariance, smoothing, variance_floor,
+    std_tolerance, cost_tolerance, patience, seed,
+) -> dict:
+    iterations = check_int(iterations, "iterations", min_value=1, max_value=100_000)
+    samples = check_int(samples, "samples", min_value=2, max_value=100_000)
+    weighting = check_choice(weighting, "weighting", _WEIGHTINGS)
+    if elite is None:
+        elite = max(2, samples // 4)
+    elite = check_int(elite, "elite", min_value=1, max_value=samples)
+    return {
+        "iterations": iterations,
+        "samples": samples,
+        "elite": elite,
+        "weighting": weighting,
+        "temperature": check_float(temperature, "temperature", min_value=0.0, strict_min=True),
+        "covariance": check_choice(covariance, "covariance", _COVARIANCES),
+        "smoothing": check_float(smoothing, "smoothing", min_value=0.0, max_value=1.0, strict_min=True),
+        "variance_floor": check_float(variance_floor, "variance_floor", min_value=0.0),
+        "std_tolerance": check_float(std_tolerance, "std_tolerance", min_value=0.0),
+        "cost_tolerance": check_float(cost_tolerance, "cost_tolerance", min_value=0.0),
+        "patience": check_int(patience, "patience", min_value=0),
+        "seed": check_int(seed, "seed", min_value=0, max_value=2**64 - 1),
+    }
+
+
+def minimize(
+    cost,
+    mean0,
+    std0=1.0,
+    *,
+    cov0=None,
+    iterations: int = 50,
+    samples: int = 20,
+    elite: int | None = None,
+    weighting: str = "elite",
+    temperature: float = 10.0,
+    covariance: str = "diagonal",
+    smoothing: float = 1.0,
+    variance_floor: float = 1e-6,
+    std_tolerance: float = 0.0,
+    cost_tolerance: float = 0.0,
+    patience: int = 0,
+    seed: int = 0,
+) -> MinimizeResult:
+    """Minimise ``cost`` over R^d with the cross-entropy method.
+
+    ``cost`` takes a batch of points, a (S, d) float64 array, and returns S costs.
+    The first proposal is N(mean0, diag(std0^2)) (``std0`` a scalar or (d,)), or
+    N(mean0, cov0) when ``cov0`` (d, d) is given. Each iteration draws ``samples``
+    points and refits the proposal to the ``elite`` cheapest (default samples // 4,
+    at least 2), or, with ``weighting="exponential"``, to all of them weighted by
+    exp(-temperature (c - c_min) / (c_max - c_min)); the new proposal is blended
+    with the old one by ``smoothing`` (1 = replace) and its variances (eigenvalues
+    for ``covariance="full"``) floored at ``variance_floor``. It stops after
+    ``iterations``, or when the largest std falls below ``std_tolerance`` (if > 0),
+    or when the best cost improved by less than ``cost_tolerance`` over ``patience``
+    iterations (if patience > 0). The best point ever evaluated is returned.
+    """
+    if not callable(cost):
+        raise TypeError(f"cost: expected a callable, got {type(cost).__name__}")
+    mean0 = as_array(mean0, "mean0", ndim=1)
+    d = mean0.shape[0]
+    if cov0 is not None:
+        spread = as_array(cov0, "cov0", shape=(d, d))
+    else:
+        std0 = np.asarray(std0, dtype=float)
+        if std0.ndim == 0:
+            std0 = np.full(d, float(std0))
+        spread = as_array(std0, "std0", shape=(d,))
+        if np.any(spread <= 0):
+            raise ValueError("std0: must be > 0")
+    opts = _cem_options(
+        iterations=iterations, samples=samples, elite=elite, weighting=weighting,
+        temperature=temperature, covariance=covariance, smoothing=smoothing,
+        variance_floor=variance_floor, std_tolerance=std_tolerance,
+        cost_tolerance=cost_tolerance, patience=patience, seed=seed,
+    )
+
+    def wrapped(z):
+        return np.asarray(cost(z), dtype=np.float64).reshape(-1)
+
+    r = _core.cem.minimize(wrapped, mean0, spread, opts)
+    return MinimizeResult(
+        x=r["best"], cost=float(r["best_cost"]), mean=r["mean"], covariance=r["covariance"],
+        start_cost=float(r["start_cost"]), final_mean_cost=float(r["final_mean_cost"]),
+        iterations_run=int(r["iterations_run"]), converged=bool(r["converged"]),
+        evaluations=int(r["evaluations"]), mean_history=r["mean_history"],
+        best_sample_history=r["best_sample_history"],
+        best_sample_cost_history=r["best_sample_cost_history"],
+        mean_sample_cost_history=r["mean_sample_cost_history"],
+        cost_history=r["best_cost_history"], max_std_history=r["max_std_history"],
+    )
+
+
+# ----------------------------------------------------------------------------- occlusion
+
+
+def quarter_mask(quarter: int, side: int = IMAGE_SIDE) -> np.ndarray:
+    """Visibility mask (side, side) float32 with one quarter hidden (0).
+
+    Quarters are numbered 0 = top-left, 1 = top-right, 2 = bottom-left, 3 = bottom-right.
+    """
+    quarter = check_int(quarter, "quarter", min_value=0, max_value=3)
+    side = check_int(side, "side", min_value=2)
+    if side % 2:
+        raise ValueError(f"side: must be even, got {side}")
+    h = side // 2
+    m = np.ones((side, side), dtype=np.float32)
+    r, c = divmod(quarter, 2)
+    m[r * h:(r + 1) * h, c * h:(c + 1) * h] = 0.0
+    return m
+
+
+def occlude(images, quarter=None, rng=None, fill: float = 0.0):
+    """Hide one quarter of each image, as in the paper's Figure 6.
+
+    Args:
+        images: (N, 784), (N, 28, 28), (784,) or (28, 28) images in [0, 1].
+        quarter: None (a random quarter per image, drawn from ``rng``), an int in
+            0..3 (0 = top-left, 1 = top-right, 2 = bottom-left, 3 = bottom-right) for
+            every image, or a sequence of N such ints.
+        rng: a ``numpy.random.Generator``, an int seed, or None (seed 0) -- used only
+            when ``quarter`` is None.
+        fill: value written into the hidden pixels (default 0, background).
+
+    Returns:
+        ``(occluded, masks, quarters)``: occluded images and float32 masks (1 = visible)
+        of the input's shape, and the int array of hidden quarters (N,) (a 0-d array
+        for a single image).
+    """
+    images = as_array(images, "images", dtype=np.float32, ndim=(1, 2, 3), min_value=0.0, max_value=1.0)
+    fill = check_float(fill, "fill", min_value=0.0, max_value=1.0)
+    single = images.ndim == 1 or (images.ndim == 2 and images.shape == (IMAGE_SIDE, IMAGE_SIDE))
+    flat = images.reshape(1 if single else images.shape[0], -1)
+    if flat.shape[1] != IMAGE_SIDE * IMAGE_SIDE:
+        raise ValueError(
+            f"images: expected (N, 784), (N, 28, 28), (784,) or (28, 28), got {images.shape}"
+        )
+    n = flat.shape[0]
+    if quarter is None:
+        if rng is None or isinstance(rng, (int, np.integer)):
+            rng = np.random.default_rng(0 if rng is None else int(rng))
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng: expected a numpy Generator, an int or None, got {type(rng).__name__}")
+        quarters = rng.integers(0, 4, size=n)
+    else:
+        q = np.asarray(quarter)
+        if q.ndim == 0:
+            quarters = np.full(n, check_int(quarter, "quarter", min_value=0, max_value=3))
+        else:
+            quarters = as_array(q, "quarter", dtype=np.int64, shape=(n,), min_value=0, max_value=3)
+    masks = np.stack([quarter_mask(int(k)).reshape(-1) for k in quarters])
+    occluded = np.where(masks == 1.0, flat, np.float32(fill)).astype(np.float32)
+    shape = images.shape if not single else images.shape
+    out_q = quarters.astype(np.int64)
+    if single:
+        return occluded.reshape(shape), masks.reshape(shape), out_q.reshape(())
+    return occluded.reshape(shape), masks.reshape(shape), out_q
+
+
+# ----------------------------------------------------------------------------- completion
+
+
+def _as_mask(mask, name: str) -> np.ndarray:
+    m = np.asarray(mask) if mask is not None else None
+    if m is not None and m.dtype == bool:
+        m = m.astype(np.float32)
+    m = as_array(m, name, dtype=np.float32, ndim=(1, 2, 3))
+    bad = (m != 0.0) & (m != 1.0)
+    if np.any(bad):
+        raise ValueError(f"{name}: entries must be 0 (hidden) or 1 (visible), got {m[bad].flat[0]}")
+    return m
+
+
+def _image_rows(images, masks, single: bool):
+    """Validate images and masks and return them as (N, 784) float32 rows plus the image shape."""
+    side2 = IMAGE_SIDE * IMAGE_SIDE
+    name_i, name_m = ("image", "mask") if single else ("images", "masks")
+    imgs = as_array(images, name_i, dtype=np.float32, ndim=(1, 2) if single else (2, 3),
+                    min_value=0.0, max_value=1.0)
+    m = _as_mask(masks, name_m)
+    if m.shape != imgs.shape:
+        raise ValueError(f"{name_m}: expected the shape of {name_i} {imgs.shape}, got {m.shape}")
+    if single:
+        if imgs.size != side2 or imgs.shape not in ((side2,), (IMAGE_SIDE, IMAGE_SIDE)):
+            raise ValueError(f"image: expected shape (784,) or (28, 28), got {imgs.shape}")
+        shape = imgs.shape
+        rows, mrows = imgs.reshape(1, side2), m.reshape(1, side2)
+    else:
+        if imgs.shape[1:] not in ((side2,), (IMAGE_SIDE, IMAGE_SIDE)):
+            raise ValueError(f"images: expected shape (N, 784) or (N, 28, 28), got {imgs.shape}")
+        shape = imgs.shape[1:]
+        rows, mrows = imgs.reshape(-1, side2), m.reshape(-1, side2)
+    visible = mrows.sum(axis=1)
+    if np.any(visible == 0):
+        i = int(np.flatnonzero(visible == 0)[0])
+        where = "" if single else f" (image {i})"
+        raise ValueError(f"{name_m}: every pixel is hidden{where}; at least one must be visible")
+    return np.ascontiguousarray(rows), np.ascontiguousarray(mrows), shape
+
+
+def _engine(model):
+    """The C++ associative VAE behind ``model`` (or None for a Python-only model)."""
+    return getattr(model, "_engine_model", None)
+
+
+def _encode_means(model, rows: np.ndarray) -> np.ndarray:
+    out = model.encode(rows, "image")
+    mean = out[0] if isinstance(out, tuple) else out
+    return np.ascontiguousarray(np.asarray(mean, dtype=np.float32).reshape(rows.shape[0], -1))
+
+
+def _motion(model, latents: np.ndarray):
+    fn = getattr(model, "latent_to_motion", None)
+    if fn is None:
+        return None
+    return np.asarray(fn(latents))
+
+
+def complete_batch(
+    model,
+    images,
+    masks,
+    *,
+    iterations: int = 20,
+    samples: int = 20,
+    eta: float = DEFAULT_ETA,
+    seed: int = 0,
+    elite: int | None = None,
+    weighting: str = "elite",
+    temperature: float = 10.0,
+    covariance: str = "diagonal",
+    smoothing: float = 1.0,
+    variance_floor: float = 1e-6,
+    initial_std: float = 1.0,
+    distance: str = "euclidean",
+    snapshot: str = "mean",
+    std_tolerance: float = 0.0,
+    cost_tolerance: float = 0.0,
+    patience: int = 0,
+    starts=None,
+    motion: bool = True,
+    threads: int = 0,
+) -> list[CompletionResult]:
+    """Complete N occluded images; see :func:`complete` for the arguments.
+
+    ``images`` is (N, 784) or (N, 28, 28), ``masks`` the same shape (1 = visible).
+    Images run in parallel on ``threads`` threads (0 = all hardware threads); image i
+    uses the seed ``_core.cem.item_seed(seed, i)``, so ``complete_batch(...)[0]``
+    equals ``complete(model, images[0], masks[0], seed=seed)`` and the results do not
+    depend on the thread count. ``starts`` (N, d) overrides the encoder means.
+    """
+    rows, mrows, shape = _image_rows(images, masks, single=False)
+    opts = _cem_options(
+        iterations=iterations, samples=samples, elite=elite, weighting=weighting,
+        temperature=temperature, covariance=covariance, smoothing=smoothing,
+        variance_floor=variance_floor, std_tolerance=std_tolerance,
+        cost_tolerance=cost_tolerance, patience=patience, seed=seed,
+    )
+    opts["eta"] = check_float(eta, "eta", min_value=0.0, strict_min=True)
+    opts["initial_std"] = check_float(initial_std, "initial_std", min_value=0.0, strict_min=True)
+    opts["distance"] = check_choice(distance, "distance", _DISTANCES)
+    opts["snapshot"] = check_choice(snapshot, "snapshot", _SNAPSHOTS)
+    threads = check_int(threads, "threads", min_value=0)
+    if not isinstance(motion, bool):
+        raise TypeError(f"motion: expected a bool, got {type(motion).__name__}")
+    observed = np.ascontiguousarray(rows * mrows)  # hidden pixels as background
+    engine = _engine(model)
+    if starts is None:
+        starts_arr = _encode_means(model, observed)
+    else:
+        starts_arr = as_array(starts, "starts", dtype=np.float32, ndim=2)
+        if starts_arr.shape[0] != rows.shape[0]:
+            raise ValueError(f"starts: expected {rows.shape[0]} rows, got shape {starts_arr.shape}")
+    if engine is not None:
+        raw = _core.cem.complete_vae(engine, starts_arr, observed, mrows, opts, threads)
+    else:
+        if not hasattr(model, "decode"):
+            raise TypeError("model: expected an AssociativeVAE (or an object with encode/decode)")
+
+        def decode(z):
+            return np.asarray(model.decode(z, "image"), dtype=np.float32).reshape(z.shape[0], -1)
+
+        raw = _core.cem.complete_callback(decode, rows.shape[1], starts_arr, observed, mrows, opts)
+    latents = np.stack([r["best_latent"] for r in raw]) if raw else np.zeros((0, starts_arr.shape[1]), np.float32)
+    motions = _motion(model, latents) if motion and len(raw) else None
+    out = []
+    for i, r in enumerate(raw):
+        t = int(r["iterations_run"])
+        out.append(
+            CompletionResult(
+                latent=r["best_latent"],
+                start_latent=starts_arr[i].copy(),
+                recovered=r["recovered"].reshape(shape),
+                decoded=r["decoded"].reshape(shape),
+                iteration_images=r["iteration_images"].reshape((t, *shape)),
+                iteration_latents=r["iteration_latents"],
+                cost_history=r["best_cost_history"],
+                mean_cost_history=r["mean_cost_history"],
+                cost=float(r["best_cost"]),
+                prior_term=float(r["prior_term"]),
+                data_term=float(r["data_term"]),
+                start_cost=float(r["start_cost"]),
+                motion=None if motions is None else motions[i],
+                iterations_run=t,
+                converged=bool(r["converged"]),
+                evaluations=int(r["evaluations"]),
+            )
+        )
+    return out
+
+
+def complete(
+    model,
+    image,
+    mask,
+    *,
+    iterations: int = 20,
+    samples: int = 20,
+    eta: float = DEFAULT_ETA,
+    seed: int = 0,
+    elite: int | None = None,
+    weighting: str = "elite",
+    temperature: float = 10.0,
+    covariance: str = "diagonal",
+    smoothing: float = 1.0,
+    variance_floor: float = 1e-6,
+    initial_std: float = 1.0,
+    distance: str = "euclidean",
+    snapshot: str = "mean",
+    std_tolerance: float = 0.0,
+    cost_tolerance: float = 0.0,
+    patience: int = 0,
+    start=None,
+    motion: bool = True,
+) -> CompletionResult:
+    """Complete one occluded image by the cross-entropy method in latent space (eq. 8).
+
+    Args:
+        model: a trained :class:`assocvae.vae.AssociativeVAE` (the search then runs
+            entirely in C++), or any object with ``encode(x, "image") -> (mean, log_var)``
+            and ``decode(z, "image") -> probabilities`` (decoded through Python).
+        image: (784,) or (28, 28) image in [0, 1]; hidden pixels are ignored.
+        mask: same shape, 1 = visible, 0 = hidden (bool accepted); at least one visible.
+        iterations, samples: the search budget (the paper: 20 x 20).
+        eta: weight of the data term (> 0).
+        seed: seed of the search (same seed, same result).
+        elite: number of cheapest samples the proposal is refitted to (default
+            samples // 4, at least 2); ignored for ``weighting="exponential"``.
+        weighting: "elite" (top-k refit) or "exponential" (weights
+            exp(-temperature (c - c_min)/(c_max - c_min)), PI-BB style).
+        covariance: "diagonal" or "full" proposal covariance.
+        smoothing: blend factor of each refit with the previous proposal (1 = replace).
+        variance_floor: lower bound on the proposal variances (eigenvalues).
+        initial_std: std of the first proposal around the start latent.
+        distance: "euclidean" (eq. 8: norm over visible pixels), "squared", or
+            "mean_squared" (squared distance divided by the number of visible pixels).
+        snapshot: what ``iteration_images`` shows: "mean" (decoded proposal mean after
+            each iteration) or "best" (decoded cheapest sample of each iteration).
+        std_tolerance, cost_tolerance, patience: optional early stop (see :func:`minimize`).
+        start: (d,) latent to start from instead of the encoder mean.
+        motion: derive the motion of z* (when the model has a motion decoder).
+
+    Returns:
+        A :class:`CompletionResult`.
+    """
+    rows, mrows, shape = _image_rows(image, mask, single=True)
+    starts = None
+    if start is not None:
+        starts = as_array(start, "start", dtype=np.float32, ndim=1).reshape(1, -1)
+    res = complete_batch(
+        model, rows, mrows, iterations=iterations, samples=samples, eta=eta, seed=seed,
+        elite=elite, weighting=weighting, temperature=temperature, covariance=covariance,
+        smoothing=smoothing, variance_floor=variance_floor, initial_std=initial_std,
+        distance=distance, snapshot=snapshot, std_tolerance=std_tolerance,
+        cost_tolerance=cost_tolerance, patience=patience, starts=starts, motion=motion, threads=1,
+    )[0]
+    if shape == rows.shape[1:]:
+        return res
+    t = res.iteration_images.shape[0]
+    return CompletionResult(
+        **{
+            **res.__dict__,
+            "recovered": res.recovered.reshape(shape),
+            "decoded": res.decoded.reshape(shape),
+            "iteration_images": res.iteration_images.reshape((t, *shape)),
+        }
+    )

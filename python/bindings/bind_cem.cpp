@@ -1,0 +1,223 @@
+// assocvae._core.cem: the cross-entropy optimiser and latent-space completion.
+#include <memory>
+#include <string>
+
+#include "cem/cem.hpp"
+#include "cem/completion.hpp"
+#include "common/eigen.hpp"
+#include "registry.hpp"
+
+namespace py = pybind11;
+using namespace assocvae;
+using assocvae::bind::CArray;
+
+namespace {
+
+template <typename T>
+T get(const py::dict& d, const char* key, T fallback) {
+  return d.contains(key) ? d[key].cast<T>() : fallback;
+}
+
+cem::Options parse_options(const py::dict& d) {
+  cem::Options o;
+  o.samples = get<int>(d, "samples", o.samples);
+  o.iterations = get<int>(d, "iterations", o.iterations);
+  const std::string w = get<std::string>(d, "weighting", "elite");
+  if (w == "elite")
+    o.weighting = cem::Weighting::Elite;
+  else if (w == "exponential")
+    o.weighting = cem::Weighting::Exponential;
+  else
+    throw py::value_error("weighting: must be 'elite' or 'exponential', got '" + w + "'");
+  o.elite = get<int>(d, "elite", o.elite);
+  o.temperature = get<double>(d, "temperature", o.temperature);
+  const std::string c = get<std::string>(d, "covariance", "diagonal");
+  if (c == "diagonal")
+    o.covariance = cem::CovarianceKind::Diagonal;
+  else if (c == "full")
+    o.covariance = cem::CovarianceKind::Full;
+  else
+    throw py::value_error("covariance: must be 'diagonal' or 'full', got '" + c + "'");
+  o.smoothing = get<double>(d, "smoothing", o.smoothing);
+  o.variance_floor = get<double>(d, "variance_floor", o.variance_floor);
+  o.std_tolerance = get<double>(d, "std_tolerance", o.std_tolerance);
+  o.cost_tolerance = get<double>(d, "cost_tolerance", o.cost_tolerance);
+  o.patience = get<int>(d, "patience", o.patience);
+  o.seed = get<std::uint64_t>(d, "seed", o.seed);
+  o.validate();
+  return o;
+}
+
+cem::CompletionOptions parse_completion(const py::dict& d) {
+  cem::CompletionOptions o;
+  o.cem = parse_options(d);
+  o.eta = get<double>(d, "eta", o.eta);
+  o.distance = cem::parse_distance(get<std::string>(d, "distance", "euclidean"));
+  o.initial_std = get<double>(d, "initial_std", o.initial_std);
+  const std::string s = get<std::string>(d, "snapshot", "mean");
+  if (s == "mean")
+    o.snapshot = cem::Snapshot::Mean;
+  else if (s == "best")
+    o.snapshot = cem::Snapshot::Best;
+  else
+    throw py::value_error("snapshot: must be 'mean' or 'best', got '" + s + "'");
+  return o;
+}
+
+template <typename M>
+py::array_t<typename M::Scalar> to_numpy(const M& m) {
+  using S = typename M::Scalar;
+  if constexpr (M::ColsAtCompileTime == 1) {
+    py::array_t<S> a(static_cast<py::ssize_t>(m.size()));
+    std::copy(m.data(), m.data() + m.size(), a.mutable_data());
+    return a;
+  } else {
+    Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> r = m;
+    py::array_t<S> a({static_cast<py::ssize_t>(r.rows()), static_cast<py::ssize_t>(r.cols())});
+    std::copy(r.data(), r.data() + r.size(), a.mutable_data());
+    return a;
+  }
+}
+
+py::dict result_dict(const cem::Result& r) {
+  py::dict d;
+  d["best"] = to_numpy(r.best);
+  d["best_cost"] = r.best_cost;
+  d["mean"] = to_numpy(r.mean);
+  d["covariance"] = to_numpy(r.covariance);
+  d["start_cost"] = r.start_cost;
+  d["final_mean_cost"] = r.final_mean_cost;
+  d["iterations_run"] = r.iterations_run;
+  d["converged"] = r.converged;
+  d["evaluations"] = r.evaluations;
+  d["mean_history"] = to_numpy(r.history.mean);
+  d["best_sample_history"] = to_numpy(r.history.best_sample);
+  d["best_sample_cost_history"] = to_numpy(r.history.best_sample_cost);
+  d["mean_sample_cost_history"] = to_numpy(r.history.mean_sample_cost);
+  d["best_cost_history"] = to_numpy(r.history.best_cost);
+  d["max_std_history"] = to_numpy(r.history.max_std);
+  return d;
+}
+
+py::dict completion_dict(const cem::CompletionResult& r) {
+  py::dict d;
+  d["best_latent"] = to_numpy(r.best_latent);
+  d["best_cost"] = r.best_cost;
+  d["prior_term"] = r.prior_term;
+  d["data_term"] = r.data_term;
+  d["decoded"] = to_numpy(r.decoded);
+  d["recovered"] = to_numpy(r.recovered);
+  d["iteration_images"] = to_numpy(r.iteration_images);
+  d["iteration_latents"] = to_numpy(r.iteration_latents);
+  d["best_cost_history"] = to_numpy(r.best_cost_history);
+  d["mean_cost_history"] = to_numpy(r.mean_cost_history);
+  d["start_cost"] = r.start_cost;
+  d["iterations_run"] = r.iterations_run;
+  d["converged"] = r.converged;
+  d["evaluations"] = r.evaluations;
+  return d;
+}
+
+// A cost given as a Python callable: (S, d) float64 -> (S,) float64. Runs with the GIL held.
+class PyCost : public cem::BatchCost {
+ public:
+  PyCost(py::function fn, int d) : fn_(std::move(fn)), d_(d) {}
+  int dim() const override { return d_; }
+  void evaluate(CRef<RowMatrixXd> z, Eigen::Ref<VectorXd> costs) override {
+    CArray<double> zin({static_cast<py::ssize_t>(z.rows()), static_cast<py::ssize_t>(d_)});
+    std::copy(z.data(), z.data() + z.size(), zin.mutable_data());
+    CArray<double> out = fn_(zin).cast<CArray<double>>();
+    if (out.ndim() != 1 || out.shape(0) != z.rows())
+      throw py::value_error("cost: the callable must return " + std::to_string(z.rows()) +
+                            " costs (a 1-D array), got shape of " + std::to_string(out.ndim()) +
+                            " dimensions");
+    for (Eigen::Index i = 0; i < z.rows(); ++i) costs[i] = out.data()[i];
+  }
+
+ private:
+  py::function fn_;
+  int d_;
+};
+
+// A decoder given as a Python callable: (S, d) float32 -> (S, n). GIL held.
+class PyDecoder : public cem::BatchDecoder {
+ public:
+  PyDecoder(py::function fn, int d, int n) : fn_(std::move(fn)), d_(d), n_(n) {}
+  int latent_dim() const override { return d_; }
+  int output_dim() const override { return n_; }
+  void decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) override {
+    CArray<float> zin({static_cast<py::ssize_t>(z.rows()), static_cast<py::ssize_t>(d_)});
+    for (Eigen::Index i = 0; i < z.rows(); ++i)
+      for (int j = 0; j < d_; ++j) zin.mutable_data()[i * d_ + j] = z(i, j);
+    CArray<float> out = fn_(zin).cast<CArray<float>>();
+    if (out.ndim() != 2 || out.shape(0) != z.rows() || out.shape(1) != n_)
+      throw py::value_error("decode: the callable must return an array of shape (" +
+                            std::to_string(z.rows()) + ", " + std::to_string(n_) + ")");
+    for (Eigen::Index i = 0; i < z.rows(); ++i)
+      for (int j = 0; j < n_; ++j) x(i, j) = out.data()[i * n_ + j];
+  }
+
+ private:
+  py::function fn_;
+  int d_, n_;
+};
+
+Eigen::Map<const RowMatrixXf> map2(const CArray<float>& a) {
+  return {a.data(), static_cast<Eigen::Index>(a.shape(0)), static_cast<Eigen::Index>(a.shape(1))};
+}
+
+}  // namespace
+
+ASSOCVAE_BIND(cem, m) {
+  m.doc() = "Cross-entropy method over R^d and latent-space completion of occluded inputs (eq. 8).";
+
+  m.def(
+      "minimize",
+      [](py::function cost, CArray<double> mean0, CArray<double> spread, const py::dict& options) {
+        bind::check_ndim(mean0, 1, "mean0");
+        const int d = static_cast<int>(mean0.shape(0));
+        cem::Optimizer opt(d, parse_options(options));
+        PyCost c(std::move(cost), d);
+        Eigen::Map<const VectorXd> m0(mean0.data(), d);
+        cem::Result r;
+        if (spread.ndim() == 1) {
+          bind::check_dim(spread, 0, d, "std0");
+          r = opt.minimize(c, m0, Eigen::Map<const VectorXd>(spread.data(), d));
+        } else {
+          bind::check_ndim(spread, 2, "cov0");
+          bind::check_dim(spread, 0, d, "cov0");
+          bind::check_dim(spread, 1, d, "cov0");
+          r = opt.minimize_full(c, m0, Eigen::Map<const RowMatrixXd>(spread.data(), d, d));
+        }
+        return result_dict(r);
+      },
+      py::arg("cost"), py::arg("mean0"), py::arg("spread"), py::arg("options"),
+      "Minimise cost((S, d) array) -> (S,) costs from N(mean0, diag(spread^2)) (spread 1-D) or\n"
+      "N(mean0, spread) (spread (d, d)); options: a dict of the optimiser settings. Returns a dict.");
+
+  m.def(
+      "complete_callback",
+      [](py::function decode, int output_dim, CArray<float> starts, CArray<float> images,
+         CArray<float> masks, const py::dict& options) {
+        bind::check_ndim(starts, 2, "starts");
+        bind::check_ndim(images, 2, "images");
+        bind::check_ndim(masks, 2, "masks");
+        const int d = static_cast<int>(starts.shape(1));
+        cem::CompletionOptions o = parse_completion(options);
+        cem::DecoderFactory make = [&]() -> std::unique_ptr<cem::BatchDecoder> {
+          return std::make_unique<PyDecoder>(decode, d, output_dim);
+        };
+        // One thread: the callable needs the GIL.
+        auto res = cem::complete_batch(make, map2(starts), map2(images), map2(masks), o, 1);
+        py::list out;
+        for (const auto& r : res) out.append(completion_dict(r));
+        return out;
+      },
+      py::arg("decode"), py::arg("output_dim"), py::arg("starts"), py::arg("images"),
+      py::arg("masks"), py::arg("options"),
+      "Complete each row of images (N, n) under masks (N, n) from starts (N, d) with a Python\n"
+      "decoder decode((S, d) float32) -> (S, n). Returns a list of dicts.");
+
+  m.def("item_seed", &cem::item_seed, py::arg("seed"), py::arg("index"),
+        "Seed used for item `index` of a batch run with `seed`.");
+}
