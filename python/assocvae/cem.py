@@ -23,6 +23,7 @@ latent sees them as background (0).
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -321,20 +322,22 @@ def _image_rows(images, masks, single: bool):
 
 def _engine(model):
     """The C++ associative VAE behind ``model`` (or None for a Python-only model)."""
-    return getattr(model, "_engine_model", None)
+    core = getattr(model, "core", None)
+    return core if isinstance(core, _core.vae.Model) else None
 
 
 def _encode_means(model, rows: np.ndarray) -> np.ndarray:
+    if not hasattr(model, "encode"):
+        raise TypeError("model: expected an AssociativeVAE (or an object with encode/decode)")
     out = model.encode(rows, "image")
     mean = out[0] if isinstance(out, tuple) else out
     return np.ascontiguousarray(np.asarray(mean, dtype=np.float32).reshape(rows.shape[0], -1))
 
 
-def _motion(model, latents: np.ndarray):
-    fn = getattr(model, "latent_to_motion", None)
-    if fn is None:
-        return None
-    return np.asarray(fn(latents))
+def _reading(model):
+    """The model's reader lock (no training while a completion runs), if it has one."""
+    lock = getattr(model, "_reading", None)
+    return lock() if lock is not None else contextlib.nullcontext()
 
 
 def complete_batch(
@@ -386,31 +389,40 @@ def complete_batch(
         raise TypeError(f"motion: expected a bool, got {type(motion).__name__}")
     observed = np.ascontiguousarray(rows * mrows)  # hidden pixels as background
     engine = _engine(model)
-    if starts is None:
-        starts_arr = _encode_means(model, observed)
-    else:
+    starts_arr = None
+    if starts is not None:
         starts_arr = as_array(starts, "starts", dtype=np.float32, ndim=2)
         if starts_arr.shape[0] != rows.shape[0]:
             raise ValueError(f"starts: expected {rows.shape[0]} rows, got shape {starts_arr.shape}")
     if engine is not None:
-        raw = _core.cem.complete_vae(engine, starts_arr, observed, mrows, opts, threads)
+        if rows.shape[1] != engine.image_dim:
+            raise ValueError(f"images: the model expects {engine.image_dim} pixels, got {rows.shape[1]}")
+        if starts_arr is not None and starts_arr.shape[1] != engine.latent_dim:
+            raise ValueError(f"starts: expected shape (N, {engine.latent_dim}), got {starts_arr.shape}")
+        with _reading(model):
+            raw = _core.cem.complete_vae(engine, starts_arr, observed, mrows, opts, threads)
     else:
         if not hasattr(model, "decode"):
             raise TypeError("model: expected an AssociativeVAE (or an object with encode/decode)")
+        if starts_arr is None:
+            starts_arr = _encode_means(model, observed)
 
         def decode(z):
             return np.asarray(model.decode(z, "image"), dtype=np.float32).reshape(z.shape[0], -1)
 
         raw = _core.cem.complete_callback(decode, rows.shape[1], starts_arr, observed, mrows, opts)
-    latents = np.stack([r["best_latent"] for r in raw]) if raw else np.zeros((0, starts_arr.shape[1]), np.float32)
-    motions = _motion(model, latents) if motion and len(raw) else None
+        for i, r in enumerate(raw):
+            r["start_latent"] = starts_arr[i].copy()
+    motions = None
+    if motion and engine is not None and raw:
+        motions = model.decode(np.stack([r["best_latent"] for r in raw]), "motion")
     out = []
     for i, r in enumerate(raw):
         t = int(r["iterations_run"])
         out.append(
             CompletionResult(
                 latent=r["best_latent"],
-                start_latent=starts_arr[i].copy(),
+                start_latent=r["start_latent"],
                 recovered=r["recovered"].reshape(shape),
                 decoded=r["decoded"].reshape(shape),
                 iteration_images=r["iteration_images"].reshape((t, *shape)),

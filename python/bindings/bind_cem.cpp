@@ -4,6 +4,7 @@
 
 #include "cem/cem.hpp"
 #include "cem/completion.hpp"
+#include "cem/vae_completion.hpp"
 #include "common/eigen.hpp"
 #include "registry.hpp"
 
@@ -217,6 +218,51 @@ ASSOCVAE_BIND(cem, m) {
       py::arg("masks"), py::arg("options"),
       "Complete each row of images (N, n) under masks (N, n) from starts (N, d) with a Python\n"
       "decoder decode((S, d) float32) -> (S, n). Returns a list of dicts.");
+
+  m.def(
+      "complete_vae",
+      [](const vae::Model& model, py::object starts_obj, CArray<float> images, CArray<float> masks,
+         const py::dict& options, int threads) {
+        bind::check_ndim(images, 2, "images");
+        bind::check_ndim(masks, 2, "masks");
+        const int D = model.input_dim(vae::Modality::Image);
+        bind::check_dim(images, 1, D, "images");
+        bind::check_dim(masks, 1, D, "masks");
+        cem::CompletionOptions o = parse_completion(options);
+        const bool have_starts = !starts_obj.is_none();
+        CArray<float> starts;
+        if (have_starts) {
+          starts = starts_obj.cast<CArray<float>>();
+          bind::check_ndim(starts, 2, "starts");
+          bind::check_dim(starts, 0, images.shape(0), "starts");
+          bind::check_dim(starts, 1, model.latent_dim(), "starts");
+        }
+        std::vector<cem::CompletionResult> res;
+        RowMatrixXf enc;
+        {
+          py::gil_scoped_release release;
+          if (have_starts) {
+            res = cem::complete_batch_vae(model, map2(starts), map2(images), map2(masks), o, threads);
+          } else {
+            // Start from the encoder means of the observed (occluded) images.
+            enc = cem::encode_image_means(model, map2(images), threads);
+            res = cem::complete_batch_vae(model, enc, map2(images), map2(masks), o, threads);
+          }
+        }
+        py::list out;
+        for (std::size_t i = 0; i < res.size(); ++i) {
+          py::dict d = completion_dict(res[i]);
+          d["start_latent"] = have_starts ? to_numpy(VectorXf(map2(starts).row(i).transpose()))
+                                          : to_numpy(VectorXf(enc.row(i).transpose()));
+          out.append(d);
+        }
+        return out;
+      },
+      py::arg("model"), py::arg("starts"), py::arg("images"), py::arg("masks"), py::arg("options"),
+      py::arg("threads") = 0,
+      "Complete each row of images (N, image_dim) under masks (N, image_dim) with the VAE's image\n"
+      "decoder, starting from starts (N, d) or, when None, the encoder means of the images; runs\n"
+      "in C++ with the GIL released, images in parallel on `threads` threads (0 = all).");
 
   m.def("item_seed", &cem::item_seed, py::arg("seed"), py::arg("index"),
         "Seed used for item `index` of a batch run with `seed`.");
