@@ -99,6 +99,9 @@ def test_deterministic_over_threads_and_batch_equals_single(trained):
         np.testing.assert_array_equal(r1.iteration_images, r2.iteration_images)
     single = cem.complete(m, occ[0].reshape(28, 28), masks[0].reshape(28, 28), seed=11, iterations=6)
     np.testing.assert_array_equal(single.latent, one[0].latent)
+    split = cem.complete(m, occ[0], masks[0], seed=11, iterations=6, threads=2)
+    np.testing.assert_array_equal(split.latent, one[0].latent)
+    np.testing.assert_array_equal(split.cost_history, one[0].cost_history)
     assert single.recovered.shape == (28, 28) and single.iteration_images.shape == (6, 28, 28)
 
 

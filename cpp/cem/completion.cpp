@@ -129,6 +129,22 @@ CompletionResult complete(BatchDecoder& decoder, CRef<VectorXf> start, CRef<Vect
   return out;
 }
 
+SplitDecoder::SplitDecoder(const DecoderFactory& make_part, int threads)
+    : pool_(&ThreadPool::shared(threads)) {
+  parts_.resize(static_cast<std::size_t>(pool_->num_threads()));
+  for (auto& p : parts_) p = make_part();
+}
+
+void SplitDecoder::decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) {
+  if (parts_.size() == 1 || z.rows() < 2) {
+    parts_.front()->decode(z, x);
+    return;
+  }
+  pool_->parallel_for(z.rows(), [&](std::ptrdiff_t b, std::ptrdiff_t e, int c) {
+    parts_[static_cast<std::size_t>(c)]->decode(z.middleRows(b, e - b), x.middleRows(b, e - b));
+  });
+}
+
 std::uint64_t item_seed(std::uint64_t seed, std::int64_t i) {
   return Rng::stream(seed, static_cast<std::uint64_t>(i)).next_u64();
 }
@@ -158,6 +174,14 @@ std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
   }
   std::vector<CompletionResult> out(static_cast<std::size_t>(N));
   ThreadPool& pool = ThreadPool::shared(threads);
+  if (N == 1 && pool.num_threads() > 1) {
+    SplitDecoder split(make_decoder, threads);
+    CompletionOptions o = options;
+    o.cem.seed = item_seed(options.cem.seed, 0);
+    out[0] = complete(split, starts.row(0).transpose(), observed.row(0).transpose(),
+                      masks.row(0).transpose(), o);
+    return out;
+  }
   const int T = static_cast<int>(std::min<Eigen::Index>(pool.num_threads(), std::max<Eigen::Index>(N, 1)));
   std::vector<std::unique_ptr<BatchDecoder>> decoders(static_cast<std::size_t>(T));
   for (auto& d : decoders) d = make_decoder();

@@ -25,6 +25,7 @@
 
 #include "cem/cem.hpp"
 #include "common/eigen.hpp"
+#include "common/parallel.hpp"
 
 namespace assocvae::cem {
 
@@ -106,11 +107,27 @@ CompletionResult complete(BatchDecoder& decoder, CRef<VectorXf> start, CRef<Vect
 /// One decoder instance per worker thread.
 using DecoderFactory = std::function<std::unique_ptr<BatchDecoder>()>;
 
+/// A decoder that splits each batch into contiguous row blocks decoded in
+/// parallel on a thread pool, one part decoder per block (rows are decoded
+/// independently, so the result does not depend on the split).
+class SplitDecoder : public BatchDecoder {
+ public:
+  SplitDecoder(const DecoderFactory& make_part, int threads);
+  int latent_dim() const override { return parts_.front()->latent_dim(); }
+  int output_dim() const override { return parts_.front()->output_dim(); }
+  void decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) override;
+
+ private:
+  ThreadPool* pool_;
+  std::vector<std::unique_ptr<BatchDecoder>> parts_;
+};
+
 /// Seed of item i of a batch run with seed `seed`: Rng::stream(seed, i).next_u64().
 std::uint64_t item_seed(std::uint64_t seed, std::int64_t i);
 
 /// Complete N inputs (rows of starts (N, d), observed (N, n), masks (N, n)) in
-/// parallel on ThreadPool::shared(threads); item i runs with
+/// parallel on ThreadPool::shared(threads) (a single input with each decoded
+/// batch split over the threads by a SplitDecoder); item i runs with
 /// options.cem.seed = item_seed(options.cem.seed, i), so results do not depend
 /// on the thread count. Every input is checked before any search starts.
 std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,

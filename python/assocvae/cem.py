@@ -465,6 +465,7 @@ def complete(
     patience: int = 0,
     start=None,
     motion: bool = True,
+    threads: int = 1,
 ) -> CompletionResult:
     """Complete one occluded image by the cross-entropy method in latent space (eq. 8).
 
@@ -492,6 +493,8 @@ def complete(
         std_tolerance, cost_tolerance, patience: optional early stop (see :func:`minimize`).
         start: (d,) latent to start from instead of the encoder mean.
         motion: derive the motion of z* (when the model has a motion decoder).
+        threads: threads that share each batch of decodes (0 = all hardware threads);
+            the result does not depend on it.
 
     Returns:
         A :class:`CompletionResult`.
@@ -505,7 +508,7 @@ def complete(
         elite=elite, weighting=weighting, temperature=temperature, covariance=covariance,
         smoothing=smoothing, variance_floor=variance_floor, initial_std=initial_std,
         distance=distance, snapshot=snapshot, std_tolerance=std_tolerance,
-        cost_tolerance=cost_tolerance, patience=patience, starts=starts, motion=motion, threads=1,
+        cost_tolerance=cost_tolerance, patience=patience, starts=starts, motion=motion, threads=threads,
     )[0]
     if shape == rows.shape[1:]:
         return res
