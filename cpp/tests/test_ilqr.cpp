@@ -8,6 +8,7 @@
 #include <Eigen/Dense>
 
 #include "common/error.hpp"
+#include "alloc_counter.hpp"
 #include "harness.hpp"
 #include "ilqr/ilqr.hpp"
 #include "ilqr/numdiff.hpp"
@@ -15,18 +16,10 @@
 using namespace assocvae;
 using namespace assocvae::ilqr;
 
-// ---- allocation counter (counts only while enabled) -------------------------
+// allocations are counted by the test binary (alloc_counter.cpp)
 namespace {
-std::atomic<bool> g_count_allocs{false};
-std::atomic<long> g_allocs{0};
+std::atomic<long>& g_allocs = assocvae::test::allocations;
 }  // namespace
-void* operator new(std::size_t n) {
-  if (g_count_allocs.load(std::memory_order_relaxed)) g_allocs.fetch_add(1);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
@@ -260,11 +253,9 @@ ASSOCVAE_TEST(ilqr_iterations_do_not_allocate) {
     U.setZero();
     s.solve(p, x0, U, X);  // sizes the workspaces
     U.setZero();
-    g_allocs = 0;
-    g_count_allocs = true;
+    long before = g_allocs.load();
     s.solve(p, x0, U, X);
-    g_count_allocs = false;
-    counts[k] = g_allocs.load();
+    counts[k] = g_allocs.load() - before;
   }
   CHECK(counts[0] == counts[1]);  // allocations do not grow with iterations
   CHECK(counts[1] <= 2);          // the report's cost history only

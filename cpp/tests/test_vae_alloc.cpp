@@ -1,5 +1,5 @@
-// Counts heap allocations made while training: this test binary replaces the
-// global operator new with a counting one, and the check is that a training
+// Counts heap allocations made while training (the test binary counts every
+// operator new, see alloc_counter.cpp), and the check is that a training
 // epoch allocates the same small constant whatever its number of steps (the
 // parallel region is set up once per epoch), i.e. nothing per step.
 #include <atomic>
@@ -8,28 +8,14 @@
 #include <vector>
 
 #include "common/random.hpp"
+#include "alloc_counter.hpp"
 #include "harness.hpp"
 #include "vae/model.hpp"
 #include "vae/trainer.hpp"
 
 namespace {
-std::atomic<long> g_allocs{0};
+std::atomic<long>& g_allocs = assocvae::test::allocations;  // see alloc_counter.cpp
 }
-
-void* operator new(std::size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 using namespace assocvae;
 using namespace assocvae::vae;
