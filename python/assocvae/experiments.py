@@ -41,7 +41,8 @@ def motion_paths(xm, features, arm, *, threads: int = 0) -> np.ndarray:
     """Basis weights (N, n*(K+1)) -> pen paths (N, T, 3) in metres through the bases and FK."""
     w = as_array(xm, "xm", ndim=2)
     q = features.evaluate(w, threads=threads)
-    return np.asarray(arm.position(q, threads=threads))
+    n, t, j = q.shape
+    return np.asarray(arm.position(q.reshape(n * t, j), threads=threads)).reshape(n, t, 3)
 
 
 def cartesian_error_mm(pred_xm, true_paths, features, arm, *, threads: int = 0) -> np.ndarray:

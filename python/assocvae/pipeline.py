@@ -300,8 +300,10 @@ def image_to_motion(
         x = np.stack([c.recovered for c in completions]).reshape(len(x), -1)
     else:
         xm = model.image_to_motion(x, n_samples=n_samples, seed=seed)
+    from .experiments import motion_paths
+
     q = features.evaluate(xm, threads=threads)
-    path = np.asarray(arm.position(q, threads=threads))
+    path = motion_paths(xm, features, arm, threads=threads)
     return MotionFromImage(images=x, xm=xm, q=q, path=path, completions=completions)
 
 
@@ -395,8 +397,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                 pred = vae.image_to_motion(X[te])
                 seed_scores.append(experiments.score_predictions(
                     name, pred, M[te], pairs.path[te], features, arm, seconds_fit=fit_s,
-                    settings={"latent_dim": cfg.latent_dim, "assoc_weight": lam, "epochs_run": len(hist["total"])
-                              if "total" in hist else None}))
+                    settings={"latent_dim": cfg.latent_dim, "assoc_weight": lam, "epochs_run": hist["epochs"]}))
                 if seed == seed0:
                     histories[name] = hist
                     tag = "vae" if lam > 0 else "vae_no_assoc"
@@ -445,9 +446,9 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
             import matplotlib.pyplot as plt
 
             fig, ax = plt.subplots(figsize=(5, 3))
-            for key in ("total", "val_total"):
-                if key in hist and len(hist[key]):
-                    ax.plot(hist[key], label=key)
+            for part in ("train", "validation"):
+                if hist.get(part) and len(hist[part]["total"]):
+                    ax.plot(hist[part]["total"], label=part)
             ax.set_xlabel("epoch")
             ax.set_ylabel("loss")
             ax.set_yscale("log")
@@ -463,7 +464,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
         with stage("occluded images (CEM completion)"):
             rng = np.random.default_rng(seed0)
             sel = te[rng.permutation(len(te))[: cfg.cem_images]]
-            occ, masks = occlude(pairs.images[sel], rng=rng)
+            occ, masks, _ = occlude(pairs.images[sel], rng=rng)
             res = complete_batch(vae_main, occ, masks, iterations=cfg.cem_iterations,
                                  samples=cfg.cem_samples, seed=seed0, threads=cfg.threads)
             full = vae_main.image_to_motion(pairs.images[sel])

@@ -134,6 +134,8 @@ class AssociativeVAE:
         self._cond = threading.Condition()
         self._training = False
         self._readers = 0
+        #: Free-form JSON metadata saved with the model (e.g. the motion basis settings).
+        self.meta: dict = {}
 
     # ------------------------------------------------------------ properties
     @property
@@ -502,14 +504,22 @@ class AssociativeVAE:
         return out
 
     # ------------------------------------------------------------ persistence
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the model (weights, motion statistics, configuration) to one ``.npz`` file, atomically."""
+    def save(self, path: str | os.PathLike, *, meta: dict | None = None) -> None:
+        """Write the model (weights, motion statistics, configuration) to one ``.npz`` file, atomically.
+
+        ``meta`` (JSON-serialisable, default :attr:`meta`) is stored with it and restored by :meth:`load`.
+        """
+        if meta is not None:
+            if not isinstance(meta, dict):
+                raise TypeError(f"meta: expected a dict, got {type(meta).__name__}")
+            self.meta = dict(meta)
         with self._reading():
             arrays = {f"param/{k}": v for k, v in self._model.get_params().items()}
         if self._motion_mean is not None:
             arrays["motion_mean"] = self._motion_mean
             arrays["motion_std"] = self._motion_std
-        save_bundle(path, arrays, kind=FILE_KIND, version=FILE_VERSION, meta={"config": self.config})
+        save_bundle(path, arrays, kind=FILE_KIND, version=FILE_VERSION,
+                    meta={"config": self.config, "user": self.meta})
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> AssociativeVAE:
@@ -545,4 +555,6 @@ class AssociativeVAE:
             if mm.shape != (D,) or ms.shape != (D,) or not np.all(np.isfinite(mm)) or not np.all(ms > 0):
                 raise FileFormatError(f"{path}: motion statistics have the wrong shape or values")
             model._motion_mean, model._motion_std = mm.astype(np.float64), ms.astype(np.float64)
+        user = header.get("meta", {}).get("user", {})
+        model.meta = dict(user) if isinstance(user, dict) else {}
         return model

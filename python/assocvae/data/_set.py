@@ -14,7 +14,7 @@ from .._validate import as_array, check_int
 from ._render import render
 from ._sample import Sample, preprocess
 
-__all__ = ["HandwritingSet", "Item"]
+__all__ = ["HandwritingSet", "Item", "writer_split_indices"]
 
 _KIND = "handwriting-set"
 _VERSION = 1
@@ -35,6 +35,38 @@ def _check_fractions(fractions) -> np.ndarray:
     if len(f) not in (2, 3) or not np.isclose(f.sum(), 1.0) or np.any(f <= 0):
         raise ValueError(f"fractions: expected 2 or 3 positive values summing to 1, got {tuple(f)}")
     return f
+
+
+def writer_split_indices(writers, fractions=(0.8, 0.1, 0.1), *, seed: int = 0) -> tuple:
+    """Writer-independent split of sample indices: each writer's samples all go to one part.
+
+    Writers are shuffled with ``seed`` and assigned in turn to the first part
+    until it holds its fraction of the samples, then the next. Every part
+    gets at least one writer when there are enough writers. Returns one
+    sorted index array per fraction.
+    """
+    f = _check_fractions(fractions)
+    seed = check_int(seed, "seed", min_value=0)
+    w_all = np.asarray(writers)
+    if w_all.ndim != 1 or len(w_all) == 0:
+        raise ValueError(f"writers: expected a non-empty 1-D array, got shape {w_all.shape}")
+    names, counts = np.unique(w_all, return_counts=True)
+    if len(names) < len(f):
+        raise ValueError(f"split_by_writer: {len(names)} writers cannot fill {len(f)} parts")
+    order = np.random.default_rng(seed).permutation(len(names))
+    bounds = np.cumsum(f)[:-1] * len(w_all)
+    part_of = np.zeros(len(names), dtype=int)
+    acc = 0
+    part = 0
+    for rank, w in enumerate(order):
+        remaining_writers = len(order) - rank
+        parts_left = len(f) - part - 1
+        if part < len(bounds) and (acc >= bounds[part] or remaining_writers <= parts_left) and rank > 0:
+            part += 1
+        part_of[w] = part
+        acc += counts[w]
+    idx_writer = np.searchsorted(names, w_all)
+    return tuple(np.flatnonzero(part_of[idx_writer] == k) for k in range(len(f)))
 
 
 class HandwritingSet:
@@ -131,29 +163,9 @@ class HandwritingSet:
     def split_by_writer(self, fractions=(0.8, 0.1, 0.1), *, seed: int = 0) -> tuple:
         """Writer-independent splits: each writer's samples all go to one part.
 
-        Writers are shuffled with ``seed`` and assigned in turn to the first
-        part until it holds its fraction of the samples, then the next.
-        Every part gets at least one writer when there are enough writers.
+        See :func:`writer_split_indices` for how writers are assigned.
         """
-        f = _check_fractions(fractions)
-        seed = check_int(seed, "seed", min_value=0)
-        writers, counts = np.unique(self.writers, return_counts=True)
-        if len(writers) < len(f):
-            raise ValueError(f"split_by_writer: {len(writers)} writers cannot fill {len(f)} parts")
-        order = np.random.default_rng(seed).permutation(len(writers))
-        bounds = np.cumsum(f)[:-1] * len(self)
-        part_of = np.zeros(len(writers), dtype=int)
-        acc = 0
-        part = 0
-        for rank, w in enumerate(order):
-            remaining_writers = len(order) - rank
-            parts_left = len(f) - part - 1
-            if part < len(bounds) and (acc >= bounds[part] or remaining_writers <= parts_left) and rank > 0:
-                part += 1
-            part_of[w] = part
-            acc += counts[w]
-        idx_writer = np.searchsorted(writers, self.writers)
-        return tuple(self.subset(np.flatnonzero(part_of[idx_writer] == k)) for k in range(len(f)))
+        return tuple(self.subset(idx) for idx in writer_split_indices(self.writers, fractions, seed=seed))
 
     def split_random(self, fractions=(0.8, 0.1, 0.1), *, seed: int = 0) -> tuple:
         """Random splits of the samples (not writer-independent)."""
