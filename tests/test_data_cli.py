@@ -1,4 +1,4 @@
-"""The data and run commands."""
+"""The data commands."""
 
 from __future__ import annotations
 
@@ -6,15 +6,6 @@ import numpy as np
 
 from assocvae import data
 from assocvae.cli import main
-
-
-def test_run_quick(tmp_path, capsys):
-    assert main(["run", "--out", str(tmp_path / "rep"), "--quick", "--no-progress"]) == 0
-    out = capsys.readouterr().out
-    assert "handwriting.npz" in out
-    h = data.HandwritingSet.load(tmp_path / "rep" / "handwriting.npz")
-    assert len(h) == 50 * len(data.SYNTHETIC_CLASSES)
-    assert (tmp_path / "rep" / "handwriting_samples.png").stat().st_size > 1000
 
 
 def test_prepare_and_show(tmp_path, capsys):

@@ -290,8 +290,8 @@ def image_to_motion(
     if masks is not None:
         from .cem import complete_batch
 
-        m = as_array(masks, "masks", dtype=np.float32)
-        m = m.reshape(len(x), -1) if m.ndim > 1 else m.reshape(1, -1)
+        m = as_array(masks, "masks", dtype=np.float32, ndim=(1, 2, 3))
+        m = m.reshape(1, -1) if m.ndim == 1 else m.reshape(m.shape[0], -1)
         if m.shape != x.shape:
             raise ValueError(f"masks: expected shape {x.shape} (one mask per image), got {m.shape}")
         completions = complete_batch(model, x, m, iterations=cem_iterations, samples=cem_samples,

@@ -1,0 +1,70 @@
+"""``assocvae infer IMAGE... --model MODEL --out DIR``: the joint motion that writes a letter image.
+
+Reads photos or scans (PNG, JPEG, ...), thresholds them, crops to the ink and
+reduces them to 28x28 like the training images, derives the arm motion with a
+trained model (``models/vae.npz`` of an ``assocvae run`` report), and writes
+per image the joint trajectory (CSV and ``.npy``), the Cartesian pen path
+(CSV) and a plot. ``--occluded-mask`` completes hidden pixels by the
+cross-entropy method first.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["register", "infer"]
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("infer", help="derive the arm motion from letter images")
+    p.add_argument("images", nargs="+", help="image files (PNG/JPEG photos or scans of one letter each)")
+    p.add_argument("--model", required=True, help="a trained model (e.g. report/models/vae.npz)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--occluded-mask", help="mask image (white = visible, black = hidden) of the 28x28 "
+                   "input, or 'q0'..'q3' for a hidden quarter; runs CEM completion first")
+    p.add_argument("--ink", choices=("auto", "dark", "light"), default="auto")
+    p.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
+    p.add_argument("--threads", type=int, default=0)
+    p.set_defaults(func=infer)
+
+
+def _mask(spec: str, n: int) -> np.ndarray:
+    from ..imageio import load_image
+
+    if spec in ("q0", "q1", "q2", "q3"):
+        from ..cem import quarter_mask
+
+        m = quarter_mask(int(spec[1])).reshape(-1)
+    else:
+        import cv2
+
+        img = load_image(spec)
+        m = (cv2.resize(img, (28, 28), interpolation=cv2.INTER_AREA) > 0.5).astype(np.float32).reshape(-1)
+        if m.sum() == 0:
+            raise ValueError(f"{spec}: the mask hides every pixel")
+    return np.repeat(m[None], n, axis=0)
+
+
+def infer(args: argparse.Namespace) -> int:
+    from ..imageio import load_letter_images
+    from ..pipeline import image_to_motion
+
+    paths = [Path(p) for p in args.images]
+    x = load_letter_images(paths, ink=args.ink)
+    masks = _mask(args.occluded_mask, len(x)) if args.occluded_mask else None
+    if masks is not None:
+        x = x * masks
+    res = image_to_motion(x, args.model, masks=masks, threads=args.threads)
+    names = [p.stem for p in paths]
+    if len(set(names)) != len(names):
+        names = [f"{i:03d}_{n}" for i, n in enumerate(names)]
+    written = res.save(args.out, names, plot=not args.no_plot)
+    np.save(Path(args.out) / "inputs_28x28.npy", res.images.reshape(-1, 28, 28))
+    for name, path in zip(names, res.path):
+        span = 1000 * (path.max(axis=0) - path.min(axis=0))
+        print(f"{name}: {res.q.shape[1]} steps, pen path spans {span[0]:.1f} x {span[1]:.1f} mm")
+    print(f"wrote {len(written) + 1} files to {args.out}")
+    return 0

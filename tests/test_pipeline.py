@@ -1,0 +1,132 @@
+"""The main job end to end (``assocvae run --quick``) and motion from any image (``assocvae infer``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from assocvae import data
+from assocvae.cli import main
+from assocvae.pipeline import RunConfig, image_to_motion, load_skill
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("run") / "report"
+    env = dict(os.environ)
+    proc = subprocess.run([sys.executable, "-m", "assocvae", "run", "--quick", "--out", str(out), "--no-progress"],
+                          capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "report:" in proc.stdout
+    return out
+
+
+def test_run_quick_writes_the_report(quick_report):
+    out = quick_report
+    report = (out / "report.md").read_text()
+    for name in ("associative VAE", "VAE without association", "GMM full", "GMM diag", "GMM full+pca",
+                 "GMM diag+pca"):
+        assert f"| {name}" in report
+    results = json.loads((out / "results.json").read_text())
+    scores = results["scores"][0]
+    assert len(scores) == 6
+    for s in scores:
+        assert np.isfinite(s["basis_error"]) and s["basis_error"] > 0
+        assert np.isfinite(s["cartesian_mm"]) and s["cartesian_mm"] > 0
+    for fig in ("fig4_motion_from_images", "fig5_model_comparison", "fig6_occluded_images", "latent_codes"):
+        assert (out / "figures" / f"{fig}.png").read_bytes()[:4] == b"\x89PNG"
+    for model in ("vae", "vae_no_assoc", "gmm_full", "gmm_diag", "gmm_full_pca", "gmm_diag_pca"):
+        assert (out / "models" / f"{model}.npz").stat().st_size > 1000
+    hs = data.HandwritingSet.load(out / "handwriting.npz")
+    assert len(hs) == 80
+    # the test samples come from writers not seen in training
+    from assocvae.data import writer_split_indices
+    from assocvae.motions_gen import MotionPairs
+
+    pairs = MotionPairs.load(out / "pairs.npz")
+    tr, va, te = writer_split_indices(pairs.writers, (0.8, 0.1, 0.1), seed=0)
+    assert not set(pairs.writers[tr]) & set(pairs.writers[te])
+    assert results["stage_seconds"]["handwriting data"] > 0
+
+
+def _photo_of(stroke, angle=4.0, size=240):
+    a = np.deg2rad(angle)
+    s = stroke @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+    img = np.full((size, size), 0.7, np.float32)
+    pts = (s * np.array([1, -1]) / 3.0 * 0.6 * size + size / 2).astype(np.int32)
+    cv2.polylines(img, [pts], False, 0.15, 7, cv2.LINE_AA)
+    img = cv2.GaussianBlur(img, (0, 0), 1.2)
+    img += np.random.default_rng(0).normal(0, 0.02, img.shape).astype(np.float32)
+    return (np.clip(img, 0, 1) * 255).astype(np.uint8)
+
+
+def test_infer_on_rendered_and_photographed_letters(quick_report, tmp_path):
+    model_path = quick_report / "models" / "vae.npz"
+    hs = data.HandwritingSet.load(quick_report / "handwriting.npz")
+    stroke = hs.strokes[0]
+    clean = tmp_path / "clean.png"
+    cv2.imwrite(str(clean), ((1 - hs.images[0].reshape(28, 28)) * 255).astype(np.uint8))
+    photo = tmp_path / "photo.jpg"
+    cv2.imwrite(str(photo), _photo_of(stroke))
+    out = tmp_path / "motions"
+    assert main(["infer", str(clean), str(photo), "--model", str(model_path), "--out", str(out)]) == 0
+    for name in ("clean", "photo"):
+        q = np.load(out / f"{name}_joints.npy")
+        assert q.shape == (100, 7) and np.all(np.isfinite(q))
+        csv = np.loadtxt(out / f"{name}_joints.csv", delimiter=",", skiprows=1)
+        np.testing.assert_allclose(csv[:, 1:], q, rtol=1e-6, atol=1e-9)
+        path = np.loadtxt(out / f"{name}_path.csv", delimiter=",", skiprows=1)
+        assert path.shape == (100, 3)
+        # the pen stays near the writing plane, around the letter's centre
+        assert np.all(np.abs(path.mean(axis=0) - [0.844, -0.357, 0.257]) < 0.05)
+        assert (out / f"{name}_motion.png").exists()
+    # the photographed letter leads to nearly the motion of the clean image
+    p_clean = np.loadtxt(out / "clean_path.csv", delimiter=",", skiprows=1)
+    p_photo = np.loadtxt(out / "photo_path.csv", delimiter=",", skiprows=1)
+    assert np.linalg.norm(p_clean - p_photo, axis=1).mean() < 0.02
+    # an unreadable file is a clear error, not a crash
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"\x89PNG broken")
+    assert main(["infer", str(bad), "--model", str(model_path), "--out", str(out)]) == 1
+
+
+def test_image_to_motion_api_and_occlusion(quick_report):
+    model, features, arm = load_skill(quick_report / "models" / "vae.npz")
+    hs = data.HandwritingSet.load(quick_report / "handwriting.npz")
+    x = hs.images[:3]
+    res = image_to_motion(x, model, features=features, arm=arm)
+    assert res.xm.shape == (3, 147) and res.q.shape == (3, 100, 7) and res.path.shape == (3, 100, 3)
+    np.testing.assert_allclose(res.xm, model.image_to_motion(x), rtol=1e-6)
+    masks = np.ones_like(x)
+    masks[:, : 28 * 14] = 0  # top half hidden
+    occ = image_to_motion(x * masks, model, masks=masks, cem_iterations=5, cem_samples=8)
+    assert occ.completions is not None and len(occ.completions) == 3
+    vis = masks > 0.5
+    np.testing.assert_allclose(occ.images[vis], (x * masks)[vis], atol=1e-6)  # visible pixels kept
+    with pytest.raises(ValueError, match="masks"):
+        image_to_motion(x, model, masks=np.ones((2, 784)))
+    with pytest.raises(ValueError, match="images"):
+        image_to_motion(np.full((2, 784), np.nan), model)
+
+
+def test_run_config_from_cli_and_validation():
+    from assocvae.cli import build_parser
+    from assocvae.cli.run import config_from_args
+
+    args = build_parser().parse_args(["run", "--epochs", "7", "--latent-dim", "3", "--assoc-weight", "2",
+                                      "--gmm-diag", "5,9", "--seeds", "0,1", "--no-gmm"])
+    cfg = config_from_args(args)
+    assert (cfg.epochs, cfg.latent_dim, cfg.assoc_weight) == (7, 3, 2.0)
+    assert cfg.gmm_diag_candidates == (5, 9) and cfg.seeds == (0, 1) and cfg.gmm is False
+    assert RunConfig().assoc_weight == 8.0 and RunConfig().latent_dim == 4  # the paper's values
+    with pytest.raises(ValueError, match="root"):
+        RunConfig(source="unipen").validate()
+    with pytest.raises(ValueError, match="seeds"):
+        RunConfig(seeds=()).validate()
