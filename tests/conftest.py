@@ -8,6 +8,8 @@ Slow checks are marked ``@pytest.mark.slow`` and run with ``--runslow`` (or
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -50,3 +52,14 @@ def baxter_urdf(shared_data) -> Path:
     if not path.is_file():
         pytest.skip(f"Baxter URDF not found at {path}")
     return path
+
+
+@pytest.fixture(scope="session")
+def quick_report(tmp_path_factory) -> Path:
+    """The report folder of a real ``assocvae run --quick`` (run once per test session)."""
+    out = tmp_path_factory.mktemp("run") / "report"
+    proc = subprocess.run([sys.executable, "-m", "assocvae", "run", "--quick", "--out", str(out), "--no-progress"],
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "report:" in proc.stdout
+    return out

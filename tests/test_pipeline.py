@@ -3,10 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -15,17 +11,6 @@ import pytest
 from assocvae import data
 from assocvae.cli import main
 from assocvae.pipeline import RunConfig, image_to_motion, load_skill
-
-
-@pytest.fixture(scope="module")
-def quick_report(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("run") / "report"
-    env = dict(os.environ)
-    proc = subprocess.run([sys.executable, "-m", "assocvae", "run", "--quick", "--out", str(out), "--no-progress"],
-                          capture_output=True, text=True, env=env, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "report:" in proc.stdout
-    return out
 
 
 def test_run_quick_writes_the_report(quick_report):
