@@ -1,4 +1,6 @@
 #include <cmath>
+#include <memory>
+#include <string>
 
 #include "cem/cem.hpp"
 #include "cem/completion.hpp"
@@ -330,4 +332,46 @@ ASSOCVAE_TEST(cem_completion_rejects_bad_observation) {
   o.initial_std = 0;
   CHECK_THROWS(complete(dec, start, obs, mask, o), InvalidArgument);
   CHECK_THROWS(parse_distance("l1"), InvalidArgument);
+}
+
+ASSOCVAE_TEST(cem_completion_batch_is_thread_independent) {
+  const int n = 40, d = 2, N = 5;
+  SigmoidDecoder proto = make_decoder(n, d, 3);
+  DecoderFactory make = [&]() -> std::unique_ptr<BatchDecoder> {
+    return std::make_unique<SigmoidDecoder>(proto);
+  };
+  Rng r(2);
+  RowMatrixXf starts(N, d), obs(N, n), masks = RowMatrixXf::Ones(N, n);
+  for (int i = 0; i < N; ++i) {
+    for (int j = 0; j < d; ++j) starts(i, j) = static_cast<float>(r.normal());
+    for (int j = 0; j < n; ++j) obs(i, j) = static_cast<float>(r.uniform());
+    masks.block(i, 4 * i, 1, 8).setZero();
+  }
+  CompletionOptions o;
+  o.cem.iterations = 6;
+  o.cem.seed = 17;
+  auto a = complete_batch(make, starts, obs, masks, o, 1);
+  auto b = complete_batch(make, starts, obs, masks, o, 2);
+  CHECK(a.size() == static_cast<std::size_t>(N));
+  for (int i = 0; i < N; ++i) {
+    CHECK(a[i].best_latent == b[i].best_latent);
+    CHECK(a[i].iteration_images == b[i].iteration_images);
+    CompletionOptions oi = o;
+    oi.cem.seed = item_seed(17, i);
+    auto s = complete(proto, starts.row(i).transpose(), obs.row(i).transpose(), masks.row(i).transpose(), oi);
+    CHECK(s.best_latent == a[i].best_latent);
+  }
+  // One input: the decoded batches are split over the threads, same result.
+  auto one2 = complete_batch(make, starts.topRows(1), obs.topRows(1), masks.topRows(1), o, 2);
+  CHECK(one2[0].best_latent == a[0].best_latent);
+  CHECK(one2[0].best_cost_history == a[0].best_cost_history);
+  // A bad row is reported with its index before any search.
+  RowMatrixXf bad = masks;
+  bad.row(3).setZero();
+  try {
+    complete_batch(make, starts, obs, bad, o, 1);
+    CHECK(false);
+  } catch (const InvalidArgument& e) {
+    CHECK(std::string(e.what()).find("item 3") != std::string::npos);
+  }
 }
