@@ -63,7 +63,8 @@ def _test_images(n: int, seed: int) -> np.ndarray:
 
 class TorchCompletion:
     """eq. (8) by the cross-entropy method in PyTorch: the same decoder weights, the same
-    elite refit (top-k mean and diagonal variance, floor), the same cost and budget."""
+    elite refit (top-k mean and diagonal variance, floor), the same cost and budget, and the
+    same outputs (best latent, recovered image, decoded proposal mean of every iteration)."""
 
     def __init__(self, model: AssociativeVAE, torch):
         self.torch = torch
@@ -109,7 +110,8 @@ class TorchCompletion:
 
             best = mean.clone()
             best_c = float(cost(mean[None])[0])
-            for _ in range(iterations):
+            means = torch.empty((iterations, self.d))
+            for t in range(iterations):
                 z = mean + var.sqrt() * torch.randn((samples, self.d), generator=gen)
                 c = cost(z)
                 i = int(torch.argmin(c))
@@ -118,8 +120,10 @@ class TorchCompletion:
                 e = z[torch.topk(c, elite, largest=False).indices]
                 mean = e.mean(0)
                 var = torch.clamp(((e - mean) ** 2).mean(0), min=floor)
+                means[t] = mean
+            snapshots = self.decode(means)  # the image at every iteration, as ours returns
             img = self.decode(best[None])[0]
-            return best.numpy(), torch.where(vis, x, img).numpy(), best_c
+            return best.numpy(), torch.where(vis, x, img).numpy(), best_c, snapshots.numpy()
 
 
 def torch_addmm(torch, b, h, w):
@@ -164,7 +168,7 @@ def main(argv=None) -> None:
     if peer is not None:
         torch.set_num_threads(1)
         ours = cem.complete(model, one, mone, threads=1)
-        zb, _, cb = peer.complete(one, mone)
+        zb, _, cb, _ = peer.complete(one, mone)
         # Same objective: our cost function at the peer's optimum vs the peer's value.
         ours_at_peer = cem.complete(model, one, mone, iterations=1, samples=2, start=zb, motion=False).start_cost
         print(f"peer check: peer cost {cb:.4f}, our cost at the peer's latent {ours_at_peer:.4f}, "

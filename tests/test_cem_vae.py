@@ -44,7 +44,8 @@ class _PythonDecoder:
 def test_completion_closes_the_occlusion_gap(trained):
     m, Xt, Mt = trained
     occ, masks, _ = cem.occlude(Xt, rng=2)
-    res = cem.complete_batch(m, occ, masks, seed=0)
+    # eta suited to this tiny, blurry model (the default is chosen for the paper-size model).
+    res = cem.complete_batch(m, occ, masks, seed=0, eta=10.0)
     hidden = masks == 0
     rec = np.stack([r.recovered for r in res])
     direct = m.reconstruct(occ, "image")
@@ -58,10 +59,10 @@ def test_completion_closes_the_occlusion_gap(trained):
     assert (eb - ec) / (eb - ea) > 0.3
     for r, o, k in zip(res, occ, masks):
         assert r.cost <= r.start_cost
-        # start_cost is eq. (8) at the encoder mean, with the default eta.
+        # start_cost is eq. (8) at the encoder mean.
         start_img = m.decode(r.start_latent[None], "image")[0].astype(np.float64)
         z0 = r.start_latent.astype(np.float64)
-        expect = 0.5 * z0 @ z0 + cem.DEFAULT_ETA * np.linalg.norm((start_img - o)[k == 1])
+        expect = 0.5 * z0 @ z0 + 10.0 * np.linalg.norm((start_img - o)[k == 1])
         assert r.start_cost == pytest.approx(expect, rel=1e-5)
         assert r.motion.shape == (4,)
         assert r.iteration_images.shape == (20, 784)

@@ -77,7 +77,7 @@ enum class Snapshot { Mean, Best };
 
 struct CompletionOptions {
   Options cem;                        ///< the search (seed included)
-  double eta = 10.0;                  ///< weight of the data term (> 0)
+  double eta = 30.0;                  ///< weight of the data term (> 0)
   Distance distance = Distance::Euclidean;
   double initial_std = 1.0;           ///< std of the first proposal around the start (> 0)
   Snapshot snapshot = Snapshot::Mean; ///< proposal mean after each refit, or the iteration's best sample

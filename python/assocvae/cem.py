@@ -44,8 +44,9 @@ __all__ = [
 ]
 
 IMAGE_SIDE = 28
-#: Default weight of the data term (Euclidean distance over visible pixels).
-DEFAULT_ETA = 10.0
+#: Default weight of the data term (Euclidean distance over visible pixels), chosen on the
+#: validation split of benchmarks/quality_cem.py (grid 3, 10, 30).
+DEFAULT_ETA = 30.0
 
 _WEIGHTINGS = ("elite", "exponential")
 _COVARIANCES = ("diagonal", "full")
