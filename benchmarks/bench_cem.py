@@ -93,7 +93,7 @@ class TorchCompletion:
     def decode(self, z):
         return self.torch.sigmoid(self._mlp(self.layers, z))
 
-    def complete(self, image, mask, iterations=20, samples=20, elite=5, eta=10.0, initial_std=1.0,
+    def complete(self, image, mask, iterations=20, samples=20, elite=5, eta=cem.DEFAULT_ETA, initial_std=1.0,
                  floor=1e-6, seed=0):
         torch = self.torch
         with torch.no_grad():
