@@ -18,7 +18,12 @@ pixel error), motion reconstruction error and image -> motion error (mean
 Euclidean distance in basis-weight space), and the error of predicting the
 training-mean motion for scale.
 
-Run:  PYTHONPATH=python python benchmarks/quality_vae.py [--epochs 60] [--n 8000]
+With ``--pairs FILE`` the pairs are read instead from an ``.npz`` holding
+``images (N, 784)``, ``xm (N, 147)`` and optionally ``writers (N,)`` (e.g. a
+motion-pairs file of the data pipeline); then the test split holds out 10 % of
+the writers (or a random 10 % of the rows without writer ids).
+
+Run:  PYTHONPATH=python python benchmarks/quality_vae.py [--epochs 60] [--n 8000] [--pairs FILE]
 """
 
 from __future__ import annotations
@@ -132,15 +137,35 @@ def main(argv=None):
     ap.add_argument("--epochs", type=int, default=60)
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--pairs", default=None, help="read pairs from this .npz instead of synthesising")
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
-    xv, xm, label, writer = make_pairs(args.n, args.seed)
-    test = writer >= 18  # writers 18, 19 held out
-    val = writer == 17
+    if args.pairs:
+        with np.load(args.pairs, allow_pickle=False) as z:
+            xv = np.asarray(z["images"], np.float32).reshape(len(z["images"]), -1)
+            xm = np.asarray(z["xm"], np.float64)
+            writer = np.asarray(z["writers"]) if "writers" in z.files else None
+        rng = np.random.default_rng(args.seed)
+        if writer is not None and len(np.unique(writer)) >= 10:
+            ids = rng.permutation(np.unique(writer))
+            k = max(1, len(ids) // 10)
+            test, val = np.isin(writer, ids[:k]), np.isin(writer, ids[k : 2 * k])
+            how = "held-out writers"
+        else:
+            u = rng.uniform(size=len(xv))
+            test, val = u < 0.1, (u >= 0.1) & (u < 0.2)
+            how = "random rows"
+        source = f"pairs from {args.pairs}"
+    else:
+        xv, xm, label, writer = make_pairs(args.n, args.seed)
+        test = writer >= 18  # writers 18, 19 held out
+        val = writer == 17
+        how = "held-out writers"
+        source = "synthetic pairs"
     train = ~(test | val)
-    print(f"{args.n} synthetic pairs built in {time.perf_counter() - t0:.1f} s: "
-          f"{train.sum()} train, {val.sum()} validation, {test.sum()} test (held-out writers)")
+    print(f"{len(xv)} {source} ({time.perf_counter() - t0:.1f} s): "
+          f"{train.sum()} train, {val.sum()} validation, {test.sum()} test ({how})")
     base = np.linalg.norm(xm[test] - xm[train].mean(axis=0), axis=1).mean()
     print(f"{'model':<22} {'img recon |err|':>15} {'motion recon':>12} {'img->motion':>11} "
           f"{'img->motion (10 draws)':>22} {'train s':>8}")

@@ -139,7 +139,7 @@ void TrainerT<T>::barrier() {
   } else {
     int spins = 0;
     while (bar_gen_.load(std::memory_order_acquire) == g) {
-      if (++spins < 4000) {
+      if (++spins < 256) {  // ~10 us of pause, then give the core away
         ASSOCVAE_PAUSE();
       } else {
         std::this_thread::yield();
