@@ -117,12 +117,13 @@ def torch_peer(images, motions, threads, steps, repeats):
             step(xv_all[idx], xm_all[idx])
 
     epoch(10)  # warm-up
-    best = 0.0
+    best = best_cpu = 0.0
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         epoch(steps)
         best = max(best, steps / (time.perf_counter() - t0))
-    return best
+        best_cpu = max(best_cpu, steps / (time.process_time() - c0))
+    return best, best_cpu
 
 
 # ------------------------------------------------------------------ ours
@@ -133,12 +134,13 @@ def ours(images, motions, threads, steps, repeats, isa="auto"):
     n = steps * B
     xv, xm = images[:n], motions[:n]
     tr.train_epoch(xv[: 10 * B], xm[: 10 * B], 0)  # warm-up
-    best = 0.0
+    best = best_cpu = 0.0
     for r in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         tr.train_epoch(xv, xm, r + 1)
         best = max(best, steps / (time.perf_counter() - t0))
-    return best
+        best_cpu = max(best_cpu, steps / (time.process_time() - c0))
+    return best, best_cpu
 
 
 PEAK_CODE = """
@@ -146,10 +148,12 @@ import time, numpy as np
 n = {n}
 a = np.random.rand(n, n).astype(np.float32); b = np.random.rand(n, n).astype(np.float32)
 a @ b
-best = 0
+best = best_cpu = 0
 for _ in range(4):
-    t = time.perf_counter(); a @ b; best = max(best, 2 * n**3 / (time.perf_counter() - t))
-print(best)
+    t, c = time.perf_counter(), time.process_time(); a @ b
+    best = max(best, 2 * n**3 / (time.perf_counter() - t))
+    best_cpu = max(best_cpu, 2 * n**3 / (time.process_time() - c))
+print(best, best_cpu)
 """
 
 
@@ -158,7 +162,8 @@ def sgemm_peak(threads, n=3072):
                MKL_NUM_THREADS=str(threads))
     out = subprocess.run([sys.executable, "-c", PEAK_CODE.format(n=n)], env=env, capture_output=True,
                          text=True, check=True)
-    return float(out.stdout.strip())
+    wall, cpu = map(float, out.stdout.split())
+    return wall, cpu
 
 
 def our_gemm_rate(n=1536, isa="auto"):
@@ -213,19 +218,30 @@ def main(argv=None):
     flops = flops_per_step()
     res = {"flops_per_step": flops, "isa": core.best_isa(), "cpu_threads": os.cpu_count()}
     print(f"GEMM FLOPs per training step (batch {B}): {flops / 1e6:.1f} MFLOP; kernels: {core.best_isa()}")
+    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (a shared machine "
+          "slows the 2-thread runs most)")
     print(f"{'threads':>7} {'ours steps/s':>13} {'torch steps/s':>14} {'ratio':>6} "
           f"{'sgemm peak GF/s':>16} {'ours GF/s':>10} {'% of peak':>9}")
     for t in (1, 2):
-        peak = sgemm_peak(t)
-        s_ours = ours(images, motions, t, args.steps, args.repeats)
-        s_torch = None if args.no_torch else torch_peer(images, motions, t, args.steps, args.repeats)
+        peak, peak_cpu = sgemm_peak(t)
+        s_ours, c_ours = ours(images, motions, t, args.steps, args.repeats)
+        s_torch, c_torch = (None, None) if args.no_torch else torch_peer(images, motions, t, args.steps,
+                                                                         args.repeats)
         gf = s_ours * flops / 1e9
         ratio = "" if s_torch is None else f"{s_ours / s_torch:6.2f}"
         st = "-" if s_torch is None else f"{s_torch:14.1f}"
         print(f"{t:>7} {s_ours:13.1f} {st:>14} {ratio:>6} {peak / 1e9:16.1f} {gf:10.1f} "
               f"{100 * gf * 1e9 / peak:8.1f}%")
         res[f"threads_{t}"] = dict(ours_steps_per_s=s_ours, torch_steps_per_s=s_torch, sgemm_peak=peak,
-                                   ours_gflops=gf, fraction_of_peak=gf * 1e9 / peak)
+                                   ours_gflops=gf, fraction_of_peak=gf * 1e9 / peak,
+                                   ours_steps_per_cpu_s=c_ours, torch_steps_per_cpu_s=c_torch)
+        if t == 1 and c_torch is not None:
+            print(f"        per CPU-second (robust to other load): ours {c_ours:.1f}, torch {c_torch:.1f} "
+                  f"steps, ratio {c_ours / c_torch:.2f}; ours {c_ours * flops / 1e9:.1f} GF/s = "
+                  f"{100 * c_ours * flops / peak_cpu:.1f}% of the sgemm peak per CPU-second "
+                  f"({peak_cpu / 1e9:.1f} GF/s)")
+        res[f"threads_{t}"]["sgemm_peak_per_cpu_s"] = peak_cpu
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
     res["our_gemm_1536_gflops_1thread"] = our_gemm_rate() / 1e9
     print(f"engine GEMM alone, 1536^3, 1 thread: {res['our_gemm_1536_gflops_1thread']:.1f} GF/s")
     lat, lat_core, thr = inference(images, motions)
