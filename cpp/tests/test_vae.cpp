@@ -12,6 +12,7 @@
 #include "harness.hpp"
 #include "vae/gemm.hpp"
 #include "vae/model.hpp"
+#include "vae/simd.hpp"
 #include "vae/trainer.hpp"
 
 using namespace assocvae;
@@ -296,4 +297,48 @@ ASSOCVAE_TEST(vae_elbo_and_inference_chunking) {
   for (float v : p) CHECK(v > 0 && v < 1);
   ModelT<float> other(Architecture(), 0);
   CHECK_THROWS(other.encode(Modality::Image, x.data(), 1, m1.data(), l1.data(), ws_small), InvalidArgument);
+}
+
+ASSOCVAE_TEST(vae_bce_kernels_agree) {
+  for (int isa_i = 0; isa_i < 3; ++isa_i) {
+    const Isa isa = static_cast<Isa>(isa_i);
+    if (!isa_supported(isa)) continue;
+    for (int n : {1, 15, 16, 17, 784}) {
+      auto l = randv<float>(n, 40 + n, -30, 30);
+      auto x = randv<float>(n, 50 + n, 0, 1);
+      if (n > 3) l[2] = 0.0f, l[3] = -1e-3f;
+      std::vector<float> g(n), gref(n);
+      const double s = simd::bce_logits_grad<float>(isa, n, l.data(), x.data(), g.data(), 0.5f);
+      double ref = 0;
+      for (int j = 0; j < n; ++j) {
+        const double v = l[j];
+        ref += std::max(v, 0.0) - v * x[j] + std::log1p(std::exp(-std::abs(v)));
+        CHECK_NEAR(g[j], 0.5 * (1.0 / (1.0 + std::exp(-v)) - x[j]), 1e-6);
+      }
+      CHECK_NEAR(s, ref, 1e-6 * (1 + std::abs(ref)));
+    }
+    float nan_l = std::numeric_limits<float>::quiet_NaN(), x0 = 0.5f, g0;
+    CHECK(std::isnan(simd::bce_logits_grad<float>(isa, 1, &nan_l, &x0, &g0, 1.0f)));
+  }
+}
+
+ASSOCVAE_TEST(vae_adam_kernels_agree) {
+  const std::size_t n = 1000;
+  auto g = randv<float>(n, 61, -2, 2);
+  g[0] = 0.0f;
+  for (int isa_i = 1; isa_i < 3; ++isa_i) {
+    const Isa isa = static_cast<Isa>(isa_i);
+    if (!isa_supported(isa)) continue;
+    std::vector<float> p1 = randv<float>(n, 62), m1(n, 0.0f), v1(n, 0.0f);
+    std::vector<float> p2 = p1, m2 = m1, v2 = v1;
+    for (int t = 1; t <= 3; ++t) {
+      const float step = static_cast<float>(1e-3 / (1 - std::pow(0.9, t)));
+      const float isb = static_cast<float>(1 / std::sqrt(1 - std::pow(0.999, t)));
+      simd::adam_update<float>(isa, n, p1.data(), g.data(), m1.data(), v1.data(), step, 0.9f, 0.999f, isb, 1e-8f);
+      simd::adam_update<float>(Isa::Generic, n, p2.data(), g.data(), m2.data(), v2.data(), step, 0.9f, 0.999f,
+                               isb, 1e-8f);
+    }
+    for (std::size_t i = 0; i < n; ++i) CHECK_NEAR(p1[i], p2[i], 1e-8 + 1e-6 * std::abs(p2[i]));
+    CHECK(std::isfinite(p1[0]));
+  }
 }
