@@ -121,3 +121,23 @@ def test_render_bad_input():
         data.render(np.zeros((5, 2)), backend="gl")
     with pytest.raises(ValueError, match="empty"):
         data.render([[]])
+
+
+def test_engine_boundary_checks():
+    from assocvae import _core
+
+    core = _core.data
+    with pytest.raises(ValueError, match="axis 1"):
+        core.resample(np.zeros((5, 3)), np.array([0, 5]), 10, True, 0)
+    with pytest.raises(ValueError, match="end at the number of points"):
+        core.resample(np.zeros((5, 2)), np.array([0, 4]), 10, True, 0)
+    with pytest.raises(ValueError, match="increase strictly"):
+        core.render(np.zeros((5, 2)), np.array([0, 0, 5]), np.array([0, 2]))
+    with pytest.raises(ValueError, match="axis 1"):
+        core.sl_synthesize(np.zeros((2, 5)), np.array([0, 2]))
+    with pytest.raises(ValueError, match="sigma"):
+        core.sl_synthesize(np.array([[1.0, 0, -1, -0.5, 0, 0]]), np.array([0, 1]))
+    with pytest.raises(ValueError, match="rates"):
+        core.sl_extract(np.zeros((8, 2)), np.array([0, 8]), np.array([100.0, 100.0]))
+    with pytest.raises(TypeError):
+        core.resample("x", np.array([0, 1]), 10, True, 0)
