@@ -40,6 +40,15 @@ static_assert(sizeof(Lognormal) == 6 * sizeof(double), "Lognormal is read from (
 /// Velocity of the components at time t (vx, vy).
 void sigma_lognormal_velocity(const Lognormal* comps, int k, double t, double& vx, double& vy);
 
+/// Gradient of one component's velocity at time t with respect to its
+/// parameters (D, t0, mu, sigma, theta_s, theta_e): g[0][j] = d vx / d p_j,
+/// g[1][j] = d vy / d p_j (zero before t0). With Lambda' = lambda:
+///   d lambda/d t0 = lambda (1 + z/sigma) / tau,  d Lambda/d t0 = -lambda
+///   d lambda/d mu = lambda z / sigma,            d Lambda/d mu = -lambda tau
+///   d lambda/d sigma = lambda (z^2 - 1) / sigma, d Lambda/d sigma = -lambda tau z
+///   d phi/d theta_s = 1 - Lambda,                d phi/d theta_e = Lambda.
+void lognormal_velocity_gradient(const Lognormal& c, double t, double g[2][6]);
+
 /// Displacement from the start (t -> -inf) at time t.
 void sigma_lognormal_position(const Lognormal* comps, int k, double t, double& x, double& y);
 
@@ -52,7 +61,7 @@ void sigma_lognormal_synthesize(const Lognormal* comps, const std::int64_t* comp
                                 int n, double* out, int threads);
 
 struct ExtractOptions {
-  double target_snr_db = 25.0;  ///< stop adding components once reached
+  double target_snr_db = 20.0;  ///< stop adding components once reached
   int max_components = 16;
   int max_iterations = 60;      ///< Levenberg-Marquardt iterations per refit
   double smooth = 1.0;          ///< Gaussian smoothing of positions, in samples (0: none)
