@@ -29,19 +29,30 @@ from assocvae import _core, cem
 from assocvae.vae import AssociativeVAE
 
 
+_CPU: dict[int, np.ndarray] = {}
+
+
 def _times(fn, repeats: int, warmup: int = 3) -> np.ndarray:
+    """Wall-clock seconds per call; the process CPU seconds per call are kept in _CPU (on a
+    shared machine the CPU time is the steadier figure for single-thread runs)."""
     for _ in range(warmup):
         fn()
-    out = []
+    out, cpu = [], []
     for _ in range(repeats):
+        c = time.process_time()
         t = time.perf_counter()
         fn()
         out.append(time.perf_counter() - t)
-    return np.array(out)
+        cpu.append(time.process_time() - c)
+    arr = np.array(out)
+    _CPU[id(arr)] = np.array(cpu)
+    return arr
 
 
 def _fmt(ts: np.ndarray) -> str:
-    return f"min {ts.min() * 1e3:7.2f} ms  median {np.median(ts) * 1e3:7.2f} ms"
+    cpu = _CPU.get(id(ts))
+    extra = f"  | CPU median {np.median(cpu) * 1e3:7.2f} ms" if cpu is not None else ""
+    return f"wall min {ts.min() * 1e3:7.2f} ms  median {np.median(ts) * 1e3:7.2f} ms{extra}"
 
 
 def _test_images(n: int, seed: int) -> np.ndarray:
