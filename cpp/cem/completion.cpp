@@ -16,6 +16,16 @@ Distance parse_distance(const std::string& name) {
                  name, "'");
 }
 
+void BatchDecoder::decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) {
+  ASSOCVAE_CHECK(x.rows() == z.rows() && x.cols() == static_cast<Eigen::Index>(cols_.size()),
+                 "decode_selected: output must be (", z.rows(), ", ", cols_.size(), ")");
+  if (full_.rows() < z.rows() || full_.cols() != output_dim()) full_.resize(z.rows(), output_dim());
+  auto f = full_.topRows(z.rows());
+  decode(z, f);
+  for (Eigen::Index i = 0; i < z.rows(); ++i)
+    for (std::size_t k = 0; k < cols_.size(); ++k) x(i, static_cast<Eigen::Index>(k)) = f(i, cols_[k]);
+}
+
 void check_observation(CRef<VectorXf> observed, CRef<VectorXf> mask, int n) {
   ASSOCVAE_CHECK(observed.size() == n, "image: expected ", n, " values, got ", observed.size());
   ASSOCVAE_CHECK(mask.size() == n, "mask: expected ", n, " values, got ", mask.size());
@@ -34,7 +44,6 @@ CompletionCost::CompletionCost(BatchDecoder& decoder, CRef<VectorXf> observed, C
     : decoder_(decoder),
       d_(decoder.latent_dim()),
       n_(decoder.output_dim()),
-      observed_(observed),
       eta_(eta),
       prior_weight_(prior_weight),
       distance_(distance) {
@@ -46,14 +55,18 @@ CompletionCost::CompletionCost(BatchDecoder& decoder, CRef<VectorXf> observed, C
   ASSOCVAE_CHECK(max_batch >= 1, "completion: max_batch must be >= 1");
   for (int j = 0; j < n_; ++j)
     if (mask[j] == 1.0f) visible_.push_back(j);
+  observed_.resize(static_cast<Eigen::Index>(visible_.size()));
+  for (std::size_t k = 0; k < visible_.size(); ++k) observed_[static_cast<Eigen::Index>(k)] = observed[visible_[k]];
+  decoder_.select_outputs(visible_);
   zf_.resize(max_batch, d_);
-  xf_.resize(max_batch, n_);
+  xf_.resize(max_batch, static_cast<Eigen::Index>(visible_.size()));
 }
 
 double CompletionCost::distance(const float* x) const {
   double s = 0.0;
-  for (int j : visible_) {
-    const double e = static_cast<double>(x[j]) - static_cast<double>(observed_[j]);
+  const Eigen::Index nv = observed_.size();
+  for (Eigen::Index k = 0; k < nv; ++k) {
+    const double e = static_cast<double>(x[k]) - static_cast<double>(observed_[k]);
     s += e * e;
   }
   switch (distance_) {
@@ -73,7 +86,7 @@ void CompletionCost::evaluate(CRef<RowMatrixXd> z, Eigen::Ref<VectorXd> costs) {
   auto zf = zf_.topRows(S);
   auto xf = xf_.topRows(S);
   zf = z.cast<float>();
-  decoder_.decode(zf, xf);
+  decoder_.decode_selected(zf, xf);
   for (Eigen::Index i = 0; i < S; ++i) {
     const double prior = 0.5 * z.row(i).squaredNorm();
     costs[i] = prior_weight_ * prior + eta_ * distance(xf.row(i).data());
@@ -83,7 +96,7 @@ void CompletionCost::evaluate(CRef<RowMatrixXd> z, Eigen::Ref<VectorXd> costs) {
 std::pair<double, double> CompletionCost::terms(CRef<VectorXd> z) {
   ASSOCVAE_CHECK(z.size() == d_, "completion: latent has ", z.size(), " entries, expected ", d_);
   zf_.row(0) = z.transpose().cast<float>();
-  decoder_.decode(zf_.topRows(1), xf_.topRows(1));
+  decoder_.decode_selected(zf_.topRows(1), xf_.topRows(1));
   return {0.5 * z.squaredNorm(), distance(xf_.row(0).data())};
 }
 
@@ -142,6 +155,21 @@ void SplitDecoder::decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) {
   }
   pool_->parallel_for(z.rows(), [&](std::ptrdiff_t b, std::ptrdiff_t e, int c) {
     parts_[static_cast<std::size_t>(c)]->decode(z.middleRows(b, e - b), x.middleRows(b, e - b));
+  });
+}
+
+void SplitDecoder::select_outputs(const std::vector<int>& cols) {
+  cols_ = cols;
+  for (auto& p : parts_) p->select_outputs(cols);
+}
+
+void SplitDecoder::decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) {
+  if (parts_.size() == 1 || z.rows() < 2) {
+    parts_.front()->decode_selected(z, x);
+    return;
+  }
+  pool_->parallel_for(z.rows(), [&](std::ptrdiff_t b, std::ptrdiff_t e, int c) {
+    parts_[static_cast<std::size_t>(c)]->decode_selected(z.middleRows(b, e - b), x.middleRows(b, e - b));
   });
 }
 

@@ -31,12 +31,28 @@ namespace assocvae::cem {
 
 /// A batched decoder: rows of z (S, latent_dim) -> rows of x (S, output_dim).
 /// decode may use internal workspaces (one instance per thread).
+///
+/// The completion cost needs only the visible outputs: select_outputs(cols)
+/// announces them once, and decode_selected then writes x (S, cols.size())
+/// with x(i, k) = decode(z)(i, cols[k]). The default decodes everything and
+/// gathers (through a buffer that grows on first use); a decoder may compute
+/// only the selected outputs (the VAE adapter skips the hidden pixels' share
+/// of its last layer).
 class BatchDecoder {
  public:
   virtual ~BatchDecoder() = default;
   virtual int latent_dim() const = 0;
   virtual int output_dim() const = 0;
   virtual void decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) = 0;
+  /// cols: increasing indices in [0, output_dim()).
+  virtual void select_outputs(const std::vector<int>& cols) { cols_ = cols; }
+  virtual void decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x);
+
+ protected:
+  std::vector<int> cols_;
+
+ private:
+  RowMatrixXf full_;
 };
 
 enum class Distance { Euclidean, Squared, MeanSquared };
@@ -61,11 +77,11 @@ class CompletionCost : public BatchCost {
   int visible_count() const { return static_cast<int>(visible_.size()); }
 
  private:
-  double distance(const float* x) const;
+  double distance(const float* x) const;  // x: the visible outputs, in order
 
   BatchDecoder& decoder_;
   int d_, n_;
-  VectorXf observed_;
+  VectorXf observed_;       // visible entries of the observation, in order
   std::vector<int> visible_;
   double eta_, prior_weight_;
   Distance distance_;
@@ -116,6 +132,8 @@ class SplitDecoder : public BatchDecoder {
   int latent_dim() const override { return parts_.front()->latent_dim(); }
   int output_dim() const override { return parts_.front()->output_dim(); }
   void decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) override;
+  void select_outputs(const std::vector<int>& cols) override;
+  void decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) override;
 
  private:
   ThreadPool* pool_;

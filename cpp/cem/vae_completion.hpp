@@ -12,17 +12,26 @@ namespace assocvae::cem {
 
 /// The VAE's image decoder (probabilities sigmoid(logits)) as a BatchDecoder,
 /// with its own preallocated workspace (one instance per thread).
+/// decode_selected runs the decoder's layers with the model's GEMM and
+/// parameters, the last layer restricted to the selected pixels (its weight
+/// columns gathered once by select_outputs), so hidden pixels cost nothing.
 class VaeImageDecoder : public BatchDecoder {
  public:
   VaeImageDecoder(const vae::Model& model, int max_rows);
   int latent_dim() const override;
   int output_dim() const override;
   void decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) override;
+  void select_outputs(const std::vector<int>& cols) override;
+  void decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) override;
 
  private:
   const vae::Model& model_;
+  int max_rows_;
   vae::Workspace ws_;
   RowMatrixXf zc_, xc_;  // used only for non-contiguous arguments
+  // selected-output path
+  std::vector<float> w_sel_, b_sel_;  // last layer: (in, |cols|) and (|cols|)
+  std::vector<float> act_a_, act_b_, pack_;
 };
 
 /// Encoder means of the rows of images (N, D) under the VAE's image encoder.
