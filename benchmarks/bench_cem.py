@@ -29,19 +29,30 @@ from assocvae import _core, cem
 from assocvae.vae import AssociativeVAE
 
 
+_CPU: dict[int, np.ndarray] = {}
+
+
 def _times(fn, repeats: int, warmup: int = 3) -> np.ndarray:
+    """Wall-clock seconds per call; the process CPU seconds per call are kept in _CPU (on a
+    shared machine the CPU time is the steadier figure for single-thread runs)."""
     for _ in range(warmup):
         fn()
-    out = []
+    out, cpu = [], []
     for _ in range(repeats):
+        c = time.process_time()
         t = time.perf_counter()
         fn()
         out.append(time.perf_counter() - t)
-    return np.array(out)
+        cpu.append(time.process_time() - c)
+    arr = np.array(out)
+    _CPU[id(arr)] = np.array(cpu)
+    return arr
 
 
 def _fmt(ts: np.ndarray) -> str:
-    return f"min {ts.min() * 1e3:7.2f} ms  median {np.median(ts) * 1e3:7.2f} ms"
+    cpu = _CPU.get(id(ts))
+    extra = f"  | CPU median {np.median(cpu) * 1e3:7.2f} ms" if cpu is not None else ""
+    return f"wall min {ts.min() * 1e3:7.2f} ms  median {np.median(ts) * 1e3:7.2f} ms{extra}"
 
 
 def _test_images(n: int, seed: int) -> np.ndarray:
@@ -63,7 +74,8 @@ def _test_images(n: int, seed: int) -> np.ndarray:
 
 class TorchCompletion:
     """eq. (8) by the cross-entropy method in PyTorch: the same decoder weights, the same
-    elite refit (top-k mean and diagonal variance, floor), the same cost and budget."""
+    elite refit (top-k mean and diagonal variance, floor), the same cost and budget, and the
+    same outputs (best latent, recovered image, decoded proposal mean of every iteration)."""
 
     def __init__(self, model: AssociativeVAE, torch):
         self.torch = torch
@@ -92,7 +104,7 @@ class TorchCompletion:
     def decode(self, z):
         return self.torch.sigmoid(self._mlp(self.layers, z))
 
-    def complete(self, image, mask, iterations=20, samples=20, elite=5, eta=10.0, initial_std=1.0,
+    def complete(self, image, mask, iterations=20, samples=20, elite=5, eta=cem.DEFAULT_ETA, initial_std=1.0,
                  floor=1e-6, seed=0):
         torch = self.torch
         with torch.no_grad():
@@ -109,7 +121,8 @@ class TorchCompletion:
 
             best = mean.clone()
             best_c = float(cost(mean[None])[0])
-            for _ in range(iterations):
+            means = torch.empty((iterations, self.d))
+            for t in range(iterations):
                 z = mean + var.sqrt() * torch.randn((samples, self.d), generator=gen)
                 c = cost(z)
                 i = int(torch.argmin(c))
@@ -118,8 +131,10 @@ class TorchCompletion:
                 e = z[torch.topk(c, elite, largest=False).indices]
                 mean = e.mean(0)
                 var = torch.clamp(((e - mean) ** 2).mean(0), min=floor)
+                means[t] = mean
+            snapshots = self.decode(means)  # the image at every iteration, as ours returns
             img = self.decode(best[None])[0]
-            return best.numpy(), torch.where(vis, x, img).numpy(), best_c
+            return best.numpy(), torch.where(vis, x, img).numpy(), best_c, snapshots.numpy()
 
 
 def torch_addmm(torch, b, h, w):
@@ -164,7 +179,7 @@ def main(argv=None) -> None:
     if peer is not None:
         torch.set_num_threads(1)
         ours = cem.complete(model, one, mone, threads=1)
-        zb, _, cb = peer.complete(one, mone)
+        zb, _, cb, _ = peer.complete(one, mone)
         # Same objective: our cost function at the peer's optimum vs the peer's value.
         ours_at_peer = cem.complete(model, one, mone, iterations=1, samples=2, start=zb, motion=False).start_cost
         print(f"peer check: peer cost {cb:.4f}, our cost at the peer's latent {ours_at_peer:.4f}, "
