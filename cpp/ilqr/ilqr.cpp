@@ -28,6 +28,8 @@ void Options::validate() const {
   ASSOCVAE_CHECK(mu_min > 0 && mu_max > mu_min, "need 0 < mu_min < mu_max");
   ASSOCVAE_CHECK(mu_init >= 0 && mu_init <= mu_max, "mu_init must lie in [0, mu_max]");
   ASSOCVAE_CHECK(mu_factor > 1, "mu_factor must be > 1");
+  ASSOCVAE_CHECK(step_increase >= 0 && step_increase <= step_decrease && step_decrease <= 1,
+                 "need 0 <= step_increase <= step_decrease <= 1");
 }
 
 const char* to_string(StopReason r) {
@@ -92,7 +94,8 @@ bool Solver::backward(double mu) {
   Vxx_ = lNxx_;
   dv1_ = 0.0;
   dv2_ = 0.0;
-  const bool state_reg = opt_.regularisation == Regularisation::State;
+  const bool state_reg = opt_.regularisation != Regularisation::Control;
+  const bool control_reg = opt_.regularisation != Regularisation::State;
   for (int t = N_ - 1; t >= 0; --t) {
     const StepDerivatives& d = d_[t];
     VxxFx_.noalias() = Vxx_ * d.fx;
@@ -113,9 +116,8 @@ bool Solver::backward(double mu) {
       if (state_reg) {
         Quur_.noalias() += mu * (d.fu.transpose() * d.fu);
         Quxr_.noalias() += mu * (d.fu.transpose() * d.fx);
-      } else {
-        Quur_.diagonal().array() += mu;
       }
+      if (control_reg) Quur_.diagonal().array() += mu;
     }
     llt_.compute(Quur_);  // reads the lower triangle only
     if (llt_.info() != Eigen::Success) return false;
@@ -262,7 +264,10 @@ Report Solver::solve(Problem& p, CRef<Eigen::VectorXd> x0, Eigen::Ref<RowMatrixX
       rep.cost_history.push_back(J);
       // Trust-region flavour: a full step means the model held, so loosen
       // the regularisation; a shortened step means it did not, so tighten.
-      if (alpha == 1.0) decrease(); else increase();
+      if (alpha >= opt_.step_decrease)
+        decrease();
+      else if (alpha <= opt_.step_increase)
+        increase();
       need_linearise = true;
       if (change < opt_.cost_tol) {
         reason = StopReason::CostChange;

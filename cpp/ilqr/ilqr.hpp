@@ -30,9 +30,10 @@
 //   schedule        Levenberg-Marquardt style: mu grows by a factor that
 //                   itself grows (delta <- max(d0, delta d0), mu <- max(mu_min,
 //                   mu delta)) after a failed pass, a rejected step or a step
-//                   accepted only with alpha < 1 (the model overreached), and
-//                   shrinks the same way after a full step (alpha = 1) is
-//                   accepted (mu drops to 0 below mu_min).
+//                   accepted only with alpha <= step_increase (the model
+//                   overreached), and shrinks the same way after a step with
+//                   alpha >= step_decrease (mu drops to 0 below mu_min).
+//                   Regularisation::Both adds mu to Q_uu and to V'_xx.
 //   convergence     relative cost change |J - J^| / max(|J|, eps) < cost_tol,
 //                   or the feed-forward gradient measure
 //                   max_t |k_t|_inf / (|u_t|_inf + 1) < grad_tol, or the
@@ -85,7 +86,7 @@ class Problem {
                                     Eigen::Ref<Eigen::MatrixXd> lxx) = 0;
 };
 
-enum class Regularisation { Control = 0, State = 1 };
+enum class Regularisation { Control = 0, State = 1, Both = 2 };
 
 struct Options {
   int max_iterations = 100;
@@ -98,6 +99,8 @@ struct Options {
   double mu_min = 1e-8;
   double mu_max = 1e10;
   double mu_factor = 1.6;         ///< delta_0 of the schedule
+  double step_increase = 0.99;    ///< accepted alpha <= this: raise mu (the model overreached)
+  double step_decrease = 1.0;     ///< accepted alpha >= this: lower mu (the model held)
   Regularisation regularisation = Regularisation::Control;
   void validate() const;
 };

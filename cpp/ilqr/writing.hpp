@@ -120,6 +120,7 @@ struct WritingOptions {
     solver.max_iterations = 25;
     solver.regularisation = Regularisation::State;
     solver.mu_init = 1.0;
+    solver.mu_factor = 1.2;
   }
 };
 

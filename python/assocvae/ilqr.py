@@ -98,7 +98,9 @@ class SolverOptions:
     """iLQR settings (see ``cpp/ilqr/ilqr.hpp`` for the algorithm).
 
     ``max_iterations`` defaults to the paper's 25; ``regularisation`` is
-    ``"state"`` (``V_xx + mu I``) or ``"control"`` (``Q_uu + mu I``).
+    ``"state"`` (``V_xx + mu I``), ``"control"`` (``Q_uu + mu I``) or
+    ``"both"``; ``mu`` rises after steps accepted only with
+    ``alpha <= step_increase`` and falls after ``alpha >= step_decrease``.
     """
 
     max_iterations: int = 25
@@ -110,7 +112,9 @@ class SolverOptions:
     mu_init: float = 1.0
     mu_min: float = 1e-8
     mu_max: float = 1e10
-    mu_factor: float = 1.6
+    mu_factor: float = 1.2
+    step_increase: float = 0.99
+    step_decrease: float = 1.0
     regularisation: str = "state"
 
     def __post_init__(self):
@@ -124,7 +128,9 @@ class SolverOptions:
         check_float(self.mu_min, "mu_min", min_value=0.0, strict_min=True)
         check_float(self.mu_max, "mu_max", min_value=self.mu_min, strict_min=True)
         check_float(self.mu_factor, "mu_factor", min_value=1.0, strict_min=True)
-        check_choice(self.regularisation, "regularisation", ("state", "control"))
+        check_float(self.step_increase, "step_increase", min_value=0.0, max_value=1.0)
+        check_float(self.step_decrease, "step_decrease", min_value=self.step_increase, max_value=1.0)
+        check_choice(self.regularisation, "regularisation", ("state", "control", "both"))
 
     def to_dict(self) -> dict:
         """Plain dict (for the engine and for file headers)."""

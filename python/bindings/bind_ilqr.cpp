@@ -57,13 +57,17 @@ Options to_options(const py::dict& d) {
   o.mu_min = get(d, "mu_min", o.mu_min);
   o.mu_max = get(d, "mu_max", o.mu_max);
   o.mu_factor = get(d, "mu_factor", o.mu_factor);
+  o.step_increase = get(d, "step_increase", o.step_increase);
+  o.step_decrease = get(d, "step_decrease", o.step_decrease);
   const std::string reg = get<std::string>(d, "regularisation", "control");
   if (reg == "control")
     o.regularisation = Regularisation::Control;
   else if (reg == "state")
     o.regularisation = Regularisation::State;
+  else if (reg == "both")
+    o.regularisation = Regularisation::Both;
   else
-    throw py::value_error("solver.regularisation: must be 'control' or 'state'");
+    throw py::value_error("solver.regularisation: must be 'control', 'state' or 'both'");
   o.validate();
   return o;
 }
