@@ -144,7 +144,7 @@ def test_bad_input(arm):
     with pytest.raises(ValueError, match="dt"):
         ilqr.WritingCost(dt=0.0)
     with pytest.raises(ValueError, match="regularisation"):
-        ilqr.SolverOptions(regularisation="both")
+        ilqr.SolverOptions(regularisation="neither")
     with pytest.raises(TypeError, match="arm"):
         ilqr.solve_writing("baxter", targets, q)
     with pytest.raises(TypeError, match="cost"):
