@@ -133,16 +133,22 @@ def crocoddyl_problem(targets: np.ndarray, q_init: np.ndarray, cost: ilqr.Writin
     return problem, [u.copy() for u in us]
 
 
-def bench_crocoddyl(sol: ilqr.WritingSolution, k: int, arm, cost: ilqr.WritingCost, iterations: int):
+def bench_crocoddyl(sol: ilqr.WritingSolution, k: int, arm, cost: ilqr.WritingCost, iterations: int,
+                    variant: str = "ddp"):
+    """From the rollout of the IK controls (what our iLQR does): ``ddp`` DDP
+    told the start is feasible; ``ddp-nf`` DDP told it is not (its first
+    step is then taken without a cost test); ``fddp`` feasibility-driven DDP
+    (also told infeasible)."""
     import crocoddyl
 
     times, croc_costs, our_cost_of_croc, q_croc = [], [], [], []
     for i in range(k):
         problem, us = crocoddyl_problem(sol.targets[i], sol.q_init[i], cost)
-        solver = crocoddyl.SolverDDP(problem)
+        solver = (crocoddyl.SolverFDDP if variant == "fddp" else crocoddyl.SolverDDP)(problem)
         xs = problem.rollout(us)
+        feasible = variant == "ddp"
         t = time.perf_counter()
-        solver.solve(xs, us, iterations, False, 1e-9)
+        solver.solve(xs, us, iterations, feasible, 1e-9)
         times.append(time.perf_counter() - t)
         croc_costs.append(solver.cost)
         q = np.array([x[:7] for x in solver.xs])
@@ -160,10 +166,17 @@ def main() -> None:
     ap.add_argument("--letters", type=int, default=200)
     ap.add_argument("--croc-letters", type=int, default=20)
     ap.add_argument("--unipen", action="store_true", help="UniPen single strokes instead of synthetic letters")
+    ap.add_argument("--strokes", help="letters from an .npy file (N, 100, 2) instead")
     args = ap.parse_args()
     arm = Arm.baxter_right()
-    uv = unipen_letters(args.letters) if args.unipen else None
-    source = "UniPen single strokes" if uv is not None else "synthetic letters"
+    uv = None
+    source = "synthetic letters"
+    if args.strokes:
+        uv = np.load(args.strokes)[: args.letters]
+        source = f"letters from {args.strokes}"
+    elif args.unipen:
+        uv = unipen_letters(args.letters)
+        source = "UniPen single strokes"
     if uv is None:
         uv = synthetic_letters(args.letters)
     cost = ilqr.WritingCost()
@@ -184,18 +197,18 @@ def main() -> None:
     t = time.perf_counter()
     mine = ilqr.solve_writing(arm, sol.targets[:k], sol.q_init[:k], cost=cost, threads=1)
     t_ours = (time.perf_counter() - t) / k
-    times, croc_cost, our_cost_of_croc, _ = bench_crocoddyl(sol, k, arm, cost, 25)
-    # Crocoddyl's objective is sum_t dt * l_t with our weights / dt: the same scale as ours.
-    print(f"\n# the same problem on {k} letters, one thread, 25 iterations from the same IK paths")
-    print(f"{'':24s}{'ours':>14s}{'crocoddyl DDP':>16s}{'ratio':>10s}")
-    print(f"{'time per solve (ms)':24s}{t_ours * 1e3:14.2f}{times.mean() * 1e3:16.2f}{t_ours / times.mean():10.3f}")
-    print(f"{'final cost, own model':24s}{mine.cost.mean():14.4f}{croc_cost.mean():16.4f}"
-          f"{mine.cost.mean() / croc_cost.mean():10.4f}")
-    print(f"{'final cost, our model':24s}{mine.cost.mean():14.4f}{our_cost_of_croc.mean():16.4f}"
-          f"{mine.cost.mean() / our_cost_of_croc.mean():10.4f}")
-    rel = (mine.cost - our_cost_of_croc) / our_cost_of_croc
-    print(f"per letter (ours - croc) / croc under our cost: mean {rel.mean() * 100:+.2f} %, "
-          f"worst {rel.max() * 100:+.2f} %, best {rel.min() * 100:+.2f} %")
+    print(f"\n# the same problem on {k} letters, one thread, 25 iterations from the same IK paths;")
+    print("# costs: ours as defined (cpp/ilqr/writing.hpp); Crocoddyl's motions re-scored with it")
+    print(f"{'':34s}{'time/solve ms':>14s}{'median cost':>13s}{'mean cost':>12s}{'ours <= 1.01x':>15s}")
+    print(f"{'ours iLQR':34s}{t_ours * 1e3:14.2f}{np.median(mine.cost):13.3f}{mine.cost.mean():12.3f}")
+    for variant, label in (("ddp", "crocoddyl DDP"), ("ddp-nf", "crocoddyl DDP, is_feasible=False"),
+                           ("fddp", "crocoddyl FDDP, is_feasible=False")):
+        times, croc_cost, ours_of_croc, _ = bench_crocoddyl(sol, k, arm, cost, 25, variant)
+        wins = int((mine.cost <= 1.01 * ours_of_croc).sum())
+        print(f"{label:34s}{times.mean() * 1e3:14.2f}{np.median(ours_of_croc):13.3f}{ours_of_croc.mean():12.3f}"
+              f"{wins:>10d}/{k}")
+        print(f"{'  ratio ours / this':34s}{t_ours / times.mean():14.3f}"
+              f"{np.median(mine.cost / ours_of_croc):13.3f}{mine.cost.mean() / ours_of_croc.mean():12.3f}")
 
 
 if __name__ == "__main__":
