@@ -20,7 +20,6 @@ import argparse
 import time
 
 import numpy as np
-
 from assocvae.robot import Arm, baxter_right_urdf, writing_ik
 
 
@@ -52,7 +51,12 @@ def letters(n: int, seed: int = 0) -> np.ndarray:
         a, b, c = rng.uniform(0.5, 1.5, 3)
         ph = rng.uniform(0, 2 * np.pi)
         f = rng.integers(1, 4)
-        out.append(np.stack([a * np.sin(2 * np.pi * f * t + ph) * np.cos(np.pi * t), b * np.cos(np.pi * c * t)], 1))
+        out.append(
+            np.stack(
+                [a * np.sin(2 * np.pi * f * t + ph) * np.cos(np.pi * t), b * np.cos(np.pi * c * t)],
+                1,
+            )
+        )
     return np.clip(np.stack(out), -1.5, 1.5)
 
 
@@ -117,7 +121,11 @@ def main() -> None:
         # Check once that both sides compute the same thing.
         pin.framesForwardKinematics(pm, pd, q)
         assert np.allclose(pd.oMf[fid].translation, arm.fk(q)[0], atol=1e-9)
-        assert np.allclose(pin.crba(pm, pd, q)[np.triu_indices(n)], arm.mass_matrix(q)[np.triu_indices(n)], atol=1e-9)
+        assert np.allclose(
+            pin.crba(pm, pd, q)[np.triu_indices(n)],
+            arm.mass_matrix(q)[np.triu_indices(n)],
+            atol=1e-9,
+        )
 
         def pfk(x):
             pin.framesForwardKinematics(pm, pd, x)
@@ -147,15 +155,20 @@ def main() -> None:
             "dRNEA/dq,dqd": lambda: pin.computeRNEADerivatives(pm, pd, q, qd, qdd),
         }
         nb = min(args.batch, 5000)
-        pin_batch = (nb, {
-            "FK": lambda: [pfk(x) for x in Q[:nb]],
-            "Jacobian": lambda: [pjac(x) for x in Q[:nb]],
-            "M(q)": lambda: [pcrba(x) for x in Q[:nb]],
-            "RNEA": lambda: [pin.rnea(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)],
-            "d(Mu)/dq": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
-            "d(Mu)/dq dual": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
-            "dRNEA/dq,dqd": lambda: [pin.computeRNEADerivatives(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)],
-        })
+        pin_batch = (
+            nb,
+            {
+                "FK": lambda: [pfk(x) for x in Q[:nb]],
+                "Jacobian": lambda: [pjac(x) for x in Q[:nb]],
+                "M(q)": lambda: [pcrba(x) for x in Q[:nb]],
+                "RNEA": lambda: [pin.rnea(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)],
+                "d(Mu)/dq": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
+                "d(Mu)/dq dual": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
+                "dRNEA/dq,dqd": lambda: [
+                    pin.computeRNEADerivatives(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)
+                ],
+            },
+        )
         pin_version = pin.__version__
     except ImportError:
         pin_version = None
@@ -172,8 +185,10 @@ def main() -> None:
             print(f"{k:16s}{a:12.0f}{c:12.0f}{p:12.0f}{a / p:8.2f}")
         else:
             print(f"{k:16s}{a:12.0f}{c:12.0f}")
-    print(f"\nBatched (configurations per second; ours: one call over {args.batch}; "
-          f"pinocchio: Python loop over {pin_batch[0] if pin_batch else '-'})")
+    print(
+        f"\nBatched (configurations per second; ours: one call over {args.batch}; "
+        f"pinocchio: Python loop over {pin_batch[0] if pin_batch else '-'})"
+    )
     print(f"{'':16s}{'ours 1 thr':>12s}{'ours all':>12s}{'pinocchio':>12s}{'ratio':>8s}")
     b1, ball = ours_batch(1), ours_batch(0)
     for k in b1:
@@ -195,9 +210,12 @@ def main() -> None:
             best = min(best, time.perf_counter() - t0)
         ok = sum(r.ok for r in reps)
         iters = np.mean([r.iterations.sum() for r in reps])
-        print(f"\nIK path per letter (100 points, position + orientation), threads={threads or cores}: "
-              f"{best / len(uv) * 1e3:.3f} ms/letter, {len(uv) / best:.0f} letters/s, "
-              f"{ok}/{len(uv)} letters fully reached, {iters:.0f} DLS iterations per letter")
+        print(
+            f"\nIK path per letter (100 points, position + orientation), "
+            f"threads={threads or cores}: "
+            f"{best / len(uv) * 1e3:.3f} ms/letter, {len(uv) / best:.0f} letters/s, "
+            f"{ok}/{len(uv)} letters fully reached, {iters:.0f} DLS iterations per letter"
+        )
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-
 from assocvae.motion import BasisFeatures
 from assocvae.robot import Arm, writing_ik, writing_targets
 
@@ -37,10 +36,13 @@ def main(argv=None) -> dict:
     target = writing_targets(uv)
     written = arm.position(q_back)
     err_mm = np.linalg.norm(written - target, axis=1) * 1e3
-    print(f"x_m: {x_m.shape[0]} weights; round-trip Cartesian error mean {err_mm.mean():.3f} mm, "
-          f"max {err_mm.max():.3f} mm")
-    tau = arm.inverse_dynamics(q_back[1:-1], np.gradient(q_back, 0.01, axis=0)[1:-1],
-                               np.diff(q_back, 2, axis=0) / 0.01**2)
+    print(
+        f"x_m: {x_m.shape[0]} weights; round-trip Cartesian error mean {err_mm.mean():.3f} mm, "
+        f"max {err_mm.max():.3f} mm"
+    )
+    tau = arm.inverse_dynamics(
+        q_back[1:-1], np.gradient(q_back, 0.01, axis=0)[1:-1], np.diff(q_back, 2, axis=0) / 0.01**2
+    )
     print(f"peak joint torque along the path (dt = 0.01 s): {np.abs(tau).max():.2f} N m")
     if args.plot:
         import matplotlib

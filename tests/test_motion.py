@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from assocvae.motion import BasisFeatures, Standardizer, weight_index
 from assocvae.robot import Arm, writing_ik
 
@@ -24,16 +23,19 @@ def _min_jerk(points, T=100):
 
 def _letters():
     t = np.linspace(0, 1, 100)
-    return np.stack([
-        np.stack([np.cos(2 * np.pi * t + 0.5), 1.4 * np.sin(2 * np.pi * t + 0.5)], 1),  # o
-        np.stack([1.2 * np.sin(2 * np.pi * t), 1.5 * np.cos(np.pi * t)], 1),  # s-like
-        _min_jerk([(-1, 1.5), (0, -1.5), (1, 1.5)]),  # v
-        _min_jerk([(-1, 1.5), (1, 1.5), (-1, -1.5), (1, -1.5)]),  # z
-        _min_jerk([(-1.5, 1.5), (-0.75, -1.5), (0, 1.5), (0.75, -1.5), (1.5, 1.5)]),  # w
-        _min_jerk([(-1.2, -1.5), (-1.2, 1.5), (0, 0), (1.2, 1.5), (1.2, -1.5)]),  # M
-        np.stack([np.interp(t, [0, 0.6, 1], [0, 0, 1]) + 0.4 * np.sin(3 * np.pi * t),
-                  1.5 - 3 * t], 1),  # wavy stroke
-    ])
+    return np.stack(
+        [
+            np.stack([np.cos(2 * np.pi * t + 0.5), 1.4 * np.sin(2 * np.pi * t + 0.5)], 1),  # o
+            np.stack([1.2 * np.sin(2 * np.pi * t), 1.5 * np.cos(np.pi * t)], 1),  # s-like
+            _min_jerk([(-1, 1.5), (0, -1.5), (1, 1.5)]),  # v
+            _min_jerk([(-1, 1.5), (1, 1.5), (-1, -1.5), (1, -1.5)]),  # z
+            _min_jerk([(-1.5, 1.5), (-0.75, -1.5), (0, 1.5), (0.75, -1.5), (1.5, 1.5)]),  # w
+            _min_jerk([(-1.2, -1.5), (-1.2, 1.5), (0, 0), (1.2, 1.5), (1.2, -1.5)]),  # M
+            np.stack(
+                [np.interp(t, [0, 0.6, 1], [0, 0, 1]) + 0.4 * np.sin(3 * np.pi * t), 1.5 - 3 * t], 1
+            ),  # wavy stroke
+        ]
+    )
 
 
 def test_design_matrices_follow_the_formulas():
@@ -46,7 +48,9 @@ def test_design_matrices_follow_the_formulas():
     gau = BasisFeatures("gaussian", K, T)
     mu = np.linspace(0.1, 0.9, K)
     g = np.exp(-((z[:, None] - mu) ** 2) * K)
-    np.testing.assert_allclose(gau.design, np.column_stack([np.ones(T), g / g.sum(1, keepdims=True)]), rtol=1e-13)
+    np.testing.assert_allclose(
+        gau.design, np.column_stack([np.ones(T), g / g.sum(1, keepdims=True)]), rtol=1e-13
+    )
     assert sig.rank == K + 1
     assert gau.rank < K + 1  # normalised Gaussians sum to one: the offset is redundant
     np.testing.assert_allclose(sig.phase, z)
@@ -64,10 +68,14 @@ def test_fit_is_the_least_squares_solution(kind):
         ref = np.linalg.lstsq(A, q[s], rcond=bf.rcond)[0]  # (21, 7), same truncation
         # Same fitted trajectory (the weights may differ in the null space for Gaussians).
         # (ill-conditioned Gaussian design: singular values near the cut-off differ slightly)
-        np.testing.assert_allclose(A @ w[s].reshape(7, 21).T, A @ ref, atol=1e-8 if kind == "sigmoid" else 1e-6)
+        np.testing.assert_allclose(
+            A @ w[s].reshape(7, 21).T, A @ ref, atol=1e-8 if kind == "sigmoid" else 1e-6
+        )
         if kind == "sigmoid":
             np.testing.assert_allclose(w[s].reshape(7, 21).T, ref, atol=1e-8)
-    np.testing.assert_allclose(bf.evaluate(w), np.einsum("tk,njk->ntj", A, w.reshape(5, 7, 21)), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        bf.evaluate(w), np.einsum("tk,njk->ntj", A, w.reshape(5, 7, 21)), rtol=0, atol=1e-9
+    )
 
 
 def test_sigmoid_round_trip_recovers_weights():

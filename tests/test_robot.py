@@ -8,12 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from assocvae.robot import (
     WRITING_Q0,
     Arm,
-    URDFError,
     UnreachableTargetError,
+    URDFError,
     baxter_right_urdf,
     writing_ik,
     writing_orientation,
@@ -30,7 +29,10 @@ def baxter() -> Arm:
 
 def _panda_urdf() -> Path:
     erd = pytest.importorskip("example_robot_data")
-    path = Path(erd.getModelPath("panda_description/urdf/panda.urdf")) / "panda_description/urdf/panda.urdf"
+    path = (
+        Path(erd.getModelPath("panda_description/urdf/panda.urdf"))
+        / "panda_description/urdf/panda.urdf"
+    )
     if not path.is_file():
         pytest.skip(f"Panda URDF not found at {path}")
     return path
@@ -110,7 +112,15 @@ def test_baxter_shipped_matches_pinocchio(baxter):
 
 def test_baxter_shared_urdf_matches_pinocchio(baxter_urdf):
     arm = Arm.from_urdf(baxter_urdf, "base", "right_gripper")
-    assert arm.joint_names == ["right_s0", "right_s1", "right_e0", "right_e1", "right_w0", "right_w1", "right_w2"]
+    assert arm.joint_names == [
+        "right_s0",
+        "right_s1",
+        "right_e0",
+        "right_e1",
+        "right_w0",
+        "right_w1",
+        "right_w2",
+    ]
     _pin_compare(arm, baxter_urdf, "right_gripper", seed=2)
 
 
@@ -135,7 +145,10 @@ def test_shipped_baxter_kinematics_match_example_robot_data(baxter):
     """Independent copy of the parameters: example-robot-data's Baxter (electric
     gripper, original tool length) has the same arm up to the wrist."""
     erd = pytest.importorskip("example_robot_data")
-    path = Path(erd.getModelPath("baxter_description/urdf/baxter.urdf")) / "baxter_description/urdf/baxter.urdf"
+    path = (
+        Path(erd.getModelPath("baxter_description/urdf/baxter.urdf"))
+        / "baxter_description/urdf/baxter.urdf"
+    )
     if not path.is_file():
         pytest.skip(f"Baxter URDF of example-robot-data not found at {path}")
     theirs = Arm.from_urdf(path, "base", "right_wrist")
@@ -177,7 +190,7 @@ def test_mass_times_derivative_matches_finite_differences(baxter):
     np.testing.assert_allclose(Mu2, Mu, atol=1e-13)
     np.testing.assert_allclose(D2, D, atol=1e-12)
     for i in range(q.shape[0]):
-        fd = _central(lambda x: baxter.mass_times(x, u[i]), q[i])
+        fd = _central(lambda x, ui=u[i]: baxter.mass_times(x, ui), q[i])
         np.testing.assert_allclose(D[i], fd, atol=1e-8)
 
 
@@ -186,8 +199,14 @@ def test_inverse_dynamics_derivatives_match_finite_differences(baxter):
     for grav in (True, False):
         tau, dq, dqd = baxter.inverse_dynamics_derivatives(q, qd, qdd, gravity=grav)
         for i in range(3):
-            fq = _central(lambda x: baxter.inverse_dynamics(x, qd[i], qdd[i], gravity=grav), q[i])
-            fv = _central(lambda x: baxter.inverse_dynamics(q[i], x, qdd[i], gravity=grav), qd[i])
+            v, a, g = qd[i], qdd[i], grav
+            fq = _central(
+                lambda x, v=v, a=a, g=g: baxter.inverse_dynamics(x, v, a, gravity=g), q[i]
+            )
+            qi = q[i]
+            fv = _central(
+                lambda x, qi=qi, a=a, g=g: baxter.inverse_dynamics(qi, x, a, gravity=g), qd[i]
+            )
             np.testing.assert_allclose(dq[i], fq, atol=1e-7)
             np.testing.assert_allclose(dqd[i], fv, atol=1e-7)
 
@@ -216,7 +235,9 @@ def test_batch_single_and_threads_agree(baxter):
     D1 = baxter.mass_times_derivative(q, qdd, threads=1)[1]
     np.testing.assert_array_equal(D1, baxter.mass_times_derivative(q, qdd, threads=2)[1])
     np.testing.assert_array_equal(baxter.jacobian(q)[3], baxter.jacobian(q[3]))
-    np.testing.assert_array_equal(baxter.inverse_dynamics(q, qd, qdd)[5], baxter.inverse_dynamics(q[5], qd[5], qdd[5]))
+    np.testing.assert_array_equal(
+        baxter.inverse_dynamics(q, qd, qdd)[5], baxter.inverse_dynamics(q[5], qd[5], qdd[5])
+    )
 
 
 def test_tip_offset_moves_the_tool_point(baxter):
@@ -257,10 +278,14 @@ def test_limits_and_helpers(baxter):
 # ----------------------------------------------------------------------------- URDF handling
 _TEMPLATE = """<?xml version="1.0"?>
 <robot name="t">
-  <link name="a"/> <link name="b"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1"/></inertial></link>
-  <link name="c"><inertial><origin xyz="0.1 0 0"/><mass value="2"/><inertia ixx="0.1" iyy="0.2" izz="0.3"/></inertial></link>
+  <link name="a"/>
+  <link name="b"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1"/>
+    </inertial></link>
+  <link name="c"><inertial><origin xyz="0.1 0 0"/><mass value="2"/>
+    <inertia ixx="0.1" iyy="0.2" izz="0.3"/></inertial></link>
   <joint name="j1" type="{t1}"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>{lim}</joint>
-  <joint name="j2" type="revolute"><origin xyz="0 0 0.5" rpy="0.3 0 0"/><parent link="b"/><child link="c"/>
+  <joint name="j2" type="revolute"><origin xyz="0 0 0.5" rpy="0.3 0 0"/>
+    <parent link="b"/><child link="c"/>
     <axis xyz="0 1 0"/><limit lower="-1" upper="1"/></joint>
   {extra}
 </robot>"""
@@ -299,9 +324,23 @@ def test_urdf_errors(tmp_path, baxter_urdf):
     with pytest.raises(URDFError, match="prismatic"):
         Arm.from_urdf(_write(tmp_path, "prismatic"), "a", "c")
     with pytest.raises(URDFError, match="two joints"):
-        Arm.from_urdf(_write(tmp_path, extra='<joint name="j3" type="fixed"><parent link="a"/><child link="c"/></joint>'), "a", "c")
+        Arm.from_urdf(
+            _write(
+                tmp_path,
+                extra='<joint name="j3" type="fixed"><parent link="a"/><child link="c"/></joint>',
+            ),
+            "a",
+            "c",
+        )
     with pytest.raises(URDFError, match="not defined"):
-        Arm.from_urdf(_write(tmp_path, extra='<joint name="j3" type="fixed"><parent link="c"/><child link="zz"/></joint>'), "a", "c")
+        Arm.from_urdf(
+            _write(
+                tmp_path,
+                extra='<joint name="j3" type="fixed"><parent link="c"/><child link="zz"/></joint>',
+            ),
+            "a",
+            "c",
+        )
     with pytest.raises(URDFError, match="needs a <limit>"):
         Arm.from_urdf(_write(tmp_path, lim=""), "a", "c")
     with pytest.raises(URDFError, match="floating"):
@@ -320,9 +359,13 @@ def test_urdf_errors(tmp_path, baxter_urdf):
 
 
 def test_off_chain_links_are_lumped(tmp_path):
-    extra = ('<link name="d"><inertial><mass value="3"/><inertia ixx="0" iyy="0" izz="0"/></inertial></link>'
-             '<joint name="j3" type="prismatic"><origin xyz="0.2 0 0"/><parent link="c"/><child link="d"/>'
-             '<axis xyz="1 0 0"/><limit lower="0" upper="1"/></joint>')
+    extra = (
+        '<link name="d"><inertial><mass value="3"/><inertia ixx="0" iyy="0" izz="0"/>'
+        "</inertial></link>"
+        '<joint name="j3" type="prismatic"><origin xyz="0.2 0 0"/>'
+        '<parent link="c"/><child link="d"/>'
+        '<axis xyz="1 0 0"/><limit lower="0" upper="1"/></joint>'
+    )
     with_d = Arm.from_urdf(_write(tmp_path, extra=extra), "a", "c")
     without = Arm.from_urdf(_write(tmp_path), "a", "c")
     assert with_d.moving_mass == pytest.approx(without.moving_mass + 3.0)
@@ -370,7 +413,9 @@ def test_ik_reaches_reachable_poses(baxter):
 
 def test_ik_respects_joint_limits_and_reports_unreachable(baxter):
     p0, R0 = baxter.fk(WRITING_Q0)
-    targets = np.array([p0, p0 + [0.01, 0, 0], p0 + [2.0, 0, 0], p0 + [0.02, 0, 0], p0 + [0, 0, -3.0]])
+    targets = np.array(
+        [p0, p0 + [0.01, 0, 0], p0 + [2.0, 0, 0], p0 + [0.02, 0, 0], p0 + [0, 0, -3.0]]
+    )
     q, rep = baxter.ik_path(targets, R0, WRITING_Q0, max_iterations=100)
     assert q.shape == (5, 7)
     assert baxter.within_limits(q).all()

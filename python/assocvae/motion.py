@@ -47,7 +47,9 @@ class BasisFeatures:
     ``(N, n (K + 1))``; ``evaluate(w)`` maps weights back to trajectories.
     """
 
-    def __init__(self, kind: str = "sigmoid", n_basis: int = 20, n_steps: int = 100, rcond: float = 1e-10):
+    def __init__(
+        self, kind: str = "sigmoid", n_basis: int = 20, n_steps: int = 100, rcond: float = 1e-10
+    ):
         self.kind = check_choice(kind, "kind", _KINDS)
         self.n_basis = check_int(n_basis, "n_basis", min_value=1, max_value=1000)
         self.n_steps = check_int(n_steps, "n_steps", min_value=2, max_value=100000)
@@ -89,8 +91,10 @@ class BasisFeatures:
         if single:
             a = a[None]
         if a.shape[1] != self.n_steps:
-            raise ValueError(f"q: expected {self.n_steps} time steps on axis {0 if single else 1}, got shape "
-                             f"{a.shape[1:] if single else a.shape}")
+            raise ValueError(
+                f"q: expected {self.n_steps} time steps on axis {0 if single else 1}, got shape "
+                f"{a.shape[1:] if single else a.shape}"
+            )
         w = self._core.fit(a, check_int(threads, "threads", min_value=0))
         return w[0] if single else w
 
@@ -101,7 +105,9 @@ class BasisFeatures:
         if single:
             a = a[None]
         if a.shape[1] % self.n_weights:
-            raise ValueError(f"w: length {a.shape[1]} is not a multiple of {self.n_weights} weights per joint")
+            raise ValueError(
+                f"w: length {a.shape[1]} is not a multiple of {self.n_weights} weights per joint"
+            )
         q = self._core.evaluate(a, check_int(threads, "threads", min_value=0))
         return q[0] if single else q
 
@@ -111,7 +117,12 @@ class BasisFeatures:
 
     def to_config(self) -> dict:
         """Settings that rebuild this encoder (JSON-serialisable)."""
-        return {"kind": self.kind, "n_basis": self.n_basis, "n_steps": self.n_steps, "rcond": self.rcond}
+        return {
+            "kind": self.kind,
+            "n_basis": self.n_basis,
+            "n_steps": self.n_steps,
+            "rcond": self.rcond,
+        }
 
     @classmethod
     def from_config(cls, config: dict) -> BasisFeatures:
@@ -171,7 +182,9 @@ class Standardizer:
         self._need()
         a = as_array(x, name, ndim=(1, 2))
         if a.shape[-1] != self.dim:
-            raise ValueError(f"{name}: expected {self.dim} dimensions on the last axis, got shape {a.shape}")
+            raise ValueError(
+                f"{name}: expected {self.dim} dimensions on the last axis, got shape {a.shape}"
+            )
         return a
 
     def transform(self, x) -> np.ndarray:

@@ -80,10 +80,13 @@ class IKReport:
         """One line: all reached, or which points missed and by how far."""
         n = self.converged.size
         if self.ok:
-            return f"all {n} targets reached (max position error {self.max_position_error_mm:.2e} mm)"
+            return (
+                f"all {n} targets reached (max position error {self.max_position_error_mm:.2e} mm)"
+            )
         bad = self.failed
         parts = [
-            f"point {i} misses by {self.position_error_mm[i]:.3g} mm / {self.orientation_error_deg[i]:.3g} deg"
+            f"point {i} misses by {self.position_error_mm[i]:.3g} mm"
+            f" / {self.orientation_error_deg[i]:.3g} deg"
             for i in bad[:limit]
         ]
         more = f", ... ({bad.size - limit} more)" if bad.size > limit else ""
@@ -101,8 +104,14 @@ def _offset(tip_offset):
         return np.eye(3), a.copy()
     if a.shape == (4, 4):
         R = a[:3, :3]
-        if not np.allclose(a[3], [0, 0, 0, 1]) or not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) <= 0:
-            raise ValueError("tip_offset: a (4, 4) offset must be a rigid transform (rotation + translation)")
+        if (
+            not np.allclose(a[3], [0, 0, 0, 1])
+            or not np.allclose(R @ R.T, np.eye(3), atol=1e-6)
+            or np.linalg.det(R) <= 0
+        ):
+            raise ValueError(
+                "tip_offset: a (4, 4) offset must be a rigid transform (rotation + translation)"
+            )
         return R.copy(), a[:3, 3].copy()
     raise ValueError(f"tip_offset: expected shape (3,) or (4, 4), got {a.shape}")
 
@@ -210,7 +219,9 @@ class Arm:
     def _q(self, q, name="q"):
         a = self._arr(q, name)
         if a.shape[-1] != self._n:
-            raise ValueError(f"{name}: expected shape ({self._n},) or (N, {self._n}), got {a.shape}")
+            raise ValueError(
+                f"{name}: expected shape ({self._n},) or (N, {self._n}), got {a.shape}"
+            )
         return a.reshape(-1, self._n), a.ndim == 1
 
     def _like(self, q, x, name):
@@ -265,7 +276,11 @@ class Arm:
         if not isinstance(gravity, (bool, np.bool_)):
             raise TypeError(f"gravity: expected a bool, got {type(gravity).__name__}")
         tau = self._model.inverse_dynamics(
-            qb, self._like(qb, qd, "qd"), self._like(qb, qdd, "qdd"), bool(gravity), self._threads(threads)
+            qb,
+            self._like(qb, qd, "qd"),
+            self._like(qb, qdd, "qdd"),
+            bool(gravity),
+            self._threads(threads),
         )
         return tau[0] if single else tau
 
@@ -275,7 +290,11 @@ class Arm:
         if not isinstance(gravity, (bool, np.bool_)):
             raise TypeError(f"gravity: expected a bool, got {type(gravity).__name__}")
         out = self._model.inverse_dynamics_derivatives(
-            qb, self._like(qb, qd, "qd"), self._like(qb, qdd, "qdd"), bool(gravity), self._threads(threads)
+            qb,
+            self._like(qb, qd, "qd"),
+            self._like(qb, qdd, "qdd"),
+            bool(gravity),
+            self._threads(threads),
         )
         return tuple(o[0] for o in out) if single else out
 
@@ -299,7 +318,9 @@ class Arm:
         what the torque-effort cost ``||M(q) u||^2`` needs.
         """
         qb, single = self._q(q)
-        Mu, D = self._model.mass_times_derivative(qb, self._like(qb, u, "u"), self._threads(threads))
+        Mu, D = self._model.mass_times_derivative(
+            qb, self._like(qb, u, "u"), self._threads(threads)
+        )
         return (Mu[0], D[0]) if single else (Mu, D)
 
     # ------------------------------------------------------------------ limits
@@ -329,15 +350,34 @@ class Arm:
         return np.random.default_rng(seed).uniform(lo, hi, size=(n, self._n))
 
     # ------------------------------------------------------------------ inverse kinematics
-    def _ik_options(self, max_iterations, position_tolerance_mm, orientation_tolerance_deg,
-                    orientation_weight, damping, max_step):
+    def _ik_options(
+        self,
+        max_iterations,
+        position_tolerance_mm,
+        orientation_tolerance_deg,
+        orientation_weight,
+        damping,
+        max_step,
+    ):
         return dict(
-            max_iterations=check_int(max_iterations, "max_iterations", min_value=1, max_value=100000),
-            position_tolerance=check_float(position_tolerance_mm, "position_tolerance_mm", min_value=0.0, strict_min=True) * 1e-3,
-            orientation_tolerance=math.radians(
-                check_float(orientation_tolerance_deg, "orientation_tolerance_deg", min_value=0.0, strict_min=True)
+            max_iterations=check_int(
+                max_iterations, "max_iterations", min_value=1, max_value=100000
             ),
-            orientation_weight=check_float(orientation_weight, "orientation_weight", min_value=0.0, strict_min=True),
+            position_tolerance=check_float(
+                position_tolerance_mm, "position_tolerance_mm", min_value=0.0, strict_min=True
+            )
+            * 1e-3,
+            orientation_tolerance=math.radians(
+                check_float(
+                    orientation_tolerance_deg,
+                    "orientation_tolerance_deg",
+                    min_value=0.0,
+                    strict_min=True,
+                )
+            ),
+            orientation_weight=check_float(
+                orientation_weight, "orientation_weight", min_value=0.0, strict_min=True
+            ),
             damping=check_float(damping, "damping", min_value=0.0),
             max_step=check_float(max_step, "max_step", min_value=0.0, strict_min=True),
         )
@@ -379,15 +419,28 @@ class Arm:
         N = P.shape[0]
         R = self._orientation(orientation)
         if q_seed is None:
-            seed = np.clip(0.5 * (np.nan_to_num(self._lower, neginf=0.0) + np.nan_to_num(self._upper, posinf=0.0)),
-                           self._lower, self._upper)[None]
+            seed = np.clip(
+                0.5
+                * (np.nan_to_num(self._lower, neginf=0.0) + np.nan_to_num(self._upper, posinf=0.0)),
+                self._lower,
+                self._upper,
+            )[None]
         else:
             seed = as_array(q_seed, "q_seed", ndim=(1, 2))
             if seed.shape[-1] != self._n or (seed.ndim == 2 and seed.shape[0] not in (1, N)):
-                raise ValueError(f"q_seed: expected shape ({self._n},), (1, {self._n}) or ({N}, {self._n}), got {seed.shape}")
+                raise ValueError(
+                    f"q_seed: expected shape ({self._n},), (1, {self._n}) or ({N}, {self._n}), "
+                    f"got {seed.shape}"
+                )
             seed = seed.reshape(-1, self._n)
-        opts = self._ik_options(max_iterations, position_tolerance_mm, orientation_tolerance_deg,
-                                orientation_weight, damping, max_step)
+        opts = self._ik_options(
+            max_iterations,
+            position_tolerance_mm,
+            orientation_tolerance_deg,
+            orientation_weight,
+            damping,
+            max_step,
+        )
         threads = self._threads(threads)
         chunk = check_int(chunk, "chunk", min_value=1)
         qs = np.empty((N, P.shape[1], self._n))
@@ -412,7 +465,9 @@ class Arm:
         reports = [IKReport(conv[i], its[i], perr[i] * 1e3, np.degrees(rerr[i])) for i in range(N)]
         return qs, reports
 
-    def ik_path(self, targets, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs):
+    def ik_path(
+        self, targets, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs
+    ):
         """Path IK along ``targets (T, 3)`` -> ``(q (T, n), IKReport)``.
 
         See :meth:`ik_paths` for the options. ``raise_on_failure=True`` raises
@@ -430,8 +485,12 @@ class Arm:
             raise UnreachableTargetError(reports[0])
         return q[0], reports[0]
 
-    def ik(self, target, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs):
+    def ik(
+        self, target, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs
+    ):
         """Single-target IK: ``target (3,)`` -> ``(q (n,), IKReport)`` (one point)."""
         p = as_array(target, "target", shape=(3,))
-        q, rep = self.ik_path(p[None], orientation, q_seed, raise_on_failure=raise_on_failure, **kwargs)
+        q, rep = self.ik_path(
+            p[None], orientation, q_seed, raise_on_failure=raise_on_failure, **kwargs
+        )
         return q[0], rep

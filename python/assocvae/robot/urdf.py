@@ -30,7 +30,14 @@ class URDFError(ValueError):
 def rpy_to_matrix(rpy) -> np.ndarray:
     """URDF roll-pitch-yaw (fixed axes x, y, z) -> rotation Rz(yaw) Ry(pitch) Rx(roll)."""
     r, p, y = (float(v) for v in rpy)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
     return np.array(
         [
             [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
@@ -178,7 +185,9 @@ def _parse(path: Path):
             )
         R, xyz = _origin(je, f"joint {name!r}")
         ae = je.find("axis")
-        axis = _floats(ae.get("xyz") if ae is not None else None, 3, f"joint {name!r} axis", default=(1, 0, 0))
+        axis = _floats(
+            ae.get("xyz") if ae is not None else None, 3, f"joint {name!r} axis", default=(1, 0, 0)
+        )
         lower, upper = -math.inf, math.inf
         le = je.find("limit")
         if jtype in ("revolute", "prismatic"):
@@ -261,16 +270,36 @@ def read_chain(path, base_link: str, tip_link: str) -> Chain:
         elif j.type == "fixed":
             revolute = False
         elif j.type == "prismatic":
-            raise URDFError(f"joint {j.name!r} is prismatic: only revolute, continuous and fixed joints are supported")
+            raise URDFError(
+                f"joint {j.name!r} is prismatic: only revolute, continuous and fixed joints "
+                "are supported"
+            )
         else:
-            raise URDFError(f"joint {j.name!r} has type {j.type!r}: only revolute, continuous and fixed joints are supported")
+            raise URDFError(
+                f"joint {j.name!r} has type {j.type!r}: only revolute, continuous and fixed "
+                "joints are supported"
+            )
         ine = _lumped(j.child, chain_links, links, children)
         lower, upper = (j.lower, j.upper) if j.type == "revolute" else (-math.inf, math.inf)
         if revolute and not np.linalg.norm(j.axis) > 0:
             raise URDFError(f"joint {j.name!r}: zero axis")
         segments.append(
-            Segment(j.name, revolute, j.rotation, j.translation, j.axis, lower, upper, j.child, ine.mass, ine.com, ine.inertia)
+            Segment(
+                j.name,
+                revolute,
+                j.rotation,
+                j.translation,
+                j.axis,
+                lower,
+                upper,
+                j.child,
+                ine.mass,
+                ine.com,
+                ine.inertia,
+            )
         )
     if not any(s.revolute for s in segments):
-        raise URDFError(f"the chain {base_link!r} -> {tip_link!r} has no revolute or continuous joint")
+        raise URDFError(
+            f"the chain {base_link!r} -> {tip_link!r} has no revolute or continuous joint"
+        )
     return Chain(name, base_link, tip_link, segments)
