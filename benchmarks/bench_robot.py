@@ -11,7 +11,9 @@ compiled ``ArmModel``). Batches: ours is one call over N configurations
 the Python loop a user would write. Pinocchio's d(Mu)/dq is
 computeRNEADerivatives(q, 0, u) with gravity off (it also returns dtau/dv and
 M); its crba fills only the upper triangle (ours returns the full matrix).
-"d(Mu)/dq dual" is our dual-number cross-check implementation.
+"d(Mu)/dq dual" is our dual-number cross-check implementation. "effort terms"
+is the fused tip position + Jacobian + M(q) + M(q)u + d(M(q)u)/dq call (for
+Pinocchio: the frame Jacobian, crba and computeRNEADerivatives(q, 0, u)).
 """
 
 from __future__ import annotations
@@ -88,6 +90,7 @@ def main() -> None:
         "d(Mu)/dq": lambda: arm.mass_times_derivative(q, qdd),
         "d(Mu)/dq dual": lambda: arm.model.mass_times_derivative_dual(q1, qdd1, 1),
         "dRNEA/dq,dqd": lambda: arm.inverse_dynamics_derivatives(q, qd, qdd),
+        "effort terms": lambda: arm.effort_terms(q, qdd),
     }
     core_single = {
         "FK": lambda: model.fk(q1, 1),
@@ -97,6 +100,7 @@ def main() -> None:
         "d(Mu)/dq": lambda: model.mass_times_derivative(q1, qdd1, 1),
         "d(Mu)/dq dual": lambda: model.mass_times_derivative_dual(q1, qdd1, 1),
         "dRNEA/dq,dqd": lambda: model.inverse_dynamics_derivatives(q1, qd1, qdd1, True, 1),
+        "effort terms": lambda: model.effort_terms(q1, qdd1, 1),
     }
 
     def ours_batch(threads):
@@ -108,6 +112,7 @@ def main() -> None:
             "d(Mu)/dq": lambda: model.mass_times_derivative(Q, QDD, threads),
             "d(Mu)/dq dual": lambda: model.mass_times_derivative_dual(Q, QDD, threads),
             "dRNEA/dq,dqd": lambda: model.inverse_dynamics_derivatives(Q, QD, QDD, True, threads),
+            "effort terms": lambda: model.effort_terms(Q, QDD, threads),
         }
 
     pin_single = pin_batch = None
@@ -145,6 +150,10 @@ def main() -> None:
             pm.gravity = pgrav
             return r
 
+        def peffort(x, u):
+            J = pjac(x)  # also places the tip frame
+            return pd.oMf[fid].translation, J, pcrba(x), pdmu(x, u)
+
         pin_single = {
             "FK": lambda: pfk(q),
             "Jacobian": lambda: pjac(q),
@@ -153,6 +162,7 @@ def main() -> None:
             "d(Mu)/dq": lambda: pdmu(q, qdd),
             "d(Mu)/dq dual": lambda: pdmu(q, qdd),
             "dRNEA/dq,dqd": lambda: pin.computeRNEADerivatives(pm, pd, q, qd, qdd),
+            "effort terms": lambda: peffort(q, qdd),
         }
         nb = min(args.batch, 5000)
         pin_batch = (
@@ -167,6 +177,7 @@ def main() -> None:
                 "dRNEA/dq,dqd": lambda: [
                     pin.computeRNEADerivatives(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)
                 ],
+                "effort terms": lambda: [peffort(Q[i], QDD[i]) for i in range(nb)],
             },
         )
         pin_version = pin.__version__

@@ -194,6 +194,19 @@ def test_mass_times_derivative_matches_finite_differences(baxter):
         np.testing.assert_allclose(D[i], fd, atol=1e-8)
 
 
+def test_effort_terms_equal_the_separate_calls(baxter):
+    q, _, u = _rng_state(baxter, 6, 16)
+    p, J, M, Mu, D = baxter.effort_terms(q, u)
+    np.testing.assert_allclose(p, baxter.position(q), atol=1e-15)
+    np.testing.assert_allclose(J, baxter.jacobian(q), atol=1e-15)
+    np.testing.assert_allclose(M, baxter.mass_matrix(q), atol=1e-14)
+    Mu2, D2 = baxter.mass_times_derivative(q, u)
+    np.testing.assert_allclose(Mu, Mu2, atol=1e-14)
+    np.testing.assert_allclose(D, D2, atol=1e-14)
+    single = baxter.effort_terms(q[2], u[2])
+    np.testing.assert_array_equal(single[4], D[2])
+
+
 def test_inverse_dynamics_derivatives_match_finite_differences(baxter):
     q, qd, qdd = _rng_state(baxter, 3, 8)
     for grav in (True, False):

@@ -304,38 +304,86 @@ void Arm::position_jacobian_derivative(CRef<VectorXd> q, ArmData& d) const {
   }
 }
 
-void Arm::mass_matrix(CRef<VectorXd> q, ArmData& d) const {
-  check_vector(q, "q");
+void Arm::composite_pass(ArmData& d, const double* u) const {
   const int n = nq();
-  ArmWork<double>& w = d.wd;
-  for (int i = 0; i < n; ++i) w.q[i] = q(i);
-  kinematics(w);
-  // Composite inertia of bodies i..n-1 about the world origin, world frame.
+  const ArmWork<double>& w = d.wd;
+  // Forward: joint twists S_j = (z_j, o_j x z_j) and, with u, the spatial
+  // accelerations a_j = sum_{k<=j} S_k u_k (world frame, about the origin).
+  V3<double> aw, av;
+  for (int j = 0; j < n; ++j) {
+    d.sv[j] = cross(w.o[j], w.z[j]);
+    if (u) {
+      aw = aw + u[j] * w.z[j];
+      av = av + u[j] * d.sv[j];
+      d.aw[j] = aw;
+      d.av[j] = av;
+    }
+  }
+  // Backward: composite inertias of bodies j..n-1 (mass, first moment,
+  // rotational inertia about the world origin) and, with u, F_j = sum I_m a_m.
   d.cm[n] = 0.0;
   d.ch[n] = V3<double>();
   d.cI[n] = M3<double>();
-  for (int i = n - 1; i >= 0; --i) {
-    const Body& b = bodies_[i];
-    const M3<double>& R = w.R[i];
-    const V3<double> c = w.o[i] + R * b.com;
-    M3<double> I = world_inertia(R, b.Ic, b.mass, c);
+  d.fn[n] = V3<double>();
+  d.ff[n] = V3<double>();
+  for (int j = n - 1; j >= 0; --j) {
+    const Body& b = bodies_[j];
+    const V3<double> c = w.o[j] + w.R[j] * b.com;
+    const M3<double> I = world_inertia(w.R[j], b.Ic, b.mass, c);
+    const V3<double> h = b.mass * c;
     for (int r = 0; r < 3; ++r)
-      for (int s = 0; s < 3; ++s) I(r, s) += d.cI[i + 1](r, s);
-    d.cI[i] = I;
-    d.cm[i] = d.cm[i + 1] + b.mass;
-    d.ch[i] = d.ch[i + 1] + b.mass * c;
+      for (int k = 0; k < 3; ++k) d.cI[j](r, k) = I(r, k) + d.cI[j + 1](r, k);
+    d.cm[j] = d.cm[j + 1] + b.mass;
+    d.ch[j] = d.ch[j + 1] + h;
+    if (u) {
+      d.fn[j] = d.fn[j + 1] + I * d.aw[j] + cross(h, d.av[j]);
+      d.ff[j] = d.ff[j + 1] + b.mass * d.av[j] + cross(d.aw[j], h);
+    }
   }
-  for (int j = 0; j < n; ++j) {
-    const V3<double>& zj = w.z[j];
-    const V3<double> vj = cross(w.o[j], zj);
-    const V3<double> L = d.cm[j] * vj + cross(zj, d.ch[j]);
-    const V3<double> H = d.cI[j] * zj + cross(d.ch[j], vj);
+  // IC_i S_i (a force): the columns of the composite-rigid-body algorithm.
+  for (int i = 0; i < n; ++i) {
+    d.hn[i] = d.cI[i] * w.z[i] + cross(d.ch[i], d.sv[i]);
+    d.hf[i] = d.cm[i] * d.sv[i] + cross(w.z[i], d.ch[i]);
+  }
+}
+
+void Arm::fill_mass(ArmData& d) const {
+  const int n = nq();
+  const ArmWork<double>& w = d.wd;
+  // M_ij = S_i . (IC_j S_j) for i <= j.
+  for (int j = 0; j < n; ++j)
     for (int i = 0; i <= j; ++i) {
-      const double mij = dot(w.z[i], H) + dot(cross(w.o[i], w.z[i]), L);
+      const double mij = dot(w.z[i], d.hn[j]) + dot(d.sv[i], d.hf[j]);
       d.mass(i, j) = mij;
       d.mass(j, i) = mij;
     }
+}
+
+void Arm::fill_effort_derivative(ArmData& d) const {
+  const int n = nq();
+  const ArmWork<double>& w = d.wd;
+  for (int j = 0; j < n; ++j) {
+    const V3<double>& z = w.z[j];
+    const V3<double>& v = d.sv[j];
+    // psi = S_j x a_j (motion cross product)
+    const V3<double> pw = cross(z, d.aw[j]);
+    const V3<double> pv = cross(z, d.av[j]) + cross(v, d.aw[j]);
+    // G = S_j x* F_j - IC_j psi (a force)
+    const V3<double> Gn = cross(z, d.fn[j]) + cross(v, d.ff[j]) - (d.cI[j] * pw + cross(d.ch[j], pv));
+    const V3<double> Gf = cross(z, d.ff[j]) - (d.cm[j] * pv + cross(pw, d.ch[j]));
+    for (int i = 0; i <= j; ++i) d.dtau_dq(i, j) = dot(w.z[i], Gn) + dot(d.sv[i], Gf);
+    for (int i = j + 1; i < n; ++i) d.dtau_dq(i, j) = -(dot(d.hn[i], pw) + dot(d.hf[i], pv));
   }
+  for (int i = 0; i < n; ++i) d.tau(i) = dot(w.z[i], d.fn[i]) + dot(d.sv[i], d.ff[i]);
+}
+
+void Arm::mass_matrix(CRef<VectorXd> q, ArmData& d) const {
+  check_vector(q, "q");
+  ArmWork<double>& w = d.wd;
+  for (int i = 0; i < nq(); ++i) w.q[i] = q(i);
+  kinematics(w);
+  composite_pass(d, nullptr);
+  fill_mass(d);
 }
 
 void Arm::inverse_dynamics(CRef<VectorXd> q, CRef<VectorXd> qd, CRef<VectorXd> qdd, bool gravity,
@@ -368,56 +416,19 @@ void Arm::mass_times(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const {
 void Arm::mass_times_derivative(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const {
   check_vector(q, "q");
   check_vector(u, "u");
-  const int n = nq();
   ArmWork<double>& w = d.wd;
-  for (int i = 0; i < n; ++i) w.q[i] = q(i);
+  for (int i = 0; i < nq(); ++i) w.q[i] = q(i);
   kinematics(w);
-  // Joint twists, accelerations and body forces in the world frame (about the origin).
-  V3<double> aw, av;
-  for (int j = 0; j < n; ++j) {
-    const Body& b = bodies_[j];
-    const V3<double>& z = w.z[j];
-    d.sv[j] = cross(w.o[j], z);
-    aw = aw + u(j) * z;
-    av = av + u(j) * d.sv[j];
-    d.aw[j] = aw;
-    d.av[j] = av;
-    const M3<double>& R = w.R[j];
-    const V3<double> c = w.o[j] + R * b.com;
-    const M3<double> I = world_inertia(R, b.Ic, b.mass, c);  // about the world origin
-    const V3<double> h = b.mass * c;
-    d.cI[j] = I;
-    d.ch[j] = h;
-    d.cm[j] = b.mass;
-    d.fn[j] = I * aw + cross(h, av);
-    d.ff[j] = b.mass * av + cross(aw, h);
-  }
-  // Suffix sums: composite inertias and forces.
-  for (int j = n - 2; j >= 0; --j) {
-    d.cm[j] += d.cm[j + 1];
-    d.ch[j] += d.ch[j + 1];
-    for (int r = 0; r < 3; ++r)
-      for (int s = 0; s < 3; ++s) d.cI[j](r, s) += d.cI[j + 1](r, s);
-    d.fn[j] += d.fn[j + 1];
-    d.ff[j] += d.ff[j + 1];
-  }
-  for (int i = 0; i < n; ++i) {  // IC_i S_i (a force)
-    d.hn[i] = d.cI[i] * w.z[i] + cross(d.ch[i], d.sv[i]);
-    d.hf[i] = d.cm[i] * d.sv[i] + cross(w.z[i], d.ch[i]);
-  }
-  for (int j = 0; j < n; ++j) {
-    const V3<double>& z = w.z[j];
-    const V3<double>& v = d.sv[j];
-    // psi = S_j x a_j (motion cross product)
-    const V3<double> pw = cross(z, d.aw[j]);
-    const V3<double> pv = cross(z, d.av[j]) + cross(v, d.aw[j]);
-    // G = S_j x* F_j - IC_j psi (a force)
-    const V3<double> Gn = cross(z, d.fn[j]) + cross(v, d.ff[j]) - (d.cI[j] * pw + cross(d.ch[j], pv));
-    const V3<double> Gf = cross(z, d.ff[j]) - (d.cm[j] * pv + cross(pw, d.ch[j]));
-    for (int i = 0; i <= j; ++i) d.dtau_dq(i, j) = dot(w.z[i], Gn) + dot(d.sv[i], Gf);
-    for (int i = j + 1; i < n; ++i) d.dtau_dq(i, j) = -(dot(d.hn[i], pw) + dot(d.hf[i], pv));
-  }
-  for (int i = 0; i < n; ++i) d.tau(i) = dot(w.z[i], d.fn[i]) + dot(d.sv[i], d.ff[i]);
+  composite_pass(d, u.data());
+  fill_effort_derivative(d);
+}
+
+void Arm::effort_terms(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const {
+  jacobian(q, d);  // checks q; kinematics into d.wd
+  check_vector(u, "u");
+  composite_pass(d, u.data());
+  fill_mass(d);
+  fill_effort_derivative(d);
 }
 
 void Arm::mass_times_derivative_dual(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const {

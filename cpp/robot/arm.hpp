@@ -168,6 +168,10 @@ class Arm {
   /// using dS_k/dq_j = S_j x S_k (k > j), dI_m/dq_j = S_j x* I_m - I_m S_j x
   /// (m >= j) and (v x* f) . s = -f . (v x s).
   void mass_times_derivative(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const;
+  /// Everything the torque-effort cost needs from one kinematics pass: tip
+  /// pose, d.jacobian, d.mass = M(q), d.tau = M(q) u, d.dtau_dq = d(M(q) u)/dq
+  /// (same values as the separate calls, about half their total cost).
+  void effort_terms(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const;
   /// The same by forward-mode dual numbers through the Newton-Euler pass
   /// (independent implementation, kept as a cross-check).
   void mass_times_derivative_dual(CRef<VectorXd> q, CRef<VectorXd> u, ArmData& d) const;
@@ -204,6 +208,11 @@ class Arm {
   };
   template <class S>
   M3<S> joint_rotation(const Body& b, const S& q) const;
+  // World-frame passes on d.wd (kinematics done): twists, accelerations for u
+  // (if given), composite inertias and forces; then M(q) or d(M u)/dq from them.
+  void composite_pass(ArmData& d, const double* u) const;
+  void fill_mass(ArmData& d) const;
+  void fill_effort_derivative(ArmData& d) const;
   /// R0_b * Rot(axis_b, q), with a fast path for z axes.
   template <class S>
   M3<S> joint_frame(const Body& b, const S& q) const;

@@ -155,6 +155,23 @@ ASSOCVAE_TEST(robot_mass_times_derivative_analytic_dual_and_fd_agree) {
   }
 }
 
+ASSOCVAE_TEST(robot_effort_terms_equal_separate_calls) {
+  const Arm arm = test_arm();
+  const int n = arm.nq();
+  ArmData a = arm.create_data(), b = arm.create_data();
+  Rng rng(8);
+  Eigen::VectorXd q = random_vector(rng, n), u = random_vector(rng, n);
+  arm.effort_terms(q, u, a);
+  arm.jacobian(q, b);
+  CHECK((a.jacobian - b.jacobian).norm() < 1e-15);
+  CHECK((a.position - b.position).norm() < 1e-15);
+  arm.mass_matrix(q, b);
+  CHECK((a.mass - b.mass).norm() < 1e-14);
+  arm.mass_times_derivative_dual(q, u, b);
+  CHECK((a.tau - b.tau).norm() < 1e-12);
+  CHECK((a.dtau_dq - b.dtau_dq).norm() < 1e-11);
+}
+
 ASSOCVAE_TEST(robot_inverse_dynamics_derivatives_match_fd) {
   const Arm arm = test_arm();
   const int n = arm.nq();

@@ -320,6 +320,32 @@ ASSOCVAE_BIND(robot, m) {
            },
            py::arg("q"), py::arg("u"), py::arg("threads") = 0,
            "Same as mass_times_derivative, by dual numbers through Newton-Euler (cross-check).")
+      .def("effort_terms",
+           [](PyArm& self, CArray<double> q, CArray<double> u, int threads) {
+             const int n = self.arm->nq();
+             q = q_array(q, n, "q");
+             u = q_array(u, n, "u");
+             same_rows(q, u, "u");
+             const py::ssize_t N = q.shape(0);
+             CArray<double> pos({N, py::ssize_t(3)}), J({N, py::ssize_t(6), py::ssize_t(n)}),
+                 M({N, py::ssize_t(n), py::ssize_t(n)}), Mu({N, py::ssize_t(n)}),
+                 D({N, py::ssize_t(n), py::ssize_t(n)});
+             const double *qp = q.data(), *up = u.data();
+             double *pp = pos.mutable_data(), *jp = J.mutable_data(), *mp = M.mutable_data(),
+                    *op = Mu.mutable_data(), *dp = D.mutable_data();
+             run_batch(self, N, threads, [&](ArmData& d, std::ptrdiff_t i) {
+               self.arm->effort_terms(MapV(qp + i * n, n), MapV(up + i * n, n), d);
+               copy_out(d.position, pp + 3 * i);
+               copy_out(d.jacobian, jp + 6 * n * i);
+               copy_out(d.mass, mp + n * n * i);
+               copy_out(d.tau, op + n * i);
+               copy_out(d.dtau_dq, dp + n * n * i);
+             });
+             return py::make_tuple(pos, J, M, Mu, D);
+           },
+           py::arg("q"), py::arg("u"), py::arg("threads") = 0,
+           "One pass: (position (N, 3), Jacobian (N, 6, n), M (N, n, n), M u (N, n),"
+           " d(M u)/dq (N, n, n)).")
       .def("ik_paths",
            [](PyArm& self, CArray<double> targets, std::optional<CArray<double>> orientation,
               CArray<double> q_seed, int max_iterations, double position_tolerance,

@@ -323,6 +323,16 @@ class Arm:
         )
         return (Mu[0], D[0]) if single else (Mu, D)
 
+    def effort_terms(self, q, u, threads: int = 0):
+        """Tip position, Jacobian, ``M(q)``, ``M(q) u`` and ``d(M(q) u)/dq`` in one pass.
+
+        Returns ``(p (..., 3), J (..., 6, n), M (..., n, n), Mu (..., n),
+        dMu (..., n, n))``: the terms of a tracking + torque-effort cost.
+        """
+        qb, single = self._q(q)
+        out = self._model.effort_terms(qb, self._like(qb, u, "u"), self._threads(threads))
+        return tuple(o[0] for o in out) if single else out
+
     # ------------------------------------------------------------------ limits
     def within_limits(self, q, tol: float = 0.0):
         """Whether each configuration lies within the joint limits (+- ``tol``)."""
