@@ -25,7 +25,7 @@ Eigen::Vector3d rotation_log(const Eigen::Matrix3d& R) {
   return theta * axis;
 }
 
-IkSolver::IkSolver(const Arm& arm) : arm_(arm), data_(arm.create_data()) {
+IkSolver::IkSolver(const Arm& arm) : arm_(arm), data_(arm.create_data()), ldlt_(6) {
   const int n = arm.nq();
   Jt_.resize(6, n);
   e_.resize(6);
@@ -33,7 +33,6 @@ IkSolver::IkSolver(const Arm& arm) : arm_(arm), data_(arm.create_data()) {
   dq_.resize(n);
   qtmp_.resize(n);
   A_.resize(6, 6);
-  ldlt_ = Eigen::LDLT<Eigen::MatrixXd>(6);
   frozen_.resize(n);
 }
 
