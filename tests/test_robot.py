@@ -264,6 +264,15 @@ def test_tip_offset_moves_the_tool_point(baxter):
     T = np.eye(4)
     T[:3, 3] = off
     np.testing.assert_allclose(Arm.baxter_right(tip_offset=T).fk(q)[0], p1, atol=1e-15)
+    c, sn = np.cos(0.4), np.sin(0.4)
+    T[:3, :3] = [[c, -sn, 0], [sn, c, 0], [0, 0, 1]]
+    p2, R2 = Arm.baxter_right(tip_offset=T).fk(q)
+    np.testing.assert_allclose(p2, p1, atol=1e-15)
+    np.testing.assert_allclose(R2, R0 @ T[:3, :3], atol=1e-15)
+    bad = T.copy()
+    bad[:3, :3] *= 2
+    with pytest.raises(ValueError, match="rigid transform"):
+        Arm.baxter_right(tip_offset=bad)
     # Dynamics do not depend on the tool point.
     np.testing.assert_allclose(arm.mass_matrix(q), baxter.mass_matrix(q), atol=0)
 

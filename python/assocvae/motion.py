@@ -126,6 +126,7 @@ class BasisFeatures:
 
     @classmethod
     def from_config(cls, config: dict) -> BasisFeatures:
+        """Rebuild from :meth:`to_config`."""
         if not isinstance(config, dict):
             raise TypeError(f"config: expected a dict, got {type(config).__name__}")
         return cls(**config)
@@ -155,10 +156,12 @@ class Standardizer:
 
     @property
     def fitted(self) -> bool:
+        """Whether mean and std are set."""
         return self.mean is not None
 
     @property
     def dim(self) -> int:
+        """Number of dimensions D."""
         self._need()
         return int(self.mean.shape[0])
 
@@ -196,6 +199,7 @@ class Standardizer:
         return self._x(z, "z") * self.std + self.mean
 
     def fit_transform(self, x, min_std: float = 1e-12) -> np.ndarray:
+        """``fit(x)`` then ``transform(x)``."""
         return self.fit(x, min_std).transform(x)
 
     def to_arrays(self, prefix: str = "") -> dict:
@@ -205,6 +209,7 @@ class Standardizer:
 
     @classmethod
     def from_arrays(cls, arrays, prefix: str = "") -> Standardizer:
+        """Rebuild from the arrays of :meth:`to_arrays` (any mapping of arrays)."""
         try:
             return cls(arrays[prefix + "mean"], arrays[prefix + "std"])
         except KeyError as exc:
@@ -216,5 +221,6 @@ class Standardizer:
 
     @classmethod
     def load(cls, path) -> Standardizer:
+        """Read a file written by :meth:`save` (checksum verified)."""
         arrays, _ = load_bundle(path, kind=cls.KIND, versions=(cls.VERSION,))
         return cls.from_arrays(arrays)

@@ -74,6 +74,7 @@ class IKReport:
 
     @property
     def max_position_error_mm(self) -> float:
+        """Largest position residual along the path (mm)."""
         return float(np.max(self.position_error_mm))
 
     def summary(self, limit: int = 5) -> str:
@@ -173,10 +174,12 @@ class Arm:
 
     @property
     def n_joints(self) -> int:
+        """Number of (revolute) joints n."""
         return self._n
 
     @property
     def joint_names(self) -> list:
+        """Joint names from base to tip."""
         return list(self._model.joint_names)
 
     @property
@@ -186,14 +189,17 @@ class Arm:
 
     @property
     def upper(self) -> np.ndarray:
+        """Upper joint limits (rad; +inf for continuous joints)."""
         return self._upper.copy()
 
     @property
     def base_link(self) -> str:
+        """Name of the base link (the frame everything is expressed in)."""
         return self.chain.base_link
 
     @property
     def tip_link(self) -> str:
+        """Name of the tip link (before ``tip_offset``)."""
         return self.chain.tip_link
 
     @property
