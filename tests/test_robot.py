@@ -284,6 +284,16 @@ def test_pen_tip_is_39mm_beyond_the_gripper_base(baxter):
     np.testing.assert_allclose(baxter.fk(q)[0], p_hand + R_hand[:, :, 2] * 0.039, atol=1e-14)
 
 
+def test_arm_pickles(baxter):
+    import pickle
+
+    other = pickle.loads(pickle.dumps(Arm.baxter_right(tip_offset=np.array([0, 0, 0.01]))))
+    q = baxter.random_configurations(3, seed=17)
+    p0, R0 = baxter.fk(q)
+    np.testing.assert_allclose(other.fk(q)[0], p0 + R0[:, :, 2] * 0.01, atol=1e-15)
+    np.testing.assert_array_equal(other.mass_matrix(q), baxter.mass_matrix(q))
+
+
 def test_limits_and_helpers(baxter):
     assert baxter.n_joints == 7
     np.testing.assert_allclose(baxter.lower[1], -2.147)

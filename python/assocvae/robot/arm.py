@@ -21,6 +21,7 @@ Conventions (all in the base-link frame, SI units, float64):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from importlib import resources
@@ -38,6 +39,15 @@ __all__ = ["Arm", "IKReport", "UnreachableTargetError", "baxter_right_urdf"]
 def baxter_right_urdf() -> Path:
     """Path of the Baxter right-arm URDF shipped with the package (39 mm pen tip)."""
     return Path(str(resources.files("assocvae.robot") / "data" / "baxter_right_arm.urdf"))
+
+
+@functools.lru_cache(maxsize=1)
+def _baxter_chain() -> Chain:
+    return read_chain(baxter_right_urdf(), "base", "right_gripper")
+
+
+def _rebuild_arm(chain, tip_offset, source):
+    return Arm(chain, tip_offset, source=source)
 
 
 class UnreachableTargetError(ValueError):
@@ -164,7 +174,13 @@ class Arm:
     @classmethod
     def baxter_right(cls, tip_offset=None) -> Arm:
         """The Baxter right arm as in the paper: ``base`` -> ``right_gripper``, 39 mm pen tip."""
-        return cls.from_urdf(baxter_right_urdf(), "base", "right_gripper", tip_offset)
+        return cls(_baxter_chain(), tip_offset, source=str(baxter_right_urdf()))
+
+    def __reduce__(self):
+        # Rebuilt from the chain (plain arrays), e.g. for multiprocessing.
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = self.tip_rotation, self.tip_translation
+        return (_rebuild_arm, (self.chain, T, self.source))
 
     # ------------------------------------------------------------------ properties
     @property
