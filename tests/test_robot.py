@@ -8,12 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from assocvae.robot import (
     WRITING_Q0,
     Arm,
-    URDFError,
     UnreachableTargetError,
+    URDFError,
     baxter_right_urdf,
     writing_ik,
     writing_orientation,
@@ -30,7 +29,10 @@ def baxter() -> Arm:
 
 def _panda_urdf() -> Path:
     erd = pytest.importorskip("example_robot_data")
-    path = Path(erd.getModelPath("panda_description/urdf/panda.urdf")) / "panda_description/urdf/panda.urdf"
+    path = (
+        Path(erd.getModelPath("panda_description/urdf/panda.urdf"))
+        / "panda_description/urdf/panda.urdf"
+    )
     if not path.is_file():
         pytest.skip(f"Panda URDF not found at {path}")
     return path
@@ -110,7 +112,15 @@ def test_baxter_shipped_matches_pinocchio(baxter):
 
 def test_baxter_shared_urdf_matches_pinocchio(baxter_urdf):
     arm = Arm.from_urdf(baxter_urdf, "base", "right_gripper")
-    assert arm.joint_names == ["right_s0", "right_s1", "right_e0", "right_e1", "right_w0", "right_w1", "right_w2"]
+    assert arm.joint_names == [
+        "right_s0",
+        "right_s1",
+        "right_e0",
+        "right_e1",
+        "right_w0",
+        "right_w1",
+        "right_w2",
+    ]
     _pin_compare(arm, baxter_urdf, "right_gripper", seed=2)
 
 
@@ -129,6 +139,26 @@ def test_shipped_baxter_equals_shared_copy(baxter, baxter_urdf):
     np.testing.assert_allclose(baxter.fk(q)[0], other.fk(q)[0], atol=1e-14)
     np.testing.assert_allclose(baxter.mass_matrix(q), other.mass_matrix(q), atol=1e-13)
     np.testing.assert_allclose(baxter.moving_mass, other.moving_mass, rtol=1e-14)
+
+
+def test_shipped_baxter_kinematics_match_example_robot_data(baxter):
+    """Independent copy of the parameters: example-robot-data's Baxter (electric
+    gripper, original tool length) has the same arm up to the wrist."""
+    erd = pytest.importorskip("example_robot_data")
+    path = (
+        Path(erd.getModelPath("baxter_description/urdf/baxter.urdf"))
+        / "baxter_description/urdf/baxter.urdf"
+    )
+    if not path.is_file():
+        pytest.skip(f"Baxter URDF of example-robot-data not found at {path}")
+    theirs = Arm.from_urdf(path, "base", "right_wrist")
+    ours = Arm.from_urdf(baxter_right_urdf(), "base", "right_wrist")
+    q = baxter.random_configurations(20, seed=15)
+    np.testing.assert_allclose(theirs.fk(q)[0], ours.fk(q)[0], atol=1e-12)
+    np.testing.assert_allclose(theirs.fk(q)[1], ours.fk(q)[1], atol=1e-12)
+    np.testing.assert_array_equal(theirs.lower, ours.lower)
+    np.testing.assert_array_equal(theirs.upper, ours.upper)
+    assert Arm.from_urdf(path, "base", "right_gripper").n_joints == 7
 
 
 # ----------------------------------------------------------------------------- derivatives
@@ -160,8 +190,21 @@ def test_mass_times_derivative_matches_finite_differences(baxter):
     np.testing.assert_allclose(Mu2, Mu, atol=1e-13)
     np.testing.assert_allclose(D2, D, atol=1e-12)
     for i in range(q.shape[0]):
-        fd = _central(lambda x: baxter.mass_times(x, u[i]), q[i])
+        fd = _central(lambda x, ui=u[i]: baxter.mass_times(x, ui), q[i])
         np.testing.assert_allclose(D[i], fd, atol=1e-8)
+
+
+def test_effort_terms_equal_the_separate_calls(baxter):
+    q, _, u = _rng_state(baxter, 6, 16)
+    p, J, M, Mu, D = baxter.effort_terms(q, u)
+    np.testing.assert_allclose(p, baxter.position(q), atol=1e-15)
+    np.testing.assert_allclose(J, baxter.jacobian(q), atol=1e-15)
+    np.testing.assert_allclose(M, baxter.mass_matrix(q), atol=1e-14)
+    Mu2, D2 = baxter.mass_times_derivative(q, u)
+    np.testing.assert_allclose(Mu, Mu2, atol=1e-14)
+    np.testing.assert_allclose(D, D2, atol=1e-14)
+    single = baxter.effort_terms(q[2], u[2])
+    np.testing.assert_array_equal(single[4], D[2])
 
 
 def test_inverse_dynamics_derivatives_match_finite_differences(baxter):
@@ -169,8 +212,14 @@ def test_inverse_dynamics_derivatives_match_finite_differences(baxter):
     for grav in (True, False):
         tau, dq, dqd = baxter.inverse_dynamics_derivatives(q, qd, qdd, gravity=grav)
         for i in range(3):
-            fq = _central(lambda x: baxter.inverse_dynamics(x, qd[i], qdd[i], gravity=grav), q[i])
-            fv = _central(lambda x: baxter.inverse_dynamics(q[i], x, qdd[i], gravity=grav), qd[i])
+            v, a, g = qd[i], qdd[i], grav
+            fq = _central(
+                lambda x, v=v, a=a, g=g: baxter.inverse_dynamics(x, v, a, gravity=g), q[i]
+            )
+            qi = q[i]
+            fv = _central(
+                lambda x, qi=qi, a=a, g=g: baxter.inverse_dynamics(qi, x, a, gravity=g), qd[i]
+            )
             np.testing.assert_allclose(dq[i], fq, atol=1e-7)
             np.testing.assert_allclose(dqd[i], fv, atol=1e-7)
 
@@ -199,7 +248,9 @@ def test_batch_single_and_threads_agree(baxter):
     D1 = baxter.mass_times_derivative(q, qdd, threads=1)[1]
     np.testing.assert_array_equal(D1, baxter.mass_times_derivative(q, qdd, threads=2)[1])
     np.testing.assert_array_equal(baxter.jacobian(q)[3], baxter.jacobian(q[3]))
-    np.testing.assert_array_equal(baxter.inverse_dynamics(q, qd, qdd)[5], baxter.inverse_dynamics(q[5], qd[5], qdd[5]))
+    np.testing.assert_array_equal(
+        baxter.inverse_dynamics(q, qd, qdd)[5], baxter.inverse_dynamics(q[5], qd[5], qdd[5])
+    )
 
 
 def test_tip_offset_moves_the_tool_point(baxter):
@@ -213,6 +264,15 @@ def test_tip_offset_moves_the_tool_point(baxter):
     T = np.eye(4)
     T[:3, 3] = off
     np.testing.assert_allclose(Arm.baxter_right(tip_offset=T).fk(q)[0], p1, atol=1e-15)
+    c, sn = np.cos(0.4), np.sin(0.4)
+    T[:3, :3] = [[c, -sn, 0], [sn, c, 0], [0, 0, 1]]
+    p2, R2 = Arm.baxter_right(tip_offset=T).fk(q)
+    np.testing.assert_allclose(p2, p1, atol=1e-15)
+    np.testing.assert_allclose(R2, R0 @ T[:3, :3], atol=1e-15)
+    bad = T.copy()
+    bad[:3, :3] *= 2
+    with pytest.raises(ValueError, match="rigid transform"):
+        Arm.baxter_right(tip_offset=bad)
     # Dynamics do not depend on the tool point.
     np.testing.assert_allclose(arm.mass_matrix(q), baxter.mass_matrix(q), atol=0)
 
@@ -222,6 +282,16 @@ def test_pen_tip_is_39mm_beyond_the_gripper_base(baxter):
     q = baxter.random_configurations(3, seed=12)
     p_hand, R_hand = hand.fk(q)
     np.testing.assert_allclose(baxter.fk(q)[0], p_hand + R_hand[:, :, 2] * 0.039, atol=1e-14)
+
+
+def test_arm_pickles(baxter):
+    import pickle
+
+    other = pickle.loads(pickle.dumps(Arm.baxter_right(tip_offset=np.array([0, 0, 0.01]))))
+    q = baxter.random_configurations(3, seed=17)
+    p0, R0 = baxter.fk(q)
+    np.testing.assert_allclose(other.fk(q)[0], p0 + R0[:, :, 2] * 0.01, atol=1e-15)
+    np.testing.assert_array_equal(other.mass_matrix(q), baxter.mass_matrix(q))
 
 
 def test_limits_and_helpers(baxter):
@@ -240,10 +310,14 @@ def test_limits_and_helpers(baxter):
 # ----------------------------------------------------------------------------- URDF handling
 _TEMPLATE = """<?xml version="1.0"?>
 <robot name="t">
-  <link name="a"/> <link name="b"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1"/></inertial></link>
-  <link name="c"><inertial><origin xyz="0.1 0 0"/><mass value="2"/><inertia ixx="0.1" iyy="0.2" izz="0.3"/></inertial></link>
+  <link name="a"/>
+  <link name="b"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1"/>
+    </inertial></link>
+  <link name="c"><inertial><origin xyz="0.1 0 0"/><mass value="2"/>
+    <inertia ixx="0.1" iyy="0.2" izz="0.3"/></inertial></link>
   <joint name="j1" type="{t1}"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>{lim}</joint>
-  <joint name="j2" type="revolute"><origin xyz="0 0 0.5" rpy="0.3 0 0"/><parent link="b"/><child link="c"/>
+  <joint name="j2" type="revolute"><origin xyz="0 0 0.5" rpy="0.3 0 0"/>
+    <parent link="b"/><child link="c"/>
     <axis xyz="0 1 0"/><limit lower="-1" upper="1"/></joint>
   {extra}
 </robot>"""
@@ -282,9 +356,23 @@ def test_urdf_errors(tmp_path, baxter_urdf):
     with pytest.raises(URDFError, match="prismatic"):
         Arm.from_urdf(_write(tmp_path, "prismatic"), "a", "c")
     with pytest.raises(URDFError, match="two joints"):
-        Arm.from_urdf(_write(tmp_path, extra='<joint name="j3" type="fixed"><parent link="a"/><child link="c"/></joint>'), "a", "c")
+        Arm.from_urdf(
+            _write(
+                tmp_path,
+                extra='<joint name="j3" type="fixed"><parent link="a"/><child link="c"/></joint>',
+            ),
+            "a",
+            "c",
+        )
     with pytest.raises(URDFError, match="not defined"):
-        Arm.from_urdf(_write(tmp_path, extra='<joint name="j3" type="fixed"><parent link="c"/><child link="zz"/></joint>'), "a", "c")
+        Arm.from_urdf(
+            _write(
+                tmp_path,
+                extra='<joint name="j3" type="fixed"><parent link="c"/><child link="zz"/></joint>',
+            ),
+            "a",
+            "c",
+        )
     with pytest.raises(URDFError, match="needs a <limit>"):
         Arm.from_urdf(_write(tmp_path, lim=""), "a", "c")
     with pytest.raises(URDFError, match="floating"):
@@ -303,9 +391,13 @@ def test_urdf_errors(tmp_path, baxter_urdf):
 
 
 def test_off_chain_links_are_lumped(tmp_path):
-    extra = ('<link name="d"><inertial><mass value="3"/><inertia ixx="0" iyy="0" izz="0"/></inertial></link>'
-             '<joint name="j3" type="prismatic"><origin xyz="0.2 0 0"/><parent link="c"/><child link="d"/>'
-             '<axis xyz="1 0 0"/><limit lower="0" upper="1"/></joint>')
+    extra = (
+        '<link name="d"><inertial><mass value="3"/><inertia ixx="0" iyy="0" izz="0"/>'
+        "</inertial></link>"
+        '<joint name="j3" type="prismatic"><origin xyz="0.2 0 0"/>'
+        '<parent link="c"/><child link="d"/>'
+        '<axis xyz="1 0 0"/><limit lower="0" upper="1"/></joint>'
+    )
     with_d = Arm.from_urdf(_write(tmp_path, extra=extra), "a", "c")
     without = Arm.from_urdf(_write(tmp_path), "a", "c")
     assert with_d.moving_mass == pytest.approx(without.moving_mass + 3.0)
@@ -353,7 +445,9 @@ def test_ik_reaches_reachable_poses(baxter):
 
 def test_ik_respects_joint_limits_and_reports_unreachable(baxter):
     p0, R0 = baxter.fk(WRITING_Q0)
-    targets = np.array([p0, p0 + [0.01, 0, 0], p0 + [2.0, 0, 0], p0 + [0.02, 0, 0], p0 + [0, 0, -3.0]])
+    targets = np.array(
+        [p0, p0 + [0.01, 0, 0], p0 + [2.0, 0, 0], p0 + [0.02, 0, 0], p0 + [0, 0, -3.0]]
+    )
     q, rep = baxter.ik_path(targets, R0, WRITING_Q0, max_iterations=100)
     assert q.shape == (5, 7)
     assert baxter.within_limits(q).all()
