@@ -62,12 +62,14 @@ def unipen_letters(n: int, seed: int = 0):
 def bench_ours(uv: np.ndarray, arm) -> dict:
     ilqr.write_letters(uv[:2], arm, threads=1)  # warm-up
     t = time.perf_counter()
+    c = time.process_time()
     one = ilqr.write_letters(uv[: max(1, len(uv) // 4)], arm, threads=1)
     t1 = (time.perf_counter() - t) / len(one)
+    c1 = (time.process_time() - c) / len(one)
     t = time.perf_counter()
     sol = ilqr.write_letters(uv, arm, threads=0)
     tall = time.perf_counter() - t
-    return {"per_letter_1thread_s": t1, "throughput": len(uv) / tall, "solution": sol}
+    return {"per_letter_1thread_s": t1, "cpu_per_letter_s": c1, "throughput": len(uv) / tall, "solution": sol}
 
 
 def crocoddyl_problem(targets: np.ndarray, q_init: np.ndarray, cost: ilqr.WritingCost):
@@ -185,13 +187,26 @@ def main() -> None:
     sol = r["solution"]
     print(f"ours  end to end (IK + iLQR + features): {r['per_letter_1thread_s'] * 1e3:.1f} ms/letter on 1 thread, "
           f"{r['throughput']:.1f} letters/s on all cores (target >= 50)")
+    import os
+
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"ours  CPU time {r['cpu_per_letter_s'] * 1e3:.1f} ms/letter (1 thread) -> "
+          f"{os.cpu_count() / r['cpu_per_letter_s']:.1f} letters/s on {os.cpu_count()} idle cores; "
+          f"load average during the run {load:.1f}")
     print(f"ours  quality: {sol.summary()}")
+    k = min(args.croc_letters, len(uv))
+    if k == 0:
+        return
     try:
-        import crocoddyl  # noqa: F401
+        import crocoddyl
+        import pinocchio
     except ImportError:
         print("crocoddyl not installed: skipping the side-by-side solve")
         return
-    k = min(args.croc_letters, len(uv))
+    if pinocchio.__version__.startswith("4.") and crocoddyl.__version__ == "3.2.1":
+        print(f"crocoddyl {crocoddyl.__version__} with pinocchio {pinocchio.__version__} crashes (binary mismatch); "
+              "run this in an environment with pin==3.9.0 crocoddyl==3.2.0")
+        return
     # Our iLQR alone (from the same IK paths), one thread, per solve.
     ilqr.solve_writing(arm, sol.targets[:1], sol.q_init[:1], threads=1)
     t = time.perf_counter()
