@@ -16,10 +16,12 @@ using namespace assocvae;
 using namespace assocvae::ilqr;
 
 // ---- allocation counter (counts only while enabled) -------------------------
-namespace {
+namespace assocvae::test_alloc {
 std::atomic<bool> g_count_allocs{false};
 std::atomic<long> g_allocs{0};
-}  // namespace
+}  // namespace assocvae::test_alloc
+using assocvae::test_alloc::g_allocs;
+using assocvae::test_alloc::g_count_allocs;
 void* operator new(std::size_t n) {
   if (g_count_allocs.load(std::memory_order_relaxed)) g_allocs.fetch_add(1);
   if (void* p = std::malloc(n ? n : 1)) return p;

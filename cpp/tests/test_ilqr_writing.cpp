@@ -1,5 +1,6 @@
 // The writing problem: every derivative against finite differences, the
 // path-reproducing initial controls, and a solve on a synthetic 7-joint arm.
+#include <atomic>
 #include <cmath>
 
 #include <Eigen/Geometry>
@@ -12,6 +13,11 @@
 
 using namespace assocvae;
 using namespace assocvae::ilqr;
+
+namespace assocvae::test_alloc {  // defined in test_ilqr.cpp (global operator new counter)
+extern std::atomic<bool> g_count_allocs;
+extern std::atomic<long> g_allocs;
+}  // namespace assocvae::test_alloc
 
 namespace {
 
@@ -212,4 +218,34 @@ ASSOCVAE_TEST(writing_rejects_bad_input) {
   WritingCost bad;
   bad.dt = -1;
   CHECK_THROWS(WritingProblem(arm, bad), InvalidArgument);
+}
+
+ASSOCVAE_TEST(writing_iterations_do_not_allocate) {
+  robot::Arm arm = synthetic_arm();
+  RowMatrixXd Q, P;
+  reference_path(arm, 100, Q, P);
+  WritingProblem p(arm, WritingCost{});
+  p.set_targets(P);
+  Eigen::VectorXd x0 = Eigen::VectorXd::Zero(14);
+  x0.head(7) = Q.row(0).transpose();
+  RowMatrixXd U(99, 7), X(100, 14);
+  long counts[2];
+  const int iters[2] = {2, 10};
+  Solver s;
+  for (int k = 0; k < 2; ++k) {
+    Options o = WritingOptions().solver;
+    o.max_iterations = iters[k];
+    o.cost_tol = 0;
+    o.grad_tol = 0;
+    s.set_options(o);
+    WritingProblem::controls_from_path(Q, 0.01, U);
+    s.solve(p, x0, U, X);  // sizes the workspaces
+    WritingProblem::controls_from_path(Q, 0.01, U);
+    test_alloc::g_allocs = 0;
+    test_alloc::g_count_allocs = true;
+    s.solve(p, x0, U, X);
+    test_alloc::g_count_allocs = false;
+    counts[k] = test_alloc::g_allocs.load();
+  }
+  CHECK(counts[0] == counts[1]);
 }
