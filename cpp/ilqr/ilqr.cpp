@@ -89,7 +89,27 @@ void Solver::linearise(Problem& p) {
   p.terminal_derivatives(xt_, lNx_, lNxx_);
 }
 
+// Q-function expansion for the double integrator (see Problem::double_integrator_dt),
+// with V' = [[A, B], [C, D]] in blocks of the configuration/velocity halves:
+//   V' f_x = [V'_{:,q}, dt V'_{:,q} + V'_{:,v}],  V' f_u = dt^2 V'_{:,q} + dt V'_{:,v},
+//   f_x^T Y = [Y_q; dt Y_q + Y_v],                 f_u^T Y = dt^2 Y_q + dt Y_v.
+void Solver::expand_double_integrator(const StepDerivatives& d, double dt) {
+  const int m = m_;
+  const double dt2 = dt * dt;
+  VxxFx_.leftCols(m) = Vxx_.leftCols(m);
+  VxxFx_.rightCols(m) = dt * Vxx_.leftCols(m) + Vxx_.rightCols(m);
+  VxxFu_ = dt2 * Vxx_.leftCols(m) + dt * Vxx_.rightCols(m);
+  Qx_.head(m) = d.lx.head(m) + Vx_.head(m);
+  Qx_.tail(m) = d.lx.tail(m) + dt * Vx_.head(m) + Vx_.tail(m);
+  Qu_ = d.lu + dt2 * Vx_.head(m) + dt * Vx_.tail(m);
+  Qxx_.topRows(m) = d.lxx.topRows(m) + VxxFx_.topRows(m);
+  Qxx_.bottomRows(m) = d.lxx.bottomRows(m) + dt * VxxFx_.topRows(m) + VxxFx_.bottomRows(m);
+  Quu_ = d.luu + dt2 * VxxFu_.topRows(m) + dt * VxxFu_.bottomRows(m);
+  Qux_ = d.lux + dt2 * VxxFx_.topRows(m) + dt * VxxFx_.bottomRows(m);
+}
+
 bool Solver::backward(double mu) {
+  const double di_dt = problem_dt_;
   Vx_ = lNx_;
   Vxx_ = lNxx_;
   dv1_ = 0.0;
@@ -98,22 +118,32 @@ bool Solver::backward(double mu) {
   const bool control_reg = opt_.regularisation != Regularisation::State;
   for (int t = N_ - 1; t >= 0; --t) {
     const StepDerivatives& d = d_[t];
-    VxxFx_.noalias() = Vxx_ * d.fx;
-    VxxFu_.noalias() = Vxx_ * d.fu;
-    Qx_ = d.lx;
-    Qx_.noalias() += d.fx.transpose() * Vx_;
-    Qu_ = d.lu;
-    Qu_.noalias() += d.fu.transpose() * Vx_;
-    Qxx_ = d.lxx;
-    Qxx_.noalias() += d.fx.transpose() * VxxFx_;
-    Quu_ = d.luu;
-    Quu_.noalias() += d.fu.transpose() * VxxFu_;
-    Qux_ = d.lux;
-    Qux_.noalias() += d.fu.transpose() * VxxFx_;
+    if (di_dt > 0) {
+      expand_double_integrator(d, di_dt);
+    } else {
+      VxxFx_.noalias() = Vxx_ * d.fx;
+      VxxFu_.noalias() = Vxx_ * d.fu;
+      Qx_ = d.lx;
+      Qx_.noalias() += d.fx.transpose() * Vx_;
+      Qu_ = d.lu;
+      Qu_.noalias() += d.fu.transpose() * Vx_;
+      Qxx_ = d.lxx;
+      Qxx_.noalias() += d.fx.transpose() * VxxFx_;
+      Quu_ = d.luu;
+      Quu_.noalias() += d.fu.transpose() * VxxFu_;
+      Qux_ = d.lux;
+      Qux_.noalias() += d.fu.transpose() * VxxFx_;
+    }
     Quur_ = Quu_;
     Quxr_ = Qux_;
     if (mu > 0) {
-      if (state_reg) {
+      if (state_reg && di_dt > 0) {
+        // f_u^T f_u = (dt^4 + dt^2) I,  f_u^T f_x = [dt^2 I, (dt^3 + dt) I]
+        const double h = di_dt, h2 = h * h;
+        Quur_.diagonal().array() += mu * (h2 * h2 + h2);
+        Quxr_.leftCols(m_).diagonal().array() += mu * h2;
+        Quxr_.rightCols(m_).diagonal().array() += mu * (h2 * h + h);
+      } else if (state_reg) {
         Quur_.noalias() += mu * (d.fu.transpose() * d.fu);
         Quxr_.noalias() += mu * (d.fu.transpose() * d.fx);
       }
@@ -184,6 +214,10 @@ Report Solver::solve(Problem& p, CRef<Eigen::VectorXd> x0, Eigen::Ref<RowMatrixX
   ASSOCVAE_CHECK(x0.allFinite(), "x0 contains NaN or Inf");
   ASSOCVAE_CHECK(U.allFinite(), "U contains NaN or Inf");
   resize(n, m, N);
+  problem_dt_ = p.double_integrator_dt();
+  ASSOCVAE_CHECK(problem_dt_ >= 0 && std::isfinite(problem_dt_), "double_integrator_dt must be >= 0");
+  ASSOCVAE_CHECK(problem_dt_ == 0 || n == 2 * m,
+                 "a double-integrator problem needs state_dim == 2 * control_dim");
 
   Report rep;
   rep.cost_history.reserve(opt_.max_iterations + 1);

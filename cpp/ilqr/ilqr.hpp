@@ -84,6 +84,13 @@ class Problem {
   /// Terminal gradient and Hessian.
   virtual void terminal_derivatives(CRef<Eigen::VectorXd> x, Eigen::Ref<Eigen::VectorXd> lx,
                                     Eigen::Ref<Eigen::MatrixXd> lxx) = 0;
+
+  /// Optional structure hint. Return dt > 0 when the dynamics are exactly
+  /// the semi-implicit double integrator on x = (q, qd), n = 2m:
+  ///   f_x = [[I, dt I], [0, I]],  f_u = [[dt^2 I], [dt I]]
+  /// (the fx/fu written by step_derivatives are then not read); the backward
+  /// pass uses block formulas instead of dense products. 0: no structure.
+  virtual double double_integrator_dt() const { return 0.0; }
 };
 
 enum class Regularisation { Control = 0, State = 1, Both = 2 };
@@ -153,6 +160,7 @@ class Solver {
   double rollout(Problem& p, CRef<Eigen::VectorXd> x0, const RowMatrixXd& U, RowMatrixXd& X);
   void linearise(Problem& p);
   bool backward(double mu);
+  void expand_double_integrator(const StepDerivatives& d, double dt);
   double forward(Problem& p, double alpha);
 
   Options opt_;
@@ -167,6 +175,7 @@ class Solver {
   Eigen::MatrixXd Vxx_, Qxx_, Quu_, Qux_, Quur_, Quxr_, VxxFx_, VxxFu_, tmp_nn_;
   Eigen::LLT<Eigen::MatrixXd> llt_;
   double dv1_ = 0.0, dv2_ = 0.0;
+  double problem_dt_ = 0.0;
 };
 
 }  // namespace assocvae::ilqr

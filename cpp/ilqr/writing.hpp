@@ -81,6 +81,10 @@ class WritingProblem : public Problem {
                         StepDerivatives& d) override;
   void terminal_derivatives(CRef<Eigen::VectorXd> x, Eigen::Ref<Eigen::VectorXd> lx,
                             Eigen::Ref<Eigen::MatrixXd> lxx) override;
+  double double_integrator_dt() const override { return use_structure_ ? cost_.dt : 0.0; }
+  /// Let the solver use the double-integrator structure (default on; off
+  /// for checking it against the dense products).
+  void set_use_structure(bool on) { use_structure_ = on; }
 
   /// The parts of the running cost at (x_t, u_t): tracking, effort, limit guard.
   void cost_terms(int t, CRef<Eigen::VectorXd> x, CRef<Eigen::VectorXd> u, double* tracking,
@@ -107,6 +111,7 @@ class WritingProblem : public Problem {
   Eigen::VectorXd q_, qd_, tau_;
   Eigen::MatrixXd WJ_, M_, D_, tmp_;
   Eigen::Vector3d e_;
+  bool use_structure_ = true;
 };
 
 /// Settings of a full writing solve (IK path in, optimised motion out).

@@ -249,3 +249,37 @@ ASSOCVAE_TEST(writing_iterations_do_not_allocate) {
   }
   CHECK(counts[0] == counts[1]);
 }
+
+ASSOCVAE_TEST(writing_double_integrator_structure_matches_dense_products) {
+  robot::Arm arm = synthetic_arm();
+  RowMatrixXd Q, P;
+  reference_path(arm, 100, Q, P);
+  for (auto reg : {Regularisation::State, Regularisation::Control, Regularisation::Both}) {
+    WritingOptions o;
+    o.solver.regularisation = reg;
+    WritingProblem dense(arm, o.cost), fast(arm, o.cost);
+    dense.set_use_structure(false);
+    CHECK(dense.double_integrator_dt() == 0.0 && fast.double_integrator_dt() == o.cost.dt);
+    Solver s1(o.solver), s2(o.solver);
+    WritingResult a, b;
+    RowMatrixXd Qinit = Q;
+    for (int t = 1; t < 100; ++t) Qinit.row(t).array() += 0.003 * std::sin(0.3 * t);
+    solve_writing(dense, s1, P, Qinit, a);
+    solve_writing(fast, s2, P, Qinit, b);
+    // Same algorithm, different rounding (block formulas vs dense products):
+    // the iterates agree to rounding amplified over 25 iterations.
+    CHECK(a.report.iterations == b.report.iterations);
+    CHECK_NEAR(a.report.cost, b.report.cost, 1e-6 * a.report.cost);
+    CHECK((a.q - b.q).cwiseAbs().maxCoeff() < 1e-6);
+    // One backward pass from the same expansion agrees to rounding.
+    Options one = o.solver;
+    one.max_iterations = 1;
+    s1.set_options(one);
+    s2.set_options(one);
+    solve_writing(dense, s1, P, Qinit, a);
+    solve_writing(fast, s2, P, Qinit, b);
+    // (the cost is very sensitive to q: s W = 5e4 per metre of tracking error)
+    CHECK_NEAR(a.report.cost, b.report.cost, 1e-7 * a.report.cost);
+    CHECK((a.q - b.q).cwiseAbs().maxCoeff() < 1e-9);
+  }
+}
