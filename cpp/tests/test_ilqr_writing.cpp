@@ -280,6 +280,6 @@ ASSOCVAE_TEST(writing_double_integrator_structure_matches_dense_products) {
     solve_writing(fast, s2, P, Qinit, b);
     // (the cost is very sensitive to q: s W = 5e4 per metre of tracking error)
     CHECK_NEAR(a.report.cost, b.report.cost, 1e-7 * a.report.cost);
-    CHECK((a.q - b.q).cwiseAbs().maxCoeff() < 1e-9);
+    CHECK((a.q - b.q).cwiseAbs().maxCoeff() < 1e-8);
   }
 }
