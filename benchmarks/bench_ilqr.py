@@ -220,10 +220,10 @@ def main() -> None:
                            ("fddp", "crocoddyl FDDP, is_feasible=False")):
         times, croc_cost, ours_of_croc, _ = bench_crocoddyl(sol, k, arm, cost, 25, variant)
         wins = int((mine.cost <= 1.01 * ours_of_croc).sum())
-        print(f"{label:34s}{times.mean() * 1e3:14.2f}{np.median(ours_of_croc):13.3f}{ours_of_croc.mean():12.3f}"
+        print(f"{label:34s}{times.mean() * 1e3:14.2f}{np.median(ours_of_croc):13.4g}{ours_of_croc.mean():12.4g}"
               f"{wins:>10d}/{k}")
         print(f"{'  ratio ours / this':34s}{t_ours / times.mean():14.3f}"
-              f"{np.median(mine.cost / ours_of_croc):13.3f}{mine.cost.mean() / ours_of_croc.mean():12.3f}")
+              f"{np.median(mine.cost / ours_of_croc):13.4g}{mine.cost.mean() / ours_of_croc.mean():12.4g}")
 
 
 if __name__ == "__main__":
