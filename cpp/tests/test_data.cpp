@@ -1,6 +1,7 @@
 // Unit tests of the handwriting data engine: UniPen parsing, resampling,
 // rendering and the sigma-lognormal model (gradients against finite
 // differences, extraction against known parameters).
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -107,4 +108,21 @@ ASSOCVAE_TEST(lognormal_extraction_recovers_model) {
   CHECK(r.snr_db > 30.0);
   CHECK_NEAR(sigma_lognormal_snr(r.comps.data(), static_cast<int>(r.comps.size()), xy.data(), m, rate, 0.0),
              r.snr_db, 1e-6);
+}
+
+#include <filesystem>
+
+ASSOCVAE_TEST(unipen_real_copy_category_1a) {
+  // Runs on the shared copy when present (../shared/data/unipen); else a no-op.
+  namespace fs = std::filesystem;
+  const fs::path root = fs::path(ASSOCVAE_SOURCE_DIR).parent_path() / "shared" / "data" / "unipen";
+  if (!fs::is_directory(root / "data" / "1a")) return;
+  std::vector<std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(root / "data" / "1a"))
+    if (e.is_regular_file()) files.push_back(e.path().string());
+  std::sort(files.begin(), files.end());
+  UnipenSegments a = parse_unipen_files(files, (root / "include").string(), 2);
+  UnipenSegments b = parse_unipen_files(files, (root / "include").string(), 1);
+  CHECK(a.size() == 14321);
+  CHECK(a.xy == b.xy && a.label == b.label && a.seg_stroke == b.seg_stroke);
 }
