@@ -13,7 +13,7 @@ from .._validate import as_array, check_int
 __all__ = ["Sample", "single_stroke", "preprocess", "resample", "normalize"]
 
 
-@dataclass
+@dataclass(eq=False)
 class Sample:
     """One handwritten character.
 
@@ -23,7 +23,9 @@ class Sample:
     ``"synthetic"``; ``split`` is the source's own train/test tag
     (``"trn"``/``"tst"`` for UJI, the category ``"1a"``/``"1b"``/``"1c"``
     for UniPen, ``""`` otherwise); ``rate`` the sampling rate in points per
-    second (``nan`` if unknown); ``origin`` names the file and line.
+    second (``nan`` if unknown); ``origin`` names the file and line;
+    ``extra`` holds source-specific data (e.g. the sigma-lognormal parameters
+    of synthetic and augmented samples). Samples compare by identity.
     """
 
     label: str
