@@ -131,3 +131,19 @@ def test_extraction_snr_on_real_strokes(unipen_root):
     _, snr = data.extract([x.strokes[0] for x in sub], [x.rate for x in sub])
     assert np.median(snr) >= 15.0
     assert np.percentile(snr, 10) >= 10.0
+
+
+def test_synthesis_window():
+    full = data.synthesize(PARAMS, 300)
+    t0 = min(p[1] + np.exp(p[2] - 3 * p[3]) for p in PARAMS)
+    t1 = max(p[1] + np.exp(p[2] + 3 * p[3]) for p in PARAMS)
+    same = data.synthesize([PARAMS], 300, windows=[[t0, t1]])[0]
+    np.testing.assert_allclose(same, full, atol=1e-12)
+    part = data.synthesize([PARAMS], 300, windows=[[0.1, 0.3]])[0]
+    dt = 0.2 / 299
+    v = data.lognormal_velocity(PARAMS, np.array([0.1 + dt]))
+    np.testing.assert_allclose((part[2] - part[0]) / (2 * dt), v[0], rtol=1e-3)
+    with pytest.raises(ValueError, match="t_end > t_begin"):
+        data.synthesize([PARAMS], 10, windows=[[0.3, 0.1]])
+    with pytest.raises(ValueError, match="windows"):
+        data.synthesize([PARAMS, PARAMS], 10, windows=[[0.0, 1.0]])

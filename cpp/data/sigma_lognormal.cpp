@@ -98,7 +98,7 @@ void sigma_lognormal_span(const Lognormal* comps, int k, double& t_begin, double
 }
 
 void sigma_lognormal_synthesize(const Lognormal* comps, const std::int64_t* off, std::int64_t count, int n,
-                                double* out, int threads) {
+                                double* out, int threads, const double* windows) {
   ASSOCVAE_CHECK(n >= 2, "n must be >= 2");
   for (std::int64_t i = 0; i < count; ++i) {
     ASSOCVAE_CHECK(off[i + 1] > off[i], "item ", i, " has no component");
@@ -110,13 +110,22 @@ void sigma_lognormal_synthesize(const Lognormal* comps, const std::int64_t* off,
       ASSOCVAE_CHECK(c.sigma > 0 && c.sigma <= 10, "component ", j, ": sigma must be in (0, 10], got ", c.sigma);
       ASSOCVAE_CHECK(c.mu < 10, "component ", j, ": mu must be < 10, got ", c.mu);
     }
+    if (windows)
+      ASSOCVAE_CHECK(std::isfinite(windows[2 * i]) && std::isfinite(windows[2 * i + 1]) &&
+                         windows[2 * i + 1] > windows[2 * i],
+                     "window ", i, " must be finite with t_end > t_begin");
   }
   ThreadPool::shared(threads).parallel_for(count, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
     for (std::ptrdiff_t i = b; i < e; ++i) {
       const Lognormal* c = comps + off[i];
       const int k = static_cast<int>(off[i + 1] - off[i]);
       double t0, t1;
-      sigma_lognormal_span(c, k, t0, t1);
+      if (windows) {
+        t0 = windows[2 * i];
+        t1 = windows[2 * i + 1];
+      } else {
+        sigma_lognormal_span(c, k, t0, t1);
+      }
       double* o = out + static_cast<std::int64_t>(i) * 2 * n;
       for (int j = 0; j < n; ++j) {
         const double t = t0 + (t1 - t0) * j / (n - 1);

@@ -56,9 +56,11 @@ void sigma_lognormal_position(const Lognormal* comps, int k, double t, double& x
 void sigma_lognormal_span(const Lognormal* comps, int k, double& t_begin, double& t_end);
 
 /// Positions of each item (components comp_offsets[i] .. comp_offsets[i+1]-1)
-/// at n equally spaced times over its span -> out (count, n, 2).
+/// at n equally spaced times over its span -> out (count, n, 2); with
+/// `windows` (count, 2) = (t_begin, t_end) per item, over that window instead
+/// (e.g. the observed interval of a fitted stroke).
 void sigma_lognormal_synthesize(const Lognormal* comps, const std::int64_t* comp_offsets, std::int64_t count,
-                                int n, double* out, int threads);
+                                int n, double* out, int threads, const double* windows = nullptr);
 
 struct ExtractOptions {
   double target_snr_db = 20.0;  ///< stop adding components once reached

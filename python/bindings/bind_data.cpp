@@ -2,6 +2,8 @@
 // synthesis and extraction.
 #include <pybind11/stl.h>
 
+#include <optional>
+
 #include <memory>
 #include <vector>
 
@@ -149,24 +151,34 @@ ASSOCVAE_BIND(data, m) {
 
   m.def(
       "sl_synthesize",
-      [](const CArray<double>& params, const CArray<std::int64_t>& offsets, int n, int threads) {
+      [](const CArray<double>& params, const CArray<std::int64_t>& offsets, int n, int threads,
+         const std::optional<CArray<double>>& windows) {
         assocvae::bind::check_ndim(params, 2, "params");
         assocvae::bind::check_dim(params, 1, 6, "params");
         check_offsets(offsets, params.shape(0), "offsets");
         if (n < 2) throw py::value_error("n_times: must be >= 2");
         const py::ssize_t count = offsets.shape(0) - 1;
+        const double* win = nullptr;
+        if (windows) {
+          assocvae::bind::check_ndim(*windows, 2, "windows");
+          assocvae::bind::check_dim(*windows, 0, count, "windows");
+          assocvae::bind::check_dim(*windows, 1, 2, "windows");
+          win = windows->data();
+        }
         py::array_t<double> out({count, static_cast<py::ssize_t>(n), py::ssize_t(2)});
         double* o = out.mutable_data();
         {
           py::gil_scoped_release release;
           assocvae::data::sigma_lognormal_synthesize(reinterpret_cast<const assocvae::data::Lognormal*>(params.data()),
-                                                     offsets.data(), count, n, o, threads);
+                                                     offsets.data(), count, n, o, threads, win);
         }
         return out;
       },
       py::arg("params"), py::arg("offsets"), py::arg("n_times") = 200, py::arg("threads") = 0,
+      py::arg("windows") = py::none(),
       "Pen positions of sigma-lognormal strokes: params (M, 6) rows (D, t0, mu, sigma, theta_s, theta_e),\n"
-      "item i = rows offsets[i]..offsets[i+1]-1 -> (N, n_times, 2) at equal times over each span.");
+      "item i = rows offsets[i]..offsets[i+1]-1 -> (N, n_times, 2) at equal times over each span\n"
+      "(or over windows (N, 2) = (t_begin, t_end)).");
 
   m.def(
       "sl_velocity",

@@ -12,7 +12,8 @@ Augmentation follows the paper's setup (DESIGN.md section 4): each
 component of a fitted stroke is perturbed with truncated normal noise whose
 3-sigma bound is the stated range -- ``D`` by +-20 %, both angles shifted
 together by +-pi/9 and the angle span ``theta_e - theta_s`` scaled by +-10 %
--- and the perturbed model is synthesised again.
+-- and the perturbed model is synthesised again over the time interval the
+parent stroke was observed in (the fit is unconstrained outside it).
 """
 
 from __future__ import annotations
@@ -56,12 +57,14 @@ def _offsets(counts, name: str) -> np.ndarray:
     return off
 
 
-def synthesize(params_list: Sequence, n_times: int = 200, *, threads: int = 0) -> np.ndarray:
+def synthesize(params_list: Sequence, n_times: int = 200, *, windows=None, threads: int = 0) -> np.ndarray:
     """Pen positions ``(N, n_times, 2)`` of sigma-lognormal strokes.
 
     ``params_list`` is a sequence of ``(K_i, 6)`` component arrays (or one
-    ``(K, 6)`` array, giving ``(n_times, 2)``). Positions start at the origin
-    and are taken at equal times over each stroke's span.
+    ``(K, 6)`` array, giving ``(n_times, 2)``). Positions are displacements
+    from the pen's rest position, taken at equal times over each stroke's
+    span ``[min t0 + e^(mu - 3 sigma), max t0 + e^(mu + 3 sigma)]``, or over
+    ``windows`` ``(N, 2)`` of ``(t_begin, t_end)`` in seconds.
     """
     n_times = check_int(n_times, "n_times", min_value=2, max_value=1_000_000)
     threads = check_int(threads, "threads", min_value=0)
@@ -70,7 +73,13 @@ def synthesize(params_list: Sequence, n_times: int = 200, *, threads: int = 0) -
     if not seq:
         return np.zeros((0, n_times, 2))
     arrs = [_check_params(p, f"params_list[{i}]") for i, p in enumerate(seq)]
-    out = _core.data.sl_synthesize(np.concatenate(arrs), _offsets([len(a) for a in arrs], "params"), n_times, threads)
+    if windows is not None:
+        windows = as_array(windows, "windows", shape=(len(seq), 2) if not single else (2,))
+        windows = windows.reshape(len(seq), 2)
+        if np.any(windows[:, 1] <= windows[:, 0]):
+            raise ValueError("windows: each (t_begin, t_end) needs t_end > t_begin")
+    out = _core.data.sl_synthesize(np.concatenate(arrs), _offsets([len(a) for a in arrs], "params"), n_times,
+                                   threads, windows)
     return out[0] if single else out
 
 
@@ -239,7 +248,9 @@ def augment(
             plans.append((int(parent), perturb(params[int(parent)], rng, d_range=d_range,
                                                angle_range=angle_range, span_range=span_range)))
     if plans:
-        pos = synthesize([p for _, p in plans], n_times, threads=threads)
+        # re-synthesise over the parent's observed interval: the fit is only constrained there
+        win = np.array([[0.0, (len(samples[i].strokes[0]) - 1) / samples[i].rate] for i, _ in plans])
+        pos = synthesize([p for _, p in plans], n_times, windows=win, threads=threads)
         for (parent, p), xy in zip(plans, pos):
             src = samples[parent]
             out.append(
