@@ -14,7 +14,9 @@ Two backends draw the same geometry:
   crop, then ``cv2.resize(INTER_AREA)`` -- the reference implementation of
   the original pipeline, several times slower.
 
-The two agree to a few grey levels (see ``tests/test_data_render.py``).
+On UniPen digits the two differ by 0.009 per pixel on average (at most 0.2);
+OpenCV's anti-aliased thick lines come out slightly wider than the nominal
+width, the engine's are exact (see ``tests/test_data_render.py``).
 """
 
 from __future__ import annotations
