@@ -12,6 +12,7 @@
 #include "ilqr/ilqr.hpp"
 #include "ilqr/numdiff.hpp"
 #include "ilqr/writing.hpp"
+#include "arm_from_arrays.hpp"
 #include "registry.hpp"
 #include "motion/basis.hpp"
 #include "robot/arm.hpp"
@@ -110,47 +111,8 @@ ArmHandle make_handle(const std::vector<std::string>& names, const std::vector<b
                       CArray<double> coms, CArray<double> inertias, const std::string& base,
                       const std::string& tip, CArray<double> tip_rotation,
                       CArray<double> tip_translation) {
-  const py::ssize_t J = static_cast<py::ssize_t>(names.size());
-  if (static_cast<py::ssize_t>(revolute.size()) != J) throw py::value_error("revolute: one flag per joint");
-  bind::check_ndim(rotations, 3, "rotations");
-  bind::check_dim(rotations, 0, J, "rotations");
-  bind::check_ndim(translations, 2, "translations");
-  bind::check_dim(translations, 0, J, "translations");
-  bind::check_ndim(axes, 2, "axes");
-  bind::check_dim(axes, 0, J, "axes");
-  bind::check_ndim(coms, 2, "coms");
-  bind::check_dim(coms, 0, J, "coms");
-  bind::check_ndim(inertias, 3, "inertias");
-  bind::check_dim(inertias, 0, J, "inertias");
-  for (auto* a : {&lower, &upper, &masses}) {
-    bind::check_ndim(*a, 1, "limits/masses");
-    bind::check_dim(*a, 0, J, "limits/masses");
-  }
-  std::vector<robot::Segment> chain(J);
-  for (py::ssize_t j = 0; j < J; ++j) {
-    robot::Segment& sg = chain[j];
-    sg.name = names[j];
-    sg.type = revolute[j] ? robot::JointType::Revolute : robot::JointType::Fixed;
-    for (int r = 0; r < 3; ++r) {
-      sg.translation(r) = translations.at(j, r);
-      sg.axis(r) = axes.at(j, r);
-      sg.child.com(r) = coms.at(j, r);
-      for (int c = 0; c < 3; ++c) {
-        sg.rotation(r, c) = rotations.at(j, r, c);
-        sg.child.inertia(r, c) = inertias.at(j, r, c);
-      }
-    }
-    sg.lower = lower.at(j);
-    sg.upper = upper.at(j);
-    sg.child.mass = masses.at(j);
-  }
-  Eigen::Matrix3d tR;
-  Eigen::Vector3d tp;
-  for (int r = 0; r < 3; ++r) {
-    tp(r) = tip_translation.at(r);
-    for (int c = 0; c < 3; ++c) tR(r, c) = tip_rotation.at(r, c);
-  }
-  return ArmHandle{std::make_shared<const robot::Arm>(chain, base, tip, tR, tp)};
+  return ArmHandle{bind::make_arm(names, revolute, rotations, translations, axes, lower, upper, masses,
+                                  coms, inertias, base, tip, tip_rotation, tip_translation)};
 }
 
 

@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "common/parallel.hpp"
+#include "arm_from_arrays.hpp"
 #include "registry.hpp"
 #include "robot/arm.hpp"
 #include "robot/ik.hpp"
@@ -17,6 +18,7 @@ namespace py = pybind11;
 using assocvae::bind::CArray;
 using assocvae::bind::check_dim;
 using assocvae::bind::check_ndim;
+using assocvae::bind::make_arm;
 using namespace assocvae::robot;
 
 namespace {
@@ -64,63 +66,6 @@ void copy_out(const M& src, double* dst) {  // row-major copy of an Eigen matrix
     for (Eigen::Index c = 0; c < src.cols(); ++c) *dst++ = src(r, c);
 }
 
-std::shared_ptr<const Arm> make_arm(const std::vector<std::string>& names,
-                                    const std::vector<bool>& revolute, CArray<double> rotations,
-                                    CArray<double> translations, CArray<double> axes,
-                                    CArray<double> lower, CArray<double> upper, CArray<double> masses,
-                                    CArray<double> coms, CArray<double> inertias,
-                                    const std::string& base, const std::string& tip,
-                                    CArray<double> tip_rotation, CArray<double> tip_translation) {
-  const py::ssize_t k = static_cast<py::ssize_t>(names.size());
-  if (static_cast<py::ssize_t>(revolute.size()) != k) throw py::value_error("revolute: one flag per joint");
-  check_ndim(rotations, 3, "rotations");
-  check_dim(rotations, 0, k, "rotations");
-  check_dim(rotations, 1, 3, "rotations");
-  check_dim(rotations, 2, 3, "rotations");
-  check_ndim(inertias, 3, "inertias");
-  check_dim(inertias, 0, k, "inertias");
-  check_dim(inertias, 1, 3, "inertias");
-  check_dim(inertias, 2, 3, "inertias");
-  for (auto* a : {&translations, &axes, &coms}) {
-    check_ndim(*a, 2, "translations/axes/coms");
-    check_dim(*a, 0, k, "translations/axes/coms");
-    check_dim(*a, 1, 3, "translations/axes/coms");
-  }
-  for (auto* a : {&lower, &upper, &masses}) {
-    check_ndim(*a, 1, "lower/upper/masses");
-    check_dim(*a, 0, k, "lower/upper/masses");
-  }
-  check_ndim(tip_rotation, 2, "tip_rotation");
-  check_dim(tip_rotation, 0, 3, "tip_rotation");
-  check_dim(tip_rotation, 1, 3, "tip_rotation");
-  check_ndim(tip_translation, 1, "tip_translation");
-  check_dim(tip_translation, 0, 3, "tip_translation");
-  std::vector<Segment> chain(k);
-  for (py::ssize_t j = 0; j < k; ++j) {
-    Segment& s = chain[j];
-    s.name = names[j];
-    s.type = revolute[j] ? JointType::Revolute : JointType::Fixed;
-    for (int r = 0; r < 3; ++r) {
-      s.translation(r) = translations.at(j, r);
-      s.axis(r) = axes.at(j, r);
-      s.child.com(r) = coms.at(j, r);
-      for (int c = 0; c < 3; ++c) {
-        s.rotation(r, c) = rotations.at(j, r, c);
-        s.child.inertia(r, c) = inertias.at(j, r, c);
-      }
-    }
-    s.lower = lower.at(j);
-    s.upper = upper.at(j);
-    s.child.mass = masses.at(j);
-  }
-  Eigen::Matrix3d tR;
-  Eigen::Vector3d tp;
-  for (int r = 0; r < 3; ++r) {
-    tp(r) = tip_translation.at(r);
-    for (int c = 0; c < 3; ++c) tR(r, c) = tip_rotation.at(r, c);
-  }
-  return std::make_shared<const Arm>(chain, base, tip, tR, tp);
-}
 
 }  // namespace
 
