@@ -138,6 +138,8 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--pairs", default=None, help="read pairs from this .npz instead of synthesising")
+    ap.add_argument("--save-predictions", default=None,
+                    help="write the test rows' image -> motion predictions of both models here (.npz)")
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
@@ -169,6 +171,7 @@ def main(argv=None):
     base = np.linalg.norm(xm[test] - xm[train].mean(axis=0), axis=1).mean()
     print(f"{'model':<22} {'img recon |err|':>15} {'motion recon':>12} {'img->motion':>11} "
           f"{'img->motion (10 draws)':>22} {'train s':>8}")
+    saved = {"test_index": np.flatnonzero(test), "xm_true": xm[test]}
     for name, lam in (("association (l=8)", 8.0), ("no association (l=0)", 0.0)):
         m = AssociativeVAE(assoc_weight=lam, threads=args.threads, seed=args.seed)
         t1 = time.perf_counter()
@@ -177,7 +180,10 @@ def main(argv=None):
         dt = time.perf_counter() - t1
         rv, rm, i2m, i2m_s = evaluate(m, xv[test], xm[test])
         print(f"{name:<22} {rv:15.4f} {rm:12.3f} {i2m:11.3f} {i2m_s:22.3f} {dt:8.1f}")
+        saved[f"xm_pred_lambda{lam:g}"] = m.image_to_motion(xv[test])
     print(f"{'training-mean motion':<22} {'':>15} {'':>12} {base:11.3f}")
+    if args.save_predictions:
+        np.savez(args.save_predictions, **saved)
 
 
 if __name__ == "__main__":
