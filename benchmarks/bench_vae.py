@@ -95,6 +95,7 @@ def torch_peer(images, motions, threads, steps, repeats):
         b = xv.shape[0]
         ov, om = enc_v(xv), enc_m(xm)
         mv, lvv, mm, lvm = ov[:, :Z], ov[:, Z:], om[:, :Z], om[:, Z:]
+        lvv, lvm = 10.0 * torch.tanh(lvv / 10.0), 10.0 * torch.tanh(lvm / 10.0)  # logvar_limit
         zv = mv + torch.exp(0.5 * lvv) * torch.randn_like(mv)
         zm = mm + torch.exp(0.5 * lvm) * torch.randn_like(mm)
         rv = bce(dec_v(zv), xv, reduction="sum") / b

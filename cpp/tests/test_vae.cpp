@@ -92,8 +92,10 @@ ASSOCVAE_TEST(vae_gemm_column_split_is_bit_identical) {
 
 namespace {
 // Central-difference check of the full gradient of the batch loss.
-void gradient_check(Assoc assoc, bool use_v, bool use_m, int threads) {
-  ModelT<double> model(small_arch(), 11);
+void gradient_check(Assoc assoc, bool use_v, bool use_m, int threads, double logvar_limit = 10.0) {
+  Architecture arch = small_arch();
+  arch.logvar_limit = logvar_limit;
+  ModelT<double> model(arch, 11);
   // non-zero biases so that their gradients are exercised off the initial point
   {
     Rng r(3);
@@ -145,6 +147,9 @@ ASSOCVAE_TEST(vae_gradient_joint_forward) { gradient_check(Assoc::Forward, true,
 ASSOCVAE_TEST(vae_gradient_joint_two_threads) { gradient_check(Assoc::Symmetric, true, true, 2); }
 ASSOCVAE_TEST(vae_gradient_image_only) { gradient_check(Assoc::Symmetric, true, false, 1); }
 ASSOCVAE_TEST(vae_gradient_motion_only) { gradient_check(Assoc::Symmetric, false, true, 2); }
+// a tight log-variance bound (tanh far from linear) and none at all
+ASSOCVAE_TEST(vae_gradient_tight_logvar_bound) { gradient_check(Assoc::Symmetric, true, true, 1, 0.3); }
+ASSOCVAE_TEST(vae_gradient_unbounded_logvar) { gradient_check(Assoc::Forward, true, true, 2, 0.0); }
 
 ASSOCVAE_TEST(vae_float_gradient_matches_double) {
   Architecture a = small_arch();

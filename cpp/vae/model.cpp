@@ -13,6 +13,7 @@ void validate(const Architecture& a) {
   auto ok = [](int w) { return w >= 1 && w <= 65536; };
   ASSOCVAE_CHECK(ok(a.image_dim), "image_dim must be in [1, 65536], got ", a.image_dim);
   ASSOCVAE_CHECK(ok(a.motion_dim), "motion_dim must be in [1, 65536], got ", a.motion_dim);
+  ASSOCVAE_CHECK(std::isfinite(a.logvar_limit), "logvar_limit must be finite");
   ASSOCVAE_CHECK(a.latent_dim >= 1 && a.latent_dim <= 4096, "latent_dim must be in [1, 4096], got ",
                  a.latent_dim);
   for (int w : a.image_hidden) ASSOCVAE_CHECK(ok(w), "image_hidden widths must be in [1, 65536], got ", w);
@@ -64,6 +65,7 @@ ModelT<T>::ModelT(const Architecture& arch, std::uint64_t seed) : arch_(arch) {
         info_.push_back({base + ".bias", L.b, L.out, 0});
         max_width_ = std::max({max_width_, L.in, L.out});
         signature_ = hash_mix(hash_mix(signature_, L.in), L.out);
+        signature_ = hash_mix(signature_, static_cast<std::size_t>(arch_.logvar_limit * 1e6));
       }
     }
     mod_end_[m] = off;
@@ -139,15 +141,28 @@ const T* ModelT<T>::forward(Modality m, bool decoder, const T* x, int n, Workspa
   const T* in = x;
   T* bufs[2] = {ws.a_.data(), ws.b_.data()};
   int which = 0;
+  T* last = nullptr;
   for (const Layer& L : net) {
     T* out = bufs[which];
+    last = out;
     which ^= 1;
     gemm<T>(isa_, false, false, n, L.out, L.in, in, L.in, params_.data() + L.w, L.out, out, L.out,
             false, ws.pack_.data());
     ops::bias_act(out, n, L.out, L.out, 0, L.out, params_.data() + L.b, L.relu);
     in = out;
   }
+  if (!decoder && last) bound_logvar(last + arch_.latent_dim, n, 2 * arch_.latent_dim, arch_.latent_dim);
   return in;
+}
+
+template <typename T>
+void ModelT<T>::bound_logvar(T* lv, int n, int stride, int cols) const {
+  const T lim = static_cast<T>(arch_.logvar_limit);
+  if (!(lim > T(0))) return;
+  for (int i = 0; i < n; ++i) {
+    T* r = lv + static_cast<std::ptrdiff_t>(i) * stride;
+    for (int k = 0; k < cols; ++k) r[k] = lim * std::tanh(r[k] / lim);
+  }
 }
 
 template <typename T>

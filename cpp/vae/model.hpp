@@ -4,7 +4,8 @@
 // Networks (row-major weights W_l of shape in x out, biases b_l; a layer
 // computes h_{l+1} = f(h_l W_l + b_l) with f = ReLU on hidden layers and the
 // identity on the last):
-//   encoder  x (D) -> hidden... -> [mu | log sigma^2] (2d)   q(z|x) = N(mu, diag e^{log sigma^2})
+//   encoder  x (D) -> hidden... -> [mu | r] (2d),  log sigma^2 = L tanh(r / L)
+//            q(z|x) = N(mu, diag e^{log sigma^2})   (L = logvar_limit; L <= 0: log sigma^2 = r)
 //   decoder  z (d) -> reversed hidden... -> output (D)
 // Image output = logits l, p(x_v|z) = prod Bernoulli(sigmoid(l)); motion
 // output = mean m, p(x_m|z) = N(m, I) (x_m standardised by the caller).
@@ -45,6 +46,11 @@ struct Architecture {
   int latent_dim = 4;
   std::vector<int> image_hidden{500, 500};
   std::vector<int> motion_hidden{200, 200};
+  /// Soft bound L on the encoders' log-variances: log sigma^2 = L tanh(r / L)
+  /// of the raw output r (L <= 0: log sigma^2 = r, unbounded). Keeps
+  /// e^{+-log sigma^2} in the KL terms finite; the default 10 bounds sigma to
+  /// [e^-5, e^5].
+  double logvar_limit = 10.0;
 };
 
 /// One dense layer's place in the parameter buffer: W (in x out) then b (out).
@@ -134,6 +140,8 @@ class ModelT {
   const T* forward(Modality m, bool decoder, const T* x, int n, WorkspaceT<T>& ws) const;
 
   std::size_t signature() const { return signature_; }
+  /// Map raw encoder outputs to log-variances in place (n values).
+  void bound_logvar(T* lv, int n, int stride, int cols) const;
 
  private:
   static int index(Modality m, bool decoder) { return 2 * static_cast<int>(m) + (decoder ? 1 : 0); }

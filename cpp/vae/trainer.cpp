@@ -183,6 +183,10 @@ void TrainerT<T>::forward_phase(int r, int R, int b, bool decoder) {
       gemm<T>(isa, false, false, b, c1 - c0, L.in, in, L.in, P + L.w + c0, L.out, out + c0, L.out,
               false, pack);
       ops::bias_act(out, b, L.out, L.out, c0, c1, P + L.b, L.relu);
+      if (!decoder && l + 1 == layers.size()) {  // log-variance columns [d, 2d) of this share
+        const int k0 = std::max(c0, d_), k1 = std::min(c1, 2 * d_);
+        if (k1 > k0) model_.bound_logvar(out + k0, b, L.out, k1 - k0);
+      }
     }
     barrier();
   }
@@ -371,6 +375,7 @@ bool TrainerT<T>::step_body(int r, int R, int b, Mode mode, long t, Losses* loss
   if (!finite || mode == Mode::Eval) return finite;
 
   backward_phase(r, R, b, true, mode, t);
+  const T lim = static_cast<T>(model_.architecture().logvar_limit);
   // gradient through the reparameterisation into the encoder outputs
   for (int m = 0; m < 2; ++m) {
     if (!active_[m]) continue;
@@ -384,6 +389,10 @@ bool TrainerT<T>::step_body(int r, int R, int b, Mode mode, long t, Losses* loss
       for (int k = 0; k < d; ++k) {
         g[k] += dz[k];
         g[d + k] += dz[k] * T(0.5) * std::exp(T(0.5) * lv[k]) * e[k];
+        if (lim > T(0)) {  // through log sigma^2 = L tanh(r / L)
+          const T s = lv[k] / lim;
+          g[d + k] *= T(1) - s * s;
+        }
       }
     }
   }

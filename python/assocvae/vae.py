@@ -89,6 +89,12 @@ class AssociativeVAE:
         Engine threads (0: all hardware threads).
     seed : int
         Seed of the weight initialisation.
+    logvar_limit : float
+        Soft bound L of the encoders' log-variances, log sigma^2 = L tanh(r / L)
+        of the raw network output r (0: unbounded, as in the paper). The
+        default 10 keeps the exponentials of the KL terms finite: with the
+        paper's weights (w_v = 50, lambda = 8) unbounded log-variances can
+        overflow float32 during training.
     """
 
     def __init__(
@@ -105,6 +111,7 @@ class AssociativeVAE:
         lr: float = 1e-3,
         threads: int = 0,
         seed: int = 0,
+        logvar_limit: float = 10.0,
     ):
         self._config = {
             "image_dim": check_int(image_dim, "image_dim", min_value=1, max_value=65536),
@@ -119,6 +126,7 @@ class AssociativeVAE:
             "lr": check_float(lr, "lr", min_value=0.0, strict_min=True),
             "threads": check_int(threads, "threads", min_value=0, max_value=1024),
             "seed": check_int(seed, "seed", min_value=0, max_value=2**63 - 1),
+            "logvar_limit": check_float(logvar_limit, "logvar_limit", min_value=0.0, max_value=1e4),
         }
         c = self._config
         self._model = _core_vae.Model(
@@ -128,6 +136,7 @@ class AssociativeVAE:
             image_hidden=c["image_hidden"],
             motion_hidden=c["motion_hidden"],
             seed=c["seed"],
+            logvar_limit=c["logvar_limit"],
         )
         self._motion_mean: np.ndarray | None = None
         self._motion_std: np.ndarray | None = None

@@ -113,13 +113,15 @@ ASSOCVAE_BIND(vae, m) {
 Associative VAE parameters and inference (float32).
 
 Model(image_dim=784, motion_dim=147, latent_dim=4, image_hidden=[500, 500],
-      motion_hidden=[200, 200], seed=0): Xavier-uniform weights, zero biases.
-Encoders map x to [mean | log-variance]; decoders map z to image logits /
+      motion_hidden=[200, 200], seed=0, logvar_limit=10): Xavier-uniform weights,
+zero biases. Encoders map x to [mean | log-variance] (log-variance = L tanh(r / L)
+of the raw output r, L = logvar_limit; 0: unbounded); decoders map z to image logits /
 motion mean (standardised units). Inference methods are const and
 thread-safe.)doc")
       .def(py::init([](int image_dim, int motion_dim, int latent_dim, std::vector<int> image_hidden,
-                       std::vector<int> motion_hidden, std::uint64_t seed) {
+                       std::vector<int> motion_hidden, std::uint64_t seed, double logvar_limit) {
              Architecture a;
+             a.logvar_limit = logvar_limit;
              a.image_dim = image_dim;
              a.motion_dim = motion_dim;
              a.latent_dim = latent_dim;
@@ -129,7 +131,9 @@ thread-safe.)doc")
            }),
            py::arg("image_dim") = 784, py::arg("motion_dim") = 147, py::arg("latent_dim") = 4,
            py::arg("image_hidden") = std::vector<int>{500, 500},
-           py::arg("motion_hidden") = std::vector<int>{200, 200}, py::arg("seed") = 0)
+           py::arg("motion_hidden") = std::vector<int>{200, 200}, py::arg("seed") = 0,
+           py::arg("logvar_limit") = 10.0)
+      .def_property_readonly("logvar_limit", [](const Model& s) { return s.architecture().logvar_limit; })
       .def_property_readonly("image_dim", [](const Model& s) { return s.architecture().image_dim; })
       .def_property_readonly("motion_dim", [](const Model& s) { return s.architecture().motion_dim; })
       .def_property_readonly("latent_dim", [](const Model& s) { return s.architecture().latent_dim; })
