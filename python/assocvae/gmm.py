@@ -286,7 +286,9 @@ class GaussianMixture:
 
     def score_samples(self, X) -> np.ndarray:
         """Log-likelihood ``log p(x_i)`` of every sample, shape (N,)."""
-        return self._log_prob(self._check_X(X), False)[1]
+        X = self._check_X(X)
+        return _C.score_samples(self.weights_, self.means_, self.covariances_,
+                                self.covariance_type, X, self.threads)
 
     def score(self, X, y=None) -> float:
         """Mean log-likelihood of ``X``."""

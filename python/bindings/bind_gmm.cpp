@@ -177,6 +177,33 @@ ASSOCVAE_BIND(gmm, m) {
       "(log w_k N(x_i; k) or log-responsibilities (N, K), log p(x_i) (N,), repaired count).");
 
   m.def(
+      "score_samples",
+      [](const CArray<double>& w, const CArray<double>& mu, const CArray<double>& cov,
+         const std::string& type, const CArray<double>& X, int threads) {
+        auto mix = make_mixture(w, mu, cov, type);
+        auto Xm = as_matrix(X, "X");
+        const auto N = Xm.rows();
+        py::array_t<double> res(N);
+        double* dst = res.mutable_data();
+        {
+          py::gil_scoped_release nogil;
+          mix.refresh(1e-10);
+          // Row blocks bound the N x K scratch to 8192 x K.
+          RowMatrixXd out;
+          Eigen::VectorXd lse;
+          const Eigen::Index B = 8192;
+          for (Eigen::Index r0 = 0; r0 < N; r0 += B) {
+            const auto n = std::min(B, N - r0);
+            gmm::weighted_log_prob(mix, Xm.middleRows(r0, n), out, lse, false, threads);
+            std::copy(lse.data(), lse.data() + n, dst + r0);
+          }
+        }
+        return res;
+      },
+      py::arg("weights"), py::arg("means"), py::arg("covariances"), py::arg("covariance_type"),
+      py::arg("X"), py::arg("threads"), "log p(x_i) (N,), in row blocks (memory O(K) per row block).");
+
+  m.def(
       "sample",
       [](const CArray<double>& w, const CArray<double>& mu, const CArray<double>& cov,
          const std::string& type, int n, std::uint64_t seed) {
