@@ -20,8 +20,8 @@ def paired_data(n=500, side=12, dm=9, seed=0):
                   / s[:, None, None])
     imgs = np.clip(imgs + rng.normal(scale=0.01, size=imgs.shape), 0, 1).reshape(n, -1)
     t = np.linspace(0, 1, dm)
-    motions = (np.outer(cx, np.sin(np.pi * t)) + np.outer(cy, np.cos(np.pi * t)) + 2.0 * cls[:, None]
-               + rng.normal(scale=0.01, size=(n, dm)))
+    motions = (np.outer(cx, np.sin(np.pi * t)) + np.outer(cy, np.cos(np.pi * t))
+               + 2.0 * cls[:, None] + rng.normal(scale=0.01, size=(n, dm)))
     return imgs.astype(np.float32), motions
 
 

@@ -82,7 +82,8 @@ def test_em_steps_match_sklearn_random(ct):
     np.testing.assert_allclose(me.weights_, sk.weights_, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(me.means_, sk.means_, rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(me.covariances_, sk.covariances_, rtol=1e-6, atol=1e-8)
-    np.testing.assert_allclose(me.precisions_cholesky_, sk.precisions_cholesky_, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(me.precisions_cholesky_, sk.precisions_cholesky_,
+                               rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(me.score_samples(X), sk.score_samples(X), rtol=1e-6)
     np.testing.assert_allclose(me.predict_proba(X), sk.predict_proba(X), atol=1e-8)
     np.testing.assert_allclose(me.bic(X), sk.bic(X), rtol=1e-6)
@@ -231,7 +232,8 @@ def test_singular_covariance_regularised_with_warning():
     X = np.hstack([rng.normal(size=(200, 2)), np.ones((200, 1))])  # a constant feature
     for ct in ("full", "diag"):
         with pytest.warns(RegularizationWarning):
-            g = GaussianMixture(2, covariance_type=ct, reg_covar=0.0, seed=0, max_iter=20, tol=1e-2).fit(X)
+            g = GaussianMixture(2, covariance_type=ct, reg_covar=0.0, seed=0, max_iter=20,
+                                tol=1e-2).fit(X)
         assert np.all(np.isfinite(g.score_samples(X)))
         assert np.all(np.isfinite(g.covariances_))
     # the default reg_covar handles it silently

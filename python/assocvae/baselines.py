@@ -22,7 +22,14 @@ import numpy as np
 
 from ._io import load_bundle, save_bundle
 from ._validate import as_array, check_float, check_int
-from .gmm import GMR, PCA, ConvergenceWarning, GaussianMixture, RegularizationWarning, select_by_bic
+from .gmm import (
+    GMR,
+    PCA,
+    ConvergenceWarning,
+    GaussianMixture,
+    RegularizationWarning,
+    select_by_bic,
+)
 
 __all__ = ["PaperBaseline", "VARIANTS", "fit_paper_baselines"]
 
@@ -132,7 +139,8 @@ def fit_paper_baselines(
                                strict_min=True)
     seed = check_int(seed, "seed", min_value=0)
     N = X_v.shape[0]
-    for label, cands in (("candidates_full", candidates_full), ("candidates_diag", candidates_diag)):
+    for label, cands in (("candidates_full", candidates_full),
+                         ("candidates_diag", candidates_diag)):
         cl = [check_int(k, f"{label}[]", min_value=1) for k in cands]
         if not cl:
             raise ValueError(f"{label}: must not be empty")
@@ -158,7 +166,8 @@ def fit_paper_baselines(
                 data, cands, covariance_type=cov, progress=progress, tol=tol,
                 reg_covar=reg_covar, max_iter=max_iter, n_init=n_init, seed=seed,
                 threads=threads, verbose=verbose)
-        ours = [w for w in caught if issubclass(w.category, (ConvergenceWarning, RegularizationWarning))]
+        mine = (ConvergenceWarning, RegularizationWarning)
+        ours = [w for w in caught if issubclass(w.category, mine)]
         for w in caught:  # anything else is passed on
             if w not in ours:
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

@@ -128,7 +128,8 @@ class GaussianMixture:
                     "weights_init, means_init and exactly one of precisions_init/"
                     "covariances_init must be given together"
                 )
-            self._init = self._check_params(weights_init, means_init, precisions_init, covariances_init)
+            self._init = self._check_params(weights_init, means_init, precisions_init,
+                                            covariances_init)
         else:
             self._init = None
 
@@ -153,7 +154,8 @@ class GaussianMixture:
                 try:
                     np.linalg.cholesky(prec)
                 except np.linalg.LinAlgError:
-                    raise ValueError("precisions_init: must be symmetric positive definite") from None
+                    raise ValueError(
+                        "precisions_init: must be symmetric positive definite") from None
                 cov = np.linalg.inv(prec)
                 cov = 0.5 * (cov + np.transpose(cov, (0, 2, 1)))
         if self.covariance_type == "diag":
@@ -216,7 +218,8 @@ class GaussianMixture:
         elif self._init is not None:
             start = self._init
         if start is not None and start[1].shape[1] != D:
-            raise ValueError(f"X: expected {start[1].shape[1]} features (from the initial means), got {D}")
+            raise ValueError(
+                f"X: expected {start[1].shape[1]} features (from the initial means), got {D}")
         n_runs = 1 if start is not None else self.n_init
         bar = _progress_bar(self.progress, n_runs * self.max_iter, "GMM EM")
         state = {"init": 0}
@@ -413,9 +416,12 @@ class PCA:
     ``inverse_transform(Z) = Z @ components_ + mean_``.
     """
 
-    def __init__(self, variance: float = 0.99, *, n_components: int | None = None, threads: int = 0):
-        self.variance = check_float(variance, "variance", min_value=0.0, max_value=1.0, strict_min=True)
-        self.n_components = None if n_components is None else check_int(n_components, "n_components", min_value=1)
+    def __init__(self, variance: float = 0.99, *, n_components: int | None = None,
+                 threads: int = 0):
+        self.variance = check_float(variance, "variance", min_value=0.0, max_value=1.0,
+                                    strict_min=True)
+        self.n_components = (None if n_components is None
+                             else check_int(n_components, "n_components", min_value=1))
         self.threads = check_int(threads, "threads", min_value=0)
 
     def fit(self, X, y=None) -> PCA:
@@ -424,7 +430,8 @@ class PCA:
         if X.shape[0] < 2:
             raise ValueError(f"X: PCA needs at least 2 samples, got {X.shape[0]}")
         if self.n_components is not None and self.n_components > min(X.shape):
-            raise ValueError(f"n_components: must be <= min(N, D) = {min(X.shape)}, got {self.n_components}")
+            raise ValueError(f"n_components: must be <= min(N, D) = {min(X.shape)}, "
+                             f"got {self.n_components}")
         r = _C.pca_fit(X, self.variance, self.n_components or 0, self.threads)
         self.mean_ = r["mean"]
         self.components_ = r["components"]
@@ -520,7 +527,8 @@ class GMR:
         self.out_dims = _dims(out_dims, "out_dims", D)
         if set(self.in_dims) & set(self.out_dims):
             raise ValueError("in_dims and out_dims: must be disjoint")
-        self.threads = gmm.threads if threads is None else check_int(threads, "threads", min_value=0)
+        self.threads = (gmm.threads if threads is None
+                        else check_int(threads, "threads", min_value=0))
         self._args = (gmm.weights_, gmm.means_, gmm.covariances_, gmm.covariance_type,
                       self.in_dims, self.out_dims)
 
@@ -534,14 +542,15 @@ class GMR:
         if X.ndim == 1:
             X = X[None, :]
         if X.shape[1] != len(self.in_dims):
-            raise ValueError(f"X_in: expected shape (N, {len(self.in_dims)}) (len(in_dims)), got {X.shape}")
+            raise ValueError(f"X_in: expected shape (N, {len(self.in_dims)}) (len(in_dims)), "
+                             f"got {X.shape}")
         mean, gating, comps = _C.gmr_predict(*self._args, X, bool(return_gating),
                                              bool(return_components), self.threads)
         extra = [a for a, want in ((gating, return_gating), (comps, return_components)) if want]
         return (mean, *extra) if extra else mean
 
     def conditional(self):
-        """``(mu_out (K, O), A (K, O, I), S (K, O, O))``: the affine maps and conditional covariances."""
+        """``(mu_out (K, O), A (K, O, I), S (K, O, O))``: affine maps, conditional covariances."""
         return _C.gmr_conditional(*self._args)
 
     def predict_covariance(self, X_in) -> np.ndarray:
