@@ -93,6 +93,18 @@ def test_em_steps_match_sklearn_random(ct):
 
 
 @pytest.mark.parametrize("ct", ["full", "diag"])
+def test_em_steps_match_sklearn_sparse_responsibilities(ct):
+    # far-apart clusters: most responsibilities underflow to exactly zero and
+    # the M-step takes its sparse (gathered rows) path
+    X, _ = blobs(800, 6, 8, seed=14, spread=40.0)
+    sk, me, lb = _step_both(X, ct, 8, 6, seed=3)
+    np.testing.assert_allclose(lb[:, 1], lb[:, 0], rtol=1e-6)
+    assert np.mean(sk.predict_proba(X) == 0.0) > 0.7
+    np.testing.assert_allclose(me.means_, sk.means_, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(me.covariances_, sk.covariances_, rtol=1e-6, atol=1e-8)
+
+
+@pytest.mark.parametrize("ct", ["full", "diag"])
 def test_em_steps_match_sklearn_images(ct):
     X = rendered_images(300, 10)
     _, _, lb = _step_both(X, ct, 3, 6, reg=1e-3)
