@@ -10,6 +10,7 @@
 #include "common/error.hpp"
 #include "common/parallel.hpp"
 #include "common/random.hpp"
+#include "gmm/kernel.hpp"
 
 namespace assocvae::gmm {
 
@@ -96,6 +97,8 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
     W.rightCols(D) = -2.0 * mix.means.cwiseProduct(mix.chol);
     c = mix.means.cwiseAbs2().cwiseProduct(mix.chol).rowwise().sum();
   }
+  PackedBt Wp;
+  if (mix.type == CovType::Diag) Wp.pack(W);
   ThreadPool& pool = ThreadPool::shared(threads);
   pool.parallel_for(n_chunks, [&](std::ptrdiff_t cb, std::ptrdiff_t ce, int) {
     thread_local RowMatrixXd buf;
@@ -119,7 +122,7 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
       } else {
         buf.topLeftCorner(n, D) = Xc.cwiseAbs2();
         buf.block(0, D, n, D) = Xc;
-        O.noalias() = buf.topRows(n) * W.transpose();
+        abt(buf.data(), 2 * D, n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
         for (Eigen::Index i = 0; i < n; ++i)
           O.row(i) = (-0.5 * (O.row(i).array() + c.transpose().array()) - cst -
                       mix.log_det_half.transpose().array() + logw.transpose())
