@@ -7,6 +7,7 @@
 #include "common/error.hpp"
 #include "common/random.hpp"
 #include "gmm/gmm.hpp"
+#include "gmm/kernel.hpp"
 #include "harness.hpp"
 
 using namespace assocvae;
@@ -143,5 +144,19 @@ ASSOCVAE_TEST(gmm_gmr_single_component_is_conditional_gaussian) {
     Eigen::Vector2d want = Eigen::Vector2d(m.means(0, 1), m.means(0, 3)) + Soi * Sii.inverse() * dx;
     CHECK_NEAR(mean(i, 0), want(0), 1e-10);
     CHECK_NEAR(mean(i, 1), want(1), 1e-10);
+  }
+}
+
+ASSOCVAE_TEST(gmm_abt_kernel_matches_eigen) {
+  for (int m : {1, 5, 6, 13}) {
+    RowMatrixXd A = RowMatrixXd::Random(m, 300), B = RowMatrixXd::Random(19, 300);
+    PackedBt P;
+    P.pack(B);
+    RowMatrixXd C(m, 21);
+    C.setConstant(7.0);
+    abt(A.data(), A.cols(), m, P, C.data(), C.cols());
+    RowMatrixXd want = A * B.transpose();
+    CHECK((C.leftCols(19) - want).cwiseAbs().maxCoeff() < 1e-11);
+    CHECK((C.rightCols(2).array() == 7.0).all());  // columns beyond n untouched
   }
 }
