@@ -216,6 +216,10 @@ def main() -> None:
         worker(args)
         return
     cases = ["full", "diag"] if args.case == "both" else [args.case]
+    from assocvae import _core
+    import sklearn
+    print(f"assocvae engine build: {_core.gmm.build_info()}; threads {_core.hardware_threads()}; "
+          f"scikit-learn {sklearn.__version__}, numpy {np.__version__}")
     with tempfile.TemporaryDirectory() as tmp:
         for case in cases:
             t0 = time.perf_counter()

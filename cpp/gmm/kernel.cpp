@@ -18,50 +18,71 @@ bool cpu_has_avx2() {
   return has;
 }
 
-// MR (<= 6: 12 accumulators) rows of A times one packed 8-wide panel over
-// depth kc; acc is MR x 8.
-template <int MR>
-__attribute__((target("avx2,fma"))) void micro(const double* A, std::ptrdiff_t lda,
-                                               const double* Bp, std::ptrdiff_t kc, double* acc) {
-  __m256d c0[MR], c1[MR];
-  for (int r = 0; r < MR; ++r) {
+// 6 packed rows of A (p-major, 6 per depth step) times one packed 8-wide
+// panel of B over depth kc: 12 accumulators; acc is 6 x 8.
+__attribute__((target("avx2,fma"))) void micro6(const double* Ap, const double* Bp,
+                                                std::ptrdiff_t kc, double* acc) {
+  __m256d c0[6], c1[6];
+  for (int r = 0; r < 6; ++r) {
     c0[r] = _mm256_setzero_pd();
     c1[r] = _mm256_setzero_pd();
   }
   for (std::ptrdiff_t p = 0; p < kc; ++p) {
     const __m256d b0 = _mm256_loadu_pd(Bp + p * 8);
     const __m256d b1 = _mm256_loadu_pd(Bp + p * 8 + 4);
-    for (int r = 0; r < MR; ++r) {
-      const __m256d a = _mm256_broadcast_sd(A + r * lda + p);
+    for (int r = 0; r < 6; ++r) {
+      const __m256d a = _mm256_broadcast_sd(Ap + p * 6 + r);
       c0[r] = _mm256_fmadd_pd(a, b0, c0[r]);
       c1[r] = _mm256_fmadd_pd(a, b1, c1[r]);
     }
   }
-  for (int r = 0; r < MR; ++r) {
+  for (int r = 0; r < 6; ++r) {
     _mm256_storeu_pd(acc + r * 8, c0[r]);
     _mm256_storeu_pd(acc + r * 8 + 4, c1[r]);
   }
 }
 
-template <int MR>
-__attribute__((target("avx2,fma"))) void block_rows(const double* A, std::ptrdiff_t lda,
-                                                    const PackedBt& B, double* C,
-                                                    std::ptrdiff_t ldc) {
+// Loop order (GotoBLAS style): depth block; pack A's m x kc block into 6-row
+// micro-panels (L2); then each 8-wide panel of B (kc x 8, L1) against every
+// row micro-panel.
+__attribute__((target("avx2,fma"))) void abt_avx2(const double* A, std::ptrdiff_t lda,
+                                                  std::ptrdiff_t m, const PackedBt& B, double* C,
+                                                  std::ptrdiff_t ldc) {
   const std::ptrdiff_t n = B.rows(), k = B.depth(), kKc = PackedBt::kKc;
   const std::ptrdiff_t panels = (n + 7) / 8;
-  alignas(32) double acc[MR * 8];
+  const std::ptrdiff_t tiles = (m + 5) / 6;
+  thread_local std::vector<double> ap;
+  if (static_cast<std::ptrdiff_t>(ap.size()) < tiles * 6 * kKc)
+    ap.resize(static_cast<std::size_t>(tiles * 6 * kKc));
+  alignas(32) double acc[48];
   for (std::ptrdiff_t pc = 0; pc < k; pc += kKc) {
     const std::ptrdiff_t kc = std::min(kKc, k - pc);
+    for (std::ptrdiff_t t = 0; t < tiles; ++t) {
+      double* dst = ap.data() + t * 6 * kc;
+      for (int r = 0; r < 6; ++r) {
+        const std::ptrdiff_t i = t * 6 + r;
+        if (i < m) {
+          const double* src = A + i * lda + pc;
+          for (std::ptrdiff_t p = 0; p < kc; ++p) dst[p * 6 + r] = src[p];
+        } else {
+          for (std::ptrdiff_t p = 0; p < kc; ++p) dst[p * 6 + r] = 0.0;
+        }
+      }
+    }
     const double* base = B.data() + pc * panels * 8;
     for (std::ptrdiff_t jp = 0; jp < panels; ++jp) {
-      micro<MR>(A + pc, lda, base + jp * kc * 8, kc, acc);
+      const double* Bp = base + jp * kc * 8;
       const std::ptrdiff_t j0 = jp * 8, w = std::min<std::ptrdiff_t>(8, n - j0);
-      for (int r = 0; r < MR; ++r) {
-        double* c = C + r * ldc + j0;
-        if (pc == 0)
-          for (std::ptrdiff_t j = 0; j < w; ++j) c[j] = acc[r * 8 + j];
-        else
-          for (std::ptrdiff_t j = 0; j < w; ++j) c[j] += acc[r * 8 + j];
+      for (std::ptrdiff_t t = 0; t < tiles; ++t) {
+        micro6(ap.data() + t * 6 * kc, Bp, kc, acc);
+        const int rows = static_cast<int>(std::min<std::ptrdiff_t>(6, m - t * 6));
+        for (int r = 0; r < rows; ++r) {
+          double* c = C + (t * 6 + r) * ldc + j0;
+          if (pc == 0)
+            for (std::ptrdiff_t j = 0; j < w; ++j) c[j] = acc[r * 8 + j];
+          else
+            for (std::ptrdiff_t j = 0; j < w; ++j) c[j] += acc[r * 8 + j];
+        }
       }
     }
   }
@@ -104,16 +125,7 @@ void abt(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, const PackedBt& 
          std::ptrdiff_t ldc) {
 #ifdef ASSOCVAE_GMM_AVX2_DISPATCH
   if (B.enabled()) {
-    std::ptrdiff_t i = 0;
-    for (; i + 6 <= m; i += 6) block_rows<6>(A + i * lda, lda, B, C + i * ldc, ldc);
-    switch (m - i) {
-      case 5: block_rows<5>(A + i * lda, lda, B, C + i * ldc, ldc); break;
-      case 4: block_rows<4>(A + i * lda, lda, B, C + i * ldc, ldc); break;
-      case 3: block_rows<3>(A + i * lda, lda, B, C + i * ldc, ldc); break;
-      case 2: block_rows<2>(A + i * lda, lda, B, C + i * ldc, ldc); break;
-      case 1: block_rows<1>(A + i * lda, lda, B, C + i * ldc, ldc); break;
-      default: break;
-    }
+    abt_avx2(A, lda, m, B, C, ldc);
     return;
   }
 #endif

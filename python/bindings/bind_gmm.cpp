@@ -5,6 +5,7 @@
 
 #include "common/eigen.hpp"
 #include "gmm/gmm.hpp"
+#include "gmm/kernel.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
@@ -113,6 +114,25 @@ gmm::FitOptions options(int max_iter, double tol, double reg_covar, int n_init, 
 
 ASSOCVAE_BIND(gmm, m) {
   m.doc() = "Gaussian mixtures by EM (full/diag), PCA and Gaussian mixture regression, float64.";
+
+  m.def(
+      "build_info",
+      [] {
+        py::dict d;
+#ifdef __AVX2__
+        d["compiled_avx2"] = true;
+#else
+        d["compiled_avx2"] = false;
+#endif
+#ifdef __AVX512F__
+        d["compiled_avx512"] = true;
+#else
+        d["compiled_avx512"] = false;
+#endif
+        d["runtime_avx2_kernel"] = gmm::abt_uses_avx2();
+        return d;
+      },
+      "How the GEMM-bound kernels were built: compile-time SIMD and the run-time AVX2 kernel.");
 
   m.def(
       "fit",
