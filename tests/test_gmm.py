@@ -82,13 +82,26 @@ def test_em_steps_match_sklearn_random(ct):
     np.testing.assert_allclose(me.weights_, sk.weights_, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(me.means_, sk.means_, rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(me.covariances_, sk.covariances_, rtol=1e-6, atol=1e-8)
-    np.testing.assert_allclose(me.precisions_cholesky_, sk.precisions_cholesky_, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(me.precisions_cholesky_, sk.precisions_cholesky_,
+                               rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(me.score_samples(X), sk.score_samples(X), rtol=1e-6)
     np.testing.assert_allclose(me.predict_proba(X), sk.predict_proba(X), atol=1e-8)
     np.testing.assert_allclose(me.bic(X), sk.bic(X), rtol=1e-6)
     np.testing.assert_allclose(me.aic(X), sk.aic(X), rtol=1e-6)
     np.testing.assert_allclose(me.score(X), sk.score(X), rtol=1e-6)
     assert np.array_equal(me.predict(X), sk.predict(X))
+
+
+@pytest.mark.parametrize("ct", ["full", "diag"])
+def test_em_steps_match_sklearn_sparse_responsibilities(ct):
+    # far-apart clusters: most responsibilities underflow to exactly zero and
+    # the M-step takes its sparse (gathered rows) path
+    X, _ = blobs(800, 6, 8, seed=14, spread=40.0)
+    sk, me, lb = _step_both(X, ct, 8, 6, seed=3)
+    np.testing.assert_allclose(lb[:, 1], lb[:, 0], rtol=1e-6)
+    assert np.mean(sk.predict_proba(X) == 0.0) > 0.7
+    np.testing.assert_allclose(me.means_, sk.means_, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(me.covariances_, sk.covariances_, rtol=1e-6, atol=1e-8)
 
 
 @pytest.mark.parametrize("ct", ["full", "diag"])
@@ -231,7 +244,8 @@ def test_singular_covariance_regularised_with_warning():
     X = np.hstack([rng.normal(size=(200, 2)), np.ones((200, 1))])  # a constant feature
     for ct in ("full", "diag"):
         with pytest.warns(RegularizationWarning):
-            g = GaussianMixture(2, covariance_type=ct, reg_covar=0.0, seed=0, max_iter=20, tol=1e-2).fit(X)
+            g = GaussianMixture(2, covariance_type=ct, reg_covar=0.0, seed=0, max_iter=20,
+                                tol=1e-2).fit(X)
         assert np.all(np.isfinite(g.score_samples(X)))
         assert np.all(np.isfinite(g.covariances_))
     # the default reg_covar handles it silently

@@ -5,6 +5,7 @@
 
 #include "common/eigen.hpp"
 #include "gmm/gmm.hpp"
+#include "gmm/kernel.hpp"
 #include "registry.hpp"
 
 namespace py = pybind11;
@@ -115,6 +116,25 @@ ASSOCVAE_BIND(gmm, m) {
   m.doc() = "Gaussian mixtures by EM (full/diag), PCA and Gaussian mixture regression, float64.";
 
   m.def(
+      "build_info",
+      [] {
+        py::dict d;
+#ifdef __AVX2__
+        d["compiled_avx2"] = true;
+#else
+        d["compiled_avx2"] = false;
+#endif
+#ifdef __AVX512F__
+        d["compiled_avx512"] = true;
+#else
+        d["compiled_avx512"] = false;
+#endif
+        d["runtime_avx2_kernel"] = gmm::abt_uses_avx2();
+        return d;
+      },
+      "How the GEMM-bound kernels were built: compile-time SIMD and the run-time AVX2 kernel.");
+
+  m.def(
       "fit",
       [](const CArray<double>& X, int K, const std::string& type, int max_iter, double tol,
          double reg_covar, int n_init, int kmeans_iter, std::uint64_t seed, int threads,
@@ -175,6 +195,33 @@ ASSOCVAE_BIND(gmm, m) {
       py::arg("weights"), py::arg("means"), py::arg("covariances"), py::arg("covariance_type"),
       py::arg("X"), py::arg("normalize"), py::arg("threads"),
       "(log w_k N(x_i; k) or log-responsibilities (N, K), log p(x_i) (N,), repaired count).");
+
+  m.def(
+      "score_samples",
+      [](const CArray<double>& w, const CArray<double>& mu, const CArray<double>& cov,
+         const std::string& type, const CArray<double>& X, int threads) {
+        auto mix = make_mixture(w, mu, cov, type);
+        auto Xm = as_matrix(X, "X");
+        const auto N = Xm.rows();
+        py::array_t<double> res(N);
+        double* dst = res.mutable_data();
+        {
+          py::gil_scoped_release nogil;
+          mix.refresh(1e-10);
+          // Row blocks bound the N x K scratch to 8192 x K.
+          RowMatrixXd out;
+          Eigen::VectorXd lse;
+          const Eigen::Index B = 8192;
+          for (Eigen::Index r0 = 0; r0 < N; r0 += B) {
+            const auto n = std::min(B, N - r0);
+            gmm::weighted_log_prob(mix, Xm.middleRows(r0, n), out, lse, false, threads);
+            std::copy(lse.data(), lse.data() + n, dst + r0);
+          }
+        }
+        return res;
+      },
+      py::arg("weights"), py::arg("means"), py::arg("covariances"), py::arg("covariance_type"),
+      py::arg("X"), py::arg("threads"), "log p(x_i) (N,), in row blocks (memory O(K) per row block).");
 
   m.def(
       "sample",
