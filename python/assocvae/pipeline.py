@@ -523,8 +523,9 @@ def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, file
               "", table, "", "![Figure 5](figures/fig5_model_comparison.png)", ""]
     lines += ["## Motion data", "",
               f"- iLQR tracking error: mean {motion_quality['mean_tracking_error_mm']:.3f} mm, "
-              f"max {motion_quality['max_tracking_error_mm']:.3f} mm; converged "
-              f"{100 * motion_quality['converged_fraction']:.1f} % of solves", ""]
+              f"max {motion_quality['max_tracking_error_mm']:.3f} mm; "
+              f"{100 * motion_quality['converged_fraction']:.1f} % of the solves met a convergence test within "
+              "the iteration cap (25, the paper's setting; the others stop at the cap)", ""]
     if cem:
         lines += ["## Occluded images (Figure 6)", "",
                   f"{cem['images']} test images with one random quarter hidden, CEM "
