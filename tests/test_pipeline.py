@@ -19,7 +19,10 @@ def test_run_quick_writes_the_report(quick_report):
     for name in ("associative VAE", "VAE without association", "GMM full", "GMM diag", "GMM full+pca",
                  "GMM diag+pca"):
         assert f"| {name}" in report
+    assert "| associative VAE | 0." in report.split("## Reconstruction")[1]
     results = json.loads((out / "results.json").read_text())
+    for v in results["reconstruction"].values():
+        assert 0 < v["image_mae"] < 1 and v["motion_basis_error"] > 0
     scores = results["scores"][0]
     assert len(scores) == 6
     for s in scores:

@@ -372,6 +372,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
 
     scores_by_seed: list[list] = []
     histories: dict[str, dict] = {}
+    recon: dict[str, dict] = {}
     vae_main = None
     split_test = None
     for seed in cfg.seeds:
@@ -395,6 +396,13 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                                progress=cfg.progress)
                 fit_s = time.perf_counter() - t0
                 pred = vae.image_to_motion(X[te])
+                if seed == seed0:
+                    recon[name] = {
+                        "image_mae": float(np.abs(vae.reconstruct(X[te], "image") - X[te]).mean()),
+                        "motion_basis_error": float(experiments.basis_error(vae.reconstruct(M[te], "motion"),
+                                                                            M[te]).mean()),
+                        "motion_to_image_mae": float(np.abs(vae.motion_to_image(M[te]) - X[te]).mean()),
+                    }
                 seed_scores.append(experiments.score_predictions(
                     name, pred, M[te], pairs.path[te], features, arm, seconds_fit=fit_s,
                     settings={"latent_dim": cfg.latent_dim, "assoc_weight": lam, "epochs_run": hist["epochs"]}))
@@ -496,8 +504,9 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                                          iterations=its)
             files["figure 6"] = str(plots.save_figure(fig, out / "figures" / "fig6_occluded_images.png"))
 
-    report = _write_report(out, cfg, hs, pairs, motion_quality, table, cem_summary, stage.seconds, files)
+    report = _write_report(out, cfg, hs, pairs, motion_quality, table, cem_summary, stage.seconds, files, recon)
     summary = {"config": _config_dict(cfg), "stage_seconds": stage.seconds, "motion_quality": motion_quality,
+               "reconstruction": recon,
                "scores": [[s.to_dict() for s in seed] for seed in scores_by_seed], "cem": cem_summary,
                "environment": _environment(), "files": files}
     atomic_write(out / "results.json", lambda f: f.write(json.dumps(summary, indent=2, default=str).encode()))
@@ -510,7 +519,7 @@ def _config_dict(cfg: RunConfig) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
-def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, files) -> Path:
+def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, files, recon) -> Path:
     lines = ["# assocvae run report", ""]
     lines += [f"Source: **{cfg.source}**, {len(hs)} handwriting samples in {len(hs.classes)} classes, "
               f"{len(np.unique(hs.writers))} writers; {motion_quality['pairs']} motion pairs generated, "
@@ -521,6 +530,13 @@ def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, file
               "the true motion (basis functions -> joint trajectory -> forward kinematics), in mm. "
               f"Mean ± std over {'seeds ' + str(list(cfg.seeds)) if len(cfg.seeds) > 1 else 'test samples'}.",
               "", table, "", "![Figure 5](figures/fig5_model_comparison.png)", ""]
+    if recon:
+        lines += ["## Reconstruction within and across modalities (test split, seed " + str(cfg.seeds[0]) + ")", "",
+                  "| model | image -> image, mean abs pixel error | motion -> motion, basis-space error | "
+                  "motion -> image, mean abs pixel error |", "| --- | --- | --- | --- |"]
+        lines += [f"| {k} | {v['image_mae']:.4f} | {v['motion_basis_error']:.3f} | {v['motion_to_image_mae']:.4f} |"
+                  for k, v in recon.items()]
+        lines += [""]
     lines += ["## Motion data", "",
               f"- iLQR tracking error: mean {motion_quality['mean_tracking_error_mm']:.3f} mm, "
               f"max {motion_quality['max_tracking_error_mm']:.3f} mm; "
