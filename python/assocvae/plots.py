@@ -94,6 +94,17 @@ def plot_letter_3d(ax, path, *, color="C0", label: str | None = None, mark_start
     return ax
 
 
+def _writer_view(ax) -> None:
+    """View the writing plane so the letter reads upright (as the writer sees it).
+
+    Letters are placed with (u, v) -> (-v, -u) in the robot's base frame
+    (DESIGN.md §5), so the view has -y to the right and -x up.
+    """
+    ax.view_init(elev=-90, azim=180)
+    ax.set_zticks([])
+    ax.set_zlabel("")
+
+
 def motion_from_images_figure(images, paths_by_model: Mapping[str, np.ndarray], *, titles=None):
     """Figure 4: each input image next to the Cartesian letter each model derives from it.
 
@@ -118,9 +129,9 @@ def motion_from_images_figure(images, paths_by_model: Mapping[str, np.ndarray], 
         for j, m in enumerate(models):
             ax3 = fig.add_subplot(n, cols, i * cols + 2 + j, projection="3d")
             plot_letter_3d(ax3, np.asarray(paths_by_model[m])[i], color=f"C{j}")
-            ax3.view_init(elev=90, azim=-90)
+            _writer_view(ax3)
             if i == 0:
-                ax3.set_title(m, fontsize=8)
+                ax3.set_title(m, fontsize=8, pad=16)
     fig.tight_layout()
     return fig
 
@@ -175,9 +186,9 @@ def occlusion_figure(occluded, snapshots, paths, *, iterations: Sequence[int] = 
                 ax.set_title(f"iter {it}", fontsize=8)
         ax3 = fig.add_subplot(n, cols, i * cols + cols, projection="3d")
         plot_letter_3d(ax3, p[i])
-        ax3.view_init(elev=90, azim=-90)
+        _writer_view(ax3)
         if i == 0:
-            ax3.set_title("motion", fontsize=8)
+            ax3.set_title("motion", fontsize=8, pad=16)
     fig.tight_layout()
     return fig
 
