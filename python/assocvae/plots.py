@@ -62,6 +62,20 @@ def _as_images(images, name="images") -> np.ndarray:
     return arr
 
 
+def _paths(paths, name: str, n: int) -> np.ndarray:
+    p = as_array(paths, name, ndim=3)
+    if p.shape[0] != n or p.shape[2] != 3:
+        raise ValueError(f"{name}: expected shape ({n}, T, 3), got {p.shape}")
+    return p
+
+
+def _show(ax, image, title: str | None = None) -> None:
+    ax.imshow(1.0 - image, cmap="gray", vmin=0, vmax=1, interpolation="nearest")
+    ax.axis("off")
+    if title is not None:
+        ax.set_title(title, fontsize=8)
+
+
 def image_grid(images, labels: Sequence[str] | None = None, *, ncols: int = 10, title: str | None = None):
     """A grid of grayscale images (ink = 1 shown dark on white)."""
     plt = _plt()
@@ -73,9 +87,7 @@ def image_grid(images, labels: Sequence[str] | None = None, *, ncols: int = 10, 
     for i, ax in enumerate(axes.flat):
         ax.axis("off")
         if i < n:
-            ax.imshow(1.0 - imgs[i], cmap="gray", vmin=0, vmax=1, interpolation="nearest")
-            if labels is not None:
-                ax.set_title(str(labels[i]), fontsize=8)
+            _show(ax, imgs[i], None if labels is None else str(labels[i]))
     if title:
         fig.suptitle(title)
     return fig
@@ -114,21 +126,14 @@ def motion_from_images_figure(images, paths_by_model: Mapping[str, np.ndarray], 
     imgs = _as_images(images)
     n = len(imgs)
     models = list(paths_by_model)
-    for m in models:
-        arr = as_array(paths_by_model[m], f"paths_by_model[{m!r}]", ndim=3)
-        if arr.shape[0] != n or arr.shape[2] != 3:
-            raise ValueError(f"paths_by_model[{m!r}]: expected shape ({n}, T, 3), got {arr.shape}")
+    paths = {m: _paths(paths_by_model[m], f"paths_by_model[{m!r}]", n) for m in models}
     cols = 1 + len(models)
     fig = plt.figure(figsize=(2.2 * cols, 2.1 * n))
     for i in range(n):
-        ax = fig.add_subplot(n, cols, i * cols + 1)
-        ax.imshow(1.0 - imgs[i], cmap="gray", vmin=0, vmax=1)
-        ax.axis("off")
-        if titles is not None:
-            ax.set_title(str(titles[i]), fontsize=8)
+        _show(fig.add_subplot(n, cols, i * cols + 1), imgs[i], None if titles is None else str(titles[i]))
         for j, m in enumerate(models):
             ax3 = fig.add_subplot(n, cols, i * cols + 2 + j, projection="3d")
-            plot_letter_3d(ax3, np.asarray(paths_by_model[m])[i], color=f"C{j}")
+            plot_letter_3d(ax3, paths[m][i], color=f"C{j}")
             _writer_view(ax3)
             if i == 0:
                 ax3.set_title(m, fontsize=8, pad=16)
@@ -167,23 +172,13 @@ def occlusion_figure(occluded, snapshots, paths, *, iterations: Sequence[int] = 
     if snaps.shape[0] != n or snaps.shape[1] != len(iterations):
         raise ValueError(f"snapshots: expected shape ({n}, {len(iterations)}, ...), got {snaps.shape}")
     snaps = snaps.reshape(n, len(iterations), occ.shape[1], occ.shape[2])
-    p = as_array(paths, "paths", ndim=3)
-    if p.shape[0] != n or p.shape[2] != 3:
-        raise ValueError(f"paths: expected shape ({n}, T, 3), got {p.shape}")
+    p = _paths(paths, "paths", n)
     cols = 2 + len(iterations)
     fig = plt.figure(figsize=(1.6 * cols, 1.7 * n))
     for i in range(n):
-        ax = fig.add_subplot(n, cols, i * cols + 1)
-        ax.imshow(1.0 - occ[i], cmap="gray", vmin=0, vmax=1)
-        ax.axis("off")
-        if i == 0:
-            ax.set_title("input", fontsize=8)
+        _show(fig.add_subplot(n, cols, i * cols + 1), occ[i], "input" if i == 0 else None)
         for j, it in enumerate(iterations):
-            ax = fig.add_subplot(n, cols, i * cols + 2 + j)
-            ax.imshow(1.0 - snaps[i, j], cmap="gray", vmin=0, vmax=1)
-            ax.axis("off")
-            if i == 0:
-                ax.set_title(f"iter {it}", fontsize=8)
+            _show(fig.add_subplot(n, cols, i * cols + 2 + j), snaps[i, j], f"iter {it}" if i == 0 else None)
         ax3 = fig.add_subplot(n, cols, i * cols + cols, projection="3d")
         plot_letter_3d(ax3, p[i])
         _writer_view(ax3)
@@ -207,11 +202,9 @@ def latent_grid_figure(images, paths, *, nrows: int, ncols: int):
     for r in range(nrows):
         for c in range(ncols):
             k = r * ncols + c
-            ax = fig.add_subplot(nrows, 2 * ncols, r * 2 * ncols + c + 1)
-            ax.imshow(1.0 - imgs[k], cmap="gray", vmin=0, vmax=1)
-            ax.axis("off")
+            _show(fig.add_subplot(nrows, 2 * ncols, r * 2 * ncols + c + 1), imgs[k])
             ax2 = fig.add_subplot(nrows, 2 * ncols, r * 2 * ncols + ncols + c + 1)
-            ax2.plot(p[k, :, 0], p[k, :, 1], lw=1)
+            ax2.plot(-p[k, :, 1], -p[k, :, 0], lw=1)  # upright, as in _writer_view
             ax2.set_aspect("equal")
             ax2.axis("off")
     fig.suptitle("decoded images (left) and motions (right) over two latent dimensions", fontsize=9)
