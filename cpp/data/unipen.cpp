@@ -193,6 +193,11 @@ class Parser {
       std::string inc(trim(rest));
       if (inc.empty()) fail(file, line_no, ".INCLUDE without a file name");
       if (depth >= 16) fail(file, line_no, "includes nested deeper than 16 levels");
+      if (inc.find('\0') != std::string::npos) fail(file, line_no, ".INCLUDE name contains a NUL byte");
+      if (!include_root_.empty() &&
+          (inc[0] == '/' || inc == ".." || inc.compare(0, 3, "../") == 0 || inc.find("/../") != std::string::npos ||
+           (inc.size() >= 3 && inc.compare(inc.size() - 3, 3, "/..") == 0)))
+        fail(file, line_no, "include '" + inc + "' leaves the include root");
       std::string path = include_root_.empty() ? inc : include_root_ + "/" + inc;
       if (cache_ && depth == 0 && cache_->shared(inc)) {
         if (include_cached(inc, path, file, line_no, depth)) return;

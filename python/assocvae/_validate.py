@@ -37,13 +37,17 @@ def as_array(
     allow_empty: bool = False,
     min_value: float | None = None,
     max_value: float | None = None,
+    max_abs: float | None = 1e100,
 ) -> np.ndarray:
     """Validate ``x`` and return it as a C-contiguous ``dtype`` array.
 
     ``shape`` entries of ``None`` match any size. Booleans, strings, objects and
     complex numbers are refused with ``TypeError``; wrong shapes, empty arrays
     (unless ``allow_empty``), NaN/Inf (when ``finite``) and values outside
-    ``[min_value, max_value]`` with ``ValueError``.
+    ``[min_value, max_value]`` with ``ValueError``. With ``finite``, real values
+    of magnitude above ``max_abs`` (default 1e100, far beyond any quantity
+    this package handles, where squares and sums start to overflow) are
+    refused too.
     """
     if x is None:
         raise TypeError(f"{name}: expected an array, got None")
@@ -76,6 +80,10 @@ def as_array(
         raise ValueError(f"{name}: is empty (shape {arr.shape})")
     if finite and arr.dtype.kind == "f" and arr.size and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: contains NaN or Inf")
+    if finite and max_abs is not None and arr.dtype.kind == "f" and arr.size:
+        peak = float(np.max(np.abs(arr)))
+        if peak > max_abs:
+            raise ValueError(f"{name}: values of magnitude above {max_abs:g} are refused, got {peak:g}")
     if want.kind == "f" and arr.dtype.kind == "f" and np.finfo(arr.dtype).max > np.finfo(want).max:
         with np.errstate(over="ignore", invalid="ignore"):
             big = arr.size and np.any(np.abs(arr[np.isfinite(arr)]) > np.finfo(want).max)

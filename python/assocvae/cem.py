@@ -184,8 +184,7 @@ def minimize(
     if cov0 is not None:
         spread = as_array(cov0, "cov0", shape=(d, d))
     else:
-        std0 = np.asarray(std0, dtype=float)
-        if std0.ndim == 0:
+        if isinstance(std0, (int, float, np.integer, np.floating)) and not isinstance(std0, bool):
             std0 = np.full(d, float(std0))
         spread = as_array(std0, "std0", shape=(d,))
         if np.any(spread <= 0):
@@ -222,7 +221,7 @@ def quarter_mask(quarter: int, side: int = IMAGE_SIDE) -> np.ndarray:
     Quarters are numbered 0 = top-left, 1 = top-right, 2 = bottom-left, 3 = bottom-right.
     """
     quarter = check_int(quarter, "quarter", min_value=0, max_value=3)
-    side = check_int(side, "side", min_value=2)
+    side = check_int(side, "side", min_value=2, max_value=65536)
     if side % 2:
         raise ValueError(f"side: must be even, got {side}")
     h = side // 2
@@ -265,7 +264,10 @@ def occlude(images, quarter=None, rng=None, fill: float = 0.0):
             raise TypeError(f"rng: expected a numpy Generator, an int or None, got {type(rng).__name__}")
         quarters = rng.integers(0, 4, size=n)
     else:
-        q = np.asarray(quarter)
+        try:
+            q = np.asarray(quarter)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"quarter: cannot be read as an array ({exc})") from None
         if q.ndim == 0:
             quarters = np.full(n, check_int(quarter, "quarter", min_value=0, max_value=3))
         else:
@@ -283,7 +285,10 @@ def occlude(images, quarter=None, rng=None, fill: float = 0.0):
 
 
 def _as_mask(mask, name: str) -> np.ndarray:
-    m = np.asarray(mask) if mask is not None else None
+    try:
+        m = np.asarray(mask) if mask is not None else None
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{name}: cannot be read as an array ({exc})") from None
     if m is not None and m.dtype == bool:
         m = m.astype(np.float32)
     m = as_array(m, name, dtype=np.float32, ndim=(1, 2, 3))

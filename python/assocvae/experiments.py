@@ -37,9 +37,18 @@ def basis_error(pred_xm, true_xm) -> np.ndarray:
     return np.linalg.norm(p - t, axis=1)
 
 
+def _weights(xm, name, features, arm) -> np.ndarray:
+    w = as_array(xm, name, ndim=2)
+    width = arm.n_joints * features.n_weights
+    if w.shape[1] != width:
+        raise ValueError(f"{name}: expected shape (N, {width}) ({arm.n_joints} joints x {features.n_weights} "
+                         f"weights), got {w.shape}")
+    return w
+
+
 def motion_paths(xm, features, arm, *, threads: int = 0) -> np.ndarray:
     """Basis weights (N, n*(K+1)) -> pen paths (N, T, 3) in metres through the bases and FK."""
-    w = as_array(xm, "xm", ndim=2)
+    w = _weights(xm, "xm", features, arm)
     q = features.evaluate(w, threads=threads)
     n, t, j = q.shape
     return np.asarray(arm.position(q.reshape(n * t, j), threads=threads)).reshape(n, t, 3)
@@ -48,7 +57,7 @@ def motion_paths(xm, features, arm, *, threads: int = 0) -> np.ndarray:
 def cartesian_error_mm(pred_xm, true_paths, features, arm, *, threads: int = 0) -> np.ndarray:
     """Per-sample mean distance (mm) between the pen paths of ``pred_xm`` and ``true_paths`` (N, T, 3)."""
     truth = as_array(true_paths, "true_paths", ndim=3)
-    paths = motion_paths(pred_xm, features, arm, threads=threads)
+    paths = motion_paths(_weights(pred_xm, "pred_xm", features, arm), features, arm, threads=threads)
     if paths.shape != truth.shape:
         raise ValueError(f"true_paths: expected shape {paths.shape}, got {truth.shape}")
     return 1000.0 * np.linalg.norm(paths - truth, axis=2).mean(axis=1)

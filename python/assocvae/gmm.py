@@ -107,11 +107,11 @@ class GaussianMixture:
         verbose: int = 0,
         progress: bool = False,
     ):
-        self.n_components = check_int(n_components, "n_components", min_value=1)
+        self.n_components = check_int(n_components, "n_components", min_value=1, max_value=1_000_000)
         self.covariance_type = check_choice(covariance_type, "covariance_type", _COV_TYPES)
         self.tol = check_float(tol, "tol", min_value=0.0)
         self.reg_covar = check_float(reg_covar, "reg_covar", min_value=0.0)
-        self.max_iter = check_int(max_iter, "max_iter", min_value=1)
+        self.max_iter = check_int(max_iter, "max_iter", min_value=1, max_value=2**31 - 1)
         self.n_init = check_int(n_init, "n_init", min_value=1)
         self.init_params = check_choice(init_params, "init_params", ("k-means++",))
         self.kmeans_iter = check_int(kmeans_iter, "kmeans_iter", min_value=0)
@@ -320,7 +320,7 @@ class GaussianMixture:
     def sample(self, n_samples: int = 1, seed: int | None = None):
         """Draw ``(X, labels)``: ``n_samples`` points and the component of each."""
         self._check_fitted()
-        n = check_int(n_samples, "n_samples", min_value=1)
+        n = check_int(n_samples, "n_samples", min_value=1, max_value=100_000_000)
         X, y = _C.sample(self.weights_, self.means_, self.covariances_, self.covariance_type, n,
                          _seed(seed))
         return X, y.astype(np.int64)

@@ -114,11 +114,11 @@ class SolverOptions:
     regularisation: str = "state"
 
     def __post_init__(self):
-        check_int(self.max_iterations, "max_iterations", min_value=0)
+        check_int(self.max_iterations, "max_iterations", min_value=0, max_value=2**31 - 1)
         check_float(self.cost_tol, "cost_tol", min_value=0.0)
         check_float(self.grad_tol, "grad_tol", min_value=0.0)
         check_float(self.accept_ratio, "accept_ratio", min_value=0.0, max_value=0.999999)
-        check_int(self.line_search_steps, "line_search_steps", min_value=1)
+        check_int(self.line_search_steps, "line_search_steps", min_value=1, max_value=10_000)
         check_float(self.alpha_decay, "alpha_decay", min_value=0.0, strict_min=True, max_value=0.999999)
         check_float(self.mu_init, "mu_init", min_value=0.0)
         check_float(self.mu_min, "mu_min", min_value=0.0, strict_min=True)
@@ -303,7 +303,7 @@ def write_letters(uv, arm=None, *, cost: WritingCost | None = None, options: Sol
         raise ValueError(f"uv: need at least 2 points per letter, got {a.shape[1]}")
     check_choice(basis, "basis", ("sigmoid", "gaussian"))
     check_int(n_basis, "n_basis", min_value=1)
-    check_int(ik_max_iterations, "ik_max_iterations", min_value=1)
+    check_int(ik_max_iterations, "ik_max_iterations", min_value=1, max_value=2**31 - 1)
     if arm.n_joints != len(WRITING_Q0):
         raise ValueError(f"arm: the writing setting needs a {len(WRITING_Q0)}-joint arm, got {arm.n_joints}")
     P = writing_targets(a)

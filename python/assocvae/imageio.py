@@ -101,7 +101,12 @@ def preprocess_image(image, *, size: int = 28, ink: str = "auto", stroke_width: 
     """
     size = check_int(size, "size", min_value=8, max_value=512)
     check_choice(ink, "ink", ("auto", "dark", "light"))
-    arr = np.asarray(image)
+    if image is None or isinstance(image, (str, bytes)):
+        raise TypeError(f"image: expected an array, got {type(image).__name__} (use load_image for files)")
+    try:
+        arr = np.asarray(image)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"image: cannot be read as an array ({exc})") from None
     if arr.dtype == np.uint8:
         arr = arr.astype(np.float32) / 255.0
     arr = as_array(arr, "image", dtype=np.float32, ndim=(2, 3))

@@ -101,15 +101,26 @@ class RunConfig:
             raise ValueError("source uji needs path (the ujipenchars2.txt file)")
         if self.source == "unipen" and not self.root:
             raise ValueError("source unipen needs root (the UniPen copy holding data/ and include/)")
-        check_int(self.per_class, "per_class", min_value=1)
+        big = 10_000_000  # beyond any data set or run this package is meant for
+        check_int(self.per_class, "per_class", min_value=1, max_value=big)
         if self.max_per_class is not None:
             check_int(self.max_per_class, "max_per_class", min_value=1)
-        check_int(self.augment_per_class, "augment_per_class", min_value=0)
+        check_int(self.augment_per_class, "augment_per_class", min_value=0, max_value=big)
         check_int(self.latent_dim, "latent_dim", min_value=1, max_value=512)
         check_float(self.assoc_weight, "assoc_weight", min_value=0.0)
-        check_int(self.epochs, "epochs", min_value=1)
+        check_float(self.w_v, "w_v", min_value=0.0)
+        check_float(self.w_m, "w_m", min_value=0.0)
+        check_float(self.lr, "lr", min_value=0.0, strict_min=True)
+        check_float(self.pca_variance, "pca_variance", min_value=0.0, strict_min=True, max_value=1.0)
+        check_int(self.epochs, "epochs", min_value=1, max_value=big)
         check_int(self.batch_size, "batch_size", min_value=1)
+        if self.early_stopping is not None:
+            check_int(self.early_stopping, "early_stopping", min_value=1)
+        check_int(self.gmm_max_iter, "gmm_max_iter", min_value=1)
         check_int(self.cem_images, "cem_images", min_value=0)
+        check_int(self.cem_iterations, "cem_iterations", min_value=1)
+        check_int(self.cem_samples, "cem_samples", min_value=2)
+        check_int(self.threads, "threads", min_value=0)
         if not self.seeds:
             raise ValueError("seeds: at least one seed")
         for s in self.seeds:
@@ -279,7 +290,14 @@ def image_to_motion(
     ):
         x = load_letter_images(images)
     else:
-        arr = np.asarray(images)
+        if images is None or isinstance(images, bytes):
+            raise TypeError(f"images: expected an array or image paths, got {type(images).__name__}")
+        try:
+            arr = np.asarray(images)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"images: cannot be read as an array ({exc})") from None
+        if arr.dtype.kind not in "iuf":
+            raise TypeError(f"images: expected a real numeric array or image paths, got dtype {arr.dtype}")
         if preprocess or (preprocess is None and arr.ndim >= 2 and arr.shape[-1] not in (784, 28)):
             arr = arr[None] if arr.ndim == 2 else arr
             x = np.stack([preprocess_image(a) for a in arr])

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ._io import atomic_write
-from ._validate import as_array
+from ._validate import as_array, check_int
 
 __all__ = [
     "save_figure",
@@ -67,7 +67,7 @@ def image_grid(images, labels: Sequence[str] | None = None, *, ncols: int = 10, 
     plt = _plt()
     imgs = _as_images(images)
     n = len(imgs)
-    ncols = max(1, min(ncols, n))
+    ncols = max(1, min(check_int(ncols, "ncols", min_value=1, max_value=1000), n))
     nrows = int(np.ceil(n / ncols))
     fig, axes = plt.subplots(nrows, ncols, figsize=(1.1 * ncols, 1.25 * nrows), squeeze=False)
     for i, ax in enumerate(axes.flat):
@@ -190,6 +190,8 @@ def latent_grid_figure(images, paths, *, nrows: int, ncols: int):
     plt = _plt()
     imgs = _as_images(images)
     p = as_array(paths, "paths", ndim=3)
+    if p.shape[2] != 3:
+        raise ValueError(f"paths: expected shape (N, T, 3), got {p.shape}")
     if len(imgs) != nrows * ncols or len(p) != nrows * ncols:
         raise ValueError(f"images/paths: expected {nrows * ncols} grid points, got {len(imgs)} and {len(p)}")
     fig = plt.figure(figsize=(1.2 * ncols * 2, 1.2 * nrows))

@@ -290,7 +290,7 @@ class AssociativeVAE:
         Each call starts a fresh Adam state. Raises :class:`TrainingDiverged`
         when a loss term becomes NaN/Inf (weights stay at the last finite step).
         """
-        epochs = check_int(epochs, "epochs", min_value=1)
+        epochs = check_int(epochs, "epochs", min_value=1, max_value=10_000_000)
         batch_size = check_int(batch_size, "batch_size", min_value=1, max_value=1 << 20)
         seed = check_int(seed, "seed", min_value=0, max_value=2**62)
         if early_stopping is not None:

@@ -45,8 +45,8 @@ SPAN_RANGE = 0.10
 
 def _check_params(params, name="params") -> np.ndarray:
     p = as_array(params, name, shape=(None, 6))
-    if np.any(p[:, 3] <= 0):
-        raise ValueError(f"{name}: sigma (column 3) must be > 0")
+    if np.any(p[:, 3] <= 0) or np.any(p[:, 3] > 10):
+        raise ValueError(f"{name}: sigma (column 3) must be in (0, 10]")
     return p
 
 
@@ -118,6 +118,8 @@ def extract(
     rates = np.broadcast_to(as_array(rates, "rates", ndim=(0, 1)), (len(seq),)).astype(np.float64)
     if np.any(rates <= 0):
         raise ValueError("rates: must be positive (samples without a sampling rate cannot be fitted)")
+    if np.any(rates > 1e7):
+        raise ValueError(f"rates: must be <= 1e7 Hz, got {rates.max()}")
     target_snr_db = check_float(target_snr_db, "target_snr_db")
     max_components = check_int(max_components, "max_components", min_value=1, max_value=64)
     max_iterations = check_int(max_iterations, "max_iterations", min_value=1)
@@ -152,7 +154,13 @@ def perturb(
     by ``1 + e_S`` about its mid-angle and both angles shifted by ``e_A``;
     each ``e`` is normal with 3 sigma at its range and clipped to it.
     """
-    return _perturb_batch(_check_params(params)[None], rng, d_range, angle_range, span_range)[0]
+    p = _check_params(params)
+    d_range = check_float(d_range, "d_range", min_value=0.0)
+    angle_range = check_float(angle_range, "angle_range", min_value=0.0)
+    span_range = check_float(span_range, "span_range", min_value=0.0)
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
+    return _perturb_batch(p[None], rng, d_range, angle_range, span_range)[0]
 
 
 def _perturb_batch(p: np.ndarray, rng: np.random.Generator, d_range, angle_range, span_range) -> np.ndarray:
@@ -193,7 +201,7 @@ def augment(
     parent's label and writer (so writer-independent splits stay clean) and
     carry ``extra = {"augmented": True, "parent": index, "params": ...}``.
     """
-    per_class = check_int(per_class, "per_class", min_value=1)
+    per_class = check_int(per_class, "per_class", min_value=1, max_value=10_000_000)
     seed = check_int(seed, "seed", min_value=0)
     for name, v in (("d_range", d_range), ("angle_range", angle_range), ("span_range", span_range)):
         check_float(v, name, min_value=0.0)

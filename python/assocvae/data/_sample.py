@@ -65,6 +65,8 @@ def resample(strokes, n_points: int = 100, *, normalize: bool = True, threads: i
     """
     n_points = _check_n_points(n_points)
     threads = check_int(threads, "threads", min_value=0)
+    if strokes is None or isinstance(strokes, (str, bytes)) or not hasattr(strokes, "__iter__"):
+        raise TypeError(f"strokes: expected an (m, 2) array or a sequence of them, got {type(strokes).__name__}")
     single = isinstance(strokes, np.ndarray) and strokes.ndim == 2
     seq = [strokes] if single else list(strokes)
     if not seq:
@@ -80,6 +82,9 @@ def resample(strokes, n_points: int = 100, *, normalize: bool = True, threads: i
     if not np.all(np.isfinite(xy)):
         bad = int(np.searchsorted(offsets, np.flatnonzero(~np.isfinite(xy).all(axis=1))[0], side="right") - 1)
         raise ValueError(f"strokes[{bad}]: contains NaN or Inf")
+    if xy.size and np.max(np.abs(xy)) > 1e100:
+        bad = int(np.searchsorted(offsets, np.flatnonzero(np.abs(xy).max(axis=1) > 1e100)[0], side="right") - 1)
+        raise ValueError(f"strokes[{bad}]: values of magnitude above 1e+100 are refused")
     out = _core.data.resample(xy, offsets, n_points, bool(normalize), threads)
     return out[0] if single else out
 

@@ -137,7 +137,10 @@ class HandwritingSet:
 
     def subset(self, indices) -> HandwritingSet:
         """A new set with the samples at ``indices`` (int array or boolean mask)."""
-        idx = np.asarray(indices)
+        try:
+            idx = np.asarray(indices)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"indices: cannot be read as an array ({exc})") from None
         if idx.dtype == bool:
             if idx.shape != (len(self),):
                 raise ValueError(f"indices: boolean mask must have shape ({len(self)},), got {idx.shape}")

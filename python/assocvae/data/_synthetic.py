@@ -141,7 +141,7 @@ def generate_synthetic(
     """
     per_class = check_int(per_class, "per_class", min_value=1, max_value=10_000_000)
     seed = check_int(seed, "seed", min_value=0)
-    n_writers = check_int(n_writers, "n_writers", min_value=1)
+    n_writers = check_int(n_writers, "n_writers", min_value=1, max_value=1_000_000)
     variation = check_float(variation, "variation", min_value=0.0, max_value=3.0)
     n_times = check_int(n_times, "n_times", min_value=2, max_value=100_000)
     threads = check_int(threads, "threads", min_value=0)

@@ -204,7 +204,8 @@ class Arm:
         # raises ValueError naming the argument); anything else goes through
         # the full validation.
         if type(x) is np.ndarray and x.dtype == np.float64 and x.size and x.ndim in (1, 2):
-            return x
+            if np.max(np.abs(x)) <= 1e100:  # also false for NaN: then as_array names the problem
+                return x
         return as_array(x, name, ndim=(1, 2))
 
     def _q(self, q, name="q"):
@@ -319,7 +320,7 @@ class Arm:
     def random_configurations(self, n: int, seed: int = 0, margin: float = 0.0) -> np.ndarray:
         """``n`` configurations uniform within the limits shrunk by ``margin`` (rad)
         (continuous joints: uniform in [-pi, pi])."""
-        n = check_int(n, "n", min_value=1)
+        n = check_int(n, "n", min_value=1, max_value=100_000_000)
         seed = check_int(seed, "seed", min_value=0)
         margin = check_float(margin, "margin", min_value=0.0)
         lo = np.where(np.isfinite(self._lower), self._lower + margin, -math.pi)
