@@ -14,12 +14,14 @@ on load. They are read with ``allow_pickle=False``: nothing is ever unpickled.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import io
 import json
 import os
 import tempfile
 import zipfile
+import zlib
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
@@ -33,6 +35,23 @@ _HEADER_KEY = "__header__"
 
 class FileFormatError(ValueError):
     """A file is truncated, corrupted, of another kind or of an unsupported version."""
+
+
+def refuse_malformed(load: Callable) -> Callable:
+    """Decorate a file loader: malformed content found while rebuilding an object
+    (a missing header entry, an array of the wrong rank ...) becomes a
+    :class:`FileFormatError` naming the file, instead of a KeyError/IndexError.
+    The path is the loader's last positional argument (or ``path=``)."""
+
+    @functools.wraps(load)
+    def wrapper(*args, **kwargs):
+        try:
+            return load(*args, **kwargs)
+        except (KeyError, IndexError, AttributeError, OverflowError, ZeroDivisionError) as exc:
+            path = kwargs.get("path", args[-1] if args else "?")
+            raise FileFormatError(f"{path}: malformed file content ({type(exc).__name__}: {exc})") from None
+
+    return wrapper
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
@@ -122,7 +141,8 @@ def load_bundle(
             arrays = {k: z[k] for k in z.files if k != _HEADER_KEY}
     except FileFormatError:
         raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, UnicodeDecodeError) as exc:
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError, UnicodeDecodeError,
+            NotImplementedError, OverflowError, MemoryError, RuntimeError) as exc:
         raise FileFormatError(f"{path}: unreadable or truncated ({type(exc).__name__}: {exc})") from None
     if not isinstance(header, dict) or header.get("kind") != kind:
         got = header.get("kind") if isinstance(header, dict) else None
@@ -134,4 +154,6 @@ def load_bundle(
         )
     if header.get("sha256") != _digest(arrays):
         raise FileFormatError(f"{path}: checksum mismatch, the file is corrupted")
+    if not isinstance(header.setdefault("meta", {}), dict):
+        raise FileFormatError(f"{path}: the header's meta is not a mapping")
     return arrays, header

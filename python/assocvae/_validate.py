@@ -80,15 +80,15 @@ def as_array(
         raise ValueError(f"{name}: is empty (shape {arr.shape})")
     if finite and arr.dtype.kind == "f" and arr.size and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: contains NaN or Inf")
-    if finite and max_abs is not None and arr.dtype.kind == "f" and arr.size:
-        peak = float(np.max(np.abs(arr)))
-        if peak > max_abs:
-            raise ValueError(f"{name}: values of magnitude above {max_abs:g} are refused, got {peak:g}")
     if want.kind == "f" and arr.dtype.kind == "f" and np.finfo(arr.dtype).max > np.finfo(want).max:
         with np.errstate(over="ignore", invalid="ignore"):
             big = arr.size and np.any(np.abs(arr[np.isfinite(arr)]) > np.finfo(want).max)
         if big:
             raise ValueError(f"{name}: values exceed the range of {want.name}")
+    if finite and max_abs is not None and arr.dtype.kind == "f" and arr.size:
+        peak = float(np.max(np.abs(arr)))
+        if peak > max_abs:
+            raise ValueError(f"{name}: values of magnitude above {max_abs:g} are refused, got {peak:g}")
     out = np.ascontiguousarray(arr, dtype=want)
     if finite and want.kind == "f" and out.size and not np.all(np.isfinite(out)):
         raise ValueError(f"{name}: contains NaN or Inf")

@@ -20,7 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._io import load_bundle, save_bundle
+from ._io import load_bundle, save_bundle, refuse_malformed
 from ._validate import as_array, check_float, check_int
 from .gmm import GMR, PCA, ConvergenceWarning, GaussianMixture, RegularizationWarning, select_by_bic
 
@@ -78,6 +78,7 @@ class PaperBaseline:
         return save_bundle(path, arrays, kind="gmm-baseline", version=1, meta=meta)
 
     @classmethod
+    @refuse_malformed
     def load(cls, path: str | os.PathLike) -> PaperBaseline:
         """Read a baseline written by :meth:`save`."""
         arrays, header = load_bundle(path, kind="gmm-baseline", versions=(1,))

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import _core
-from ._io import load_bundle, save_bundle
+from ._io import load_bundle, save_bundle, refuse_malformed
 from ._validate import as_array, check_choice, check_float, check_int
 
 __all__ = [
@@ -361,6 +361,7 @@ class GaussianMixture:
         return save_bundle(path, self.to_arrays(), kind="gmm", version=1, meta=self.settings())
 
     @classmethod
+    @refuse_malformed
     def load(cls, path: str | os.PathLike) -> GaussianMixture:
         """Read a mixture written by :meth:`save`."""
         arrays, header = load_bundle(path, kind="gmm", versions=(1,))
@@ -465,10 +466,17 @@ class PCA:
     def from_arrays(cls, arrays, prefix: str = "", variance: float = 0.99, threads: int = 0) -> PCA:
         """Rebuild a fitted PCA from :meth:`to_arrays` output."""
         p = cls(variance, threads=threads)
-        p.mean_ = np.asarray(arrays[f"{prefix}mean"], dtype=np.float64)
-        p.components_ = np.asarray(arrays[f"{prefix}components"], dtype=np.float64)
-        p.explained_variance_ = np.asarray(arrays[f"{prefix}explained_variance"], dtype=np.float64)
-        p.total_variance_ = float(arrays[f"{prefix}total_variance"])
+        for k in ("mean", "components", "explained_variance", "total_variance"):
+            if f"{prefix}{k}" not in arrays:
+                raise ValueError(f"PCA arrays: {prefix}{k} is missing")
+        p.components_ = as_array(arrays[f"{prefix}components"], f"{prefix}components", ndim=2)
+        p.mean_ = as_array(arrays[f"{prefix}mean"], f"{prefix}mean", shape=(p.components_.shape[1],))
+        p.explained_variance_ = as_array(arrays[f"{prefix}explained_variance"], f"{prefix}explained_variance",
+                                         shape=(p.components_.shape[0],), min_value=0.0)
+        tv = as_array(arrays[f"{prefix}total_variance"], f"{prefix}total_variance", ndim=(0, 1), min_value=0.0)
+        if tv.size != 1:
+            raise ValueError(f"{prefix}total_variance: expected one number, got shape {tv.shape}")
+        p.total_variance_ = float(tv.reshape(()))
         tv = p.total_variance_ if p.total_variance_ > 0 else 1.0
         p.explained_variance_ratio_ = p.explained_variance_ / tv
         p.n_components_ = int(p.components_.shape[0])
@@ -483,6 +491,7 @@ class PCA:
                            meta={"variance": self.variance})
 
     @classmethod
+    @refuse_malformed
     def load(cls, path: str | os.PathLike) -> PCA:
         """Read a PCA written by :meth:`save`."""
         arrays, header = load_bundle(path, kind="pca", versions=(1,))

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from ._io import load_bundle, save_bundle
+from ._io import load_bundle, save_bundle, refuse_malformed
 from ._validate import as_array, check_choice, check_float, check_int
 
 __all__ = ["BasisFeatures", "Standardizer", "weight_index"]
@@ -202,6 +202,7 @@ class Standardizer:
         return save_bundle(path, self.to_arrays(), kind=self.KIND, version=self.VERSION)
 
     @classmethod
+    @refuse_malformed
     def load(cls, path) -> Standardizer:
         arrays, _ = load_bundle(path, kind=cls.KIND, versions=(cls.VERSION,))
         return cls.from_arrays(arrays)

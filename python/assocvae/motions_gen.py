@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from . import ilqr as _ilqr
-from ._io import FileFormatError, load_bundle, save_bundle
+from ._io import FileFormatError, load_bundle, save_bundle, refuse_malformed
 from ._validate import as_array, check_choice, check_int
 
 __all__ = ["MotionPairs", "generate_motions", "load_handwriting"]
@@ -124,6 +124,7 @@ class MotionPairs:
         return save_bundle(path, arrays, kind=_KIND, version=_VERSION, meta=self.meta)
 
     @classmethod
+    @refuse_malformed
     def load(cls, path) -> MotionPairs:
         """Read a file written by :meth:`save` (kind, version and checksum checked)."""
         arrays, header = load_bundle(path, kind=_KIND, versions=(_VERSION,))
@@ -143,6 +144,7 @@ class MotionPairs:
 
 
 # ---------------------------------------------------------------------- input
+@refuse_malformed
 def load_handwriting(path):
     """Load a handwriting set file with :class:`assocvae.data.HandwritingSet`."""
     from . import data

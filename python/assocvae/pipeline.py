@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write
+from ._io import atomic_write, refuse_malformed
 from ._validate import as_array, check_float, check_int
 
 __all__ = [
@@ -186,6 +186,7 @@ def save_skill(model, path, *, basis: dict, arm: str = "baxter_right", extra: di
     return Path(path)
 
 
+@refuse_malformed
 def load_skill(path):
     """Load a model saved by :func:`save_skill` -> ``(model, features, arm)``."""
     from .motion import BasisFeatures

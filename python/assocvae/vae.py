@@ -38,7 +38,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from . import _core
-from ._io import FileFormatError, load_bundle, save_bundle
+from ._io import FileFormatError, load_bundle, save_bundle, refuse_malformed
 from ._validate import as_array, check_choice, check_float, check_int
 
 __all__ = ["AssociativeVAE", "TrainingDiverged", "MODALITIES", "FILE_KIND", "FILE_VERSION"]
@@ -522,12 +522,22 @@ class AssociativeVAE:
                     meta={"config": self.config, "user": self.meta})
 
     @classmethod
+    @refuse_malformed
     def load(cls, path: str | os.PathLike) -> AssociativeVAE:
         """Read a model written by :meth:`save`; refuses truncated, corrupted or mismatched files."""
         arrays, header = load_bundle(path, kind=FILE_KIND, versions=(FILE_VERSION,))
         cfg = header.get("meta", {}).get("config")
         if not isinstance(cfg, dict):
             raise FileFormatError(f"{path}: no model configuration in the header")
+        stored = sum(int(a.size) for k, a in arrays.items() if k.startswith("param/"))
+        try:  # refuse before allocating: a small file cannot describe a huge network
+            implied = sum(int(d) * int(h[0]) for d, h in ((cfg["image_dim"], cfg["image_hidden"]),
+                                                         (cfg["motion_dim"], cfg["motion_hidden"])) if len(h))
+        except (KeyError, TypeError, ValueError, IndexError, OverflowError):
+            implied = 0  # malformed: the constructor below names the problem
+        if implied > stored:
+            raise FileFormatError(f"{path}: the configuration implies more weights ({implied}) than the file "
+                                  f"holds ({stored})")
         try:
             model = cls(**cfg)
         except (TypeError, ValueError) as exc:

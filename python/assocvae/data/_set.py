@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import load_bundle, save_bundle
+from .._io import load_bundle, save_bundle, refuse_malformed
 from .._validate import as_array, check_int
 from ._render import render
 from ._sample import Sample, preprocess
@@ -188,6 +188,7 @@ class HandwritingSet:
         )
 
     @classmethod
+    @refuse_malformed
     def load(cls, path: str | os.PathLike) -> HandwritingSet:
         """Read a set written by :meth:`save`."""
         arrays, header = load_bundle(path, kind=_KIND, versions=(_VERSION,))

@@ -41,9 +41,12 @@ def _decode_all(items: list) -> list:
         return []
     joined = b"\x00".join(items)
     try:
-        return joined.decode("utf-8").split("\x00")
+        out = joined.decode("utf-8").split("\x00")
     except UnicodeDecodeError:
+        out = []
+    if len(out) != len(items):  # undecodable, or a label holding a NUL byte itself
         return [_decode(b) for b in items]
+    return out
 
 
 def _to_samples(d: dict, names: Sequence[str], contributors: Sequence[str], splits: Sequence[str]) -> list:

@@ -1,0 +1,1 @@
+<robot name="r"><link name="base"/><link name="tip"/><joint name="j" type="prismatic"><parent link="base"/><child link="tip"/><axis xyz="1 0 0"/><limit lower="0" upper="1"/></joint></robot>
