@@ -1,0 +1,146 @@
+"""Interrupted work: SIGKILL'd subprocesses resume to the uninterrupted result, saves stay atomic."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _env():
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "python"), os.environ.get("PYTHONPATH", "")]))
+
+
+def _handwriting(path, n=10):
+    from assocvae.data import HandwritingSet
+
+    s = np.linspace(0, 1, 100)
+    strokes = np.array([np.stack([1.2 * np.sin(2 * np.pi * (1 + 0.3 * k) * s), 1.3 * np.cos(2 * np.pi * s + k)], -1)
+                        for k in range(n)])
+    rng = np.random.default_rng(0)
+    hs = HandwritingSet(strokes, rng.random((n, 784)).astype(np.float32), list("abcdefghijklmnop"[:n]),
+                        [f"w{k % 3}" for k in range(n)])
+    hs.save(path)
+    return path
+
+
+def _wait_for(pred, proc, timeout=120.0):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if pred():
+            return True
+        if proc.poll() is not None:
+            return False
+        time.sleep(0.005)
+    return False
+
+
+def test_motions_generate_killed_after_first_chunk_resumes_to_same_result(tmp_path):
+    from assocvae.motions_gen import MotionPairs
+
+    ds = _handwriting(tmp_path / "set.npz")
+    cmd = [sys.executable, "-m", "assocvae", "motions", "generate", str(ds), "--chunk-size", "2", "--threads", "1",
+           "--iterations", "8", "--no-progress"]
+    out = tmp_path / "pairs.npz"
+    parts = tmp_path / "pairs.npz.parts"
+    log = open(tmp_path / "killed.log", "wb")
+    proc = subprocess.Popen(cmd + ["--out", str(out)], env=_env(), stdout=log, stderr=log)
+    try:
+        got = _wait_for(lambda: parts.is_dir() and any(parts.glob("chunk-*.npz")), proc)
+        assert got, "no chunk file appeared before the run ended"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        log.close()
+    assert proc.returncode == -signal.SIGKILL, (tmp_path / "killed.log").read_text()
+    assert not out.exists()
+    done = sorted(parts.glob("chunk-*.npz"))
+    assert 1 <= len(done) < 5, f"killed too late: {len(done)} of 5 chunks"
+    stamps = {p.name: p.stat().st_mtime_ns for p in done}
+
+    resumed = subprocess.run(cmd + ["--out", str(out)], env=_env(), capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    for p in done:  # the chunks finished before the kill were reused, not recomputed
+        assert not (parts / p.name).exists() or (parts / p.name).stat().st_mtime_ns == stamps[p.name]
+
+    ref_out = tmp_path / "ref.npz"
+    ref = subprocess.run(cmd + ["--out", str(ref_out)], env=_env(), capture_output=True, text=True, timeout=600)
+    assert ref.returncode == 0, ref.stderr
+    a, b = MotionPairs.load(out), MotionPairs.load(ref_out)
+    for key in ("q", "qd", "xm", "path", "index", "failed_index"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
+    print(f"motions generate: killed after {len(done)}/5 chunks, resumed; result identical to the uninterrupted run")
+
+
+SAVER = r"""
+import sys, numpy as np
+from assocvae import _io
+path = sys.argv[1]
+big = np.zeros((200_000,), dtype=np.float64)
+i = 0
+while True:
+    i += 1
+    big[:] = i
+    _io.save_bundle(path, {"x": big}, kind="k", version=1, meta={"i": i})
+    print(i, flush=True)
+"""
+
+
+def test_kill_during_save_leaves_previous_file_intact(tmp_path):
+    from assocvae import _io
+
+    path = tmp_path / "model.npz"
+    _io.save_bundle(path, {"x": np.zeros(200_000)}, kind="k", version=1, meta={"i": 0})
+    rng = np.random.default_rng(0)
+    seen = []
+    for trial in range(6):
+        proc = subprocess.Popen([sys.executable, "-c", SAVER, str(path)], env=_env(), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        try:
+            first = proc.stdout.readline()  # one save finished: the next one is under way
+            assert first.strip(), proc.stderr.read()
+            time.sleep(float(rng.uniform(0.0, 0.05)))
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            proc.stdout.close()
+            proc.stderr.close()
+        arrays, header = _io.load_bundle(path, kind="k", versions=(1,))  # complete and checksummed
+        i = header["meta"]["i"]
+        assert np.all(arrays["x"] == i) and i >= 1
+        seen.append(i)
+    # only temporary files (never the target) may be left behind by a killed save
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name != "model.npz"]
+    assert all(n.startswith(".model.npz.") and n.endswith(".tmp") for n in leftovers), leftovers
+    print(f"atomic save: 6 kills mid-save, file intact each time (versions {seen}), {len(leftovers)} temp files left")
+
+
+def test_save_error_keeps_previous_file(tmp_path):
+    from assocvae import _io
+
+    path = tmp_path / "m.npz"
+    _io.save_bundle(path, {"x": np.ones(3)}, kind="k", version=1)
+
+    def boom(f):
+        f.write(b"partial")
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        _io.atomic_write(path, boom)
+    arrays, _ = _io.load_bundle(path, kind="k", versions=(1,))
+    np.testing.assert_array_equal(arrays["x"], np.ones(3))
+    assert [p.name for p in tmp_path.iterdir()] == ["m.npz"]
