@@ -144,3 +144,92 @@ def test_save_error_keeps_previous_file(tmp_path):
     arrays, _ = _io.load_bundle(path, kind="k", versions=(1,))
     np.testing.assert_array_equal(arrays["x"], np.ones(3))
     assert [p.name for p in tmp_path.iterdir()] == ["m.npz"]
+
+
+# ------------------------------------------------------------ training checkpoints
+def _pairs(n=120, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.random((n, 784), dtype=np.float32), rng.normal(size=(n, 147))
+
+
+def _small(**kw):
+    from assocvae.vae import AssociativeVAE
+
+    cfg = dict(latent_dim=2, image_hidden=(16,), motion_hidden=(16,), threads=1, seed=7)
+    cfg.update(kw)
+    return AssociativeVAE(**cfg)
+
+
+@pytest.mark.parametrize("early_stopping", [None, 2])
+def test_fit_resume_from_checkpoint_equals_uninterrupted(tmp_path, early_stopping):
+    x, y = _pairs()
+    val = _pairs(30, 1)
+    kw = dict(validation=val, batch_size=32, seed=3, early_stopping=early_stopping, progress=False)
+    ref = _small()
+    h_ref = ref.fit(x, y, epochs=6, **kw)
+    ck = tmp_path / "ck.npz"
+    part = _small()
+    part.fit(x, y, epochs=3, checkpoint=ck, checkpoint_every=1, **kw)  # the run "stops" after epoch 3
+    resumed = _small()
+    h = resumed.fit(x, y, epochs=6, resume_from=ck, checkpoint=ck, **kw)
+    assert h == h_ref
+    for k, v in ref.core.get_params().items():
+        np.testing.assert_array_equal(resumed.core.get_params()[k], v, err_msg=k)
+
+
+def test_resume_refuses_another_run(tmp_path):
+    x, y = _pairs()
+    ck = tmp_path / "ck.npz"
+    _small().fit(x, y, epochs=1, checkpoint=ck, progress=False)
+    with pytest.raises(ValueError, match="another run.*seed"):
+        _small().fit(x, y, epochs=2, seed=9, resume_from=ck, progress=False)
+    with pytest.raises(ValueError, match="another run.*images"):
+        _small().fit(x[::-1], y, epochs=2, resume_from=ck, progress=False)
+    with pytest.raises(ValueError, match="another run.*config"):
+        _small(latent_dim=3).fit(x, y, epochs=2, resume_from=ck, progress=False)
+    ck.write_bytes(ck.read_bytes()[:200])
+    with pytest.raises(ValueError, match="unreadable or truncated"):
+        _small().fit(x, y, epochs=2, resume_from=ck, progress=False)
+
+
+def test_train_cli_killed_mid_run_resumes_to_same_weights(tmp_path):
+    from assocvae.vae import AssociativeVAE
+
+    x, y = _pairs(600)
+    data = tmp_path / "pairs.npz"
+    np.savez(data, images=x, xm=y)
+    base = [sys.executable, "-m", "assocvae", "train", str(data), "--epochs", "12", "--batch-size", "16",
+            "--latent-dim", "2", "--threads", "1", "--seed", "5", "--no-progress"]
+    out = tmp_path / "model.npz"
+    ck = tmp_path / "model.npz.ckpt.npz"
+    log = open(tmp_path / "killed.log", "wb")
+    proc = subprocess.Popen(base + ["--out", str(out), "--checkpoint-every", "1"], env=_env(), stdout=log,
+                            stderr=log)
+    try:
+        assert _wait_for(ck.exists, proc), (tmp_path / "killed.log").read_text()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        log.close()
+    assert proc.returncode == -signal.SIGKILL and not out.exists()
+    from assocvae import _io
+    from assocvae.vae import CHECKPOINT_KIND
+
+    _, header = _io.load_bundle(ck, kind=CHECKPOINT_KIND, versions=(1,))
+    killed_at = header["meta"]["history"]["epochs"]
+    assert 1 <= killed_at < 12, killed_at
+    resumed = subprocess.run(base + ["--out", str(out), "--resume"], env=_env(), capture_output=True, text=True,
+                             timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resuming from" in resumed.stdout
+    ref_out = tmp_path / "ref.npz"
+    ref = subprocess.run(base + ["--out", str(ref_out)],
+                         env=_env(), capture_output=True, text=True, timeout=600)
+    assert ref.returncode == 0, ref.stderr
+    a, b = AssociativeVAE.load(out).core.get_params(), AssociativeVAE.load(ref_out).core.get_params()
+    for k in b:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    print(f"assocvae train: killed after epoch {killed_at}/12, resumed with --resume; weights identical")

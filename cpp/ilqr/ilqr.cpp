@@ -59,7 +59,7 @@ void Solver::resize(int n, int m, int N) {
   Vxx_.setZero(n, n); Qxx_.setZero(n, n); Quu_.setZero(m, m); Qux_.setZero(m, n);
   Quur_.setZero(m, m); Quxr_.setZero(m, n); VxxFx_.setZero(n, n); VxxFu_.setZero(n, m);
   tmp_nn_.setZero(n, n);
-  llt_ = Eigen::LLT<Eigen::MatrixXd>(m);
+  llt_.compute(Eigen::MatrixXd::Identity(m, m));  // preallocates, with every member initialised
 }
 
 double Solver::rollout(Problem& p, CRef<Eigen::VectorXd> x0, const RowMatrixXd& U, RowMatrixXd& X) {

@@ -107,6 +107,18 @@ void TrainerT<T>::set_lr(double lr) {
 }
 
 template <typename T>
+void TrainerT<T>::set_adam_state(const T* m1, const T* m2, std::size_t size, long steps) {
+  ASSOCVAE_CHECK(size == m1_.size(), "Adam state: expected ", m1_.size(), " moments, got ", size);
+  ASSOCVAE_CHECK(steps >= 0, "Adam state: step count must be >= 0, got ", steps);
+  for (std::size_t i = 0; i < size; ++i)
+    ASSOCVAE_CHECK(std::isfinite(m1[i]) && std::isfinite(m2[i]) && m2[i] >= 0,
+                   "Adam state: moment ", i, " is not finite (or m2 < 0)");
+  std::copy(m1, m1 + size, m1_.begin());
+  std::copy(m2, m2 + size, m2_.begin());
+  t_ = steps;
+}
+
+template <typename T>
 void TrainerT<T>::region(const std::function<void(int, int)>& body) {
   int R = threads_;
   if (R > 1) {

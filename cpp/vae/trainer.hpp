@@ -97,6 +97,15 @@ class TrainerT {
   void set_lr(double lr);
   int threads() const { return threads_; }
 
+  /// Adam state, for checkpoints: the first and second moment estimates m1,
+  /// m2 (one per parameter, in the model's parameter order) and the step
+  /// count t of the bias corrections 1 - beta^t. Together with the model's
+  /// parameters and the epoch seeds they determine all later updates.
+  const std::vector<T>& adam_m1() const { return m1_; }
+  const std::vector<T>& adam_m2() const { return m2_; }
+  /// Restore a state read from adam_m1/adam_m2/step_count (same parameter count).
+  void set_adam_state(const T* m1, const T* m2, std::size_t size, long steps);
+
  private:
   enum class Mode { Train, Grad, Eval };
   struct Net {

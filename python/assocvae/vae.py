@@ -46,6 +46,8 @@ __all__ = ["AssociativeVAE", "TrainingDiverged", "MODALITIES", "FILE_KIND", "FIL
 MODALITIES = ("image", "motion")
 FILE_KIND = "assocvae.vae"
 FILE_VERSION = 1
+CHECKPOINT_KIND = "assocvae.vae-checkpoint"
+CHECKPOINT_VERSION = 1
 _TERMS = ("total", "recon_image", "kl_image", "recon_motion", "kl_motion", "assoc")
 _core_vae = _core.vae
 
@@ -68,6 +70,37 @@ def _hidden(x, name: str) -> tuple[int, ...]:
     if isinstance(x, (str, bytes)) or not isinstance(x, Sequence):
         raise TypeError(f"{name}: expected a sequence of layer widths, got {type(x).__name__}")
     return tuple(check_int(w, f"{name}[{i}]", min_value=1, max_value=65536) for i, w in enumerate(x))
+
+
+def _digest_rows(x) -> str | None:
+    if x is None:
+        return None
+    import hashlib
+
+    h = hashlib.sha256(repr((x.shape, x.dtype.str)).encode())
+    h.update(np.ascontiguousarray(x).tobytes())
+    return h.hexdigest()
+
+
+def _run_identity(config, xv, xm, val, batch_size, seed, early_stopping) -> dict:
+    """What a checkpoint must match to be resumed: settings and fingerprints of the data."""
+    return {"config": dict(config, image_hidden=list(config["image_hidden"]),
+                           motion_hidden=list(config["motion_hidden"])),
+            "images": _digest_rows(xv), "motions": _digest_rows(xm),
+            "validation": None if val is None else [_digest_rows(val[0]), _digest_rows(val[1])],
+            "batch_size": batch_size, "seed": seed, "early_stopping": early_stopping}
+
+
+@refuse_malformed
+def _read_checkpoint(path) -> tuple[dict, dict]:
+    arrays, header = load_bundle(path, kind=CHECKPOINT_KIND, versions=(CHECKPOINT_VERSION,))
+    meta = header["meta"]
+    for key in ("run", "step", "history", "since_best"):
+        if key not in meta:
+            raise FileFormatError(f"{path}: checkpoint without {key!r}")
+    if "adam/m1" not in arrays or "adam/m2" not in arrays:
+        raise FileFormatError(f"{path}: checkpoint without the Adam state")
+    return arrays, meta
 
 
 class AssociativeVAE:
@@ -253,6 +286,9 @@ class AssociativeVAE:
         progress: bool = True,
         motion_mean=None,
         motion_std=None,
+        checkpoint: str | os.PathLike | None = None,
+        checkpoint_every: int = 1,
+        resume_from: str | os.PathLike | None = None,
     ) -> dict:
         """Train with Adam on pairs (or on one modality alone).
 
@@ -278,6 +314,18 @@ class AssociativeVAE:
             Standardisation of motions. By default the first fit on motions
             computes them from ``motions`` (std floor 1e-8 -> 1); later fits
             keep the model's.
+        checkpoint : path or None
+            Write a training checkpoint here (atomically) every
+            ``checkpoint_every`` epochs and after the last one: weights, Adam
+            moments and step count, motion statistics, the history and the
+            early-stopping state. The shuffling and noise of epoch ``e`` come
+            from ``seed`` and ``e`` alone, so nothing else is needed.
+        resume_from : path or None
+            Continue the run saved in this checkpoint (written by a fit with
+            the same model configuration, data, validation data, batch size,
+            seed and early stopping, else ``ValueError``) up to ``epochs``;
+            with the same thread count the result equals the uninterrupted
+            run's bit for bit.
 
         Returns
         -------
@@ -295,6 +343,11 @@ class AssociativeVAE:
         seed = check_int(seed, "seed", min_value=0, max_value=2**62)
         if early_stopping is not None:
             early_stopping = check_int(early_stopping, "early_stopping", min_value=1)
+        checkpoint_every = check_int(checkpoint_every, "checkpoint_every", min_value=1)
+        for arg, nm in ((checkpoint, "checkpoint"), (resume_from, "resume_from")):
+            if arg is not None and not isinstance(arg, (str, os.PathLike)):
+                raise TypeError(f"{nm}: expected a path or None, got {type(arg).__name__}")
+        resume = _read_checkpoint(resume_from) if resume_from is not None else None
         if images is None and motions is None:
             raise ValueError("fit: images and motions are both None; give at least one modality")
         xv = self._images(images, "images") if images is not None else None
@@ -330,15 +383,31 @@ class AssociativeVAE:
             val = (vv, vmr)
 
         with self._writing():
+            if resume is not None and "motion_mean" in resume[0]:  # the statistics of the interrupted run
+                mean, std = resume[0]["motion_mean"], resume[0]["motion_std"]
             if mean is not None:
                 self._motion_mean, self._motion_std = mean.astype(np.float64), std.astype(np.float64)
             xm = self._standardise(xm_raw) if xm_raw is not None else None
             val_std = None
             if val is not None:
                 val_std = (val[0], self._standardise(val[1]) if val[1] is not None else None)
-            return self._fit(xv, xm, val_std, epochs, batch_size, seed, early_stopping, progress)
+            ck = {"path": checkpoint, "every": checkpoint_every, "resume": resume,
+                  "run": _run_identity(self._config, xv, xm, val_std, batch_size, seed, early_stopping)}
+            return self._fit(xv, xm, val_std, epochs, batch_size, seed, early_stopping, progress, ck)
 
-    def _fit(self, xv, xm, val, epochs, batch_size, seed, early_stopping, progress) -> dict:
+    def _save_checkpoint(self, path, trainer, run, history, best, since_best, best_params) -> None:
+        arrays = {f"param/{k}": v for k, v in self._model.get_params().items()}
+        st = trainer.adam_state()
+        arrays["adam/m1"], arrays["adam/m2"] = st["m1"], st["m2"]
+        if self._motion_mean is not None:
+            arrays["motion_mean"], arrays["motion_std"] = self._motion_mean, self._motion_std
+        if best_params is not None:
+            arrays.update({f"best/{k}": v for k, v in best_params.items()})
+        save_bundle(path, arrays, kind=CHECKPOINT_KIND, version=CHECKPOINT_VERSION,
+                    meta={"run": run, "step": int(st["step"]), "history": history,
+                          "best": best if math.isfinite(best) else None, "since_best": since_best})
+
+    def _fit(self, xv, xm, val, epochs, batch_size, seed, early_stopping, progress, ck=None) -> dict:
         c = self._config
         opts = _core_vae.TrainOptions(
             w_v=c["w_v"], w_m=c["w_m"], assoc_weight=c["assoc_weight"], assoc=c["assoc"],
@@ -355,13 +424,35 @@ class AssociativeVAE:
         best = math.inf
         best_params = None
         since_best = 0
+        start = 1
+        ck = ck or {"path": None, "every": 1, "resume": None, "run": None}
+        if ck["resume"] is not None:
+            arrays, meta = ck["resume"]
+            if meta.get("run") != ck["run"]:
+                diff = sorted(k for k in set(meta.get("run", {})) | set(ck["run"])
+                              if meta.get("run", {}).get(k) != ck["run"].get(k))
+                raise ValueError(f"resume_from: the checkpoint belongs to another run (differs in {diff}); "
+                                 "resume with the same model settings, data, batch size, seed and early stopping")
+            done = int(meta["history"]["epochs"])
+            if done > epochs:
+                raise ValueError(f"resume_from: the checkpoint is at epoch {done}, beyond epochs={epochs}")
+            self._model.set_params({k[6:]: v for k, v in arrays.items() if k.startswith("param/")})
+            trainer.set_adam_state(arrays["adam/m1"], arrays["adam/m2"], int(meta["step"]))
+            history = meta["history"]
+            best = math.inf if meta.get("best") is None else float(meta["best"])
+            since_best = int(meta["since_best"])
+            if any(k.startswith("best/") for k in arrays):
+                best_params = {k[5:]: v for k, v in arrays.items() if k.startswith("best/")}
+            start = done + 1
+            if history.get("stopped_early"):
+                start = epochs + 1
         bar = None
         if progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=epochs, desc="fit", unit="epoch", leave=True)
+            bar = tqdm(total=epochs, initial=start - 1, desc="fit", unit="epoch", leave=True)
         try:
-            for epoch in range(1, epochs + 1):
+            for epoch in range(start, epochs + 1):
                 res = trainer.train_epoch(xv, xm, seed * 1_000_003 + epoch)
                 if not res["finite"]:
                     raise TrainingDiverged(
@@ -394,6 +485,10 @@ class AssociativeVAE:
                     bar.update(1)
                 if early_stopping is not None and since_best >= early_stopping:
                     history["stopped_early"] = True
+                if ck["path"] is not None and (epoch % ck["every"] == 0 or epoch == epochs
+                                               or history["stopped_early"]):
+                    self._save_checkpoint(ck["path"], trainer, ck["run"], history, best, since_best, best_params)
+                if history["stopped_early"]:
                     break
         finally:
             if bar is not None:

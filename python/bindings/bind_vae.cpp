@@ -280,6 +280,27 @@ None: a plain VAE of the other) and release the GIL.)doc")
       .def_property_readonly("threads", &Trainer::threads)
       .def_property_readonly("step_count", &Trainer::step_count)
       .def("set_lr", &Trainer::set_lr, py::arg("lr"))
+      .def("adam_state",
+           [](const Trainer& t) {
+             const auto& m1 = t.adam_m1();
+             const auto& m2 = t.adam_m2();
+             CArray<float> a({static_cast<py::ssize_t>(m1.size())}), b({static_cast<py::ssize_t>(m2.size())});
+             std::memcpy(a.mutable_data(), m1.data(), sizeof(float) * m1.size());
+             std::memcpy(b.mutable_data(), m2.data(), sizeof(float) * m2.size());
+             py::dict d;
+             d["m1"] = a;
+             d["m2"] = b;
+             d["step"] = t.step_count();
+             return d;
+           },
+           "Copies of the Adam moments (m1, m2: float32, one per parameter) and the step count.")
+      .def("set_adam_state",
+           [](Trainer& t, const CArray<float>& m1, const CArray<float>& m2, long step) {
+             if (m1.ndim() != 1 || m2.ndim() != 1 || m1.size() != m2.size())
+               throw py::value_error("set_adam_state: m1 and m2 must be 1-D arrays of one size");
+             t.set_adam_state(m1.data(), m2.data(), static_cast<std::size_t>(m1.size()), step);
+           },
+           py::arg("m1"), py::arg("m2"), py::arg("step"), "Restore a state from adam_state().")
       .def("train_epoch",
            [](Trainer& t, const py::object& images, const py::object& motions, std::uint64_t seed) {
              const Model& mdl = t.model();

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -37,6 +38,12 @@ def register(subparsers) -> None:
     p.add_argument("--threads", type=int, default=0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--history", default=None, help="write the loss history as JSON here")
+    p.add_argument("--checkpoint", default=None,
+                   help="training checkpoint file (default: <out>.ckpt.npz when checkpointing)")
+    p.add_argument("--checkpoint-every", type=int, default=0,
+                   help="write the checkpoint every N epochs (0: only with --resume, then every epoch)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run saved in the checkpoint, if there is one (same data and settings)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -80,10 +87,17 @@ def run(args: argparse.Namespace) -> int:
         return None if a is None else a[idx]
 
     validation = (take(images, val_idx), take(motions, val_idx)) if n_val > 0 else None
+    every = args.checkpoint_every or (1 if args.resume else 0)
+    if every < 0:
+        raise ValueError(f"--checkpoint-every: must be >= 0, got {every}")
+    ckpt = (args.checkpoint or f"{args.out}.ckpt.npz") if every else None
+    resume_from = ckpt if args.resume and ckpt and Path(ckpt).exists() else None
+    if resume_from:
+        print(f"resuming from {resume_from}")
     hist = model.fit(
         take(images, tr_idx), take(motions, tr_idx), validation=validation, epochs=args.epochs,
         batch_size=args.batch_size, seed=args.seed, early_stopping=args.early_stopping,
-        progress=not args.no_progress,
+        progress=not args.no_progress, checkpoint=ckpt, checkpoint_every=every or 1, resume_from=resume_from,
     )
     model.save(args.out)
     last = {k: v[-1] for k, v in hist["train"].items()}
