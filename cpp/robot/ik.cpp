@@ -33,7 +33,7 @@ IkSolver::IkSolver(const Arm& arm) : arm_(arm), data_(arm.create_data()) {
   dq_.resize(n);
   qtmp_.resize(n);
   A_.resize(6, 6);
-  ldlt_ = Eigen::LDLT<Eigen::MatrixXd>(6);
+  ldlt_.compute(Eigen::MatrixXd::Identity(6, 6));  // preallocates, with every member initialised
   frozen_.resize(n);
 }
 
