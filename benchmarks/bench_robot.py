@@ -11,7 +11,9 @@ compiled ``ArmModel``). Batches: ours is one call over N configurations
 the Python loop a user would write. Pinocchio's d(Mu)/dq is
 computeRNEADerivatives(q, 0, u) with gravity off (it also returns dtau/dv and
 M); its crba fills only the upper triangle (ours returns the full matrix).
-"d(Mu)/dq dual" is our dual-number cross-check implementation.
+"d(Mu)/dq dual" is our dual-number cross-check implementation. "effort terms"
+is the fused tip position + Jacobian + M(q) + M(q)u + d(M(q)u)/dq call (for
+Pinocchio: the frame Jacobian, crba and computeRNEADerivatives(q, 0, u)).
 """
 
 from __future__ import annotations
@@ -20,7 +22,6 @@ import argparse
 import time
 
 import numpy as np
-
 from assocvae.robot import Arm, baxter_right_urdf, writing_ik
 
 
@@ -52,7 +53,12 @@ def letters(n: int, seed: int = 0) -> np.ndarray:
         a, b, c = rng.uniform(0.5, 1.5, 3)
         ph = rng.uniform(0, 2 * np.pi)
         f = rng.integers(1, 4)
-        out.append(np.stack([a * np.sin(2 * np.pi * f * t + ph) * np.cos(np.pi * t), b * np.cos(np.pi * c * t)], 1))
+        out.append(
+            np.stack(
+                [a * np.sin(2 * np.pi * f * t + ph) * np.cos(np.pi * t), b * np.cos(np.pi * c * t)],
+                1,
+            )
+        )
     return np.clip(np.stack(out), -1.5, 1.5)
 
 
@@ -84,6 +90,7 @@ def main() -> None:
         "d(Mu)/dq": lambda: arm.mass_times_derivative(q, qdd),
         "d(Mu)/dq dual": lambda: arm.model.mass_times_derivative_dual(q1, qdd1, 1),
         "dRNEA/dq,dqd": lambda: arm.inverse_dynamics_derivatives(q, qd, qdd),
+        "effort terms": lambda: arm.effort_terms(q, qdd),
     }
     core_single = {
         "FK": lambda: model.fk(q1, 1),
@@ -93,6 +100,7 @@ def main() -> None:
         "d(Mu)/dq": lambda: model.mass_times_derivative(q1, qdd1, 1),
         "d(Mu)/dq dual": lambda: model.mass_times_derivative_dual(q1, qdd1, 1),
         "dRNEA/dq,dqd": lambda: model.inverse_dynamics_derivatives(q1, qd1, qdd1, True, 1),
+        "effort terms": lambda: model.effort_terms(q1, qdd1, 1),
     }
 
     def ours_batch(threads):
@@ -104,6 +112,7 @@ def main() -> None:
             "d(Mu)/dq": lambda: model.mass_times_derivative(Q, QDD, threads),
             "d(Mu)/dq dual": lambda: model.mass_times_derivative_dual(Q, QDD, threads),
             "dRNEA/dq,dqd": lambda: model.inverse_dynamics_derivatives(Q, QD, QDD, True, threads),
+            "effort terms": lambda: model.effort_terms(Q, QDD, threads),
         }
 
     pin_single = pin_batch = None
@@ -117,7 +126,11 @@ def main() -> None:
         # Check once that both sides compute the same thing.
         pin.framesForwardKinematics(pm, pd, q)
         assert np.allclose(pd.oMf[fid].translation, arm.fk(q)[0], atol=1e-9)
-        assert np.allclose(pin.crba(pm, pd, q)[np.triu_indices(n)], arm.mass_matrix(q)[np.triu_indices(n)], atol=1e-9)
+        assert np.allclose(
+            pin.crba(pm, pd, q)[np.triu_indices(n)],
+            arm.mass_matrix(q)[np.triu_indices(n)],
+            atol=1e-9,
+        )
 
         def pfk(x):
             pin.framesForwardKinematics(pm, pd, x)
@@ -137,6 +150,10 @@ def main() -> None:
             pm.gravity = pgrav
             return r
 
+        def peffort(x, u):
+            J = pjac(x)  # also places the tip frame
+            return pd.oMf[fid].translation, J, pcrba(x), pdmu(x, u)
+
         pin_single = {
             "FK": lambda: pfk(q),
             "Jacobian": lambda: pjac(q),
@@ -145,17 +162,24 @@ def main() -> None:
             "d(Mu)/dq": lambda: pdmu(q, qdd),
             "d(Mu)/dq dual": lambda: pdmu(q, qdd),
             "dRNEA/dq,dqd": lambda: pin.computeRNEADerivatives(pm, pd, q, qd, qdd),
+            "effort terms": lambda: peffort(q, qdd),
         }
         nb = min(args.batch, 5000)
-        pin_batch = (nb, {
-            "FK": lambda: [pfk(x) for x in Q[:nb]],
-            "Jacobian": lambda: [pjac(x) for x in Q[:nb]],
-            "M(q)": lambda: [pcrba(x) for x in Q[:nb]],
-            "RNEA": lambda: [pin.rnea(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)],
-            "d(Mu)/dq": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
-            "d(Mu)/dq dual": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
-            "dRNEA/dq,dqd": lambda: [pin.computeRNEADerivatives(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)],
-        })
+        pin_batch = (
+            nb,
+            {
+                "FK": lambda: [pfk(x) for x in Q[:nb]],
+                "Jacobian": lambda: [pjac(x) for x in Q[:nb]],
+                "M(q)": lambda: [pcrba(x) for x in Q[:nb]],
+                "RNEA": lambda: [pin.rnea(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)],
+                "d(Mu)/dq": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
+                "d(Mu)/dq dual": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
+                "dRNEA/dq,dqd": lambda: [
+                    pin.computeRNEADerivatives(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)
+                ],
+                "effort terms": lambda: [peffort(Q[i], QDD[i]) for i in range(nb)],
+            },
+        )
         pin_version = pin.__version__
     except ImportError:
         pin_version = None
@@ -172,8 +196,10 @@ def main() -> None:
             print(f"{k:16s}{a:12.0f}{c:12.0f}{p:12.0f}{a / p:8.2f}")
         else:
             print(f"{k:16s}{a:12.0f}{c:12.0f}")
-    print(f"\nBatched (configurations per second; ours: one call over {args.batch}; "
-          f"pinocchio: Python loop over {pin_batch[0] if pin_batch else '-'})")
+    print(
+        f"\nBatched (configurations per second; ours: one call over {args.batch}; "
+        f"pinocchio: Python loop over {pin_batch[0] if pin_batch else '-'})"
+    )
     print(f"{'':16s}{'ours 1 thr':>12s}{'ours all':>12s}{'pinocchio':>12s}{'ratio':>8s}")
     b1, ball = ours_batch(1), ours_batch(0)
     for k in b1:
@@ -195,9 +221,12 @@ def main() -> None:
             best = min(best, time.perf_counter() - t0)
         ok = sum(r.ok for r in reps)
         iters = np.mean([r.iterations.sum() for r in reps])
-        print(f"\nIK path per letter (100 points, position + orientation), threads={threads or cores}: "
-              f"{best / len(uv) * 1e3:.3f} ms/letter, {len(uv) / best:.0f} letters/s, "
-              f"{ok}/{len(uv)} letters fully reached, {iters:.0f} DLS iterations per letter")
+        print(
+            f"\nIK path per letter (100 points, position + orientation), "
+            f"threads={threads or cores}: "
+            f"{best / len(uv) * 1e3:.3f} ms/letter, {len(uv) / best:.0f} letters/s, "
+            f"{ok}/{len(uv)} letters fully reached, {iters:.0f} DLS iterations per letter"
+        )
 
 
 if __name__ == "__main__":

@@ -18,7 +18,12 @@ pixel error), motion reconstruction error and image -> motion error (mean
 Euclidean distance in basis-weight space), and the error of predicting the
 training-mean motion for scale.
 
-Run:  PYTHONPATH=python python benchmarks/quality_vae.py [--epochs 60] [--n 8000]
+With ``--pairs FILE`` the pairs are read instead from an ``.npz`` holding
+``images (N, 784)``, ``xm (N, 147)`` and optionally ``writers (N,)`` (e.g. a
+motion-pairs file of the data pipeline); then the test split holds out 10 % of
+the writers (or a random 10 % of the rows without writer ids).
+
+Run:  PYTHONPATH=python python benchmarks/quality_vae.py [--epochs 60] [--n 8000] [--pairs FILE]
 """
 
 from __future__ import annotations
@@ -132,18 +137,41 @@ def main(argv=None):
     ap.add_argument("--epochs", type=int, default=60)
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--pairs", default=None, help="read pairs from this .npz instead of synthesising")
+    ap.add_argument("--save-predictions", default=None,
+                    help="write the test rows' image -> motion predictions of both models here (.npz)")
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
-    xv, xm, label, writer = make_pairs(args.n, args.seed)
-    test = writer >= 18  # writers 18, 19 held out
-    val = writer == 17
+    if args.pairs:
+        with np.load(args.pairs, allow_pickle=False) as z:
+            xv = np.asarray(z["images"], np.float32).reshape(len(z["images"]), -1)
+            xm = np.asarray(z["xm"], np.float64)
+            writer = np.asarray(z["writers"]) if "writers" in z.files else None
+        rng = np.random.default_rng(args.seed)
+        if writer is not None and len(np.unique(writer)) >= 10:
+            ids = rng.permutation(np.unique(writer))
+            k = max(1, len(ids) // 10)
+            test, val = np.isin(writer, ids[:k]), np.isin(writer, ids[k : 2 * k])
+            how = "held-out writers"
+        else:
+            u = rng.uniform(size=len(xv))
+            test, val = u < 0.1, (u >= 0.1) & (u < 0.2)
+            how = "random rows"
+        source = f"pairs from {args.pairs}"
+    else:
+        xv, xm, label, writer = make_pairs(args.n, args.seed)
+        test = writer >= 18  # writers 18, 19 held out
+        val = writer == 17
+        how = "held-out writers"
+        source = "synthetic pairs"
     train = ~(test | val)
-    print(f"{args.n} synthetic pairs built in {time.perf_counter() - t0:.1f} s: "
-          f"{train.sum()} train, {val.sum()} validation, {test.sum()} test (held-out writers)")
+    print(f"{len(xv)} {source} ({time.perf_counter() - t0:.1f} s): "
+          f"{train.sum()} train, {val.sum()} validation, {test.sum()} test ({how})")
     base = np.linalg.norm(xm[test] - xm[train].mean(axis=0), axis=1).mean()
     print(f"{'model':<22} {'img recon |err|':>15} {'motion recon':>12} {'img->motion':>11} "
           f"{'img->motion (10 draws)':>22} {'train s':>8}")
+    saved = {"test_index": np.flatnonzero(test), "xm_true": xm[test]}
     for name, lam in (("association (l=8)", 8.0), ("no association (l=0)", 0.0)):
         m = AssociativeVAE(assoc_weight=lam, threads=args.threads, seed=args.seed)
         t1 = time.perf_counter()
@@ -152,7 +180,10 @@ def main(argv=None):
         dt = time.perf_counter() - t1
         rv, rm, i2m, i2m_s = evaluate(m, xv[test], xm[test])
         print(f"{name:<22} {rv:15.4f} {rm:12.3f} {i2m:11.3f} {i2m_s:22.3f} {dt:8.1f}")
+        saved[f"xm_pred_lambda{lam:g}"] = m.image_to_motion(xv[test])
     print(f"{'training-mean motion':<22} {'':>15} {'':>12} {base:11.3f}")
+    if args.save_predictions:
+        np.savez(args.save_predictions, **saved)
 
 
 if __name__ == "__main__":

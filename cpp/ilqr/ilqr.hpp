@@ -30,9 +30,10 @@
 //   schedule        Levenberg-Marquardt style: mu grows by a factor that
 //                   itself grows (delta <- max(d0, delta d0), mu <- max(mu_min,
 //                   mu delta)) after a failed pass, a rejected step or a step
-//                   accepted only with alpha < 1 (the model overreached), and
-//                   shrinks the same way after a full step (alpha = 1) is
-//                   accepted (mu drops to 0 below mu_min).
+//                   accepted only with alpha <= step_increase (the model
+//                   overreached), and shrinks the same way after a step with
+//                   alpha >= step_decrease (mu drops to 0 below mu_min).
+//                   Regularisation::Both adds mu to Q_uu and to V'_xx.
 //   convergence     relative cost change |J - J^| / max(|J|, eps) < cost_tol,
 //                   or the feed-forward gradient measure
 //                   max_t |k_t|_inf / (|u_t|_inf + 1) < grad_tol, or the
@@ -83,9 +84,16 @@ class Problem {
   /// Terminal gradient and Hessian.
   virtual void terminal_derivatives(CRef<Eigen::VectorXd> x, Eigen::Ref<Eigen::VectorXd> lx,
                                     Eigen::Ref<Eigen::MatrixXd> lxx) = 0;
+
+  /// Optional structure hint. Return dt > 0 when the dynamics are exactly
+  /// the semi-implicit double integrator on x = (q, qd), n = 2m:
+  ///   f_x = [[I, dt I], [0, I]],  f_u = [[dt^2 I], [dt I]]
+  /// (the fx/fu written by step_derivatives are then not read); the backward
+  /// pass uses block formulas instead of dense products. 0: no structure.
+  virtual double double_integrator_dt() const { return 0.0; }
 };
 
-enum class Regularisation { Control = 0, State = 1 };
+enum class Regularisation { Control = 0, State = 1, Both = 2 };
 
 struct Options {
   int max_iterations = 100;
@@ -98,6 +106,8 @@ struct Options {
   double mu_min = 1e-8;
   double mu_max = 1e10;
   double mu_factor = 1.6;         ///< delta_0 of the schedule
+  double step_increase = 0.99;    ///< accepted alpha <= this: raise mu (the model overreached)
+  double step_decrease = 1.0;     ///< accepted alpha >= this: lower mu (the model held)
   Regularisation regularisation = Regularisation::Control;
   void validate() const;
 };
@@ -150,6 +160,7 @@ class Solver {
   double rollout(Problem& p, CRef<Eigen::VectorXd> x0, const RowMatrixXd& U, RowMatrixXd& X);
   void linearise(Problem& p);
   bool backward(double mu);
+  void expand_double_integrator(const StepDerivatives& d, double dt);
   double forward(Problem& p, double alpha);
 
   Options opt_;
@@ -164,6 +175,7 @@ class Solver {
   Eigen::MatrixXd Vxx_, Qxx_, Quu_, Qux_, Quur_, Quxr_, VxxFx_, VxxFu_, tmp_nn_;
   Eigen::LLT<Eigen::MatrixXd> llt_;
   double dv1_ = 0.0, dv2_ = 0.0;
+  double problem_dt_ = 0.0;
 };
 
 }  // namespace assocvae::ilqr

@@ -47,7 +47,9 @@ class BasisFeatures:
     ``(N, n (K + 1))``; ``evaluate(w)`` maps weights back to trajectories.
     """
 
-    def __init__(self, kind: str = "sigmoid", n_basis: int = 20, n_steps: int = 100, rcond: float = 1e-10):
+    def __init__(
+        self, kind: str = "sigmoid", n_basis: int = 20, n_steps: int = 100, rcond: float = 1e-10
+    ):
         self.kind = check_choice(kind, "kind", _KINDS)
         self.n_basis = check_int(n_basis, "n_basis", min_value=1, max_value=1000)
         self.n_steps = check_int(n_steps, "n_steps", min_value=2, max_value=100000)
@@ -89,8 +91,10 @@ class BasisFeatures:
         if single:
             a = a[None]
         if a.shape[1] != self.n_steps:
-            raise ValueError(f"q: expected {self.n_steps} time steps on axis {0 if single else 1}, got shape "
-                             f"{a.shape[1:] if single else a.shape}")
+            raise ValueError(
+                f"q: expected {self.n_steps} time steps on axis {0 if single else 1}, got shape "
+                f"{a.shape[1:] if single else a.shape}"
+            )
         w = self._core.fit(a, check_int(threads, "threads", min_value=0))
         return w[0] if single else w
 
@@ -101,7 +105,9 @@ class BasisFeatures:
         if single:
             a = a[None]
         if a.shape[1] % self.n_weights:
-            raise ValueError(f"w: length {a.shape[1]} is not a multiple of {self.n_weights} weights per joint")
+            raise ValueError(
+                f"w: length {a.shape[1]} is not a multiple of {self.n_weights} weights per joint"
+            )
         q = self._core.evaluate(a, check_int(threads, "threads", min_value=0))
         return q[0] if single else q
 
@@ -111,10 +117,16 @@ class BasisFeatures:
 
     def to_config(self) -> dict:
         """Settings that rebuild this encoder (JSON-serialisable)."""
-        return {"kind": self.kind, "n_basis": self.n_basis, "n_steps": self.n_steps, "rcond": self.rcond}
+        return {
+            "kind": self.kind,
+            "n_basis": self.n_basis,
+            "n_steps": self.n_steps,
+            "rcond": self.rcond,
+        }
 
     @classmethod
     def from_config(cls, config: dict) -> BasisFeatures:
+        """Rebuild from :meth:`to_config`."""
         if not isinstance(config, dict):
             raise TypeError(f"config: expected a dict, got {type(config).__name__}")
         return cls(**config)
@@ -144,10 +156,12 @@ class Standardizer:
 
     @property
     def fitted(self) -> bool:
+        """Whether mean and std are set."""
         return self.mean is not None
 
     @property
     def dim(self) -> int:
+        """Number of dimensions D."""
         self._need()
         return int(self.mean.shape[0])
 
@@ -171,7 +185,9 @@ class Standardizer:
         self._need()
         a = as_array(x, name, ndim=(1, 2))
         if a.shape[-1] != self.dim:
-            raise ValueError(f"{name}: expected {self.dim} dimensions on the last axis, got shape {a.shape}")
+            raise ValueError(
+                f"{name}: expected {self.dim} dimensions on the last axis, got shape {a.shape}"
+            )
         return a
 
     def transform(self, x) -> np.ndarray:
@@ -183,6 +199,7 @@ class Standardizer:
         return self._x(z, "z") * self.std + self.mean
 
     def fit_transform(self, x, min_std: float = 1e-12) -> np.ndarray:
+        """``fit(x)`` then ``transform(x)``."""
         return self.fit(x, min_std).transform(x)
 
     def to_arrays(self, prefix: str = "") -> dict:
@@ -192,6 +209,7 @@ class Standardizer:
 
     @classmethod
     def from_arrays(cls, arrays, prefix: str = "") -> Standardizer:
+        """Rebuild from the arrays of :meth:`to_arrays` (any mapping of arrays)."""
         try:
             return cls(arrays[prefix + "mean"], arrays[prefix + "std"])
         except KeyError as exc:
@@ -204,5 +222,6 @@ class Standardizer:
     @classmethod
     @refuse_malformed
     def load(cls, path) -> Standardizer:
+        """Read a file written by :meth:`save` (checksum verified)."""
         arrays, _ = load_bundle(path, kind=cls.KIND, versions=(cls.VERSION,))
         return cls.from_arrays(arrays)

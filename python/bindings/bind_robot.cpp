@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "common/parallel.hpp"
+#include "arm_from_arrays.hpp"
 #include "registry.hpp"
 #include "robot/arm.hpp"
 #include "robot/ik.hpp"
@@ -17,6 +18,7 @@ namespace py = pybind11;
 using assocvae::bind::CArray;
 using assocvae::bind::check_dim;
 using assocvae::bind::check_ndim;
+using assocvae::bind::make_arm;
 using namespace assocvae::robot;
 
 namespace {
@@ -64,63 +66,6 @@ void copy_out(const M& src, double* dst) {  // row-major copy of an Eigen matrix
     for (Eigen::Index c = 0; c < src.cols(); ++c) *dst++ = src(r, c);
 }
 
-std::shared_ptr<const Arm> make_arm(const std::vector<std::string>& names,
-                                    const std::vector<bool>& revolute, CArray<double> rotations,
-                                    CArray<double> translations, CArray<double> axes,
-                                    CArray<double> lower, CArray<double> upper, CArray<double> masses,
-                                    CArray<double> coms, CArray<double> inertias,
-                                    const std::string& base, const std::string& tip,
-                                    CArray<double> tip_rotation, CArray<double> tip_translation) {
-  const py::ssize_t k = static_cast<py::ssize_t>(names.size());
-  if (static_cast<py::ssize_t>(revolute.size()) != k) throw py::value_error("revolute: one flag per joint");
-  check_ndim(rotations, 3, "rotations");
-  check_dim(rotations, 0, k, "rotations");
-  check_dim(rotations, 1, 3, "rotations");
-  check_dim(rotations, 2, 3, "rotations");
-  check_ndim(inertias, 3, "inertias");
-  check_dim(inertias, 0, k, "inertias");
-  check_dim(inertias, 1, 3, "inertias");
-  check_dim(inertias, 2, 3, "inertias");
-  for (auto* a : {&translations, &axes, &coms}) {
-    check_ndim(*a, 2, "translations/axes/coms");
-    check_dim(*a, 0, k, "translations/axes/coms");
-    check_dim(*a, 1, 3, "translations/axes/coms");
-  }
-  for (auto* a : {&lower, &upper, &masses}) {
-    check_ndim(*a, 1, "lower/upper/masses");
-    check_dim(*a, 0, k, "lower/upper/masses");
-  }
-  check_ndim(tip_rotation, 2, "tip_rotation");
-  check_dim(tip_rotation, 0, 3, "tip_rotation");
-  check_dim(tip_rotation, 1, 3, "tip_rotation");
-  check_ndim(tip_translation, 1, "tip_translation");
-  check_dim(tip_translation, 0, 3, "tip_translation");
-  std::vector<Segment> chain(k);
-  for (py::ssize_t j = 0; j < k; ++j) {
-    Segment& s = chain[j];
-    s.name = names[j];
-    s.type = revolute[j] ? JointType::Revolute : JointType::Fixed;
-    for (int r = 0; r < 3; ++r) {
-      s.translation(r) = translations.at(j, r);
-      s.axis(r) = axes.at(j, r);
-      s.child.com(r) = coms.at(j, r);
-      for (int c = 0; c < 3; ++c) {
-        s.rotation(r, c) = rotations.at(j, r, c);
-        s.child.inertia(r, c) = inertias.at(j, r, c);
-      }
-    }
-    s.lower = lower.at(j);
-    s.upper = upper.at(j);
-    s.child.mass = masses.at(j);
-  }
-  Eigen::Matrix3d tR;
-  Eigen::Vector3d tp;
-  for (int r = 0; r < 3; ++r) {
-    tp(r) = tip_translation.at(r);
-    for (int c = 0; c < 3; ++c) tR(r, c) = tip_rotation.at(r, c);
-  }
-  return std::make_shared<const Arm>(chain, base, tip, tR, tp);
-}
 
 }  // namespace
 
@@ -320,6 +265,32 @@ ASSOCVAE_BIND(robot, m) {
            },
            py::arg("q"), py::arg("u"), py::arg("threads") = 0,
            "Same as mass_times_derivative, by dual numbers through Newton-Euler (cross-check).")
+      .def("effort_terms",
+           [](PyArm& self, CArray<double> q, CArray<double> u, int threads) {
+             const int n = self.arm->nq();
+             q = q_array(q, n, "q");
+             u = q_array(u, n, "u");
+             same_rows(q, u, "u");
+             const py::ssize_t N = q.shape(0);
+             CArray<double> pos({N, py::ssize_t(3)}), J({N, py::ssize_t(6), py::ssize_t(n)}),
+                 M({N, py::ssize_t(n), py::ssize_t(n)}), Mu({N, py::ssize_t(n)}),
+                 D({N, py::ssize_t(n), py::ssize_t(n)});
+             const double *qp = q.data(), *up = u.data();
+             double *pp = pos.mutable_data(), *jp = J.mutable_data(), *mp = M.mutable_data(),
+                    *op = Mu.mutable_data(), *dp = D.mutable_data();
+             run_batch(self, N, threads, [&](ArmData& d, std::ptrdiff_t i) {
+               self.arm->effort_terms(MapV(qp + i * n, n), MapV(up + i * n, n), d);
+               copy_out(d.position, pp + 3 * i);
+               copy_out(d.jacobian, jp + 6 * n * i);
+               copy_out(d.mass, mp + n * n * i);
+               copy_out(d.tau, op + n * i);
+               copy_out(d.dtau_dq, dp + n * n * i);
+             });
+             return py::make_tuple(pos, J, M, Mu, D);
+           },
+           py::arg("q"), py::arg("u"), py::arg("threads") = 0,
+           "One pass: (position (N, 3), Jacobian (N, 6, n), M (N, n, n), M u (N, n),"
+           " d(M u)/dq (N, n, n)).")
       .def("ik_paths",
            [](PyArm& self, CArray<double> targets, std::optional<CArray<double>> orientation,
               CArray<double> q_seed, int max_iterations, double position_tolerance,
