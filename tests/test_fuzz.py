@@ -135,3 +135,12 @@ def test_libfuzzer_finds_nothing(name):
     print(proc.stdout)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert re.search(rf"^{name}\s+\d+\s+\d+\s+\d+\s+\d+\s+\d+\s+ok", proc.stdout, re.M), proc.stdout
+
+
+def test_unipen_include_of_a_folder_is_a_missing_include(tmp_path):
+    from assocvae import data
+
+    (tmp_path / "sub").mkdir()
+    for name in (".", "sub", "sub/"):
+        with pytest.raises(ValueError, match="missing include"):
+            data.parse_unipen(f".INCLUDE {name}\n", "t", tmp_path)
