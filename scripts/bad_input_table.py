@@ -41,7 +41,7 @@ def main(argv: list[str]) -> int:
                 results.append(json.loads(out.read_text()))
     print("# Bad inputs: outcome per public function\n")
     print("| module | functions | cases | refused (ValueError/TypeError naming the argument) "
-          "| accepted as required (layouts, None defaults) | failing | uncovered names |")
+          "| accepted as required (layouts, None defaults, parsable text) | failing | uncovered names |")
     print("|---|---|---|---|---|---|---|")
     total = Counter()
     for r in results:
@@ -51,7 +51,7 @@ def main(argv: list[str]) -> int:
             c["cases"] += 1
             if not x["ok"]:
                 c["failing"] += 1
-            elif x["expect"] in ("same", "close"):
+            elif x["expect"] in ("same", "close") or x["outcome"].startswith("accepted"):
                 c["accepted"] += 1
             else:
                 c["refused"] += 1
