@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <mutex>
@@ -193,6 +194,11 @@ class Parser {
       std::string inc(trim(rest));
       if (inc.empty()) fail(file, line_no, ".INCLUDE without a file name");
       if (depth >= 16) fail(file, line_no, "includes nested deeper than 16 levels");
+      if (inc.find('\0') != std::string::npos) fail(file, line_no, ".INCLUDE name contains a NUL byte");
+      if (!include_root_.empty() &&
+          (inc[0] == '/' || inc == ".." || inc.compare(0, 3, "../") == 0 || inc.find("/../") != std::string::npos ||
+           (inc.size() >= 3 && inc.compare(inc.size() - 3, 3, "/..") == 0)))
+        fail(file, line_no, "include '" + inc + "' leaves the include root");
       std::string path = include_root_.empty() ? inc : include_root_ + "/" + inc;
       if (cache_ && depth == 0 && cache_->shared(inc)) {
         if (include_cached(inc, path, file, line_no, depth)) return;
@@ -413,6 +419,8 @@ class Parser {
 
  public:
   static bool read_file(const std::string& path, std::string& text) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) return false;  // a folder "opens" but has no size
     std::ifstream f(path, std::ios::binary);
     if (!f) return false;
     f.seekg(0, std::ios::end);

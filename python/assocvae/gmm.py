@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import _core
-from ._io import load_bundle, save_bundle
+from ._io import load_bundle, save_bundle, refuse_malformed
 from ._validate import as_array, check_choice, check_float, check_int
 
 __all__ = [
@@ -107,11 +107,11 @@ class GaussianMixture:
         verbose: int = 0,
         progress: bool = False,
     ):
-        self.n_components = check_int(n_components, "n_components", min_value=1)
+        self.n_components = check_int(n_components, "n_components", min_value=1, max_value=1_000_000)
         self.covariance_type = check_choice(covariance_type, "covariance_type", _COV_TYPES)
         self.tol = check_float(tol, "tol", min_value=0.0)
         self.reg_covar = check_float(reg_covar, "reg_covar", min_value=0.0)
-        self.max_iter = check_int(max_iter, "max_iter", min_value=1)
+        self.max_iter = check_int(max_iter, "max_iter", min_value=1, max_value=2**31 - 1)
         self.n_init = check_int(n_init, "n_init", min_value=1)
         self.init_params = check_choice(init_params, "init_params", ("k-means++",))
         self.kmeans_iter = check_int(kmeans_iter, "kmeans_iter", min_value=0)
@@ -325,7 +325,7 @@ class GaussianMixture:
     def sample(self, n_samples: int = 1, seed: int | None = None):
         """Draw ``(X, labels)``: ``n_samples`` points and the component of each."""
         self._check_fitted()
-        n = check_int(n_samples, "n_samples", min_value=1)
+        n = check_int(n_samples, "n_samples", min_value=1, max_value=100_000_000)
         X, y = _C.sample(self.weights_, self.means_, self.covariances_, self.covariance_type, n,
                          _seed(seed))
         return X, y.astype(np.int64)
@@ -366,6 +366,7 @@ class GaussianMixture:
         return save_bundle(path, self.to_arrays(), kind="gmm", version=1, meta=self.settings())
 
     @classmethod
+    @refuse_malformed
     def load(cls, path: str | os.PathLike) -> GaussianMixture:
         """Read a mixture written by :meth:`save`."""
         arrays, header = load_bundle(path, kind="gmm", versions=(1,))
@@ -474,10 +475,17 @@ class PCA:
     def from_arrays(cls, arrays, prefix: str = "", variance: float = 0.99, threads: int = 0) -> PCA:
         """Rebuild a fitted PCA from :meth:`to_arrays` output."""
         p = cls(variance, threads=threads)
-        p.mean_ = np.asarray(arrays[f"{prefix}mean"], dtype=np.float64)
-        p.components_ = np.asarray(arrays[f"{prefix}components"], dtype=np.float64)
-        p.explained_variance_ = np.asarray(arrays[f"{prefix}explained_variance"], dtype=np.float64)
-        p.total_variance_ = float(arrays[f"{prefix}total_variance"])
+        for k in ("mean", "components", "explained_variance", "total_variance"):
+            if f"{prefix}{k}" not in arrays:
+                raise ValueError(f"PCA arrays: {prefix}{k} is missing")
+        p.components_ = as_array(arrays[f"{prefix}components"], f"{prefix}components", ndim=2)
+        p.mean_ = as_array(arrays[f"{prefix}mean"], f"{prefix}mean", shape=(p.components_.shape[1],))
+        p.explained_variance_ = as_array(arrays[f"{prefix}explained_variance"], f"{prefix}explained_variance",
+                                         shape=(p.components_.shape[0],), min_value=0.0)
+        tv = as_array(arrays[f"{prefix}total_variance"], f"{prefix}total_variance", ndim=(0, 1), min_value=0.0)
+        if tv.size != 1:
+            raise ValueError(f"{prefix}total_variance: expected one number, got shape {tv.shape}")
+        p.total_variance_ = float(tv.reshape(()))
         tv = p.total_variance_ if p.total_variance_ > 0 else 1.0
         p.explained_variance_ratio_ = p.explained_variance_ / tv
         p.n_components_ = int(p.components_.shape[0])
@@ -492,6 +500,7 @@ class PCA:
                            meta={"variance": self.variance})
 
     @classmethod
+    @refuse_malformed
     def load(cls, path: str | os.PathLike) -> PCA:
         """Read a PCA written by :meth:`save`."""
         arrays, header = load_bundle(path, kind="pca", versions=(1,))

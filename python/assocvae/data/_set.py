@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import load_bundle, save_bundle
+from .._io import load_bundle, save_bundle, refuse_malformed
 from .._validate import as_array, check_int
 from ._render import render
 from ._sample import Sample, preprocess
@@ -137,7 +137,10 @@ class HandwritingSet:
 
     def subset(self, indices) -> HandwritingSet:
         """A new set with the samples at ``indices`` (int array or boolean mask)."""
-        idx = np.asarray(indices)
+        try:
+            idx = np.asarray(indices)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"indices: cannot be read as an array ({exc})") from None
         if idx.dtype == bool:
             if idx.shape != (len(self),):
                 raise ValueError(f"indices: boolean mask must have shape ({len(self)},), got {idx.shape}")
@@ -185,6 +188,7 @@ class HandwritingSet:
         )
 
     @classmethod
+    @refuse_malformed
     def load(cls, path: str | os.PathLike) -> HandwritingSet:
         """Read a set written by :meth:`save`."""
         arrays, header = load_bundle(path, kind=_KIND, versions=(_VERSION,))
