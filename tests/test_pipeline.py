@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -118,3 +119,27 @@ def test_run_config_from_cli_and_validation():
         RunConfig(source="unipen").validate()
     with pytest.raises(ValueError, match="seeds"):
         RunConfig(seeds=()).validate()
+
+
+def _uji_file(path: Path) -> Path:
+    """A UJI Pen Characters v2 file written from synthetic strokes (8 writers, 5 classes, y down)."""
+    samples = data.generate_synthetic(8, classes=list("0aceo"), seed=3, n_writers=8)
+    lines = ["// synthetic letters in the UJI v2 format"]
+    for k, s in enumerate(samples):
+        xy = np.round(s.strokes[0] * np.array([1000.0, -1000.0]) + 5000).astype(int)
+        lines += [f"WORD {s.label} trn_UJI_W{int(s.writer[-2:]) + 1:02d}-{k:02d}", "NUMSTROKES 1",
+                  f"POINTS {len(xy)} # " + " ".join(f"{x} {y}" for x, y in xy)]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def test_run_on_a_uji_file(tmp_path):
+    uji = _uji_file(tmp_path / "ujipenchars2.txt")
+    out = tmp_path / "uji-report"
+    assert main(["run", "--quick", "--source", "uji", "--path", str(uji), "--classes", "0aceo",
+                 "--no-gmm", "--cem-images", "2", "--out", str(out), "--no-progress"]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert results["config"]["source"] == "uji"
+    assert results["motion_quality"]["pairs"] == 40
+    names = [s["name"] for s in results["scores"][0]]
+    assert names == ["associative VAE", "VAE without association (lambda=0)"]
