@@ -110,7 +110,8 @@ class HandwritingSet:
         strokes = preprocess(samples, n_points, threads=threads)
         images = np.zeros((len(samples), size * size), dtype=np.float32)
         chunk = 10_000
-        for b in tqdm(range(0, len(samples), chunk), desc="render", unit="chunk", disable=not progress):
+        quiet = not progress or len(samples) <= chunk  # no bar for a single chunk
+        for b in tqdm(range(0, len(samples), chunk), desc="render", unit="chunk", disable=quiet):
             images[b : b + chunk] = render(strokes[b : b + chunk], size, threads=threads)
         m = {"n_points": n_points, "size": size}
         m.update(meta or {})
