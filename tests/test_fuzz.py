@@ -114,7 +114,10 @@ def _stats(log: str) -> tuple[int, int]:
 @pytest.mark.parametrize("name", sorted(targets.TARGETS))
 def test_atheris_finds_nothing(name, tmp_path):
     pytest.importorskip("atheris")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "python"), os.environ.get("PYTHONPATH", "")]))
+    import assocvae
+
+    here = str(Path(assocvae.__file__).resolve().parents[1])  # the assocvae this process imports
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([here, os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.run([sys.executable, str(ROOT / "tests" / "fuzz" / "run_atheris.py"), name,
                            str(FUZZ_SECONDS), str(tmp_path)], env=env, capture_output=True, text=True,
                           timeout=FUZZ_SECONDS + 300)

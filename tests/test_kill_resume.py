@@ -12,11 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def _env():
-    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "python"), os.environ.get("PYTHONPATH", "")]))
+    """The environment of a child that imports the same assocvae as this process (installed or in place)."""
+    import assocvae
+
+    here = str(Path(assocvae.__file__).resolve().parents[1])
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([here, os.environ.get("PYTHONPATH", "")]))
 
 
 def _handwriting(path, n=10):
