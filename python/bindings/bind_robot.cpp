@@ -67,6 +67,30 @@ void copy_out(const M& src, double* dst) {  // row-major copy of an Eigen matrix
 }
 
 
+// M(q) u and its q-derivative over a batch, through either Arm method
+// (analytic or dual numbers): (N, n) q and u -> ((N, n), (N, n, n)).
+using MassTimesDerivative = void (Arm::*)(assocvae::CRef<Eigen::VectorXd>, assocvae::CRef<Eigen::VectorXd>,
+                                          ArmData&) const;
+
+auto mass_times_derivative_binding(MassTimesDerivative method) {
+  return [method](PyArm& self, CArray<double> q, CArray<double> u, int threads) {
+    const int n = self.arm->nq();
+    q = q_array(q, n, "q");
+    u = q_array(u, n, "u");
+    same_rows(q, u, "u");
+    const py::ssize_t N = q.shape(0);
+    CArray<double> out({N, py::ssize_t(n)}), D({N, py::ssize_t(n), py::ssize_t(n)});
+    const double *qp = q.data(), *up = u.data();
+    double *op = out.mutable_data(), *dp = D.mutable_data();
+    run_batch(self, N, threads, [&](ArmData& d, std::ptrdiff_t i) {
+      ((*self.arm).*method)(MapV(qp + i * n, n), MapV(up + i * n, n), d);
+      copy_out(d.tau, op + n * i);
+      copy_out(d.dtau_dq, dp + n * n * i);
+    });
+    return py::make_tuple(out, D);
+  };
+}
+
 }  // namespace
 
 ASSOCVAE_BIND(robot, m) {
@@ -227,42 +251,10 @@ ASSOCVAE_BIND(robot, m) {
              return out;
            },
            py::arg("q"), py::arg("u"), py::arg("threads") = 0, "(N, n) each -> M(q) u (N, n).")
-      .def("mass_times_derivative",
-           [](PyArm& self, CArray<double> q, CArray<double> u, int threads) {
-             const int n = self.arm->nq();
-             q = q_array(q, n, "q");
-             u = q_array(u, n, "u");
-             same_rows(q, u, "u");
-             const py::ssize_t N = q.shape(0);
-             CArray<double> out({N, py::ssize_t(n)}), D({N, py::ssize_t(n), py::ssize_t(n)});
-             const double *qp = q.data(), *up = u.data();
-             double *op = out.mutable_data(), *dp = D.mutable_data();
-             run_batch(self, N, threads, [&](ArmData& d, std::ptrdiff_t i) {
-               self.arm->mass_times_derivative(MapV(qp + i * n, n), MapV(up + i * n, n), d);
-               copy_out(d.tau, op + n * i);
-               copy_out(d.dtau_dq, dp + n * n * i);
-             });
-             return py::make_tuple(out, D);
-           },
+      .def("mass_times_derivative", mass_times_derivative_binding(&Arm::mass_times_derivative),
            py::arg("q"), py::arg("u"), py::arg("threads") = 0,
            "(N, n) each -> (M(q) u (N, n), d(M(q) u)/dq (N, n, n)), analytic.")
-      .def("mass_times_derivative_dual",
-           [](PyArm& self, CArray<double> q, CArray<double> u, int threads) {
-             const int n = self.arm->nq();
-             q = q_array(q, n, "q");
-             u = q_array(u, n, "u");
-             same_rows(q, u, "u");
-             const py::ssize_t N = q.shape(0);
-             CArray<double> out({N, py::ssize_t(n)}), D({N, py::ssize_t(n), py::ssize_t(n)});
-             const double *qp = q.data(), *up = u.data();
-             double *op = out.mutable_data(), *dp = D.mutable_data();
-             run_batch(self, N, threads, [&](ArmData& d, std::ptrdiff_t i) {
-               self.arm->mass_times_derivative_dual(MapV(qp + i * n, n), MapV(up + i * n, n), d);
-               copy_out(d.tau, op + n * i);
-               copy_out(d.dtau_dq, dp + n * n * i);
-             });
-             return py::make_tuple(out, D);
-           },
+      .def("mass_times_derivative_dual", mass_times_derivative_binding(&Arm::mass_times_derivative_dual),
            py::arg("q"), py::arg("u"), py::arg("threads") = 0,
            "Same as mass_times_derivative, by dual numbers through Newton-Euler (cross-check).")
       .def("effort_terms",

@@ -293,32 +293,24 @@ class Arm:
         M = self._model.mass_matrix(qb, self._threads(threads))
         return M[0] if single else M
 
-    def inverse_dynamics(self, q, qd, qdd, gravity: bool = True, threads: int = 0) -> np.ndarray:
-        """``tau = M(q) qdd + C(q, qd) qd + g(q)`` ``(..., n)`` (Newton-Euler)."""
+    def _dynamics_args(self, q, qd, qdd, gravity, threads):
+        """Checked ``(q, qd, qdd, gravity, threads)`` for the inverse-dynamics calls, and ``single``."""
         qb, single = self._q(q)
         if not isinstance(gravity, (bool, np.bool_)):
             raise TypeError(f"gravity: expected a bool, got {type(gravity).__name__}")
-        tau = self._model.inverse_dynamics(
-            qb,
-            self._like(qb, qd, "qd"),
-            self._like(qb, qdd, "qdd"),
-            bool(gravity),
-            self._threads(threads),
-        )
+        args = (qb, self._like(qb, qd, "qd"), self._like(qb, qdd, "qdd"), bool(gravity), self._threads(threads))
+        return args, single
+
+    def inverse_dynamics(self, q, qd, qdd, gravity: bool = True, threads: int = 0) -> np.ndarray:
+        """``tau = M(q) qdd + C(q, qd) qd + g(q)`` ``(..., n)`` (Newton-Euler)."""
+        args, single = self._dynamics_args(q, qd, qdd, gravity, threads)
+        tau = self._model.inverse_dynamics(*args)
         return tau[0] if single else tau
 
     def inverse_dynamics_derivatives(self, q, qd, qdd, gravity: bool = True, threads: int = 0):
         """``(tau, dtau/dq, dtau/dqd)``; ``dtau/dqdd`` is ``M(q)``. Exact (dual numbers)."""
-        qb, single = self._q(q)
-        if not isinstance(gravity, (bool, np.bool_)):
-            raise TypeError(f"gravity: expected a bool, got {type(gravity).__name__}")
-        out = self._model.inverse_dynamics_derivatives(
-            qb,
-            self._like(qb, qd, "qd"),
-            self._like(qb, qdd, "qdd"),
-            bool(gravity),
-            self._threads(threads),
-        )
+        args, single = self._dynamics_args(q, qd, qdd, gravity, threads)
+        out = self._model.inverse_dynamics_derivatives(*args)
         return tuple(o[0] for o in out) if single else out
 
     def gravity_torque(self, q, threads: int = 0) -> np.ndarray:
