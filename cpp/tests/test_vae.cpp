@@ -41,7 +41,12 @@ Architecture small_arch() {
 }  // namespace
 
 ASSOCVAE_TEST(vae_gemm_matches_naive_all_kernels) {
-  const int shapes[][3] = {{1, 1, 1}, {5, 7, 3}, {64, 500, 300}, {37, 33, 70}, {8, 32, 257}, {100, 4, 9}};
+  // Row counts with 14-row remainders (20, 29, 113 > one A block), column
+  // counts below one vector (<= 16) and with partial panels, depths below
+  // and above the A B^T switch (32) and over several depth blocks.
+  const int shapes[][3] = {{1, 1, 1},   {5, 7, 3},     {64, 500, 300}, {37, 33, 70},  {8, 32, 257},
+                           {100, 4, 9}, {20, 17, 40},  {29, 16, 33},   {113, 45, 200}, {3, 70, 64},
+                           {64, 8, 500}, {130, 50, 31}};
   for (int isa_i = 0; isa_i < 3; ++isa_i) {
     const Isa isa = static_cast<Isa>(isa_i);
     if (!isa_supported(isa)) continue;
@@ -87,6 +92,61 @@ ASSOCVAE_TEST(vae_gemm_column_split_is_bit_identical) {
                   false, pack.data());
     }
     CHECK(std::memcmp(C1.data(), C2.data(), sizeof(float) * C1.size()) == 0);
+    // A B^T (the input gradients) split by columns, and A^T B (the weight
+    // gradients) split by rows, as the trainer does over threads: blocks of
+    // 32 and a ragged last one.
+    auto W = randv<float>(N * K, 6);
+    std::vector<float> D1(M * N), D2(M * N);
+    gemm<float>(isa, false, true, M, N, K, A.data(), K, W.data(), K, D1.data(), N, false, pack.data());
+    for (int c0 = 0; c0 < N; c0 += 32) {
+      const int c1 = std::min(N, c0 + 32);
+      gemm<float>(isa, false, true, M, c1 - c0, K, A.data(), K, W.data() + c0 * K, K, D2.data() + c0, N,
+                  false, pack.data());
+    }
+    CHECK(std::memcmp(D1.data(), D2.data(), sizeof(float) * D1.size()) == 0);
+    std::vector<float> G1(K * N), G2(K * N);
+    auto Bm = randv<float>(M * N, 7);
+    gemm<float>(isa, true, false, K, N, M, A.data(), K, Bm.data(), N, G1.data(), N, false, pack.data());
+    for (int r0 = 0; r0 < K; r0 += 224) {
+      const int r1 = std::min(K, r0 + 224);
+      gemm<float>(isa, true, false, r1 - r0, N, M, A.data() + r0, K, Bm.data(), N, G2.data() + r0 * N, N,
+                  false, pack.data());
+    }
+    CHECK(std::memcmp(G1.data(), G2.data(), sizeof(float) * G1.size()) == 0);
+  }
+}
+
+// gemm_adam (Adam in the weight-gradient GEMM's epilogue where the kernels
+// allow it) leaves the same parameters and moments, bit for bit, as the GEMM
+// followed by adam_update, for either layout of A and at depths on both
+// sides of the fused limit.
+ASSOCVAE_TEST(vae_gemm_adam_matches_gemm_then_adam) {
+  const int shapes[][3] = {{784, 500, 64}, {29, 17, 16}, {50, 8, 20}, {15, 40, 3},
+                           {33, 70, gemm_adam_max_depth() + 5}};
+  const AdamStep st{3e-3f, 0.9f, 0.999f, 1.3f, 1e-8f};
+  for (int isa_i = 0; isa_i < 3; ++isa_i) {
+    const Isa isa = static_cast<Isa>(isa_i);
+    if (!isa_supported(isa)) continue;
+    for (auto& s : shapes)
+      for (int ta = 0; ta < 2; ++ta) {
+        const int M = s[0], N = s[1], K = s[2];
+        auto A = randv<float>(static_cast<std::size_t>(M) * K, 11), B = randv<float>(static_cast<std::size_t>(K) * N, 12);
+        auto p1 = randv<float>(static_cast<std::size_t>(M) * N, 13), m1 = randv<float>(p1.size(), 14);
+        auto v1 = randv<float>(p1.size(), 15, 0, 1);
+        v1[0] = 0.0f;  // a zero second moment
+        auto p2 = p1, m2 = m1, v2 = v1;
+        std::vector<float> g1(p1.size()), g2(p1.size()), pack(gemm_pack_size(M, N, K));
+        const int lda = ta ? M : K;
+        gemm_adam(isa, ta, M, N, K, A.data(), lda, B.data(), N, g1.data(), p1.data(), m1.data(), v1.data(), N,
+                  st, pack.data());
+        gemm<float>(isa, ta, false, M, N, K, A.data(), lda, B.data(), N, g2.data(), N, false, pack.data());
+        simd::adam_update<float>(isa, p2.size(), p2.data(), g2.data(), m2.data(), v2.data(), st.step, st.b1,
+                                 st.b2, st.inv_sqrt_bc2, st.eps);
+        CHECK(p1 == p2);
+        CHECK(m1 == m2);
+        CHECK(v1 == v2);
+        CHECK(p1 != randv<float>(p1.size(), 13));  // something was updated
+      }
   }
 }
 

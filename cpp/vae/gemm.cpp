@@ -7,20 +7,35 @@
 #include "vae/gemm.hpp"
 
 #include <algorithm>
+#include <cstdint>
 #include <cstring>
 #include <stdexcept>
 
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define ASSOCVAE_X86 1
+#include "vae/adam_avx512.hpp"
 #endif
+#include "vae/simd.hpp"
+
+// GCC 12 reports its own _mm512_undefined_ps() placeholders inside the
+// AVX-512 intrinsics (masked loads, reductions) as "maybe uninitialized"; the
+// warning is spurious.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 
 namespace assocvae::vae {
 
 namespace {
 
 constexpr int kKC = 256;  // depth of a packed block
-constexpr int kMC = 96;   // rows of a packed A block (multiple of every MR)
+constexpr int kMC = 112;  // rows of a packed A block (a multiple of the generic and AVX2 MR)
+constexpr int kKC512 = 192;  // largest depth block of the AVX-512 driver (<= kKC)
+// A B^T products at least this deep run as B A^T (B read in place, A^T
+// packed) and are transposed back; shallower ones pack B^T directly. The
+// choice depends on k only, so column blocks of one product (thread splits)
+// take the same path and round the same way.
+constexpr int kNtMinDepth = 32;
 
 // ---------------------------------------------------------------- kernels
 // a: kc x MR (MR contiguous per k), b: kc x NR (NR contiguous per k).
@@ -81,116 +96,113 @@ __attribute__((target("avx2,fma"))) void kernel_avx2(int kc, const float* a, con
 #undef ASSOCVAE_ST8
 }
 
-__attribute__((target("avx512f"))) void kernel_avx512(int kc, const float* a, const float* b,
-                                                      int ldb, float* c, int ldc, bool acc) {
-  constexpr int MR = 8;
-  __m512 r00 = _mm512_setzero_ps(), r01 = _mm512_setzero_ps();
-  __m512 r10 = _mm512_setzero_ps(), r11 = _mm512_setzero_ps();
-  __m512 r20 = _mm512_setzero_ps(), r21 = _mm512_setzero_ps();
-  __m512 r30 = _mm512_setzero_ps(), r31 = _mm512_setzero_ps();
-  __m512 r40 = _mm512_setzero_ps(), r41 = _mm512_setzero_ps();
-  __m512 r50 = _mm512_setzero_ps(), r51 = _mm512_setzero_ps();
-  __m512 r60 = _mm512_setzero_ps(), r61 = _mm512_setzero_ps();
-  __m512 r70 = _mm512_setzero_ps(), r71 = _mm512_setzero_ps();
+// MR x (16 NV) tile over depth kc, NV = 1 or 2 vectors of 16 columns per
+// row; rows/cols (<= MR, <= 16 NV) say how much of the tile is stored
+// (masked), so edge tiles need no temporary. Each element is one FMA chain
+// over p whatever MR, NV and the edge, so results do not depend on the tile
+// shape chosen for a call. A is a packed micro-panel (MR values per depth
+// step) or, with lda > 0, read in place: row i at a + i * lda. The finished
+// tile goes to out.store(row, vector, value, mask, full); out.prefetch(p) is
+// called once per depth step.
+struct StoreC {
+  static constexpr bool kPrefetch = false;
+  float* c;
+  int ldc;
+  bool acc;
+  __attribute__((target("avx512f"))) void prefetch(int) const {}
+  __attribute__((target("avx512f"))) void store(int i, int v, __m512 x, __mmask16 mk, bool full) const {
+    float* ci = c + static_cast<std::ptrdiff_t>(i) * ldc + 16 * v;
+    if (full) {
+      if (acc) x = _mm512_add_ps(_mm512_loadu_ps(ci), x);
+      _mm512_storeu_ps(ci, x);
+    } else {
+      if (acc) x = _mm512_add_ps(_mm512_maskz_loadu_ps(mk, ci), x);
+      _mm512_mask_storeu_ps(ci, mk, x);
+    }
+  }
+};
+
+// The tile is a gradient: Adam updates p, m, v (laid out like the tile, row
+// stride ld) with it; nothing else is written. While the tile is computed,
+// the lines of the next tile to the right (same rows) are prefetched.
+template <int MR, int NV>
+struct AdamTileOut {
+  static constexpr bool kPrefetch = true;
+  float* p;
+  float* m;
+  float* v;
+  int ld;
+  const AdamStep* s;
+  __attribute__((target("avx512f"))) void prefetch(int it) const {
+    constexpr int kItems = MR * 3 * NV;
+#pragma GCC unroll 2
+    for (int u = 0; u < 2; ++u) {
+      const int q = 2 * it + u;
+      if (q >= kItems) return;
+      const int i = q / (3 * NV), arr = (q / NV) % 3, vec = q % NV;
+      const float* base = arr == 0 ? p : arr == 1 ? m : v;
+      const std::uintptr_t addr = reinterpret_cast<std::uintptr_t>(base) +
+                                  sizeof(float) * (static_cast<std::uintptr_t>(i) * ld + 16 * NV + 16 * vec);
+      _mm_prefetch(reinterpret_cast<const char*>(addr), _MM_HINT_T0);
+    }
+  }
+  __attribute__((target("avx512f"))) void store(int i, int vec, __m512 g, __mmask16 mk, bool full) const {
+    const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i) * ld + 16 * vec;
+    const __m512 m0 = full ? _mm512_loadu_ps(m + o) : _mm512_maskz_loadu_ps(mk, m + o);
+    const __m512 v0 = full ? _mm512_loadu_ps(v + o) : _mm512_maskz_loadu_ps(mk, v + o);
+    const __m512 p0 = full ? _mm512_loadu_ps(p + o) : _mm512_maskz_loadu_ps(mk, p + o);
+    __m512 m1, v1;
+    const __m512 p1 = simd::adam16(*s, g, m0, v0, p0, m1, v1);
+    if (full) {
+      _mm512_storeu_ps(m + o, m1);
+      _mm512_storeu_ps(v + o, v1);
+      _mm512_storeu_ps(p + o, p1);
+    } else {
+      _mm512_mask_storeu_ps(m + o, mk, m1);
+      _mm512_mask_storeu_ps(v + o, mk, v1);
+      _mm512_mask_storeu_ps(p + o, mk, p1);
+    }
+  }
+};
+
+template <int MR, int NV, typename Out>
+__attribute__((target("avx512f"))) inline void kernel512(int kc, const float* a, int lda,
+                                                         const float* b, int ldb, const Out& out,
+                                                         int rows, int cols) {
+  __m512 r[MR][NV];
+#pragma GCC unroll 16
+  for (int i = 0; i < MR; ++i)
+#pragma GCC unroll 2
+    for (int v = 0; v < NV; ++v) r[i][v] = _mm512_setzero_ps();
   for (int p = 0; p < kc; ++p) {
-    const __m512 b0 = _mm512_loadu_ps(b), b1 = _mm512_loadu_ps(b + 16);
-    __m512 x;
-    x = _mm512_set1_ps(a[0]); r00 = _mm512_fmadd_ps(x, b0, r00); r01 = _mm512_fmadd_ps(x, b1, r01);
-    x = _mm512_set1_ps(a[1]); r10 = _mm512_fmadd_ps(x, b0, r10); r11 = _mm512_fmadd_ps(x, b1, r11);
-    x = _mm512_set1_ps(a[2]); r20 = _mm512_fmadd_ps(x, b0, r20); r21 = _mm512_fmadd_ps(x, b1, r21);
-    x = _mm512_set1_ps(a[3]); r30 = _mm512_fmadd_ps(x, b0, r30); r31 = _mm512_fmadd_ps(x, b1, r31);
-    x = _mm512_set1_ps(a[4]); r40 = _mm512_fmadd_ps(x, b0, r40); r41 = _mm512_fmadd_ps(x, b1, r41);
-    x = _mm512_set1_ps(a[5]); r50 = _mm512_fmadd_ps(x, b0, r50); r51 = _mm512_fmadd_ps(x, b1, r51);
-    x = _mm512_set1_ps(a[6]); r60 = _mm512_fmadd_ps(x, b0, r60); r61 = _mm512_fmadd_ps(x, b1, r61);
-    x = _mm512_set1_ps(a[7]); r70 = _mm512_fmadd_ps(x, b0, r70); r71 = _mm512_fmadd_ps(x, b1, r71);
-    a += MR;
+    __m512 bv[NV];
+#pragma GCC unroll 2
+    for (int v = 0; v < NV; ++v) bv[v] = _mm512_loadu_ps(b + 16 * v);
+#pragma GCC unroll 16
+    for (int i = 0; i < MR; ++i) {
+      const __m512 x = _mm512_set1_ps(lda > 0 ? a[static_cast<std::ptrdiff_t>(i) * lda] : a[i]);
+#pragma GCC unroll 2
+      for (int v = 0; v < NV; ++v) r[i][v] = _mm512_fmadd_ps(x, bv[v], r[i][v]);
+    }
+    if constexpr (Out::kPrefetch) out.prefetch(p);
+    a += lda > 0 ? 1 : MR;
     b += ldb;
   }
-#define ASSOCVAE_ST16(i, lo, hi)                                       \
-  do {                                                                 \
-    float* ci = c + (i) * ldc;                                         \
-    __m512 l_ = lo, h_ = hi;                                           \
-    if (acc) {                                                         \
-      l_ = _mm512_add_ps(_mm512_loadu_ps(ci), l_);                     \
-      h_ = _mm512_add_ps(_mm512_loadu_ps(ci + 16), h_);                \
-    }                                                                  \
-    _mm512_storeu_ps(ci, l_);                                          \
-    _mm512_storeu_ps(ci + 16, h_);                                     \
-  } while (0)
-  ASSOCVAE_ST16(0, r00, r01); ASSOCVAE_ST16(1, r10, r11); ASSOCVAE_ST16(2, r20, r21);
-  ASSOCVAE_ST16(3, r30, r31); ASSOCVAE_ST16(4, r40, r41); ASSOCVAE_ST16(5, r50, r51);
-  ASSOCVAE_ST16(6, r60, r61); ASSOCVAE_ST16(7, r70, r71);
-#undef ASSOCVAE_ST16
-}
-
-// C = op(A) B^T with A (m x k, lda) and B (n x k, ldb) both read in place:
-// each element is a dot product of two contiguous rows, accumulated 16 lanes
-// at a time (masked tail) and reduced at the end, in 4 x 4 tiles. Used for
-// products with a transposed weight matrix, which would otherwise be
-// re-packed on every call.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-template <int MI, int NJ>
-__attribute__((target("avx512f"))) inline void nt_tile(int k, const float* a, int lda, const float* b,
-                                                       int ldb, float* c, int ldc, bool acc) {
-  __m512 r[MI][NJ];
-  for (int i = 0; i < MI; ++i)
-    for (int j = 0; j < NJ; ++j) r[i][j] = _mm512_setzero_ps();
-  int p = 0;
-  for (; p + 16 <= k; p += 16) {
-    __m512 av[MI];
-    for (int i = 0; i < MI; ++i) av[i] = _mm512_loadu_ps(a + static_cast<std::ptrdiff_t>(i) * lda + p);
-    for (int j = 0; j < NJ; ++j) {
-      const __m512 bj = _mm512_loadu_ps(b + static_cast<std::ptrdiff_t>(j) * ldb + p);
-      for (int i = 0; i < MI; ++i) r[i][j] = _mm512_fmadd_ps(av[i], bj, r[i][j]);
-    }
+  __mmask16 mk[NV];
+#pragma GCC unroll 2
+  for (int v = 0; v < NV; ++v) {
+    const int w = std::min(16, std::max(0, cols - 16 * v));
+    mk[v] = static_cast<__mmask16>(w == 16 ? 0xFFFFu : (1u << w) - 1u);
   }
-  if (p < k) {
-    const __mmask16 msk = static_cast<__mmask16>((1u << (k - p)) - 1u);
-    __m512 av[MI], bv[NJ];
-    for (int i = 0; i < MI; ++i) av[i] = _mm512_maskz_loadu_ps(msk, a + static_cast<std::ptrdiff_t>(i) * lda + p);
-    for (int j = 0; j < NJ; ++j) bv[j] = _mm512_maskz_loadu_ps(msk, b + static_cast<std::ptrdiff_t>(j) * ldb + p);
-    for (int i = 0; i < MI; ++i)
-      for (int j = 0; j < NJ; ++j) r[i][j] = _mm512_fmadd_ps(av[i], bv[j], r[i][j]);
-  }
-  for (int i = 0; i < MI; ++i)
-    for (int j = 0; j < NJ; ++j) {
-      const float v = _mm512_reduce_add_ps(r[i][j]);
-      float& dst = c[static_cast<std::ptrdiff_t>(i) * ldc + j];
-      dst = acc ? dst + v : v;
-    }
-}
-
-template <int MI>
-__attribute__((target("avx512f"))) inline void nt_row_block(int n, int k, const float* a, int lda,
-                                                            const float* b, int ldb, float* c, int ldc,
-                                                            bool acc, int j0, int j1) {
-  int j = j0;
-  for (; j + 4 <= j1; j += 4) nt_tile<MI, 4>(k, a, lda, b + static_cast<std::ptrdiff_t>(j) * ldb, ldb, c + j, ldc, acc);
-  for (; j < j1; ++j) nt_tile<MI, 1>(k, a, lda, b + static_cast<std::ptrdiff_t>(j) * ldb, ldb, c + j, ldc, acc);
-  (void)n;
-}
-
-__attribute__((target("avx512f"))) void gemm_nt_avx512(int m, int n, int k, const float* a, int lda,
-                                                       const float* b, int ldb, float* c, int ldc,
-                                                       bool acc) {
-  // 64 rows of B (~ k * 256 bytes) stay in cache while all rows of A pass.
-  for (int j0 = 0; j0 < n; j0 += 64) {
-    const int j1 = std::min(n, j0 + 64);
-    int i = 0;
-    for (; i + 6 <= m; i += 6)
-      nt_row_block<6>(n, k, a + static_cast<std::ptrdiff_t>(i) * lda, lda, b, ldb,
-                      c + static_cast<std::ptrdiff_t>(i) * ldc, ldc, acc, j0, j1);
-    for (; i + 4 <= m; i += 4)
-      nt_row_block<4>(n, k, a + static_cast<std::ptrdiff_t>(i) * lda, lda, b, ldb,
-                      c + static_cast<std::ptrdiff_t>(i) * ldc, ldc, acc, j0, j1);
-    for (; i < m; ++i)
-      nt_row_block<1>(n, k, a + static_cast<std::ptrdiff_t>(i) * lda, lda, b, ldb,
-                      c + static_cast<std::ptrdiff_t>(i) * ldc, ldc, acc, j0, j1);
+  const bool full = cols == 16 * NV;
+#pragma GCC unroll 16
+  for (int i = 0; i < MR; ++i) {
+    if (i >= rows) break;
+#pragma GCC unroll 2
+    for (int v = 0; v < NV; ++v) out.store(i, v, r[i][v], mk[v], full);
   }
 }
-#pragma GCC diagnostic pop
+
 #endif
 
 // ---------------------------------------------------------------- packing
@@ -296,6 +308,134 @@ void gemm_driver(Kernel kernel, bool ta, bool tb, int m, int n, int k, const T* 
   }
 }
 
+#ifdef ASSOCVAE_X86
+// The AVX-512 driver: like gemm_driver, with 14-row micro-tiles and one
+// remainder tile of exactly the rows left (so 20 or 64 rows need no padding),
+// A read in place unless transposed, masked edge tiles, and depth blocks of
+// equal size (at most kKC512; the split depends on k only).
+constexpr int kMR512 = 14;
+constexpr int kMC512 = 8 * kMR512;
+static_assert(kMC512 <= kMC, "pack buffer too small");
+
+// Runs the R-row kernel for R = rows (1 <= rows <= kMR512). Out is StoreC
+// or AdamTileOut (whose MR is then kMR512, the row stride of the prefetch
+// pattern does not depend on R).
+template <int NV, int R, typename Out>
+__attribute__((target("avx512f"))) inline void tile512(int rows, int kc, const float* a, int lda,
+                                                       const float* b, int ldb, const Out& out,
+                                                       int cols) {
+  if constexpr (R > 1) {
+    if (rows < R) return tile512<NV, R - 1>(rows, kc, a, lda, b, ldb, out, cols);
+  }
+  kernel512<R, NV>(kc, a, lda, b, ldb, out, R, cols);
+}
+
+// Packs rows [i0, i0 + mc) x depth [p0, p0 + kc) of op(A) for the AVX-512
+// driver: 14-row panels, then one panel of the remaining rows (that many
+// values per depth step).
+void pack_a512(bool ta, const float* a, int lda, int i0, int mc, int p0, int kc, float* pa) {
+  const int full = mc / kMR512 * kMR512, rem = mc - full;
+  pack_a<float, kMR512>(ta, a, lda, i0, full, p0, kc, pa);
+  float* d = pa + static_cast<std::ptrdiff_t>(full) * kc;
+  for (int p = 0; p < kc; ++p)
+    for (int r = 0; r < rem; ++r)
+      d[p * rem + r] = ta ? a[static_cast<std::ptrdiff_t>(p0 + p) * lda + i0 + full + r]
+                          : a[static_cast<std::ptrdiff_t>(i0 + full + r) * lda + p0 + p];
+}
+
+template <int NV>
+__attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n, int k,
+                                                  const float* a, int lda, const float* b, int ldb,
+                                                  float* c, int ldc, bool accumulate, float* pack) {
+  constexpr int NR = 16 * NV;
+  const int n_full = tb ? 0 : n / NR * NR;
+  const int n_packed = n - n_full;
+  const int blocks = (k + kKC512 - 1) / kKC512;
+  const int kcb = round_up((k + blocks - 1) / blocks, 4);
+  float* pa = pack;
+  float* pb = pa + kMC * kKC;
+  for (int p0 = 0; p0 < k; p0 += kcb) {
+    const int kc = std::min(kcb, k - p0);
+    const StoreC out0{c, ldc, accumulate || p0 > 0};
+    if (n_packed > 0) pack_b<float, NR>(tb, tb ? b : b + n_full, ldb, n_packed, p0, kc, pb);
+    for (int i0 = 0; i0 < m; i0 += kMC512) {
+      const int mc = std::min(kMC512, m - i0);
+      if (ta) pack_a512(true, a, lda, i0, mc, p0, kc, pa);
+      for (int jp = 0; jp < n; jp += NR) {
+        const int cols = std::min(NR, n - jp);
+        const float* bp;
+        int bld;
+        if (jp < n_full) {
+          bp = b + static_cast<std::ptrdiff_t>(p0) * ldb + jp;
+          bld = ldb;
+        } else {
+          bp = pb + static_cast<std::ptrdiff_t>((jp - n_full) / NR) * kc * NR;
+          bld = NR;
+        }
+        for (int ip = 0; ip < mc; ip += kMR512) {
+          const int rows = std::min(kMR512, mc - ip);
+          StoreC out = out0;
+          out.c = c + static_cast<std::ptrdiff_t>(i0 + ip) * ldc + jp;
+          const float* ap = ta ? pa + static_cast<std::ptrdiff_t>(ip) * kc
+                               : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda + p0;
+          tile512<NV, kMR512>(rows, kc, ap, ta ? 0 : lda, bp, bld, out, cols);
+        }
+      }
+    }
+  }
+}
+
+// G = op(A) B (depth k <= kKC512, one block) with Adam applied tile by tile
+// (see gemm_adam). Row panels outer, column tiles inner, so that each row's
+// parameters are swept left to right and the next tile can be prefetched.
+template <int NV>
+__attribute__((target("avx512f"))) void driver512_adam(bool ta, int m, int n, int k, const float* a,
+                                                       int lda, const float* b, int ldb, float* p,
+                                                       float* m1, float* m2, int ld,
+                                                       const AdamStep& s, float* pack) {
+  constexpr int NR = 16 * NV;
+  const int n_full = n / NR * NR;
+  float* pa = pack;
+  float* pb = pa + kMC * kKC;
+  if (n_full < n) pack_b<float, NR>(false, b + n_full, ldb, n - n_full, 0, k, pb);
+  for (int i0 = 0; i0 < m; i0 += kMC512) {
+    const int mc = std::min(kMC512, m - i0);
+    if (ta) pack_a512(true, a, lda, i0, mc, 0, k, pa);
+    for (int ip = 0; ip < mc; ip += kMR512) {
+      const int rows = std::min(kMR512, mc - ip);
+      const float* ap = ta ? pa + static_cast<std::ptrdiff_t>(ip) * k
+                           : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda;
+      for (int jp = 0; jp < n; jp += NR) {
+        const int cols = std::min(NR, n - jp);
+        const float* bp = jp < n_full ? b + jp : pb;
+        const int bld = jp < n_full ? ldb : NR;
+        const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(i0 + ip) * ld + jp;
+        const AdamTileOut<kMR512, NV> out{p + off, m1 + off, m2 + off, ld, &s};
+        tile512<NV, kMR512>(rows, k, ap, ta ? 0 : lda, bp, bld, out, cols);
+      }
+    }
+  }
+}
+#endif
+
+// c (m x n, ldc) = (or +=) s^T for s (n x m, contiguous), in 16 x 16 blocks.
+void transpose_into(const float* s, int n, int m, float* c, int ldc, bool acc) {
+  constexpr int B = 16;
+  for (int j0 = 0; j0 < n; j0 += B) {
+    const int j1 = std::min(n, j0 + B);
+    for (int i0 = 0; i0 < m; i0 += B) {
+      const int i1 = std::min(m, i0 + B);
+      for (int i = i0; i < i1; ++i) {
+        float* ci = c + static_cast<std::ptrdiff_t>(i) * ldc;
+        if (acc)
+          for (int j = j0; j < j1; ++j) ci[j] += s[static_cast<std::ptrdiff_t>(j) * m + i];
+        else
+          for (int j = j0; j < j1; ++j) ci[j] = s[static_cast<std::ptrdiff_t>(j) * m + i];
+      }
+    }
+  }
+}
+
 bool cpu_has(Isa isa) {
 #ifdef ASSOCVAE_X86
   switch (isa) {
@@ -338,21 +478,42 @@ Isa parse_isa(const std::string& name) {
                               "' (expected auto, generic, avx2 or avx512)");
 }
 
-std::size_t gemm_pack_size(int /*max_m*/, int max_n, int /*max_k*/, bool trans_b) {
+std::size_t gemm_pack_size(int max_m, int max_n, int /*max_k*/, bool trans_b) {
   const std::size_t nmax =
-      trans_b ? static_cast<std::size_t>(round_up(std::max(max_n, 1), kSplitAlign)) : kSplitAlign;
-  return static_cast<std::size_t>(kMC) * kKC + static_cast<std::size_t>(kKC) * nmax + 32 * 16;
+      trans_b ? static_cast<std::size_t>(round_up(std::max({max_m, max_n, 1}), kSplitAlign)) : kSplitAlign;
+  // A B^T products also need an n x m scratch for C^T (AVX-512 path).
+  const std::size_t scratch =
+      trans_b ? static_cast<std::size_t>(std::max(max_m, 1)) * static_cast<std::size_t>(std::max(max_n, 1)) : 0;
+  return static_cast<std::size_t>(kMC) * kKC + static_cast<std::size_t>(kKC) * nmax + 32 * 16 + scratch;
 }
 
 template <>
 void gemm<float>(Isa isa, bool ta, bool tb, int m, int n, int k, const float* a, int lda,
                  const float* b, int ldb, float* c, int ldc, bool accumulate, float* pack) {
 #ifdef ASSOCVAE_X86
-  if (isa == Isa::Avx512 && cpu_has(Isa::Avx512) && !ta && tb && k > 0)
-    return gemm_nt_avx512(m, n, k, a, lda, b, ldb, c, ldc, accumulate);
-  if (isa == Isa::Avx512 && cpu_has(Isa::Avx512))
-    return gemm_driver<float, 8, 32>(kernel_avx512, ta, tb, m, n, k, a, lda, b, ldb, c, ldc,
-                                     accumulate, pack);
+  if (isa == Isa::Avx512 && cpu_has(Isa::Avx512)) {
+    if (m <= 0 || n <= 0) return;
+    if (k <= 0) {
+      if (!accumulate)
+        for (int i = 0; i < m; ++i)
+          std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc, c + static_cast<std::ptrdiff_t>(i) * ldc + n, 0.0f);
+      return;
+    }
+    if (!ta && tb && k >= kNtMinDepth) {
+      // C = A B^T as C^T = B A^T: B (n x k) is read in place as the 14-row
+      // side, A^T (k x m, m small) is packed, C^T lands in scratch after the
+      // packing buffers and is transposed into C.
+      float* ct = pack + kMC * kKC + static_cast<std::ptrdiff_t>(kKC) * round_up(m, kSplitAlign);
+      if (m <= 16)
+        driver512<1>(false, true, n, m, k, b, ldb, a, lda, ct, m, false, pack);
+      else
+        driver512<2>(false, true, n, m, k, b, ldb, a, lda, ct, m, false, pack);
+      transpose_into(ct, n, m, c, ldc, accumulate);
+      return;
+    }
+    if (n <= 16) return driver512<1>(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, pack);
+    return driver512<2>(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, pack);
+  }
   if (isa == Isa::Avx2 && cpu_has(Isa::Avx2))
     return gemm_driver<float, 6, 16>(kernel_avx2, ta, tb, m, n, k, a, lda, b, ldb, c, ldc,
                                      accumulate, pack);
@@ -367,6 +528,31 @@ void gemm<double>(Isa, bool ta, bool tb, int m, int n, int k, const double* a, i
                   const double* b, int ldb, double* c, int ldc, bool accumulate, double* pack) {
   gemm_driver<double, 4, 16>(kernel_generic<double, 4, 16>, ta, tb, m, n, k, a, lda, b, ldb, c,
                              ldc, accumulate, pack);
+}
+
+int gemm_adam_max_depth() { return kKC512; }
+
+void gemm_adam(Isa isa, bool ta, int m, int n, int k, const float* a, int lda, const float* b,
+               int ldb, float* g, float* p, float* m1, float* m2, int ld, const AdamStep& s,
+               float* pack) {
+  if (m <= 0 || n <= 0) return;
+#ifdef ASSOCVAE_X86
+  if (isa == Isa::Avx512 && cpu_has(Isa::Avx512) && k > 0 && k <= kKC512) {
+    if (n <= 16) return driver512_adam<1>(ta, m, n, k, a, lda, b, ldb, p, m1, m2, ld, s, pack);
+    return driver512_adam<2>(ta, m, n, k, a, lda, b, ldb, p, m1, m2, ld, s, pack);
+  }
+#endif
+  gemm<float>(isa, ta, false, m, n, k, a, lda, b, ldb, g, ld, false, pack);
+  for (int i = 0; i < m; ++i) {
+    const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i) * ld;
+    simd::adam_update<float>(isa, static_cast<std::size_t>(n), p + o, g + o, m1 + o, m2 + o, s.step,
+                             s.b1, s.b2, s.inv_sqrt_bc2, s.eps);
+    if (ld == n) {  // contiguous rows: one call covers all of them
+      simd::adam_update<float>(isa, static_cast<std::size_t>(n) * (m - 1), p + o + n, g + o + n,
+                               m1 + o + n, m2 + o + n, s.step, s.b1, s.b2, s.inv_sqrt_bc2, s.eps);
+      break;
+    }
+  }
 }
 
 }  // namespace assocvae::vae

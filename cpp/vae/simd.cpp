@@ -5,6 +5,7 @@
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define ASSOCVAE_X86 1
+#include "vae/adam_avx512.hpp"
 #endif
 
 namespace assocvae::vae::simd {
@@ -46,33 +47,25 @@ double bce_generic(int n, const T* l, const T* x, T* g, T scale) {
 __attribute__((target("avx512f"))) void adam_avx512(std::size_t n, float* p, const float* g,
                                                     float* m, float* v, float step, float b1,
                                                     float b2, float isb, float eps) {
-  const __m512 vb1 = _mm512_set1_ps(b1), vb2 = _mm512_set1_ps(b2);
-  const __m512 va1 = _mm512_set1_ps(1.0f - b1), va2 = _mm512_set1_ps(1.0f - b2);
-  const __m512 vstep = _mm512_set1_ps(step), visb = _mm512_set1_ps(isb), veps = _mm512_set1_ps(eps);
-  const __m512 half = _mm512_set1_ps(0.5f), three = _mm512_set1_ps(3.0f), two = _mm512_set1_ps(2.0f);
-  const __m512 zero = _mm512_setzero_ps();
+  const AdamStep s{step, b1, b2, isb, eps};
   std::size_t i = 0;
   for (; i + 16 <= n; i += 16) {
-    const __m512 gi = _mm512_loadu_ps(g + i);
-    const __m512 mi = _mm512_add_ps(_mm512_mul_ps(vb1, _mm512_loadu_ps(m + i)), _mm512_mul_ps(va1, gi));
-    const __m512 vi = _mm512_add_ps(_mm512_mul_ps(vb2, _mm512_loadu_ps(v + i)),
-                                    _mm512_mul_ps(_mm512_mul_ps(va2, gi), gi));
+    __m512 mi, vi;
+    const __m512 pi = adam16(s, _mm512_loadu_ps(g + i), _mm512_loadu_ps(m + i), _mm512_loadu_ps(v + i),
+                             _mm512_loadu_ps(p + i), mi, vi);
     _mm512_storeu_ps(m + i, mi);
     _mm512_storeu_ps(v + i, vi);
-    // sqrt(v) = v / sqrt(v) from rsqrt14 with one Newton step (0 for v = 0),
-    // 1 / den from rcp14 with one Newton step: ~1e-7 relative error, and
-    // much cheaper than vsqrtps + vdivps, which bound this loop otherwise.
-    __m512 y = _mm512_rsqrt14_ps(vi);
-    y = _mm512_mul_ps(_mm512_mul_ps(half, y),
-                      _mm512_fnmadd_ps(_mm512_mul_ps(vi, y), y, three));
-    const __m512 sq = _mm512_maskz_mul_ps(_mm512_cmp_ps_mask(vi, zero, _CMP_GT_OQ), vi, y);
-    const __m512 den = _mm512_fmadd_ps(sq, visb, veps);
-    __m512 q = _mm512_rcp14_ps(den);
-    q = _mm512_mul_ps(q, _mm512_fnmadd_ps(den, q, two));
-    const __m512 upd = _mm512_mul_ps(_mm512_mul_ps(vstep, mi), q);
-    _mm512_storeu_ps(p + i, _mm512_sub_ps(_mm512_loadu_ps(p + i), upd));
+    _mm512_storeu_ps(p + i, pi);
   }
-  if (i < n) adam_generic<float>(n - i, p + i, g + i, m + i, v + i, step, b1, b2, isb, eps);
+  if (i < n) {  // masked tail: the same arithmetic as full vectors
+    const __mmask16 mk = static_cast<__mmask16>((1u << (n - i)) - 1u);
+    __m512 mi, vi;
+    const __m512 pi = adam16(s, _mm512_maskz_loadu_ps(mk, g + i), _mm512_maskz_loadu_ps(mk, m + i),
+                             _mm512_maskz_loadu_ps(mk, v + i), _mm512_maskz_loadu_ps(mk, p + i), mi, vi);
+    _mm512_mask_storeu_ps(m + i, mk, mi);
+    _mm512_mask_storeu_ps(v + i, mk, vi);
+    _mm512_mask_storeu_ps(p + i, mk, pi);
+  }
 }
 
 // e^t for t in [-87.3, 0]: t = n ln2 + r, |r| <= ln2/2, e^r by its degree-7

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <type_traits>
 
 #include "common/error.hpp"
 #include "common/parallel.hpp"
@@ -239,11 +240,21 @@ void TrainerT<T>::backward_phase(int r, int R, int b, bool decoder, Mode mode, l
             }
           }
         }
-        // dW[i0:i1, :] = in[:, i0:i1]^T . dout
-        T* gw = grad_.data() + L.w + static_cast<std::size_t>(i0) * L.out;
-        gemm<T>(isa, true, false, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, L.out, false, pack);
-        if (mode == Mode::Train)
-          adam(L.w + static_cast<std::size_t>(i0) * L.out, L.w + static_cast<std::size_t>(i1) * L.out, t);
+        // dW[i0:i1, :] = in[:, i0:i1]^T . dout; when training, Adam on those
+        // rows in the same pass (float: in the GEMM's epilogue).
+        const std::size_t w0 = L.w + static_cast<std::size_t>(i0) * L.out;
+        T* gw = grad_.data() + w0;
+        if (mode == Mode::Train) {
+          if constexpr (std::is_same_v<T, float>) {
+            gemm_adam(isa, true, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, model_.params() + w0,
+                      m1_.data() + w0, m2_.data() + w0, L.out, adam_step(t), pack);
+          } else {
+            gemm<T>(isa, true, false, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, L.out, false, pack);
+            adam(w0, L.w + static_cast<std::size_t>(i1) * L.out, t);
+          }
+        } else {
+          gemm<T>(isa, true, false, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, L.out, false, pack);
+        }
       }
       int j0, j1;
       split_cols(L.out, r, R, j0, j1);
@@ -259,6 +270,15 @@ void TrainerT<T>::backward_phase(int r, int R, int b, bool decoder, Mode mode, l
     }
     barrier();
   }
+}
+
+template <typename T>
+AdamStep TrainerT<T>::adam_step(long t) const {
+  const double bc1 = 1.0 - std::pow(opt_.beta1, static_cast<double>(t));
+  const double bc2 = 1.0 - std::pow(opt_.beta2, static_cast<double>(t));
+  return AdamStep{static_cast<float>(opt_.lr / bc1), static_cast<float>(opt_.beta1),
+                  static_cast<float>(opt_.beta2), static_cast<float>(1.0 / std::sqrt(bc2)),
+                  static_cast<float>(opt_.eps)};
 }
 
 template <typename T>

@@ -119,6 +119,7 @@ class TrainerT {
   void forward_phase(int r, int R, int b, bool decoder);
   void backward_phase(int r, int R, int b, bool decoder, Mode mode, long t);
   void adam(std::size_t begin, std::size_t end, long t);
+  AdamStep adam_step(long t) const;  // the float scalars of step t
 
   ModelT<T>& model_;
   TrainOptions opt_;

@@ -1,0 +1,43 @@
+// The Adam update of 16 floats with AVX-512, shared by the element-wise
+// optimiser (simd.cpp) and the weight-gradient GEMM that applies Adam in its
+// epilogue (gemm.cpp), so both give bit-identical parameters. Include only
+// from translation units that compile x86 AVX-512 code behind target
+// attributes (no Eigen there).
+#pragma once
+
+#include <immintrin.h>
+
+#include "vae/gemm.hpp"
+
+// GCC 12 flags the intrinsics' own undefined placeholders (spurious).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+
+namespace assocvae::vae::simd {
+
+/// m1 = b1 m0 + (1-b1) g; v1 = b2 v0 + (1-b2) g^2; returns
+/// p0 - step * m1 / (sqrt(v1) * inv_sqrt_bc2 + eps). sqrt(v) is v / sqrt(v)
+/// from rsqrt14 with one Newton step (0 for v = 0), 1 / den from rcp14 with
+/// one Newton step: about 1e-7 relative error, and much cheaper than vsqrtps
+/// + vdivps.
+__attribute__((target("avx512f"))) inline __m512 adam16(const AdamStep& s, __m512 g, __m512 m0,
+                                                        __m512 v0, __m512 p0, __m512& m1,
+                                                        __m512& v1) {
+  const __m512 vb1 = _mm512_set1_ps(s.b1), vb2 = _mm512_set1_ps(s.b2);
+  const __m512 va1 = _mm512_set1_ps(1.0f - s.b1), va2 = _mm512_set1_ps(1.0f - s.b2);
+  m1 = _mm512_add_ps(_mm512_mul_ps(vb1, m0), _mm512_mul_ps(va1, g));
+  v1 = _mm512_add_ps(_mm512_mul_ps(vb2, v0), _mm512_mul_ps(_mm512_mul_ps(va2, g), g));
+  __m512 y = _mm512_rsqrt14_ps(v1);
+  y = _mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(0.5f), y),
+                    _mm512_fnmadd_ps(_mm512_mul_ps(v1, y), y, _mm512_set1_ps(3.0f)));
+  const __m512 sq = _mm512_maskz_mul_ps(_mm512_cmp_ps_mask(v1, _mm512_setzero_ps(), _CMP_GT_OQ), v1, y);
+  const __m512 den = _mm512_fmadd_ps(sq, _mm512_set1_ps(s.inv_sqrt_bc2), _mm512_set1_ps(s.eps));
+  __m512 q = _mm512_rcp14_ps(den);
+  q = _mm512_mul_ps(q, _mm512_fnmadd_ps(den, q, _mm512_set1_ps(2.0f)));
+  return _mm512_sub_ps(p0, _mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(s.step), m1), q));
+}
+
+}  // namespace assocvae::vae::simd
+
+#pragma GCC diagnostic pop
