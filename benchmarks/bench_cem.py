@@ -6,7 +6,8 @@ Measures, for the paper's architecture (784-500-500-4 image VAE) and budget
 * the latency of one completion through the public API (``assocvae.cem.complete``)
   and through the bare engine call, on 1 thread and on all threads;
 * the throughput of the batched form (``complete_batch``) over many images;
-* the floor set by the decoder alone (20 batches of 20 decodes);
+* for scale, 20 calls of the model's full decoder (20 rows, all 784 pixels) through the
+  Python binding;
 * the same completion written in PyTorch (CPU) with the same weights and the same
   algorithm, the implementation a user would otherwise write, side by side, with
   the ratio. (Skipped when torch is not installed.)
@@ -167,7 +168,7 @@ def main(argv=None) -> None:
     rows.append((f"cem.complete, {threads} threads", ts_all))
     z = np.random.default_rng(0).standard_normal((20, model.latent_dim)).astype(np.float32)
     ts = _times(lambda: [model.core.decode("image", z, 1) for _ in range(20)], args.repeats)
-    rows.append(("decoder floor: 20 x decode(20 rows), 1 thread", ts))
+    rows.append(("for scale: 20 x Model.decode(20 rows), 1 thread", ts))
 
     peer = None
     try:

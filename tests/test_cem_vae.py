@@ -103,6 +103,10 @@ def test_deterministic_over_threads_and_batch_equals_single(trained):
     split = cem.complete(m, occ[0], masks[0], seed=11, iterations=6, threads=2)
     np.testing.assert_array_equal(split.latent, one[0].latent)
     np.testing.assert_array_equal(split.cost_history, one[0].cost_history)
+    # the single image runs with the decoder's layers split by columns over
+    # the threads: the images are bit-identical too
+    np.testing.assert_array_equal(split.iteration_images, one[0].iteration_images.reshape(split.iteration_images.shape))
+    np.testing.assert_array_equal(split.recovered.ravel(), one[0].recovered.ravel())
     assert single.recovered.shape == (28, 28) and single.iteration_images.shape == (6, 28, 28)
 
 

@@ -7,16 +7,22 @@
 #include "common/parallel.hpp"
 #include "vae/gemm.hpp"
 #include "vae/ops.hpp"
+#include "vae/simd.hpp"
 
 namespace assocvae::cem {
 
-VaeImageDecoder::VaeImageDecoder(const vae::Model& model, int max_rows)
-    : model_(model), max_rows_(std::max(1, max_rows)), ws_(model.make_workspace(max_rows_)) {
+VaeImageDecoder::VaeImageDecoder(const vae::Model& model, int max_rows, int threads)
+    : model_(model), max_rows_(std::max(1, max_rows)) {
   int width = 1;
   for (const vae::Layer& L : model_.layers(vae::Modality::Image, true)) width = std::max({width, L.in, L.out});
   act_a_.assign(static_cast<std::size_t>(max_rows_) * width, 0.0f);
   act_b_.assign(static_cast<std::size_t>(max_rows_) * width, 0.0f);
-  pack_.assign(vae::gemm_pack_size(max_rows_, width, width, false), 0.0f);
+  if (resolve_threads(threads) > 1) {
+    pool_ = &ThreadPool::shared(threads);
+    ranks_ = pool_->num_threads();
+  }
+  pack_.resize(static_cast<std::size_t>(ranks_));
+  for (auto& p : pack_) p.assign(vae::gemm_pack_size(max_rows_, width, width, false), 0.0f);
 }
 
 void VaeImageDecoder::select_outputs(const std::vector<int>& cols) {
@@ -35,60 +41,84 @@ void VaeImageDecoder::select_outputs(const std::vector<int>& cols) {
   for (int k = 0; k < nv; ++k) b_sel_[static_cast<std::size_t>(k)] = b[cols[k]];
 }
 
-void VaeImageDecoder::decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) {
-  const int nv = static_cast<int>(cols_.size());
-  const int d = latent_dim();
-  ASSOCVAE_CHECK(z.cols() == d && x.rows() == z.rows() && x.cols() == nv,
-                 "VaeImageDecoder::decode_selected: shapes do not fit");
-  ASSOCVAE_CHECK(static_cast<std::size_t>(nv) == b_sel_.size(), "decode_selected before select_outputs");
+namespace {
+// Rank r's columns [c0, c1) of n, in blocks of the GEMM's split granularity.
+void rank_cols(int n, int r, int R, int& c0, int& c1) {
+  const int blocks = (n + vae::kSplitAlign - 1) / vae::kSplitAlign;
+  c0 = std::min(n, blocks * r / R * vae::kSplitAlign);
+  c1 = std::min(n, blocks * (r + 1) / R * vae::kSplitAlign);
+}
+}  // namespace
+
+void VaeImageDecoder::run(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x, const float* w_last,
+                          const float* b_last, int cols) {
   const auto& net = model_.layers(vae::Modality::Image, true);
   const vae::Isa isa = model_.isa();
+  const int d = latent_dim();
+  const float* P = model_.params();
   for (Eigen::Index r0 = 0; r0 < z.rows(); r0 += max_rows_) {
     const int n = static_cast<int>(std::min<Eigen::Index>(max_rows_, z.rows() - r0));
     // Latent rows into the first activation buffer (z may be strided).
-    float* in = act_a_.data();
+    float* z0 = act_a_.data();
     for (int i = 0; i < n; ++i)
-      for (int j = 0; j < d; ++j) in[static_cast<std::size_t>(i) * d + j] = z(r0 + i, j);
-    float* bufs[2] = {act_b_.data(), act_a_.data()};
-    int which = 0;
-    for (std::size_t l = 0; l + 1 < net.size(); ++l) {
-      const vae::Layer& L = net[l];
-      float* out = bufs[which];
-      which ^= 1;
-      vae::gemm<float>(isa, false, false, n, L.out, L.in, in, L.in, model_.params() + L.w, L.out, out,
-                       L.out, false, pack_.data());
-      vae::ops::bias_act(out, n, L.out, L.out, 0, L.out, model_.params() + L.b, L.relu);
-      in = out;
+      for (int j = 0; j < d; ++j) z0[static_cast<std::size_t>(i) * d + j] = z(r0 + i, j);
+    auto body = [&](int r, int R) {
+      float* pack = pack_[static_cast<std::size_t>(r)].data();
+      const float* in = act_a_.data();
+      float* bufs[2] = {act_b_.data(), act_a_.data()};
+      int which = 0;
+      for (std::size_t l = 0; l < net.size(); ++l) {
+        const vae::Layer& L = net[l];
+        const bool last = l + 1 == net.size();
+        const int width = last ? cols : L.out;
+        const float* W = last ? w_last : P + L.w;
+        const float* bias = last ? b_last : P + L.b;
+        float* out = bufs[which];
+        which ^= 1;
+        int c0, c1;
+        rank_cols(width, r, R, c0, c1);
+        if (c1 > c0) {
+          vae::gemm<float>(isa, false, false, n, c1 - c0, L.in, in, L.in, W + c0, width, out + c0, width,
+                           false, pack);
+          if (!last) {
+            vae::ops::bias_act(out, n, width, width, c0, c1, bias, L.relu);
+          } else {  // probabilities straight into x's rows (contiguous: row-major)
+            for (int i = 0; i < n; ++i)
+              vae::simd::bias_sigmoid(isa, c1 - c0, out + static_cast<std::size_t>(i) * width + c0, bias + c0,
+                                      &x(r0 + i, c0));
+          }
+        }
+        if (!last) barrier_.wait();  // the next layer reads all columns
+        in = out;
+      }
+    };
+    if (!pool_) {
+      body(0, 1);
+      continue;
     }
-    const vae::Layer& last = net.back();
-    float* out = bufs[which];
-    vae::gemm<float>(isa, false, false, n, nv, last.in, in, last.in, w_sel_.data(), nv, out, nv, false,
-                     pack_.data());
-    vae::ops::bias_act(out, n, nv, nv, 0, nv, b_sel_.data(), false);
-    for (int i = 0; i < n; ++i)
-      for (int k = 0; k < nv; ++k)
-        x(r0 + i, k) = vae::ops::sigmoid(out[static_cast<std::size_t>(i) * nv + k]);
+    const int R = pool_->team_size(ranks_);
+    barrier_.reset(R);
+    pool_->run_team(R, body);
   }
+}
+
+void VaeImageDecoder::decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) {
+  const int nv = static_cast<int>(cols_.size());
+  ASSOCVAE_CHECK(z.cols() == latent_dim() && x.rows() == z.rows() && x.cols() == nv,
+                 "VaeImageDecoder::decode_selected: shapes do not fit");
+  ASSOCVAE_CHECK(static_cast<std::size_t>(nv) == b_sel_.size(), "decode_selected before select_outputs");
+  run(z, x, w_sel_.data(), b_sel_.data(), nv);
 }
 
 int VaeImageDecoder::latent_dim() const { return model_.latent_dim(); }
 int VaeImageDecoder::output_dim() const { return model_.input_dim(vae::Modality::Image); }
 
 void VaeImageDecoder::decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) {
-  const int n = static_cast<int>(z.rows());
   ASSOCVAE_CHECK(z.cols() == latent_dim() && x.rows() == z.rows() && x.cols() == output_dim(),
                  "VaeImageDecoder: shapes (", z.rows(), ", ", z.cols(), ") -> (", x.rows(), ", ",
                  x.cols(), ") do not fit the model");
-  const bool zc = z.outerStride() == z.cols() || n <= 1;
-  const bool xc = x.outerStride() == x.cols() || n <= 1;
-  if (zc && xc) {
-    model_.decode(vae::Modality::Image, z.data(), n, x.data(), ws_);
-    return;
-  }
-  zc_ = z;
-  xc_.resize(n, output_dim());
-  model_.decode(vae::Modality::Image, zc_.data(), n, xc_.data(), ws_);
-  x = xc_;
+  const vae::Layer& last = model_.layers(vae::Modality::Image, true).back();
+  run(z, x, model_.params() + last.w, model_.params() + last.b, last.out);
 }
 
 RowMatrixXf encode_image_means(const vae::Model& model, CRef<RowMatrixXf> images, int threads) {
@@ -113,10 +143,14 @@ std::vector<CompletionResult> complete_batch_vae(const vae::Model& model, CRef<R
                                                  CRef<RowMatrixXf> observed, CRef<RowMatrixXf> masks,
                                                  const CompletionOptions& options, int threads) {
   const int rows = std::max(options.cem.samples, options.cem.iterations);
+  // One image: one decoder whose layers are split by columns over the
+  // threads (each thread reads its part of the weights only). Several: one
+  // single-threaded decoder per thread, images split over the threads.
+  const bool one = starts.rows() == 1 && resolve_threads(threads) > 1;
   DecoderFactory make = [&]() -> std::unique_ptr<BatchDecoder> {
-    return std::make_unique<VaeImageDecoder>(model, rows);
+    return std::make_unique<VaeImageDecoder>(model, rows, one ? threads : 1);
   };
-  return complete_batch(make, starts, observed, masks, options, threads);
+  return complete_batch(make, starts, observed, masks, options, one ? 1 : threads);
 }
 
 }  // namespace assocvae::cem

@@ -6,18 +6,21 @@
 #include <vector>
 
 #include "cem/completion.hpp"
+#include "common/parallel.hpp"
 #include "vae/model.hpp"
 
 namespace assocvae::cem {
 
 /// The VAE's image decoder (probabilities sigmoid(logits)) as a BatchDecoder,
-/// with its own preallocated workspace (one instance per thread).
-/// decode_selected runs the decoder's layers with the model's GEMM and
-/// parameters, the last layer restricted to the selected pixels (its weight
-/// columns gathered once by select_outputs), so hidden pixels cost nothing.
+/// with its own preallocated workspace (one instance per thread, or one
+/// instance whose layers are split by columns over `threads` threads: every
+/// thread computes its share of the columns of each layer, then they meet at a
+/// barrier; the output does not depend on the split). decode_selected
+/// restricts the last layer to the selected pixels (its weight columns
+/// gathered once by select_outputs), so hidden pixels cost nothing.
 class VaeImageDecoder : public BatchDecoder {
  public:
-  VaeImageDecoder(const vae::Model& model, int max_rows);
+  VaeImageDecoder(const vae::Model& model, int max_rows, int threads = 1);
   int latent_dim() const override;
   int output_dim() const override;
   void decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) override;
@@ -25,13 +28,19 @@ class VaeImageDecoder : public BatchDecoder {
   void decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) override;
 
  private:
+  // Decoder layers on rows of z, the last one with weights w_last (in x cols,
+  // leading dimension cols) and biases b_last; x = sigmoid of the result.
+  void run(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x, const float* w_last, const float* b_last,
+           int cols);
+
   const vae::Model& model_;
   int max_rows_;
-  vae::Workspace ws_;
-  RowMatrixXf zc_, xc_;  // used only for non-contiguous arguments
-  // selected-output path
+  ThreadPool* pool_ = nullptr;  // column split when set
+  int ranks_ = 1;
+  SpinBarrier barrier_;
   std::vector<float> w_sel_, b_sel_;  // last layer: (in, |cols|) and (|cols|)
-  std::vector<float> act_a_, act_b_, pack_;
+  std::vector<float> act_a_, act_b_;
+  std::vector<std::vector<float>> pack_;  // per rank
 };
 
 /// Encoder means of the rows of images (N, D) under the VAE's image encoder.

@@ -9,6 +9,12 @@ namespace assocvae {
 
 namespace {
 thread_local bool t_in_worker = false;
+
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#endif
+}
 }
 
 int resolve_threads(int threads) {
@@ -36,6 +42,9 @@ void ThreadPool::worker_loop(int index) {
   unsigned long seen = 0;
   for (;;) {
     const std::function<void(int)>* job = nullptr;
+    // Jobs often come back to back (one per network layer or decode): look
+    // for the next one for a few microseconds before sleeping.
+    for (int spin = 0; spin < 2000 && posted_.load(std::memory_order_acquire) == seen; ++spin) cpu_relax();
     {
       std::unique_lock<std::mutex> lock(mutex_);
       wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
@@ -63,6 +72,7 @@ void ThreadPool::run_job(int chunks, const std::function<void(int)>& job) {
     job_chunks_ = chunks;
     pending_ = chunks - 1;
     ++generation_;
+    posted_.store(generation_, std::memory_order_release);
   }
   wake_.notify_all();
   bool was_worker = t_in_worker;
@@ -116,6 +126,44 @@ void ThreadPool::for_each_dynamic(std::ptrdiff_t n, const std::function<void(std
   run_job(chunks, job);
   for (auto& err : errors)
     if (err) std::rethrow_exception(err);
+}
+
+int ThreadPool::team_size(int ranks) const {
+  return t_in_worker ? 1 : std::max(1, std::min(ranks, num_threads()));
+}
+
+int ThreadPool::run_team(int ranks, const std::function<void(int, int)>& fn) {
+  ranks = team_size(ranks);
+  if (ranks == 1) {
+    fn(0, 1);
+    return 1;
+  }
+  // run_job gives chunk 0 to the calling thread and chunk c to worker c.
+  parallel_for(ranks, [&](std::ptrdiff_t b, std::ptrdiff_t, int) { fn(static_cast<int>(b), ranks); });
+  return ranks;
+}
+
+void SpinBarrier::reset(int parties) {
+  parties_ = std::max(1, parties);
+  count_.store(0);
+}
+
+void SpinBarrier::wait() {
+  if (parties_ == 1) return;
+  const unsigned g = generation_.load(std::memory_order_acquire);
+  if (count_.fetch_add(1, std::memory_order_acq_rel) + 1 == parties_) {
+    count_.store(0, std::memory_order_relaxed);
+    generation_.store(g + 1, std::memory_order_release);
+    return;
+  }
+  int spins = 0;
+  while (generation_.load(std::memory_order_acquire) == g) {
+    if (++spins < 256) {  // ~10 us of pause, then give the core away
+      cpu_relax();
+    } else {
+      std::this_thread::yield();
+    }
+  }
 }
 
 ThreadPool& ThreadPool::shared(int threads) {

@@ -8,6 +8,7 @@
 // calling thread. Calls from inside a worker run serially (no nesting).
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstddef>
 #include <exception>
@@ -38,6 +39,15 @@ class ThreadPool {
   /// thread runs it.
   void for_each_dynamic(std::ptrdiff_t n, const std::function<void(std::ptrdiff_t)>& fn);
 
+  /// Run fn(rank, ranks) for rank in [0, ranks) on that many threads at once,
+  /// so that the ranks may meet at a SpinBarrier; when the pool cannot give
+  /// them separate threads (one thread, or called from one of its own
+  /// workers) runs fn(0, 1) instead. ranks is capped at num_threads().
+  /// Returns the number of ranks that ran.
+  int run_team(int ranks, const std::function<void(int, int)>& fn);
+  /// The number of ranks run_team(ranks, ...) would use from this thread.
+  int team_size(int ranks) const;
+
   /// Process-wide pool with resolve_threads(threads) threads (one per count).
   static ThreadPool& shared(int threads);
 
@@ -46,6 +56,7 @@ class ThreadPool {
   void run_job(int chunks, const std::function<void(int)>& job);
 
   std::vector<std::thread> workers_;
+  std::atomic<unsigned long> posted_{0};  // generation_, readable without the lock
   std::mutex mutex_;
   std::condition_variable wake_;
   std::condition_variable done_;
@@ -55,6 +66,19 @@ class ThreadPool {
   unsigned long generation_ = 0;
   bool stop_ = false;
   std::mutex run_mutex_;  // one job at a time per pool
+};
+
+/// A reusable barrier for a fixed team (ThreadPool::run_team): waiters spin
+/// briefly, then yield the core.
+class SpinBarrier {
+ public:
+  void reset(int parties);
+  void wait();
+
+ private:
+  int parties_ = 1;
+  std::atomic<int> count_{0};
+  std::atomic<unsigned> generation_{0};
 };
 
 /// Number of threads to use for a request: threads <= 0 -> hardware threads.

@@ -387,6 +387,27 @@ ASSOCVAE_TEST(vae_bce_kernels_agree) {
   }
 }
 
+ASSOCVAE_TEST(vae_bias_sigmoid_kernels_agree) {
+  for (int isa_i = 0; isa_i < 3; ++isa_i) {
+    const Isa isa = static_cast<Isa>(isa_i);
+    if (!isa_supported(isa)) continue;
+    for (int n : {1, 15, 16, 17, 588}) {
+      auto y = randv<float>(n, 60 + n, -40, 40), b = randv<float>(n, 70 + n, -2, 2);
+      if (n > 3) y[2] = -b[2];  // sigmoid(0)
+      std::vector<float> out(n), out0(n);
+      simd::bias_sigmoid(isa, n, y.data(), b.data(), out.data());
+      simd::bias_sigmoid(isa, n, y.data(), nullptr, out0.data());
+      for (int j = 0; j < n; ++j) {
+        const double v = static_cast<double>(y[j]) + b[j];
+        CHECK_NEAR(out[j], 1.0 / (1.0 + std::exp(-v)), 2e-7);
+        CHECK_NEAR(out0[j], 1.0 / (1.0 + std::exp(-static_cast<double>(y[j]))), 2e-7);
+      }
+      simd::bias_sigmoid(isa, n, y.data(), b.data(), y.data());  // in place
+      CHECK(y == out);
+    }
+  }
+}
+
 ASSOCVAE_TEST(vae_adam_kernels_agree) {
   const std::size_t n = 1000;
   auto g = randv<float>(n, 61, -2, 2);

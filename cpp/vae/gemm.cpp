@@ -169,6 +169,14 @@ template <int MR, int NV, typename Out>
 __attribute__((target("avx512f"))) inline void kernel512(int kc, const float* a, int lda,
                                                          const float* b, int ldb, const Out& out,
                                                          int rows, int cols) {
+  // B is loaded under the column mask, so a partial panel of B can be read
+  // in place (masked-off lanes are neither read nor faulted).
+  __mmask16 mk[NV];
+#pragma GCC unroll 2
+  for (int v = 0; v < NV; ++v) {
+    const int w = std::min(16, std::max(0, cols - 16 * v));
+    mk[v] = static_cast<__mmask16>(w == 16 ? 0xFFFFu : (1u << w) - 1u);
+  }
   __m512 r[MR][NV];
 #pragma GCC unroll 16
   for (int i = 0; i < MR; ++i)
@@ -177,7 +185,7 @@ __attribute__((target("avx512f"))) inline void kernel512(int kc, const float* a,
   for (int p = 0; p < kc; ++p) {
     __m512 bv[NV];
 #pragma GCC unroll 2
-    for (int v = 0; v < NV; ++v) bv[v] = _mm512_loadu_ps(b + 16 * v);
+    for (int v = 0; v < NV; ++v) bv[v] = _mm512_maskz_loadu_ps(mk[v], b + 16 * v);
 #pragma GCC unroll 16
     for (int i = 0; i < MR; ++i) {
       const __m512 x = _mm512_set1_ps(lda > 0 ? a[static_cast<std::ptrdiff_t>(i) * lda] : a[i]);
@@ -187,12 +195,6 @@ __attribute__((target("avx512f"))) inline void kernel512(int kc, const float* a,
     if constexpr (Out::kPrefetch) out.prefetch(p);
     a += lda > 0 ? 1 : MR;
     b += ldb;
-  }
-  __mmask16 mk[NV];
-#pragma GCC unroll 2
-  for (int v = 0; v < NV; ++v) {
-    const int w = std::min(16, std::max(0, cols - 16 * v));
-    mk[v] = static_cast<__mmask16>(w == 16 ? 0xFFFFu : (1u << w) - 1u);
   }
   const bool full = cols == 16 * NV;
 #pragma GCC unroll 16
@@ -330,17 +332,26 @@ __attribute__((target("avx512f"))) inline void tile512(int rows, int kc, const f
   kernel512<R, NV>(kc, a, lda, b, ldb, out, R, cols);
 }
 
+// Rows per micro-tile for a block of mc rows: as even as possible in tiles of
+// at most kMR512 (20 rows: 10 + 10, 64: 13 x 4 + 12), since short tiles are
+// bound by loads rather than FMAs.
+int panel_rows(int mc) {
+  const int panels = (mc + kMR512 - 1) / kMR512;
+  return (mc + panels - 1) / panels;
+}
+
 // Packs rows [i0, i0 + mc) x depth [p0, p0 + kc) of op(A) for the AVX-512
-// driver: 14-row panels, then one panel of the remaining rows (that many
-// values per depth step).
-void pack_a512(bool ta, const float* a, int lda, int i0, int mc, int p0, int kc, float* pa) {
-  const int full = mc / kMR512 * kMR512, rem = mc - full;
-  pack_a<float, kMR512>(ta, a, lda, i0, full, p0, kc, pa);
-  float* d = pa + static_cast<std::ptrdiff_t>(full) * kc;
-  for (int p = 0; p < kc; ++p)
-    for (int r = 0; r < rem; ++r)
-      d[p * rem + r] = ta ? a[static_cast<std::ptrdiff_t>(p0 + p) * lda + i0 + full + r]
-                          : a[static_cast<std::ptrdiff_t>(i0 + full + r) * lda + p0 + p];
+// driver: tiles of mr rows (the last may be shorter), the tile at row ip at
+// offset ip * kc holding its rows' values for each depth step.
+void pack_a512(bool ta, const float* a, int lda, int i0, int mc, int mr, int p0, int kc, float* pa) {
+  for (int ip = 0; ip < mc; ip += mr) {
+    const int rows = std::min(mr, mc - ip);
+    float* d = pa + static_cast<std::ptrdiff_t>(ip) * kc;
+    for (int p = 0; p < kc; ++p)
+      for (int r = 0; r < rows; ++r)
+        d[p * rows + r] = ta ? a[static_cast<std::ptrdiff_t>(p0 + p) * lda + i0 + ip + r]
+                             : a[static_cast<std::ptrdiff_t>(i0 + ip + r) * lda + p0 + p];
+  }
 }
 
 template <int NV>
@@ -348,7 +359,9 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
                                                   const float* a, int lda, const float* b, int ldb,
                                                   float* c, int ldc, bool accumulate, float* pack) {
   constexpr int NR = 16 * NV;
-  const int n_full = tb ? 0 : n / NR * NR;
+  // Non-transposed B is read in place (the kernel masks a partial panel);
+  // transposed B is packed whole.
+  const int n_full = tb ? 0 : n;
   const int n_packed = n - n_full;
   const int blocks = (k + kKC512 - 1) / kKC512;
   const int kcb = round_up((k + blocks - 1) / blocks, 4);
@@ -360,7 +373,8 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
     if (n_packed > 0) pack_b<float, NR>(tb, tb ? b : b + n_full, ldb, n_packed, p0, kc, pb);
     for (int i0 = 0; i0 < m; i0 += kMC512) {
       const int mc = std::min(kMC512, m - i0);
-      if (ta) pack_a512(true, a, lda, i0, mc, p0, kc, pa);
+      const int mr = panel_rows(mc);
+      if (ta) pack_a512(true, a, lda, i0, mc, mr, p0, kc, pa);
       for (int jp = 0; jp < n; jp += NR) {
         const int cols = std::min(NR, n - jp);
         const float* bp;
@@ -372,8 +386,8 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
           bp = pb + static_cast<std::ptrdiff_t>((jp - n_full) / NR) * kc * NR;
           bld = NR;
         }
-        for (int ip = 0; ip < mc; ip += kMR512) {
-          const int rows = std::min(kMR512, mc - ip);
+        for (int ip = 0; ip < mc; ip += mr) {
+          const int rows = std::min(mr, mc - ip);
           StoreC out = out0;
           out.c = c + static_cast<std::ptrdiff_t>(i0 + ip) * ldc + jp;
           const float* ap = ta ? pa + static_cast<std::ptrdiff_t>(ip) * kc
@@ -394,24 +408,20 @@ __attribute__((target("avx512f"))) void driver512_adam(bool ta, int m, int n, in
                                                        float* m1, float* m2, int ld,
                                                        const AdamStep& s, float* pack) {
   constexpr int NR = 16 * NV;
-  const int n_full = n / NR * NR;
   float* pa = pack;
-  float* pb = pa + kMC * kKC;
-  if (n_full < n) pack_b<float, NR>(false, b + n_full, ldb, n - n_full, 0, k, pb);
   for (int i0 = 0; i0 < m; i0 += kMC512) {
     const int mc = std::min(kMC512, m - i0);
-    if (ta) pack_a512(true, a, lda, i0, mc, 0, k, pa);
-    for (int ip = 0; ip < mc; ip += kMR512) {
-      const int rows = std::min(kMR512, mc - ip);
+    const int mr = panel_rows(mc);
+    if (ta) pack_a512(true, a, lda, i0, mc, mr, 0, k, pa);
+    for (int ip = 0; ip < mc; ip += mr) {
+      const int rows = std::min(mr, mc - ip);
       const float* ap = ta ? pa + static_cast<std::ptrdiff_t>(ip) * k
                            : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda;
       for (int jp = 0; jp < n; jp += NR) {
         const int cols = std::min(NR, n - jp);
-        const float* bp = jp < n_full ? b + jp : pb;
-        const int bld = jp < n_full ? ldb : NR;
         const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(i0 + ip) * ld + jp;
         const AdamTileOut<kMR512, NV> out{p + off, m1 + off, m2 + off, ld, &s};
-        tile512<NV, kMR512>(rows, k, ap, ta ? 0 : lda, bp, bld, out, cols);
+        tile512<NV, kMR512>(rows, k, ap, ta ? 0 : lda, b + jp, ldb, out, cols);
       }
     }
   }

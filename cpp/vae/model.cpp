@@ -1,11 +1,13 @@
 #include "vae/model.hpp"
 
 #include <algorithm>
+#include <type_traits>
 #include <cmath>
 
 #include "common/error.hpp"
 #include "common/random.hpp"
 #include "vae/ops.hpp"
+#include "vae/simd.hpp"
 
 namespace assocvae::vae {
 
@@ -190,7 +192,11 @@ void ModelT<T>::decode(Modality m, const T* z, int n, T* out, WorkspaceT<T>& ws,
     T* dst = out + static_cast<std::size_t>(r0) * D;
     const std::size_t cnt = static_cast<std::size_t>(rows) * D;
     if (m == Modality::Image && !logits) {
-      for (std::size_t i = 0; i < cnt; ++i) dst[i] = ops::sigmoid(y[i]);
+      if constexpr (std::is_same_v<T, float>) {
+        simd::bias_sigmoid(isa_, static_cast<int>(cnt), y, nullptr, dst);
+      } else {
+        for (std::size_t i = 0; i < cnt; ++i) dst[i] = ops::sigmoid(y[i]);
+      }
     } else {
       std::copy(y, y + cnt, dst);
     }

@@ -102,6 +102,21 @@ __attribute__((target("avx512f"))) inline __m512 log1p_unit_avx512(__m512 e) {
   return _mm512_mul_ps(p, u);
 }
 
+__attribute__((target("avx512f"))) void bias_sigmoid_avx512(int n, const float* y, const float* b,
+                                                            float* out) {
+  const __m512 zero = _mm512_setzero_ps(), one = _mm512_set1_ps(1.0f);
+  for (int j = 0; j < n; j += 16) {
+    const __mmask16 msk = n - j >= 16 ? static_cast<__mmask16>(0xFFFF)
+                                      : static_cast<__mmask16>((1u << (n - j)) - 1u);
+    const __m512 yv = _mm512_maskz_loadu_ps(msk, y + j);
+    const __m512 v = b ? _mm512_add_ps(yv, _mm512_maskz_loadu_ps(msk, b + j)) : yv;
+    const __m512 e = exp_neg_avx512(_mm512_sub_ps(zero, _mm512_abs_ps(v)));  // e^{-|v|}
+    const __m512 inv = _mm512_div_ps(one, _mm512_add_ps(one, e));
+    const __mmask16 pos = _mm512_cmp_ps_mask(v, zero, _CMP_GE_OQ);
+    _mm512_mask_storeu_ps(out + j, msk, _mm512_mask_blend_ps(pos, _mm512_mul_ps(e, inv), inv));
+  }
+}
+
 __attribute__((target("avx512f"))) double bce_avx512(int n, const float* l, const float* x, float* g,
                                                      float scale) {
   const __m512 zero = _mm512_setzero_ps(), one = _mm512_set1_ps(1.0f), vs = _mm512_set1_ps(scale);
@@ -160,6 +175,18 @@ template <>
 double bce_logits_grad<double>(Isa, int n, const double* l, const double* x, double* g,
                                double scale) {
   return bce_generic<double>(n, l, x, g, scale);
+}
+
+void bias_sigmoid(Isa isa, int n, const float* y, const float* b, float* out) {
+#ifdef ASSOCVAE_X86
+  if (isa == Isa::Avx512 && isa_supported(Isa::Avx512)) return bias_sigmoid_avx512(n, y, b, out);
+#endif
+  (void)isa;
+  for (int j = 0; j < n; ++j) {
+    const float v = b ? y[j] + b[j] : y[j];
+    const float e = std::exp(-std::abs(v));
+    out[j] = v >= 0.0f ? 1.0f / (1.0f + e) : e / (1.0f + e);
+  }
 }
 
 }  // namespace assocvae::vae::simd

@@ -20,4 +20,8 @@ void adam_update(Isa isa, std::size_t n, T* p, const T* g, T* m, T* v, T step, T
 template <typename T>
 double bce_logits_grad(Isa isa, int n, const T* l, const T* x, T* g, T scale);
 
+/// out_j = sigmoid(y_j + b_j), j < n (b may be null: no bias; in place
+/// allowed: out == y).
+void bias_sigmoid(Isa isa, int n, const float* y, const float* b, float* out);
+
 }  // namespace assocvae::vae::simd

@@ -11,13 +11,6 @@
 #include "vae/ops.hpp"
 #include "vae/simd.hpp"
 
-#if defined(__x86_64__) || defined(__i386__)
-#include <immintrin.h>
-#define ASSOCVAE_PAUSE() _mm_pause()
-#else
-#define ASSOCVAE_PAUSE() ((void)0)
-#endif
-
 namespace assocvae::vae {
 
 namespace {
@@ -95,7 +88,6 @@ TrainerT<T>::TrainerT(ModelT<T>& model, const TrainOptions& o) : model_(model), 
   pack_.resize(threads_);
   for (auto& pk : pack_) pk.assign(gemm_pack_size(std::max(B_, maxw), std::max(B_, maxw), maxw), T(0));
   part_.assign(static_cast<std::size_t>(threads_) * kPad, 0.0);
-  probe_.resize(threads_);
 }
 
 template <typename T>
@@ -121,44 +113,21 @@ void TrainerT<T>::set_adam_state(const T* m1, const T* m2, std::size_t size, lon
 
 template <typename T>
 void TrainerT<T>::region(const std::function<void(int, int)>& body) {
-  int R = threads_;
-  if (R > 1) {
-    // The ranks must run concurrently (they meet at barriers). A pool called
-    // from inside one of its own workers runs chunks one after another; then
-    // fall back to one rank (same results: the split does not change them).
-    pool_->parallel_for(R, [&](std::ptrdiff_t b, std::ptrdiff_t, int) {
-      probe_[b] = std::this_thread::get_id();
-    });
-    for (int i = 1; i < R && R > 1; ++i)
-      for (int j = 0; j < i; ++j)
-        if (probe_[i] == probe_[j]) R = 1;
-  }
-  R_ = R;
-  bar_count_.store(0);
-  if (R == 1) {
+  // The ranks meet at barriers, so they must run concurrently; a pool called
+  // from inside one of its own workers gives one rank (same results: the
+  // split does not change them).
+  R_ = pool_ ? pool_->team_size(threads_) : 1;
+  barrier_.reset(R_);
+  if (R_ == 1) {
     body(0, 1);
     return;
   }
-  pool_->parallel_for(R, [&](std::ptrdiff_t b, std::ptrdiff_t, int) { body(static_cast<int>(b), R); });
+  pool_->run_team(R_, body);
 }
 
 template <typename T>
 void TrainerT<T>::barrier() {
-  if (R_ == 1) return;
-  const unsigned g = bar_gen_.load(std::memory_order_acquire);
-  if (bar_count_.fetch_add(1, std::memory_order_acq_rel) + 1 == R_) {
-    bar_count_.store(0, std::memory_order_relaxed);
-    bar_gen_.store(g + 1, std::memory_order_release);
-  } else {
-    int spins = 0;
-    while (bar_gen_.load(std::memory_order_acquire) == g) {
-      if (++spins < 256) {  // ~10 us of pause, then give the core away
-        ASSOCVAE_PAUSE();
-      } else {
-        std::this_thread::yield();
-      }
-    }
-  }
+  barrier_.wait();
 }
 
 template <typename T>

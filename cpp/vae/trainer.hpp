@@ -32,11 +32,8 @@
 #include <thread>
 #include <vector>
 
+#include "common/parallel.hpp"
 #include "vae/model.hpp"
-
-namespace assocvae {
-class ThreadPool;
-}
 
 namespace assocvae::vae {
 
@@ -138,12 +135,10 @@ class TrainerT {
   std::vector<std::vector<T>> pack_;  // per thread
   std::vector<double> part_;          // per thread loss partials (padded)
   std::vector<std::size_t> perm_;
-  std::vector<std::thread::id> probe_;
   long t_ = 0;
 
   int R_ = 1;
-  std::atomic<int> bar_count_{0};
-  std::atomic<unsigned> bar_gen_{0};
+  SpinBarrier barrier_;
 };
 
 using Trainer = TrainerT<float>;
