@@ -17,25 +17,22 @@
 namespace assocvae::vae::simd {
 
 /// m1 = b1 m0 + (1-b1) g; v1 = b2 v0 + (1-b2) g^2; returns
-/// p0 - step * m1 / (sqrt(v1) * inv_sqrt_bc2 + eps). sqrt(v) is v / sqrt(v)
-/// from rsqrt14 with one Newton step (0 for v = 0), 1 / den from rcp14 with
-/// one Newton step: about 1e-7 relative error, and much cheaper than vsqrtps
-/// + vdivps.
+/// p0 - step * m1 / (sqrt(v1) * inv_sqrt_bc2 + eps). sqrt(v) is v rsqrt(v)
+/// from rsqrt14 refined by one Newton step (0 for v = 0), 1 / den from rcp14
+/// refined by one Newton step: about 1e-7 relative error, in 16 vector
+/// operations, much cheaper than vsqrtps + vdivps.
 __attribute__((target("avx512f"))) inline __m512 adam16(const AdamStep& s, __m512 g, __m512 m0,
                                                         __m512 v0, __m512 p0, __m512& m1,
                                                         __m512& v1) {
-  const __m512 vb1 = _mm512_set1_ps(s.b1), vb2 = _mm512_set1_ps(s.b2);
-  const __m512 va1 = _mm512_set1_ps(1.0f - s.b1), va2 = _mm512_set1_ps(1.0f - s.b2);
-  m1 = _mm512_add_ps(_mm512_mul_ps(vb1, m0), _mm512_mul_ps(va1, g));
-  v1 = _mm512_add_ps(_mm512_mul_ps(vb2, v0), _mm512_mul_ps(_mm512_mul_ps(va2, g), g));
-  __m512 y = _mm512_rsqrt14_ps(v1);
-  y = _mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(0.5f), y),
-                    _mm512_fnmadd_ps(_mm512_mul_ps(v1, y), y, _mm512_set1_ps(3.0f)));
-  const __m512 sq = _mm512_maskz_mul_ps(_mm512_cmp_ps_mask(v1, _mm512_setzero_ps(), _CMP_GT_OQ), v1, y);
-  const __m512 den = _mm512_fmadd_ps(sq, _mm512_set1_ps(s.inv_sqrt_bc2), _mm512_set1_ps(s.eps));
+  m1 = _mm512_fmadd_ps(g, _mm512_set1_ps(1.0f - s.b1), _mm512_mul_ps(_mm512_set1_ps(s.b1), m0));
+  v1 = _mm512_fmadd_ps(_mm512_mul_ps(g, g), _mm512_set1_ps(1.0f - s.b2), _mm512_mul_ps(_mm512_set1_ps(s.b2), v0));
+  const __m512 y = _mm512_maskz_rsqrt14_ps(_mm512_cmp_ps_mask(v1, _mm512_setzero_ps(), _CMP_GT_OQ), v1);
+  const __m512 vy = _mm512_mul_ps(v1, y);  // ~sqrt(v1); Newton: sqrt ~ vy (3 - vy y) / 2
+  const __m512 sq2 = _mm512_mul_ps(vy, _mm512_fnmadd_ps(vy, y, _mm512_set1_ps(3.0f)));
+  const __m512 den = _mm512_fmadd_ps(sq2, _mm512_set1_ps(0.5f * s.inv_sqrt_bc2), _mm512_set1_ps(s.eps));
   __m512 q = _mm512_rcp14_ps(den);
   q = _mm512_mul_ps(q, _mm512_fnmadd_ps(den, q, _mm512_set1_ps(2.0f)));
-  return _mm512_sub_ps(p0, _mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(s.step), m1), q));
+  return _mm512_fnmadd_ps(_mm512_mul_ps(_mm512_set1_ps(s.step), m1), q, p0);
 }
 
 }  // namespace assocvae::vae::simd

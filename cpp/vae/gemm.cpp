@@ -102,14 +102,11 @@ __attribute__((target("avx2,fma"))) void kernel_avx2(int kc, const float* a, con
 // over p whatever MR, NV and the edge, so results do not depend on the tile
 // shape chosen for a call. A is a packed micro-panel (MR values per depth
 // step) or, with lda > 0, read in place: row i at a + i * lda. The finished
-// tile goes to out.store(row, vector, value, mask, full); out.prefetch(p) is
-// called once per depth step.
+// tile goes to out.store(row, vector, value, mask, full).
 struct StoreC {
-  static constexpr bool kPrefetch = false;
   float* c;
   int ldc;
   bool acc;
-  __attribute__((target("avx512f"))) void prefetch(int) const {}
   __attribute__((target("avx512f"))) void store(int i, int v, __m512 x, __mmask16 mk, bool full) const {
     float* ci = c + static_cast<std::ptrdiff_t>(i) * ldc + 16 * v;
     if (full) {
@@ -123,45 +120,24 @@ struct StoreC {
 };
 
 // The tile is a gradient: Adam updates p, m, v (laid out like the tile, row
-// stride ld) with it; nothing else is written. While the tile is computed,
-// the lines of the next tile to the right (same rows) are prefetched.
-template <int MR, int NV>
+// stride ld) with it; nothing else is written. (Software prefetching of the
+// next tile's parameters was tried and measured slower.)
 struct AdamTileOut {
-  static constexpr bool kPrefetch = true;
   float* p;
   float* m;
   float* v;
   int ld;
   const AdamStep* s;
-  __attribute__((target("avx512f"))) void prefetch(int it) const {
-    constexpr int kItems = MR * 3 * NV;
-#pragma GCC unroll 2
-    for (int u = 0; u < 2; ++u) {
-      const int q = 2 * it + u;
-      if (q >= kItems) return;
-      const int i = q / (3 * NV), arr = (q / NV) % 3, vec = q % NV;
-      const float* base = arr == 0 ? p : arr == 1 ? m : v;
-      const std::uintptr_t addr = reinterpret_cast<std::uintptr_t>(base) +
-                                  sizeof(float) * (static_cast<std::uintptr_t>(i) * ld + 16 * NV + 16 * vec);
-      _mm_prefetch(reinterpret_cast<const char*>(addr), _MM_HINT_T0);
-    }
-  }
-  __attribute__((target("avx512f"))) void store(int i, int vec, __m512 g, __mmask16 mk, bool full) const {
+  // Masked loads and stores throughout (an all-ones mask costs the same), so
+  // each row vector compiles to one short branch-free sequence.
+  __attribute__((target("avx512f"))) void store(int i, int vec, __m512 g, __mmask16 mk, bool) const {
     const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i) * ld + 16 * vec;
-    const __m512 m0 = full ? _mm512_loadu_ps(m + o) : _mm512_maskz_loadu_ps(mk, m + o);
-    const __m512 v0 = full ? _mm512_loadu_ps(v + o) : _mm512_maskz_loadu_ps(mk, v + o);
-    const __m512 p0 = full ? _mm512_loadu_ps(p + o) : _mm512_maskz_loadu_ps(mk, p + o);
     __m512 m1, v1;
-    const __m512 p1 = simd::adam16(*s, g, m0, v0, p0, m1, v1);
-    if (full) {
-      _mm512_storeu_ps(m + o, m1);
-      _mm512_storeu_ps(v + o, v1);
-      _mm512_storeu_ps(p + o, p1);
-    } else {
-      _mm512_mask_storeu_ps(m + o, mk, m1);
-      _mm512_mask_storeu_ps(v + o, mk, v1);
-      _mm512_mask_storeu_ps(p + o, mk, p1);
-    }
+    const __m512 p1 = simd::adam16(*s, g, _mm512_maskz_loadu_ps(mk, m + o), _mm512_maskz_loadu_ps(mk, v + o),
+                                   _mm512_maskz_loadu_ps(mk, p + o), m1, v1);
+    _mm512_mask_storeu_ps(m + o, mk, m1);
+    _mm512_mask_storeu_ps(v + o, mk, v1);
+    _mm512_mask_storeu_ps(p + o, mk, p1);
   }
 };
 
@@ -192,7 +168,6 @@ __attribute__((target("avx512f"))) inline void kernel512(int kc, const float* a,
 #pragma GCC unroll 2
       for (int v = 0; v < NV; ++v) r[i][v] = _mm512_fmadd_ps(x, bv[v], r[i][v]);
     }
-    if constexpr (Out::kPrefetch) out.prefetch(p);
     a += lda > 0 ? 1 : MR;
     b += ldb;
   }
@@ -319,9 +294,8 @@ constexpr int kMR512 = 14;
 constexpr int kMC512 = 8 * kMR512;
 static_assert(kMC512 <= kMC, "pack buffer too small");
 
-// Runs the R-row kernel for R = rows (1 <= rows <= kMR512). Out is StoreC
-// or AdamTileOut (whose MR is then kMR512, the row stride of the prefetch
-// pattern does not depend on R).
+// Runs the R-row kernel for R = rows (1 <= rows <= kMR512); Out is StoreC
+// or AdamTileOut.
 template <int NV, int R, typename Out>
 __attribute__((target("avx512f"))) inline void tile512(int rows, int kc, const float* a, int lda,
                                                        const float* b, int ldb, const Out& out,
@@ -400,8 +374,8 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
 }
 
 // G = op(A) B (depth k <= kKC512, one block) with Adam applied tile by tile
-// (see gemm_adam). Row panels outer, column tiles inner, so that each row's
-// parameters are swept left to right and the next tile can be prefetched.
+// (see gemm_adam). Row panels outer, column tiles inner: each row's
+// parameters are swept left to right.
 template <int NV>
 __attribute__((target("avx512f"))) void driver512_adam(bool ta, int m, int n, int k, const float* a,
                                                        int lda, const float* b, int ldb, float* p,
@@ -420,7 +394,7 @@ __attribute__((target("avx512f"))) void driver512_adam(bool ta, int m, int n, in
       for (int jp = 0; jp < n; jp += NR) {
         const int cols = std::min(NR, n - jp);
         const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(i0 + ip) * ld + jp;
-        const AdamTileOut<kMR512, NV> out{p + off, m1 + off, m2 + off, ld, &s};
+        const AdamTileOut out{p + off, m1 + off, m2 + off, ld, &s};
         tile512<NV, kMR512>(rows, k, ap, ta ? 0 : lda, b + jp, ldb, out, cols);
       }
     }
