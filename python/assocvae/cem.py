@@ -471,7 +471,7 @@ def complete(
     patience: int = 0,
     start=None,
     motion: bool = True,
-    threads: int = 1,
+    threads: int = 0,
 ) -> CompletionResult:
     """Complete one occluded image by the cross-entropy method in latent space (eq. 8).
 
@@ -499,8 +499,9 @@ def complete(
         std_tolerance, cost_tolerance, patience: optional early stop (see :func:`minimize`).
         start: (d,) latent to start from instead of the encoder mean.
         motion: derive the motion of z* (when the model has a motion decoder).
-        threads: threads that share each batch of decodes (0 = all hardware threads);
-            the result does not depend on it.
+        threads: threads that share the work (0 = all hardware threads): with an
+            AssociativeVAE each decoder layer is split by columns over them, otherwise
+            each batch of decodes is split by rows; the result does not depend on it.
 
     Returns:
         A :class:`CompletionResult`.
