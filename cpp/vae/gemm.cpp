@@ -1,9 +1,14 @@
-// Packed GEMM (see gemm.hpp). The driver packs op(B) into NR-wide panels
-// and op(A) into MR-high panels (zero-padded), then runs an MR x NR
-// micro-kernel over the tiles. The vector micro-kernels are compiled with
-// function-level target attributes and chosen by cpuid, so the rest of the
-// library keeps the default instruction set. This file includes no Eigen
-// (mixing -m flags across Eigen instantiations would break the ODR).
+// Packed GEMM (see gemm.hpp). The generic and AVX2 driver packs op(A) into
+// MR-high panels (zero-padded) and reads B in place (packing transposed B and
+// a partial last panel), then runs an MR x NR micro-kernel over the tiles.
+// The AVX-512 driver (the networks' shapes: 20 or 64 rows against weight
+// matrices of a few hundred columns) reads A in place too, uses tiles of up
+// to 14 x 32 with an exact-height remainder, masks partial panels instead of
+// packing them, and turns A B^T into B A^T so that the weight matrix is the
+// in-place side. The vector micro-kernels are compiled with function-level
+// target attributes and chosen by cpuid, so the rest of the library keeps the
+// default instruction set. This file includes no Eigen (mixing -m flags
+// across Eigen instantiations would break the ODR).
 #include "vae/gemm.hpp"
 
 #include <algorithm>
