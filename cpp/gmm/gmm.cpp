@@ -123,32 +123,12 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
         buf.topLeftCorner(n, D) = Xc.cwiseAbs2();
         buf.block(0, D, n, D) = Xc;
         abt(buf.data(), 2 * D, n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
-        for (Eigen::Index i = 0; i < n; ++i)
-          O.row(i) = (-0.5 * (O.row(i).array() + c.transpose().array()) - cst -
-                      mix.log_det_half.transpose().array() + logw.transpose())
-                             .matrix();
       }
-      for (Eigen::Index i = 0; i < n; ++i) {
-        auto row = O.row(i);
-        const double m = row.maxCoeff();
-        double s = 0.0;
-        if (std::isfinite(m)) {
-          s = m + std::log((row.array() - m).exp().sum());
-        } else {
-          s = m;
-        }
-        lse(r0 + i) = s;
-        if (mode == 1) {
-          row.array() -= s;
-        } else if (mode == 2) {
-          // Responsibilities below 1e-300 are set to zero: they change no
-          // sum (n_k >= 10 eps) and denormal arithmetic would stall the M-step.
-          for (Eigen::Index k = 0; k < K; ++k) {
-            const double v = row(k) - s;
-            row(k) = v < -690.0 ? 0.0 : std::exp(v);
-          }
-        }
-      }
+      // Diagonal: O <- -0.5 (O + c) - cst - log_det_half + log w first; then
+      // log-sum-exp and the mode's normalisation, row by row.
+      const bool diag = mix.type == CovType::Diag;
+      estep_rows(out.data() + r0 * K, n, K, K, diag ? c.data() : nullptr,
+                 mix.log_det_half.data(), logw.data(), cst, mode, lse.data() + r0);
     }
   });
 }

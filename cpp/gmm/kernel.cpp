@@ -1,23 +1,78 @@
-// A B^T kernel with run-time AVX2/FMA dispatch (see kernel.hpp).
+// A B^T kernels with run-time AVX-512 / AVX2 dispatch, and the E-step row
+// epilogue (see kernel.hpp).
 #include "gmm/kernel.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(__AVX2__)
-#define ASSOCVAE_GMM_AVX2_DISPATCH 1
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define ASSOCVAE_GMM_X86_DISPATCH 1
 #include <immintrin.h>
+#if !defined(__AVX2__)
+// Builds compiled for AVX2 use Eigen rather than the AVX2 kernel.
+#define ASSOCVAE_GMM_AVX2_DISPATCH 1
+#endif
 #endif
 
 namespace assocvae::gmm {
 
 namespace {
 
-#ifdef ASSOCVAE_GMM_AVX2_DISPATCH
-bool cpu_has_avx2() {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
+constexpr std::ptrdiff_t kKc = PackedBt::kKc;
+
+/// Packed A blocks hold at most this many rows (a multiple of both MR, 6
+/// and 14): an A block of kMc x kKc doubles (672 KiB) stays in L2.
+constexpr std::ptrdiff_t kMc = 336;
+
+/// 64-byte aligned view into a vector of doubles holding at least n values.
+double* aligned_buffer(std::vector<double>& v, std::ptrdiff_t n) {
+  const auto need = static_cast<std::size_t>(n) + 8;
+  if (v.size() < need) v.resize(need);
+  auto p = reinterpret_cast<std::uintptr_t>(v.data());
+  p = (p + 63) & ~static_cast<std::uintptr_t>(63);
+  return reinterpret_cast<double*>(p);
 }
 
+bool cpu_has_avx512() {
+#ifdef ASSOCVAE_GMM_X86_DISPATCH
+  static const bool has = __builtin_cpu_supports("avx512f");
+  return has;
+#else
+  return false;
+#endif
+}
+
+bool cpu_has_avx2() {
+#ifdef ASSOCVAE_GMM_AVX2_DISPATCH
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+#else
+  return false;
+#endif
+}
+
+/// Pack rows [i0, i0 + mc) and depth [pc, pc + kc) of A into MR-row
+/// micro-panels (depth-major, MR values per depth step), zero rows past m.
+template <int MR>
+void pack_a(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, std::ptrdiff_t i0,
+            std::ptrdiff_t mc, std::ptrdiff_t pc, std::ptrdiff_t kc, double* dst) {
+  for (std::ptrdiff_t t = 0; t * MR < mc; ++t) {
+    double* d = dst + t * MR * kc;
+    for (int r = 0; r < MR; ++r) {
+      const std::ptrdiff_t i = i0 + t * MR + r;
+      if (i < m) {
+        const double* src = A + i * lda + pc;
+        for (std::ptrdiff_t p = 0; p < kc; ++p) d[p * MR + r] = src[p];
+      } else {
+        for (std::ptrdiff_t p = 0; p < kc; ++p) d[p * MR + r] = 0.0;
+      }
+    }
+  }
+}
+
+#ifdef ASSOCVAE_GMM_AVX2_DISPATCH
 // 6 packed rows of A (p-major, 6 per depth step) times one packed 8-wide
 // panel of B over depth kc: 12 accumulators; acc is 6 x 8.
 __attribute__((target("avx2,fma"))) void micro6(const double* Ap, const double* Bp,
@@ -42,46 +97,38 @@ __attribute__((target("avx2,fma"))) void micro6(const double* Ap, const double* 
   }
 }
 
-// Loop order (GotoBLAS style): depth block; pack A's m x kc block into 6-row
-// micro-panels (L2); then each 8-wide panel of B (kc x 8, L1) against every
-// row micro-panel.
+// Loop order (GotoBLAS style): depth block; pack A's mc x kc block into
+// 6-row micro-panels (L2); then each 8-wide panel of B (kc x 8, L1) against
+// every row micro-panel.
 __attribute__((target("avx2,fma"))) void abt_avx2(const double* A, std::ptrdiff_t lda,
                                                   std::ptrdiff_t m, const PackedBt& B, double* C,
                                                   std::ptrdiff_t ldc) {
-  const std::ptrdiff_t n = B.rows(), k = B.depth(), kKc = PackedBt::kKc;
+  const std::ptrdiff_t n = B.rows(), k = B.depth();
+  static_assert(kMc % 6 == 0, "A blocks hold whole micro-panels");
   const std::ptrdiff_t panels = (n + 7) / 8;
-  const std::ptrdiff_t tiles = (m + 5) / 6;
-  thread_local std::vector<double> ap;
-  if (static_cast<std::ptrdiff_t>(ap.size()) < tiles * 6 * kKc)
-    ap.resize(static_cast<std::size_t>(tiles * 6 * kKc));
+  thread_local std::vector<double> ap_buf;
+  double* ap = aligned_buffer(ap_buf, kMc * kKc);
   alignas(32) double acc[48];
   for (std::ptrdiff_t pc = 0; pc < k; pc += kKc) {
     const std::ptrdiff_t kc = std::min(kKc, k - pc);
-    for (std::ptrdiff_t t = 0; t < tiles; ++t) {
-      double* dst = ap.data() + t * 6 * kc;
-      for (int r = 0; r < 6; ++r) {
-        const std::ptrdiff_t i = t * 6 + r;
-        if (i < m) {
-          const double* src = A + i * lda + pc;
-          for (std::ptrdiff_t p = 0; p < kc; ++p) dst[p * 6 + r] = src[p];
-        } else {
-          for (std::ptrdiff_t p = 0; p < kc; ++p) dst[p * 6 + r] = 0.0;
-        }
-      }
-    }
     const double* base = B.data() + pc * panels * 8;
-    for (std::ptrdiff_t jp = 0; jp < panels; ++jp) {
-      const double* Bp = base + jp * kc * 8;
-      const std::ptrdiff_t j0 = jp * 8, w = std::min<std::ptrdiff_t>(8, n - j0);
-      for (std::ptrdiff_t t = 0; t < tiles; ++t) {
-        micro6(ap.data() + t * 6 * kc, Bp, kc, acc);
-        const int rows = static_cast<int>(std::min<std::ptrdiff_t>(6, m - t * 6));
-        for (int r = 0; r < rows; ++r) {
-          double* c = C + (t * 6 + r) * ldc + j0;
-          if (pc == 0)
-            for (std::ptrdiff_t j = 0; j < w; ++j) c[j] = acc[r * 8 + j];
-          else
-            for (std::ptrdiff_t j = 0; j < w; ++j) c[j] += acc[r * 8 + j];
+    for (std::ptrdiff_t i0 = 0; i0 < m; i0 += kMc) {
+      const std::ptrdiff_t mc = std::min(kMc, m - i0);
+      const std::ptrdiff_t tiles = (mc + 5) / 6;
+      pack_a<6>(A, lda, m, i0, mc, pc, kc, ap);
+      for (std::ptrdiff_t jp = 0; jp < panels; ++jp) {
+        const double* Bp = base + jp * kc * 8;
+        const std::ptrdiff_t j0 = jp * 8, w = std::min<std::ptrdiff_t>(8, n - j0);
+        for (std::ptrdiff_t t = 0; t < tiles; ++t) {
+          micro6(ap + t * 6 * kc, Bp, kc, acc);
+          const int rows = static_cast<int>(std::min<std::ptrdiff_t>(6, mc - t * 6));
+          for (int r = 0; r < rows; ++r) {
+            double* c = C + (i0 + t * 6 + r) * ldc + j0;
+            if (pc == 0)
+              for (std::ptrdiff_t j = 0; j < w; ++j) c[j] = acc[r * 8 + j];
+            else
+              for (std::ptrdiff_t j = 0; j < w; ++j) c[j] += acc[r * 8 + j];
+          }
         }
       }
     }
@@ -89,42 +136,246 @@ __attribute__((target("avx2,fma"))) void abt_avx2(const double* A, std::ptrdiff_
 }
 #endif
 
-}  // namespace
+#ifdef ASSOCVAE_GMM_X86_DISPATCH
+// GCC 12 reports its own _mm512_undefined_pd() placeholders inside the
+// AVX-512 intrinsics as "maybe uninitialized"; the warning is spurious.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 
-bool abt_uses_avx2() {
-#ifdef ASSOCVAE_GMM_AVX2_DISPATCH
-  return cpu_has_avx2();
-#else
-  return false;
-#endif
+constexpr int kMr512 = 14;  // rows of A per micro-tile (24 accumulators)
+
+// MR packed rows of A (depth-major, MR per step) times one packed 16-wide
+// panel of B over depth kc, 2 MR accumulators. The first `rows` rows are
+// written to C (row stride ldc), lanes masked by m0/m1; with `add` the
+// result is added to C (C + acc), otherwise stored.
+template <int MR>
+__attribute__((target("avx512f"))) void micro16(const double* __restrict Ap,
+                                                const double* __restrict Bp, std::ptrdiff_t kc,
+                                                double* C, std::ptrdiff_t ldc, int rows,
+                                                __mmask8 m0, __mmask8 m1, bool add) {
+  __m512d c0[MR], c1[MR];
+#pragma GCC unroll 16
+  for (int r = 0; r < MR; ++r) {
+    c0[r] = _mm512_setzero_pd();
+    c1[r] = _mm512_setzero_pd();
+  }
+  for (std::ptrdiff_t p = 0; p < kc; ++p) {
+    const __m512d b0 = _mm512_load_pd(Bp);
+    const __m512d b1 = _mm512_load_pd(Bp + 8);
+#pragma GCC unroll 16
+    for (int r = 0; r < MR; ++r) {
+      const __m512d a = _mm512_set1_pd(Ap[r]);
+      c0[r] = _mm512_fmadd_pd(a, b0, c0[r]);
+      c1[r] = _mm512_fmadd_pd(a, b1, c1[r]);
+    }
+    Ap += MR;
+    Bp += 16;
+  }
+#pragma GCC unroll 16
+  for (int r = 0; r < MR; ++r) {
+    if (r >= rows) break;
+    double* c = C + r * ldc;
+    __m512d v0 = c0[r], v1 = c1[r];
+    if (add) {
+      v0 = _mm512_add_pd(_mm512_maskz_loadu_pd(m0, c), v0);
+      v1 = _mm512_add_pd(_mm512_maskz_loadu_pd(m1, c + 8), v1);
+    }
+    _mm512_mask_storeu_pd(c, m0, v0);
+    _mm512_mask_storeu_pd(c + 8, m1, v1);
+  }
 }
 
-void PackedBt::pack(CRef<RowMatrixXd> B) {
+// Loop order as abt_avx2: depth block (kc <= kKc); A block of up to kMc
+// rows packed into MR-row micro-panels (L2); each 16-wide panel of B
+// (kc x 16 doubles, 32 KiB at kc = 256, L1) against every micro-panel.
+__attribute__((target("avx512f"))) void abt_avx512(const double* A, std::ptrdiff_t lda,
+                                                   std::ptrdiff_t m, const PackedBt& B, double* C,
+                                                   std::ptrdiff_t ldc) {
+  constexpr int MR = kMr512;
+  const std::ptrdiff_t n = B.rows(), k = B.depth();
+  const std::ptrdiff_t panels = (n + 15) / 16;
+  thread_local std::vector<double> ap_buf;
+  double* ap = aligned_buffer(ap_buf, kMc * kKc);
+  for (std::ptrdiff_t pc = 0; pc < k; pc += kKc) {
+    const std::ptrdiff_t kc = std::min(kKc, k - pc);
+    const double* base = B.data() + pc * panels * 16;
+    for (std::ptrdiff_t i0 = 0; i0 < m; i0 += kMc) {
+      const std::ptrdiff_t mc = std::min(kMc, m - i0);
+      const std::ptrdiff_t tiles = (mc + MR - 1) / MR;
+      pack_a<MR>(A, lda, m, i0, mc, pc, kc, ap);
+      for (std::ptrdiff_t jp = 0; jp < panels; ++jp) {
+        const double* Bp = base + jp * kc * 16;
+        const std::ptrdiff_t j0 = jp * 16, w = std::min<std::ptrdiff_t>(16, n - j0);
+        const auto m0 = static_cast<__mmask8>(w >= 8 ? 0xFF : (1u << w) - 1u);
+        const auto m1 = static_cast<__mmask8>(w >= 16 ? 0xFF : w <= 8 ? 0u : (1u << (w - 8)) - 1u);
+        for (std::ptrdiff_t t = 0; t < tiles; ++t) {
+          const int rows = static_cast<int>(std::min<std::ptrdiff_t>(MR, mc - t * MR));
+          micro16<MR>(ap + t * MR * kc, Bp, kc, C + (i0 + t * MR) * ldc + j0, ldc, rows, m0, m1,
+                      pc > 0);
+        }
+      }
+    }
+  }
+}
+
+// e^x for x <= 709 (NaN propagates; below about -745 the result is 0):
+// x = n ln2 + r, |r| <= ln2/2, e^r by its degree-13 Taylor polynomial
+// (truncation below 5e-18), scaled by 2^n with scalef.
+__attribute__((target("avx512f"))) inline __m512d exp_avx512(__m512d x) {
+  x = _mm512_max_pd(_mm512_set1_pd(-746.0), x);  // second operand: NaN passes
+  x = _mm512_min_pd(_mm512_set1_pd(709.0), x);
+  const __m512d n = _mm512_roundscale_pd(_mm512_mul_pd(x, _mm512_set1_pd(1.4426950408889634074)),
+                                         _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  __m512d r = _mm512_fnmadd_pd(n, _mm512_set1_pd(6.93147180369123816490e-01), x);
+  r = _mm512_fnmadd_pd(n, _mm512_set1_pd(1.90821492927058770002e-10), r);
+  __m512d p = _mm512_set1_pd(1.0 / 6227020800.0);
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0 / 479001600.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0 / 39916800.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0 / 3628800.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0 / 362880.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0 / 40320.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0 / 5040.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0 / 720.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0 / 120.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0 / 24.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0 / 6.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(0.5));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0));
+  p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0));
+  return _mm512_scalef_pd(p, n);
+}
+
+inline __mmask8 tail_mask(std::ptrdiff_t left) {
+  return static_cast<__mmask8>(left >= 8 ? 0xFF : (1u << left) - 1u);
+}
+
+// One row of the epilogue (see estep_rows); false when the row's maximum is
+// not finite, with the row left for the scalar code (the affine step done).
+__attribute__((target("avx512f"))) bool estep_row_avx512(double* o, std::ptrdiff_t K,
+                                                         const double* c, const double* ld,
+                                                         const double* lw, double cst, int mode,
+                                                         double& lse) {
+  const __m512d half = _mm512_set1_pd(-0.5), vcst = _mm512_set1_pd(cst);
+  __m512d vmax = _mm512_set1_pd(-std::numeric_limits<double>::infinity());
+  for (std::ptrdiff_t k = 0; k < K; k += 8) {
+    const __mmask8 msk = tail_mask(K - k);
+    __m512d v = _mm512_maskz_loadu_pd(msk, o + k);
+    if (c) {
+      // -0.5 (o + c) - cst - ld + lw, left to right.
+      v = _mm512_mul_pd(_mm512_add_pd(v, _mm512_maskz_loadu_pd(msk, c + k)), half);
+      v = _mm512_sub_pd(v, vcst);
+      v = _mm512_sub_pd(v, _mm512_maskz_loadu_pd(msk, ld + k));
+      v = _mm512_add_pd(v, _mm512_maskz_loadu_pd(msk, lw + k));
+      _mm512_mask_storeu_pd(o + k, msk, v);
+    }
+    vmax = _mm512_mask_max_pd(vmax, msk, vmax, v);
+  }
+  const double m = _mm512_reduce_max_pd(vmax);
+  if (!std::isfinite(m)) return false;
+  const __m512d vm = _mm512_set1_pd(m);
+  __m512d acc = _mm512_setzero_pd();
+  for (std::ptrdiff_t k = 0; k < K; k += 8) {
+    const __mmask8 msk = tail_mask(K - k);
+    const __m512d e = exp_avx512(_mm512_sub_pd(_mm512_maskz_loadu_pd(msk, o + k), vm));
+    acc = _mm512_mask_add_pd(acc, msk, acc, e);
+    if (mode == 2) _mm512_mask_storeu_pd(o + k, msk, e);
+  }
+  const double sum = _mm512_reduce_add_pd(acc);
+  const double s = m + std::log(sum);
+  lse = s;
+  if (mode == 1) {
+    const __m512d vs = _mm512_set1_pd(s);
+    for (std::ptrdiff_t k = 0; k < K; k += 8) {
+      const __mmask8 msk = tail_mask(K - k);
+      _mm512_mask_storeu_pd(o + k, msk, _mm512_sub_pd(_mm512_maskz_loadu_pd(msk, o + k), vs));
+    }
+  } else if (mode == 2) {
+    // r = e^(o - m) / sum; below e^-690 (about 2.3e-300) set to zero, as
+    // the scalar code does with o - lse < -690.
+    const __m512d inv = _mm512_set1_pd(1.0 / sum), tiny = _mm512_set1_pd(std::exp(-690.0));
+    for (std::ptrdiff_t k = 0; k < K; k += 8) {
+      const __mmask8 msk = tail_mask(K - k);
+      const __m512d r = _mm512_mul_pd(_mm512_maskz_loadu_pd(msk, o + k), inv);
+      const __mmask8 keep = _mm512_mask_cmp_pd_mask(msk, r, tiny, _CMP_NLT_UQ);
+      _mm512_mask_storeu_pd(o + k, msk, _mm512_maskz_mov_pd(keep, r));
+    }
+  }
+  return true;
+}
+#pragma GCC diagnostic pop
+#endif
+
+}  // namespace
+
+bool abt_isa_supported(AbtIsa isa) {
+  switch (isa) {
+    case AbtIsa::Eigen: return true;
+    case AbtIsa::Avx2: return cpu_has_avx2();
+    case AbtIsa::Avx512: return cpu_has_avx512();
+  }
+  return false;
+}
+
+AbtIsa abt_best_isa() {
+  static const AbtIsa best = cpu_has_avx512() ? AbtIsa::Avx512
+                             : cpu_has_avx2() ? AbtIsa::Avx2
+                                              : AbtIsa::Eigen;
+  return best;
+}
+
+const char* abt_isa_name(AbtIsa isa) {
+  switch (isa) {
+    case AbtIsa::Eigen: return "eigen";
+    case AbtIsa::Avx2: return "avx2";
+    case AbtIsa::Avx512: return "avx512";
+  }
+  return "?";
+}
+
+const char* abt_isa() { return abt_isa_name(abt_best_isa()); }
+
+bool abt_uses_avx2() { return abt_best_isa() == AbtIsa::Avx2; }
+
+void PackedBt::pack(CRef<RowMatrixXd> B, AbtIsa isa) {
   n_ = B.rows();
   k_ = B.cols();
-  enabled_ = abt_uses_avx2();
+  isa_ = abt_isa_supported(isa) ? isa : abt_best_isa();
   copy_ = B;
   src_ = &copy_;
-  if (!enabled_) return;
-  // Layout: depth block pc, panel jp, depth p, lane 0..7 (rows of B).
-  const std::ptrdiff_t panels = (n_ + 7) / 8;
-  buf_.assign(static_cast<std::size_t>(panels * 8 * k_), 0.0);
+  nr_ = isa_ == AbtIsa::Avx512 ? 16 : isa_ == AbtIsa::Avx2 ? 8 : 0;
+  if (nr_ == 0) {
+    data_ = nullptr;
+    return;
+  }
+  // Layout: depth block pc, panel jp, depth p, lane 0..nr-1 (rows of B),
+  // zero lanes past n.
+  const std::ptrdiff_t nr = nr_, panels = (n_ + nr - 1) / nr;
+  double* buf = aligned_buffer(buf_, panels * nr * k_);
+  data_ = buf;
   for (std::ptrdiff_t pc = 0; pc < k_; pc += kKc) {
     const std::ptrdiff_t kc = std::min(kKc, k_ - pc);
-    double* base = buf_.data() + pc * panels * 8;
+    double* base = buf + pc * panels * nr;
     for (std::ptrdiff_t jp = 0; jp < panels; ++jp)
       for (std::ptrdiff_t p = 0; p < kc; ++p)
-        for (std::ptrdiff_t l = 0; l < 8; ++l) {
-          const std::ptrdiff_t j = jp * 8 + l;
-          base[(jp * kc + p) * 8 + l] = j < n_ ? B(j, pc + p) : 0.0;
+        for (std::ptrdiff_t l = 0; l < nr; ++l) {
+          const std::ptrdiff_t j = jp * nr + l;
+          base[(jp * kc + p) * nr + l] = j < n_ ? copy_(j, pc + p) : 0.0;
         }
   }
 }
 
 void abt(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, const PackedBt& B, double* C,
          std::ptrdiff_t ldc) {
+  if (m <= 0 || B.rows() <= 0) return;
+#ifdef ASSOCVAE_GMM_X86_DISPATCH
+  if (B.isa() == AbtIsa::Avx512 && B.depth() > 0) {
+    abt_avx512(A, lda, m, B, C, ldc);
+    return;
+  }
+#endif
 #ifdef ASSOCVAE_GMM_AVX2_DISPATCH
-  if (B.enabled()) {
+  if (B.isa() == AbtIsa::Avx2 && B.depth() > 0) {
     abt_avx2(A, lda, m, B, C, ldc);
     return;
   }
@@ -133,6 +384,57 @@ void abt(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, const PackedBt& 
   Eigen::Map<const RowMatrixXd, 0, Stride> a(A, m, B.depth(), Stride(lda));
   Eigen::Map<RowMatrixXd, 0, Stride> c(C, m, B.rows(), Stride(ldc));
   c.noalias() = a * B.source().transpose();
+}
+
+namespace {
+
+// Scalar reference of the epilogue (one row, the affine step already done).
+void estep_row_generic(double* o, std::ptrdiff_t K, int mode, double& lse) {
+  Eigen::Map<Eigen::RowVectorXd> row(o, K);
+  const double m = row.maxCoeff();
+  double s = 0.0;
+  if (std::isfinite(m)) {
+    s = m + std::log((row.array() - m).exp().sum());
+  } else {
+    s = m;
+  }
+  lse = s;
+  if (mode == 1) {
+    row.array() -= s;
+  } else if (mode == 2) {
+    // Responsibilities below 1e-300 are set to zero: they change no sum
+    // (n_k >= 10 eps) and denormal arithmetic would stall the M-step.
+    for (Eigen::Index k = 0; k < K; ++k) {
+      const double v = row(k) - s;
+      row(k) = v < -690.0 ? 0.0 : std::exp(v);
+    }
+  }
+}
+
+}  // namespace
+
+void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ldo,
+                const double* c, const double* ld, const double* lw, double cst, int mode,
+                double* lse) {
+#ifdef ASSOCVAE_GMM_X86_DISPATCH
+  if (cpu_has_avx512()) {
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      double* o = O + i * ldo;
+      if (!estep_row_avx512(o, K, c, ld, lw, cst, mode, lse[i]))
+        estep_row_generic(o, K, mode, lse[i]);
+    }
+    return;
+  }
+#endif
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    double* o = O + i * ldo;
+    if (c) {
+      Eigen::Map<Eigen::ArrayXd> row(o, K);
+      row = -0.5 * (row + Eigen::Map<const Eigen::ArrayXd>(c, K)) - cst -
+            Eigen::Map<const Eigen::ArrayXd>(ld, K) + Eigen::Map<const Eigen::ArrayXd>(lw, K);
+    }
+    estep_row_generic(o, K, mode, lse[i]);
+  }
 }
 
 }  // namespace assocvae::gmm

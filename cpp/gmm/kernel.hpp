@@ -1,10 +1,18 @@
 // C = A B^T for the diagonal-covariance E-step, with a run-time choice of an
-// AVX2/FMA kernel on x86-64 builds that were not compiled for AVX2 themselves
-// (the portable default build): Eigen's GEMM is then limited to SSE2, about a
-// quarter of what the CPU can do. Builds with -march=native use Eigen.
+// AVX-512 or AVX2/FMA kernel on x86-64 (function-level target attributes,
+// chosen by cpuid): in the portable default build Eigen's GEMM is limited to
+// SSE2, a quarter or an eighth of what the CPU can do. Builds compiled for
+// AVX2 themselves (-march=native) use the AVX-512 kernel where the CPU has
+// it, Eigen otherwise.
 //
 // Usage: pack B once (PackedBt), then call abt() on any row block of A from
-// any thread; the result does not depend on the thread or the block split.
+// any thread; the result does not depend on the thread or the block split:
+// every element of C is the sum, in depth order, of kc-long FMA chains
+// (each started from zero), added to C block after block. The AVX2 and
+// AVX-512 kernels therefore give identical results.
+//
+// Also here: the vectorised row epilogue of the E-step (log-sum-exp and
+// responsibilities), with the same run-time dispatch.
 #pragma once
 
 #include <cstddef>
@@ -14,21 +22,40 @@
 
 namespace assocvae::gmm {
 
-/// B (n x k, row-major) packed in panels of 8 rows, depth blocks of kKc.
+/// Kernels for abt(): Eigen's GEMM (whatever the build's flags give), the
+/// AVX2/FMA 6 x 8 and the AVX-512 14 x 16 micro-kernels.
+enum class AbtIsa { Eigen, Avx2, Avx512 };
+
+/// True when this build and CPU can run `isa`.
+bool abt_isa_supported(AbtIsa isa);
+/// The kernel abt() uses by default (the fastest supported).
+AbtIsa abt_best_isa();
+const char* abt_isa_name(AbtIsa isa);
+/// Name of the default kernel: "avx512", "avx2" or "eigen".
+const char* abt_isa();
+
+/// B (n x k, row-major) packed in panels of NR rows (16 for AVX-512, 8 for
+/// AVX2), depth blocks of kKc.
 class PackedBt {
  public:
   static constexpr std::ptrdiff_t kKc = 256;
-  void pack(CRef<RowMatrixXd> B);
+  /// Pack for `isa` (unsupported: the best supported one).
+  void pack(CRef<RowMatrixXd> B, AbtIsa isa);
+  void pack(CRef<RowMatrixXd> B) { pack(B, abt_best_isa()); }
   std::ptrdiff_t rows() const { return n_; }
   std::ptrdiff_t depth() const { return k_; }
-  bool enabled() const { return enabled_; }
+  AbtIsa isa() const { return isa_; }
+  /// Panel width (rows of B per panel); 0 for the Eigen kernel.
+  std::ptrdiff_t panel() const { return nr_; }
+  bool enabled() const { return isa_ != AbtIsa::Eigen; }
   const RowMatrixXd& source() const { return *src_; }
-  const double* data() const { return buf_.data(); }
+  const double* data() const { return data_; }
 
  private:
   std::vector<double> buf_;
-  std::ptrdiff_t n_ = 0, k_ = 0;
-  bool enabled_ = false;
+  const double* data_ = nullptr;  // 64-byte aligned start inside buf_
+  std::ptrdiff_t n_ = 0, k_ = 0, nr_ = 0;
+  AbtIsa isa_ = AbtIsa::Eigen;
   const RowMatrixXd* src_ = nullptr;
   RowMatrixXd copy_;
 };
@@ -37,7 +64,17 @@ class PackedBt {
 void abt(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, const PackedBt& B, double* C,
          std::ptrdiff_t ldc);
 
-/// True when abt() uses the AVX2/FMA kernel.
+/// True when abt() uses the AVX2/FMA kernel by default.
 bool abt_uses_avx2();
+
+/// E-step epilogue on n rows of O (K values each, row stride ldo), in place.
+/// With `c` non-null, first o <- -0.5 (o + c_k) - cst - ld_k + lw_k (the
+/// diagonal log-densities from the GEMM result). Then lse_i = log sum_k
+/// exp(o_ik) (max-shifted) and, by mode: 0 keep o; 1 o - lse; 2 exp(o - lse),
+/// values below exp(-690) set to zero. Rows whose maximum is not finite keep
+/// lse = max and are normalised like the scalar code does.
+void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ldo,
+                const double* c, const double* ld, const double* lw, double cst, int mode,
+                double* lse);
 
 }  // namespace assocvae::gmm
