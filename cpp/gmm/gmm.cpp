@@ -319,7 +319,7 @@ void check_data(CRef<RowMatrixXd> X, int K) {
   ASSOCVAE_CHECK(K >= 1, "n_components: must be >= 1, got ", K);
   ASSOCVAE_CHECK(X.rows() >= K, "X: n_samples=", X.rows(),
                  " must be >= n_components=", K);
-  ASSOCVAE_CHECK(X.allFinite(), "X: contains NaN or Inf");
+  ASSOCVAE_CHECK(all_finite(X), "X: contains NaN or Inf");
 }
 
 void check_options(const FitOptions& opt) {
@@ -346,11 +346,11 @@ void Mixture::validate() const {
                  "weights: must be finite and positive");
   ASSOCVAE_CHECK(std::abs(weights.sum() - 1.0) < 1e-6, "weights: must sum to 1, got ",
                  weights.sum());
-  ASSOCVAE_CHECK(means.allFinite(), "means: contains NaN or Inf");
+  ASSOCVAE_CHECK(all_finite(means), "means: contains NaN or Inf");
   const auto rows = type == CovType::Full ? K * D : K;
   ASSOCVAE_CHECK(covariances.rows() == rows && covariances.cols() == D,
                  "covariances: expected shape ", type == CovType::Full ? "(K, D, D)" : "(K, D)");
-  ASSOCVAE_CHECK(covariances.allFinite(), "covariances: contains NaN or Inf");
+  ASSOCVAE_CHECK(all_finite(covariances), "covariances: contains NaN or Inf");
   if (type == CovType::Diag)
     ASSOCVAE_CHECK((covariances.array() > 0).all(), "covariances: diagonal variances must be > 0");
   else
@@ -391,7 +391,7 @@ int Mixture::refresh(double extra_reg) {
 
 void weighted_log_prob(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out,
                        Eigen::VectorXd& lse, bool normalize, int threads) {
-  ASSOCVAE_CHECK(X.allFinite(), "X: contains NaN or Inf");
+  ASSOCVAE_CHECK(all_finite(X), "X: contains NaN or Inf");
   estep(mix, X, out, lse, normalize ? 1 : 0, threads);
 }
 

@@ -219,11 +219,14 @@ __attribute__((target("avx512f"))) void abt_avx512(const double* A, std::ptrdiff
   }
 }
 
-// e^x for x <= 709 (NaN propagates; below about -745 the result is 0):
-// x = n ln2 + r, |r| <= ln2/2, e^r by its degree-13 Taylor polynomial
-// (truncation below 5e-18), scaled by 2^n with scalef.
+// e^x for x <= 709 (NaN propagates): x = n ln2 + r, |r| <= ln2/2, e^r by
+// its degree-13 Taylor polynomial (truncation below 5e-18), scaled by 2^n
+// with scalef. Below -708 (where e^x is subnormal) the result is 0:
+// producing subnormals costs a micro-code assist per lane, and these terms
+// cannot change a sum that holds e^0 = 1.
 __attribute__((target("avx512f"))) inline __m512d exp_avx512(__m512d x) {
-  x = _mm512_max_pd(_mm512_set1_pd(-746.0), x);  // second operand: NaN passes
+  const __mmask8 normal = _mm512_cmp_pd_mask(x, _mm512_set1_pd(-708.0), _CMP_NLT_UQ);
+  x = _mm512_max_pd(_mm512_set1_pd(-708.0), x);  // second operand: NaN passes
   x = _mm512_min_pd(_mm512_set1_pd(709.0), x);
   const __m512d n = _mm512_roundscale_pd(_mm512_mul_pd(x, _mm512_set1_pd(1.4426950408889634074)),
                                          _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
@@ -243,7 +246,7 @@ __attribute__((target("avx512f"))) inline __m512d exp_avx512(__m512d x) {
   p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(0.5));
   p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0));
   p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(1.0));
-  return _mm512_scalef_pd(p, n);
+  return _mm512_maskz_scalef_pd(normal, p, n);
 }
 
 inline __mmask8 tail_mask(std::ptrdiff_t left) {
@@ -412,6 +415,24 @@ void estep_row_generic(double* o, std::ptrdiff_t K, int mode, double& lse) {
 }
 
 }  // namespace
+
+bool all_finite(CRef<RowMatrixXd> X) {
+  // x * 0 is +-0 for finite x and NaN for NaN or Inf; eight independent
+  // sums per row let the loop vectorise without reassociation.
+  const std::ptrdiff_t cols = X.cols();
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    const double* r = X.data() + i * X.outerStride();
+    double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    std::ptrdiff_t j = 0;
+    for (; j + 8 <= cols; j += 8)
+      for (int l = 0; l < 8; ++l) acc[l] += r[j + l] * 0.0;
+    double s = 0.0;
+    for (; j < cols; ++j) s += r[j] * 0.0;
+    for (int l = 0; l < 8; ++l) s += acc[l];
+    if (s != 0.0) return false;
+  }
+  return true;
+}
 
 void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ldo,
                 const double* c, const double* ld, const double* lw, double cst, int mode,

@@ -8,6 +8,7 @@
 #include "common/error.hpp"
 #include "common/parallel.hpp"
 #include "gmm/gmm.hpp"
+#include "gmm/kernel.hpp"
 
 namespace assocvae::gmm {
 
@@ -34,7 +35,7 @@ RowMatrixXd affine_rows(CRef<RowMatrixXd> X, const Eigen::RowVectorXd& shift, CR
 Pca pca_fit(CRef<RowMatrixXd> X, double variance, int n_components, int threads) {
   const auto N = X.rows(), D = X.cols();
   ASSOCVAE_CHECK(N >= 2 && D >= 1, "X: PCA needs at least 2 samples, got ", N);
-  ASSOCVAE_CHECK(X.allFinite(), "X: contains NaN or Inf");
+  ASSOCVAE_CHECK(all_finite(X), "X: contains NaN or Inf");
   ASSOCVAE_CHECK(n_components > 0 || (variance > 0.0 && variance <= 1.0),
                  "variance: must be in (0, 1], got ", variance);
   ASSOCVAE_CHECK(n_components <= std::min(N, D), "n_components: must be <= min(N, D) = ",
@@ -190,7 +191,7 @@ void gmr_predict(const Gmr& g, CRef<RowMatrixXd> X_in, RowMatrixXd& mean, RowMat
   const auto O = static_cast<Eigen::Index>(g.out_dims.size());
   ASSOCVAE_CHECK(X_in.cols() == I, "X_in: expected ", I, " columns (len(in_dims)), got ",
                  X_in.cols());
-  ASSOCVAE_CHECK(X_in.allFinite(), "X_in: contains NaN or Inf");
+  ASSOCVAE_CHECK(all_finite(X_in), "X_in: contains NaN or Inf");
   const auto N = X_in.rows();
   RowMatrixXd lg;
   RowMatrixXd& H = log_gating ? *log_gating : lg;

@@ -78,19 +78,26 @@ def as_array(
             )
     if not allow_empty and arr.size == 0:
         raise ValueError(f"{name}: is empty (shape {arr.shape})")
-    if finite and arr.dtype.kind == "f" and arr.size and not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: contains NaN or Inf")
+    # Floating-point data: one max and one min pass instead of isfinite and
+    # abs temporaries (both as large as the data): max and min propagate NaN
+    # and are infinite exactly when an entry is, and give max |x| too.
+    hi = lo = None
+    if finite and arr.dtype.kind == "f" and arr.size:
+        hi, lo = arr.max(), arr.min()
+        if not (np.isfinite(hi) and np.isfinite(lo)):
+            raise ValueError(f"{name}: contains NaN or Inf")
     if want.kind == "f" and arr.dtype.kind == "f" and np.finfo(arr.dtype).max > np.finfo(want).max:
         with np.errstate(over="ignore", invalid="ignore"):
             big = arr.size and np.any(np.abs(arr[np.isfinite(arr)]) > np.finfo(want).max)
         if big:
             raise ValueError(f"{name}: values exceed the range of {want.name}")
-    if finite and max_abs is not None and arr.dtype.kind == "f" and arr.size:
-        peak = float(np.max(np.abs(arr)))
+    if hi is not None and max_abs is not None:
+        peak = float(max(abs(hi), abs(lo)))
         if peak > max_abs:
             raise ValueError(f"{name}: values of magnitude above {max_abs:g} are refused, got {peak:g}")
     out = np.ascontiguousarray(arr, dtype=want)
-    if finite and want.kind == "f" and out.size and not np.all(np.isfinite(out)):
+    # A conversion (integers, other float widths) may have produced Inf.
+    if finite and want.kind == "f" and out.size and out is not arr and not np.all(np.isfinite(out)):
         raise ValueError(f"{name}: contains NaN or Inf")
     if min_value is not None and out.size and out.min() < min_value:
         raise ValueError(f"{name}: values must be >= {min_value}, got min {out.min()}")
