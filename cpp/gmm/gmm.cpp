@@ -73,7 +73,21 @@ struct Workspace {
   std::vector<std::vector<double>> vals;
   std::vector<RowMatrixXd> partial1, partial2;  // per pool slot (dense diag M-step)
   std::vector<Eigen::VectorXd> partial_nk;
+  // Diagonal: the non-zero responsibilities row by row (CSR), in row blocks
+  // of kCsrRows rows built in parallel.
+  std::vector<std::vector<std::ptrdiff_t>> csr_ptr;
+  std::vector<std::vector<int>> csr_col;
+  std::vector<std::vector<double>> csr_val;
 };
+
+constexpr std::ptrdiff_t kCsrRows = 4096;
+
+/// Columns per block of the sparse diagonal M-step: the K x w sums of both
+/// moments (16 K w bytes) stay in L2 while X streams through once.
+std::ptrdiff_t moment_block_cols(std::ptrdiff_t D, int K) {
+  const std::ptrdiff_t w = (768 * 1024 / (16 * std::max(K, 1))) / 8 * 8;
+  return std::clamp<std::ptrdiff_t>(w, 8, std::max<std::ptrdiff_t>(D, 8));
+}
 
 /// E-step core. mode 0: weighted log-probs; 1: log-responsibilities; 2: responsibilities.
 void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::VectorXd& lse,
@@ -158,29 +172,66 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
   mix.chol.resize(mix.covariances.rows(), D);
   mix.log_det_half.resize(K);
 
-  // Transpose the non-zero responsibilities into per-component lists (serial:
-  // a single pass over N x K, in row order).
-  ws.rows.resize(K);
-  ws.vals.resize(K);
-  for (int k = 0; k < K; ++k) {
-    ws.rows[k].clear();
-    ws.vals[k].clear();
-  }
   std::ptrdiff_t nnz = 0;
-  for (Eigen::Index i = 0; i < N; ++i) {
-    const double* r = resp.data() + i * K;
-    for (int k = 0; k < K; ++k)
-      if (r[k] > 0.0) {
-        ws.rows[k].push_back(i);
-        ws.vals[k].push_back(r[k]);
-        ++nnz;
-      }
-  }
   Eigen::VectorXd nk(K);
-  for (int k = 0; k < K; ++k) {
-    double s = 0.0;
-    for (double r : ws.vals[k]) s += r;
-    nk(k) = s + 10.0 * kEps;
+  const std::ptrdiff_t n_blocks = (N + kCsrRows - 1) / kCsrRows;
+  if (type == CovType::Diag) {
+    // Non-zero responsibilities row by row (CSR per row block, in parallel);
+    // n_k summed over them in row order.
+    ws.csr_ptr.resize(n_blocks);
+    ws.csr_col.resize(n_blocks);
+    ws.csr_val.resize(n_blocks);
+    pool.parallel_for(n_blocks, [&](std::ptrdiff_t bb, std::ptrdiff_t be, int) {
+      for (auto b = bb; b < be; ++b) {
+        const auto r0 = b * kCsrRows, rn = std::min(kCsrRows, N - r0);
+        auto& ptr = ws.csr_ptr[b];
+        auto& col = ws.csr_col[b];
+        auto& val = ws.csr_val[b];
+        ptr.assign(1, 0);
+        col.clear();
+        val.clear();
+        for (std::ptrdiff_t i = r0; i < r0 + rn; ++i) {
+          const double* r = resp.data() + i * K;
+          for (int k = 0; k < K; ++k)
+            if (r[k] > 0.0) {
+              col.push_back(k);
+              val.push_back(r[k]);
+            }
+          ptr.push_back(static_cast<std::ptrdiff_t>(col.size()));
+        }
+      }
+    });
+    nk.setZero();
+    for (std::ptrdiff_t b = 0; b < n_blocks; ++b) {
+      const auto& col = ws.csr_col[b];
+      const auto& val = ws.csr_val[b];
+      for (std::size_t e = 0; e < col.size(); ++e) nk(col[e]) += val[e];
+      nnz += static_cast<std::ptrdiff_t>(col.size());
+    }
+    nk.array() += 10.0 * kEps;
+  } else {
+    // Transpose the non-zero responsibilities into per-component lists
+    // (serial: a single pass over N x K, in row order).
+    ws.rows.resize(K);
+    ws.vals.resize(K);
+    for (int k = 0; k < K; ++k) {
+      ws.rows[k].clear();
+      ws.vals[k].clear();
+    }
+    for (Eigen::Index i = 0; i < N; ++i) {
+      const double* r = resp.data() + i * K;
+      for (int k = 0; k < K; ++k)
+        if (r[k] > 0.0) {
+          ws.rows[k].push_back(i);
+          ws.vals[k].push_back(r[k]);
+          ++nnz;
+        }
+    }
+    for (int k = 0; k < K; ++k) {
+      double s = 0.0;
+      for (double r : ws.vals[k]) s += r;
+      nk(k) = s + 10.0 * kEps;
+    }
   }
   int empty = 0;
   for (int k = 0; k < K; ++k)
@@ -220,25 +271,36 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
       mix.means.row(k) = ws.partial1[0].row(k) / nk(k);
       mix.covariances.row(k) = ws.partial2[0].row(k) / nk(k) - mix.means.row(k).cwiseAbs2();
     }
+  } else if (type == CovType::Diag) {
+    // Sparse responsibilities: column blocks of w features, one per task;
+    // each streams X's rows once (in row order) and adds r_ik x_i and
+    // r_ik x_i^2 to component k's sums, held in L2. Every sum runs over the
+    // samples in row order whatever the thread count or block width.
+    const std::ptrdiff_t w = moment_block_cols(D, K);
+    const std::ptrdiff_t n_col_blocks = (D + w - 1) / w;
+    pool.for_each_dynamic(n_col_blocks, [&](std::ptrdiff_t cb) {
+      const std::ptrdiff_t d0 = cb * w, wc = std::min(w, D - d0);
+      thread_local std::vector<double> s1, s2;
+      s1.assign(static_cast<std::size_t>(K * wc), 0.0);
+      s2.assign(static_cast<std::size_t>(K * wc), 0.0);
+      for (std::ptrdiff_t b = 0; b < n_blocks; ++b) {
+        const auto r0 = b * kCsrRows;
+        accumulate_moments(X.data() + r0 * X.outerStride() + d0, X.outerStride(), wc,
+                           static_cast<std::ptrdiff_t>(ws.csr_ptr[b].size()) - 1,
+                           ws.csr_ptr[b].data(), ws.csr_col[b].data(), ws.csr_val[b].data(),
+                           s1.data(), s2.data());
+      }
+      for (int k = 0; k < K; ++k) {
+        Eigen::Map<const Eigen::RowVectorXd> a(s1.data() + k * wc, wc), q(s2.data() + k * wc, wc);
+        auto mean = mix.means.row(k).segment(d0, wc);
+        mean = a / nk(k);
+        mix.covariances.row(k).segment(d0, wc) = q / nk(k) - mean.cwiseAbs2();
+      }
+    });
   }
 
   pool.for_each_dynamic(K, [&](std::ptrdiff_t k) {
-    const auto& rows = ws.rows[k];
-    const auto& vals = ws.vals[k];
-    const auto m = static_cast<std::ptrdiff_t>(rows.size());
     if (type == CovType::Diag) {
-      if (!dense_diag) {
-        thread_local Eigen::RowVectorXd s1, s2;
-        s1.setZero(D);
-        s2.setZero(D);
-        for (std::ptrdiff_t j = 0; j < m; ++j) {
-          auto x = X.row(rows[j]);
-          s1.noalias() += vals[j] * x;
-          s2.array() += vals[j] * x.array().square();
-        }
-        mix.means.row(k) = s1 / nk(k);
-        mix.covariances.row(k) = s2 / nk(k) - mix.means.row(k).cwiseAbs2();
-      }
       auto v = mix.covariances.row(k);
       v.array() += reg_covar;
       const double vmax = v.cwiseAbs().maxCoeff();
@@ -253,6 +315,9 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
       mix.log_det_half(k) = 0.5 * v.array().log().sum();
       return;
     }
+    const auto& rows = ws.rows[k];
+    const auto& vals = ws.vals[k];
+    const auto m = static_cast<std::ptrdiff_t>(rows.size());
     // Full covariance: mean, then the centred scatter by rank-k updates of
     // gathered rows sqrt(r_ik) (x_i - mu_k), CH rows at a time.
     Eigen::RowVectorXd mu = Eigen::RowVectorXd::Zero(D);

@@ -53,6 +53,14 @@ bool cpu_has_avx2() {
 #endif
 }
 
+/// Rows of X prefetched ahead in the sparse M-step (each row's piece is a
+/// short run; the hardware prefetcher would only follow it once started).
+constexpr std::ptrdiff_t kPrefetchRows = 2;
+
+inline void prefetch_row(const double* x, std::ptrdiff_t D) {
+  for (std::ptrdiff_t d = 0; d < D; d += 8) __builtin_prefetch(x + d);
+}
+
 /// Pack rows [i0, i0 + mc) and depth [pc, pc + kc) of A into MR-row
 /// micro-panels (depth-major, MR values per depth step), zero rows past m.
 template <int MR>
@@ -306,6 +314,29 @@ __attribute__((target("avx512f"))) bool estep_row_avx512(double* o, std::ptrdiff
   }
   return true;
 }
+
+__attribute__((target("avx512f"))) void accumulate_moments_avx512(
+    const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, std::ptrdiff_t n,
+    const std::ptrdiff_t* ptr, const int* col, const double* val, double* s1, double* s2) {
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    if (i + kPrefetchRows < n) prefetch_row(X + (i + kPrefetchRows) * ldx, w);
+    const double* x = X + i * ldx;
+    for (std::ptrdiff_t e = ptr[i]; e < ptr[i + 1]; ++e) {
+      const __m512d v = _mm512_set1_pd(val[e]);
+      double* a = s1 + static_cast<std::ptrdiff_t>(col[e]) * w;
+      double* b = s2 + static_cast<std::ptrdiff_t>(col[e]) * w;
+      for (std::ptrdiff_t d = 0; d < w; d += 8) {
+        const __mmask8 msk = tail_mask(w - d);
+        const __m512d xv = _mm512_maskz_loadu_pd(msk, x + d);
+        _mm512_mask_storeu_pd(
+            a + d, msk, _mm512_add_pd(_mm512_maskz_loadu_pd(msk, a + d), _mm512_mul_pd(v, xv)));
+        _mm512_mask_storeu_pd(b + d, msk,
+                              _mm512_add_pd(_mm512_maskz_loadu_pd(msk, b + d),
+                                            _mm512_mul_pd(v, _mm512_mul_pd(xv, xv))));
+      }
+    }
+  }
+}
 #pragma GCC diagnostic pop
 #endif
 
@@ -415,6 +446,30 @@ void estep_row_generic(double* o, std::ptrdiff_t K, int mode, double& lse) {
 }
 
 }  // namespace
+
+void accumulate_moments(const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, std::ptrdiff_t n,
+                        const std::ptrdiff_t* ptr, const int* col, const double* val, double* s1,
+                        double* s2) {
+#ifdef ASSOCVAE_GMM_X86_DISPATCH
+  if (cpu_has_avx512()) {
+    accumulate_moments_avx512(X, ldx, w, n, ptr, col, val, s1, s2);
+    return;
+  }
+#endif
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    if (i + kPrefetchRows < n) prefetch_row(X + (i + kPrefetchRows) * ldx, w);
+    const double* x = X + i * ldx;
+    for (std::ptrdiff_t e = ptr[i]; e < ptr[i + 1]; ++e) {
+      const double v = val[e];
+      double* a = s1 + static_cast<std::ptrdiff_t>(col[e]) * w;
+      double* b = s2 + static_cast<std::ptrdiff_t>(col[e]) * w;
+      for (std::ptrdiff_t d = 0; d < w; ++d) {
+        a[d] += v * x[d];
+        b[d] += v * (x[d] * x[d]);
+      }
+    }
+  }
+}
 
 bool all_finite(CRef<RowMatrixXd> X) {
   // x * 0 is +-0 for finite x and NaN for NaN or Inf; eight independent

@@ -3,6 +3,9 @@
 // one-component GMR as the linear-Gaussian conditional.
 #include <Eigen/Dense>
 #include <cmath>
+#include <iostream>
+#include <limits>
+#include <string>
 
 #include "common/error.hpp"
 #include "common/random.hpp"
@@ -158,5 +161,106 @@ ASSOCVAE_TEST(gmm_abt_kernel_matches_eigen) {
     RowMatrixXd want = A * B.transpose();
     CHECK((C.leftCols(19) - want).cwiseAbs().maxCoeff() < 1e-11);
     CHECK((C.rightCols(2).array() == 7.0).all());  // columns beyond n untouched
+  }
+}
+
+namespace {
+
+// Plain triple-loop A B^T in long double: the reference for the kernels.
+RowMatrixXd reference_abt(const RowMatrixXd& A, const RowMatrixXd& B) {
+  RowMatrixXd C(A.rows(), B.rows());
+  for (Eigen::Index i = 0; i < A.rows(); ++i)
+    for (Eigen::Index j = 0; j < B.rows(); ++j) {
+      long double s = 0;
+      for (Eigen::Index p = 0; p < A.cols(); ++p)
+        s += static_cast<long double>(A(i, p)) * B(j, p);
+      C(i, j) = static_cast<double>(s);
+    }
+  return C;
+}
+
+// C = A B^T with the given kernel, into a wider buffer (ldc = n + 3) filled
+// with a sentinel: returns false if anything outside the m x n block moved.
+bool run_abt(AbtIsa isa, const RowMatrixXd& A, const RowMatrixXd& B, RowMatrixXd& C) {
+  PackedBt P;
+  P.pack(B, isa);
+  CHECK(P.isa() == isa);
+  const auto m = A.rows(), n = B.rows();
+  RowMatrixXd buf = RowMatrixXd::Constant(m + 1, n + 3, -3.25);
+  abt(A.data(), A.cols(), m, P, buf.data(), buf.cols());
+  C = buf.topLeftCorner(m, n);
+  return (buf.rightCols(3).array() == -3.25).all() && (buf.bottomRows(1).array() == -3.25).all();
+}
+
+}  // namespace
+
+ASSOCVAE_TEST(gmm_abt_avx512_matches_reference) {
+  if (!abt_isa_supported(AbtIsa::Avx512)) {
+    std::cout << "  (skipped: this CPU has no AVX-512F)\n";
+    return;
+  }
+  CHECK(abt_best_isa() == AbtIsa::Avx512);
+  CHECK(std::string(abt_isa()) == "avx512");
+  // m, n, k off the 14-row tiles, 16-wide panels and 256-deep blocks
+  // (k = 1 and k < 256 included), and m past one 336-row A block.
+  const int sizes[][3] = {{1, 1, 1},    {1, 17, 3},   {13, 16, 255}, {15, 31, 257},
+                          {29, 47, 600}, {3, 350, 70}, {341, 23, 513}, {14, 8, 256}};
+  for (const auto& s : sizes) {
+    const int m = s[0], n = s[1], k = s[2];
+    RowMatrixXd A = RowMatrixXd::Random(m, k), B = RowMatrixXd::Random(n, k), C;
+    CHECK(run_abt(AbtIsa::Avx512, A, B, C));
+    const RowMatrixXd want = reference_abt(A, B);
+    CHECK((C - want).cwiseAbs().maxCoeff() < 1e-13 * k);
+    if (abt_isa_supported(AbtIsa::Avx2)) {
+      // Same FMA chains over the same depth blocks: identical results.
+      RowMatrixXd C2;
+      CHECK(run_abt(AbtIsa::Avx2, A, B, C2));
+      CHECK((C2.array() == C.array()).all());
+    }
+    // Any row split gives the same bits (rows 0..s-1, then the rest).
+    if (m > 1) {
+      PackedBt P;
+      P.pack(B, AbtIsa::Avx512);
+      const int split = m / 2 + 1;
+      RowMatrixXd D(m, n);
+      abt(A.data(), k, split, P, D.data(), n);
+      abt(A.data() + split * k, k, m - split, P, D.data() + split * n, n);
+      CHECK((D.array() == C.array()).all());
+    }
+  }
+}
+
+ASSOCVAE_TEST(gmm_estep_rows_matches_scalar_formula) {
+  // Rows with large spreads (most terms far below e^-708), a constant row,
+  // a -inf log-density and a K that is not a multiple of 8.
+  const int n = 6, K = 37;
+  Rng rng(11);
+  RowMatrixXd O = RowMatrixXd::NullaryExpr(n, K, [&] { return 800.0 * rng.normal(); });
+  O.row(1).setConstant(-2.0);
+  O(2, 3) = std::numeric_limits<double>::infinity();  // log-density -inf
+  Eigen::VectorXd c = Eigen::VectorXd::NullaryExpr(K, [&] { return rng.normal(); });
+  Eigen::VectorXd ld = Eigen::VectorXd::NullaryExpr(K, [&] { return rng.normal(); });
+  Eigen::VectorXd lw = Eigen::VectorXd::NullaryExpr(K, [&] { return -std::abs(rng.normal()); });
+  for (int mode : {0, 1, 2}) {
+    RowMatrixXd R = O;
+    Eigen::VectorXd lse(n);
+    estep_rows(R.data(), n, K, K, c.data(), ld.data(), lw.data(), 3.5, mode, lse.data());
+    for (int i = 0; i < n; ++i) {
+      Eigen::ArrayXd v(K);
+      for (int k = 0; k < K; ++k) v(k) = -0.5 * (O(i, k) + c(k)) - 3.5 - ld(k) + lw(k);
+      const double m = v.maxCoeff();
+      const double s = m + std::log((v - m).exp().sum());
+      CHECK_NEAR(lse(i), s, 1e-12 * std::max(1.0, std::abs(s)));
+      for (int k = 0; k < K; ++k) {
+        const double want = mode == 0 ? v(k) : mode == 1 ? v(k) - s
+                                               : (v(k) - s < -690.0 ? 0.0 : std::exp(v(k) - s));
+        if (std::isinf(want)) {
+          CHECK(R(i, k) == want);
+        } else {
+          const double tol = mode == 2 ? 1e-14 + 1e-12 * want : 1e-12 * std::max(1.0, std::abs(want));
+          CHECK_NEAR(R(i, k), want, tol);
+        }
+      }
+    }
   }
 }
