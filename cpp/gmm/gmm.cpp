@@ -116,8 +116,7 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
   ThreadPool& pool = ThreadPool::shared(threads);
   pool.parallel_for(n_chunks, [&](std::ptrdiff_t cb, std::ptrdiff_t ce, int) {
     thread_local RowMatrixXd buf;
-    const auto width = mix.type == CovType::Diag ? 2 * D : D;
-    if (buf.rows() != CH || buf.cols() != width) buf.resize(CH, width);
+    if (mix.type == CovType::Full && (buf.rows() != CH || buf.cols() != D)) buf.resize(CH, D);
     for (auto ch = cb; ch < ce; ++ch) {
       const auto r0 = ch * CH;
       const auto n = std::min(CH, N - r0);
@@ -134,9 +133,7 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
                          .transpose();
         }
       } else {
-        buf.topLeftCorner(n, D) = Xc.cwiseAbs2();
-        buf.block(0, D, n, D) = Xc;
-        abt(buf.data(), 2 * D, n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
+        abt_sq(Xc.data(), X.outerStride(), n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
       }
       // Diagonal: O <- -0.5 (O + c) - cst - log_det_half + log w first; then
       // log-sum-exp and the mode's normalisation, row by row.

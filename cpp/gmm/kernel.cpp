@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <numeric>
 #include <limits>
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
@@ -337,6 +338,158 @@ __attribute__((target("avx512f"))) void accumulate_moments_avx512(
     }
   }
 }
+
+// As micro16, over the na depth steps of the packed tile: step j uses the
+// B row at offset idx[j] in the panel; tile row r goes to C row crow[r]
+// (columns j0 ..).
+template <int MR>
+__attribute__((target("avx512f"))) void micro16_sparse(
+    const double* __restrict Ap, const double* __restrict Bp, const std::int32_t* idx,
+    std::ptrdiff_t na, double* const* crow, std::ptrdiff_t j0, int rows, __mmask8 m0,
+    __mmask8 m1, bool add) {
+  __m512d c0[MR], c1[MR];
+#pragma GCC unroll 16
+  for (int r = 0; r < MR; ++r) {
+    c0[r] = _mm512_setzero_pd();
+    c1[r] = _mm512_setzero_pd();
+  }
+  for (std::ptrdiff_t j = 0; j < na; ++j) {
+    const double* b = Bp + idx[j];
+    const __m512d b0 = _mm512_load_pd(b);
+    const __m512d b1 = _mm512_load_pd(b + 8);
+#pragma GCC unroll 16
+    for (int r = 0; r < MR; ++r) {
+      const __m512d a = _mm512_set1_pd(Ap[r]);
+      c0[r] = _mm512_fmadd_pd(a, b0, c0[r]);
+      c1[r] = _mm512_fmadd_pd(a, b1, c1[r]);
+    }
+    Ap += MR;
+  }
+#pragma GCC unroll 16
+  for (int r = 0; r < MR; ++r) {
+    if (r >= rows) break;
+    double* c = crow[r] + j0;
+    __m512d v0 = c0[r], v1 = c1[r];
+    if (add) {
+      v0 = _mm512_add_pd(_mm512_maskz_loadu_pd(m0, c), v0);
+      v1 = _mm512_add_pd(_mm512_maskz_loadu_pd(m1, c + 8), v1);
+    }
+    _mm512_mask_storeu_pd(c, m0, v0);
+    _mm512_mask_storeu_pd(c + 8, m1, v1);
+  }
+}
+
+// abt_sq (see kernel.hpp). Per A block of up to kMc rows: a bit mask of the
+// non-zero x of every row (64 features per word) and its mean non-zero
+// index; rows ordered by that index; per micro-tile, the OR of its rows'
+// masks. Per depth block, each tile packs only its active depth steps
+// (x^2 for depth q < D, x for q >= D, feature q mod D) with their B offsets.
+__attribute__((target("avx512f"))) void abt_sq_avx512(const double* X, std::ptrdiff_t ldx,
+                                                      std::ptrdiff_t m, const PackedBt& B,
+                                                      double* C, std::ptrdiff_t ldc) {
+  constexpr int MR = kMr512;
+  const std::ptrdiff_t n = B.rows(), k = B.depth(), D = k / 2;
+  const std::ptrdiff_t panels = (n + 15) / 16;
+  const std::ptrdiff_t words = (D + 63) / 64;
+  constexpr std::ptrdiff_t kTiles = kMc / MR;
+  thread_local std::vector<double> ap_buf;
+  thread_local std::vector<std::int32_t> idx;
+  thread_local std::vector<std::uint64_t> row_mask, tile_mask;
+  thread_local std::vector<double> key;
+  thread_local std::vector<std::ptrdiff_t> order;
+  double* ap = aligned_buffer(ap_buf, kMc * kKc);
+  idx.resize(static_cast<std::size_t>(kTiles * kKc));
+  row_mask.resize(static_cast<std::size_t>(kMc * words));
+  tile_mask.resize(static_cast<std::size_t>(kTiles * words));
+  key.resize(kMc);
+  order.resize(kMc);
+  std::ptrdiff_t na[kTiles];
+  double* crow[kMc];
+  const __m512d zero = _mm512_setzero_pd();
+  const __m512d lane = _mm512_set_pd(7, 6, 5, 4, 3, 2, 1, 0);
+  for (std::ptrdiff_t i0 = 0; i0 < m; i0 += kMc) {
+    const std::ptrdiff_t mc = std::min(kMc, m - i0);
+    const std::ptrdiff_t tiles = (mc + MR - 1) / MR;
+    for (std::ptrdiff_t r = 0; r < mc; ++r) {
+      const double* x = X + (i0 + r) * ldx;
+      std::uint64_t* w = row_mask.data() + r * words;
+      __m512d isum = zero;
+      std::ptrdiff_t cnt = 0;
+      for (std::ptrdiff_t q = 0; q < words; ++q) w[q] = 0;
+      for (std::ptrdiff_t d = 0; d < D; d += 8) {
+        const __mmask8 msk = tail_mask(D - d);
+        const __mmask8 nz =
+            _mm512_mask_cmp_pd_mask(msk, _mm512_maskz_loadu_pd(msk, x + d), zero, _CMP_NEQ_UQ);
+        w[d / 64] |= static_cast<std::uint64_t>(nz) << (d % 64);
+        isum = _mm512_mask_add_pd(isum, nz, isum,
+                                  _mm512_add_pd(lane, _mm512_set1_pd(static_cast<double>(d))));
+        cnt += __builtin_popcount(nz);
+      }
+      key[r] = cnt ? _mm512_reduce_add_pd(isum) / static_cast<double>(cnt) : -1.0;
+      order[r] = r;
+    }
+    std::stable_sort(order.begin(), order.begin() + mc,
+                     [&](std::ptrdiff_t a, std::ptrdiff_t b) { return key[a] < key[b]; });
+    for (std::ptrdiff_t r = 0; r < mc; ++r) crow[r] = C + (i0 + order[r]) * ldc;
+    for (std::ptrdiff_t t = 0; t < tiles; ++t) {
+      std::uint64_t* tm = tile_mask.data() + t * words;
+      for (std::ptrdiff_t q = 0; q < words; ++q) tm[q] = 0;
+      for (std::ptrdiff_t r = t * MR; r < std::min(mc, (t + 1) * MR); ++r) {
+        const std::uint64_t* w = row_mask.data() + order[r] * words;
+        for (std::ptrdiff_t q = 0; q < words; ++q) tm[q] |= w[q];
+      }
+    }
+    for (std::ptrdiff_t pc = 0; pc < k; pc += kKc) {
+      const std::ptrdiff_t kc = std::min(kKc, k - pc);
+      for (std::ptrdiff_t t = 0; t < tiles; ++t) {
+        const std::uint64_t* tm = tile_mask.data() + t * words;
+        const double* src[MR];
+        for (int r = 0; r < MR; ++r) {
+          const std::ptrdiff_t row = t * MR + r;
+          src[r] = row < mc ? X + (i0 + order[row]) * ldx : nullptr;
+        }
+        double* dst = ap + t * MR * kKc;
+        std::int32_t* ix = idx.data() + t * kKc;
+        std::ptrdiff_t cntq = 0;
+        // Depth q in [pc, pc + kc): feature d = q (x^2) below D, q - D above.
+        for (int half = 0; half < 2; ++half) {
+          const std::ptrdiff_t q0 = std::max(pc, half * D), q1 = std::min(pc + kc, (half + 1) * D);
+          for (std::ptrdiff_t q = q0; q < q1;) {
+            const std::ptrdiff_t d = q - half * D;
+            std::uint64_t bits = tm[d / 64] >> (d % 64);
+            if (!bits) {
+              q += 64 - d % 64;
+              continue;
+            }
+            const int skip = __builtin_ctzll(bits);
+            q += skip;
+            if (q >= q1) break;
+            const std::ptrdiff_t dd = d + skip;
+            for (int r = 0; r < MR; ++r) {
+              const double v = src[r] ? src[r][dd] : 0.0;
+              dst[cntq * MR + r] = half == 0 ? v * v : v;
+            }
+            ix[cntq++] = static_cast<std::int32_t>((q - pc) * 16);
+            ++q;
+          }
+        }
+        na[t] = cntq;
+      }
+      const double* base = B.data() + pc * panels * 16;
+      for (std::ptrdiff_t jp = 0; jp < panels; ++jp) {
+        const double* Bp = base + jp * kc * 16;
+        const std::ptrdiff_t j0 = jp * 16, w = std::min<std::ptrdiff_t>(16, n - j0);
+        const auto m0 = static_cast<__mmask8>(w >= 8 ? 0xFF : (1u << w) - 1u);
+        const auto m1 = static_cast<__mmask8>(w >= 16 ? 0xFF : w <= 8 ? 0u : (1u << (w - 8)) - 1u);
+        for (std::ptrdiff_t t = 0; t < tiles; ++t) {
+          const int rows = static_cast<int>(std::min<std::ptrdiff_t>(MR, mc - t * MR));
+          micro16_sparse<MR>(ap + t * MR * kKc, Bp, idx.data() + t * kKc, na[t], crow + t * MR,
+                             j0, rows, m0, m1, pc > 0);
+        }
+      }
+    }
+  }
+}
 #pragma GCC diagnostic pop
 #endif
 
@@ -377,6 +530,7 @@ void PackedBt::pack(CRef<RowMatrixXd> B, AbtIsa isa) {
   isa_ = abt_isa_supported(isa) ? isa : abt_best_isa();
   copy_ = B;
   src_ = &copy_;
+  finite_ = all_finite(copy_);
   nr_ = isa_ == AbtIsa::Avx512 ? 16 : isa_ == AbtIsa::Avx2 ? 8 : 0;
   if (nr_ == 0) {
     data_ = nullptr;
@@ -418,6 +572,26 @@ void abt(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, const PackedBt& 
   Eigen::Map<const RowMatrixXd, 0, Stride> a(A, m, B.depth(), Stride(lda));
   Eigen::Map<RowMatrixXd, 0, Stride> c(C, m, B.rows(), Stride(ldc));
   c.noalias() = a * B.source().transpose();
+}
+
+void abt_sq(const double* X, std::ptrdiff_t ldx, std::ptrdiff_t m, const PackedBt& B, double* C,
+            std::ptrdiff_t ldc) {
+  if (m <= 0 || B.rows() <= 0) return;
+  const std::ptrdiff_t D = B.depth() / 2;
+#ifdef ASSOCVAE_GMM_X86_DISPATCH
+  if (B.isa() == AbtIsa::Avx512 && B.finite() && D > 0 && B.depth() == 2 * D) {
+    abt_sq_avx512(X, ldx, m, B, C, ldc);
+    return;
+  }
+#endif
+  thread_local RowMatrixXd buf;
+  using Stride = Eigen::OuterStride<>;
+  Eigen::Map<const RowMatrixXd, 0, Stride> x(X, m, D, Stride(ldx));
+  buf.resize(m, B.depth());
+  buf.leftCols(D) = x.cwiseAbs2();
+  buf.middleCols(D, D) = x;
+  if (B.depth() > 2 * D) buf.rightCols(B.depth() - 2 * D).setZero();
+  abt(buf.data(), buf.cols(), m, B, C, ldc);
 }
 
 namespace {

@@ -48,6 +48,8 @@ class PackedBt {
   /// Panel width (rows of B per panel); 0 for the Eigen kernel.
   std::ptrdiff_t panel() const { return nr_; }
   bool enabled() const { return isa_ != AbtIsa::Eigen; }
+  /// True when every entry of B is finite (zero terms may then be skipped).
+  bool finite() const { return finite_; }
   const RowMatrixXd& source() const { return *src_; }
   const double* data() const { return data_; }
 
@@ -56,6 +58,7 @@ class PackedBt {
   const double* data_ = nullptr;  // 64-byte aligned start inside buf_
   std::ptrdiff_t n_ = 0, k_ = 0, nr_ = 0;
   AbtIsa isa_ = AbtIsa::Eigen;
+  bool finite_ = false;
   const RowMatrixXd* src_ = nullptr;
   RowMatrixXd copy_;
 };
@@ -63,6 +66,17 @@ class PackedBt {
 /// C (m x n) = A (m x k) B^T, C row-major with leading dimension ldc.
 void abt(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, const PackedBt& B, double* C,
          std::ptrdiff_t ldc);
+
+/// C (m x n) = [X o X, X] B^T for B of depth 2 D and X (m x D, row stride
+/// ldx): the diagonal E-step product, with the same results as abt() on the
+/// explicit [X o X, X]. The AVX-512 path packs straight from X and skips the
+/// depth steps where every row of a micro-tile has x = 0 (exact: those terms
+/// are zeros, B being finite), after ordering each row block by the mean
+/// index of its non-zeros so that rows with similar zero patterns share
+/// tiles (the order changes no result). Other kernels form [X o X, X] in a
+/// buffer and call abt().
+void abt_sq(const double* X, std::ptrdiff_t ldx, std::ptrdiff_t m, const PackedBt& B, double* C,
+            std::ptrdiff_t ldc);
 
 /// True when abt() uses the AVX2/FMA kernel by default.
 bool abt_uses_avx2();
