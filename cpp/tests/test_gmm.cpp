@@ -230,6 +230,38 @@ ASSOCVAE_TEST(gmm_abt_avx512_matches_reference) {
   }
 }
 
+ASSOCVAE_TEST(gmm_abt_sq_matches_explicit_product) {
+  // [X o X, X] B^T with many exact zeros in X (whole columns, whole rows,
+  // scattered), odd sizes, rows past one A block: the same bits as abt() on
+  // the explicit product with the dense kernels (skipped terms are zeros),
+  // and close to the long-double reference.
+  const int sizes[][3] = {{1, 1, 1}, {13, 17, 9}, {29, 33, 130}, {140, 350, 131}, {341, 19, 70}};
+  Rng rng(5);
+  for (const auto& s : sizes) {
+    const int m = s[0], n = s[1], D = s[2];
+    RowMatrixXd X = RowMatrixXd::NullaryExpr(m, D, [&] {
+      return rng.uniform() < 0.6 ? 0.0 : rng.normal();
+    });
+    for (int d = 0; d < D; d += 3) X.col(d).setZero();
+    if (m > 3) X.row(2).setZero();
+    RowMatrixXd A(m, 2 * D);
+    A << X.cwiseAbs2(), X;
+    RowMatrixXd B = RowMatrixXd::Random(n, 2 * D);
+    const RowMatrixXd want = reference_abt(A, B);
+    for (AbtIsa isa : {AbtIsa::Avx512, AbtIsa::Avx2, AbtIsa::Eigen}) {
+      if (!abt_isa_supported(isa)) continue;
+      PackedBt P;
+      P.pack(B, isa);
+      RowMatrixXd buf = RowMatrixXd::Constant(m, n + 2, -3.25), dense(m, n);
+      abt_sq(X.data(), X.cols(), m, P, buf.data(), buf.cols());
+      CHECK((buf.rightCols(2).array() == -3.25).all());
+      abt(A.data(), A.cols(), m, P, dense.data(), n);
+      CHECK((buf.leftCols(n).array() == dense.array()).all());
+      CHECK((buf.leftCols(n) - want).cwiseAbs().maxCoeff() < 1e-13 * 2 * D);
+    }
+  }
+}
+
 ASSOCVAE_TEST(gmm_estep_rows_matches_scalar_formula) {
   // Rows with large spreads (most terms far below e^-708), a constant row,
   // a -inf log-density and a K that is not a multiple of 8.
