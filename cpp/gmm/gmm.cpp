@@ -114,33 +114,34 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
   PackedBt Wp;
   if (mix.type == CovType::Diag) Wp.pack(W);
   ThreadPool& pool = ThreadPool::shared(threads);
-  pool.parallel_for(n_chunks, [&](std::ptrdiff_t cb, std::ptrdiff_t ce, int) {
+  // Chunks are scheduled dynamically (every row's result is independent of
+  // the thread that computes it): a core shared with another process then
+  // slows the step by its share only, not by the slowest static half.
+  pool.for_each_dynamic(n_chunks, [&](std::ptrdiff_t ch) {
     thread_local RowMatrixXd buf;
     if (mix.type == CovType::Full && (buf.rows() != CH || buf.cols() != D)) buf.resize(CH, D);
-    for (auto ch = cb; ch < ce; ++ch) {
-      const auto r0 = ch * CH;
-      const auto n = std::min(CH, N - r0);
-      auto Xc = X.middleRows(r0, n);
-      auto O = out.middleRows(r0, n);
-      if (mix.type == CovType::Full) {
-        for (int k = 0; k < K; ++k) {
-          buf.topRows(n) = Xc.rowwise() - mix.means.row(k);
-          ColMap Yt(buf.data(), D, n);  // (x - mu)^T, one sample per column
-          mix.chol.middleRows(k * D, D).triangularView<Eigen::Lower>().solveInPlace(Yt);
-          O.col(k) = (-0.5 * Yt.colwise().squaredNorm().array() - cst - mix.log_det_half(k) +
-                      logw(k))
-                         .matrix()
-                         .transpose();
-        }
-      } else {
-        abt_sq(Xc.data(), X.outerStride(), n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
+    const auto r0 = ch * CH;
+    const auto n = std::min(CH, N - r0);
+    auto Xc = X.middleRows(r0, n);
+    auto O = out.middleRows(r0, n);
+    if (mix.type == CovType::Full) {
+      for (int k = 0; k < K; ++k) {
+        buf.topRows(n) = Xc.rowwise() - mix.means.row(k);
+        ColMap Yt(buf.data(), D, n);  // (x - mu)^T, one sample per column
+        mix.chol.middleRows(k * D, D).triangularView<Eigen::Lower>().solveInPlace(Yt);
+        O.col(k) = (-0.5 * Yt.colwise().squaredNorm().array() - cst - mix.log_det_half(k) +
+                    logw(k))
+                       .matrix()
+                       .transpose();
       }
-      // Diagonal: O <- -0.5 (O + c) - cst - log_det_half + log w first; then
-      // log-sum-exp and the mode's normalisation, row by row.
-      const bool diag = mix.type == CovType::Diag;
-      estep_rows(out.data() + r0 * K, n, K, K, diag ? c.data() : nullptr,
-                 mix.log_det_half.data(), logw.data(), cst, mode, lse.data() + r0);
+    } else {
+      abt_sq(Xc.data(), X.outerStride(), n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
     }
+    // Diagonal: O <- -0.5 (O + c) - cst - log_det_half + log w first; then
+    // log-sum-exp and the mode's normalisation, row by row.
+    const bool diag = mix.type == CovType::Diag;
+    estep_rows(out.data() + r0 * K, n, K, K, diag ? c.data() : nullptr,
+               mix.log_det_half.data(), logw.data(), cst, mode, lse.data() + r0);
   });
 }
 
@@ -178,24 +179,22 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
     ws.csr_ptr.resize(n_blocks);
     ws.csr_col.resize(n_blocks);
     ws.csr_val.resize(n_blocks);
-    pool.parallel_for(n_blocks, [&](std::ptrdiff_t bb, std::ptrdiff_t be, int) {
-      for (auto b = bb; b < be; ++b) {
-        const auto r0 = b * kCsrRows, rn = std::min(kCsrRows, N - r0);
-        auto& ptr = ws.csr_ptr[b];
-        auto& col = ws.csr_col[b];
-        auto& val = ws.csr_val[b];
-        ptr.assign(1, 0);
-        col.clear();
-        val.clear();
-        for (std::ptrdiff_t i = r0; i < r0 + rn; ++i) {
-          const double* r = resp.data() + i * K;
-          for (int k = 0; k < K; ++k)
-            if (r[k] > 0.0) {
-              col.push_back(k);
-              val.push_back(r[k]);
-            }
-          ptr.push_back(static_cast<std::ptrdiff_t>(col.size()));
-        }
+    pool.for_each_dynamic(n_blocks, [&](std::ptrdiff_t b) {
+      const auto r0 = b * kCsrRows, rn = std::min(kCsrRows, N - r0);
+      auto& ptr = ws.csr_ptr[b];
+      auto& col = ws.csr_col[b];
+      auto& val = ws.csr_val[b];
+      ptr.assign(1, 0);
+      col.clear();
+      val.clear();
+      for (std::ptrdiff_t i = r0; i < r0 + rn; ++i) {
+        const double* r = resp.data() + i * K;
+        for (int k = 0; k < K; ++k)
+          if (r[k] > 0.0) {
+            col.push_back(k);
+            val.push_back(r[k]);
+          }
+        ptr.push_back(static_cast<std::ptrdiff_t>(col.size()));
       }
     });
     nk.setZero();
