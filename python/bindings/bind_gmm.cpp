@@ -130,9 +130,12 @@ ASSOCVAE_BIND(gmm, m) {
         d["compiled_avx512"] = false;
 #endif
         d["runtime_avx2_kernel"] = gmm::abt_uses_avx2();
+        d["abt_kernel"] = gmm::abt_isa();
         return d;
       },
-      "How the GEMM-bound kernels were built: compile-time SIMD and the run-time AVX2 kernel.");
+      "How the GEMM-bound kernels were built: compile-time SIMD, whether the run-time AVX2 "
+      "kernel is used, and abt_kernel: the diagonal E-step GEMM kernel chosen at run time "
+      "('avx512', 'avx2' or 'eigen').");
 
   m.def(
       "fit",
