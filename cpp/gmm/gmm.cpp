@@ -4,6 +4,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <numeric>
 
@@ -276,18 +277,23 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
     const std::ptrdiff_t n_col_blocks = (D + w - 1) / w;
     pool.for_each_dynamic(n_col_blocks, [&](std::ptrdiff_t cb) {
       const std::ptrdiff_t d0 = cb * w, wc = std::min(w, D - d0);
-      thread_local std::vector<double> s1, s2;
-      s1.assign(static_cast<std::size_t>(K * wc), 0.0);
-      s2.assign(static_cast<std::size_t>(K * wc), 0.0);
+      // Sums of component k at k * ls (ls a multiple of 8), 64-byte aligned:
+      // whole-vector updates never straddle cache lines.
+      const std::ptrdiff_t ls = (wc + 7) / 8 * 8;
+      thread_local std::vector<double> sums;
+      sums.assign(static_cast<std::size_t>(2 * K * ls + 8), 0.0);
+      double* s1 = sums.data();
+      while (reinterpret_cast<std::uintptr_t>(s1) % 64 != 0) ++s1;
+      double* s2 = s1 + K * ls;
       for (std::ptrdiff_t b = 0; b < n_blocks; ++b) {
         const auto r0 = b * kCsrRows;
         accumulate_moments(X.data() + r0 * X.outerStride() + d0, X.outerStride(), wc,
                            static_cast<std::ptrdiff_t>(ws.csr_ptr[b].size()) - 1,
-                           ws.csr_ptr[b].data(), ws.csr_col[b].data(), ws.csr_val[b].data(),
-                           s1.data(), s2.data());
+                           ws.csr_ptr[b].data(), ws.csr_col[b].data(), ws.csr_val[b].data(), s1,
+                           s2, ls);
       }
       for (int k = 0; k < K; ++k) {
-        Eigen::Map<const Eigen::RowVectorXd> a(s1.data() + k * wc, wc), q(s2.data() + k * wc, wc);
+        Eigen::Map<const Eigen::RowVectorXd> a(s1 + k * ls, wc), q(s2 + k * ls, wc);
         auto mean = mix.means.row(k).segment(d0, wc);
         mean = a / nk(k);
         mix.covariances.row(k).segment(d0, wc) = q / nk(k) - mean.cwiseAbs2();

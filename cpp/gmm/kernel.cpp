@@ -318,14 +318,15 @@ __attribute__((target("avx512f"))) bool estep_row_avx512(double* o, std::ptrdiff
 
 __attribute__((target("avx512f"))) void accumulate_moments_avx512(
     const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, std::ptrdiff_t n,
-    const std::ptrdiff_t* ptr, const int* col, const double* val, double* s1, double* s2) {
+    const std::ptrdiff_t* ptr, const int* col, const double* val, double* s1, double* s2,
+    std::ptrdiff_t ls) {
   for (std::ptrdiff_t i = 0; i < n; ++i) {
     if (i + kPrefetchRows < n) prefetch_row(X + (i + kPrefetchRows) * ldx, w);
     const double* x = X + i * ldx;
     for (std::ptrdiff_t e = ptr[i]; e < ptr[i + 1]; ++e) {
       const __m512d v = _mm512_set1_pd(val[e]);
-      double* a = s1 + static_cast<std::ptrdiff_t>(col[e]) * w;
-      double* b = s2 + static_cast<std::ptrdiff_t>(col[e]) * w;
+      double* a = s1 + static_cast<std::ptrdiff_t>(col[e]) * ls;
+      double* b = s2 + static_cast<std::ptrdiff_t>(col[e]) * ls;
       for (std::ptrdiff_t d = 0; d < w; d += 8) {
         const __mmask8 msk = tail_mask(w - d);
         const __m512d xv = _mm512_maskz_loadu_pd(msk, x + d);
@@ -623,10 +624,10 @@ void estep_row_generic(double* o, std::ptrdiff_t K, int mode, double& lse) {
 
 void accumulate_moments(const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, std::ptrdiff_t n,
                         const std::ptrdiff_t* ptr, const int* col, const double* val, double* s1,
-                        double* s2) {
+                        double* s2, std::ptrdiff_t ls) {
 #ifdef ASSOCVAE_GMM_X86_DISPATCH
   if (cpu_has_avx512()) {
-    accumulate_moments_avx512(X, ldx, w, n, ptr, col, val, s1, s2);
+    accumulate_moments_avx512(X, ldx, w, n, ptr, col, val, s1, s2, ls);
     return;
   }
 #endif
@@ -635,8 +636,8 @@ void accumulate_moments(const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, s
     const double* x = X + i * ldx;
     for (std::ptrdiff_t e = ptr[i]; e < ptr[i + 1]; ++e) {
       const double v = val[e];
-      double* a = s1 + static_cast<std::ptrdiff_t>(col[e]) * w;
-      double* b = s2 + static_cast<std::ptrdiff_t>(col[e]) * w;
+      double* a = s1 + static_cast<std::ptrdiff_t>(col[e]) * ls;
+      double* b = s2 + static_cast<std::ptrdiff_t>(col[e]) * ls;
       for (std::ptrdiff_t d = 0; d < w; ++d) {
         a[d] += v * x[d];
         b[d] += v * (x[d] * x[d]);

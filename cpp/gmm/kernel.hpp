@@ -94,10 +94,11 @@ void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ld
 /// Sparse diagonal M-step sums over n rows of X (w columns each, row
 /// stride ldx) and their non-zero responsibilities in CSR form (row i:
 /// entries ptr[i] .. ptr[i+1] - 1 of col/val), in row order: for each entry
-/// (k, v) of row i, s1[k w + d] += v x_id and s2[k w + d] += v x_id^2.
+/// (k, v) of row i, s1[k ls + d] += v x_id and s2[k ls + d] += v x_id^2
+/// (ls >= w; best 64-byte aligned sums with ls a multiple of 8).
 void accumulate_moments(const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, std::ptrdiff_t n,
                         const std::ptrdiff_t* ptr, const int* col, const double* val, double* s1,
-                        double* s2);
+                        double* s2, std::ptrdiff_t ls);
 
 /// True when X holds no NaN or Inf. About ten times faster than Eigen's
 /// allFinite() on large row-major maps, which it does not vectorise.
