@@ -8,7 +8,10 @@
 #include <numeric>
 #include <limits>
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+// ASSOCVAE_GMM_NO_DISPATCH (a compile definition) leaves only the portable
+// code, e.g. to test it on a CPU that has AVX-512.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && \
+    !defined(ASSOCVAE_GMM_NO_DISPATCH)
 #define ASSOCVAE_GMM_X86_DISPATCH 1
 #include <immintrin.h>
 #if !defined(__AVX2__)
