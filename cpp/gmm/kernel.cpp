@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <numeric>
 #include <limits>
 
 // ASSOCVAE_GMM_NO_DISPATCH (a compile definition) leaves only the portable
@@ -15,7 +14,8 @@
 #define ASSOCVAE_GMM_X86_DISPATCH 1
 #include <immintrin.h>
 #if !defined(__AVX2__)
-// Builds compiled for AVX2 use Eigen rather than the AVX2 kernel.
+// Builds compiled for AVX2 use Eigen rather than the AVX2 kernel (the
+// AVX-512 kernel is still chosen where the CPU has it).
 #define ASSOCVAE_GMM_AVX2_DISPATCH 1
 #endif
 #endif

@@ -11,8 +11,10 @@
 // (each started from zero), added to C block after block. The AVX2 and
 // AVX-512 kernels therefore give identical results.
 //
-// Also here: the vectorised row epilogue of the E-step (log-sum-exp and
-// responsibilities), with the same run-time dispatch.
+// Also here, with the same run-time dispatch: abt_sq (the E-step product
+// packed straight from X, skipping exact zeros), the vectorised row epilogue
+// of the E-step (log-sum-exp and responsibilities), the sparse M-step's
+// moment sums and a fast finiteness check.
 #pragma once
 
 #include <cstddef>
@@ -39,6 +41,10 @@ const char* abt_isa();
 class PackedBt {
  public:
   static constexpr std::ptrdiff_t kKc = 256;
+  PackedBt() = default;
+  // Not copyable: data() and source() point into the object itself.
+  PackedBt(const PackedBt&) = delete;
+  PackedBt& operator=(const PackedBt&) = delete;
   /// Pack for `isa` (unsupported: the best supported one).
   void pack(CRef<RowMatrixXd> B, AbtIsa isa);
   void pack(CRef<RowMatrixXd> B) { pack(B, abt_best_isa()); }
@@ -86,7 +92,9 @@ bool abt_uses_avx2();
 /// diagonal log-densities from the GEMM result). Then lse_i = log sum_k
 /// exp(o_ik) (max-shifted) and, by mode: 0 keep o; 1 o - lse; 2 exp(o - lse),
 /// values below exp(-690) set to zero. Rows whose maximum is not finite keep
-/// lse = max and are normalised like the scalar code does.
+/// lse = max and are normalised like the scalar code does. The AVX-512 path
+/// uses its own exp (within 2 ulp; 0 below e^-708) and, in mode 2, forms
+/// exp(o - max) / sum, which reuses the exponentials of the sum.
 void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ldo,
                 const double* c, const double* ld, const double* lw, double cst, int mode,
                 double* lse);
