@@ -4,6 +4,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <numeric>
 
@@ -73,7 +74,21 @@ struct Workspace {
   std::vector<std::vector<double>> vals;
   std::vector<RowMatrixXd> partial1, partial2;  // per pool slot (dense diag M-step)
   std::vector<Eigen::VectorXd> partial_nk;
+  // Diagonal: the non-zero responsibilities row by row (CSR), in row blocks
+  // of kCsrRows rows built in parallel.
+  std::vector<std::vector<std::ptrdiff_t>> csr_ptr;
+  std::vector<std::vector<int>> csr_col;
+  std::vector<std::vector<double>> csr_val;
 };
+
+constexpr std::ptrdiff_t kCsrRows = 4096;
+
+/// Columns per block of the sparse diagonal M-step: the K x w sums of both
+/// moments (16 K w bytes) stay in L2 while X streams through once.
+std::ptrdiff_t moment_block_cols(std::ptrdiff_t D, int K) {
+  const std::ptrdiff_t w = (768 * 1024 / (16 * std::max(K, 1))) / 8 * 8;
+  return std::clamp<std::ptrdiff_t>(w, 8, std::max<std::ptrdiff_t>(D, 8));
+}
 
 /// E-step core. mode 0: weighted log-probs; 1: log-responsibilities; 2: responsibilities.
 void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::VectorXd& lse,
@@ -100,56 +115,34 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
   PackedBt Wp;
   if (mix.type == CovType::Diag) Wp.pack(W);
   ThreadPool& pool = ThreadPool::shared(threads);
-  pool.parallel_for(n_chunks, [&](std::ptrdiff_t cb, std::ptrdiff_t ce, int) {
+  // Chunks are scheduled dynamically (every row's result is independent of
+  // the thread that computes it): a core shared with another process then
+  // slows the step by its share only, not by the slowest static half.
+  pool.for_each_dynamic(n_chunks, [&](std::ptrdiff_t ch) {
     thread_local RowMatrixXd buf;
-    const auto width = mix.type == CovType::Diag ? 2 * D : D;
-    if (buf.rows() != CH || buf.cols() != width) buf.resize(CH, width);
-    for (auto ch = cb; ch < ce; ++ch) {
-      const auto r0 = ch * CH;
-      const auto n = std::min(CH, N - r0);
-      auto Xc = X.middleRows(r0, n);
-      auto O = out.middleRows(r0, n);
-      if (mix.type == CovType::Full) {
-        for (int k = 0; k < K; ++k) {
-          buf.topRows(n) = Xc.rowwise() - mix.means.row(k);
-          ColMap Yt(buf.data(), D, n);  // (x - mu)^T, one sample per column
-          mix.chol.middleRows(k * D, D).triangularView<Eigen::Lower>().solveInPlace(Yt);
-          O.col(k) = (-0.5 * Yt.colwise().squaredNorm().array() - cst - mix.log_det_half(k) +
-                      logw(k))
-                         .matrix()
-                         .transpose();
-        }
-      } else {
-        buf.topLeftCorner(n, D) = Xc.cwiseAbs2();
-        buf.block(0, D, n, D) = Xc;
-        abt(buf.data(), 2 * D, n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
-        for (Eigen::Index i = 0; i < n; ++i)
-          O.row(i) = (-0.5 * (O.row(i).array() + c.transpose().array()) - cst -
-                      mix.log_det_half.transpose().array() + logw.transpose())
-                             .matrix();
+    if (mix.type == CovType::Full && (buf.rows() != CH || buf.cols() != D)) buf.resize(CH, D);
+    const auto r0 = ch * CH;
+    const auto n = std::min(CH, N - r0);
+    auto Xc = X.middleRows(r0, n);
+    auto O = out.middleRows(r0, n);
+    if (mix.type == CovType::Full) {
+      for (int k = 0; k < K; ++k) {
+        buf.topRows(n) = Xc.rowwise() - mix.means.row(k);
+        ColMap Yt(buf.data(), D, n);  // (x - mu)^T, one sample per column
+        mix.chol.middleRows(k * D, D).triangularView<Eigen::Lower>().solveInPlace(Yt);
+        O.col(k) = (-0.5 * Yt.colwise().squaredNorm().array() - cst - mix.log_det_half(k) +
+                    logw(k))
+                       .matrix()
+                       .transpose();
       }
-      for (Eigen::Index i = 0; i < n; ++i) {
-        auto row = O.row(i);
-        const double m = row.maxCoeff();
-        double s = 0.0;
-        if (std::isfinite(m)) {
-          s = m + std::log((row.array() - m).exp().sum());
-        } else {
-          s = m;
-        }
-        lse(r0 + i) = s;
-        if (mode == 1) {
-          row.array() -= s;
-        } else if (mode == 2) {
-          // Responsibilities below 1e-300 are set to zero: they change no
-          // sum (n_k >= 10 eps) and denormal arithmetic would stall the M-step.
-          for (Eigen::Index k = 0; k < K; ++k) {
-            const double v = row(k) - s;
-            row(k) = v < -690.0 ? 0.0 : std::exp(v);
-          }
-        }
-      }
+    } else {
+      abt_sq(Xc.data(), X.outerStride(), n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
     }
+    // Diagonal: O <- -0.5 (O + c) - cst - log_det_half + log w first; then
+    // log-sum-exp and the mode's normalisation, row by row.
+    const bool diag = mix.type == CovType::Diag;
+    estep_rows(out.data() + r0 * K, n, K, K, diag ? c.data() : nullptr,
+               mix.log_det_half.data(), logw.data(), cst, mode, lse.data() + r0);
   });
 }
 
@@ -178,29 +171,64 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
   mix.chol.resize(mix.covariances.rows(), D);
   mix.log_det_half.resize(K);
 
-  // Transpose the non-zero responsibilities into per-component lists (serial:
-  // a single pass over N x K, in row order).
-  ws.rows.resize(K);
-  ws.vals.resize(K);
-  for (int k = 0; k < K; ++k) {
-    ws.rows[k].clear();
-    ws.vals[k].clear();
-  }
   std::ptrdiff_t nnz = 0;
-  for (Eigen::Index i = 0; i < N; ++i) {
-    const double* r = resp.data() + i * K;
-    for (int k = 0; k < K; ++k)
-      if (r[k] > 0.0) {
-        ws.rows[k].push_back(i);
-        ws.vals[k].push_back(r[k]);
-        ++nnz;
-      }
-  }
   Eigen::VectorXd nk(K);
-  for (int k = 0; k < K; ++k) {
-    double s = 0.0;
-    for (double r : ws.vals[k]) s += r;
-    nk(k) = s + 10.0 * kEps;
+  const std::ptrdiff_t n_blocks = (N + kCsrRows - 1) / kCsrRows;
+  if (type == CovType::Diag) {
+    // Non-zero responsibilities row by row (CSR per row block, in parallel);
+    // n_k summed over them in row order.
+    ws.csr_ptr.resize(n_blocks);
+    ws.csr_col.resize(n_blocks);
+    ws.csr_val.resize(n_blocks);
+    pool.for_each_dynamic(n_blocks, [&](std::ptrdiff_t b) {
+      const auto r0 = b * kCsrRows, rn = std::min(kCsrRows, N - r0);
+      auto& ptr = ws.csr_ptr[b];
+      auto& col = ws.csr_col[b];
+      auto& val = ws.csr_val[b];
+      ptr.assign(1, 0);
+      col.clear();
+      val.clear();
+      for (std::ptrdiff_t i = r0; i < r0 + rn; ++i) {
+        const double* r = resp.data() + i * K;
+        for (int k = 0; k < K; ++k)
+          if (r[k] > 0.0) {
+            col.push_back(k);
+            val.push_back(r[k]);
+          }
+        ptr.push_back(static_cast<std::ptrdiff_t>(col.size()));
+      }
+    });
+    nk.setZero();
+    for (std::ptrdiff_t b = 0; b < n_blocks; ++b) {
+      const auto& col = ws.csr_col[b];
+      const auto& val = ws.csr_val[b];
+      for (std::size_t e = 0; e < col.size(); ++e) nk(col[e]) += val[e];
+      nnz += static_cast<std::ptrdiff_t>(col.size());
+    }
+    nk.array() += 10.0 * kEps;
+  } else {
+    // Transpose the non-zero responsibilities into per-component lists
+    // (serial: a single pass over N x K, in row order).
+    ws.rows.resize(K);
+    ws.vals.resize(K);
+    for (int k = 0; k < K; ++k) {
+      ws.rows[k].clear();
+      ws.vals[k].clear();
+    }
+    for (Eigen::Index i = 0; i < N; ++i) {
+      const double* r = resp.data() + i * K;
+      for (int k = 0; k < K; ++k)
+        if (r[k] > 0.0) {
+          ws.rows[k].push_back(i);
+          ws.vals[k].push_back(r[k]);
+          ++nnz;
+        }
+    }
+    for (int k = 0; k < K; ++k) {
+      double s = 0.0;
+      for (double r : ws.vals[k]) s += r;
+      nk(k) = s + 10.0 * kEps;
+    }
   }
   int empty = 0;
   for (int k = 0; k < K; ++k)
@@ -240,25 +268,41 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
       mix.means.row(k) = ws.partial1[0].row(k) / nk(k);
       mix.covariances.row(k) = ws.partial2[0].row(k) / nk(k) - mix.means.row(k).cwiseAbs2();
     }
+  } else if (type == CovType::Diag) {
+    // Sparse responsibilities: column blocks of w features, one per task;
+    // each streams X's rows once (in row order) and adds r_ik x_i and
+    // r_ik x_i^2 to component k's sums, held in L2. Every sum runs over the
+    // samples in row order whatever the thread count or block width.
+    const std::ptrdiff_t w = moment_block_cols(D, K);
+    const std::ptrdiff_t n_col_blocks = (D + w - 1) / w;
+    pool.for_each_dynamic(n_col_blocks, [&](std::ptrdiff_t cb) {
+      const std::ptrdiff_t d0 = cb * w, wc = std::min(w, D - d0);
+      // Sums of component k at k * ls (ls a multiple of 8), 64-byte aligned:
+      // whole-vector updates never straddle cache lines.
+      const std::ptrdiff_t ls = (wc + 7) / 8 * 8;
+      thread_local std::vector<double> sums;
+      sums.assign(static_cast<std::size_t>(2 * K * ls + 8), 0.0);
+      double* s1 = sums.data();
+      while (reinterpret_cast<std::uintptr_t>(s1) % 64 != 0) ++s1;
+      double* s2 = s1 + K * ls;
+      for (std::ptrdiff_t b = 0; b < n_blocks; ++b) {
+        const auto r0 = b * kCsrRows;
+        accumulate_moments(X.data() + r0 * X.outerStride() + d0, X.outerStride(), wc,
+                           static_cast<std::ptrdiff_t>(ws.csr_ptr[b].size()) - 1,
+                           ws.csr_ptr[b].data(), ws.csr_col[b].data(), ws.csr_val[b].data(), s1,
+                           s2, ls);
+      }
+      for (int k = 0; k < K; ++k) {
+        Eigen::Map<const Eigen::RowVectorXd> a(s1 + k * ls, wc), q(s2 + k * ls, wc);
+        auto mean = mix.means.row(k).segment(d0, wc);
+        mean = a / nk(k);
+        mix.covariances.row(k).segment(d0, wc) = q / nk(k) - mean.cwiseAbs2();
+      }
+    });
   }
 
   pool.for_each_dynamic(K, [&](std::ptrdiff_t k) {
-    const auto& rows = ws.rows[k];
-    const auto& vals = ws.vals[k];
-    const auto m = static_cast<std::ptrdiff_t>(rows.size());
     if (type == CovType::Diag) {
-      if (!dense_diag) {
-        thread_local Eigen::RowVectorXd s1, s2;
-        s1.setZero(D);
-        s2.setZero(D);
-        for (std::ptrdiff_t j = 0; j < m; ++j) {
-          auto x = X.row(rows[j]);
-          s1.noalias() += vals[j] * x;
-          s2.array() += vals[j] * x.array().square();
-        }
-        mix.means.row(k) = s1 / nk(k);
-        mix.covariances.row(k) = s2 / nk(k) - mix.means.row(k).cwiseAbs2();
-      }
       auto v = mix.covariances.row(k);
       v.array() += reg_covar;
       const double vmax = v.cwiseAbs().maxCoeff();
@@ -273,6 +317,9 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
       mix.log_det_half(k) = 0.5 * v.array().log().sum();
       return;
     }
+    const auto& rows = ws.rows[k];
+    const auto& vals = ws.vals[k];
+    const auto m = static_cast<std::ptrdiff_t>(rows.size());
     // Full covariance: mean, then the centred scatter by rank-k updates of
     // gathered rows sqrt(r_ik) (x_i - mu_k), CH rows at a time.
     Eigen::RowVectorXd mu = Eigen::RowVectorXd::Zero(D);
@@ -339,7 +386,7 @@ void check_data(CRef<RowMatrixXd> X, int K) {
   ASSOCVAE_CHECK(K >= 1, "n_components: must be >= 1, got ", K);
   ASSOCVAE_CHECK(X.rows() >= K, "X: n_samples=", X.rows(),
                  " must be >= n_components=", K);
-  ASSOCVAE_CHECK(X.allFinite(), "X: contains NaN or Inf");
+  ASSOCVAE_CHECK(all_finite(X), "X: contains NaN or Inf");
 }
 
 void check_options(const FitOptions& opt) {
@@ -366,11 +413,11 @@ void Mixture::validate() const {
                  "weights: must be finite and positive");
   ASSOCVAE_CHECK(std::abs(weights.sum() - 1.0) < 1e-6, "weights: must sum to 1, got ",
                  weights.sum());
-  ASSOCVAE_CHECK(means.allFinite(), "means: contains NaN or Inf");
+  ASSOCVAE_CHECK(all_finite(means), "means: contains NaN or Inf");
   const auto rows = type == CovType::Full ? K * D : K;
   ASSOCVAE_CHECK(covariances.rows() == rows && covariances.cols() == D,
                  "covariances: expected shape ", type == CovType::Full ? "(K, D, D)" : "(K, D)");
-  ASSOCVAE_CHECK(covariances.allFinite(), "covariances: contains NaN or Inf");
+  ASSOCVAE_CHECK(all_finite(covariances), "covariances: contains NaN or Inf");
   if (type == CovType::Diag)
     ASSOCVAE_CHECK((covariances.array() > 0).all(), "covariances: diagonal variances must be > 0");
   else
@@ -411,7 +458,7 @@ int Mixture::refresh(double extra_reg) {
 
 void weighted_log_prob(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out,
                        Eigen::VectorXd& lse, bool normalize, int threads) {
-  ASSOCVAE_CHECK(X.allFinite(), "X: contains NaN or Inf");
+  ASSOCVAE_CHECK(all_finite(X), "X: contains NaN or Inf");
   estep(mix, X, out, lse, normalize ? 1 : 0, threads);
 }
 
