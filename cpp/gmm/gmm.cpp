@@ -99,7 +99,6 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
   out.resize(N, K);
   lse.resize(N);
   const auto CH = chunk_rows(D);
-  const auto n_chunks = (N + CH - 1) / CH;
   const Eigen::ArrayXd logw = mix.weights.array().log();
   const double cst = 0.5 * static_cast<double>(D) * kLog2Pi;
 
@@ -114,27 +113,49 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
   }
   PackedBt Wp;
   if (mix.type == CovType::Diag) Wp.pack(W);
+  // Full: the Mahalanobis terms as one product per row chunk, as scikit-learn
+  // does: y_k = x P_k - mu_k P_k with P_k = L_k^{-T} (Sigma_k = L_k L_k^T), so
+  // ||y_k||^2 = (x - mu_k)^T Sigma_k^{-1} (x - mu_k). B stacks the L_k^{-1}
+  // (K D x D), packed once; c_k = mu_k P_k.
+  RowMatrixXd Linv, cP;
+  PackedBt Bp;
+  std::ptrdiff_t CHF = CH;
+  if (mix.type == CovType::Full) {
+    Linv.resize(static_cast<Eigen::Index>(K) * D, D);
+    cP.resize(K, D);
+    for (int k = 0; k < K; ++k) {
+      auto Lk = mix.chol.middleRows(static_cast<Eigen::Index>(k) * D, D);
+      auto Ik = Linv.middleRows(static_cast<Eigen::Index>(k) * D, D);
+      Ik.setIdentity();
+      Lk.triangularView<Eigen::Lower>().solveInPlace(Ik);
+      Ik.triangularView<Eigen::StrictlyUpper>().setZero();
+      cP.row(k) = (Ik * mix.means.row(k).transpose()).transpose();
+    }
+    Bp.pack(Linv);
+    // rows per chunk: the n x K D product stays around 2 MB
+    CHF = std::clamp<std::ptrdiff_t>(262144 / std::max<std::ptrdiff_t>(static_cast<std::ptrdiff_t>(K) * D, 1), 16, CH);
+  }
   ThreadPool& pool = ThreadPool::shared(threads);
   // Chunks are scheduled dynamically (every row's result is independent of
   // the thread that computes it): a core shared with another process then
   // slows the step by its share only, not by the slowest static half.
-  pool.for_each_dynamic(n_chunks, [&](std::ptrdiff_t ch) {
-    thread_local RowMatrixXd buf;
-    if (mix.type == CovType::Full && (buf.rows() != CH || buf.cols() != D)) buf.resize(CH, D);
-    const auto r0 = ch * CH;
-    const auto n = std::min(CH, N - r0);
+  const bool full = mix.type == CovType::Full;
+  const auto CHE = full ? CHF : CH;
+  const auto n_chunks_e = (N + CHE - 1) / CHE;
+  pool.for_each_dynamic(n_chunks_e, [&](std::ptrdiff_t ch) {
+    thread_local RowMatrixXd Y;
+    const auto r0 = ch * CHE;
+    const auto n = std::min(CHE, N - r0);
     auto Xc = X.middleRows(r0, n);
     auto O = out.middleRows(r0, n);
-    if (mix.type == CovType::Full) {
-      for (int k = 0; k < K; ++k) {
-        buf.topRows(n) = Xc.rowwise() - mix.means.row(k);
-        ColMap Yt(buf.data(), D, n);  // (x - mu)^T, one sample per column
-        mix.chol.middleRows(k * D, D).triangularView<Eigen::Lower>().solveInPlace(Yt);
-        O.col(k) = (-0.5 * Yt.colwise().squaredNorm().array() - cst - mix.log_det_half(k) +
-                    logw(k))
-                       .matrix()
-                       .transpose();
-      }
+    if (full) {
+      const Eigen::Index KD = static_cast<Eigen::Index>(K) * D;
+      if (Y.rows() != CHE || Y.cols() != KD) Y.resize(CHE, KD);
+      abt(Xc.data(), X.outerStride(), n, Bp, Y.data(), KD);  // Y = [x P_1, ..., x P_K]
+      for (Eigen::Index i = 0; i < n; ++i)
+        for (int k = 0; k < K; ++k)
+          O(i, k) = -0.5 * (Y.row(i).segment(static_cast<Eigen::Index>(k) * D, D) - cP.row(k)).squaredNorm() -
+                    cst - mix.log_det_half(k) + logw(k);
     } else {
       abt_sq(Xc.data(), X.outerStride(), n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
     }
@@ -326,22 +347,27 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
     for (std::ptrdiff_t j = 0; j < m; ++j) mu.noalias() += vals[j] * X.row(rows[j]);
     mu /= nk(k);
     mix.means.row(k) = mu;
+    // S = Z^T Z for Z the weighted centred rows, as Zt Zt^T (abt, both
+    // triangles: C_ij and C_ji are the same products in the same order) over
+    // chunks of CH gathered rows, Zt = Z^T (D x CH).
     const auto CH = chunk_rows(D);
-    thread_local RowMatrixXd buf;
-    thread_local Eigen::MatrixXd S;
-    if (buf.rows() != CH || buf.cols() != D) buf.resize(CH, D);
+    thread_local RowMatrixXd Zt, S, Sc;
+    if (Zt.rows() != D || Zt.cols() != CH) Zt.resize(D, CH);
     S.setZero(D, D);
+    Sc.resize(D, D);
     std::ptrdiff_t fill = 0;
     for (std::ptrdiff_t j = 0; j <= m; ++j) {
       if (fill == CH || (j == m && fill > 0)) {
-        S.selfadjointView<Eigen::Lower>().rankUpdate(ConstColMap(buf.data(), D, fill));
+        PackedBt Zp;
+        Zp.pack(Zt.leftCols(fill));
+        abt(Zt.data(), CH, D, Zp, Sc.data(), D);
+        S += Sc;
         fill = 0;
       }
       if (j == m) break;
-      buf.row(fill++) = std::sqrt(vals[j]) * (X.row(rows[j]) - mu);
+      Zt.col(fill++) = (std::sqrt(vals[j]) * (X.row(rows[j]) - mu)).transpose();
     }
     auto cov = mix.covariances.middleRows(k * D, D);
-    S.triangularView<Eigen::StrictlyUpper>() = S.transpose();
     cov = S / nk(k);
     cov.diagonal().array() += reg_covar;
     repaired[k] = factor_full(cov, mix.chol.middleRows(k * D, D), mix.log_det_half(k),
