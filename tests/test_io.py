@@ -35,6 +35,45 @@ def test_bundle_refuses_damaged_files(tmp_path, damage):
         load_bundle(p, kind=kind, versions=versions)
 
 
+def _declare_size(data: bytes, size: int) -> bytes:
+    """The same zip with every member's uncompressed size (local and central
+    headers) overwritten: what a zip bomb or a corrupted directory declares."""
+    import struct
+
+    buf = bytearray(data)
+    for sig, off in ((b"PK\x03\x04", 22), (b"PK\x01\x02", 24)):
+        i = buf.find(sig)
+        while i >= 0:
+            buf[i + off:i + off + 4] = struct.pack("<I", size)
+            i = buf.find(sig, i + 4)
+    return bytes(buf)
+
+
+def test_bundle_refuses_zip_bombs_before_inflating(tmp_path):
+    p = tmp_path / "a.npz"
+    save_bundle(p, {"x": np.zeros(1000, np.float32)}, kind="test", version=1, compress=True)
+    p.write_bytes(_declare_size(p.read_bytes(), 0xFFFFFFF0))  # ~4 GiB from a few hundred bytes
+    with pytest.raises(FileFormatError, match="inflate to .* MiB .*zip bomb"):
+        load_bundle(p, kind="test", versions=(1,))
+    # sparse arrays compress well and still load (under the 256 MiB floor)
+    q = tmp_path / "b.npz"
+    save_bundle(q, {"x": np.zeros((2000, 1000), np.float32)}, kind="test", version=1, compress=True)
+    assert q.stat().st_size * 100 < 8_000_000
+    arrays, _ = load_bundle(q, kind="test", versions=(1,))
+    assert arrays["x"].shape == (2000, 1000)
+
+
+def test_train_cli_refuses_zip_bomb(tmp_path, capsys):
+    from assocvae.cli import main
+
+    p = tmp_path / "pairs.npz"
+    np.savez_compressed(p, images=np.zeros((10, 784), np.float32), xm=np.zeros((10, 147), np.float32))
+    p.write_bytes(_declare_size(p.read_bytes(), 0xFFFFFFF0))
+    assert main(["train", str(p), "--out", str(tmp_path / "m.npz"), "--epochs", "1"]) == 1
+    assert "zip bomb" in capsys.readouterr().err
+    assert not (tmp_path / "m.npz").exists()
+
+
 def test_failed_save_keeps_previous_file(tmp_path):
     p = tmp_path / "x.npz"
     save_bundle(p, {"a": np.ones(3)}, kind="test", version=1)

@@ -121,6 +121,40 @@ def save_bundle(
     return atomic_write(path, write)
 
 
+# A member may inflate at most this many times its compressed size once the
+# whole archive declares more than _BOMB_FLOOR bytes (deflate tops out near
+# 1032:1; real arrays of letters and motions compress far less).
+_MAX_RATIO = 1000
+_BOMB_FLOOR = 256 << 20
+
+
+def _physical_memory() -> int:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not available: no limit from it
+        return 1 << 62
+
+
+def check_archive_sizes(data: bytes, name: str | os.PathLike) -> None:
+    """Refuse an ``.npz`` whose members declare more uncompressed bytes than is
+    plausible (a zip bomb) before anything is inflated: more than half of this
+    machine's memory, or, beyond 256 MiB, more than 1000 times the file's size.
+    Raises :class:`FileFormatError` naming the file. (zipfile stops reading a
+    member at its declared size, so the declared sizes bound what a load can
+    allocate.)"""
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            declared = sum(max(int(i.file_size), 0) for i in zf.infolist())
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, OverflowError) as exc:
+        raise FileFormatError(f"{name}: unreadable or truncated ({type(exc).__name__}: {exc})") from None
+    limit = _physical_memory() // 2
+    if declared > limit or (declared > _BOMB_FLOOR and declared > _MAX_RATIO * max(len(data), 1)):
+        raise FileFormatError(
+            f"{name}: its arrays would inflate to {declared / 2**20:.0f} MiB from a "
+            f"{len(data) / 2**20:.1f} MiB file (refused: a zip bomb or a corrupted directory)"
+        )
+
+
 def load_bundle(
     path: str | os.PathLike, *, kind: str, versions: tuple[int, ...]
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -134,6 +168,7 @@ def load_bundle(
         raise FileNotFoundError(f"{path}: no such file")
     try:
         data = path.read_bytes()
+        check_archive_sizes(data, path)
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
             if _HEADER_KEY not in z.files:
                 raise FileFormatError(f"{path}: not an assocvae {kind} file (no header)")

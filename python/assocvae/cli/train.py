@@ -56,13 +56,18 @@ def _pick(z, keys):
 
 
 def run(args: argparse.Namespace) -> int:
-    from .._io import atomic_write
+    import io
+
+    from .._io import atomic_write, check_archive_sizes
     from .._validate import check_float
     from ..vae import AssociativeVAE
 
     check_float(args.val_fraction, "--val-fraction", min_value=0.0, max_value=0.9)
     try:
-        z = np.load(args.pairs, allow_pickle=False)
+        data = Path(args.pairs).read_bytes()
+        if data[:2] == b"PK":  # .npz: refuse zip bombs before inflating anything
+            check_archive_sizes(data, args.pairs)
+        z = np.load(io.BytesIO(data), allow_pickle=False)
     except (OSError, ValueError) as exc:
         raise ValueError(f"{args.pairs}: cannot read ({exc})") from None
     with z:
