@@ -157,6 +157,26 @@ __attribute__((target("avx2,fma"))) void abt_avx2(const double* A, std::ptrdiff_
 
 constexpr int kMr512 = 14;  // rows of A per micro-tile (24 accumulators)
 
+// The first `rows` rows of a 16-wide tile (accumulators c0 | c1) into C at
+// row(r), lanes masked by m0/m1; with `add` added to what C holds.
+template <int MR, typename RowPtr>
+__attribute__((target("avx512f"))) inline void store_tile16(const __m512d* c0, const __m512d* c1,
+                                                            int rows, __mmask8 m0, __mmask8 m1,
+                                                            bool add, RowPtr row) {
+#pragma GCC unroll 16
+  for (int r = 0; r < MR; ++r) {
+    if (r >= rows) break;
+    double* c = row(r);
+    __m512d v0 = c0[r], v1 = c1[r];
+    if (add) {
+      v0 = _mm512_add_pd(_mm512_maskz_loadu_pd(m0, c), v0);
+      v1 = _mm512_add_pd(_mm512_maskz_loadu_pd(m1, c + 8), v1);
+    }
+    _mm512_mask_storeu_pd(c, m0, v0);
+    _mm512_mask_storeu_pd(c + 8, m1, v1);
+  }
+}
+
 // MR packed rows of A (depth-major, MR per step) times one packed 16-wide
 // panel of B over depth kc, 2 MR accumulators. The first `rows` rows are
 // written to C (row stride ldc), lanes masked by m0/m1; with `add` the
@@ -184,18 +204,7 @@ __attribute__((target("avx512f"))) void micro16(const double* __restrict Ap,
     Ap += MR;
     Bp += 16;
   }
-#pragma GCC unroll 16
-  for (int r = 0; r < MR; ++r) {
-    if (r >= rows) break;
-    double* c = C + r * ldc;
-    __m512d v0 = c0[r], v1 = c1[r];
-    if (add) {
-      v0 = _mm512_add_pd(_mm512_maskz_loadu_pd(m0, c), v0);
-      v1 = _mm512_add_pd(_mm512_maskz_loadu_pd(m1, c + 8), v1);
-    }
-    _mm512_mask_storeu_pd(c, m0, v0);
-    _mm512_mask_storeu_pd(c + 8, m1, v1);
-  }
+  store_tile16<MR>(c0, c1, rows, m0, m1, add, [&](int r) { return C + r * ldc; });
 }
 
 // Loop order as abt_avx2: depth block (kc <= kKc); A block of up to kMc
@@ -369,18 +378,7 @@ __attribute__((target("avx512f"))) void micro16_sparse(
     }
     Ap += MR;
   }
-#pragma GCC unroll 16
-  for (int r = 0; r < MR; ++r) {
-    if (r >= rows) break;
-    double* c = crow[r] + j0;
-    __m512d v0 = c0[r], v1 = c1[r];
-    if (add) {
-      v0 = _mm512_add_pd(_mm512_maskz_loadu_pd(m0, c), v0);
-      v1 = _mm512_add_pd(_mm512_maskz_loadu_pd(m1, c + 8), v1);
-    }
-    _mm512_mask_storeu_pd(c, m0, v0);
-    _mm512_mask_storeu_pd(c + 8, m1, v1);
-  }
+  store_tile16<MR>(c0, c1, rows, m0, m1, add, [&](int r) { return crow[r] + j0; });
 }
 
 // abt_sq (see kernel.hpp). Per A block of up to kMc rows: a bit mask of the

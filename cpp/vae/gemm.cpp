@@ -12,7 +12,6 @@
 #include "vae/gemm.hpp"
 
 #include <algorithm>
-#include <cstdint>
 #include <cstring>
 #include <stdexcept>
 
@@ -340,8 +339,6 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
   constexpr int NR = 16 * NV;
   // Non-transposed B is read in place (the kernel masks a partial panel);
   // transposed B is packed whole.
-  const int n_full = tb ? 0 : n;
-  const int n_packed = n - n_full;
   const int blocks = (k + kKC512 - 1) / kKC512;
   const int kcb = round_up((k + blocks - 1) / blocks, 4);
   float* pa = pack;
@@ -349,22 +346,16 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
   for (int p0 = 0; p0 < k; p0 += kcb) {
     const int kc = std::min(kcb, k - p0);
     const StoreC out0{c, ldc, accumulate || p0 > 0};
-    if (n_packed > 0) pack_b<float, NR>(tb, tb ? b : b + n_full, ldb, n_packed, p0, kc, pb);
+    if (tb) pack_b<float, NR>(true, b, ldb, n, p0, kc, pb);
     for (int i0 = 0; i0 < m; i0 += kMC512) {
       const int mc = std::min(kMC512, m - i0);
       const int mr = panel_rows(mc);
       if (ta) pack_a512(true, a, lda, i0, mc, mr, p0, kc, pa);
       for (int jp = 0; jp < n; jp += NR) {
         const int cols = std::min(NR, n - jp);
-        const float* bp;
-        int bld;
-        if (jp < n_full) {
-          bp = b + static_cast<std::ptrdiff_t>(p0) * ldb + jp;
-          bld = ldb;
-        } else {
-          bp = pb + static_cast<std::ptrdiff_t>((jp - n_full) / NR) * kc * NR;
-          bld = NR;
-        }
+        const float* bp = tb ? pb + static_cast<std::ptrdiff_t>(jp / NR) * kc * NR
+                             : b + static_cast<std::ptrdiff_t>(p0) * ldb + jp;
+        const int bld = tb ? NR : ldb;
         for (int ip = 0; ip < mc; ip += mr) {
           const int rows = std::min(mr, mc - ip);
           StoreC out = out0;
@@ -521,9 +512,25 @@ void gemm<double>(Isa, bool ta, bool tb, int m, int n, int k, const double* a, i
 
 int gemm_adam_max_depth() { return kKC512; }
 
-void gemm_adam(Isa isa, bool ta, int m, int n, int k, const float* a, int lda, const float* b,
-               int ldb, float* g, float* p, float* m1, float* m2, int ld, const AdamStep& s,
-               float* pack) {
+namespace {
+// G into g, then Adam over it: one call when the rows are contiguous.
+template <typename T>
+void gemm_then_adam(Isa isa, bool ta, int m, int n, int k, const T* a, int lda, const T* b, int ldb,
+                    T* g, T* p, T* m1, T* m2, int ld, const AdamStepT<T>& s, T* pack) {
+  gemm<T>(isa, ta, false, m, n, k, a, lda, b, ldb, g, ld, false, pack);
+  const int calls = ld == n ? 1 : m;
+  const std::size_t len = static_cast<std::size_t>(n) * (ld == n ? m : 1);
+  for (int i = 0; i < calls; ++i) {
+    const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i) * ld;
+    simd::adam_update<T>(isa, len, p + o, g + o, m1 + o, m2 + o, s.step, s.b1, s.b2, s.inv_sqrt_bc2, s.eps);
+  }
+}
+}  // namespace
+
+template <>
+void gemm_adam<float>(Isa isa, bool ta, int m, int n, int k, const float* a, int lda, const float* b,
+                      int ldb, float* g, float* p, float* m1, float* m2, int ld, const AdamStep& s,
+                      float* pack) {
   if (m <= 0 || n <= 0) return;
 #ifdef ASSOCVAE_X86
   if (isa == Isa::Avx512 && cpu_has(Isa::Avx512) && k > 0 && k <= kKC512) {
@@ -531,17 +538,15 @@ void gemm_adam(Isa isa, bool ta, int m, int n, int k, const float* a, int lda, c
     return driver512_adam<2>(ta, m, n, k, a, lda, b, ldb, p, m1, m2, ld, s, pack);
   }
 #endif
-  gemm<float>(isa, ta, false, m, n, k, a, lda, b, ldb, g, ld, false, pack);
-  for (int i = 0; i < m; ++i) {
-    const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i) * ld;
-    simd::adam_update<float>(isa, static_cast<std::size_t>(n), p + o, g + o, m1 + o, m2 + o, s.step,
-                             s.b1, s.b2, s.inv_sqrt_bc2, s.eps);
-    if (ld == n) {  // contiguous rows: one call covers all of them
-      simd::adam_update<float>(isa, static_cast<std::size_t>(n) * (m - 1), p + o + n, g + o + n,
-                               m1 + o + n, m2 + o + n, s.step, s.b1, s.b2, s.inv_sqrt_bc2, s.eps);
-      break;
-    }
-  }
+  gemm_then_adam<float>(isa, ta, m, n, k, a, lda, b, ldb, g, p, m1, m2, ld, s, pack);
+}
+
+template <>
+void gemm_adam<double>(Isa isa, bool ta, int m, int n, int k, const double* a, int lda, const double* b,
+                       int ldb, double* g, double* p, double* m1, double* m2, int ld,
+                       const AdamStepT<double>& s, double* pack) {
+  if (m <= 0 || n <= 0) return;
+  gemm_then_adam<double>(isa, ta, m, n, k, a, lda, b, ldb, g, p, m1, m2, ld, s, pack);
 }
 
 }  // namespace assocvae::vae

@@ -44,19 +44,21 @@ void gemm(Isa isa, bool trans_a, bool trans_b, int m, int n, int k, const T* a, 
 
 /// One Adam step's scalars: p -= step * m / (sqrt(v) * inv_sqrt_bc2 + eps)
 /// after m = b1 m + (1-b1) g, v = b2 v + (1-b2) g^2 (see simd::adam_update).
-struct AdamStep {
-  float step, b1, b2, inv_sqrt_bc2, eps;
+template <typename T>
+struct AdamStepT {
+  T step, b1, b2, inv_sqrt_bc2, eps;
 };
+using AdamStep = AdamStepT<float>;
 
 /// G = op(A) B (m x n, depth k), then one Adam step on the parameters p and
 /// moments m1, m2, which are laid out like G (row-major, leading dimension
-/// ld). With the AVX-512 kernels and k <= gemm_adam_max_depth() the update
-/// runs in the GEMM's epilogue while the next parameters are prefetched, and
-/// g is not written; otherwise G goes to g (same layout) and Adam runs after.
-/// The parameters come out bit-identical either way.
-void gemm_adam(Isa isa, bool trans_a, int m, int n, int k, const float* a, int lda, const float* b,
-               int ldb, float* g, float* p, float* m1, float* m2, int ld, const AdamStep& s,
-               float* pack);
+/// ld). For float with the AVX-512 kernels and k <= gemm_adam_max_depth() the
+/// update runs in the GEMM's epilogue and g is not written; otherwise G goes
+/// to g (same layout) and simd::adam_update runs after. The parameters come
+/// out bit-identical either way.
+template <typename T>
+void gemm_adam(Isa isa, bool trans_a, int m, int n, int k, const T* a, int lda, const T* b, int ldb,
+               T* g, T* p, T* m1, T* m2, int ld, const AdamStepT<T>& s, T* pack);
 int gemm_adam_max_depth();
 
 /// Column granularity used when splitting a product over threads: a multiple

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <type_traits>
 
 #include "common/error.hpp"
 #include "common/parallel.hpp"
@@ -143,13 +142,19 @@ void TrainerT<T>::gather(int r, int R, const T* const* data, const std::size_t* 
 }
 
 template <typename T>
+std::size_t TrainerT<T>::phase_depth(bool decoder) const {
+  std::size_t depth = 0;
+  for (int m = 0; m < 2; ++m)
+    if (active_[m]) depth = std::max(depth, model_.layers(static_cast<Modality>(m), decoder).size());
+  return depth;
+}
+
+template <typename T>
 void TrainerT<T>::forward_phase(int r, int R, int b, bool decoder) {
   const Isa isa = model_.isa();
   const T* P = model_.params();
   T* pack = pack_[r].data();
-  std::size_t depth = 0;
-  for (int m = 0; m < 2; ++m)
-    if (active_[m]) depth = std::max(depth, model_.layers(static_cast<Modality>(m), decoder).size());
+  const std::size_t depth = phase_depth(decoder);
   for (std::size_t l = 0; l < depth; ++l) {
     for (int m = 0; m < 2; ++m) {
       if (!active_[m]) continue;
@@ -179,9 +184,7 @@ void TrainerT<T>::backward_phase(int r, int R, int b, bool decoder, Mode mode, l
   const Isa isa = model_.isa();
   const T* P = model_.params();
   T* pack = pack_[r].data();
-  std::size_t depth = 0;
-  for (int m = 0; m < 2; ++m)
-    if (active_[m]) depth = std::max(depth, model_.layers(static_cast<Modality>(m), decoder).size());
+  const std::size_t depth = phase_depth(decoder);
   for (std::size_t q = 0; q < depth; ++q) {
     for (int m = 0; m < 2; ++m) {
       if (!active_[m]) continue;
@@ -214,13 +217,8 @@ void TrainerT<T>::backward_phase(int r, int R, int b, bool decoder, Mode mode, l
         const std::size_t w0 = L.w + static_cast<std::size_t>(i0) * L.out;
         T* gw = grad_.data() + w0;
         if (mode == Mode::Train) {
-          if constexpr (std::is_same_v<T, float>) {
-            gemm_adam(isa, true, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, model_.params() + w0,
-                      m1_.data() + w0, m2_.data() + w0, L.out, adam_step(t), pack);
-          } else {
-            gemm<T>(isa, true, false, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, L.out, false, pack);
-            adam(w0, L.w + static_cast<std::size_t>(i1) * L.out, t);
-          }
+          gemm_adam<T>(isa, true, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, model_.params() + w0,
+                       m1_.data() + w0, m2_.data() + w0, L.out, adam_step(t), pack);
         } else {
           gemm<T>(isa, true, false, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, L.out, false, pack);
         }
@@ -242,22 +240,18 @@ void TrainerT<T>::backward_phase(int r, int R, int b, bool decoder, Mode mode, l
 }
 
 template <typename T>
-AdamStep TrainerT<T>::adam_step(long t) const {
+AdamStepT<T> TrainerT<T>::adam_step(long t) const {
   const double bc1 = 1.0 - std::pow(opt_.beta1, static_cast<double>(t));
   const double bc2 = 1.0 - std::pow(opt_.beta2, static_cast<double>(t));
-  return AdamStep{static_cast<float>(opt_.lr / bc1), static_cast<float>(opt_.beta1),
-                  static_cast<float>(opt_.beta2), static_cast<float>(1.0 / std::sqrt(bc2)),
-                  static_cast<float>(opt_.eps)};
+  return AdamStepT<T>{static_cast<T>(opt_.lr / bc1), static_cast<T>(opt_.beta1), static_cast<T>(opt_.beta2),
+                      static_cast<T>(1.0 / std::sqrt(bc2)), static_cast<T>(opt_.eps)};
 }
 
 template <typename T>
 void TrainerT<T>::adam(std::size_t begin, std::size_t end, long t) {
-  const double bc1 = 1.0 - std::pow(opt_.beta1, static_cast<double>(t));
-  const double bc2 = 1.0 - std::pow(opt_.beta2, static_cast<double>(t));
+  const AdamStepT<T> s = adam_step(t);
   simd::adam_update<T>(model_.isa(), end - begin, model_.params() + begin, grad_.data() + begin,
-                       m1_.data() + begin, m2_.data() + begin, static_cast<T>(opt_.lr / bc1),
-                       static_cast<T>(opt_.beta1), static_cast<T>(opt_.beta2),
-                       static_cast<T>(1.0 / std::sqrt(bc2)), static_cast<T>(opt_.eps));
+                       m1_.data() + begin, m2_.data() + begin, s.step, s.b1, s.b2, s.inv_sqrt_bc2, s.eps);
 }
 
 template <typename T>

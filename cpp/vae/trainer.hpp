@@ -116,7 +116,8 @@ class TrainerT {
   void forward_phase(int r, int R, int b, bool decoder);
   void backward_phase(int r, int R, int b, bool decoder, Mode mode, long t);
   void adam(std::size_t begin, std::size_t end, long t);
-  AdamStep adam_step(long t) const;  // the float scalars of step t
+  AdamStepT<T> adam_step(long t) const;  // the scalars of step t
+  std::size_t phase_depth(bool decoder) const;  // layers of the deeper active network
 
   ModelT<T>& model_;
   TrainOptions opt_;

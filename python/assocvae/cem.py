@@ -510,21 +510,11 @@ def complete(
     starts = None
     if start is not None:
         starts = as_array(start, "start", dtype=np.float32, ndim=1).reshape(1, -1)
-    res = complete_batch(
-        model, rows, mrows, iterations=iterations, samples=samples, eta=eta, seed=seed,
-        elite=elite, weighting=weighting, temperature=temperature, covariance=covariance,
-        smoothing=smoothing, variance_floor=variance_floor, initial_std=initial_std,
-        distance=distance, snapshot=snapshot, std_tolerance=std_tolerance,
+    # a batch of one in the caller's image shape, so the result comes back in it
+    return complete_batch(
+        model, rows.reshape(1, *shape), mrows.reshape(1, *shape), iterations=iterations, samples=samples,
+        eta=eta, seed=seed, elite=elite, weighting=weighting, temperature=temperature,
+        covariance=covariance, smoothing=smoothing, variance_floor=variance_floor,
+        initial_std=initial_std, distance=distance, snapshot=snapshot, std_tolerance=std_tolerance,
         cost_tolerance=cost_tolerance, patience=patience, starts=starts, motion=motion, threads=threads,
     )[0]
-    if shape == rows.shape[1:]:
-        return res
-    t = res.iteration_images.shape[0]
-    return CompletionResult(
-        **{
-            **res.__dict__,
-            "recovered": res.recovered.reshape(shape),
-            "decoded": res.decoded.reshape(shape),
-            "iteration_images": res.iteration_images.reshape((t, *shape)),
-        }
-    )
