@@ -375,6 +375,23 @@ def _cases(module: str) -> list[Case]:
                  dict(images=rng.random((30, 5)), motions=rng.normal(size=(30, 2)), max_iter=10),
                  arrays=("images", "motions"), ints=("max_iter",)))
         add(Case("baselines.PaperBaseline.load", PaperBaseline.load, dict(path=None)))
+        from assocvae.baselines import ClassMeanOracle, NearestNeighbourBaseline, nearest_neighbours
+
+        ref = rng.random((12, 5))
+        add(Case("baselines.nearest_neighbours", lambda **k: nearest_neighbours(k["query"], k["reference"], k["k"]),
+                 dict(query=rng.random((3, 5)), reference=ref, k=2), arrays=("query", "reference"), ints=("k",),
+                 fixed=("query",)))
+        add(Case("baselines.NearestNeighbourBaseline.fit", lambda **k: NearestNeighbourBaseline(k["k"]).fit(
+            k["images"], k["motions"]).predict(k["images"][:2]),
+                 dict(images=ref, motions=rng.normal(size=(12, 3)), k=2), arrays=("images", "motions"), ints=("k",)))
+        nnb = NearestNeighbourBaseline(3, weights="distance").fit(ref, rng.normal(size=(12, 3)))
+        add(Case("baselines.NearestNeighbourBaseline.predict", lambda **k: nnb.predict(k["images"]),
+                 dict(images=rng.random((4, 5))), arrays=("images",), fixed=("images",)))
+        add(Case("baselines.NearestNeighbourBaseline.load", NearestNeighbourBaseline.load, dict(path=None)))
+        add(Case("baselines.ClassMeanOracle.fit", lambda **k: ClassMeanOracle().fit(k["motions"],
+                                                                                     list("aabbccddeeff")).means_,
+                 dict(motions=rng.normal(size=(12, 3))), arrays=("motions",), names={"motions": ("motions", "labels")}))
+        add(Case("baselines.ClassMeanOracle.load", ClassMeanOracle.load, dict(path=None)))
     elif module == "cem":
         from assocvae import cem
 
@@ -437,6 +454,22 @@ def _cases(module: str) -> list[Case]:
             "m", k["pred_xm"], k["true_xm"], k["true_paths"], bf, arm).to_dict(),
                  dict(pred_xm=xm, true_xm=xm + 0.01, true_paths=paths), arrays=("pred_xm", "true_xm", "true_paths"),
                  fixed=("pred_xm", "true_xm", "true_paths")))
+        add(Case("experiments.shape_error_mm", experiments.shape_error_mm,
+                 dict(pred_paths=paths, true_paths=paths + 0.001), arrays=("pred_paths", "true_paths"),
+                 fixed=("pred_paths", "true_paths")))
+        add(Case("experiments.writing_plane_mm", experiments.writing_plane_mm, dict(paths=paths), arrays=("paths",),
+                 fixed=("paths",)))
+        add(Case("experiments.letter_size_mm", experiments.letter_size_mm, dict(paths=paths), arrays=("paths",),
+                 fixed=("paths",)))
+        add(Case("experiments.render_paths", lambda **k: experiments.render_paths(k["paths"], threads=1),
+                 dict(paths=paths), arrays=("paths",), fixed=("paths",)))
+        imgs = rng.random((3, 784))
+        add(Case("experiments.ink_iou", experiments.ink_iou, dict(images_a=imgs, images_b=imgs[::-1].copy()),
+                 arrays=("images_a", "images_b"), fixed=("images_a", "images_b")))
+        add(Case("experiments.LetterClassifier.fit", lambda **k: experiments.LetterClassifier(
+            k["k"], embedding="pixels").fit(k["images"], list("abcabc")).predict(k["images"][:2]),
+                 dict(images=rng.random((6, 784)), k=2), arrays=("images",), ints=("k",),
+                 names={"images": ("images", "labels", "k")}))
     elif module == "plots":
         import matplotlib
 

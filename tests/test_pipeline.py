@@ -18,21 +18,31 @@ def test_run_quick_writes_the_report(quick_report):
     out = quick_report
     report = (out / "report.md").read_text()
     for name in ("associative VAE", "VAE without association", "GMM full", "GMM diag", "GMM full+pca",
-                 "GMM diag+pca"):
+                 "GMM diag+pca", "nearest neighbour (pixels)", "class mean (oracle: true label given)"):
         assert f"| {name}" in report
+    assert "Letter classifier (coherence judge)" in report
     assert "| associative VAE | 0." in report.split("## Reconstruction")[1]
     results = json.loads((out / "results.json").read_text())
     for v in results["reconstruction"].values():
         assert 0 < v["image_mae"] < 1 and v["motion_basis_error"] > 0
     scores = results["scores"][0]
-    assert len(scores) == 6
+    assert len(scores) == 8
     for s in scores:
         assert np.isfinite(s["basis_error"]) and s["basis_error"] > 0
         assert np.isfinite(s["cartesian_mm"]) and s["cartesian_mm"] > 0
+        assert 0 < s["shape_mm"] <= s["cartesian_mm"] + 1e-9  # nearest points are never farther
+        assert 0 <= s["image_iou"] <= 1 and 0 <= s["coherence"] <= 1 and s["size_ratio"] > 0
+    assert [s["oracle"] for s in scores] == [False] * 7 + [True]
+    judge = results["classifier"]["0"]
+    assert 0 < judge["accuracy_test_images"] <= 1 and judge["iou_ilqr_paths"] > 0.5
+    assert "shape_mm" in results["cem"]
     for fig in ("fig4_motion_from_images", "fig5_model_comparison", "fig6_occluded_images", "latent_codes"):
         assert (out / "figures" / f"{fig}.png").read_bytes()[:4] == b"\x89PNG"
     for model in ("vae", "vae_no_assoc", "gmm_full", "gmm_diag", "gmm_full_pca", "gmm_diag_pca"):
         assert (out / "models" / f"{model}.npz").stat().st_size > 1000
+    # checkpoints for resuming: both networks and every GMM candidate
+    assert (out / "checkpoints" / "vae_seed0.npz").is_file()
+    assert len(list((out / "checkpoints" / "gmm").glob("*.npz"))) == 8
     hs = data.HandwritingSet.load(out / "handwriting.npz")
     assert len(hs) == 80
     # the test samples come from writers not seen in training

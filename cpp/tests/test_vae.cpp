@@ -152,7 +152,8 @@ ASSOCVAE_TEST(vae_gemm_adam_matches_gemm_then_adam) {
 
 namespace {
 // Central-difference check of the full gradient of the batch loss.
-void gradient_check(Assoc assoc, bool use_v, bool use_m, int threads, double logvar_limit = 10.0) {
+void gradient_check(Assoc assoc, bool use_v, bool use_m, int threads, double logvar_limit = 10.0,
+                    double kl_v = 1.0, double kl_m = 1.0) {
   Architecture arch = small_arch();
   arch.logvar_limit = logvar_limit;
   ModelT<double> model(arch, 11);
@@ -170,6 +171,8 @@ void gradient_check(Assoc assoc, bool use_v, bool use_m, int threads, double log
   o.w_v = 2.0;
   o.w_m = 0.7;
   o.assoc_weight = 1.5;
+  o.kl_weight_v = kl_v;
+  o.kl_weight_m = kl_m;
   TrainerT<double> tr(model, o);
   const int b = 5, d = 3;
   auto xv = randv<double>(b * 9, 21, 0.0, 1.0);
@@ -179,6 +182,10 @@ void gradient_check(Assoc assoc, bool use_v, bool use_m, int threads, double log
   const double* pm = use_m ? xm.data() : nullptr;
   Losses l0 = tr.loss_and_grad(pv, pm, b, ev.data(), em.data());
   CHECK(std::isfinite(l0.total));
+  // the total is the weighted sum of the (unweighted) terms
+  const double want = o.w_v * (l0.recon_image + kl_v * l0.kl_image) + o.w_m * (l0.recon_motion + kl_m * l0.kl_motion) +
+                      o.assoc_weight * l0.assoc;
+  CHECK(std::abs(l0.total - want) <= 1e-12 * (1 + std::abs(want)));
   std::vector<double> g = tr.grad();
   const double h = 1e-6;
   double worst = 0;
@@ -210,6 +217,8 @@ ASSOCVAE_TEST(vae_gradient_motion_only) { gradient_check(Assoc::Symmetric, false
 // a tight log-variance bound (tanh far from linear) and none at all
 ASSOCVAE_TEST(vae_gradient_tight_logvar_bound) { gradient_check(Assoc::Symmetric, true, true, 1, 0.3); }
 ASSOCVAE_TEST(vae_gradient_unbounded_logvar) { gradient_check(Assoc::Forward, true, true, 2, 0.0); }
+// prior-KL weights inside each modality's loss (beta-VAE style; the authors' batch-sum scaling)
+ASSOCVAE_TEST(vae_gradient_kl_weights) { gradient_check(Assoc::Symmetric, true, true, 2, 10.0, 0.25, 1.0 / 64); }
 
 ASSOCVAE_TEST(vae_float_gradient_matches_double) {
   Architecture a = small_arch();

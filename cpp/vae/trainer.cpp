@@ -36,7 +36,8 @@ TrainerT<T>::TrainerT(ModelT<T>& model, const TrainOptions& o) : model_(model), 
                  "Adam betas must be in [0, 1)");
   ASSOCVAE_CHECK(std::isfinite(o.eps) && o.eps > 0, "Adam eps must be > 0");
   ASSOCVAE_CHECK(std::isfinite(o.w_v) && o.w_v >= 0 && std::isfinite(o.w_m) && o.w_m >= 0 &&
-                     std::isfinite(o.assoc_weight) && o.assoc_weight >= 0,
+                     std::isfinite(o.assoc_weight) && o.assoc_weight >= 0 && std::isfinite(o.kl_weight_v) &&
+                     o.kl_weight_v >= 0 && std::isfinite(o.kl_weight_m) && o.kl_weight_m >= 0,
                  "loss weights must be finite and >= 0");
   threads_ = resolve_threads(o.threads);
   if (threads_ > 1) pool_ = &ThreadPool::shared(threads_);
@@ -306,7 +307,7 @@ bool TrainerT<T>::step_body(int r, int R, int b, Mode mode, long t, Losses* loss
       mu[m] = enc_[m].act.back() + static_cast<std::size_t>(i) * 2 * d;
       gmu[m] = enc_[m].delta.back() + static_cast<std::size_t>(i) * 2 * d;
       const T* lv = mu[m] + d;
-      const T sc = static_cast<T>(m == 0 ? wv : wm) * inv_b;
+      const T sc = static_cast<T>(m == 0 ? wv * opt_.kl_weight_v : wm * opt_.kl_weight_m) * inv_b;
       double kl = 0;
       for (int k = 0; k < d; ++k) {
         const T el = std::exp(lv[k]);
@@ -359,8 +360,8 @@ bool TrainerT<T>::step_body(int r, int R, int b, Mode mode, long t, Losses* loss
     losses->recon_motion = sum[2] / b;
     losses->kl_motion = sum[3] / b;
     losses->assoc = (active_[0] && active_[1]) ? sum[4] / b : 0.0;
-    losses->total = wv * (losses->recon_image + losses->kl_image) +
-                    wm * (losses->recon_motion + losses->kl_motion) + lam * losses->assoc;
+    losses->total = wv * (losses->recon_image + opt_.kl_weight_v * losses->kl_image) +
+                    wm * (losses->recon_motion + opt_.kl_weight_m * losses->kl_motion) + lam * losses->assoc;
     losses->rows = b;
   }
   bool finite = true;

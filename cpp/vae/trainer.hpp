@@ -3,9 +3,12 @@
 //
 // Per minibatch of b rows, with z_v = mu_v + sigma_v * eps_v (and the same
 // for motion), the minimised loss is the batch mean of
-//   L = w_v (BCE(x_v, dec_v(z_v)) + KL(q_v || N(0,I)))
-//     + w_m (1/2 ||x_m - dec_m(z_m)||^2 + KL(q_m || N(0,I)))
+//   L = w_v (BCE(x_v, dec_v(z_v)) + c_v KL(q_v || N(0,I)))
+//     + w_m (1/2 ||x_m - dec_m(z_m)||^2 + c_m KL(q_m || N(0,I)))
 //     + lambda L_assoc,
+// with c_v = kl_weight_v, c_m = kl_weight_m (1 in the paper's eq. 4; the
+// authors' code sums the motion reconstruction and L_assoc over the batch
+// instead of averaging them, which is w_m -> B w_m, c_m -> 1/B, lambda -> B lambda),
 //   L_assoc = KL(q_v || q_m) + KL(q_m || q_v)     (Assoc::Symmetric, eq. 5)
 //           = KL(q_v || q_m)                      (Assoc::Forward)
 // between the diagonal Gaussians q_v = q(z|x_v), q_m = q(z|x_m). With only one
@@ -43,6 +46,8 @@ struct TrainOptions {
   double w_v = 50.0;          ///< weight of the image VAE loss
   double w_m = 1.0;           ///< weight of the motion VAE loss
   double assoc_weight = 8.0;  ///< lambda
+  double kl_weight_v = 1.0;   ///< c_v: weight of the image prior KL inside the image loss
+  double kl_weight_m = 1.0;   ///< c_m: weight of the motion prior KL inside the motion loss
   Assoc assoc = Assoc::Symmetric;
   double lr = 1e-3;  ///< the paper states 1e-4; the authors' code uses 1e-3
   double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;

@@ -14,13 +14,16 @@ is given and predictions come back in the same units.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
-from ._io import load_bundle, save_bundle, refuse_malformed
+from ._io import load_bundle, refuse_malformed, save_bundle
 from ._validate import as_array, check_float, check_int
 from .gmm import (
     GMR,
@@ -31,7 +34,14 @@ from .gmm import (
     select_by_bic,
 )
 
-__all__ = ["PaperBaseline", "VARIANTS", "fit_paper_baselines"]
+__all__ = [
+    "PaperBaseline",
+    "VARIANTS",
+    "fit_paper_baselines",
+    "nearest_neighbours",
+    "NearestNeighbourBaseline",
+    "ClassMeanOracle",
+]
 
 #: Variant name -> (covariance type, PCA on each modality).
 VARIANTS = {
@@ -116,6 +126,7 @@ def fit_paper_baselines(
     threads: int = 0,
     progress: bool = True,
     verbose: int = 0,
+    cache_dir: str | os.PathLike | None = None,
 ) -> dict[str, PaperBaseline]:
     """Fit the paper's GMM baselines on paired images (N, Dv) and motions (N, Dm).
 
@@ -124,6 +135,11 @@ def fit_paper_baselines(
     BIC over ``candidates_full`` or ``candidates_diag``. Convergence and
     regularisation warnings of the individual fits are collected in each
     baseline's ``settings["warnings"]`` rather than raised.
+
+    ``cache_dir``: keep every fitted candidate there (one file per variant and
+    number of components, named after a digest of the data and the settings)
+    and reuse it when the same fit is asked again, so a long selection that was
+    stopped resumes at the first candidate it had not finished.
     """
     X_v = as_array(images, "images", ndim=2)
     X_m = as_array(motions, "motions", ndim=2)
@@ -161,17 +177,20 @@ def fit_paper_baselines(
         cov, use_pca = VARIANTS[n]
         data = pcas[2] if use_pca else raw
         cands = candidates_full if cov == "full" else candidates_diag
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            best, table = select_by_bic(
-                data, cands, covariance_type=cov, progress=progress, tol=tol,
-                reg_covar=reg_covar, max_iter=max_iter, n_init=n_init, seed=seed,
-                threads=threads, verbose=verbose)
-        mine = (ConvergenceWarning, RegularizationWarning)
-        ours = [w for w in caught if issubclass(w.category, mine)]
-        for w in caught:  # anything else is passed on
-            if w not in ours:
-                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        kwargs = dict(tol=tol, reg_covar=reg_covar, max_iter=max_iter, n_init=n_init, seed=seed,
+                      threads=threads, verbose=verbose)
+        if cache_dir is None:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                best, table = select_by_bic(data, cands, covariance_type=cov, progress=progress, **kwargs)
+            mine = (ConvergenceWarning, RegularizationWarning)
+            ours = [str(w.message) for w in caught if issubclass(w.category, mine)]
+            for w in caught:  # anything else is passed on
+                if not issubclass(w.category, mine):
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        else:
+            best, table, ours = _select_cached(data, cands, cov, Path(cache_dir), f"{n.replace('+', '_')}",
+                                               progress, kwargs)
         settings = {
             "variant": n, "covariance_type": cov, "pca": use_pca,
             "pca_variance": pca_variance if use_pca else None,
@@ -180,8 +199,315 @@ def fit_paper_baselines(
             "n_components": best.n_components, "bic": {str(k): v for k, v in table.items()},
             "converged": best.converged_, "n_iter": best.n_iter_,
             "lower_bound": best.lower_bound_, "n_samples": N,
-            "warnings": sorted({str(w.message) for w in ours}),
+            "warnings": sorted(set(ours)),
         }
         out[n] = PaperBaseline(n, best, pcas[0] if use_pca else None,
                                pcas[1] if use_pca else None, X_v.shape[1], X_m.shape[1], settings)
     return out
+
+
+def _select_cached(data, cands, cov, cache: Path, tag: str, progress: bool, kwargs: dict):
+    """BIC selection like :func:`select_by_bic`, each candidate's fit kept in ``cache``."""
+    from .gmm import _progress_bar
+
+    cache.mkdir(parents=True, exist_ok=True)
+    h = hashlib.sha256(repr((data.shape, data.dtype.str)).encode())
+    h.update(np.ascontiguousarray(data).tobytes())
+    h.update(json.dumps({"cov": cov, **kwargs}, sort_keys=True).encode())
+    digest = h.hexdigest()[:16]
+    best = None
+    table: dict[int, float] = {}
+    notes: list[str] = []
+    bar = _progress_bar(progress, len(cands), f"BIC ({cov})")
+    try:
+        for k in cands:
+            path = cache / f"{tag}_K{k}_{digest}.npz"
+            g = None
+            if path.exists():
+                try:
+                    arrays, header = load_bundle(path, kind="gmm-candidate", versions=(1,))
+                    g = GaussianMixture.from_arrays(arrays, header["meta"]["gmm"])
+                    said = list(header["meta"].get("warnings", []))
+                except (ValueError, KeyError):  # unreadable or foreign: fit again
+                    g = None
+            if g is None:
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    g = GaussianMixture(k, covariance_type=cov, **kwargs).fit(data)
+                mine = (ConvergenceWarning, RegularizationWarning)
+                said = [str(w.message) for w in caught if issubclass(w.category, mine)]
+                for w in caught:
+                    if not issubclass(w.category, mine):
+                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+                save_bundle(path, g.to_arrays(), kind="gmm-candidate", version=1,
+                            meta={"gmm": g.settings(), "warnings": said})
+            table[k] = g.bic(data)
+            notes.extend(said)
+            if best is None or table[k] < table[best.n_components]:
+                best = g
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return best, table, notes
+
+
+# --------------------------------------------------------------------------- trivial predictors
+#
+# Two predictors that say whether a model learned anything (no latent space,
+# no mixture): the motion of the nearest training letter(s), and the mean
+# motion of the true class (an oracle: it is given the label).
+
+_METRICS = ("euclidean", "cosine")
+
+
+def _row_norms_sq(X: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", X, X)
+
+
+def nearest_neighbours(query, reference, k: int = 1, *, metric: str = "euclidean",
+                       chunk: int = 512, exclude_self: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Exact k nearest rows of ``reference`` (M, D) for each row of ``query`` (N, D).
+
+    Returns ``(distances (N, k), indices (N, k))``, nearest first; ties are
+    broken by the lower reference index, so the result depends only on the
+    inputs. Candidates are found with float32 matrix products
+    (``||q||^2 - 2 q r^T + ||r||^2``; cosine: ``1 - q r^T / (|q| |r|)``) and
+    then re-ranked with distances computed directly in float64, so the
+    rounding of the products cannot change which neighbours are returned
+    unless two distances differ by less than about 1e-5 of their size.
+    ``exclude_self``: query and reference are the same rows and a row is not
+    its own neighbour (leave-one-out).
+    """
+    metric = _check_metric(metric)
+    R = as_array(reference, "reference", ndim=2)
+    Q = as_array(query, "query", shape=(None, R.shape[1]))
+    k = check_int(k, "k", min_value=1, max_value=R.shape[0] - (1 if exclude_self else 0))
+    chunk = check_int(chunk, "chunk", min_value=1)
+    if exclude_self and Q.shape[0] != R.shape[0]:
+        raise ValueError(f"exclude_self: query ({Q.shape[0]} rows) and reference ({R.shape[0]} rows) "
+                         "must be the same rows")
+    if metric == "cosine":
+        def unit(A, name):
+            n = np.linalg.norm(A, axis=1, keepdims=True)
+            if np.any(n == 0):
+                raise ValueError(f"{name}: the cosine distance is undefined for an all-zero row "
+                                 f"(row {int(np.flatnonzero(n[:, 0] == 0)[0])})")
+            return A / n
+        R, Q = unit(R, "reference"), unit(Q, "query")
+    R32 = np.ascontiguousarray(R, dtype=np.float32)
+    r2 = _row_norms_sq(R32.astype(np.float64)).astype(np.float32)
+    extra = min(R.shape[0] - k, 8)  # candidates beyond k re-ranked exactly
+    m = k + extra + (1 if exclude_self else 0)
+    m = min(m, R.shape[0])
+    dist = np.empty((Q.shape[0], k))
+    idx = np.empty((Q.shape[0], k), dtype=np.int64)
+    for s in range(0, Q.shape[0], chunk):
+        q = Q[s:s + chunk]
+        q32 = q.astype(np.float32)
+        d = r2[None, :] - 2.0 * (q32 @ R32.T)  # ||q||^2 is the same for a whole row
+        if exclude_self:
+            d[np.arange(len(q)), np.arange(s, s + len(q))] = np.inf
+        cand = np.argpartition(d, m - 1, axis=1)[:, :m] if m < R.shape[0] else \
+            np.broadcast_to(np.arange(R.shape[0]), (len(q), R.shape[0])).copy()
+        diff = R[cand] - q[:, None, :]
+        exact = np.sqrt(np.einsum("nmd,nmd->nm", diff, diff))
+        if metric == "cosine":
+            exact = 0.5 * exact ** 2  # 1 - cos for unit vectors
+        if exclude_self:
+            exact[cand == np.arange(s, s + len(q))[:, None]] = np.inf
+        order = np.lexsort((cand, exact), axis=1)[:, :k]
+        dist[s:s + len(q)] = np.take_along_axis(exact, order, axis=1)
+        idx[s:s + len(q)] = np.take_along_axis(cand, order, axis=1)
+    return dist, idx
+
+
+def _check_metric(metric: str) -> str:
+    if metric not in _METRICS:
+        raise ValueError(f"metric: must be one of {', '.join(_METRICS)}, got {metric!r}")
+    return metric
+
+
+class NearestNeighbourBaseline:
+    """Predict a motion from the k training images nearest to the input image.
+
+    ``k = 1`` copies the nearest training letter's motion; ``k > 1`` averages
+    the k motions (``weights="uniform"``) or weights them by inverse distance
+    (``"distance"``). Distances are taken on the pixels (``embedding="pixels"``)
+    or on a learned embedding: ``embedding="pca:N"`` projects the images on
+    their first N principal components (fitted on the training images).
+    Exact search (see :func:`nearest_neighbours`). Saved with the training
+    set it searches, so a saved file is about as large as the training data.
+    """
+
+    kind = "nn-baseline"
+
+    def __init__(self, k: int = 1, *, metric: str = "euclidean", weights: str = "uniform",
+                 embedding: str = "pixels", threads: int = 0):
+        self.k = check_int(k, "k", min_value=1)
+        self.metric = _check_metric(metric)
+        if weights not in ("uniform", "distance"):
+            raise ValueError(f"weights: must be uniform or distance, got {weights!r}")
+        self.weights = weights
+        self.embedding = self._check_embedding(embedding)
+        self.threads = check_int(threads, "threads", min_value=0)
+
+    @staticmethod
+    def _check_embedding(embedding: str) -> str:
+        if embedding == "pixels":
+            return embedding
+        if isinstance(embedding, str) and embedding.startswith("pca:"):
+            try:
+                n = int(embedding[4:])
+            except ValueError:
+                n = 0
+            if n >= 1:
+                return f"pca:{n}"
+        raise ValueError(f"embedding: must be 'pixels' or 'pca:N' with N >= 1, got {embedding!r}")
+
+    @property
+    def name(self) -> str:
+        on = "pixels" if self.embedding == "pixels" else f"PCA-{self.embedding[4:]} codes"
+        what = "nearest neighbour" if self.k == 1 else f"mean of {self.k} nearest neighbours"
+        return f"{what} ({on})"
+
+    def _embed(self, X: np.ndarray) -> np.ndarray:
+        return X if self.pca is None else self.pca.transform(X)
+
+    def fit(self, images, motions) -> NearestNeighbourBaseline:
+        """Keep the training pairs (N, Dv) images and (N, Dm) motions; returns ``self``."""
+        X = as_array(images, "images", ndim=2)
+        M = as_array(motions, "motions", ndim=2)
+        if X.shape[0] != M.shape[0]:
+            raise ValueError(f"images and motions: different numbers of samples ({X.shape[0]} and {M.shape[0]})")
+        if X.shape[0] < self.k:
+            raise ValueError(f"k: {self.k} neighbours for only {X.shape[0]} training samples")
+        self.pca = None
+        if self.embedding != "pixels":
+            n = int(self.embedding[4:])
+            if n > min(X.shape):
+                raise ValueError(f"embedding: {n} components for data of shape {X.shape}")
+            self.pca = PCA(n_components=n, threads=self.threads).fit(X)
+        self.images_ = X.astype(np.float32)
+        self.motions_ = M
+        self.codes_ = self._embed(X)
+        return self
+
+    def _check_fitted(self):
+        if not hasattr(self, "motions_"):
+            raise RuntimeError("this baseline is not fitted yet: call fit(images, motions) first")
+
+    def kneighbors(self, images, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(distances (N, k), training indices (N, k))`` of the nearest training images."""
+        self._check_fitted()
+        X = as_array(images, "images", shape=(None, self.images_.shape[1]))
+        return nearest_neighbours(self._embed(X), self.codes_, self.k if k is None else k, metric=self.metric)
+
+    def predict(self, images) -> np.ndarray:
+        """Predicted motions (N, Dm)."""
+        d, idx = self.kneighbors(images)
+        M = self.motions_[idx]  # (N, k, Dm)
+        if self.k == 1:
+            return M[:, 0].copy()
+        if self.weights == "uniform":
+            return M.mean(axis=1)
+        w = 1.0 / np.maximum(d, 1e-12)
+        exact = d[:, :1] <= 1e-12  # an exact match takes all the weight
+        w = np.where(exact.any(axis=1, keepdims=True), (d <= 1e-12).astype(float), w)
+        return np.einsum("nk,nkd->nd", w / w.sum(axis=1, keepdims=True), M)
+
+    def settings(self) -> dict:
+        return {"k": self.k, "metric": self.metric, "weights": self.weights, "embedding": self.embedding}
+
+    def save(self, path: str | os.PathLike):
+        """Write the baseline (its settings and the training pairs it searches) to one bundle."""
+        self._check_fitted()
+        arrays = {"images": self.images_, "motions": self.motions_}
+        if self.pca is not None:
+            arrays.update(self.pca.to_arrays("pca/"))
+        return save_bundle(path, arrays, kind=self.kind, version=1, meta=self.settings())
+
+    @classmethod
+    @refuse_malformed
+    def load(cls, path: str | os.PathLike) -> NearestNeighbourBaseline:
+        """Read a baseline written by :meth:`save`."""
+        arrays, header = load_bundle(path, kind=cls.kind, versions=(1,))
+        meta = header["meta"]
+        nn = cls(meta["k"], metric=meta["metric"], weights=meta["weights"], embedding=meta["embedding"])
+        nn.images_ = as_array(arrays["images"], "images", dtype=np.float32, ndim=2)
+        nn.motions_ = as_array(arrays["motions"], "motions", shape=(nn.images_.shape[0], None))
+        nn.pca = PCA.from_arrays(arrays, "pca/") if nn.embedding != "pixels" else None
+        nn.codes_ = nn._embed(nn.images_.astype(np.float64))
+        return nn
+
+    def __repr__(self) -> str:
+        n = len(self.motions_) if hasattr(self, "motions_") else 0
+        return f"NearestNeighbourBaseline(k={self.k}, metric={self.metric!r}, embedding={self.embedding!r}, n={n})"
+
+
+class ClassMeanOracle:
+    """Predict the mean training motion of the image's true class.
+
+    An **oracle**: it needs the true label of every test image, which no
+    image -> motion model is given; tables mark its row as such. It bounds
+    what knowing only *which* letter it is can achieve.
+    """
+
+    kind = "class-mean-oracle"
+    name = "class mean (oracle: true label given)"
+
+    def fit(self, motions, labels) -> ClassMeanOracle:
+        """Per-class mean of ``motions`` (N, Dm) grouped by ``labels`` (N,)."""
+        M = as_array(motions, "motions", ndim=2)
+        lab = np.asarray(labels)
+        if lab.shape != (M.shape[0],):
+            raise ValueError(f"labels: expected shape ({M.shape[0]},), got {lab.shape}")
+        classes, inv = np.unique(lab.astype(str), return_inverse=True)
+        means = np.zeros((len(classes), M.shape[1]))
+        np.add.at(means, inv, M)
+        self.counts_ = np.bincount(inv, minlength=len(classes))
+        self.classes_ = classes
+        self.means_ = means / self.counts_[:, None]
+        return self
+
+    def predict(self, labels) -> np.ndarray:
+        """Mean motions (N, Dm) of the given classes; an unseen class is a ValueError."""
+        if not hasattr(self, "means_"):
+            raise RuntimeError("this baseline is not fitted yet: call fit(motions, labels) first")
+        lab = np.asarray(labels).astype(str).reshape(-1)
+        pos = np.searchsorted(self.classes_, lab)
+        pos = np.minimum(pos, len(self.classes_) - 1)
+        bad = self.classes_[pos] != lab
+        if bad.any():
+            raise ValueError(f"labels: class {str(lab[np.flatnonzero(bad)[0]])!r} was not in the training data "
+                             f"(known: {''.join(self.classes_) if all(len(c) == 1 for c in self.classes_) else list(self.classes_)})")
+        return self.means_[pos].copy()
+
+    def save(self, path: str | os.PathLike):
+        """Write the class means to one bundle."""
+        if not hasattr(self, "means_"):
+            raise RuntimeError("this baseline is not fitted yet: call fit(motions, labels) first")
+        return save_bundle(path, {"means": self.means_, "counts": self.counts_}, kind=self.kind, version=1,
+                           meta={"classes": [str(c) for c in self.classes_]})
+
+    @classmethod
+    @refuse_malformed
+    def load(cls, path: str | os.PathLike) -> ClassMeanOracle:
+        """Read class means written by :meth:`save`."""
+        arrays, header = load_bundle(path, kind=cls.kind, versions=(1,))
+        classes = header["meta"].get("classes")
+        means = as_array(arrays["means"], "means", ndim=2)
+        if not isinstance(classes, list) or len(classes) != means.shape[0]:
+            raise ValueError(f"{path}: the class list does not match the {means.shape[0]} class means")
+        o = cls()
+        o.classes_ = np.array(classes, dtype=str)
+        if np.any(o.classes_[:-1] >= o.classes_[1:]):
+            raise ValueError(f"{path}: the class list is not sorted and unique")
+        o.means_ = means
+        o.counts_ = as_array(arrays["counts"], "counts", dtype=np.int64, shape=(means.shape[0],), min_value=1)
+        return o
+
+    def __repr__(self) -> str:
+        n = len(self.classes_) if hasattr(self, "classes_") else 0
+        return f"ClassMeanOracle(classes={n})"

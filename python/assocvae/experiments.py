@@ -1,12 +1,26 @@
-"""Evaluation of image -> motion models (the paper's Figure 5 metrics).
+"""Evaluation of image -> motion models (the paper's Figure 5 metrics and more).
 
-Two errors per test sample:
+Per test sample:
 
 - **basis-space error**: the Euclidean distance between predicted and true
   basis weights x_m (147 values, original units), as in the paper;
 - **Cartesian error**: predicted weights -> joint trajectory (basis
   functions) -> forward kinematics -> pen path, compared point by point with
-  the pen path of the true motion, averaged over the time steps, in mm.
+  the pen path of the true motion, averaged over the time steps, in mm;
+- **shape error**: the symmetric mean nearest-point (Chamfer) distance in mm
+  between the predicted and the true pen path in the writing plane. It does
+  not depend on the direction the letter is written in or where it starts,
+  which the image cannot show;
+- **image agreement**: the predicted pen path rendered with the training
+  renderer (:func:`render_paths`) against the input image, as the IoU of the
+  ink (pixels above 0.5);
+- **coherence**: whether a letter classifier (:class:`LetterClassifier`,
+  trained on the training writers' images only) assigns the rendered pen path
+  to the true class; its accuracy on the real test images is the ceiling.
+  Also case-folded (``c`` for ``C`` counts), since the 28x28 image of a
+  letter cropped to its ink does not show its case;
+- **size ratio**: the predicted letter's size (RMS distance of its pen path
+  from its centroid in the writing plane) over the true letter's.
 """
 
 from __future__ import annotations
@@ -16,12 +30,18 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ._validate import as_array
+from ._validate import as_array, check_float
 
 __all__ = [
     "basis_error",
     "motion_paths",
     "cartesian_error_mm",
+    "writing_plane_mm",
+    "shape_error_mm",
+    "letter_size_mm",
+    "render_paths",
+    "ink_iou",
+    "LetterClassifier",
     "ModelScore",
     "score_predictions",
     "figure5_table",
@@ -63,9 +83,158 @@ def cartesian_error_mm(pred_xm, true_paths, features, arm, *, threads: int = 0) 
     return 1000.0 * np.linalg.norm(paths - truth, axis=2).mean(axis=1)
 
 
+def _paths_arg(paths, name: str) -> np.ndarray:
+    p = as_array(paths, name, ndim=3)
+    if p.shape[2] not in (2, 3) or p.shape[1] < 1:
+        raise ValueError(f"{name}: expected pen paths of shape (N, T, 3) (or (N, T, 2) in the writing "
+                         f"plane), got {p.shape}")
+    return p
+
+
+def writing_plane_mm(paths) -> np.ndarray:
+    """Pen paths (N, T, 3) in metres (base frame) -> (N, T, 2) in mm in the horizontal writing plane."""
+    return 1000.0 * _paths_arg(paths, "paths")[..., :2]
+
+
+def shape_error_mm(pred_paths, true_paths, *, chunk: int = 256) -> np.ndarray:
+    """Per-sample symmetric Chamfer distance (mm) between pen paths in the writing plane.
+
+    ``0.5 * (mean_i min_j |p_i - t_j| + mean_j min_i |t_j - p_i|)`` over the
+    points of the predicted path ``p`` and the true path ``t`` (both (N, T, 3)
+    in metres, or (N, T, 2) in mm already in the plane). Zero for a path
+    against itself or against itself reversed; a straight stroke shifted
+    sideways by ``d`` scores ``d``.
+    """
+    p = _paths_arg(pred_paths, "pred_paths")
+    t = _paths_arg(true_paths, "true_paths")
+    if p.shape[0] != t.shape[0] or p.shape[2] != t.shape[2]:
+        raise ValueError(f"pred_paths {p.shape} and true_paths {t.shape}: need the same number of paths "
+                         "in the same units")
+    if p.shape[2] == 3:
+        p, t = writing_plane_mm(p), writing_plane_mm(t)
+    out = np.empty(p.shape[0])
+    for s in range(0, p.shape[0], chunk):
+        a, b = p[s:s + chunk], t[s:s + chunk]
+        d = np.sqrt(((a[:, :, None, :] - b[:, None, :, :]) ** 2).sum(-1))  # (n, Tp, Tt)
+        out[s:s + chunk] = 0.5 * (d.min(axis=2).mean(axis=1) + d.min(axis=1).mean(axis=1))
+    return out
+
+
+def letter_size_mm(paths) -> np.ndarray:
+    """Size of each letter: RMS distance (mm) of its pen path from its centroid in the writing plane."""
+    p = _paths_arg(paths, "paths")
+    xy = writing_plane_mm(p) if p.shape[2] == 3 else p
+    c = xy - xy.mean(axis=1, keepdims=True)
+    return np.sqrt((c ** 2).sum(-1).mean(axis=1))
+
+
+def render_paths(paths, *, threads: int = 0) -> np.ndarray:
+    """Pen paths (N, T, 3) (base frame, m) -> (N, 784) images with the training renderer.
+
+    The path is mapped back to letter coordinates (the inverse of
+    :func:`assocvae.robot.writing_targets`), normalised into [-1.5, 1.5] as
+    training strokes are, and drawn by :func:`assocvae.data.render`, so the
+    image of the true motion's pen path reproduces the training image.
+    """
+    from .data import normalize, render
+    from .robot.writing import WRITING_ORIGIN, WRITING_SCALE
+
+    p = _paths_arg(paths, "paths")
+    if p.shape[2] != 3:
+        raise ValueError(f"paths: expected (N, T, 3) pen paths in metres, got {p.shape}")
+    uv = np.empty(p.shape[:2] + (2,))
+    uv[..., 0] = -(p[..., 1] - WRITING_ORIGIN[1]) / WRITING_SCALE
+    uv[..., 1] = -(p[..., 0] - WRITING_ORIGIN[0]) / WRITING_SCALE
+    return render(normalize(uv), threads=threads)
+
+
+def ink_iou(images_a, images_b, *, threshold: float = 0.5) -> np.ndarray:
+    """Per-image IoU of the ink (pixels above ``threshold``) of two image sets (N, D); 1 where both are blank."""
+    a = as_array(images_a, "images_a", ndim=2) > threshold
+    b = as_array(images_b, "images_b", ndim=2) > threshold
+    if a.shape != b.shape:
+        raise ValueError(f"images_a {a.shape} and images_b {b.shape}: shapes differ")
+    inter = (a & b).sum(axis=1)
+    union = (a | b).sum(axis=1)
+    return np.where(union > 0, inter / np.maximum(union, 1), 1.0)
+
+
+class LetterClassifier:
+    """k-nearest-neighbour letter classifier on 28x28 images (the coherence metric's judge).
+
+    Trained on the training writers' images only. The images are blurred
+    (Gaussian, ``blur`` pixels; 0: not) so that thin strokes a pixel apart
+    still overlap, then the ``k`` nearest training images (exact search,
+    :func:`assocvae.baselines.nearest_neighbours`) on ``embedding``
+    (``"pixels"`` or ``"pca:N"``) vote, weighted by inverse distance; ties go
+    to the class of the nearest neighbour. On the writer-independent UniPen
+    split (62 classes) it names about two thirds of the real test letters:
+    upper and lower case of ``c o s u v w x z ...`` and ``0 O o``, ``1 l I``
+    have the same shape once a letter is cropped to its ink, so no
+    classifier of the 28x28 image can tell them apart.
+    """
+
+    def __init__(self, k: int = 5, *, embedding: str = "pca:40", blur: float = 1.5,
+                 metric: str = "euclidean"):
+        from .baselines import NearestNeighbourBaseline
+
+        self._nn = NearestNeighbourBaseline(k, metric=metric, embedding=embedding)
+        self.k = self._nn.k
+        self.blur = check_float(blur, "blur", min_value=0.0, max_value=28.0)
+        self.embedding = self._nn.embedding
+
+    def _prepare(self, images, name="images") -> np.ndarray:
+        X = as_array(images, name, ndim=2)
+        if self.blur <= 0:
+            return X
+        side = int(round(np.sqrt(X.shape[1])))
+        if side * side != X.shape[1]:
+            raise ValueError(f"{name}: expected square images (N, side*side), got {X.shape}")
+        import cv2
+
+        out = np.empty(X.shape, dtype=np.float32)
+        for i, a in enumerate(X.astype(np.float32)):
+            out[i] = cv2.GaussianBlur(a.reshape(side, side), (0, 0), self.blur).ravel()
+        return out.astype(np.float64)
+
+    def fit(self, images, labels) -> LetterClassifier:
+        """Learn from images (N, 784) and their labels (N,); returns ``self``."""
+        X = self._prepare(images)
+        lab = np.asarray(labels).astype(str)
+        if lab.shape != (X.shape[0],):
+            raise ValueError(f"labels: expected shape ({X.shape[0]},), got {lab.shape}")
+        self.classes_, inv = np.unique(lab, return_inverse=True)
+        self._nn.fit(X, inv[:, None].astype(float))
+        self._codes = inv
+        return self
+
+    def predict(self, images) -> np.ndarray:
+        """Predicted labels (N,)."""
+        if not hasattr(self, "classes_"):
+            raise RuntimeError("this classifier is not fitted yet: call fit(images, labels) first")
+        d, idx = self._nn.kneighbors(self._prepare(images))
+        votes = np.zeros((len(idx), len(self.classes_)))
+        w = 1.0 / np.maximum(d, 1e-9)
+        np.add.at(votes, (np.repeat(np.arange(len(idx)), idx.shape[1]), self._codes[idx].ravel()), w.ravel())
+        best = votes.argmax(axis=1)
+        top = votes.max(axis=1, keepdims=True)
+        tie = (votes >= top - 1e-12 * top).sum(axis=1) > 1
+        best[tie] = self._codes[idx[tie, 0]]
+        return self.classes_[best]
+
+    def score(self, images, labels) -> float:
+        """Share of ``images`` assigned to their ``labels``."""
+        lab = np.asarray(labels).astype(str)
+        return float(np.mean(self.predict(images) == lab))
+
+
 @dataclass
 class ModelScore:
-    """Errors of one model on one test set (means over samples; std over samples)."""
+    """Errors of one model on one test set (means over samples; std over samples).
+
+    ``shape_mm``, ``image_iou``, ``coherence`` and ``size_ratio`` are NaN
+    where :func:`score_predictions` was not given what they need.
+    """
 
     name: str
     basis_error: float
@@ -75,6 +244,14 @@ class ModelScore:
     n_test: int
     seconds_fit: float = float("nan")
     settings: dict = field(default_factory=dict)
+    shape_mm: float = float("nan")
+    shape_mm_std: float = float("nan")
+    image_iou: float = float("nan")
+    image_iou_std: float = float("nan")
+    coherence: float = float("nan")
+    coherence_casefold: float = float("nan")
+    size_ratio: float = float("nan")
+    oracle: bool = False
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -88,12 +265,46 @@ def score_predictions(
     features,
     arm,
     *,
+    images=None,
+    labels=None,
+    classifier: LetterClassifier | None = None,
     seconds_fit: float = float("nan"),
     settings: Mapping | None = None,
+    oracle: bool = False,
+    per_sample: dict | None = None,
 ) -> ModelScore:
-    """Both errors of predictions ``pred_xm`` against the true weights and pen paths."""
+    """Every error of predictions ``pred_xm`` against the true weights and pen paths.
+
+    Basis-space, Cartesian, shape error and size ratio always; image agreement
+    with ``images`` (the inputs, (N, 784)); coherence with ``labels`` and a
+    fitted ``classifier``. ``per_sample``, when given, receives the
+    per-sample arrays (for box plots).
+    """
     b = basis_error(pred_xm, true_xm)
-    c = cartesian_error_mm(pred_xm, true_paths, features, arm)
+    truth = as_array(true_paths, "true_paths", ndim=3)
+    paths = motion_paths(_weights(pred_xm, "pred_xm", features, arm), features, arm)
+    if paths.shape != truth.shape:
+        raise ValueError(f"true_paths: expected shape {paths.shape}, got {truth.shape}")
+    c = 1000.0 * np.linalg.norm(paths - truth, axis=2).mean(axis=1)
+    sh = shape_error_mm(paths, truth)
+    size = letter_size_mm(paths) / np.maximum(letter_size_mm(truth), 1e-9)
+    iou = coh = coh_fold = np.full(len(b), np.nan)
+    if images is not None or classifier is not None:
+        rendered = render_paths(paths)
+        if images is not None:
+            iou = ink_iou(rendered, as_array(images, "images", shape=(len(b), rendered.shape[1])))
+        if classifier is not None:
+            if labels is None:
+                raise ValueError("labels: coherence needs the true labels with the classifier")
+            lab = np.asarray(labels).astype(str)
+            if lab.shape != (len(b),):
+                raise ValueError(f"labels: expected shape ({len(b)},), got {lab.shape}")
+            said = classifier.predict(rendered)
+            coh = (said == lab).astype(float)
+            coh_fold = (np.char.lower(said) == np.char.lower(lab)).astype(float)
+    if per_sample is not None:
+        per_sample.update(basis_error=b, cartesian_mm=c, shape_mm=sh, image_iou=iou, coherent=coh,
+                          coherent_casefold=coh_fold, size_ratio=size)
     return ModelScore(
         name=name,
         basis_error=float(b.mean()),
@@ -103,35 +314,58 @@ def score_predictions(
         n_test=int(len(b)),
         seconds_fit=float(seconds_fit),
         settings=dict(settings or {}),
+        shape_mm=float(sh.mean()),
+        shape_mm_std=float(sh.std()),
+        image_iou=float(iou.mean()),
+        image_iou_std=float(iou.std()),
+        coherence=float(coh.mean()),
+        coherence_casefold=float(coh_fold.mean()),
+        size_ratio=float(size.mean()),
+        oracle=bool(oracle),
     )
 
 
-def _fmt(mean: float, std: float) -> str:
-    return f"{mean:.3f} ± {std:.3f}"
+def _fmt(mean: float, std: float, digits: int = 3) -> str:
+    if not np.isfinite(mean):
+        return "–"
+    return f"{mean:.{digits}f} ± {std:.{digits}f}"
 
 
 def figure5_table(scores_by_seed: Sequence[Sequence[ModelScore]]) -> str:
-    """Markdown table of the Figure 5 comparison.
+    """Markdown table of the Figure 5 comparison, with every metric.
 
     ``scores_by_seed``: one list of :class:`ModelScore` per seed (same model
-    names). Columns: mean over seeds of the per-seed mean error, ± std over
-    seeds (or over samples with a single seed).
+    names). Columns: mean over seeds of the per-seed mean, ± std over seeds
+    (or over samples with a single seed; coherence and size ratio: ± std over
+    seeds, none with a single seed). Oracle rows are marked.
     """
     if not scores_by_seed or not scores_by_seed[0]:
         raise ValueError("scores_by_seed: is empty")
     names = [s.name for s in scores_by_seed[0]]
-    rows = ["| model | basis-space error | Cartesian error [mm] | test samples | fit time [s] |",
-            "| --- | --- | --- | --- | --- |"]
+    for seed in scores_by_seed[1:]:
+        if [s.name for s in seed] != names:
+            raise ValueError("scores_by_seed: every seed must score the same models in the same order")
+    rows = ["| model | basis-space error | Cartesian error [mm] | shape error [mm] | image IoU | "
+            "coherence | coherence, case-folded | size ratio | test samples | fit time [s] |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for i, name in enumerate(names):
         per_seed = [seed[i] for seed in scores_by_seed]
-        b = np.array([s.basis_error for s in per_seed])
-        c = np.array([s.cartesian_mm for s in per_seed])
-        if len(per_seed) > 1:
-            bs, cs = b.std(ddof=1), c.std(ddof=1)
-        else:
-            bs, cs = per_seed[0].basis_error_std, per_seed[0].cartesian_mm_std
+        cells = []
+        for key, digits in (("basis_error", 3), ("cartesian_mm", 2), ("shape_mm", 2), ("image_iou", 3)):
+            v = np.array([getattr(s, key) for s in per_seed])
+            sd = v.std(ddof=1) if len(v) > 1 else getattr(per_seed[0], key + "_std")
+            cells.append(_fmt(v.mean(), sd, digits))
+        for key, scale, digits in (("coherence", 100.0, 1), ("coherence_casefold", 100.0, 1), ("size_ratio", 1.0, 2)):
+            v = scale * np.array([getattr(s, key) for s in per_seed])
+            if not np.all(np.isfinite(v)):
+                cells.append("–")
+            elif len(v) > 1:
+                cells.append(_fmt(v.mean(), v.std(ddof=1), digits) + (" %" if scale == 100 else ""))
+            else:
+                cells.append(f"{v[0]:.{digits}f}" + (" %" if scale == 100 else ""))
         t = np.array([s.seconds_fit for s in per_seed])
-        rows.append(f"| {name} | {_fmt(b.mean(), bs)} | {_fmt(c.mean(), cs)} | {per_seed[0].n_test} | "
+        label = f"{name} *(oracle)*" if per_seed[0].oracle and "oracle" not in name else name
+        rows.append(f"| {label} | " + " | ".join(cells) + f" | {per_seed[0].n_test} | "
                     f"{np.nanmean(t) if np.isfinite(t).any() else float('nan'):.1f} |")
     return "\n".join(rows)
 

@@ -227,7 +227,9 @@ def generate_motions(
     :class:`assocvae.robot.Arm` (default Baxter's right arm with the pen tip).
     ``out``: where to save the :class:`MotionPairs` (chunks go to
     ``<out>.parts/`` while running; reused on restart when ``resume`` and the
-    settings and input match; removed at the end unless ``keep_parts``).
+    settings and input match; removed at the end unless ``keep_parts``). With
+    ``resume``, an ``out`` already written for the same letters and settings
+    is loaded and returned as it is.
     A sample fails -- and is listed in ``failed_index``/``failed_reason``,
     not in the pairs -- when its IK does not reach every target, the solve
     breaks down, or its tracking error exceeds the optional
@@ -260,9 +262,17 @@ def generate_motions(
         "format": _VERSION,
     }
     fp = _fingerprint(settings)
+    whole = _digest(S)
     parts = None
     if out is not None:
         out = Path(out)
+        if resume and out.exists():  # a finished run of the same letters and settings: nothing to do
+            try:
+                done = MotionPairs.load(out)
+            except (ValueError, KeyError, OSError):
+                done = None
+            if done is not None and done.meta.get("fingerprint") == fp and done.meta.get("input") == whole:
+                return done
         parts = out.parent / (out.name + ".parts")
         parts.mkdir(parents=True, exist_ok=True)
 
@@ -345,6 +355,7 @@ def generate_motions(
     report["reason"] = report["reason"].astype(np.int32)
     meta = dict(settings)
     meta["n_source"] = int(N)
+    meta["fingerprint"], meta["input"] = fp, whole
     meta["stop_reasons"] = list(_ilqr.STOP_REASONS)
     pairs = MotionPairs(
         images=images[rows], strokes=S[rows], q=cat("q")[rows], qd=cat("qd")[rows], path=cat("path")[rows],

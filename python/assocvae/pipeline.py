@@ -82,8 +82,16 @@ class RunConfig:
     cem_images: int = 40
     cem_iterations: int = 20
     cem_samples: int = 20
+    # trivial predictors beside the models: k-NN on the pixels (motion of the
+    # nearest training letters) and the class-mean oracle
+    trivial_baselines: bool = True
+    nn_k: int = 1
+    # the letter classifier that judges coherence (k-NN on PCA codes)
+    classifier_k: int = 5
     threads: int = 0
     progress: bool = True
+    # keep checkpoints under out/checkpoints and continue from them
+    resume: bool = True
 
     @classmethod
     def quick(cls, **overrides) -> RunConfig:
@@ -91,6 +99,28 @@ class RunConfig:
         base = dict(per_class=8, classes="0123abcdeo", epochs=15, early_stopping=None,
                     gmm_full_candidates=(1, 2), gmm_diag_candidates=(2, 4), gmm_max_iter=30,
                     cem_images=6, cem_iterations=8, cem_samples=10)
+        base.update(overrides)
+        return cls(**base)
+
+    @classmethod
+    def paper(cls, root: str | None = None, **overrides) -> RunConfig:
+        """The paper's experiment on the shared UniPen copy (``assocvae run --preset paper``).
+
+        Every single-stroke letter and digit, classes balanced by
+        sigma-lognormal augmentation to ``augment_per_class`` samples,
+        writer-independent 80/10/10 split, 1000 epochs with early stopping on
+        the validation loss, z = 4, lambda = 8, weights [50, 1], batch 64, the
+        four GMM baselines with BIC over candidates reaching the paper's 10
+        full and 350 diagonal components. ``root`` defaults to
+        ``$ASSOCVAE_SHARED_DATA/unipen`` or ``../shared/data/unipen``.
+        """
+        if root is None:
+            shared = os.environ.get("ASSOCVAE_SHARED_DATA", os.path.join("..", "shared", "data"))
+            root = os.path.join(shared, "unipen")
+        base = dict(source="unipen", root=str(root), max_per_class=None, augment_per_class=1200,
+                    latent_dim=4, assoc_weight=8.0, w_v=50.0, w_m=1.0, lr=1e-3, epochs=1000, batch_size=64,
+                    early_stopping=50, gmm_full_candidates=(5, 10), gmm_diag_candidates=(50, 150, 350),
+                    gmm_max_iter=100, split=(0.8, 0.1, 0.1), seeds=(0,), cem_images=100)
         base.update(overrides)
         return cls(**base)
 
@@ -121,6 +151,8 @@ class RunConfig:
         check_int(self.cem_iterations, "cem_iterations", min_value=1)
         check_int(self.cem_samples, "cem_samples", min_value=2)
         check_int(self.threads, "threads", min_value=0)
+        check_int(self.nn_k, "nn_k", min_value=1)
+        check_int(self.classifier_k, "classifier_k", min_value=1)
         if not self.seeds:
             raise ValueError("seeds: at least one seed")
         for s in self.seeds:
@@ -178,6 +210,31 @@ def _build_dataset(cfg: RunConfig, seed: int):
                    per_class=cfg.per_class, augment_per_class=cfg.augment_per_class,
                    classes=cfg.classes, seed=seed, threads=cfg.threads, progress=cfg.progress)
     return _cap_per_class(hs, cfg.max_per_class, seed)
+
+
+def _train_vae(cfg: RunConfig, lam: float, seed: int, X, M, tr, va, checkpoint: Path | None):
+    """Train one associative VAE of the main job; continue from ``checkpoint`` when it fits this run."""
+    import warnings
+
+    from .vae import AssociativeVAE
+
+    def fresh():
+        return AssociativeVAE(latent_dim=cfg.latent_dim, assoc_weight=lam, w_v=cfg.w_v, w_m=cfg.w_m,
+                              lr=cfg.lr, threads=cfg.threads, seed=seed, motion_dim=M.shape[1])
+
+    kw = dict(validation=(X[va], M[va]) if len(va) else None, epochs=cfg.epochs, batch_size=cfg.batch_size,
+              seed=seed, early_stopping=cfg.early_stopping if len(va) else None, progress=cfg.progress)
+    if checkpoint is not None:
+        checkpoint.parent.mkdir(parents=True, exist_ok=True)
+        kw.update(checkpoint=checkpoint, checkpoint_every=10)
+        if checkpoint.exists():
+            vae = fresh()
+            try:
+                return vae, vae.fit(X[tr], M[tr], resume_from=checkpoint, **kw)
+            except ValueError as exc:  # another run's checkpoint (settings or data changed): start over
+                warnings.warn(f"{checkpoint}: not resumed ({exc}); training from the start", stacklevel=2)
+    vae = fresh()
+    return vae, vae.fit(X[tr], M[tr], **kw)
 
 
 def save_skill(model, path, *, basis: dict, arm: str = "baxter_right", extra: dict | None = None) -> Path:
@@ -350,13 +407,12 @@ def _environment() -> dict:
 def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "report") -> RunResult:
     """Run the whole pipeline and write the report folder ``out`` (see the module docstring)."""
     from . import experiments, plots
-    from .baselines import fit_paper_baselines
+    from .baselines import ClassMeanOracle, NearestNeighbourBaseline, fit_paper_baselines
     from .cem import complete_batch, occlude
     from .data import writer_split_indices
     from .motion import BasisFeatures
     from .motions_gen import generate_motions
     from .robot import Arm
-    from .vae import AssociativeVAE
 
     cfg = (config or RunConfig()).validate()
     out = Path(out)
@@ -390,6 +446,8 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
         raise ValueError(f"only {len(pairs)} motion pairs could be generated; need at least 10")
 
     scores_by_seed: list[list] = []
+    judge: dict[int, dict] = {}
+    trivial_preds: dict = {}
     histories: dict[str, dict] = {}
     recon: dict[str, dict] = {}
     vae_main = None
@@ -400,19 +458,29 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
         if len(te) == 0 or len(tr) == 0:
             raise ValueError("the writer-independent split left an empty part (too few writers)")
         X, M = pairs.images, pairs.xm
+        L = np.asarray(pairs.labels).astype(str)
         seed_scores = []
+        with stage(f"letter classifier (seed {seed})"):
+            clf = experiments.LetterClassifier(cfg.classifier_k).fit(X[tr], L[tr])
+            truth_renders = experiments.render_paths(pairs.path[te], threads=cfg.threads)
+            judge[seed] = {
+                "k": cfg.classifier_k, "embedding": clf.embedding, "blur": clf.blur,
+                "accuracy_test_images": clf.score(X[te], L[te]),
+                "accuracy_test_images_casefold": float(np.mean(np.char.lower(clf.predict(X[te]))
+                                                               == np.char.lower(L[te]))),
+                "accuracy_ilqr_paths": clf.score(truth_renders, L[te]),
+                "iou_ilqr_paths": float(experiments.ink_iou(truth_renders, X[te]).mean()),
+            }
+        metric_kw = dict(images=X[te], labels=L[te], classifier=clf)
         variants = [("associative VAE", cfg.assoc_weight)]
         if cfg.compare_without_assoc and cfg.assoc_weight > 0:
             variants.append(("VAE without association (lambda=0)", 0.0))
         for name, lam in variants:
             with stage(f"train {name} (seed {seed})"):
                 t0 = time.perf_counter()
-                vae = AssociativeVAE(latent_dim=cfg.latent_dim, assoc_weight=lam, w_v=cfg.w_v, w_m=cfg.w_m,
-                                     lr=cfg.lr, threads=cfg.threads, seed=seed, motion_dim=M.shape[1])
-                hist = vae.fit(X[tr], M[tr], validation=(X[va], M[va]) if len(va) else None,
-                               epochs=cfg.epochs, batch_size=cfg.batch_size, seed=seed,
-                               early_stopping=cfg.early_stopping if len(va) else None,
-                               progress=cfg.progress)
+                tag = "vae" if lam > 0 else "vae_no_assoc"
+                vae, hist = _train_vae(cfg, lam, seed, X, M, tr, va,
+                                       out / "checkpoints" / f"{tag}_seed{seed}.npz" if cfg.resume else None)
                 fit_s = time.perf_counter() - t0
                 pred = vae.image_to_motion(X[te])
                 if seed == seed0:
@@ -423,11 +491,10 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                         "motion_to_image_mae": float(np.abs(vae.motion_to_image(M[te]) - X[te]).mean()),
                     }
                 seed_scores.append(experiments.score_predictions(
-                    name, pred, M[te], pairs.path[te], features, arm, seconds_fit=fit_s,
+                    name, pred, M[te], pairs.path[te], features, arm, seconds_fit=fit_s, **metric_kw,
                     settings={"latent_dim": cfg.latent_dim, "assoc_weight": lam, "epochs_run": hist["epochs"]}))
                 if seed == seed0:
                     histories[name] = hist
-                    tag = "vae" if lam > 0 else "vae_no_assoc"
                     files[f"model: {name}"] = str(save_skill(vae, out / "models" / f"{tag}.npz",
                                                              basis=pairs.meta["basis"]))
                     if lam == cfg.assoc_weight:
@@ -439,17 +506,36 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                 baselines = fit_paper_baselines(
                     X[tr], M[tr], candidates_full=cfg.gmm_full_candidates,
                     candidates_diag=cfg.gmm_diag_candidates, pca_variance=cfg.pca_variance,
-                    max_iter=cfg.gmm_max_iter, seed=seed, threads=cfg.threads, progress=cfg.progress)
+                    max_iter=cfg.gmm_max_iter, seed=seed, threads=cfg.threads, progress=cfg.progress,
+                    cache_dir=out / "checkpoints" / "gmm" if cfg.resume else None)
                 fit_s = (time.perf_counter() - t0) / max(len(baselines), 1)
                 for vname, bl in baselines.items():
                     pred = bl.predict(X[te])
                     seed_scores.append(experiments.score_predictions(
                         f"GMM {vname}", pred, M[te], pairs.path[te], features, arm, seconds_fit=fit_s,
-                        settings={k: v for k, v in bl.settings.items() if k != "warnings"}))
+                        **metric_kw, settings={k: v for k, v in bl.settings.items() if k != "warnings"}))
                     if seed == seed0:
                         files[f"model: GMM {vname}"] = str(bl.save(out / "models" / f"gmm_{vname.replace('+', '_')}.npz"))
                 if seed == seed0:
                     gmm_preds = {f"GMM {k}": b.predict for k, b in baselines.items()}
+        if cfg.trivial_baselines:
+            with stage(f"nearest-neighbour and class-mean baselines (seed {seed})"):
+                t0 = time.perf_counter()
+                nn = NearestNeighbourBaseline(cfg.nn_k).fit(X[tr], M[tr])
+                nn_s = time.perf_counter() - t0
+                seed_scores.append(experiments.score_predictions(
+                    nn.name, nn.predict(X[te]), M[te], pairs.path[te], features, arm, seconds_fit=nn_s,
+                    settings=nn.settings(), **metric_kw))
+                t0 = time.perf_counter()
+                cm = ClassMeanOracle().fit(M[tr], L[tr])
+                cm_s = time.perf_counter() - t0
+                seed_scores.append(experiments.score_predictions(
+                    cm.name, cm.predict(L[te]), M[te], pairs.path[te], features, arm, seconds_fit=cm_s,
+                    oracle=True, **metric_kw))
+                if seed == seed0:
+                    trivial_preds = {"nearest neighbour": nn.predict}
+                    files["model: nearest neighbour"] = str(nn.save(out / "models" / "nearest_neighbour.npz"))
+                    files["model: class mean"] = str(cm.save(out / "models" / "class_mean.npz"))
         scores_by_seed.append(seed_scores)
 
     table = experiments.figure5_table(scores_by_seed)
@@ -462,8 +548,14 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
         if cfg.gmm:
             for k, fn in gmm_preds.items():
                 paths[k] = experiments.motion_paths(fn(pairs.images[pick]), features, arm)
+        for k, fn in trivial_preds.items():
+            paths[k] = experiments.motion_paths(fn(pairs.images[pick]), features, arm)
         paths["ground truth (iLQR)"] = pairs.path[pick]
-        fig = plots.motion_from_images_figure(pairs.images[pick], paths, titles=list(pairs.labels[pick]))
+        shape_of = {k: experiments.shape_error_mm(v, pairs.path[pick]) for k, v in paths.items()
+                    if k != "ground truth (iLQR)"}
+        fig = plots.motion_from_images_figure(pairs.images[pick], paths, titles=list(pairs.labels[pick]),
+                                              panel_notes={k: [f"shape {e:.1f} mm" for e in v]
+                                                           for k, v in shape_of.items()})
         files["figure 4"] = str(plots.save_figure(fig, out / "figures" / "fig4_motion_from_images.png"))
         errs = {s.name: [seed[i].basis_error for seed in scores_by_seed] for i, s in enumerate(scores_by_seed[0])}
         fig = plots.model_comparison_figure(errs)
@@ -500,8 +592,10 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
             truth = pairs.xm[sel]
             e = {k: experiments.basis_error(v, truth) for k, v in
                  (("full image", full), ("occluded, encoded directly", direct), ("CEM completion", completed))}
-            c = {k: experiments.cartesian_error_mm(v, pairs.path[sel], features, arm) for k, v in
-                 (("full image", full), ("occluded, encoded directly", direct), ("CEM completion", completed))}
+            kinds = (("full image", full), ("occluded, encoded directly", direct), ("CEM completion", completed))
+            c = {k: experiments.cartesian_error_mm(v, pairs.path[sel], features, arm) for k, v in kinds}
+            sh = {k: experiments.shape_error_mm(experiments.motion_paths(v, features, arm), pairs.path[sel])
+                  for k, v in kinds}
             hidden = masks < 0.5
             rec = np.stack([r.recovered for r in res]).reshape(len(sel), -1)
             pix = np.abs(rec - pairs.images[sel])[hidden].mean()
@@ -512,6 +606,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                 "images": int(len(sel)),
                 "basis_error": {k: float(v.mean()) for k, v in e.items()},
                 "cartesian_mm": {k: float(v.mean()) for k, v in c.items()},
+                "shape_mm": {k: float(v.mean()) for k, v in sh.items()},
                 "gap_removed_fraction": float(removed),
                 "hidden_pixel_mae_recovered": float(pix),
                 "hidden_pixel_mae_occluded": float(pix_occ),
@@ -520,12 +615,15 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
             k = min(6, len(sel))
             snaps = np.stack([[r.iteration_images[i - 1].reshape(-1) for i in its] for r in res[:k]])
             fig = plots.occlusion_figure(occ[:k], snaps, experiments.motion_paths(completed[:k], features, arm),
-                                         iterations=its)
+                                         iterations=its, notes=[f"{pairs.labels[sel[i]]}: shape "
+                                                                f"{sh['CEM completion'][i]:.1f} mm"
+                                                                for i in range(k)])
             files["figure 6"] = str(plots.save_figure(fig, out / "figures" / "fig6_occluded_images.png"))
 
-    report = _write_report(out, cfg, hs, pairs, motion_quality, table, cem_summary, stage.seconds, files, recon)
+    report = _write_report(out, cfg, hs, pairs, motion_quality, table, cem_summary, stage.seconds, files, recon,
+                           judge)
     summary = {"config": _config_dict(cfg), "stage_seconds": stage.seconds, "motion_quality": motion_quality,
-               "reconstruction": recon,
+               "reconstruction": recon, "classifier": {str(k): v for k, v in judge.items()},
                "scores": [[s.to_dict() for s in seed] for seed in scores_by_seed], "cem": cem_summary,
                "environment": _environment(), "files": files}
     atomic_write(out / "results.json", lambda f: f.write(json.dumps(summary, indent=2, default=str).encode()))
@@ -538,7 +636,7 @@ def _config_dict(cfg: RunConfig) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
-def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, files, recon) -> Path:
+def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, files, recon, judge) -> Path:
     lines = ["# assocvae run report", ""]
     lines += [f"Source: **{cfg.source}**, {len(hs)} handwriting samples in {len(hs.classes)} classes, "
               f"{len(np.unique(hs.writers))} writers; {motion_quality['pairs']} motion pairs generated, "
@@ -547,8 +645,23 @@ def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, file
               "Basis-space error: Euclidean distance between predicted and true basis weights x_m "
               "(original units). Cartesian error: mean distance between the pen paths of the predicted and "
               "the true motion (basis functions -> joint trajectory -> forward kinematics), in mm. "
+              "Shape error: symmetric mean nearest-point (Chamfer) distance between the two pen paths in the "
+              "writing plane, in mm (blind to writing direction and start point). Image IoU: the predicted "
+              "pen path drawn with the training renderer against the input image (ink above 0.5). "
+              "Coherence: share of predicted pen paths that the letter classifier assigns to the true "
+              "class. Size ratio: predicted over true letter size (RMS radius of the pen path). "
+              "The class-mean row is an oracle: it is given the true label. "
               f"Mean ± std over {'seeds ' + str(list(cfg.seeds)) if len(cfg.seeds) > 1 else 'test samples'}.",
-              "", table, "", "![Figure 5](figures/fig5_model_comparison.png)", ""]
+              "", table, ""]
+    if judge:
+        j = judge[int(cfg.seeds[0])]
+        lines += [f"Letter classifier (coherence judge): {j['k']}-nearest neighbours on {j['embedding']} codes "
+                  f"of the training writers' images blurred by {j['blur']:g} px; accuracy on the real test images "
+                  f"{100 * j['accuracy_test_images']:.1f} % (the ceiling; case-folded "
+                  f"{100 * j['accuracy_test_images_casefold']:.1f} %), on the rendered pen paths of the "
+                  f"true (iLQR) motions {100 * j['accuracy_ilqr_paths']:.1f} %; image IoU of those renders "
+                  f"with the input images {j['iou_ilqr_paths']:.3f} (seed {cfg.seeds[0]}).", ""]
+    lines += ["![Figure 5](figures/fig5_model_comparison.png)", ""]
     if recon:
         lines += ["## Reconstruction within and across modalities (test split, seed " + str(cfg.seeds[0]) + ")", "",
                   "| model | image -> image, mean abs pixel error | motion -> motion, basis-space error | "
@@ -565,9 +678,11 @@ def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, file
         lines += ["## Occluded images (Figure 6)", "",
                   f"{cem['images']} test images with one random quarter hidden, CEM "
                   f"{cfg.cem_iterations} iterations x {cfg.cem_samples} samples.", "",
-                  "| input | basis-space error | Cartesian error [mm] |", "| --- | --- | --- |"]
+                  "| input | basis-space error | Cartesian error [mm] | shape error [mm] |",
+                  "| --- | --- | --- | --- |"]
         for k in cem["basis_error"]:
-            lines.append(f"| {k} | {cem['basis_error'][k]:.3f} | {cem['cartesian_mm'][k]:.3f} |")
+            lines.append(f"| {k} | {cem['basis_error'][k]:.3f} | {cem['cartesian_mm'][k]:.3f} | "
+                         f"{cem['shape_mm'][k]:.2f} |")
         lines += ["", f"CEM removes {100 * cem['gap_removed_fraction']:.1f} % of the gap between the occluded and "
                   f"the full image. Hidden-quarter pixel error (mean absolute): "
                   f"{cem['hidden_pixel_mae_recovered']:.4f} recovered vs {cem['hidden_pixel_mae_occluded']:.4f} "

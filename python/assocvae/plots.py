@@ -117,10 +117,13 @@ def _writer_view(ax) -> None:
     ax.set_zlabel("")
 
 
-def motion_from_images_figure(images, paths_by_model: Mapping[str, np.ndarray], *, titles=None):
+def motion_from_images_figure(images, paths_by_model: Mapping[str, np.ndarray], *, titles=None,
+                              panel_notes: Mapping[str, Sequence[str]] | None = None):
     """Figure 4: each input image next to the Cartesian letter each model derives from it.
 
-    ``paths_by_model`` maps a model name to an array (N, T, 3) of pen paths.
+    ``paths_by_model`` maps a model name to an array (N, T, 3) of pen paths;
+    ``panel_notes`` optionally maps a model name to one short text per image
+    (for example its shape error), written under that panel.
     """
     plt = _plt()
     imgs = _as_images(images)
@@ -137,6 +140,12 @@ def motion_from_images_figure(images, paths_by_model: Mapping[str, np.ndarray], 
             _writer_view(ax3)
             if i == 0:
                 ax3.set_title(m, fontsize=8, pad=16)
+            notes = (panel_notes or {}).get(m)
+            if notes is not None:
+                if len(notes) != n:
+                    raise ValueError(f"panel_notes[{m!r}]: expected {n} texts, got {len(notes)}")
+                ax3.text2D(0.5, -0.02, str(notes[i]), transform=ax3.transAxes, ha="center", va="top",
+                           fontsize=7)
     fig.tight_layout()
     return fig
 
@@ -160,10 +169,12 @@ def model_comparison_figure(errors_by_model: Mapping[str, Sequence[float]], *, y
     return fig
 
 
-def occlusion_figure(occluded, snapshots, paths, *, iterations: Sequence[int] = (3, 8, 13, 18)):
+def occlusion_figure(occluded, snapshots, paths, *, iterations: Sequence[int] = (3, 8, 13, 18),
+                     notes: Sequence[str] | None = None):
     """Figure 6: occluded input, recovered images at the given iterations, final Cartesian letter.
 
-    ``snapshots`` is (N, len(iterations), 784) or (N, len(iterations), 28, 28); ``paths`` (N, T, 3).
+    ``snapshots`` is (N, len(iterations), 784) or (N, len(iterations), 28, 28); ``paths`` (N, T, 3);
+    ``notes``: one short text per row (for example the shape error), under its motion panel.
     """
     plt = _plt()
     occ = _as_images(occluded, "occluded")
@@ -184,6 +195,10 @@ def occlusion_figure(occluded, snapshots, paths, *, iterations: Sequence[int] = 
         _writer_view(ax3)
         if i == 0:
             ax3.set_title("motion", fontsize=8, pad=16)
+        if notes is not None:
+            if len(notes) != n:
+                raise ValueError(f"notes: expected {n} texts, got {len(notes)}")
+            ax3.text2D(0.5, -0.02, str(notes[i]), transform=ax3.transAxes, ha="center", va="top", fontsize=7)
     fig.tight_layout()
     return fig
 

@@ -5,9 +5,15 @@ Two VAEs, one per modality -- letter images ``x_v`` (28x28 = 784 values in
 Gaussians ``q(z|x_v)`` and ``q(z|x_m)`` are tied by the symmetric KL
 divergence of eq. (5). The minimised loss per pair is::
 
-    w_v [BCE(x_v, dec_v(z_v)) + KL(q_v || N(0, I))]
-  + w_m [1/2 ||x_m - dec_m(z_m)||^2 + KL(q_m || N(0, I))]
+    w_v [BCE(x_v, dec_v(z_v)) + c_v KL(q_v || N(0, I))]
+  + w_m [1/2 ||x_m - dec_m(z_m)||^2 + c_m KL(q_m || N(0, I))]
   + lambda [KL(q_v || q_m) + KL(q_m || q_v)]
+
+averaged over the minibatch, with ``c_v = kl_weight_v`` and ``c_m =
+kl_weight_m`` (1 in the paper's eq. 4). The authors' code sums the motion
+reconstruction and the association term over the minibatch instead of
+averaging them; :meth:`AssociativeVAE.authors_scaling` gives the weights that
+reproduce that loss exactly.
 
 with ``z = mu + sigma * eps`` (one draw per pair and step), ``x_m``
 standardised per dimension (the statistics are kept in the model, so every
@@ -114,6 +120,9 @@ class AssociativeVAE:
         Hidden widths of each encoder; the decoder uses them in reverse.
     w_v, w_m, assoc_weight : float
         Weights of the image VAE loss, the motion VAE loss and L_assoc (lambda).
+    kl_weight_v, kl_weight_m : float
+        Weights of the prior KL terms inside the image and the motion loss
+        (default 1, the paper's formula; see :meth:`authors_scaling`).
     assoc : "symmetric" or "forward"
         L_assoc = KL(q_v||q_m) + KL(q_m||q_v) (eq. 5), or KL(q_v||q_m) alone.
     lr : float
@@ -145,6 +154,8 @@ class AssociativeVAE:
         threads: int = 0,
         seed: int = 0,
         logvar_limit: float = 10.0,
+        kl_weight_v: float = 1.0,
+        kl_weight_m: float = 1.0,
     ):
         self._config = {
             "image_dim": check_int(image_dim, "image_dim", min_value=1, max_value=65536),
@@ -160,6 +171,8 @@ class AssociativeVAE:
             "threads": check_int(threads, "threads", min_value=0, max_value=1024),
             "seed": check_int(seed, "seed", min_value=0, max_value=2**63 - 1),
             "logvar_limit": check_float(logvar_limit, "logvar_limit", min_value=0.0, max_value=1e4),
+            "kl_weight_v": check_float(kl_weight_v, "kl_weight_v", min_value=0.0),
+            "kl_weight_m": check_float(kl_weight_m, "kl_weight_m", min_value=0.0),
         }
         c = self._config
         self._model = _core_vae.Model(
@@ -178,6 +191,22 @@ class AssociativeVAE:
         self._readers = 0
         #: Free-form JSON metadata saved with the model (e.g. the motion basis settings).
         self.meta: dict = {}
+
+    @staticmethod
+    def authors_scaling(batch_size: int = 64, *, w_v: float = 50.0, w_m: float = 1.0,
+                        assoc_weight: float = 8.0) -> dict:
+        """Constructor weights that reproduce the loss of the authors' code for minibatches of ``batch_size``.
+
+        Their code averages the image terms and the motion prior KL over the
+        minibatch but sums the motion reconstruction ``1/2 ||x_m - x_m'||^2``
+        and the symmetric KL of the association over it. Divided by the batch
+        size that is this module's loss with ``w_m -> B w_m``,
+        ``kl_weight_m -> 1 / B`` and ``lambda -> B lambda`` (``w_v`` unchanged).
+        """
+        B = check_int(batch_size, "batch_size", min_value=1)
+        return {"w_v": check_float(w_v, "w_v", min_value=0.0), "w_m": B * check_float(w_m, "w_m", min_value=0.0),
+                "kl_weight_v": 1.0, "kl_weight_m": 1.0 / B,
+                "assoc_weight": B * check_float(assoc_weight, "assoc_weight", min_value=0.0)}
 
     # ------------------------------------------------------------ properties
     @property
@@ -421,6 +450,7 @@ class AssociativeVAE:
         opts = _core_vae.TrainOptions(
             w_v=c["w_v"], w_m=c["w_m"], assoc_weight=c["assoc_weight"], assoc=c["assoc"],
             lr=c["lr"], batch_size=batch_size, threads=c["threads"],
+            kl_weight_v=c["kl_weight_v"], kl_weight_m=c["kl_weight_m"],
         )
         trainer = _core_vae.Trainer(self._model, opts)
         history = {
@@ -517,7 +547,8 @@ class AssociativeVAE:
             raise ValueError("evaluate: images and motions must have the same number of rows")
         c = self._config
         opts = _core_vae.TrainOptions(w_v=c["w_v"], w_m=c["w_m"], assoc_weight=c["assoc_weight"],
-                                      assoc=c["assoc"], lr=c["lr"], threads=c["threads"])
+                                      assoc=c["assoc"], lr=c["lr"], threads=c["threads"],
+                                      kl_weight_v=c["kl_weight_v"], kl_weight_m=c["kl_weight_m"])
         with self._reading():
             trainer = _core_vae.Trainer(self._model, opts)
             out = trainer.evaluate(xv, xm, seed)

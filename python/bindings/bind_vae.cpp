@@ -254,11 +254,14 @@ thread-safe.)doc")
 
   py::class_<TrainOptions>(m, "TrainOptions", "Loss weights, Adam settings, batch size, threads.")
       .def(py::init([](double w_v, double w_m, double assoc_weight, const std::string& assoc, double lr,
-                       double beta1, double beta2, double eps, int batch_size, int threads) {
+                       double beta1, double beta2, double eps, int batch_size, int threads, double kl_weight_v,
+                       double kl_weight_m) {
              TrainOptions o;
              o.w_v = w_v;
              o.w_m = w_m;
              o.assoc_weight = assoc_weight;
+             o.kl_weight_v = kl_weight_v;
+             o.kl_weight_m = kl_weight_m;
              if (assoc == "symmetric") o.assoc = Assoc::Symmetric;
              else if (assoc == "forward") o.assoc = Assoc::Forward;
              else throw py::value_error("assoc must be 'symmetric' or 'forward', got '" + assoc + "'");
@@ -273,7 +276,7 @@ thread-safe.)doc")
            py::arg("w_v") = 50.0, py::arg("w_m") = 1.0, py::arg("assoc_weight") = 8.0,
            py::arg("assoc") = "symmetric", py::arg("lr") = 1e-3, py::arg("beta1") = 0.9,
            py::arg("beta2") = 0.999, py::arg("eps") = 1e-8, py::arg("batch_size") = 64,
-           py::arg("threads") = 0);
+           py::arg("threads") = 0, py::arg("kl_weight_v") = 1.0, py::arg("kl_weight_m") = 1.0);
 
   py::class_<Trainer>(m, "Trainer", R"doc(
 Adam training of a Model (keeps the model alive). train_epoch / evaluate take

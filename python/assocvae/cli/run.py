@@ -31,7 +31,10 @@ def register(subparsers) -> None:
                     "writer-independent evaluation -> report folder (report.md, figures, models, data).")
     p.add_argument("--out", default="report", help="report folder (default ./report)")
     p.add_argument("--quick", action="store_true", help="small settings: a one-minute smoke run")
-    p.add_argument("--source", choices=("synthetic", "unipen", "uji"), default=d.source)
+    p.add_argument("--preset", choices=("paper",),
+                   help="paper: the paper's experiment on UniPen at full scale (RunConfig.paper(); "
+                        "--root defaults to ../shared/data/unipen); other options override it")
+    p.add_argument("--source", choices=("synthetic", "unipen", "uji"), help=f"default {d.source}")
     p.add_argument("--root", help="UniPen copy (holding data/ and include/) for --source unipen")
     p.add_argument("--path", help="UJI file (ujipenchars2.txt) for --source uji")
     p.add_argument("--categories", default=",".join(d.categories), help="UniPen categories (default 1a,1b,1c)")
@@ -55,6 +58,9 @@ def register(subparsers) -> None:
                    + ",".join(map(str, d.gmm_diag_candidates)) + "; paper best 350)")
     p.add_argument("--seeds", type=_ints, help="seeds for error bars, e.g. 0,1,2 (default 0)")
     p.add_argument("--cem-images", type=int, help=f"occluded test images to complete (default {d.cem_images})")
+    p.add_argument("--nn-k", type=int, help=f"neighbours of the nearest-neighbour baseline (default {d.nn_k})")
+    p.add_argument("--no-resume", action="store_true",
+                   help="ignore and do not write checkpoints (default: continue a stopped run in --out)")
     p.add_argument("--threads", type=int, default=0, help="0: all cores")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run_pipeline)
@@ -72,7 +78,7 @@ def config_from_args(args: argparse.Namespace):
         "assoc_weight": args.assoc_weight, "w_v": args.w_v, "w_m": args.w_m, "lr": args.lr,
         "batch_size": args.batch_size, "gmm_full_candidates": args.gmm_full,
         "gmm_diag_candidates": args.gmm_diag, "seeds": args.seeds, "cem_images": args.cem_images,
-        "threads": args.threads,
+        "threads": args.threads, "nn_k": args.nn_k,
     }
     if args.early_stopping is not None:
         given["early_stopping"] = args.early_stopping or None
@@ -82,6 +88,12 @@ def config_from_args(args: argparse.Namespace):
         given["compare_without_assoc"] = False
     if args.no_gmm:
         given["gmm"] = False
+    if args.no_resume:
+        given["resume"] = False
+    if args.preset == "paper":
+        if args.quick:
+            raise ValueError("--quick and --preset paper: choose one")
+        return RunConfig.paper(**given)
     return RunConfig.quick(**given) if args.quick else RunConfig(**given)
 
 
