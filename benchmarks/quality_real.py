@@ -315,13 +315,6 @@ def main(argv=None) -> int:
         os.replace(tmp, out / "cells.json")
         plot(results, cells, seeds, out)
 
-    for s in seeds:
-        if str(s) not in baselines:
-            t0 = time.perf_counter()
-            baselines[str(s)] = run_baselines(s, pairs, split, features, arm, clf, args)
-            (work / "cells" / f"baselines_seed{s}.json").write_text(json.dumps(baselines[str(s)], default=str))
-            print(f"[study] baselines seed {s}: {time.perf_counter() - t0:.0f} s", flush=True)
-            write()
     for label, c in cells:
         for s in seeds:
             key = f"{cell_key(c)}_seed{s}"
@@ -337,6 +330,13 @@ def main(argv=None) -> int:
             print(f"[study] {label} seed {s}: basis {r['basis_error']:.3f} shape {r['shape_mm']:.2f} mm "
                   f"coherence {100 * r['coherence']:.1f} % size {r['size_ratio']:.2f} "
                   f"({time.perf_counter() - t0:.0f} s)", flush=True)
+            write()
+    for s in seeds:  # last: the raw full-covariance mixture (931 dimensions) is the slowest fit of all
+        if str(s) not in baselines:
+            t0 = time.perf_counter()
+            baselines[str(s)] = run_baselines(s, pairs, split, features, arm, clf, args)
+            (work / "cells" / f"baselines_seed{s}.json").write_text(json.dumps(baselines[str(s)], default=str))
+            print(f"[study] baselines seed {s}: {time.perf_counter() - t0:.0f} s", flush=True)
             write()
     write()
     print(f"[study] done in {time.perf_counter() - t_start:.0f} s; {out / 'table.md'}", flush=True)

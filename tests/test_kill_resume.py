@@ -35,6 +35,22 @@ def _handwriting(path, n=10):
     return path
 
 
+def _kill_when(cmd, pred, log_path, what, timeout=120.0):
+    """Start ``cmd``, SIGKILL it as soon as ``pred()`` holds; fails if it never does or the kill missed."""
+    log = open(log_path, "wb")
+    proc = subprocess.Popen(cmd, env=_env(), stdout=log, stderr=log)
+    try:
+        assert _wait_for(pred, proc, timeout), f"{what}\n{log_path.read_text()[-3000:]}"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        log.close()
+    assert proc.returncode == -signal.SIGKILL, log_path.read_text()
+
+
 def _wait_for(pred, proc, timeout=120.0):
     t0 = time.time()
     while time.time() - t0 < timeout:
@@ -54,19 +70,8 @@ def test_motions_generate_killed_after_first_chunk_resumes_to_same_result(tmp_pa
            "--iterations", "8", "--no-progress"]
     out = tmp_path / "pairs.npz"
     parts = tmp_path / "pairs.npz.parts"
-    log = open(tmp_path / "killed.log", "wb")
-    proc = subprocess.Popen(cmd + ["--out", str(out)], env=_env(), stdout=log, stderr=log)
-    try:
-        got = _wait_for(lambda: parts.is_dir() and any(parts.glob("chunk-*.npz")), proc)
-        assert got, "no chunk file appeared before the run ended"
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        log.close()
-    assert proc.returncode == -signal.SIGKILL, (tmp_path / "killed.log").read_text()
+    _kill_when(cmd + ["--out", str(out)], lambda: parts.is_dir() and any(parts.glob("chunk-*.npz")),
+               tmp_path / "killed.log", "no chunk file appeared before the run ended")
     assert not out.exists()
     done = sorted(parts.glob("chunk-*.npz"))
     assert 1 <= len(done) < 5, f"killed too late: {len(done)} of 5 chunks"
@@ -205,19 +210,9 @@ def test_train_cli_killed_mid_run_resumes_to_same_weights(tmp_path):
             "--latent-dim", "2", "--threads", "1", "--seed", "5", "--no-progress"]
     out = tmp_path / "model.npz"
     ck = tmp_path / "model.npz.ckpt.npz"
-    log = open(tmp_path / "killed.log", "wb")
-    proc = subprocess.Popen(base + ["--out", str(out), "--checkpoint-every", "1"], env=_env(), stdout=log,
-                            stderr=log)
-    try:
-        assert _wait_for(ck.exists, proc), (tmp_path / "killed.log").read_text()
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        log.close()
-    assert proc.returncode == -signal.SIGKILL and not out.exists()
+    _kill_when(base + ["--out", str(out), "--checkpoint-every", "1"], ck.exists, tmp_path / "killed.log",
+               "no checkpoint appeared before the run ended")
+    assert not out.exists()
     from assocvae import _io
     from assocvae.vae import CHECKPOINT_KIND
 
@@ -236,3 +231,42 @@ def test_train_cli_killed_mid_run_resumes_to_same_weights(tmp_path):
     for k in b:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     print(f"assocvae train: killed after epoch {killed_at}/12, resumed with --resume; weights identical")
+
+
+def _quick_cmd(out):
+    return [sys.executable, "-m", "assocvae", "run", "--quick", "--out", str(out), "--no-progress", "--threads", "1"]
+
+
+def _run_quick(out):
+    return subprocess.run(_quick_cmd(out), env=_env(), capture_output=True, text=True, timeout=1200)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stage", ["motions", "training", "gmm"])
+def test_main_job_killed_in_a_stage_resumes_to_the_uninterrupted_result(tmp_path, stage):
+    """`assocvae run` SIGKILL'd inside a stage continues from what that stage had saved, to the same figures."""
+    import json
+
+    out = tmp_path / "killed"
+    marker = {
+        "motions": lambda: any((out / "pairs.npz.parts").glob("chunk-*.npz")),
+        "training": lambda: (out / "checkpoints" / "vae_seed0.npz").exists(),
+        "gmm": lambda: any((out / "checkpoints" / "gmm").glob("*.npz")),
+    }[stage]
+    _kill_when(_quick_cmd(out), marker, tmp_path / "killed.log", f"the {stage} stage saved nothing", timeout=900)
+    assert not (out / "report.md").exists()
+    kept = {p: p.stat().st_mtime_ns for p in (out / "checkpoints").rglob("*.npz")} if stage != "motions" else {}
+    resumed = _run_quick(out)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    if stage == "gmm":  # the candidates fitted before the kill were reused, not fitted again
+        for p, t in kept.items():
+            if p.parent.name == "gmm":
+                assert p.stat().st_mtime_ns == t, p.name
+    ref = _run_quick(tmp_path / "ref")
+    assert ref.returncode == 0, ref.stderr[-3000:]
+    got = json.loads((out / "results.json").read_text())["scores"]
+    want = json.loads((tmp_path / "ref" / "results.json").read_text())["scores"]
+    strip = ("seconds_fit",)
+    for a, b in zip(got[0], want[0]):
+        assert {k: v for k, v in a.items() if k not in strip} == {k: v for k, v in b.items() if k not in strip}, \
+            a["name"]
