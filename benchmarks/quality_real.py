@@ -10,6 +10,7 @@ all on the base training set.
 
 Factors (base value first): loss scaling (the paper's formula, the authors'
 code: motion reconstruction and association summed over the minibatch),
+the weight of both prior KL terms (1; 0.1, 0.01),
 lambda (8; 0, 1, 50), latent size (4; 2, 8, 16), training-set size (8000;
 2000, all), epochs (100; 30, 300), motion standardisation (on; off),
 sigma-lognormal augmentation of the training letters (off; on, doubling
@@ -48,9 +49,10 @@ from assocvae.robot import Arm  # noqa: E402
 from assocvae.vae import AssociativeVAE  # noqa: E402
 
 BASE = {"scaling": "paper", "lambda": 8.0, "latent": 4, "size": 8000, "epochs": 100, "standardise": True,
-        "augment": False}
+        "augment": False, "kl": 1.0}
 LEVELS = {
     "scaling": ["authors"],
+    "kl": [0.1, 0.01],
     "lambda": [0.0, 1.0, 50.0],
     "latent": [2, 8, 16],
     "size": [2000, "all"],
@@ -60,6 +62,11 @@ LEVELS = {
 }
 
 
+#: Cells run first (for every seed) before the rest: the most informative changes.
+PRIORITY = ["base", "scaling=authors", "lambda=0.0", "lambda=50.0", "latent=16", "kl=0.1", "kl=0.01",
+            "standardise=False", "size=all"]
+
+
 def cell_list(factors):
     cells = [("base", dict(BASE))]
     for f in factors:
@@ -67,11 +74,14 @@ def cell_list(factors):
             c = dict(BASE)
             c[f] = v
             cells.append((f"{f}={v}", c))
-    return cells
+    rank = {name: i for i, name in enumerate(PRIORITY)}
+    return sorted(cells, key=lambda lc: rank.get(lc[0], len(PRIORITY)))
 
 
 def cell_key(c: dict) -> str:
-    return "_".join(f"{k}-{c[k]}" for k in sorted(c))
+    # settings at their base value added after cells were run do not change the old cells' keys
+    late = {"kl": 1.0}
+    return "_".join(f"{k}-{c[k]}" for k in sorted(c) if not (k in late and c[k] == late[k]))
 
 
 def machine() -> dict:
@@ -145,6 +155,8 @@ def run_cell(c, seed, pairs, split, features, arm, clf, args, work, samples):
         w = AssociativeVAE.authors_scaling(64, assoc_weight=c["lambda"])
     else:
         w = {"w_v": 50.0, "w_m": 1.0, "assoc_weight": c["lambda"]}
+    w["kl_weight_v"] = c.get("kl", 1.0) * w.get("kl_weight_v", 1.0)
+    w["kl_weight_m"] = c.get("kl", 1.0) * w.get("kl_weight_m", 1.0)
     vae = AssociativeVAE(latent_dim=int(c["latent"]), lr=1e-3, seed=seed, threads=args.threads, **w)
     stats = {} if c["standardise"] else {"motion_mean": np.zeros(M.shape[1]), "motion_std": np.ones(M.shape[1])}
     t0 = time.perf_counter()
@@ -203,7 +215,7 @@ def summarise(results: dict, cells, seeds, baselines) -> str:
                 names.append(r["name"])
     for n in names:
         recs = [r for s in seeds for r in baselines.get(str(s), []) if r["name"] == n]
-        rows.append(line(n + (" *(oracle)*" if recs[0].get("oracle") else ""), recs))
+        rows.append(line(n + (" *(oracle)*" if recs[0].get("oracle") and "oracle" not in n else ""), recs))
     return "\n".join(rows)
 
 
@@ -253,6 +265,7 @@ def main(argv=None) -> int:
     ap.add_argument("--max-per-class", type=int, default=400, help="real letters kept per class")
     ap.add_argument("--patience", type=int, default=20, help="early stopping on the validation loss")
     ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--report-only", action="store_true", help="write the table from the finished cells, run none")
     args = ap.parse_args(argv)
     if not Path(args.root, "data").is_dir():
         print(f"UniPen copy not found at {args.root}", file=sys.stderr)
@@ -315,29 +328,48 @@ def main(argv=None) -> int:
         os.replace(tmp, out / "cells.json")
         plot(results, cells, seeds, out)
 
-    for label, c in cells:
-        for s in seeds:
-            key = f"{cell_key(c)}_seed{s}"
-            if key in results:
-                continue
-            t0 = time.perf_counter()
-            results[key] = run_cell(c, s, pairs, split, features, arm, clf, args, work, samples)
-            results[key]["cell"] = label
-            tmp = work / "cells" / f"{key}.json.tmp"
-            tmp.write_text(json.dumps(results[key], default=str))
-            os.replace(tmp, work / "cells" / f"{key}.json")
-            r = results[key]
-            print(f"[study] {label} seed {s}: basis {r['basis_error']:.3f} shape {r['shape_mm']:.2f} mm "
-                  f"coherence {100 * r['coherence']:.1f} % size {r['size_ratio']:.2f} "
-                  f"({time.perf_counter() - t0:.0f} s)", flush=True)
-            write()
-    for s in seeds:  # last: the raw full-covariance mixture (931 dimensions) is the slowest fit of all
-        if str(s) not in baselines:
-            t0 = time.perf_counter()
-            baselines[str(s)] = run_baselines(s, pairs, split, features, arm, clf, args)
-            (work / "cells" / f"baselines_seed{s}.json").write_text(json.dumps(baselines[str(s)], default=str))
-            print(f"[study] baselines seed {s}: {time.perf_counter() - t0:.0f} s", flush=True)
-            write()
+    def do_cell(label, c, s):
+        key = f"{cell_key(c)}_seed{s}"
+        if key in results:
+            return
+        t0 = time.perf_counter()
+        results[key] = run_cell(c, s, pairs, split, features, arm, clf, args, work, samples)
+        results[key]["cell"] = label
+        tmp = work / "cells" / f"{key}.json.tmp"
+        tmp.write_text(json.dumps(results[key], default=str))
+        os.replace(tmp, work / "cells" / f"{key}.json")
+        r = results[key]
+        print(f"[study] {label} seed {s}: basis {r['basis_error']:.3f} shape {r['shape_mm']:.2f} mm "
+              f"coherence {100 * r['coherence']:.1f} % size {r['size_ratio']:.2f} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+        write()
+
+    def do_baselines(s):
+        if str(s) in baselines:
+            return
+        t0 = time.perf_counter()
+        baselines[str(s)] = run_baselines(s, pairs, split, features, arm, clf, args)
+        (work / "cells" / f"baselines_seed{s}.json").write_text(json.dumps(baselines[str(s)], default=str))
+        print(f"[study] baselines seed {s}: {time.perf_counter() - t0:.0f} s", flush=True)
+        write()
+
+    if args.report_only:
+        write()
+        print(f"[study] table of {len(results)} finished cells: {out / 'table.md'}", flush=True)
+        return 0
+    # seed by seed, the priority cells first, the baselines after the first few cells of a seed, so that
+    # a study stopped early still holds complete comparisons for the seeds it reached
+    first = [lc for lc in cells if lc[0] in PRIORITY]
+    rest = [lc for lc in cells if lc[0] not in PRIORITY]
+    for s in seeds:
+        for i, (label, c) in enumerate(first):
+            do_cell(label, c, s)
+            if i == 2:
+                do_baselines(s)
+        do_baselines(s)
+    for s in seeds:
+        for label, c in rest:
+            do_cell(label, c, s)
     write()
     print(f"[study] done in {time.perf_counter() - t_start:.0f} s; {out / 'table.md'}", flush=True)
     return 0
