@@ -8,9 +8,11 @@ The data are rendered letter-like images (strokes of 26 templates under random
 affine jitter, splatted and blurred on a 28 x 28 canvas) paired with smooth
 7-joint x 21-step "motion" vectors derived from the same strokes.
 
-Both implementations start EM from the same parameters (k-means++ on a
-subsample, then every row labelled by its nearest centre) and run at the same
-tol, reg_covar and max_iter. Each runs in its own subprocess so that its peak
+With --init given (default) both implementations start EM from the same
+parameters (k-means++ on a subsample, then every row labelled by its nearest
+centre) and run at the same tol, reg_covar and max_iter; with --init own each
+makes its own default start (init_params="kmeans", random_state=--seed) and
+the time is that of the whole fit, initialisation included. Each runs in its own subprocess so that its peak
 resident memory (getrusage maxrss) is its own; the resident size just before
 fitting (data loaded) is printed too. Reported: EM seconds total and per
 iteration, iterations, converged, lower bound, final mean log-likelihood
@@ -19,6 +21,17 @@ iteration, iterations, converged, lower bound, final mean log-likelihood
   python benchmarks/bench_gmm.py            # full sizes (minutes on 2 cores)
   python benchmarks/bench_gmm.py --quick    # small smoke run
   python benchmarks/bench_gmm.py --case diag --max-iter 10
+
+A third case, --case separated, is a well-separated synthetic mixture fitted
+from each implementation's own default initialisation: K = 100 spherical
+clusters in D = 931, N = 20,000 rows, centre coordinates drawn from
+N(0, (3 sigma)^2) with unit noise (sigma = 1), labels uniform;
+covariance_type="diag", max_iter=30, tol=0, one data set and random_state
+per seed (--seeds, default 20). Printed per seed and on average: clusters
+found (true clusters whose majority component is distinct), final mean
+log-likelihood, their relative difference, and whole-fit seconds and ratio.
+
+  python benchmarks/bench_gmm.py --case separated --seeds 20
 """
 
 from __future__ import annotations
@@ -148,7 +161,14 @@ def worker(args) -> None:
     z = np.load(args.data)
     X, w, mu, cov = z["X"], z["w"], z["mu"], z["cov"]
     ct = args.case
-    if args.impl == "ours":
+    if args.init == "own":
+        if args.impl == "ours":
+            from assocvae.gmm import GaussianMixture
+        else:
+            from sklearn.mixture import GaussianMixture
+        g = GaussianMixture(len(w), covariance_type=ct, tol=args.tol, reg_covar=args.reg,
+                            max_iter=args.max_iter, random_state=args.seed)
+    elif args.impl == "ours":
         from assocvae.gmm import GaussianMixture
 
         g = GaussianMixture(len(w), covariance_type=ct, tol=args.tol, reg_covar=args.reg,
@@ -200,10 +220,106 @@ def _rss_now_mb() -> float:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
+def machine_header() -> str:
+    """Load average, CPU model and the measured numpy GEMM rates (2000^3)."""
+    cpu = "unknown"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    rates = {}
+    for dt in (np.float64, np.float32):
+        a = np.random.default_rng(0).standard_normal((2000, 2000)).astype(dt)
+        a @ a
+        best = float("inf")
+        for _ in range(3):
+            t0 = time.perf_counter()
+            a @ a
+            best = min(best, time.perf_counter() - t0)
+        rates[np.dtype(dt).name] = 2 * 2000**3 / best / 1e9
+    load = os.getloadavg()
+    return (f"CPU: {cpu}, {os.cpu_count()} logical cores; load average "
+            f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; numpy matmul 2000^3: dgemm "
+            f"{rates['float64']:.1f} GFLOP/s, sgemm {rates['float32']:.1f} GFLOP/s")
+
+
+def separated_data(seed: int, N: int = 20000, D: int = 931, K: int = 100, sep: float = 3.0):
+    """K spherical unit-variance clusters, centre coordinates N(0, sep^2)."""
+    rng = np.random.default_rng(seed)
+    C = sep * rng.standard_normal((K, D))
+    y = rng.integers(0, K, size=N)
+    X = C[y] + rng.standard_normal((N, D))
+    return X, y
+
+
+def clusters_found(pred: np.ndarray, y: np.ndarray, K: int) -> int:
+    """True clusters whose majority component is not another cluster's majority."""
+    tab = np.zeros((K, int(pred.max()) + 1), dtype=np.int64)
+    np.add.at(tab, (y, pred), 1)
+    return len(set(np.argmax(tab, axis=1).tolist()))
+
+
+def separated_worker(args) -> None:
+    X, y = separated_data(args.seed)
+    K = 100
+    if args.impl == "ours":
+        from assocvae.gmm import GaussianMixture
+    else:
+        from sklearn.mixture import GaussianMixture
+    g = GaussianMixture(K, covariance_type="diag", max_iter=30, tol=0.0, random_state=args.seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        t0 = time.perf_counter()
+        g.fit(X)
+        t_fit = time.perf_counter() - t0
+    print(json.dumps({"fit_s": t_fit, "score": float(g.score(X)),
+                      "found": clusters_found(g.predict(X), y, K)}))
+
+
+def run_separated(args) -> None:
+    print(f"\n== separated: N=20000 D=931 K=100 diag max_iter=30 tol=0, seeds 0..{args.seeds - 1}",
+          flush=True)
+    print(f"{'seed':>4s}{'found ours':>11s}{'found sk':>9s}{'loglik ours':>13s}{'loglik sk':>12s}"
+          f"{'rel diff':>10s}{'fit s ours':>11s}{'fit s sk':>10s}{'ratio':>7s}", flush=True)
+    rows = []
+    for seed in range(args.seeds):
+        res = {}
+        for impl in ("ours", "sklearn"):
+            cmd = [sys.executable, __file__, "--impl", impl, "--case", "separated",
+                   "--seed", str(seed)]
+            out = subprocess.run(cmd, capture_output=True, text=True)
+            if out.returncode != 0:
+                print(out.stderr)
+                raise SystemExit(f"{impl} worker failed")
+            res[impl] = json.loads(out.stdout.strip().splitlines()[-1])
+        o, s = res["ours"], res["sklearn"]
+        rel = (o["score"] - s["score"]) / abs(s["score"])
+        rows.append((o["found"], s["found"], o["score"], s["score"], rel, o["fit_s"], s["fit_s"]))
+        print(f"{seed:4d}{o['found']:11d}{s['found']:9d}{o['score']:13.3f}{s['score']:12.3f}"
+              f"{rel:+10.2e}{o['fit_s']:11.2f}{s['fit_s']:10.2f}{s['fit_s'] / o['fit_s']:7.2f}",
+              flush=True)
+    a = np.array(rows)
+    m = a.mean(0)
+    print(f"{'mean':>4s}{m[0]:11.2f}{m[1]:9.2f}{m[2]:13.3f}{m[3]:12.3f}{m[4]:+10.2e}"
+          f"{m[5]:11.2f}{m[6]:10.2f}{m[6] / m[5]:7.2f}")
+    print(f"all {100} clusters found: ours {int((a[:, 0] == 100).sum())}/{len(a)} seeds, "
+          f"sklearn {int((a[:, 1] == 100).sum())}/{len(a)}; ours found fewer than sklearn on "
+          f"{int((a[:, 0] < a[:, 1]).sum())} seed(s); whole-fit speed-up (total time) "
+          f"{a[:, 6].sum() / a[:, 5].sum():.2f}x", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small smoke run")
-    ap.add_argument("--case", choices=["full", "diag", "both"], default="both")
+    ap.add_argument("--case", choices=["full", "diag", "both", "separated"], default="both")
+    ap.add_argument("--init", choices=["given", "own"], default="given",
+                    help="given: both start from the same parameters (EM only); own: each "
+                         "its default initialisation (whole fit timed)")
+    ap.add_argument("--seeds", type=int, default=20, help="data sets of --case separated")
     ap.add_argument("--max-iter", type=int, default=100)
     ap.add_argument("--tol", type=float, default=1e-3)
     ap.add_argument("--reg", type=float, default=1e-6)
@@ -212,14 +328,24 @@ def main() -> None:
     ap.add_argument("--data", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.impl:
+        if args.case == "separated":
+            separated_worker(args)
+            return
         args.case = args.case if args.case != "both" else "full"
         worker(args)
         return
     cases = ["full", "diag"] if args.case == "both" else [args.case]
     from assocvae import _core
     import sklearn
+    print(f"date {time.strftime('%Y-%m-%d %H:%M:%S %Z')}; command: python "
+          + " ".join(sys.argv))
+    print(machine_header())
     print(f"assocvae engine build: {_core.gmm.build_info()}; threads {_core.hardware_threads()}; "
           f"scikit-learn {sklearn.__version__}, numpy {np.__version__}")
+    if args.case == "separated":
+        run_separated(args)
+        print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+        return
     with tempfile.TemporaryDirectory() as tmp:
         for case in cases:
             t0 = time.perf_counter()
@@ -230,18 +356,19 @@ def main() -> None:
             np.savez(path, X=X, w=w, mu=mu, cov=cov)
             del X, w, mu, cov
             print(f"\n== {case}: N={N} D={D} K={K} tol={args.tol} "
-                  f"reg_covar={args.reg} max_iter={args.max_iter} "
+                  f"reg_covar={args.reg} max_iter={args.max_iter} init={args.init} "
                   f"(data + start {time.perf_counter() - t0:.1f} s)", flush=True)
             res = {}
             for impl in ("ours", "sklearn"):
                 cmd = [sys.executable, __file__, "--impl", impl, "--case", case, "--data", str(path),
-                       "--max-iter", str(args.max_iter), "--tol", str(args.tol), "--reg", str(args.reg)]
+                       "--max-iter", str(args.max_iter), "--tol", str(args.tol), "--reg", str(args.reg),
+                       "--init", args.init, "--seed", str(args.seed)]
                 out = subprocess.run(cmd, capture_output=True, text=True)
                 if out.returncode != 0:
                     print(out.stderr)
                     raise SystemExit(f"{impl} worker failed")
                 res[impl] = json.loads(out.stdout.strip().splitlines()[-1])
-            hdr = f"{'':10s}{'EM s':>9s}{'iters':>7s}{'s/iter':>9s}{'conv':>6s}{'lower bound':>14s}" \
+            hdr = f"{'':10s}{'fit s' if args.init == 'own' else 'EM s':>9s}{'iters':>7s}{'s/iter':>9s}{'conv':>6s}{'lower bound':>14s}" \
                   f"{'final loglik':>14s}{'peak MB':>9s}{'pre-fit MB':>11s}"
             print(hdr)
             for impl in ("ours", "sklearn"):

@@ -1,4 +1,4 @@
-// EM for Gaussian mixtures, k-means++ seeding and sampling (see gmm.hpp).
+// EM for Gaussian mixtures and sampling (see gmm.hpp; the initialisation is in kmeans.cpp).
 #include "gmm/gmm.hpp"
 
 #include <Eigen/Cholesky>
@@ -420,7 +420,8 @@ void check_options(const FitOptions& opt) {
   ASSOCVAE_CHECK(opt.tol >= 0.0, "tol: must be >= 0, got ", opt.tol);
   ASSOCVAE_CHECK(opt.reg_covar >= 0.0, "reg_covar: must be >= 0, got ", opt.reg_covar);
   ASSOCVAE_CHECK(opt.n_init >= 1, "n_init: must be >= 1, got ", opt.n_init);
-  ASSOCVAE_CHECK(opt.kmeans_iter >= 0, "kmeans_iter: must be >= 0");
+  ASSOCVAE_CHECK(opt.kmeans_iter >= 0, "kmeans_iter: must be >= 0, got ", opt.kmeans_iter);
+  ASSOCVAE_CHECK(opt.kmeans_tol >= 0.0, "kmeans_tol: must be >= 0, got ", opt.kmeans_tol);
 }
 
 }  // namespace
@@ -488,83 +489,6 @@ void weighted_log_prob(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out
   estep(mix, X, out, lse, normalize ? 1 : 0, threads);
 }
 
-std::vector<int> kmeans_labels(CRef<RowMatrixXd> X, int K, int kmeans_iter, std::uint64_t seed,
-                               int threads) {
-  check_data(X, K);
-  const auto N = X.rows(), D = X.cols();
-  ThreadPool& pool = ThreadPool::shared(threads);
-  Rng rng(seed);
-  RowMatrixXd C(K, D);
-  Eigen::VectorXd d2(N);
-  // k-means++ (Arthur and Vassilvitskii 2007): first centre uniform, then
-  // each next one drawn with probability proportional to D(x)^2.
-  auto first = static_cast<Eigen::Index>(rng.below(static_cast<std::uint64_t>(N)));
-  C.row(0) = X.row(first);
-  pool.parallel_for(N, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
-    for (auto i = b; i < e; ++i) d2(i) = (X.row(i) - C.row(0)).squaredNorm();
-  });
-  for (int k = 1; k < K; ++k) {
-    double total = 0.0;
-    for (Eigen::Index i = 0; i < N; ++i) total += d2(i);
-    Eigen::Index pick = 0;
-    if (total > 0.0) {
-      const double u = rng.uniform() * total;
-      double acc = 0.0;
-      pick = N - 1;
-      for (Eigen::Index i = 0; i < N; ++i) {
-        acc += d2(i);
-        if (acc > u && d2(i) > 0.0) {
-          pick = i;
-          break;
-        }
-      }
-    } else {
-      pick = static_cast<Eigen::Index>(rng.below(static_cast<std::uint64_t>(N)));
-    }
-    C.row(k) = X.row(pick);
-    pool.parallel_for(N, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
-      for (auto i = b; i < e; ++i) d2(i) = std::min(d2(i), (X.row(i) - C.row(k)).squaredNorm());
-    });
-  }
-  // Lloyd iterations with GEMM distances |x|^2 - 2 x.c + |c|^2.
-  std::vector<int> labels(static_cast<std::size_t>(N), 0);
-  const auto CH = chunk_rows(D);
-  const auto n_chunks = (N + CH - 1) / CH;
-  const int T = pool.num_threads();
-  std::vector<RowMatrixXd> sums(T);
-  std::vector<Eigen::VectorXd> counts(T);
-  for (int it = 0; it <= kmeans_iter; ++it) {
-    const Eigen::VectorXd cn = C.rowwise().squaredNorm();
-    for (int t = 0; t < T; ++t) {
-      sums[t].setZero(K, D);
-      counts[t].setZero(K);
-    }
-    pool.parallel_for(n_chunks, [&](std::ptrdiff_t cb, std::ptrdiff_t ce, int slot) {
-      thread_local RowMatrixXd dist;
-      for (auto ch = cb; ch < ce; ++ch) {
-        const auto r0 = ch * CH;
-        const auto n = std::min(CH, N - r0);
-        dist.noalias() = X.middleRows(r0, n) * C.transpose();
-        for (Eigen::Index i = 0; i < n; ++i) {
-          Eigen::Index best = 0;
-          (cn.transpose().array() - 2.0 * dist.row(i).array()).minCoeff(&best);
-          labels[r0 + i] = static_cast<int>(best);
-          sums[slot].row(best) += X.row(r0 + i);
-          counts[slot](best) += 1.0;
-        }
-      }
-    });
-    if (it == kmeans_iter) break;
-    for (int t = 1; t < T; ++t) {
-      sums[0] += sums[t];
-      counts[0] += counts[t];
-    }
-    for (int k = 0; k < K; ++k)
-      if (counts[0](k) > 0) C.row(k) = sums[0].row(k) / counts[0](k);
-  }
-  return labels;
-}
-
 int m_step(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double reg_covar,
            Mixture& mix, int threads, int* empty) {
   ASSOCVAE_CHECK(resp.rows() == X.rows() && resp.cols() >= 1, "resp: expected ", X.rows(),
@@ -583,9 +507,7 @@ FitResult fit(CRef<RowMatrixXd> X, int K, CovType type, const FitOptions& opt,
   bool have = false;
   for (int init = 0; init < opt.n_init; ++init) {
     Rng r = Rng::stream(opt.seed, static_cast<std::uint64_t>(init));
-    const auto labels = kmeans_labels(X, K, opt.kmeans_iter, r.next_u64(), opt.threads);
-    resp.setZero(X.rows(), K);
-    for (Eigen::Index i = 0; i < X.rows(); ++i) resp(i, labels[i]) = 1.0;
+    initial_resp(X, K, opt, r.next_u64(), resp);
     Mixture mix;
     int empty = 0;
     const int rep = m_step_ws(X, resp, type, opt.reg_covar, mix, opt.threads, &empty, ws);

@@ -66,12 +66,24 @@ struct Mixture {
 void weighted_log_prob(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out,
                        Eigen::VectorXd& lse, bool normalize, int threads);
 
+/// How EM's first responsibilities are made (scikit-learn's init_params).
+///   KMeans:         greedy k-means++ seeding, Lloyd to convergence (at most
+///                   kmeans_iter iterations), hard labels;
+///   KMeansPlusPlus: the greedy k-means++ seeds alone, every row labelled by
+///                   its nearest seed;
+///   Random:         uniform random responsibilities, normalised per row;
+///   RandomFromData: K distinct random rows as centres, nearest-centre labels.
+/// Hard labels give one M-step; its mixture starts EM.
+enum class InitMethod { KMeans, KMeansPlusPlus, Random, RandomFromData };
+
 struct FitOptions {
   int max_iter = 100;
   double tol = 1e-3;
   double reg_covar = 1e-6;
   int n_init = 1;
-  int kmeans_iter = 5;  ///< Lloyd iterations after k-means++ seeding (0: seeds only)
+  InitMethod init = InitMethod::KMeans;
+  int kmeans_iter = 300;     ///< cap on Lloyd iterations (InitMethod::KMeans)
+  double kmeans_tol = 1e-4;  ///< Lloyd stops when the centres move less (see kmeans())
   std::uint64_t seed = 0;
   int threads = 0;
 };
@@ -90,17 +102,64 @@ struct FitResult {
 /// Progress callback: (init, iteration, mean log-likelihood); return false to stop.
 using Progress = std::function<bool(int, int, double)>;
 
-/// k-means++ seeding followed by `kmeans_iter` Lloyd steps; returns hard
-/// labels (N) of every row to its nearest centre.
+// ---------------------------------------------------------------------------
+// k-means (kmeans.cpp). Squared distances are formed as
+// |x - m|^2 - 2 (x - m).(c - m) + |c - m|^2 (m the column means of X, which
+// keeps the cancellation small), the cross terms by the abt() GEMM kernel on
+// row chunks; every row's distances, hence its label, depend only on that
+// row, and every sum runs in a fixed order (row order, or fixed chunks
+// combined in chunk order), so the results are the same bits for any thread
+// count.
+
+/// Greedy k-means++ seeding (Arthur and Vassilvitskii 2007, with several
+/// candidates per step): the first seed uniform; then, at each step,
+/// `n_trials` candidates drawn with probability proportional to D(x)^2 (the
+/// squared distance to the nearest seed so far), keeping the one that lowers
+/// the potential sum_i D(x_i)^2 most. n_trials <= 0: 2 + floor(log K).
+/// Returns the K row indices.
+std::vector<std::ptrdiff_t> kmeanspp_seeds(CRef<RowMatrixXd> X, int K, std::uint64_t seed,
+                                           int threads, int n_trials = 0);
+
+struct KMeansResult {
+  std::vector<int> labels;  ///< N: nearest centre of every row (for the final centres)
+  RowMatrixXd centres;      ///< K x D
+  double inertia = 0.0;     ///< sum of squared distances to the nearest centre
+  int n_iter = 0;           ///< Lloyd iterations run
+  bool converged = false;   ///< stopped before max_iter
+  int relocated = 0;        ///< empty clusters moved to far points
+};
+
+/// Lloyd's k-means from the given centres (K x D): assign every row to its
+/// nearest centre, move each centre to the mean of its rows (an empty cluster
+/// takes the row farthest from its centre), until no label changes, or the
+/// total squared centre shift is at most tol * (mean variance of X's
+/// columns), or after max_iter iterations (0: labels for `centres` only).
+/// Rows whose label provably cannot change (bounds on the distances to the
+/// nearest and second-nearest centres, updated by how far the centres moved,
+/// after Hamerly 2010) skip the distance products.
+KMeansResult kmeans_from(CRef<RowMatrixXd> X, const RowMatrixXd& centres, int max_iter,
+                         double tol, int threads);
+
+/// Greedy k-means++ seeding, then Lloyd (kmeans_from).
+KMeansResult kmeans(CRef<RowMatrixXd> X, int K, int max_iter, double tol, std::uint64_t seed,
+                    int threads);
+
+/// kmeans(...).labels.
 std::vector<int> kmeans_labels(CRef<RowMatrixXd> X, int K, int kmeans_iter, std::uint64_t seed,
-                               int threads);
+                               int threads, double tol = 1e-4);
+
+/// The initial responsibilities (N x K) of one EM start, by opt.init with
+/// the given seed (one-hot rows for the hard-label methods).
+void initial_resp(CRef<RowMatrixXd> X, int K, const FitOptions& opt, std::uint64_t seed,
+                  RowMatrixXd& resp);
 
 /// One M-step from responsibilities `resp` (N x K). Returns the number of
 /// repaired covariances; `empty` receives the number of near-empty components.
 int m_step(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double reg_covar,
            Mixture& mix, int threads, int* empty = nullptr);
 
-/// Fit by EM from k-means++ starts (n_init restarts, keep the best lower bound).
+/// Fit by EM from n_init starts made by opt.init (each with its own stream of
+/// opt.seed), keeping the one with the best lower bound.
 FitResult fit(CRef<RowMatrixXd> X, int K, CovType type, const FitOptions& opt,
               const Progress& progress = nullptr);
 

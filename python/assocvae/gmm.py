@@ -38,6 +38,7 @@ __all__ = [
 
 _C = _core.gmm
 _COV_TYPES = ("full", "diag")
+_INIT_PARAMS = ("kmeans", "k-means++", "random", "random_from_data")
 
 
 class ConvergenceWarning(UserWarning):
@@ -51,7 +52,32 @@ class RegularizationWarning(UserWarning):
 def _seed(seed) -> int:
     if seed is None:
         return int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0])
+    if isinstance(seed, np.random.RandomState):
+        return int(seed.randint(0, 2**63 - 1, dtype=np.int64))
+    if isinstance(seed, np.random.Generator):
+        return int(seed.integers(0, 2**63 - 1))
     return check_int(seed, "seed", min_value=0, max_value=2**64 - 1)
+
+
+def _check_seed(x, name):
+    """An int >= 0, None, or a numpy RandomState/Generator (drawn from at fit time)."""
+    if x is None or isinstance(x, (np.random.RandomState, np.random.Generator)):
+        return x
+    return check_int(x, name, min_value=0, max_value=2**64 - 1)
+
+
+def _resolve_seed(seed, random_state):
+    """scikit-learn's ``random_state`` is accepted as another name for ``seed``."""
+    seed = _check_seed(seed, "seed")
+    random_state = _check_seed(random_state, "random_state")
+    if seed is None:
+        return random_state
+    if random_state is None or random_state is seed:
+        return seed
+    if isinstance(seed, int) and isinstance(random_state, int) and seed == random_state:
+        return seed
+    raise ValueError(f"seed={seed!r} and random_state={random_state!r}: give one of them "
+                     "(random_state is scikit-learn's name for seed)")
 
 
 def _progress_bar(enabled: bool, total: int, desc: str):
@@ -72,15 +98,32 @@ class GaussianMixture:
     tol : stop when the mean log-likelihood changes by less than ``tol``.
     reg_covar : added to the covariance diagonals at every M-step (>= 0).
     max_iter : EM iteration cap per start.
-    n_init : number of k-means++ starts; the one with the best lower bound is kept.
-    init_params : ``"k-means++"`` (seeding followed by ``kmeans_iter`` Lloyd
-        steps, then one M-step from the hard labels).
-    kmeans_iter : Lloyd steps after k-means++ seeding.
+    n_init : number of starts; the one with the best lower bound is kept.
+    init_params : how each start is made, with scikit-learn's names:
+        ``"kmeans"`` (default, as scikit-learn's): greedy k-means++ seeding
+        (2 + log K candidates per step, the one lowering the potential most
+        kept), then Lloyd iterations until no label changes or the centres
+        move by less than ``kmeans_tol`` times the mean feature variance (at
+        most ``kmeans_iter``), then one M-step from the hard labels;
+        ``"k-means++"``: the seeds alone, every sample labelled by its nearest
+        seed; ``"random"``: uniform random responsibilities normalised per
+        sample; ``"random_from_data"``: K distinct random samples as centres,
+        nearest-centre labels. (scikit-learn's ``"k-means++"`` and
+        ``"random_from_data"`` make their M-step from the K chosen samples
+        alone, components of variance ``reg_covar`` whose first E-step is this
+        same nearest-centre assignment; here that step is skipped.)
+    kmeans_iter : cap on the Lloyd iterations of ``"kmeans"`` (scikit-learn's
+        KMeans ``max_iter``).
+    kmeans_tol : Lloyd's relative tolerance on the total squared centre shift
+        (scikit-learn's KMeans ``tol``).
     weights_init, means_init, precisions_init, covariances_init : start EM from
         these parameters instead (weights and means plus exactly one of
         precisions/covariances: (K, D, D) for full, (K, D) for diag).
     warm_start : start each ``fit`` from the previous solution when fitted.
-    seed : seed of the initialisation (None: fresh entropy).
+    seed : seed of the initialisation (None: fresh entropy); an int, or a numpy
+        ``RandomState``/``Generator`` to draw one from at each ``fit``.
+    random_state : scikit-learn's name for ``seed`` (give either; both with
+        different values is a ValueError).
     threads : worker threads (0: all cores).
     verbose : print one line per start when > 0.
     progress : show a progress bar over EM iterations.
@@ -95,14 +138,16 @@ class GaussianMixture:
         reg_covar: float = 1e-6,
         max_iter: int = 100,
         n_init: int = 1,
-        init_params: str = "k-means++",
-        kmeans_iter: int = 5,
+        init_params: str = "kmeans",
+        kmeans_iter: int = 300,
+        kmeans_tol: float = 1e-4,
         weights_init=None,
         means_init=None,
         precisions_init=None,
         covariances_init=None,
         warm_start: bool = False,
         seed: int | None = None,
+        random_state: int | None = None,
         threads: int = 0,
         verbose: int = 0,
         progress: bool = False,
@@ -113,10 +158,13 @@ class GaussianMixture:
         self.reg_covar = check_float(reg_covar, "reg_covar", min_value=0.0)
         self.max_iter = check_int(max_iter, "max_iter", min_value=1, max_value=2**31 - 1)
         self.n_init = check_int(n_init, "n_init", min_value=1)
-        self.init_params = check_choice(init_params, "init_params", ("k-means++",))
-        self.kmeans_iter = check_int(kmeans_iter, "kmeans_iter", min_value=0)
+        self.init_params = check_choice(init_params, "init_params", _INIT_PARAMS)
+        self.kmeans_iter = check_int(kmeans_iter, "kmeans_iter", min_value=0,
+                                     max_value=2**31 - 1)
+        self.kmeans_tol = check_float(kmeans_tol, "kmeans_tol", min_value=0.0)
         self.warm_start = bool(warm_start)
-        self.seed = seed if seed is None else check_int(seed, "seed", min_value=0)
+        self.seed = _resolve_seed(seed, random_state)
+        self.random_state = self.seed
         self.threads = check_int(threads, "threads", min_value=0)
         self.verbose = check_int(int(verbose), "verbose", min_value=0)
         self.progress = bool(progress)
@@ -242,7 +290,8 @@ class GaussianMixture:
                                 self.reg_covar, self.threads, callback)
             else:
                 r = _C.fit(X, K, self.covariance_type, self.max_iter, self.tol, self.reg_covar,
-                           self.n_init, self.kmeans_iter, _seed(self.seed), self.threads, callback)
+                           self.n_init, self.kmeans_iter, _seed(self.seed), self.threads, callback,
+                           self.init_params, self.kmeans_tol)
         finally:
             if bar is not None:
                 bar.close()
@@ -341,7 +390,9 @@ class GaussianMixture:
         """The constructor settings and fit diagnostics as plain JSON values."""
         d = {"n_components": self.n_components, "covariance_type": self.covariance_type,
              "tol": self.tol, "reg_covar": self.reg_covar, "max_iter": self.max_iter,
-             "n_init": self.n_init, "kmeans_iter": self.kmeans_iter, "seed": self.seed,
+             "n_init": self.n_init, "init_params": self.init_params,
+             "kmeans_iter": self.kmeans_iter, "kmeans_tol": self.kmeans_tol,
+             "seed": self.seed if self.seed is None or isinstance(self.seed, int) else None,
              "threads": self.threads}
         if hasattr(self, "converged_"):
             d.update(converged=self.converged_, n_iter=self.n_iter_, lower_bound=self.lower_bound_)
@@ -351,7 +402,7 @@ class GaussianMixture:
     def from_arrays(cls, arrays, settings: dict, prefix: str = "") -> GaussianMixture:
         """Rebuild a fitted mixture from :meth:`to_arrays` output and :meth:`settings`."""
         keys = ("n_components", "covariance_type", "tol", "reg_covar", "max_iter", "n_init",
-                "kmeans_iter", "seed", "threads")
+                "init_params", "kmeans_iter", "kmeans_tol", "seed", "threads")
         g = cls(**{k: settings[k] for k in keys if k in settings})
         w, mu, cov = (arrays[f"{prefix}{n}"] for n in ("weights", "means", "covariances"))
         g._check_params(w, mu, None, cov)

@@ -97,6 +97,15 @@ gmm::Progress wrap_progress(const py::object& cb) {
   };
 }
 
+gmm::InitMethod init_method(const std::string& s) {
+  if (s == "kmeans") return gmm::InitMethod::KMeans;
+  if (s == "k-means++") return gmm::InitMethod::KMeansPlusPlus;
+  if (s == "random") return gmm::InitMethod::Random;
+  if (s == "random_from_data") return gmm::InitMethod::RandomFromData;
+  throw py::value_error("init_params: expected one of 'kmeans', 'k-means++', 'random', "
+                        "'random_from_data', got '" + s + "'");
+}
+
 gmm::FitOptions options(int max_iter, double tol, double reg_covar, int n_init, int kmeans_iter,
                         std::uint64_t seed, int threads) {
   gmm::FitOptions o;
@@ -141,10 +150,12 @@ ASSOCVAE_BIND(gmm, m) {
       "fit",
       [](const CArray<double>& X, int K, const std::string& type, int max_iter, double tol,
          double reg_covar, int n_init, int kmeans_iter, std::uint64_t seed, int threads,
-         const py::object& progress) {
+         const py::object& progress, const std::string& init, double kmeans_tol) {
         auto Xm = as_matrix(X, "X");
         auto ct = cov_type(type);
         auto opt = options(max_iter, tol, reg_covar, n_init, kmeans_iter, seed, threads);
+        opt.init = init_method(init);
+        opt.kmeans_tol = kmeans_tol;
         auto cb = wrap_progress(progress);
         gmm::FitResult r;
         {
@@ -156,7 +167,9 @@ ASSOCVAE_BIND(gmm, m) {
       py::arg("X"), py::arg("n_components"), py::arg("covariance_type"), py::arg("max_iter"),
       py::arg("tol"), py::arg("reg_covar"), py::arg("n_init"), py::arg("kmeans_iter"),
       py::arg("seed"), py::arg("threads"), py::arg("progress") = py::none(),
-      "EM from k-means++ starts; returns a dict of the fitted parameters and diagnostics.");
+      py::arg("init") = "kmeans", py::arg("kmeans_tol") = 1e-4,
+      "EM from n_init starts made by `init` ('kmeans', 'k-means++', 'random', "
+      "'random_from_data'); returns a dict of the fitted parameters and diagnostics.");
 
   m.def(
       "fit_from",
@@ -242,17 +255,65 @@ ASSOCVAE_BIND(gmm, m) {
 
   m.def(
       "kmeans_labels",
-      [](const CArray<double>& X, int K, int kmeans_iter, std::uint64_t seed, int threads) {
+      [](const CArray<double>& X, int K, int kmeans_iter, std::uint64_t seed, int threads,
+         double tol) {
         auto Xm = as_matrix(X, "X");
         std::vector<int> l;
         {
           py::gil_scoped_release nogil;
-          l = gmm::kmeans_labels(Xm, K, kmeans_iter, seed, threads);
+          l = gmm::kmeans_labels(Xm, K, kmeans_iter, seed, threads, tol);
         }
         return py::array_t<int>(l.size(), l.data());
       },
       py::arg("X"), py::arg("n_components"), py::arg("kmeans_iter"), py::arg("seed"),
-      py::arg("threads"), "k-means++ seeding plus Lloyd steps: hard labels.");
+      py::arg("threads"), py::arg("tol") = 1e-4,
+      "Greedy k-means++ seeding plus at most kmeans_iter Lloyd iterations (stopping on "
+      "convergence): hard labels.");
+
+  m.def(
+      "kmeans",
+      [](const CArray<double>& X, int K, int max_iter, double tol, std::uint64_t seed,
+         int threads, const py::object& centres) {
+        auto Xm = as_matrix(X, "X");
+        gmm::KMeansResult r;
+        if (!centres.is_none()) {
+          RowMatrixXd C = as_matrix(centres.cast<CArray<double>>(), "centres");
+          py::gil_scoped_release nogil;
+          r = gmm::kmeans_from(Xm, C, max_iter, tol, threads);
+        } else {
+          py::gil_scoped_release nogil;
+          r = gmm::kmeans(Xm, K, max_iter, tol, seed, threads);
+        }
+        py::dict d;
+        d["labels"] = py::array_t<int>(r.labels.size(), r.labels.data());
+        d["centres"] = to_numpy(r.centres);
+        d["inertia"] = r.inertia;
+        d["n_iter"] = r.n_iter;
+        d["converged"] = r.converged;
+        d["relocated"] = r.relocated;
+        return d;
+      },
+      py::arg("X"), py::arg("n_clusters"), py::arg("max_iter"), py::arg("tol"), py::arg("seed"),
+      py::arg("threads"), py::arg("centres") = py::none(),
+      "Lloyd's k-means from greedy k-means++ seeds (or from `centres`): a dict of labels, "
+      "centres, inertia, n_iter, converged, relocated.");
+
+  m.def(
+      "kmeanspp_seeds",
+      [](const CArray<double>& X, int K, std::uint64_t seed, int threads, int n_trials) {
+        auto Xm = as_matrix(X, "X");
+        std::vector<std::ptrdiff_t> s;
+        {
+          py::gil_scoped_release nogil;
+          s = gmm::kmeanspp_seeds(Xm, K, seed, threads, n_trials);
+        }
+        std::vector<std::int64_t> out(s.begin(), s.end());
+        return py::array_t<std::int64_t>(out.size(), out.data());
+      },
+      py::arg("X"), py::arg("n_clusters"), py::arg("seed"), py::arg("threads"),
+      py::arg("n_trials") = 0,
+      "Greedy k-means++ seeding: the row indices of the K seeds (n_trials <= 0: 2 + log K "
+      "candidates per step).");
 
   m.def(
       "pca_fit",
