@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
@@ -305,3 +306,104 @@ def test_progress_bar_runs():
     X, _ = blobs(200, 2, 2, seed=13)
     g = GaussianMixture(2, seed=0, progress=True, n_init=2).fit(X)
     assert g.converged_
+
+
+def separated_blobs(n=2000, d=20, k=8, seed=0, sep=3.0):
+    """k unit-variance spherical clusters, centre coordinates N(0, sep^2)."""
+    rng = np.random.default_rng(seed)
+    C = sep * rng.normal(size=(k, d))
+    y = rng.integers(0, k, size=n)
+    return C[y] + rng.normal(size=(n, d)), y
+
+
+def _found(pred, y, k):
+    tab = np.zeros((k, pred.max() + 1), dtype=int)
+    np.add.at(tab, (y, pred), 1)
+    return len(set(np.argmax(tab, axis=1).tolist()))
+
+
+def test_random_state_is_sklearns_name_for_seed():
+    X, _ = blobs(400, 3, 3, seed=15)
+    a = GaussianMixture(3, random_state=4).fit(X)
+    b = GaussianMixture(3, seed=4).fit(X)
+    c = GaussianMixture(3, seed=4, random_state=4).fit(X)
+    assert np.array_equal(a.means_, b.means_) and np.array_equal(a.means_, c.means_)
+    assert a.seed == 4 and a.random_state == 4
+    with pytest.raises(ValueError, match="random_state"):
+        GaussianMixture(3, seed=1, random_state=2)
+    with pytest.raises(ValueError, match="random_state"):
+        GaussianMixture(3, random_state=-1)
+    with pytest.raises(TypeError, match="random_state"):
+        GaussianMixture(3, random_state=1.5)
+    # a numpy RandomState is drawn from at fit time, as in scikit-learn
+    g = GaussianMixture(3, random_state=np.random.RandomState(0)).fit(X)
+    assert np.all(np.isfinite(g.means_))
+    assert g.settings()["seed"] is None
+
+
+@pytest.mark.parametrize("init", ["kmeans", "k-means++", "random", "random_from_data"])
+def test_init_params_choices(init):
+    X, y = separated_blobs(900, 6, 4, seed=16, sep=4.0)
+    g = GaussianMixture(4, covariance_type="diag", init_params=init, random_state=0,
+                        max_iter=300, tol=1e-6).fit(X)
+    assert g.converged_ and np.isfinite(g.lower_bound_)
+    assert np.all(np.diff(g.lower_bounds_) > -1e-9)
+    h = GaussianMixture(4, covariance_type="diag", init_params=init, random_state=0,
+                        max_iter=300, tol=1e-6, threads=1).fit(X)
+    np.testing.assert_allclose(h.means_, g.means_, rtol=1e-9, atol=1e-9)
+    if init in ("kmeans", "k-means++"):  # seeded starts on separated data: all four clusters
+        assert _found(g.predict(X), y, 4) == 4
+    assert g.settings()["init_params"] == init
+
+
+def test_init_params_bad_value_names_the_choices():
+    with pytest.raises(ValueError,
+                       match=re.escape("'kmeans', 'k-means++', 'random', 'random_from_data'")):
+        GaussianMixture(2, init_params="kmeans||")
+    with pytest.raises(ValueError, match="kmeans_iter"):
+        GaussianMixture(2, kmeans_iter=-1)
+    with pytest.raises(ValueError, match="kmeans_tol"):
+        GaussianMixture(2, kmeans_tol=-1.0)
+
+
+def test_default_init_is_kmeans_to_convergence():
+    from assocvae import _core
+
+    X, y = separated_blobs(1500, 10, 6, seed=17, sep=1.0)  # overlapping: Lloyd iterates
+    assert GaussianMixture(6).init_params == "kmeans"
+    r = _core.gmm.kmeans(X, 6, 300, 1e-4, 3, 0, refine=False)
+    assert r["converged"] and 1 < r["n_iter"] < 300
+    rr = _core.gmm.kmeans(X, 6, 300, 1e-4, 3, 0)  # split-and-merge never raises the cost
+    assert rr["inertia"] <= r["inertia"] and rr["converged"]
+    d = ((X[:, None, :] - r["centres"][None]) ** 2).sum(-1)
+    assert np.array_equal(np.argmin(d, axis=1), r["labels"])
+    # Lloyd from the same seeds reaches scikit-learn's KMeans's fixed point
+    skc = pytest.importorskip("sklearn.cluster")
+    seeds = _core.gmm.kmeanspp_seeds(X, 6, 3, 0)
+    assert np.array_equal(X[seeds], _core.gmm.kmeans(X, 6, 0, 1e-4, 3, 0)["centres"])
+    for tol in (1e-4, 0.0):
+        r = _core.gmm.kmeans(X, 6, 300, tol, 0, 0, centres=X[seeds])  # Lloyd alone
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sk = skc.KMeans(6, init=X[seeds], n_init=1, tol=tol).fit(X)
+        assert np.array_equal(r["labels"], sk.labels_)
+        np.testing.assert_allclose(r["centres"], sk.cluster_centers_, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(r["inertia"], sk.inertia_, rtol=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_separated_mixture_every_cluster_found_and_matches_sklearn(seed):
+    skm = _sk()
+    K = 12
+    X, y = separated_blobs(3000, 40, K, seed=seed)
+    kw = dict(covariance_type="diag", max_iter=30, tol=0.0, random_state=seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # neither converges (tol=0)
+        me = GaussianMixture(K, **kw).fit(X)
+        sk = skm.GaussianMixture(K, **kw).fit(X)
+    assert _found(me.predict(X), y, K) == K
+    assert _found(me.predict(X), y, K) >= _found(sk.predict(X), y, K)
+    ours, theirs = me.score(X), sk.score(X)
+    assert ours >= theirs - 1e-3 * abs(theirs)
+    if _found(sk.predict(X), y, K) == K:
+        assert abs(ours - theirs) <= 1e-3 * abs(theirs)

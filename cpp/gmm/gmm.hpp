@@ -68,7 +68,8 @@ void weighted_log_prob(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out
 
 /// How EM's first responsibilities are made (scikit-learn's init_params).
 ///   KMeans:         greedy k-means++ seeding, Lloyd to convergence (at most
-///                   kmeans_iter iterations), hard labels;
+///                   kmeans_iter iterations), split-and-merge moves when
+///                   kmeans_refine, hard labels;
 ///   KMeansPlusPlus: the greedy k-means++ seeds alone, every row labelled by
 ///                   its nearest seed;
 ///   Random:         uniform random responsibilities, normalised per row;
@@ -84,6 +85,7 @@ struct FitOptions {
   InitMethod init = InitMethod::KMeans;
   int kmeans_iter = 300;     ///< cap on Lloyd iterations (InitMethod::KMeans)
   double kmeans_tol = 1e-4;  ///< Lloyd stops when the centres move less (see kmeans())
+  bool kmeans_refine = true; ///< split-and-merge moves after Lloyd (see kmeans())
   std::uint64_t seed = 0;
   int threads = 0;
 };
@@ -127,6 +129,7 @@ struct KMeansResult {
   int n_iter = 0;           ///< Lloyd iterations run
   bool converged = false;   ///< stopped before max_iter
   int relocated = 0;        ///< empty clusters moved to far points
+  int moves = 0;            ///< split-and-merge moves (kmeans() with refine)
 };
 
 /// Lloyd's k-means from the given centres (K x D): assign every row to its
@@ -140,13 +143,18 @@ struct KMeansResult {
 KMeansResult kmeans_from(CRef<RowMatrixXd> X, const RowMatrixXd& centres, int max_iter,
                          double tol, int threads);
 
-/// Greedy k-means++ seeding, then Lloyd (kmeans_from).
+/// Greedy k-means++ seeding, then Lloyd (kmeans_from). With `refine` (and
+/// max_iter > 0), then up to 3 rounds of split-and-merge moves, each
+/// followed by Lloyd: while the best 2-means split of one cluster lowers the
+/// k-means cost more than merging the cheapest pair of two others raises it,
+/// do both (at most ceil(K / 10) moves a round). Every move lowers the cost;
+/// it repairs what Lloyd cannot (two centres in one cluster, one over two).
 KMeansResult kmeans(CRef<RowMatrixXd> X, int K, int max_iter, double tol, std::uint64_t seed,
-                    int threads);
+                    int threads, bool refine = true);
 
 /// kmeans(...).labels.
 std::vector<int> kmeans_labels(CRef<RowMatrixXd> X, int K, int kmeans_iter, std::uint64_t seed,
-                               int threads, double tol = 1e-4);
+                               int threads, double tol = 1e-4, bool refine = true);
 
 /// The initial responsibilities (N x K) of one EM start, by opt.init with
 /// the given seed (one-hot rows for the hard-label methods).

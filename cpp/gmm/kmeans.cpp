@@ -230,16 +230,23 @@ int update_centres(const Centred& cx, const RowMatrixXd& C, Bounds& b, RowMatrix
   return relocated;
 }
 
-KMeansResult lloyd(const Centred& cx, RowMatrixXd C, int max_iter, double tol) {
+/// Lloyd from centres C; `start` (optional) holds the labels and bounds of
+/// the first assignment (from the seeding), else it is computed.
+KMeansResult lloyd(const Centred& cx, RowMatrixXd C, int max_iter, double tol,
+                   Bounds* start = nullptr) {
   const auto N = cx.X.rows();
   const auto K = C.rows();
   KMeansResult res;
   Bounds b;
-  b.label.assign(static_cast<std::size_t>(N), -1);
-  b.upper.setConstant(N, kInf);
-  b.lower.setZero(N);
+  if (start) {
+    b = std::move(*start);
+  } else {
+    b.label.assign(static_cast<std::size_t>(N), -1);
+    b.upper.setConstant(N, kInf);
+    b.lower.setZero(N);
+    assign(cx, C, true, b);
+  }
   const double tol_abs = tol * mean_variance(cx);
-  assign(cx, C, true, b);
   bool strict = false;
   RowMatrixXd Cn;
   Eigen::VectorXd shift(K);
@@ -278,6 +285,144 @@ KMeansResult lloyd(const Centred& cx, RowMatrixXd C, int max_iter, double tol) {
   return res;
 }
 
+/// 2-means split of the rows `rows` (mean mu): the halves' centres, which
+/// rows go to the second (side), and the drop in the sum of squared distances.
+struct Split {
+  double gain = 0.0;
+  Eigen::RowVectorXd c0, c1;
+  std::vector<char> side;
+};
+
+Split split2(const Centred& cx, const std::vector<std::ptrdiff_t>& rows,
+             const Eigen::RowVectorXd& mu) {
+  Split sp;
+  const auto n = static_cast<std::ptrdiff_t>(rows.size());
+  if (n < 2) return sp;
+  const auto& X = cx.X;
+  // Deterministic start: the row farthest from the mean, then the row
+  // farthest from it.
+  auto farthest = [&](const Eigen::RowVectorXd& from) {
+    std::ptrdiff_t f = 0;
+    double fd = -1.0;
+    for (std::ptrdiff_t j = 0; j < n; ++j) {
+      const double d = (X.row(rows[j]) - from).squaredNorm();
+      if (d > fd) {
+        fd = d;
+        f = j;
+      }
+    }
+    return f;
+  };
+  double sse = 0.0;
+  for (auto i : rows) sse += (X.row(i) - mu).squaredNorm();
+  Eigen::RowVectorXd c0 = X.row(rows[farthest(mu)]);
+  Eigen::RowVectorXd c1 = X.row(rows[farthest(c0)]);
+  std::vector<char> side(static_cast<std::size_t>(n), 0);
+  double split_sse = sse;
+  for (int it = 0; it < 30; ++it) {
+    bool changed = it == 0;
+    Eigen::RowVectorXd s0 = Eigen::RowVectorXd::Zero(X.cols()), s1 = s0;
+    std::ptrdiff_t n1 = 0;
+    for (std::ptrdiff_t j = 0; j < n; ++j) {
+      const char v = (X.row(rows[j]) - c1).squaredNorm() < (X.row(rows[j]) - c0).squaredNorm();
+      changed |= v != side[j];
+      side[j] = v;
+      if (v) {
+        s1 += X.row(rows[j]);
+        ++n1;
+      } else {
+        s0 += X.row(rows[j]);
+      }
+    }
+    if (n1 == 0 || n1 == n) return sp;
+    c0 = s0 / static_cast<double>(n - n1);
+    c1 = s1 / static_cast<double>(n1);
+    if (!changed) break;
+  }
+  split_sse = 0.0;
+  for (std::ptrdiff_t j = 0; j < n; ++j) split_sse += (X.row(rows[j]) - (side[j] ? c1 : c0)).squaredNorm();
+  sp.gain = sse - split_sse;
+  sp.c0 = std::move(c0);
+  sp.c1 = std::move(c1);
+  sp.side = std::move(side);
+  return sp;
+}
+
+/// Split-and-merge moves on a Lloyd fixed point (C, labels): while the best
+/// 2-means split of one cluster lowers the sum of squared distances by more
+/// than merging the cheapest pair of two others raises it (by
+/// n_a n_b / (n_a + n_b) |c_a - c_b|^2), merge that pair and split that
+/// cluster, at most max_moves times. Every move lowers the k-means cost,
+/// which Lloyd's iterations from the result lower further. It repairs what
+/// Lloyd cannot: two centres in one cluster and one centre over two. Returns
+/// the number of moves.
+int split_merge(const Centred& cx, RowMatrixXd& C, std::vector<int>& labels, int max_moves) {
+  const auto N = cx.X.rows();
+  const int K = static_cast<int>(C.rows());
+  if (K < 3 || max_moves <= 0) return 0;
+  std::vector<std::vector<std::ptrdiff_t>> members(static_cast<std::size_t>(K));
+  for (Eigen::Index i = 0; i < N; ++i) members[labels[i]].push_back(i);
+  std::vector<Split> sp(static_cast<std::size_t>(K));
+  auto resplit = [&](std::ptrdiff_t k) { sp[k] = split2(cx, members[k], C.row(k)); };
+  cx.pool.for_each_dynamic(K, resplit);
+  // Merge costs from the pairwise squared centre distances.
+  RowMatrixXd d2(K, K);
+  auto dist_row = [&](std::ptrdiff_t a) {
+    for (int c = 0; c < K; ++c) d2(a, c) = d2(c, a) = (C.row(a) - C.row(c)).squaredNorm();
+  };
+  cx.pool.for_each_dynamic(K, [&](std::ptrdiff_t a) {
+    for (int c = 0; c < K; ++c) d2(a, c) = (C.row(a) - C.row(c)).squaredNorm();
+  });
+  int moves = 0;
+  while (moves < max_moves) {
+    int c = -1;
+    for (int k = 0; k < K; ++k)
+      if (sp[k].gain > 0.0 && (c < 0 || sp[k].gain > sp[c].gain)) c = k;
+    if (c < 0) break;
+    int ma = -1, mb = -1;
+    double cost = kInf;
+    for (int a = 0; a < K; ++a) {
+      if (a == c || members[a].empty()) continue;
+      const double na = static_cast<double>(members[a].size());
+      for (int b2 = a + 1; b2 < K; ++b2) {
+        if (b2 == c || members[b2].empty()) continue;
+        const double nb = static_cast<double>(members[b2].size());
+        const double m = na * nb / (na + nb) * d2(a, b2);
+        if (m < cost) {
+          cost = m;
+          ma = a;
+          mb = b2;
+        }
+      }
+    }
+    if (ma < 0 || !(sp[c].gain > cost * (1.0 + 1e-9))) break;
+    // Merge mb into ma (rows in row order), then split c into c and mb.
+    const double na = static_cast<double>(members[ma].size());
+    const double nb = static_cast<double>(members[mb].size());
+    C.row(ma) = (na * C.row(ma) + nb * C.row(mb)) / (na + nb);
+    std::vector<std::ptrdiff_t> merged;
+    std::merge(members[ma].begin(), members[ma].end(), members[mb].begin(), members[mb].end(),
+               std::back_inserter(merged));
+    members[ma] = std::move(merged);
+    for (auto i : members[ma]) labels[i] = ma;
+    Split s = std::move(sp[c]);
+    std::vector<std::ptrdiff_t> keep, move;
+    for (std::size_t j = 0; j < members[c].size(); ++j)
+      (s.side[j] ? move : keep).push_back(members[c][j]);
+    members[c] = std::move(keep);
+    members[mb] = std::move(move);
+    for (auto i : members[mb]) labels[i] = mb;
+    C.row(c) = s.c0;
+    C.row(mb) = s.c1;
+    for (int k : {ma, mb, c}) {
+      resplit(k);
+      dist_row(k);
+    }
+    ++moves;
+  }
+  return moves;
+}
+
 void check_kmeans(CRef<RowMatrixXd> X, int K) {
   ASSOCVAE_CHECK(X.rows() > 0 && X.cols() > 0, "X: is empty");
   ASSOCVAE_CHECK(K >= 1, "n_clusters: must be >= 1, got ", K);
@@ -285,46 +430,64 @@ void check_kmeans(CRef<RowMatrixXd> X, int K) {
   ASSOCVAE_CHECK(all_finite(X), "X: contains NaN or Inf");
 }
 
+/// Greedy k-means++ with triangle-inequality pruning: row i, whose nearest
+/// seed s_i lies at sqrt(D_i^2), cannot get closer to a candidate c with
+/// |s_i - c| >= 2 sqrt(D_i^2) (then |x_i - c| >= |s_i - c| - |x_i - s_i| >=
+/// |x_i - s_i|), so only the other rows get their distances computed; the
+/// potentials are the same. The bookkeeping (nearest seed, its distance and
+/// a lower bound on the distance to the second nearest) is the first
+/// assignment of Lloyd's iterations, in `b`.
 std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t seed,
-                                       int n_trials) {
-  const auto N = cx.X.rows();
+                                       int n_trials, Bounds* bout = nullptr) {
+  const auto N = cx.X.rows(), D = cx.X.cols();
   const int L = n_trials > 0 ? n_trials : 2 + static_cast<int>(std::floor(std::log(static_cast<double>(K))));
   Rng rng(seed);
   std::vector<std::ptrdiff_t> seeds;
   seeds.reserve(static_cast<std::size_t>(K));
   seeds.push_back(static_cast<std::ptrdiff_t>(rng.below(static_cast<std::uint64_t>(N))));
-  const auto BR = block_rows(cx.X.cols());
-  const auto nb = (N + BR - 1) / BR;
-  // Squared distances of all rows to the rows `cand` of X (N x L).
-  RowMatrixXd dc;
-  auto distances = [&](const std::vector<std::ptrdiff_t>& cand) {
+  const auto BR = block_rows(D);
+  Bounds b;
+  b.label.assign(static_cast<std::size_t>(N), 0);
+  b.upper.resize(N);              // here: D_i^2, squared distance to the nearest seed
+  b.lower.setConstant(N, kInf);   // lower bound on the distance to the second nearest
+  RowMatrixXd dc;                 // rows x L squared distances of the computed rows
+  // Squared distances of the rows `rows` (nullptr: all) to the rows `cand` of X.
+  auto distances = [&](const std::vector<std::ptrdiff_t>& cand, const std::ptrdiff_t* rows,
+                       std::ptrdiff_t n_rows) {
     const auto Lc = static_cast<Eigen::Index>(cand.size());
-    RowMatrixXd C(Lc, cx.X.cols());
+    RowMatrixXd C(Lc, D);
     for (Eigen::Index j = 0; j < Lc; ++j) C.row(j) = cx.X.row(cand[j]);
     PackedBt P;
     Eigen::VectorXd csq;
     cx.pack(C, P, csq);
-    dc.resize(N, Lc);
+    dc.resize(n_rows, Lc);
+    const auto nb = (n_rows + BR - 1) / BR;
     cx.pool.for_each_dynamic(nb, [&](std::ptrdiff_t blk) {
-      const auto r0 = blk * BR, n = std::min(BR, N - r0);
-      cx.cross(nullptr, r0, n, P, dc.data() + r0 * Lc, Lc);
-      for (auto i = r0; i < r0 + n; ++i)
-        for (Eigen::Index j = 0; j < Lc; ++j)
-          dc(i, j) = std::max(cx.xsq(i) + csq(j) - 2.0 * dc(i, j), 0.0);
+      const auto r0 = blk * BR, n = std::min(BR, n_rows - r0);
+      cx.cross(rows ? rows + r0 : nullptr, r0, n, P, dc.data() + r0 * Lc, Lc);
+      for (auto r = r0; r < r0 + n; ++r) {
+        const double xs = cx.xsq(rows ? rows[r] : r);
+        for (Eigen::Index j = 0; j < Lc; ++j) dc(r, j) = std::max(xs + csq(j) - 2.0 * dc(r, j), 0.0);
+      }
     });
   };
-  distances(seeds);
-  Eigen::VectorXd closest = dc.col(0);
+  distances(seeds, nullptr, N);
+  b.upper = dc.col(0);
   std::vector<double> cum(static_cast<std::size_t>(N));
   std::vector<std::ptrdiff_t> cand(static_cast<std::size_t>(L));
+  std::vector<std::ptrdiff_t> slot(static_cast<std::size_t>(N));  // row -> computed row, or -1
+  RowMatrixXd sc;  // seeds x L distances (not squared) from the seeds to the candidates
+  const auto nc = (N + kSumChunk - 1) / kSumChunk;
+  std::vector<std::vector<std::ptrdiff_t>> act(static_cast<std::size_t>(nc));
+  std::vector<std::ptrdiff_t> rows;
   for (int k = 1; k < K; ++k) {
     // D^2 sampling by inverse CDF over the running sum (row order).
     double acc = 0.0;
     std::ptrdiff_t last_pos = -1;
     for (Eigen::Index i = 0; i < N; ++i) {
-      acc += closest(i);
+      acc += b.upper(i);
       cum[i] = acc;
-      if (closest(i) > 0.0) last_pos = i;
+      if (b.upper(i) > 0.0) last_pos = i;
     }
     for (int j = 0; j < L; ++j) {
       if (last_pos < 0) {  // every row sits on a seed: uniform
@@ -335,21 +498,63 @@ std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t s
       auto it = std::upper_bound(cum.begin(), cum.end(), u);
       cand[j] = std::min<std::ptrdiff_t>(it - cum.begin(), last_pos);
     }
-    distances(cand);
+    sc.resize(k, L);
+    cx.pool.for_each_dynamic(k, [&](std::ptrdiff_t s) {
+      for (int j = 0; j < L; ++j) sc(s, j) = (cx.X.row(seeds[s]) - cx.X.row(cand[j])).norm();
+    });
+    // Rows some candidate may come closer to than their nearest seed.
+    cx.pool.for_each_dynamic(nc, [&](std::ptrdiff_t c) {
+      auto& a = act[c];
+      a.clear();
+      const auto e = std::min(N, (c + 1) * kSumChunk);
+      for (auto i = c * kSumChunk; i < e; ++i) {
+        const double r = std::sqrt(b.upper(i));
+        const double slack = 1e-6 * std::sqrt(cx.xsq(i)) + 1e-300;
+        bool need = false;
+        for (int j = 0; j < L && !need; ++j) need = sc(b.label[i], j) < 2.0 * r + slack;
+        if (need) a.push_back(i);
+      }
+    });
+    rows.clear();
+    for (auto& a : act) rows.insert(rows.end(), a.begin(), a.end());
+    const auto n_rows = static_cast<std::ptrdiff_t>(rows.size());
+    std::fill(slot.begin(), slot.end(), -1);
+    for (std::ptrdiff_t r = 0; r < n_rows; ++r) slot[rows[r]] = r;
+    distances(cand, rows.data(), n_rows);
     // The candidate that leaves the least potential sum_i min(D_i^2, d_ij).
     int best = 0;
     double best_pot = kInf;
     for (int j = 0; j < L; ++j) {
       const double pot = ordered_sum(N, cx.pool, [&](std::ptrdiff_t i) {
-        return std::min(closest(i), dc(i, j));
+        const auto r = slot[i];
+        return r < 0 ? b.upper(i) : std::min(b.upper(i), dc(r, j));
       });
       if (pot < best_pot) {
         best_pot = pot;
         best = j;
       }
     }
-    closest = closest.cwiseMin(dc.col(best));
+    cx.pool.for_each_dynamic(nc, [&](std::ptrdiff_t c) {
+      const auto e = std::min(N, (c + 1) * kSumChunk);
+      for (auto i = c * kSumChunk; i < e; ++i) {
+        const auto r = slot[i];
+        const double near = std::sqrt(b.upper(i));
+        if (r < 0) {
+          b.lower(i) = std::min(b.lower(i), sc(b.label[i], best) - near);
+        } else if (dc(r, best) < b.upper(i)) {
+          b.lower(i) = near;
+          b.upper(i) = dc(r, best);
+          b.label[i] = k;
+        } else {
+          b.lower(i) = std::min(b.lower(i), std::sqrt(dc(r, best)));
+        }
+      }
+    });
     seeds.push_back(cand[best]);
+  }
+  if (bout) {
+    b.upper = b.upper.cwiseSqrt();
+    *bout = std::move(b);
   }
   return seeds;
 }
@@ -376,20 +581,33 @@ KMeansResult kmeans_from(CRef<RowMatrixXd> X, const RowMatrixXd& centres, int ma
 }
 
 KMeansResult kmeans(CRef<RowMatrixXd> X, int K, int max_iter, double tol, std::uint64_t seed,
-                    int threads) {
+                    int threads, bool refine) {
   check_kmeans(X, K);
   ASSOCVAE_CHECK(max_iter >= 0, "max_iter: must be >= 0, got ", max_iter);
   ASSOCVAE_CHECK(tol >= 0.0, "tol: must be >= 0, got ", tol);
   Centred cx(X, ThreadPool::shared(threads));
-  const auto seeds = seeds_impl(cx, K, seed, 0);
+  Bounds b;
+  const auto seeds = seeds_impl(cx, K, seed, 0, &b);
   RowMatrixXd C(K, X.cols());
   for (int k = 0; k < K; ++k) C.row(k) = X.row(seeds[k]);
-  return lloyd(cx, std::move(C), max_iter, tol);
+  KMeansResult res = lloyd(cx, std::move(C), max_iter, tol, &b);
+  // Split-and-merge rounds, each followed by Lloyd, while they improve.
+  const int cap = std::max(1, (K + 9) / 10);
+  for (int round = 0; refine && max_iter > 0 && round < 3; ++round) {
+    const int moves = split_merge(cx, res.centres, res.labels, cap);
+    if (moves == 0) break;
+    KMeansResult next = lloyd(cx, res.centres, max_iter, tol);
+    next.moves = res.moves + moves;
+    next.n_iter += res.n_iter;
+    next.relocated += res.relocated;
+    res = std::move(next);
+  }
+  return res;
 }
 
 std::vector<int> kmeans_labels(CRef<RowMatrixXd> X, int K, int kmeans_iter, std::uint64_t seed,
-                               int threads, double tol) {
-  return kmeans(X, K, kmeans_iter, tol, seed, threads).labels;
+                               int threads, double tol, bool refine) {
+  return kmeans(X, K, kmeans_iter, tol, seed, threads, refine).labels;
 }
 
 void initial_resp(CRef<RowMatrixXd> X, int K, const FitOptions& opt, std::uint64_t seed,
@@ -408,12 +626,15 @@ void initial_resp(CRef<RowMatrixXd> X, int K, const FitOptions& opt, std::uint64
   }
   std::vector<int> labels;
   if (opt.init == InitMethod::KMeans) {
-    labels = kmeans(X, K, opt.kmeans_iter, opt.kmeans_tol, seed, opt.threads).labels;
+    labels = kmeans(X, K, opt.kmeans_iter, opt.kmeans_tol, seed, opt.threads, opt.kmeans_refine)
+                 .labels;
   } else {
     Centred cx(X, ThreadPool::shared(opt.threads));
     std::vector<std::ptrdiff_t> idx;
+    Bounds b;
     if (opt.init == InitMethod::KMeansPlusPlus) {
-      idx = seeds_impl(cx, K, seed, 0);
+      idx = seeds_impl(cx, K, seed, 0, &b);
+      labels = std::move(b.label);  // every row's nearest seed
     } else {  // RandomFromData: K distinct rows (partial Fisher-Yates)
       Rng rng(seed);
       std::vector<std::ptrdiff_t> perm(static_cast<std::size_t>(N));
@@ -424,9 +645,11 @@ void initial_resp(CRef<RowMatrixXd> X, int K, const FitOptions& opt, std::uint64
       }
       idx.assign(perm.begin(), perm.begin() + K);
     }
-    RowMatrixXd C(K, X.cols());
-    for (int k = 0; k < K; ++k) C.row(k) = X.row(idx[k]);
-    labels = lloyd(cx, std::move(C), 0, 0.0).labels;
+    if (labels.empty()) {
+      RowMatrixXd C(K, X.cols());
+      for (int k = 0; k < K; ++k) C.row(k) = X.row(idx[k]);
+      labels = lloyd(cx, std::move(C), 0, 0.0).labels;
+    }
   }
   resp.setZero(N, K);
   for (Eigen::Index i = 0; i < N; ++i) resp(i, labels[i]) = 1.0;

@@ -104,7 +104,9 @@ class GaussianMixture:
         (2 + log K candidates per step, the one lowering the potential most
         kept), then Lloyd iterations until no label changes or the centres
         move by less than ``kmeans_tol`` times the mean feature variance (at
-        most ``kmeans_iter``), then one M-step from the hard labels;
+        most ``kmeans_iter``), then (``kmeans_refine``) rounds of
+        split-and-merge moves each followed by Lloyd, then one M-step from the
+        hard labels;
         ``"k-means++"``: the seeds alone, every sample labelled by its nearest
         seed; ``"random"``: uniform random responsibilities normalised per
         sample; ``"random_from_data"``: K distinct random samples as centres,
@@ -116,6 +118,12 @@ class GaussianMixture:
         KMeans ``max_iter``).
     kmeans_tol : Lloyd's relative tolerance on the total squared centre shift
         (scikit-learn's KMeans ``tol``).
+    kmeans_refine : after Lloyd, while the best 2-means split of one cluster
+        lowers the k-means cost more than merging the cheapest pair of two
+        others raises it, do both and run Lloyd again (at most 3 rounds of
+        ceil(K / 10) moves). Every move lowers the cost; it repairs what
+        Lloyd cannot (two centres in one cluster and one centre over two),
+        which scikit-learn's KMeans leaves. False: seeding and Lloyd only.
     weights_init, means_init, precisions_init, covariances_init : start EM from
         these parameters instead (weights and means plus exactly one of
         precisions/covariances: (K, D, D) for full, (K, D) for diag).
@@ -141,6 +149,7 @@ class GaussianMixture:
         init_params: str = "kmeans",
         kmeans_iter: int = 300,
         kmeans_tol: float = 1e-4,
+        kmeans_refine: bool = True,
         weights_init=None,
         means_init=None,
         precisions_init=None,
@@ -162,6 +171,7 @@ class GaussianMixture:
         self.kmeans_iter = check_int(kmeans_iter, "kmeans_iter", min_value=0,
                                      max_value=2**31 - 1)
         self.kmeans_tol = check_float(kmeans_tol, "kmeans_tol", min_value=0.0)
+        self.kmeans_refine = bool(kmeans_refine)
         self.warm_start = bool(warm_start)
         self.seed = _resolve_seed(seed, random_state)
         self.random_state = self.seed
@@ -291,7 +301,7 @@ class GaussianMixture:
             else:
                 r = _C.fit(X, K, self.covariance_type, self.max_iter, self.tol, self.reg_covar,
                            self.n_init, self.kmeans_iter, _seed(self.seed), self.threads, callback,
-                           self.init_params, self.kmeans_tol)
+                           self.init_params, self.kmeans_tol, self.kmeans_refine)
         finally:
             if bar is not None:
                 bar.close()
@@ -392,6 +402,7 @@ class GaussianMixture:
              "tol": self.tol, "reg_covar": self.reg_covar, "max_iter": self.max_iter,
              "n_init": self.n_init, "init_params": self.init_params,
              "kmeans_iter": self.kmeans_iter, "kmeans_tol": self.kmeans_tol,
+             "kmeans_refine": self.kmeans_refine,
              "seed": self.seed if self.seed is None or isinstance(self.seed, int) else None,
              "threads": self.threads}
         if hasattr(self, "converged_"):
@@ -402,7 +413,7 @@ class GaussianMixture:
     def from_arrays(cls, arrays, settings: dict, prefix: str = "") -> GaussianMixture:
         """Rebuild a fitted mixture from :meth:`to_arrays` output and :meth:`settings`."""
         keys = ("n_components", "covariance_type", "tol", "reg_covar", "max_iter", "n_init",
-                "init_params", "kmeans_iter", "kmeans_tol", "seed", "threads")
+                "init_params", "kmeans_iter", "kmeans_tol", "kmeans_refine", "seed", "threads")
         g = cls(**{k: settings[k] for k in keys if k in settings})
         w, mu, cov = (arrays[f"{prefix}{n}"] for n in ("weights", "means", "covariances"))
         g._check_params(w, mu, None, cov)

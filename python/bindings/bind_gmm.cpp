@@ -150,12 +150,14 @@ ASSOCVAE_BIND(gmm, m) {
       "fit",
       [](const CArray<double>& X, int K, const std::string& type, int max_iter, double tol,
          double reg_covar, int n_init, int kmeans_iter, std::uint64_t seed, int threads,
-         const py::object& progress, const std::string& init, double kmeans_tol) {
+         const py::object& progress, const std::string& init, double kmeans_tol,
+         bool kmeans_refine) {
         auto Xm = as_matrix(X, "X");
         auto ct = cov_type(type);
         auto opt = options(max_iter, tol, reg_covar, n_init, kmeans_iter, seed, threads);
         opt.init = init_method(init);
         opt.kmeans_tol = kmeans_tol;
+        opt.kmeans_refine = kmeans_refine;
         auto cb = wrap_progress(progress);
         gmm::FitResult r;
         {
@@ -167,7 +169,7 @@ ASSOCVAE_BIND(gmm, m) {
       py::arg("X"), py::arg("n_components"), py::arg("covariance_type"), py::arg("max_iter"),
       py::arg("tol"), py::arg("reg_covar"), py::arg("n_init"), py::arg("kmeans_iter"),
       py::arg("seed"), py::arg("threads"), py::arg("progress") = py::none(),
-      py::arg("init") = "kmeans", py::arg("kmeans_tol") = 1e-4,
+      py::arg("init") = "kmeans", py::arg("kmeans_tol") = 1e-4, py::arg("kmeans_refine") = true,
       "EM from n_init starts made by `init` ('kmeans', 'k-means++', 'random', "
       "'random_from_data'); returns a dict of the fitted parameters and diagnostics.");
 
@@ -256,24 +258,24 @@ ASSOCVAE_BIND(gmm, m) {
   m.def(
       "kmeans_labels",
       [](const CArray<double>& X, int K, int kmeans_iter, std::uint64_t seed, int threads,
-         double tol) {
+         double tol, bool refine) {
         auto Xm = as_matrix(X, "X");
         std::vector<int> l;
         {
           py::gil_scoped_release nogil;
-          l = gmm::kmeans_labels(Xm, K, kmeans_iter, seed, threads, tol);
+          l = gmm::kmeans_labels(Xm, K, kmeans_iter, seed, threads, tol, refine);
         }
         return py::array_t<int>(l.size(), l.data());
       },
       py::arg("X"), py::arg("n_components"), py::arg("kmeans_iter"), py::arg("seed"),
-      py::arg("threads"), py::arg("tol") = 1e-4,
+      py::arg("threads"), py::arg("tol") = 1e-4, py::arg("refine") = true,
       "Greedy k-means++ seeding plus at most kmeans_iter Lloyd iterations (stopping on "
       "convergence): hard labels.");
 
   m.def(
       "kmeans",
       [](const CArray<double>& X, int K, int max_iter, double tol, std::uint64_t seed,
-         int threads, const py::object& centres) {
+         int threads, const py::object& centres, bool refine) {
         auto Xm = as_matrix(X, "X");
         gmm::KMeansResult r;
         if (!centres.is_none()) {
@@ -282,7 +284,7 @@ ASSOCVAE_BIND(gmm, m) {
           r = gmm::kmeans_from(Xm, C, max_iter, tol, threads);
         } else {
           py::gil_scoped_release nogil;
-          r = gmm::kmeans(Xm, K, max_iter, tol, seed, threads);
+          r = gmm::kmeans(Xm, K, max_iter, tol, seed, threads, refine);
         }
         py::dict d;
         d["labels"] = py::array_t<int>(r.labels.size(), r.labels.data());
@@ -291,12 +293,14 @@ ASSOCVAE_BIND(gmm, m) {
         d["n_iter"] = r.n_iter;
         d["converged"] = r.converged;
         d["relocated"] = r.relocated;
+        d["moves"] = r.moves;
         return d;
       },
       py::arg("X"), py::arg("n_clusters"), py::arg("max_iter"), py::arg("tol"), py::arg("seed"),
-      py::arg("threads"), py::arg("centres") = py::none(),
-      "Lloyd's k-means from greedy k-means++ seeds (or from `centres`): a dict of labels, "
-      "centres, inertia, n_iter, converged, relocated.");
+      py::arg("threads"), py::arg("centres") = py::none(), py::arg("refine") = true,
+      "Lloyd's k-means from greedy k-means++ seeds, with split-and-merge rounds when refine "
+      "(or Lloyd alone from `centres`): a dict of labels, centres, inertia, n_iter, "
+      "converged, relocated, moves.");
 
   m.def(
       "kmeanspp_seeds",
