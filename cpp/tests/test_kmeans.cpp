@@ -205,3 +205,27 @@ ASSOCVAE_TEST(kmeans_bad_input) {
   CHECK(r.labels.size() == 30);
   CHECK(r.inertia == 0.0);
 }
+
+ASSOCVAE_TEST(kmeans_split_merge_repairs_what_lloyd_cannot) {
+  // Unit-noise clusters in 40-D, centres 3 sigma apart per coordinate: the
+  // greedy seeding sometimes puts two seeds in one cluster and none in
+  // another, and Lloyd keeps that; the split-and-merge rounds repair it and
+  // never raise the cost.
+  const int K = 20;
+  std::vector<int> truth;
+  RowMatrixXd X = separated(2000, 40, K, 3.0, 12, truth);
+  int repaired = 0;
+  for (std::uint64_t seed = 0; seed < 12; ++seed) {
+    const KMeansResult plain = kmeans(X, K, 300, 1e-4, seed, 2, false);
+    const KMeansResult r = kmeans(X, K, 300, 1e-4, seed, 2, true);
+    CHECK(plain.moves == 0);
+    CHECK(r.inertia <= plain.inertia);
+    CHECK(n_found(r.labels, truth, K) == K);
+    if (n_found(plain.labels, truth, K) < K) {
+      CHECK(r.moves > 0);
+      ++repaired;
+    }
+    CHECK(nearest(X, r.centres) == r.labels);
+  }
+  CHECK(repaired > 0);  // the data do defeat Lloyd alone
+}
