@@ -261,7 +261,7 @@ def main(argv=None) -> int:
     ap.add_argument("--work", default="/tmp/assocvae_quality_real", help="cache: data, pairs, finished cells")
     ap.add_argument("--out", default=str(HERE / "results" / "quality_real"))
     ap.add_argument("--seeds", default="0,1,2")
-    ap.add_argument("--factors", default="scaling,lambda,latent,size,standardise,augment,epochs")
+    ap.add_argument("--factors", default=",".join(LEVELS))
     ap.add_argument("--max-per-class", type=int, default=400, help="real letters kept per class")
     ap.add_argument("--patience", type=int, default=20, help="early stopping on the validation loss")
     ap.add_argument("--threads", type=int, default=0)

@@ -129,6 +129,18 @@ def test_run_config_from_cli_and_validation():
         RunConfig(source="unipen").validate()
     with pytest.raises(ValueError, match="seeds"):
         RunConfig(seeds=()).validate()
+    # the paper preset: all of UniPen, balanced, 1000 epochs, the paper's model and GMM sizes; options override it
+    cfg = config_from_args(build_parser().parse_args(["run", "--preset", "paper", "--root", "/data/unipen",
+                                                      "--seeds", "0,1,2"]))
+    assert (cfg.source, cfg.root, cfg.max_per_class, cfg.augment_per_class) == ("unipen", "/data/unipen", None, 1200)
+    assert (cfg.epochs, cfg.latent_dim, cfg.assoc_weight, cfg.w_v, cfg.w_m, cfg.batch_size) == (1000, 4, 8.0, 50.0,
+                                                                                              1.0, 64)
+    assert 350 in cfg.gmm_diag_candidates and 10 in cfg.gmm_full_candidates and cfg.early_stopping
+    assert cfg.seeds == (0, 1, 2) and cfg.resume
+    assert RunConfig.paper().root.endswith("unipen")
+    assert config_from_args(build_parser().parse_args(["run", "--no-resume"])).resume is False
+    with pytest.raises(ValueError, match="choose one"):
+        config_from_args(build_parser().parse_args(["run", "--preset", "paper", "--quick"]))
 
 
 def _uji_file(path: Path) -> Path:
@@ -152,4 +164,5 @@ def test_run_on_a_uji_file(tmp_path):
     assert results["config"]["source"] == "uji"
     assert results["motion_quality"]["pairs"] == 40
     names = [s["name"] for s in results["scores"][0]]
-    assert names == ["associative VAE", "VAE without association (lambda=0)"]
+    assert names == ["associative VAE", "VAE without association (lambda=0)", "nearest neighbour (pixels)",
+                     "class mean (oracle: true label given)"]

@@ -204,6 +204,13 @@ class LetterClassifier:
         if lab.shape != (X.shape[0],):
             raise ValueError(f"labels: expected shape ({X.shape[0]},), got {lab.shape}")
         self.classes_, inv = np.unique(lab, return_inverse=True)
+        if self.embedding.startswith("pca:") and int(self.embedding[4:]) > min(X.shape):
+            # a small training set: as many components as it has
+            from .baselines import NearestNeighbourBaseline
+
+            self._nn = NearestNeighbourBaseline(self._nn.k, metric=self._nn.metric, embedding=f"pca:{min(X.shape)}")
+        if self._nn.k > X.shape[0]:
+            raise ValueError(f"k: {self._nn.k} neighbours for only {X.shape[0]} training images")
         self._nn.fit(X, inv[:, None].astype(float))
         self._codes = inv
         return self
