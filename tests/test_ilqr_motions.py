@@ -56,7 +56,13 @@ def test_resume_reuses_finished_chunks_and_is_deterministic(tmp_path):
     full = generate_motions(ds, out=out, chunk_size=2, progress=False, keep_parts=True, threads=1)
     parts = sorted((tmp_path / "pairs.npz.parts").glob("chunk-*.npz"))
     assert len(parts) == 3
-    # Simulate an interruption: the last chunk is lost, an earlier one is stale garbage.
+    # A finished file for the same letters and settings is returned as it is, without solving anything.
+    stamp = out.stat().st_mtime_ns
+    same = generate_motions(ds, out=out, chunk_size=2, progress=False, keep_parts=True, threads=1)
+    assert out.stat().st_mtime_ns == stamp
+    np.testing.assert_array_equal(same.xm, full.xm)
+    # Simulate an interruption (no finished file yet): the last chunk is lost, an earlier one is stale garbage.
+    out.unlink()
     parts[-1].unlink()
     parts[0].write_bytes(b"not a bundle")
     mtime = parts[1].stat().st_mtime_ns
