@@ -203,13 +203,27 @@ def _cap_per_class(hs, cap: int | None, seed: int):
     return hs.subset(np.sort(np.concatenate(keep)))
 
 
-def _build_dataset(cfg: RunConfig, seed: int):
+def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None):
+    """The run's handwriting set; with ``saved`` (a set an earlier run of the same data settings wrote), that one."""
     from .cli.data import build_set
+    from .data import HandwritingSet
 
+    key = {"source": cfg.source, "path": cfg.path, "root": cfg.root, "categories": list(cfg.categories),
+           "classes": cfg.classes, "per_class": cfg.per_class, "max_per_class": cfg.max_per_class,
+           "augment_per_class": cfg.augment_per_class, "seed": seed}
+    if saved is not None and saved.exists():
+        try:
+            hs = HandwritingSet.load(saved)
+        except (ValueError, KeyError, OSError):
+            hs = None
+        if hs is not None and hs.meta.get("run_data") == key:
+            return hs
     hs = build_set(cfg.source, path=cfg.path, root=cfg.root, categories=cfg.categories,
                    per_class=cfg.per_class, augment_per_class=cfg.augment_per_class,
                    classes=cfg.classes, seed=seed, threads=cfg.threads, progress=cfg.progress)
-    return _cap_per_class(hs, cfg.max_per_class, seed)
+    hs = _cap_per_class(hs, cfg.max_per_class, seed)
+    hs.meta["run_data"] = key
+    return hs
 
 
 def _train_vae(cfg: RunConfig, lam: float, seed: int, X, M, tr, va, checkpoint: Path | None):
@@ -423,7 +437,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
     seed0 = int(cfg.seeds[0])
 
     with stage("handwriting data"):
-        hs = _build_dataset(cfg, seed0)
+        hs = _build_dataset(cfg, seed0, out / "handwriting.npz" if cfg.resume else None)
         files["handwriting set"] = str(hs.save(out / "handwriting.npz"))
         fig = plots.image_grid(hs.images[_figure_indices(hs.labels, 3, limit=30)], ncols=10)
         files["sample images"] = str(plots.save_figure(fig, out / "figures" / "samples.png"))
