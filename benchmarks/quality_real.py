@@ -200,8 +200,7 @@ def summarise(results: dict, cells, seeds, baselines) -> str:
         cells_txt = []
         for key, _, scale, d in cols:
             v = scale * np.array([r[key] for r in recs], dtype=float)
-            sd = v.std(ddof=1) if len(v) > 1 else 0.0
-            cells_txt.append(f"{v.mean():.{d}f} ± {sd:.{d}f}")
+            cells_txt.append(f"{v.mean():.{d}f} ± {v.std(ddof=1):.{d}f}" if len(v) > 1 else f"{v[0]:.{d}f}")
         return f"| {label} | {len(recs)} | " + " | ".join(cells_txt) + " |"
 
     for label, c in cells:
@@ -315,7 +314,7 @@ def main(argv=None) -> int:
                 f"writer-independent split {meta['train']}/{meta['validation']}/{meta['test']} "
                 f"(test writers {', '.join(meta['test_writers'])}). Base: {json.dumps(BASE)}; early stopping "
                 f"patience {args.patience} on the validation loss. Baselines are trained on the base training "
-                "set. Mean ± std over seeds.", "",
+                "set. Mean ± std over seeds (a single value: one seed so far).", "",
                 f"Coherence judge: {100 * judge['accuracy_test_images']:.1f} % on the real test images, "
                 f"{100 * judge['accuracy_ilqr_paths']:.1f} % on the rendered iLQR pen paths (IoU "
                 f"{judge['iou_ilqr_paths']:.3f}).", "", table, "", "![study](study.png)", ""]
