@@ -218,7 +218,7 @@ def summarise(results: dict, cells, seeds, baselines) -> str:
     return "\n".join(rows)
 
 
-def plot(results, cells, seeds, out: Path):
+def plot(results, cells, seeds, out: Path, baselines=None):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -244,10 +244,21 @@ def plot(results, cells, seeds, out: Path):
     axes[0].set_xlabel("basis-space error (mean ± std over seeds)")
     axes[1].barh(y, shapes, xerr=shsd, color="C1")
     axes[1].set_xlabel("shape error [mm] (mean ± std over seeds)")
+    refs: dict[str, list] = {}
+    for recs in (baselines or {}).values():
+        for r in recs:
+            refs.setdefault(r["name"], []).append(r)
+    for j, (name, recs) in enumerate(refs.items()):
+        style = dict(color=f"C{j + 2}", ls="--", lw=1.2, label=name)
+        axes[0].axvline(np.mean([r["basis_error"] for r in recs]), **style)
+        axes[1].axvline(np.mean([r["shape_mm"] for r in recs]), **style)
+    if refs:
+        fig.legend(*axes[0].get_legend_handles_labels(), fontsize=7, loc="lower center", ncol=len(refs),
+                   frameon=False)
     axes[0].set_yticks(y)
     axes[0].set_yticklabels(labels, fontsize=8)
     axes[0].invert_yaxis()
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     path = out / "study.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -325,7 +336,7 @@ def main(argv=None) -> int:
         tmp.write_text(json.dumps({"meta": meta, "cells": results, "baselines": baselines}, indent=1,
                                   default=str))
         os.replace(tmp, out / "cells.json")
-        plot(results, cells, seeds, out)
+        plot(results, cells, seeds, out, baselines)
 
     def do_cell(label, c, s):
         key = f"{cell_key(c)}_seed{s}"
