@@ -80,3 +80,18 @@ def test_bad_input():
                             progress=False)["diag+pca"]
     with pytest.raises(ValueError, match="images"):
         m.predict(imgs[:, :10])
+
+
+def test_cached_candidates_are_reused_with_their_warnings(tmp_path):
+    imgs, mot = paired_data(300)
+    kw = dict(variants=("diag", "full+pca"), candidates_full=(1, 3), candidates_diag=(3, 6), seed=0,
+              progress=False, reg_covar=1e-4, max_iter=2, tol=0.0, cache_dir=tmp_path / "cache")
+    first = fit_paper_baselines(imgs, mot, **kw)
+    files = {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").glob("*.npz")}
+    assert len(files) == 4
+    again = fit_paper_baselines(imgs, mot, **kw)
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").glob("*.npz")} == files  # nothing refitted
+    for name in first:
+        np.testing.assert_array_equal(again[name].predict(imgs[:20]), first[name].predict(imgs[:20]))
+        assert again[name].settings == first[name].settings
+        assert first[name].settings["warnings"]  # max_iter=2 does not converge: the reused fit says so too

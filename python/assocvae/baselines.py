@@ -14,12 +14,9 @@ is given and predictions come back in the same units.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import warnings
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 
@@ -136,10 +133,9 @@ def fit_paper_baselines(
     regularisation warnings of the individual fits are collected in each
     baseline's ``settings["warnings"]`` rather than raised.
 
-    ``cache_dir``: keep every fitted candidate there (one file per variant and
-    number of components, named after a digest of the data and the settings)
-    and reuse it when the same fit is asked again, so a long selection that was
-    stopped resumes at the first candidate it had not finished.
+    ``cache_dir``: keep every fitted candidate there and reuse it when the same
+    fit is asked again (see :func:`assocvae.gmm.select_by_bic`), so a stopped
+    selection resumes at the first candidate it had not finished.
     """
     X_v = as_array(images, "images", ndim=2)
     X_m = as_array(motions, "motions", ndim=2)
@@ -177,20 +173,18 @@ def fit_paper_baselines(
         cov, use_pca = VARIANTS[n]
         data = pcas[2] if use_pca else raw
         cands = candidates_full if cov == "full" else candidates_diag
-        kwargs = dict(tol=tol, reg_covar=reg_covar, max_iter=max_iter, n_init=n_init, seed=seed,
-                      threads=threads, verbose=verbose)
-        if cache_dir is None:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                best, table = select_by_bic(data, cands, covariance_type=cov, progress=progress, **kwargs)
-            mine = (ConvergenceWarning, RegularizationWarning)
-            ours = [str(w.message) for w in caught if issubclass(w.category, mine)]
-            for w in caught:  # anything else is passed on
-                if not issubclass(w.category, mine):
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        else:
-            best, table, ours = _select_cached(data, cands, cov, Path(cache_dir), f"{n.replace('+', '_')}",
-                                               progress, kwargs)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            best, table = select_by_bic(
+                data, cands, covariance_type=cov, progress=progress, tol=tol,
+                reg_covar=reg_covar, max_iter=max_iter, n_init=n_init, seed=seed,
+                threads=threads, verbose=verbose,
+                cache_dir=cache_dir)
+        mine = (ConvergenceWarning, RegularizationWarning)
+        ours = [w for w in caught if issubclass(w.category, mine)]
+        for w in caught:  # anything else is passed on
+            if w not in ours:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         settings = {
             "variant": n, "covariance_type": cov, "pca": use_pca,
             "pca_variance": pca_variance if use_pca else None,
@@ -199,58 +193,11 @@ def fit_paper_baselines(
             "n_components": best.n_components, "bic": {str(k): v for k, v in table.items()},
             "converged": best.converged_, "n_iter": best.n_iter_,
             "lower_bound": best.lower_bound_, "n_samples": N,
-            "warnings": sorted(set(ours)),
+            "warnings": sorted({str(w.message) for w in ours}),
         }
         out[n] = PaperBaseline(n, best, pcas[0] if use_pca else None,
                                pcas[1] if use_pca else None, X_v.shape[1], X_m.shape[1], settings)
     return out
-
-
-def _select_cached(data, cands, cov, cache: Path, tag: str, progress: bool, kwargs: dict):
-    """BIC selection like :func:`select_by_bic`, each candidate's fit kept in ``cache``."""
-    from .gmm import _progress_bar
-
-    cache.mkdir(parents=True, exist_ok=True)
-    h = hashlib.sha256(repr((data.shape, data.dtype.str)).encode())
-    h.update(np.ascontiguousarray(data).tobytes())
-    h.update(json.dumps({"cov": cov, **kwargs}, sort_keys=True).encode())
-    digest = h.hexdigest()[:16]
-    best = None
-    table: dict[int, float] = {}
-    notes: list[str] = []
-    bar = _progress_bar(progress, len(cands), f"BIC ({cov})")
-    try:
-        for k in cands:
-            path = cache / f"{tag}_K{k}_{digest}.npz"
-            g = None
-            if path.exists():
-                try:
-                    arrays, header = load_bundle(path, kind="gmm-candidate", versions=(1,))
-                    g = GaussianMixture.from_arrays(arrays, header["meta"]["gmm"])
-                    said = list(header["meta"].get("warnings", []))
-                except (ValueError, KeyError):  # unreadable or foreign: fit again
-                    g = None
-            if g is None:
-                with warnings.catch_warnings(record=True) as caught:
-                    warnings.simplefilter("always")
-                    g = GaussianMixture(k, covariance_type=cov, **kwargs).fit(data)
-                mine = (ConvergenceWarning, RegularizationWarning)
-                said = [str(w.message) for w in caught if issubclass(w.category, mine)]
-                for w in caught:
-                    if not issubclass(w.category, mine):
-                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-                save_bundle(path, g.to_arrays(), kind="gmm-candidate", version=1,
-                            meta={"gmm": g.settings(), "warnings": said})
-            table[k] = g.bic(data)
-            notes.extend(said)
-            if best is None or table[k] < table[best.n_components]:
-                best = g
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
-    return best, table, notes
 
 
 # --------------------------------------------------------------------------- trivial predictors
@@ -260,10 +207,6 @@ def _select_cached(data, cands, cov, cache: Path, tag: str, progress: bool, kwar
 # motion of the true class (an oracle: it is given the label).
 
 _METRICS = ("euclidean", "cosine")
-
-
-def _row_norms_sq(X: np.ndarray) -> np.ndarray:
-    return np.einsum("ij,ij->i", X, X)
 
 
 def nearest_neighbours(query, reference, k: int = 1, *, metric: str = "euclidean",
@@ -297,7 +240,7 @@ def nearest_neighbours(query, reference, k: int = 1, *, metric: str = "euclidean
             return A / n
         R, Q = unit(R, "reference"), unit(Q, "query")
     R32 = np.ascontiguousarray(R, dtype=np.float32)
-    r2 = _row_norms_sq(R32.astype(np.float64)).astype(np.float32)
+    r2 = np.einsum("ij,ij->i", R, R).astype(np.float32)
     extra = min(R.shape[0] - k, 8)  # candidates beyond k re-ranked exactly
     m = k + extra + (1 if exclude_self else 0)
     m = min(m, R.shape[0])

@@ -76,11 +76,16 @@ def motion_paths(xm, features, arm, *, threads: int = 0) -> np.ndarray:
 
 def cartesian_error_mm(pred_xm, true_paths, features, arm, *, threads: int = 0) -> np.ndarray:
     """Per-sample mean distance (mm) between the pen paths of ``pred_xm`` and ``true_paths`` (N, T, 3)."""
+    return _paths_and_error(pred_xm, true_paths, features, arm, threads)[2]
+
+
+def _paths_and_error(pred_xm, true_paths, features, arm, threads):
+    """(predicted pen paths, true pen paths, per-sample mean point distance in mm)."""
     truth = as_array(true_paths, "true_paths", ndim=3)
     paths = motion_paths(_weights(pred_xm, "pred_xm", features, arm), features, arm, threads=threads)
     if paths.shape != truth.shape:
         raise ValueError(f"true_paths: expected shape {paths.shape}, got {truth.shape}")
-    return 1000.0 * np.linalg.norm(paths - truth, axis=2).mean(axis=1)
+    return paths, truth, 1000.0 * np.linalg.norm(paths - truth, axis=2).mean(axis=1)
 
 
 def _paths_arg(paths, name: str) -> np.ndarray:
@@ -168,8 +173,8 @@ class LetterClassifier:
     :func:`assocvae.baselines.nearest_neighbours`) on ``embedding``
     (``"pixels"`` or ``"pca:N"``) vote, weighted by inverse distance; ties go
     to the class of the nearest neighbour. On the writer-independent UniPen
-    split (62 classes) it names about two thirds of the real test letters:
-    upper and lower case of ``c o s u v w x z ...`` and ``0 O o``, ``1 l I``
+    split of ``benchmarks/quality_real.py`` (62 classes) it names 58 % of the
+    real test letters: upper and lower case of ``c o s u v w x z ...`` and ``0 O o``, ``1 l I``
     have the same shape once a letter is cropped to its ink, so no
     classifier of the 28x28 image can tell them apart.
     """
@@ -209,8 +214,6 @@ class LetterClassifier:
             from .baselines import NearestNeighbourBaseline
 
             self._nn = NearestNeighbourBaseline(self._nn.k, metric=self._nn.metric, embedding=f"pca:{min(X.shape)}")
-        if self._nn.k > X.shape[0]:
-            raise ValueError(f"k: {self._nn.k} neighbours for only {X.shape[0]} training images")
         self._nn.fit(X, inv[:, None].astype(float))
         self._codes = inv
         return self
@@ -288,11 +291,7 @@ def score_predictions(
     per-sample arrays (for box plots).
     """
     b = basis_error(pred_xm, true_xm)
-    truth = as_array(true_paths, "true_paths", ndim=3)
-    paths = motion_paths(_weights(pred_xm, "pred_xm", features, arm), features, arm)
-    if paths.shape != truth.shape:
-        raise ValueError(f"true_paths: expected shape {paths.shape}, got {truth.shape}")
-    c = 1000.0 * np.linalg.norm(paths - truth, axis=2).mean(axis=1)
+    paths, truth, c = _paths_and_error(pred_xm, true_paths, features, arm, 0)
     sh = shape_error_mm(paths, truth)
     size = letter_size_mm(paths) / np.maximum(letter_size_mm(truth), 1e-9)
     iou = coh = coh_fold = np.full(len(b), np.nan)

@@ -20,6 +20,7 @@ import math
 import os
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -441,12 +442,19 @@ def select_by_bic(
     *,
     covariance_type: str = "full",
     progress: bool = True,
+    cache_dir: str | os.PathLike | None = None,
     **kwargs,
 ) -> tuple[GaussianMixture, dict[int, float]]:
     """Fit one mixture per candidate number of components; keep the lowest BIC.
 
     ``kwargs`` go to :class:`GaussianMixture`. Candidates larger than the number
     of samples are refused. Returns ``(best model, {K: BIC})``.
+
+    ``cache_dir``: keep every fitted candidate there (one file per number of
+    components, named after a digest of ``X`` and the settings) and reuse it
+    when the same fit is asked again, so a long selection that was stopped
+    resumes at the first candidate it had not finished. A reused candidate
+    repeats the convergence and regularisation warnings its fit gave.
     """
     X = as_array(X, "X", ndim=2)
     cands = [check_int(k, "candidates[]", min_value=1) for k in candidates]
@@ -454,11 +462,25 @@ def select_by_bic(
         raise ValueError("candidates: must not be empty")
     if max(cands) > X.shape[0]:
         raise ValueError(f"candidates: {max(cands)} components for only {X.shape[0]} samples")
+    digest = None
+    if cache_dir is not None:
+        import hashlib
+        import json
+
+        cache_dir = Path(cache_dir)
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        h = hashlib.sha256(repr((X.shape, X.dtype.str)).encode())
+        h.update(np.ascontiguousarray(X).tobytes())
+        h.update(json.dumps({"cov": covariance_type, **kwargs}, sort_keys=True, default=str).encode())
+        digest = h.hexdigest()[:16]
     best, table = None, {}
     bar = _progress_bar(progress, len(cands), f"BIC ({covariance_type})")
     try:
         for k in cands:
-            g = GaussianMixture(k, covariance_type=covariance_type, **kwargs).fit(X)
+            if digest is None:
+                g = GaussianMixture(k, covariance_type=covariance_type, **kwargs).fit(X)
+            else:
+                g = _cached_fit(cache_dir / f"K{k}_{digest}.npz", X, k, covariance_type, kwargs)
             table[k] = g.bic(X)
             if best is None or table[k] < table[best.n_components]:
                 best = g
@@ -468,6 +490,33 @@ def select_by_bic(
         if bar is not None:
             bar.close()
     return best, table
+
+
+_CANDIDATE_KIND = "gmm-candidate"
+_OWN_WARNINGS = {"ConvergenceWarning": ConvergenceWarning, "RegularizationWarning": RegularizationWarning}
+
+
+def _cached_fit(path: Path, X, k: int, covariance_type: str, kwargs: dict) -> GaussianMixture:
+    """The mixture saved at ``path`` (its fit's warnings repeated), or a new fit saved there."""
+    if path.exists():
+        try:
+            arrays, header = load_bundle(path, kind=_CANDIDATE_KIND, versions=(1,))
+            g = GaussianMixture.from_arrays(arrays, header["meta"]["gmm"])
+            for cat, msg in header["meta"].get("warnings", []):
+                warnings.warn(msg, _OWN_WARNINGS.get(cat, UserWarning), stacklevel=3)
+            return g
+        except (ValueError, KeyError, TypeError):  # unreadable or foreign: fit again
+            pass
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        g = GaussianMixture(k, covariance_type=covariance_type, **kwargs).fit(X)
+    said = []
+    for w in caught:  # passed on as they came; the package's own ones are kept with the fit
+        if w.category.__name__ in _OWN_WARNINGS:
+            said.append([w.category.__name__, str(w.message)])
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    save_bundle(path, g.to_arrays(), kind=_CANDIDATE_KIND, version=1, meta={"gmm": g.settings(), "warnings": said})
+    return g
 
 
 class PCA:

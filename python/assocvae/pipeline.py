@@ -477,11 +477,11 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
         with stage(f"letter classifier (seed {seed})"):
             clf = experiments.LetterClassifier(cfg.classifier_k).fit(X[tr], L[tr])
             truth_renders = experiments.render_paths(pairs.path[te], threads=cfg.threads)
+            said = clf.predict(X[te])
             judge[seed] = {
                 "k": cfg.classifier_k, "embedding": clf.embedding, "blur": clf.blur,
-                "accuracy_test_images": clf.score(X[te], L[te]),
-                "accuracy_test_images_casefold": float(np.mean(np.char.lower(clf.predict(X[te]))
-                                                               == np.char.lower(L[te]))),
+                "accuracy_test_images": float(np.mean(said == L[te])),
+                "accuracy_test_images_casefold": float(np.mean(np.char.lower(said) == np.char.lower(L[te]))),
                 "accuracy_ilqr_paths": clf.score(truth_renders, L[te]),
                 "iou_ilqr_paths": float(experiments.ink_iou(truth_renders, X[te]).mean()),
             }
