@@ -311,6 +311,21 @@ def main(argv=None) -> int:
             baselines[p.stem.split("seed")[1]] = rec
         else:
             results[p.stem] = rec
+    # cells finished on another machine (committed with the results): the same pairs and split, so kept
+    done = out / "cells.json"
+    if done.exists():
+        try:
+            prev = json.loads(done.read_text())
+            same = (prev["meta"]["pairs"] == len(pairs) and prev["meta"]["base"] == BASE
+                    and prev["meta"]["test_writers"] == sorted(set(map(str, pairs.writers[te]))))
+        except (ValueError, KeyError, TypeError):
+            same = False
+        if same:
+            for k, v in prev["cells"].items():
+                results.setdefault(k, v)
+            for k, v in prev["baselines"].items():
+                baselines.setdefault(k, v)
+            print(f"[study] {len(prev['cells'])} finished cells reused from {done}", flush=True)
     cells = cell_list(factors)
     meta = {"machine": machine(), "date": time.strftime("%Y-%m-%d"), "command": " ".join(sys.argv),
             "pairs": len(pairs), "train": len(tr), "validation": len(va), "test": len(te),

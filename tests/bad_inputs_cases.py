@@ -501,6 +501,8 @@ def _cases(module: str) -> list[Case]:
         add(Case("plots.latent_scatter_figure", closing(lambda **k: plots.latent_scatter_figure(
             {"image": k["codes"]}, ["a", "b", "c", "d"])), dict(codes=rng.normal(size=(4, 2))), arrays=("codes",),
                  names={"codes": "codes_by_modality"}))
+        add(Case("plots.principal_plane", lambda **k: plots.principal_plane(k["codes"], n=k["n"]),
+                 dict(codes=rng.normal(size=(6, 3)), n=3), arrays=("codes",), ints=("n",)))
         add(Case("plots.occlusion_figure", closing(lambda **k: plots.occlusion_figure(
             k["occluded"], k["snapshots"], k["paths"], iterations=(0, 1))),
                  dict(occluded=imgs[:2], snapshots=rng.random((2, 2, 784)).astype(np.float32), paths=paths[:2]),

@@ -124,7 +124,8 @@ def test_run_config_from_cli_and_validation():
     cfg = config_from_args(args)
     assert (cfg.epochs, cfg.latent_dim, cfg.assoc_weight) == (7, 3, 2.0)
     assert cfg.gmm_diag_candidates == (5, 9) and cfg.seeds == (0, 1) and cfg.gmm is False
-    assert RunConfig().assoc_weight == 8.0 and RunConfig().latent_dim == 4  # the paper's values
+    assert RunConfig().assoc_weight == 8.0  # the paper's value
+    assert RunConfig().latent_dim == 16 and RunConfig.paper().latent_dim == 4  # the study's choice; the paper's
     with pytest.raises(ValueError, match="root"):
         RunConfig(source="unipen").validate()
     with pytest.raises(ValueError, match="seeds"):

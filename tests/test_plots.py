@@ -20,6 +20,8 @@ def test_figures_render_to_png(tmp_path):
         "fig6": plots.occlusion_figure(imgs, rng.random((3, 4, 784)), _paths(3)),
         "grid2": plots.latent_grid_figure(rng.random((4, 784)), _paths(4), nrows=2, ncols=2),
         "scatter": plots.latent_scatter_figure({"image": rng.normal(size=(3, 4))}, ["a", "b", "a"]),
+        "scatter_pca": plots.latent_scatter_figure({"image": rng.normal(size=(3, 4)), "motion": rng.normal(size=(3, 4))},
+                                                   ["a", "b", "a"], dims="pca"),
     }
     for name, fig in figs.items():
         out = plots.save_figure(fig, tmp_path / f"{name}.png")
@@ -34,3 +36,24 @@ def test_figure_inputs_are_checked():
         plots.image_grid(np.zeros((2, 10)))
     with pytest.raises(ValueError, match="snapshots"):
         plots.occlusion_figure(imgs, np.zeros((2, 3, 784)), _paths(2))
+
+
+def test_principal_plane_spans_the_codes_largest_directions():
+    rng = np.random.default_rng(3)
+    d = 16
+    q, _ = np.linalg.qr(rng.normal(size=(d, d)))
+    e0, e1 = q[:, 0], q[:, 1]
+    centre = rng.normal(size=d)
+    a, b, c = (rng.standard_normal(20000) for _ in range(3))
+    codes = centre + 3.0 * a[:, None] * e0 + 1.0 * b[:, None] * e1 + 0.1 * c[:, None] * q[:, 2]
+    grid = plots.principal_plane(codes, n=3, extent=2.0)
+    assert grid.shape == (9, d) and grid.dtype == np.float32
+    np.testing.assert_allclose(grid[4], centre, atol=0.05)  # the middle of the grid is the mean
+    step_rows, step_cols = grid[7] - grid[4], grid[5] - grid[4]  # +2 sd along each direction
+    assert abs(abs(step_rows @ e0) - 6.0) < 0.15 and abs(step_rows @ e1) < 0.15
+    assert abs(abs(step_cols @ e1) - 2.0) < 0.1 and abs(step_cols @ e0) < 0.15
+    np.testing.assert_array_equal(grid, plots.principal_plane(codes, n=3, extent=2.0))  # deterministic
+    with pytest.raises(ValueError, match="at least 2"):
+        plots.principal_plane(np.zeros((5, 1)))
+    with pytest.raises(ValueError, match="dims"):
+        plots.latent_scatter_figure({"image": codes[:4]}, list("abab"), dims="tsne")

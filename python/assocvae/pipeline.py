@@ -60,8 +60,10 @@ class RunConfig:
     per_class: int = 100  # synthetic samples per class
     max_per_class: int | None = None  # cap real samples per class (None: all)
     augment_per_class: int = 0  # sigma-lognormal augmentation of real data
-    # associative VAE (DESIGN.md §8)
-    latent_dim: int = 4
+    # associative VAE (DESIGN.md §8); z = 16 rather than the paper's 4: on real
+    # handwriting it is better on every metric (benchmarks/quality_real.py,
+    # README "Defaults"); the paper preset keeps 4
+    latent_dim: int = 16
     assoc_weight: float = 8.0
     w_v: float = 50.0
     w_m: float = 1.0
@@ -589,7 +591,8 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
             files["training curve"] = str(plots.save_figure(fig, out / "figures" / "training_loss.png"))
         zi, _ = vae_main.encode(pairs.images[te], "image")
         zm, _ = vae_main.encode(pairs.xm[te], "motion")
-        fig = plots.latent_scatter_figure({"image": zi, "motion": zm}, pairs.labels[te])
+        fig = plots.latent_scatter_figure({"image": zi, "motion": zm}, pairs.labels[te],
+                                          dims="pca" if zi.shape[1] > 2 else (0, 1))
         files["latent codes"] = str(plots.save_figure(fig, out / "figures" / "latent_codes.png"))
 
     cem_summary: dict = {}

@@ -26,6 +26,7 @@ __all__ = [
     "occlusion_figure",
     "latent_grid_figure",
     "latent_scatter_figure",
+    "principal_plane",
 ]
 
 
@@ -228,22 +229,70 @@ def latent_grid_figure(images, paths, *, nrows: int, ncols: int):
     return fig
 
 
+def principal_plane(codes, *, n: int = 5, extent: float = 2.0):
+    """A grid of latents over the plane of the codes' two largest principal directions.
+
+    ``codes`` (N, d), d >= 2: the grid (n*n, d), row-major, runs through the
+    codes' mean over +-``extent`` standard deviations along the first
+    direction (rows) and the second (columns). With z = 16 two raw latent
+    axes show little of the code; this plane shows the most.
+    """
+    z = as_array(codes, "codes", ndim=2)
+    if z.shape[1] < 2 or z.shape[0] < 2:
+        raise ValueError(f"codes: need at least 2 codes of at least 2 dimensions, got {z.shape}")
+    n = check_int(n, "n", min_value=1, max_value=100)
+    centre, axes, spread = _principal_axes(z)
+    t = np.linspace(-extent, extent, n)
+    grid = (centre + np.repeat(t, n)[:, None] * spread[0] * axes[0]
+            + np.tile(t, n)[:, None] * spread[1] * axes[1])
+    return grid.astype(np.float32)
+
+
+def _principal_axes(z: np.ndarray):
+    """Mean, two principal directions (2, d) with a fixed sign, and their standard deviations."""
+    z = np.asarray(z, dtype=np.float64)
+    centre = z.mean(axis=0)
+    _, s, vt = np.linalg.svd(z - centre, full_matrices=False)
+    axes = vt[:2] * np.where(vt[:2, :].sum(axis=1, keepdims=True) < 0, -1.0, 1.0)  # sign: deterministic
+    return centre, axes, s[:2] / np.sqrt(len(z))
+
+
 def latent_scatter_figure(codes_by_modality: Mapping[str, np.ndarray], labels, *, dims=(0, 1)):
-    """Scatter of latent codes (N, d) per modality, coloured by class label."""
+    """Scatter of latent codes (N, d) per modality, coloured by class label.
+
+    ``dims``: two latent indices, or ``"pca"``: every modality projected on the
+    two principal directions of all codes together (one projection, so the
+    modalities stay comparable).
+    """
     plt = _plt()
     labels = np.asarray(labels)
     classes = sorted(set(labels.tolist()))
     cmap = plt.get_cmap("tab20", max(len(classes), 1))
     index = {c: i for i, c in enumerate(classes)}
-    fig, axes = plt.subplots(1, len(codes_by_modality), figsize=(4.2 * len(codes_by_modality), 4), squeeze=False)
-    for ax, (name, codes) in zip(axes.flat, codes_by_modality.items()):
-        z = as_array(codes, f"codes_by_modality[{name!r}]", ndim=2)
+    codes = {}
+    for name, c in codes_by_modality.items():
+        z = as_array(c, f"codes_by_modality[{name!r}]", ndim=2)
         if len(z) != len(labels):
             raise ValueError(f"codes_by_modality[{name!r}]: {len(z)} codes for {len(labels)} labels")
+        codes[name] = z
+    if isinstance(dims, str):
+        if dims != "pca":
+            raise ValueError(f"dims: two latent indices or 'pca', got {dims!r}")
+        pooled = np.concatenate(list(codes.values()))
+        if pooled.shape[1] < 2:
+            raise ValueError(f"dims='pca' needs codes of at least 2 dimensions, got {pooled.shape[1]}")
+        centre, axes, _ = _principal_axes(pooled)
+        codes = {k: (z - centre) @ axes.T for k, z in codes.items()}
+        names = ("first principal direction", "second principal direction")
+        dims = (0, 1)
+    else:
+        names = (f"z{dims[0]}", f"z{dims[1]}")
+    fig, axes_ = plt.subplots(1, len(codes), figsize=(4.2 * len(codes), 4), squeeze=False)
+    for ax, (name, z) in zip(axes_.flat, codes.items()):
         colors = [cmap(index[c]) for c in labels.tolist()]
         ax.scatter(z[:, dims[0]], z[:, dims[1]], c=colors, s=4)
         ax.set_title(f"{name} codes", fontsize=9)
-        ax.set_xlabel(f"z{dims[0]}")
-        ax.set_ylabel(f"z{dims[1]}")
+        ax.set_xlabel(names[0])
+        ax.set_ylabel(names[1])
     fig.tight_layout()
     return fig

@@ -44,7 +44,7 @@ def register(subparsers) -> None:
     p.add_argument("--augment-per-class", type=int, help="balance real data to N per class by augmentation")
     p.add_argument("--epochs", type=int, help=f"VAE epochs (default {d.epochs}; paper 1000)")
     p.add_argument("--early-stopping", type=int, help=f"patience in epochs, 0 = off (default {d.early_stopping})")
-    p.add_argument("--latent-dim", type=int, help=f"latent size z (default {d.latent_dim}, as the paper)")
+    p.add_argument("--latent-dim", type=int, help=f"latent size z (default {d.latent_dim}; paper 4)")
     p.add_argument("--assoc-weight", type=float, help=f"lambda of L_assoc (default {d.assoc_weight:g}, paper)")
     p.add_argument("--w-v", type=float, help=f"image loss weight (default {d.w_v:g})")
     p.add_argument("--w-m", type=float, help=f"motion loss weight (default {d.w_m:g})")

@@ -28,7 +28,7 @@ def register(subparsers) -> None:
     p.add_argument("--epochs", type=int, default=100)
     p.add_argument("--batch-size", type=int, default=64)
     p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (paper: 1e-4; default 1e-3)")
-    p.add_argument("--latent-dim", type=int, default=4)
+    p.add_argument("--latent-dim", type=int, default=16, help="latent size z (default 16; paper 4)")
     p.add_argument("--assoc-weight", type=float, default=8.0, help="lambda (0: no association)")
     p.add_argument("--assoc", choices=("symmetric", "forward"), default="symmetric")
     p.add_argument("--w-v", type=float, default=50.0)
