@@ -18,7 +18,7 @@ import numpy as np
 
 from ._validate import as_array, check_choice, check_int
 
-__all__ = ["load_image", "preprocess_image", "load_letter_images", "training_stroke_width"]
+__all__ = ["load_image", "decode_image", "preprocess_image", "load_letter_images", "training_stroke_width"]
 
 _WORK = 112  # working resolution of the longer ink side before the final reduction
 
@@ -31,6 +31,24 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
     raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if raw is None or raw.size == 0:
         raise ValueError(f"{path}: not a readable image (corrupt or unsupported format)")
+    return _gray(raw)
+
+
+def decode_image(data, name: str = "image") -> np.ndarray:
+    """Decode the bytes of a PNG/JPEG/... file like :func:`load_image` reads the file."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise TypeError(f"{name}: expected the bytes of an image file, got {type(data).__name__}")
+    buf = np.frombuffer(data, dtype=np.uint8)
+    if buf.size == 0:
+        raise ValueError(f"{name}: empty (no bytes)")
+    raw = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    if raw is None or raw.size == 0:
+        raise ValueError(f"{name}: not a readable image (corrupt or unsupported format)")
+    return _gray(raw)
+
+
+def _gray(raw: np.ndarray) -> np.ndarray:
+    """A decoded image (8 or 16 bit, gray, BGR or BGRA) -> float32 gray in [0, 1], alpha on white."""
     img = raw.astype(np.float32)
     img /= 65535.0 if raw.dtype == np.uint16 else 255.0
     if img.ndim == 3 and img.shape[2] == 4:

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ._io import atomic_write, refuse_malformed
-from ._validate import as_array, check_float, check_int
+from ._validate import as_array, check_choice, check_float, check_int
 
 __all__ = [
     "RunConfig",
@@ -291,6 +291,25 @@ class MotionFromImage:
     path: np.ndarray  # (N, T, 3) pen tip [m] in the base frame
     completions: list | None = None
 
+    def csv(self, i: int, kind: str) -> str:
+        """The text :meth:`save` writes for motion ``i``.
+
+        ``kind="joints"``: ``<name>_joints.csv`` (phase, q0..q6); ``"path"``: ``<name>_path.csv`` (x, y, z).
+        """
+        import io
+
+        check_choice(kind, "kind", ("joints", "path"))
+        i = check_int(i, "i", min_value=0, max_value=len(self.xm) - 1)
+        if kind == "joints":
+            T = self.q.shape[1]
+            arr = np.column_stack([np.linspace(0.0, 1.0, T), self.q[i]])
+            header = "phase," + ",".join(f"q{j}" for j in range(self.q.shape[2]))
+        else:
+            arr, header = self.path[i], "x,y,z"
+        buf = io.StringIO()
+        np.savetxt(buf, arr, delimiter=",", header=header, comments="", fmt="%.9g")
+        return buf.getvalue()
+
     def save(self, folder, names: Sequence[str] | None = None, *, plot: bool = True) -> list[Path]:
         """Write ``<name>_joints.csv``, ``<name>_joints.npy``, ``<name>_path.csv`` (and a plot) per image."""
         folder = Path(folder)
@@ -299,20 +318,12 @@ class MotionFromImage:
         if len(names) != len(self.xm):
             raise ValueError(f"names: {len(names)} names for {len(self.xm)} motions")
         written: list[Path] = []
-        T = self.q.shape[1]
-        t = np.linspace(0.0, 1.0, T)
         for i, name in enumerate(names):
-            header = "phase," + ",".join(f"q{j}" for j in range(self.q.shape[2]))
-            joints = np.column_stack([t, self.q[i]])
-
-            def write_csv(f, arr=joints, head=header):
-                np.savetxt(f, arr, delimiter=",", header=head, comments="", fmt="%.9g")
-
-            written.append(atomic_write(folder / f"{name}_joints.csv", write_csv))
+            written.append(atomic_write(folder / f"{name}_joints.csv",
+                                        lambda f, i=i: f.write(self.csv(i, "joints").encode())))
             written.append(atomic_write(folder / f"{name}_joints.npy", lambda f, a=self.q[i]: np.save(f, a)))
-            written.append(atomic_write(
-                folder / f"{name}_path.csv",
-                lambda f, a=self.path[i]: np.savetxt(f, a, delimiter=",", header="x,y,z", comments="", fmt="%.9g")))
+            written.append(atomic_write(folder / f"{name}_path.csv",
+                                        lambda f, i=i: f.write(self.csv(i, "path").encode())))
             if plot:
                 from . import plots
 

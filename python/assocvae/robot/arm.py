@@ -46,6 +46,14 @@ def _baxter_chain() -> Chain:
     return read_chain(baxter_right_urdf(), "base", "right_gripper")
 
 
+def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Rotations (N, 3, 3) by ``angles`` (N,) about the unit ``axis`` (3,) (Rodrigues)."""
+    a = axis / np.linalg.norm(axis)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    s, c = np.sin(angles)[:, None, None], np.cos(angles)[:, None, None]
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
 def _rebuild_arm(chain, tip_offset, source):
     return Arm(chain, tip_offset, source=source)
 
@@ -269,6 +277,33 @@ class Arm:
     def position(self, q, threads: int = 0) -> np.ndarray:
         """Tip position ``(..., 3)``."""
         return self.fk(q, threads)[0]
+
+    def link_positions(self, q) -> np.ndarray:
+        """Origins of every link frame of the chain and the tool point: ``(..., S + 2, 3)``.
+
+        Row 0 is the base origin, rows 1..S the origins of the child frames of
+        the chain's ``S`` segments (fixed ones included) from base to tip, row
+        ``S + 1`` the tool point (``tip_offset`` applied), which equals
+        :meth:`position`. Joined in order they draw the arm as a stick figure.
+        Computed in numpy, batched over the leading axis (for drawing; the
+        solvers use the compiled kinematics).
+        """
+        qb, single = self._q(q)
+        n = qb.shape[0]
+        R = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+        p = np.zeros((n, 3))
+        out = [p]
+        j = 0
+        for seg in self.chain.segments:
+            p = p + R @ np.asarray(seg.translation, dtype=float)
+            R = R @ np.asarray(seg.rotation, dtype=float)
+            if seg.revolute:
+                R = R @ _axis_rotations(np.asarray(seg.axis, dtype=float), qb[:, j])
+                j += 1
+            out.append(p)
+        out.append(p + R @ self.tip_translation)
+        pts = np.stack(out, axis=1)
+        return pts[0] if single else pts
 
     def jacobian(self, q, threads: int = 0) -> np.ndarray:
         """Geometric Jacobian ``(..., 6, n)``: linear rows, then angular (base frame)."""
