@@ -4,7 +4,7 @@
 // No third-party code. State and a few helpers are on window.assocvae for the end-to-end test.
 "use strict";
 (() => {
-  const EXPORT_SIDE = 192;      // side of the PNG sent to the server (px)
+  const EXPORT_SIDE = 128;      // side of the PNG sent to the server (px; preprocessing cost grows with it)
   const PEN_WIDTH = 9;          // stroke width on the drawing canvas (CSS px)
   const SIDE = 28;
   const JOINT_COLORS = ["#1565c0", "#2e7d32", "#c62828", "#6a1b9a", "#ef6c00", "#00838f", "#5d4037"];
