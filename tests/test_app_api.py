@@ -268,7 +268,7 @@ def test_page_and_static_files(client):
     import re
 
     refs = re.findall(r'(?:src|href)="([^"]*)"', page.text)
-    assert refs and all(r.startswith("/static/") for r in refs), refs  # nothing from elsewhere (no CDN)
+    assert refs and all(r.startswith(("/static/", "data:")) for r in refs), refs  # nothing from elsewhere (no CDN)
     js = client.get("/static/app.js")
     assert js.status_code == 200 and js.headers["content-type"].startswith("text/javascript")
     assert "/api/motion" in js.text and "/api/complete" in js.text
