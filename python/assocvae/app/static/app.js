@@ -15,7 +15,9 @@
     info: null, strokes: [], current: null, png: null,
     motion: null, completion: null, mask: null, rect: null,
     seq: 0, completionSeq: 0, drawCount: 0, completionCount: 0, lastError: null,
-    view: { yaw: -2.2, pitch: 0.55, zoomArm: 1.0, zoomPen: 1.0 },
+    // camera of each 3-D view; the pen view starts face-on to the writing plane from below (z < 0), where
+    // the letter reads as drawn (the plane's mapping (u, v) -> (-v, -u) mirrors it seen from above)
+    view: { arm: { yaw: -2.2, pitch: 0.55, zoom: 1.0 }, pen: { yaw: Math.PI / 2, pitch: -Math.PI / 2, zoom: 1.0 } },
     anim: { t0: performance.now(), playing: true },
     timings: [],
   };
@@ -356,8 +358,8 @@
   }
 
   // ------------------------------------------------------------------ 3-D views (orthographic projection)
-  function rotation() {
-    const { yaw, pitch } = state.view;
+  function rotation(cam) {
+    const { yaw, pitch } = cam;
     const cy = Math.cos(yaw), sy = Math.sin(yaw), cp = Math.cos(pitch), sp = Math.sin(pitch);
     // world -> camera: Rz(yaw) then tilt by pitch about the camera's x axis; screen x = X, up = Z
     return (p) => {
@@ -366,8 +368,8 @@
     };
   }
 
-  function fitter(points, view, zoom) {
-    const rot = rotation();
+  function fitter(points, view, cam) {
+    const rot = rotation(cam);
     const pr = points.map(rot);
     let x0 = Infinity, x1 = -Infinity, z0 = Infinity, z1 = -Infinity;
     for (const p of pr) {
@@ -375,7 +377,7 @@
       z0 = Math.min(z0, p[2]); z1 = Math.max(z1, p[2]);
     }
     const span = Math.max(x1 - x0, z1 - z0, 1e-6);
-    const s = 0.85 * Math.min(view.w, view.h) / span * zoom;
+    const s = 0.85 * Math.min(view.w, view.h) / span * cam.zoom;
     const cx = (x0 + x1) / 2, cz = (z0 + z1) / 2;
     return (p) => {
       const q = rot(p);
@@ -405,8 +407,8 @@
     ctx.fill();
   }
 
-  function axes(ctx, view, length) {
-    const rot = rotation();
+  function axes(ctx, view, cam, length) {
+    const rot = rotation(cam);
     const o = [36, view.h - 30];
     const names = ["x", "y", "z"], colors = ["#c62828", "#2e7d32", "#1565c0"];
     for (let k = 0; k < 3; k++) {
@@ -442,7 +444,7 @@
     ctx.fillStyle = "#fff";
     ctx.fillRect(0, 0, w, h);
     const res = shown();
-    axes(ctx, armView, 22);
+    axes(ctx, armView, state.view.arm, 22);
     if (!res) {
       ctx.fillStyle = "#888";
       ctx.fillText("the arm appears when a letter is drawn", 20, 24);
@@ -450,7 +452,7 @@
     }
     const links = res.links;
     const all = [].concat(links[0], links[links.length - 1], res.path);
-    const project = fitter(all, armView, state.view.zoomArm);
+    const project = fitter(all, armView, state.view.arm);
     // table plane under the letter: a square around the path at the pen's height
     const z = res.path[0][2];
     let [x0, x1, y0, y1] = [Infinity, -Infinity, Infinity, -Infinity];
@@ -479,21 +481,22 @@
     const { ctx, w, h } = penView;
     ctx.fillStyle = "#fff";
     ctx.fillRect(0, 0, w, h);
-    axes(ctx, penView, 22);
+    axes(ctx, penView, state.view.pen, 22);
     const res = shown();
     if (!res) return;
     const paths = state.completion && state.motion ? [state.motion.path, res.path] : [res.path];
-    const project = fitter([].concat(...paths), penView, state.view.zoomPen);
+    const project = fitter([].concat(...paths), penView, state.view.pen);
     if (state.completion && state.motion) polyline(ctx, state.motion.path, project, "#1565c0", 2);
     const color = state.completion ? "#e65100" : "#1565c0";
     polyline(ctx, res.path, project, state.completion ? color : color + "66", 2);
     polyline(ctx, res.path, project, color, 3, k + 1);
     dot(ctx, project(res.path[0]), 4, "#2e7d32");
     dot(ctx, project(res.path[k]), 4.5, "#d50000");
-    let [a, b] = [Infinity, -Infinity];
-    for (const p of res.path) { a = Math.min(a, p[0]); b = Math.max(b, p[0]); }
     ctx.fillStyle = "#333";
     ctx.fillText("green: start; red: the pen now; drag to rotate, wheel to zoom", 10, 16);
+    const c = state.view.pen;
+    if (Math.abs(c.pitch + Math.PI / 2) < 1e-9 && Math.abs(c.yaw - Math.PI / 2) < 1e-9)
+      ctx.fillText("seen from below the writing plane, where the letter reads as drawn", 10, 30);
   }
 
   function renderJoints(k) {
@@ -567,16 +570,16 @@
     if (res) renderViews();
   });
 
-  for (const [el, zoomKey] of [[$("arm"), "zoomArm"], [$("pen"), "zoomPen"]]) {
+  for (const [el, cam] of [[$("arm"), state.view.arm], [$("pen"), state.view.pen]]) {
     let drag = null;
     el.addEventListener("pointerdown", (e) => {
       el.setPointerCapture(e.pointerId);
-      drag = [e.clientX, e.clientY, state.view.yaw, state.view.pitch];
+      drag = [e.clientX, e.clientY, cam.yaw, cam.pitch];
     });
     el.addEventListener("pointermove", (e) => {
       if (!drag) return;
-      state.view.yaw = drag[2] + (e.clientX - drag[0]) * 0.01;
-      state.view.pitch = Math.max(-1.57, Math.min(1.57, drag[3] + (e.clientY - drag[1]) * 0.01));
+      cam.yaw = drag[2] + (e.clientX - drag[0]) * 0.01;
+      cam.pitch = Math.max(-Math.PI / 2, Math.min(Math.PI / 2, drag[3] + (e.clientY - drag[1]) * 0.01));
       renderViews();
     });
     const stop = () => { drag = null; };
@@ -584,7 +587,7 @@
     el.addEventListener("pointercancel", stop);
     el.addEventListener("wheel", (e) => {
       e.preventDefault();
-      state.view[zoomKey] = Math.max(0.2, Math.min(20, state.view[zoomKey] * Math.exp(-e.deltaY * 0.001)));
+      cam.zoom = Math.max(0.2, Math.min(20, cam.zoom * Math.exp(-e.deltaY * 0.001)));
       renderViews();
     }, { passive: false });
   }
