@@ -15,14 +15,17 @@ Endpoints (also on the OpenAPI page ``/docs``, schema ``/openapi.json``):
 ``assocvae infer`` writes. Every error is JSON ``{"error": "...", "status": N}``.
 Bodies above ``max_body`` bytes are refused with 413 from the Content-Length
 header, or as soon as the streamed body passes the limit. The work runs in a
-thread pool, off the event loop; each request is logged in one line.
+thread pool, off the event loop, at most ``workers`` requests at once (first
+come, first served); each request is logged in one line.
 """
 
 from __future__ import annotations
 
+import asyncio
 import base64
 import binascii
 import logging
+import os
 import time
 from importlib import resources
 from typing import Optional
@@ -239,12 +242,22 @@ class _RequestLog:
 
 
 # ---------------------------------------------------------------- the app
-def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True) -> FastAPI:
-    """The FastAPI app for ``service`` (a :class:`MotionService` or a model path)."""
+def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True,
+               workers: int | None = None) -> FastAPI:
+    """The FastAPI app for ``service`` (a :class:`MotionService` or a model path).
+
+    ``workers``: requests computed at once (default: the number of CPUs); the
+    others wait their turn first come, first served, so that under load no
+    request starves while many threads share the cores.
+    """
     if not isinstance(service, MotionService):
         service = MotionService(service)
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise ValueError(f"workers: expected an int >= 1, got {workers!r}")
     if warm_up:
         service.warm_up()
+    turns = asyncio.Semaphore(workers)
     if not isinstance(max_body, int) or isinstance(max_body, bool) or max_body < 1024:
         raise ValueError(f"max_body: expected an int >= 1024 bytes, got {max_body!r}")
     pkg = resources.files("assocvae.app") / "static"
@@ -277,7 +290,8 @@ def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True)
 
     async def run(fn, *args, **kw):
         try:
-            return await run_in_threadpool(fn, *args, **kw)
+            async with turns:
+                return await run_in_threadpool(fn, *args, **kw)
         except (ValueError, TypeError) as exc:
             raise ApiError(_status_of(exc), str(exc)) from None
 
