@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set up .venv with assocvae built and installed from this checkout.
 #   scripts/setup.sh [EXTRAS]   e.g. "test", "test,bench"
-# Installs Debian's Eigen headers (libeigen3-dev) with apt-get when missing.
+# Installs Debian's Eigen headers (libeigen3-dev) with apt-get when missing, and with
+# the test extra Debian's chromium and chromium-driver (the web app's browser test).
 # Safe to run again: the C++ build is incremental (build/{wheel_tag}).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -12,6 +13,14 @@ if [ ! -f /usr/include/eigen3/Eigen/Core ]; then
   if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libeigen3-dev >/dev/null
+fi
+
+if [[ ",$extras," == *",test,"* ]] && ! { command -v chromium >/dev/null && command -v chromedriver >/dev/null; }; then
+  # headless Chromium for the web app's end-to-end test (tests/test_app_browser.py skips without it)
+  echo "[setup] installing Debian's chromium and chromium-driver"
+  if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
+  { $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium chromium-driver; } \
+    >/dev/null 2>&1 || echo "[setup] could not install chromium / chromium-driver; the browser test will be skipped"
 fi
 
 if [ ! -x .venv/bin/python ]; then

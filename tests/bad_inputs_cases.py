@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 
 MODULES = ("data", "robot", "motion", "ilqr", "motions_gen", "vae", "gmm", "baselines", "cem",
-           "imageio", "pipeline", "experiments", "plots")
+           "imageio", "pipeline", "experiments", "plots", "app")
 
 HUGE_INT = 10**12
 
@@ -47,6 +47,7 @@ class Case:
     huge_ok: tuple = ()  # int arguments with no size meaning (indices, chunk sizes): huge is fine
     none_ok: tuple = ()  # arguments whose default is None (None is a valid input)
     paths_ok: tuple = ()  # array arguments that also take file paths (a string is a missing file)
+    blobs: tuple = ()  # arguments holding the bytes of an uploaded file (PNG / JPEG)
 
 
 # ---------------------------------------------------------------- fixtures
@@ -196,6 +197,8 @@ def _cases(module: str) -> list[Case]:
         add(Case("robot.Arm.mass_times_derivative", lambda **k: arm.mass_times_derivative(k["q"], k["u"],
                                                                                          threads=1),
                  dict(q=q, u=q * 0.5), arrays=("q", "u"), fixed=("q", "u")))
+        add(Case("robot.Arm.link_positions", lambda **k: arm.link_positions(k["q"]), dict(q=q), arrays=("q",),
+                 fixed=("q",)))
         add(Case("robot.Arm.within_limits", lambda **k: arm.within_limits(k["q"], k["tol"]), dict(q=q, tol=0.0),
                  arrays=("q",), floats=("tol",), fixed=("q",)))
         add(Case("robot.Arm.clip", lambda **k: arm.clip(k["q"]), dict(q=q), arrays=("q",), fixed=("q",)))
@@ -423,6 +426,8 @@ def _cases(module: str) -> list[Case]:
                  dict(image=img, size=28), arrays=("image",), ints=("size",)))
         add(Case("imageio.training_stroke_width", imageio.training_stroke_width, dict(size=28), ints=("size",)))
         add(Case("imageio.load_image", imageio.load_image, dict(path=None)))
+        add(Case("imageio.decode_image", lambda **k: imageio.decode_image(k["data"]), dict(data=_letter_png()),
+                 blobs=("data",), names={"data": "image"}))
         add(Case("imageio.load_letter_images", imageio.load_letter_images, dict(paths=None)))
     elif module == "pipeline":
         from assocvae import pipeline
@@ -505,9 +510,35 @@ def _cases(module: str) -> list[Case]:
             k["occluded"], k["snapshots"], k["paths"], iterations=(0, 1))),
                  dict(occluded=imgs[:2], snapshots=rng.random((2, 2, 784)).astype(np.float32), paths=paths[:2]),
                  arrays=("occluded", "snapshots", "paths")))
+    elif module == "app":
+        from assocvae import app
+        from assocvae.cem import quarter_mask
+
+        svc = app.MotionService(_fx("vae"), _fx("basis"), _fx("arm"), threads=1)
+        png = _letter_png()
+        mask = quarter_mask(1)
+        add(Case("app.image_from_upload", lambda **k: app.image_from_upload(k["data"]), dict(data=png),
+                 blobs=("data",), names={"data": "image"}))
+        add(Case("app.parse_mask", lambda **k: app.parse_mask(k["mask"]), dict(mask=mask), arrays=("mask",),
+                 fixed=("mask",), bool_ok=("mask",)))
+        add(Case("app.MotionService.motion", lambda **k: svc.motion(k["data"])["path"], dict(data=png),
+                 blobs=("data",), names={"data": "image"}))
+        add(Case("app.MotionService.complete", lambda **k: svc.complete(
+            k["data"], k["mask"], iterations=k["iterations"], samples=k["samples"])["path"],
+                 dict(data=png, mask=mask, iterations=3, samples=4), blobs=("data",), arrays=("mask",),
+                 fixed=("mask",), bool_ok=("mask",), ints=("iterations", "samples"), names={"data": "image"}))
     else:  # pragma: no cover
         raise KeyError(module)
     return C
+
+
+def _letter_png() -> bytes:
+    """A drawn ring as the web app receives it (PNG, black ink on white)."""
+    import cv2
+
+    img = np.full((64, 64), 255, np.uint8)
+    cv2.ellipse(img, (32, 32), (16, 20), 0, 30, 330, 0, 3)
+    return cv2.imencode(".png", img)[1].tobytes()
 
 
 # Public names with no numeric input to corrupt (records, exceptions, constants) or
@@ -535,6 +566,8 @@ EXEMPT = {
                  "MotionFromImage": "record", "save_skill": "takes a model; file kind checked on load"},
     "experiments": {"ModelScore": "record", "figure5_table": "takes ModelScore records"},
     "plots": {"save_figure": "takes a figure", "plot_letter_3d": "takes an axes; same checks as paths"},
+    "app": {"create_app": "the HTTP layer (needs the app extra): its bad requests are tests/test_app_api.py::BAD",
+            "EmptyDrawingError": "exception", "MAX_IMAGE_SIDE": "constant", "CEM_LIMITS": "constant"},
 }
 
 
@@ -555,6 +588,19 @@ def _strings(g):
 
 def _variants(case: Case):
     """Yield (arg, label, value, expectation) with expectation 'error', 'same' or 'huge'."""
+    for a in case.blobs:
+        g = bytes(case.good[a])
+        yield a, "None", None, "error"
+        yield a, "string", "abc", "error"
+        yield a, "integer", 123, "error"
+        yield a, "array of the bytes", np.frombuffer(g, np.uint8).copy(), "error"
+        yield a, "empty bytes", b"", "error"
+        yield a, "garbage bytes", bytes(range(256)) * 4, "error"
+        yield a, "text", b"not an image\n", "error"
+        yield a, "truncated file", g[: len(g) // 2], "error"
+        yield a, "file header only", g[:24], "error"
+        yield a, "bytearray", bytearray(g), "same"
+        yield a, "memoryview", memoryview(g), "same"
     for a in case.arrays:
         g = np.asarray(case.good[a])
         yield a, "None", None, "same" if a in case.none_ok else "error"
@@ -662,7 +708,7 @@ def _call(case, kwargs):
 def run_case(case: Case) -> list[dict]:
     """All rows of one case: {func, arg, input, expect, outcome, ok, detail}."""
     rows = []
-    if not case.arrays and not case.ints and not case.floats:  # file / text readers: corrupt inputs
+    if not case.arrays and not case.ints and not case.floats and not case.blobs:  # file / text readers
         return _reader_rows(case)
     try:
         ref = _call(case, dict(case.good))

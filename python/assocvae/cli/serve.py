@@ -49,8 +49,18 @@ def serve(args: argparse.Namespace) -> int:
     from ..app import MotionService
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    _quiet_opencv()
     service = MotionService(model, threads=args.threads)
     app = create_app(service, max_body=args.max_body or MAX_BODY_BYTES)
     print(f"assocvae serve: model {model}; open http://{args.host}:{args.port}/ (API docs at /docs)", flush=True)
     uvicorn.run(app, host=args.host, port=args.port, access_log=False, log_level="info")
     return 0
+
+
+def _quiet_opencv() -> None:
+    """OpenCV prints its own lines for every corrupt upload; the request log already has one per request."""
+    import cv2
+
+    log = getattr(getattr(cv2, "utils", None), "logging", None)
+    if log is not None:
+        log.setLogLevel(log.LOG_LEVEL_SILENT)
