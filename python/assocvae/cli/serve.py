@@ -53,7 +53,9 @@ def serve(args: argparse.Namespace) -> int:
     service = MotionService(model, threads=args.threads)
     app = create_app(service, max_body=args.max_body or MAX_BODY_BYTES)
     print(f"assocvae serve: model {model}; open http://{args.host}:{args.port}/ (API docs at /docs)", flush=True)
-    uvicorn.run(app, host=args.host, port=args.port, access_log=False, log_level="info")
+    # keep idle connections 30 s (uvicorn's default is 5 s): fewer requests meet a connection the
+    # server is just closing
+    uvicorn.run(app, host=args.host, port=args.port, access_log=False, log_level="info", timeout_keep_alive=30)
     return 0
 
 
