@@ -38,8 +38,14 @@ def model_path() -> Path:
     q = WRITING_Q0[None, None, :] + amp * np.sin(2 * np.pi * freq * t)
     features = BasisFeatures()
     xm = features.fit(q, threads=1)
-    vae = AssociativeVAE(latent_dim=2, image_hidden=(32,), motion_hidden=(16,), motion_dim=xm.shape[1], threads=1,
-                         seed=0)
+    vae = AssociativeVAE(
+        latent_dim=2,
+        image_hidden=(32,),
+        motion_hidden=(16,),
+        motion_dim=xm.shape[1],
+        threads=1,
+        seed=0,
+    )
     vae.fit(x, xm, epochs=5, batch_size=8, progress=False)
     out = Path(tempfile.mkdtemp(prefix="assocvae-app-")) / "vae.npz"
     save_skill(vae, out, basis=features.to_config())
@@ -57,7 +63,7 @@ def letter_png(kind: str = "o", side: int = 128, width: int = 4) -> bytes:
         a = 0.3 * np.pi + 1.4 * np.pi * t
         pts = np.stack([0.5 + 0.3 * np.cos(a), 0.5 - 0.32 * np.sin(a)], 1)
     else:  # "l": a vertical bar with a hook
-        pts = np.stack([0.5 + 0.1 * t ** 3, 0.15 + 0.7 * t], 1)
+        pts = np.stack([0.5 + 0.1 * t**3, 0.15 + 0.7 * t], 1)
     cv2.polylines(img, [(pts * side * 16).astype(np.int32)], False, 0, width, cv2.LINE_AA, shift=4)
     return cv2.imencode(".png", img)[1].tobytes()
 
@@ -73,8 +79,12 @@ class LiveServer:
         self.sock.bind(("127.0.0.1", 0))
         self.port = self.sock.getsockname()[1]
         self.url = f"http://127.0.0.1:{self.port}"
-        self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning", access_log=False, lifespan="off"))
-        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True)
+        self.server = uvicorn.Server(
+            uvicorn.Config(app, log_level="warning", access_log=False, lifespan="off")
+        )
+        self.thread = threading.Thread(
+            target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True
+        )
 
     def __enter__(self):
         self.thread.start()

@@ -22,12 +22,11 @@ pytest.importorskip("fastapi", reason="the web app needs its extra: pip install 
 pytest.importorskip("uvicorn", reason="the web app needs its extra: pip install 'assocvae[app]'")
 
 from app_support import LiveServer, letter_png, model_path  # noqa: E402
-from fastapi.testclient import TestClient  # noqa: E402
-
 from assocvae.app import MotionService, create_app  # noqa: E402
 from assocvae.cem import quarter_mask  # noqa: E402
 from assocvae.imageio import decode_image, preprocess_image  # noqa: E402
 from assocvae.pipeline import image_to_motion, load_skill  # noqa: E402
+from fastapi.testclient import TestClient  # noqa: E402
 
 PNG = "image/png"
 
@@ -62,7 +61,9 @@ def test_info(client):
     assert r.status_code == 200
     info = r.json()
     assert info["joints"][0] == "right_s0" and len(info["joints"]) == 7
-    assert info["n_steps"] == 100 and info["dt"] == 0.01 and info["duration_s"] == pytest.approx(1.0)
+    assert (
+        info["n_steps"] == 100 and info["dt"] == 0.01 and info["duration_s"] == pytest.approx(1.0)
+    )
     assert info["model"] == "vae.npz" and info["image_side"] == 28
     assert info["links"][0] == "base" and info["links"][-1] == "pen tip"
 
@@ -78,18 +79,24 @@ def test_motion_equals_image_to_motion(client):
     np.testing.assert_array_equal(np.asarray(out["path"]), ref.path[0])
     links = np.asarray(out["links"])
     assert links.shape == (100, len(client.get("/api/info").json()["links"]), 3)
-    np.testing.assert_allclose(links[:, -1], ref.path[0], atol=1e-12)  # the stick figure ends at the pen
+    np.testing.assert_allclose(
+        links[:, -1], ref.path[0], atol=1e-12
+    )  # the stick figure ends at the pen
     t = out["timings_ms"]
     assert 0 < t["preprocess"] <= t["total"] and t["motion"] > 0
     assert "preprocess;dur=" in r.headers["server-timing"]
     # a different letter gives a different motion (the comparison can fail)
-    other = client.post("/api/motion", content=letter_png("l"), headers={"content-type": PNG}).json()
+    other = client.post(
+        "/api/motion", content=letter_png("l"), headers={"content-type": PNG}
+    ).json()
     assert not np.array_equal(np.asarray(other["path"]), ref.path[0])
 
 
 def test_json_base64_and_data_url_give_the_same_motion(client):
     data = letter_png("c")
-    raw = client.post("/api/motion", content=data, headers={"content-type": "application/octet-stream"}).json()
+    raw = client.post(
+        "/api/motion", content=data, headers={"content-type": "application/octet-stream"}
+    ).json()
     b64 = client.post("/api/motion", json={"image": _b64(data)}).json()
     url = client.post("/api/motion", json={"image": "data:image/png;base64," + _b64(data)}).json()
     for k in ("image", "q", "path", "links"):
@@ -101,17 +108,50 @@ def test_csv_is_what_infer_writes(client, tmp_path):
 
     data = letter_png("c")
     (tmp_path / "letter.png").write_bytes(data)
-    assert main(["infer", str(tmp_path / "letter.png"), "--model", str(model_path()), "--out",
-                 str(tmp_path / "plain"), "--no-plot"]) == 0
-    assert main(["infer", str(tmp_path / "letter.png"), "--model", str(model_path()), "--out",
-                 str(tmp_path / "occluded"), "--no-plot", "--occluded-mask", "q1"]) == 0
-    plain = client.post("/api/motion?csv=true", content=data, headers={"content-type": PNG}).json()["csv"]
-    occ = client.post("/api/complete?csv=true", json={"image": _b64(data), "mask": quarter_mask(1).tolist()})
+    assert (
+        main(
+            [
+                "infer",
+                str(tmp_path / "letter.png"),
+                "--model",
+                str(model_path()),
+                "--out",
+                str(tmp_path / "plain"),
+                "--no-plot",
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "infer",
+                str(tmp_path / "letter.png"),
+                "--model",
+                str(model_path()),
+                "--out",
+                str(tmp_path / "occluded"),
+                "--no-plot",
+                "--occluded-mask",
+                "q1",
+            ]
+        )
+        == 0
+    )
+    plain = client.post("/api/motion?csv=true", content=data, headers={"content-type": PNG}).json()[
+        "csv"
+    ]
+    occ = client.post(
+        "/api/complete?csv=true", json={"image": _b64(data), "mask": quarter_mask(1).tolist()}
+    )
     assert occ.status_code == 200, occ.text
     occ = occ.json()["csv"]
     for folder, files in (("plain", plain), ("occluded", occ)):
         for kind in ("joints", "path"):
-            assert files[kind] == (tmp_path / folder / f"letter_{kind}.csv").read_text(), (folder, kind)
+            assert files[kind] == (tmp_path / folder / f"letter_{kind}.csv").read_text(), (
+                folder,
+                kind,
+            )
     assert plain["path"] != occ["path"]
 
 
@@ -119,15 +159,24 @@ def test_completion_equals_image_to_motion_with_mask(client):
     data = letter_png("o")
     mask = np.ones((28, 28))
     mask[4:12, 10:26] = 0
-    r = client.post("/api/complete", json={"image": _b64(data), "mask": mask.astype(int).tolist(),
-                                           "iterations": 7, "samples": 12, "seed": 3})
+    r = client.post(
+        "/api/complete",
+        json={
+            "image": _b64(data),
+            "mask": mask.astype(int).tolist(),
+            "iterations": 7,
+            "samples": 12,
+            "seed": 3,
+        },
+    )
     assert r.status_code == 200, r.text
     out = r.json()
     model, features, arm = load_skill(model_path())
     x = preprocess_image(decode_image(data))[None]
     m = mask.reshape(1, -1).astype(np.float32)
-    ref = image_to_motion(x * m, model, features=features, arm=arm, masks=m, cem_iterations=7, cem_samples=12,
-                          seed=3)
+    ref = image_to_motion(
+        x * m, model, features=features, arm=arm, masks=m, cem_iterations=7, cem_samples=12, seed=3
+    )
     np.testing.assert_array_equal(np.asarray(out["path"]), ref.path[0])
     np.testing.assert_array_equal(np.asarray(out["q"]), ref.q[0])
     its = np.asarray(out["iteration_images"], np.float32)
@@ -144,7 +193,12 @@ def test_completion_equals_image_to_motion_with_mask(client):
 def _png_header(width: int, height: int) -> bytes:
     ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
     chunk = b"IHDR" + ihdr
-    return b"\x89PNG\r\n\x1a\n" + struct.pack(">I", len(ihdr)) + chunk + struct.pack(">I", zlib.crc32(chunk))
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + struct.pack(">I", len(ihdr))
+        + chunk
+        + struct.pack(">I", zlib.crc32(chunk))
+    )
 
 
 def _blank_png() -> bytes:
@@ -164,66 +218,257 @@ Q = quarter_mask(0).astype(int).tolist()
 
 # (label, method, url, request kwargs, status, words in the message)
 BAD = [
-    ("garbage bytes", "post", "/api/motion", dict(content=b"hello, not an image", headers={"content-type": PNG}),
-     400, "not a PNG or JPEG"),
-    ("truncated PNG", "post", "/api/motion", dict(content=GOOD[:60], headers={"content-type": PNG}), 400,
-     "not a readable image"),
-    ("PNG header only", "post", "/api/motion", dict(content=GOOD[:20], headers={"content-type": PNG}), 400,
-     "truncated PNG"),
-    ("PNG of 100000 x 100000 px", "post", "/api/motion", dict(content=_png_header(100000, 100000),
-                                                              headers={"content-type": PNG}), 400, "4096"),
-    ("corrupt JPEG", "post", "/api/motion", dict(content=b"\xff\xd8\xff\xe0" + bytes(200),
-                                                 headers={"content-type": "image/jpeg"}), 400, "not a readable"),
-    ("empty body", "post", "/api/motion", dict(content=b"", headers={"content-type": PNG}), 400, "empty"),
-    ("empty canvas", "post", "/api/motion", dict(content=_blank_png(), headers={"content-type": PNG}), 422,
-     "draw something first"),
-    ("4 x 4 image", "post", "/api/motion", dict(content=_tiny_png(), headers={"content-type": PNG}), 400,
-     "at least 8 x 8"),
-    ("text/plain", "post", "/api/motion", dict(content=b"abc", headers={"content-type": "text/plain"}), 415,
-     "Content-Type"),
-    ("no Content-Type", "post", "/api/motion", dict(content=b"abc", headers={"content-type": ""}), 415,
-     "Content-Type"),
-    ("oversized (Content-Length)", "post", "/api/motion", dict(content=b"x" * (2 * 1024 * 1024 + 1),
-                                                               headers={"content-type": PNG}), 413, "limit"),
-    ("JSON not valid", "post", "/api/motion", dict(content=b'{"image": ', headers={"content-type":
-                                                                                  "application/json"}),
-     400, "not valid JSON"),
+    (
+        "garbage bytes",
+        "post",
+        "/api/motion",
+        dict(content=b"hello, not an image", headers={"content-type": PNG}),
+        400,
+        "not a PNG or JPEG",
+    ),
+    (
+        "truncated PNG",
+        "post",
+        "/api/motion",
+        dict(content=GOOD[:60], headers={"content-type": PNG}),
+        400,
+        "not a readable image",
+    ),
+    (
+        "PNG header only",
+        "post",
+        "/api/motion",
+        dict(content=GOOD[:20], headers={"content-type": PNG}),
+        400,
+        "truncated PNG",
+    ),
+    (
+        "PNG of 100000 x 100000 px",
+        "post",
+        "/api/motion",
+        dict(content=_png_header(100000, 100000), headers={"content-type": PNG}),
+        400,
+        "4096",
+    ),
+    (
+        "corrupt JPEG",
+        "post",
+        "/api/motion",
+        dict(content=b"\xff\xd8\xff\xe0" + bytes(200), headers={"content-type": "image/jpeg"}),
+        400,
+        "not a readable",
+    ),
+    (
+        "empty body",
+        "post",
+        "/api/motion",
+        dict(content=b"", headers={"content-type": PNG}),
+        400,
+        "empty",
+    ),
+    (
+        "empty canvas",
+        "post",
+        "/api/motion",
+        dict(content=_blank_png(), headers={"content-type": PNG}),
+        422,
+        "draw something first",
+    ),
+    (
+        "4 x 4 image",
+        "post",
+        "/api/motion",
+        dict(content=_tiny_png(), headers={"content-type": PNG}),
+        400,
+        "at least 8 x 8",
+    ),
+    (
+        "text/plain",
+        "post",
+        "/api/motion",
+        dict(content=b"abc", headers={"content-type": "text/plain"}),
+        415,
+        "Content-Type",
+    ),
+    (
+        "no Content-Type",
+        "post",
+        "/api/motion",
+        dict(content=b"abc", headers={"content-type": ""}),
+        415,
+        "Content-Type",
+    ),
+    (
+        "oversized (Content-Length)",
+        "post",
+        "/api/motion",
+        dict(content=b"x" * (2 * 1024 * 1024 + 1), headers={"content-type": PNG}),
+        413,
+        "limit",
+    ),
+    (
+        "JSON not valid",
+        "post",
+        "/api/motion",
+        dict(content=b'{"image": ', headers={"content-type": "application/json"}),
+        400,
+        "not valid JSON",
+    ),
     ("JSON list", "post", "/api/motion", dict(json=[1, 2]), 422, "expected a JSON object"),
     ("JSON without image", "post", "/api/motion", dict(json={}), 422, "image: missing"),
     ("JSON image a number", "post", "/api/motion", dict(json={"image": 5}), 422, "base64 string"),
-    ("JSON unknown field", "post", "/api/motion", dict(json={"image": _b64(GOOD), "path": "/etc/passwd"}), 422,
-     "unknown field"),
-    ("bad base64", "post", "/api/motion", dict(json={"image": "%%%not base64%%%"}), 400, "not valid base64"),
-    ("data URL not base64", "post", "/api/motion", dict(json={"image": "data:image/png,abc"}), 400, "base64"),
-    ("csv=maybe", "post", "/api/motion?csv=maybe", dict(content=GOOD, headers={"content-type": PNG}), 422, "csv"),
-    ("mask 28 x 27", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": [[1] * 27] * 28}), 422,
-     "mask: expected shape (28, 28) or (784,)"),
-    ("mask of 783", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": [1] * 783}), 422,
-     "mask: expected shape"),
-    ("mask ragged", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": [[1] * 28, [1]]}), 422,
-     "mask"),
-    ("mask values 2", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": [[2] * 28] * 28}), 422,
-     "entries must be 0"),
-    ("mask strings", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": [["a"] * 28] * 28}), 422,
-     "mask"),
-    ("mask a string", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": "q1"}), 422, "mask"),
-    ("mask hides all", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": [[0] * 28] * 28}), 422,
-     "every pixel is hidden"),
-    ("mask missing", "post", "/api/complete", dict(json={"image": _b64(GOOD)}), 422, "mask: missing"),
-    ("iterations 0", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": Q, "iterations": 0}), 422,
-     "iterations"),
-    ("iterations 10**9", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": Q,
-                                                             "iterations": 10**9}), 422, "iterations"),
-    ("samples a string", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": Q, "samples": "20"}),
-     422, "samples"),
-    ("iterations 2.5", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": Q, "iterations": 2.5}),
-     422, "iterations"),
-    ("seed -1", "post", "/api/complete", dict(json={"image": _b64(GOOD), "mask": Q, "seed": -1}), 422, "seed"),
-    ("completion of an empty canvas", "post", "/api/complete", dict(json={"image": _b64(_blank_png()),
-                                                                          "mask": Q}), 422,
-     "draw something first"),
-    ("completion as PNG body", "post", "/api/complete", dict(content=GOOD, headers={"content-type": PNG}), 415,
-     "application/json"),
+    (
+        "JSON unknown field",
+        "post",
+        "/api/motion",
+        dict(json={"image": _b64(GOOD), "path": "/etc/passwd"}),
+        422,
+        "unknown field",
+    ),
+    (
+        "bad base64",
+        "post",
+        "/api/motion",
+        dict(json={"image": "%%%not base64%%%"}),
+        400,
+        "not valid base64",
+    ),
+    (
+        "data URL not base64",
+        "post",
+        "/api/motion",
+        dict(json={"image": "data:image/png,abc"}),
+        400,
+        "base64",
+    ),
+    (
+        "csv=maybe",
+        "post",
+        "/api/motion?csv=maybe",
+        dict(content=GOOD, headers={"content-type": PNG}),
+        422,
+        "csv",
+    ),
+    (
+        "mask 28 x 27",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": [[1] * 27] * 28}),
+        422,
+        "mask: expected shape (28, 28) or (784,)",
+    ),
+    (
+        "mask of 783",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": [1] * 783}),
+        422,
+        "mask: expected shape",
+    ),
+    (
+        "mask ragged",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": [[1] * 28, [1]]}),
+        422,
+        "mask",
+    ),
+    (
+        "mask values 2",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": [[2] * 28] * 28}),
+        422,
+        "entries must be 0",
+    ),
+    (
+        "mask strings",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": [["a"] * 28] * 28}),
+        422,
+        "mask",
+    ),
+    (
+        "mask a string",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": "q1"}),
+        422,
+        "mask",
+    ),
+    (
+        "mask hides all",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": [[0] * 28] * 28}),
+        422,
+        "every pixel is hidden",
+    ),
+    (
+        "mask missing",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD)}),
+        422,
+        "mask: missing",
+    ),
+    (
+        "iterations 0",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": Q, "iterations": 0}),
+        422,
+        "iterations",
+    ),
+    (
+        "iterations 10**9",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": Q, "iterations": 10**9}),
+        422,
+        "iterations",
+    ),
+    (
+        "samples a string",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": Q, "samples": "20"}),
+        422,
+        "samples",
+    ),
+    (
+        "iterations 2.5",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": Q, "iterations": 2.5}),
+        422,
+        "iterations",
+    ),
+    (
+        "seed -1",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(GOOD), "mask": Q, "seed": -1}),
+        422,
+        "seed",
+    ),
+    (
+        "completion of an empty canvas",
+        "post",
+        "/api/complete",
+        dict(json={"image": _b64(_blank_png()), "mask": Q}),
+        422,
+        "draw something first",
+    ),
+    (
+        "completion as PNG body",
+        "post",
+        "/api/complete",
+        dict(content=GOOD, headers={"content-type": PNG}),
+        415,
+        "application/json",
+    ),
     ("unknown page", "get", "/nothing", {}, 404, "Not Found"),
     ("static outside the table", "get", "/static/server.py", {}, 404, "no static file"),
     ("static path traversal", "get", "/static/..%2F__init__.py", {}, 404, ""),
@@ -257,7 +502,9 @@ def test_openapi_documents_the_endpoints(client):
     motion = spec["paths"]["/api/motion"]["post"]
     assert {"image/png", "image/jpeg", "application/json"} <= set(motion["requestBody"]["content"])
     assert {"200", "400", "413", "415", "422"} <= set(motion["responses"])
-    body = spec["paths"]["/api/complete"]["post"]["requestBody"]["content"]["application/json"]["schema"]
+    body = spec["paths"]["/api/complete"]["post"]["requestBody"]["content"]["application/json"][
+        "schema"
+    ]
     assert {"image", "mask"} <= set(body["required"])
     assert client.get("/docs").status_code == 200
 
@@ -268,7 +515,9 @@ def test_page_and_static_files(client):
     import re
 
     refs = re.findall(r'(?:src|href)="([^"]*)"', page.text)
-    assert refs and all(r.startswith(("/static/", "data:")) for r in refs), refs  # nothing from elsewhere (no CDN)
+    assert refs and all(r.startswith(("/static/", "data:")) for r in refs), (
+        refs
+    )  # nothing from elsewhere (no CDN)
     js = client.get("/static/app.js")
     assert js.status_code == 200 and js.headers["content-type"].startswith("text/javascript")
     assert "/api/motion" in js.text and "/api/complete" in js.text
@@ -306,8 +555,10 @@ def _raw_request(port: int, head: bytes, body_parts, timeout: float = 10.0) -> b
 
 def test_oversized_bodies_are_refused_before_they_are_read_whole(live):
     # a Content-Length of 100 MB with only 1 kB sent: the answer comes without the rest
-    head = (b"POST /api/motion HTTP/1.1\r\nHost: x\r\nContent-Type: image/png\r\n"
-            b"Content-Length: 100000000\r\n\r\n")
+    head = (
+        b"POST /api/motion HTTP/1.1\r\nHost: x\r\nContent-Type: image/png\r\n"
+        b"Content-Length: 100000000\r\n\r\n"
+    )
     reply = _raw_request(live.port, head, [b"x" * 1024])
     assert reply.startswith(b"HTTP/1.1 413"), reply[:200]
     # chunked, no length: refused once past the limit (64 kB), though the body never ends
@@ -318,7 +569,12 @@ def test_oversized_bodies_are_refused_before_they_are_read_whole(live):
     assert b"limit" in reply or b"413" in reply
     import httpx
 
-    assert httpx.post(live.url + "/api/motion", content=GOOD, headers={"content-type": PNG}).status_code == 200
+    assert (
+        httpx.post(
+            live.url + "/api/motion", content=GOOD, headers={"content-type": PNG}
+        ).status_code
+        == 200
+    )
 
 
 def test_concurrent_requests_equal_sequential_ones(live):
@@ -327,7 +583,10 @@ def test_concurrent_requests_equal_sequential_ones(live):
     letters = [letter_png(k) for k in "ocl"]
     body = {"image": _b64(letters[0]), "mask": Q, "iterations": 5, "samples": 8}
     with httpx.Client(base_url=live.url, timeout=60) as c:
-        ref = [c.post("/api/motion", content=d, headers={"content-type": PNG}).json()["path"] for d in letters]
+        ref = [
+            c.post("/api/motion", content=d, headers={"content-type": PNG}).json()["path"]
+            for d in letters
+        ]
         ref_c = c.post("/api/complete", json=body).json()["path"]
 
     def one(i):

@@ -28,7 +28,6 @@ pytest.importorskip("uvicorn", reason="the web app needs its extra: pip install 
 pytest.importorskip("selenium", reason="the browser test needs selenium (the test extra)")
 
 from app_support import LiveServer, model_path  # noqa: E402
-
 from assocvae.app import MotionService, create_app  # noqa: E402
 from assocvae.cem import quarter_mask  # noqa: E402
 
@@ -36,9 +35,12 @@ N_TIMED_LETTERS = 8
 
 
 def _browser_paths():
-    browser = next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None)
-    driver = shutil.which("chromedriver") or next((p for p in ("/usr/lib/chromium/chromedriver",)
-                                                   if os.path.exists(p)), None)
+    browser = next(
+        (p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None
+    )
+    driver = shutil.which("chromedriver") or next(
+        (p for p in ("/usr/lib/chromium/chromedriver",) if os.path.exists(p)), None
+    )
     return browser, driver
 
 
@@ -55,12 +57,20 @@ def driver():
 
     browser, chromedriver = _browser_paths()
     if not browser or not chromedriver:
-        pytest.skip("headless Chromium not available: Debian's chromium and chromium-driver are not installed "
-                    "(scripts/setup.sh test installs them: apt-get install chromium chromium-driver)")
+        pytest.skip(
+            "headless Chromium not available: Debian's chromium and chromium-driver are not installed "
+            "(scripts/setup.sh test installs them: apt-get install chromium chromium-driver)"
+        )
     opts = webdriver.ChromeOptions()
     opts.binary_location = browser
-    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1280,1400",
-              "--force-device-scale-factor=1"):
+    for a in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--window-size=1280,1400",
+        "--force-device-scale-factor=1",
+    ):
         opts.add_argument(a)
     opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     d = webdriver.Chrome(service=Service(executable_path=chromedriver), options=opts)
@@ -86,8 +96,11 @@ def _stroke(driver, element, points, pointer: str = "mouse"):
     from selenium.webdriver.common.actions.action_builder import ActionBuilder
     from selenium.webdriver.common.actions.pointer_input import PointerInput
 
-    kind = {"mouse": interaction.POINTER_MOUSE, "pen": interaction.POINTER_PEN,
-            "touch": interaction.POINTER_TOUCH}[pointer]
+    kind = {
+        "mouse": interaction.POINTER_MOUSE,
+        "pen": interaction.POINTER_PEN,
+        "touch": interaction.POINTER_TOUCH,
+    }[pointer]
     builder = ActionBuilder(driver, mouse=PointerInput(kind, pointer), duration=5)
     pa = builder.pointer_action
     x, y = (int(round(v)) for v in points[0])
@@ -115,21 +128,24 @@ def _wait(driver, expr, timeout=30.0):
 
 def _ink(driver, canvas_id):
     """Number of non-white pixels on a canvas."""
-    return _js(driver, f"""(() => {{ const c = document.getElementById('{canvas_id}');
+    return _js(
+        driver,
+        f"""(() => {{ const c = document.getElementById('{canvas_id}');
         const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let n = 0;
         for (let i = 0; i < d.length; i += 4) if (d[i] < 200 || d[i + 1] < 200 || d[i + 2] < 200) n++;
-        return n; }})()""")
+        return n; }})()""",
+    )
 
 
 def _png(driver) -> bytes:
-    b64 = driver.execute_async_script("const done = arguments[arguments.length - 1];"
-                                      "window.assocvae.pngBase64().then(done);")
+    b64 = driver.execute_async_script(
+        "const done = arguments[arguments.length - 1];window.assocvae.pngBase64().then(done);"
+    )
     return base64.b64decode(b64)
 
 
 def test_draw_see_the_motion_occlude_and_complete(server, driver, tmp_path):
     import httpx
-    from selenium.webdriver.common.by import By
 
     with httpx.Client(base_url=server.url, timeout=60) as api:
         _session(api, server, driver, tmp_path)
@@ -188,7 +204,10 @@ def _session(api, server, driver, tmp_path):
     expected[1:13, 1:16] = 0  # from cell (1, 1) to the cell under (108, 88) px of the 196 px canvas
     np.testing.assert_array_equal(mask.reshape(28, 28), expected)
     body = {"image": base64.b64encode(png).decode(), "mask": mask.astype(int).tolist()}
-    assert _js(driver, "window.assocvae.completion.path") == api.post("/api/complete", json=body).json()["path"]
+    assert (
+        _js(driver, "window.assocvae.completion.path")
+        == api.post("/api/complete", json=body).json()["path"]
+    )
     driver.save_screenshot(str(tmp_path / "3_rectangle_completed.png"))
     driver.find_element(By.ID, "unhide").click()
 
@@ -200,16 +219,25 @@ def _session(api, server, driver, tmp_path):
         _wait(driver, f"window.assocvae.drawCount > {n}")
         time.sleep(0.05)  # let the next frame come (stroke-to-frame)
     driver.save_screenshot(str(tmp_path / "4_last_letter.png"))
-    entries = _js(driver, "['stroke-to-path', 'stroke-to-frame', 'occlusion-to-completion'].map((n) => "
-                          "performance.getEntriesByName(n).map((e) => e.duration))")
+    entries = _js(
+        driver,
+        "['stroke-to-path', 'stroke-to-frame', 'occlusion-to-completion'].map((n) => "
+        "performance.getEntriesByName(n).map((e) => e.duration))",
+    )
     names = ("stroke_to_path_ms", "stroke_to_frame_ms", "occlusion_to_completion_ms")
     figures = {k: v for k, v in zip(names, entries)}
     assert len(figures["stroke_to_path_ms"]) >= N_TIMED_LETTERS + 2
     assert all(math.isfinite(v) and v > 0 for v in figures["stroke_to_path_ms"])
-    summary = {k: {"n": len(v), "median": statistics.median(v), "max": max(v)} for k, v in figures.items() if v}
+    summary = {
+        k: {"n": len(v), "median": statistics.median(v), "max": max(v)}
+        for k, v in figures.items()
+        if v
+    }
     print("\nbrowser timings (ms):", json.dumps(summary))
     if os.environ.get("ASSOCVAE_BROWSER_TIMINGS"):
-        Path(os.environ["ASSOCVAE_BROWSER_TIMINGS"]).write_text(json.dumps({"summary": summary, "raw": figures}))
+        Path(os.environ["ASSOCVAE_BROWSER_TIMINGS"]).write_text(
+            json.dumps({"summary": summary, "raw": figures})
+        )
     severe = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
     assert not severe, severe
     assert len(list(tmp_path.glob("*.png"))) == 4

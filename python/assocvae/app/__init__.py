@@ -16,7 +16,14 @@ serves that loop as a local web app:
 
 from __future__ import annotations
 
-from .service import CEM_LIMITS, MAX_IMAGE_SIDE, EmptyDrawingError, MotionService, image_from_upload, parse_mask
+from .service import (
+    CEM_LIMITS,
+    MAX_IMAGE_SIDE,
+    EmptyDrawingError,
+    MotionService,
+    image_from_upload,
+    parse_mask,
+)
 
 __all__ = [
     "MotionService",

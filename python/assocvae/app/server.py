@@ -67,9 +67,15 @@ class ErrorResponse(BaseModel):
 
 
 class Timings(BaseModel):
-    preprocess: float = Field(description="decode the upload and preprocess it to 28x28 (ms), as assocvae infer")
-    motion: Optional[float] = Field(None, description="encode, decode, basis functions, pen-tip kinematics (ms)")
-    completion_and_motion: Optional[float] = Field(None, description="CEM completion, then the motion (ms)")
+    preprocess: float = Field(
+        description="decode the upload and preprocess it to 28x28 (ms), as assocvae infer"
+    )
+    motion: Optional[float] = Field(
+        None, description="encode, decode, basis functions, pen-tip kinematics (ms)"
+    )
+    completion_and_motion: Optional[float] = Field(
+        None, description="CEM completion, then the motion (ms)"
+    )
     links: float = Field(description="forward kinematics of every link for the stick figure (ms)")
     total: float = Field(description="server time of the request's work (ms)")
 
@@ -83,7 +89,9 @@ class MotionResponse(BaseModel):
     image: list[float] = Field(description="the 28x28 input the model received, row-major (784)")
     q: list[list[float]] = Field(description="joint angles (T, 7) in rad")
     path: list[list[float]] = Field(description="pen-tip path (T, 3) in m, base frame")
-    links: list[list[list[float]]] = Field(description="origins of every link frame per step (T, S + 2, 3), m")
+    links: list[list[list[float]]] = Field(
+        description="origins of every link frame per step (T, S + 2, 3), m"
+    )
     dt: float = Field(description="seconds per step")
     duration_s: float
     timings_ms: Timings
@@ -93,8 +101,12 @@ class MotionResponse(BaseModel):
 class CompletionResponse(MotionResponse):
     occluded: list[float] = Field(description="the input with its hidden pixels cleared (784)")
     mask: list[float] = Field(description="the mask (784), 1 = visible")
-    recovered: list[float] = Field(description="the completed input: hidden pixels from the decoder (784)")
-    iteration_images: list[list[float]] = Field(description="decoded proposal mean after each CEM iteration")
+    recovered: list[float] = Field(
+        description="the completed input: hidden pixels from the decoder (784)"
+    )
+    iteration_images: list[list[float]] = Field(
+        description="decoded proposal mean after each CEM iteration"
+    )
     cost_history: list[float]
     iterations_run: int
     cost: float
@@ -119,33 +131,89 @@ class InfoResponse(BaseModel):
     cem_defaults: dict
 
 
-_ERRORS = {400: {"model": ErrorResponse, "description": "malformed body (not an image, not JSON, bad base64)"},
-           413: {"model": ErrorResponse, "description": "body larger than the server's limit"},
-           415: {"model": ErrorResponse, "description": "unsupported Content-Type"},
-           422: {"model": ErrorResponse, "description": "well-formed but invalid (empty drawing, mask shape, ranges)"}}
+_ERRORS = {
+    400: {
+        "model": ErrorResponse,
+        "description": "malformed body (not an image, not JSON, bad base64)",
+    },
+    413: {"model": ErrorResponse, "description": "body larger than the server's limit"},
+    415: {"model": ErrorResponse, "description": "unsupported Content-Type"},
+    422: {
+        "model": ErrorResponse,
+        "description": "well-formed but invalid (empty drawing, mask shape, ranges)",
+    },
+}
 
-_MOTION_BODY = {"requestBody": {"required": True, "content": {
-    "image/png": {"schema": {"type": "string", "format": "binary"}},
-    "image/jpeg": {"schema": {"type": "string", "format": "binary"}},
-    "application/json": {"schema": {"type": "object", "required": ["image"], "properties": {
-        "image": {"type": "string", "description": "PNG/JPEG bytes, base64 (a data: URL is accepted)"}}}}}}}
+_MOTION_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "image/png": {"schema": {"type": "string", "format": "binary"}},
+            "image/jpeg": {"schema": {"type": "string", "format": "binary"}},
+            "application/json": {
+                "schema": {
+                    "type": "object",
+                    "required": ["image"],
+                    "properties": {
+                        "image": {
+                            "type": "string",
+                            "description": "PNG/JPEG bytes, base64 (a data: URL is accepted)",
+                        }
+                    },
+                }
+            },
+        },
+    }
+}
 
-_COMPLETE_BODY = {"requestBody": {"required": True, "content": {"application/json": {"schema": {
-    "type": "object", "required": ["image", "mask"], "properties": {
-        "image": {"type": "string", "description": "PNG/JPEG bytes, base64 (a data: URL is accepted)"},
-        "mask": {"type": "array", "description": "visibility of the 28x28 input: 28 rows of 28 (or 784) 0/1, "
-                 "1 = visible", "items": {}},
-        "iterations": {"type": "integer", "minimum": CEM_LIMITS["iterations"][0],
-                       "maximum": CEM_LIMITS["iterations"][1], "default": 20},
-        "samples": {"type": "integer", "minimum": CEM_LIMITS["samples"][0], "maximum": CEM_LIMITS["samples"][1],
-                    "default": 20},
-        "seed": {"type": "integer", "minimum": 0, "default": 0}}}}}}}
+_COMPLETE_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "application/json": {
+                "schema": {
+                    "type": "object",
+                    "required": ["image", "mask"],
+                    "properties": {
+                        "image": {
+                            "type": "string",
+                            "description": "PNG/JPEG bytes, base64 (a data: URL is accepted)",
+                        },
+                        "mask": {
+                            "type": "array",
+                            "description": "visibility of the 28x28 input: 28 rows of 28 (or 784) 0/1, "
+                            "1 = visible",
+                            "items": {},
+                        },
+                        "iterations": {
+                            "type": "integer",
+                            "minimum": CEM_LIMITS["iterations"][0],
+                            "maximum": CEM_LIMITS["iterations"][1],
+                            "default": 20,
+                        },
+                        "samples": {
+                            "type": "integer",
+                            "minimum": CEM_LIMITS["samples"][0],
+                            "maximum": CEM_LIMITS["samples"][1],
+                            "default": 20,
+                        },
+                        "seed": {"type": "integer", "minimum": 0, "default": 0},
+                    },
+                }
+            }
+        },
+    }
+}
 
 
 # ---------------------------------------------------------------- helpers
 def _json(obj, status: int = 200, headers: dict | None = None) -> Response:
-    return Response(orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY), status_code=status,
-                    media_type="application/json", headers=headers)
+    return Response(
+        orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY),
+        status_code=status,
+        media_type="application/json",
+        headers=headers,
+    )
 
 
 def _error(status: int, message: str) -> Response:
@@ -185,7 +253,10 @@ def _json_object(body: bytes) -> dict:
 
 def _b64_image(value) -> bytes:
     if not isinstance(value, str):
-        raise ApiError(422, f"image: expected a base64 string (or data: URL), got a JSON {type(value).__name__}")
+        raise ApiError(
+            422,
+            f"image: expected a base64 string (or data: URL), got a JSON {type(value).__name__}",
+        )
     if value.startswith("data:"):
         head, sep, value = value.partition(",")
         if not sep or ";base64" not in head:
@@ -237,13 +308,21 @@ class _RequestLog:
             await self.app(scope, receive, send_logged)
         finally:
             client = scope.get("client") or ("-", 0)
-            log.info("%s %s %s %d %dB %.1fms", client[0], scope["method"], scope["path"], state["status"],
-                     state["bytes"], 1000 * (time.perf_counter() - t0))
+            log.info(
+                "%s %s %s %d %dB %.1fms",
+                client[0],
+                scope["method"],
+                scope["path"],
+                state["status"],
+                state["bytes"],
+                1000 * (time.perf_counter() - t0),
+            )
 
 
 # ---------------------------------------------------------------- the app
-def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True,
-               workers: int | None = None) -> FastAPI:
+def create_app(
+    service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True, workers: int | None = None
+) -> FastAPI:
     """The FastAPI app for ``service`` (a :class:`MotionService` or a model path).
 
     ``workers``: requests computed at once (default: the number of CPUs); the
@@ -264,9 +343,14 @@ def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True,
     page = (pkg / "index.html").read_bytes()
     static = {name: ((pkg / name).read_bytes(), media) for name, media in _STATIC.items()}
 
-    app = FastAPI(title="assocvae", version=_version(), description=(
-        "Draw a letter, get the Baxter arm motion that writes it (associative VAE, AAAI-17); hide part of "
-        "the 28x28 input and the cross-entropy method completes it. Errors are JSON {error, status}."))
+    app = FastAPI(
+        title="assocvae",
+        version=_version(),
+        description=(
+            "Draw a letter, get the Baxter arm motion that writes it (associative VAE, AAAI-17); hide part of "
+            "the 28x28 input and the cross-entropy method completes it. Errors are JSON {error, status}."
+        ),
+    )
     app.state.service = service
     app.add_middleware(_RequestLog)
 
@@ -280,7 +364,9 @@ def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True,
 
     @app.exception_handler(RequestValidationError)
     async def _validation_error(request, exc):
-        parts = [f"{'.'.join(str(p) for p in e.get('loc', ()))}: {e.get('msg')}" for e in exc.errors()]
+        parts = [
+            f"{'.'.join(str(p) for p in e.get('loc', ()))}: {e.get('msg')}" for e in exc.errors()
+        ]
         return _error(422, "; ".join(parts) or "invalid request")
 
     @app.exception_handler(Exception)
@@ -310,37 +396,60 @@ def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True,
     async def info():
         return _json(service.info())
 
-    @app.post("/api/motion", response_model=MotionResponse, responses=_ERRORS, openapi_extra=_MOTION_BODY,
-              summary="Image -> motion (preprocessed as assocvae infer does)")
-    async def motion(request: Request, csv: bool = Query(False, description="add the CSV files infer writes")):
+    @app.post(
+        "/api/motion",
+        response_model=MotionResponse,
+        responses=_ERRORS,
+        openapi_extra=_MOTION_BODY,
+        summary="Image -> motion (preprocessed as assocvae infer does)",
+    )
+    async def motion(
+        request: Request, csv: bool = Query(False, description="add the CSV files infer writes")
+    ):
         media = _media_type(request)
         if media != "application/json" and media not in _IMAGE_TYPES:
-            raise ApiError(415, f"Content-Type: {media or 'missing'} is not supported; send image/png, "
-                                "image/jpeg or application/json {\"image\": base64}")
+            raise ApiError(
+                415,
+                f"Content-Type: {media or 'missing'} is not supported; send image/png, "
+                'image/jpeg or application/json {"image": base64}',
+            )
         body = await _read_body(request, max_body)
         if media == "application/json":
             obj = _json_object(body)
             extra = set(obj) - {"image"}
             if extra:
-                raise ApiError(422, f"body: unknown field(s) {sorted(extra)}; expected {{\"image\": base64}}")
+                raise ApiError(
+                    422, f'body: unknown field(s) {sorted(extra)}; expected {{"image": base64}}'
+                )
             if "image" not in obj:
-                raise ApiError(422, "image: missing (expected {\"image\": base64})")
+                raise ApiError(422, 'image: missing (expected {"image": base64})')
             data = _b64_image(obj["image"])
         else:
             data = body
         out = await run(service.motion, data, csv=csv)
         return _json(out, headers=_timing_header(out["timings_ms"]))
 
-    @app.post("/api/complete", response_model=CompletionResponse, responses=_ERRORS, openapi_extra=_COMPLETE_BODY,
-              summary="Image + mask -> CEM completion of the hidden pixels -> motion")
-    async def complete(request: Request, csv: bool = Query(False, description="add the CSV files infer writes")):
+    @app.post(
+        "/api/complete",
+        response_model=CompletionResponse,
+        responses=_ERRORS,
+        openapi_extra=_COMPLETE_BODY,
+        summary="Image + mask -> CEM completion of the hidden pixels -> motion",
+    )
+    async def complete(
+        request: Request, csv: bool = Query(False, description="add the CSV files infer writes")
+    ):
         media = _media_type(request)
         if media != "application/json":
-            raise ApiError(415, f"Content-Type: {media or 'missing'} is not supported; send application/json")
+            raise ApiError(
+                415, f"Content-Type: {media or 'missing'} is not supported; send application/json"
+            )
         obj = _json_object(await _read_body(request, max_body))
         extra = set(obj) - _COMPLETE_FIELDS
         if extra:
-            raise ApiError(422, f"body: unknown field(s) {sorted(extra)}; expected {sorted(_COMPLETE_FIELDS)}")
+            raise ApiError(
+                422, f"body: unknown field(s) {sorted(extra)}; expected {sorted(_COMPLETE_FIELDS)}"
+            )
         for key in ("image", "mask"):
             if key not in obj:
                 raise ApiError(422, f"{key}: missing")

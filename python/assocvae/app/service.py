@@ -52,7 +52,9 @@ def _image_kind(data: bytes, name: str) -> str:
             raise ValueError(f"{name}: truncated PNG (no IHDR header)")
         w, h = struct.unpack(">II", data[16:24])
         if w == 0 or h == 0 or max(w, h) > MAX_IMAGE_SIDE:
-            raise ValueError(f"{name}: PNG of {w} x {h} pixels; width and height must be 1..{MAX_IMAGE_SIDE}")
+            raise ValueError(
+                f"{name}: PNG of {w} x {h} pixels; width and height must be 1..{MAX_IMAGE_SIDE}"
+            )
         return "png"
     if data.startswith(_JPEG):
         return "jpeg"
@@ -69,36 +71,48 @@ def image_from_upload(data, *, name: str = "image") -> np.ndarray:
     from ..imageio import decode_image, preprocess_image
 
     if not isinstance(data, (bytes, bytearray, memoryview)):
-        raise TypeError(f"{name}: expected the bytes of a PNG or JPEG file, got {type(data).__name__}")
+        raise TypeError(
+            f"{name}: expected the bytes of a PNG or JPEG file, got {type(data).__name__}"
+        )
     data = bytes(data)
     if not data:
         raise ValueError(f"{name}: empty upload (no bytes)")
     _image_kind(data, name)
     gray = decode_image(data, name)
     if max(gray.shape[:2]) > MAX_IMAGE_SIDE:
-        raise ValueError(f"{name}: {gray.shape[1]} x {gray.shape[0]} pixels; at most {MAX_IMAGE_SIDE} a side")
+        raise ValueError(
+            f"{name}: {gray.shape[1]} x {gray.shape[0]} pixels; at most {MAX_IMAGE_SIDE} a side"
+        )
     if min(gray.shape[:2]) < 8:
         raise ValueError(f"{name}: {gray.shape[1]} x {gray.shape[0]} pixels; need at least 8 x 8")
     try:
         return preprocess_image(gray)
     except ValueError as exc:
         if "no ink" in str(exc):
-            raise EmptyDrawingError(f"{name}: draw something first (the image holds no ink)") from None
+            raise EmptyDrawingError(
+                f"{name}: draw something first (the image holds no ink)"
+            ) from None
         raise
 
 
 def parse_mask(mask, *, name: str = "mask") -> np.ndarray:
     """A visibility mask of the 28x28 input (28 x 28 or 784 entries, 1 = visible, 0 = hidden) -> (784,) float32."""
     if mask is None or isinstance(mask, (str, bytes, dict)):
-        raise TypeError(f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got {type(mask).__name__}")
+        raise TypeError(
+            f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got {type(mask).__name__}"
+        )
     try:
         arr = np.asarray(mask)
     except (ValueError, TypeError):
-        raise ValueError(f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got a ragged list") from None
+        raise ValueError(
+            f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got a ragged list"
+        ) from None
     if arr.dtype == bool:
         arr = arr.astype(np.float32)
     if arr.dtype == object:
-        raise ValueError(f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got a ragged or mixed list")
+        raise ValueError(
+            f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got a ragged or mixed list"
+        )
     if arr.dtype.kind not in "iuf":
         raise TypeError(f"{name}: expected numbers 0 or 1, got dtype {arr.dtype}")
     if arr.shape not in ((_SIDE, _SIDE), (_SIDE * _SIDE,)):
@@ -128,7 +142,9 @@ class MotionService:
     (the iLQR step the training motions were made with).
     """
 
-    def __init__(self, model, features=None, arm=None, *, threads: int = 1, dt: float | None = None):
+    def __init__(
+        self, model, features=None, arm=None, *, threads: int = 1, dt: float | None = None
+    ):
         from ..ilqr import WritingCost
         from ..motion import BasisFeatures
         from ..pipeline import load_skill
@@ -141,7 +157,9 @@ class MotionService:
             features = features or f0
             arm = arm or a0
         if not hasattr(model, "image_to_motion"):
-            raise TypeError(f"model: expected an AssociativeVAE or a model path, got {type(model).__name__}")
+            raise TypeError(
+                f"model: expected an AssociativeVAE or a model path, got {type(model).__name__}"
+            )
         self.model = model
         self.features = features or BasisFeatures()
         self.arm = arm or Arm.baxter_right()
@@ -189,8 +207,14 @@ class MotionService:
     def _motion_dict(self, res, x, csv: bool) -> tuple[dict, float]:
         t0 = time.perf_counter()
         q = res.q[0]
-        out = {"image": x, "q": q, "path": res.path[0], "links": self.arm.link_positions(q), "dt": self.dt,
-               "duration_s": self.dt * q.shape[0]}
+        out = {
+            "image": x,
+            "q": q,
+            "path": res.path[0],
+            "links": self.arm.link_positions(q),
+            "dt": self.dt,
+            "duration_s": self.dt * q.shape[0],
+        }
         t1 = time.perf_counter()
         if csv:
             out["csv"] = {"joints": res.csv(0, "joints"), "path": res.csv(0, "path")}
@@ -203,16 +227,30 @@ class MotionService:
         t0 = time.perf_counter()
         x = image_from_upload(data)
         t1 = time.perf_counter()
-        res = image_to_motion(x[None], self.model, features=self.features, arm=self.arm, threads=self.threads)
+        res = image_to_motion(
+            x[None], self.model, features=self.features, arm=self.arm, threads=self.threads
+        )
         t2 = time.perf_counter()
         out, links_s = self._motion_dict(res, x, csv)
         t3 = time.perf_counter()
-        out["timings_ms"] = {"preprocess": _ms(t0, t1), "motion": _ms(t1, t2), "links": round(1000 * links_s, 4),
-                             "total": _ms(t0, t3)}
+        out["timings_ms"] = {
+            "preprocess": _ms(t0, t1),
+            "motion": _ms(t1, t2),
+            "links": round(1000 * links_s, 4),
+            "total": _ms(t0, t3),
+        }
         return out
 
-    def complete(self, data, mask, *, iterations: int = 20, samples: int = 20, seed: int = 0,
-                 csv: bool = False) -> dict:
+    def complete(
+        self,
+        data,
+        mask,
+        *,
+        iterations: int = 20,
+        samples: int = 20,
+        seed: int = 0,
+        csv: bool = False,
+    ) -> dict:
         """Image bytes + mask of the 28x28 input -> the CEM completion and its motion.
 
         The hidden pixels are cleared (as ``assocvae infer --occluded-mask``
@@ -233,15 +271,34 @@ class MotionService:
         x = image_from_upload(data)
         t1 = time.perf_counter()
         occluded = x * m
-        res = image_to_motion(occluded[None], self.model, features=self.features, arm=self.arm, masks=m[None],
-                              cem_iterations=iterations, cem_samples=samples, seed=seed, threads=self.threads)
+        res = image_to_motion(
+            occluded[None],
+            self.model,
+            features=self.features,
+            arm=self.arm,
+            masks=m[None],
+            cem_iterations=iterations,
+            cem_samples=samples,
+            seed=seed,
+            threads=self.threads,
+        )
         t2 = time.perf_counter()
         c = res.completions[0]
         out, links_s = self._motion_dict(res, x, csv)
-        out.update(occluded=occluded, mask=m, recovered=res.images[0],
-                   iteration_images=np.ascontiguousarray(c.iteration_images.reshape(c.iterations_run, -1)),
-                   cost_history=c.cost_history, iterations_run=c.iterations_run, cost=c.cost)
+        out.update(
+            occluded=occluded,
+            mask=m,
+            recovered=res.images[0],
+            iteration_images=np.ascontiguousarray(c.iteration_images.reshape(c.iterations_run, -1)),
+            cost_history=c.cost_history,
+            iterations_run=c.iterations_run,
+            cost=c.cost,
+        )
         t3 = time.perf_counter()
-        out["timings_ms"] = {"preprocess": _ms(t0, t1), "completion_and_motion": _ms(t1, t2),
-                             "links": round(1000 * links_s, 4), "total": _ms(t0, t3)}
+        out["timings_ms"] = {
+            "preprocess": _ms(t0, t1),
+            "completion_and_motion": _ms(t1, t2),
+            "links": round(1000 * links_s, 4),
+            "total": _ms(t0, t3),
+        }
         return out
