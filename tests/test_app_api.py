@@ -627,3 +627,45 @@ def test_service_refuses_what_is_not_a_model():
 
 def test_info_is_json_serialisable(service):
     json.dumps(service.info())
+
+
+def test_serve_command_starts_answers_and_logs_one_line_per_request(tmp_path):
+    import os
+    import subprocess
+    import sys
+    import time
+
+    import httpx
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    log = tmp_path / "serve.log"
+    cmd = [sys.executable, "-m", "assocvae", "serve", "--model", str(model_path()), "--port", str(port)]
+    with log.open("w") as out:
+        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=dict(os.environ))
+        try:
+            deadline = time.monotonic() + 60
+            while True:
+                assert proc.poll() is None, log.read_text()
+                try:
+                    info = httpx.get(f"http://127.0.0.1:{port}/api/info", timeout=2)
+                    break
+                except httpx.HTTPError:
+                    assert time.monotonic() < deadline, log.read_text()
+                    time.sleep(0.1)
+            assert info.status_code == 200
+            bad = httpx.post(f"http://127.0.0.1:{port}/api/motion", content=b"\x89PNG\r\n\x1a\nbroken",
+                             headers={"content-type": PNG})
+            assert bad.status_code == 400
+            ok = httpx.post(f"http://127.0.0.1:{port}/api/motion", content=GOOD, headers={"content-type": PNG})
+            assert ok.status_code == 200
+        finally:
+            proc.terminate()
+            proc.wait(20)
+    text = log.read_text()
+    assert f"open http://127.0.0.1:{port}/" in text
+    lines = [s for s in text.splitlines() if "assocvae.serve 127.0.0.1" in s]
+    assert len(lines) == 3, text
+    assert " POST /api/motion 400 " in lines[1] and " POST /api/motion 200 " in lines[2]
+    assert "IHDR" not in text and "grfmt_png" not in text  # OpenCV's own messages are silenced
