@@ -669,3 +669,22 @@ def test_serve_command_starts_answers_and_logs_one_line_per_request(tmp_path):
     assert len(lines) == 3, text
     assert " POST /api/motion 400 " in lines[1] and " POST /api/motion 200 " in lines[2]
     assert "IHDR" not in text and "grfmt_png" not in text  # OpenCV's own messages are silenced
+
+
+def test_an_internal_error_is_answered_and_the_server_goes_on(service, monkeypatch):
+    app = create_app(service, warm_up=False)
+    calls = {"n": 0}
+    real = service.motion
+
+    def flaky(data, **kw):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise RuntimeError("engine hiccup")
+        return real(data, **kw)
+
+    monkeypatch.setattr(service, "motion", flaky)
+    with TestClient(app, raise_server_exceptions=False) as c:
+        r = c.post("/api/motion", content=GOOD, headers={"content-type": PNG})
+        assert r.status_code == 500 and r.json() == {
+            "error": "internal error (RuntimeError); the server goes on serving", "status": 500}
+        assert c.post("/api/motion", content=GOOD, headers={"content-type": PNG}).status_code == 200
