@@ -50,9 +50,10 @@
     el.classList.toggle("error", error);
   }
 
+  // pointer position in the canvas's CSS pixels
   function localPoint(canvas, e) {
     const r = canvas.getBoundingClientRect();
-    return [(e.clientX - r.left) * (canvas.clientWidth ? 1 : 1), e.clientY - r.top, r.width, r.height];
+    return [e.clientX - r.left, e.clientY - r.top];
   }
 
   // ------------------------------------------------------------------ drawing
