@@ -175,6 +175,11 @@ def _session(api, server, driver, tmp_path):
     assert len(driver.find_element(By.ID, "timings").find_elements(By.TAG_NAME, "tr")) >= 2
     driver.save_screenshot(str(tmp_path / "1_letter.png"))
 
+    # the 3-D views turn when dragged
+    yaw = _js(driver, "window.assocvae.view.pen.yaw")
+    _stroke(driver, driver.find_element(By.ID, "pen"), [(0, 0), (40, 0), (80, 10)])
+    assert _js(driver, "window.assocvae.view.pen.yaw") != yaw and _ink(driver, "pen") > 300
+
     # a stray stroke with a stylus, then undo: back to the letter's motion
     _stroke(driver, pad, _letter_points("stray"), pointer="pen")
     _wait(driver, "window.assocvae.drawCount >= 2")
@@ -211,11 +216,11 @@ def _session(api, server, driver, tmp_path):
     driver.save_screenshot(str(tmp_path / "3_rectangle_completed.png"))
     driver.find_element(By.ID, "unhide").click()
 
-    # timing: several letters, each one stroke; the page measures stroke end -> path drawn
+    # timing: several letters, each one stroke (mouse and touch); the page measures stroke end -> path drawn
     for i in range(N_TIMED_LETTERS):
         driver.find_element(By.ID, "clear").click()
         n = _js(driver, "window.assocvae.drawCount")
-        _stroke(driver, pad, _letter_points("oc"[i % 2]))
+        _stroke(driver, pad, _letter_points("oc"[i % 2]), pointer=("mouse", "touch")[i % 2])
         _wait(driver, f"window.assocvae.drawCount > {n}")
         time.sleep(0.05)  # let the next frame come (stroke-to-frame)
     driver.save_screenshot(str(tmp_path / "4_last_letter.png"))
