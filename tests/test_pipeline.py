@@ -43,6 +43,15 @@ def test_run_quick_writes_the_report(quick_report):
     # checkpoints for resuming: both networks and every GMM candidate
     assert (out / "checkpoints" / "vae_seed0.npz").is_file()
     assert len(list((out / "checkpoints" / "gmm").glob("*.npz"))) == 8
+    # every model's per-sample metrics (the spread Figure 5 draws), one value per test sample
+    with np.load(out / "per_sample.npz") as ps:
+        names = {k.split("/")[0] for k in ps.files}
+        assert names == {s["name"] for s in scores}
+        n_test = scores[0]["n_test"]
+        assert all(ps[f"{n}/basis_error"].shape == (n_test,) for n in names)
+        vae_row = next(s for s in scores if s["name"] == "associative VAE")
+        np.testing.assert_allclose(ps["associative VAE/basis_error"].mean(), vae_row["basis_error"], rtol=1e-6)
+    assert "whiskers" in report and "per_sample.npz" in report
     hs = data.HandwritingSet.load(out / "handwriting.npz")
     assert len(hs) == 80
     # the test samples come from writers not seen in training
@@ -132,7 +141,7 @@ def test_run_config_from_cli_and_validation():
         RunConfig(seeds=()).validate()
     # the paper preset: all of UniPen, balanced, 1000 epochs, the paper's model and GMM sizes; options override it
     cfg = config_from_args(build_parser().parse_args(["run", "--preset", "paper", "--root", "/data/unipen",
-                                                      "--seeds", "0,1,2"]))
+                                                      ]))
     assert (cfg.source, cfg.root, cfg.max_per_class, cfg.augment_per_class) == ("unipen", "/data/unipen", None, 1200)
     assert (cfg.epochs, cfg.latent_dim, cfg.assoc_weight, cfg.w_v, cfg.w_m, cfg.batch_size) == (1000, 4, 8.0, 50.0,
                                                                                               1.0, 64)

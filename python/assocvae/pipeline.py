@@ -113,7 +113,7 @@ class RunConfig:
         writer-independent 80/10/10 split, 1000 epochs with early stopping on
         the validation loss, z = 4, lambda = 8, weights [50, 1], batch 64, the
         four GMM baselines with BIC over candidates reaching the paper's 10
-        full and 350 diagonal components. ``root`` defaults to
+        full and 350 diagonal components, three seeds (Figure 5's whiskers). ``root`` defaults to
         ``$ASSOCVAE_SHARED_DATA/unipen`` or ``../shared/data/unipen``.
         """
         if root is None:
@@ -122,7 +122,7 @@ class RunConfig:
         base = dict(source="unipen", root=str(root), max_per_class=None, augment_per_class=1200,
                     latent_dim=4, assoc_weight=8.0, w_v=50.0, w_m=1.0, lr=1e-3, epochs=1000, batch_size=64,
                     early_stopping=50, gmm_full_candidates=(5, 10), gmm_diag_candidates=(50, 150, 350),
-                    gmm_max_iter=100, split=(0.8, 0.1, 0.1), seeds=(0,), cem_images=100)
+                    gmm_max_iter=100, split=(0.8, 0.1, 0.1), seeds=(0, 1, 2), cem_images=100)
         base.update(overrides)
         return cls(**base)
 
@@ -173,6 +173,8 @@ class RunResult:
     files: dict = field(default_factory=dict)
     cem: dict = field(default_factory=dict)
     motion_quality: dict = field(default_factory=dict)
+    # per model, the per-test-sample metrics of the first seed (experiments.score_predictions(per_sample=))
+    per_sample: dict = field(default_factory=dict)
 
 
 class _Stages:
@@ -479,6 +481,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
     recon: dict[str, dict] = {}
     vae_main = None
     split_test = None
+    per_sample: dict[str, dict] = {}
     for seed in cfg.seeds:
         seed = int(seed)
         tr, va, te = writer_split_indices(pairs.writers, cfg.split, seed=seed)
@@ -499,6 +502,9 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                 "iou_ilqr_paths": float(experiments.ink_iou(truth_renders, X[te]).mean()),
             }
         metric_kw = dict(images=X[te], labels=L[te], classifier=clf)
+
+        def samples_of(name, seed=seed):
+            return per_sample.setdefault(name, {}) if seed == seed0 else None
         variants = [("associative VAE", cfg.assoc_weight)]
         if cfg.compare_without_assoc and cfg.assoc_weight > 0:
             variants.append(("VAE without association (lambda=0)", 0.0))
@@ -519,6 +525,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                     }
                 seed_scores.append(experiments.score_predictions(
                     name, pred, M[te], pairs.path[te], features, arm, seconds_fit=fit_s, **metric_kw,
+                    per_sample=samples_of(name),
                     settings={"latent_dim": cfg.latent_dim, "assoc_weight": lam, "epochs_run": hist["epochs"]}))
                 if seed == seed0:
                     histories[name] = hist
@@ -540,7 +547,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                     pred = bl.predict(X[te])
                     seed_scores.append(experiments.score_predictions(
                         f"GMM {vname}", pred, M[te], pairs.path[te], features, arm, seconds_fit=fit_s,
-                        **metric_kw, settings={k: v for k, v in bl.settings.items() if k != "warnings"}))
+                        per_sample=samples_of(f"GMM {vname}"), **metric_kw, settings={k: v for k, v in bl.settings.items() if k != "warnings"}))
                     if seed == seed0:
                         files[f"model: GMM {vname}"] = str(bl.save(out / "models" / f"gmm_{vname.replace('+', '_')}.npz"))
                 if seed == seed0:
@@ -552,13 +559,13 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                 nn_s = time.perf_counter() - t0
                 seed_scores.append(experiments.score_predictions(
                     nn.name, nn.predict(X[te]), M[te], pairs.path[te], features, arm, seconds_fit=nn_s,
-                    settings=nn.settings(), **metric_kw))
+                    settings=nn.settings(), per_sample=samples_of(nn.name), **metric_kw))
                 t0 = time.perf_counter()
                 cm = ClassMeanOracle().fit(M[tr], L[tr])
                 cm_s = time.perf_counter() - t0
                 seed_scores.append(experiments.score_predictions(
                     cm.name, cm.predict(L[te]), M[te], pairs.path[te], features, arm, seconds_fit=cm_s,
-                    oracle=True, **metric_kw))
+                    oracle=True, per_sample=samples_of(cm.name), **metric_kw))
                 if seed == seed0:
                     trivial_preds = {"nearest neighbour": nn.predict}
                     files["model: nearest neighbour"] = str(nn.save(out / "models" / "nearest_neighbour.npz"))
@@ -585,7 +592,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                                                            for k, v in shape_of.items()})
         files["figure 4"] = str(plots.save_figure(fig, out / "figures" / "fig4_motion_from_images.png"))
         errs = {s.name: [seed[i].basis_error for seed in scores_by_seed] for i, s in enumerate(scores_by_seed[0])}
-        fig = plots.model_comparison_figure(errs)
+        fig = plots.model_comparison_figure(errs, per_sample={k: v["basis_error"] for k, v in per_sample.items()})
         files["figure 5"] = str(plots.save_figure(fig, out / "figures" / "fig5_model_comparison.png"))
         hist = histories.get("associative VAE", {})
         if hist:
@@ -655,8 +662,12 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
                "scores": [[s.to_dict() for s in seed] for seed in scores_by_seed], "cem": cem_summary,
                "environment": _environment(), "files": files}
     atomic_write(out / "results.json", lambda f: f.write(json.dumps(summary, indent=2, default=str).encode()))
+    arrays = {f"{name}/{k}": np.asarray(v) for name, d in per_sample.items() for k, v in d.items()
+              if v is not None}
+    atomic_write(out / "per_sample.npz", lambda f: np.savez(f, **arrays))
+    files["per-sample metrics"] = str(out / "per_sample.npz")
     return RunResult(out=out, report=report, scores=scores_by_seed, stage_seconds=stage.seconds, files=files,
-                     cem=cem_summary, motion_quality=motion_quality)
+                     cem=cem_summary, motion_quality=motion_quality, per_sample=per_sample)
 
 
 def _config_dict(cfg: RunConfig) -> dict:
@@ -689,7 +700,14 @@ def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, file
                   f"{100 * j['accuracy_test_images_casefold']:.1f} %), on the rendered pen paths of the "
                   f"true (iLQR) motions {100 * j['accuracy_ilqr_paths']:.1f} %; image IoU of those renders "
                   f"with the input images {j['iou_ilqr_paths']:.3f} (seed {cfg.seeds[0]}).", ""]
-    lines += ["![Figure 5](figures/fig5_model_comparison.png)", ""]
+    n_seeds = len(cfg.seeds)
+    lines += ["![Figure 5](figures/fig5_model_comparison.png)", "",
+              f"Figure 5, left: the mean basis-space error over the test samples, averaged over "
+              f"{n_seeds} seed{'s' if n_seeds > 1 else ''}"
+              + (", whiskers the standard deviation over seeds" if n_seeds > 1 else " (no whiskers: one seed)")
+              + f"; right: its spread over the test samples of seed {cfg.seeds[0]} (box: quartiles, whiskers: "
+              "1.5 interquartile ranges, dot: mean); "
+              "`per_sample.npz` holds every per-sample metric.", ""]
     if recon:
         lines += ["## Reconstruction within and across modalities (test split, seed " + str(cfg.seeds[0]) + ")", "",
                   "| model | image -> image, mean abs pixel error | motion -> motion, basis-space error | "

@@ -151,21 +151,58 @@ def motion_from_images_figure(images, paths_by_model: Mapping[str, np.ndarray], 
     return fig
 
 
-def model_comparison_figure(errors_by_model: Mapping[str, Sequence[float]], *, ylabel: str = "basis-space error"):
-    """Figure 5: bar chart of the mean error per model with error bars (std over seeds)."""
+def model_comparison_figure(errors_by_model: Mapping[str, Sequence[float]], *, ylabel: str = "basis-space error",
+                            per_sample: Mapping[str, Sequence[float]] | None = None):
+    """Figure 5: the mean error per model, and its spread over the test samples.
+
+    ``errors_by_model``: per model, one mean error per seed. The bars are
+    their mean, the whiskers their standard deviation over seeds (none with
+    one seed); the axis and the title say so. ``per_sample`` (optional): per
+    model, the error of every test sample of one seed, drawn beside the bars
+    as a box per model (quartiles, whiskers at 1.5 interquartile ranges,
+    the mean as a dot) so the spread the table's std describes is visible.
+    """
     plt = _plt()
     names = list(errors_by_model)
     if not names:
         raise ValueError("errors_by_model: is empty")
     vals = [as_array(errors_by_model[k], f"errors_by_model[{k!r}]", ndim=1) for k in names]
+    n_seeds = {len(v) for v in vals}
+    if len(n_seeds) != 1:
+        raise ValueError(f"errors_by_model: every model needs the same number of seeds, got {sorted(n_seeds)}")
+    n_seeds = n_seeds.pop()
     means = [float(v.mean()) for v in vals]
-    stds = [float(v.std(ddof=1)) if len(v) > 1 else 0.0 for v in vals]
-    fig, ax = plt.subplots(figsize=(1.3 * len(names) + 1.5, 3.2))
-    ax.bar(range(len(names)), means, yerr=stds, capsize=4, color=[f"C{i}" for i in range(len(names))])
+    stds = [float(v.std(ddof=1)) if n_seeds > 1 else 0.0 for v in vals]
+    spread = None
+    if per_sample is not None:
+        missing = [k for k in names if k not in per_sample]
+        if missing:
+            raise ValueError(f"per_sample: no errors for {missing}")
+        spread = [as_array(per_sample[k], f"per_sample[{k!r}]", ndim=1) for k in names]
+    width = 1.3 * len(names) + 1.5
+    fig, axes = plt.subplots(1, 2 if spread else 1, figsize=(width * (2 if spread else 1), 3.6), squeeze=False)
+    ax = axes[0, 0]
+    colors = [f"C{i % 10}" for i in range(len(names))]
+    ax.bar(range(len(names)), means, yerr=stds if n_seeds > 1 else None, capsize=4, color=colors)
     ax.set_xticks(range(len(names)))
     ax.set_xticklabels(names, rotation=20, ha="right", fontsize=8)
-    ax.set_ylabel(ylabel)
+    seeds = f"{n_seeds} seeds" if n_seeds > 1 else "1 seed"
+    ax.set_ylabel(f"{ylabel}\n(mean over test samples, {seeds})", fontsize=8)
+    ax.set_title("mean; whiskers: std over seeds" if n_seeds > 1 else "mean (one seed: no spread over seeds)",
+                 fontsize=9)
     ax.grid(axis="y", alpha=0.3)
+    if spread:
+        ax = axes[0, 1]
+        box = ax.boxplot(spread, positions=range(len(names)), widths=0.6, showfliers=False, patch_artist=True)
+        for patch, c in zip(box["boxes"], colors):
+            patch.set_facecolor(c)
+            patch.set_alpha(0.5)
+        ax.plot(range(len(names)), [float(v.mean()) for v in spread], "ko", ms=3)
+        ax.set_xticks(range(len(names)))
+        ax.set_xticklabels(names, rotation=20, ha="right", fontsize=8)
+        ax.set_ylabel(f"{ylabel}\n(per test sample, one seed)", fontsize=8)
+        ax.set_title(f"spread over {len(spread[0])} test samples; dot: mean", fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     return fig
 
