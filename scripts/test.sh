@@ -20,3 +20,6 @@ fi
 
 echo "[test] Python tests"
 python -m pytest "$@"
+
+echo "[test] API reference (Sphinx, warnings are errors; the notebooks executed on quick settings)"
+PYTHON=python bash scripts/docs.sh

@@ -311,6 +311,7 @@ class NearestNeighbourBaseline:
 
     @property
     def name(self) -> str:
+        """The row name in Figure 5 tables, e.g. ``"nearest neighbour (pixels)"``."""
         on = "pixels" if self.embedding == "pixels" else f"PCA-{self.embedding[4:]} codes"
         what = "nearest neighbour" if self.k == 1 else f"mean of {self.k} nearest neighbours"
         return f"{what} ({on})"
@@ -361,6 +362,7 @@ class NearestNeighbourBaseline:
         return np.einsum("nk,nkd->nd", w / w.sum(axis=1, keepdims=True), M)
 
     def settings(self) -> dict:
+        """The settings as a dict (k, metric, weights, embedding), as the report lists them."""
         return {"k": self.k, "metric": self.metric, "weights": self.weights, "embedding": self.embedding}
 
     def save(self, path: str | os.PathLike):

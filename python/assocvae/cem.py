@@ -64,7 +64,7 @@ class CompletionResult:
         recovered: the observed image with its hidden pixels filled from the decoder
             (visible pixels kept exactly), same shape as the input image.
         decoded: the decoder's image for z*, same shape as the input image.
-        iteration_images: (T, *image shape): the image at every iteration -- by default
+        iteration_images: (T, image shape...): the image at every iteration -- by default
             the decoded proposal mean after that iteration's refit (``snapshot="mean"``),
             or the decoded cheapest sample of that iteration (``snapshot="best"``).
         iteration_latents: (T, d): the latents those images were decoded from.

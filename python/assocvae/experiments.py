@@ -264,6 +264,7 @@ class ModelScore:
     oracle: bool = False
 
     def to_dict(self) -> dict:
+        """The score as a plain dict (JSON-ready)."""
         return asdict(self)
 
 

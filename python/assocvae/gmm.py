@@ -560,7 +560,7 @@ class PCA:
             raise RuntimeError("this PCA is not fitted yet: call fit(X) first")
 
     def transform(self, X) -> np.ndarray:
-        """Project ``X`` (N, D) onto the kept directions: (N, n_components_)."""
+        """Project ``X`` (N, D) onto the kept directions: (N, ``n_components_``)."""
         self._check_fitted()
         X = as_array(X, "X", shape=(None, self.n_features_in_))
         return _C.pca_transform(self.mean_, self.components_, X, self.threads)
@@ -570,7 +570,7 @@ class PCA:
         return self.fit(X).transform(X)
 
     def inverse_transform(self, Z) -> np.ndarray:
-        """Map codes (N, n_components_) back to the data space (N, D)."""
+        """Map codes (N, ``n_components_``) back to the data space (N, D)."""
         self._check_fitted()
         Z = as_array(Z, "Z", shape=(None, self.n_components_))
         return _C.pca_inverse(self.mean_, self.components_, Z, self.threads)

@@ -127,6 +127,7 @@ class RunConfig:
         return cls(**base)
 
     def validate(self) -> RunConfig:
+        """Check every setting (type and range); returns ``self``, raises ``ValueError`` naming the setting."""
         if self.source not in ("synthetic", "unipen", "uji"):
             raise ValueError(f"source: must be synthetic, unipen or uji, got {self.source!r}")
         if self.source == "uji" and not self.path:

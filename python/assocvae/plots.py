@@ -158,7 +158,7 @@ def model_comparison_figure(errors_by_model: Mapping[str, Sequence[float]], *, y
     ``errors_by_model``: per model, one mean error per seed. The bars are
     their mean, the whiskers their standard deviation over seeds (none with
     one seed); the axis and the title say so. ``per_sample`` (optional): per
-    model, the error of every test sample of one seed, drawn beside the bars
+    model, the error of every test sample of one seed, drawn under the bars
     as a box per model (quartiles, whiskers at 1.5 interquartile ranges,
     the mean as a dot) so the spread the table's std describes is visible.
     """
@@ -180,7 +180,8 @@ def model_comparison_figure(errors_by_model: Mapping[str, Sequence[float]], *, y
             raise ValueError(f"per_sample: no errors for {missing}")
         spread = [as_array(per_sample[k], f"per_sample[{k!r}]", ndim=1) for k in names]
     width = 1.3 * len(names) + 1.5
-    fig, axes = plt.subplots(1, 2 if spread else 1, figsize=(width * (2 if spread else 1), 3.6), squeeze=False)
+    rows = 2 if spread else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(width, 3.6 * rows), squeeze=False)
     ax = axes[0, 0]
     colors = [f"C{i % 10}" for i in range(len(names))]
     ax.bar(range(len(names)), means, yerr=stds if n_seeds > 1 else None, capsize=4, color=colors)
@@ -192,7 +193,7 @@ def model_comparison_figure(errors_by_model: Mapping[str, Sequence[float]], *, y
                  fontsize=9)
     ax.grid(axis="y", alpha=0.3)
     if spread:
-        ax = axes[0, 1]
+        ax = axes[1, 0]
         box = ax.boxplot(spread, positions=range(len(names)), widths=0.6, showfliers=False, patch_artist=True)
         for patch, c in zip(box["boxes"], colors):
             patch.set_facecolor(c)

@@ -221,6 +221,7 @@ class AssociativeVAE:
 
     @property
     def latent_dim(self) -> int:
+        """Width of the latent code z."""
         return self._config["latent_dim"]
 
     @property
