@@ -54,7 +54,7 @@ LEVELS = {
     "scaling": ["authors"],
     "kl": [0.1, 0.01],
     "lambda": [0.0, 1.0, 50.0],
-    "latent": [2, 8, 16],
+    "latent": [2, 8, 16, 32],
     "size": [2000, "all"],
     "standardise": [False],
     "augment": [True],
