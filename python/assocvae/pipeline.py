@@ -210,8 +210,7 @@ def _cap_per_class(hs, cap: int | None, seed: int):
 
 def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None):
     """The run's handwriting set; with ``saved`` (a set an earlier run of the same data settings wrote), that one."""
-    from .cli.data import build_set
-    from .data import HandwritingSet
+    from .data import HandwritingSet, build_set
 
     key = {"source": cfg.source, "path": cfg.path, "root": cfg.root, "categories": list(cfg.categories),
            "classes": cfg.classes, "per_class": cfg.per_class, "max_per_class": cfg.max_per_class,

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["register", "prepare", "show", "build_set", "save_grid"]
+__all__ = ["register", "prepare", "show", "save_grid"]
 
 
 def register(subparsers) -> None:
@@ -45,61 +45,6 @@ def register(subparsers) -> None:
     sh.add_argument("--max-classes", type=int, default=62)
     sh.set_defaults(func=show)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
-
-
-def build_set(
-    source: str,
-    *,
-    path=None,
-    root=None,
-    categories=("1a", "1b", "1c"),
-    per_class: int = 1000,
-    augment_per_class: int = 0,
-    classes=None,
-    seed: int = 0,
-    threads: int = 0,
-    progress: bool = True,
-):
-    """Build a HandwritingSet from a source (the work behind ``data prepare``)."""
-    from .. import data
-
-    settings = {"seed": seed, "n_points": 100, "size": 28}
-    if source == "synthetic":
-        if augment_per_class:
-            raise ValueError("--augment-per-class applies to real data (uji, unipen), not synthetic")
-        samples = data.generate_synthetic(per_class, classes=classes, seed=seed, threads=threads)
-        settings.update(per_class=per_class, classes="".join(classes or data.SYNTHETIC_CLASSES))
-    elif source in ("uji", "unipen"):
-        if source == "uji":
-            if not path:
-                raise ValueError("--source uji needs --path FILE (ujipenchars2.txt)")
-            samples = data.load_uji(path)
-            settings["path"] = str(path)
-        else:
-            if not root:
-                raise ValueError("--source unipen needs --root DIR")
-            samples = data.load_unipen(root, tuple(categories), threads=threads)
-            settings.update(root=str(root), categories=list(categories))
-        n_all = len(samples)
-        samples = data.single_stroke(samples)
-        if classes:
-            keep = set(classes)
-            samples = [s for s in samples if s.label in keep]
-        settings.update(loaded=n_all, single_stroke=len(samples))
-        if not samples:
-            raise ValueError(f"no single-stroke samples left from {source}")
-        if augment_per_class:
-            if source == "uji":
-                # UJI has no time stamps; points are taken as equally spaced in time at 100 Hz.
-                samples = [data.Sample(s.label, s.writer, s.strokes, s.source, s.split, 100.0, s.origin)
-                           for s in samples]
-            samples = data.augment(samples, augment_per_class, seed=seed, threads=threads, progress=progress)
-            settings["augment_per_class"] = augment_per_class
-    else:
-        raise ValueError(f"--source: unknown source {source!r}")
-    return data.HandwritingSet.from_samples(
-        samples, meta={"source": source, "settings": settings}, threads=threads, progress=progress
-    )
 
 
 def save_grid(hset, out, *, per_class: int = 8, max_classes: int = 62, scale: int = 2) -> Path:
@@ -141,6 +86,8 @@ def _categories(text: str) -> tuple:
 
 def prepare(args: argparse.Namespace) -> int:
     """``assocvae data prepare``: build a set and save it to ``--out``."""
+    from ..data import build_set
+
     try:
         hset = build_set(
             args.source, path=args.path, root=args.root, categories=_categories(args.categories),
@@ -151,6 +98,11 @@ def prepare(args: argparse.Namespace) -> int:
     except ConnectionError as exc:
         print(f"assocvae data prepare: error: {exc}", file=sys.stderr)
         return 1
+    except ValueError as exc:  # build_set names its argument; say the option instead
+        name, sep, rest = str(exc).partition(": ")
+        if sep and name.isidentifier():
+            raise ValueError(f"--{name.replace('_', '-')}: {rest}") from None
+        raise
     path = hset.save(args.out)
     print(f"wrote {path}: {len(hset)} samples, {len(hset.classes)} classes, "
           f"{len(np.unique(hset.writers))} writers")

@@ -9,6 +9,7 @@ from.
 
 from __future__ import annotations
 
+from ._build import build_set
 from ._lognormal import (
     ANGLE_RANGE,
     D_RANGE,
@@ -42,6 +43,7 @@ __all__ = [
     "parse_unipen",
     "UNIPEN_CATEGORIES",
     "HandwritingSet",
+    "build_set",
     "Item",
     "writer_split_indices",
     "generate_synthetic",

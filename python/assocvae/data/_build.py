@@ -1,0 +1,68 @@
+"""Building a handwriting set from a source (synthetic letters, UJI, UniPen)."""
+
+from __future__ import annotations
+
+__all__ = ["build_set"]
+
+
+def build_set(
+    source: str,
+    *,
+    path=None,
+    root=None,
+    categories=("1a", "1b", "1c"),
+    per_class: int = 1000,
+    augment_per_class: int = 0,
+    classes=None,
+    seed: int = 0,
+    threads: int = 0,
+    progress: bool = True,
+):
+    """A :class:`~assocvae.data.HandwritingSet` from a source (``assocvae data prepare``, the pipeline).
+
+    ``source``: ``"synthetic"`` (``per_class`` letters per class of the built-in
+    templates), ``"uji"`` (the file ``path``) or ``"unipen"`` (the copy ``root``,
+    ``categories``). Real data keeps its single-stroke letters (``classes``: only
+    those labels) and, with ``augment_per_class``, is balanced to that many
+    letters per class by sigma-lognormal augmentation. Raises ``ValueError``
+    naming the argument that is missing or wrong.
+    """
+    from .. import data
+
+    settings = {"seed": seed, "n_points": 100, "size": 28}
+    if source == "synthetic":
+        if augment_per_class:
+            raise ValueError("augment_per_class: applies to real data (uji, unipen), not synthetic")
+        samples = data.generate_synthetic(per_class, classes=classes, seed=seed, threads=threads)
+        settings.update(per_class=per_class, classes="".join(classes or data.SYNTHETIC_CLASSES))
+    elif source in ("uji", "unipen"):
+        if source == "uji":
+            if not path:
+                raise ValueError("path: source uji needs the UJI file (ujipenchars2.txt)")
+            samples = data.load_uji(path)
+            settings["path"] = str(path)
+        else:
+            if not root:
+                raise ValueError("root: source unipen needs the UniPen copy (the folder holding data/ and include/)")
+            samples = data.load_unipen(root, tuple(categories), threads=threads)
+            settings.update(root=str(root), categories=list(categories))
+        n_all = len(samples)
+        samples = data.single_stroke(samples)
+        if classes:
+            keep = set(classes)
+            samples = [s for s in samples if s.label in keep]
+        settings.update(loaded=n_all, single_stroke=len(samples))
+        if not samples:
+            raise ValueError(f"no single-stroke samples left from {source}")
+        if augment_per_class:
+            if source == "uji":
+                # UJI has no time stamps; points are taken as equally spaced in time at 100 Hz.
+                samples = [data.Sample(s.label, s.writer, s.strokes, s.source, s.split, 100.0, s.origin)
+                           for s in samples]
+            samples = data.augment(samples, augment_per_class, seed=seed, threads=threads, progress=progress)
+            settings["augment_per_class"] = augment_per_class
+    else:
+        raise ValueError(f"source: must be synthetic, uji or unipen, got {source!r}")
+    return data.HandwritingSet.from_samples(
+        samples, meta={"source": source, "settings": settings}, threads=threads, progress=progress
+    )
