@@ -176,3 +176,36 @@ def test_run_on_a_uji_file(tmp_path):
     names = [s["name"] for s in results["scores"][0]]
     assert names == ["associative VAE", "VAE without association (lambda=0)", "nearest neighbour (pixels)",
                      "class mean (oracle: true label given)"]
+
+
+def test_stages_run_and_are_replaced_on_their_own(quick_report, tmp_path):
+    """A user runs the main job's stages one by one, replaces one, and gets the main job's numbers."""
+    import shutil
+
+    from assocvae.motions_gen import MotionPairs
+    from assocvae.pipeline import FittedModel, evaluate_models, fit_models, generate_pairs, prepare_data
+
+    out = tmp_path / "r"
+    out.mkdir()
+    for f in ("handwriting.npz", "pairs.npz"):
+        shutil.copy(quick_report / f, out / f)
+    cfg = RunConfig.quick(progress=False, gmm=False, compare_without_assoc=False, epochs=2, cem_images=0)
+    data = prepare_data(cfg, out)
+    motions = generate_pairs(cfg, out, data)  # the finished pairs file is reused as it is
+    assert len(motions.pairs) == len(MotionPairs.load(quick_report / "pairs.npz"))
+    fitted = fit_models(cfg, out, motions, seed=0)
+    assert [m.name for m in fitted.models] == ["associative VAE", "nearest neighbour (pixels)",
+                                               "class mean (oracle: true label given)"]
+    assert fitted.vae is fitted.model("associative VAE").model and fitted.histories["associative VAE"]["epochs"] == 2
+    ev = evaluate_models(cfg, motions, fitted, per_sample=True)
+    ref = {s["name"]: s for s in json.loads((quick_report / "results.json").read_text())["scores"][0]}
+    for s in ev.scores[1:]:  # the baselines that learn nothing are the main job's, bit for bit
+        assert s.basis_error == ref[s.name]["basis_error"] and s.shape_mm == ref[s.name]["shape_mm"]
+    assert set(ev.per_sample) == {m.name for m in fitted.models}
+    # a model of one's own goes into the same table
+    width = motions.pairs.xm.shape[1]
+    fitted.models.append(FittedModel("zero motion", lambda x, _labels: np.zeros((len(x), width)), 0.0))
+    row = evaluate_models(cfg, motions, fitted).scores[-1]
+    assert row.name == "zero motion" and row.basis_error > ev.scores[1].basis_error
+    with pytest.raises(KeyError, match="no model"):
+        fitted.model("GMM full")

@@ -18,7 +18,7 @@ import json
 import os
 import platform
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -32,6 +32,18 @@ __all__ = [
     "RunConfig",
     "RunResult",
     "run_main_job",
+    "prepare_data",
+    "generate_pairs",
+    "fit_models",
+    "evaluate_models",
+    "complete_occluded",
+    "make_figures",
+    "DataStage",
+    "MotionsStage",
+    "FittedModel",
+    "ModelsStage",
+    "EvaluationStage",
+    "CemStage",
     "MotionFromImage",
     "image_to_motion",
     "load_skill",
@@ -433,38 +445,111 @@ def _environment() -> dict:
             "cpus": os.cpu_count(), "platform": platform.platform()}
 
 
-def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "report") -> RunResult:
-    """Run the whole pipeline and write the report folder ``out`` (see the module docstring)."""
-    from . import experiments, plots
-    from .baselines import ClassMeanOracle, NearestNeighbourBaseline, fit_paper_baselines
-    from .cem import complete_batch, occlude
-    from .data import writer_split_indices
+@dataclass
+class DataStage:
+    """The run's handwriting: the (stroke, image) set and the files written."""
+
+    handwriting: object  # data.HandwritingSet
+    files: dict = field(default_factory=dict)
+
+
+@dataclass
+class MotionsStage:
+    """The image/motion pairs, what turns x_m back into pen paths, and the solves' quality."""
+
+    pairs: object  # motions_gen.MotionPairs
+    features: object  # motion.BasisFeatures
+    arm: object  # robot.Arm
+    quality: dict
+    files: dict = field(default_factory=dict)
+
+
+@dataclass
+class FittedModel:
+    """One model of a seed: ``predict(images, labels) -> x_m`` and what the table says of it."""
+
+    name: str
+    predict: Callable
+    seconds_fit: float
+    settings: dict = field(default_factory=dict)
+    oracle: bool = False
+    model: object = None
+
+
+@dataclass
+class ModelsStage:
+    """Everything fitted for one seed on its writer-independent split."""
+
+    seed: int
+    split: tuple  # (train, validation, test) indices into the pairs
+    classifier: object  # experiments.LetterClassifier, the coherence judge
+    judge: dict
+    models: list  # of FittedModel, in table order
+    histories: dict = field(default_factory=dict)
+    vae: object = None  # the associative VAE (lambda = config.assoc_weight)
+    files: dict = field(default_factory=dict)
+
+    def model(self, name: str) -> FittedModel:
+        """The fitted model of that table row name."""
+        for m in self.models:
+            if m.name == name:
+                return m
+        raise KeyError(f"no model {name!r}; have {[m.name for m in self.models]}")
+
+
+@dataclass
+class EvaluationStage:
+    """Scores of one seed's models on its test split."""
+
+    seed: int
+    scores: list  # of experiments.ModelScore, the models' order
+    per_sample: dict = field(default_factory=dict)  # name -> per-sample metrics (when asked)
+    reconstruction: dict = field(default_factory=dict)
+
+
+@dataclass
+class CemStage:
+    """CEM completion of occluded test images (Figure 6)."""
+
+    summary: dict
+    selection: np.ndarray  # test indices
+    occluded: np.ndarray
+    results: list  # of cem.CompletionResult
+    completed: np.ndarray  # x_m of the completions
+    shape_mm: np.ndarray  # per image, of the completed motion
+
+
+def _timer(timer):
+    return timer if timer is not None else _Stages(False)
+
+
+def prepare_data(config: RunConfig, out: Path, *, timer=None) -> DataStage:
+    """Stage 1: the handwriting set (reused from ``out/handwriting.npz`` when it fits), a sample grid."""
+    from . import plots
+
+    cfg, out, stage = config.validate(), Path(out), _timer(timer)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    with stage("handwriting data"):
+        hs = _build_dataset(cfg, int(cfg.seeds[0]), out / "handwriting.npz" if cfg.resume else None)
+        files = {"handwriting set": str(hs.save(out / "handwriting.npz"))}
+        fig = plots.image_grid(hs.images[_figure_indices(hs.labels, 3, limit=30)], ncols=10)
+        files["sample images"] = str(plots.save_figure(fig, out / "figures" / "samples.png"))
+    return DataStage(hs, files)
+
+
+def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer=None) -> MotionsStage:
+    """Stage 2: the arm motion of every letter (IK + iLQR + basis features), resumable in ``out/pairs.npz``."""
     from .motion import BasisFeatures
     from .motions_gen import generate_motions
     from .robot import Arm
 
-    cfg = (config or RunConfig()).validate()
-    out = Path(out)
-    (out / "models").mkdir(parents=True, exist_ok=True)
-    (out / "figures").mkdir(parents=True, exist_ok=True)
-    stage = _Stages(cfg.progress)
-    files: dict[str, str] = {}
-    seed0 = int(cfg.seeds[0])
-
-    with stage("handwriting data"):
-        hs = _build_dataset(cfg, seed0, out / "handwriting.npz" if cfg.resume else None)
-        files["handwriting set"] = str(hs.save(out / "handwriting.npz"))
-        fig = plots.image_grid(hs.images[_figure_indices(hs.labels, 3, limit=30)], ncols=10)
-        files["sample images"] = str(plots.save_figure(fig, out / "figures" / "samples.png"))
-
+    cfg, out, stage = config.validate(), Path(out), _timer(timer)
     arm = Arm.baxter_right()
     with stage("arm motions (IK + iLQR + basis features)"):
-        pairs = generate_motions(hs, arm=arm, out=out / "pairs.npz", threads=cfg.threads,
+        pairs = generate_motions(data.handwriting, arm=arm, out=out / "pairs.npz", threads=cfg.threads,
                                  progress=cfg.progress)
-        files["motion pairs"] = str(out / "pairs.npz")
-    features = BasisFeatures.from_config(pairs.meta["basis"])
     rep = pairs.report
-    motion_quality = {
+    quality = {
         "pairs": len(pairs),
         "failed": int(len(pairs.failed_index)),
         "mean_tracking_error_mm": float(np.mean(rep["mean_error_mm"])) if len(pairs) else float("nan"),
@@ -473,201 +558,268 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
     }
     if len(pairs) < 10:
         raise ValueError(f"only {len(pairs)} motion pairs could be generated; need at least 10")
+    return MotionsStage(pairs, BasisFeatures.from_config(pairs.meta["basis"]), arm, quality,
+                        {"motion pairs": str(out / "pairs.npz")})
 
-    scores_by_seed: list[list] = []
-    judge: dict[int, dict] = {}
-    trivial_preds: dict = {}
+
+def fit_models(config: RunConfig, out: Path, motions: MotionsStage, seed: int, *, timer=None,
+               save: bool = False) -> ModelsStage:
+    """Stage 3, one seed: the letter classifier, the associative VAE (and lambda = 0), the four GMM
+    baselines, the nearest-neighbour baseline and the class-mean oracle on that seed's split.
+
+    Checkpoints go to ``out/checkpoints`` when ``config.resume``; ``save`` writes the models to
+    ``out/models`` (the main job saves the first seed's).
+    """
+    from . import experiments
+    from .baselines import ClassMeanOracle, NearestNeighbourBaseline, fit_paper_baselines
+    from .data import writer_split_indices
+
+    cfg, out, stage, seed = config.validate(), Path(out), _timer(timer), int(seed)
+    pairs = motions.pairs
+    tr, va, te = writer_split_indices(pairs.writers, cfg.split, seed=seed)
+    if len(te) == 0 or len(tr) == 0:
+        raise ValueError("the writer-independent split left an empty part (too few writers)")
+    X, M = pairs.images, pairs.xm
+    L = np.asarray(pairs.labels).astype(str)
+    files: dict[str, str] = {}
+    if save:
+        (out / "models").mkdir(parents=True, exist_ok=True)
+    with stage(f"letter classifier (seed {seed})"):
+        clf = experiments.LetterClassifier(cfg.classifier_k).fit(X[tr], L[tr])
+        truth_renders = experiments.render_paths(pairs.path[te], threads=cfg.threads)
+        said = clf.predict(X[te])
+        judge = {
+            "k": cfg.classifier_k, "embedding": clf.embedding, "blur": clf.blur,
+            "accuracy_test_images": float(np.mean(said == L[te])),
+            "accuracy_test_images_casefold": float(np.mean(np.char.lower(said) == np.char.lower(L[te]))),
+            "accuracy_ilqr_paths": clf.score(truth_renders, L[te]),
+            "iou_ilqr_paths": float(experiments.ink_iou(truth_renders, X[te]).mean()),
+        }
+    models: list[FittedModel] = []
     histories: dict[str, dict] = {}
-    recon: dict[str, dict] = {}
     vae_main = None
-    split_test = None
-    per_sample: dict[str, dict] = {}
-    for seed in cfg.seeds:
-        seed = int(seed)
-        tr, va, te = writer_split_indices(pairs.writers, cfg.split, seed=seed)
-        if len(te) == 0 or len(tr) == 0:
-            raise ValueError("the writer-independent split left an empty part (too few writers)")
-        X, M = pairs.images, pairs.xm
-        L = np.asarray(pairs.labels).astype(str)
-        seed_scores = []
-        with stage(f"letter classifier (seed {seed})"):
-            clf = experiments.LetterClassifier(cfg.classifier_k).fit(X[tr], L[tr])
-            truth_renders = experiments.render_paths(pairs.path[te], threads=cfg.threads)
-            said = clf.predict(X[te])
-            judge[seed] = {
-                "k": cfg.classifier_k, "embedding": clf.embedding, "blur": clf.blur,
-                "accuracy_test_images": float(np.mean(said == L[te])),
-                "accuracy_test_images_casefold": float(np.mean(np.char.lower(said) == np.char.lower(L[te]))),
-                "accuracy_ilqr_paths": clf.score(truth_renders, L[te]),
-                "iou_ilqr_paths": float(experiments.ink_iou(truth_renders, X[te]).mean()),
-            }
-        metric_kw = dict(images=X[te], labels=L[te], classifier=clf)
+    variants = [("associative VAE", cfg.assoc_weight)]
+    if cfg.compare_without_assoc and cfg.assoc_weight > 0:
+        variants.append(("VAE without association (lambda=0)", 0.0))
+    for name, lam in variants:
+        with stage(f"train {name} (seed {seed})"):
+            t0 = time.perf_counter()
+            tag = "vae" if lam > 0 else "vae_no_assoc"
+            vae, hist = _train_vae(cfg, lam, seed, X, M, tr, va,
+                                   out / "checkpoints" / f"{tag}_seed{seed}.npz" if cfg.resume else None)
+            models.append(FittedModel(name, lambda x, _labels, m=vae: m.image_to_motion(x),
+                                      time.perf_counter() - t0, {"latent_dim": cfg.latent_dim, "assoc_weight": lam,
+                                                                 "epochs_run": hist["epochs"]}, model=vae))
+            histories[name] = hist
+            if save:
+                files[f"model: {name}"] = str(save_skill(vae, out / "models" / f"{tag}.npz",
+                                                         basis=pairs.meta["basis"]))
+            if lam == cfg.assoc_weight:
+                vae_main = vae
+    if cfg.gmm:
+        with stage(f"GMM baselines (seed {seed})"):
+            t0 = time.perf_counter()
+            baselines = fit_paper_baselines(
+                X[tr], M[tr], candidates_full=cfg.gmm_full_candidates,
+                candidates_diag=cfg.gmm_diag_candidates, pca_variance=cfg.pca_variance,
+                max_iter=cfg.gmm_max_iter, seed=seed, threads=cfg.threads, progress=cfg.progress,
+                cache_dir=out / "checkpoints" / "gmm" if cfg.resume else None)
+            fit_s = (time.perf_counter() - t0) / max(len(baselines), 1)
+            for vname, bl in baselines.items():
+                models.append(FittedModel(f"GMM {vname}", lambda x, _labels, b=bl: b.predict(x), fit_s,
+                                          {k: v for k, v in bl.settings.items() if k != "warnings"}, model=bl))
+                if save:
+                    files[f"model: GMM {vname}"] = str(bl.save(out / "models" / f"gmm_{vname.replace('+', '_')}.npz"))
+    if cfg.trivial_baselines:
+        with stage(f"nearest-neighbour and class-mean baselines (seed {seed})"):
+            t0 = time.perf_counter()
+            nn = NearestNeighbourBaseline(cfg.nn_k).fit(X[tr], M[tr])
+            models.append(FittedModel(nn.name, lambda x, _labels, b=nn: b.predict(x), time.perf_counter() - t0,
+                                      nn.settings(), model=nn))
+            t0 = time.perf_counter()
+            cm = ClassMeanOracle().fit(M[tr], L[tr])
+            models.append(FittedModel(cm.name, lambda _x, labels, b=cm: b.predict(labels), time.perf_counter() - t0,
+                                      oracle=True, model=cm))
+            if save:
+                files["model: nearest neighbour"] = str(nn.save(out / "models" / "nearest_neighbour.npz"))
+                files["model: class mean"] = str(cm.save(out / "models" / "class_mean.npz"))
+    return ModelsStage(seed, (tr, va, te), clf, judge, models, histories, vae_main, files)
 
-        def samples_of(name, seed=seed):
-            return per_sample.setdefault(name, {}) if seed == seed0 else None
-        variants = [("associative VAE", cfg.assoc_weight)]
-        if cfg.compare_without_assoc and cfg.assoc_weight > 0:
-            variants.append(("VAE without association (lambda=0)", 0.0))
-        for name, lam in variants:
-            with stage(f"train {name} (seed {seed})"):
-                t0 = time.perf_counter()
-                tag = "vae" if lam > 0 else "vae_no_assoc"
-                vae, hist = _train_vae(cfg, lam, seed, X, M, tr, va,
-                                       out / "checkpoints" / f"{tag}_seed{seed}.npz" if cfg.resume else None)
-                fit_s = time.perf_counter() - t0
-                pred = vae.image_to_motion(X[te])
-                if seed == seed0:
-                    recon[name] = {
-                        "image_mae": float(np.abs(vae.reconstruct(X[te], "image") - X[te]).mean()),
-                        "motion_basis_error": float(experiments.basis_error(vae.reconstruct(M[te], "motion"),
-                                                                            M[te]).mean()),
-                        "motion_to_image_mae": float(np.abs(vae.motion_to_image(M[te]) - X[te]).mean()),
-                    }
-                seed_scores.append(experiments.score_predictions(
-                    name, pred, M[te], pairs.path[te], features, arm, seconds_fit=fit_s, **metric_kw,
-                    per_sample=samples_of(name),
-                    settings={"latent_dim": cfg.latent_dim, "assoc_weight": lam, "epochs_run": hist["epochs"]}))
-                if seed == seed0:
-                    histories[name] = hist
-                    files[f"model: {name}"] = str(save_skill(vae, out / "models" / f"{tag}.npz",
-                                                             basis=pairs.meta["basis"]))
-                    if lam == cfg.assoc_weight:
-                        vae_main = vae
-                        split_test = te
-        if cfg.gmm:
-            with stage(f"GMM baselines (seed {seed})"):
-                t0 = time.perf_counter()
-                baselines = fit_paper_baselines(
-                    X[tr], M[tr], candidates_full=cfg.gmm_full_candidates,
-                    candidates_diag=cfg.gmm_diag_candidates, pca_variance=cfg.pca_variance,
-                    max_iter=cfg.gmm_max_iter, seed=seed, threads=cfg.threads, progress=cfg.progress,
-                    cache_dir=out / "checkpoints" / "gmm" if cfg.resume else None)
-                fit_s = (time.perf_counter() - t0) / max(len(baselines), 1)
-                for vname, bl in baselines.items():
-                    pred = bl.predict(X[te])
-                    seed_scores.append(experiments.score_predictions(
-                        f"GMM {vname}", pred, M[te], pairs.path[te], features, arm, seconds_fit=fit_s,
-                        per_sample=samples_of(f"GMM {vname}"), **metric_kw, settings={k: v for k, v in bl.settings.items() if k != "warnings"}))
-                    if seed == seed0:
-                        files[f"model: GMM {vname}"] = str(bl.save(out / "models" / f"gmm_{vname.replace('+', '_')}.npz"))
-                if seed == seed0:
-                    gmm_preds = {f"GMM {k}": b.predict for k, b in baselines.items()}
-        if cfg.trivial_baselines:
-            with stage(f"nearest-neighbour and class-mean baselines (seed {seed})"):
-                t0 = time.perf_counter()
-                nn = NearestNeighbourBaseline(cfg.nn_k).fit(X[tr], M[tr])
-                nn_s = time.perf_counter() - t0
-                seed_scores.append(experiments.score_predictions(
-                    nn.name, nn.predict(X[te]), M[te], pairs.path[te], features, arm, seconds_fit=nn_s,
-                    settings=nn.settings(), per_sample=samples_of(nn.name), **metric_kw))
-                t0 = time.perf_counter()
-                cm = ClassMeanOracle().fit(M[tr], L[tr])
-                cm_s = time.perf_counter() - t0
-                seed_scores.append(experiments.score_predictions(
-                    cm.name, cm.predict(L[te]), M[te], pairs.path[te], features, arm, seconds_fit=cm_s,
-                    oracle=True, per_sample=samples_of(cm.name), **metric_kw))
-                if seed == seed0:
-                    trivial_preds = {"nearest neighbour": nn.predict}
-                    files["model: nearest neighbour"] = str(nn.save(out / "models" / "nearest_neighbour.npz"))
-                    files["model: class mean"] = str(cm.save(out / "models" / "class_mean.npz"))
-        scores_by_seed.append(seed_scores)
 
-    table = experiments.figure5_table(scores_by_seed)
+def evaluate_models(config: RunConfig, motions: MotionsStage, fitted: ModelsStage, *, timer=None,
+                    per_sample: bool = False, reconstruction: bool = False) -> EvaluationStage:
+    """Stage 4, one seed: every metric of every model on the seed's test split (Figure 5's rows);
+    ``per_sample`` keeps the per-sample values, ``reconstruction`` the VAEs' within- and
+    cross-modality reconstruction errors."""
+    from . import experiments
 
+    cfg, stage = config.validate(), _timer(timer)
+    pairs, features, arm = motions.pairs, motions.features, motions.arm
+    te = fitted.split[2]
+    X, M = pairs.images[te], pairs.xm[te]
+    L = np.asarray(pairs.labels).astype(str)[te]
+    scores, samples, recon = [], {}, {}
+    with stage(f"evaluation (seed {fitted.seed})"):
+        for m in fitted.models:
+            store = samples.setdefault(m.name, {}) if per_sample else None
+            scores.append(experiments.score_predictions(
+                m.name, m.predict(X, L), M, pairs.path[te], features, arm, seconds_fit=m.seconds_fit,
+                images=X, labels=L, classifier=fitted.classifier, oracle=m.oracle, per_sample=store,
+                settings=m.settings))
+            if reconstruction and m.name in fitted.histories:
+                vae = m.model
+                recon[m.name] = {
+                    "image_mae": float(np.abs(vae.reconstruct(X, "image") - X).mean()),
+                    "motion_basis_error": float(experiments.basis_error(vae.reconstruct(M, "motion"), M).mean()),
+                    "motion_to_image_mae": float(np.abs(vae.motion_to_image(M) - X).mean()),
+                }
+    return EvaluationStage(fitted.seed, scores, samples, recon)
+
+
+def complete_occluded(config: RunConfig, motions: MotionsStage, fitted: ModelsStage, *, timer=None):
+    """Stage 5: ``config.cem_images`` test images with a random quarter hidden, completed by CEM with the
+    associative VAE, scored against the full and the occluded image (Figure 6); None when
+    ``cem_images`` is 0."""
+    from . import experiments
+    from .cem import complete_batch, occlude
+
+    cfg, stage = config.validate(), _timer(timer)
+    if cfg.cem_images <= 0:
+        return None
+    pairs, features, arm, vae = motions.pairs, motions.features, motions.arm, fitted.vae
+    te = fitted.split[2]
+    with stage("occluded images (CEM completion)"):
+        rng = np.random.default_rng(fitted.seed)
+        sel = te[rng.permutation(len(te))[: cfg.cem_images]]
+        occ, masks, _ = occlude(pairs.images[sel], rng=rng)
+        res = complete_batch(vae, occ, masks, iterations=cfg.cem_iterations, samples=cfg.cem_samples,
+                             seed=fitted.seed, threads=cfg.threads)
+        full = vae.image_to_motion(pairs.images[sel])
+        direct = vae.image_to_motion(occ)
+        completed = np.stack([r.motion for r in res])
+        truth = pairs.xm[sel]
+        kinds = (("full image", full), ("occluded, encoded directly", direct), ("CEM completion", completed))
+        e = {k: experiments.basis_error(v, truth) for k, v in kinds}
+        c = {k: experiments.cartesian_error_mm(v, pairs.path[sel], features, arm) for k, v in kinds}
+        sh = {k: experiments.shape_error_mm(experiments.motion_paths(v, features, arm), pairs.path[sel])
+              for k, v in kinds}
+        hidden = masks < 0.5
+        rec = np.stack([r.recovered for r in res]).reshape(len(sel), -1)
+        pix = np.abs(rec - pairs.images[sel])[hidden].mean()
+        pix_occ = np.abs(occ - pairs.images[sel])[hidden].mean()
+        gap = e["occluded, encoded directly"].mean() - e["full image"].mean()
+        removed = (e["occluded, encoded directly"].mean() - e["CEM completion"].mean()) / gap if gap > 0 else float("nan")
+        summary = {
+            "images": int(len(sel)),
+            "basis_error": {k: float(v.mean()) for k, v in e.items()},
+            "cartesian_mm": {k: float(v.mean()) for k, v in c.items()},
+            "shape_mm": {k: float(v.mean()) for k, v in sh.items()},
+            "gap_removed_fraction": float(removed),
+            "hidden_pixel_mae_recovered": float(pix),
+            "hidden_pixel_mae_occluded": float(pix_occ),
+        }
+    return CemStage(summary, sel, occ, res, completed, sh["CEM completion"])
+
+
+def make_figures(config: RunConfig, out: Path, motions: MotionsStage, fitted: ModelsStage,
+                 evaluations: Sequence[EvaluationStage], cem: CemStage | None = None, *, timer=None) -> dict:
+    """Stage 6: Figures 4, 5 and 6, the training curve and the latent codes as PNG under
+    ``out/figures``; returns their paths by name."""
+    from . import experiments, plots
+
+    cfg, out, stage = config.validate(), Path(out), _timer(timer)
+    pairs, features, arm = motions.pairs, motions.features, motions.arm
+    files: dict[str, str] = {}
+    (out / "figures").mkdir(parents=True, exist_ok=True)
     with stage("figures"):
-        te = split_test
+        te = fitted.split[2]
         pick = te[_figure_indices(pairs.labels[te])]
-        paths = {"associative VAE": experiments.motion_paths(vae_main.image_to_motion(pairs.images[pick]),
-                                                            features, arm)}
-        if cfg.gmm:
-            for k, fn in gmm_preds.items():
-                paths[k] = experiments.motion_paths(fn(pairs.images[pick]), features, arm)
-        for k, fn in trivial_preds.items():
-            paths[k] = experiments.motion_paths(fn(pairs.images[pick]), features, arm)
+        lab = np.asarray(pairs.labels).astype(str)[pick]
+        shown = [m for m in fitted.models if not m.oracle and m.name != "VAE without association (lambda=0)"]
+        paths = {m.name: experiments.motion_paths(m.predict(pairs.images[pick], lab), features, arm)
+                 for m in shown}
+        shape_of = {k: experiments.shape_error_mm(v, pairs.path[pick]) for k, v in paths.items()}
         paths["ground truth (iLQR)"] = pairs.path[pick]
-        shape_of = {k: experiments.shape_error_mm(v, pairs.path[pick]) for k, v in paths.items()
-                    if k != "ground truth (iLQR)"}
         fig = plots.motion_from_images_figure(pairs.images[pick], paths, titles=list(pairs.labels[pick]),
                                               panel_notes={k: [f"shape {e:.1f} mm" for e in v]
                                                            for k, v in shape_of.items()})
         files["figure 4"] = str(plots.save_figure(fig, out / "figures" / "fig4_motion_from_images.png"))
-        errs = {s.name: [seed[i].basis_error for seed in scores_by_seed] for i, s in enumerate(scores_by_seed[0])}
-        fig = plots.model_comparison_figure(errs, per_sample={k: v["basis_error"] for k, v in per_sample.items()})
+        first = evaluations[0]
+        errs = {s.name: [ev.scores[i].basis_error for ev in evaluations] for i, s in enumerate(first.scores)}
+        spread = {k: v["basis_error"] for k, v in first.per_sample.items()} or None
+        fig = plots.model_comparison_figure(errs, per_sample=spread)
         files["figure 5"] = str(plots.save_figure(fig, out / "figures" / "fig5_model_comparison.png"))
-        hist = histories.get("associative VAE", {})
+        hist = fitted.histories.get("associative VAE", {})
         if hist:
-            import matplotlib.pyplot as plt
-
-            fig, ax = plt.subplots(figsize=(5, 3))
-            for part in ("train", "validation"):
-                if hist.get(part) and len(hist[part]["total"]):
-                    ax.plot(hist[part]["total"], label=part)
-            ax.set_xlabel("epoch")
-            ax.set_ylabel("loss")
-            ax.set_yscale("log")
-            ax.legend()
+            fig = plots.training_curve_figure(hist)
             files["training curve"] = str(plots.save_figure(fig, out / "figures" / "training_loss.png"))
-        zi, _ = vae_main.encode(pairs.images[te], "image")
-        zm, _ = vae_main.encode(pairs.xm[te], "motion")
+        zi, _ = fitted.vae.encode(pairs.images[te], "image")
+        zm, _ = fitted.vae.encode(pairs.xm[te], "motion")
         fig = plots.latent_scatter_figure({"image": zi, "motion": zm}, pairs.labels[te],
                                           dims="pca" if zi.shape[1] > 2 else (0, 1))
         files["latent codes"] = str(plots.save_figure(fig, out / "figures" / "latent_codes.png"))
-
-    cem_summary: dict = {}
-    if cfg.cem_images > 0:
-        with stage("occluded images (CEM completion)"):
-            rng = np.random.default_rng(seed0)
-            sel = te[rng.permutation(len(te))[: cfg.cem_images]]
-            occ, masks, _ = occlude(pairs.images[sel], rng=rng)
-            res = complete_batch(vae_main, occ, masks, iterations=cfg.cem_iterations,
-                                 samples=cfg.cem_samples, seed=seed0, threads=cfg.threads)
-            full = vae_main.image_to_motion(pairs.images[sel])
-            direct = vae_main.image_to_motion(occ)
-            completed = np.stack([r.motion for r in res])
-            truth = pairs.xm[sel]
-            e = {k: experiments.basis_error(v, truth) for k, v in
-                 (("full image", full), ("occluded, encoded directly", direct), ("CEM completion", completed))}
-            kinds = (("full image", full), ("occluded, encoded directly", direct), ("CEM completion", completed))
-            c = {k: experiments.cartesian_error_mm(v, pairs.path[sel], features, arm) for k, v in kinds}
-            sh = {k: experiments.shape_error_mm(experiments.motion_paths(v, features, arm), pairs.path[sel])
-                  for k, v in kinds}
-            hidden = masks < 0.5
-            rec = np.stack([r.recovered for r in res]).reshape(len(sel), -1)
-            pix = np.abs(rec - pairs.images[sel])[hidden].mean()
-            pix_occ = np.abs(occ - pairs.images[sel])[hidden].mean()
-            gap = e["occluded, encoded directly"].mean() - e["full image"].mean()
-            removed = (e["occluded, encoded directly"].mean() - e["CEM completion"].mean()) / gap if gap > 0 else float("nan")
-            cem_summary = {
-                "images": int(len(sel)),
-                "basis_error": {k: float(v.mean()) for k, v in e.items()},
-                "cartesian_mm": {k: float(v.mean()) for k, v in c.items()},
-                "shape_mm": {k: float(v.mean()) for k, v in sh.items()},
-                "gap_removed_fraction": float(removed),
-                "hidden_pixel_mae_recovered": float(pix),
-                "hidden_pixel_mae_occluded": float(pix_occ),
-            }
+        if cem is not None:
             its = [i for i in (3, 8, 13, 18) if i <= cfg.cem_iterations] or [cfg.cem_iterations]
-            k = min(6, len(sel))
-            snaps = np.stack([[r.iteration_images[i - 1].reshape(-1) for i in its] for r in res[:k]])
-            fig = plots.occlusion_figure(occ[:k], snaps, experiments.motion_paths(completed[:k], features, arm),
-                                         iterations=its, notes=[f"{pairs.labels[sel[i]]}: shape "
-                                                                f"{sh['CEM completion'][i]:.1f} mm"
-                                                                for i in range(k)])
+            k = min(6, len(cem.selection))
+            snaps = np.stack([[r.iteration_images[i - 1].reshape(-1) for i in its] for r in cem.results[:k]])
+            fig = plots.occlusion_figure(cem.occluded[:k], snaps,
+                                         experiments.motion_paths(cem.completed[:k], features, arm),
+                                         iterations=its, notes=[f"{pairs.labels[cem.selection[i]]}: shape "
+                                                                f"{cem.shape_mm[i]:.1f} mm" for i in range(k)])
             files["figure 6"] = str(plots.save_figure(fig, out / "figures" / "fig6_occluded_images.png"))
+    return files
 
-    report = _write_report(out, cfg, hs, pairs, motion_quality, table, cem_summary, stage.seconds, files, recon,
-                           judge)
-    summary = {"config": _config_dict(cfg), "stage_seconds": stage.seconds, "motion_quality": motion_quality,
-               "reconstruction": recon, "classifier": {str(k): v for k, v in judge.items()},
-               "scores": [[s.to_dict() for s in seed] for seed in scores_by_seed], "cem": cem_summary,
-               "environment": _environment(), "files": files}
-    atomic_write(out / "results.json", lambda f: f.write(json.dumps(summary, indent=2, default=str).encode()))
+
+def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "report") -> RunResult:
+    """Run the whole pipeline and write the report folder ``out`` (see the module docstring).
+
+    The stages, each a function of its own that a notebook or a user can run or replace:
+    :func:`prepare_data`, :func:`generate_pairs`, then per seed :func:`fit_models` and
+    :func:`evaluate_models`, :func:`complete_occluded`, :func:`make_figures`, and the report.
+    """
+    from . import experiments
+
+    cfg = (config or RunConfig()).validate()
+    out = Path(out)
+    (out / "models").mkdir(parents=True, exist_ok=True)
+    stage = _Stages(cfg.progress)
+    seed0 = int(cfg.seeds[0])
+
+    data = prepare_data(cfg, out, timer=stage)
+    motions = generate_pairs(cfg, out, data, timer=stage)
+    files = {**data.files, **motions.files}
+    evaluations: list[EvaluationStage] = []
+    judge: dict[int, dict] = {}
+    first = None
+    for seed in cfg.seeds:
+        fitted = fit_models(cfg, out, motions, int(seed), timer=stage, save=int(seed) == seed0)
+        judge[int(seed)] = fitted.judge
+        files.update(fitted.files)
+        evaluations.append(evaluate_models(cfg, motions, fitted, timer=stage, per_sample=int(seed) == seed0,
+                                           reconstruction=int(seed) == seed0))
+        if first is None:
+            first = fitted
+    scores_by_seed = [ev.scores for ev in evaluations]
+    table = experiments.figure5_table(scores_by_seed)
+    cem = complete_occluded(cfg, motions, first, timer=stage)
+    files.update(make_figures(cfg, out, motions, first, evaluations, cem, timer=stage))
+    cem_summary = cem.summary if cem is not None else {}
+    recon = evaluations[0].reconstruction
+    per_sample = evaluations[0].per_sample
+
     arrays = {f"{name}/{k}": np.asarray(v) for name, d in per_sample.items() for k, v in d.items()
               if v is not None}
     atomic_write(out / "per_sample.npz", lambda f: np.savez(f, **arrays))
     files["per-sample metrics"] = str(out / "per_sample.npz")
+    report = _write_report(out, cfg, data.handwriting, motions.pairs, motions.quality, table, cem_summary,
+                           stage.seconds, files, recon, judge)
+    summary = {"config": _config_dict(cfg), "stage_seconds": stage.seconds, "motion_quality": motions.quality,
+               "reconstruction": recon, "classifier": {str(k): v for k, v in judge.items()},
+               "scores": [[s.to_dict() for s in seed] for seed in scores_by_seed], "cem": cem_summary,
+               "environment": _environment(), "files": files}
+    atomic_write(out / "results.json", lambda f: f.write(json.dumps(summary, indent=2, default=str).encode()))
     return RunResult(out=out, report=report, scores=scores_by_seed, stage_seconds=stage.seconds, files=files,
-                     cem=cem_summary, motion_quality=motion_quality, per_sample=per_sample)
+                     cem=cem_summary, motion_quality=motions.quality, per_sample=per_sample)
 
 
 def _config_dict(cfg: RunConfig) -> dict:
@@ -702,10 +854,10 @@ def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, file
                   f"with the input images {j['iou_ilqr_paths']:.3f} (seed {cfg.seeds[0]}).", ""]
     n_seeds = len(cfg.seeds)
     lines += ["![Figure 5](figures/fig5_model_comparison.png)", "",
-              f"Figure 5, left: the mean basis-space error over the test samples, averaged over "
+              f"Figure 5, top: the mean basis-space error over the test samples, averaged over "
               f"{n_seeds} seed{'s' if n_seeds > 1 else ''}"
               + (", whiskers the standard deviation over seeds" if n_seeds > 1 else " (no whiskers: one seed)")
-              + f"; right: its spread over the test samples of seed {cfg.seeds[0]} (box: quartiles, whiskers: "
+              + f"; bottom: its spread over the test samples of seed {cfg.seeds[0]} (box: quartiles, whiskers: "
               "1.5 interquartile ranges, dot: mean); "
               "`per_sample.npz` holds every per-sample metric.", ""]
     if recon:

@@ -25,6 +25,7 @@ __all__ = [
     "model_comparison_figure",
     "occlusion_figure",
     "latent_grid_figure",
+    "training_curve_figure",
     "latent_scatter_figure",
     "principal_plane",
 ]
@@ -204,6 +205,28 @@ def model_comparison_figure(errors_by_model: Mapping[str, Sequence[float]], *, y
         ax.set_ylabel(f"{ylabel}\n(per test sample, one seed)", fontsize=8)
         ax.set_title(f"spread over {len(spread[0])} test samples; dot: mean", fontsize=9)
         ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def training_curve_figure(history: Mapping[str, Mapping]):
+    """The total loss per epoch (log scale) of a training history (``AssociativeVAE.fit``'s), train and
+    validation."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5, 3))
+    drawn = 0
+    for part in ("train", "validation"):
+        curve = (history.get(part) or {}).get("total")
+        if curve is not None and len(curve):
+            ax.plot(np.asarray(curve, dtype=float), label=part)
+            drawn += 1
+    if not drawn:
+        plt.close(fig)
+        raise ValueError("history: has no 'train' or 'validation' losses")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("loss")
+    ax.set_yscale("log")
+    ax.legend()
     fig.tight_layout()
     return fig
 
