@@ -157,7 +157,7 @@ def main(argv=None) -> None:
     imgs = _test_images(max(args.batch, 1), seed=1)
     occ, masks, _ = cem.occlude(imgs, rng=0)
     one, mone = occ[0], masks[0]
-    opts = {"iterations": 20, "samples": 20, "elite": 5, "eta": cem.DEFAULT_ETA, "seed": 0}
+    opts = _core.cem.CompletionOptions()  # the engine's defaults: 20 x 20, elite 5, eta 30, seed 0
 
     rows = []
     ts = _times(lambda: _core.cem.complete_vae(model.core, None, one[None], mone[None], opts, 1), args.repeats)

@@ -24,23 +24,40 @@ void append(VectorXd& v, int i, double x) {
 }  // namespace
 
 void Options::validate() const {
-  ASSOCVAE_CHECK(samples >= 2, "cem: samples must be >= 2, got ", samples);
-  ASSOCVAE_CHECK(iterations >= 1, "cem: iterations must be >= 1, got ", iterations);
+  ASSOCVAE_CHECK(samples >= 2 && samples <= 100000, "samples: must be in [2, 100000], got ", samples);
+  ASSOCVAE_CHECK(iterations >= 1 && iterations <= 100000, "iterations: must be in [1, 100000], got ",
+                 iterations);
   if (weighting == Weighting::Elite)
-    ASSOCVAE_CHECK(elite >= 1 && elite <= samples, "cem: elite must be in [1, samples=", samples,
-                   "], got ", elite);
+    ASSOCVAE_CHECK(elite >= 0 && elite <= samples, "elite: must be in [1, samples=", samples,
+                   "] (0: samples / 4, at least 2), got ", elite);
   ASSOCVAE_CHECK(std::isfinite(temperature) && temperature > 0,
-                 "cem: temperature must be finite and > 0, got ", temperature);
+                 "temperature: must be finite and > 0, got ", temperature);
   ASSOCVAE_CHECK(std::isfinite(smoothing) && smoothing > 0 && smoothing <= 1,
-                 "cem: smoothing must be in (0, 1], got ", smoothing);
+                 "smoothing: must be in (0, 1], got ", smoothing);
   ASSOCVAE_CHECK(std::isfinite(variance_floor) && variance_floor >= 0,
-                 "cem: variance_floor must be finite and >= 0, got ", variance_floor);
+                 "variance_floor: must be finite and >= 0, got ", variance_floor);
   ASSOCVAE_CHECK(std::isfinite(std_tolerance) && std_tolerance >= 0,
-                 "cem: std_tolerance must be finite and >= 0, got ", std_tolerance);
+                 "std_tolerance: must be finite and >= 0, got ", std_tolerance);
   ASSOCVAE_CHECK(std::isfinite(cost_tolerance) && cost_tolerance >= 0,
-                 "cem: cost_tolerance must be finite and >= 0, got ", cost_tolerance);
-  ASSOCVAE_CHECK(patience >= 0, "cem: patience must be >= 0, got ", patience);
+                 "cost_tolerance: must be finite and >= 0, got ", cost_tolerance);
+  ASSOCVAE_CHECK(patience >= 0, "patience: must be >= 0, got ", patience);
 }
+
+Weighting parse_weighting(const std::string& name) {
+  if (name == "elite") return Weighting::Elite;
+  if (name == "exponential") return Weighting::Exponential;
+  ASSOCVAE_THROW(InvalidArgument, "weighting: must be one of 'elite', 'exponential', got '", name, "'");
+}
+
+const char* to_string(Weighting w) { return w == Weighting::Elite ? "elite" : "exponential"; }
+
+CovarianceKind parse_covariance(const std::string& name) {
+  if (name == "diagonal") return CovarianceKind::Diagonal;
+  if (name == "full") return CovarianceKind::Full;
+  ASSOCVAE_THROW(InvalidArgument, "covariance: must be one of 'diagonal', 'full', got '", name, "'");
+}
+
+const char* to_string(CovarianceKind c) { return c == CovarianceKind::Diagonal ? "diagonal" : "full"; }
 
 Optimizer::Optimizer(int dim, const Options& options)
     : d_(dim), opt_(options), llt_(std::max(dim, 1)), eig_(std::max(dim, 1)) {
@@ -124,7 +141,7 @@ void Optimizer::refit() {
   weights_.setZero();
   if (opt_.weighting == Weighting::Elite) {
     std::iota(order_.begin(), order_.end(), 0);
-    const int k = opt_.elite;
+    const int k = opt_.elite_count();
     std::partial_sort(order_.begin(), order_.begin() + k, order_.end(), [&](int a, int b) {
       return ranked_[a] < ranked_[b] || (ranked_[a] == ranked_[b] && a < b);
     });

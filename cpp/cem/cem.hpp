@@ -31,6 +31,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <Eigen/Cholesky>
@@ -55,12 +56,19 @@ class BatchCost {
 
 enum class Weighting { Elite, Exponential };
 enum class CovarianceKind { Diagonal, Full };
+/// "elite" | "exponential" (InvalidArgument naming `weighting` otherwise).
+Weighting parse_weighting(const std::string& name);
+const char* to_string(Weighting w);
+/// "diagonal" | "full" (InvalidArgument naming `covariance` otherwise).
+CovarianceKind parse_covariance(const std::string& name);
+const char* to_string(CovarianceKind c);
 
 struct Options {
   int samples = 20;             ///< S, samples per iteration (>= 2)
   int iterations = 20;          ///< iteration cap (>= 1)
   Weighting weighting = Weighting::Elite;
-  int elite = 5;                ///< k for elite selection, 1 <= k <= S (k >= 2 to refit a spread)
+  int elite = 0;                ///< k for elite selection, 1 <= k <= S (k >= 2 to refit a spread);
+                                ///< 0: max(2, S / 4) (see elite_count())
   double temperature = 10.0;    ///< h for exponential weighting (> 0)
   CovarianceKind covariance = CovarianceKind::Diagonal;
   double smoothing = 1.0;       ///< a in (0, 1]: 1 = no smoothing
@@ -72,6 +80,8 @@ struct Options {
 
   /// Throw InvalidArgument naming the first bad setting.
   void validate() const;
+  /// The number of elite samples used: `elite`, or max(2, samples / 4) when 0.
+  int elite_count() const { return elite > 0 ? elite : (samples / 4 > 2 ? samples / 4 : 2); }
 };
 
 /// One row per iteration that ran (t = 0 .. iterations_run - 1).

@@ -12,8 +12,32 @@ Distance parse_distance(const std::string& name) {
   if (name == "euclidean") return Distance::Euclidean;
   if (name == "squared") return Distance::Squared;
   if (name == "mean_squared") return Distance::MeanSquared;
-  ASSOCVAE_THROW(InvalidArgument, "distance must be 'euclidean', 'squared' or 'mean_squared', got '",
-                 name, "'");
+  ASSOCVAE_THROW(InvalidArgument,
+                 "distance: must be one of 'euclidean', 'squared', 'mean_squared', got '", name, "'");
+}
+
+const char* to_string(Distance d) {
+  switch (d) {
+    case Distance::Euclidean: return "euclidean";
+    case Distance::Squared: return "squared";
+    case Distance::MeanSquared: return "mean_squared";
+  }
+  return "unknown";
+}
+
+Snapshot parse_snapshot(const std::string& name) {
+  if (name == "mean") return Snapshot::Mean;
+  if (name == "best") return Snapshot::Best;
+  ASSOCVAE_THROW(InvalidArgument, "snapshot: must be one of 'mean', 'best', got '", name, "'");
+}
+
+const char* to_string(Snapshot s) { return s == Snapshot::Mean ? "mean" : "best"; }
+
+void CompletionOptions::validate() const {
+  cem.validate();
+  ASSOCVAE_CHECK(std::isfinite(eta) && eta > 0, "eta: must be finite and > 0, got ", eta);
+  ASSOCVAE_CHECK(std::isfinite(initial_std) && initial_std > 0,
+                 "initial_std: must be finite and > 0, got ", initial_std);
 }
 
 void BatchDecoder::decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) {
@@ -106,9 +130,7 @@ CompletionResult complete(BatchDecoder& decoder, CRef<VectorXf> start, CRef<Vect
   const int n = decoder.output_dim();
   ASSOCVAE_CHECK(start.size() == d, "start: expected ", d, " latent values, got ", start.size());
   ASSOCVAE_CHECK(start.allFinite(), "start: contains NaN or Inf");
-  ASSOCVAE_CHECK(std::isfinite(options.initial_std) && options.initial_std > 0,
-                 "initial_std must be finite and > 0, got ", options.initial_std);
-  options.cem.validate();
+  options.validate();
   const int T = options.cem.iterations;
   CompletionCost cost(decoder, observed, mask, options.eta, options.distance,
                       std::max(options.cem.samples, T));
@@ -186,7 +208,7 @@ std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
                  "), images (", N, ") and masks (", masks.rows(), ") must have the same number of rows");
   ASSOCVAE_CHECK(masks.cols() == observed.cols(), "complete_batch: masks have ", masks.cols(),
                  " columns, images ", observed.cols());
-  options.cem.validate();
+  options.validate();
   {
     std::unique_ptr<BatchDecoder> probe = make_decoder();
     ASSOCVAE_CHECK(starts.cols() == probe->latent_dim(), "starts: expected ", probe->latent_dim(),

@@ -57,8 +57,9 @@ class BatchDecoder {
 
 enum class Distance { Euclidean, Squared, MeanSquared };
 
-/// "euclidean" | "squared" | "mean_squared" -> Distance (InvalidArgument otherwise).
+/// "euclidean" | "squared" | "mean_squared" -> Distance (InvalidArgument naming `distance` otherwise).
 Distance parse_distance(const std::string& name);
+const char* to_string(Distance d);
 
 /// The objective of eq. (8) as a BatchCost over latents.
 class CompletionCost : public BatchCost {
@@ -90,6 +91,9 @@ class CompletionCost : public BatchCost {
 
 /// Which latent the per-iteration image is decoded from.
 enum class Snapshot { Mean, Best };
+/// "mean" | "best" (InvalidArgument naming `snapshot` otherwise).
+Snapshot parse_snapshot(const std::string& name);
+const char* to_string(Snapshot s);
 
 struct CompletionOptions {
   Options cem;                        ///< the search (seed included)
@@ -97,6 +101,8 @@ struct CompletionOptions {
   Distance distance = Distance::Euclidean;
   double initial_std = 1.0;           ///< std of the first proposal around the start (> 0)
   Snapshot snapshot = Snapshot::Mean; ///< proposal mean after each refit, or the iteration's best sample
+  /// Throw InvalidArgument naming the first bad setting (the search's included).
+  void validate() const;
 };
 
 struct CompletionResult {

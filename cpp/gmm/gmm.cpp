@@ -415,16 +415,44 @@ void check_data(CRef<RowMatrixXd> X, int K) {
   ASSOCVAE_CHECK(all_finite(X), "X: contains NaN or Inf");
 }
 
-void check_options(const FitOptions& opt) {
-  ASSOCVAE_CHECK(opt.max_iter >= 1, "max_iter: must be >= 1, got ", opt.max_iter);
-  ASSOCVAE_CHECK(opt.tol >= 0.0, "tol: must be >= 0, got ", opt.tol);
-  ASSOCVAE_CHECK(opt.reg_covar >= 0.0, "reg_covar: must be >= 0, got ", opt.reg_covar);
-  ASSOCVAE_CHECK(opt.n_init >= 1, "n_init: must be >= 1, got ", opt.n_init);
-  ASSOCVAE_CHECK(opt.kmeans_iter >= 0, "kmeans_iter: must be >= 0, got ", opt.kmeans_iter);
-  ASSOCVAE_CHECK(opt.kmeans_tol >= 0.0, "kmeans_tol: must be >= 0, got ", opt.kmeans_tol);
+}  // namespace
+
+void FitOptions::validate() const {
+  ASSOCVAE_CHECK(max_iter >= 1, "max_iter: must be >= 1, got ", max_iter);
+  ASSOCVAE_CHECK(std::isfinite(tol) && tol >= 0.0, "tol: must be finite and >= 0, got ", tol);
+  ASSOCVAE_CHECK(std::isfinite(reg_covar) && reg_covar >= 0.0, "reg_covar: must be finite and >= 0, got ",
+                 reg_covar);
+  ASSOCVAE_CHECK(n_init >= 1, "n_init: must be >= 1, got ", n_init);
+  ASSOCVAE_CHECK(kmeans_iter >= 0, "kmeans_iter: must be >= 0, got ", kmeans_iter);
+  ASSOCVAE_CHECK(std::isfinite(kmeans_tol) && kmeans_tol >= 0.0,
+                 "kmeans_tol: must be finite and >= 0, got ", kmeans_tol);
+  ASSOCVAE_CHECK(threads >= 0, "threads: must be >= 0 (0: all hardware threads), got ", threads);
 }
 
-}  // namespace
+InitMethod parse_init(const std::string& name) {
+  if (name == "kmeans") return InitMethod::KMeans;
+  if (name == "k-means++") return InitMethod::KMeansPlusPlus;
+  if (name == "random") return InitMethod::Random;
+  if (name == "random_from_data") return InitMethod::RandomFromData;
+  ASSOCVAE_THROW(InvalidArgument, "init_params: must be one of 'kmeans', 'k-means++', 'random', "
+                 "'random_from_data', got '", name, "'");
+}
+
+const char* to_string(InitMethod m) {
+  switch (m) {
+    case InitMethod::KMeans: return "kmeans";
+    case InitMethod::KMeansPlusPlus: return "k-means++";
+    case InitMethod::Random: return "random";
+    case InitMethod::RandomFromData: return "random_from_data";
+  }
+  return "unknown";
+}
+
+CovType parse_cov_type(const std::string& name) {
+  if (name == "full") return CovType::Full;
+  if (name == "diag") return CovType::Diag;
+  ASSOCVAE_THROW(InvalidArgument, "covariance_type: must be one of 'full', 'diag', got '", name, "'");
+}
 
 double Mixture::n_parameters() const {
   const double K = n_components(), D = n_features();
@@ -500,7 +528,7 @@ int m_step(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double re
 FitResult fit(CRef<RowMatrixXd> X, int K, CovType type, const FitOptions& opt,
               const Progress& progress) {
   check_data(X, K);
-  check_options(opt);
+  opt.validate();
   Workspace ws;
   RowMatrixXd resp;
   FitResult best;
@@ -524,7 +552,7 @@ FitResult fit(CRef<RowMatrixXd> X, int K, CovType type, const FitOptions& opt,
 FitResult fit_from(CRef<RowMatrixXd> X, const Mixture& start, const FitOptions& opt,
                    const Progress& progress) {
   check_data(X, start.n_components());
-  check_options(opt);
+  opt.validate();
   start.validate();
   ASSOCVAE_CHECK(X.cols() == start.n_features(), "X: expected ", start.n_features(),
                  " columns, got ", X.cols());

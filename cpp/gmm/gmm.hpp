@@ -77,6 +77,15 @@ void weighted_log_prob(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out
 /// Hard labels give one M-step; its mixture starts EM.
 enum class InitMethod { KMeans, KMeansPlusPlus, Random, RandomFromData };
 
+/// "kmeans" | "k-means++" | "random" | "random_from_data" (InvalidArgument naming
+/// `init_params` otherwise).
+InitMethod parse_init(const std::string& name);
+const char* to_string(InitMethod m);
+/// "full" | "diag" (InvalidArgument naming `covariance_type` otherwise).
+CovType parse_cov_type(const std::string& name);
+
+/// EM settings: the one definition of every default (the Python layer reads
+/// them from the bound struct).
 struct FitOptions {
   int max_iter = 100;
   double tol = 1e-3;
@@ -87,7 +96,9 @@ struct FitOptions {
   double kmeans_tol = 1e-4;  ///< Lloyd stops when the centres move less (see kmeans())
   bool kmeans_refine = true; ///< split-and-merge moves after Lloyd (see kmeans())
   std::uint64_t seed = 0;
-  int threads = 0;
+  int threads = 0;           ///< 0: all hardware threads
+  /// Throw InvalidArgument naming the first bad setting.
+  void validate() const;
 };
 
 struct FitResult {

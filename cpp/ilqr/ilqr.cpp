@@ -19,17 +19,44 @@ void StepDerivatives::resize(int n, int m) {
 }
 
 void Options::validate() const {
-  ASSOCVAE_CHECK(max_iterations >= 0, "max_iterations must be >= 0, got ", max_iterations);
-  ASSOCVAE_CHECK(cost_tol >= 0 && std::isfinite(cost_tol), "cost_tol must be finite and >= 0");
-  ASSOCVAE_CHECK(grad_tol >= 0 && std::isfinite(grad_tol), "grad_tol must be finite and >= 0");
-  ASSOCVAE_CHECK(accept_ratio >= 0 && accept_ratio < 1, "accept_ratio must lie in [0, 1)");
-  ASSOCVAE_CHECK(line_search_steps >= 1, "line_search_steps must be >= 1");
-  ASSOCVAE_CHECK(alpha_decay > 0 && alpha_decay < 1, "alpha_decay must lie in (0, 1)");
-  ASSOCVAE_CHECK(mu_min > 0 && mu_max > mu_min, "need 0 < mu_min < mu_max");
-  ASSOCVAE_CHECK(mu_init >= 0 && mu_init <= mu_max, "mu_init must lie in [0, mu_max]");
-  ASSOCVAE_CHECK(mu_factor > 1, "mu_factor must be > 1");
-  ASSOCVAE_CHECK(step_increase >= 0 && step_increase <= step_decrease && step_decrease <= 1,
-                 "need 0 <= step_increase <= step_decrease <= 1");
+  ASSOCVAE_CHECK(max_iterations >= 0, "max_iterations: must be >= 0, got ", max_iterations);
+  ASSOCVAE_CHECK(cost_tol >= 0 && std::isfinite(cost_tol), "cost_tol: must be finite and >= 0, got ",
+                 cost_tol);
+  ASSOCVAE_CHECK(grad_tol >= 0 && std::isfinite(grad_tol), "grad_tol: must be finite and >= 0, got ",
+                 grad_tol);
+  ASSOCVAE_CHECK(accept_ratio >= 0 && accept_ratio < 1, "accept_ratio: must lie in [0, 1), got ",
+                 accept_ratio);
+  ASSOCVAE_CHECK(line_search_steps >= 1 && line_search_steps <= 10000,
+                 "line_search_steps: must be in [1, 10000], got ", line_search_steps);
+  ASSOCVAE_CHECK(alpha_decay > 0 && alpha_decay < 1, "alpha_decay: must lie in (0, 1), got ",
+                 alpha_decay);
+  ASSOCVAE_CHECK(mu_min > 0 && std::isfinite(mu_min), "mu_min: must be finite and > 0, got ", mu_min);
+  ASSOCVAE_CHECK(mu_max > mu_min && std::isfinite(mu_max), "mu_max: must be finite and > mu_min (",
+                 mu_min, "), got ", mu_max);
+  ASSOCVAE_CHECK(mu_init >= 0 && mu_init <= mu_max, "mu_init: must lie in [0, mu_max], got ", mu_init);
+  ASSOCVAE_CHECK(mu_factor > 1 && std::isfinite(mu_factor), "mu_factor: must be finite and > 1, got ",
+                 mu_factor);
+  ASSOCVAE_CHECK(step_increase >= 0 && step_increase <= 1,
+                 "step_increase: must lie in [0, 1], got ", step_increase);
+  ASSOCVAE_CHECK(step_decrease >= step_increase && step_decrease <= 1,
+                 "step_decrease: must lie in [step_increase, 1], got ", step_decrease);
+}
+
+Regularisation parse_regularisation(const std::string& name) {
+  if (name == "control") return Regularisation::Control;
+  if (name == "state") return Regularisation::State;
+  if (name == "both") return Regularisation::Both;
+  ASSOCVAE_THROW(InvalidArgument, "regularisation: must be one of 'state', 'control', 'both', got '",
+                 name, "'");
+}
+
+const char* to_string(Regularisation r) {
+  switch (r) {
+    case Regularisation::Control: return "control";
+    case Regularisation::State: return "state";
+    case Regularisation::Both: return "both";
+  }
+  return "unknown";
 }
 
 const char* to_string(StopReason r) {

@@ -94,21 +94,31 @@ class Problem {
 };
 
 enum class Regularisation { Control = 0, State = 1, Both = 2 };
+/// "control" | "state" | "both" (InvalidArgument naming `regularisation` otherwise).
+Regularisation parse_regularisation(const std::string& name);
+const char* to_string(Regularisation r);
 
+/// Solver settings: the one definition of every default (the Python layer
+/// reads them from the bound struct). The defaults are those of the writing
+/// problem: the paper's 25 iterations, and regularisation of the value
+/// Hessian (V_xx + mu I, started at mu = 1 and scheduled with factor 1.2),
+/// which keeps the feedback gains tame in the arm's null space where only
+/// the effort term curves the cost.
 struct Options {
-  int max_iterations = 100;
+  int max_iterations = 25;
   double cost_tol = 1e-7;         ///< relative cost change for convergence
   double grad_tol = 1e-6;         ///< feed-forward gradient measure for convergence
   double accept_ratio = 1e-4;     ///< actual / expected reduction needed to accept a step
   int line_search_steps = 10;     ///< alpha = alpha_decay^j, j = 0 .. steps-1
   double alpha_decay = 0.5;
-  double mu_init = 1e-6;          ///< initial regularisation
+  double mu_init = 1.0;           ///< initial regularisation
   double mu_min = 1e-8;
   double mu_max = 1e10;
-  double mu_factor = 1.6;         ///< delta_0 of the schedule
+  double mu_factor = 1.2;         ///< delta_0 of the schedule
   double step_increase = 0.99;    ///< accepted alpha <= this: raise mu (the model overreached)
   double step_decrease = 1.0;     ///< accepted alpha >= this: lower mu (the model held)
-  Regularisation regularisation = Regularisation::Control;
+  Regularisation regularisation = Regularisation::State;
+  /// Throw InvalidArgument naming the first bad setting.
   void validate() const;
 };
 

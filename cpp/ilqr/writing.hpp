@@ -114,19 +114,11 @@ class WritingProblem : public Problem {
   bool use_structure_ = true;
 };
 
-/// Settings of a full writing solve (IK path in, optimised motion out).
+/// Settings of a full writing solve: the cost and the solver (whose
+/// defaults, ilqr::Options, are the writing problem's).
 struct WritingOptions {
   WritingCost cost;
-  /// Defaults: 25 iterations as in the paper; regularisation on the value
-  /// Hessian (V_xx + mu I), which keeps the feedback gains tame in the
-  /// arm's null space where only the effort term curves the cost.
   Options solver;
-  WritingOptions() {
-    solver.max_iterations = 25;
-    solver.regularisation = Regularisation::State;
-    solver.mu_init = 1.0;
-    solver.mu_factor = 1.2;
-  }
 };
 
 /// Result of one writing solve.

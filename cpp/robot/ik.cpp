@@ -36,11 +36,23 @@ IkSolver::IkSolver(const Arm& arm) : arm_(arm), data_(arm.create_data()), ldlt_(
   frozen_.resize(n);
 }
 
+void IkOptions::validate() const {
+  ASSOCVAE_CHECK(max_iterations >= 1, "max_iterations: must be >= 1, got ", max_iterations);
+  auto positive = [](double v, const char* name) {
+    ASSOCVAE_CHECK(std::isfinite(v) && v > 0, name, ": must be finite and > 0, got ", v);
+  };
+  positive(position_tolerance, "position_tolerance");
+  positive(orientation_tolerance, "orientation_tolerance");
+  positive(orientation_weight, "orientation_weight");
+  positive(max_step, "max_step");
+  ASSOCVAE_CHECK(std::isfinite(damping) && damping >= 0, "damping: must be finite and >= 0, got ", damping);
+}
+
 IkResult IkSolver::solve(const Eigen::Vector3d& p_target, const Eigen::Matrix3d* R_target,
                          Eigen::Ref<Eigen::VectorXd> q, const IkOptions& opt) {
   ASSOCVAE_CHECK(p_target.allFinite(), "IK target position contains NaN or Inf");
   ASSOCVAE_CHECK(R_target == nullptr || R_target->allFinite(), "IK target orientation contains NaN or Inf");
-  ASSOCVAE_CHECK(opt.max_iterations >= 0, "max_iterations must be >= 0");
+  opt.validate();
   arm_.check_vector(q, "q_seed");
   const int n = arm_.nq();
   const int m = R_target ? 6 : 3;

@@ -22,6 +22,8 @@
 
 namespace assocvae::robot {
 
+/// IK settings: the one definition of every default (write_letters and the
+/// Python layer read them from the bound struct).
 struct IkOptions {
   int max_iterations = 200;
   double position_tolerance = 1e-7;     ///< m
@@ -29,6 +31,8 @@ struct IkOptions {
   double orientation_weight = 0.1;      ///< m per rad in the task error
   double damping = 1e-8;                ///< added to lambda^2 (m^2)
   double max_step = 0.3;                ///< rad per iteration and joint
+  /// Throw InvalidArgument naming the first bad setting.
+  void validate() const;
 };
 
 struct IkResult {

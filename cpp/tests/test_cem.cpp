@@ -213,8 +213,13 @@ ASSOCVAE_TEST(cem_rejects_bad_settings) {
   o.samples = 1;
   CHECK_THROWS(Optimizer(2, o), InvalidArgument);
   o = Options();
-  o.elite = 0;
+  o.elite = -1;
   CHECK_THROWS(Optimizer(2, o), InvalidArgument);
+  o.elite = 0;  // automatic: samples / 4, at least 2
+  CHECK(o.elite_count() == 5);
+  o.samples = 4;
+  CHECK(o.elite_count() == 2);
+  o.samples = 20;
   o.elite = 21;
   CHECK_THROWS(Optimizer(2, o), InvalidArgument);
   o = Options();
@@ -223,6 +228,15 @@ ASSOCVAE_TEST(cem_rejects_bad_settings) {
   o = Options();
   o.temperature = -1;
   CHECK_THROWS(Optimizer(2, o), InvalidArgument);
+  CHECK(parse_weighting(to_string(Weighting::Exponential)) == Weighting::Exponential);
+  CHECK(parse_covariance(to_string(CovarianceKind::Full)) == CovarianceKind::Full);
+  CHECK(parse_snapshot(to_string(Snapshot::Best)) == Snapshot::Best);
+  CHECK(parse_distance(to_string(Distance::MeanSquared)) == Distance::MeanSquared);
+  CHECK_THROWS(parse_weighting("softmax"), InvalidArgument);
+  CHECK_THROWS(parse_snapshot("worst"), InvalidArgument);
+  CompletionOptions co;
+  co.eta = 0;
+  CHECK_THROWS(co.validate(), InvalidArgument);
   o = Options();
   o.variance_floor = std::nan("");
   CHECK_THROWS(Optimizer(2, o), InvalidArgument);

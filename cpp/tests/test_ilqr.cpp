@@ -3,6 +3,8 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
+#include <string>
 #include <new>
 
 #include <Eigen/Dense>
@@ -141,13 +143,27 @@ struct Pendulum : Problem {
 
 }  // namespace
 
+namespace {
+// The settings these generic problems were tuned with (the defaults of
+// Options are the writing problem's): control regularisation from a small
+// mu with the classic 1.6 schedule, and a generous iteration cap.
+Options generic_options() {
+  Options o;
+  o.max_iterations = 100;
+  o.mu_init = 1e-6;
+  o.mu_factor = 1.6;
+  o.regularisation = Regularisation::Control;
+  return o;
+}
+}  // namespace
+
 ASSOCVAE_TEST(ilqr_lq_one_iteration_reaches_qp_optimum) {
   LQ p(4, 2, 25);
   Eigen::VectorXd x0(4);
   x0 << 1.0, -0.5, 0.2, 0.0;
   double qp_cost = 0;
   RowMatrixXd Uqp = p.solve_qp(x0, &qp_cost);
-  Options o;
+  Options o = generic_options();
   o.mu_init = 0.0;
   o.max_iterations = 1;
   Solver s(o);
@@ -170,7 +186,7 @@ ASSOCVAE_TEST(ilqr_lq_state_regularisation_also_optimal) {
   Eigen::VectorXd x0 = Eigen::VectorXd::Constant(3, 0.7);
   double qp_cost = 0;
   RowMatrixXd Uqp = p.solve_qp(x0, &qp_cost);
-  Options o;
+  Options o = generic_options();
   o.regularisation = Regularisation::State;
   o.max_iterations = 30;
   Solver s(o);
@@ -206,7 +222,7 @@ ASSOCVAE_TEST(ilqr_pendulum_derivatives_match_finite_differences) {
 
 ASSOCVAE_TEST(ilqr_pendulum_swing_up_decreases_cost_and_converges) {
   Pendulum p;
-  Options o;
+  Options o = generic_options();
   o.max_iterations = 200;
   Solver s(o);
   Eigen::VectorXd x0 = Eigen::VectorXd::Zero(2);
@@ -243,9 +259,9 @@ ASSOCVAE_TEST(ilqr_iterations_do_not_allocate) {
   RowMatrixXd U(p.N, 1), X(p.N + 1, 2);
   long counts[2];
   int iters[2] = {2, 12};
-  Solver s;
+  Solver s(generic_options());
   for (int k = 0; k < 2; ++k) {
-    Options o;
+    Options o = generic_options();
     o.max_iterations = iters[k];
     o.cost_tol = 0;
     o.grad_tol = 0;
@@ -263,7 +279,7 @@ ASSOCVAE_TEST(ilqr_iterations_do_not_allocate) {
 
 ASSOCVAE_TEST(ilqr_rejects_bad_arguments) {
   Pendulum p;
-  Solver s;
+  Solver s(generic_options());
   Eigen::VectorXd x0 = Eigen::VectorXd::Zero(3);
   RowMatrixXd U = RowMatrixXd::Zero(p.N, 1), X(p.N + 1, 2);
   CHECK_THROWS(s.solve(p, x0, U, X), InvalidArgument);
@@ -272,7 +288,43 @@ ASSOCVAE_TEST(ilqr_rejects_bad_arguments) {
   CHECK_THROWS(s.solve(p, x0ok, Ubad, X), InvalidArgument);
   U(3, 0) = std::nan("");
   CHECK_THROWS(s.solve(p, x0ok, U, X), InvalidArgument);
-  Options o;
+  Options o = generic_options();
   o.alpha_decay = 1.5;
   CHECK_THROWS(Solver{o}, InvalidArgument);
+}
+
+ASSOCVAE_TEST(ilqr_default_options_are_the_writing_settings) {
+  const Options o;
+  CHECK(o.max_iterations == 25);  // the paper's
+  CHECK(o.regularisation == Regularisation::State);
+  CHECK(o.mu_init == 1.0);
+  CHECK(o.mu_factor == 1.2);
+  o.validate();
+  for (auto r : {Regularisation::Control, Regularisation::State, Regularisation::Both})
+    CHECK(parse_regularisation(to_string(r)) == r);
+  CHECK_THROWS(parse_regularisation("neither"), InvalidArgument);
+  // every message names the setting it refuses
+  auto refuses = [](Options bad, const char* name) {
+    try {
+      bad.validate();
+    } catch (const InvalidArgument& e) {
+      return e.message().rfind(std::string(name) + ":", 0) == 0;
+    }
+    return false;
+  };
+  Options b = o;
+  b.max_iterations = -1;
+  CHECK(refuses(b, "max_iterations"));
+  b = o;
+  b.cost_tol = std::nan("");
+  CHECK(refuses(b, "cost_tol"));
+  b = o;
+  b.mu_factor = 1.0;
+  CHECK(refuses(b, "mu_factor"));
+  b = o;
+  b.mu_max = std::numeric_limits<double>::infinity();
+  CHECK(refuses(b, "mu_max"));
+  b = o;
+  b.step_decrease = 0.5;
+  CHECK(refuses(b, "step_decrease"));
 }

@@ -12,15 +12,24 @@
 namespace assocvae::vae {
 
 void validate(const Architecture& a) {
-  auto ok = [](int w) { return w >= 1 && w <= 65536; };
-  ASSOCVAE_CHECK(ok(a.image_dim), "image_dim must be in [1, 65536], got ", a.image_dim);
-  ASSOCVAE_CHECK(ok(a.motion_dim), "motion_dim must be in [1, 65536], got ", a.motion_dim);
-  ASSOCVAE_CHECK(std::isfinite(a.logvar_limit), "logvar_limit must be finite");
-  ASSOCVAE_CHECK(a.latent_dim >= 1 && a.latent_dim <= 4096, "latent_dim must be in [1, 4096], got ",
+  constexpr int L = Architecture::kMaxLatentDim;
+  auto width = [](int w, const char* name) {
+    ASSOCVAE_CHECK(w >= 1 && w <= Architecture::kMaxWidth, name, ": must be in [1, ", Architecture::kMaxWidth,
+                   "], got ", w);
+  };
+  width(a.image_dim, "image_dim");
+  width(a.motion_dim, "motion_dim");
+  ASSOCVAE_CHECK(a.latent_dim >= 1 && a.latent_dim <= L, "latent_dim: must be in [1, ", L, "], got ",
                  a.latent_dim);
-  for (int w : a.image_hidden) ASSOCVAE_CHECK(ok(w), "image_hidden widths must be in [1, 65536], got ", w);
-  for (int w : a.motion_hidden) ASSOCVAE_CHECK(ok(w), "motion_hidden widths must be in [1, 65536], got ", w);
+  for (int w : a.image_hidden) width(w, "image_hidden");
+  for (int w : a.motion_hidden) width(w, "motion_hidden");
+  ASSOCVAE_CHECK(std::isfinite(a.logvar_limit) && a.logvar_limit >= 0 &&
+                     a.logvar_limit <= Architecture::kMaxLogvarLimit,
+                 "logvar_limit: must be in [0, ", Architecture::kMaxLogvarLimit, "] (0: unbounded), got ",
+                 a.logvar_limit);
 }
+
+void Architecture::validate() const { vae::validate(*this); }
 
 namespace {
 std::size_t hash_mix(std::size_t h, std::size_t v) {

@@ -41,16 +41,21 @@ enum class Modality { Image = 0, Motion = 1 };
 
 /// Layer widths of the two VAEs.
 struct Architecture {
+  static constexpr int kMaxWidth = 65536;       ///< bound on every layer width
+  static constexpr int kMaxLatentDim = 4096;    ///< bound on latent_dim
+  static constexpr double kMaxLogvarLimit = 1e4;
   int image_dim = 784;
   int motion_dim = 147;
   int latent_dim = 4;
   std::vector<int> image_hidden{500, 500};
   std::vector<int> motion_hidden{200, 200};
   /// Soft bound L on the encoders' log-variances: log sigma^2 = L tanh(r / L)
-  /// of the raw output r (L <= 0: log sigma^2 = r, unbounded). Keeps
+  /// of the raw output r (L = 0: log sigma^2 = r, unbounded). Keeps
   /// e^{+-log sigma^2} in the KL terms finite; the default 10 bounds sigma to
   /// [e^-5, e^5].
   double logvar_limit = 10.0;
+  /// Throw InvalidArgument naming the first bad setting (see vae::validate).
+  void validate() const;
 };
 
 /// One dense layer's place in the parameter buffer: W (in x out) then b (out).

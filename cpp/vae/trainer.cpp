@@ -27,18 +27,36 @@ inline void split_rows(int n, int r, int R, int& b, int& e) {
 }
 }  // namespace
 
+Assoc parse_assoc(const std::string& name) {
+  if (name == "symmetric") return Assoc::Symmetric;
+  if (name == "forward") return Assoc::Forward;
+  ASSOCVAE_THROW(InvalidArgument, "assoc: must be one of 'symmetric', 'forward', got '", name, "'");
+}
+
+const char* to_string(Assoc a) { return a == Assoc::Symmetric ? "symmetric" : "forward"; }
+
+void TrainOptions::validate() const {
+  auto weight = [](double w, const char* name) {
+    ASSOCVAE_CHECK(std::isfinite(w) && w >= 0, name, ": must be finite and >= 0, got ", w);
+  };
+  weight(w_v, "w_v");
+  weight(w_m, "w_m");
+  weight(assoc_weight, "assoc_weight");
+  weight(kl_weight_v, "kl_weight_v");
+  weight(kl_weight_m, "kl_weight_m");
+  ASSOCVAE_CHECK(std::isfinite(lr) && lr > 0, "lr: must be finite and > 0, got ", lr);
+  ASSOCVAE_CHECK(beta1 >= 0 && beta1 < 1, "beta1: must be in [0, 1), got ", beta1);
+  ASSOCVAE_CHECK(beta2 >= 0 && beta2 < 1, "beta2: must be in [0, 1), got ", beta2);
+  ASSOCVAE_CHECK(std::isfinite(eps) && eps > 0, "eps: must be finite and > 0, got ", eps);
+  ASSOCVAE_CHECK(batch_size >= 1 && batch_size <= kMaxBatchSize, "batch_size: must be in [1, ",
+                 kMaxBatchSize, "], got ", batch_size);
+  ASSOCVAE_CHECK(threads >= 0 && threads <= kMaxThreads, "threads: must be in [0, ", kMaxThreads,
+                 "] (0: all hardware threads), got ", threads);
+}
+
 template <typename T>
 TrainerT<T>::TrainerT(ModelT<T>& model, const TrainOptions& o) : model_(model), opt_(o) {
-  ASSOCVAE_CHECK(o.batch_size >= 1 && o.batch_size <= 1 << 20, "batch_size must be in [1, 2^20], got ",
-                 o.batch_size);
-  ASSOCVAE_CHECK(std::isfinite(o.lr) && o.lr > 0, "lr must be > 0, got ", o.lr);
-  ASSOCVAE_CHECK(o.beta1 >= 0 && o.beta1 < 1 && o.beta2 >= 0 && o.beta2 < 1,
-                 "Adam betas must be in [0, 1)");
-  ASSOCVAE_CHECK(std::isfinite(o.eps) && o.eps > 0, "Adam eps must be > 0");
-  ASSOCVAE_CHECK(std::isfinite(o.w_v) && o.w_v >= 0 && std::isfinite(o.w_m) && o.w_m >= 0 &&
-                     std::isfinite(o.assoc_weight) && o.assoc_weight >= 0 && std::isfinite(o.kl_weight_v) &&
-                     o.kl_weight_v >= 0 && std::isfinite(o.kl_weight_m) && o.kl_weight_m >= 0,
-                 "loss weights must be finite and >= 0");
+  o.validate();
   threads_ = resolve_threads(o.threads);
   if (threads_ > 1) pool_ = &ThreadPool::shared(threads_);
   B_ = o.batch_size;

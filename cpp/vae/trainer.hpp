@@ -41,8 +41,15 @@
 namespace assocvae::vae {
 
 enum class Assoc { Symmetric = 0, Forward = 1 };
+/// "symmetric" | "forward" (InvalidArgument naming `assoc` otherwise).
+Assoc parse_assoc(const std::string& name);
+const char* to_string(Assoc a);
 
+/// Training settings: the one definition of every default (the Python layer
+/// reads them from the bound struct).
 struct TrainOptions {
+  static constexpr int kMaxBatchSize = 1 << 20;
+  static constexpr int kMaxThreads = 1024;
   double w_v = 50.0;          ///< weight of the image VAE loss
   double w_m = 1.0;           ///< weight of the motion VAE loss
   double assoc_weight = 8.0;  ///< lambda
@@ -52,7 +59,9 @@ struct TrainOptions {
   double lr = 1e-3;  ///< the paper states 1e-4; the authors' code uses 1e-3
   double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
   int batch_size = 64;
-  int threads = 0;  ///< <= 0: all hardware threads
+  int threads = 0;  ///< 0: all hardware threads
+  /// Throw InvalidArgument naming the first bad setting.
+  void validate() const;
 };
 
 /// Batch-mean loss terms (unweighted) and the weighted total.

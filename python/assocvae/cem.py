@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from ._validate import as_array, check_choice, check_float, check_int
+from ._settings import engine_settings
+from ._validate import as_array, check_float, check_int
 
 __all__ = [
     "CompletionResult",
@@ -44,14 +45,15 @@ __all__ = [
 ]
 
 IMAGE_SIDE = 28
-#: Default weight of the data term (Euclidean distance over visible pixels), chosen on the
-#: validation split of benchmarks/quality_cem.py (grid 3, 10, 30).
-DEFAULT_ETA = 30.0
 
-_WEIGHTINGS = ("elite", "exponential")
-_COVARIANCES = ("diagonal", "full")
-_DISTANCES = ("euclidean", "squared", "mean_squared")
-_SNAPSHOTS = ("mean", "best")
+# The engine's settings (cpp/cem/cem.hpp, cpp/cem/completion.hpp): the defaults below are
+# read from them, and their validate() is the one place the settings are checked.
+_C = _core.cem.CompletionOptions()
+_O = _C.cem
+
+#: Default weight of the data term (Euclidean distance over visible pixels), chosen on the
+#: validation split of benchmarks/quality_cem.py (grid 3, 10, 30); defined by the engine.
+DEFAULT_ETA = _C.eta
 
 
 @dataclass(frozen=True)
@@ -119,30 +121,13 @@ class MinimizeResult:
     max_std_history: np.ndarray
 
 
-def _cem_options(
-    *, iterations, samples, elite, weighting, temperature, covariance, smoothing, variance_floor,
-    std_tolerance, cost_tolerance, patience, seed,
-) -> dict:
-    iterations = check_int(iterations, "iterations", min_value=1, max_value=100_000)
-    samples = check_int(samples, "samples", min_value=2, max_value=100_000)
-    weighting = check_choice(weighting, "weighting", _WEIGHTINGS)
-    if elite is None:
-        elite = max(2, samples // 4)
-    elite = check_int(elite, "elite", min_value=1, max_value=samples)
-    return {
-        "iterations": iterations,
-        "samples": samples,
-        "elite": elite,
-        "weighting": weighting,
-        "temperature": check_float(temperature, "temperature", min_value=0.0, strict_min=True),
-        "covariance": check_choice(covariance, "covariance", _COVARIANCES),
-        "smoothing": check_float(smoothing, "smoothing", min_value=0.0, max_value=1.0, strict_min=True),
-        "variance_floor": check_float(variance_floor, "variance_floor", min_value=0.0),
-        "std_tolerance": check_float(std_tolerance, "std_tolerance", min_value=0.0),
-        "cost_tolerance": check_float(cost_tolerance, "cost_tolerance", min_value=0.0),
-        "patience": check_int(patience, "patience", min_value=0),
-        "seed": check_int(seed, "seed", min_value=0, max_value=2**64 - 1),
-    }
+def _cem_options(*, elite, **settings):
+    """The engine's cem.Options from the keyword settings (``elite=None``: samples // 4, at least 2)."""
+    if elite is not None:
+        elite = check_int(elite, "elite")
+        if elite == 0:  # 0 is the engine's "automatic"; here that is spelled None
+            raise ValueError("elite: must be >= 1 (None: samples // 4, at least 2), got 0")
+    return engine_settings(_core.cem.Options, elite=0 if elite is None else elite, **settings)
 
 
 def minimize(
@@ -151,18 +136,18 @@ def minimize(
     std0=1.0,
     *,
     cov0=None,
-    iterations: int = 50,
-    samples: int = 20,
+    iterations: int = _O.iterations,
+    samples: int = _O.samples,
     elite: int | None = None,
-    weighting: str = "elite",
-    temperature: float = 10.0,
-    covariance: str = "diagonal",
-    smoothing: float = 1.0,
-    variance_floor: float = 1e-6,
-    std_tolerance: float = 0.0,
-    cost_tolerance: float = 0.0,
-    patience: int = 0,
-    seed: int = 0,
+    weighting: str = _O.weighting,
+    temperature: float = _O.temperature,
+    covariance: str = _O.covariance,
+    smoothing: float = _O.smoothing,
+    variance_floor: float = _O.variance_floor,
+    std_tolerance: float = _O.std_tolerance,
+    cost_tolerance: float = _O.cost_tolerance,
+    patience: int = _O.patience,
+    seed: int = _O.seed,
 ) -> MinimizeResult:
     """Minimise ``cost`` over R^d with the cross-entropy method.
 
@@ -351,22 +336,22 @@ def complete_batch(
     images,
     masks,
     *,
-    iterations: int = 20,
-    samples: int = 20,
-    eta: float = DEFAULT_ETA,
-    seed: int = 0,
+    iterations: int = _O.iterations,
+    samples: int = _O.samples,
+    eta: float = _C.eta,
+    seed: int = _O.seed,
     elite: int | None = None,
-    weighting: str = "elite",
-    temperature: float = 10.0,
-    covariance: str = "diagonal",
-    smoothing: float = 1.0,
-    variance_floor: float = 1e-6,
-    initial_std: float = 1.0,
-    distance: str = "euclidean",
-    snapshot: str = "mean",
-    std_tolerance: float = 0.0,
-    cost_tolerance: float = 0.0,
-    patience: int = 0,
+    weighting: str = _O.weighting,
+    temperature: float = _O.temperature,
+    covariance: str = _O.covariance,
+    smoothing: float = _O.smoothing,
+    variance_floor: float = _O.variance_floor,
+    initial_std: float = _C.initial_std,
+    distance: str = _C.distance,
+    snapshot: str = _C.snapshot,
+    std_tolerance: float = _O.std_tolerance,
+    cost_tolerance: float = _O.cost_tolerance,
+    patience: int = _O.patience,
     starts=None,
     motion: bool = True,
     threads: int = 0,
@@ -380,16 +365,16 @@ def complete_batch(
     depend on the thread count. ``starts`` (N, d) overrides the encoder means.
     """
     rows, mrows, shape = _image_rows(images, masks, single=False)
-    opts = _cem_options(
+    search = _cem_options(
         iterations=iterations, samples=samples, elite=elite, weighting=weighting,
         temperature=temperature, covariance=covariance, smoothing=smoothing,
         variance_floor=variance_floor, std_tolerance=std_tolerance,
         cost_tolerance=cost_tolerance, patience=patience, seed=seed,
     )
-    opts["eta"] = check_float(eta, "eta", min_value=0.0, strict_min=True)
-    opts["initial_std"] = check_float(initial_std, "initial_std", min_value=0.0, strict_min=True)
-    opts["distance"] = check_choice(distance, "distance", _DISTANCES)
-    opts["snapshot"] = check_choice(snapshot, "snapshot", _SNAPSHOTS)
+    opts = engine_settings(_core.cem.CompletionOptions, eta=eta, initial_std=initial_std, distance=distance,
+                           snapshot=snapshot)
+    opts.cem = search
+    opts.validate()
     threads = check_int(threads, "threads", min_value=0)
     if not isinstance(motion, bool):
         raise TypeError(f"motion: expected a bool, got {type(motion).__name__}")
@@ -453,22 +438,22 @@ def complete(
     image,
     mask,
     *,
-    iterations: int = 20,
-    samples: int = 20,
-    eta: float = DEFAULT_ETA,
-    seed: int = 0,
+    iterations: int = _O.iterations,
+    samples: int = _O.samples,
+    eta: float = _C.eta,
+    seed: int = _O.seed,
     elite: int | None = None,
-    weighting: str = "elite",
-    temperature: float = 10.0,
-    covariance: str = "diagonal",
-    smoothing: float = 1.0,
-    variance_floor: float = 1e-6,
-    initial_std: float = 1.0,
-    distance: str = "euclidean",
-    snapshot: str = "mean",
-    std_tolerance: float = 0.0,
-    cost_tolerance: float = 0.0,
-    patience: int = 0,
+    weighting: str = _O.weighting,
+    temperature: float = _O.temperature,
+    covariance: str = _O.covariance,
+    smoothing: float = _O.smoothing,
+    variance_floor: float = _O.variance_floor,
+    initial_std: float = _C.initial_std,
+    distance: str = _C.distance,
+    snapshot: str = _C.snapshot,
+    std_tolerance: float = _O.std_tolerance,
+    cost_tolerance: float = _O.cost_tolerance,
+    patience: int = _O.patience,
     start=None,
     motion: bool = True,
     threads: int = 0,

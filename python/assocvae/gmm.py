@@ -26,6 +26,7 @@ import numpy as np
 
 from . import _core
 from ._io import load_bundle, save_bundle, refuse_malformed
+from ._settings import engine_settings
 from ._validate import as_array, check_choice, check_float, check_int
 
 __all__ = [
@@ -39,7 +40,8 @@ __all__ = [
 
 _C = _core.gmm
 _COV_TYPES = ("full", "diag")
-_INIT_PARAMS = ("kmeans", "k-means++", "random", "random_from_data")
+#: The engine's EM settings (cpp/gmm/gmm.hpp): defaults and checks live there.
+_FIT = _C.FitOptions()
 
 
 class ConvergenceWarning(UserWarning):
@@ -143,14 +145,14 @@ class GaussianMixture:
         n_components: int = 1,
         *,
         covariance_type: str = "full",
-        tol: float = 1e-3,
-        reg_covar: float = 1e-6,
-        max_iter: int = 100,
-        n_init: int = 1,
-        init_params: str = "kmeans",
-        kmeans_iter: int = 300,
-        kmeans_tol: float = 1e-4,
-        kmeans_refine: bool = True,
+        tol: float = _FIT.tol,
+        reg_covar: float = _FIT.reg_covar,
+        max_iter: int = _FIT.max_iter,
+        n_init: int = _FIT.n_init,
+        init_params: str = _FIT.init_params,
+        kmeans_iter: int = _FIT.kmeans_iter,
+        kmeans_tol: float = _FIT.kmeans_tol,
+        kmeans_refine: bool = _FIT.kmeans_refine,
         weights_init=None,
         means_init=None,
         precisions_init=None,
@@ -164,19 +166,15 @@ class GaussianMixture:
     ):
         self.n_components = check_int(n_components, "n_components", min_value=1, max_value=1_000_000)
         self.covariance_type = check_choice(covariance_type, "covariance_type", _COV_TYPES)
-        self.tol = check_float(tol, "tol", min_value=0.0)
-        self.reg_covar = check_float(reg_covar, "reg_covar", min_value=0.0)
-        self.max_iter = check_int(max_iter, "max_iter", min_value=1, max_value=2**31 - 1)
-        self.n_init = check_int(n_init, "n_init", min_value=1)
-        self.init_params = check_choice(init_params, "init_params", _INIT_PARAMS)
-        self.kmeans_iter = check_int(kmeans_iter, "kmeans_iter", min_value=0,
-                                     max_value=2**31 - 1)
-        self.kmeans_tol = check_float(kmeans_tol, "kmeans_tol", min_value=0.0)
-        self.kmeans_refine = bool(kmeans_refine)
+        opts = engine_settings(_C.FitOptions, tol=tol, reg_covar=reg_covar, max_iter=max_iter, n_init=n_init,
+                               init_params=init_params, kmeans_iter=kmeans_iter, kmeans_tol=kmeans_tol,
+                               kmeans_refine=bool(kmeans_refine), threads=threads)
+        self.tol, self.reg_covar, self.max_iter, self.n_init = opts.tol, opts.reg_covar, opts.max_iter, opts.n_init
+        self.init_params, self.kmeans_iter, self.kmeans_tol = opts.init_params, opts.kmeans_iter, opts.kmeans_tol
+        self.kmeans_refine, self.threads = opts.kmeans_refine, opts.threads
         self.warm_start = bool(warm_start)
         self.seed = _resolve_seed(seed, random_state)
         self.random_state = self.seed
-        self.threads = check_int(threads, "threads", min_value=0)
         self.verbose = check_int(int(verbose), "verbose", min_value=0)
         self.progress = bool(progress)
         given = [a is not None for a in (weights_init, means_init)]
@@ -297,12 +295,16 @@ class GaussianMixture:
         callback = cb if (bar is not None or self.verbose > 1) else None
         try:
             if start is not None:
-                r = _C.fit_from(X, *start, self.covariance_type, self.max_iter, self.tol,
-                                self.reg_covar, self.threads, callback)
+                opts = engine_settings(_C.FitOptions, max_iter=self.max_iter, tol=self.tol,
+                                       reg_covar=self.reg_covar, threads=self.threads)
+                r = _C.fit_from(X, *start, self.covariance_type, opts, callback)
             else:
-                r = _C.fit(X, K, self.covariance_type, self.max_iter, self.tol, self.reg_covar,
-                           self.n_init, self.kmeans_iter, _seed(self.seed), self.threads, callback,
-                           self.init_params, self.kmeans_tol, self.kmeans_refine)
+                opts = engine_settings(
+                    _C.FitOptions, max_iter=self.max_iter, tol=self.tol, reg_covar=self.reg_covar,
+                    n_init=self.n_init, init_params=self.init_params, kmeans_iter=self.kmeans_iter,
+                    kmeans_tol=self.kmeans_tol, kmeans_refine=bool(self.kmeans_refine), seed=_seed(self.seed),
+                    threads=self.threads)
+                r = _C.fit(X, K, self.covariance_type, opts, callback)
         finally:
             if bar is not None:
                 bar.close()

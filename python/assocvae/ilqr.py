@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
+from ._settings import engine_settings, freeze
 from ._validate import as_array, check_choice, check_float, check_int
 
 __all__ = [
@@ -59,9 +60,13 @@ STOP_REASONS = tuple(_ilqr.stop_reasons())
 LETTER_UNITS = 1.0 / 0.03
 
 
+_COST = _ilqr.WritingCost()
+_OPTIONS = _ilqr.Options()
+
+
 @dataclass(frozen=True)
 class WritingCost:
-    """Weights of the writing cost.
+    """Weights of the writing cost (defaults and checks: ``cpp/ilqr/writing.hpp``).
 
     ``weights``: diagonal of W on (x, y, z) of the base frame; ``effort``: R;
     ``position_scale``: residual units per metre (see the module docstring);
@@ -70,24 +75,18 @@ class WritingCost:
     limits (``limit_weight = 0`` switches it off).
     """
 
-    weights: tuple = (10.0, 10.0, 50.0)
-    effort: float = 0.01
-    position_scale: float = 1000.0
-    dt: float = 0.01
-    limit_weight: float = 1e6
-    limit_margin: float = 0.01
+    weights: tuple = tuple(_COST.weights)
+    effort: float = _COST.effort
+    position_scale: float = _COST.position_scale
+    dt: float = _COST.dt
+    limit_weight: float = _COST.limit_weight
+    limit_margin: float = _COST.limit_margin
 
     def __post_init__(self):
-        w = as_array(self.weights, "weights", shape=(3,), min_value=0.0)
-        object.__setattr__(self, "weights", tuple(float(x) for x in w))
-        check_float(self.effort, "effort", min_value=0.0)
-        check_float(self.position_scale, "position_scale", min_value=0.0, strict_min=True)
-        check_float(self.dt, "dt", min_value=0.0, strict_min=True)
-        check_float(self.limit_weight, "limit_weight", min_value=0.0)
-        check_float(self.limit_margin, "limit_margin", min_value=0.0)
+        freeze(self, _ilqr.WritingCost)
 
     def to_dict(self) -> dict:
-        """Plain dict (for the engine and for file headers)."""
+        """Plain dict (for file headers)."""
         d = dataclasses.asdict(self)
         d["weights"] = list(self.weights)
         return d
@@ -95,7 +94,7 @@ class WritingCost:
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """iLQR settings (see ``cpp/ilqr/ilqr.hpp`` for the algorithm).
+    """iLQR settings (defaults, checks and the algorithm: ``cpp/ilqr/ilqr.hpp``).
 
     ``max_iterations`` defaults to the paper's 25; ``regularisation`` is
     ``"state"`` (``V_xx + mu I``), ``"control"`` (``Q_uu + mu I``) or
@@ -103,37 +102,25 @@ class SolverOptions:
     ``alpha <= step_increase`` and falls after ``alpha >= step_decrease``.
     """
 
-    max_iterations: int = 25
-    cost_tol: float = 1e-7
-    grad_tol: float = 1e-6
-    accept_ratio: float = 1e-4
-    line_search_steps: int = 10
-    alpha_decay: float = 0.5
-    mu_init: float = 1.0
-    mu_min: float = 1e-8
-    mu_max: float = 1e10
-    mu_factor: float = 1.2
-    step_increase: float = 0.99
-    step_decrease: float = 1.0
-    regularisation: str = "state"
+    max_iterations: int = _OPTIONS.max_iterations
+    cost_tol: float = _OPTIONS.cost_tol
+    grad_tol: float = _OPTIONS.grad_tol
+    accept_ratio: float = _OPTIONS.accept_ratio
+    line_search_steps: int = _OPTIONS.line_search_steps
+    alpha_decay: float = _OPTIONS.alpha_decay
+    mu_init: float = _OPTIONS.mu_init
+    mu_min: float = _OPTIONS.mu_min
+    mu_max: float = _OPTIONS.mu_max
+    mu_factor: float = _OPTIONS.mu_factor
+    step_increase: float = _OPTIONS.step_increase
+    step_decrease: float = _OPTIONS.step_decrease
+    regularisation: str = _OPTIONS.regularisation
 
     def __post_init__(self):
-        check_int(self.max_iterations, "max_iterations", min_value=0, max_value=2**31 - 1)
-        check_float(self.cost_tol, "cost_tol", min_value=0.0)
-        check_float(self.grad_tol, "grad_tol", min_value=0.0)
-        check_float(self.accept_ratio, "accept_ratio", min_value=0.0, max_value=0.999999)
-        check_int(self.line_search_steps, "line_search_steps", min_value=1, max_value=10_000)
-        check_float(self.alpha_decay, "alpha_decay", min_value=0.0, strict_min=True, max_value=0.999999)
-        check_float(self.mu_init, "mu_init", min_value=0.0)
-        check_float(self.mu_min, "mu_min", min_value=0.0, strict_min=True)
-        check_float(self.mu_max, "mu_max", min_value=self.mu_min, strict_min=True)
-        check_float(self.mu_factor, "mu_factor", min_value=1.0, strict_min=True)
-        check_float(self.step_increase, "step_increase", min_value=0.0, max_value=1.0)
-        check_float(self.step_decrease, "step_decrease", min_value=self.step_increase, max_value=1.0)
-        check_choice(self.regularisation, "regularisation", ("state", "control", "both"))
+        freeze(self, _ilqr.Options)
 
     def to_dict(self) -> dict:
-        """Plain dict (for the engine and for file headers)."""
+        """Plain dict (for file headers)."""
         return dataclasses.asdict(self)
 
 
@@ -251,6 +238,13 @@ def _settings(cost, options):
     return cost, options
 
 
+def _ik_options(max_iterations):
+    try:
+        return engine_settings(_core.robot.IkOptions, max_iterations=max_iterations)
+    except (TypeError, ValueError) as exc:  # the argument's name here is ik_max_iterations
+        raise type(exc)(f"ik_{exc}") from None
+
+
 def _threads(threads) -> int:
     return check_int(threads, "threads", min_value=0)
 
@@ -281,13 +275,13 @@ def solve_writing(arm, targets, q_init, *, cost: WritingCost | None = None,
         raise ValueError(f"q_init: expected shape ({P.shape[0]}, {P.shape[1]}, {n}) to match targets, got {Q.shape}")
     if P.shape[1] < 2:
         raise ValueError(f"targets: need at least 2 points per letter, got {P.shape[1]}")
-    out = _ilqr.solve_writing(h, P, Q, cost.to_dict(), options.to_dict(), _threads(threads))
+    out = _ilqr.solve_writing(h, P, Q, cost._engine, options._engine, _threads(threads))
     return WritingSolution._from_engine(out, P)
 
 
 def write_letters(uv, arm=None, *, cost: WritingCost | None = None, options: SolverOptions | None = None,
                   basis: str = "sigmoid", n_basis: int = 20, threads: int = 0,
-                  ik_max_iterations: int = 200) -> WritingSolution:
+                  ik_max_iterations: int = _core.robot.IkOptions().max_iterations) -> WritingSolution:
     """Letters ``uv`` ``(T, 2)`` or ``(N, T, 2)`` in [-1.5, 1.5] -> IK -> iLQR -> basis weights.
 
     Targets on the paper's writing plane (:func:`assocvae.robot.writing_targets`),
@@ -309,13 +303,13 @@ def write_letters(uv, arm=None, *, cost: WritingCost | None = None, options: Sol
         raise ValueError(f"uv: need at least 2 points per letter, got {a.shape[1]}")
     check_choice(basis, "basis", ("sigmoid", "gaussian"))
     check_int(n_basis, "n_basis", min_value=1)
-    check_int(ik_max_iterations, "ik_max_iterations", min_value=1, max_value=2**31 - 1)
+    ik = _ik_options(ik_max_iterations)
     if arm.n_joints != len(WRITING_Q0):
         raise ValueError(f"arm: the writing setting needs a {len(WRITING_Q0)}-joint arm, got {arm.n_joints}")
     P = writing_targets(a)
     R = writing_orientation(arm)
-    out = _ilqr.generate(h, P, R, np.asarray(WRITING_Q0, dtype=float), {"max_iterations": ik_max_iterations},
-                         cost.to_dict(), options.to_dict(), basis, n_basis, _threads(threads))
+    out = _ilqr.generate(h, P, R, np.asarray(WRITING_Q0, dtype=float), ik, cost._engine, options._engine,
+                         basis, n_basis, _threads(threads))
     return WritingSolution._from_engine(out, P)
 
 
@@ -339,5 +333,5 @@ def writing_step(arm, targets, t: int, x, u, *, cost: WritingCost | None = None,
     x = as_array(x, "x", shape=(2 * n,))
     u = as_array(u, "u", shape=(n,))
     check_float(h, "h", min_value=0.0, strict_min=True)
-    out = _ilqr.writing_step(hd, P, t, x, u, cost.to_dict(), bool(numdiff), float(h))
+    out = _ilqr.writing_step(hd, P, t, x, u, cost._engine, bool(numdiff), float(h))
     return {k: (np.asarray(v) if not isinstance(v, float) else v) for k, v in out.items()}

@@ -25,7 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _core
 from ._io import atomic_write, refuse_malformed
+from ._settings import engine_settings
 from ._validate import as_array, check_float, check_int
 
 __all__ = [
@@ -37,6 +39,10 @@ __all__ = [
     "load_skill",
     "save_skill",
 ]
+
+# The engine's defaults of the model, EM and completion settings the run exposes.
+_ARCH, _TRAIN = _core.vae.Architecture(), _core.vae.TrainOptions()
+_FIT, _CEM = _core.gmm.FitOptions(), _core.cem.Options()
 
 #: Classes drawn in Figures 4 and 6 when present (a mix of digits and letters).
 FIGURE_CLASSES = "28aceglmorsz"
@@ -61,13 +67,13 @@ class RunConfig:
     max_per_class: int | None = None  # cap real samples per class (None: all)
     augment_per_class: int = 0  # sigma-lognormal augmentation of real data
     # associative VAE (DESIGN.md §8)
-    latent_dim: int = 4
-    assoc_weight: float = 8.0
-    w_v: float = 50.0
-    w_m: float = 1.0
-    lr: float = 1e-3
+    latent_dim: int = _ARCH.latent_dim
+    assoc_weight: float = _TRAIN.assoc_weight
+    w_v: float = _TRAIN.w_v
+    w_m: float = _TRAIN.w_m
+    lr: float = _TRAIN.lr
     epochs: int = 300
-    batch_size: int = 64
+    batch_size: int = _TRAIN.batch_size
     early_stopping: int | None = 30
     compare_without_assoc: bool = True
     # GMM baselines (DESIGN.md §10)
@@ -75,13 +81,13 @@ class RunConfig:
     gmm_full_candidates: tuple = (2, 5, 10)
     gmm_diag_candidates: tuple = (10, 25, 50)
     pca_variance: float = 0.99
-    gmm_max_iter: int = 100
+    gmm_max_iter: int = _FIT.max_iter
     # evaluation
     split: tuple = (0.8, 0.1, 0.1)
     seeds: tuple = (0,)
     cem_images: int = 40
-    cem_iterations: int = 20
-    cem_samples: int = 20
+    cem_iterations: int = _CEM.iterations
+    cem_samples: int = _CEM.samples
     # trivial predictors beside the models: k-NN on the pixels (motion of the
     # nearest training letters) and the class-mean oracle
     trivial_baselines: bool = True
@@ -136,14 +142,12 @@ class RunConfig:
         if self.max_per_class is not None:
             check_int(self.max_per_class, "max_per_class", min_value=1)
         check_int(self.augment_per_class, "augment_per_class", min_value=0, max_value=big)
-        check_int(self.latent_dim, "latent_dim", min_value=1, max_value=512)
-        check_float(self.assoc_weight, "assoc_weight", min_value=0.0)
-        check_float(self.w_v, "w_v", min_value=0.0)
-        check_float(self.w_m, "w_m", min_value=0.0)
-        check_float(self.lr, "lr", min_value=0.0, strict_min=True)
+        # the model's settings are checked by the engine (one limit per setting)
+        engine_settings(_core.vae.Architecture, latent_dim=self.latent_dim)
+        engine_settings(_core.vae.TrainOptions, assoc_weight=self.assoc_weight, w_v=self.w_v, w_m=self.w_m,
+                        lr=self.lr, batch_size=self.batch_size)
         check_float(self.pca_variance, "pca_variance", min_value=0.0, strict_min=True, max_value=1.0)
         check_int(self.epochs, "epochs", min_value=1, max_value=big)
-        check_int(self.batch_size, "batch_size", min_value=1)
         if self.early_stopping is not None:
             check_int(self.early_stopping, "early_stopping", min_value=1)
         check_int(self.gmm_max_iter, "gmm_max_iter", min_value=1)

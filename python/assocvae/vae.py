@@ -45,6 +45,7 @@ import numpy as np
 
 from . import _core
 from ._io import FileFormatError, load_bundle, save_bundle, refuse_malformed
+from ._settings import engine_settings
 from ._validate import as_array, check_choice, check_float, check_int
 
 __all__ = ["AssociativeVAE", "TrainingDiverged", "MODALITIES", "FILE_KIND", "FILE_VERSION"]
@@ -56,6 +57,10 @@ CHECKPOINT_KIND = "assocvae.vae-checkpoint"
 CHECKPOINT_VERSION = 1
 _TERMS = ("total", "recon_image", "kl_image", "recon_motion", "kl_motion", "assoc")
 _core_vae = _core.vae
+# The engine's settings (cpp/vae/model.hpp, cpp/vae/trainer.hpp): the defaults below are
+# read from them, and their validate() is the one place the settings are checked.
+_ARCH = _core_vae.Architecture()
+_TRAIN = _core_vae.TrainOptions()
 
 
 class TrainingDiverged(RuntimeError):
@@ -70,12 +75,6 @@ class TrainingDiverged(RuntimeError):
         self.epoch = epoch
         self.term = term
         self.history = history
-
-
-def _hidden(x, name: str) -> tuple[int, ...]:
-    if isinstance(x, (str, bytes)) or not isinstance(x, Sequence):
-        raise TypeError(f"{name}: expected a sequence of layer widths, got {type(x).__name__}")
-    return tuple(check_int(w, f"{name}[{i}]", min_value=1, max_value=65536) for i, w in enumerate(x))
 
 
 def _digest_rows(x) -> str | None:
@@ -141,49 +140,45 @@ class AssociativeVAE:
 
     def __init__(
         self,
-        image_dim: int = 784,
-        motion_dim: int = 147,
-        latent_dim: int = 4,
-        image_hidden: Sequence[int] = (500, 500),
-        motion_hidden: Sequence[int] = (200, 200),
-        w_v: float = 50.0,
-        w_m: float = 1.0,
-        assoc_weight: float = 8.0,
-        assoc: str = "symmetric",
-        lr: float = 1e-3,
-        threads: int = 0,
+        image_dim: int = _ARCH.image_dim,
+        motion_dim: int = _ARCH.motion_dim,
+        latent_dim: int = _ARCH.latent_dim,
+        image_hidden: Sequence[int] = tuple(_ARCH.image_hidden),
+        motion_hidden: Sequence[int] = tuple(_ARCH.motion_hidden),
+        w_v: float = _TRAIN.w_v,
+        w_m: float = _TRAIN.w_m,
+        assoc_weight: float = _TRAIN.assoc_weight,
+        assoc: str = _TRAIN.assoc,
+        lr: float = _TRAIN.lr,
+        threads: int = _TRAIN.threads,
         seed: int = 0,
-        logvar_limit: float = 10.0,
-        kl_weight_v: float = 1.0,
-        kl_weight_m: float = 1.0,
+        logvar_limit: float = _ARCH.logvar_limit,
+        kl_weight_v: float = _TRAIN.kl_weight_v,
+        kl_weight_m: float = _TRAIN.kl_weight_m,
     ):
+        arch = engine_settings(_core_vae.Architecture, image_dim=image_dim, motion_dim=motion_dim,
+                               latent_dim=latent_dim, image_hidden=image_hidden, motion_hidden=motion_hidden,
+                               logvar_limit=logvar_limit)
+        train = engine_settings(_core_vae.TrainOptions, w_v=w_v, w_m=w_m, assoc_weight=assoc_weight, assoc=assoc,
+                                lr=lr, threads=threads, kl_weight_v=kl_weight_v, kl_weight_m=kl_weight_m)
         self._config = {
-            "image_dim": check_int(image_dim, "image_dim", min_value=1, max_value=65536),
-            "motion_dim": check_int(motion_dim, "motion_dim", min_value=1, max_value=65536),
-            "latent_dim": check_int(latent_dim, "latent_dim", min_value=1, max_value=4096),
-            "image_hidden": list(_hidden(image_hidden, "image_hidden")),
-            "motion_hidden": list(_hidden(motion_hidden, "motion_hidden")),
-            "w_v": check_float(w_v, "w_v", min_value=0.0),
-            "w_m": check_float(w_m, "w_m", min_value=0.0),
-            "assoc_weight": check_float(assoc_weight, "assoc_weight", min_value=0.0),
-            "assoc": check_choice(assoc, "assoc", ("symmetric", "forward")),
-            "lr": check_float(lr, "lr", min_value=0.0, strict_min=True),
-            "threads": check_int(threads, "threads", min_value=0, max_value=1024),
+            "image_dim": arch.image_dim,
+            "motion_dim": arch.motion_dim,
+            "latent_dim": arch.latent_dim,
+            "image_hidden": arch.image_hidden,
+            "motion_hidden": arch.motion_hidden,
+            "w_v": train.w_v,
+            "w_m": train.w_m,
+            "assoc_weight": train.assoc_weight,
+            "assoc": train.assoc,
+            "lr": train.lr,
+            "threads": train.threads,
             "seed": check_int(seed, "seed", min_value=0, max_value=2**63 - 1),
-            "logvar_limit": check_float(logvar_limit, "logvar_limit", min_value=0.0, max_value=1e4),
-            "kl_weight_v": check_float(kl_weight_v, "kl_weight_v", min_value=0.0),
-            "kl_weight_m": check_float(kl_weight_m, "kl_weight_m", min_value=0.0),
+            "logvar_limit": arch.logvar_limit,
+            "kl_weight_v": train.kl_weight_v,
+            "kl_weight_m": train.kl_weight_m,
         }
-        c = self._config
-        self._model = _core_vae.Model(
-            image_dim=c["image_dim"],
-            motion_dim=c["motion_dim"],
-            latent_dim=c["latent_dim"],
-            image_hidden=c["image_hidden"],
-            motion_hidden=c["motion_hidden"],
-            seed=c["seed"],
-            logvar_limit=c["logvar_limit"],
-        )
+        self._model = _core_vae.Model(arch, self._config["seed"])
         self._motion_mean: np.ndarray | None = None
         self._motion_std: np.ndarray | None = None
         self._cond = threading.Condition()
@@ -193,8 +188,8 @@ class AssociativeVAE:
         self.meta: dict = {}
 
     @staticmethod
-    def authors_scaling(batch_size: int = 64, *, w_v: float = 50.0, w_m: float = 1.0,
-                        assoc_weight: float = 8.0) -> dict:
+    def authors_scaling(batch_size: int = _TRAIN.batch_size, *, w_v: float = _TRAIN.w_v, w_m: float = _TRAIN.w_m,
+                        assoc_weight: float = _TRAIN.assoc_weight) -> dict:
         """Constructor weights that reproduce the loss of the authors' code for minibatches of ``batch_size``.
 
         Their code averages the image terms and the motion prior KL over the
@@ -230,7 +225,7 @@ class AssociativeVAE:
 
     @lr.setter
     def lr(self, value: float) -> None:
-        self._config["lr"] = check_float(value, "lr", min_value=0.0, strict_min=True)
+        self._config["lr"] = engine_settings(_core_vae.TrainOptions, lr=value).lr
 
     @property
     def motion_mean(self) -> np.ndarray | None:
@@ -279,6 +274,14 @@ class AssociativeVAE:
                 self._cond.notify_all()
 
     # ------------------------------------------------------------ checks
+    def _train_options(self, batch_size=None):
+        """The engine's TrainOptions of this model (and ``batch_size``, when given)."""
+        c = self._config
+        extra = {} if batch_size is None else {"batch_size": batch_size}
+        return engine_settings(_core_vae.TrainOptions, w_v=c["w_v"], w_m=c["w_m"], assoc_weight=c["assoc_weight"],
+                               assoc=c["assoc"], lr=c["lr"], threads=c["threads"], kl_weight_v=c["kl_weight_v"],
+                               kl_weight_m=c["kl_weight_m"], **extra)
+
     def _dim(self, modality: str) -> int:
         return self._config["image_dim" if modality == "image" else "motion_dim"]
 
@@ -318,7 +321,7 @@ class AssociativeVAE:
         motions=None,
         validation=None,
         epochs: int = 100,
-        batch_size: int = 64,
+        batch_size: int = _TRAIN.batch_size,
         seed: int = 0,
         early_stopping: int | None = None,
         progress: bool = True,
@@ -377,7 +380,7 @@ class AssociativeVAE:
         when a loss term becomes NaN/Inf (weights stay at the last finite step).
         """
         epochs = check_int(epochs, "epochs", min_value=1, max_value=10_000_000)
-        batch_size = check_int(batch_size, "batch_size", min_value=1, max_value=1 << 20)
+        batch_size = self._train_options(check_int(batch_size, "batch_size")).batch_size
         seed = check_int(seed, "seed", min_value=0, max_value=2**62)
         if early_stopping is not None:
             early_stopping = check_int(early_stopping, "early_stopping", min_value=1)
@@ -447,12 +450,7 @@ class AssociativeVAE:
 
     def _fit(self, xv, xm, val, epochs, batch_size, seed, early_stopping, progress, ck=None) -> dict:
         c = self._config
-        opts = _core_vae.TrainOptions(
-            w_v=c["w_v"], w_m=c["w_m"], assoc_weight=c["assoc_weight"], assoc=c["assoc"],
-            lr=c["lr"], batch_size=batch_size, threads=c["threads"],
-            kl_weight_v=c["kl_weight_v"], kl_weight_m=c["kl_weight_m"],
-        )
-        trainer = _core_vae.Trainer(self._model, opts)
+        trainer = _core_vae.Trainer(self._model, self._train_options(batch_size))
         history = {
             "train": {t: [] for t in _TERMS},
             "validation": {t: [] for t in _TERMS} if val is not None else None,
@@ -545,10 +543,7 @@ class AssociativeVAE:
         xm = self._data(motions, "motion", "motions") if motions is not None else None
         if xv is not None and xm is not None and len(xv) != len(xm):
             raise ValueError("evaluate: images and motions must have the same number of rows")
-        c = self._config
-        opts = _core_vae.TrainOptions(w_v=c["w_v"], w_m=c["w_m"], assoc_weight=c["assoc_weight"],
-                                      assoc=c["assoc"], lr=c["lr"], threads=c["threads"],
-                                      kl_weight_v=c["kl_weight_v"], kl_weight_m=c["kl_weight_m"])
+        opts = self._train_options()
         with self._reading():
             trainer = _core_vae.Trainer(self._model, opts)
             out = trainer.evaluate(xv, xm, seed)

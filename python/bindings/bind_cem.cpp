@@ -14,57 +14,6 @@ using assocvae::bind::CArray;
 
 namespace {
 
-template <typename T>
-T get(const py::dict& d, const char* key, T fallback) {
-  return d.contains(key) ? d[key].cast<T>() : fallback;
-}
-
-cem::Options parse_options(const py::dict& d) {
-  cem::Options o;
-  o.samples = get<int>(d, "samples", o.samples);
-  o.iterations = get<int>(d, "iterations", o.iterations);
-  const std::string w = get<std::string>(d, "weighting", "elite");
-  if (w == "elite")
-    o.weighting = cem::Weighting::Elite;
-  else if (w == "exponential")
-    o.weighting = cem::Weighting::Exponential;
-  else
-    throw py::value_error("weighting: must be 'elite' or 'exponential', got '" + w + "'");
-  o.elite = get<int>(d, "elite", o.elite);
-  o.temperature = get<double>(d, "temperature", o.temperature);
-  const std::string c = get<std::string>(d, "covariance", "diagonal");
-  if (c == "diagonal")
-    o.covariance = cem::CovarianceKind::Diagonal;
-  else if (c == "full")
-    o.covariance = cem::CovarianceKind::Full;
-  else
-    throw py::value_error("covariance: must be 'diagonal' or 'full', got '" + c + "'");
-  o.smoothing = get<double>(d, "smoothing", o.smoothing);
-  o.variance_floor = get<double>(d, "variance_floor", o.variance_floor);
-  o.std_tolerance = get<double>(d, "std_tolerance", o.std_tolerance);
-  o.cost_tolerance = get<double>(d, "cost_tolerance", o.cost_tolerance);
-  o.patience = get<int>(d, "patience", o.patience);
-  o.seed = get<std::uint64_t>(d, "seed", o.seed);
-  o.validate();
-  return o;
-}
-
-cem::CompletionOptions parse_completion(const py::dict& d) {
-  cem::CompletionOptions o;
-  o.cem = parse_options(d);
-  o.eta = get<double>(d, "eta", o.eta);
-  o.distance = cem::parse_distance(get<std::string>(d, "distance", "euclidean"));
-  o.initial_std = get<double>(d, "initial_std", o.initial_std);
-  const std::string s = get<std::string>(d, "snapshot", "mean");
-  if (s == "mean")
-    o.snapshot = cem::Snapshot::Mean;
-  else if (s == "best")
-    o.snapshot = cem::Snapshot::Best;
-  else
-    throw py::value_error("snapshot: must be 'mean' or 'best', got '" + s + "'");
-  return o;
-}
-
 template <typename M>
 py::array_t<typename M::Scalar> to_numpy(const M& m) {
   using S = typename M::Scalar;
@@ -172,12 +121,52 @@ Eigen::Map<const RowMatrixXf> map2(const CArray<float>& a) {
 ASSOCVAE_BIND(cem, m) {
   m.doc() = "Cross-entropy method over R^d and latent-space completion of occluded inputs (eq. 8).";
 
+  bind::settings_class(py::class_<cem::Options>(m, "Options",
+                           "Cross-entropy settings (cpp/cem/cem.hpp): the engine's defaults, read/write "
+                           "fields, validate() raises ValueError naming the first bad setting.")
+      .def_readwrite("samples", &cem::Options::samples)
+      .def_readwrite("iterations", &cem::Options::iterations)
+      .def_property(
+          "weighting", [](const cem::Options& o) { return std::string(cem::to_string(o.weighting)); },
+          [](cem::Options& o, const std::string& s) { o.weighting = cem::parse_weighting(s); },
+          "'elite' (top-k refit) or 'exponential'.")
+      .def_readwrite("elite", &cem::Options::elite, "k of the elite refit (0: samples // 4, at least 2).")
+      .def_property_readonly("elite_count", &cem::Options::elite_count, "The k the refit uses.")
+      .def_readwrite("temperature", &cem::Options::temperature)
+      .def_property(
+          "covariance", [](const cem::Options& o) { return std::string(cem::to_string(o.covariance)); },
+          [](cem::Options& o, const std::string& s) { o.covariance = cem::parse_covariance(s); },
+          "'diagonal' or 'full'.")
+      .def_readwrite("smoothing", &cem::Options::smoothing)
+      .def_readwrite("variance_floor", &cem::Options::variance_floor)
+      .def_readwrite("std_tolerance", &cem::Options::std_tolerance)
+      .def_readwrite("cost_tolerance", &cem::Options::cost_tolerance)
+      .def_readwrite("patience", &cem::Options::patience)
+      .def_readwrite("seed", &cem::Options::seed)
+  );
+
+  bind::settings_class(py::class_<cem::CompletionOptions>(m, "CompletionOptions",
+                                     "Completion settings (cpp/cem/completion.hpp): the search's Options "
+                                     "in `cem` plus the objective's; validate() checks both.")
+      .def_readwrite("cem", &cem::CompletionOptions::cem)
+      .def_readwrite("eta", &cem::CompletionOptions::eta)
+      .def_property(
+          "distance", [](const cem::CompletionOptions& o) { return std::string(cem::to_string(o.distance)); },
+          [](cem::CompletionOptions& o, const std::string& s) { o.distance = cem::parse_distance(s); },
+          "'euclidean', 'squared' or 'mean_squared'.")
+      .def_readwrite("initial_std", &cem::CompletionOptions::initial_std)
+      .def_property(
+          "snapshot", [](const cem::CompletionOptions& o) { return std::string(cem::to_string(o.snapshot)); },
+          [](cem::CompletionOptions& o, const std::string& s) { o.snapshot = cem::parse_snapshot(s); },
+          "'mean' or 'best'.")
+  );
+
   m.def(
       "minimize",
-      [](py::function cost, CArray<double> mean0, CArray<double> spread, const py::dict& options) {
+      [](py::function cost, CArray<double> mean0, CArray<double> spread, const cem::Options& options) {
         bind::check_ndim(mean0, 1, "mean0");
         const int d = static_cast<int>(mean0.shape(0));
-        cem::Optimizer opt(d, parse_options(options));
+        cem::Optimizer opt(d, options);
         PyCost c(std::move(cost), d);
         Eigen::Map<const VectorXd> m0(mean0.data(), d);
         cem::Result r;
@@ -194,17 +183,16 @@ ASSOCVAE_BIND(cem, m) {
       },
       py::arg("cost"), py::arg("mean0"), py::arg("spread"), py::arg("options"),
       "Minimise cost((S, d) array) -> (S,) costs from N(mean0, diag(spread^2)) (spread 1-D) or\n"
-      "N(mean0, spread) (spread (d, d)); options: a dict of the optimiser settings. Returns a dict.");
+      "N(mean0, spread) (spread (d, d)); options: the optimiser's Options. Returns a dict.");
 
   m.def(
       "complete_callback",
       [](py::function decode, int output_dim, CArray<float> starts, CArray<float> images,
-         CArray<float> masks, const py::dict& options) {
+         CArray<float> masks, const cem::CompletionOptions& o) {
         bind::check_ndim(starts, 2, "starts");
         bind::check_ndim(images, 2, "images");
         bind::check_ndim(masks, 2, "masks");
         const int d = static_cast<int>(starts.shape(1));
-        cem::CompletionOptions o = parse_completion(options);
         cem::DecoderFactory make = [&]() -> std::unique_ptr<cem::BatchDecoder> {
           return std::make_unique<PyDecoder>(decode, d, output_dim);
         };
@@ -222,13 +210,13 @@ ASSOCVAE_BIND(cem, m) {
   m.def(
       "complete_vae",
       [](const vae::Model& model, py::object starts_obj, CArray<float> images, CArray<float> masks,
-         const py::dict& options, int threads) {
+         const cem::CompletionOptions& o, int threads) {
         bind::check_ndim(images, 2, "images");
         bind::check_ndim(masks, 2, "masks");
         const int D = model.input_dim(vae::Modality::Image);
         bind::check_dim(images, 1, D, "images");
         bind::check_dim(masks, 1, D, "masks");
-        cem::CompletionOptions o = parse_completion(options);
+        o.validate();
         const bool have_starts = !starts_obj.is_none();
         CArray<float> starts;
         if (have_starts) {

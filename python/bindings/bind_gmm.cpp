@@ -21,11 +21,7 @@ RMap as_matrix(const CArray<double>& a, const char* name) {
   return RMap(a.data(), a.shape(0), a.shape(1));
 }
 
-gmm::CovType cov_type(const std::string& s) {
-  if (s == "full") return gmm::CovType::Full;
-  if (s == "diag") return gmm::CovType::Diag;
-  throw py::value_error("covariance_type: must be 'full' or 'diag', got '" + s + "'");
-}
+gmm::CovType cov_type(const std::string& s) { return gmm::parse_cov_type(s); }
 
 py::array_t<double> to_numpy(const RowMatrixXd& m) {
   py::array_t<double> a({m.rows(), m.cols()});
@@ -97,28 +93,6 @@ gmm::Progress wrap_progress(const py::object& cb) {
   };
 }
 
-gmm::InitMethod init_method(const std::string& s) {
-  if (s == "kmeans") return gmm::InitMethod::KMeans;
-  if (s == "k-means++") return gmm::InitMethod::KMeansPlusPlus;
-  if (s == "random") return gmm::InitMethod::Random;
-  if (s == "random_from_data") return gmm::InitMethod::RandomFromData;
-  throw py::value_error("init_params: expected one of 'kmeans', 'k-means++', 'random', "
-                        "'random_from_data', got '" + s + "'");
-}
-
-gmm::FitOptions options(int max_iter, double tol, double reg_covar, int n_init, int kmeans_iter,
-                        std::uint64_t seed, int threads) {
-  gmm::FitOptions o;
-  o.max_iter = max_iter;
-  o.tol = tol;
-  o.reg_covar = reg_covar;
-  o.n_init = n_init;
-  o.kmeans_iter = kmeans_iter;
-  o.seed = seed;
-  o.threads = threads;
-  return o;
-}
-
 }  // namespace
 
 ASSOCVAE_BIND(gmm, m) {
@@ -146,18 +120,30 @@ ASSOCVAE_BIND(gmm, m) {
       "kernel is used, and abt_kernel: the diagonal E-step GEMM kernel chosen at run time "
       "('avx512', 'avx2' or 'eigen').");
 
+  bind::settings_class(py::class_<gmm::FitOptions>(m, "FitOptions",
+                                                    "EM settings (cpp/gmm/gmm.hpp): the engine's "
+                                                    "defaults, read/write fields, validate() raises "
+                                                    "ValueError naming the first bad setting.")
+      .def_readwrite("max_iter", &gmm::FitOptions::max_iter)
+      .def_readwrite("tol", &gmm::FitOptions::tol)
+      .def_readwrite("reg_covar", &gmm::FitOptions::reg_covar)
+      .def_readwrite("n_init", &gmm::FitOptions::n_init)
+      .def_property(
+          "init_params", [](const gmm::FitOptions& o) { return std::string(gmm::to_string(o.init)); },
+          [](gmm::FitOptions& o, const std::string& s) { o.init = gmm::parse_init(s); },
+          "'kmeans', 'k-means++', 'random' or 'random_from_data'.")
+      .def_readwrite("kmeans_iter", &gmm::FitOptions::kmeans_iter)
+      .def_readwrite("kmeans_tol", &gmm::FitOptions::kmeans_tol)
+      .def_readwrite("kmeans_refine", &gmm::FitOptions::kmeans_refine)
+      .def_readwrite("seed", &gmm::FitOptions::seed)
+      .def_readwrite("threads", &gmm::FitOptions::threads));
+
   m.def(
       "fit",
-      [](const CArray<double>& X, int K, const std::string& type, int max_iter, double tol,
-         double reg_covar, int n_init, int kmeans_iter, std::uint64_t seed, int threads,
-         const py::object& progress, const std::string& init, double kmeans_tol,
-         bool kmeans_refine) {
+      [](const CArray<double>& X, int K, const std::string& type, const gmm::FitOptions& opt,
+         const py::object& progress) {
         auto Xm = as_matrix(X, "X");
         auto ct = cov_type(type);
-        auto opt = options(max_iter, tol, reg_covar, n_init, kmeans_iter, seed, threads);
-        opt.init = init_method(init);
-        opt.kmeans_tol = kmeans_tol;
-        opt.kmeans_refine = kmeans_refine;
         auto cb = wrap_progress(progress);
         gmm::FitResult r;
         {
@@ -166,21 +152,18 @@ ASSOCVAE_BIND(gmm, m) {
         }
         return result_dict(r);
       },
-      py::arg("X"), py::arg("n_components"), py::arg("covariance_type"), py::arg("max_iter"),
-      py::arg("tol"), py::arg("reg_covar"), py::arg("n_init"), py::arg("kmeans_iter"),
-      py::arg("seed"), py::arg("threads"), py::arg("progress") = py::none(),
-      py::arg("init") = "kmeans", py::arg("kmeans_tol") = 1e-4, py::arg("kmeans_refine") = true,
-      "EM from n_init starts made by `init` ('kmeans', 'k-means++', 'random', "
-      "'random_from_data'); returns a dict of the fitted parameters and diagnostics.");
+      py::arg("X"), py::arg("n_components"), py::arg("covariance_type"), py::arg("options"),
+      py::arg("progress") = py::none(),
+      "EM from options.n_init starts made by options.init_params; returns a dict of the fitted "
+      "parameters and diagnostics.");
 
   m.def(
       "fit_from",
       [](const CArray<double>& X, const CArray<double>& w, const CArray<double>& mu,
-         const CArray<double>& cov, const std::string& type, int max_iter, double tol,
-         double reg_covar, int threads, const py::object& progress) {
+         const CArray<double>& cov, const std::string& type, const gmm::FitOptions& opt,
+         const py::object& progress) {
         auto Xm = as_matrix(X, "X");
         auto mix = make_mixture(w, mu, cov, type);
-        auto opt = options(max_iter, tol, reg_covar, 1, 0, 0, threads);
         auto cb = wrap_progress(progress);
         gmm::FitResult r;
         {
@@ -190,9 +173,8 @@ ASSOCVAE_BIND(gmm, m) {
         return result_dict(r);
       },
       py::arg("X"), py::arg("weights"), py::arg("means"), py::arg("covariances"),
-      py::arg("covariance_type"), py::arg("max_iter"), py::arg("tol"), py::arg("reg_covar"),
-      py::arg("threads"), py::arg("progress") = py::none(),
-      "EM started from the given parameters.");
+      py::arg("covariance_type"), py::arg("options"), py::arg("progress") = py::none(),
+      "EM started from the given parameters (options: max_iter, tol, reg_covar, threads).");
 
   m.def(
       "log_prob",

@@ -25,54 +25,6 @@ using assocvae::bind::CArray;
 
 namespace {
 
-template <class T>
-T get(const py::dict& d, const char* key, T fallback) {
-  return d.contains(key) ? d[key].cast<T>() : fallback;
-}
-
-WritingCost to_cost(const py::dict& d) {
-  WritingCost c;
-  if (d.contains("weights")) {
-    auto w = d["weights"].cast<std::vector<double>>();
-    if (w.size() != 3) throw py::value_error("cost.weights: expected 3 values");
-    c.weights = Eigen::Vector3d(w[0], w[1], w[2]);
-  }
-  c.effort = get(d, "effort", c.effort);
-  c.position_scale = get(d, "position_scale", c.position_scale);
-  c.dt = get(d, "dt", c.dt);
-  c.limit_weight = get(d, "limit_weight", c.limit_weight);
-  c.limit_margin = get(d, "limit_margin", c.limit_margin);
-  c.validate();
-  return c;
-}
-
-Options to_options(const py::dict& d) {
-  Options o;
-  o.max_iterations = get(d, "max_iterations", 25);
-  o.cost_tol = get(d, "cost_tol", o.cost_tol);
-  o.grad_tol = get(d, "grad_tol", o.grad_tol);
-  o.accept_ratio = get(d, "accept_ratio", o.accept_ratio);
-  o.line_search_steps = get(d, "line_search_steps", o.line_search_steps);
-  o.alpha_decay = get(d, "alpha_decay", o.alpha_decay);
-  o.mu_init = get(d, "mu_init", o.mu_init);
-  o.mu_min = get(d, "mu_min", o.mu_min);
-  o.mu_max = get(d, "mu_max", o.mu_max);
-  o.mu_factor = get(d, "mu_factor", o.mu_factor);
-  o.step_increase = get(d, "step_increase", o.step_increase);
-  o.step_decrease = get(d, "step_decrease", o.step_decrease);
-  const std::string reg = get<std::string>(d, "regularisation", "control");
-  if (reg == "control")
-    o.regularisation = Regularisation::Control;
-  else if (reg == "state")
-    o.regularisation = Regularisation::State;
-  else if (reg == "both")
-    o.regularisation = Regularisation::Both;
-  else
-    throw py::value_error("solver.regularisation: must be 'control', 'state' or 'both'");
-  o.validate();
-  return o;
-}
-
 Eigen::Map<const RowMatrixXd> mat(const double* p, Eigen::Index r, Eigen::Index c) {
   return Eigen::Map<const RowMatrixXd>(p, r, c);
 }
@@ -243,6 +195,45 @@ py::dict run_batch(const robot::Arm& arm, const double* tp, py::ssize_t B, py::s
 ASSOCVAE_BIND(ilqr, m) {
   m.doc() = "iLQR for the letter-writing problem (see assocvae.ilqr)";
 
+  bind::settings_class(py::class_<Options>(m, "Options",
+                      "iLQR settings (cpp/ilqr/ilqr.hpp): the engine's defaults, read/write fields, "
+                      "validate() raises ValueError naming the first bad setting.")
+      .def_readwrite("max_iterations", &Options::max_iterations)
+      .def_readwrite("cost_tol", &Options::cost_tol)
+      .def_readwrite("grad_tol", &Options::grad_tol)
+      .def_readwrite("accept_ratio", &Options::accept_ratio)
+      .def_readwrite("line_search_steps", &Options::line_search_steps)
+      .def_readwrite("alpha_decay", &Options::alpha_decay)
+      .def_readwrite("mu_init", &Options::mu_init)
+      .def_readwrite("mu_min", &Options::mu_min)
+      .def_readwrite("mu_max", &Options::mu_max)
+      .def_readwrite("mu_factor", &Options::mu_factor)
+      .def_readwrite("step_increase", &Options::step_increase)
+      .def_readwrite("step_decrease", &Options::step_decrease)
+      .def_property(
+          "regularisation", [](const Options& o) { return std::string(to_string(o.regularisation)); },
+          [](Options& o, const std::string& s) { o.regularisation = parse_regularisation(s); },
+          "'state' (V_xx + mu I), 'control' (Q_uu + mu I) or 'both'.")
+  );
+
+  bind::settings_class(py::class_<WritingCost>(m, "WritingCost",
+                          "Weights of the writing cost (cpp/ilqr/writing.hpp): the engine's defaults, "
+                          "read/write fields, validate() raises ValueError naming the first bad setting.")
+      .def_property(
+          "weights",
+          [](const WritingCost& c) { return std::vector<double>{c.weights[0], c.weights[1], c.weights[2]}; },
+          [](WritingCost& c, const std::vector<double>& w) {
+            ASSOCVAE_CHECK(w.size() == 3, "weights: expected 3 values, got ", w.size());
+            c.weights = Eigen::Vector3d(w[0], w[1], w[2]);
+          },
+          "Diagonal of W on (x, y, z) of the base frame.")
+      .def_readwrite("effort", &WritingCost::effort)
+      .def_readwrite("position_scale", &WritingCost::position_scale)
+      .def_readwrite("dt", &WritingCost::dt)
+      .def_readwrite("limit_weight", &WritingCost::limit_weight)
+      .def_readwrite("limit_margin", &WritingCost::limit_margin)
+  );
+
   py::class_<ArmHandle>(m, "WritingArm", "Compiled arm for the writing solvers (see assocvae.ilqr).")
       .def(py::init(&make_handle), py::arg("names"), py::arg("revolute"), py::arg("rotations"),
            py::arg("translations"), py::arg("axes"), py::arg("lower"), py::arg("upper"),
@@ -252,8 +243,8 @@ ASSOCVAE_BIND(ilqr, m) {
 
   m.def(
       "solve_writing",
-      [](const ArmHandle& handle, CArray<double> targets, CArray<double> q_init, py::dict cost,
-         py::dict solver, int threads) {
+      [](const ArmHandle& handle, CArray<double> targets, CArray<double> q_init, const WritingCost& c,
+         const Options& o, int threads) {
         const robot::Arm& arm = *handle.arm;
         bind::check_ndim(targets, 3, "targets");
         bind::check_ndim(q_init, 3, "q_init");
@@ -262,8 +253,8 @@ ASSOCVAE_BIND(ilqr, m) {
         bind::check_dim(q_init, 1, targets.shape(1), "q_init");
         bind::check_dim(q_init, 2, arm.nq(), "q_init");
         if (targets.shape(1) < 2) throw py::value_error("targets: need at least 2 points per sample");
-        const WritingCost c = to_cost(cost);
-        const Options o = to_options(solver);
+        c.validate();
+        o.validate();
         return run_batch(arm, targets.data(), targets.shape(0), targets.shape(1), q_init.data(),
                          nullptr, c, o, threads);
       },
@@ -274,8 +265,8 @@ ASSOCVAE_BIND(ilqr, m) {
   m.def(
       "generate",
       [](const ArmHandle& handle, CArray<double> targets, CArray<double> orientation,
-         CArray<double> q_seed, py::dict ik_options, py::dict cost, py::dict solver,
-         const std::string& basis, int n_basis, int threads) {
+         CArray<double> q_seed, const robot::IkOptions& ik_options, const WritingCost& c,
+         const Options& o, const std::string& basis, int n_basis, int threads) {
         const robot::Arm& arm = *handle.arm;
         const int n = arm.nq();
         bind::check_ndim(targets, 3, "targets");
@@ -287,20 +278,16 @@ ASSOCVAE_BIND(ilqr, m) {
         bind::check_dim(q_seed, 0, n, "q_seed");
         const py::ssize_t B = targets.shape(0), T = targets.shape(1);
         if (T < 2) throw py::value_error("targets: need at least 2 points per sample");
-        const WritingCost c = to_cost(cost);
-        const Options o = to_options(solver);
+        ik_options.validate();
+        c.validate();
+        o.validate();
         BatchIk ik;
         Eigen::Matrix3d R;
         for (int r = 0; r < 3; ++r)
           for (int cc = 0; cc < 3; ++cc) R(r, cc) = orientation.at(r, cc);
         ik.R = &R;
         ik.seed = Eigen::Map<const Eigen::VectorXd>(q_seed.data(), n);
-        ik.opt.max_iterations = get(ik_options, "max_iterations", ik.opt.max_iterations);
-        ik.opt.position_tolerance = get(ik_options, "position_tolerance", ik.opt.position_tolerance);
-        ik.opt.orientation_tolerance = get(ik_options, "orientation_tolerance", ik.opt.orientation_tolerance);
-        ik.opt.orientation_weight = get(ik_options, "orientation_weight", ik.opt.orientation_weight);
-        ik.opt.damping = get(ik_options, "damping", ik.opt.damping);
-        ik.opt.max_step = get(ik_options, "max_step", ik.opt.max_step);
+        ik.opt = ik_options;
         motion::BasisKind kind;
         if (basis == "sigmoid")
           kind = motion::BasisKind::Sigmoid;
@@ -329,11 +316,11 @@ ASSOCVAE_BIND(ilqr, m) {
   m.def(
       "writing_step",
       [](const ArmHandle& handle, CArray<double> targets, int t, CArray<double> x, CArray<double> u,
-         py::dict cost, bool numdiff, double h) {
+         const WritingCost& cost, bool numdiff, double h) {
         const robot::Arm& arm = *handle.arm;
         bind::check_ndim(targets, 2, "targets");
         bind::check_dim(targets, 1, 3, "targets");
-        WritingProblem p(arm, to_cost(cost));
+        WritingProblem p(arm, cost);
         p.set_targets(mat(targets.data(), targets.shape(0), 3));
         const int n = arm.nq();
         if (x.ndim() != 1 || x.shape(0) != 2 * n)

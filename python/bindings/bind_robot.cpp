@@ -96,6 +96,18 @@ auto mass_times_derivative_binding(MassTimesDerivative method) {
 ASSOCVAE_BIND(robot, m) {
   m.doc() = "Serial-chain arm: forward kinematics, Jacobians, inverse dynamics, IK (float64).";
 
+  assocvae::bind::settings_class(py::class_<IkOptions>(m, "IkOptions",
+                        "IK settings (cpp/robot/ik.hpp), in metres and radians: the engine's "
+                        "defaults, read/write fields, validate() raises ValueError naming the "
+                        "first bad setting.")
+      .def_readwrite("max_iterations", &IkOptions::max_iterations)
+      .def_readwrite("position_tolerance", &IkOptions::position_tolerance)
+      .def_readwrite("orientation_tolerance", &IkOptions::orientation_tolerance)
+      .def_readwrite("orientation_weight", &IkOptions::orientation_weight)
+      .def_readwrite("damping", &IkOptions::damping)
+      .def_readwrite("max_step", &IkOptions::max_step)
+  );
+
   py::class_<PyArm, std::shared_ptr<PyArm>>(m, "ArmModel",
                                              "Compiled serial-chain arm (see assocvae.robot.Arm).")
       .def(py::init([](const std::vector<std::string>& names, const std::vector<bool>& revolute,
@@ -285,9 +297,7 @@ ASSOCVAE_BIND(robot, m) {
            " d(M u)/dq (N, n, n)).")
       .def("ik_paths",
            [](PyArm& self, CArray<double> targets, std::optional<CArray<double>> orientation,
-              CArray<double> q_seed, int max_iterations, double position_tolerance,
-              double orientation_tolerance, double orientation_weight, double damping,
-              double max_step, int threads) {
+              CArray<double> q_seed, const IkOptions& opt, int threads) {
              const int n = self.arm->nq();
              check_ndim(targets, 3, "targets");
              check_dim(targets, 2, 3, "targets");
@@ -306,13 +316,7 @@ ASSOCVAE_BIND(robot, m) {
                  for (int c = 0; c < 3; ++c) R(r, c) = orientation->at(r, c);
                Rp = &R;
              }
-             IkOptions opt;
-             opt.max_iterations = max_iterations;
-             opt.position_tolerance = position_tolerance;
-             opt.orientation_tolerance = orientation_tolerance;
-             opt.orientation_weight = orientation_weight;
-             opt.damping = damping;
-             opt.max_step = max_step;
+             opt.validate();
              CArray<double> qout({N, T, py::ssize_t(n)}), perr({N, T}), rerr({N, T});
              py::array_t<bool> conv({N, T});
              py::array_t<int> iters({N, T});
@@ -345,9 +349,7 @@ ASSOCVAE_BIND(robot, m) {
              return py::make_tuple(qout, conv, iters, perr, rerr);
            },
            py::arg("targets"), py::arg("orientation"), py::arg("q_seed"),
-           py::arg("max_iterations") = 200, py::arg("position_tolerance") = 1e-7,
-           py::arg("orientation_tolerance") = 1e-6, py::arg("orientation_weight") = 0.1,
-           py::arg("damping") = 1e-8, py::arg("max_step") = 0.3, py::arg("threads") = 0,
+           py::arg("options") = IkOptions(), py::arg("threads") = 0,
            "Path IK for N paths: targets (N, T, 3), orientation (3, 3) or None, q_seed (1 or N, n)"
            " -> (q (N, T, n), converged (N, T), iterations (N, T), position error (N, T) m,"
            " orientation error (N, T) rad).");

@@ -109,30 +109,36 @@ ASSOCVAE_BIND(vae, m) {
       "C = A B (or A B^T with trans_b) with the engine's single-thread GEMM, repeat times "
       "(for benchmarks and tests).");
 
+  m.attr("MAX_LATENT_DIM") = Architecture::kMaxLatentDim;
+  m.attr("MAX_WIDTH") = Architecture::kMaxWidth;
+  m.attr("MAX_THREADS") = TrainOptions::kMaxThreads;
+  bind::settings_class(py::class_<Architecture>(m, "Architecture",
+                                                "Layer widths and the log-variance bound "
+                                                "(cpp/vae/model.hpp): the engine's defaults, read/write "
+                                                "fields, validate() raises ValueError naming the first bad "
+                                                "setting.")
+      .def_readwrite("image_dim", &Architecture::image_dim)
+      .def_readwrite("motion_dim", &Architecture::motion_dim)
+      .def_readwrite("latent_dim", &Architecture::latent_dim)
+      .def_readwrite("image_hidden", &Architecture::image_hidden)
+      .def_readwrite("motion_hidden", &Architecture::motion_hidden)
+      .def_readwrite("logvar_limit", &Architecture::logvar_limit));
+
   py::class_<Model>(m, "Model", R"doc(
 Associative VAE parameters and inference (float32).
 
-Model(image_dim=784, motion_dim=147, latent_dim=4, image_hidden=[500, 500],
-      motion_hidden=[200, 200], seed=0, logvar_limit=10): Xavier-uniform weights,
-zero biases. Encoders map x to [mean | log-variance] (log-variance = L tanh(r / L)
+Model(architecture=Architecture(), seed=0) or Model(seed=0, **fields of Architecture):
+Xavier-uniform weights, zero biases. Encoders map x to [mean | log-variance] (log-variance = L tanh(r / L)
 of the raw output r, L = logvar_limit; 0: unbounded); decoders map z to image logits /
 motion mean (standardised units). Inference methods are const and
 thread-safe.)doc")
-      .def(py::init([](int image_dim, int motion_dim, int latent_dim, std::vector<int> image_hidden,
-                       std::vector<int> motion_hidden, std::uint64_t seed, double logvar_limit) {
-             Architecture a;
-             a.logvar_limit = logvar_limit;
-             a.image_dim = image_dim;
-             a.motion_dim = motion_dim;
-             a.latent_dim = latent_dim;
-             a.image_hidden = std::move(image_hidden);
-             a.motion_hidden = std::move(motion_hidden);
-             return std::make_unique<Model>(a, seed);
+      .def(py::init([](const Architecture& a, std::uint64_t seed) { return std::make_unique<Model>(a, seed); }),
+           py::arg("architecture") = Architecture(), py::arg("seed") = 0)
+      .def(py::init([](std::uint64_t seed, const py::kwargs& kw) {
+             return std::make_unique<Model>(bind::from_kwargs<Architecture>(kw), seed);
            }),
-           py::arg("image_dim") = 784, py::arg("motion_dim") = 147, py::arg("latent_dim") = 4,
-           py::arg("image_hidden") = std::vector<int>{500, 500},
-           py::arg("motion_hidden") = std::vector<int>{200, 200}, py::arg("seed") = 0,
-           py::arg("logvar_limit") = 10.0)
+           py::arg("seed") = 0, "Model(seed=0, **architecture fields).")
+      .def_property_readonly("architecture", &Model::architecture)
       .def_property_readonly("logvar_limit", [](const Model& s) { return s.architecture().logvar_limit; })
       .def_property_readonly("image_dim", [](const Model& s) { return s.architecture().image_dim; })
       .def_property_readonly("motion_dim", [](const Model& s) { return s.architecture().motion_dim; })
@@ -252,31 +258,26 @@ thread-safe.)doc")
            py::arg("modality"), py::arg("x"), py::arg("n_samples") = 1, py::arg("seed") = 0,
            py::arg("threads") = 0, "ELBO per row (N,), averaged over n_samples draws.");
 
-  py::class_<TrainOptions>(m, "TrainOptions", "Loss weights, Adam settings, batch size, threads.")
-      .def(py::init([](double w_v, double w_m, double assoc_weight, const std::string& assoc, double lr,
-                       double beta1, double beta2, double eps, int batch_size, int threads, double kl_weight_v,
-                       double kl_weight_m) {
-             TrainOptions o;
-             o.w_v = w_v;
-             o.w_m = w_m;
-             o.assoc_weight = assoc_weight;
-             o.kl_weight_v = kl_weight_v;
-             o.kl_weight_m = kl_weight_m;
-             if (assoc == "symmetric") o.assoc = Assoc::Symmetric;
-             else if (assoc == "forward") o.assoc = Assoc::Forward;
-             else throw py::value_error("assoc must be 'symmetric' or 'forward', got '" + assoc + "'");
-             o.lr = lr;
-             o.beta1 = beta1;
-             o.beta2 = beta2;
-             o.eps = eps;
-             o.batch_size = batch_size;
-             o.threads = threads;
-             return o;
-           }),
-           py::arg("w_v") = 50.0, py::arg("w_m") = 1.0, py::arg("assoc_weight") = 8.0,
-           py::arg("assoc") = "symmetric", py::arg("lr") = 1e-3, py::arg("beta1") = 0.9,
-           py::arg("beta2") = 0.999, py::arg("eps") = 1e-8, py::arg("batch_size") = 64,
-           py::arg("threads") = 0, py::arg("kl_weight_v") = 1.0, py::arg("kl_weight_m") = 1.0);
+  bind::settings_class(py::class_<TrainOptions>(m, "TrainOptions",
+                                                "Loss weights, Adam settings, batch size, threads "
+                                                "(cpp/vae/trainer.hpp): the engine's defaults, read/write "
+                                                "fields, validate() raises ValueError naming the first bad "
+                                                "setting.")
+      .def_readwrite("w_v", &TrainOptions::w_v)
+      .def_readwrite("w_m", &TrainOptions::w_m)
+      .def_readwrite("assoc_weight", &TrainOptions::assoc_weight)
+      .def_readwrite("kl_weight_v", &TrainOptions::kl_weight_v)
+      .def_readwrite("kl_weight_m", &TrainOptions::kl_weight_m)
+      .def_property(
+          "assoc", [](const TrainOptions& o) { return std::string(to_string(o.assoc)); },
+          [](TrainOptions& o, const std::string& s) { o.assoc = parse_assoc(s); },
+          "'symmetric' (eq. 5) or 'forward'.")
+      .def_readwrite("lr", &TrainOptions::lr)
+      .def_readwrite("beta1", &TrainOptions::beta1)
+      .def_readwrite("beta2", &TrainOptions::beta2)
+      .def_readwrite("eps", &TrainOptions::eps)
+      .def_readwrite("batch_size", &TrainOptions::batch_size)
+      .def_readwrite("threads", &TrainOptions::threads));
 
   py::class_<Trainer>(m, "Trainer", R"doc(
 Adam training of a Model (keeps the model alive). train_epoch / evaluate take

@@ -29,11 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _core
 from .._core import robot as _robot
+from .._settings import engine_settings
 from .._validate import as_array, check_float, check_int
 from .urdf import Chain, read_chain
 
 __all__ = ["Arm", "IKReport", "UnreachableTargetError", "baxter_right_urdf"]
+
+_IK = _robot.IkOptions()  # the engine's IK defaults (metres, radians)
 
 
 def baxter_right_urdf() -> Path:
@@ -384,27 +388,19 @@ class Arm:
         damping,
         max_step,
     ):
-        return dict(
-            max_iterations=check_int(
-                max_iterations, "max_iterations", min_value=1, max_value=100000
-            ),
-            position_tolerance=check_float(
-                position_tolerance_mm, "position_tolerance_mm", min_value=0.0, strict_min=True
-            )
-            * 1e-3,
-            orientation_tolerance=math.radians(
-                check_float(
-                    orientation_tolerance_deg,
-                    "orientation_tolerance_deg",
-                    min_value=0.0,
-                    strict_min=True,
-                )
-            ),
-            orientation_weight=check_float(
-                orientation_weight, "orientation_weight", min_value=0.0, strict_min=True
-            ),
-            damping=check_float(damping, "damping", min_value=0.0),
-            max_step=check_float(max_step, "max_step", min_value=0.0, strict_min=True),
+        # The engine's IkOptions hold metres and radians; the tolerances here
+        # are given in mm and degrees (converted, so their names carry the unit).
+        tol_mm = check_float(position_tolerance_mm, "position_tolerance_mm", min_value=0.0, strict_min=True)
+        tol_deg = check_float(orientation_tolerance_deg, "orientation_tolerance_deg", min_value=0.0,
+                              strict_min=True)
+        return engine_settings(
+            _core.robot.IkOptions,
+            max_iterations=max_iterations,
+            position_tolerance=tol_mm * 1e-3,
+            orientation_tolerance=math.radians(tol_deg),
+            orientation_weight=orientation_weight,
+            damping=damping,
+            max_step=max_step,
         )
 
     def _orientation(self, orientation):
@@ -421,12 +417,12 @@ class Arm:
         orientation=None,
         q_seed=None,
         *,
-        max_iterations: int = 200,
+        max_iterations: int = _IK.max_iterations,
         position_tolerance_mm: float = 1e-4,
         orientation_tolerance_deg: float = 1e-4,
-        orientation_weight: float = 0.1,
-        damping: float = 1e-8,
-        max_step: float = 0.3,
+        orientation_weight: float = _IK.orientation_weight,
+        damping: float = _IK.damping,
+        max_step: float = _IK.max_step,
         threads: int = 0,
         progress: bool = True,
         chunk: int = 256,
@@ -481,7 +477,7 @@ class Arm:
         for b in range(0, N, chunk):
             e = min(N, b + chunk)
             s = seed if seed.shape[0] == 1 else seed[b:e]
-            out = self._model.ik_paths(P[b:e], R, s, threads=threads, **opts)
+            out = self._model.ik_paths(P[b:e], R, s, opts, threads)
             qs[b:e], conv[b:e], its[b:e], perr[b:e], rerr[b:e] = out
             if bar is not None:
                 bar.update(e - b)
