@@ -8,6 +8,7 @@
 #include "common/error.hpp"
 #include "harness.hpp"
 #include "alloc_counter.hpp"
+#include "ilqr/batch.hpp"
 #include "ilqr/numdiff.hpp"
 #include "ilqr/writing.hpp"
 #include "robot/arm.hpp"
@@ -277,4 +278,93 @@ ASSOCVAE_TEST(writing_double_integrator_structure_matches_dense_products) {
     CHECK_NEAR(a.report.cost, b.report.cost, 1e-7 * a.report.cost);
     CHECK((a.q - b.q).cwiseAbs().maxCoeff() < 1e-8);
   }
+}
+
+namespace {
+// B letters: the reference path shifted a little per letter, and IK-like
+// perturbed joint paths to start from.
+void letters(const robot::Arm& arm, int B, int T, RowMatrixXd& targets, RowMatrixXd& qinit) {
+  RowMatrixXd Q, P;
+  reference_path(arm, T, Q, P);
+  targets.resize(Eigen::Index(B) * T, 3);
+  qinit.resize(Eigen::Index(B) * T, 7);
+  for (int b = 0; b < B; ++b) {
+    targets.middleRows(Eigen::Index(b) * T, T) = P.rowwise() + Eigen::RowVector3d(0.002 * b, -0.001 * b, 0.0);
+    RowMatrixXd Qb = Q;
+    for (int t = 1; t < T; ++t) Qb.row(t).array() += 0.002 * std::sin(0.7 * t + b);
+    qinit.middleRows(Eigen::Index(b) * T, T) = Qb;
+  }
+}
+
+bool same(const WritingBatch& a, const WritingBatch& b) {
+  auto eq = [](const auto& x, const auto& y) {
+    return x.rows() == y.rows() && x.cols() == y.cols() &&
+           (x.array() == y.array() || (x.array() != x.array() && y.array() != y.array())).all();
+  };
+  return eq(a.q, b.q) && eq(a.qd, b.qd) && eq(a.u, b.u) && eq(a.path, b.path) && eq(a.q_init, b.q_init) &&
+         eq(a.cost, b.cost) && eq(a.iterations, b.iterations) && eq(a.mean_error_mm, b.mean_error_mm) &&
+         eq(a.ik_max_error_mm, b.ik_max_error_mm) && eq(a.xm, b.xm) && (a.ok == b.ok).all() &&
+         a.errors == b.errors;
+}
+}  // namespace
+
+ASSOCVAE_TEST(writing_batch_matches_single_solves_for_any_thread_count) {
+  robot::Arm arm = synthetic_arm();
+  const int B = 5, T = 40;
+  RowMatrixXd targets, qinit;
+  letters(arm, B, T, targets, qinit);
+  WritingOptions o;
+  o.solver.max_iterations = 6;
+  WritingBatch one, two, three;
+  solve_writing_batch(arm, targets, qinit, T, o, 1, one);
+  solve_writing_batch(arm, targets, qinit, T, o, 2, two);
+  solve_writing_batch(arm, targets, qinit, T, o, 3, three);
+  CHECK(one.letters == B && one.points == T && one.joints == 7);
+  CHECK(same(one, two) && same(one, three));  // the determinism contract
+  WritingProblem p(arm, o.cost);
+  Solver s(o.solver);
+  for (int b = 0; b < B; ++b) {
+    WritingResult r;
+    solve_writing(p, s, targets.middleRows(b * T, T), qinit.middleRows(b * T, T), r);
+    CHECK(one.ok[b] && one.errors[b].empty());
+    CHECK((one.q.middleRows(b * T, T) - r.q).cwiseAbs().maxCoeff() == 0.0);
+    CHECK(one.cost[b] == r.report.cost && one.iterations[b] == r.report.iterations);
+    CHECK(one.max_error_mm[b] == r.max_error_mm);
+    CHECK(one.ik_worst_point[b] == -1 && one.ik_max_error_mm[b] == 0.0);
+  }
+}
+
+ASSOCVAE_TEST(writing_batch_ik_and_basis_weights_do_not_depend_on_threads) {
+  robot::Arm arm = synthetic_arm();
+  const int B = 4, T = 30;
+  RowMatrixXd targets, qinit;
+  letters(arm, B, T, targets, qinit);
+  BatchIk ik;
+  ik.seed = qinit.row(0).transpose();
+  robot::ArmData d = arm.create_data();
+  arm.forward_kinematics(ik.seed, d);
+  ik.orientation = d.rotation;
+  WritingOptions o;
+  o.solver.max_iterations = 4;
+  motion::BasisFeatures features(motion::BasisKind::Sigmoid, 5, T);
+  WritingBatch a, b;
+  write_letters(arm, targets, T, ik, o, features, 1, a);
+  write_letters(arm, targets, T, ik, o, features, 2, b);
+  CHECK(same(a, b));
+  CHECK(a.xm.rows() == B && a.xm.cols() == 7 * 6);
+  CHECK(a.xm.allFinite());
+  for (int s = 0; s < B; ++s) CHECK(a.ik_worst_point[s] >= 0 && a.ik_max_error_mm[s] >= 0.0);
+  // a letter that cannot be solved fails alone, with a message
+  RowMatrixXd bad = targets;
+  bad(T + 3, 1) = std::nan("");
+  WritingBatch c;
+  write_letters(arm, bad, T, ik, o, features, 2, c);
+  CHECK(!c.ok[1] && !c.errors[1].empty() && std::isnan(c.cost[1]) && c.reason[1] == -1);
+  CHECK(c.ok[0] && c.ok[2] && c.ok[3]);
+  CHECK((c.q.middleRows(2 * T, T) - a.q.middleRows(2 * T, T)).cwiseAbs().maxCoeff() == 0.0);
+  // settings are checked before any work
+  WritingOptions wrong = o;
+  wrong.solver.mu_factor = 1.0;
+  CHECK_THROWS(write_letters(arm, targets, T, ik, wrong, features, 1, c), InvalidArgument);
+  CHECK_THROWS(solve_writing_batch(arm, targets, qinit.leftCols(6), T, o, 1, c), InvalidArgument);
 }

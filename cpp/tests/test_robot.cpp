@@ -1,4 +1,6 @@
+#include <algorithm>
 #include <cmath>
+#include <memory>
 #include <vector>
 
 #include <Eigen/Cholesky>
@@ -8,6 +10,7 @@
 #include "common/random.hpp"
 #include "harness.hpp"
 #include "robot/arm.hpp"
+#include "robot/batch.hpp"
 #include "robot/ik.hpp"
 
 using namespace assocvae;
@@ -263,4 +266,66 @@ ASSOCVAE_TEST(robot_bad_input_throws) {
   neg_mass[0].type = JointType::Revolute;
   neg_mass[0].child.mass = -1.0;
   CHECK_THROWS(Arm(neg_mass, "a", "b"), InvalidArgument);
+}
+
+ASSOCVAE_TEST(robot_batch_drivers_do_not_depend_on_threads) {
+  const Arm arm = test_arm();
+  const int n = arm.nq();
+  Rng rng(9);
+  const int N = 23;
+  std::vector<Eigen::VectorXd> qs;
+  for (int i = 0; i < N; ++i) qs.push_back(random_vector(rng, n));
+  auto fk = [&](int threads) {
+    std::vector<double> pos(3 * N);
+    for_each_configuration(arm, N, threads, [&](ArmData& d, std::ptrdiff_t i) {
+      arm.forward_kinematics(qs[i], d);
+      for (int k = 0; k < 3; ++k) pos[3 * i + k] = d.position[k];
+    });
+    return pos;
+  };
+  const auto p1 = fk(1);
+  CHECK(fk(2) == p1 && fk(5) == p1);
+  ArmData cache = arm.create_data();
+  int calls = 0;
+  for_each_configuration(arm, 1, 4, [&](ArmData& d, std::ptrdiff_t) { calls += &d == &cache; }, &cache);
+  CHECK(calls == 1);  // one configuration runs on the caller with the cached data
+  // Path IK: the same paths for 1 and 3 threads, and as solve_path alone.
+  const int P = 5, T = 6;
+  std::vector<double> targets(P * T * 3), seeds(P * n);
+  ArmData d = arm.create_data();
+  for (int i = 0; i < P; ++i) {
+    Eigen::VectorXd q0 = random_vector(rng, n, 0.5);
+    for (int j = 0; j < n; ++j) seeds[i * n + j] = q0[j];
+    for (int t = 0; t < T; ++t) {
+      Eigen::VectorXd q = q0 + 0.02 * t * Eigen::VectorXd::Ones(n);
+      arm.forward_kinematics(q, d);
+      for (int k = 0; k < 3; ++k) targets[(i * T + t) * 3 + k] = d.position[k];
+    }
+  }
+  IkOptions opt;
+  auto run = [&](int threads, std::vector<double>& q, std::vector<int>& it) {
+    q.assign(P * T * n, 0.0);
+    it.assign(P * T, 0);
+    std::unique_ptr<bool[]> conv(new bool[P * T]);
+    std::vector<double> pe(P * T), re(P * T);
+    ik_paths(arm, targets.data(), P, T, nullptr, seeds.data(), false, opt, threads, q.data(), conv.get(), it.data(),
+             pe.data(), re.data());
+    for (int k = 0; k < P * T; ++k) CHECK(conv[k] && pe[k] < 1e-6);
+  };
+  std::vector<double> q1, q3;
+  std::vector<int> it1, it3;
+  run(1, q1, it1);
+  run(3, q3, it3);
+  CHECK(q1 == q3 && it1 == it3);
+  IkSolver solver(arm);
+  std::vector<IkResult> res;
+  std::vector<double> alone(T * n);
+  solver.solve_path(targets.data() + 2 * T * 3, T, nullptr, Eigen::Map<const Eigen::VectorXd>(seeds.data() + 2 * n, n),
+                    alone.data(), res, opt);
+  CHECK(std::equal(alone.begin(), alone.end(), q1.begin() + 2 * T * n));
+  IkOptions bad;
+  bad.max_step = 0;
+  CHECK_THROWS(ik_paths(arm, targets.data(), P, T, nullptr, seeds.data(), false, bad, 1, q1.data(), nullptr,
+                        it1.data(), nullptr, nullptr),
+               InvalidArgument);
 }

@@ -437,3 +437,40 @@ ASSOCVAE_TEST(vae_adam_kernels_agree) {
     CHECK(std::isfinite(p1[0]));
   }
 }
+
+ASSOCVAE_TEST(vae_row_drivers_do_not_depend_on_threads) {
+  // Wider layers than small_arch so the GEMM kernels run on full panels, and
+  // enough rows (300) for several blocks of the row drivers.
+  Architecture a;
+  a.image_dim = 40;
+  a.motion_dim = 12;
+  a.latent_dim = 5;
+  a.image_hidden = {33, 17};
+  a.motion_hidden = {21};
+  const Model m(a, 3);
+  const std::ptrdiff_t n = 300;
+  const auto x = randv<float>(n * a.image_dim, 11, 0.0, 1.0);
+  const auto z = randv<float>(n * a.latent_dim, 12, -2.0, 2.0);
+  std::vector<float> mu1(n * a.latent_dim), lv1(mu1.size()), dec1(n * a.motion_dim), el1(n);
+  m.encode_rows(Modality::Image, x.data(), n, mu1.data(), lv1.data(), 1);
+  m.decode_rows(Modality::Motion, z.data(), n, dec1.data(), false, 1);
+  m.elbo_rows(Modality::Image, x.data(), n, 2, 7, el1.data(), 1);
+  // one block on the calling thread gives the same numbers as the direct calls
+  auto ws = m.make_workspace(256);
+  std::vector<float> mu0(mu1.size()), lv0(mu1.size());
+  m.encode(Modality::Image, x.data(), 256, mu0.data(), lv0.data(), ws);
+  m.encode(Modality::Image, x.data() + 256 * a.image_dim, 44, mu0.data() + 256 * a.latent_dim,
+           lv0.data() + 256 * a.latent_dim, ws);
+  CHECK(mu0 == mu1 && lv0 == lv1);
+  for (int threads : {2, 3, 7}) {
+    std::vector<float> mu(mu1.size()), lv(mu1.size()), dec(dec1.size()), el(n);
+    m.encode_rows(Modality::Image, x.data(), n, mu.data(), lv.data(), threads);
+    m.decode_rows(Modality::Motion, z.data(), n, dec.data(), false, threads);
+    m.elbo_rows(Modality::Image, x.data(), n, 2, 7, el.data(), threads);
+    CHECK(mu == mu1 && lv == lv1);
+    CHECK(dec == dec1);
+    CHECK(el == el1);
+  }
+  std::vector<float> el(n);
+  CHECK_THROWS(m.elbo_rows(Modality::Image, x.data(), n, 0, 7, el.data(), 2), InvalidArgument);
+}

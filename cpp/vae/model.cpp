@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "common/error.hpp"
+#include "common/parallel.hpp"
 #include "common/random.hpp"
 #include "vae/ops.hpp"
 #include "vae/simd.hpp"
@@ -255,6 +256,50 @@ void ModelT<T>::elbo(Modality m, const T* x, int n, int n_samples, std::uint64_t
       }
     }
   }
+}
+
+namespace {
+// fn(begin, end) over contiguous row blocks of [0, n) (see encode_rows).
+template <typename F>
+void row_blocks(std::ptrdiff_t n, int threads, std::ptrdiff_t min_parallel, F&& fn) {
+  const int t = resolve_threads(threads);
+  if (t <= 1 || n < min_parallel) {
+    fn(0, n);
+    return;
+  }
+  ThreadPool::shared(t).parallel_for(n, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) { fn(b, e); });
+}
+
+int block_rows(std::ptrdiff_t b, std::ptrdiff_t e) { return static_cast<int>(std::min<std::ptrdiff_t>(256, e - b)); }
+}  // namespace
+
+template <typename T>
+void ModelT<T>::encode_rows(Modality m, const T* x, std::ptrdiff_t n, T* mean, T* log_var, int threads) const {
+  const int D = input_dim(m), d = latent_dim();
+  row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
+    auto ws = make_workspace(block_rows(b, e));
+    encode(m, x + b * D, static_cast<int>(e - b), mean + b * d, log_var + b * d, ws);
+  });
+}
+
+template <typename T>
+void ModelT<T>::decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bool logits, int threads) const {
+  const int D = input_dim(m), d = latent_dim();
+  row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
+    auto ws = make_workspace(block_rows(b, e));
+    decode(m, z + b * d, static_cast<int>(e - b), out + b * D, ws, logits);
+  });
+}
+
+template <typename T>
+void ModelT<T>::elbo_rows(Modality m, const T* x, std::ptrdiff_t n, int n_samples, std::uint64_t seed, T* out,
+                          int threads) const {
+  ASSOCVAE_CHECK(n_samples >= 1, "n_samples: must be >= 1, got ", n_samples);
+  const int D = input_dim(m);
+  row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
+    auto ws = make_workspace(block_rows(b, e));
+    elbo(m, x + b * D, static_cast<int>(e - b), n_samples, seed, out + b, ws, static_cast<std::uint64_t>(b));
+  });
 }
 
 template class ModelT<float>;

@@ -140,6 +140,18 @@ class ModelT {
   void elbo(Modality m, const T* x, int n, int n_samples, std::uint64_t seed, T* out,
             WorkspaceT<T>& ws, std::uint64_t first_row = 0) const;
 
+  /// Batched inference over n rows on ThreadPool::shared(threads): the rows
+  /// are split into contiguous blocks, one per thread (all on the calling
+  /// thread with one thread or fewer than kParallelRows rows), each block
+  /// with its own workspace of min(256, rows) rows. Every row is computed
+  /// independently, so the numbers do not depend on the thread count
+  /// (elbo_rows draws row i from Rng::stream(seed, i) whatever the split).
+  static constexpr std::ptrdiff_t kParallelRows = 64;
+  void encode_rows(Modality m, const T* x, std::ptrdiff_t n, T* mean, T* log_var, int threads) const;
+  void decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bool logits, int threads) const;
+  void elbo_rows(Modality m, const T* x, std::ptrdiff_t n, int n_samples, std::uint64_t seed, T* out,
+                 int threads) const;
+
   /// Apply one network (encoder or decoder) to n <= ws.max_rows() rows;
   /// returns a pointer to the output inside the workspace.
   const T* forward(Modality m, bool decoder, const T* x, int n, WorkspaceT<T>& ws) const;

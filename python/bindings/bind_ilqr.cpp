@@ -1,14 +1,14 @@
 // assocvae._core.ilqr: the writing problem and its batched solver.
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <pybind11/stl.h>
 
-#include "common/parallel.hpp"
+#include "ilqr/batch.hpp"
 #include "ilqr/ilqr.hpp"
 #include "ilqr/numdiff.hpp"
 #include "ilqr/writing.hpp"
@@ -68,125 +68,40 @@ ArmHandle make_handle(const std::vector<std::string>& names, const std::vector<b
 }
 
 
-// IK (when q_init is null) and the writing iLQR for B letters of T points,
-// in parallel over samples (GIL released by the caller).
-struct BatchIk {
-  const Eigen::Matrix3d* R = nullptr;
-  Eigen::VectorXd seed;
-  robot::IkOptions opt;
-};
-
-py::dict run_batch(const robot::Arm& arm, const double* tp, py::ssize_t B, py::ssize_t T,
-                   const double* qp, const BatchIk* ik, const WritingCost& c, const Options& o,
-                   int threads) {
-  const int n = arm.nq();
-  CArray<double> q({B, T, (py::ssize_t)n}), qd({B, T, (py::ssize_t)n}),
-      u({B, T - 1, (py::ssize_t)n}), path({B, T, (py::ssize_t)3}), q_ik({B, T, (py::ssize_t)n});
-  CArray<int> iterations(B), reason(B), ik_worst(B);
-  CArray<bool> converged(B), within(B), ok(B), ik_ok(B);
-  CArray<double> fcost(B), icost(B), mean_err(B), max_err(B), tcost(B), ecost(B), lcost(B),
-      ik_err(B);
-  std::vector<std::string> errors(B);
-  double *q_o = q.mutable_data(), *qd_o = qd.mutable_data(), *u_o = u.mutable_data(),
-         *p_o = path.mutable_data(), *qik_o = q_ik.mutable_data();
-  int *it_o = iterations.mutable_data(), *rs_o = reason.mutable_data(), *iw_o = ik_worst.mutable_data();
-  bool *cv_o = converged.mutable_data(), *wl_o = within.mutable_data(), *ok_o = ok.mutable_data(),
-       *iok_o = ik_ok.mutable_data();
-  double *fc = fcost.mutable_data(), *ic = icost.mutable_data(), *me = mean_err.mutable_data(),
-         *mx = max_err.mutable_data(), *tc = tcost.mutable_data(), *ec = ecost.mutable_data(),
-         *lc = lcost.mutable_data(), *ie = ik_err.mutable_data();
-  {
-    py::gil_scoped_release release;
-    ThreadPool& pool = ThreadPool::shared(threads);
-    const int nt = static_cast<int>(std::min<py::ssize_t>(pool.num_threads(), std::max<py::ssize_t>(B, 1)));
-    // Samples are taken from a shared counter by one worker per thread, each
-    // with its own problem, solver and IK workspaces; a sample's result does
-    // not depend on which worker solved it.
-    std::atomic<std::ptrdiff_t> next{0};
-    pool.parallel_for(nt, [&](std::ptrdiff_t, std::ptrdiff_t, int) {
-      WritingProblem problem(arm, c);
-      Solver solver(o);
-      WritingResult r;
-      std::unique_ptr<robot::IkSolver> iks;
-      std::vector<robot::IkResult> ikr;
-      if (ik) iks = std::make_unique<robot::IkSolver>(arm);
-      for (std::ptrdiff_t s; (s = next.fetch_add(1)) < B;) {
-        ok_o[s] = false;
-        iok_o[s] = true;
-        ie[s] = 0.0;
-        iw_o[s] = -1;
-        it_o[s] = 0;
-        rs_o[s] = -1;
-        cv_o[s] = false;
-        wl_o[s] = false;
-        fc[s] = ic[s] = me[s] = mx[s] = tc[s] = ec[s] = lc[s] = std::nan("");
-        try {
-          const double* targets = tp + s * T * 3;
-          const double* qinit;
-          if (ik) {
-            iks->solve_path(targets, static_cast<int>(T), ik->R, ik->seed, qik_o + s * T * n, ikr, ik->opt);
-            double worst = 0.0;
-            for (py::ssize_t t = 0; t < T; ++t) {
-              if (!ikr[t].converged) iok_o[s] = false;
-              if (ikr[t].position_error > worst) {
-                worst = ikr[t].position_error;
-                iw_o[s] = static_cast<int>(t);
-              }
-            }
-            ie[s] = worst * 1000.0;
-            qinit = qik_o + s * T * n;
-          } else {
-            qinit = qp + s * T * n;
-            std::copy(qinit, qinit + T * n, qik_o + s * T * n);
-          }
-          solve_writing(problem, solver, mat(targets, T, 3), mat(qinit, T, n), r);
-          Eigen::Map<RowMatrixXd>(q_o + s * T * n, T, n) = r.q;
-          Eigen::Map<RowMatrixXd>(qd_o + s * T * n, T, n) = r.qd;
-          Eigen::Map<RowMatrixXd>(u_o + s * (T - 1) * n, T - 1, n) = r.u;
-          Eigen::Map<RowMatrixXd>(p_o + s * T * 3, T, 3) = r.path;
-          it_o[s] = r.report.iterations;
-          rs_o[s] = static_cast<int>(r.report.reason);
-          cv_o[s] = r.report.converged;
-          wl_o[s] = r.within_limits;
-          fc[s] = r.report.cost;
-          ic[s] = r.initial_cost;
-          me[s] = r.mean_error_mm;
-          mx[s] = r.max_error_mm;
-          tc[s] = r.tracking_cost;
-          ec[s] = r.effort_cost;
-          lc[s] = r.limit_cost;
-          ok_o[s] = std::isfinite(r.report.cost) && r.report.reason != StopReason::NonFinite;
-          if (!ok_o[s]) errors[s] = std::string("ilqr: ") + to_string(r.report.reason);
-        } catch (const Error& ex) {
-          errors[s] = ex.message();
-        } catch (const std::exception& ex) {
-          errors[s] = ex.what();
-        }
-      }
-    });
-  }
+// The engine's batch result as numpy arrays that view its buffers (no copy):
+// every array keeps the result alive through a capsule.
+py::dict batch_dict(std::unique_ptr<WritingBatch> owned) {
+  std::shared_ptr<WritingBatch> r(std::move(owned));
+  py::capsule keep(new std::shared_ptr<WritingBatch>(r),
+                   [](void* p) { delete static_cast<std::shared_ptr<WritingBatch>*>(p); });
+  const py::ssize_t B = r->letters, T = r->points, n = r->joints;
+  auto view = [&](auto* data, std::vector<py::ssize_t> shape) {
+    using S = std::remove_cv_t<std::remove_pointer_t<decltype(data)>>;
+    return py::array_t<S>(shape, data, keep);
+  };
   py::dict out;
-  out["q"] = q;
-  out["qd"] = qd;
-  out["u"] = u;
-  out["path"] = path;
-  out["q_init"] = q_ik;
-  out["iterations"] = iterations;
-  out["reason"] = reason;
-  out["converged"] = converged;
-  out["within_limits"] = within;
-  out["ok"] = ok;
-  out["cost"] = fcost;
-  out["initial_cost"] = icost;
-  out["mean_error_mm"] = mean_err;
-  out["max_error_mm"] = max_err;
-  out["tracking_cost"] = tcost;
-  out["effort_cost"] = ecost;
-  out["limit_cost"] = lcost;
-  out["ik_converged"] = ik_ok;
-  out["ik_max_error_mm"] = ik_err;
-  out["ik_worst_point"] = ik_worst;
-  out["errors"] = errors;
+  out["q"] = view(r->q.data(), {B, T, n});
+  out["qd"] = view(r->qd.data(), {B, T, n});
+  out["u"] = view(r->u.data(), {B, T - 1, n});
+  out["path"] = view(r->path.data(), {B, T, 3});
+  out["q_init"] = view(r->q_init.data(), {B, T, n});
+  out["iterations"] = view(r->iterations.data(), {B});
+  out["reason"] = view(r->reason.data(), {B});
+  out["converged"] = view(r->converged.data(), {B});
+  out["within_limits"] = view(r->within_limits.data(), {B});
+  out["ok"] = view(r->ok.data(), {B});
+  out["cost"] = view(r->cost.data(), {B});
+  out["initial_cost"] = view(r->initial_cost.data(), {B});
+  out["mean_error_mm"] = view(r->mean_error_mm.data(), {B});
+  out["max_error_mm"] = view(r->max_error_mm.data(), {B});
+  out["tracking_cost"] = view(r->tracking_cost.data(), {B});
+  out["effort_cost"] = view(r->effort_cost.data(), {B});
+  out["limit_cost"] = view(r->limit_cost.data(), {B});
+  out["ik_converged"] = view(r->ik_converged.data(), {B});
+  out["ik_max_error_mm"] = view(r->ik_max_error_mm.data(), {B});
+  out["ik_worst_point"] = view(r->ik_worst_point.data(), {B});
+  if (r->xm.size()) out["xm"] = view(r->xm.data(), {B, static_cast<py::ssize_t>(r->xm.cols())});
+  out["errors"] = r->errors;
   return out;
 }
 
@@ -253,14 +168,19 @@ ASSOCVAE_BIND(ilqr, m) {
         bind::check_dim(q_init, 1, targets.shape(1), "q_init");
         bind::check_dim(q_init, 2, arm.nq(), "q_init");
         if (targets.shape(1) < 2) throw py::value_error("targets: need at least 2 points per sample");
-        c.validate();
-        o.validate();
-        return run_batch(arm, targets.data(), targets.shape(0), targets.shape(1), q_init.data(),
-                         nullptr, c, o, threads);
+        const py::ssize_t B = targets.shape(0), T = targets.shape(1);
+        auto r = std::make_unique<WritingBatch>();
+        {
+          py::gil_scoped_release release;
+          solve_writing_batch(arm, mat(targets.data(), B * T, 3), mat(q_init.data(), B * T, arm.nq()),
+                              static_cast<int>(T), WritingOptions{c, o}, threads, *r);
+        }
+        return batch_dict(std::move(r));
       },
       py::arg("arm"), py::arg("targets"), py::arg("q_init"), py::arg("cost"), py::arg("solver"),
       py::arg("threads") = 0,
-      "Batched writing iLQR: targets (B, T, 3), q_init (B, T, n) -> dict of results.");
+      "Batched writing iLQR (ilqr::solve_writing_batch): targets (B, T, 3), q_init (B, T, n) -> "
+      "dict of results.");
 
   m.def(
       "generate",
@@ -278,16 +198,10 @@ ASSOCVAE_BIND(ilqr, m) {
         bind::check_dim(q_seed, 0, n, "q_seed");
         const py::ssize_t B = targets.shape(0), T = targets.shape(1);
         if (T < 2) throw py::value_error("targets: need at least 2 points per sample");
-        ik_options.validate();
-        c.validate();
-        o.validate();
         BatchIk ik;
-        Eigen::Matrix3d R;
-        for (int r = 0; r < 3; ++r)
-          for (int cc = 0; cc < 3; ++cc) R(r, cc) = orientation.at(r, cc);
-        ik.R = &R;
+        ik.orientation = mat(orientation.data(), 3, 3);
         ik.seed = Eigen::Map<const Eigen::VectorXd>(q_seed.data(), n);
-        ik.opt = ik_options;
+        ik.options = ik_options;
         motion::BasisKind kind;
         if (basis == "sigmoid")
           kind = motion::BasisKind::Sigmoid;
@@ -297,21 +211,20 @@ ASSOCVAE_BIND(ilqr, m) {
           throw py::value_error("basis: must be 'sigmoid' or 'gaussian'");
         if (n_basis < 1) throw py::value_error("n_basis: must be >= 1");
         motion::BasisFeatures features(kind, n_basis, static_cast<int>(T));
-        py::dict out = run_batch(arm, targets.data(), B, T, nullptr, &ik, c, o, threads);
-        CArray<double> q = out["q"].cast<CArray<double>>();
-        CArray<double> w({B, (py::ssize_t)(n * (n_basis + 1))});
+        auto r = std::make_unique<WritingBatch>();
         {
           py::gil_scoped_release release;
-          features.fit(q.data(), B, n, w.mutable_data(), threads);
+          write_letters(arm, mat(targets.data(), B * T, 3), static_cast<int>(T), ik, WritingOptions{c, o},
+                        features, threads, *r);
         }
-        out["xm"] = w;
-        return out;
+        return batch_dict(std::move(r));
       },
       py::arg("arm"), py::arg("targets"), py::arg("orientation"), py::arg("q_seed"),
       py::arg("ik_options"), py::arg("cost"), py::arg("solver"), py::arg("basis") = "sigmoid",
       py::arg("n_basis") = 20, py::arg("threads") = 0,
-      "IK + writing iLQR + basis-weight fit for B letters: targets (B, T, 3) -> dict of results"
-      " (as solve_writing, plus q_init from IK, its errors and xm (B, n (n_basis + 1))).");
+      "IK + writing iLQR + basis-weight fit for B letters (ilqr::write_letters): targets (B, T, 3)"
+      " -> dict of results (as solve_writing, plus q_init from IK, its errors and xm"
+      " (B, n (n_basis + 1))).");
 
   m.def(
       "writing_step",

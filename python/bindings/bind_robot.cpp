@@ -8,10 +8,10 @@
 #include <memory>
 #include <optional>
 
-#include "common/parallel.hpp"
 #include "arm_from_arrays.hpp"
 #include "registry.hpp"
 #include "robot/arm.hpp"
+#include "robot/batch.hpp"
 #include "robot/ik.hpp"
 
 namespace py = pybind11;
@@ -31,21 +31,16 @@ struct PyArm {
 
 using MapV = Eigen::Map<const Eigen::VectorXd>;
 
-// Run fn(data, i) for i in [0, N): serially with the cached data when N == 1,
-// otherwise without the GIL over the thread pool (one ArmData per chunk).
+// fn(data, i) for i in [0, N) through the engine's driver: on the calling
+// thread with the cached data when N == 1, otherwise without the GIL.
 template <class F>
 void run_batch(PyArm& self, py::ssize_t N, int threads, F&& fn) {
   if (N == 1) {
-    fn(self.cache, 0);
+    for_each_configuration(*self.arm, 1, threads, fn, &self.cache);
     return;
   }
-  const Arm& arm = *self.arm;
   py::gil_scoped_release release;
-  assocvae::ThreadPool::shared(threads).parallel_for(
-      N, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
-        ArmData d = arm.create_data();
-        for (std::ptrdiff_t i = b; i < e; ++i) fn(d, i);
-      });
+  for_each_configuration(*self.arm, N, threads, fn);
 }
 
 CArray<double> q_array(const CArray<double>& q, int n, const char* name) {
@@ -316,35 +311,14 @@ ASSOCVAE_BIND(robot, m) {
                  for (int c = 0; c < 3; ++c) R(r, c) = orientation->at(r, c);
                Rp = &R;
              }
-             opt.validate();
              CArray<double> qout({N, T, py::ssize_t(n)}), perr({N, T}), rerr({N, T});
              py::array_t<bool> conv({N, T});
              py::array_t<int> iters({N, T});
-             const double* tp = targets.data();
-             const double* sp = q_seed.data();
-             const bool one_seed = q_seed.shape(0) == 1;
-             double *qo = qout.mutable_data(), *pe = perr.mutable_data(), *re = rerr.mutable_data();
-             bool* co = conv.mutable_data();
-             int* it = iters.mutable_data();
-             const Arm& arm = *self.arm;
              {
                py::gil_scoped_release release;
-               assocvae::ThreadPool::shared(threads).parallel_for(
-                   N, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
-                     IkSolver solver(arm);
-                     std::vector<IkResult> res;
-                     for (std::ptrdiff_t i = b; i < e; ++i) {
-                       solver.solve_path(tp + i * T * 3, static_cast<int>(T), Rp,
-                                         MapV(sp + (one_seed ? 0 : i * n), n), qo + i * T * n, res,
-                                         opt);
-                       for (py::ssize_t t = 0; t < T; ++t) {
-                         co[i * T + t] = res[t].converged;
-                         it[i * T + t] = res[t].iterations;
-                         pe[i * T + t] = res[t].position_error;
-                         re[i * T + t] = res[t].orientation_error;
-                       }
-                     }
-                   });
+               ik_paths(*self.arm, targets.data(), N, static_cast<int>(T), Rp, q_seed.data(),
+                        q_seed.shape(0) == 1, opt, threads, qout.mutable_data(), conv.mutable_data(),
+                        iters.mutable_data(), perr.mutable_data(), rerr.mutable_data());
              }
              return py::make_tuple(qout, conv, iters, perr, rerr);
            },

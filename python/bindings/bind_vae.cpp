@@ -53,17 +53,6 @@ py::dict losses_dict(const Losses& l) {
   return d;
 }
 
-// Run fn(begin, end) over row blocks of n rows on `threads` threads.
-template <typename F>
-void rows_parallel(py::ssize_t n, int threads, F&& fn) {
-  const int t = resolve_threads(threads);
-  if (t <= 1 || n < 64) {
-    fn(0, n);
-    return;
-  }
-  ThreadPool::shared(t).parallel_for(n, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) { fn(b, e); });
-}
-
 const float* optional_data(const py::object& o, int cols, const char* name, py::ssize_t* rows,
                            CArray<float>* keep) {
   if (o.is_none()) return nullptr;
@@ -203,13 +192,9 @@ thread-safe.)doc")
              CArray<float> mean({n, static_cast<py::ssize_t>(d)}), lv({n, static_cast<py::ssize_t>(d)});
              float* pm = mean.mutable_data();
              float* pl = lv.mutable_data();
-             const int D = s.input_dim(mod);
              {
                py::gil_scoped_release nogil;
-               rows_parallel(n, threads, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
-                 auto ws = s.make_workspace(static_cast<int>(std::min<std::ptrdiff_t>(256, e - b)));
-                 s.encode(mod, px + b * D, static_cast<int>(e - b), pm + b * d, pl + b * d, ws);
-               });
+               s.encode_rows(mod, px, n, pm, pl, threads);
              }
              return py::make_tuple(mean, lv);
            },
@@ -225,10 +210,7 @@ thread-safe.)doc")
              float* po = out.mutable_data();
              {
                py::gil_scoped_release nogil;
-               rows_parallel(n, threads, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
-                 auto ws = s.make_workspace(static_cast<int>(std::min<std::ptrdiff_t>(256, e - b)));
-                 s.decode(mod, pz + b * d, static_cast<int>(e - b), po + b * D, ws, logits);
-               });
+               s.decode_rows(mod, pz, n, po, logits, threads);
              }
              return out;
            },
@@ -242,16 +224,11 @@ thread-safe.)doc")
              py::ssize_t n;
              const int D = s.input_dim(mod);
              const float* px = matrix(x, D, "x", &n);
-             ASSOCVAE_CHECK(n_samples >= 1, "n_samples must be >= 1, got ", n_samples);
              CArray<float> out({n});
              float* po = out.mutable_data();
              {
                py::gil_scoped_release nogil;
-               rows_parallel(n, threads, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
-                 auto ws = s.make_workspace(static_cast<int>(std::min<std::ptrdiff_t>(256, e - b)));
-                 s.elbo(mod, px + b * D, static_cast<int>(e - b), n_samples, seed, po + b, ws,
-                        static_cast<std::uint64_t>(b));
-               });
+               s.elbo_rows(mod, px, n, n_samples, seed, po, threads);
              }
              return out;
            },
