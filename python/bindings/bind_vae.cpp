@@ -60,6 +60,27 @@ const float* optional_data(const py::object& o, int cols, const char* name, py::
   return matrix(*keep, cols, name, rows);
 }
 
+// Image and/or motion rows of one batch (either may be None), checked
+// against the model: the arrays are kept alive while the pointers are used.
+struct Pairs {
+  CArray<float> kept_images, kept_motions;
+  const float* images = nullptr;
+  const float* motions = nullptr;
+  std::size_t rows = 0;
+  Pairs(const Model& model, const py::object& xv, const py::object& xm, const std::string& who) {
+    py::ssize_t nv = -1, nm = -1;
+    images = optional_data(xv, model.architecture().image_dim, "images", &nv, &kept_images);
+    motions = optional_data(xm, model.architecture().motion_dim, "motions", &nm, &kept_motions);
+    if (!images && !motions) throw py::value_error(who + ": images and motions are both None");
+    if (images && motions && nv != nm)
+      throw py::value_error(who + ": images and motions have different row counts (" + std::to_string(nv) +
+                            " vs " + std::to_string(nm) + ")");
+    const py::ssize_t n = images ? nv : nm;
+    if (n < 1) throw py::value_error(who + ": no rows");
+    rows = static_cast<std::size_t>(n);
+  }
+};
+
 }  // namespace
 
 ASSOCVAE_BIND(vae, m) {
@@ -288,21 +309,11 @@ None: a plain VAE of the other) and release the GIL.)doc")
            py::arg("m1"), py::arg("m2"), py::arg("step"), "Restore a state from adam_state().")
       .def("train_epoch",
            [](Trainer& t, const py::object& images, const py::object& motions, std::uint64_t seed) {
-             const Model& mdl = t.model();
-             CArray<float> kv, km;
-             py::ssize_t nv = -1, nm = -1;
-             const float* pv = optional_data(images, mdl.architecture().image_dim, "images", &nv, &kv);
-             const float* pm = optional_data(motions, mdl.architecture().motion_dim, "motions", &nm, &km);
-             if (!pv && !pm) throw py::value_error("train_epoch: images and motions are both None");
-             if (pv && pm && nv != nm)
-               throw py::value_error("train_epoch: images and motions have different row counts (" +
-                                     std::to_string(nv) + " vs " + std::to_string(nm) + ")");
-             const py::ssize_t n = pv ? nv : nm;
-             if (n < 1) throw py::value_error("train_epoch: no rows");
+             const Pairs p(t.model(), images, motions, "train_epoch");
              EpochResult r;
              {
                py::gil_scoped_release nogil;
-               r = t.train_epoch(pv, pm, static_cast<std::size_t>(n), seed);
+               r = t.train_epoch(p.images, p.motions, p.rows, seed);
              }
              py::dict d = losses_dict(r.losses);
              d["steps"] = r.steps;
@@ -315,19 +326,11 @@ None: a plain VAE of the other) and release the GIL.)doc")
            "One shuffled epoch; returns mean losses, steps, and whether every loss was finite.")
       .def("evaluate",
            [](Trainer& t, const py::object& images, const py::object& motions, std::uint64_t seed) {
-             const Model& mdl = t.model();
-             CArray<float> kv, km;
-             py::ssize_t nv = -1, nm = -1;
-             const float* pv = optional_data(images, mdl.architecture().image_dim, "images", &nv, &kv);
-             const float* pm = optional_data(motions, mdl.architecture().motion_dim, "motions", &nm, &km);
-             if (!pv && !pm) throw py::value_error("evaluate: images and motions are both None");
-             if (pv && pm && nv != nm) throw py::value_error("evaluate: row counts differ");
-             const py::ssize_t n = pv ? nv : nm;
-             if (n < 1) throw py::value_error("evaluate: no rows");
+             const Pairs p(t.model(), images, motions, "evaluate");
              Losses l;
              {
                py::gil_scoped_release nogil;
-               l = t.evaluate(pv, pm, static_cast<std::size_t>(n), seed);
+               l = t.evaluate(p.images, p.motions, p.rows, seed);
              }
              return losses_dict(l);
            },
