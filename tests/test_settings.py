@@ -10,10 +10,12 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import pickle
 
 import pytest
 
 from assocvae import _core, cem, gmm, ilqr, pipeline
+from assocvae._settings import engine_of
 from assocvae.robot import Arm
 from assocvae.vae import AssociativeVAE
 
@@ -49,8 +51,9 @@ def test_ilqr_dataclasses_are_the_engine_structs(py_cls, engine_cls):
     assert set(py) == set(engine)
     for k, v in engine.items():
         assert _same(py[k], v), (k, py[k], v)
-    # the options reach the engine as given
-    assert _fields(py_cls()._engine) == engine
+    # the options reach the engine as given, and stay plain (picklable) values
+    assert _fields(engine_of(py_cls(), engine_cls)) == engine
+    assert pickle.loads(pickle.dumps(py_cls())) == py_cls()
 
 
 def test_ilqr_defaults_are_the_papers():

@@ -17,7 +17,7 @@ import numpy as np
 
 from ._validate import as_array, check_float, check_int
 
-__all__ = ["coerce", "engine_settings", "freeze"]
+__all__ = ["coerce", "engine_of", "engine_settings", "freeze"]
 
 
 def coerce(default, value, name: str):
@@ -58,13 +58,18 @@ def engine_settings(cls, **values):
 def freeze(obj, cls) -> None:
     """``__post_init__`` of a frozen dataclass mirroring the bound class ``cls``.
 
-    Coerces every field in place (tuples stay tuples), builds the engine's
-    struct from them (which validates) and keeps it as ``obj._engine``.
+    Coerces every field in place (lists are kept as tuples) and validates the
+    values by building the engine's struct from them (the dataclass itself
+    stays a plain, picklable value; :func:`engine_of` builds the struct).
     """
     defaults = cls()
-    values = {}
     for f in dataclasses.fields(obj):
         v = coerce(getattr(defaults, f.name), getattr(obj, f.name), f.name)
-        values[f.name] = v
         object.__setattr__(obj, f.name, tuple(v) if isinstance(v, list) else v)
-    object.__setattr__(obj, "_engine", cls(**values))
+    engine_of(obj, cls)
+
+
+def engine_of(obj, cls):
+    """The engine's struct ``cls`` holding the fields of the dataclass ``obj`` (validated)."""
+    return cls(**{f.name: (list(v) if isinstance(v, tuple) else v)
+                  for f in dataclasses.fields(obj) for v in (getattr(obj, f.name),)})

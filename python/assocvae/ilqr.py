@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
-from ._settings import engine_settings, freeze
+from ._settings import engine_of, engine_settings, freeze
 from ._validate import as_array, check_choice, check_float, check_int
 
 __all__ = [
@@ -238,6 +238,12 @@ def _settings(cost, options):
     return cost, options
 
 
+def _engine(cost: WritingCost, options: SolverOptions | None):
+    """The engine's structs for the settings (the solver's only when given)."""
+    return (engine_of(cost, _ilqr.WritingCost),
+            None if options is None else engine_of(options, _ilqr.Options))
+
+
 def _ik_options(max_iterations):
     try:
         return engine_settings(_core.robot.IkOptions, max_iterations=max_iterations)
@@ -275,7 +281,7 @@ def solve_writing(arm, targets, q_init, *, cost: WritingCost | None = None,
         raise ValueError(f"q_init: expected shape ({P.shape[0]}, {P.shape[1]}, {n}) to match targets, got {Q.shape}")
     if P.shape[1] < 2:
         raise ValueError(f"targets: need at least 2 points per letter, got {P.shape[1]}")
-    out = _ilqr.solve_writing(h, P, Q, cost._engine, options._engine, _threads(threads))
+    out = _ilqr.solve_writing(h, P, Q, *_engine(cost, options), _threads(threads))
     return WritingSolution._from_engine(out, P)
 
 
@@ -308,8 +314,8 @@ def write_letters(uv, arm=None, *, cost: WritingCost | None = None, options: Sol
         raise ValueError(f"arm: the writing setting needs a {len(WRITING_Q0)}-joint arm, got {arm.n_joints}")
     P = writing_targets(a)
     R = writing_orientation(arm)
-    out = _ilqr.generate(h, P, R, np.asarray(WRITING_Q0, dtype=float), ik, cost._engine, options._engine,
-                         basis, n_basis, _threads(threads))
+    out = _ilqr.generate(h, P, R, np.asarray(WRITING_Q0, dtype=float), ik, *_engine(cost, options), basis, n_basis,
+                         _threads(threads))
     return WritingSolution._from_engine(out, P)
 
 
@@ -333,5 +339,5 @@ def writing_step(arm, targets, t: int, x, u, *, cost: WritingCost | None = None,
     x = as_array(x, "x", shape=(2 * n,))
     u = as_array(u, "u", shape=(n,))
     check_float(h, "h", min_value=0.0, strict_min=True)
-    out = _ilqr.writing_step(hd, P, t, x, u, cost._engine, bool(numdiff), float(h))
+    out = _ilqr.writing_step(hd, P, t, x, u, _engine(cost, None)[0], bool(numdiff), float(h))
     return {k: (np.asarray(v) if not isinstance(v, float) else v) for k, v in out.items()}
