@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "common/error.hpp"
+#include "common/parallel.hpp"
 #include "common/random.hpp"
 #include "vae/ops.hpp"
 #include "vae/simd.hpp"
@@ -12,15 +13,24 @@
 namespace assocvae::vae {
 
 void validate(const Architecture& a) {
-  auto ok = [](int w) { return w >= 1 && w <= 65536; };
-  ASSOCVAE_CHECK(ok(a.image_dim), "image_dim must be in [1, 65536], got ", a.image_dim);
-  ASSOCVAE_CHECK(ok(a.motion_dim), "motion_dim must be in [1, 65536], got ", a.motion_dim);
-  ASSOCVAE_CHECK(std::isfinite(a.logvar_limit), "logvar_limit must be finite");
-  ASSOCVAE_CHECK(a.latent_dim >= 1 && a.latent_dim <= 4096, "latent_dim must be in [1, 4096], got ",
+  constexpr int L = Architecture::kMaxLatentDim;
+  auto width = [](int w, const char* name) {
+    ASSOCVAE_CHECK(w >= 1 && w <= Architecture::kMaxWidth, name, ": must be in [1, ", Architecture::kMaxWidth,
+                   "], got ", w);
+  };
+  width(a.image_dim, "image_dim");
+  width(a.motion_dim, "motion_dim");
+  ASSOCVAE_CHECK(a.latent_dim >= 1 && a.latent_dim <= L, "latent_dim: must be in [1, ", L, "], got ",
                  a.latent_dim);
-  for (int w : a.image_hidden) ASSOCVAE_CHECK(ok(w), "image_hidden widths must be in [1, 65536], got ", w);
-  for (int w : a.motion_hidden) ASSOCVAE_CHECK(ok(w), "motion_hidden widths must be in [1, 65536], got ", w);
+  for (int w : a.image_hidden) width(w, "image_hidden");
+  for (int w : a.motion_hidden) width(w, "motion_hidden");
+  ASSOCVAE_CHECK(std::isfinite(a.logvar_limit) && a.logvar_limit >= 0 &&
+                     a.logvar_limit <= Architecture::kMaxLogvarLimit,
+                 "logvar_limit: must be in [0, ", Architecture::kMaxLogvarLimit, "] (0: unbounded), got ",
+                 a.logvar_limit);
 }
+
+void Architecture::validate() const { vae::validate(*this); }
 
 namespace {
 std::size_t hash_mix(std::size_t h, std::size_t v) {
@@ -246,6 +256,50 @@ void ModelT<T>::elbo(Modality m, const T* x, int n, int n_samples, std::uint64_t
       }
     }
   }
+}
+
+namespace {
+// fn(begin, end) over contiguous row blocks of [0, n) (see encode_rows).
+template <typename F>
+void row_blocks(std::ptrdiff_t n, int threads, std::ptrdiff_t min_parallel, F&& fn) {
+  const int t = resolve_threads(threads);
+  if (t <= 1 || n < min_parallel) {
+    fn(0, n);
+    return;
+  }
+  ThreadPool::shared(t).parallel_for(n, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) { fn(b, e); });
+}
+
+int block_rows(std::ptrdiff_t b, std::ptrdiff_t e) { return static_cast<int>(std::min<std::ptrdiff_t>(256, e - b)); }
+}  // namespace
+
+template <typename T>
+void ModelT<T>::encode_rows(Modality m, const T* x, std::ptrdiff_t n, T* mean, T* log_var, int threads) const {
+  const int D = input_dim(m), d = latent_dim();
+  row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
+    auto ws = make_workspace(block_rows(b, e));
+    encode(m, x + b * D, static_cast<int>(e - b), mean + b * d, log_var + b * d, ws);
+  });
+}
+
+template <typename T>
+void ModelT<T>::decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bool logits, int threads) const {
+  const int D = input_dim(m), d = latent_dim();
+  row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
+    auto ws = make_workspace(block_rows(b, e));
+    decode(m, z + b * d, static_cast<int>(e - b), out + b * D, ws, logits);
+  });
+}
+
+template <typename T>
+void ModelT<T>::elbo_rows(Modality m, const T* x, std::ptrdiff_t n, int n_samples, std::uint64_t seed, T* out,
+                          int threads) const {
+  ASSOCVAE_CHECK(n_samples >= 1, "n_samples: must be >= 1, got ", n_samples);
+  const int D = input_dim(m);
+  row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
+    auto ws = make_workspace(block_rows(b, e));
+    elbo(m, x + b * D, static_cast<int>(e - b), n_samples, seed, out + b, ws, static_cast<std::uint64_t>(b));
+  });
 }
 
 template class ModelT<float>;

@@ -41,16 +41,21 @@ enum class Modality { Image = 0, Motion = 1 };
 
 /// Layer widths of the two VAEs.
 struct Architecture {
+  static constexpr int kMaxWidth = 65536;       ///< bound on every layer width
+  static constexpr int kMaxLatentDim = 4096;    ///< bound on latent_dim
+  static constexpr double kMaxLogvarLimit = 1e4;
   int image_dim = 784;
   int motion_dim = 147;
   int latent_dim = 4;
   std::vector<int> image_hidden{500, 500};
   std::vector<int> motion_hidden{200, 200};
   /// Soft bound L on the encoders' log-variances: log sigma^2 = L tanh(r / L)
-  /// of the raw output r (L <= 0: log sigma^2 = r, unbounded). Keeps
+  /// of the raw output r (L = 0: log sigma^2 = r, unbounded). Keeps
   /// e^{+-log sigma^2} in the KL terms finite; the default 10 bounds sigma to
   /// [e^-5, e^5].
   double logvar_limit = 10.0;
+  /// Throw InvalidArgument naming the first bad setting (see vae::validate).
+  void validate() const;
 };
 
 /// One dense layer's place in the parameter buffer: W (in x out) then b (out).
@@ -134,6 +139,18 @@ class ModelT {
   /// pieces passes each piece's first row to get the same numbers.
   void elbo(Modality m, const T* x, int n, int n_samples, std::uint64_t seed, T* out,
             WorkspaceT<T>& ws, std::uint64_t first_row = 0) const;
+
+  /// Batched inference over n rows on ThreadPool::shared(threads): the rows
+  /// are split into contiguous blocks, one per thread (all on the calling
+  /// thread with one thread or fewer than kParallelRows rows), each block
+  /// with its own workspace of min(256, rows) rows. Every row is computed
+  /// independently, so the numbers do not depend on the thread count
+  /// (elbo_rows draws row i from Rng::stream(seed, i) whatever the split).
+  static constexpr std::ptrdiff_t kParallelRows = 64;
+  void encode_rows(Modality m, const T* x, std::ptrdiff_t n, T* mean, T* log_var, int threads) const;
+  void decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bool logits, int threads) const;
+  void elbo_rows(Modality m, const T* x, std::ptrdiff_t n, int n_samples, std::uint64_t seed, T* out,
+                 int threads) const;
 
   /// Apply one network (encoder or decoder) to n <= ws.max_rows() rows;
   /// returns a pointer to the output inside the workspace.
