@@ -162,6 +162,10 @@ def _cases(module: str) -> list[Case]:
             k["per_class"], classes="a", n_writers=k["n_writers"], variation=k["variation"], n_times=k["n_times"],
             threads=1), dict(per_class=1, n_writers=1, variation=0.5, n_times=40),
                  ints=("per_class", "n_writers", "n_times"), floats=("variation",)))
+        add(Case("data.build_set", lambda **k: data.build_set(
+            "synthetic", per_class=k["per_class"], augment_per_class=k["augment_per_class"], classes="a",
+            threads=1, progress=False), dict(per_class=1, augment_per_class=0),
+                 ints=("per_class", "augment_per_class")))
         rated = [data.Sample("a", "w1", (vel_pts,), "test", rate=100.0)]
         add(Case("data.augment", lambda **k: data.augment(rated, k["per_class"], progress=False, threads=1),
                  dict(per_class=2), ints=("per_class",)))
@@ -506,6 +510,9 @@ def _cases(module: str) -> list[Case]:
         add(Case("plots.latent_scatter_figure", closing(lambda **k: plots.latent_scatter_figure(
             {"image": k["codes"]}, ["a", "b", "c", "d"])), dict(codes=rng.normal(size=(4, 2))), arrays=("codes",),
                  names={"codes": "codes_by_modality"}))
+        add(Case("plots.training_curve_figure", closing(lambda **k: plots.training_curve_figure(
+            {"train": {"total": k["total"]}})), dict(total=rng.random(5) + 1), arrays=("total",),
+                 names={"total": "history"}))
         add(Case("plots.principal_plane", lambda **k: plots.principal_plane(k["codes"], n=k["n"]),
                  dict(codes=rng.normal(size=(6, 3)), n=3), arrays=("codes",), ints=("n",)))
         add(Case("plots.occlusion_figure", closing(lambda **k: plots.occlusion_figure(
@@ -565,7 +572,13 @@ EXEMPT = {
             "DEFAULT_ETA": "constant"},
     "imageio": {},
     "pipeline": {"RunResult": "record", "run_main_job": "whole run; its RunConfig is validated (row)",
-                 "MotionFromImage": "record", "save_skill": "takes a model; file kind checked on load"},
+                 "MotionFromImage": "record", "save_skill": "takes a model; file kind checked on load",
+                 **{name: "a stage of run_main_job: takes a RunConfig (validated: row) and stage records"
+                    for name in ("prepare_data", "generate_pairs", "fit_models", "evaluate_models",
+                                 "complete_occluded", "make_figures")},
+                 **{name: "record" for name in ("DataStage", "MotionsStage", "FittedModel", "ModelsStage",
+                                                "EvaluationStage", "CemStage")},
+                 "RUN_LATENT_DIM": "constant"},
     "experiments": {"ModelScore": "record", "figure5_table": "takes ModelScore records"},
     "plots": {"save_figure": "takes a figure", "plot_letter_3d": "takes an axes; same checks as paths"},
     "app": {"create_app": "the HTTP layer (needs the app extra): its bad requests are tests/test_app_api.py::BAD",

@@ -218,7 +218,7 @@ def training_curve_figure(history: Mapping[str, Mapping]):
     for part in ("train", "validation"):
         curve = (history.get(part) or {}).get("total")
         if curve is not None and len(curve):
-            ax.plot(np.asarray(curve, dtype=float), label=part)
+            ax.plot(as_array(curve, f"history[{part!r}]['total']", ndim=1), label=part)
             drawn += 1
     if not drawn:
         plt.close(fig)

@@ -28,6 +28,13 @@ def build_set(
     naming the argument that is missing or wrong.
     """
     from .. import data
+    from .._validate import check_choice, check_int
+
+    check_choice(source, "source", ("synthetic", "uji", "unipen"))
+    per_class = check_int(per_class, "per_class", min_value=1, max_value=10_000_000)
+    augment_per_class = check_int(augment_per_class, "augment_per_class", min_value=0, max_value=10_000_000)
+    seed = check_int(seed, "seed", min_value=0)
+    threads = check_int(threads, "threads", min_value=0)
 
     settings = {"seed": seed, "n_points": 100, "size": 28}
     if source == "synthetic":
