@@ -6,7 +6,9 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
-  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+  set(CMAKE_BUILD_TYPE
+      Release
+      CACHE STRING "Build type" FORCE)
 endif()
 
 option(ASSOCVAE_PYTHON "Build the Python extension module assocvae._core" ON)
@@ -16,7 +18,9 @@ option(ASSOCVAE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanit
 option(ASSOCVAE_FUZZ "Build the libFuzzer targets in cpp/fuzz (needs clang)" OFF)
 option(ASSOCVAE_INPLACE "Also copy the built module into python/assocvae (development)" OFF)
 
-if(NOT SKBUILD AND ASSOCVAE_PYTHON AND NOT ASSOCVAE_INPLACE)
+if(NOT SKBUILD
+   AND ASSOCVAE_PYTHON
+   AND NOT ASSOCVAE_INPLACE)
   message(WARNING "Building by hand. To install the package use:\n"
                   "  pip install --no-build-isolation -ve .\n"
                   "or configure with -DASSOCVAE_INPLACE=ON for an in-place development build.")
@@ -34,7 +38,8 @@ if(ASSOCVAE_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
 elseif(ASSOCVAE_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

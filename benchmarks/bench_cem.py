@@ -25,10 +25,8 @@ import os
 import time
 
 import numpy as np
-
 from assocvae import _core, cem
 from assocvae.vae import AssociativeVAE
-
 
 _CPU: dict[int, np.ndarray] = {}
 
@@ -65,8 +63,9 @@ def _test_images(n: int, seed: int) -> np.ndarray:
         pts = rng.uniform(4, 24, (5, 2))
         img = np.zeros((28, 28))
         for a, b in zip(pts[:-1], pts[1:]):
-            t = np.clip(((xx - a[0]) * (b[0] - a[0]) + (yy - a[1]) * (b[1] - a[1]))
-                        / max(1e-9, ((b - a) ** 2).sum()), 0, 1)
+            t = np.clip(
+                ((xx - a[0]) * (b[0] - a[0]) + (yy - a[1]) * (b[1] - a[1])) / max(1e-9, ((b - a) ** 2).sum()), 0, 1
+            )
             d = np.hypot(xx - a[0] - t * (b[0] - a[0]), yy - a[1] - t * (b[1] - a[1]))
             img = np.maximum(img, np.clip(2.0 - d, 0, 1))
         out[i] = img
@@ -84,14 +83,16 @@ class TorchCompletion:
         self.layers = []
         k = 0
         while f"image_decoder.{k}.weight" in p:
-            self.layers.append((torch.from_numpy(p[f"image_decoder.{k}.weight"]),
-                                torch.from_numpy(p[f"image_decoder.{k}.bias"])))
+            self.layers.append(
+                (torch.from_numpy(p[f"image_decoder.{k}.weight"]), torch.from_numpy(p[f"image_decoder.{k}.bias"]))
+            )
             k += 1
         self.enc = []
         k = 0
         while f"image_encoder.{k}.weight" in p:
-            self.enc.append((torch.from_numpy(p[f"image_encoder.{k}.weight"]),
-                             torch.from_numpy(p[f"image_encoder.{k}.bias"])))
+            self.enc.append(
+                (torch.from_numpy(p[f"image_encoder.{k}.weight"]), torch.from_numpy(p[f"image_encoder.{k}.bias"]))
+            )
             k += 1
         self.d = model.latent_dim
 
@@ -105,8 +106,9 @@ class TorchCompletion:
     def decode(self, z):
         return self.torch.sigmoid(self._mlp(self.layers, z))
 
-    def complete(self, image, mask, iterations=20, samples=20, elite=5, eta=cem.DEFAULT_ETA, initial_std=1.0,
-                 floor=1e-6, seed=0):
+    def complete(
+        self, image, mask, iterations=20, samples=20, elite=5, eta=cem.DEFAULT_ETA, initial_std=1.0, floor=1e-6, seed=0
+    ):
         torch = self.torch
         with torch.no_grad():
             x = torch.from_numpy(image * mask)
@@ -152,8 +154,10 @@ def main(argv=None) -> None:
 
     model = AssociativeVAE.load(args.model) if args.model else AssociativeVAE(seed=0, threads=1)
     threads = args.threads or _core.hardware_threads()
-    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; "
-          f"GEMM kernel {_core.vae.best_isa()}; model {model.core.param_shapes()['image_decoder.1.weight']} hidden")
+    print(
+        f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; "
+        f"GEMM kernel {_core.vae.best_isa()}; model {model.core.param_shapes()['image_decoder.1.weight']} hidden"
+    )
     imgs = _test_images(max(args.batch, 1), seed=1)
     occ, masks, _ = cem.occlude(imgs, rng=0)
     one, mone = occ[0], masks[0]
@@ -183,8 +187,10 @@ def main(argv=None) -> None:
         zb, _, cb, _ = peer.complete(one, mone)
         # Same objective: our cost function at the peer's optimum vs the peer's value.
         ours_at_peer = cem.complete(model, one, mone, iterations=1, samples=2, start=zb, motion=False).start_cost
-        print(f"peer check: peer cost {cb:.4f}, our cost at the peer's latent {ours_at_peer:.4f}, "
-              f"our best cost {ours.cost:.4f}")
+        print(
+            f"peer check: peer cost {cb:.4f}, our cost at the peer's latent {ours_at_peer:.4f}, "
+            f"our best cost {ours.cost:.4f}"
+        )
         tp1 = _times(lambda: peer.complete(one, mone), args.repeats)
         rows.append(("PyTorch peer, 1 thread", tp1))
         torch.set_num_threads(threads)
@@ -209,8 +215,10 @@ def main(argv=None) -> None:
     if peer is not None:
         torch.set_num_threads(threads)
         tpb = _times(lambda: [peer.complete(occ[i], masks[i]) for i in range(n)], reps, warmup=1)
-        print(f"  PyTorch peer loop, {threads} threads: {n / np.median(tpb):8.1f} images/s  "
-              f"(ratio ours / peer {np.median(tpb) / np.median(tb):.2f}x)")
+        print(
+            f"  PyTorch peer loop, {threads} threads: {n / np.median(tpb):8.1f} images/s  "
+            f"(ratio ours / peer {np.median(tpb) / np.median(tb):.2f}x)"
+        )
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from assocvae import data
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -117,8 +116,10 @@ def main(argv=None) -> int:
     ap.add_argument("--augment", type=int, default=2000, help="strokes to fit for the augmentation figure")
     ap.add_argument("--skip-python", action="store_true", help="skip the plain-Python UniPen parser (slow)")
     args = ap.parse_args(argv)
-    print(f"# assocvae data benchmarks ({os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}); "
-          "wall times, [cpu] = process CPU time of all threads")
+    print(
+        f"# assocvae data benchmarks ({os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}); "
+        "wall times, [cpu] = process CPU time of all threads"
+    )
 
     have_unipen = (UNIPEN / "data").is_dir()
     if have_unipen:
@@ -128,8 +129,10 @@ def main(argv=None) -> int:
         print(f"unipen load   engine, 1 thread  : {t_one:7.2f} s {cpu()}")
         if not args.skip_python:
             t_py, n_py = timeit(lambda: python_load_unipen(UNIPEN))
-            print(f"unipen load   plain Python      : {t_py:7.2f} s {cpu()} ({n_py} segments)   "
-                  f"ratio python/engine = {t_py / t_all:.1f}x")
+            print(
+                f"unipen load   plain Python      : {t_py:7.2f} s {cpu()} ({n_py} segments)   "
+                f"ratio python/engine = {t_py / t_all:.1f}x"
+            )
         single = data.single_stroke(samples)
         print(f"single-stroke segments          : {len(single)}")
         strokes = data.preprocess(single)
@@ -147,12 +150,16 @@ def main(argv=None) -> int:
     t_cv, _ = timeit(lambda: data.render(batch[:m], backend="opencv"))
     c_cv = _CPU["last"]
     cv_rate = m / t_cv
-    print(f"render        OpenCV polylines  : {cv_rate:9.0f} strokes/s  ({100_000 / cv_rate:.2f} s per 100000) "
-          f"{cpu()}   ratio (wall) = {n / t_eng / cv_rate:.1f}x, (cpu) = {(c_cv / m) / (c_eng / n):.1f}x")
+    print(
+        f"render        OpenCV polylines  : {cv_rate:9.0f} strokes/s  ({100_000 / cv_rate:.2f} s per 100000) "
+        f"{cpu()}   ratio (wall) = {n / t_eng / cv_rate:.1f}x, (cpu) = {(c_cv / m) / (c_eng / n):.1f}x"
+    )
 
     t_syn, syn = timeit(lambda: data.generate_synthetic(1000))
-    print(f"synthetic     generate          : {len(syn) / t_syn:9.0f} samples/s ({t_syn:.2f} s for 1000 x "
-          f"{len(data.SYNTHETIC_CLASSES)} classes) {cpu()}")
+    print(
+        f"synthetic     generate          : {len(syn) / t_syn:9.0f} samples/s ({t_syn:.2f} s for 1000 x "
+        f"{len(data.SYNTHETIC_CLASSES)} classes) {cpu()}"
+    )
     t_set, _ = timeit(lambda: data.HandwritingSet.from_samples(syn, progress=False))
     print(f"synthetic     preprocess+render : {len(syn) / t_set:9.0f} samples/s {cpu()}")
 
@@ -163,15 +170,19 @@ def main(argv=None) -> int:
         per_class = max(1, 2 * len(sub) // len({s.label for s in sub}))
         t_aug, out = timeit(lambda: data.augment(sub, per_class, seed=0, progress=False))
         n_new = sum(1 for s in out if s.extra.get("augmented"))
-        print(f"augmentation  fit+resynthesise  : {len(sub) / t_aug:9.0f} fitted strokes/s "
-              f"({t_aug:.2f} s: {len(sub)} fits, {n_new} new samples) {cpu()}")
+        print(
+            f"augmentation  fit+resynthesise  : {len(sub) / t_aug:9.0f} fitted strokes/s "
+            f"({t_aug:.2f} s: {len(sub)} fits, {n_new} new samples) {cpu()}"
+        )
         k = args.snr_strokes or len(usable)
         pick = usable if k >= len(usable) else [usable[i] for i in rng.choice(len(usable), k, replace=False)]
         t_fit, (params, snr) = timeit(lambda: data.extract([s.strokes[0] for s in pick], [s.rate for s in pick]))
         ncomp = np.mean([len(p) for p in params])
-        print(f"extraction    SNR over {len(pick)} single strokes: median {np.median(snr):.1f} dB, "
-              f"p10 {np.percentile(snr, 10):.1f} dB, mean {ncomp:.1f} components, {len(pick) / t_fit:.0f} strokes/s "
-              f"{cpu()}")
+        print(
+            f"extraction    SNR over {len(pick)} single strokes: median {np.median(snr):.1f} dB, "
+            f"p10 {np.percentile(snr, 10):.1f} dB, mean {ncomp:.1f} components, {len(pick) / t_fit:.0f} strokes/s "
+            f"{cpu()}"
+        )
     return 0
 
 

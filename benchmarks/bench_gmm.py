@@ -94,8 +94,7 @@ def letter_data(n: int, seed: int = 0):
     fu, fv = u - iu, v - iv
     img = np.zeros((n, SIDE, SIDE))
     rows = np.repeat(np.arange(n), P)
-    for du, dv, w in ((0, 0, (1 - fu) * (1 - fv)), (1, 0, fu * (1 - fv)), (0, 1, (1 - fu) * fv),
-                      (1, 1, fu * fv)):
+    for du, dv, w in ((0, 0, (1 - fu) * (1 - fv)), (1, 0, fu * (1 - fv)), (0, 1, (1 - fu) * fv), (1, 1, fu * fv)):
         np.add.at(img, (rows, (iv + dv).ravel(), (iu + du).ravel()), w.ravel())
     k = np.exp(-0.5 * (np.arange(-2, 3) / 0.9) ** 2)
     k /= k.sum()
@@ -166,21 +165,36 @@ def worker(args) -> None:
             from assocvae.gmm import GaussianMixture
         else:
             from sklearn.mixture import GaussianMixture
-        g = GaussianMixture(len(w), covariance_type=ct, tol=args.tol, reg_covar=args.reg,
-                            max_iter=args.max_iter, random_state=args.seed)
+        g = GaussianMixture(
+            len(w), covariance_type=ct, tol=args.tol, reg_covar=args.reg, max_iter=args.max_iter, random_state=args.seed
+        )
     elif args.impl == "ours":
         from assocvae.gmm import GaussianMixture
 
-        g = GaussianMixture(len(w), covariance_type=ct, tol=args.tol, reg_covar=args.reg,
-                            max_iter=args.max_iter, weights_init=w, means_init=mu,
-                            covariances_init=cov)
+        g = GaussianMixture(
+            len(w),
+            covariance_type=ct,
+            tol=args.tol,
+            reg_covar=args.reg,
+            max_iter=args.max_iter,
+            weights_init=w,
+            means_init=mu,
+            covariances_init=cov,
+        )
     else:
         from sklearn.mixture import GaussianMixture
 
         prec = 1.0 / cov if ct == "diag" else np.linalg.inv(cov)
-        g = GaussianMixture(len(w), covariance_type=ct, tol=args.tol, reg_covar=args.reg,
-                            max_iter=args.max_iter, weights_init=w, means_init=mu,
-                            precisions_init=prec)
+        g = GaussianMixture(
+            len(w),
+            covariance_type=ct,
+            tol=args.tol,
+            reg_covar=args.reg,
+            max_iter=args.max_iter,
+            weights_init=w,
+            means_init=mu,
+            precisions_init=prec,
+        )
     rss_before = _rss_now_mb()  # data loaded, libraries imported
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -191,10 +205,22 @@ def worker(args) -> None:
     score = float(g.score(X))
     t_score = time.perf_counter() - t0
     peak = _peak_rss_mb()
-    print(json.dumps({"impl": args.impl, "fit_s": t_fit, "n_iter": int(g.n_iter_),
-                      "per_iter_s": t_fit / max(int(g.n_iter_), 1), "converged": bool(g.converged_),
-                      "lower_bound": float(g.lower_bound_), "score": score, "score_s": t_score,
-                      "peak_rss_mb": peak, "rss_before_fit_mb": rss_before}))
+    print(
+        json.dumps(
+            {
+                "impl": args.impl,
+                "fit_s": t_fit,
+                "n_iter": int(g.n_iter_),
+                "per_iter_s": t_fit / max(int(g.n_iter_), 1),
+                "converged": bool(g.converged_),
+                "lower_bound": float(g.lower_bound_),
+                "score": score,
+                "score_s": t_score,
+                "peak_rss_mb": peak,
+                "rss_before_fit_mb": rss_before,
+            }
+        )
+    )
 
 
 def _peak_rss_mb() -> float:
@@ -242,9 +268,11 @@ def machine_header() -> str:
             best = min(best, time.perf_counter() - t0)
         rates[np.dtype(dt).name] = 2 * 2000**3 / best / 1e9
     load = os.getloadavg()
-    return (f"CPU: {cpu}, {os.cpu_count()} logical cores; load average "
-            f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; numpy matmul 2000^3: dgemm "
-            f"{rates['float64']:.1f} GFLOP/s, sgemm {rates['float32']:.1f} GFLOP/s")
+    return (
+        f"CPU: {cpu}, {os.cpu_count()} logical cores; load average "
+        f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; numpy matmul 2000^3: dgemm "
+        f"{rates['float64']:.1f} GFLOP/s, sgemm {rates['float32']:.1f} GFLOP/s"
+    )
 
 
 def separated_data(seed: int, N: int = 20000, D: int = 931, K: int = 100, sep: float = 3.0):
@@ -276,21 +304,21 @@ def separated_worker(args) -> None:
         t0 = time.perf_counter()
         g.fit(X)
         t_fit = time.perf_counter() - t0
-    print(json.dumps({"fit_s": t_fit, "score": float(g.score(X)),
-                      "found": clusters_found(g.predict(X), y, K)}))
+    print(json.dumps({"fit_s": t_fit, "score": float(g.score(X)), "found": clusters_found(g.predict(X), y, K)}))
 
 
 def run_separated(args) -> None:
-    print(f"\n== separated: N=20000 D=931 K=100 diag max_iter=30 tol=0, seeds 0..{args.seeds - 1}",
-          flush=True)
-    print(f"{'seed':>4s}{'found ours':>11s}{'found sk':>9s}{'loglik ours':>13s}{'loglik sk':>12s}"
-          f"{'rel diff':>10s}{'fit s ours':>11s}{'fit s sk':>10s}{'ratio':>7s}", flush=True)
+    print(f"\n== separated: N=20000 D=931 K=100 diag max_iter=30 tol=0, seeds 0..{args.seeds - 1}", flush=True)
+    print(
+        f"{'seed':>4s}{'found ours':>11s}{'found sk':>9s}{'loglik ours':>13s}{'loglik sk':>12s}"
+        f"{'rel diff':>10s}{'fit s ours':>11s}{'fit s sk':>10s}{'ratio':>7s}",
+        flush=True,
+    )
     rows = []
     for seed in range(args.seeds):
         res = {}
         for impl in ("ours", "sklearn"):
-            cmd = [sys.executable, __file__, "--impl", impl, "--case", "separated",
-                   "--seed", str(seed)]
+            cmd = [sys.executable, __file__, "--impl", impl, "--case", "separated", "--seed", str(seed)]
             out = subprocess.run(cmd, capture_output=True, text=True)
             if out.returncode != 0:
                 print(out.stderr)
@@ -299,26 +327,37 @@ def run_separated(args) -> None:
         o, s = res["ours"], res["sklearn"]
         rel = (o["score"] - s["score"]) / abs(s["score"])
         rows.append((o["found"], s["found"], o["score"], s["score"], rel, o["fit_s"], s["fit_s"]))
-        print(f"{seed:4d}{o['found']:11d}{s['found']:9d}{o['score']:13.3f}{s['score']:12.3f}"
-              f"{rel:+10.2e}{o['fit_s']:11.2f}{s['fit_s']:10.2f}{s['fit_s'] / o['fit_s']:7.2f}",
-              flush=True)
+        print(
+            f"{seed:4d}{o['found']:11d}{s['found']:9d}{o['score']:13.3f}{s['score']:12.3f}"
+            f"{rel:+10.2e}{o['fit_s']:11.2f}{s['fit_s']:10.2f}{s['fit_s'] / o['fit_s']:7.2f}",
+            flush=True,
+        )
     a = np.array(rows)
     m = a.mean(0)
-    print(f"{'mean':>4s}{m[0]:11.2f}{m[1]:9.2f}{m[2]:13.3f}{m[3]:12.3f}{m[4]:+10.2e}"
-          f"{m[5]:11.2f}{m[6]:10.2f}{m[6] / m[5]:7.2f}")
-    print(f"all {100} clusters found: ours {int((a[:, 0] == 100).sum())}/{len(a)} seeds, "
-          f"sklearn {int((a[:, 1] == 100).sum())}/{len(a)}; ours found fewer than sklearn on "
-          f"{int((a[:, 0] < a[:, 1]).sum())} seed(s); whole-fit speed-up (total time) "
-          f"{a[:, 6].sum() / a[:, 5].sum():.2f}x", flush=True)
+    print(
+        f"{'mean':>4s}{m[0]:11.2f}{m[1]:9.2f}{m[2]:13.3f}{m[3]:12.3f}{m[4]:+10.2e}"
+        f"{m[5]:11.2f}{m[6]:10.2f}{m[6] / m[5]:7.2f}"
+    )
+    print(
+        f"all {100} clusters found: ours {int((a[:, 0] == 100).sum())}/{len(a)} seeds, "
+        f"sklearn {int((a[:, 1] == 100).sum())}/{len(a)}; ours found fewer than sklearn on "
+        f"{int((a[:, 0] < a[:, 1]).sum())} seed(s); whole-fit speed-up (total time) "
+        f"{a[:, 6].sum() / a[:, 5].sum():.2f}x",
+        flush=True,
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small smoke run")
     ap.add_argument("--case", choices=["full", "diag", "both", "separated"], default="both")
-    ap.add_argument("--init", choices=["given", "own"], default="given",
-                    help="given: both start from the same parameters (EM only); own: each "
-                         "its default initialisation (whole fit timed)")
+    ap.add_argument(
+        "--init",
+        choices=["given", "own"],
+        default="given",
+        help="given: both start from the same parameters (EM only); own: each "
+        "its default initialisation (whole fit timed)",
+    )
     ap.add_argument("--seeds", type=int, default=20, help="data sets of --case separated")
     ap.add_argument("--max-iter", type=int, default=100)
     ap.add_argument("--tol", type=float, default=1e-3)
@@ -335,13 +374,15 @@ def main() -> None:
         worker(args)
         return
     cases = ["full", "diag"] if args.case == "both" else [args.case]
-    from assocvae import _core
     import sklearn
-    print(f"date {time.strftime('%Y-%m-%d %H:%M:%S %Z')}; command: python "
-          + " ".join(sys.argv))
+    from assocvae import _core
+
+    print(f"date {time.strftime('%Y-%m-%d %H:%M:%S %Z')}; command: python " + " ".join(sys.argv))
     print(machine_header())
-    print(f"assocvae engine build: {_core.gmm.build_info()}; threads {_core.hardware_threads()}; "
-          f"scikit-learn {sklearn.__version__}, numpy {np.__version__}")
+    print(
+        f"assocvae engine build: {_core.gmm.build_info()}; threads {_core.hardware_threads()}; "
+        f"scikit-learn {sklearn.__version__}, numpy {np.__version__}"
+    )
     if args.case == "separated":
         run_separated(args)
         print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
@@ -355,33 +396,61 @@ def main() -> None:
             N, D = X.shape
             np.savez(path, X=X, w=w, mu=mu, cov=cov)
             del X, w, mu, cov
-            print(f"\n== {case}: N={N} D={D} K={K} tol={args.tol} "
-                  f"reg_covar={args.reg} max_iter={args.max_iter} init={args.init} "
-                  f"(data + start {time.perf_counter() - t0:.1f} s)", flush=True)
+            print(
+                f"\n== {case}: N={N} D={D} K={K} tol={args.tol} "
+                f"reg_covar={args.reg} max_iter={args.max_iter} init={args.init} "
+                f"(data + start {time.perf_counter() - t0:.1f} s)",
+                flush=True,
+            )
             res = {}
             for impl in ("ours", "sklearn"):
-                cmd = [sys.executable, __file__, "--impl", impl, "--case", case, "--data", str(path),
-                       "--max-iter", str(args.max_iter), "--tol", str(args.tol), "--reg", str(args.reg),
-                       "--init", args.init, "--seed", str(args.seed)]
+                cmd = [
+                    sys.executable,
+                    __file__,
+                    "--impl",
+                    impl,
+                    "--case",
+                    case,
+                    "--data",
+                    str(path),
+                    "--max-iter",
+                    str(args.max_iter),
+                    "--tol",
+                    str(args.tol),
+                    "--reg",
+                    str(args.reg),
+                    "--init",
+                    args.init,
+                    "--seed",
+                    str(args.seed),
+                ]
                 out = subprocess.run(cmd, capture_output=True, text=True)
                 if out.returncode != 0:
                     print(out.stderr)
                     raise SystemExit(f"{impl} worker failed")
                 res[impl] = json.loads(out.stdout.strip().splitlines()[-1])
-            hdr = f"{'':10s}{'fit s' if args.init == 'own' else 'EM s':>9s}{'iters':>7s}{'s/iter':>9s}{'conv':>6s}{'lower bound':>14s}" \
-                  f"{'final loglik':>14s}{'peak MB':>9s}{'pre-fit MB':>11s}"
+            hdr = (
+                f"{'':10s}{'fit s' if args.init == 'own' else 'EM s':>9s}{'iters':>7s}{'s/iter':>9s}"
+                f"{'conv':>6s}{'lower bound':>14s}"
+                f"{'final loglik':>14s}{'peak MB':>9s}{'pre-fit MB':>11s}"
+            )
             print(hdr)
             for impl in ("ours", "sklearn"):
                 r = res[impl]
-                print(f"{impl:10s}{r['fit_s']:9.2f}{r['n_iter']:7d}{r['per_iter_s']:9.3f}"
-                      f"{str(r['converged']):>6s}{r['lower_bound']:14.4f}{r['score']:14.4f}"
-                      f"{r['peak_rss_mb']:9.0f}{r['rss_before_fit_mb']:11.0f}")
+                print(
+                    f"{impl:10s}{r['fit_s']:9.2f}{r['n_iter']:7d}{r['per_iter_s']:9.3f}"
+                    f"{str(r['converged']):>6s}{r['lower_bound']:14.4f}{r['score']:14.4f}"
+                    f"{r['peak_rss_mb']:9.0f}{r['rss_before_fit_mb']:11.0f}"
+                )
             o, s = res["ours"], res["sklearn"]
-            print(f"speed-up (sklearn / ours): total {s['fit_s'] / o['fit_s']:.2f}x, "
-                  f"per iteration {s['per_iter_s'] / o['per_iter_s']:.2f}x; "
-                  f"final loglik ours - sklearn = {o['score'] - s['score']:+.3e}; "
-                  f"extra peak memory ours {o['peak_rss_mb'] - o['rss_before_fit_mb']:.0f} MB, "
-                  f"sklearn {s['peak_rss_mb'] - s['rss_before_fit_mb']:.0f} MB", flush=True)
+            print(
+                f"speed-up (sklearn / ours): total {s['fit_s'] / o['fit_s']:.2f}x, "
+                f"per iteration {s['per_iter_s'] / o['per_iter_s']:.2f}x; "
+                f"final loglik ours - sklearn = {o['score'] - s['score']:+.3e}; "
+                f"extra peak memory ours {o['peak_rss_mb'] - o['rss_before_fit_mb']:.0f} MB, "
+                f"sklearn {s['peak_rss_mb'] - s['rss_before_fit_mb']:.0f} MB",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -27,9 +27,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from assocvae import ilqr
-from assocvae.robot import WRITING_Q0, Arm, writing_orientation, writing_targets
+from assocvae.robot import Arm
 
 
 def synthetic_letters(n: int, T: int = 100, seed: int = 0) -> np.ndarray:
@@ -98,14 +97,16 @@ def crocoddyl_problem(targets: np.ndarray, q_init: np.ndarray, cost: ilqr.Writin
     # Joint-limit guard as ours: c_lim * dist(q, [lo + m, hi - m])^2.
     lo = model.lowerPositionLimit + cost.limit_margin
     hi = model.upperPositionLimit - cost.limit_margin
-    bounds = crocoddyl.ActivationBounds(np.concatenate([lo, np.full(7, -1e20)]),
-                                        np.concatenate([hi, np.full(7, 1e20)]))
+    bounds = crocoddyl.ActivationBounds(np.concatenate([lo, np.full(7, -1e20)]), np.concatenate([hi, np.full(7, 1e20)]))
 
     def add_limits(costs, scale):
         if cost.limit_weight > 0:
             res = crocoddyl.ResidualModelState(state, np.zeros(14), actuation.nu)
-            costs.addCost("limits", crocoddyl.CostModelResidual(
-                state, crocoddyl.ActivationModelQuadraticBarrier(bounds), res), 2 * cost.limit_weight * scale)
+            costs.addCost(
+                "limits",
+                crocoddyl.CostModelResidual(state, crocoddyl.ActivationModelQuadraticBarrier(bounds), res),
+                2 * cost.limit_weight * scale,
+            )
 
     running = []
     for t in range(T - 1):
@@ -113,19 +114,22 @@ def crocoddyl_problem(targets: np.ndarray, q_init: np.ndarray, cost: ilqr.Writin
         add_limits(costs, 1.0 / dt)
         track = crocoddyl.ResidualModelFrameTranslation(state, frame, targets[t], actuation.nu)
         # CostModelResidual with a weighted quadratic is 1/2 r^T diag(w) r, so 2 w2 / dt.
-        costs.addCost("track", crocoddyl.CostModelResidual(
-            state, crocoddyl.ActivationModelWeightedQuad(2 * w2 / dt), track), 1.0)
+        costs.addCost(
+            "track", crocoddyl.CostModelResidual(state, crocoddyl.ActivationModelWeightedQuad(2 * w2 / dt), track), 1.0
+        )
         effort = crocoddyl.ResidualModelJointEffort(state, actuation, actuation.nu)
         costs.addCost("effort", crocoddyl.CostModelResidual(state, effort), 2 * cost.effort / dt)
         dam = crocoddyl.DifferentialActionModelFreeInvDynamics(state, actuation, costs)
         running.append(crocoddyl.IntegratedActionModelEuler(dam, dt))
     costs = crocoddyl.CostModelSum(state, actuation.nu)
     track = crocoddyl.ResidualModelFrameTranslation(state, frame, targets[-1], actuation.nu)
-    costs.addCost("track", crocoddyl.CostModelResidual(
-        state, crocoddyl.ActivationModelWeightedQuad(2 * w2), track), 1.0)
+    costs.addCost(
+        "track", crocoddyl.CostModelResidual(state, crocoddyl.ActivationModelWeightedQuad(2 * w2), track), 1.0
+    )
     add_limits(costs, 1.0)
     terminal = crocoddyl.IntegratedActionModelEuler(
-        crocoddyl.DifferentialActionModelFreeInvDynamics(state, actuation, costs), 0.0)
+        crocoddyl.DifferentialActionModelFreeInvDynamics(state, actuation, costs), 0.0
+    )
     x0 = np.concatenate([q_init[0], np.zeros(7)])
     problem = crocoddyl.ShootingProblem(x0, running, terminal)
     # Initial controls: finite differences of the IK path (reproduce it exactly).
@@ -135,8 +139,9 @@ def crocoddyl_problem(targets: np.ndarray, q_init: np.ndarray, cost: ilqr.Writin
     return problem, [u.copy() for u in us]
 
 
-def bench_crocoddyl(sol: ilqr.WritingSolution, k: int, arm, cost: ilqr.WritingCost, iterations: int,
-                    variant: str = "ddp"):
+def bench_crocoddyl(
+    sol: ilqr.WritingSolution, k: int, arm, cost: ilqr.WritingCost, iterations: int, variant: str = "ddp"
+):
     """From the rollout of the IK controls (what our iLQR does): ``ddp`` DDP
     told the start is feasible; ``ddp-nf`` DDP told it is not (its first
     step is then taken without a cost test); ``fddp`` feasibility-driven DDP
@@ -157,8 +162,9 @@ def bench_crocoddyl(sol: ilqr.WritingSolution, k: int, arm, cost: ilqr.WritingCo
         q_croc.append(q)
     q_croc = np.array(q_croc)
     # Score Crocoddyl's motion with our cost: zero iterations from its own joint path.
-    ours_eval = ilqr.solve_writing(arm, sol.targets[:k], q_croc, cost=cost,
-                                   options=ilqr.SolverOptions(max_iterations=0), threads=1)
+    ours_eval = ilqr.solve_writing(
+        arm, sol.targets[:k], q_croc, cost=cost, options=ilqr.SolverOptions(max_iterations=0), threads=1
+    )
     our_cost_of_croc = ours_eval.cost
     return np.array(times), np.array(croc_costs), our_cost_of_croc, ours_eval
 
@@ -185,14 +191,18 @@ def main() -> None:
     print(f"# {len(uv)} {source}, T = 100, 25 iterations, position_scale = {cost.position_scale} (mm)")
     r = bench_ours(uv, arm)
     sol = r["solution"]
-    print(f"ours  end to end (IK + iLQR + features): {r['per_letter_1thread_s'] * 1e3:.1f} ms/letter on 1 thread, "
-          f"{r['throughput']:.1f} letters/s on all cores (target >= 50)")
+    print(
+        f"ours  end to end (IK + iLQR + features): {r['per_letter_1thread_s'] * 1e3:.1f} ms/letter on 1 thread, "
+        f"{r['throughput']:.1f} letters/s on all cores (target >= 50)"
+    )
     import os
 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"ours  CPU time {r['cpu_per_letter_s'] * 1e3:.1f} ms/letter (1 thread) -> "
-          f"{os.cpu_count() / r['cpu_per_letter_s']:.1f} letters/s on {os.cpu_count()} idle cores; "
-          f"load average during the run {load:.1f}")
+    print(
+        f"ours  CPU time {r['cpu_per_letter_s'] * 1e3:.1f} ms/letter (1 thread) -> "
+        f"{os.cpu_count() / r['cpu_per_letter_s']:.1f} letters/s on {os.cpu_count()} idle cores; "
+        f"load average during the run {load:.1f}"
+    )
     print(f"ours  quality: {sol.summary()}")
     k = min(args.croc_letters, len(uv))
     if k == 0:
@@ -204,8 +214,10 @@ def main() -> None:
         print("crocoddyl not installed: skipping the side-by-side solve")
         return
     if pinocchio.__version__.startswith("4.") and crocoddyl.__version__ == "3.2.1":
-        print(f"crocoddyl {crocoddyl.__version__} with pinocchio {pinocchio.__version__} crashes (binary mismatch); "
-              "run this in an environment with pin==3.9.0 crocoddyl==3.2.0")
+        print(
+            f"crocoddyl {crocoddyl.__version__} with pinocchio {pinocchio.__version__} crashes (binary mismatch); "
+            "run this in an environment with pin==3.9.0 crocoddyl==3.2.0"
+        )
         return
     # Our iLQR alone (from the same IK paths), one thread, per solve.
     ilqr.solve_writing(arm, sol.targets[:1], sol.q_init[:1], threads=1)
@@ -216,14 +228,21 @@ def main() -> None:
     print("# costs: ours as defined (cpp/ilqr/writing.hpp); Crocoddyl's motions re-scored with it")
     print(f"{'':34s}{'time/solve ms':>14s}{'median cost':>13s}{'mean cost':>12s}{'ours <= 1.01x':>15s}")
     print(f"{'ours iLQR':34s}{t_ours * 1e3:14.2f}{np.median(mine.cost):13.3f}{mine.cost.mean():12.3f}")
-    for variant, label in (("ddp", "crocoddyl DDP"), ("ddp-nf", "crocoddyl DDP, is_feasible=False"),
-                           ("fddp", "crocoddyl FDDP, is_feasible=False")):
+    for variant, label in (
+        ("ddp", "crocoddyl DDP"),
+        ("ddp-nf", "crocoddyl DDP, is_feasible=False"),
+        ("fddp", "crocoddyl FDDP, is_feasible=False"),
+    ):
         times, croc_cost, ours_of_croc, _ = bench_crocoddyl(sol, k, arm, cost, 25, variant)
         wins = int((mine.cost <= 1.01 * ours_of_croc).sum())
-        print(f"{label:34s}{times.mean() * 1e3:14.2f}{np.median(ours_of_croc):13.4g}{ours_of_croc.mean():12.4g}"
-              f"{wins:>10d}/{k}")
-        print(f"{'  ratio ours / this':34s}{t_ours / times.mean():14.3f}"
-              f"{np.median(mine.cost / ours_of_croc):13.4g}{mine.cost.mean() / ours_of_croc.mean():12.4g}")
+        print(
+            f"{label:34s}{times.mean() * 1e3:14.2f}{np.median(ours_of_croc):13.4g}{ours_of_croc.mean():12.4g}"
+            f"{wins:>10d}/{k}"
+        )
+        print(
+            f"{'  ratio ours / this':34s}{t_ours / times.mean():14.3f}"
+            f"{np.median(mine.cost / ours_of_croc):13.4g}{mine.cost.mean() / ours_of_croc.mean():12.4g}"
+        )
 
 
 if __name__ == "__main__":

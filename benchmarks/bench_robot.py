@@ -174,9 +174,7 @@ def main() -> None:
                 "RNEA": lambda: [pin.rnea(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)],
                 "d(Mu)/dq": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
                 "d(Mu)/dq dual": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
-                "dRNEA/dq,dqd": lambda: [
-                    pin.computeRNEADerivatives(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)
-                ],
+                "dRNEA/dq,dqd": lambda: [pin.computeRNEADerivatives(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)],
                 "effort terms": lambda: [peffort(Q[i], QDD[i]) for i in range(nb)],
             },
         )

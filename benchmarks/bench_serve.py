@@ -82,9 +82,7 @@ def free_port() -> int:
 
 def start_server(model: Path, port: int, log: Path) -> subprocess.Popen:
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(
-        [str(ROOT / "python"), *filter(None, [env.get("PYTHONPATH")])]
-    )
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "python"), *filter(None, [env.get("PYTHONPATH")])])
     proc = subprocess.Popen(
         [sys.executable, "-m", "assocvae", "serve", "--model", str(model), "--port", str(port)],
         env=env,
@@ -96,9 +94,7 @@ def start_server(model: Path, port: int, log: Path) -> subprocess.Popen:
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise RuntimeError(
-                f"assocvae serve exited with {proc.returncode}: {log.read_text()[-2000:]}"
-            )
+            raise RuntimeError(f"assocvae serve exited with {proc.returncode}: {log.read_text()[-2000:]}")
         try:
             if httpx.get(f"http://127.0.0.1:{port}/api/info", timeout=1).status_code == 200:
                 return proc
@@ -121,9 +117,7 @@ def sequential(url: str, png: bytes, n_motion: int, n_cem: int) -> dict:
     out = {}
     with httpx.Client(base_url=url, timeout=60) as c:
         for _ in range(10):  # warm-up
-            c.post(
-                "/api/motion", content=png, headers={"content-type": "image/png"}
-            ).raise_for_status()
+            c.post("/api/motion", content=png, headers={"content-type": "image/png"}).raise_for_status()
         server, rtt, stages = [], [], {}
         for _ in range(n_motion):
             t0 = time.perf_counter()
@@ -211,9 +205,7 @@ def browser() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "timings.json"
         env = dict(os.environ, ASSOCVAE_BROWSER_TIMINGS=str(out))
-        env["PYTHONPATH"] = os.pathsep.join(
-            [str(ROOT / "python"), *filter(None, [env.get("PYTHONPATH")])]
-        )
+        env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "python"), *filter(None, [env.get("PYTHONPATH")])])
         proc = subprocess.run(
             [
                 sys.executable,
@@ -295,13 +287,12 @@ def main(argv=None) -> int:
         f"processor: {res['processor']} ({res['cpus']} CPUs); numpy float32 matmul (BLAS peak): "
         f"{res['blas_float32_gflops']:.1f} GFLOP/s"
     )
-    print(
-        f"load average (1, 5, 15 min): before {_la(res['load_before'])}, after {_la(res['load_after'])}"
-    )
+    print(f"load average (1, 5, 15 min): before {_la(res['load_before'])}, after {_la(res['load_after'])}")
     print(f"model: {res['model']} ({res['architecture']})")
     print(
         f"image -> motion, server time: median {m['server_median_ms']:.2f} ms, p90 {m['server_p90_ms']:.2f} ms "
-        f"(target <= {TARGETS['motion_median_ms']:g} ms: {_verdict(m['server_median_ms'], TARGETS['motion_median_ms'])}); "
+        f"(target <= {TARGETS['motion_median_ms']:g} ms: "
+        f"{_verdict(m['server_median_ms'], TARGETS['motion_median_ms'])}); "
         f"round trip median {m['round_trip_median_ms']:.2f} ms; stages {_stages(m)}"
     )
     print(
@@ -314,8 +305,8 @@ def main(argv=None) -> int:
         f"load: {ld['clients']} clients, {ld['requests']} requests in {ld['wall_s']:.2f} s: "
         f"{ld['throughput_per_s']:.0f} requests/s, p50 {ld['p50_ms']:.1f} ms, p99 {ld['p99_ms']:.1f} ms, "
         f"max {ld['max_ms']:.1f} ms, errors {ld['errors']} (target 0: {'met' if ld['errors'] == 0 else 'MISSED'}); "
-        f"server work per request under load p50 {ld['server_work_p50_ms']:.1f} ms, p99 {ld['server_work_p99_ms']:.1f} ms"
-        + (f" {ld['first_errors']}" if ld["errors"] else "")
+        f"server work per request under load p50 {ld['server_work_p50_ms']:.1f} ms, "
+        f"p99 {ld['server_work_p99_ms']:.1f} ms" + (f" {ld['first_errors']}" if ld["errors"] else "")
     )
     print(f"server log: {res['server_log_lines']} one-line request records")
     if args.browser:
@@ -341,11 +332,7 @@ def _la(v) -> str:
 
 
 def _verdict(value: float, target: float) -> str:
-    return (
-        "met"
-        if value <= target
-        else f"MISSED by {value - target:.2f} ms ({100 * (value / target - 1):.0f} %)"
-    )
+    return "met" if value <= target else f"MISSED by {value - target:.2f} ms ({100 * (value / target - 1):.0f} %)"
 
 
 def _stages(r) -> str:

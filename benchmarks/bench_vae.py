@@ -24,7 +24,6 @@ import sys
 import time
 
 import numpy as np
-
 from assocvae._core import vae as core
 from assocvae.vae import AssociativeVAE
 
@@ -55,9 +54,7 @@ def flops_per_step(b=B):
 
 def make_data(n, seed=0):
     rng = np.random.default_rng(seed)
-    images = (rng.uniform(size=(n, IMG)) < 0.2).astype(np.float32) * rng.uniform(0.5, 1, (n, IMG)).astype(
-        np.float32
-    )
+    images = (rng.uniform(size=(n, IMG)) < 0.2).astype(np.float32) * rng.uniform(0.5, 1, (n, IMG)).astype(np.float32)
     motions = rng.normal(size=(n, MOT)).astype(np.float32)
     return images, motions
 
@@ -159,10 +156,12 @@ print(best, best_cpu)
 
 
 def sgemm_peak(threads, n=3072):
-    env = dict(os.environ, OPENBLAS_NUM_THREADS=str(threads), OMP_NUM_THREADS=str(threads),
-               MKL_NUM_THREADS=str(threads))
-    out = subprocess.run([sys.executable, "-c", PEAK_CODE.format(n=n)], env=env, capture_output=True,
-                         text=True, check=True)
+    env = dict(
+        os.environ, OPENBLAS_NUM_THREADS=str(threads), OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads)
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", PEAK_CODE.format(n=n)], env=env, capture_output=True, text=True, check=True
+    )
     wall, cpu = map(float, out.stdout.split())
     return wall, cpu
 
@@ -219,28 +218,38 @@ def main(argv=None):
     flops = flops_per_step()
     res = {"flops_per_step": flops, "isa": core.best_isa(), "cpu_threads": os.cpu_count()}
     print(f"GEMM FLOPs per training step (batch {B}): {flops / 1e6:.1f} MFLOP; kernels: {core.best_isa()}")
-    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (a shared machine "
-          "slows the 2-thread runs most)")
-    print(f"{'threads':>7} {'ours steps/s':>13} {'torch steps/s':>14} {'ratio':>6} "
-          f"{'sgemm peak GF/s':>16} {'ours GF/s':>10} {'% of peak':>9}")
+    print(
+        f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (a shared machine "
+        "slows the 2-thread runs most)"
+    )
+    print(
+        f"{'threads':>7} {'ours steps/s':>13} {'torch steps/s':>14} {'ratio':>6} "
+        f"{'sgemm peak GF/s':>16} {'ours GF/s':>10} {'% of peak':>9}"
+    )
     for t in (1, 2):
         peak, peak_cpu = sgemm_peak(t)
         s_ours, c_ours = ours(images, motions, t, args.steps, args.repeats)
-        s_torch, c_torch = (None, None) if args.no_torch else torch_peer(images, motions, t, args.steps,
-                                                                         args.repeats)
+        s_torch, c_torch = (None, None) if args.no_torch else torch_peer(images, motions, t, args.steps, args.repeats)
         gf = s_ours * flops / 1e9
         ratio = "" if s_torch is None else f"{s_ours / s_torch:6.2f}"
         st = "-" if s_torch is None else f"{s_torch:14.1f}"
-        print(f"{t:>7} {s_ours:13.1f} {st:>14} {ratio:>6} {peak / 1e9:16.1f} {gf:10.1f} "
-              f"{100 * gf * 1e9 / peak:8.1f}%")
-        res[f"threads_{t}"] = dict(ours_steps_per_s=s_ours, torch_steps_per_s=s_torch, sgemm_peak=peak,
-                                   ours_gflops=gf, fraction_of_peak=gf * 1e9 / peak,
-                                   ours_steps_per_cpu_s=c_ours, torch_steps_per_cpu_s=c_torch)
+        print(f"{t:>7} {s_ours:13.1f} {st:>14} {ratio:>6} {peak / 1e9:16.1f} {gf:10.1f} {100 * gf * 1e9 / peak:8.1f}%")
+        res[f"threads_{t}"] = dict(
+            ours_steps_per_s=s_ours,
+            torch_steps_per_s=s_torch,
+            sgemm_peak=peak,
+            ours_gflops=gf,
+            fraction_of_peak=gf * 1e9 / peak,
+            ours_steps_per_cpu_s=c_ours,
+            torch_steps_per_cpu_s=c_torch,
+        )
         if t == 1 and c_torch is not None:
-            print(f"        per CPU-second (robust to other load): ours {c_ours:.1f}, torch {c_torch:.1f} "
-                  f"steps, ratio {c_ours / c_torch:.2f}; ours {c_ours * flops / 1e9:.1f} GF/s = "
-                  f"{100 * c_ours * flops / peak_cpu:.1f}% of the sgemm peak per CPU-second "
-                  f"({peak_cpu / 1e9:.1f} GF/s)")
+            print(
+                f"        per CPU-second (robust to other load): ours {c_ours:.1f}, torch {c_torch:.1f} "
+                f"steps, ratio {c_ours / c_torch:.2f}; ours {c_ours * flops / 1e9:.1f} GF/s = "
+                f"{100 * c_ours * flops / peak_cpu:.1f}% of the sgemm peak per CPU-second "
+                f"({peak_cpu / 1e9:.1f} GF/s)"
+            )
         res[f"threads_{t}"]["sgemm_peak_per_cpu_s"] = peak_cpu
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     res["our_gemm_1536_gflops_1thread"] = our_gemm_rate() / 1e9

@@ -22,7 +22,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "python"))
 
-FIT = r'''
+FIT = r"""
 import json, sys, time, numpy as np
 from assocvae.baselines import fit_paper_baselines
 from assocvae.data import writer_split_indices
@@ -38,7 +38,7 @@ bl = fit_paper_baselines(p.images[tr], p.xm[tr], candidates_full=tuple(cfg["gmm_
 seconds = time.perf_counter() - t
 np.savez(out, te=te, **{k: b.predict(p.images[te]) for k, b in bl.items()})
 print(json.dumps({"seconds": seconds, "components": {k: b.settings.get("n_components") for k, b in bl.items()}}))
-'''
+"""
 
 
 def main(argv=None) -> int:
@@ -57,8 +57,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "old.npz"
         env = dict(os.environ, PYTHONPATH=str(Path(args.old) / "python"))
-        proc = subprocess.run([sys.executable, "-c", FIT, str(rep), str(out)], env=env, capture_output=True,
-                              text=True)
+        proc = subprocess.run([sys.executable, "-c", FIT, str(rep), str(out)], env=env, capture_output=True, text=True)
         if proc.returncode != 0:
             print(proc.stderr[-3000:], file=sys.stderr)
             return 1
@@ -75,15 +74,28 @@ def main(argv=None) -> int:
     features, arm = BasisFeatures.from_config(pairs.meta["basis"]), Arm.baxter_right()
     now = {s["name"]: s for s in cfg["scores"][0]}
     print(f"old checkout: fit {info['seconds']:.1f} s, components {info['components']}")
-    print("| GMM | before: components | before: basis-space error | before: shape [mm] | after: components | "
-          "after: basis-space error | after: shape [mm] |")
+    print(
+        "| GMM | before: components | before: basis-space error | before: shape [mm] | after: components | "
+        "after: basis-space error | after: shape [mm] |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for k in ("full", "diag", "full+pca", "diag+pca"):
-        s = experiments.score_predictions(k, old[k], pairs.xm[te], pairs.path[te], features, arm,
-                                          images=pairs.images[te], labels=labels[te], classifier=clf)
+        s = experiments.score_predictions(
+            k,
+            old[k],
+            pairs.xm[te],
+            pairs.path[te],
+            features,
+            arm,
+            images=pairs.images[te],
+            labels=labels[te],
+            classifier=clf,
+        )
         n = now[f"GMM {k}"]
-        print(f"| {k} | {info['components'][k]} | {s.basis_error:.3f} | {s.shape_mm:.2f} | "
-              f"{n['settings'].get('n_components')} | {n['basis_error']:.3f} | {n['shape_mm']:.2f} |")
+        print(
+            f"| {k} | {info['components'][k]} | {s.basis_error:.3f} | {s.shape_mm:.2f} | "
+            f"{n['settings'].get('n_components')} | {n['basis_error']:.3f} | {n['shape_mm']:.2f} |"
+        )
     return 0
 
 

@@ -31,7 +31,6 @@ import os
 import time
 
 import numpy as np
-
 from assocvae import cem, data
 from assocvae.vae import AssociativeVAE
 
@@ -68,8 +67,7 @@ def evaluate(model, images, weights, B, *, eta, initial_std, seed, threads):
     occ, masks, _ = cem.occlude(images, rng=np.random.default_rng(seed))
     hidden = masks == 0
     t = time.perf_counter()
-    res = cem.complete_batch(model, occ, masks, eta=eta, initial_std=initial_std, seed=seed,
-                             threads=threads)
+    res = cem.complete_batch(model, occ, masks, eta=eta, initial_std=initial_std, seed=seed, threads=threads)
     secs = time.perf_counter() - t
     a = errors(model.image_to_motion(images), weights, B)
     b = errors(model.image_to_motion(occ), weights, B)
@@ -109,8 +107,10 @@ def main(argv=None) -> None:
     samples = data.single_stroke(data.load_unipen(root, threads=args.threads))
     hw = data.HandwritingSet.from_samples(samples, threads=args.threads, progress=False)
     train, val, test = hw.split_by_writer((0.8, 0.1, 0.1), seed=args.seed)
-    print(f"data: {len(hw)} single-stroke characters, {len(np.unique(hw.writers))} writers; "
-          f"writer-independent split {len(train)}/{len(val)}/{len(test)} ({time.perf_counter() - t0:.0f} s)")
+    print(
+        f"data: {len(hw)} single-stroke characters, {len(np.unique(hw.writers))} writers; "
+        f"writer-independent split {len(train)}/{len(val)}/{len(test)} ({time.perf_counter() - t0:.0f} s)"
+    )
     B = basis(hw.strokes.shape[1])
     rng = np.random.default_rng(args.seed)
     tr = rng.permutation(len(train))[: args.train]
@@ -126,13 +126,15 @@ def main(argv=None) -> None:
         model = AssociativeVAE.load(args.model_cache)
         print(f"model: loaded {args.model_cache}")
     else:
-        model = AssociativeVAE(motion_dim=Wtr.shape[1], latent_dim=4, motion_hidden=(200, 200),
-                               threads=args.threads, seed=args.seed)
+        model = AssociativeVAE(
+            motion_dim=Wtr.shape[1], latent_dim=4, motion_hidden=(200, 200), threads=args.threads, seed=args.seed
+        )
         t = time.perf_counter()
-        h = model.fit(Xtr, Wtr, validation=(Xva, Wva), epochs=args.epochs, batch_size=64,
-                      seed=args.seed, progress=True)
-        print(f"model: trained {h['epochs']} epochs on {len(Xtr)} pairs in {time.perf_counter() - t:.0f} s "
-              f"(validation total {h['validation']['total'][-1]:.1f})")
+        h = model.fit(Xtr, Wtr, validation=(Xva, Wva), epochs=args.epochs, batch_size=64, seed=args.seed, progress=True)
+        print(
+            f"model: trained {h['epochs']} epochs on {len(Xtr)} pairs in {time.perf_counter() - t:.0f} s "
+            f"(validation total {h['validation']['total'][-1]:.1f})"
+        )
         if args.model_cache:
             model.save(args.model_cache)
 
@@ -142,14 +144,18 @@ def main(argv=None) -> None:
         for istd in (0.5, 1.0):
             r = evaluate(model, Xva, Wva, B, eta=eta, initial_std=istd, seed=args.seed + 1, threads=args.threads)
             g = gap(r, 0)
-            print(f"  validation eta={eta:5.1f} initial_std={istd:.1f}: gap removed {g * 100:6.1f} % (basis), "
-                  f"{gap(r, 1) * 100:6.1f} % (mm); hidden-pixel MAE {r['pix']['cem']:.4f}")
+            print(
+                f"  validation eta={eta:5.1f} initial_std={istd:.1f}: gap removed {g * 100:6.1f} % (basis), "
+                f"{gap(r, 1) * 100:6.1f} % (mm); hidden-pixel MAE {r['pix']['cem']:.4f}"
+            )
             if best is None or g > best[0]:
                 best = (g, eta, istd)
     _, eta, istd = best
     r = evaluate(model, Xte, Wte, B, eta=eta, initial_std=istd, seed=args.seed + 2, threads=args.threads)
-    print(f"\nTest split ({r['n']} images, writers unseen in training), one random quarter hidden, "
-          f"CEM 20 x 20, eta={eta}, initial_std={istd}, elite 5:")
+    print(
+        f"\nTest split ({r['n']} images, writers unseen in training), one random quarter hidden, "
+        f"CEM 20 x 20, eta={eta}, initial_std={istd}, elite 5:"
+    )
     print(f"  {'':38s} {'basis-space':>12s} {'Cartesian mm':>13s}")
     print(f"  {'(a) full image -> motion':38s} {r['a'][0]:12.4f} {r['a'][1]:13.3f}")
     print(f"  {'(b) occluded image -> motion':38s} {r['b'][0]:12.4f} {r['b'][1]:13.3f}")
@@ -157,8 +163,12 @@ def main(argv=None) -> None:
     print(f"  {'gap (b)-(a) removed by (c)':38s} {gap(r, 0) * 100:11.1f}% {gap(r, 1) * 100:12.1f}%   (target >= 30 %)")
     p = r["pix"]
     print("  hidden-quarter pixel error (MAE / RMSE), ink in [0, 1]:")
-    for name, what in (("cem", "CEM recovered"), ("direct", "occluded image encoded, decoded"),
-                       ("full", "full image encoded, decoded"), ("blank", "left blank (0)")):
+    for name, what in (
+        ("cem", "CEM recovered"),
+        ("direct", "occluded image encoded, decoded"),
+        ("full", "full image encoded, decoded"),
+        ("blank", "left blank (0)"),
+    ):
         print(f"    {what:34s} {p[name]:.4f} / {p[name + '_rmse']:.4f}")
     print(f"  completion time {r['secs'] / r['n'] * 1e3:.1f} ms per image (batched, threads={args.threads})")
 

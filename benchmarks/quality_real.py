@@ -44,12 +44,20 @@ sys.path.insert(0, str(HERE.parent / "python"))
 from assocvae import data, experiments  # noqa: E402
 from assocvae.baselines import ClassMeanOracle, NearestNeighbourBaseline, fit_paper_baselines  # noqa: E402
 from assocvae.motion import BasisFeatures  # noqa: E402
-from assocvae.motions_gen import MotionPairs, generate_motions  # noqa: E402
+from assocvae.motions_gen import generate_motions  # noqa: E402
 from assocvae.robot import Arm  # noqa: E402
 from assocvae.vae import AssociativeVAE  # noqa: E402
 
-BASE = {"scaling": "paper", "lambda": 8.0, "latent": 4, "size": 8000, "epochs": 100, "standardise": True,
-        "augment": False, "kl": 1.0}
+BASE = {
+    "scaling": "paper",
+    "lambda": 8.0,
+    "latent": 4,
+    "size": 8000,
+    "epochs": 100,
+    "standardise": True,
+    "augment": False,
+    "kl": 1.0,
+}
 LEVELS = {
     "scaling": ["authors"],
     "kl": [0.1, 0.01],
@@ -63,8 +71,17 @@ LEVELS = {
 
 
 #: Cells run first (for every seed) before the rest: the most informative changes.
-PRIORITY = ["base", "scaling=authors", "lambda=0.0", "lambda=50.0", "latent=16", "kl=0.1", "kl=0.01",
-            "standardise=False", "size=all"]
+PRIORITY = [
+    "base",
+    "scaling=authors",
+    "lambda=0.0",
+    "lambda=50.0",
+    "latent=16",
+    "kl=0.1",
+    "kl=0.01",
+    "standardise=False",
+    "size=all",
+]
 
 
 def cell_list(factors):
@@ -139,9 +156,18 @@ def train_subset(tr, size, seed=1234):
 
 
 def score(name, pred, pairs, te, features, arm, clf, **kw):
-    return experiments.score_predictions(name, pred, pairs.xm[te], pairs.path[te], features, arm,
-                                         images=pairs.images[te], labels=pairs.labels[te].astype(str),
-                                         classifier=clf, **kw).to_dict()
+    return experiments.score_predictions(
+        name,
+        pred,
+        pairs.xm[te],
+        pairs.path[te],
+        features,
+        arm,
+        images=pairs.images[te],
+        labels=pairs.labels[te].astype(str),
+        classifier=clf,
+        **kw,
+    ).to_dict()
 
 
 def run_cell(c, seed, pairs, split, features, arm, clf, args, work, samples):
@@ -160,11 +186,29 @@ def run_cell(c, seed, pairs, split, features, arm, clf, args, work, samples):
     vae = AssociativeVAE(latent_dim=int(c["latent"]), lr=1e-3, seed=seed, threads=args.threads, **w)
     stats = {} if c["standardise"] else {"motion_mean": np.zeros(M.shape[1]), "motion_std": np.ones(M.shape[1])}
     t0 = time.perf_counter()
-    hist = vae.fit(X, M, validation=(pairs.images[va], pairs.xm[va]), epochs=int(c["epochs"]), batch_size=64,
-                   seed=seed, early_stopping=args.patience, progress=False, **stats)
+    hist = vae.fit(
+        X,
+        M,
+        validation=(pairs.images[va], pairs.xm[va]),
+        epochs=int(c["epochs"]),
+        batch_size=64,
+        seed=seed,
+        early_stopping=args.patience,
+        progress=False,
+        **stats,
+    )
     secs = time.perf_counter() - t0
-    s = score("associative VAE", vae.image_to_motion(pairs.images[te]), pairs, te, features, arm, clf,
-              seconds_fit=secs, settings={"epochs_run": hist["epochs"], "train_rows": int(len(X))})
+    s = score(
+        "associative VAE",
+        vae.image_to_motion(pairs.images[te]),
+        pairs,
+        te,
+        features,
+        arm,
+        clf,
+        seconds_fit=secs,
+        settings={"epochs_run": hist["epochs"], "train_rows": int(len(X))},
+    )
     return s
 
 
@@ -176,23 +220,29 @@ def run_baselines(seed, pairs, split, features, arm, clf, args):
     t0 = time.perf_counter()
     models = fit_paper_baselines(X, M, seed=seed, threads=args.threads, progress=False)
     gsecs = (time.perf_counter() - t0) / len(models)
-    gs = [score(f"GMM {k}", m.predict(pairs.images[te]), pairs, te, features, arm, clf, seconds_fit=gsecs)
-          for k, m in models.items()]
+    gs = [
+        score(f"GMM {k}", m.predict(pairs.images[te]), pairs, te, features, arm, clf, seconds_fit=gsecs)
+        for k, m in models.items()
+    ]
     best = min(gs, key=lambda s: s["basis_error"])
     best["name"] = f"best GMM ({best['name'][4:]})"
     out.append(best)
     nn = NearestNeighbourBaseline(1).fit(X, M)
     out.append(score(nn.name, nn.predict(pairs.images[te]), pairs, te, features, arm, clf))
     cm = ClassMeanOracle().fit(M, pairs.labels[rows].astype(str))
-    out.append(score(cm.name, cm.predict(pairs.labels[te].astype(str)), pairs, te, features, arm, clf,
-                     oracle=True))
+    out.append(score(cm.name, cm.predict(pairs.labels[te].astype(str)), pairs, te, features, arm, clf, oracle=True))
     return out
 
 
 def summarise(results: dict, cells, seeds, baselines) -> str:
-    cols = [("basis_error", "basis-space error", 1.0, 3), ("cartesian_mm", "Cartesian [mm]", 1.0, 2),
-            ("shape_mm", "shape [mm]", 1.0, 2), ("image_iou", "image IoU", 1.0, 3),
-            ("coherence", "coherence [%]", 100.0, 1), ("size_ratio", "size ratio", 1.0, 2)]
+    cols = [
+        ("basis_error", "basis-space error", 1.0, 3),
+        ("cartesian_mm", "Cartesian [mm]", 1.0, 2),
+        ("shape_mm", "shape [mm]", 1.0, 2),
+        ("image_iou", "image IoU", 1.0, 3),
+        ("coherence", "coherence [%]", 100.0, 1),
+        ("size_ratio", "size ratio", 1.0, 2),
+    ]
     head = "| cell | seeds | " + " | ".join(c[1] for c in cols) + " |"
     rows = [head, "|" + " --- |" * (len(cols) + 2)]
 
@@ -253,8 +303,7 @@ def plot(results, cells, seeds, out: Path, baselines=None):
         axes[0].axvline(np.mean([r["basis_error"] for r in recs]), **style)
         axes[1].axvline(np.mean([r["shape_mm"] for r in recs]), **style)
     if refs:
-        fig.legend(*axes[0].get_legend_handles_labels(), fontsize=7, loc="lower center", ncol=len(refs),
-                   frameon=False)
+        fig.legend(*axes[0].get_legend_handles_labels(), fontsize=7, loc="lower center", ncol=len(refs), frameon=False)
     axes[0].set_yticks(y)
     axes[0].set_yticklabels(labels, fontsize=8)
     axes[0].invert_yaxis()
@@ -297,11 +346,16 @@ def main(argv=None) -> int:
     labels = pairs.labels.astype(str)
     clf = experiments.LetterClassifier().fit(pairs.images[tr], labels[tr])
     renders = experiments.render_paths(pairs.path[te])
-    judge = {"accuracy_test_images": clf.score(pairs.images[te], labels[te]),
-             "accuracy_ilqr_paths": clf.score(renders, labels[te]),
-             "iou_ilqr_paths": float(experiments.ink_iou(renders, pairs.images[te]).mean())}
-    print(f"[study] {len(pairs)} pairs; split train/val/test {len(tr)}/{len(va)}/{len(te)} letters "
-          f"({len(set(pairs.writers[te]))} test writers); classifier {judge}", flush=True)
+    judge = {
+        "accuracy_test_images": clf.score(pairs.images[te], labels[te]),
+        "accuracy_ilqr_paths": clf.score(renders, labels[te]),
+        "iou_ilqr_paths": float(experiments.ink_iou(renders, pairs.images[te]).mean()),
+    }
+    print(
+        f"[study] {len(pairs)} pairs; split train/val/test {len(tr)}/{len(va)}/{len(te)} letters "
+        f"({len(set(pairs.writers[te]))} test writers); classifier {judge}",
+        flush=True,
+    )
 
     results: dict = {}
     baselines: dict = {}
@@ -316,8 +370,11 @@ def main(argv=None) -> int:
     if done.exists():
         try:
             prev = json.loads(done.read_text())
-            same = (prev["meta"]["pairs"] == len(pairs) and prev["meta"]["base"] == BASE
-                    and prev["meta"]["test_writers"] == sorted(set(map(str, pairs.writers[te]))))
+            same = (
+                prev["meta"]["pairs"] == len(pairs)
+                and prev["meta"]["base"] == BASE
+                and prev["meta"]["test_writers"] == sorted(set(map(str, pairs.writers[te])))
+            )
         except (ValueError, KeyError, TypeError):
             same = False
         if same:
@@ -327,29 +384,46 @@ def main(argv=None) -> int:
                 baselines.setdefault(k, v)
             print(f"[study] {len(prev['cells'])} finished cells reused from {done}", flush=True)
     cells = cell_list(factors)
-    meta = {"machine": machine(), "date": time.strftime("%Y-%m-%d"), "command": " ".join(sys.argv),
-            "pairs": len(pairs), "train": len(tr), "validation": len(va), "test": len(te),
-            "test_writers": sorted(set(map(str, pairs.writers[te]))), "classifier": judge, "base": BASE}
+    meta = {
+        "machine": machine(),
+        "date": time.strftime("%Y-%m-%d"),
+        "command": " ".join(sys.argv),
+        "pairs": len(pairs),
+        "train": len(tr),
+        "validation": len(va),
+        "test": len(te),
+        "test_writers": sorted(set(map(str, pairs.writers[te]))),
+        "classifier": judge,
+        "base": BASE,
+    }
 
     def write():
         table = summarise(results, cells, seeds, baselines)
-        text = ["# Associative VAE on real handwriting: one factor at a time", "",
-                f"{meta['date']}, {meta['machine']['cpu']} ({meta['machine']['cores']} cores); "
-                f"`{meta['command']}`.", "",
-                f"UniPen single strokes, at most {args.max_per_class} per class: {meta['pairs']} pairs; "
-                f"writer-independent split {meta['train']}/{meta['validation']}/{meta['test']} "
-                f"(test writers {', '.join(meta['test_writers'])}). Base: {json.dumps(BASE)}; early stopping "
-                f"patience {args.patience} on the validation loss. Baselines are trained on the base training "
-                "set. Mean ± std over seeds (a single value: one seed so far).", "",
-                f"Coherence judge: {100 * judge['accuracy_test_images']:.1f} % on the real test images, "
-                f"{100 * judge['accuracy_ilqr_paths']:.1f} % on the rendered iLQR pen paths (IoU "
-                f"{judge['iou_ilqr_paths']:.3f}).", "", table, "", "![study](study.png)", ""]
+        text = [
+            "# Associative VAE on real handwriting: one factor at a time",
+            "",
+            f"{meta['date']}, {meta['machine']['cpu']} ({meta['machine']['cores']} cores); `{meta['command']}`.",
+            "",
+            f"UniPen single strokes, at most {args.max_per_class} per class: {meta['pairs']} pairs; "
+            f"writer-independent split {meta['train']}/{meta['validation']}/{meta['test']} "
+            f"(test writers {', '.join(meta['test_writers'])}). Base: {json.dumps(BASE)}; early stopping "
+            f"patience {args.patience} on the validation loss. Baselines are trained on the base training "
+            "set. Mean ± std over seeds (a single value: one seed so far).",
+            "",
+            f"Coherence judge: {100 * judge['accuracy_test_images']:.1f} % on the real test images, "
+            f"{100 * judge['accuracy_ilqr_paths']:.1f} % on the rendered iLQR pen paths (IoU "
+            f"{judge['iou_ilqr_paths']:.3f}).",
+            "",
+            table,
+            "",
+            "![study](study.png)",
+            "",
+        ]
         tmp = out / "table.md.tmp"
         tmp.write_text("\n".join(text))
         os.replace(tmp, out / "table.md")
         tmp = out / "cells.json.tmp"
-        tmp.write_text(json.dumps({"meta": meta, "cells": results, "baselines": baselines}, indent=1,
-                                  default=str))
+        tmp.write_text(json.dumps({"meta": meta, "cells": results, "baselines": baselines}, indent=1, default=str))
         os.replace(tmp, out / "cells.json")
         plot(results, cells, seeds, out, baselines)
 
@@ -364,9 +438,12 @@ def main(argv=None) -> int:
         tmp.write_text(json.dumps(results[key], default=str))
         os.replace(tmp, work / "cells" / f"{key}.json")
         r = results[key]
-        print(f"[study] {label} seed {s}: basis {r['basis_error']:.3f} shape {r['shape_mm']:.2f} mm "
-              f"coherence {100 * r['coherence']:.1f} % size {r['size_ratio']:.2f} "
-              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+        print(
+            f"[study] {label} seed {s}: basis {r['basis_error']:.3f} shape {r['shape_mm']:.2f} mm "
+            f"coherence {100 * r['coherence']:.1f} % size {r['size_ratio']:.2f} "
+            f"({time.perf_counter() - t0:.0f} s)",
+            flush=True,
+        )
         write()
 
     def do_baselines(s):

@@ -33,7 +33,6 @@ import time
 
 import cv2
 import numpy as np
-
 from assocvae.vae import AssociativeVAE
 
 T = 100
@@ -50,11 +49,11 @@ def templates(t):
         np.c_[2 * t - 1, -np.sin(np.pi * t) + 0.5],  # u
         np.c_[2 * t - 1, np.abs(4 * t - 2) - 1],  # v
         np.c_[np.sin(two_pi * t) * 0.6 * (1 - 2 * t) * -1, 1 - 2 * t],  # s
-        np.c_[np.where(t < 0.6, np.sin(np.pi * t / 0.6) * 0.8, -0.8 + (t - 0.6) * 4),
-              np.where(t < 0.6, 1 - t * 2.5, -1.0)],  # 2
+        np.c_[
+            np.where(t < 0.6, np.sin(np.pi * t / 0.6) * 0.8, -0.8 + (t - 0.6) * 4), np.where(t < 0.6, 1 - t * 2.5, -1.0)
+        ],  # 2
         np.c_[t * np.cos(3 * np.pi * t) * 0.9, t * np.sin(3 * np.pi * t) * 0.9],  # spiral (e)
-        np.c_[np.where(t < 1 / 3, 3 * t, np.where(t < 2 / 3, 2 - 3 * t, 3 * t - 2)) * 2 - 1,
-              1 - 2 * t],  # z
+        np.c_[np.where(t < 1 / 3, 3 * t, np.where(t < 2 / 3, 2 - 3 * t, 3 * t - 2)) * 2 - 1, 1 - 2 * t],  # z
         np.c_[2 * t - 1, np.abs(np.sin(two_pi * t)) * -1 + 0.5],  # w
     ]
 
@@ -138,8 +137,11 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--pairs", default=None, help="read pairs from this .npz instead of synthesising")
-    ap.add_argument("--save-predictions", default=None,
-                    help="write the test rows' image -> motion predictions of both models here (.npz)")
+    ap.add_argument(
+        "--save-predictions",
+        default=None,
+        help="write the test rows' image -> motion predictions of both models here (.npz)",
+    )
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
@@ -166,17 +168,20 @@ def main(argv=None):
         how = "held-out writers"
         source = "synthetic pairs"
     train = ~(test | val)
-    print(f"{len(xv)} {source} ({time.perf_counter() - t0:.1f} s): "
-          f"{train.sum()} train, {val.sum()} validation, {test.sum()} test ({how})")
+    print(
+        f"{len(xv)} {source} ({time.perf_counter() - t0:.1f} s): "
+        f"{train.sum()} train, {val.sum()} validation, {test.sum()} test ({how})"
+    )
     base = np.linalg.norm(xm[test] - xm[train].mean(axis=0), axis=1).mean()
-    print(f"{'model':<22} {'img recon |err|':>15} {'motion recon':>12} {'img->motion':>11} "
-          f"{'img->motion (10 draws)':>22} {'train s':>8}")
+    print(
+        f"{'model':<22} {'img recon |err|':>15} {'motion recon':>12} {'img->motion':>11} "
+        f"{'img->motion (10 draws)':>22} {'train s':>8}"
+    )
     saved = {"test_index": np.flatnonzero(test), "xm_true": xm[test]}
     for name, lam in (("association (l=8)", 8.0), ("no association (l=0)", 0.0)):
         m = AssociativeVAE(assoc_weight=lam, threads=args.threads, seed=args.seed)
         t1 = time.perf_counter()
-        m.fit(xv[train], xm[train], validation=(xv[val], xm[val]), epochs=args.epochs, progress=False,
-              seed=args.seed)
+        m.fit(xv[train], xm[train], validation=(xv[val], xm[val]), epochs=args.epochs, progress=False, seed=args.seed)
         dt = time.perf_counter() - t1
         rv, rm, i2m, i2m_s = evaluate(m, xv[test], xm[test])
         print(f"{name:<22} {rv:15.4f} {rm:12.3f} {i2m:11.3f} {i2m_s:22.3f} {dt:8.1f}")

@@ -1,8 +1,7 @@
 # The engine: one static library, no Python in it. Every capability has a
 # folder of its own (common, data, robot, ilqr, motion, vae, gmm, cem); all
 # .cpp files below those folders are part of the library.
-file(GLOB_RECURSE ASSOCVAE_CORE_SOURCES CONFIGURE_DEPENDS
-     ${CMAKE_CURRENT_SOURCE_DIR}/*/*.cpp)
+file(GLOB_RECURSE ASSOCVAE_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*.cpp)
 list(FILTER ASSOCVAE_CORE_SOURCES EXCLUDE REGEX ".*/cpp/(tests|fuzz)/.*")
 add_library(assocvae_core STATIC ${ASSOCVAE_CORE_SOURCES})
 target_include_directories(assocvae_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

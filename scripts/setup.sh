@@ -23,6 +23,14 @@ if [[ ",$extras," == *",test,"* ]] && ! { command -v chromium >/dev/null && comm
     >/dev/null 2>&1 || echo "[setup] could not install chromium / chromium-driver; the browser test will be skipped"
 fi
 
+if [[ ",$extras," == *",test,"* ]] && ! command -v clang-format >/dev/null; then
+  # the C++ style check of scripts/lint.sh
+  echo "[setup] installing Debian's clang-format"
+  if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
+  { $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq clang-format; } \
+    >/dev/null 2>&1 || echo "[setup] could not install clang-format; scripts/lint.sh will fail"
+fi
+
 if [ ! -x .venv/bin/python ]; then
   echo "[setup] creating .venv"
   python3 -m venv .venv

@@ -7,6 +7,9 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh test
 source .venv/bin/activate
 
+echo "[test] style (ruff, clang-format, cmake-format)"
+bash scripts/lint.sh
+
 echo "[test] C++ unit tests"
 # built by setup.sh in the wheel's build tree (build/<wheel tag>)
 tree="$(python -c 'import sys,sysconfig; v="".join(map(str,sys.version_info[:2])); print(f"build/cp{v}-cp{v}-" + sysconfig.get_platform().replace("-","_").replace(".","_"))')"

@@ -58,8 +58,12 @@ def baxter_urdf(shared_data) -> Path:
 def quick_report(tmp_path_factory) -> Path:
     """The report folder of a real ``assocvae run --quick`` (run once per test session)."""
     out = tmp_path_factory.mktemp("run") / "report"
-    proc = subprocess.run([sys.executable, "-m", "assocvae", "run", "--quick", "--out", str(out), "--no-progress"],
-                          capture_output=True, text=True, timeout=900)
+    proc = subprocess.run(
+        [sys.executable, "-m", "assocvae", "run", "--quick", "--out", str(out), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "report:" in proc.stdout
     return out

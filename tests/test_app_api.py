@@ -61,9 +61,7 @@ def test_info(client):
     assert r.status_code == 200
     info = r.json()
     assert info["joints"][0] == "right_s0" and len(info["joints"]) == 7
-    assert (
-        info["n_steps"] == 100 and info["dt"] == 0.01 and info["duration_s"] == pytest.approx(1.0)
-    )
+    assert info["n_steps"] == 100 and info["dt"] == 0.01 and info["duration_s"] == pytest.approx(1.0)
     assert info["model"] == "vae.npz" and info["image_side"] == 28
     assert info["links"][0] == "base" and info["links"][-1] == "pen tip"
 
@@ -79,24 +77,18 @@ def test_motion_equals_image_to_motion(client):
     np.testing.assert_array_equal(np.asarray(out["path"]), ref.path[0])
     links = np.asarray(out["links"])
     assert links.shape == (100, len(client.get("/api/info").json()["links"]), 3)
-    np.testing.assert_allclose(
-        links[:, -1], ref.path[0], atol=1e-12
-    )  # the stick figure ends at the pen
+    np.testing.assert_allclose(links[:, -1], ref.path[0], atol=1e-12)  # the stick figure ends at the pen
     t = out["timings_ms"]
     assert 0 < t["preprocess"] <= t["total"] and t["motion"] > 0
     assert "preprocess;dur=" in r.headers["server-timing"]
     # a different letter gives a different motion (the comparison can fail)
-    other = client.post(
-        "/api/motion", content=letter_png("l"), headers={"content-type": PNG}
-    ).json()
+    other = client.post("/api/motion", content=letter_png("l"), headers={"content-type": PNG}).json()
     assert not np.array_equal(np.asarray(other["path"]), ref.path[0])
 
 
 def test_json_base64_and_data_url_give_the_same_motion(client):
     data = letter_png("c")
-    raw = client.post(
-        "/api/motion", content=data, headers={"content-type": "application/octet-stream"}
-    ).json()
+    raw = client.post("/api/motion", content=data, headers={"content-type": "application/octet-stream"}).json()
     b64 = client.post("/api/motion", json={"image": _b64(data)}).json()
     url = client.post("/api/motion", json={"image": "data:image/png;base64," + _b64(data)}).json()
     for k in ("image", "q", "path", "links"):
@@ -138,12 +130,8 @@ def test_csv_is_what_infer_writes(client, tmp_path):
         )
         == 0
     )
-    plain = client.post("/api/motion?csv=true", content=data, headers={"content-type": PNG}).json()[
-        "csv"
-    ]
-    occ = client.post(
-        "/api/complete?csv=true", json={"image": _b64(data), "mask": quarter_mask(1).tolist()}
-    )
+    plain = client.post("/api/motion?csv=true", content=data, headers={"content-type": PNG}).json()["csv"]
+    occ = client.post("/api/complete?csv=true", json={"image": _b64(data), "mask": quarter_mask(1).tolist()})
     assert occ.status_code == 200, occ.text
     occ = occ.json()["csv"]
     for folder, files in (("plain", plain), ("occluded", occ)):
@@ -174,9 +162,7 @@ def test_completion_equals_image_to_motion_with_mask(client):
     model, features, arm = load_skill(model_path())
     x = preprocess_image(decode_image(data))[None]
     m = mask.reshape(1, -1).astype(np.float32)
-    ref = image_to_motion(
-        x * m, model, features=features, arm=arm, masks=m, cem_iterations=7, cem_samples=12, seed=3
-    )
+    ref = image_to_motion(x * m, model, features=features, arm=arm, masks=m, cem_iterations=7, cem_samples=12, seed=3)
     np.testing.assert_array_equal(np.asarray(out["path"]), ref.path[0])
     np.testing.assert_array_equal(np.asarray(out["q"]), ref.q[0])
     its = np.asarray(out["iteration_images"], np.float32)
@@ -193,12 +179,7 @@ def test_completion_equals_image_to_motion_with_mask(client):
 def _png_header(width: int, height: int) -> bytes:
     ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
     chunk = b"IHDR" + ihdr
-    return (
-        b"\x89PNG\r\n\x1a\n"
-        + struct.pack(">I", len(ihdr))
-        + chunk
-        + struct.pack(">I", zlib.crc32(chunk))
-    )
+    return b"\x89PNG\r\n\x1a\n" + struct.pack(">I", len(ihdr)) + chunk + struct.pack(">I", zlib.crc32(chunk))
 
 
 def _blank_png() -> bytes:
@@ -502,9 +483,7 @@ def test_openapi_documents_the_endpoints(client):
     motion = spec["paths"]["/api/motion"]["post"]
     assert {"image/png", "image/jpeg", "application/json"} <= set(motion["requestBody"]["content"])
     assert {"200", "400", "413", "415", "422"} <= set(motion["responses"])
-    body = spec["paths"]["/api/complete"]["post"]["requestBody"]["content"]["application/json"][
-        "schema"
-    ]
+    body = spec["paths"]["/api/complete"]["post"]["requestBody"]["content"]["application/json"]["schema"]
     assert {"image", "mask"} <= set(body["required"])
     assert client.get("/docs").status_code == 200
 
@@ -515,9 +494,7 @@ def test_page_and_static_files(client):
     import re
 
     refs = re.findall(r'(?:src|href)="([^"]*)"', page.text)
-    assert refs and all(r.startswith(("/static/", "data:")) for r in refs), (
-        refs
-    )  # nothing from elsewhere (no CDN)
+    assert refs and all(r.startswith(("/static/", "data:")) for r in refs), refs  # nothing from elsewhere (no CDN)
     js = client.get("/static/app.js")
     assert js.status_code == 200 and js.headers["content-type"].startswith("text/javascript")
     assert "/api/motion" in js.text and "/api/complete" in js.text
@@ -555,10 +532,7 @@ def _raw_request(port: int, head: bytes, body_parts, timeout: float = 10.0) -> b
 
 def test_oversized_bodies_are_refused_before_they_are_read_whole(live):
     # a Content-Length of 100 MB with only 1 kB sent: the answer comes without the rest
-    head = (
-        b"POST /api/motion HTTP/1.1\r\nHost: x\r\nContent-Type: image/png\r\n"
-        b"Content-Length: 100000000\r\n\r\n"
-    )
+    head = b"POST /api/motion HTTP/1.1\r\nHost: x\r\nContent-Type: image/png\r\nContent-Length: 100000000\r\n\r\n"
     reply = _raw_request(live.port, head, [b"x" * 1024])
     assert reply.startswith(b"HTTP/1.1 413"), reply[:200]
     # chunked, no length: refused once past the limit (64 kB), though the body never ends
@@ -569,12 +543,7 @@ def test_oversized_bodies_are_refused_before_they_are_read_whole(live):
     assert b"limit" in reply or b"413" in reply
     import httpx
 
-    assert (
-        httpx.post(
-            live.url + "/api/motion", content=GOOD, headers={"content-type": PNG}
-        ).status_code
-        == 200
-    )
+    assert httpx.post(live.url + "/api/motion", content=GOOD, headers={"content-type": PNG}).status_code == 200
 
 
 def test_concurrent_requests_equal_sequential_ones(live):
@@ -583,10 +552,7 @@ def test_concurrent_requests_equal_sequential_ones(live):
     letters = [letter_png(k) for k in "ocl"]
     body = {"image": _b64(letters[0]), "mask": Q, "iterations": 5, "samples": 8}
     with httpx.Client(base_url=live.url, timeout=60) as c:
-        ref = [
-            c.post("/api/motion", content=d, headers={"content-type": PNG}).json()["path"]
-            for d in letters
-        ]
+        ref = [c.post("/api/motion", content=d, headers={"content-type": PNG}).json()["path"] for d in letters]
         ref_c = c.post("/api/complete", json=body).json()["path"]
 
     def one(i):
@@ -655,8 +621,9 @@ def test_serve_command_starts_answers_and_logs_one_line_per_request(tmp_path):
                     assert time.monotonic() < deadline, log.read_text()
                     time.sleep(0.1)
             assert info.status_code == 200
-            bad = httpx.post(f"http://127.0.0.1:{port}/api/motion", content=b"\x89PNG\r\n\x1a\nbroken",
-                             headers={"content-type": PNG})
+            bad = httpx.post(
+                f"http://127.0.0.1:{port}/api/motion", content=b"\x89PNG\r\n\x1a\nbroken", headers={"content-type": PNG}
+            )
             assert bad.status_code == 400
             ok = httpx.post(f"http://127.0.0.1:{port}/api/motion", content=GOOD, headers={"content-type": PNG})
             assert ok.status_code == 200
@@ -686,5 +653,7 @@ def test_an_internal_error_is_answered_and_the_server_goes_on(service, monkeypat
     with TestClient(app, raise_server_exceptions=False) as c:
         r = c.post("/api/motion", content=GOOD, headers={"content-type": PNG})
         assert r.status_code == 500 and r.json() == {
-            "error": "internal error (RuntimeError); the server goes on serving", "status": 500}
+            "error": "internal error (RuntimeError); the server goes on serving",
+            "status": 500,
+        }
         assert c.post("/api/motion", content=GOOD, headers={"content-type": PNG}).status_code == 200

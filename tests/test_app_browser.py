@@ -35,9 +35,7 @@ N_TIMED_LETTERS = 8
 
 
 def _browser_paths():
-    browser = next(
-        (p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None
-    )
+    browser = next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None)
     driver = shutil.which("chromedriver") or next(
         (p for p in ("/usr/lib/chromium/chromedriver",) if os.path.exists(p)), None
     )
@@ -209,10 +207,7 @@ def _session(api, server, driver, tmp_path):
     expected[1:13, 1:16] = 0  # from cell (1, 1) to the cell under (108, 88) px of the 196 px canvas
     np.testing.assert_array_equal(mask.reshape(28, 28), expected)
     body = {"image": base64.b64encode(png).decode(), "mask": mask.astype(int).tolist()}
-    assert (
-        _js(driver, "window.assocvae.completion.path")
-        == api.post("/api/complete", json=body).json()["path"]
-    )
+    assert _js(driver, "window.assocvae.completion.path") == api.post("/api/complete", json=body).json()["path"]
     driver.save_screenshot(str(tmp_path / "3_rectangle_completed.png"))
     driver.find_element(By.ID, "unhide").click()
 
@@ -233,16 +228,10 @@ def _session(api, server, driver, tmp_path):
     figures = {k: v for k, v in zip(names, entries)}
     assert len(figures["stroke_to_path_ms"]) >= N_TIMED_LETTERS + 2
     assert all(math.isfinite(v) and v > 0 for v in figures["stroke_to_path_ms"])
-    summary = {
-        k: {"n": len(v), "median": statistics.median(v), "max": max(v)}
-        for k, v in figures.items()
-        if v
-    }
+    summary = {k: {"n": len(v), "median": statistics.median(v), "max": max(v)} for k, v in figures.items() if v}
     print("\nbrowser timings (ms):", json.dumps(summary))
     if os.environ.get("ASSOCVAE_BROWSER_TIMINGS"):
-        Path(os.environ["ASSOCVAE_BROWSER_TIMINGS"]).write_text(
-            json.dumps({"summary": summary, "raw": figures})
-        )
+        Path(os.environ["ASSOCVAE_BROWSER_TIMINGS"]).write_text(json.dumps({"summary": summary, "raw": figures}))
     severe = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
     assert not severe, severe
     assert len(list(tmp_path.glob("*.png"))) == 4

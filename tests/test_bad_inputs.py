@@ -15,7 +15,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from bad_inputs_cases import MODULES
 
 HERE = Path(__file__).resolve().parent
@@ -24,8 +23,13 @@ HERE = Path(__file__).resolve().parent
 def run_module_subprocess(module: str, out: Path) -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(HERE), *filter(None, [env.get("PYTHONPATH")])])
-    proc = subprocess.run([sys.executable, str(HERE / "bad_inputs_cases.py"), module, str(out)], env=env,
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, str(HERE / "bad_inputs_cases.py"), module, str(out)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, f"{module}: interpreter exited with {proc.returncode}\n{proc.stderr[-3000:]}"
     return json.loads(out.read_text())
 
@@ -47,11 +51,9 @@ def test_bad_inputs(module, tmp_path):
 def test_refusal_happens_before_engine_work():
     """A refused argument leaves no trace: the model still gives its earlier result."""
     import numpy as np
-
     from assocvae.vae import AssociativeVAE
 
-    m = AssociativeVAE(image_dim=784, motion_dim=147, latent_dim=2, image_hidden=(8,), motion_hidden=(8,),
-                       threads=1)
+    m = AssociativeVAE(image_dim=784, motion_dim=147, latent_dim=2, image_hidden=(8,), motion_hidden=(8,), threads=1)
     x = np.random.default_rng(0).random((4, 784), dtype=np.float32)
     ref = m.encode(x, "image")
     bad = x.copy()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from assocvae.baselines import VARIANTS, PaperBaseline, fit_paper_baselines
 
 
@@ -16,20 +15,24 @@ def paired_data(n=500, side=12, dm=9, seed=0):
     cx = np.array([0.3, 0.5, 0.7])[cls] + rng.normal(scale=0.05, size=n)
     cy = np.array([0.7, 0.4, 0.6])[cls] + rng.normal(scale=0.05, size=n)
     s = 0.01 + 0.004 * cls
-    imgs = np.exp(-((xx[None] - cx[:, None, None]) ** 2 + (yy[None] - cy[:, None, None]) ** 2)
-                  / s[:, None, None])
+    imgs = np.exp(-((xx[None] - cx[:, None, None]) ** 2 + (yy[None] - cy[:, None, None]) ** 2) / s[:, None, None])
     imgs = np.clip(imgs + rng.normal(scale=0.01, size=imgs.shape), 0, 1).reshape(n, -1)
     t = np.linspace(0, 1, dm)
-    motions = (np.outer(cx, np.sin(np.pi * t)) + np.outer(cy, np.cos(np.pi * t))
-               + 2.0 * cls[:, None] + rng.normal(scale=0.01, size=(n, dm)))
+    motions = (
+        np.outer(cx, np.sin(np.pi * t))
+        + np.outer(cy, np.cos(np.pi * t))
+        + 2.0 * cls[:, None]
+        + rng.normal(scale=0.01, size=(n, dm))
+    )
     return imgs.astype(np.float32), motions
 
 
 def test_four_variants_predict_better_than_the_mean(tmp_path):
     imgs, mot = paired_data(600)
     tr, te = slice(0, 500), slice(500, 600)
-    models = fit_paper_baselines(imgs[tr], mot[tr], candidates_full=(1, 3), candidates_diag=(3, 6),
-                                 seed=0, progress=False, reg_covar=1e-4)
+    models = fit_paper_baselines(
+        imgs[tr], mot[tr], candidates_full=(1, 3), candidates_diag=(3, 6), seed=0, progress=False, reg_covar=1e-4
+    )
     assert set(models) == set(VARIANTS)
     base = np.mean((mot[te] - mot[tr].mean(0)) ** 2)
     for name, m in models.items():
@@ -57,8 +60,9 @@ def test_four_variants_predict_better_than_the_mean(tmp_path):
 
 def test_paper_sizes_reachable_and_subset():
     imgs, mot = paired_data(400)
-    models = fit_paper_baselines(imgs, mot, variants=("diag+pca",), candidates_diag=(350,),
-                                 seed=1, progress=False, max_iter=5, tol=1e-6)
+    models = fit_paper_baselines(
+        imgs, mot, variants=("diag+pca",), candidates_diag=(350,), seed=1, progress=False, max_iter=5, tol=1e-6
+    )
     m = models["diag+pca"]
     assert list(models) == ["diag+pca"] and m.gmm.n_components == 350
     assert m.predict(imgs[:3]).shape == (3, mot.shape[1])
@@ -76,16 +80,24 @@ def test_bad_input():
     bad[0, 0] = np.nan
     with pytest.raises(ValueError, match="images"):
         fit_paper_baselines(bad, mot, progress=False)
-    m = fit_paper_baselines(imgs, mot, variants=("diag+pca",), candidates_diag=(2,),
-                            progress=False)["diag+pca"]
+    m = fit_paper_baselines(imgs, mot, variants=("diag+pca",), candidates_diag=(2,), progress=False)["diag+pca"]
     with pytest.raises(ValueError, match="images"):
         m.predict(imgs[:, :10])
 
 
 def test_cached_candidates_are_reused_with_their_warnings(tmp_path):
     imgs, mot = paired_data(300)
-    kw = dict(variants=("diag", "full+pca"), candidates_full=(1, 3), candidates_diag=(3, 6), seed=0,
-              progress=False, reg_covar=1e-4, max_iter=2, tol=0.0, cache_dir=tmp_path / "cache")
+    kw = dict(
+        variants=("diag", "full+pca"),
+        candidates_full=(1, 3),
+        candidates_diag=(3, 6),
+        seed=0,
+        progress=False,
+        reg_covar=1e-4,
+        max_iter=2,
+        tol=0.0,
+        cache_dir=tmp_path / "cache",
+    )
     first = fit_paper_baselines(imgs, mot, **kw)
     files = {p: p.stat().st_mtime_ns for p in (tmp_path / "cache").glob("*.npz")}
     assert len(files) == 4

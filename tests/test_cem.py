@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from assocvae import _core, cem
 
 
@@ -42,8 +41,9 @@ def test_minimize_quadratic_and_determinism():
     assert np.all(np.diff(r.cost_history) <= 0)
     r2 = cem.minimize(f, np.zeros(3), 2.0, iterations=60, samples=30, smoothing=0.7, variance_floor=1e-12)
     np.testing.assert_array_equal(r.x, r2.x)
-    rf = cem.minimize(f, np.zeros(3), cov0=np.eye(3) * 4, covariance="full", weighting="exponential",
-                      iterations=80, samples=30)
+    rf = cem.minimize(
+        f, np.zeros(3), cov0=np.eye(3) * 4, covariance="full", weighting="exponential", iterations=80, samples=30
+    )
     assert np.abs(rf.x - c).max() < 1e-2
 
 
@@ -76,7 +76,7 @@ def test_occlude_quarters():
     for i in range(50):
         m = masks[i].reshape(28, 28)
         r, c = divmod(int(q[i]), 2)
-        assert m[r * 14:(r + 1) * 14, c * 14:(c + 1) * 14].sum() == 0
+        assert m[r * 14 : (r + 1) * 14, c * 14 : (c + 1) * 14].sum() == 0
         assert m.sum() == 784 - 196
         np.testing.assert_array_equal(occ[i][masks[i] == 1], imgs[i][masks[i] == 1])
         assert np.all(occ[i][masks[i] == 0] == 0)
@@ -98,8 +98,17 @@ def test_complete_recovers_hidden_quarter_with_known_decoder():
     ztrue = np.array([0.8, -0.5, 0.3], dtype=np.float32)
     full = model.decode(ztrue[None], "image")[0]
     occ, mask, _ = cem.occlude(full, quarter=1)
-    r = cem.complete(model, occ.reshape(28, 28), mask.reshape(28, 28), iterations=30, samples=20,
-                     eta=50.0, distance="squared", seed=4, initial_std=0.5)
+    r = cem.complete(
+        model,
+        occ.reshape(28, 28),
+        mask.reshape(28, 28),
+        iterations=30,
+        samples=20,
+        eta=50.0,
+        distance="squared",
+        seed=4,
+        initial_std=0.5,
+    )
     assert r.recovered.shape == (28, 28) and r.iteration_images.shape == (30, 28, 28)
     hidden = mask.reshape(28, 28) == 0
     err = np.abs(r.recovered - full.reshape(28, 28))[hidden].mean()

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from assocvae import cem
 from assocvae.vae import AssociativeVAE
 
@@ -21,8 +20,16 @@ def _lines(n, rng):
 @pytest.fixture(scope="module")
 def trained():
     X, M = _lines(1500, np.random.default_rng(0))
-    m = AssociativeVAE(motion_dim=4, latent_dim=2, image_hidden=(96,), motion_hidden=(32,), w_v=1.0,
-                       assoc_weight=1.0, seed=0, threads=1)
+    m = AssociativeVAE(
+        motion_dim=4,
+        latent_dim=2,
+        image_hidden=(96,),
+        motion_hidden=(32,),
+        w_v=1.0,
+        assoc_weight=1.0,
+        seed=0,
+        threads=1,
+    )
     m.fit(X, M, epochs=30, batch_size=32, progress=False)
     Xt, Mt = _lines(40, np.random.default_rng(1))
     return m, Xt, Mt
@@ -114,15 +121,22 @@ def test_options_change_the_search(trained):
     m, Xt, _ = trained
     occ, mask, _ = cem.occlude(Xt[1], quarter=0)
     base = cem.complete(m, occ, mask, iterations=10)
-    for kw in ({"weighting": "exponential"}, {"covariance": "full"}, {"eta": 2.0},
-               {"distance": "squared"}, {"snapshot": "best"}, {"elite": 3}):
+    for kw in (
+        {"weighting": "exponential"},
+        {"covariance": "full"},
+        {"eta": 2.0},
+        {"distance": "squared"},
+        {"snapshot": "best"},
+        {"elite": 3},
+    ):
         r = cem.complete(m, occ, mask, iterations=10, **kw)
         assert r.cost <= r.start_cost
         assert not np.array_equal(r.iteration_latents, base.iteration_latents)
     best = cem.complete(m, occ, mask, iterations=10, snapshot="best")
     # With snapshot="best" each image is the decoded cheapest sample of its iteration.
-    np.testing.assert_allclose(best.iteration_images[-1], m.decode(best.iteration_latents[-1:], "image")[0],
-                               rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        best.iteration_images[-1], m.decode(best.iteration_latents[-1:], "image")[0], rtol=1e-5, atol=1e-6
+    )
     early = cem.complete(m, occ, mask, iterations=200, std_tolerance=1e-2, variance_floor=0.0)
     assert early.converged and early.iterations_run < 200
 

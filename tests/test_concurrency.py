@@ -57,8 +57,9 @@ def vae():
 def test_vae_image_to_motion_and_sampling_threads(vae):
     x = np.random.default_rng(1).random((40, 784), dtype=np.float32)
     ref = (vae.image_to_motion(x), vae.image_to_motion(x, n_samples=3, seed=5), vae.encode(x, "image"))
-    for r in _hammer(lambda: (vae.image_to_motion(x), vae.image_to_motion(x, n_samples=3, seed=5),
-                              vae.encode(x, "image"))):
+    for r in _hammer(
+        lambda: (vae.image_to_motion(x), vae.image_to_motion(x, n_samples=3, seed=5), vae.encode(x, "image"))
+    ):
         _same(r, ref)
 
 
@@ -94,10 +95,20 @@ def test_arm_kinematics_threads():
 
     arm = Arm.baxter_right()
     q = arm.random_configurations(500, seed=4)
-    ref = (arm.position(q, threads=2), arm.jacobian(q, threads=1), arm.mass_matrix(q, threads=2),
-           arm.inverse_dynamics(q, q * 0.1, q * 0.2, threads=1))
-    for out in _hammer(lambda: (arm.position(q, threads=2), arm.jacobian(q, threads=1),
-                                arm.mass_matrix(q, threads=2), arm.inverse_dynamics(q, q * 0.1, q * 0.2, threads=1))):
+    ref = (
+        arm.position(q, threads=2),
+        arm.jacobian(q, threads=1),
+        arm.mass_matrix(q, threads=2),
+        arm.inverse_dynamics(q, q * 0.1, q * 0.2, threads=1),
+    )
+    for out in _hammer(
+        lambda: (
+            arm.position(q, threads=2),
+            arm.jacobian(q, threads=1),
+            arm.mass_matrix(q, threads=2),
+            arm.inverse_dynamics(q, q * 0.1, q * 0.2, threads=1),
+        )
+    ):
         _same(out, ref)
 
 
@@ -108,8 +119,15 @@ def test_basis_and_baseline_threads():
     rng = np.random.default_rng(5)
     bf = BasisFeatures()
     qs = np.cumsum(rng.normal(size=(20, 100, 7)) * 0.01, 1)
-    b = fit_paper_baselines(rng.random((60, 8)), rng.normal(size=(60, 3)), variants=("full",),
-                            candidates_full=(2,), candidates_diag=(2,), progress=False, threads=1)["full"]
+    b = fit_paper_baselines(
+        rng.random((60, 8)),
+        rng.normal(size=(60, 3)),
+        variants=("full",),
+        candidates_full=(2,),
+        candidates_diag=(2,),
+        progress=False,
+        threads=1,
+    )["full"]
     X = rng.random((30, 8))
     ref = (bf.fit(qs, threads=2), b.predict(X))
     for out in _hammer(lambda: (bf.fit(qs, threads=2), b.predict(X))):

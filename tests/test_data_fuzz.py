@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-
 from assocvae import data
-
 from test_data_uji import GOOD as UJI_TEXT
 from test_data_unipen import DATA_FILE
 
 SEGMENTS = '.SEGMENT CHARACTER 0 ? "1"\n.SEGMENT CHARACTER 0:1-2:2 ? "7"\n.SEGMENT CHARACTER 3,2 OK "x"\n'
-ALPHABET = list(b"0123456789 .-:,\"\n\r\tABCDEFGHIJKLMNOPQRSTUVWXYZ_#?\\") + [0, 200, 255]
+ALPHABET = list(b'0123456789 .-:,"\n\r\tABCDEFGHIJKLMNOPQRSTUVWXYZ_#?\\') + [0, 200, 255]
 
 
 def _mutate(rng, text: bytes) -> bytes:

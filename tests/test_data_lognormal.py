@@ -6,14 +6,15 @@ import math
 
 import numpy as np
 import pytest
-
 from assocvae import data
 
-PARAMS = np.array([
-    [1.2, 0.00, -1.6, 0.25, 0.3, 1.5],
-    [1.0, 0.15, -1.7, 0.30, 2.0, 3.0],
-    [0.8, 0.32, -1.5, 0.22, -1.0, -0.2],
-])
+PARAMS = np.array(
+    [
+        [1.2, 0.00, -1.6, 0.25, 0.3, 1.5],
+        [1.0, 0.15, -1.7, 0.30, 2.0, 3.0],
+        [0.8, 0.32, -1.5, 0.22, -1.0, -0.2],
+    ]
+)
 
 
 def test_velocity_is_derivative_of_position():

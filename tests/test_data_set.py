@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from assocvae import data
 from assocvae._io import FileFormatError
 
 
 @pytest.fixture(scope="module")
 def small_set():
-    return data.HandwritingSet.from_samples(data.generate_synthetic(30, seed=3), progress=False,
-                                            meta={"source": "synthetic"})
+    return data.HandwritingSet.from_samples(
+        data.generate_synthetic(30, seed=3), progress=False, meta={"source": "synthetic"}
+    )
 
 
 def test_synthetic_classes_and_determinism():
@@ -74,9 +74,11 @@ def test_split_by_writer(small_set):
 
 def test_split_random(small_set):
     parts = small_set.split_random((0.8, 0.1, 0.1), seed=4)
-    assert [len(p) for p in parts] == [int(round(0.8 * len(small_set))),
-                                       int(round(0.9 * len(small_set))) - int(round(0.8 * len(small_set))),
-                                       len(small_set) - int(round(0.9 * len(small_set)))]
+    assert [len(p) for p in parts] == [
+        int(round(0.8 * len(small_set))),
+        int(round(0.9 * len(small_set))) - int(round(0.8 * len(small_set))),
+        len(small_set) - int(round(0.9 * len(small_set))),
+    ]
 
 
 def test_save_load_roundtrip(small_set, tmp_path):

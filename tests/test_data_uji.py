@@ -7,7 +7,6 @@ import urllib.error
 
 import numpy as np
 import pytest
-
 from assocvae import data
 
 GOOD = """// UJI Pen Characters v2 (test fixture)

@@ -6,7 +6,6 @@ import time
 
 import numpy as np
 import pytest
-
 from assocvae import data
 
 DATA_FILE = """\
@@ -158,7 +157,8 @@ def test_shared_include_parsed_once_gives_same_result(tmp_path):
     root, seg = write_copy(tmp_path, '.SEGMENT CHARACTER 0 ? "1"\n.SEGMENT CHARACTER 2 ? "2"\n')
     (root / "data" / "1b" / "abc").mkdir(parents=True)
     (root / "data" / "1b" / "abc" / "g.dat").write_text(
-        '.VERSION 1.0\n.INCLUDE abc/data/f.dat\n.SEGMENT CHARACTER 3 ? "Z"\n.SEGMENT CHARACTER 0-2 ? "A"\n')
+        '.VERSION 1.0\n.INCLUDE abc/data/f.dat\n.SEGMENT CHARACTER 3 ? "Z"\n.SEGMENT CHARACTER 0-2 ? "A"\n'
+    )
     both = data.load_unipen(root, ("1a", "1b"))
     assert [s.label for s in both] == ["1", "2", "Z", "A"]
     single = data.parse_unipen((root / "data" / "1b" / "abc" / "g.dat").read_text(), "g", root / "include")

@@ -37,8 +37,9 @@ def test_every_public_name_has_a_docstring(module):
             for attr, value in vars(obj).items():
                 if attr.startswith("_"):
                     continue
-                if (inspect.isfunction(value) or isinstance(value, (property, classmethod, staticmethod))) \
-                        and not (getattr(value, "__doc__", None) or "").strip():
+                if (inspect.isfunction(value) or isinstance(value, (property, classmethod, staticmethod))) and not (
+                    getattr(value, "__doc__", None) or ""
+                ).strip():
                     missing.append(f"{name}.{attr}")
     assert not missing, f"assocvae.{module}: no docstring for {missing}"
 

@@ -58,7 +58,7 @@ def test_corrupt_compressed_bundle_is_a_format_error(tmp_path):
     p = _io.save_bundle(tmp_path / "b.npz", {"a": np.arange(2000.0)}, kind="k", version=1, compress=True)
     raw = bytearray(p.read_bytes())
     mid = len(raw) // 3
-    raw[mid: mid + 40] = bytes(40)  # damage the deflate stream, not the zip directory
+    raw[mid : mid + 40] = bytes(40)  # damage the deflate stream, not the zip directory
     p.write_bytes(bytes(raw))
     with pytest.raises(_io.FileFormatError):
         _io.load_bundle(p, kind="k", versions=(1,))
@@ -86,8 +86,12 @@ def test_pca_file_with_wrong_array_shapes_is_refused():
 
     p = PCA(n_components=2).fit(np.random.default_rng(0).normal(size=(20, 3)))
     arrays = p.to_arrays()
-    for key, bad in (("components", np.zeros(3)), ("mean", np.zeros(5)), ("total_variance", np.zeros(2)),
-                     ("explained_variance", np.array(["a", "b"]))):
+    for key, bad in (
+        ("components", np.zeros(3)),
+        ("mean", np.zeros(5)),
+        ("total_variance", np.zeros(2)),
+        ("explained_variance", np.array(["a", "b"])),
+    ):
         with pytest.raises((ValueError, TypeError), match=key):
             PCA.from_arrays(dict(arrays, **{key: bad}))
 
@@ -118,9 +122,13 @@ def test_atheris_finds_nothing(name, tmp_path):
 
     here = str(Path(assocvae.__file__).resolve().parents[1])  # the assocvae this process imports
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([here, os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.run([sys.executable, str(ROOT / "tests" / "fuzz" / "run_atheris.py"), name,
-                           str(FUZZ_SECONDS), str(tmp_path)], env=env, capture_output=True, text=True,
-                          timeout=FUZZ_SECONDS + 300)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "tests" / "fuzz" / "run_atheris.py"), name, str(FUZZ_SECONDS), str(tmp_path)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=FUZZ_SECONDS + 300,
+    )
     execs, cov = _stats(proc.stderr)
     print(f"atheris {name}: {FUZZ_SECONDS} s, {execs} executions, cov {cov}")
     crashes = sorted(tmp_path.glob("crash-*"))
@@ -133,8 +141,13 @@ def test_atheris_finds_nothing(name, tmp_path):
 def test_libfuzzer_finds_nothing(name):
     if shutil.which("clang++") is None:
         pytest.skip("clang++ not available for the libFuzzer build")
-    proc = subprocess.run(["bash", str(ROOT / "scripts" / "fuzz.sh"), str(FUZZ_SECONDS), name], cwd=ROOT,
-                          capture_output=True, text=True, timeout=FUZZ_SECONDS + 900)
+    proc = subprocess.run(
+        ["bash", str(ROOT / "scripts" / "fuzz.sh"), str(FUZZ_SECONDS), name],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=FUZZ_SECONDS + 900,
+    )
     print(proc.stdout)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert re.search(rf"^{name}\s+\d+\s+\d+\s+\d+\s+\d+\s+\d+\s+ok", proc.stdout, re.M), proc.stdout

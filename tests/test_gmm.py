@@ -7,7 +7,6 @@ import warnings
 
 import numpy as np
 import pytest
-
 from assocvae._io import FileFormatError
 from assocvae.gmm import (
     GMR,
@@ -59,11 +58,28 @@ def _step_both(X, ct, K, steps, seed=0, reg=1e-6):
     mu0 = X[rng.choice(len(X), K, replace=False)]
     var = X.var(axis=0) + 0.1
     prec0 = np.stack([np.diag(1.0 / var)] * K) if ct == "full" else np.tile(1.0 / var, (K, 1))
-    sk = skm.GaussianMixture(K, covariance_type=ct, weights_init=w0, means_init=mu0,
-                             precisions_init=prec0, max_iter=1, warm_start=True, tol=0.0,
-                             reg_covar=reg)
-    me = GaussianMixture(K, covariance_type=ct, weights_init=w0, means_init=mu0,
-                         precisions_init=prec0, max_iter=1, warm_start=True, tol=0.0, reg_covar=reg)
+    sk = skm.GaussianMixture(
+        K,
+        covariance_type=ct,
+        weights_init=w0,
+        means_init=mu0,
+        precisions_init=prec0,
+        max_iter=1,
+        warm_start=True,
+        tol=0.0,
+        reg_covar=reg,
+    )
+    me = GaussianMixture(
+        K,
+        covariance_type=ct,
+        weights_init=w0,
+        means_init=mu0,
+        precisions_init=prec0,
+        max_iter=1,
+        warm_start=True,
+        tol=0.0,
+        reg_covar=reg,
+    )
     out = []
     for _ in range(steps):
         with warnings.catch_warnings():
@@ -83,8 +99,7 @@ def test_em_steps_match_sklearn_random(ct):
     np.testing.assert_allclose(me.weights_, sk.weights_, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(me.means_, sk.means_, rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(me.covariances_, sk.covariances_, rtol=1e-6, atol=1e-8)
-    np.testing.assert_allclose(me.precisions_cholesky_, sk.precisions_cholesky_,
-                               rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(me.precisions_cholesky_, sk.precisions_cholesky_, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(me.score_samples(X), sk.score_samples(X), rtol=1e-6)
     np.testing.assert_allclose(me.predict_proba(X), sk.predict_proba(X), atol=1e-8)
     np.testing.assert_allclose(me.bic(X), sk.bic(X), rtol=1e-6)
@@ -201,8 +216,7 @@ def test_pca_matches_sklearn():
     p = PCA(0.99).fit(X)
     ref = skd.PCA(n_components=p.n_components_).fit(X)
     np.testing.assert_allclose(p.explained_variance_, ref.explained_variance_, rtol=1e-8)
-    np.testing.assert_allclose(np.abs(p.components_ @ ref.components_.T), np.eye(p.n_components_),
-                               atol=1e-6)
+    np.testing.assert_allclose(np.abs(p.components_ @ ref.components_.T), np.eye(p.n_components_), atol=1e-6)
     assert p.explained_variance_ratio_.sum() >= 0.99
     assert p.explained_variance_ratio_[:-1].sum() < 0.99
     Z = p.transform(X)
@@ -245,8 +259,7 @@ def test_singular_covariance_regularised_with_warning():
     X = np.hstack([rng.normal(size=(200, 2)), np.ones((200, 1))])  # a constant feature
     for ct in ("full", "diag"):
         with pytest.warns(RegularizationWarning):
-            g = GaussianMixture(2, covariance_type=ct, reg_covar=0.0, seed=0, max_iter=20,
-                                tol=1e-2).fit(X)
+            g = GaussianMixture(2, covariance_type=ct, reg_covar=0.0, seed=0, max_iter=20, tol=1e-2).fit(X)
         assert np.all(np.isfinite(g.score_samples(X)))
         assert np.all(np.isfinite(g.covariances_))
     # the default reg_covar handles it silently
@@ -291,8 +304,7 @@ def test_bad_input():
     with pytest.raises(ValueError, match="shape"):
         PCA(0.9).fit(X).transform(X[:, :2])
     with pytest.raises(ValueError, match="positive definite"):
-        GaussianMixture(1, weights_init=[1.0], means_init=np.zeros((1, 2)),
-                        covariances_init=-np.eye(2)[None])
+        GaussianMixture(1, weights_init=[1.0], means_init=np.zeros((1, 2)), covariances_init=-np.eye(2)[None])
 
 
 def test_convergence_warning():
@@ -344,12 +356,12 @@ def test_random_state_is_sklearns_name_for_seed():
 @pytest.mark.parametrize("init", ["kmeans", "k-means++", "random", "random_from_data"])
 def test_init_params_choices(init):
     X, y = separated_blobs(900, 6, 4, seed=16, sep=4.0)
-    g = GaussianMixture(4, covariance_type="diag", init_params=init, random_state=0,
-                        max_iter=300, tol=1e-6).fit(X)
+    g = GaussianMixture(4, covariance_type="diag", init_params=init, random_state=0, max_iter=300, tol=1e-6).fit(X)
     assert g.converged_ and np.isfinite(g.lower_bound_)
     assert np.all(np.diff(g.lower_bounds_) > -1e-9)
-    h = GaussianMixture(4, covariance_type="diag", init_params=init, random_state=0,
-                        max_iter=300, tol=1e-6, threads=1).fit(X)
+    h = GaussianMixture(
+        4, covariance_type="diag", init_params=init, random_state=0, max_iter=300, tol=1e-6, threads=1
+    ).fit(X)
     np.testing.assert_allclose(h.means_, g.means_, rtol=1e-9, atol=1e-9)
     if init in ("kmeans", "k-means++"):  # seeded starts on separated data: all four clusters
         assert _found(g.predict(X), y, 4) == 4
@@ -357,8 +369,7 @@ def test_init_params_choices(init):
 
 
 def test_init_params_bad_value_names_the_choices():
-    with pytest.raises(ValueError,
-                       match=re.escape("'kmeans', 'k-means++', 'random', 'random_from_data'")):
+    with pytest.raises(ValueError, match=re.escape("'kmeans', 'k-means++', 'random', 'random_from_data'")):
         GaussianMixture(2, init_params="kmeans||")
     with pytest.raises(ValueError, match="kmeans_iter"):
         GaussianMixture(2, kmeans_iter=-1)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from assocvae import ilqr
 from assocvae.robot import WRITING_Q0, Arm, writing_targets
 

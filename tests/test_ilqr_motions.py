@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from assocvae._io import FileFormatError
 from assocvae.cli import main
 from assocvae.motions_gen import MotionPairs, generate_motions
@@ -12,8 +11,9 @@ from assocvae.motions_gen import MotionPairs, generate_motions
 
 def _dataset(n=6):
     s = np.linspace(0, 1, 100)
-    strokes = np.array([np.stack([1.2 * np.sin(2 * np.pi * (1 + 0.3 * k) * s), 1.3 * np.cos(2 * np.pi * s + k)], -1)
-                        for k in range(n)])
+    strokes = np.array(
+        [np.stack([1.2 * np.sin(2 * np.pi * (1 + 0.3 * k) * s), 1.3 * np.cos(2 * np.pi * s + k)], -1) for k in range(n)]
+    )
     rng = np.random.default_rng(0)
     return {
         "strokes": strokes,
@@ -110,8 +110,7 @@ def test_cli_generate_and_info(tmp_path, capsys):
     if not hasattr(data, "HandwritingSet"):
         pytest.skip("assocvae.data.HandwritingSet not available")
     ds = _dataset(3)
-    hs = data.HandwritingSet(strokes=ds["strokes"], images=ds["images"], labels=ds["labels"],
-                             writers=ds["writers"])
+    hs = data.HandwritingSet(strokes=ds["strokes"], images=ds["images"], labels=ds["labels"], writers=ds["writers"])
     src = tmp_path / "set.npz"
     hs.save(src)
     out = tmp_path / "pairs.npz"

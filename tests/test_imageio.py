@@ -1,7 +1,6 @@
 import cv2
 import numpy as np
 import pytest
-
 from assocvae import data
 from assocvae.imageio import load_image, load_letter_images, preprocess_image, training_stroke_width
 
@@ -52,8 +51,9 @@ def test_photo_like_letters_match_training_images(tmp_path):
             out = preprocess_image(photo)
             assert out.shape == (784,) and out.dtype == np.float32
             assert 0.0 <= out.min() and out.max() <= 1.0
-            c = _corr(cv2.GaussianBlur(out.reshape(28, 28), (0, 0), 1.0),
-                      cv2.GaussianBlur(ref.reshape(28, 28), (0, 0), 1.0))
+            c = _corr(
+                cv2.GaussianBlur(out.reshape(28, 28), (0, 0), 1.0), cv2.GaussianBlur(ref.reshape(28, 28), (0, 0), 1.0)
+            )
             assert c > 0.8, (i, angle, width, c)
             # the ink fills the frame along its longer side, like the training crops
             ys, xs = np.nonzero(out.reshape(28, 28) > 0.05)

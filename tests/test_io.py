@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from assocvae._io import FileFormatError, load_bundle, save_bundle
 from assocvae._validate import as_array, check_float, check_int
 
@@ -44,7 +43,7 @@ def _declare_size(data: bytes, size: int) -> bytes:
     for sig, off in ((b"PK\x03\x04", 22), (b"PK\x01\x02", 24)):
         i = buf.find(sig)
         while i >= 0:
-            buf[i + off:i + off + 4] = struct.pack("<I", size)
+            buf[i + off : i + off + 4] = struct.pack("<I", size)
             i = buf.find(sig, i + 4)
     return bytes(buf)
 

@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 
-
 def _env():
     """The environment of a child that imports the same assocvae as this process (installed or in place)."""
     import assocvae
@@ -26,11 +25,13 @@ def _handwriting(path, n=10):
     from assocvae.data import HandwritingSet
 
     s = np.linspace(0, 1, 100)
-    strokes = np.array([np.stack([1.2 * np.sin(2 * np.pi * (1 + 0.3 * k) * s), 1.3 * np.cos(2 * np.pi * s + k)], -1)
-                        for k in range(n)])
+    strokes = np.array(
+        [np.stack([1.2 * np.sin(2 * np.pi * (1 + 0.3 * k) * s), 1.3 * np.cos(2 * np.pi * s + k)], -1) for k in range(n)]
+    )
     rng = np.random.default_rng(0)
-    hs = HandwritingSet(strokes, rng.random((n, 784)).astype(np.float32), list("abcdefghijklmnop"[:n]),
-                        [f"w{k % 3}" for k in range(n)])
+    hs = HandwritingSet(
+        strokes, rng.random((n, 784)).astype(np.float32), list("abcdefghijklmnop"[:n]), [f"w{k % 3}" for k in range(n)]
+    )
     hs.save(path)
     return path
 
@@ -66,12 +67,29 @@ def test_motions_generate_killed_after_first_chunk_resumes_to_same_result(tmp_pa
     from assocvae.motions_gen import MotionPairs
 
     ds = _handwriting(tmp_path / "set.npz")
-    cmd = [sys.executable, "-m", "assocvae", "motions", "generate", str(ds), "--chunk-size", "2", "--threads", "1",
-           "--iterations", "8", "--no-progress"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "assocvae",
+        "motions",
+        "generate",
+        str(ds),
+        "--chunk-size",
+        "2",
+        "--threads",
+        "1",
+        "--iterations",
+        "8",
+        "--no-progress",
+    ]
     out = tmp_path / "pairs.npz"
     parts = tmp_path / "pairs.npz.parts"
-    _kill_when(cmd + ["--out", str(out)], lambda: parts.is_dir() and any(parts.glob("chunk-*.npz")),
-               tmp_path / "killed.log", "no chunk file appeared before the run ended")
+    _kill_when(
+        cmd + ["--out", str(out)],
+        lambda: parts.is_dir() and any(parts.glob("chunk-*.npz")),
+        tmp_path / "killed.log",
+        "no chunk file appeared before the run ended",
+    )
     assert not out.exists()
     done = sorted(parts.glob("chunk-*.npz"))
     assert 1 <= len(done) < 5, f"killed too late: {len(done)} of 5 chunks"
@@ -112,9 +130,14 @@ def test_kill_during_save_leaves_previous_file_intact(tmp_path):
     _io.save_bundle(path, {"x": np.zeros(200_000)}, kind="k", version=1, meta={"i": 0})
     rng = np.random.default_rng(0)
     seen = []
-    for trial in range(6):
-        proc = subprocess.Popen([sys.executable, "-c", SAVER, str(path)], env=_env(), stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+    for _trial in range(6):
+        proc = subprocess.Popen(
+            [sys.executable, "-c", SAVER, str(path)],
+            env=_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         try:
             first = proc.stdout.readline()  # one save finished: the next one is under way
             assert first.strip(), proc.stderr.read()
@@ -206,12 +229,32 @@ def test_train_cli_killed_mid_run_resumes_to_same_weights(tmp_path):
     x, y = _pairs(600)
     data = tmp_path / "pairs.npz"
     np.savez(data, images=x, xm=y)
-    base = [sys.executable, "-m", "assocvae", "train", str(data), "--epochs", "12", "--batch-size", "16",
-            "--latent-dim", "2", "--threads", "1", "--seed", "5", "--no-progress"]
+    base = [
+        sys.executable,
+        "-m",
+        "assocvae",
+        "train",
+        str(data),
+        "--epochs",
+        "12",
+        "--batch-size",
+        "16",
+        "--latent-dim",
+        "2",
+        "--threads",
+        "1",
+        "--seed",
+        "5",
+        "--no-progress",
+    ]
     out = tmp_path / "model.npz"
     ck = tmp_path / "model.npz.ckpt.npz"
-    _kill_when(base + ["--out", str(out), "--checkpoint-every", "1"], ck.exists, tmp_path / "killed.log",
-               "no checkpoint appeared before the run ended")
+    _kill_when(
+        base + ["--out", str(out), "--checkpoint-every", "1"],
+        ck.exists,
+        tmp_path / "killed.log",
+        "no checkpoint appeared before the run ended",
+    )
     assert not out.exists()
     from assocvae import _io
     from assocvae.vae import CHECKPOINT_KIND
@@ -219,13 +262,13 @@ def test_train_cli_killed_mid_run_resumes_to_same_weights(tmp_path):
     _, header = _io.load_bundle(ck, kind=CHECKPOINT_KIND, versions=(1,))
     killed_at = header["meta"]["history"]["epochs"]
     assert 1 <= killed_at < 12, killed_at
-    resumed = subprocess.run(base + ["--out", str(out), "--resume"], env=_env(), capture_output=True, text=True,
-                             timeout=600)
+    resumed = subprocess.run(
+        base + ["--out", str(out), "--resume"], env=_env(), capture_output=True, text=True, timeout=600
+    )
     assert resumed.returncode == 0, resumed.stderr
     assert "resuming from" in resumed.stdout
     ref_out = tmp_path / "ref.npz"
-    ref = subprocess.run(base + ["--out", str(ref_out)],
-                         env=_env(), capture_output=True, text=True, timeout=600)
+    ref = subprocess.run(base + ["--out", str(ref_out)], env=_env(), capture_output=True, text=True, timeout=600)
     assert ref.returncode == 0, ref.stderr
     a, b = AssociativeVAE.load(out).core.get_params(), AssociativeVAE.load(ref_out).core.get_params()
     for k in b:
@@ -268,5 +311,6 @@ def test_main_job_killed_in_a_stage_resumes_to_the_uninterrupted_result(tmp_path
     want = json.loads((tmp_path / "ref" / "results.json").read_text())["scores"]
     strip = ("seconds_fit",)
     for a, b in zip(got[0], want[0]):
-        assert {k: v for k, v in a.items() if k not in strip} == {k: v for k, v in b.items() if k not in strip}, \
-            a["name"]
+        assert {k: v for k, v in a.items() if k not in strip} == {k: v for k, v in b.items() if k not in strip}, a[
+            "name"
+        ]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from assocvae import data, experiments
 from assocvae.robot.writing import writing_targets
 
@@ -22,8 +21,12 @@ def test_shape_error_known_answers():
     np.testing.assert_allclose(experiments.shape_error_mm(p3, p3), 0.0, atol=1e-12)
     # the same letter written backwards, or starting elsewhere on a closed curve: no shape error
     np.testing.assert_allclose(experiments.shape_error_mm(p3[:, ::-1], p3), 0.0, atol=1e-12)
-    ring = np.stack([np.cos(np.linspace(0, 2 * np.pi, 60)), np.sin(np.linspace(0, 2 * np.pi, 60)),
-                     np.zeros(60)], axis=1)[None] * 0.01
+    ring = (
+        np.stack([np.cos(np.linspace(0, 2 * np.pi, 60)), np.sin(np.linspace(0, 2 * np.pi, 60)), np.zeros(60)], axis=1)[
+            None
+        ]
+        * 0.01
+    )
     np.testing.assert_allclose(experiments.shape_error_mm(np.roll(ring, 17, axis=1), ring), 0.0, atol=1e-12)
     # ... while the point-by-point Cartesian error does see both
     assert np.linalg.norm(p3[:, ::-1] - p3, axis=2).mean() > 1e-3
@@ -40,15 +43,22 @@ def test_shape_error_known_answers():
     assert 1.0 < e < 6.0
     # chunking does not change the result
     big = np.concatenate([p3] * 5)
-    np.testing.assert_array_equal(experiments.shape_error_mm(big, big[::-1], chunk=2),
-                                  experiments.shape_error_mm(big, big[::-1]))
+    np.testing.assert_array_equal(
+        experiments.shape_error_mm(big, big[::-1], chunk=2), experiments.shape_error_mm(big, big[::-1])
+    )
     with pytest.raises(ValueError, match="same number"):
         experiments.shape_error_mm(p3, p3[:2])
 
 
 def test_letter_size_and_ratio():
-    ring = np.stack([np.cos(np.linspace(0, 2 * np.pi, 400, endpoint=False)),
-                     np.sin(np.linspace(0, 2 * np.pi, 400, endpoint=False)), np.zeros(400)], axis=1)[None]
+    ring = np.stack(
+        [
+            np.cos(np.linspace(0, 2 * np.pi, 400, endpoint=False)),
+            np.sin(np.linspace(0, 2 * np.pi, 400, endpoint=False)),
+            np.zeros(400),
+        ],
+        axis=1,
+    )[None]
     np.testing.assert_allclose(experiments.letter_size_mm(0.01 * ring), 10.0, rtol=1e-9)
     np.testing.assert_allclose(experiments.letter_size_mm(0.005 * ring + 0.3), 5.0, rtol=1e-9)
 
@@ -84,8 +94,9 @@ def test_score_predictions_with_every_metric():
     labels = np.array(list("abab"))
     clf = experiments.LetterClassifier(1, embedding="pixels").fit(images, labels)
     per = {}
-    s = experiments.score_predictions("same", xm, xm, paths, bf, arm, images=images, labels=labels,
-                                      classifier=clf, per_sample=per)
+    s = experiments.score_predictions(
+        "same", xm, xm, paths, bf, arm, images=images, labels=labels, classifier=clf, per_sample=per
+    )
     assert s.basis_error == 0 and s.cartesian_mm == 0 and s.shape_mm == 0
     assert s.image_iou == 1.0 and s.coherence == 1.0 and s.size_ratio == pytest.approx(1.0)
     assert set(per) >= {"shape_mm", "image_iou", "coherent"}

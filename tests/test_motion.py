@@ -48,9 +48,7 @@ def test_design_matrices_follow_the_formulas():
     gau = BasisFeatures("gaussian", K, T)
     mu = np.linspace(0.1, 0.9, K)
     g = np.exp(-((z[:, None] - mu) ** 2) * K)
-    np.testing.assert_allclose(
-        gau.design, np.column_stack([np.ones(T), g / g.sum(1, keepdims=True)]), rtol=1e-13
-    )
+    np.testing.assert_allclose(gau.design, np.column_stack([np.ones(T), g / g.sum(1, keepdims=True)]), rtol=1e-13)
     assert sig.rank == K + 1
     assert gau.rank < K + 1  # normalised Gaussians sum to one: the offset is redundant
     np.testing.assert_allclose(sig.phase, z)
@@ -68,14 +66,10 @@ def test_fit_is_the_least_squares_solution(kind):
         ref = np.linalg.lstsq(A, q[s], rcond=bf.rcond)[0]  # (21, 7), same truncation
         # Same fitted trajectory (the weights may differ in the null space for Gaussians).
         # (ill-conditioned Gaussian design: singular values near the cut-off differ slightly)
-        np.testing.assert_allclose(
-            A @ w[s].reshape(7, 21).T, A @ ref, atol=1e-8 if kind == "sigmoid" else 1e-6
-        )
+        np.testing.assert_allclose(A @ w[s].reshape(7, 21).T, A @ ref, atol=1e-8 if kind == "sigmoid" else 1e-6)
         if kind == "sigmoid":
             np.testing.assert_allclose(w[s].reshape(7, 21).T, ref, atol=1e-8)
-    np.testing.assert_allclose(
-        bf.evaluate(w), np.einsum("tk,njk->ntj", A, w.reshape(5, 7, 21)), rtol=0, atol=1e-9
-    )
+    np.testing.assert_allclose(bf.evaluate(w), np.einsum("tk,njk->ntj", A, w.reshape(5, 7, 21)), rtol=0, atol=1e-9)
 
 
 def test_sigmoid_round_trip_recovers_weights():

@@ -11,7 +11,5 @@ def test_core_loads_and_reports_threads():
 
 
 def test_cli_help_runs():
-    out = subprocess.run(
-        [sys.executable, "-m", "assocvae", "--help"], capture_output=True, text=True, check=True
-    )
+    out = subprocess.run([sys.executable, "-m", "assocvae", "--help"], capture_output=True, text=True, check=True)
     assert "usage: assocvae" in out.stdout

@@ -8,7 +8,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-
 from assocvae import data
 from assocvae.cli import main
 from assocvae.pipeline import RunConfig, image_to_motion, load_skill
@@ -17,8 +16,16 @@ from assocvae.pipeline import RunConfig, image_to_motion, load_skill
 def test_run_quick_writes_the_report(quick_report):
     out = quick_report
     report = (out / "report.md").read_text()
-    for name in ("associative VAE", "VAE without association", "GMM full", "GMM diag", "GMM full+pca",
-                 "GMM diag+pca", "nearest neighbour (pixels)", "class mean (oracle: true label given)"):
+    for name in (
+        "associative VAE",
+        "VAE without association",
+        "GMM full",
+        "GMM diag",
+        "GMM full+pca",
+        "GMM diag+pca",
+        "nearest neighbour (pixels)",
+        "class mean (oracle: true label given)",
+    ):
         assert f"| {name}" in report
     assert "Letter classifier (coherence judge)" in report
     assert "| associative VAE | 0." in report.split("## Reconstruction")[1]
@@ -128,8 +135,22 @@ def test_run_config_from_cli_and_validation():
     from assocvae.cli import build_parser
     from assocvae.cli.run import config_from_args
 
-    args = build_parser().parse_args(["run", "--epochs", "7", "--latent-dim", "3", "--assoc-weight", "2",
-                                      "--gmm-diag", "5,9", "--seeds", "0,1", "--no-gmm"])
+    args = build_parser().parse_args(
+        [
+            "run",
+            "--epochs",
+            "7",
+            "--latent-dim",
+            "3",
+            "--assoc-weight",
+            "2",
+            "--gmm-diag",
+            "5,9",
+            "--seeds",
+            "0,1",
+            "--no-gmm",
+        ]
+    )
     cfg = config_from_args(args)
     assert (cfg.epochs, cfg.latent_dim, cfg.assoc_weight) == (7, 3, 2.0)
     assert cfg.gmm_diag_candidates == (5, 9) and cfg.seeds == (0, 1) and cfg.gmm is False
@@ -140,11 +161,26 @@ def test_run_config_from_cli_and_validation():
     with pytest.raises(ValueError, match="seeds"):
         RunConfig(seeds=()).validate()
     # the paper preset: all of UniPen, balanced, 1000 epochs, the paper's model and GMM sizes; options override it
-    cfg = config_from_args(build_parser().parse_args(["run", "--preset", "paper", "--root", "/data/unipen",
-                                                      ]))
+    cfg = config_from_args(
+        build_parser().parse_args(
+            [
+                "run",
+                "--preset",
+                "paper",
+                "--root",
+                "/data/unipen",
+            ]
+        )
+    )
     assert (cfg.source, cfg.root, cfg.max_per_class, cfg.augment_per_class) == ("unipen", "/data/unipen", None, 1200)
-    assert (cfg.epochs, cfg.latent_dim, cfg.assoc_weight, cfg.w_v, cfg.w_m, cfg.batch_size) == (1000, 4, 8.0, 50.0,
-                                                                                              1.0, 64)
+    assert (cfg.epochs, cfg.latent_dim, cfg.assoc_weight, cfg.w_v, cfg.w_m, cfg.batch_size) == (
+        1000,
+        4,
+        8.0,
+        50.0,
+        1.0,
+        64,
+    )
     assert 350 in cfg.gmm_diag_candidates and 10 in cfg.gmm_full_candidates and cfg.early_stopping
     assert cfg.seeds == (0, 1, 2) and cfg.resume
     assert RunConfig.paper().root.endswith("unipen")
@@ -159,8 +195,11 @@ def _uji_file(path: Path) -> Path:
     lines = ["// synthetic letters in the UJI v2 format"]
     for k, s in enumerate(samples):
         xy = np.round(s.strokes[0] * np.array([1000.0, -1000.0]) + 5000).astype(int)
-        lines += [f"WORD {s.label} trn_UJI_W{int(s.writer[-2:]) + 1:02d}-{k:02d}", "NUMSTROKES 1",
-                  f"POINTS {len(xy)} # " + " ".join(f"{x} {y}" for x, y in xy)]
+        lines += [
+            f"WORD {s.label} trn_UJI_W{int(s.writer[-2:]) + 1:02d}-{k:02d}",
+            "NUMSTROKES 1",
+            f"POINTS {len(xy)} # " + " ".join(f"{x} {y}" for x, y in xy),
+        ]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
@@ -168,14 +207,37 @@ def _uji_file(path: Path) -> Path:
 def test_run_on_a_uji_file(tmp_path):
     uji = _uji_file(tmp_path / "ujipenchars2.txt")
     out = tmp_path / "uji-report"
-    assert main(["run", "--quick", "--source", "uji", "--path", str(uji), "--classes", "0aceo",
-                 "--no-gmm", "--cem-images", "2", "--out", str(out), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--quick",
+                "--source",
+                "uji",
+                "--path",
+                str(uji),
+                "--classes",
+                "0aceo",
+                "--no-gmm",
+                "--cem-images",
+                "2",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     results = json.loads((out / "results.json").read_text())
     assert results["config"]["source"] == "uji"
     assert results["motion_quality"]["pairs"] == 40
     names = [s["name"] for s in results["scores"][0]]
-    assert names == ["associative VAE", "VAE without association (lambda=0)", "nearest neighbour (pixels)",
-                     "class mean (oracle: true label given)"]
+    assert names == [
+        "associative VAE",
+        "VAE without association (lambda=0)",
+        "nearest neighbour (pixels)",
+        "class mean (oracle: true label given)",
+    ]
 
 
 def test_stages_run_and_are_replaced_on_their_own(quick_report, tmp_path):
@@ -194,8 +256,11 @@ def test_stages_run_and_are_replaced_on_their_own(quick_report, tmp_path):
     motions = generate_pairs(cfg, out, data)  # the finished pairs file is reused as it is
     assert len(motions.pairs) == len(MotionPairs.load(quick_report / "pairs.npz"))
     fitted = fit_models(cfg, out, motions, seed=0)
-    assert [m.name for m in fitted.models] == ["associative VAE", "nearest neighbour (pixels)",
-                                               "class mean (oracle: true label given)"]
+    assert [m.name for m in fitted.models] == [
+        "associative VAE",
+        "nearest neighbour (pixels)",
+        "class mean (oracle: true label given)",
+    ]
     assert fitted.vae is fitted.model("associative VAE").model and fitted.histories["associative VAE"]["epochs"] == 2
     ev = evaluate_models(cfg, motions, fitted, per_sample=True)
     ref = {s["name"]: s for s in json.loads((quick_report / "results.json").read_text())["scores"][0]}

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from assocvae import plots
 
 
@@ -17,13 +16,15 @@ def test_figures_render_to_png(tmp_path):
         "grid": plots.image_grid(imgs, ["a", "b", "c"]),
         "fig4": plots.motion_from_images_figure(imgs, {"VAE": _paths(3), "GMM": _paths(3)}),
         "fig5": plots.model_comparison_figure({"VAE": [1.0, 1.2], "GMM": [2.0, 2.5]}),
-        "fig5_spread": plots.model_comparison_figure({"VAE": [1.0, 1.2], "GMM": [2.0, 2.5]},
-                                                     per_sample={"VAE": rng.random(30), "GMM": rng.random(30)}),
+        "fig5_spread": plots.model_comparison_figure(
+            {"VAE": [1.0, 1.2], "GMM": [2.0, 2.5]}, per_sample={"VAE": rng.random(30), "GMM": rng.random(30)}
+        ),
         "fig6": plots.occlusion_figure(imgs, rng.random((3, 4, 784)), _paths(3)),
         "grid2": plots.latent_grid_figure(rng.random((4, 784)), _paths(4), nrows=2, ncols=2),
         "scatter": plots.latent_scatter_figure({"image": rng.normal(size=(3, 4))}, ["a", "b", "a"]),
-        "scatter_pca": plots.latent_scatter_figure({"image": rng.normal(size=(3, 4)), "motion": rng.normal(size=(3, 4))},
-                                                   ["a", "b", "a"], dims="pca"),
+        "scatter_pca": plots.latent_scatter_figure(
+            {"image": rng.normal(size=(3, 4)), "motion": rng.normal(size=(3, 4))}, ["a", "b", "a"], dims="pca"
+        ),
     }
     for name, fig in figs.items():
         out = plots.save_figure(fig, tmp_path / f"{name}.png")
@@ -63,8 +64,10 @@ def test_principal_plane_spans_the_codes_largest_directions():
 
 def test_figure5_says_what_its_bars_are():
     rng = np.random.default_rng(1)
-    fig = plots.model_comparison_figure({"VAE": [0.30, 0.32, 0.31], "GMM": [0.40, 0.41, 0.39]},
-                                        per_sample={"VAE": rng.random(50), "GMM": rng.random(50) + 1})
+    fig = plots.model_comparison_figure(
+        {"VAE": [0.30, 0.32, 0.31], "GMM": [0.40, 0.41, 0.39]},
+        per_sample={"VAE": rng.random(50), "GMM": rng.random(50) + 1},
+    )
     bars, boxes = fig.axes
     assert "std over seeds" in bars.get_title() and "3 seeds" in bars.get_ylabel()
     assert "50 test samples" in boxes.get_title() and "per test sample" in boxes.get_ylabel()

@@ -29,10 +29,7 @@ def baxter() -> Arm:
 
 def _panda_urdf() -> Path:
     erd = pytest.importorskip("example_robot_data")
-    path = (
-        Path(erd.getModelPath("panda_description/urdf/panda.urdf"))
-        / "panda_description/urdf/panda.urdf"
-    )
+    path = Path(erd.getModelPath("panda_description/urdf/panda.urdf")) / "panda_description/urdf/panda.urdf"
     if not path.is_file():
         pytest.skip(f"Panda URDF not found at {path}")
     return path
@@ -145,10 +142,7 @@ def test_shipped_baxter_kinematics_match_example_robot_data(baxter):
     """Independent copy of the parameters: example-robot-data's Baxter (electric
     gripper, original tool length) has the same arm up to the wrist."""
     erd = pytest.importorskip("example_robot_data")
-    path = (
-        Path(erd.getModelPath("baxter_description/urdf/baxter.urdf"))
-        / "baxter_description/urdf/baxter.urdf"
-    )
+    path = Path(erd.getModelPath("baxter_description/urdf/baxter.urdf")) / "baxter_description/urdf/baxter.urdf"
     if not path.is_file():
         pytest.skip(f"Baxter URDF of example-robot-data not found at {path}")
     theirs = Arm.from_urdf(path, "base", "right_wrist")
@@ -213,13 +207,9 @@ def test_inverse_dynamics_derivatives_match_finite_differences(baxter):
         tau, dq, dqd = baxter.inverse_dynamics_derivatives(q, qd, qdd, gravity=grav)
         for i in range(3):
             v, a, g = qd[i], qdd[i], grav
-            fq = _central(
-                lambda x, v=v, a=a, g=g: baxter.inverse_dynamics(x, v, a, gravity=g), q[i]
-            )
+            fq = _central(lambda x, v=v, a=a, g=g: baxter.inverse_dynamics(x, v, a, gravity=g), q[i])
             qi = q[i]
-            fv = _central(
-                lambda x, qi=qi, a=a, g=g: baxter.inverse_dynamics(qi, x, a, gravity=g), qd[i]
-            )
+            fv = _central(lambda x, qi=qi, a=a, g=g: baxter.inverse_dynamics(qi, x, a, gravity=g), qd[i])
             np.testing.assert_allclose(dq[i], fq, atol=1e-7)
             np.testing.assert_allclose(dqd[i], fv, atol=1e-7)
 
@@ -248,9 +238,7 @@ def test_batch_single_and_threads_agree(baxter):
     D1 = baxter.mass_times_derivative(q, qdd, threads=1)[1]
     np.testing.assert_array_equal(D1, baxter.mass_times_derivative(q, qdd, threads=2)[1])
     np.testing.assert_array_equal(baxter.jacobian(q)[3], baxter.jacobian(q[3]))
-    np.testing.assert_array_equal(
-        baxter.inverse_dynamics(q, qd, qdd)[5], baxter.inverse_dynamics(q[5], qd[5], qdd[5])
-    )
+    np.testing.assert_array_equal(baxter.inverse_dynamics(q, qd, qdd)[5], baxter.inverse_dynamics(q[5], qd[5], qdd[5]))
 
 
 def test_tip_offset_moves_the_tool_point(baxter):
@@ -445,9 +433,7 @@ def test_ik_reaches_reachable_poses(baxter):
 
 def test_ik_respects_joint_limits_and_reports_unreachable(baxter):
     p0, R0 = baxter.fk(WRITING_Q0)
-    targets = np.array(
-        [p0, p0 + [0.01, 0, 0], p0 + [2.0, 0, 0], p0 + [0.02, 0, 0], p0 + [0, 0, -3.0]]
-    )
+    targets = np.array([p0, p0 + [0.01, 0, 0], p0 + [2.0, 0, 0], p0 + [0.02, 0, 0], p0 + [0, 0, -3.0]])
     q, rep = baxter.ik_path(targets, R0, WRITING_Q0, max_iterations=100)
     assert q.shape == (5, 7)
     assert baxter.within_limits(q).all()

@@ -9,9 +9,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_robot_letter_example(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location(
-        "robot_letter", ROOT / "examples" / "robot_letter.py"
-    )
+    spec = importlib.util.spec_from_file_location("robot_letter", ROOT / "examples" / "robot_letter.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     out = mod.main(["--plot", str(tmp_path / "letter.png")])

@@ -25,9 +25,7 @@ def test_every_link_origin_is_the_tip_of_the_chain_cut_there():
         if n_rev == 0:
             continue
         cut = Arm(Chain(arm.chain.robot_name, arm.base_link, segs[k - 1].child, segs[:k]))
-        np.testing.assert_allclose(
-            pts[:, k], cut.position(q[:, :n_rev]), atol=1e-12, err_msg=segs[k - 1].name
-        )
+        np.testing.assert_allclose(pts[:, k], cut.position(q[:, :n_rev]), atol=1e-12, err_msg=segs[k - 1].name)
         checked += 1
     assert checked >= 7
     # one configuration gives one figure; a moved joint moves the links after it only
@@ -36,9 +34,7 @@ def test_every_link_origin_is_the_tip_of_the_chain_cut_there():
     q2 = q[0].copy()
     q2[3] += 0.3
     moved = np.linalg.norm(arm.link_positions(q2) - one, axis=1) > 1e-9
-    joint3_link = (
-        1 + [i for i, s in enumerate(segs) if s.revolute][3]
-    )  # the origin of joint 3's child frame
+    joint3_link = 1 + [i for i, s in enumerate(segs) if s.revolute][3]  # the origin of joint 3's child frame
     assert not moved[: joint3_link + 1].any() and moved[-1]
 
 

@@ -13,7 +13,6 @@ import math
 import pickle
 
 import pytest
-
 from assocvae import _core, cem, gmm, ilqr, pipeline
 from assocvae._settings import engine_of
 from assocvae.robot import Arm
@@ -33,8 +32,9 @@ def _fields(engine) -> dict:
 
 
 def _defaults(fn) -> dict:
-    return {k: p.default for k, p in inspect.signature(fn).parameters.items()
-            if p.default is not inspect.Parameter.empty}
+    return {
+        k: p.default for k, p in inspect.signature(fn).parameters.items() if p.default is not inspect.Parameter.empty
+    }
 
 
 def _same(a, b) -> bool:
@@ -43,8 +43,9 @@ def _same(a, b) -> bool:
     return type(a) is type(b) and a == b
 
 
-@pytest.mark.parametrize("py_cls,engine_cls", [(ilqr.SolverOptions, _core.ilqr.Options),
-                                               (ilqr.WritingCost, _core.ilqr.WritingCost)])
+@pytest.mark.parametrize(
+    "py_cls,engine_cls", [(ilqr.SolverOptions, _core.ilqr.Options), (ilqr.WritingCost, _core.ilqr.WritingCost)]
+)
 def test_ilqr_dataclasses_are_the_engine_structs(py_cls, engine_cls):
     engine = _fields(engine_cls())
     py = dataclasses.asdict(py_cls())
@@ -118,7 +119,12 @@ def test_run_config_defaults_are_the_engines():
     assert r.latent_dim == pipeline.RUN_LATENT_DIM == 16
     assert pipeline.RunConfig.paper().latent_dim == _core.vae.Architecture().latent_dim == 4
     assert (r.assoc_weight, r.w_v, r.w_m, r.lr, r.batch_size) == (
-        train.assoc_weight, train.w_v, train.w_m, train.lr, train.batch_size)
+        train.assoc_weight,
+        train.w_v,
+        train.w_m,
+        train.lr,
+        train.batch_size,
+    )
     assert r.gmm_max_iter == _core.gmm.FitOptions().max_iter
     assert (r.cem_iterations, r.cem_samples) == (_core.cem.Options().iterations, _core.cem.Options().samples)
 
@@ -132,22 +138,25 @@ def test_one_latent_size_limit():
         AssociativeVAE(latent_dim=top + 1, image_hidden=(4,), motion_hidden=(4,))
 
 
-@pytest.mark.parametrize("make,name", [
-    (lambda: ilqr.SolverOptions(mu_factor=1.0), "mu_factor"),
-    (lambda: ilqr.SolverOptions(regularisation="neither"), "regularisation"),
-    (lambda: ilqr.SolverOptions(max_iterations=10**12), "max_iterations"),
-    (lambda: ilqr.SolverOptions(max_iterations="3"), "max_iterations"),
-    (lambda: ilqr.WritingCost(weights=(1.0, -1.0, 1.0)), "weights"),
-    (lambda: ilqr.WritingCost(dt=0.0), "dt"),
-    (lambda: _core.ilqr.Options(no_such_setting=1), "no_such_setting"),
-    (lambda: _core.cem.Options(samples=1), "samples"),
-    (lambda: _core.vae.TrainOptions(lr=0.0), "lr"),
-    (lambda: _core.vae.TrainOptions(assoc="both"), "assoc"),
-    (lambda: _core.gmm.FitOptions(tol=-1.0), "tol"),
-    (lambda: _core.gmm.FitOptions(init_params="nope"), "init_params"),
-    (lambda: _core.robot.IkOptions(max_step=0.0), "max_step"),
-    (lambda: gmm.GaussianMixture(2, max_iter=0), "max_iter"),
-])
+@pytest.mark.parametrize(
+    "make,name",
+    [
+        (lambda: ilqr.SolverOptions(mu_factor=1.0), "mu_factor"),
+        (lambda: ilqr.SolverOptions(regularisation="neither"), "regularisation"),
+        (lambda: ilqr.SolverOptions(max_iterations=10**12), "max_iterations"),
+        (lambda: ilqr.SolverOptions(max_iterations="3"), "max_iterations"),
+        (lambda: ilqr.WritingCost(weights=(1.0, -1.0, 1.0)), "weights"),
+        (lambda: ilqr.WritingCost(dt=0.0), "dt"),
+        (lambda: _core.ilqr.Options(no_such_setting=1), "no_such_setting"),
+        (lambda: _core.cem.Options(samples=1), "samples"),
+        (lambda: _core.vae.TrainOptions(lr=0.0), "lr"),
+        (lambda: _core.vae.TrainOptions(assoc="both"), "assoc"),
+        (lambda: _core.gmm.FitOptions(tol=-1.0), "tol"),
+        (lambda: _core.gmm.FitOptions(init_params="nope"), "init_params"),
+        (lambda: _core.robot.IkOptions(max_step=0.0), "max_step"),
+        (lambda: gmm.GaussianMixture(2, max_iter=0), "max_iter"),
+    ],
+)
 def test_bad_settings_are_refused_by_the_engine_with_their_name(make, name):
     with pytest.raises((ValueError, TypeError), match=name):
         make()

@@ -4,7 +4,6 @@ import threading
 
 import numpy as np
 import pytest
-
 from assocvae._io import FileFormatError
 from assocvae.vae import AssociativeVAE, TrainingDiverged
 
@@ -116,8 +115,7 @@ def test_early_stopping_restores_best():
     best = h["best_epoch"]
     assert h["validation"]["total"][best - 1] == min(h["validation"]["total"])
     # the restored weights reproduce the best epoch's validation loss (same seeded draws)
-    np.testing.assert_allclose(m.evaluate(xt, yt, seed=12345)["total"], h["validation"]["total"][best - 1],
-                               rtol=1e-6)
+    np.testing.assert_allclose(m.evaluate(xt, yt, seed=12345)["total"], h["validation"]["total"][best - 1], rtol=1e-6)
 
 
 def test_save_load_round_trip_and_refusals(tmp_path):
@@ -272,8 +270,23 @@ def test_cli_train(tmp_path):
     p = tmp_path / "pairs.npz"
     np.savez(p, images=x, xm=y)
     out = tmp_path / "model.npz"
-    rc = main(["train", str(p), "--out", str(out), "--epochs", "3", "--latent-dim", "2", "--no-progress",
-               "--history", str(tmp_path / "h.json"), "--threads", "1"])
+    rc = main(
+        [
+            "train",
+            str(p),
+            "--out",
+            str(out),
+            "--epochs",
+            "3",
+            "--latent-dim",
+            "2",
+            "--no-progress",
+            "--history",
+            str(tmp_path / "h.json"),
+            "--threads",
+            "1",
+        ]
+    )
     assert rc == 0 and out.exists()
     m = AssociativeVAE.load(out)
     assert m.config["image_dim"] == 36 and m.config["motion_dim"] == 10

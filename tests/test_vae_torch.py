@@ -37,14 +37,15 @@ def torch_loss(params, shapes, xv, xm, ev, em, d, w_v, w_m, lam, assoc, lim):
     return w_v * (rv + kv) + w_m * (rm + km) + lam * a, (rv, kv, rm, km, a)
 
 
-@pytest.mark.parametrize("assoc,lim", [("symmetric", 10.0), ("forward", 10.0), ("symmetric", 0.5),
-                                       ("symmetric", 0.0)])
+@pytest.mark.parametrize("assoc,lim", [("symmetric", 10.0), ("forward", 10.0), ("symmetric", 0.5), ("symmetric", 0.0)])
 def test_loss_and_gradient_match_torch(assoc, lim):
     d = 3
-    m = core.Model(image_dim=30, motion_dim=8, latent_dim=d, image_hidden=[20, 12], motion_hidden=[10], seed=2,
-                   logvar_limit=lim)
-    trainer = core.Trainer(m, core.TrainOptions(w_v=5.0, w_m=1.5, assoc_weight=2.0, assoc=assoc,
-                                                batch_size=16, threads=2))
+    m = core.Model(
+        image_dim=30, motion_dim=8, latent_dim=d, image_hidden=[20, 12], motion_hidden=[10], seed=2, logvar_limit=lim
+    )
+    trainer = core.Trainer(
+        m, core.TrainOptions(w_v=5.0, w_m=1.5, assoc_weight=2.0, assoc=assoc, batch_size=16, threads=2)
+    )
     rng = np.random.default_rng(0)
     xv = rng.uniform(0, 1, (16, 30)).astype(np.float32)
     xm = rng.normal(size=(16, 8)).astype(np.float32)

@@ -14,7 +14,8 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 template <typename M>
 void append_row(M& m, int row, const Eigen::Ref<const VectorXd>& v) {
-  if (m.rows() <= row) m.conservativeResize(std::max<Eigen::Index>(2 * m.rows(), row + 1), m.cols());
+  if (m.rows() <= row)
+    m.conservativeResize(std::max<Eigen::Index>(2 * m.rows(), row + 1), m.cols());
   m.row(row) = v.transpose();
 }
 void append(VectorXd& v, int i, double x) {
@@ -24,9 +25,10 @@ void append(VectorXd& v, int i, double x) {
 }  // namespace
 
 void Options::validate() const {
-  ASSOCVAE_CHECK(samples >= 2 && samples <= 100000, "samples: must be in [2, 100000], got ", samples);
-  ASSOCVAE_CHECK(iterations >= 1 && iterations <= 100000, "iterations: must be in [1, 100000], got ",
-                 iterations);
+  ASSOCVAE_CHECK(samples >= 2 && samples <= 100000, "samples: must be in [2, 100000], got ",
+                 samples);
+  ASSOCVAE_CHECK(iterations >= 1 && iterations <= 100000,
+                 "iterations: must be in [1, 100000], got ", iterations);
   if (weighting == Weighting::Elite)
     ASSOCVAE_CHECK(elite >= 0 && elite <= samples, "elite: must be in [1, samples=", samples,
                    "] (0: samples / 4, at least 2), got ", elite);
@@ -46,7 +48,8 @@ void Options::validate() const {
 Weighting parse_weighting(const std::string& name) {
   if (name == "elite") return Weighting::Elite;
   if (name == "exponential") return Weighting::Exponential;
-  ASSOCVAE_THROW(InvalidArgument, "weighting: must be one of 'elite', 'exponential', got '", name, "'");
+  ASSOCVAE_THROW(InvalidArgument, "weighting: must be one of 'elite', 'exponential', got '", name,
+                 "'");
 }
 
 const char* to_string(Weighting w) { return w == Weighting::Elite ? "elite" : "exponential"; }
@@ -54,10 +57,13 @@ const char* to_string(Weighting w) { return w == Weighting::Elite ? "elite" : "e
 CovarianceKind parse_covariance(const std::string& name) {
   if (name == "diagonal") return CovarianceKind::Diagonal;
   if (name == "full") return CovarianceKind::Full;
-  ASSOCVAE_THROW(InvalidArgument, "covariance: must be one of 'diagonal', 'full', got '", name, "'");
+  ASSOCVAE_THROW(InvalidArgument, "covariance: must be one of 'diagonal', 'full', got '", name,
+                 "'");
 }
 
-const char* to_string(CovarianceKind c) { return c == CovarianceKind::Diagonal ? "diagonal" : "full"; }
+const char* to_string(CovarianceKind c) {
+  return c == CovarianceKind::Diagonal ? "diagonal" : "full";
+}
 
 Optimizer::Optimizer(int dim, const Options& options)
     : d_(dim), opt_(options), llt_(std::max(dim, 1)), eig_(std::max(dim, 1)) {
@@ -121,8 +127,8 @@ void Optimizer::draw() {
       // Numerically indefinite after the floor (floor 0): fall back to the
       // eigen-decomposition with negative eigenvalues clipped at zero.
       eig_.compute(cov_);
-      chol_.noalias() = eig_.eigenvectors() *
-                        eig_.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
+      chol_.noalias() =
+          eig_.eigenvectors() * eig_.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
     } else {
       chol_ = llt_.matrixL();
     }
@@ -199,7 +205,8 @@ void Optimizer::apply_floor() {
 }
 
 Result Optimizer::run(BatchCost& cost, CRef<VectorXd> mean0) {
-  ASSOCVAE_CHECK(cost.dim() == d_, "cem: cost dimension ", cost.dim(), " != optimiser dimension ", d_);
+  ASSOCVAE_CHECK(cost.dim() == d_, "cem: cost dimension ", cost.dim(), " != optimiser dimension ",
+                 d_);
   ASSOCVAE_CHECK(mean0.size() == d_, "cem: mean0 must have ", d_, " entries, got ", mean0.size());
   ASSOCVAE_CHECK(mean0.allFinite(), "cem: mean0 contains NaN or Inf");
   rng_.reseed(opt_.seed);
@@ -288,8 +295,7 @@ Result Optimizer::run(BatchCost& cost, CRef<VectorXd> mean0) {
     res.best_cost = one_cost_[0];
     res.best = mean_;
   }
-  if (!std::isfinite(res.best_cost))
-    ASSOCVAE_THROW(Error, "cem: no finite cost was found");
+  if (!std::isfinite(res.best_cost)) ASSOCVAE_THROW(Error, "cem: no finite cost was found");
   res.mean = mean_;
   res.covariance = cov_;
   return res;

@@ -30,12 +30,11 @@
 // what the cost callback does) except to grow the history it returns.
 #pragma once
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 
 #include "common/eigen.hpp"
 #include "common/random.hpp"
@@ -64,18 +63,18 @@ CovarianceKind parse_covariance(const std::string& name);
 const char* to_string(CovarianceKind c);
 
 struct Options {
-  int samples = 20;             ///< S, samples per iteration (>= 2)
-  int iterations = 20;          ///< iteration cap (>= 1)
+  int samples = 20;     ///< S, samples per iteration (>= 2)
+  int iterations = 20;  ///< iteration cap (>= 1)
   Weighting weighting = Weighting::Elite;
-  int elite = 0;                ///< k for elite selection, 1 <= k <= S (k >= 2 to refit a spread);
-                                ///< 0: max(2, S / 4) (see elite_count())
-  double temperature = 10.0;    ///< h for exponential weighting (> 0)
+  int elite = 0;              ///< k for elite selection, 1 <= k <= S (k >= 2 to refit a spread);
+                              ///< 0: max(2, S / 4) (see elite_count())
+  double temperature = 10.0;  ///< h for exponential weighting (> 0)
   CovarianceKind covariance = CovarianceKind::Diagonal;
-  double smoothing = 1.0;       ///< a in (0, 1]: 1 = no smoothing
-  double variance_floor = 1e-6; ///< lower bound on variances / eigenvalues (>= 0)
-  double std_tolerance = 0.0;   ///< stop when max std < this (0 disables)
-  double cost_tolerance = 0.0;  ///< stop when best improves < this over `patience` iterations
-  int patience = 0;             ///< 0 disables the cost test
+  double smoothing = 1.0;        ///< a in (0, 1]: 1 = no smoothing
+  double variance_floor = 1e-6;  ///< lower bound on variances / eigenvalues (>= 0)
+  double std_tolerance = 0.0;    ///< stop when max std < this (0 disables)
+  double cost_tolerance = 0.0;   ///< stop when best improves < this over `patience` iterations
+  int patience = 0;              ///< 0 disables the cost test
   std::uint64_t seed = 0;
 
   /// Throw InvalidArgument naming the first bad setting.
@@ -86,8 +85,8 @@ struct Options {
 
 /// One row per iteration that ran (t = 0 .. iterations_run - 1).
 struct History {
-  RowMatrixXd mean;        ///< (T, d): proposal mean after the refit of iteration t
-  RowMatrixXd best_sample; ///< (T, d): cheapest sample drawn at iteration t
+  RowMatrixXd mean;           ///< (T, d): proposal mean after the refit of iteration t
+  RowMatrixXd best_sample;    ///< (T, d): cheapest sample drawn at iteration t
   VectorXd best_sample_cost;  ///< (T): its cost
   VectorXd mean_sample_cost;  ///< (T): average finite cost of the samples at iteration t
   VectorXd best_cost;         ///< (T): best cost so far (starting mean included)
@@ -95,15 +94,15 @@ struct History {
 };
 
 struct Result {
-  VectorXd best;             ///< best point evaluated (start, samples, final mean)
+  VectorXd best;  ///< best point evaluated (start, samples, final mean)
   double best_cost = 0.0;
-  VectorXd mean;             ///< final proposal mean
-  RowMatrixXd covariance;    ///< final proposal covariance (d, d)
-  double start_cost = 0.0;   ///< cost of the starting mean
+  VectorXd mean;            ///< final proposal mean
+  RowMatrixXd covariance;   ///< final proposal covariance (d, d)
+  double start_cost = 0.0;  ///< cost of the starting mean
   double final_mean_cost = 0.0;
   int iterations_run = 0;
-  bool converged = false;    ///< stopped by a tolerance test before the cap
-  long evaluations = 0;      ///< number of cost evaluations (points)
+  bool converged = false;  ///< stopped by a tolerance test before the cap
+  long evaluations = 0;    ///< number of cost evaluations (points)
   History history;
 };
 

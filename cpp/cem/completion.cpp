@@ -13,14 +13,18 @@ Distance parse_distance(const std::string& name) {
   if (name == "squared") return Distance::Squared;
   if (name == "mean_squared") return Distance::MeanSquared;
   ASSOCVAE_THROW(InvalidArgument,
-                 "distance: must be one of 'euclidean', 'squared', 'mean_squared', got '", name, "'");
+                 "distance: must be one of 'euclidean', 'squared', 'mean_squared', got '", name,
+                 "'");
 }
 
 const char* to_string(Distance d) {
   switch (d) {
-    case Distance::Euclidean: return "euclidean";
-    case Distance::Squared: return "squared";
-    case Distance::MeanSquared: return "mean_squared";
+    case Distance::Euclidean:
+      return "euclidean";
+    case Distance::Squared:
+      return "squared";
+    case Distance::MeanSquared:
+      return "mean_squared";
   }
   return "unknown";
 }
@@ -47,7 +51,8 @@ void BatchDecoder::decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> 
   auto f = full_.topRows(z.rows());
   decode(z, f);
   for (Eigen::Index i = 0; i < z.rows(); ++i)
-    for (std::size_t k = 0; k < cols_.size(); ++k) x(i, static_cast<Eigen::Index>(k)) = f(i, cols_[k]);
+    for (std::size_t k = 0; k < cols_.size(); ++k)
+      x(i, static_cast<Eigen::Index>(k)) = f(i, cols_[k]);
 }
 
 void check_observation(CRef<VectorXf> observed, CRef<VectorXf> mask, int n) {
@@ -80,7 +85,8 @@ CompletionCost::CompletionCost(BatchDecoder& decoder, CRef<VectorXf> observed, C
   for (int j = 0; j < n_; ++j)
     if (mask[j] == 1.0f) visible_.push_back(j);
   observed_.resize(static_cast<Eigen::Index>(visible_.size()));
-  for (std::size_t k = 0; k < visible_.size(); ++k) observed_[static_cast<Eigen::Index>(k)] = observed[visible_[k]];
+  for (std::size_t k = 0; k < visible_.size(); ++k)
+    observed_[static_cast<Eigen::Index>(k)] = observed[visible_[k]];
   decoder_.select_outputs(visible_);
   zf_.resize(max_batch, d_);
   xf_.resize(max_batch, static_cast<Eigen::Index>(visible_.size()));
@@ -94,19 +100,24 @@ double CompletionCost::distance(const float* x) const {
     s += e * e;
   }
   switch (distance_) {
-    case Distance::Euclidean: return std::sqrt(s);
-    case Distance::Squared: return s;
-    case Distance::MeanSquared: return s / static_cast<double>(visible_.size());
+    case Distance::Euclidean:
+      return std::sqrt(s);
+    case Distance::Squared:
+      return s;
+    case Distance::MeanSquared:
+      return s / static_cast<double>(visible_.size());
   }
   return s;
 }
 
 void CompletionCost::evaluate(CRef<RowMatrixXd> z, Eigen::Ref<VectorXd> costs) {
   const Eigen::Index S = z.rows();
-  ASSOCVAE_CHECK(z.cols() == d_, "completion: latent batch has ", z.cols(), " columns, expected ", d_);
+  ASSOCVAE_CHECK(z.cols() == d_, "completion: latent batch has ", z.cols(), " columns, expected ",
+                 d_);
   ASSOCVAE_CHECK(S <= zf_.rows(), "completion: batch of ", S, " exceeds the workspace (",
                  zf_.rows(), ")");
-  ASSOCVAE_CHECK(costs.size() == S, "completion: costs has ", costs.size(), " entries, expected ", S);
+  ASSOCVAE_CHECK(costs.size() == S, "completion: costs has ", costs.size(), " entries, expected ",
+                 S);
   auto zf = zf_.topRows(S);
   auto xf = xf_.topRows(S);
   zf = z.cast<float>();
@@ -160,7 +171,8 @@ CompletionResult complete(BatchDecoder& decoder, CRef<VectorXf> start, CRef<Vect
   RowMatrixXf xb(1, n);
   decoder.decode(zb, xb);
   out.decoded = xb.row(0).transpose();
-  out.recovered = (mask.array() * observed.array() + (1.0f - mask.array()) * out.decoded.array()).matrix();
+  out.recovered =
+      (mask.array() * observed.array() + (1.0f - mask.array()) * out.decoded.array()).matrix();
   return out;
 }
 
@@ -191,7 +203,8 @@ void SplitDecoder::decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> 
     return;
   }
   pool_->parallel_for(z.rows(), [&](std::ptrdiff_t b, std::ptrdiff_t e, int c) {
-    parts_[static_cast<std::size_t>(c)]->decode_selected(z.middleRows(b, e - b), x.middleRows(b, e - b));
+    parts_[static_cast<std::size_t>(c)]->decode_selected(z.middleRows(b, e - b),
+                                                         x.middleRows(b, e - b));
   });
 }
 
@@ -205,7 +218,8 @@ std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
                                              const CompletionOptions& options, int threads) {
   const Eigen::Index N = observed.rows();
   ASSOCVAE_CHECK(starts.rows() == N && masks.rows() == N, "complete_batch: starts (", starts.rows(),
-                 "), images (", N, ") and masks (", masks.rows(), ") must have the same number of rows");
+                 "), images (", N, ") and masks (", masks.rows(),
+                 ") must have the same number of rows");
   ASSOCVAE_CHECK(masks.cols() == observed.cols(), "complete_batch: masks have ", masks.cols(),
                  " columns, images ", observed.cols());
   options.validate();
@@ -215,7 +229,8 @@ std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
                    " latent values per row, got ", starts.cols());
     for (Eigen::Index i = 0; i < N; ++i) {
       try {
-        check_observation(observed.row(i).transpose(), masks.row(i).transpose(), probe->output_dim());
+        check_observation(observed.row(i).transpose(), masks.row(i).transpose(),
+                          probe->output_dim());
       } catch (const InvalidArgument& e) {
         ASSOCVAE_THROW(InvalidArgument, "item ", i, ": ", e.message());
       }
@@ -232,7 +247,8 @@ std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
                       masks.row(0).transpose(), o);
     return out;
   }
-  const int T = static_cast<int>(std::min<Eigen::Index>(pool.num_threads(), std::max<Eigen::Index>(N, 1)));
+  const int T =
+      static_cast<int>(std::min<Eigen::Index>(pool.num_threads(), std::max<Eigen::Index>(N, 1)));
   std::vector<std::unique_ptr<BatchDecoder>> decoders(static_cast<std::size_t>(T));
   for (auto& d : decoders) d = make_decoder();
   // parallel_for gives chunk c (< T) the contiguous items [b, e); each chunk
@@ -242,9 +258,8 @@ std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
     for (std::ptrdiff_t i = b; i < e; ++i) {
       CompletionOptions o = options;
       o.cem.seed = item_seed(options.cem.seed, i);
-      out[static_cast<std::size_t>(i)] = complete(dec, starts.row(i).transpose(),
-                                                  observed.row(i).transpose(),
-                                                  masks.row(i).transpose(), o);
+      out[static_cast<std::size_t>(i)] = complete(
+          dec, starts.row(i).transpose(), observed.row(i).transpose(), masks.row(i).transpose(), o);
     }
   });
   return out;

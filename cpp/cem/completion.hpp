@@ -57,7 +57,8 @@ class BatchDecoder {
 
 enum class Distance { Euclidean, Squared, MeanSquared };
 
-/// "euclidean" | "squared" | "mean_squared" -> Distance (InvalidArgument naming `distance` otherwise).
+/// "euclidean" | "squared" | "mean_squared" -> Distance (InvalidArgument naming `distance`
+/// otherwise).
 Distance parse_distance(const std::string& name);
 const char* to_string(Distance d);
 
@@ -82,7 +83,7 @@ class CompletionCost : public BatchCost {
 
   BatchDecoder& decoder_;
   int d_, n_;
-  VectorXf observed_;       // visible entries of the observation, in order
+  VectorXf observed_;  // visible entries of the observation, in order
   std::vector<int> visible_;
   double eta_, prior_weight_;
   Distance distance_;
@@ -96,26 +97,27 @@ Snapshot parse_snapshot(const std::string& name);
 const char* to_string(Snapshot s);
 
 struct CompletionOptions {
-  Options cem;                        ///< the search (seed included)
-  double eta = 30.0;                  ///< weight of the data term (> 0)
+  Options cem;        ///< the search (seed included)
+  double eta = 30.0;  ///< weight of the data term (> 0)
   Distance distance = Distance::Euclidean;
-  double initial_std = 1.0;           ///< std of the first proposal around the start (> 0)
-  Snapshot snapshot = Snapshot::Mean; ///< proposal mean after each refit, or the iteration's best sample
+  double initial_std = 1.0;  ///< std of the first proposal around the start (> 0)
+  Snapshot snapshot =
+      Snapshot::Mean;  ///< proposal mean after each refit, or the iteration's best sample
   /// Throw InvalidArgument naming the first bad setting (the search's included).
   void validate() const;
 };
 
 struct CompletionResult {
-  VectorXf best_latent;     ///< z*
+  VectorXf best_latent;  ///< z*
   double best_cost = 0.0;
-  double prior_term = 0.0;  ///< 0.5 ||z*||^2
-  double data_term = 0.0;   ///< D(x(z*), x~; m)
-  VectorXf decoded;         ///< x(z*)
-  VectorXf recovered;       ///< m * x~ + (1 - m) * x(z*)
-  RowMatrixXf iteration_images;  ///< (T, n): decoded snapshot latent of each iteration
-  RowMatrixXf iteration_latents; ///< (T, d): that latent
-  VectorXd best_cost_history;    ///< (T)
-  VectorXd mean_cost_history;    ///< (T): average sample cost per iteration
+  double prior_term = 0.0;        ///< 0.5 ||z*||^2
+  double data_term = 0.0;         ///< D(x(z*), x~; m)
+  VectorXf decoded;               ///< x(z*)
+  VectorXf recovered;             ///< m * x~ + (1 - m) * x(z*)
+  RowMatrixXf iteration_images;   ///< (T, n): decoded snapshot latent of each iteration
+  RowMatrixXf iteration_latents;  ///< (T, d): that latent
+  VectorXd best_cost_history;     ///< (T)
+  VectorXd mean_cost_history;     ///< (T): average sample cost per iteration
   double start_cost = 0.0;
   int iterations_run = 0;
   bool converged = false;

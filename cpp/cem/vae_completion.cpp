@@ -14,7 +14,8 @@ namespace assocvae::cem {
 VaeImageDecoder::VaeImageDecoder(const vae::Model& model, int max_rows, int threads)
     : model_(model), max_rows_(std::max(1, max_rows)) {
   int width = 1;
-  for (const vae::Layer& L : model_.layers(vae::Modality::Image, true)) width = std::max({width, L.in, L.out});
+  for (const vae::Layer& L : model_.layers(vae::Modality::Image, true))
+    width = std::max({width, L.in, L.out});
   act_a_.assign(static_cast<std::size_t>(max_rows_) * width, 0.0f);
   act_b_.assign(static_cast<std::size_t>(max_rows_) * width, 0.0f);
   if (resolve_threads(threads) > 1) {
@@ -29,7 +30,8 @@ void VaeImageDecoder::select_outputs(const std::vector<int>& cols) {
   const auto& net = model_.layers(vae::Modality::Image, true);
   const vae::Layer& last = net.back();
   const int nv = static_cast<int>(cols.size());
-  for (int c : cols) ASSOCVAE_CHECK(c >= 0 && c < last.out, "select_outputs: column ", c, " out of range");
+  for (int c : cols)
+    ASSOCVAE_CHECK(c >= 0 && c < last.out, "select_outputs: column ", c, " out of range");
   cols_ = cols;
   w_sel_.resize(static_cast<std::size_t>(last.in) * nv);
   b_sel_.resize(static_cast<std::size_t>(nv));
@@ -37,7 +39,8 @@ void VaeImageDecoder::select_outputs(const std::vector<int>& cols) {
   const float* b = model_.params() + last.b;
   for (int i = 0; i < last.in; ++i)
     for (int k = 0; k < nv; ++k)
-      w_sel_[static_cast<std::size_t>(i) * nv + k] = W[static_cast<std::size_t>(i) * last.out + cols[k]];
+      w_sel_[static_cast<std::size_t>(i) * nv + k] =
+          W[static_cast<std::size_t>(i) * last.out + cols[k]];
   for (int k = 0; k < nv; ++k) b_sel_[static_cast<std::size_t>(k)] = b[cols[k]];
 }
 
@@ -78,14 +81,14 @@ void VaeImageDecoder::run(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x, const 
         int c0, c1;
         rank_cols(width, r, R, c0, c1);
         if (c1 > c0) {
-          vae::gemm<float>(isa, false, false, n, c1 - c0, L.in, in, L.in, W + c0, width, out + c0, width,
-                           false, pack);
+          vae::gemm<float>(isa, false, false, n, c1 - c0, L.in, in, L.in, W + c0, width, out + c0,
+                           width, false, pack);
           if (!last) {
             vae::ops::bias_act(out, n, width, width, c0, c1, bias, L.relu);
           } else {  // probabilities straight into x's rows (contiguous: row-major)
             for (int i = 0; i < n; ++i)
-              vae::simd::bias_sigmoid(isa, c1 - c0, out + static_cast<std::size_t>(i) * width + c0, bias + c0,
-                                      &x(r0 + i, c0));
+              vae::simd::bias_sigmoid(isa, c1 - c0, out + static_cast<std::size_t>(i) * width + c0,
+                                      bias + c0, &x(r0 + i, c0));
           }
         }
         if (!last) barrier_.wait();  // the next layer reads all columns
@@ -106,7 +109,8 @@ void VaeImageDecoder::decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixX
   const int nv = static_cast<int>(cols_.size());
   ASSOCVAE_CHECK(z.cols() == latent_dim() && x.rows() == z.rows() && x.cols() == nv,
                  "VaeImageDecoder::decode_selected: shapes do not fit");
-  ASSOCVAE_CHECK(static_cast<std::size_t>(nv) == b_sel_.size(), "decode_selected before select_outputs");
+  ASSOCVAE_CHECK(static_cast<std::size_t>(nv) == b_sel_.size(),
+                 "decode_selected before select_outputs");
   run(z, x, w_sel_.data(), b_sel_.data(), nv);
 }
 
@@ -132,15 +136,17 @@ RowMatrixXf encode_image_means(const vae::Model& model, CRef<RowMatrixXf> images
   if (N == 0) return mean;
   ThreadPool& pool = ThreadPool::shared(threads);
   pool.parallel_for(N, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
-    vae::Workspace ws = model.make_workspace(static_cast<int>(std::min<std::ptrdiff_t>(e - b, 256)));
-    model.encode(vae::Modality::Image, x.data() + b * D, static_cast<int>(e - b), mean.data() + b * d,
-                 log_var.data() + b * d, ws);
+    vae::Workspace ws =
+        model.make_workspace(static_cast<int>(std::min<std::ptrdiff_t>(e - b, 256)));
+    model.encode(vae::Modality::Image, x.data() + b * D, static_cast<int>(e - b),
+                 mean.data() + b * d, log_var.data() + b * d, ws);
   });
   return mean;
 }
 
 std::vector<CompletionResult> complete_batch_vae(const vae::Model& model, CRef<RowMatrixXf> starts,
-                                                 CRef<RowMatrixXf> observed, CRef<RowMatrixXf> masks,
+                                                 CRef<RowMatrixXf> observed,
+                                                 CRef<RowMatrixXf> masks,
                                                  const CompletionOptions& options, int threads) {
   const int rows = std::max(options.cem.samples, options.cem.iterations);
   // One image: one decoder whose layers are split by columns over the

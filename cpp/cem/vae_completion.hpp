@@ -49,7 +49,8 @@ RowMatrixXf encode_image_means(const vae::Model& model, CRef<RowMatrixXf> images
 /// complete_batch with the VAE's image decoder; starts (N, d) (e.g. from
 /// encode_image_means of the occluded images).
 std::vector<CompletionResult> complete_batch_vae(const vae::Model& model, CRef<RowMatrixXf> starts,
-                                                 CRef<RowMatrixXf> observed, CRef<RowMatrixXf> masks,
+                                                 CRef<RowMatrixXf> observed,
+                                                 CRef<RowMatrixXf> masks,
                                                  const CompletionOptions& options, int threads);
 
 }  // namespace assocvae::cem

@@ -53,13 +53,12 @@ std::string concat(Args&&... args) {
 }  // namespace assocvae
 
 /// Throw assocvae::InvalidArgument with a streamed message unless cond holds.
-#define ASSOCVAE_CHECK(cond, ...)                                                    \
-  do {                                                                               \
-    if (!(cond))                                                                     \
-      throw ::assocvae::InvalidArgument(::assocvae::detail::concat(__VA_ARGS__),     \
-                                        __FILE__, __LINE__);                         \
-    } while (0)
+#define ASSOCVAE_CHECK(cond, ...)                                                          \
+  do {                                                                                     \
+    if (!(cond))                                                                           \
+      throw ::assocvae::InvalidArgument(::assocvae::detail::concat(__VA_ARGS__), __FILE__, \
+                                        __LINE__);                                         \
+  } while (0)
 
 /// Throw an exception of type T (an assocvae::Error) with a streamed message.
-#define ASSOCVAE_THROW(T, ...) \
-  throw T(::assocvae::detail::concat(__VA_ARGS__), __FILE__, __LINE__)
+#define ASSOCVAE_THROW(T, ...) throw T(::assocvae::detail::concat(__VA_ARGS__), __FILE__, __LINE__)

@@ -15,7 +15,7 @@ inline void cpu_relax() {
   __builtin_ia32_pause();
 #endif
 }
-}
+}  // namespace
 
 int resolve_threads(int threads) {
   if (threads > 0) return threads;
@@ -44,7 +44,8 @@ void ThreadPool::worker_loop(int index) {
     const std::function<void(int)>* job = nullptr;
     // Jobs often come back to back (one per network layer or decode): look
     // for the next one for a few microseconds before sleeping.
-    for (int spin = 0; spin < 2000 && posted_.load(std::memory_order_acquire) == seen; ++spin) cpu_relax();
+    for (int spin = 0; spin < 2000 && posted_.load(std::memory_order_acquire) == seen; ++spin)
+      cpu_relax();
     {
       std::unique_lock<std::mutex> lock(mutex_);
       wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
@@ -139,7 +140,8 @@ int ThreadPool::run_team(int ranks, const std::function<void(int, int)>& fn) {
     return 1;
   }
   // run_job gives chunk 0 to the calling thread and chunk c to worker c.
-  parallel_for(ranks, [&](std::ptrdiff_t b, std::ptrdiff_t, int) { fn(static_cast<int>(b), ranks); });
+  parallel_for(ranks,
+               [&](std::ptrdiff_t b, std::ptrdiff_t, int) { fn(static_cast<int>(b), ranks); });
   return ranks;
 }
 

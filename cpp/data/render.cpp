@@ -38,7 +38,7 @@ void render_one(const double* xy, const std::int64_t* sp, std::int64_t k0, std::
   const double h = side / g;  // canvas px per sub-sample
   const double cx = 0.5 * (lox + hix), cy = 0.5 * (loy + hiy);
   std::fill(grid.begin(), grid.end(), 0.0f);
-  const double reach = r + 0.5 * h;             // beyond: coverage 0
+  const double reach = r + 0.5 * h;                 // beyond: coverage 0
   const double solid = std::max(r - 0.5 * h, 0.0);  // within: coverage 1
   // Sub-sample (row i, column j) sits at canvas offset ((j + 0.5) h, (i + 0.5) h)
   // from the crop's top-left corner.
@@ -51,10 +51,14 @@ void render_one(const double* xy, const std::int64_t* sp, std::int64_t k0, std::
       if (q == p && e - b > 1) break;  // last point of a polyline: covered by its segment
       const double ax = to_u(xy[2 * p]), ay = to_v(xy[2 * p + 1]);
       const double bx = to_u(xy[2 * q]), by = to_v(xy[2 * q + 1]);
-      const int j0 = std::max(0, static_cast<int>(std::floor((std::min(ax, bx) - reach) / h - 0.5)));
-      const int j1 = std::min(g - 1, static_cast<int>(std::ceil((std::max(ax, bx) + reach) / h - 0.5)));
-      const int i0 = std::max(0, static_cast<int>(std::floor((std::min(ay, by) - reach) / h - 0.5)));
-      const int i1 = std::min(g - 1, static_cast<int>(std::ceil((std::max(ay, by) + reach) / h - 0.5)));
+      const int j0 =
+          std::max(0, static_cast<int>(std::floor((std::min(ax, bx) - reach) / h - 0.5)));
+      const int j1 =
+          std::min(g - 1, static_cast<int>(std::ceil((std::max(ax, bx) + reach) / h - 0.5)));
+      const int i0 =
+          std::max(0, static_cast<int>(std::floor((std::min(ay, by) - reach) / h - 0.5)));
+      const int i1 =
+          std::min(g - 1, static_cast<int>(std::ceil((std::max(ay, by) + reach) / h - 0.5)));
       for (int i = i0; i <= i1; ++i) {
         const double py = (i + 0.5) * h;
         float* row = grid.data() + static_cast<std::size_t>(i) * g;
@@ -62,7 +66,8 @@ void render_one(const double* xy, const std::int64_t* sp, std::int64_t k0, std::
           const double px = (j + 0.5) * h;
           const double d2 = seg_dist2(px, py, ax, ay, bx, by);
           if (d2 >= reach * reach) continue;
-          const double c = d2 <= solid * solid ? 1.0 : std::clamp((r - std::sqrt(d2)) / h + 0.5, 0.0, 1.0);
+          const double c =
+              d2 <= solid * solid ? 1.0 : std::clamp((r - std::sqrt(d2)) / h + 0.5, 0.0, 1.0);
           row[j] = std::max(row[j], static_cast<float>(c));
         }
       }
@@ -83,8 +88,9 @@ void render_one(const double* xy, const std::int64_t* sp, std::int64_t k0, std::
 
 }  // namespace
 
-void render_batch(const double* xy, const std::int64_t* stroke_point, const std::int64_t* item_stroke,
-                  std::int64_t count, const RenderOptions& opt, float* out, int threads) {
+void render_batch(const double* xy, const std::int64_t* stroke_point,
+                  const std::int64_t* item_stroke, std::int64_t count, const RenderOptions& opt,
+                  float* out, int threads) {
   ASSOCVAE_CHECK(opt.size >= 1 && opt.size <= 4096, "size must be in [1, 4096], got ", opt.size);
   ASSOCVAE_CHECK(opt.supersample >= 1 && opt.supersample <= 32, "supersample must be in [1, 32]");
   ASSOCVAE_CHECK(opt.canvas > 0 && opt.line_width > 0, "canvas and line_width must be positive");
@@ -94,8 +100,8 @@ void render_batch(const double* xy, const std::int64_t* stroke_point, const std:
   ThreadPool::shared(threads).parallel_for(count, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
     std::vector<float> grid(g * g);  // one workspace per chunk
     for (std::ptrdiff_t i = b; i < e; ++i)
-      render_one(xy, stroke_point, item_stroke[i], item_stroke[i + 1], opt,
-                 grid, out + static_cast<std::size_t>(i) * opt.size * opt.size);
+      render_one(xy, stroke_point, item_stroke[i], item_stroke[i + 1], opt, grid,
+                 out + static_cast<std::size_t>(i) * opt.size * opt.size);
   });
 }
 

@@ -20,16 +20,17 @@
 namespace assocvae::data {
 
 struct RenderOptions {
-  int size = 28;            ///< output side in pixels
-  double canvas = 400.0;    ///< canvas side in pixels spanning [-1.5, 1.5]
-  double line_width = 12.0; ///< pen diameter in canvas pixels
-  int supersample = 3;      ///< sub-samples per output pixel along each axis
+  int size = 28;             ///< output side in pixels
+  double canvas = 400.0;     ///< canvas side in pixels spanning [-1.5, 1.5]
+  double line_width = 12.0;  ///< pen diameter in canvas pixels
+  int supersample = 3;       ///< sub-samples per output pixel along each axis
 };
 
 /// Render item i = strokes item_stroke[i] .. item_stroke[i+1]-1, stroke k =
 /// points stroke_point[k] .. stroke_point[k+1]-1 of xy ((P, 2) row-major),
 /// into out[i * size * size ...] (float32, row-major image, row 0 on top).
-void render_batch(const double* xy, const std::int64_t* stroke_point, const std::int64_t* item_stroke,
-                  std::int64_t count, const RenderOptions& opt, float* out, int threads);
+void render_batch(const double* xy, const std::int64_t* stroke_point,
+                  const std::int64_t* item_stroke, std::int64_t count, const RenderOptions& opt,
+                  float* out, int threads);
 
 }  // namespace assocvae::data

@@ -55,7 +55,8 @@ void lognormal_velocity_gradient(const Lognormal& p, double t, double g[2][6]) {
   const double phi = p.theta_s + dth * e.Lambda;
   const double cs = std::cos(phi), sn = std::sin(phi);
   const double lam = e.lambda;
-  const double dl[3] = {lam * (1.0 + e.z / p.sigma) / e.tau, lam * e.z / p.sigma, lam * (e.z * e.z - 1.0) / p.sigma};
+  const double dl[3] = {lam * (1.0 + e.z / p.sigma) / e.tau, lam * e.z / p.sigma,
+                        lam * (e.z * e.z - 1.0) / p.sigma};
   const double dL[3] = {-lam, -lam * e.tau, -lam * e.tau * e.z};
   g[0][0] = lam * cs;
   g[1][0] = lam * sn;
@@ -97,17 +98,18 @@ void sigma_lognormal_span(const Lognormal* comps, int k, double& t_begin, double
   }
 }
 
-void sigma_lognormal_synthesize(const Lognormal* comps, const std::int64_t* off, std::int64_t count, int n,
-                                double* out, int threads, const double* windows) {
+void sigma_lognormal_synthesize(const Lognormal* comps, const std::int64_t* off, std::int64_t count,
+                                int n, double* out, int threads, const double* windows) {
   ASSOCVAE_CHECK(n >= 2, "n must be >= 2");
   for (std::int64_t i = 0; i < count; ++i) {
     ASSOCVAE_CHECK(off[i + 1] > off[i], "item ", i, " has no component");
     for (std::int64_t j = off[i]; j < off[i + 1]; ++j) {
       const Lognormal& c = comps[j];
-      ASSOCVAE_CHECK(std::isfinite(c.D) && std::isfinite(c.t0) && std::isfinite(c.mu) && std::isfinite(c.theta_s) &&
-                         std::isfinite(c.theta_e),
+      ASSOCVAE_CHECK(std::isfinite(c.D) && std::isfinite(c.t0) && std::isfinite(c.mu) &&
+                         std::isfinite(c.theta_s) && std::isfinite(c.theta_e),
                      "component ", j, " has a non-finite parameter");
-      ASSOCVAE_CHECK(c.sigma > 0 && c.sigma <= 10, "component ", j, ": sigma must be in (0, 10], got ", c.sigma);
+      ASSOCVAE_CHECK(c.sigma > 0 && c.sigma <= 10, "component ", j,
+                     ": sigma must be in (0, 10], got ", c.sigma);
       ASSOCVAE_CHECK(c.mu < 10, "component ", j, ": mu must be < 10, got ", c.mu);
     }
     if (windows)
@@ -180,7 +182,8 @@ double snr_db(const std::vector<double>& vobs, const std::vector<double>& res) {
 
 class Fitter {
  public:
-  Fitter(const std::vector<double>& t, const std::vector<double>& v) : t_(t), v_(v), m_(static_cast<int>(t.size())) {}
+  Fitter(const std::vector<double>& t, const std::vector<double>& v)
+      : t_(t), v_(v), m_(static_cast<int>(t.size())) {}
 
   // residual r = v_model - v_obs (2m)
   void residual(const std::vector<Lognormal>& c, std::vector<double>& r) const {
@@ -281,10 +284,14 @@ class Fitter {
     const double dt = m_ > 1 ? t_[1] - t_[0] : 1.0;
     // interpolate the half-height crossings (or take the bump's edge)
     double ta = t_[a], tb = t_[b];
-    if (a > 0 && s[a - 1] <= half && s[a] > s[a - 1]) ta = t_[a] - dt * (s[a] - half) / (s[a] - s[a - 1]);
-    else ta -= 0.5 * dt;
-    if (b < m_ - 1 && s[b + 1] <= half && s[b] > s[b + 1]) tb = t_[b] + dt * (s[b] - half) / (s[b] - s[b + 1]);
-    else tb += 0.5 * dt;
+    if (a > 0 && s[a - 1] <= half && s[a] > s[a - 1])
+      ta = t_[a] - dt * (s[a] - half) / (s[a] - s[a - 1]);
+    else
+      ta -= 0.5 * dt;
+    if (b < m_ - 1 && s[b + 1] <= half && s[b] > s[b + 1])
+      tb = t_[b] + dt * (s[b] - half) / (s[b] - s[b + 1]);
+    else
+      tb += 0.5 * dt;
     const double tm = t_[p];
     double rho = (tm - ta) / std::max(tb - ta, 1e-12);
     rho = std::clamp(rho, 0.05, 0.47);
@@ -344,7 +351,8 @@ std::vector<int> speed_peaks(const std::vector<double>& w, int m, double rel) {
 
 }  // namespace
 
-ExtractResult sigma_lognormal_extract(const double* xy, int m, double rate, const ExtractOptions& opt) {
+ExtractResult sigma_lognormal_extract(const double* xy, int m, double rate,
+                                      const ExtractOptions& opt) {
   ASSOCVAE_CHECK(m >= 4, "a stroke needs at least 4 points to extract lognormals, got ", m);
   ASSOCVAE_CHECK(rate > 0 && std::isfinite(rate), "rate must be positive, got ", rate);
   std::vector<double> v(2 * static_cast<std::size_t>(m)), t(m);
@@ -369,7 +377,8 @@ ExtractResult sigma_lognormal_extract(const double* xy, int m, double rate, cons
   fit.residual(res.comps, r);
   res.snr_db = snr_db(v, r);
   int stall = 0;
-  while (res.snr_db < opt.target_snr_db && static_cast<int>(res.comps.size()) < opt.max_components) {
+  while (res.snr_db < opt.target_snr_db &&
+         static_cast<int>(res.comps.size()) < opt.max_components) {
     // add a component at the largest residual speed (negated residual = what is missing)
     std::vector<double> miss(r.size());
     for (std::size_t i = 0; i < r.size(); ++i) miss[i] = -r[i];
@@ -404,7 +413,8 @@ ExtractResult sigma_lognormal_extract(const double* xy, int m, double rate, cons
   return res;
 }
 
-double sigma_lognormal_snr(const Lognormal* comps, int k, const double* xy, int m, double rate, double smooth) {
+double sigma_lognormal_snr(const Lognormal* comps, int k, const double* xy, int m, double rate,
+                           double smooth) {
   ASSOCVAE_CHECK(m >= 2 && rate > 0, "bad stroke for SNR");
   std::vector<double> v(2 * static_cast<std::size_t>(m)), r(2 * static_cast<std::size_t>(m));
   stroke_velocity(xy, m, rate, smooth, v.data());
@@ -417,12 +427,14 @@ double sigma_lognormal_snr(const Lognormal* comps, int k, const double* xy, int 
   return snr_db(v, r);
 }
 
-std::vector<ExtractResult> sigma_lognormal_extract_batch(const double* xy, const std::int64_t* offsets,
+std::vector<ExtractResult> sigma_lognormal_extract_batch(const double* xy,
+                                                         const std::int64_t* offsets,
                                                          const double* rates, std::int64_t count,
                                                          const ExtractOptions& opt, int threads) {
   for (std::int64_t i = 0; i < count; ++i) {
     ASSOCVAE_CHECK(offsets[i + 1] - offsets[i] >= 4, "stroke ", i, " has fewer than 4 points");
-    ASSOCVAE_CHECK(rates[i] > 0 && std::isfinite(rates[i]), "stroke ", i, ": rate must be positive");
+    ASSOCVAE_CHECK(rates[i] > 0 && std::isfinite(rates[i]), "stroke ", i,
+                   ": rate must be positive");
   }
   std::vector<ExtractResult> out(static_cast<std::size_t>(count));
   ThreadPool::shared(threads).for_each_dynamic(count, [&](std::ptrdiff_t i) {

@@ -59,14 +59,15 @@ void sigma_lognormal_span(const Lognormal* comps, int k, double& t_begin, double
 /// at n equally spaced times over its span -> out (count, n, 2); with
 /// `windows` (count, 2) = (t_begin, t_end) per item, over that window instead
 /// (e.g. the observed interval of a fitted stroke).
-void sigma_lognormal_synthesize(const Lognormal* comps, const std::int64_t* comp_offsets, std::int64_t count,
-                                int n, double* out, int threads, const double* windows = nullptr);
+void sigma_lognormal_synthesize(const Lognormal* comps, const std::int64_t* comp_offsets,
+                                std::int64_t count, int n, double* out, int threads,
+                                const double* windows = nullptr);
 
 struct ExtractOptions {
   double target_snr_db = 20.0;  ///< stop adding components once reached
   int max_components = 16;
-  int max_iterations = 60;      ///< Levenberg-Marquardt iterations per refit
-  double smooth = 1.0;          ///< Gaussian smoothing of positions, in samples (0: none)
+  int max_iterations = 60;  ///< Levenberg-Marquardt iterations per refit
+  double smooth = 1.0;      ///< Gaussian smoothing of positions, in samples (0: none)
 };
 
 struct ExtractResult {
@@ -76,18 +77,21 @@ struct ExtractResult {
 
 /// Fit the model to the velocity of a stroke sampled at `rate` Hz
 /// (xy: m points, row-major (m, 2), m >= 4). The time of point k is k / rate.
-ExtractResult sigma_lognormal_extract(const double* xy, int m, double rate, const ExtractOptions& opt);
+ExtractResult sigma_lognormal_extract(const double* xy, int m, double rate,
+                                      const ExtractOptions& opt);
 
 /// Observed velocity used by the extraction (smoothed central differences):
 /// v (m, 2).
 void stroke_velocity(const double* xy, int m, double rate, double smooth, double* v);
 
 /// SNR (dB) of the model against the stroke's velocity.
-double sigma_lognormal_snr(const Lognormal* comps, int k, const double* xy, int m, double rate, double smooth);
+double sigma_lognormal_snr(const Lognormal* comps, int k, const double* xy, int m, double rate,
+                           double smooth);
 
 /// Extract many strokes (stroke s = points offsets[s] .. offsets[s+1]-1) in
 /// parallel; results in input order.
-std::vector<ExtractResult> sigma_lognormal_extract_batch(const double* xy, const std::int64_t* offsets,
+std::vector<ExtractResult> sigma_lognormal_extract_batch(const double* xy,
+                                                         const std::int64_t* offsets,
                                                          const double* rates, std::int64_t count,
                                                          const ExtractOptions& opt, int threads);
 

@@ -63,9 +63,10 @@ void resample_batch(const double* xy, std::int64_t num_points, const std::int64_
   ASSOCVAE_CHECK(count >= 0, "negative polyline count");
   ASSOCVAE_CHECK(offsets[0] == 0, "offsets must start at 0, got ", offsets[0]);
   for (std::int64_t i = 0; i < count; ++i)
-    ASSOCVAE_CHECK(offsets[i + 1] > offsets[i], "polyline ", i, " is empty (offsets must increase strictly)");
-  ASSOCVAE_CHECK(offsets[count] == num_points, "offsets must end at the number of points (", num_points,
-                 "), got ", offsets[count]);
+    ASSOCVAE_CHECK(offsets[i + 1] > offsets[i], "polyline ", i,
+                   " is empty (offsets must increase strictly)");
+  ASSOCVAE_CHECK(offsets[count] == num_points, "offsets must end at the number of points (",
+                 num_points, "), got ", offsets[count]);
   ThreadPool::shared(threads).parallel_for(count, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {
     for (std::ptrdiff_t i = b; i < e; ++i) {
       double* o = out + static_cast<std::int64_t>(i) * 2 * n;

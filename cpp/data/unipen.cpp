@@ -8,10 +8,10 @@
 #include <fstream>
 #include <memory>
 #include <mutex>
-#include <unordered_map>
 #include <set>
 #include <sstream>
 #include <string_view>
+#include <unordered_map>
 #include <unordered_set>
 
 #include "common/error.hpp"
@@ -23,17 +23,66 @@ namespace {
 
 // Keywords of the UniPen 1.0 definition (unipen.def); files may declare more
 // with .KEYWORD.
-const char* const kKeywords[] = {
-    "KEYWORD", "RESERVE", "COMMENT", "INCLUDE", "VERSION", "DATA_SOURCE", "DATA_ID", "COORD",
-    "HIERARCHY", "DATA_CONTACT", "DATA_INFO", "SETUP", "PAD", "ALPHABET", "ALPHABET_FREQ",
-    "LEXICON_SOURCE", "LEXICON_ID", "LEXICON_CONTACT", "LEXICON_INFO", "LEXICON",
-    "LEXICON_FREQ", "X_DIM", "Y_DIM", "H_LINE", "V_LINE", "X_POINTS_PER_INCH",
-    "Y_POINTS_PER_INCH", "Z_POINTS_PER_INCH", "X_POINTS_PER_MM", "Y_POINTS_PER_MM",
-    "Z_POINTS_PER_MM", "POINTS_PER_GRAM", "POINTS_PER_SECOND", "PEN_DOWN", "PEN_UP", "DT",
-    "DATE", "STYLE", "WRITER_ID", "COUNTRY", "HAND", "AGE", "SEX", "SKILL", "WRITER_INFO",
-    "SEGMENT", "START_SET", "START_BOX", "REC_SOURCE", "REC_ID", "REC_CONTACT", "REC_INFO",
-    "IMPLEMENT", "TRAINING_SET", "TEST_SET", "ADAPT_SET", "LEXICON_SET", "REC_TIME",
-    "REC_LABELS", "REC_SCORES"};
+const char* const kKeywords[] = {"KEYWORD",
+                                 "RESERVE",
+                                 "COMMENT",
+                                 "INCLUDE",
+                                 "VERSION",
+                                 "DATA_SOURCE",
+                                 "DATA_ID",
+                                 "COORD",
+                                 "HIERARCHY",
+                                 "DATA_CONTACT",
+                                 "DATA_INFO",
+                                 "SETUP",
+                                 "PAD",
+                                 "ALPHABET",
+                                 "ALPHABET_FREQ",
+                                 "LEXICON_SOURCE",
+                                 "LEXICON_ID",
+                                 "LEXICON_CONTACT",
+                                 "LEXICON_INFO",
+                                 "LEXICON",
+                                 "LEXICON_FREQ",
+                                 "X_DIM",
+                                 "Y_DIM",
+                                 "H_LINE",
+                                 "V_LINE",
+                                 "X_POINTS_PER_INCH",
+                                 "Y_POINTS_PER_INCH",
+                                 "Z_POINTS_PER_INCH",
+                                 "X_POINTS_PER_MM",
+                                 "Y_POINTS_PER_MM",
+                                 "Z_POINTS_PER_MM",
+                                 "POINTS_PER_GRAM",
+                                 "POINTS_PER_SECOND",
+                                 "PEN_DOWN",
+                                 "PEN_UP",
+                                 "DT",
+                                 "DATE",
+                                 "STYLE",
+                                 "WRITER_ID",
+                                 "COUNTRY",
+                                 "HAND",
+                                 "AGE",
+                                 "SEX",
+                                 "SKILL",
+                                 "WRITER_INFO",
+                                 "SEGMENT",
+                                 "START_SET",
+                                 "START_BOX",
+                                 "REC_SOURCE",
+                                 "REC_ID",
+                                 "REC_CONTACT",
+                                 "REC_INFO",
+                                 "IMPLEMENT",
+                                 "TRAINING_SET",
+                                 "TEST_SET",
+                                 "ADAPT_SET",
+                                 "LEXICON_SET",
+                                 "REC_TIME",
+                                 "REC_LABELS",
+                                 "REC_SCORES"};
 
 const std::unordered_set<std::string_view>& builtin_keywords() {
   static const std::unordered_set<std::string_view> set(std::begin(kKeywords), std::end(kKeywords));
@@ -44,7 +93,9 @@ const std::unordered_set<std::string_view>& builtin_keywords() {
   ASSOCVAE_THROW(ParseError, file, ":", line, ": ", what);
 }
 
-inline bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v'; }
+inline bool is_space(char c) {
+  return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v';
+}
 
 std::string_view trim(std::string_view s) {
   while (!s.empty() && is_space(s.front())) s.remove_prefix(1);
@@ -129,7 +180,8 @@ class IncludeCache {
     std::lock_guard<std::mutex> lock(m_);
     return rejected_.count(key) > 0;
   }
-  void put(const std::string& key, const std::string& name, std::shared_ptr<const CachedInclude> e) {
+  void put(const std::string& key, const std::string& name,
+           std::shared_ptr<const CachedInclude> e) {
     std::lock_guard<std::mutex> lock(m_);
     if (entries_.count(key)) return;  // another thread parsed it meanwhile
     entries_[key] = std::move(e);
@@ -194,9 +246,11 @@ class Parser {
       std::string inc(trim(rest));
       if (inc.empty()) fail(file, line_no, ".INCLUDE without a file name");
       if (depth >= 16) fail(file, line_no, "includes nested deeper than 16 levels");
-      if (inc.find('\0') != std::string::npos) fail(file, line_no, ".INCLUDE name contains a NUL byte");
+      if (inc.find('\0') != std::string::npos)
+        fail(file, line_no, ".INCLUDE name contains a NUL byte");
       if (!include_root_.empty() &&
-          (inc[0] == '/' || inc == ".." || inc.compare(0, 3, "../") == 0 || inc.find("/../") != std::string::npos ||
+          (inc[0] == '/' || inc == ".." || inc.compare(0, 3, "../") == 0 ||
+           inc.find("/../") != std::string::npos ||
            (inc.size() >= 3 && inc.compare(inc.size() - 3, 3, "/..") == 0)))
         fail(file, line_no, "include '" + inc + "' leaves the include root");
       std::string path = include_root_.empty() ? inc : include_root_ + "/" + inc;
@@ -204,7 +258,8 @@ class Parser {
         if (include_cached(inc, path, file, line_no, depth)) return;
       }
       std::string text;
-      if (!read_file(path, text)) fail(file, line_no, "missing include '" + inc + "' (no file " + path + ")");
+      if (!read_file(path, text))
+        fail(file, line_no, "missing include '" + inc + "' (no file " + path + ")");
       run(text, path, depth + 1);
     } else if (kw == "COORD") {
       coord(rest, file, line_no);
@@ -214,7 +269,8 @@ class Parser {
     } else if (kw == "POINTS_PER_SECOND") {
       double r;
       std::string_view tok = next_token(rest);
-      if (!parse_double(tok, r) || !(r > 0)) fail(file, line_no, ".POINTS_PER_SECOND needs a positive number");
+      if (!parse_double(tok, r) || !(r > 0))
+        fail(file, line_no, ".POINTS_PER_SECOND needs a positive number");
       rate_ = r;
     } else if (kw == "START_SET") {
       impure_ = true;
@@ -233,12 +289,14 @@ class Parser {
   // miss); false if the file turned out not to be cacheable.
   bool include_cached(const std::string& inc, const std::string& path, const std::string& file,
                       std::size_t line_no, int depth) {
-    const std::string key = path + "|" + std::to_string(ncol_) + "," + std::to_string(ix_) + "," + std::to_string(iy_);
+    const std::string key =
+        path + "|" + std::to_string(ncol_) + "," + std::to_string(ix_) + "," + std::to_string(iy_);
     if (cache_->rejected(key)) return false;
     std::shared_ptr<const CachedInclude> hit = cache_->take(key);
     if (!hit) {
       std::string text;
-      if (!read_file(path, text)) fail(file, line_no, "missing include '" + inc + "' (no file " + path + ")");
+      if (!read_file(path, text))
+        fail(file, line_no, "missing include '" + inc + "' (no file " + path + ")");
       UnipenSegments none;
       Parser sub(include_root_, none, nullptr);
       sub.ncol_ = ncol_;
@@ -291,7 +349,8 @@ class Parser {
     for (std::string_view t = next_token(line); !t.empty(); t = next_token(line)) {
       double v;
       if (!parse_double(t, v) || !std::isfinite(v))
-        fail(file, line_no, "expected a finite number in a pen block, got '" + std::string(t) + "'");
+        fail(file, line_no,
+             "expected a finite number in a pen block, got '" + std::string(t) + "'");
       if (col == ix_) x = v;
       if (col == iy_) y = v;
       if (++col == ncol_) {
@@ -301,8 +360,9 @@ class Parser {
       }
     }
     if (col != 0)
-      fail(file, line_no, "wrong point count: a line must hold whole points of " + std::to_string(ncol_) +
-                              " values (.COORD)");
+      fail(file, line_no,
+           "wrong point count: a line must hold whole points of " + std::to_string(ncol_) +
+               " values (.COORD)");
   }
 
   void close_block() {
@@ -381,20 +441,23 @@ class Parser {
         it.b = it.a;
         it.n = -1;
       } else {
-        ok = parse_ref(item.substr(0, dash), it.a, it.m) && parse_ref(item.substr(dash + 1), it.b, it.n);
+        ok = parse_ref(item.substr(0, dash), it.a, it.m) &&
+             parse_ref(item.substr(dash + 1), it.b, it.n);
       }
       if (!ok) fail(s.file, s.line, "bad segment delineation '" + d + "'");
       if (it.a >= ncomp || it.b >= ncomp)
-        fail(s.file, s.line, "component range out of bounds in '" + d + "': the data has " +
-                                 std::to_string(ncomp) + " components");
+        fail(s.file, s.line,
+             "component range out of bounds in '" + d + "': the data has " + std::to_string(ncomp) +
+                 " components");
       if (it.b < it.a) fail(s.file, s.line, "decreasing component range in '" + d + "'");
       for (long long c = it.a; c <= it.b; ++c) {
         const Component& comp = components_[static_cast<std::size_t>(c)];
         long long first = (c == it.a && it.m >= 0) ? it.m : 0;
         long long last = (c == it.b && it.n >= 0) ? it.n : comp.count - 1;
         if (first >= comp.count || last >= comp.count)
-          fail(s.file, s.line, "point index out of bounds in '" + d + "': component " + std::to_string(c) +
-                                   " has " + std::to_string(comp.count) + " points");
+          fail(s.file, s.line,
+               "point index out of bounds in '" + d + "': component " + std::to_string(c) +
+                   " has " + std::to_string(comp.count) + " points");
         if (last < first) fail(s.file, s.line, "empty point range in '" + d + "'");
         if (!comp.down) continue;
         const double* src = xy_.data() + 2 * (comp.start + first);
@@ -420,7 +483,8 @@ class Parser {
  public:
   static bool read_file(const std::string& path, std::string& text) {
     std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) return false;  // a folder "opens" but has no size
+    if (!std::filesystem::is_regular_file(path, ec))
+      return false;  // a folder "opens" but has no size
     std::ifstream f(path, std::ios::binary);
     if (!f) return false;
     f.seekg(0, std::ios::end);
@@ -454,8 +518,10 @@ void UnipenSegments::append(const UnipenSegments& o, std::int32_t file_offset) {
   const auto point_base = static_cast<std::int64_t>(xy.size() / 2);
   const auto stroke_base = static_cast<std::int64_t>(stroke_point.size() - 1);
   xy.insert(xy.end(), o.xy.begin(), o.xy.end());
-  for (std::size_t k = 1; k < o.stroke_point.size(); ++k) stroke_point.push_back(o.stroke_point[k] + point_base);
-  for (std::size_t k = 1; k < o.seg_stroke.size(); ++k) seg_stroke.push_back(o.seg_stroke[k] + stroke_base);
+  for (std::size_t k = 1; k < o.stroke_point.size(); ++k)
+    stroke_point.push_back(o.stroke_point[k] + point_base);
+  for (std::size_t k = 1; k < o.seg_stroke.size(); ++k)
+    seg_stroke.push_back(o.seg_stroke[k] + stroke_base);
   label.insert(label.end(), o.label.begin(), o.label.end());
   writer.insert(writer.end(), o.writer.begin(), o.writer.end());
   kind.insert(kind.end(), o.kind.begin(), o.kind.end());
@@ -494,7 +560,8 @@ UnipenSegments parse_unipen_files(const std::vector<std::string>& paths,
     while ((pos = t.find(".INCLUDE", pos)) != std::string::npos) {
       if (pos == 0 || t[pos - 1] == '\n') {
         std::size_t eol = t.find('\n', pos);
-        std::string_view rest(t.data() + pos + 8, (eol == std::string::npos ? t.size() : eol) - pos - 8);
+        std::string_view rest(t.data() + pos + 8,
+                              (eol == std::string::npos ? t.size() : eol) - pos - 8);
         cache.expect(std::string(trim(rest)));
       }
       pos += 8;

@@ -5,9 +5,8 @@
 # The targets link a small instrumented library holding only the parser
 # sources (and what they use), so that building them does not need the whole
 # engine: `cmake --build <dir> --target assocvae_fuzz_targets`.
-add_library(assocvae_fuzz_core STATIC
-  ${PROJECT_SOURCE_DIR}/cpp/data/unipen.cpp
-  ${PROJECT_SOURCE_DIR}/cpp/common/parallel.cpp)
+add_library(assocvae_fuzz_core STATIC ${PROJECT_SOURCE_DIR}/cpp/data/unipen.cpp
+                                      ${PROJECT_SOURCE_DIR}/cpp/common/parallel.cpp)
 target_include_directories(assocvae_fuzz_core PUBLIC ${PROJECT_SOURCE_DIR}/cpp)
 target_link_libraries(assocvae_fuzz_core PUBLIC Threads::Threads)
 

@@ -38,8 +38,9 @@ void write(const std::string& path, const std::string& text) {
 }
 
 bool same(const assocvae::data::UnipenSegments& a, const assocvae::data::UnipenSegments& b) {
-  return a.xy == b.xy && a.stroke_point == b.stroke_point && a.seg_stroke == b.seg_stroke && a.label == b.label &&
-         a.writer == b.writer && a.kind == b.kind && a.line == b.line && a.rate == b.rate;
+  return a.xy == b.xy && a.stroke_point == b.stroke_point && a.seg_stroke == b.seg_stroke &&
+         a.label == b.label && a.writer == b.writer && a.kind == b.kind && a.line == b.line &&
+         a.rate == b.rate;
 }
 
 }  // namespace
@@ -49,7 +50,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string all(reinterpret_cast<const char*>(data), size);
   const std::size_t cut = all.find('\0');
   const std::string inc = all.substr(0, cut);
-  const std::string seg = ".INCLUDE inc.dat\n" + (cut == std::string::npos ? std::string() : all.substr(cut + 1));
+  const std::string seg =
+      ".INCLUDE inc.dat\n" + (cut == std::string::npos ? std::string() : all.substr(cut + 1));
   write(root + "/inc.dat", inc);
   write(root + "/seg.dat", seg);
   bool ok_text = false, ok_files = false;

@@ -133,7 +133,8 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
     }
     Bp.pack(Linv);
     // rows per chunk: the n x K D product stays around 2 MB
-    CHF = std::clamp<std::ptrdiff_t>(262144 / std::max<std::ptrdiff_t>(static_cast<std::ptrdiff_t>(K) * D, 1), 16, CH);
+    CHF = std::clamp<std::ptrdiff_t>(
+        262144 / std::max<std::ptrdiff_t>(static_cast<std::ptrdiff_t>(K) * D, 1), 16, CH);
   }
   ThreadPool& pool = ThreadPool::shared(threads);
   // Chunks are scheduled dynamically (every row's result is independent of
@@ -154,7 +155,8 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
       abt(Xc.data(), X.outerStride(), n, Bp, Y.data(), KD);  // Y = [x P_1, ..., x P_K]
       for (Eigen::Index i = 0; i < n; ++i)
         for (int k = 0; k < K; ++k)
-          O(i, k) = -0.5 * (Y.row(i).segment(static_cast<Eigen::Index>(k) * D, D) - cP.row(k)).squaredNorm() -
+          O(i, k) = -0.5 * (Y.row(i).segment(static_cast<Eigen::Index>(k) * D, D) - cP.row(k))
+                               .squaredNorm() -
                     cst - mix.log_det_half(k) + logw(k);
     } else {
       abt_sq(Xc.data(), X.outerStride(), n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
@@ -162,8 +164,8 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
     // Diagonal: O <- -0.5 (O + c) - cst - log_det_half + log w first; then
     // log-sum-exp and the mode's normalisation, row by row.
     const bool diag = mix.type == CovType::Diag;
-    estep_rows(out.data() + r0 * K, n, K, K, diag ? c.data() : nullptr,
-               mix.log_det_half.data(), logw.data(), cst, mode, lse.data() + r0);
+    estep_rows(out.data() + r0 * K, n, K, K, diag ? c.data() : nullptr, mix.log_det_half.data(),
+               logw.data(), cst, mode, lse.data() + r0);
   });
 }
 
@@ -310,8 +312,8 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
         const auto r0 = b * kCsrRows;
         accumulate_moments(X.data() + r0 * X.outerStride() + d0, X.outerStride(), wc,
                            static_cast<std::ptrdiff_t>(ws.csr_ptr[b].size()) - 1,
-                           ws.csr_ptr[b].data(), ws.csr_col[b].data(), ws.csr_val[b].data(), s1,
-                           s2, ls);
+                           ws.csr_ptr[b].data(), ws.csr_col[b].data(), ws.csr_val[b].data(), s1, s2,
+                           ls);
       }
       for (int k = 0; k < K; ++k) {
         Eigen::Map<const Eigen::RowVectorXd> a(s1 + k * ls, wc), q(s2 + k * ls, wc);
@@ -371,7 +373,9 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
     cov = S / nk(k);
     cov.diagonal().array() += reg_covar;
     repaired[k] = factor_full(cov, mix.chol.middleRows(k * D, D), mix.log_det_half(k),
-                              std::max(reg_covar, 1e-10)) ? 1 : 0;
+                              std::max(reg_covar, 1e-10))
+                      ? 1
+                      : 0;
   });
   return std::accumulate(repaired.begin(), repaired.end(), 0);
 }
@@ -410,8 +414,7 @@ FitResult run_em(CRef<RowMatrixXd> X, Mixture mix, const FitOptions& opt, int in
 void check_data(CRef<RowMatrixXd> X, int K) {
   ASSOCVAE_CHECK(X.rows() > 0 && X.cols() > 0, "X: is empty");
   ASSOCVAE_CHECK(K >= 1, "n_components: must be >= 1, got ", K);
-  ASSOCVAE_CHECK(X.rows() >= K, "X: n_samples=", X.rows(),
-                 " must be >= n_components=", K);
+  ASSOCVAE_CHECK(X.rows() >= K, "X: n_samples=", X.rows(), " must be >= n_components=", K);
   ASSOCVAE_CHECK(all_finite(X), "X: contains NaN or Inf");
 }
 
@@ -420,8 +423,8 @@ void check_data(CRef<RowMatrixXd> X, int K) {
 void FitOptions::validate() const {
   ASSOCVAE_CHECK(max_iter >= 1, "max_iter: must be >= 1, got ", max_iter);
   ASSOCVAE_CHECK(std::isfinite(tol) && tol >= 0.0, "tol: must be finite and >= 0, got ", tol);
-  ASSOCVAE_CHECK(std::isfinite(reg_covar) && reg_covar >= 0.0, "reg_covar: must be finite and >= 0, got ",
-                 reg_covar);
+  ASSOCVAE_CHECK(std::isfinite(reg_covar) && reg_covar >= 0.0,
+                 "reg_covar: must be finite and >= 0, got ", reg_covar);
   ASSOCVAE_CHECK(n_init >= 1, "n_init: must be >= 1, got ", n_init);
   ASSOCVAE_CHECK(kmeans_iter >= 0, "kmeans_iter: must be >= 0, got ", kmeans_iter);
   ASSOCVAE_CHECK(std::isfinite(kmeans_tol) && kmeans_tol >= 0.0,
@@ -434,16 +437,22 @@ InitMethod parse_init(const std::string& name) {
   if (name == "k-means++") return InitMethod::KMeansPlusPlus;
   if (name == "random") return InitMethod::Random;
   if (name == "random_from_data") return InitMethod::RandomFromData;
-  ASSOCVAE_THROW(InvalidArgument, "init_params: must be one of 'kmeans', 'k-means++', 'random', "
-                 "'random_from_data', got '", name, "'");
+  ASSOCVAE_THROW(InvalidArgument,
+                 "init_params: must be one of 'kmeans', 'k-means++', 'random', "
+                 "'random_from_data', got '",
+                 name, "'");
 }
 
 const char* to_string(InitMethod m) {
   switch (m) {
-    case InitMethod::KMeans: return "kmeans";
-    case InitMethod::KMeansPlusPlus: return "k-means++";
-    case InitMethod::Random: return "random";
-    case InitMethod::RandomFromData: return "random_from_data";
+    case InitMethod::KMeans:
+      return "kmeans";
+    case InitMethod::KMeansPlusPlus:
+      return "k-means++";
+    case InitMethod::Random:
+      return "random";
+    case InitMethod::RandomFromData:
+      return "random_from_data";
   }
   return "unknown";
 }
@@ -451,7 +460,8 @@ const char* to_string(InitMethod m) {
 CovType parse_cov_type(const std::string& name) {
   if (name == "full") return CovType::Full;
   if (name == "diag") return CovType::Diag;
-  ASSOCVAE_THROW(InvalidArgument, "covariance_type: must be one of 'full', 'diag', got '", name, "'");
+  ASSOCVAE_THROW(InvalidArgument, "covariance_type: must be one of 'full', 'diag', got '", name,
+                 "'");
 }
 
 double Mixture::n_parameters() const {
@@ -519,8 +529,7 @@ void weighted_log_prob(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out
 
 int m_step(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double reg_covar,
            Mixture& mix, int threads, int* empty) {
-  ASSOCVAE_CHECK(resp.rows() == X.rows() && resp.cols() >= 1, "resp: expected ", X.rows(),
-                 " rows");
+  ASSOCVAE_CHECK(resp.rows() == X.rows() && resp.cols() >= 1, "resp: expected ", X.rows(), " rows");
   Workspace ws;
   return m_step_ws(X, resp, type, reg_covar, mix, threads, empty, ws);
 }
@@ -563,7 +572,8 @@ FitResult fit_from(CRef<RowMatrixXd> X, const Mixture& start, const FitOptions& 
   return run_em(X, std::move(mix), opt, 0, progress, ws, resp, rep, 0);
 }
 
-void sample(const Mixture& mix, int n, std::uint64_t seed, RowMatrixXd& X, std::vector<int>& labels) {
+void sample(const Mixture& mix, int n, std::uint64_t seed, RowMatrixXd& X,
+            std::vector<int>& labels) {
   ASSOCVAE_CHECK(n >= 1, "n_samples: must be >= 1, got ", n);
   const int K = mix.n_components();
   const auto D = mix.n_features();
@@ -584,7 +594,8 @@ void sample(const Mixture& mix, int n, std::uint64_t seed, RowMatrixXd& X, std::
       X.row(i) = mix.means.row(k) +
                  (mix.chol.middleRows(k * D, D).triangularView<Eigen::Lower>() * z).transpose();
     else
-      X.row(i) = mix.means.row(k).array() + mix.covariances.row(k).array().sqrt() * z.transpose().array();
+      X.row(i) =
+          mix.means.row(k).array() + mix.covariances.row(k).array().sqrt() * z.transpose().array();
   }
 }
 

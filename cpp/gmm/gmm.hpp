@@ -42,10 +42,10 @@ enum class CovType { Full, Diag };
 /// Cholesky factors derived from them by refresh().
 struct Mixture {
   CovType type = CovType::Full;
-  Eigen::VectorXd weights;   ///< K, positive, summing to one
-  RowMatrixXd means;         ///< K x D
-  RowMatrixXd covariances;   ///< full: (K*D) x D, block k = Sigma_k; diag: K x D variances
-  RowMatrixXd chol;          ///< full: (K*D) x D, block k = L_k (lower); diag: K x D precisions
+  Eigen::VectorXd weights;       ///< K, positive, summing to one
+  RowMatrixXd means;             ///< K x D
+  RowMatrixXd covariances;       ///< full: (K*D) x D, block k = Sigma_k; diag: K x D variances
+  RowMatrixXd chol;              ///< full: (K*D) x D, block k = L_k (lower); diag: K x D precisions
   Eigen::VectorXd log_det_half;  ///< K: 1/2 log det Sigma_k
 
   int n_components() const { return static_cast<int>(means.rows()); }
@@ -92,11 +92,11 @@ struct FitOptions {
   double reg_covar = 1e-6;
   int n_init = 1;
   InitMethod init = InitMethod::KMeans;
-  int kmeans_iter = 300;     ///< cap on Lloyd iterations (InitMethod::KMeans)
-  double kmeans_tol = 1e-4;  ///< Lloyd stops when the centres move less (see kmeans())
-  bool kmeans_refine = true; ///< split-and-merge moves after Lloyd (see kmeans())
+  int kmeans_iter = 300;      ///< cap on Lloyd iterations (InitMethod::KMeans)
+  double kmeans_tol = 1e-4;   ///< Lloyd stops when the centres move less (see kmeans())
+  bool kmeans_refine = true;  ///< split-and-merge moves after Lloyd (see kmeans())
   std::uint64_t seed = 0;
-  int threads = 0;           ///< 0: all hardware threads
+  int threads = 0;  ///< 0: all hardware threads
   /// Throw InvalidArgument naming the first bad setting.
   void validate() const;
 };
@@ -105,10 +105,10 @@ struct FitResult {
   Mixture mixture;
   bool converged = false;
   int n_iter = 0;
-  double lower_bound = 0.0;          ///< mean log-likelihood at the last E-step
-  std::vector<double> history;        ///< mean log-likelihood at each E-step (best run)
-  int repaired = 0;                   ///< covariances that needed extra regularisation
-  int empty = 0;                      ///< components that lost (almost) all samples
+  double lower_bound = 0.0;     ///< mean log-likelihood at the last E-step
+  std::vector<double> history;  ///< mean log-likelihood at each E-step (best run)
+  int repaired = 0;             ///< covariances that needed extra regularisation
+  int empty = 0;                ///< components that lost (almost) all samples
   int best_init = 0;
 };
 
@@ -151,8 +151,8 @@ struct KMeansResult {
 /// Rows whose label provably cannot change (bounds on the distances to the
 /// nearest and second-nearest centres, updated by how far the centres moved,
 /// after Hamerly 2010) skip the distance products.
-KMeansResult kmeans_from(CRef<RowMatrixXd> X, const RowMatrixXd& centres, int max_iter,
-                         double tol, int threads);
+KMeansResult kmeans_from(CRef<RowMatrixXd> X, const RowMatrixXd& centres, int max_iter, double tol,
+                         int threads);
 
 /// Greedy k-means++ seeding, then Lloyd (kmeans_from). With `refine` (and
 /// max_iter > 0), then up to 3 rounds of split-and-merge moves, each
@@ -187,7 +187,8 @@ FitResult fit_from(CRef<RowMatrixXd> X, const Mixture& start, const FitOptions& 
                    const Progress& progress = nullptr);
 
 /// Draw n samples (and their component labels) from the mixture.
-void sample(const Mixture& mix, int n, std::uint64_t seed, RowMatrixXd& X, std::vector<int>& labels);
+void sample(const Mixture& mix, int n, std::uint64_t seed, RowMatrixXd& X,
+            std::vector<int>& labels);
 
 // ---------------------------------------------------------------------------
 // PCA: X ~ mean + Z C, with C (k x D) the leading eigenvectors of the sample
@@ -196,10 +197,10 @@ void sample(const Mixture& mix, int n, std::uint64_t seed, RowMatrixXd& X, std::
 // variance reaches the requested fraction. Signs: the largest-magnitude entry
 // of every component is positive.
 struct Pca {
-  Eigen::VectorXd mean;                 ///< D
-  RowMatrixXd components;               ///< k x D, orthonormal rows
-  Eigen::VectorXd explained_variance;   ///< k (eigenvalues of S)
-  double total_variance = 0.0;          ///< trace S
+  Eigen::VectorXd mean;                ///< D
+  RowMatrixXd components;              ///< k x D, orthonormal rows
+  Eigen::VectorXd explained_variance;  ///< k (eigenvalues of S)
+  double total_variance = 0.0;         ///< trace S
 };
 
 /// n_components > 0 fixes k; otherwise k is chosen by `variance` in (0, 1].
@@ -216,13 +217,14 @@ RowMatrixXd pca_inverse(const Pca& p, CRef<RowMatrixXd> Z, int threads);
 // and the prediction is the mixture mean sum_k h_k m_k.
 struct Gmr {
   std::vector<int> in_dims, out_dims;
-  Mixture marginal;             ///< the mixture over x_i (full or diag)
-  RowMatrixXd mean_out;         ///< K x O
-  RowMatrixXd regression;       ///< (K*O) x I, block k = A_k (zero for diag)
-  RowMatrixXd cond_cov;         ///< (K*O) x O, block k = S_k
+  Mixture marginal;        ///< the mixture over x_i (full or diag)
+  RowMatrixXd mean_out;    ///< K x O
+  RowMatrixXd regression;  ///< (K*O) x I, block k = A_k (zero for diag)
+  RowMatrixXd cond_cov;    ///< (K*O) x O, block k = S_k
 };
 
-Gmr gmr_build(const Mixture& mix, const std::vector<int>& in_dims, const std::vector<int>& out_dims);
+Gmr gmr_build(const Mixture& mix, const std::vector<int>& in_dims,
+              const std::vector<int>& out_dims);
 
 /// Predictions (N x O); log_gating (N x K) gets log h_k(x_i) when non-null;
 /// component_means (N x K*O) gets m_k(x_i) when non-null.

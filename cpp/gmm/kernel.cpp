@@ -356,10 +356,12 @@ __attribute__((target("avx512f"))) void accumulate_moments_avx512(
 // B row at offset idx[j] in the panel; tile row r goes to C row crow[r]
 // (columns j0 ..).
 template <int MR>
-__attribute__((target("avx512f"))) void micro16_sparse(
-    const double* __restrict Ap, const double* __restrict Bp, const std::int32_t* idx,
-    std::ptrdiff_t na, double* const* crow, std::ptrdiff_t j0, int rows, __mmask8 m0,
-    __mmask8 m1, bool add) {
+__attribute__((target("avx512f"))) void micro16_sparse(const double* __restrict Ap,
+                                                       const double* __restrict Bp,
+                                                       const std::int32_t* idx, std::ptrdiff_t na,
+                                                       double* const* crow, std::ptrdiff_t j0,
+                                                       int rows, __mmask8 m0, __mmask8 m1,
+                                                       bool add) {
   __m512d c0[MR], c1[MR];
 #pragma GCC unroll 16
   for (int r = 0; r < MR; ++r) {
@@ -485,8 +487,8 @@ __attribute__((target("avx512f"))) void abt_sq_avx512(const double* X, std::ptrd
         const auto m1 = static_cast<__mmask8>(w >= 16 ? 0xFF : w <= 8 ? 0u : (1u << (w - 8)) - 1u);
         for (std::ptrdiff_t t = 0; t < tiles; ++t) {
           const int rows = static_cast<int>(std::min<std::ptrdiff_t>(MR, mc - t * MR));
-          micro16_sparse<MR>(ap + t * MR * kKc, Bp, idx.data() + t * kKc, na[t], crow + t * MR,
-                             j0, rows, m0, m1, pc > 0);
+          micro16_sparse<MR>(ap + t * MR * kKc, Bp, idx.data() + t * kKc, na[t], crow + t * MR, j0,
+                             rows, m0, m1, pc > 0);
         }
       }
     }
@@ -499,9 +501,12 @@ __attribute__((target("avx512f"))) void abt_sq_avx512(const double* X, std::ptrd
 
 bool abt_isa_supported(AbtIsa isa) {
   switch (isa) {
-    case AbtIsa::Eigen: return true;
-    case AbtIsa::Avx2: return cpu_has_avx2();
-    case AbtIsa::Avx512: return cpu_has_avx512();
+    case AbtIsa::Eigen:
+      return true;
+    case AbtIsa::Avx2:
+      return cpu_has_avx2();
+    case AbtIsa::Avx512:
+      return cpu_has_avx512();
   }
   return false;
 }
@@ -515,9 +520,12 @@ AbtIsa abt_best_isa() {
 
 const char* abt_isa_name(AbtIsa isa) {
   switch (isa) {
-    case AbtIsa::Eigen: return "eigen";
-    case AbtIsa::Avx2: return "avx2";
-    case AbtIsa::Avx512: return "avx512";
+    case AbtIsa::Eigen:
+      return "eigen";
+    case AbtIsa::Avx2:
+      return "avx2";
+    case AbtIsa::Avx512:
+      return "avx512";
   }
   return "?";
 }
@@ -665,9 +673,8 @@ bool all_finite(CRef<RowMatrixXd> X) {
   return true;
 }
 
-void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ldo,
-                const double* c, const double* ld, const double* lw, double cst, int mode,
-                double* lse) {
+void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ldo, const double* c,
+                const double* ld, const double* lw, double cst, int mode, double* lse) {
 #ifdef ASSOCVAE_GMM_X86_DISPATCH
   if (cpu_has_avx512()) {
     for (std::ptrdiff_t i = 0; i < n; ++i) {

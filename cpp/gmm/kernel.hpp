@@ -95,9 +95,8 @@ bool abt_uses_avx2();
 /// lse = max and are normalised like the scalar code does. The AVX-512 path
 /// uses its own exp (within 2 ulp; 0 below e^-708) and, in mode 2, forms
 /// exp(o - max) / sum, which reuses the exponentials of the sum.
-void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ldo,
-                const double* c, const double* ld, const double* lw, double cst, int mode,
-                double* lse);
+void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ldo, const double* c,
+                const double* ld, const double* lw, double cst, int mode, double* lse);
 
 /// Sparse diagonal M-step sums over n rows of X (w columns each, row
 /// stride ldx) and their non-zero responsibilities in CSR form (row i:

@@ -183,12 +183,14 @@ int update_centres(const Centred& cx, const RowMatrixXd& C, Bounds& b, RowMatrix
   for (Eigen::Index i = 0; i < N; ++i) ++count[b.label[i]];
   Cn.setZero(K, D);
   const std::ptrdiff_t T = cx.pool.num_threads();
-  const std::ptrdiff_t l2 = std::max<std::ptrdiff_t>(8, (1 << 20) / (8 * std::max<std::ptrdiff_t>(K, 1)) / 8 * 8);
+  const std::ptrdiff_t l2 =
+      std::max<std::ptrdiff_t>(8, (1 << 20) / (8 * std::max<std::ptrdiff_t>(K, 1)) / 8 * 8);
   const std::ptrdiff_t w = std::min(l2, std::max<std::ptrdiff_t>(8, ((D + T - 1) / T + 7) / 8 * 8));
   const auto nb = (D + w - 1) / w;
   cx.pool.for_each_dynamic(nb, [&](std::ptrdiff_t blk) {
     const auto d0 = blk * w, wc = std::min(w, D - d0);
-    for (Eigen::Index i = 0; i < N; ++i) Cn.row(b.label[i]).segment(d0, wc) += cx.X.row(i).segment(d0, wc);
+    for (Eigen::Index i = 0; i < N; ++i)
+      Cn.row(b.label[i]).segment(d0, wc) += cx.X.row(i).segment(d0, wc);
   });
   int relocated = 0;
   std::vector<int> empty;
@@ -340,7 +342,8 @@ Split split2(const Centred& cx, const std::vector<std::ptrdiff_t>& rows,
     if (!changed) break;
   }
   split_sse = 0.0;
-  for (std::ptrdiff_t j = 0; j < n; ++j) split_sse += (X.row(rows[j]) - (side[j] ? c1 : c0)).squaredNorm();
+  for (std::ptrdiff_t j = 0; j < n; ++j)
+    split_sse += (X.row(rows[j]) - (side[j] ? c1 : c0)).squaredNorm();
   sp.gain = sse - split_sse;
   sp.c0 = std::move(c0);
   sp.c1 = std::move(c1);
@@ -437,10 +440,11 @@ void check_kmeans(CRef<RowMatrixXd> X, int K) {
 /// potentials are the same. The bookkeeping (nearest seed, its distance and
 /// a lower bound on the distance to the second nearest) is the first
 /// assignment of Lloyd's iterations, in `b`.
-std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t seed,
-                                       int n_trials, Bounds* bout = nullptr) {
+std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t seed, int n_trials,
+                                       Bounds* bout = nullptr) {
   const auto N = cx.X.rows(), D = cx.X.cols();
-  const int L = n_trials > 0 ? n_trials : 2 + static_cast<int>(std::floor(std::log(static_cast<double>(K))));
+  const int L =
+      n_trials > 0 ? n_trials : 2 + static_cast<int>(std::floor(std::log(static_cast<double>(K))));
   Rng rng(seed);
   std::vector<std::ptrdiff_t> seeds;
   seeds.reserve(static_cast<std::size_t>(K));
@@ -448,9 +452,9 @@ std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t s
   const auto BR = block_rows(D);
   Bounds b;
   b.label.assign(static_cast<std::size_t>(N), 0);
-  b.upper.resize(N);              // here: D_i^2, squared distance to the nearest seed
-  b.lower.setConstant(N, kInf);   // lower bound on the distance to the second nearest
-  RowMatrixXd dc;                 // rows x L squared distances of the computed rows
+  b.upper.resize(N);             // here: D_i^2, squared distance to the nearest seed
+  b.lower.setConstant(N, kInf);  // lower bound on the distance to the second nearest
+  RowMatrixXd dc;                // rows x L squared distances of the computed rows
   // Squared distances of the rows `rows` (nullptr: all) to the rows `cand` of X.
   auto distances = [&](const std::vector<std::ptrdiff_t>& cand, const std::ptrdiff_t* rows,
                        std::ptrdiff_t n_rows) {
@@ -467,7 +471,8 @@ std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t s
       cx.cross(rows ? rows + r0 : nullptr, r0, n, P, dc.data() + r0 * Lc, Lc);
       for (auto r = r0; r < r0 + n; ++r) {
         const double xs = cx.xsq(rows ? rows[r] : r);
-        for (Eigen::Index j = 0; j < Lc; ++j) dc(r, j) = std::max(xs + csq(j) - 2.0 * dc(r, j), 0.0);
+        for (Eigen::Index j = 0; j < Lc; ++j)
+          dc(r, j) = std::max(xs + csq(j) - 2.0 * dc(r, j), 0.0);
       }
     });
   };
@@ -568,8 +573,8 @@ std::vector<std::ptrdiff_t> kmeanspp_seeds(CRef<RowMatrixXd> X, int K, std::uint
   return seeds_impl(cx, K, seed, n_trials);
 }
 
-KMeansResult kmeans_from(CRef<RowMatrixXd> X, const RowMatrixXd& centres, int max_iter,
-                         double tol, int threads) {
+KMeansResult kmeans_from(CRef<RowMatrixXd> X, const RowMatrixXd& centres, int max_iter, double tol,
+                         int threads) {
   check_kmeans(X, static_cast<int>(centres.rows()));
   ASSOCVAE_CHECK(centres.cols() == X.cols(), "centres: expected ", X.cols(), " columns, got ",
                  centres.cols());
@@ -626,8 +631,8 @@ void initial_resp(CRef<RowMatrixXd> X, int K, const FitOptions& opt, std::uint64
   }
   std::vector<int> labels;
   if (opt.init == InitMethod::KMeans) {
-    labels = kmeans(X, K, opt.kmeans_iter, opt.kmeans_tol, seed, opt.threads, opt.kmeans_refine)
-                 .labels;
+    labels =
+        kmeans(X, K, opt.kmeans_iter, opt.kmeans_tol, seed, opt.threads, opt.kmeans_refine).labels;
   } else {
     Centred cx(X, ThreadPool::shared(opt.threads));
     std::vector<std::ptrdiff_t> idx;
@@ -635,12 +640,13 @@ void initial_resp(CRef<RowMatrixXd> X, int K, const FitOptions& opt, std::uint64
     if (opt.init == InitMethod::KMeansPlusPlus) {
       idx = seeds_impl(cx, K, seed, 0, &b);
       labels = std::move(b.label);  // every row's nearest seed
-    } else {  // RandomFromData: K distinct rows (partial Fisher-Yates)
+    } else {                        // RandomFromData: K distinct rows (partial Fisher-Yates)
       Rng rng(seed);
       std::vector<std::ptrdiff_t> perm(static_cast<std::size_t>(N));
       std::iota(perm.begin(), perm.end(), std::ptrdiff_t{0});
       for (int k = 0; k < K; ++k) {
-        const auto j = k + static_cast<std::ptrdiff_t>(rng.below(static_cast<std::uint64_t>(N - k)));
+        const auto j =
+            k + static_cast<std::ptrdiff_t>(rng.below(static_cast<std::uint64_t>(N - k)));
         std::swap(perm[k], perm[j]);
       }
       idx.assign(perm.begin(), perm.begin() + K);

@@ -38,8 +38,8 @@ Pca pca_fit(CRef<RowMatrixXd> X, double variance, int n_components, int threads)
   ASSOCVAE_CHECK(all_finite(X), "X: contains NaN or Inf");
   ASSOCVAE_CHECK(n_components > 0 || (variance > 0.0 && variance <= 1.0),
                  "variance: must be in (0, 1], got ", variance);
-  ASSOCVAE_CHECK(n_components <= std::min(N, D), "n_components: must be <= min(N, D) = ",
-                 std::min(N, D), ", got ", n_components);
+  ASSOCVAE_CHECK(n_components <= std::min(N, D),
+                 "n_components: must be <= min(N, D) = ", std::min(N, D), ", got ", n_components);
   ThreadPool& pool = ThreadPool::shared(threads);
   const int T = pool.num_threads();
   const auto nc = (N + kRows - 1) / kRows;
@@ -129,7 +129,8 @@ RowMatrixXd pca_inverse(const Pca& p, CRef<RowMatrixXd> Z, int threads) {
   return affine_rows(Z, Eigen::RowVectorXd::Zero(Z.cols()), Ct, p.mean.transpose(), threads);
 }
 
-Gmr gmr_build(const Mixture& mix, const std::vector<int>& in_dims, const std::vector<int>& out_dims) {
+Gmr gmr_build(const Mixture& mix, const std::vector<int>& in_dims,
+              const std::vector<int>& out_dims) {
   const int K = mix.n_components();
   const int D = mix.n_features();
   ASSOCVAE_CHECK(!in_dims.empty(), "in_dims: must not be empty");
@@ -159,8 +160,7 @@ Gmr gmr_build(const Mixture& mix, const std::vector<int>& in_dims, const std::ve
     for (int a = 0; a < O; ++a) g.mean_out(k, a) = mix.means(k, out_dims[a]);
     if (mix.type == CovType::Diag) {
       for (int a = 0; a < I; ++a) g.marginal.covariances(k, a) = mix.covariances(k, in_dims[a]);
-      for (int a = 0; a < O; ++a)
-        g.cond_cov(k * O + a, a) = mix.covariances(k, out_dims[a]);
+      for (int a = 0; a < O; ++a) g.cond_cov(k * O + a, a) = mix.covariances(k, out_dims[a]);
       continue;
     }
     auto S = mix.covariances.middleRows(static_cast<Eigen::Index>(k) * D, D);

@@ -28,8 +28,8 @@ void size_batch(WritingBatch& o, int B, int T, int n) {
   o.converged.setConstant(B, false);
   o.within_limits.setConstant(B, false);
   o.ok.setConstant(B, false);
-  for (Eigen::VectorXd* v : {&o.cost, &o.initial_cost, &o.tracking_cost, &o.effort_cost, &o.limit_cost,
-                             &o.mean_error_mm, &o.max_error_mm})
+  for (Eigen::VectorXd* v : {&o.cost, &o.initial_cost, &o.tracking_cost, &o.effort_cost,
+                             &o.limit_cost, &o.mean_error_mm, &o.max_error_mm})
     v->setConstant(B, nan);
   o.ik_converged.setConstant(B, true);
   o.ik_max_error_mm.setZero(B);
@@ -38,11 +38,12 @@ void size_batch(WritingBatch& o, int B, int T, int n) {
   o.errors.assign(B, std::string());
 }
 
-void check_batch(const robot::Arm& arm, CRef<RowMatrixXd> targets, int T, const WritingOptions& options) {
+void check_batch(const robot::Arm& arm, CRef<RowMatrixXd> targets, int T,
+                 const WritingOptions& options) {
   ASSOCVAE_CHECK(T >= 2, "targets: need at least 2 points per letter, got ", T);
   ASSOCVAE_CHECK(targets.cols() == 3, "targets: expected 3 columns, got ", targets.cols());
-  ASSOCVAE_CHECK(targets.rows() % T == 0, "targets: ", targets.rows(), " rows are not letters of ", T,
-                 " points");
+  ASSOCVAE_CHECK(targets.rows() % T == 0, "targets: ", targets.rows(), " rows are not letters of ",
+                 T, " points");
   (void)arm;
   options.cost.validate();
   options.solver.validate();
@@ -114,20 +115,23 @@ void run(const robot::Arm& arm, CRef<RowMatrixXd> targets, const RowMatrixXd* q_
 }  // namespace
 
 void solve_writing_batch(const robot::Arm& arm, CRef<RowMatrixXd> targets, CRef<RowMatrixXd> q_init,
-                         int points, const WritingOptions& options, int threads, WritingBatch& out) {
+                         int points, const WritingOptions& options, int threads,
+                         WritingBatch& out) {
   check_batch(arm, targets, points, options);
   ASSOCVAE_CHECK(q_init.rows() == targets.rows() && q_init.cols() == arm.nq(), "q_init: expected (",
-                 targets.rows(), ", ", arm.nq(), "), got (", q_init.rows(), ", ", q_init.cols(), ")");
+                 targets.rows(), ", ", arm.nq(), "), got (", q_init.rows(), ", ", q_init.cols(),
+                 ")");
   const RowMatrixXd given = q_init;
   run(arm, targets, &given, points, nullptr, options, threads, out);
 }
 
 void write_letters(const robot::Arm& arm, CRef<RowMatrixXd> targets, int points, const BatchIk& ik,
-                   const WritingOptions& options, const motion::BasisFeatures& features, int threads,
-                   WritingBatch& out) {
+                   const WritingOptions& options, const motion::BasisFeatures& features,
+                   int threads, WritingBatch& out) {
   check_batch(arm, targets, points, options);
   ik.options.validate();
-  ASSOCVAE_CHECK(ik.seed.size() == arm.nq(), "q_seed: expected ", arm.nq(), " values, got ", ik.seed.size());
+  ASSOCVAE_CHECK(ik.seed.size() == arm.nq(), "q_seed: expected ", arm.nq(), " values, got ",
+                 ik.seed.size());
   ASSOCVAE_CHECK(features.n_steps() == points, "features: built for ", features.n_steps(),
                  " points, the letters have ", points);
   run(arm, targets, nullptr, points, &ik, options, threads, out);

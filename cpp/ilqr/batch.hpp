@@ -9,10 +9,9 @@
 // in `ok` / `errors` and do not stop the batch.
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "common/eigen.hpp"
 #include "ilqr/ilqr.hpp"
@@ -37,18 +36,19 @@ struct BatchIk {
 /// reason -1, ok false and its message in `errors`.
 struct WritingBatch {
   int letters = 0, points = 0, joints = 0;
-  RowMatrixXd q, qd;        ///< (B T, n)
-  RowMatrixXd u;            ///< (B (T - 1), n)
-  RowMatrixXd path;         ///< (B T, 3): FK(q_t)
-  RowMatrixXd q_init;       ///< (B T, n): the initial joint paths (IK or given)
+  RowMatrixXd q, qd;   ///< (B T, n)
+  RowMatrixXd u;       ///< (B (T - 1), n)
+  RowMatrixXd path;    ///< (B T, 3): FK(q_t)
+  RowMatrixXd q_init;  ///< (B T, n): the initial joint paths (IK or given)
   Eigen::VectorXi iterations, reason;
   Eigen::Array<bool, Eigen::Dynamic, 1> converged, within_limits, ok;
   Eigen::VectorXd cost, initial_cost, tracking_cost, effort_cost, limit_cost;
   Eigen::VectorXd mean_error_mm, max_error_mm;
-  Eigen::Array<bool, Eigen::Dynamic, 1> ik_converged;  ///< every IK point converged (true without IK)
-  Eigen::VectorXd ik_max_error_mm;                     ///< worst IK position error (0 without IK)
-  Eigen::VectorXi ik_worst_point;                      ///< its point (-1 without IK)
-  RowMatrixXd xm;           ///< (B, n (n_basis + 1)): basis weights of q (write_letters only)
+  Eigen::Array<bool, Eigen::Dynamic, 1>
+      ik_converged;                 ///< every IK point converged (true without IK)
+  Eigen::VectorXd ik_max_error_mm;  ///< worst IK position error (0 without IK)
+  Eigen::VectorXi ik_worst_point;   ///< its point (-1 without IK)
+  RowMatrixXd xm;  ///< (B, n (n_basis + 1)): basis weights of q (write_letters only)
   std::vector<std::string> errors;
 };
 
@@ -60,7 +60,7 @@ void solve_writing_batch(const robot::Arm& arm, CRef<RowMatrixXd> targets, CRef<
 /// IK along the targets (B T, 3), then the writing iLQR from the IK paths,
 /// then the basis weights of the optimised joint paths (features.fit).
 void write_letters(const robot::Arm& arm, CRef<RowMatrixXd> targets, int points, const BatchIk& ik,
-                   const WritingOptions& options, const motion::BasisFeatures& features, int threads,
-                   WritingBatch& out);
+                   const WritingOptions& options, const motion::BasisFeatures& features,
+                   int threads, WritingBatch& out);
 
 }  // namespace assocvae::ilqr

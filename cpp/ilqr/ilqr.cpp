@@ -20,22 +20,24 @@ void StepDerivatives::resize(int n, int m) {
 
 void Options::validate() const {
   ASSOCVAE_CHECK(max_iterations >= 0, "max_iterations: must be >= 0, got ", max_iterations);
-  ASSOCVAE_CHECK(cost_tol >= 0 && std::isfinite(cost_tol), "cost_tol: must be finite and >= 0, got ",
-                 cost_tol);
-  ASSOCVAE_CHECK(grad_tol >= 0 && std::isfinite(grad_tol), "grad_tol: must be finite and >= 0, got ",
-                 grad_tol);
+  ASSOCVAE_CHECK(cost_tol >= 0 && std::isfinite(cost_tol),
+                 "cost_tol: must be finite and >= 0, got ", cost_tol);
+  ASSOCVAE_CHECK(grad_tol >= 0 && std::isfinite(grad_tol),
+                 "grad_tol: must be finite and >= 0, got ", grad_tol);
   ASSOCVAE_CHECK(accept_ratio >= 0 && accept_ratio < 1, "accept_ratio: must lie in [0, 1), got ",
                  accept_ratio);
   ASSOCVAE_CHECK(line_search_steps >= 1 && line_search_steps <= 10000,
                  "line_search_steps: must be in [1, 10000], got ", line_search_steps);
   ASSOCVAE_CHECK(alpha_decay > 0 && alpha_decay < 1, "alpha_decay: must lie in (0, 1), got ",
                  alpha_decay);
-  ASSOCVAE_CHECK(mu_min > 0 && std::isfinite(mu_min), "mu_min: must be finite and > 0, got ", mu_min);
+  ASSOCVAE_CHECK(mu_min > 0 && std::isfinite(mu_min), "mu_min: must be finite and > 0, got ",
+                 mu_min);
   ASSOCVAE_CHECK(mu_max > mu_min && std::isfinite(mu_max), "mu_max: must be finite and > mu_min (",
                  mu_min, "), got ", mu_max);
-  ASSOCVAE_CHECK(mu_init >= 0 && mu_init <= mu_max, "mu_init: must lie in [0, mu_max], got ", mu_init);
-  ASSOCVAE_CHECK(mu_factor > 1 && std::isfinite(mu_factor), "mu_factor: must be finite and > 1, got ",
-                 mu_factor);
+  ASSOCVAE_CHECK(mu_init >= 0 && mu_init <= mu_max, "mu_init: must lie in [0, mu_max], got ",
+                 mu_init);
+  ASSOCVAE_CHECK(mu_factor > 1 && std::isfinite(mu_factor),
+                 "mu_factor: must be finite and > 1, got ", mu_factor);
   ASSOCVAE_CHECK(step_increase >= 0 && step_increase <= 1,
                  "step_increase: must lie in [0, 1], got ", step_increase);
   ASSOCVAE_CHECK(step_decrease >= step_increase && step_decrease <= 1,
@@ -46,27 +48,36 @@ Regularisation parse_regularisation(const std::string& name) {
   if (name == "control") return Regularisation::Control;
   if (name == "state") return Regularisation::State;
   if (name == "both") return Regularisation::Both;
-  ASSOCVAE_THROW(InvalidArgument, "regularisation: must be one of 'state', 'control', 'both', got '",
-                 name, "'");
+  ASSOCVAE_THROW(InvalidArgument,
+                 "regularisation: must be one of 'state', 'control', 'both', got '", name, "'");
 }
 
 const char* to_string(Regularisation r) {
   switch (r) {
-    case Regularisation::Control: return "control";
-    case Regularisation::State: return "state";
-    case Regularisation::Both: return "both";
+    case Regularisation::Control:
+      return "control";
+    case Regularisation::State:
+      return "state";
+    case Regularisation::Both:
+      return "both";
   }
   return "unknown";
 }
 
 const char* to_string(StopReason r) {
   switch (r) {
-    case StopReason::CostChange: return "relative cost change below tolerance";
-    case StopReason::Gradient: return "gradient below tolerance";
-    case StopReason::SmallReduction: return "expected reduction negligible";
-    case StopReason::IterationLimit: return "iteration limit reached";
-    case StopReason::RegularisationLimit: return "regularisation limit reached (no descent step found)";
-    case StopReason::NonFinite: return "non-finite cost or state";
+    case StopReason::CostChange:
+      return "relative cost change below tolerance";
+    case StopReason::Gradient:
+      return "gradient below tolerance";
+    case StopReason::SmallReduction:
+      return "expected reduction negligible";
+    case StopReason::IterationLimit:
+      return "iteration limit reached";
+    case StopReason::RegularisationLimit:
+      return "regularisation limit reached (no descent step found)";
+    case StopReason::NonFinite:
+      return "non-finite cost or state";
   }
   return "unknown";
 }
@@ -75,18 +86,34 @@ Solver::Solver(Options options) : opt_(options) { opt_.validate(); }
 
 void Solver::resize(int n, int m, int N) {
   if (n == n_ && m == m_ && N == N_) return;
-  n_ = n; m_ = m; N_ = N;
-  X_.setZero(N + 1, n); Xn_.setZero(N + 1, n);
-  U_.setZero(N, m); Un_.setZero(N, m);
+  n_ = n;
+  m_ = m;
+  N_ = N;
+  X_.setZero(N + 1, n);
+  Xn_.setZero(N + 1, n);
+  U_.setZero(N, m);
+  Un_.setZero(N, m);
   d_.assign(N, StepDerivatives{});
   for (auto& d : d_) d.resize(n, m);
-  lNx_.setZero(n); lNxx_.setZero(n, n);
+  lNx_.setZero(n);
+  lNxx_.setZero(n, n);
   k_.assign(N, Eigen::VectorXd::Zero(m));
   K_.assign(N, Eigen::MatrixXd::Zero(m, n));
-  Vx_.setZero(n); Qx_.setZero(n); Qu_.setZero(m); dx_.setZero(n);
-  xt_.setZero(n); ut_.setZero(m); xn_.setZero(n);
-  Vxx_.setZero(n, n); Qxx_.setZero(n, n); Quu_.setZero(m, m); Qux_.setZero(m, n);
-  Quur_.setZero(m, m); Quxr_.setZero(m, n); VxxFx_.setZero(n, n); VxxFu_.setZero(n, m);
+  Vx_.setZero(n);
+  Qx_.setZero(n);
+  Qu_.setZero(m);
+  dx_.setZero(n);
+  xt_.setZero(n);
+  ut_.setZero(m);
+  xn_.setZero(n);
+  Vxx_.setZero(n, n);
+  Qxx_.setZero(n, n);
+  Quu_.setZero(m, m);
+  Qux_.setZero(m, n);
+  Quur_.setZero(m, m);
+  Quxr_.setZero(m, n);
+  VxxFx_.setZero(n, n);
+  VxxFu_.setZero(n, m);
   tmp_nn_.setZero(n, n);
   llt_.compute(Eigen::MatrixXd::Identity(m, m));  // preallocates, with every member initialised
 }
@@ -242,7 +269,8 @@ Report Solver::solve(Problem& p, CRef<Eigen::VectorXd> x0, Eigen::Ref<RowMatrixX
   ASSOCVAE_CHECK(U.allFinite(), "U contains NaN or Inf");
   resize(n, m, N);
   problem_dt_ = p.double_integrator_dt();
-  ASSOCVAE_CHECK(problem_dt_ >= 0 && std::isfinite(problem_dt_), "double_integrator_dt must be >= 0");
+  ASSOCVAE_CHECK(problem_dt_ >= 0 && std::isfinite(problem_dt_),
+                 "double_integrator_dt must be >= 0");
   ASSOCVAE_CHECK(problem_dt_ == 0 || n == 2 * m,
                  "a double-integrator problem needs state_dim == 2 * control_dim");
 

@@ -43,11 +43,10 @@
 // iterations do not allocate. A Solver is not thread-safe: use one per thread.
 #pragma once
 
-#include <string>
-#include <vector>
-
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <string>
+#include <vector>
 
 #include "common/eigen.hpp"
 
@@ -55,9 +54,9 @@ namespace assocvae::ilqr {
 
 /// Derivatives of one running step, written by Problem::step_derivatives.
 struct StepDerivatives {
-  Eigen::MatrixXd fx, fu;           ///< n x n, n x m
-  Eigen::VectorXd lx, lu;           ///< n, m
-  Eigen::MatrixXd lxx, luu, lux;    ///< n x n, m x m, m x n
+  Eigen::MatrixXd fx, fu;         ///< n x n, n x m
+  Eigen::VectorXd lx, lu;         ///< n, m
+  Eigen::MatrixXd lxx, luu, lux;  ///< n x n, m x m, m x n
   void resize(int n, int m);
 };
 
@@ -106,29 +105,29 @@ const char* to_string(Regularisation r);
 /// the effort term curves the cost.
 struct Options {
   int max_iterations = 25;
-  double cost_tol = 1e-7;         ///< relative cost change for convergence
-  double grad_tol = 1e-6;         ///< feed-forward gradient measure for convergence
-  double accept_ratio = 1e-4;     ///< actual / expected reduction needed to accept a step
-  int line_search_steps = 10;     ///< alpha = alpha_decay^j, j = 0 .. steps-1
+  double cost_tol = 1e-7;      ///< relative cost change for convergence
+  double grad_tol = 1e-6;      ///< feed-forward gradient measure for convergence
+  double accept_ratio = 1e-4;  ///< actual / expected reduction needed to accept a step
+  int line_search_steps = 10;  ///< alpha = alpha_decay^j, j = 0 .. steps-1
   double alpha_decay = 0.5;
-  double mu_init = 1.0;           ///< initial regularisation
+  double mu_init = 1.0;  ///< initial regularisation
   double mu_min = 1e-8;
   double mu_max = 1e10;
-  double mu_factor = 1.2;         ///< delta_0 of the schedule
-  double step_increase = 0.99;    ///< accepted alpha <= this: raise mu (the model overreached)
-  double step_decrease = 1.0;     ///< accepted alpha >= this: lower mu (the model held)
+  double mu_factor = 1.2;       ///< delta_0 of the schedule
+  double step_increase = 0.99;  ///< accepted alpha <= this: raise mu (the model overreached)
+  double step_decrease = 1.0;   ///< accepted alpha >= this: lower mu (the model held)
   Regularisation regularisation = Regularisation::State;
   /// Throw InvalidArgument naming the first bad setting.
   void validate() const;
 };
 
 enum class StopReason {
-  CostChange = 0,      ///< relative cost change below cost_tol
-  Gradient = 1,        ///< feed-forward gradient below grad_tol
-  SmallReduction = 2,  ///< expected reduction negligible
-  IterationLimit = 3,  ///< max_iterations reached
+  CostChange = 0,           ///< relative cost change below cost_tol
+  Gradient = 1,             ///< feed-forward gradient below grad_tol
+  SmallReduction = 2,       ///< expected reduction negligible
+  IterationLimit = 3,       ///< max_iterations reached
   RegularisationLimit = 4,  ///< mu exceeded mu_max (no descent found)
-  NonFinite = 5,       ///< the initial rollout produced NaN/Inf
+  NonFinite = 5,            ///< the initial rollout produced NaN/Inf
 };
 const char* to_string(StopReason r);
 inline bool is_converged(StopReason r) {
@@ -137,15 +136,15 @@ inline bool is_converged(StopReason r) {
 }
 
 struct Report {
-  int iterations = 0;          ///< accepted + rejected iterations performed
+  int iterations = 0;  ///< accepted + rejected iterations performed
   double initial_cost = 0.0;
-  double cost = 0.0;           ///< final cost
+  double cost = 0.0;  ///< final cost
   bool converged = false;
   StopReason reason = StopReason::IterationLimit;
-  double mu = 0.0;             ///< final regularisation
-  double gradient = 0.0;       ///< last gradient measure
-  int backward_passes = 0;     ///< including those restarted for a non-PD Q_uu
-  int forward_passes = 0;      ///< line-search rollouts
+  double mu = 0.0;                   ///< final regularisation
+  double gradient = 0.0;             ///< last gradient measure
+  int backward_passes = 0;           ///< including those restarted for a non-PD Q_uu
+  int forward_passes = 0;            ///< line-search rollouts
   std::vector<double> cost_history;  ///< cost after each iteration (index 0: initial)
 };
 
@@ -155,7 +154,10 @@ class Solver {
  public:
   explicit Solver(Options options = {});
   const Options& options() const { return opt_; }
-  void set_options(const Options& o) { o.validate(); opt_ = o; }
+  void set_options(const Options& o) {
+    o.validate();
+    opt_ = o;
+  }
 
   /// Optimise from x0 and the initial controls U (N x m, row t = u_t).
   /// On return U holds the optimal controls and X (N+1 x n) the states.

@@ -16,8 +16,10 @@ void numdiff_step(Problem& p, int t, CRef<Eigen::VectorXd> x, CRef<Eigen::Vector
   dp.resize(n, m);
   dm.resize(n, m);
   for (int i = 0; i < n; ++i) {
-    xp = x; xm = x;
-    xp[i] += h; xm[i] -= h;
+    xp = x;
+    xm = x;
+    xp[i] += h;
+    xm[i] -= h;
     const double lp = p.step(t, xp, u, fp), lm = p.step(t, xm, u, fm);
     out.fx.col(i) = (fp - fm) / (2 * h);
     out.lx[i] = (lp - lm) / (2 * h);
@@ -27,8 +29,10 @@ void numdiff_step(Problem& p, int t, CRef<Eigen::VectorXd> x, CRef<Eigen::Vector
     out.lux.col(i) = (dp.lu - dm.lu) / (2 * h);
   }
   for (int i = 0; i < m; ++i) {
-    up = u; um = u;
-    up[i] += h; um[i] -= h;
+    up = u;
+    um = u;
+    up[i] += h;
+    um[i] -= h;
     const double lp = p.step(t, x, up, fp), lm = p.step(t, x, um, fm);
     out.fu.col(i) = (fp - fm) / (2 * h);
     out.lu[i] = (lp - lm) / (2 * h);
@@ -47,8 +51,10 @@ void numdiff_terminal(Problem& p, CRef<Eigen::VectorXd> x, double h, Eigen::Ref<
   Eigen::VectorXd xp, xm, gp(n), gm(n);
   Eigen::MatrixXd H(n, n);
   for (int i = 0; i < n; ++i) {
-    xp = x; xm = x;
-    xp[i] += h; xm[i] -= h;
+    xp = x;
+    xm = x;
+    xp[i] += h;
+    xm[i] -= h;
     lx[i] = (p.terminal(xp) - p.terminal(xm)) / (2 * h);
     p.terminal_derivatives(xp, gp, H);
     p.terminal_derivatives(xm, gm, H);

@@ -14,8 +14,8 @@ namespace assocvae::ilqr {
 
 /// fx, fu, lx, lu of step t by central differences with step h (the Hessian
 /// fields of `out` are filled by differencing the analytic gradients).
-void numdiff_step(Problem& p, int t, CRef<Eigen::VectorXd> x, CRef<Eigen::VectorXd> u,
-                  double h, StepDerivatives& out);
+void numdiff_step(Problem& p, int t, CRef<Eigen::VectorXd> x, CRef<Eigen::VectorXd> u, double h,
+                  StepDerivatives& out);
 
 /// Terminal gradient (and Hessian from differenced analytic gradients).
 void numdiff_terminal(Problem& p, CRef<Eigen::VectorXd> x, double h, Eigen::Ref<Eigen::VectorXd> lx,

@@ -10,7 +10,8 @@ namespace assocvae::ilqr {
 void WritingCost::validate() const {
   ASSOCVAE_CHECK(weights.allFinite() && (weights.array() >= 0).all(),
                  "weights must be finite and >= 0");
-  ASSOCVAE_CHECK(std::isfinite(effort) && effort >= 0, "effort must be finite and >= 0, got ", effort);
+  ASSOCVAE_CHECK(std::isfinite(effort) && effort >= 0, "effort must be finite and >= 0, got ",
+                 effort);
   ASSOCVAE_CHECK(std::isfinite(position_scale) && position_scale > 0,
                  "position_scale must be finite and > 0, got ", position_scale);
   ASSOCVAE_CHECK(std::isfinite(dt) && dt > 0, "dt must be finite and > 0, got ", dt);
@@ -80,7 +81,8 @@ void WritingProblem::limit_derivatives(CRef<Eigen::VectorXd> q, Eigen::Ref<Eigen
 }
 
 // Adds the tracking gradient / GN Hessian (q block) to g, H; needs d_.jacobian.
-void WritingProblem::tracking_derivatives(int t, CRef<Eigen::VectorXd> q, Eigen::Ref<Eigen::VectorXd> g,
+void WritingProblem::tracking_derivatives(int t, CRef<Eigen::VectorXd> q,
+                                          Eigen::Ref<Eigen::VectorXd> g,
                                           Eigen::Ref<Eigen::MatrixXd> H) {
   tracking(t, q);
   for (int a = 0; a < 3; ++a)
@@ -176,11 +178,12 @@ void WritingProblem::terminal_derivatives(CRef<Eigen::VectorXd> x, Eigen::Ref<Ei
 void WritingProblem::controls_from_path(CRef<RowMatrixXd> Q, double dt, Eigen::Ref<RowMatrixXd> U) {
   const Eigen::Index T = Q.rows();
   ASSOCVAE_CHECK(T >= 2, "path: need at least 2 points, got ", T);
-  ASSOCVAE_CHECK(U.rows() == T - 1 && U.cols() == Q.cols(), "controls: expected shape (", T - 1, ", ",
-                 Q.cols(), "), got (", U.rows(), ", ", U.cols(), ")");
+  ASSOCVAE_CHECK(U.rows() == T - 1 && U.cols() == Q.cols(), "controls: expected shape (", T - 1,
+                 ", ", Q.cols(), "), got (", U.rows(), ", ", U.cols(), ")");
   const double inv = 1.0 / (dt * dt);
   U.row(0) = (Q.row(1) - Q.row(0)) * inv;
-  for (Eigen::Index t = 1; t + 1 < T; ++t) U.row(t) = (Q.row(t + 1) - 2.0 * Q.row(t) + Q.row(t - 1)) * inv;
+  for (Eigen::Index t = 1; t + 1 < T; ++t)
+    U.row(t) = (Q.row(t + 1) - 2.0 * Q.row(t) + Q.row(t - 1)) * inv;
 }
 
 void solve_writing(WritingProblem& problem, Solver& solver, CRef<RowMatrixXd> targets,

@@ -50,11 +50,11 @@ namespace assocvae::ilqr {
 
 struct WritingCost {
   Eigen::Vector3d weights{10.0, 10.0, 50.0};  ///< W = diag(weights) on (x, y, z) of the base frame
-  double effort = 0.01;                        ///< R
-  double position_scale = 1000.0;              ///< s: residual units per metre (1000: millimetres)
-  double dt = 0.01;                            ///< time step (s)
-  double limit_weight = 1e6;                   ///< c_lim (0 disables the guard)
-  double limit_margin = 0.01;                  ///< m (rad)
+  double effort = 0.01;                       ///< R
+  double position_scale = 1000.0;             ///< s: residual units per metre (1000: millimetres)
+  double dt = 0.01;                           ///< time step (s)
+  double limit_weight = 1e6;                  ///< c_lim (0 disables the guard)
+  double limit_margin = 0.01;                 ///< m (rad)
   void validate() const;
 };
 
@@ -123,14 +123,14 @@ struct WritingOptions {
 
 /// Result of one writing solve.
 struct WritingResult {
-  RowMatrixXd q;          ///< T x n joint trajectory
-  RowMatrixXd qd;         ///< T x n joint velocities
-  RowMatrixXd u;          ///< (T-1) x n accelerations
-  RowMatrixXd path;       ///< T x 3 tip positions FK(q_t)
+  RowMatrixXd q;     ///< T x n joint trajectory
+  RowMatrixXd qd;    ///< T x n joint velocities
+  RowMatrixXd u;     ///< (T-1) x n accelerations
+  RowMatrixXd path;  ///< T x 3 tip positions FK(q_t)
   Report report;
   double initial_cost = 0.0;
   double tracking_cost = 0.0, effort_cost = 0.0, limit_cost = 0.0;  ///< parts of the final cost
-  double mean_error_mm = 0.0, max_error_mm = 0.0;  ///< |FK(q_t) - r_t| statistics
+  double mean_error_mm = 0.0, max_error_mm = 0.0;                   ///< |FK(q_t) - r_t| statistics
   bool within_limits = true;
 };
 

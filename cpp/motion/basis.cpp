@@ -1,8 +1,7 @@
 #include "motion/basis.hpp"
 
-#include <cmath>
-
 #include <Eigen/SVD>
+#include <cmath>
 
 #include "common/error.hpp"
 #include "common/parallel.hpp"
@@ -12,7 +11,8 @@ namespace assocvae::motion {
 BasisFeatures::BasisFeatures(BasisKind kind, int n_basis, int n_steps, double rcond)
     : kind_(kind), K_(n_basis), T_(n_steps) {
   ASSOCVAE_CHECK(n_basis >= 1 && n_basis <= 1000, "n_basis must be in [1, 1000], got ", n_basis);
-  ASSOCVAE_CHECK(n_steps >= 2 && n_steps <= 100000, "n_steps must be in [2, 100000], got ", n_steps);
+  ASSOCVAE_CHECK(n_steps >= 2 && n_steps <= 100000, "n_steps must be in [2, 100000], got ",
+                 n_steps);
   ASSOCVAE_CHECK(std::isfinite(rcond) && rcond >= 0.0 && rcond < 1.0, "rcond must be in [0, 1)");
   Phi_.resize(T_, K_ + 1);
   for (int t = 0; t < T_; ++t) {
@@ -63,7 +63,8 @@ void BasisFeatures::fit(const double* q, std::ptrdiff_t N, int J, double* w, int
   });
 }
 
-void BasisFeatures::evaluate(const double* w, std::ptrdiff_t N, int J, double* q, int threads) const {
+void BasisFeatures::evaluate(const double* w, std::ptrdiff_t N, int J, double* q,
+                             int threads) const {
   ASSOCVAE_CHECK(N >= 0 && J >= 1, "evaluate: need N >= 0 weight vectors of J >= 1 joints");
   const int W = K_ + 1;
   ThreadPool::shared(threads).parallel_for(N, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) {

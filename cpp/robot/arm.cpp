@@ -1,9 +1,8 @@
 #include "robot/arm.hpp"
 
+#include <Eigen/LU>
 #include <cmath>
 #include <utility>
-
-#include <Eigen/LU>
 
 #include "common/error.hpp"
 
@@ -43,13 +42,14 @@ struct MassAccumulator {
   Eigen::Vector3d h = Eigen::Vector3d::Zero();
   Eigen::Matrix3d Io = Eigen::Matrix3d::Zero();
   void add(const Inertial& in, const Eigen::Matrix3d& R, const Eigen::Vector3d& p) {
-    ASSOCVAE_CHECK(std::isfinite(in.mass) && in.mass >= 0.0, "link mass must be finite and >= 0, got ",
-                   in.mass);
+    ASSOCVAE_CHECK(std::isfinite(in.mass) && in.mass >= 0.0,
+                   "link mass must be finite and >= 0, got ", in.mass);
     ASSOCVAE_CHECK(in.com.allFinite() && in.inertia.allFinite(), "link inertial must be finite");
     const Eigen::Vector3d c = p + R * in.com;
     m += in.mass;
     h += in.mass * c;
-    Io += R * in.inertia * R.transpose() + in.mass * (c.squaredNorm() * Eigen::Matrix3d::Identity() - c * c.transpose());
+    Io += R * in.inertia * R.transpose() +
+          in.mass * (c.squaredNorm() * Eigen::Matrix3d::Identity() - c * c.transpose());
   }
 };
 
@@ -58,10 +58,12 @@ struct MassAccumulator {
 Arm::Arm(const std::vector<Segment>& chain, std::string base_link, std::string tip_link,
          const Eigen::Matrix3d& tip_rotation, const Eigen::Vector3d& tip_translation)
     : base_link_(std::move(base_link)), tip_link_(std::move(tip_link)) {
-  ASSOCVAE_CHECK(tip_rotation.allFinite() && tip_translation.allFinite(), "tip offset must be finite");
-  ASSOCVAE_CHECK((tip_rotation * tip_rotation.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-6 &&
-                     tip_rotation.determinant() > 0.0,
-                 "tip offset rotation must be a rotation matrix");
+  ASSOCVAE_CHECK(tip_rotation.allFinite() && tip_translation.allFinite(),
+                 "tip offset must be finite");
+  ASSOCVAE_CHECK(
+      (tip_rotation * tip_rotation.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-6 &&
+          tip_rotation.determinant() > 0.0,
+      "tip offset rotation must be a rotation matrix");
   Eigen::Matrix3d Racc = Eigen::Matrix3d::Identity();
   Eigen::Vector3d pacc = Eigen::Vector3d::Zero();
   std::vector<MassAccumulator> acc;
@@ -71,13 +73,16 @@ Arm::Arm(const std::vector<Segment>& chain, std::string base_link, std::string t
   for (const Segment& s : chain) {
     ASSOCVAE_CHECK(s.rotation.allFinite() && s.translation.allFinite(), "joint '", s.name,
                    "': origin must be finite");
-    ASSOCVAE_CHECK((s.rotation * s.rotation.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-6,
-                   "joint '", s.name, "': origin rotation is not orthonormal");
+    ASSOCVAE_CHECK(
+        (s.rotation * s.rotation.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-6,
+        "joint '", s.name, "': origin rotation is not orthonormal");
     if (s.type == JointType::Revolute) {
       const double an = s.axis.norm();
-      ASSOCVAE_CHECK(std::isfinite(an) && an > 1e-12, "joint '", s.name, "': axis must be non-zero");
+      ASSOCVAE_CHECK(std::isfinite(an) && an > 1e-12, "joint '", s.name,
+                     "': axis must be non-zero");
       ASSOCVAE_CHECK(!std::isnan(s.lower) && !std::isnan(s.upper) && s.lower <= s.upper, "joint '",
-                     s.name, "': limits must satisfy lower <= upper, got [", s.lower, ", ", s.upper, "]");
+                     s.name, "': limits must satisfy lower <= upper, got [", s.lower, ", ", s.upper,
+                     "]");
       R0s.push_back(Racc * s.rotation);
       p0s.push_back(pacc + Racc * s.translation);
       axes.push_back(s.axis / an);
@@ -369,7 +374,8 @@ void Arm::fill_effort_derivative(ArmData& d) const {
     const V3<double> pw = cross(z, d.aw[j]);
     const V3<double> pv = cross(z, d.av[j]) + cross(v, d.aw[j]);
     // G = S_j x* F_j - IC_j psi (a force)
-    const V3<double> Gn = cross(z, d.fn[j]) + cross(v, d.ff[j]) - (d.cI[j] * pw + cross(d.ch[j], pv));
+    const V3<double> Gn =
+        cross(z, d.fn[j]) + cross(v, d.ff[j]) - (d.cI[j] * pw + cross(d.ch[j], pv));
     const V3<double> Gf = cross(z, d.ff[j]) - (d.cm[j] * pv + cross(pw, d.ch[j]));
     for (int i = 0; i <= j; ++i) d.dtau_dq(i, j) = dot(w.z[i], Gn) + dot(d.sv[i], Gf);
     for (int i = j + 1; i < n; ++i) d.dtau_dq(i, j) = -(dot(d.hn[i], pw) + dot(d.hf[i], pv));

@@ -28,11 +28,10 @@
 // whose buffers are sized once, so repeated calls do not allocate.
 #pragma once
 
+#include <Eigen/Core>
 #include <limits>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "common/eigen.hpp"
 #include "robot/dual.hpp"
@@ -75,13 +74,13 @@ struct Segment {
 /// Preallocated per-body work arrays for one scalar type.
 template <class S>
 struct ArmWork {
-  std::vector<M3<S>> R;          // world rotation of body i
-  std::vector<V3<S>> o;          // world origin of body i
-  std::vector<V3<S>> z;          // world joint axis of body i
+  std::vector<M3<S>> R;  // world rotation of body i
+  std::vector<V3<S>> o;  // world origin of body i
+  std::vector<V3<S>> z;  // world joint axis of body i
   std::vector<S> q, qd, qdd, tau;
-  std::vector<V3<S>> w, dw, a;   // body-frame angular velocity, acceleration, origin acceleration
-  std::vector<V3<S>> f, n;       // body-frame force, moment about the body origin
-  std::vector<M3<S>> Rrel;       // rotation of body i in body i-1
+  std::vector<V3<S>> w, dw, a;  // body-frame angular velocity, acceleration, origin acceleration
+  std::vector<V3<S>> f, n;      // body-frame force, moment about the body origin
+  std::vector<M3<S>> Rrel;      // rotation of body i in body i-1
   M3<S> Rtip;
   V3<S> ptip;
   void resize(int nq) {
@@ -103,14 +102,14 @@ struct ArmWork {
 
 /// Results and workspaces of the Arm calls (create with Arm::create_data()).
 struct ArmData {
-  Eigen::Vector3d position = Eigen::Vector3d::Zero();   ///< tip position p(q)
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();      ///< tip position p(q)
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  ///< tip rotation R(q)
-  Eigen::MatrixXd jacobian;   ///< 6 x n geometric Jacobian [J_v; J_w]
-  RowMatrixXd djacobian;      ///< 3n x n: row a*n + k, column j = d J_v[a, k] / d q_j
-  Eigen::MatrixXd mass;       ///< n x n joint-space inertia M(q)
-  Eigen::VectorXd tau;        ///< inverse dynamics or M(q) u
-  Eigen::MatrixXd dtau_dq;    ///< n x n  d tau / d q  (or d(M u)/dq)
-  Eigen::MatrixXd dtau_dqd;   ///< n x n  d tau / d qd
+  Eigen::MatrixXd jacobian;                                ///< 6 x n geometric Jacobian [J_v; J_w]
+  RowMatrixXd djacobian;     ///< 3n x n: row a*n + k, column j = d J_v[a, k] / d q_j
+  Eigen::MatrixXd mass;      ///< n x n joint-space inertia M(q)
+  Eigen::VectorXd tau;       ///< inverse dynamics or M(q) u
+  Eigen::MatrixXd dtau_dq;   ///< n x n  d tau / d q  (or d(M u)/dq)
+  Eigen::MatrixXd dtau_dqd;  ///< n x n  d tau / d qd
   ArmWork<double> wd;
   ArmWork<DualL> wx;
   // composite inertia scratch for the mass matrix (world frame)
@@ -201,10 +200,10 @@ class Arm {
     M3<double> K, K2;  // [axis]x and its square (Rodrigues)
     int zsign = 0;     // +1 / -1 when the axis is +z / -z (fast path), else 0
     double mass = 0.0;
-    V3<double> h;      // first moment mass * com (body frame)
-    M3<double> Io;     // rotational inertia about the body origin (body frame)
+    V3<double> h;   // first moment mass * com (body frame)
+    M3<double> Io;  // rotational inertia about the body origin (body frame)
     V3<double> com;
-    M3<double> Ic;     // about the com
+    M3<double> Ic;  // about the com
   };
   template <class S>
   M3<S> joint_rotation(const Body& b, const S& q) const;

@@ -6,10 +6,9 @@
 // numbers do not depend on the thread count (common/parallel.hpp).
 #pragma once
 
+#include <Eigen/Core>
 #include <cstddef>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "common/parallel.hpp"
 #include "robot/arm.hpp"
@@ -21,7 +20,8 @@ namespace assocvae::robot {
 /// n == 1 (no allocation), otherwise over ThreadPool::shared(threads) with
 /// one ArmData per block.
 template <class F>
-void for_each_configuration(const Arm& arm, std::ptrdiff_t n, int threads, F&& fn, ArmData* cache = nullptr) {
+void for_each_configuration(const Arm& arm, std::ptrdiff_t n, int threads, F&& fn,
+                            ArmData* cache = nullptr) {
   if (n == 1 && cache) {
     fn(*cache, 0);
     return;
@@ -38,8 +38,9 @@ void for_each_configuration(const Arm& arm, std::ptrdiff_t n, int threads, F&& f
 /// Writes q (N T x n), and per point converged, iterations, position error
 /// (m) and orientation error (rad), all row-major. Options are validated
 /// before any work.
-void ik_paths(const Arm& arm, const double* targets, std::ptrdiff_t N, int T, const Eigen::Matrix3d* orientation,
-              const double* seeds, bool one_seed, const IkOptions& options, int threads, double* q,
-              bool* converged, int* iterations, double* position_error, double* orientation_error);
+void ik_paths(const Arm& arm, const double* targets, std::ptrdiff_t N, int T,
+              const Eigen::Matrix3d* orientation, const double* seeds, bool one_seed,
+              const IkOptions& options, int threads, double* q, bool* converged, int* iterations,
+              double* position_error, double* orientation_error);
 
 }  // namespace assocvae::robot

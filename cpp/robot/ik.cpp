@@ -45,13 +45,15 @@ void IkOptions::validate() const {
   positive(orientation_tolerance, "orientation_tolerance");
   positive(orientation_weight, "orientation_weight");
   positive(max_step, "max_step");
-  ASSOCVAE_CHECK(std::isfinite(damping) && damping >= 0, "damping: must be finite and >= 0, got ", damping);
+  ASSOCVAE_CHECK(std::isfinite(damping) && damping >= 0, "damping: must be finite and >= 0, got ",
+                 damping);
 }
 
 IkResult IkSolver::solve(const Eigen::Vector3d& p_target, const Eigen::Matrix3d* R_target,
                          Eigen::Ref<Eigen::VectorXd> q, const IkOptions& opt) {
   ASSOCVAE_CHECK(p_target.allFinite(), "IK target position contains NaN or Inf");
-  ASSOCVAE_CHECK(R_target == nullptr || R_target->allFinite(), "IK target orientation contains NaN or Inf");
+  ASSOCVAE_CHECK(R_target == nullptr || R_target->allFinite(),
+                 "IK target orientation contains NaN or Inf");
   opt.validate();
   arm_.check_vector(q, "q_seed");
   const int n = arm_.nq();

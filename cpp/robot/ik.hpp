@@ -13,10 +13,9 @@
 // The step is scaled so that no joint moves more than max_step per iteration.
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <vector>
 
 #include "robot/arm.hpp"
 

@@ -4,9 +4,8 @@
 // NumTraits and the kinematics templates stay allocation-free.
 #pragma once
 
-#include <utility>
-
 #include <Eigen/Core>
+#include <utility>
 
 #include "robot/dual.hpp"
 

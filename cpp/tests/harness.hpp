@@ -41,42 +41,44 @@ inline void report(const char* file, int line, const std::string& msg) {
 }
 
 struct Registrar {
-  Registrar(const char* name, std::function<void()> fn) { registry().push_back({name, std::move(fn)}); }
+  Registrar(const char* name, std::function<void()> fn) {
+    registry().push_back({name, std::move(fn)});
+  }
 };
 
 }  // namespace assocvae::test
 
 #define ASSOCVAE_TEST_CAT2(a, b) a##b
 #define ASSOCVAE_TEST_CAT(a, b) ASSOCVAE_TEST_CAT2(a, b)
-#define ASSOCVAE_TEST(name)                                                          \
-  static void ASSOCVAE_TEST_CAT(test_fn_, name)();                                   \
-  static ::assocvae::test::Registrar ASSOCVAE_TEST_CAT(test_reg_, name)(             \
-      #name, &ASSOCVAE_TEST_CAT(test_fn_, name));                                    \
+#define ASSOCVAE_TEST(name)                                              \
+  static void ASSOCVAE_TEST_CAT(test_fn_, name)();                       \
+  static ::assocvae::test::Registrar ASSOCVAE_TEST_CAT(test_reg_, name)( \
+      #name, &ASSOCVAE_TEST_CAT(test_fn_, name));                        \
   static void ASSOCVAE_TEST_CAT(test_fn_, name)()
 
-#define CHECK(cond)                                                                  \
-  do {                                                                               \
-    if (!(cond)) ::assocvae::test::report(__FILE__, __LINE__, "CHECK(" #cond ")");   \
+#define CHECK(cond)                                                                \
+  do {                                                                             \
+    if (!(cond)) ::assocvae::test::report(__FILE__, __LINE__, "CHECK(" #cond ")"); \
   } while (0)
 
-#define CHECK_NEAR(a, b, tol)                                                        \
-  do {                                                                               \
-    double va_ = static_cast<double>(a), vb_ = static_cast<double>(b);               \
-    if (!(std::abs(va_ - vb_) <= (tol))) {                                           \
-      std::ostringstream os_;                                                        \
-      os_ << "CHECK_NEAR(" #a ", " #b ", " #tol "): " << va_ << " vs " << vb_;       \
-      ::assocvae::test::report(__FILE__, __LINE__, os_.str());                       \
-    }                                                                                \
+#define CHECK_NEAR(a, b, tol)                                                  \
+  do {                                                                         \
+    double va_ = static_cast<double>(a), vb_ = static_cast<double>(b);         \
+    if (!(std::abs(va_ - vb_) <= (tol))) {                                     \
+      std::ostringstream os_;                                                  \
+      os_ << "CHECK_NEAR(" #a ", " #b ", " #tol "): " << va_ << " vs " << vb_; \
+      ::assocvae::test::report(__FILE__, __LINE__, os_.str());                 \
+    }                                                                          \
   } while (0)
 
-#define CHECK_THROWS(expr, Type)                                                     \
-  do {                                                                               \
-    bool thrown_ = false;                                                            \
-    try {                                                                            \
-      (void)(expr);                                                                  \
-    } catch (const Type&) {                                                          \
-      thrown_ = true;                                                                \
-    } catch (...) {                                                                  \
-    }                                                                                \
+#define CHECK_THROWS(expr, Type)                                                                  \
+  do {                                                                                            \
+    bool thrown_ = false;                                                                         \
+    try {                                                                                         \
+      (void)(expr);                                                                               \
+    } catch (const Type&) {                                                                       \
+      thrown_ = true;                                                                             \
+    } catch (...) {                                                                               \
+    }                                                                                             \
     if (!thrown_) ::assocvae::test::report(__FILE__, __LINE__, "expected " #Type " from " #expr); \
   } while (0)

@@ -283,7 +283,9 @@ ASSOCVAE_TEST(cem_completion_cost_matches_formula) {
       double s = 0;
       for (int j = 0; j < 30; ++j)
         if (mask[j] == 1) s += std::pow(double(x(i, j)) - obs[j], 2);
-      double D = dist == Distance::Euclidean ? std::sqrt(s) : dist == Distance::Squared ? s : s / 20;
+      double D = dist == Distance::Euclidean ? std::sqrt(s)
+                 : dist == Distance::Squared ? s
+                                             : s / 20;
       CHECK_NEAR(costs[i], 0.5 * z.row(i).squaredNorm() + 3.0 * D, 1e-9);
     }
   }
@@ -372,7 +374,8 @@ ASSOCVAE_TEST(cem_completion_batch_is_thread_independent) {
     CHECK(a[i].iteration_images == b[i].iteration_images);
     CompletionOptions oi = o;
     oi.cem.seed = item_seed(17, i);
-    auto s = complete(proto, starts.row(i).transpose(), obs.row(i).transpose(), masks.row(i).transpose(), oi);
+    auto s = complete(proto, starts.row(i).transpose(), obs.row(i).transpose(),
+                      masks.row(i).transpose(), oi);
     CHECK(s.best_latent == a[i].best_latent);
   }
   // One input: the decoded batches are split over the threads, same result.

@@ -18,7 +18,8 @@ using namespace assocvae::data;
 
 ASSOCVAE_TEST(unipen_components_and_segments) {
   const std::string text =
-      ".VERSION 1.0\n.COORD X Y\n.PEN_DOWN\n0 0\n1 1\n.PEN_UP\n5 5\n.PEN_UP\n.PEN_DOWN\n2 0\n3 0\n4 0\n"
+      ".VERSION 1.0\n.COORD X Y\n.PEN_DOWN\n0 0\n1 1\n.PEN_UP\n5 5\n.PEN_UP\n.PEN_DOWN\n2 0\n3 "
+      "0\n4 0\n"
       ".SEGMENT CHARACTER 0-2 ? \"a\"\n.SEGMENT CHARACTER 2:1-2:2 OK \"b\"\n";
   UnipenSegments s = parse_unipen_text(text, "mem", "");
   CHECK(s.size() == 2);
@@ -95,18 +96,21 @@ ASSOCVAE_TEST(lognormal_gradient_matches_finite_differences) {
 }
 
 ASSOCVAE_TEST(lognormal_extraction_recovers_model) {
-  std::vector<Lognormal> truth = {{1.2, 0.0, -1.6, 0.25, 0.3, 1.5}, {1.0, 0.15, -1.7, 0.3, 2.0, 3.0}};
+  std::vector<Lognormal> truth = {{1.2, 0.0, -1.6, 0.25, 0.3, 1.5},
+                                  {1.0, 0.15, -1.7, 0.3, 2.0, 3.0}};
   const double rate = 200;
   double t0, t1;
   sigma_lognormal_span(truth.data(), 2, t0, t1);
   const int m = static_cast<int>((t1 - t0) * rate) + 1;
   std::vector<double> xy(2 * m);
-  for (int k = 0; k < m; ++k) sigma_lognormal_position(truth.data(), 2, t0 + k / rate, xy[2 * k], xy[2 * k + 1]);
+  for (int k = 0; k < m; ++k)
+    sigma_lognormal_position(truth.data(), 2, t0 + k / rate, xy[2 * k], xy[2 * k + 1]);
   ExtractOptions opt;
   opt.smooth = 0.0;
   ExtractResult r = sigma_lognormal_extract(xy.data(), m, rate, opt);
   CHECK(r.snr_db > 30.0);
-  CHECK_NEAR(sigma_lognormal_snr(r.comps.data(), static_cast<int>(r.comps.size()), xy.data(), m, rate, 0.0),
+  CHECK_NEAR(sigma_lognormal_snr(r.comps.data(), static_cast<int>(r.comps.size()), xy.data(), m,
+                                 rate, 0.0),
              r.snr_db, 1e-6);
 }
 

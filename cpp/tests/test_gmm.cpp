@@ -58,13 +58,12 @@ ASSOCVAE_TEST(gmm_log_density_matches_formula) {
     for (int i = 0; i < 7; ++i) {
       double p = 0.0;
       for (int k = 0; k < K; ++k) {
-        Eigen::MatrixXd S = t == CovType::Full
-                                ? Eigen::MatrixXd(m.covariances.middleRows(k * D, D))
-                                : Eigen::MatrixXd(m.covariances.row(k).asDiagonal());
+        Eigen::MatrixXd S = t == CovType::Full ? Eigen::MatrixXd(m.covariances.middleRows(k * D, D))
+                                               : Eigen::MatrixXd(m.covariances.row(k).asDiagonal());
         Eigen::VectorXd r = (X.row(i) - m.means.row(k)).transpose();
         const double q = r.dot(S.inverse() * r);
-        const double lp = std::log(m.weights(k)) - 0.5 * (D * std::log(2 * M_PI) +
-                                                          std::log(S.determinant()) + q);
+        const double lp =
+            std::log(m.weights(k)) - 0.5 * (D * std::log(2 * M_PI) + std::log(S.determinant()) + q);
         CHECK_NEAR(out(i, k), lp, 1e-10);
         p += std::exp(lp);
       }
@@ -84,7 +83,8 @@ ASSOCVAE_TEST(gmm_em_monotone_and_deterministic) {
     FitResult b = fit(X, 3, t, o);
     CHECK(a.lower_bound == b.lower_bound);
     CHECK((a.mixture.means - b.mixture.means).cwiseAbs().maxCoeff() == 0.0);
-    for (std::size_t i = 1; i < a.history.size(); ++i) CHECK(a.history[i] >= a.history[i - 1] - 1e-10);
+    for (std::size_t i = 1; i < a.history.size(); ++i)
+      CHECK(a.history[i] >= a.history[i - 1] - 1e-10);
     CHECK(std::abs(a.mixture.weights.sum() - 1.0) < 1e-12);
   }
 }
@@ -172,8 +172,7 @@ RowMatrixXd reference_abt(const RowMatrixXd& A, const RowMatrixXd& B) {
   for (Eigen::Index i = 0; i < A.rows(); ++i)
     for (Eigen::Index j = 0; j < B.rows(); ++j) {
       long double s = 0;
-      for (Eigen::Index p = 0; p < A.cols(); ++p)
-        s += static_cast<long double>(A(i, p)) * B(j, p);
+      for (Eigen::Index p = 0; p < A.cols(); ++p) s += static_cast<long double>(A(i, p)) * B(j, p);
       C(i, j) = static_cast<double>(s);
     }
   return C;
@@ -203,7 +202,7 @@ ASSOCVAE_TEST(gmm_abt_avx512_matches_reference) {
   CHECK(std::string(abt_isa()) == "avx512");
   // m, n, k off the 14-row tiles, 16-wide panels and 256-deep blocks
   // (k = 1 and k < 256 included), and m past one 336-row A block.
-  const int sizes[][3] = {{1, 1, 1},    {1, 17, 3},   {13, 16, 255}, {15, 31, 257},
+  const int sizes[][3] = {{1, 1, 1},     {1, 17, 3},   {13, 16, 255},  {15, 31, 257},
                           {29, 47, 600}, {3, 350, 70}, {341, 23, 513}, {14, 8, 256}};
   for (const auto& s : sizes) {
     const int m = s[0], n = s[1], k = s[2];
@@ -239,9 +238,8 @@ ASSOCVAE_TEST(gmm_abt_sq_matches_explicit_product) {
   Rng rng(5);
   for (const auto& s : sizes) {
     const int m = s[0], n = s[1], D = s[2];
-    RowMatrixXd X = RowMatrixXd::NullaryExpr(m, D, [&] {
-      return rng.uniform() < 0.6 ? 0.0 : rng.normal();
-    });
+    RowMatrixXd X =
+        RowMatrixXd::NullaryExpr(m, D, [&] { return rng.uniform() < 0.6 ? 0.0 : rng.normal(); });
     for (int d = 0; d < D; d += 3) X.col(d).setZero();
     if (m > 3) X.row(2).setZero();
     RowMatrixXd A(m, 2 * D);
@@ -284,12 +282,14 @@ ASSOCVAE_TEST(gmm_estep_rows_matches_scalar_formula) {
       const double s = m + std::log((v - m).exp().sum());
       CHECK_NEAR(lse(i), s, 1e-12 * std::max(1.0, std::abs(s)));
       for (int k = 0; k < K; ++k) {
-        const double want = mode == 0 ? v(k) : mode == 1 ? v(k) - s
-                                               : (v(k) - s < -690.0 ? 0.0 : std::exp(v(k) - s));
+        const double want = mode == 0   ? v(k)
+                            : mode == 1 ? v(k) - s
+                                        : (v(k) - s < -690.0 ? 0.0 : std::exp(v(k) - s));
         if (std::isinf(want)) {
           CHECK(R(i, k) == want);
         } else {
-          const double tol = mode == 2 ? 1e-14 + 1e-12 * want : 1e-12 * std::max(1.0, std::abs(want));
+          const double tol =
+              mode == 2 ? 1e-14 + 1e-12 * want : 1e-12 * std::max(1.0, std::abs(want));
           CHECK_NEAR(R(i, k), want, tol);
         }
       }

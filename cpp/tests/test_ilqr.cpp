@@ -1,16 +1,15 @@
 // General iLQR: linear-quadratic problems against the directly solved QP,
 // a nonlinear pendulum swing-up, derivative checks and workspace allocation.
+#include <Eigen/Dense>
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
-#include <string>
 #include <new>
+#include <string>
 
-#include <Eigen/Dense>
-
-#include "common/error.hpp"
 #include "alloc_counter.hpp"
+#include "common/error.hpp"
 #include "harness.hpp"
 #include "ilqr/ilqr.hpp"
 #include "ilqr/numdiff.hpp"
@@ -58,10 +57,13 @@ struct LQ : Problem {
   }
   void step_derivatives(int t, CRef<Eigen::VectorXd> x, CRef<Eigen::VectorXd> u,
                         StepDerivatives& d) override {
-    d.fx = A; d.fu = B;
+    d.fx = A;
+    d.fu = B;
     d.lx = Q * (x - Rref.row(t).transpose());
     d.lu = R * u;
-    d.lxx = Q; d.luu = R; d.lux.setZero();
+    d.lxx = Q;
+    d.luu = R;
+    d.lux.setZero();
   }
   void terminal_derivatives(CRef<Eigen::VectorXd> x, Eigen::Ref<Eigen::VectorXd> lx,
                             Eigen::Ref<Eigen::MatrixXd> lxx) override {

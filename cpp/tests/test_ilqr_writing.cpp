@@ -1,13 +1,12 @@
 // The writing problem: every derivative against finite differences, the
 // path-reproducing initial controls, and a solve on a synthetic 7-joint arm.
+#include <Eigen/Geometry>
 #include <atomic>
 #include <cmath>
 
-#include <Eigen/Geometry>
-
+#include "alloc_counter.hpp"
 #include "common/error.hpp"
 #include "harness.hpp"
-#include "alloc_counter.hpp"
 #include "ilqr/batch.hpp"
 #include "ilqr/numdiff.hpp"
 #include "ilqr/writing.hpp"
@@ -15,7 +14,6 @@
 
 using namespace assocvae;
 using namespace assocvae::ilqr;
-
 
 namespace {
 
@@ -29,8 +27,10 @@ robot::Arm synthetic_arm() {
     robot::Segment s;
     s.name = "j" + std::to_string(i);
     s.type = robot::JointType::Revolute;
-    s.translation = i == 0 ? Eigen::Vector3d(0, 0, 0.3) : Eigen::Vector3d(0.25 - 0.02 * i, 0.01 * i, 0.02);
-    s.rotation = Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix();
+    s.translation =
+        i == 0 ? Eigen::Vector3d(0, 0, 0.3) : Eigen::Vector3d(0.25 - 0.02 * i, 0.01 * i, 0.02);
+    s.rotation =
+        Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix();
     s.axis = axes[i];
     s.lower = -2.5 + 0.1 * i;
     s.upper = 2.5 - 0.1 * i;
@@ -289,7 +289,8 @@ void letters(const robot::Arm& arm, int B, int T, RowMatrixXd& targets, RowMatri
   targets.resize(Eigen::Index(B) * T, 3);
   qinit.resize(Eigen::Index(B) * T, 7);
   for (int b = 0; b < B; ++b) {
-    targets.middleRows(Eigen::Index(b) * T, T) = P.rowwise() + Eigen::RowVector3d(0.002 * b, -0.001 * b, 0.0);
+    targets.middleRows(Eigen::Index(b) * T, T) =
+        P.rowwise() + Eigen::RowVector3d(0.002 * b, -0.001 * b, 0.0);
     RowMatrixXd Qb = Q;
     for (int t = 1; t < T; ++t) Qb.row(t).array() += 0.002 * std::sin(0.7 * t + b);
     qinit.middleRows(Eigen::Index(b) * T, T) = Qb;
@@ -301,10 +302,10 @@ bool same(const WritingBatch& a, const WritingBatch& b) {
     return x.rows() == y.rows() && x.cols() == y.cols() &&
            (x.array() == y.array() || (x.array() != x.array() && y.array() != y.array())).all();
   };
-  return eq(a.q, b.q) && eq(a.qd, b.qd) && eq(a.u, b.u) && eq(a.path, b.path) && eq(a.q_init, b.q_init) &&
-         eq(a.cost, b.cost) && eq(a.iterations, b.iterations) && eq(a.mean_error_mm, b.mean_error_mm) &&
-         eq(a.ik_max_error_mm, b.ik_max_error_mm) && eq(a.xm, b.xm) && (a.ok == b.ok).all() &&
-         a.errors == b.errors;
+  return eq(a.q, b.q) && eq(a.qd, b.qd) && eq(a.u, b.u) && eq(a.path, b.path) &&
+         eq(a.q_init, b.q_init) && eq(a.cost, b.cost) && eq(a.iterations, b.iterations) &&
+         eq(a.mean_error_mm, b.mean_error_mm) && eq(a.ik_max_error_mm, b.ik_max_error_mm) &&
+         eq(a.xm, b.xm) && (a.ok == b.ok).all() && a.errors == b.errors;
 }
 }  // namespace
 

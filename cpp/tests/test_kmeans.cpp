@@ -27,7 +27,8 @@ RowMatrixXd separated(int n, int d, int K, double sep, std::uint64_t seed,
   truth.resize(n);
   for (int i = 0; i < n; ++i) {
     truth[i] = static_cast<int>(rng.below(static_cast<std::uint64_t>(K)));
-    for (int j = 0; j < d; ++j) X(i, j) = C(truth[i], j) + rng.normal() + 100.0;  // offset: centring matters
+    for (int j = 0; j < d; ++j)
+      X(i, j) = C(truth[i], j) + rng.normal() + 100.0;  // offset: centring matters
   }
   return X;
 }
@@ -161,8 +162,8 @@ ASSOCVAE_TEST(kmeans_empty_cluster_relocated) {
 ASSOCVAE_TEST(kmeans_init_methods) {
   std::vector<int> truth;
   RowMatrixXd X = separated(900, 6, 4, 6.0, 10, truth);
-  for (InitMethod m : {InitMethod::KMeans, InitMethod::KMeansPlusPlus,
-                       InitMethod::RandomFromData, InitMethod::Random}) {
+  for (InitMethod m : {InitMethod::KMeans, InitMethod::KMeansPlusPlus, InitMethod::RandomFromData,
+                       InitMethod::Random}) {
     FitOptions o;
     o.init = m;
     RowMatrixXd r;

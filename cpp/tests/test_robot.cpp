@@ -1,10 +1,9 @@
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <memory>
 #include <vector>
-
-#include <Eigen/Cholesky>
-#include <Eigen/Geometry>
 
 #include "common/error.hpp"
 #include "common/random.hpp"
@@ -42,7 +41,8 @@ Arm test_arm() {
     f.name = "fixed" + std::to_string(i);
     f.type = JointType::Fixed;
     f.rotation = random_rotation(rng);
-    f.translation = Eigen::Vector3d(rng.uniform(-.1, .1), rng.uniform(-.1, .1), rng.uniform(0.05, .3));
+    f.translation =
+        Eigen::Vector3d(rng.uniform(-.1, .1), rng.uniform(-.1, .1), rng.uniform(0.05, .3));
     f.child = random_inertial(rng);
     chain.push_back(f);
     Segment s;
@@ -95,7 +95,8 @@ ASSOCVAE_TEST(robot_jacobian_matches_finite_differences) {
       CHECK_NEAR(d.jacobian(4, j), W(0, 2), 1e-8);
       CHECK_NEAR(d.jacobian(5, j), W(1, 0), 1e-8);
       for (int a = 0; a < 3; ++a)
-        for (int k = 0; k < arm.nq(); ++k) CHECK_NEAR(d.djacobian(a * arm.nq() + k, j), dJ(a, k), 1e-7);
+        for (int k = 0; k < arm.nq(); ++k)
+          CHECK_NEAR(d.djacobian(a * arm.nq() + k, j), dJ(a, k), 1e-7);
     }
   }
 }
@@ -105,7 +106,8 @@ ASSOCVAE_TEST(robot_mass_matrix_matches_newton_euler) {
   const int n = arm.nq();
   ArmData d = arm.create_data(), e = arm.create_data();
   Rng rng(2);
-  Eigen::VectorXd q = random_vector(rng, n), qd = random_vector(rng, n), qdd = random_vector(rng, n);
+  Eigen::VectorXd q = random_vector(rng, n), qd = random_vector(rng, n),
+                  qdd = random_vector(rng, n);
   arm.mass_matrix(q, d);
   CHECK((d.mass - d.mass.transpose()).norm() == 0.0);
   CHECK(Eigen::LLT<Eigen::MatrixXd>(d.mass).info() == Eigen::Success);
@@ -181,7 +183,8 @@ ASSOCVAE_TEST(robot_inverse_dynamics_derivatives_match_fd) {
   ArmData a = arm.create_data(), e = arm.create_data();
   Rng rng(4);
   const double h = 1e-6;
-  Eigen::VectorXd q = random_vector(rng, n), qd = random_vector(rng, n), qdd = random_vector(rng, n);
+  Eigen::VectorXd q = random_vector(rng, n), qd = random_vector(rng, n),
+                  qdd = random_vector(rng, n);
   arm.inverse_dynamics_derivatives(q, qd, qdd, true, a);
   for (int j = 0; j < n; ++j) {
     Eigen::VectorXd p = q, m = q;
@@ -287,7 +290,8 @@ ASSOCVAE_TEST(robot_batch_drivers_do_not_depend_on_threads) {
   CHECK(fk(2) == p1 && fk(5) == p1);
   ArmData cache = arm.create_data();
   int calls = 0;
-  for_each_configuration(arm, 1, 4, [&](ArmData& d, std::ptrdiff_t) { calls += &d == &cache; }, &cache);
+  for_each_configuration(
+      arm, 1, 4, [&](ArmData& d, std::ptrdiff_t) { calls += &d == &cache; }, &cache);
   CHECK(calls == 1);  // one configuration runs on the caller with the cached data
   // Path IK: the same paths for 1 and 3 threads, and as solve_path alone.
   const int P = 5, T = 6;
@@ -308,8 +312,8 @@ ASSOCVAE_TEST(robot_batch_drivers_do_not_depend_on_threads) {
     it.assign(P * T, 0);
     std::unique_ptr<bool[]> conv(new bool[P * T]);
     std::vector<double> pe(P * T), re(P * T);
-    ik_paths(arm, targets.data(), P, T, nullptr, seeds.data(), false, opt, threads, q.data(), conv.get(), it.data(),
-             pe.data(), re.data());
+    ik_paths(arm, targets.data(), P, T, nullptr, seeds.data(), false, opt, threads, q.data(),
+             conv.get(), it.data(), pe.data(), re.data());
     for (int k = 0; k < P * T; ++k) CHECK(conv[k] && pe[k] < 1e-6);
   };
   std::vector<double> q1, q3;
@@ -320,12 +324,13 @@ ASSOCVAE_TEST(robot_batch_drivers_do_not_depend_on_threads) {
   IkSolver solver(arm);
   std::vector<IkResult> res;
   std::vector<double> alone(T * n);
-  solver.solve_path(targets.data() + 2 * T * 3, T, nullptr, Eigen::Map<const Eigen::VectorXd>(seeds.data() + 2 * n, n),
-                    alone.data(), res, opt);
+  solver.solve_path(targets.data() + 2 * T * 3, T, nullptr,
+                    Eigen::Map<const Eigen::VectorXd>(seeds.data() + 2 * n, n), alone.data(), res,
+                    opt);
   CHECK(std::equal(alone.begin(), alone.end(), q1.begin() + 2 * T * n));
   IkOptions bad;
   bad.max_step = 0;
-  CHECK_THROWS(ik_paths(arm, targets.data(), P, T, nullptr, seeds.data(), false, bad, 1, q1.data(), nullptr,
-                        it1.data(), nullptr, nullptr),
+  CHECK_THROWS(ik_paths(arm, targets.data(), P, T, nullptr, seeds.data(), false, bad, 1, q1.data(),
+                        nullptr, it1.data(), nullptr, nullptr),
                InvalidArgument);
 }

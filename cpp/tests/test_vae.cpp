@@ -7,8 +7,8 @@
 #include <limits>
 #include <vector>
 
-#include "common/random.hpp"
 #include "common/error.hpp"
+#include "common/random.hpp"
 #include "harness.hpp"
 #include "vae/gemm.hpp"
 #include "vae/model.hpp"
@@ -44,9 +44,9 @@ ASSOCVAE_TEST(vae_gemm_matches_naive_all_kernels) {
   // Row counts with 14-row remainders (20, 29, 113 > one A block), column
   // counts below one vector (<= 16) and with partial panels, depths below
   // and above the A B^T switch (32) and over several depth blocks.
-  const int shapes[][3] = {{1, 1, 1},   {5, 7, 3},     {64, 500, 300}, {37, 33, 70},  {8, 32, 257},
-                           {100, 4, 9}, {20, 17, 40},  {29, 16, 33},   {113, 45, 200}, {3, 70, 64},
-                           {64, 8, 500}, {130, 50, 31}};
+  const int shapes[][3] = {{1, 1, 1},      {5, 7, 3},   {64, 500, 300}, {37, 33, 70},
+                           {8, 32, 257},   {100, 4, 9}, {20, 17, 40},   {29, 16, 33},
+                           {113, 45, 200}, {3, 70, 64}, {64, 8, 500},   {130, 50, 31}};
   for (int isa_i = 0; isa_i < 3; ++isa_i) {
     const Isa isa = static_cast<Isa>(isa_i);
     if (!isa_supported(isa)) continue;
@@ -69,7 +69,8 @@ ASSOCVAE_TEST(vae_gemm_matches_naive_all_kernels) {
                 ref[i * N + j] = (acc ? ref[i * N + j] : 0.0) + sum;
               }
             std::vector<float> pack(gemm_pack_size(M, N, K));
-            gemm<float>(isa, ta, tb, M, N, K, A.data(), lda, B.data(), ldb, C.data(), N, acc, pack.data());
+            gemm<float>(isa, ta, tb, M, N, K, A.data(), lda, B.data(), ldb, C.data(), N, acc,
+                        pack.data());
             double err = 0;
             for (std::size_t i = 0; i < C.size(); ++i) err = std::max(err, std::abs(C[i] - ref[i]));
             CHECK(err < 1e-4 * std::sqrt(static_cast<double>(K)) + 1e-5);
@@ -85,11 +86,12 @@ ASSOCVAE_TEST(vae_gemm_column_split_is_bit_identical) {
     const int M = 45, N = 300, K = 600;
     auto A = randv<float>(M * K, 4), B = randv<float>(K * N, 5);
     std::vector<float> C1(M * N), C2(M * N), pack(gemm_pack_size(M, N, K));
-    gemm<float>(isa, false, false, M, N, K, A.data(), K, B.data(), N, C1.data(), N, false, pack.data());
+    gemm<float>(isa, false, false, M, N, K, A.data(), K, B.data(), N, C1.data(), N, false,
+                pack.data());
     for (int c0 = 0; c0 < N; c0 += 96) {
       const int c1 = std::min(N, c0 + 96);
-      gemm<float>(isa, false, false, M, c1 - c0, K, A.data(), K, B.data() + c0, N, C2.data() + c0, N,
-                  false, pack.data());
+      gemm<float>(isa, false, false, M, c1 - c0, K, A.data(), K, B.data() + c0, N, C2.data() + c0,
+                  N, false, pack.data());
     }
     CHECK(std::memcmp(C1.data(), C2.data(), sizeof(float) * C1.size()) == 0);
     // A B^T (the input gradients) split by columns, and A^T B (the weight
@@ -97,20 +99,22 @@ ASSOCVAE_TEST(vae_gemm_column_split_is_bit_identical) {
     // 32 and a ragged last one.
     auto W = randv<float>(N * K, 6);
     std::vector<float> D1(M * N), D2(M * N);
-    gemm<float>(isa, false, true, M, N, K, A.data(), K, W.data(), K, D1.data(), N, false, pack.data());
+    gemm<float>(isa, false, true, M, N, K, A.data(), K, W.data(), K, D1.data(), N, false,
+                pack.data());
     for (int c0 = 0; c0 < N; c0 += 32) {
       const int c1 = std::min(N, c0 + 32);
-      gemm<float>(isa, false, true, M, c1 - c0, K, A.data(), K, W.data() + c0 * K, K, D2.data() + c0, N,
-                  false, pack.data());
+      gemm<float>(isa, false, true, M, c1 - c0, K, A.data(), K, W.data() + c0 * K, K,
+                  D2.data() + c0, N, false, pack.data());
     }
     CHECK(std::memcmp(D1.data(), D2.data(), sizeof(float) * D1.size()) == 0);
     std::vector<float> G1(K * N), G2(K * N);
     auto Bm = randv<float>(M * N, 7);
-    gemm<float>(isa, true, false, K, N, M, A.data(), K, Bm.data(), N, G1.data(), N, false, pack.data());
+    gemm<float>(isa, true, false, K, N, M, A.data(), K, Bm.data(), N, G1.data(), N, false,
+                pack.data());
     for (int r0 = 0; r0 < K; r0 += 224) {
       const int r1 = std::min(K, r0 + 224);
-      gemm<float>(isa, true, false, r1 - r0, N, M, A.data() + r0, K, Bm.data(), N, G2.data() + r0 * N, N,
-                  false, pack.data());
+      gemm<float>(isa, true, false, r1 - r0, N, M, A.data() + r0, K, Bm.data(), N,
+                  G2.data() + r0 * N, N, false, pack.data());
     }
     CHECK(std::memcmp(G1.data(), G2.data(), sizeof(float) * G1.size()) == 0);
   }
@@ -121,8 +125,8 @@ ASSOCVAE_TEST(vae_gemm_column_split_is_bit_identical) {
 // followed by adam_update, for either layout of A and at depths on both
 // sides of the fused limit.
 ASSOCVAE_TEST(vae_gemm_adam_matches_gemm_then_adam) {
-  const int shapes[][3] = {{784, 500, 64}, {29, 17, 16}, {50, 8, 20}, {15, 40, 3},
-                           {33, 70, gemm_adam_max_depth() + 5}};
+  const int shapes[][3] = {
+      {784, 500, 64}, {29, 17, 16}, {50, 8, 20}, {15, 40, 3}, {33, 70, gemm_adam_max_depth() + 5}};
   const AdamStep st{3e-3f, 0.9f, 0.999f, 1.3f, 1e-8f};
   for (int isa_i = 0; isa_i < 3; ++isa_i) {
     const Isa isa = static_cast<Isa>(isa_i);
@@ -130,18 +134,21 @@ ASSOCVAE_TEST(vae_gemm_adam_matches_gemm_then_adam) {
     for (auto& s : shapes)
       for (int ta = 0; ta < 2; ++ta) {
         const int M = s[0], N = s[1], K = s[2];
-        auto A = randv<float>(static_cast<std::size_t>(M) * K, 11), B = randv<float>(static_cast<std::size_t>(K) * N, 12);
-        auto p1 = randv<float>(static_cast<std::size_t>(M) * N, 13), m1 = randv<float>(p1.size(), 14);
+        auto A = randv<float>(static_cast<std::size_t>(M) * K, 11),
+             B = randv<float>(static_cast<std::size_t>(K) * N, 12);
+        auto p1 = randv<float>(static_cast<std::size_t>(M) * N, 13),
+             m1 = randv<float>(p1.size(), 14);
         auto v1 = randv<float>(p1.size(), 15, 0, 1);
         v1[0] = 0.0f;  // a zero second moment
         auto p2 = p1, m2 = m1, v2 = v1;
         std::vector<float> g1(p1.size()), g2(p1.size()), pack(gemm_pack_size(M, N, K));
         const int lda = ta ? M : K;
-        gemm_adam(isa, ta, M, N, K, A.data(), lda, B.data(), N, g1.data(), p1.data(), m1.data(), v1.data(), N,
-                  st, pack.data());
-        gemm<float>(isa, ta, false, M, N, K, A.data(), lda, B.data(), N, g2.data(), N, false, pack.data());
-        simd::adam_update<float>(isa, p2.size(), p2.data(), g2.data(), m2.data(), v2.data(), st.step, st.b1,
-                                 st.b2, st.inv_sqrt_bc2, st.eps);
+        gemm_adam(isa, ta, M, N, K, A.data(), lda, B.data(), N, g1.data(), p1.data(), m1.data(),
+                  v1.data(), N, st, pack.data());
+        gemm<float>(isa, ta, false, M, N, K, A.data(), lda, B.data(), N, g2.data(), N, false,
+                    pack.data());
+        simd::adam_update<float>(isa, p2.size(), p2.data(), g2.data(), m2.data(), v2.data(),
+                                 st.step, st.b1, st.b2, st.inv_sqrt_bc2, st.eps);
         CHECK(p1 == p2);
         CHECK(m1 == m2);
         CHECK(v1 == v2);
@@ -183,8 +190,8 @@ void gradient_check(Assoc assoc, bool use_v, bool use_m, int threads, double log
   Losses l0 = tr.loss_and_grad(pv, pm, b, ev.data(), em.data());
   CHECK(std::isfinite(l0.total));
   // the total is the weighted sum of the (unweighted) terms
-  const double want = o.w_v * (l0.recon_image + kl_v * l0.kl_image) + o.w_m * (l0.recon_motion + kl_m * l0.kl_motion) +
-                      o.assoc_weight * l0.assoc;
+  const double want = o.w_v * (l0.recon_image + kl_v * l0.kl_image) +
+                      o.w_m * (l0.recon_motion + kl_m * l0.kl_motion) + o.assoc_weight * l0.assoc;
   CHECK(std::abs(l0.total - want) <= 1e-12 * (1 + std::abs(want)));
   std::vector<double> g = tr.grad();
   const double h = 1e-6;
@@ -204,7 +211,8 @@ void gradient_check(Assoc assoc, bool use_v, bool use_m, int threads, double log
   for (int m = 0; m < 2; ++m) {
     if ((m == 0 && use_v) || (m == 1 && use_m)) continue;
     const Modality mod = static_cast<Modality>(m);
-    for (std::size_t i = model.modality_begin(mod); i < model.modality_end(mod); ++i) CHECK(g[i] == 0.0);
+    for (std::size_t i = model.modality_begin(mod); i < model.modality_end(mod); ++i)
+      CHECK(g[i] == 0.0);
   }
 }
 }  // namespace
@@ -215,10 +223,14 @@ ASSOCVAE_TEST(vae_gradient_joint_two_threads) { gradient_check(Assoc::Symmetric,
 ASSOCVAE_TEST(vae_gradient_image_only) { gradient_check(Assoc::Symmetric, true, false, 1); }
 ASSOCVAE_TEST(vae_gradient_motion_only) { gradient_check(Assoc::Symmetric, false, true, 2); }
 // a tight log-variance bound (tanh far from linear) and none at all
-ASSOCVAE_TEST(vae_gradient_tight_logvar_bound) { gradient_check(Assoc::Symmetric, true, true, 1, 0.3); }
+ASSOCVAE_TEST(vae_gradient_tight_logvar_bound) {
+  gradient_check(Assoc::Symmetric, true, true, 1, 0.3);
+}
 ASSOCVAE_TEST(vae_gradient_unbounded_logvar) { gradient_check(Assoc::Forward, true, true, 2, 0.0); }
 // prior-KL weights inside each modality's loss (beta-VAE style; the authors' batch-sum scaling)
-ASSOCVAE_TEST(vae_gradient_kl_weights) { gradient_check(Assoc::Symmetric, true, true, 2, 10.0, 0.25, 1.0 / 64); }
+ASSOCVAE_TEST(vae_gradient_kl_weights) {
+  gradient_check(Assoc::Symmetric, true, true, 2, 10.0, 0.25, 1.0 / 64);
+}
 
 ASSOCVAE_TEST(vae_float_gradient_matches_double) {
   Architecture a = small_arch();
@@ -226,7 +238,8 @@ ASSOCVAE_TEST(vae_float_gradient_matches_double) {
   a.image_hidden = {33, 20};
   ModelT<double> md(a, 5);
   ModelT<float> mf(a, 5);
-  for (std::size_t i = 0; i < md.num_params(); ++i) mf.params()[i] = static_cast<float>(md.params()[i]);
+  for (std::size_t i = 0; i < md.num_params(); ++i)
+    mf.params()[i] = static_cast<float>(md.params()[i]);
   TrainOptions o;
   o.batch_size = 16;
   TrainerT<double> td(md, o);
@@ -234,8 +247,8 @@ ASSOCVAE_TEST(vae_float_gradient_matches_double) {
   const int b = 16, d = 3;
   auto xv = randv<double>(b * 40, 1, 0, 1), xm = randv<double>(b * 5, 2);
   auto ev = randv<double>(b * d, 3), em = randv<double>(b * d, 4);
-  std::vector<float> xvf(xv.begin(), xv.end()), xmf(xm.begin(), xm.end()), evf(ev.begin(), ev.end()),
-      emf(em.begin(), em.end());
+  std::vector<float> xvf(xv.begin(), xv.end()), xmf(xm.begin(), xm.end()),
+      evf(ev.begin(), ev.end()), emf(em.begin(), em.end());
   Losses ld = td.loss_and_grad(xv.data(), xm.data(), b, ev.data(), em.data());
   Losses lf = tf.loss_and_grad(xvf.data(), xmf.data(), b, evf.data(), emf.data());
   CHECK_NEAR(lf.total, ld.total, 1e-4 * std::abs(ld.total));
@@ -308,7 +321,8 @@ ASSOCVAE_TEST(vae_training_reduces_loss_and_associates) {
     const double u = r.uniform(-1, 1), v = r.uniform(-1, 1);
     for (int j = 0; j < 64; ++j) {
       const double px = (j % 8) / 3.5 - 1, py = (j / 8) / 3.5 - 1;
-      xv[i * 64 + j] = static_cast<float>(std::exp(-((px - u) * (px - u) + (py - v) * (py - v)) / 0.2));
+      xv[i * 64 + j] =
+          static_cast<float>(std::exp(-((px - u) * (px - u) + (py - v) * (py - v)) / 0.2));
     }
     const double f[6] = {u, v, u + v, u - v, 0.5 * u, -v};
     for (int j = 0; j < 6; ++j) xm[i * 6 + j] = static_cast<float>(f[j]);
@@ -370,7 +384,8 @@ ASSOCVAE_TEST(vae_elbo_and_inference_chunking) {
   model.decode(Modality::Image, m1.data(), n, p.data(), ws_small);
   for (float v : p) CHECK(v > 0 && v < 1);
   ModelT<float> other(Architecture(), 0);
-  CHECK_THROWS(other.encode(Modality::Image, x.data(), 1, m1.data(), l1.data(), ws_small), InvalidArgument);
+  CHECK_THROWS(other.encode(Modality::Image, x.data(), 1, m1.data(), l1.data(), ws_small),
+               InvalidArgument);
 }
 
 ASSOCVAE_TEST(vae_bce_kernels_agree) {
@@ -429,9 +444,10 @@ ASSOCVAE_TEST(vae_adam_kernels_agree) {
     for (int t = 1; t <= 3; ++t) {
       const float step = static_cast<float>(1e-3 / (1 - std::pow(0.9, t)));
       const float isb = static_cast<float>(1 / std::sqrt(1 - std::pow(0.999, t)));
-      simd::adam_update<float>(isa, n, p1.data(), g.data(), m1.data(), v1.data(), step, 0.9f, 0.999f, isb, 1e-8f);
-      simd::adam_update<float>(Isa::Generic, n, p2.data(), g.data(), m2.data(), v2.data(), step, 0.9f, 0.999f,
-                               isb, 1e-8f);
+      simd::adam_update<float>(isa, n, p1.data(), g.data(), m1.data(), v1.data(), step, 0.9f,
+                               0.999f, isb, 1e-8f);
+      simd::adam_update<float>(Isa::Generic, n, p2.data(), g.data(), m2.data(), v2.data(), step,
+                               0.9f, 0.999f, isb, 1e-8f);
     }
     for (std::size_t i = 0; i < n; ++i) CHECK_NEAR(p1[i], p2[i], 1e-8 + 1e-6 * std::abs(p2[i]));
     CHECK(std::isfinite(p1[0]));

@@ -7,8 +7,8 @@
 #include <new>
 #include <vector>
 
-#include "common/random.hpp"
 #include "alloc_counter.hpp"
+#include "common/random.hpp"
 #include "harness.hpp"
 #include "vae/model.hpp"
 #include "vae/trainer.hpp"

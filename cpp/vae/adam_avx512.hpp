@@ -25,11 +25,14 @@ __attribute__((target("avx512f"))) inline __m512 adam16(const AdamStep& s, __m51
                                                         __m512 v0, __m512 p0, __m512& m1,
                                                         __m512& v1) {
   m1 = _mm512_fmadd_ps(g, _mm512_set1_ps(1.0f - s.b1), _mm512_mul_ps(_mm512_set1_ps(s.b1), m0));
-  v1 = _mm512_fmadd_ps(_mm512_mul_ps(g, g), _mm512_set1_ps(1.0f - s.b2), _mm512_mul_ps(_mm512_set1_ps(s.b2), v0));
-  const __m512 y = _mm512_maskz_rsqrt14_ps(_mm512_cmp_ps_mask(v1, _mm512_setzero_ps(), _CMP_GT_OQ), v1);
+  v1 = _mm512_fmadd_ps(_mm512_mul_ps(g, g), _mm512_set1_ps(1.0f - s.b2),
+                       _mm512_mul_ps(_mm512_set1_ps(s.b2), v0));
+  const __m512 y =
+      _mm512_maskz_rsqrt14_ps(_mm512_cmp_ps_mask(v1, _mm512_setzero_ps(), _CMP_GT_OQ), v1);
   const __m512 vy = _mm512_mul_ps(v1, y);  // ~sqrt(v1); Newton: sqrt ~ vy (3 - vy y) / 2
   const __m512 sq2 = _mm512_mul_ps(vy, _mm512_fnmadd_ps(vy, y, _mm512_set1_ps(3.0f)));
-  const __m512 den = _mm512_fmadd_ps(sq2, _mm512_set1_ps(0.5f * s.inv_sqrt_bc2), _mm512_set1_ps(s.eps));
+  const __m512 den =
+      _mm512_fmadd_ps(sq2, _mm512_set1_ps(0.5f * s.inv_sqrt_bc2), _mm512_set1_ps(s.eps));
   __m512 q = _mm512_rcp14_ps(den);
   q = _mm512_mul_ps(q, _mm512_fnmadd_ps(den, q, _mm512_set1_ps(2.0f)));
   return _mm512_fnmadd_ps(_mm512_mul_ps(_mm512_set1_ps(s.step), m1), q, p0);

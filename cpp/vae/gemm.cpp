@@ -32,8 +32,8 @@ namespace assocvae::vae {
 
 namespace {
 
-constexpr int kKC = 256;  // depth of a packed block
-constexpr int kMC = 112;  // rows of a packed A block (a multiple of the generic and AVX2 MR)
+constexpr int kKC = 256;     // depth of a packed block
+constexpr int kMC = 112;     // rows of a packed A block (a multiple of the generic and AVX2 MR)
 constexpr int kKC512 = 192;  // largest depth block of the AVX-512 driver (<= kKC)
 // A B^T products at least this deep run as B A^T (B read in place, A^T
 // packed) and are transposed back; shallower ones pack B^T directly. The
@@ -75,28 +75,44 @@ __attribute__((target("avx2,fma"))) void kernel_avx2(int kc, const float* a, con
   for (int p = 0; p < kc; ++p) {
     const __m256 b0 = _mm256_loadu_ps(b), b1 = _mm256_loadu_ps(b + 8);
     __m256 x;
-    x = _mm256_broadcast_ss(a + 0); r00 = _mm256_fmadd_ps(x, b0, r00); r01 = _mm256_fmadd_ps(x, b1, r01);
-    x = _mm256_broadcast_ss(a + 1); r10 = _mm256_fmadd_ps(x, b0, r10); r11 = _mm256_fmadd_ps(x, b1, r11);
-    x = _mm256_broadcast_ss(a + 2); r20 = _mm256_fmadd_ps(x, b0, r20); r21 = _mm256_fmadd_ps(x, b1, r21);
-    x = _mm256_broadcast_ss(a + 3); r30 = _mm256_fmadd_ps(x, b0, r30); r31 = _mm256_fmadd_ps(x, b1, r31);
-    x = _mm256_broadcast_ss(a + 4); r40 = _mm256_fmadd_ps(x, b0, r40); r41 = _mm256_fmadd_ps(x, b1, r41);
-    x = _mm256_broadcast_ss(a + 5); r50 = _mm256_fmadd_ps(x, b0, r50); r51 = _mm256_fmadd_ps(x, b1, r51);
+    x = _mm256_broadcast_ss(a + 0);
+    r00 = _mm256_fmadd_ps(x, b0, r00);
+    r01 = _mm256_fmadd_ps(x, b1, r01);
+    x = _mm256_broadcast_ss(a + 1);
+    r10 = _mm256_fmadd_ps(x, b0, r10);
+    r11 = _mm256_fmadd_ps(x, b1, r11);
+    x = _mm256_broadcast_ss(a + 2);
+    r20 = _mm256_fmadd_ps(x, b0, r20);
+    r21 = _mm256_fmadd_ps(x, b1, r21);
+    x = _mm256_broadcast_ss(a + 3);
+    r30 = _mm256_fmadd_ps(x, b0, r30);
+    r31 = _mm256_fmadd_ps(x, b1, r31);
+    x = _mm256_broadcast_ss(a + 4);
+    r40 = _mm256_fmadd_ps(x, b0, r40);
+    r41 = _mm256_fmadd_ps(x, b1, r41);
+    x = _mm256_broadcast_ss(a + 5);
+    r50 = _mm256_fmadd_ps(x, b0, r50);
+    r51 = _mm256_fmadd_ps(x, b1, r51);
     a += MR;
     b += ldb;
   }
-#define ASSOCVAE_ST8(i, lo, hi)                                        \
-  do {                                                                 \
-    float* ci = c + (i) * ldc;                                         \
-    __m256 l_ = lo, h_ = hi;                                           \
-    if (acc) {                                                         \
-      l_ = _mm256_add_ps(_mm256_loadu_ps(ci), l_);                     \
-      h_ = _mm256_add_ps(_mm256_loadu_ps(ci + 8), h_);                 \
-    }                                                                  \
-    _mm256_storeu_ps(ci, l_);                                          \
-    _mm256_storeu_ps(ci + 8, h_);                                      \
+#define ASSOCVAE_ST8(i, lo, hi)                        \
+  do {                                                 \
+    float* ci = c + (i)*ldc;                           \
+    __m256 l_ = lo, h_ = hi;                           \
+    if (acc) {                                         \
+      l_ = _mm256_add_ps(_mm256_loadu_ps(ci), l_);     \
+      h_ = _mm256_add_ps(_mm256_loadu_ps(ci + 8), h_); \
+    }                                                  \
+    _mm256_storeu_ps(ci, l_);                          \
+    _mm256_storeu_ps(ci + 8, h_);                      \
   } while (0)
-  ASSOCVAE_ST8(0, r00, r01); ASSOCVAE_ST8(1, r10, r11); ASSOCVAE_ST8(2, r20, r21);
-  ASSOCVAE_ST8(3, r30, r31); ASSOCVAE_ST8(4, r40, r41); ASSOCVAE_ST8(5, r50, r51);
+  ASSOCVAE_ST8(0, r00, r01);
+  ASSOCVAE_ST8(1, r10, r11);
+  ASSOCVAE_ST8(2, r20, r21);
+  ASSOCVAE_ST8(3, r30, r31);
+  ASSOCVAE_ST8(4, r40, r41);
+  ASSOCVAE_ST8(5, r50, r51);
 #undef ASSOCVAE_ST8
 }
 
@@ -111,7 +127,8 @@ struct StoreC {
   float* c;
   int ldc;
   bool acc;
-  __attribute__((target("avx512f"))) void store(int i, int v, __m512 x, __mmask16 mk, bool full) const {
+  __attribute__((target("avx512f"))) void store(int i, int v, __m512 x, __mmask16 mk,
+                                                bool full) const {
     float* ci = c + static_cast<std::ptrdiff_t>(i) * ldc + 16 * v;
     if (full) {
       if (acc) x = _mm512_add_ps(_mm512_loadu_ps(ci), x);
@@ -134,11 +151,13 @@ struct AdamTileOut {
   const AdamStep* s;
   // Masked loads and stores throughout (an all-ones mask costs the same), so
   // each row vector compiles to one short branch-free sequence.
-  __attribute__((target("avx512f"))) void store(int i, int vec, __m512 g, __mmask16 mk, bool) const {
+  __attribute__((target("avx512f"))) void store(int i, int vec, __m512 g, __mmask16 mk,
+                                                bool) const {
     const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i) * ld + 16 * vec;
     __m512 m1, v1;
-    const __m512 p1 = simd::adam16(*s, g, _mm512_maskz_loadu_ps(mk, m + o), _mm512_maskz_loadu_ps(mk, v + o),
-                                   _mm512_maskz_loadu_ps(mk, p + o), m1, v1);
+    const __m512 p1 =
+        simd::adam16(*s, g, _mm512_maskz_loadu_ps(mk, m + o), _mm512_maskz_loadu_ps(mk, v + o),
+                     _mm512_maskz_loadu_ps(mk, p + o), m1, v1);
     _mm512_mask_storeu_ps(m + o, mk, m1);
     _mm512_mask_storeu_ps(v + o, mk, v1);
     _mm512_mask_storeu_ps(p + o, mk, p1);
@@ -237,7 +256,9 @@ void gemm_driver(Kernel kernel, bool ta, bool tb, int m, int n, int k, const T* 
   if (m <= 0 || n <= 0) return;
   if (k <= 0) {
     if (!accumulate)
-      for (int i = 0; i < m; ++i) std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc, c + static_cast<std::ptrdiff_t>(i) * ldc + n, T(0));
+      for (int i = 0; i < m; ++i)
+        std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc,
+                  c + static_cast<std::ptrdiff_t>(i) * ldc + n, T(0));
     return;
   }
   // Non-transposed B is read in place (full NR-wide panels, row stride ldb);
@@ -321,7 +342,8 @@ int panel_rows(int mc) {
 // Packs rows [i0, i0 + mc) x depth [p0, p0 + kc) of op(A) for the AVX-512
 // driver: tiles of mr rows (the last may be shorter), the tile at row ip at
 // offset ip * kc holding its rows' values for each depth step.
-void pack_a512(bool ta, const float* a, int lda, int i0, int mc, int mr, int p0, int kc, float* pa) {
+void pack_a512(bool ta, const float* a, int lda, int i0, int mc, int mr, int p0, int kc,
+               float* pa) {
   for (int ip = 0; ip < mc; ip += mr) {
     const int rows = std::min(mr, mc - ip);
     float* d = pa + static_cast<std::ptrdiff_t>(ip) * kc;
@@ -419,9 +441,12 @@ void transpose_into(const float* s, int n, int m, float* c, int ldc, bool acc) {
 bool cpu_has(Isa isa) {
 #ifdef ASSOCVAE_X86
   switch (isa) {
-    case Isa::Generic: return true;
-    case Isa::Avx2: return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-    case Isa::Avx512: return __builtin_cpu_supports("avx512f");
+    case Isa::Generic:
+      return true;
+    case Isa::Avx2:
+      return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    case Isa::Avx512:
+      return __builtin_cpu_supports("avx512f");
   }
   return false;
 #else
@@ -442,9 +467,12 @@ Isa best_isa() {
 
 const char* isa_name(Isa isa) {
   switch (isa) {
-    case Isa::Generic: return "generic";
-    case Isa::Avx2: return "avx2";
-    case Isa::Avx512: return "avx512";
+    case Isa::Generic:
+      return "generic";
+    case Isa::Avx2:
+      return "avx2";
+    case Isa::Avx512:
+      return "avx512";
   }
   return "?";
 }
@@ -460,11 +488,14 @@ Isa parse_isa(const std::string& name) {
 
 std::size_t gemm_pack_size(int max_m, int max_n, int /*max_k*/, bool trans_b) {
   const std::size_t nmax =
-      trans_b ? static_cast<std::size_t>(round_up(std::max({max_m, max_n, 1}), kSplitAlign)) : kSplitAlign;
+      trans_b ? static_cast<std::size_t>(round_up(std::max({max_m, max_n, 1}), kSplitAlign))
+              : kSplitAlign;
   // A B^T products also need an n x m scratch for C^T (AVX-512 path).
-  const std::size_t scratch =
-      trans_b ? static_cast<std::size_t>(std::max(max_m, 1)) * static_cast<std::size_t>(std::max(max_n, 1)) : 0;
-  return static_cast<std::size_t>(kMC) * kKC + static_cast<std::size_t>(kKC) * nmax + 32 * 16 + scratch;
+  const std::size_t scratch = trans_b ? static_cast<std::size_t>(std::max(max_m, 1)) *
+                                            static_cast<std::size_t>(std::max(max_n, 1))
+                                      : 0;
+  return static_cast<std::size_t>(kMC) * kKC + static_cast<std::size_t>(kKC) * nmax + 32 * 16 +
+         scratch;
 }
 
 template <>
@@ -476,7 +507,8 @@ void gemm<float>(Isa isa, bool ta, bool tb, int m, int n, int k, const float* a,
     if (k <= 0) {
       if (!accumulate)
         for (int i = 0; i < m; ++i)
-          std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc, c + static_cast<std::ptrdiff_t>(i) * ldc + n, 0.0f);
+          std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc,
+                    c + static_cast<std::ptrdiff_t>(i) * ldc + n, 0.0f);
       return;
     }
     if (!ta && tb && k >= kNtMinDepth) {
@@ -499,15 +531,15 @@ void gemm<float>(Isa isa, bool ta, bool tb, int m, int n, int k, const float* a,
                                      accumulate, pack);
 #endif
   (void)isa;
-  gemm_driver<float, 4, 16>(kernel_generic<float, 4, 16>, ta, tb, m, n, k, a, lda, b, ldb, c,
-                            ldc, accumulate, pack);
+  gemm_driver<float, 4, 16>(kernel_generic<float, 4, 16>, ta, tb, m, n, k, a, lda, b, ldb, c, ldc,
+                            accumulate, pack);
 }
 
 template <>
 void gemm<double>(Isa, bool ta, bool tb, int m, int n, int k, const double* a, int lda,
                   const double* b, int ldb, double* c, int ldc, bool accumulate, double* pack) {
-  gemm_driver<double, 4, 16>(kernel_generic<double, 4, 16>, ta, tb, m, n, k, a, lda, b, ldb, c,
-                             ldc, accumulate, pack);
+  gemm_driver<double, 4, 16>(kernel_generic<double, 4, 16>, ta, tb, m, n, k, a, lda, b, ldb, c, ldc,
+                             accumulate, pack);
 }
 
 int gemm_adam_max_depth() { return kKC512; }
@@ -522,15 +554,16 @@ void gemm_then_adam(Isa isa, bool ta, int m, int n, int k, const T* a, int lda, 
   const std::size_t len = static_cast<std::size_t>(n) * (ld == n ? m : 1);
   for (int i = 0; i < calls; ++i) {
     const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i) * ld;
-    simd::adam_update<T>(isa, len, p + o, g + o, m1 + o, m2 + o, s.step, s.b1, s.b2, s.inv_sqrt_bc2, s.eps);
+    simd::adam_update<T>(isa, len, p + o, g + o, m1 + o, m2 + o, s.step, s.b1, s.b2, s.inv_sqrt_bc2,
+                         s.eps);
   }
 }
 }  // namespace
 
 template <>
-void gemm_adam<float>(Isa isa, bool ta, int m, int n, int k, const float* a, int lda, const float* b,
-                      int ldb, float* g, float* p, float* m1, float* m2, int ld, const AdamStep& s,
-                      float* pack) {
+void gemm_adam<float>(Isa isa, bool ta, int m, int n, int k, const float* a, int lda,
+                      const float* b, int ldb, float* g, float* p, float* m1, float* m2, int ld,
+                      const AdamStep& s, float* pack) {
   if (m <= 0 || n <= 0) return;
 #ifdef ASSOCVAE_X86
   if (isa == Isa::Avx512 && cpu_has(Isa::Avx512) && k > 0 && k <= kKC512) {
@@ -542,9 +575,9 @@ void gemm_adam<float>(Isa isa, bool ta, int m, int n, int k, const float* a, int
 }
 
 template <>
-void gemm_adam<double>(Isa isa, bool ta, int m, int n, int k, const double* a, int lda, const double* b,
-                       int ldb, double* g, double* p, double* m1, double* m2, int ld,
-                       const AdamStepT<double>& s, double* pack) {
+void gemm_adam<double>(Isa isa, bool ta, int m, int n, int k, const double* a, int lda,
+                       const double* b, int ldb, double* g, double* p, double* m1, double* m2,
+                       int ld, const AdamStepT<double>& s, double* pack) {
   if (m <= 0 || n <= 0) return;
   gemm_then_adam<double>(isa, ta, m, n, k, a, lda, b, ldb, g, p, m1, m2, ld, s, pack);
 }

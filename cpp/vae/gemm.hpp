@@ -39,8 +39,8 @@ Isa parse_isa(const std::string& name);
 std::size_t gemm_pack_size(int max_m, int max_n, int max_k, bool trans_b = true);
 
 template <typename T>
-void gemm(Isa isa, bool trans_a, bool trans_b, int m, int n, int k, const T* a, int lda,
-          const T* b, int ldb, T* c, int ldc, bool accumulate, T* pack);
+void gemm(Isa isa, bool trans_a, bool trans_b, int m, int n, int k, const T* a, int lda, const T* b,
+          int ldb, T* c, int ldc, bool accumulate, T* pack);
 
 /// One Adam step's scalars: p -= step * m / (sqrt(v) * inv_sqrt_bc2 + eps)
 /// after m = b1 m + (1-b1) g, v = b2 v + (1-b2) g^2 (see simd::adam_update).

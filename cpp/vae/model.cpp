@@ -1,8 +1,8 @@
 #include "vae/model.hpp"
 
 #include <algorithm>
-#include <type_traits>
 #include <cmath>
+#include <type_traits>
 
 #include "common/error.hpp"
 #include "common/parallel.hpp"
@@ -15,19 +15,19 @@ namespace assocvae::vae {
 void validate(const Architecture& a) {
   constexpr int L = Architecture::kMaxLatentDim;
   auto width = [](int w, const char* name) {
-    ASSOCVAE_CHECK(w >= 1 && w <= Architecture::kMaxWidth, name, ": must be in [1, ", Architecture::kMaxWidth,
-                   "], got ", w);
+    ASSOCVAE_CHECK(w >= 1 && w <= Architecture::kMaxWidth, name, ": must be in [1, ",
+                   Architecture::kMaxWidth, "], got ", w);
   };
   width(a.image_dim, "image_dim");
   width(a.motion_dim, "motion_dim");
-  ASSOCVAE_CHECK(a.latent_dim >= 1 && a.latent_dim <= L, "latent_dim: must be in [1, ", L, "], got ",
-                 a.latent_dim);
+  ASSOCVAE_CHECK(a.latent_dim >= 1 && a.latent_dim <= L, "latent_dim: must be in [1, ", L,
+                 "], got ", a.latent_dim);
   for (int w : a.image_hidden) width(w, "image_hidden");
   for (int w : a.motion_hidden) width(w, "motion_hidden");
   ASSOCVAE_CHECK(std::isfinite(a.logvar_limit) && a.logvar_limit >= 0 &&
                      a.logvar_limit <= Architecture::kMaxLogvarLimit,
-                 "logvar_limit: must be in [0, ", Architecture::kMaxLogvarLimit, "] (0: unbounded), got ",
-                 a.logvar_limit);
+                 "logvar_limit: must be in [0, ", Architecture::kMaxLogvarLimit,
+                 "] (0: unbounded), got ", a.logvar_limit);
 }
 
 void Architecture::validate() const { vae::validate(*this); }
@@ -71,8 +71,8 @@ ModelT<T>::ModelT(const Architecture& arch, std::uint64_t seed) : arch_(arch) {
         L.b = off;
         off += L.out;
         net.push_back(L);
-        const std::string base = std::string(mod_name(m)) + (dec ? "_decoder." : "_encoder.") +
-                                 std::to_string(l);
+        const std::string base =
+            std::string(mod_name(m)) + (dec ? "_decoder." : "_encoder.") + std::to_string(l);
         info_.push_back({base + ".weight", L.w, L.in, L.out});
         info_.push_back({base + ".bias", L.b, L.out, 0});
         max_width_ = std::max({max_width_, L.in, L.out});
@@ -163,7 +163,8 @@ const T* ModelT<T>::forward(Modality m, bool decoder, const T* x, int n, Workspa
     ops::bias_act(out, n, L.out, L.out, 0, L.out, params_.data() + L.b, L.relu);
     in = out;
   }
-  if (!decoder && last) bound_logvar(last + arch_.latent_dim, n, 2 * arch_.latent_dim, arch_.latent_dim);
+  if (!decoder && last)
+    bound_logvar(last + arch_.latent_dim, n, 2 * arch_.latent_dim, arch_.latent_dim);
   return in;
 }
 
@@ -178,7 +179,8 @@ void ModelT<T>::bound_logvar(T* lv, int n, int stride, int cols) const {
 }
 
 template <typename T>
-void ModelT<T>::encode(Modality m, const T* x, int n, T* mean, T* log_var, WorkspaceT<T>& ws) const {
+void ModelT<T>::encode(Modality m, const T* x, int n, T* mean, T* log_var,
+                       WorkspaceT<T>& ws) const {
   check_workspace(ws);
   const int D = input_dim(m), d = arch_.latent_dim;
   for (int r0 = 0; r0 < n; r0 += ws.max_rows_) {
@@ -193,7 +195,8 @@ void ModelT<T>::encode(Modality m, const T* x, int n, T* mean, T* log_var, Works
 }
 
 template <typename T>
-void ModelT<T>::decode(Modality m, const T* z, int n, T* out, WorkspaceT<T>& ws, bool logits) const {
+void ModelT<T>::decode(Modality m, const T* z, int n, T* out, WorkspaceT<T>& ws,
+                       bool logits) const {
   check_workspace(ws);
   const int D = input_dim(m), d = arch_.latent_dim;
   for (int r0 = 0; r0 < n; r0 += ws.max_rows_) {
@@ -270,11 +273,14 @@ void row_blocks(std::ptrdiff_t n, int threads, std::ptrdiff_t min_parallel, F&& 
   ThreadPool::shared(t).parallel_for(n, [&](std::ptrdiff_t b, std::ptrdiff_t e, int) { fn(b, e); });
 }
 
-int block_rows(std::ptrdiff_t b, std::ptrdiff_t e) { return static_cast<int>(std::min<std::ptrdiff_t>(256, e - b)); }
+int block_rows(std::ptrdiff_t b, std::ptrdiff_t e) {
+  return static_cast<int>(std::min<std::ptrdiff_t>(256, e - b));
+}
 }  // namespace
 
 template <typename T>
-void ModelT<T>::encode_rows(Modality m, const T* x, std::ptrdiff_t n, T* mean, T* log_var, int threads) const {
+void ModelT<T>::encode_rows(Modality m, const T* x, std::ptrdiff_t n, T* mean, T* log_var,
+                            int threads) const {
   const int D = input_dim(m), d = latent_dim();
   row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
     auto ws = make_workspace(block_rows(b, e));
@@ -283,7 +289,8 @@ void ModelT<T>::encode_rows(Modality m, const T* x, std::ptrdiff_t n, T* mean, T
 }
 
 template <typename T>
-void ModelT<T>::decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bool logits, int threads) const {
+void ModelT<T>::decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bool logits,
+                            int threads) const {
   const int D = input_dim(m), d = latent_dim();
   row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
     auto ws = make_workspace(block_rows(b, e));
@@ -292,13 +299,14 @@ void ModelT<T>::decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bo
 }
 
 template <typename T>
-void ModelT<T>::elbo_rows(Modality m, const T* x, std::ptrdiff_t n, int n_samples, std::uint64_t seed, T* out,
-                          int threads) const {
+void ModelT<T>::elbo_rows(Modality m, const T* x, std::ptrdiff_t n, int n_samples,
+                          std::uint64_t seed, T* out, int threads) const {
   ASSOCVAE_CHECK(n_samples >= 1, "n_samples: must be >= 1, got ", n_samples);
   const int D = input_dim(m);
   row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
     auto ws = make_workspace(block_rows(b, e));
-    elbo(m, x + b * D, static_cast<int>(e - b), n_samples, seed, out + b, ws, static_cast<std::uint64_t>(b));
+    elbo(m, x + b * D, static_cast<int>(e - b), n_samples, seed, out + b, ws,
+         static_cast<std::uint64_t>(b));
   });
 }
 

@@ -41,8 +41,8 @@ enum class Modality { Image = 0, Motion = 1 };
 
 /// Layer widths of the two VAEs.
 struct Architecture {
-  static constexpr int kMaxWidth = 65536;       ///< bound on every layer width
-  static constexpr int kMaxLatentDim = 4096;    ///< bound on latent_dim
+  static constexpr int kMaxWidth = 65536;     ///< bound on every layer width
+  static constexpr int kMaxLatentDim = 4096;  ///< bound on latent_dim
   static constexpr double kMaxLogvarLimit = 1e4;
   int image_dim = 784;
   int motion_dim = 147;
@@ -147,10 +147,12 @@ class ModelT {
   /// independently, so the numbers do not depend on the thread count
   /// (elbo_rows draws row i from Rng::stream(seed, i) whatever the split).
   static constexpr std::ptrdiff_t kParallelRows = 64;
-  void encode_rows(Modality m, const T* x, std::ptrdiff_t n, T* mean, T* log_var, int threads) const;
-  void decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bool logits, int threads) const;
-  void elbo_rows(Modality m, const T* x, std::ptrdiff_t n, int n_samples, std::uint64_t seed, T* out,
-                 int threads) const;
+  void encode_rows(Modality m, const T* x, std::ptrdiff_t n, T* mean, T* log_var,
+                   int threads) const;
+  void decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bool logits,
+                   int threads) const;
+  void elbo_rows(Modality m, const T* x, std::ptrdiff_t n, int n_samples, std::uint64_t seed,
+                 T* out, int threads) const;
 
   /// Apply one network (encoder or decoder) to n <= ws.max_rows() rows;
   /// returns a pointer to the output inside the workspace.

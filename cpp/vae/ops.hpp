@@ -72,7 +72,10 @@ inline double kl_diag(const T* mu1, const T* lv1, const T* mu2, const T* lv2, in
   double s = 0;
   for (int k = 0; k < d; ++k) {
     const double dm = static_cast<double>(mu1[k]) - mu2[k];
-    s += lv2[k] - lv1[k] + (std::exp(static_cast<double>(lv1[k])) + dm * dm) * std::exp(-static_cast<double>(lv2[k])) - 1.0;
+    s +=
+        lv2[k] - lv1[k] +
+        (std::exp(static_cast<double>(lv1[k])) + dm * dm) * std::exp(-static_cast<double>(lv2[k])) -
+        1.0;
   }
   return 0.5 * s;
 }

@@ -51,8 +51,8 @@ __attribute__((target("avx512f"))) void adam_avx512(std::size_t n, float* p, con
   std::size_t i = 0;
   for (; i + 16 <= n; i += 16) {
     __m512 mi, vi;
-    const __m512 pi = adam16(s, _mm512_loadu_ps(g + i), _mm512_loadu_ps(m + i), _mm512_loadu_ps(v + i),
-                             _mm512_loadu_ps(p + i), mi, vi);
+    const __m512 pi = adam16(s, _mm512_loadu_ps(g + i), _mm512_loadu_ps(m + i),
+                             _mm512_loadu_ps(v + i), _mm512_loadu_ps(p + i), mi, vi);
     _mm512_storeu_ps(m + i, mi);
     _mm512_storeu_ps(v + i, vi);
     _mm512_storeu_ps(p + i, pi);
@@ -60,8 +60,9 @@ __attribute__((target("avx512f"))) void adam_avx512(std::size_t n, float* p, con
   if (i < n) {  // masked tail: the same arithmetic as full vectors
     const __mmask16 mk = static_cast<__mmask16>((1u << (n - i)) - 1u);
     __m512 mi, vi;
-    const __m512 pi = adam16(s, _mm512_maskz_loadu_ps(mk, g + i), _mm512_maskz_loadu_ps(mk, m + i),
-                             _mm512_maskz_loadu_ps(mk, v + i), _mm512_maskz_loadu_ps(mk, p + i), mi, vi);
+    const __m512 pi =
+        adam16(s, _mm512_maskz_loadu_ps(mk, g + i), _mm512_maskz_loadu_ps(mk, m + i),
+               _mm512_maskz_loadu_ps(mk, v + i), _mm512_maskz_loadu_ps(mk, p + i), mi, vi);
     _mm512_mask_storeu_ps(m + i, mk, mi);
     _mm512_mask_storeu_ps(v + i, mk, vi);
     _mm512_mask_storeu_ps(p + i, mk, pi);
@@ -106,8 +107,8 @@ __attribute__((target("avx512f"))) void bias_sigmoid_avx512(int n, const float* 
                                                             float* out) {
   const __m512 zero = _mm512_setzero_ps(), one = _mm512_set1_ps(1.0f);
   for (int j = 0; j < n; j += 16) {
-    const __mmask16 msk = n - j >= 16 ? static_cast<__mmask16>(0xFFFF)
-                                      : static_cast<__mmask16>((1u << (n - j)) - 1u);
+    const __mmask16 msk =
+        n - j >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << (n - j)) - 1u);
     const __m512 yv = _mm512_maskz_loadu_ps(msk, y + j);
     const __m512 v = b ? _mm512_add_ps(yv, _mm512_maskz_loadu_ps(msk, b + j)) : yv;
     const __m512 e = exp_neg_avx512(_mm512_sub_ps(zero, _mm512_abs_ps(v)));  // e^{-|v|}
@@ -117,13 +118,13 @@ __attribute__((target("avx512f"))) void bias_sigmoid_avx512(int n, const float* 
   }
 }
 
-__attribute__((target("avx512f"))) double bce_avx512(int n, const float* l, const float* x, float* g,
-                                                     float scale) {
+__attribute__((target("avx512f"))) double bce_avx512(int n, const float* l, const float* x,
+                                                     float* g, float scale) {
   const __m512 zero = _mm512_setzero_ps(), one = _mm512_set1_ps(1.0f), vs = _mm512_set1_ps(scale);
   __m512d acc0 = _mm512_setzero_pd(), acc1 = _mm512_setzero_pd();
   for (int j = 0; j < n; j += 16) {
-    const __mmask16 msk = n - j >= 16 ? static_cast<__mmask16>(0xFFFF)
-                                      : static_cast<__mmask16>((1u << (n - j)) - 1u);
+    const __mmask16 msk =
+        n - j >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << (n - j)) - 1u);
     const __m512 lv = _mm512_maskz_loadu_ps(msk, l + j);
     const __m512 xv = _mm512_maskz_loadu_ps(msk, x + j);
     const __m512 e = exp_neg_avx512(_mm512_sub_ps(zero, _mm512_abs_ps(lv)));  // e^{-|l|}
@@ -136,7 +137,8 @@ __attribute__((target("avx512f"))) double bce_avx512(int n, const float* l, cons
     const __m512 sig = _mm512_mask_blend_ps(pos, _mm512_mul_ps(e, inv), inv);
     _mm512_mask_storeu_ps(g + j, msk, _mm512_mul_ps(vs, _mm512_sub_ps(sig, xv)));
     acc0 = _mm512_add_pd(acc0, _mm512_cvtps_pd(_mm512_castps512_ps256(loss)));
-    acc1 = _mm512_add_pd(acc1, _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(loss), 1))));
+    acc1 = _mm512_add_pd(
+        acc1, _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(loss), 1))));
   }
   return _mm512_reduce_add_pd(_mm512_add_pd(acc0, acc1));
 }
@@ -163,7 +165,8 @@ void adam_update<double>(Isa, std::size_t n, double* p, const double* g, double*
 }
 
 template <>
-double bce_logits_grad<float>(Isa isa, int n, const float* l, const float* x, float* g, float scale) {
+double bce_logits_grad<float>(Isa isa, int n, const float* l, const float* x, float* g,
+                              float scale) {
 #ifdef ASSOCVAE_X86
   if (isa == Isa::Avx512 && isa_supported(Isa::Avx512)) return bce_avx512(n, l, x, g, scale);
 #endif

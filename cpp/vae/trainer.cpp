@@ -104,7 +104,8 @@ TrainerT<T>::TrainerT(ModelT<T>& model, const TrainOptions& o) : model_(model), 
     }
   }
   pack_.resize(threads_);
-  for (auto& pk : pack_) pk.assign(gemm_pack_size(std::max(B_, maxw), std::max(B_, maxw), maxw), T(0));
+  for (auto& pk : pack_)
+    pk.assign(gemm_pack_size(std::max(B_, maxw), std::max(B_, maxw), maxw), T(0));
   part_.assign(static_cast<std::size_t>(threads_) * kPad, 0.0);
 }
 
@@ -164,7 +165,8 @@ template <typename T>
 std::size_t TrainerT<T>::phase_depth(bool decoder) const {
   std::size_t depth = 0;
   for (int m = 0; m < 2; ++m)
-    if (active_[m]) depth = std::max(depth, model_.layers(static_cast<Modality>(m), decoder).size());
+    if (active_[m])
+      depth = std::max(depth, model_.layers(static_cast<Modality>(m), decoder).size());
   return depth;
 }
 
@@ -221,8 +223,9 @@ void TrainerT<T>::backward_phase(int r, int R, int b, bool decoder, Mode mode, l
       if (i1 > i0) {
         if (need_din) {
           // din[:, i0:i1] = dout . W[i0:i1, :]^T, masked by ReLU'(in)
-          gemm<T>(isa, false, true, b, i1 - i0, L.out, dout, L.out, P + L.w + static_cast<std::size_t>(i0) * L.out,
-                  L.out, din + i0, L.in, false, pack);
+          gemm<T>(isa, false, true, b, i1 - i0, L.out, dout, L.out,
+                  P + L.w + static_cast<std::size_t>(i0) * L.out, L.out, din + i0, L.in, false,
+                  pack);
           if (l > 0) {
             for (int i = 0; i < b; ++i) {
               T* di = din + static_cast<std::size_t>(i) * L.in;
@@ -236,10 +239,12 @@ void TrainerT<T>::backward_phase(int r, int R, int b, bool decoder, Mode mode, l
         const std::size_t w0 = L.w + static_cast<std::size_t>(i0) * L.out;
         T* gw = grad_.data() + w0;
         if (mode == Mode::Train) {
-          gemm_adam<T>(isa, true, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, model_.params() + w0,
-                       m1_.data() + w0, m2_.data() + w0, L.out, adam_step(t), pack);
+          gemm_adam<T>(isa, true, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw,
+                       model_.params() + w0, m1_.data() + w0, m2_.data() + w0, L.out, adam_step(t),
+                       pack);
         } else {
-          gemm<T>(isa, true, false, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, L.out, false, pack);
+          gemm<T>(isa, true, false, i1 - i0, L.out, b, in + i0, L.in, dout, L.out, gw, L.out, false,
+                  pack);
         }
       }
       int j0, j1;
@@ -262,15 +267,17 @@ template <typename T>
 AdamStepT<T> TrainerT<T>::adam_step(long t) const {
   const double bc1 = 1.0 - std::pow(opt_.beta1, static_cast<double>(t));
   const double bc2 = 1.0 - std::pow(opt_.beta2, static_cast<double>(t));
-  return AdamStepT<T>{static_cast<T>(opt_.lr / bc1), static_cast<T>(opt_.beta1), static_cast<T>(opt_.beta2),
-                      static_cast<T>(1.0 / std::sqrt(bc2)), static_cast<T>(opt_.eps)};
+  return AdamStepT<T>{static_cast<T>(opt_.lr / bc1), static_cast<T>(opt_.beta1),
+                      static_cast<T>(opt_.beta2), static_cast<T>(1.0 / std::sqrt(bc2)),
+                      static_cast<T>(opt_.eps)};
 }
 
 template <typename T>
 void TrainerT<T>::adam(std::size_t begin, std::size_t end, long t) {
   const AdamStepT<T> s = adam_step(t);
   simd::adam_update<T>(model_.isa(), end - begin, model_.params() + begin, grad_.data() + begin,
-                       m1_.data() + begin, m2_.data() + begin, s.step, s.b1, s.b2, s.inv_sqrt_bc2, s.eps);
+                       m1_.data() + begin, m2_.data() + begin, s.step, s.b1, s.b2, s.inv_sqrt_bc2,
+                       s.eps);
 }
 
 template <typename T>
@@ -344,14 +351,16 @@ bool TrainerT<T>::step_body(int r, int R, int b, Mode mode, long t, Losses* loss
         const T ev = std::exp(lvv[k]), em = std::exp(lvm[k]);
         const T iv = std::exp(-lvv[k]), im = std::exp(-lvm[k]);
         if (opt_.assoc == Assoc::Symmetric) {
-          a += 0.5 * (static_cast<double>((ev + dm * dm) * im) + static_cast<double>((em + dm * dm) * iv) - 2.0);
+          a += 0.5 * (static_cast<double>((ev + dm * dm) * im) +
+                      static_cast<double>((em + dm * dm) * iv) - 2.0);
           const T gm = sc * dm * (im + iv);
           gmu[0][k] += gm;
           gmu[1][k] -= gm;
           gmu[0][d + k] += sc * T(0.5) * (ev * im - (em + dm * dm) * iv);
           gmu[1][d + k] += sc * T(0.5) * (em * iv - (ev + dm * dm) * im);
         } else {
-          a += 0.5 * (static_cast<double>(lvm[k]) - lvv[k] + static_cast<double>((ev + dm * dm) * im) - 1.0);
+          a += 0.5 * (static_cast<double>(lvm[k]) - lvv[k] +
+                      static_cast<double>((ev + dm * dm) * im) - 1.0);
           const T gm = sc * dm * im;
           gmu[0][k] += gm;
           gmu[1][k] -= gm;
@@ -379,7 +388,8 @@ bool TrainerT<T>::step_body(int r, int R, int b, Mode mode, long t, Losses* loss
     losses->kl_motion = sum[3] / b;
     losses->assoc = (active_[0] && active_[1]) ? sum[4] / b : 0.0;
     losses->total = wv * (losses->recon_image + opt_.kl_weight_v * losses->kl_image) +
-                    wm * (losses->recon_motion + opt_.kl_weight_m * losses->kl_motion) + lam * losses->assoc;
+                    wm * (losses->recon_motion + opt_.kl_weight_m * losses->kl_motion) +
+                    lam * losses->assoc;
     losses->rows = b;
   }
   bool finite = true;
@@ -465,7 +475,8 @@ EpochResult TrainerT<T>::train_epoch(const T* xv, const T* xm, std::size_t n, st
   int done = 0;
   region([&](int r, int R) {
     for (int s = 0; s < steps; ++s) {
-      const int b = static_cast<int>(std::min<std::size_t>(B_, n - static_cast<std::size_t>(s) * B_));
+      const int b =
+          static_cast<int>(std::min<std::size_t>(B_, n - static_cast<std::size_t>(s) * B_));
       if (r == 0) {
         for (int m = 0; m < 2; ++m)
           if (active_[m])
@@ -508,7 +519,8 @@ Losses TrainerT<T>::evaluate(const T* xv, const T* xm, std::size_t n, std::uint6
   Losses acc, step_losses;
   region([&](int r, int R) {
     for (int s = 0; s < steps; ++s) {
-      const int b = static_cast<int>(std::min<std::size_t>(B_, n - static_cast<std::size_t>(s) * B_));
+      const int b =
+          static_cast<int>(std::min<std::size_t>(B_, n - static_cast<std::size_t>(s) * B_));
       if (r == 0) {
         for (int m = 0; m < 2; ++m)
           if (active_[m])

@@ -29,8 +29,8 @@
 #pragma once
 
 #include <atomic>
-#include <functional>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -71,11 +71,11 @@ struct Losses {
 };
 
 struct EpochResult {
-  Losses losses;           ///< row-weighted mean over the steps that ran
-  int steps = 0;           ///< steps completed (updates applied)
-  bool finite = true;      ///< false: a loss term became NaN/Inf, training stopped
-  std::string bad_term;    ///< which term ("recon_image", ..., "assoc")
-  int bad_step = -1;       ///< step within the epoch whose loss was not finite
+  Losses losses;         ///< row-weighted mean over the steps that ran
+  int steps = 0;         ///< steps completed (updates applied)
+  bool finite = true;    ///< false: a loss term became NaN/Inf, training stopped
+  std::string bad_term;  ///< which term ("recon_image", ..., "assoc")
+  int bad_step = -1;     ///< step within the epoch whose loss was not finite
 };
 
 template <typename T>
@@ -130,7 +130,7 @@ class TrainerT {
   void forward_phase(int r, int R, int b, bool decoder);
   void backward_phase(int r, int R, int b, bool decoder, Mode mode, long t);
   void adam(std::size_t begin, std::size_t end, long t);
-  AdamStepT<T> adam_step(long t) const;  // the scalars of step t
+  AdamStepT<T> adam_step(long t) const;         // the scalars of step t
   std::size_t phase_depth(bool decoder) const;  // layers of the deeper active network
 
   ModelT<T>& model_;

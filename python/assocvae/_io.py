@@ -176,8 +176,19 @@ def load_bundle(
             arrays = {k: z[k] for k in z.files if k != _HEADER_KEY}
     except FileFormatError:
         raise
-    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError, UnicodeDecodeError,
-            NotImplementedError, OverflowError, MemoryError, RuntimeError) as exc:
+    except (
+        zipfile.BadZipFile,
+        zlib.error,
+        EOFError,
+        OSError,
+        ValueError,
+        KeyError,
+        UnicodeDecodeError,
+        NotImplementedError,
+        OverflowError,
+        MemoryError,
+        RuntimeError,
+    ) as exc:
         raise FileFormatError(f"{path}: unreadable or truncated ({type(exc).__name__}: {exc})") from None
     if not isinstance(header, dict) or header.get("kind") != kind:
         got = header.get("kind") if isinstance(header, dict) else None

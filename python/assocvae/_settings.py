@@ -71,5 +71,10 @@ def freeze(obj, cls) -> None:
 
 def engine_of(obj, cls):
     """The engine's struct ``cls`` holding the fields of the dataclass ``obj`` (validated)."""
-    return cls(**{f.name: (list(v) if isinstance(v, tuple) else v)
-                  for f in dataclasses.fields(obj) for v in (getattr(obj, f.name),)})
+    return cls(
+        **{
+            f.name: (list(v) if isinstance(v, tuple) else v)
+            for f in dataclasses.fields(obj)
+            for v in (getattr(obj, f.name),)
+        }
+    )

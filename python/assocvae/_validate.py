@@ -73,9 +73,7 @@ def as_array(
     if ndim is not None:
         allowed = (ndim,) if isinstance(ndim, int) else tuple(ndim)
         if arr.ndim not in allowed:
-            raise ValueError(
-                f"{name}: expected {' or '.join(map(str, allowed))} dimensions, got shape {arr.shape}"
-            )
+            raise ValueError(f"{name}: expected {' or '.join(map(str, allowed))} dimensions, got shape {arr.shape}")
     if not allow_empty and arr.size == 0:
         raise ValueError(f"{name}: is empty (shape {arr.shape})")
     # Floating-point data: one max and one min pass instead of isfinite and

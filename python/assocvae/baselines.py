@@ -56,8 +56,16 @@ class PaperBaseline:
     number of components, the BIC table, the PCA sizes and fit diagnostics.
     """
 
-    def __init__(self, name: str, gmm: GaussianMixture, pca_images: PCA | None,
-                 pca_motions: PCA | None, n_image: int, n_motion: int, settings: dict):
+    def __init__(
+        self,
+        name: str,
+        gmm: GaussianMixture,
+        pca_images: PCA | None,
+        pca_motions: PCA | None,
+        n_image: int,
+        n_motion: int,
+        settings: dict,
+    ):
         if name not in VARIANTS:
             raise ValueError(f"name: must be one of {', '.join(VARIANTS)}, got {name!r}")
         self.name = name
@@ -87,8 +95,13 @@ class PaperBaseline:
             arrays.update(self.pca_images.to_arrays("pca_images/"))
         if self.pca_motions is not None:
             arrays.update(self.pca_motions.to_arrays("pca_motions/"))
-        meta = {"name": self.name, "n_image": self.n_image, "n_motion": self.n_motion,
-                "gmm": self.gmm.settings(), "settings": self.settings}
+        meta = {
+            "name": self.name,
+            "n_image": self.n_image,
+            "n_motion": self.n_motion,
+            "gmm": self.gmm.settings(),
+            "settings": self.settings,
+        }
         return save_bundle(path, arrays, kind="gmm-baseline", version=1, meta=meta)
 
     @classmethod
@@ -103,8 +116,7 @@ class PaperBaseline:
         return cls(meta["name"], gmm, pv, pm, meta["n_image"], meta["n_motion"], meta["settings"])
 
     def __repr__(self) -> str:
-        return (f"PaperBaseline({self.name!r}, K={self.gmm.n_components}, "
-                f"D={self.gmm.means_.shape[1]})")
+        return f"PaperBaseline({self.name!r}, K={self.gmm.n_components}, D={self.gmm.means_.shape[1]})"
 
 
 def fit_paper_baselines(
@@ -140,20 +152,17 @@ def fit_paper_baselines(
     X_v = as_array(images, "images", ndim=2)
     X_m = as_array(motions, "motions", ndim=2)
     if X_v.shape[0] != X_m.shape[0]:
-        raise ValueError(f"images and motions: different numbers of samples "
-                         f"({X_v.shape[0]} and {X_m.shape[0]})")
+        raise ValueError(f"images and motions: different numbers of samples ({X_v.shape[0]} and {X_m.shape[0]})")
     names = list(variants)
     if not names:
         raise ValueError("variants: must not be empty")
     for n in names:
         if n not in VARIANTS:
             raise ValueError(f"variants: unknown {n!r}; choose from {', '.join(VARIANTS)}")
-    pca_variance = check_float(pca_variance, "pca_variance", min_value=0.0, max_value=1.0,
-                               strict_min=True)
+    pca_variance = check_float(pca_variance, "pca_variance", min_value=0.0, max_value=1.0, strict_min=True)
     seed = check_int(seed, "seed", min_value=0)
     N = X_v.shape[0]
-    for label, cands in (("candidates_full", candidates_full),
-                         ("candidates_diag", candidates_diag)):
+    for label, cands in (("candidates_full", candidates_full), ("candidates_diag", candidates_diag)):
         cl = [check_int(k, f"{label}[]", min_value=1) for k in cands]
         if not cl:
             raise ValueError(f"{label}: must not be empty")
@@ -176,27 +185,42 @@ def fit_paper_baselines(
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             best, table = select_by_bic(
-                data, cands, covariance_type=cov, progress=progress, tol=tol,
-                reg_covar=reg_covar, max_iter=max_iter, n_init=n_init, seed=seed,
-                threads=threads, verbose=verbose,
-                cache_dir=cache_dir)
+                data,
+                cands,
+                covariance_type=cov,
+                progress=progress,
+                tol=tol,
+                reg_covar=reg_covar,
+                max_iter=max_iter,
+                n_init=n_init,
+                seed=seed,
+                threads=threads,
+                verbose=verbose,
+                cache_dir=cache_dir,
+            )
         mine = (ConvergenceWarning, RegularizationWarning)
         ours = [w for w in caught if issubclass(w.category, mine)]
         for w in caught:  # anything else is passed on
             if w not in ours:
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         settings = {
-            "variant": n, "covariance_type": cov, "pca": use_pca,
+            "variant": n,
+            "covariance_type": cov,
+            "pca": use_pca,
             "pca_variance": pca_variance if use_pca else None,
             "pca_image_components": pcas[0].n_components_ if use_pca else None,
             "pca_motion_components": pcas[1].n_components_ if use_pca else None,
-            "n_components": best.n_components, "bic": {str(k): v for k, v in table.items()},
-            "converged": best.converged_, "n_iter": best.n_iter_,
-            "lower_bound": best.lower_bound_, "n_samples": N,
+            "n_components": best.n_components,
+            "bic": {str(k): v for k, v in table.items()},
+            "converged": best.converged_,
+            "n_iter": best.n_iter_,
+            "lower_bound": best.lower_bound_,
+            "n_samples": N,
             "warnings": sorted({str(w.message) for w in ours}),
         }
-        out[n] = PaperBaseline(n, best, pcas[0] if use_pca else None,
-                               pcas[1] if use_pca else None, X_v.shape[1], X_m.shape[1], settings)
+        out[n] = PaperBaseline(
+            n, best, pcas[0] if use_pca else None, pcas[1] if use_pca else None, X_v.shape[1], X_m.shape[1], settings
+        )
     return out
 
 
@@ -209,8 +233,9 @@ def fit_paper_baselines(
 _METRICS = ("euclidean", "cosine")
 
 
-def nearest_neighbours(query, reference, k: int = 1, *, metric: str = "euclidean",
-                       chunk: int = 512, exclude_self: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def nearest_neighbours(
+    query, reference, k: int = 1, *, metric: str = "euclidean", chunk: int = 512, exclude_self: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """Exact k nearest rows of ``reference`` (M, D) for each row of ``query`` (N, D).
 
     Returns ``(distances (N, k), indices (N, k))``, nearest first; ties are
@@ -229,15 +254,20 @@ def nearest_neighbours(query, reference, k: int = 1, *, metric: str = "euclidean
     k = check_int(k, "k", min_value=1, max_value=R.shape[0] - (1 if exclude_self else 0))
     chunk = check_int(chunk, "chunk", min_value=1)
     if exclude_self and Q.shape[0] != R.shape[0]:
-        raise ValueError(f"exclude_self: query ({Q.shape[0]} rows) and reference ({R.shape[0]} rows) "
-                         "must be the same rows")
+        raise ValueError(
+            f"exclude_self: query ({Q.shape[0]} rows) and reference ({R.shape[0]} rows) must be the same rows"
+        )
     if metric == "cosine":
+
         def unit(A, name):
             n = np.linalg.norm(A, axis=1, keepdims=True)
             if np.any(n == 0):
-                raise ValueError(f"{name}: the cosine distance is undefined for an all-zero row "
-                                 f"(row {int(np.flatnonzero(n[:, 0] == 0)[0])})")
+                raise ValueError(
+                    f"{name}: the cosine distance is undefined for an all-zero row "
+                    f"(row {int(np.flatnonzero(n[:, 0] == 0)[0])})"
+                )
             return A / n
+
         R, Q = unit(R, "reference"), unit(Q, "query")
     R32 = np.ascontiguousarray(R, dtype=np.float32)
     r2 = np.einsum("ij,ij->i", R, R).astype(np.float32)
@@ -247,22 +277,25 @@ def nearest_neighbours(query, reference, k: int = 1, *, metric: str = "euclidean
     dist = np.empty((Q.shape[0], k))
     idx = np.empty((Q.shape[0], k), dtype=np.int64)
     for s in range(0, Q.shape[0], chunk):
-        q = Q[s:s + chunk]
+        q = Q[s : s + chunk]
         q32 = q.astype(np.float32)
         d = r2[None, :] - 2.0 * (q32 @ R32.T)  # ||q||^2 is the same for a whole row
         if exclude_self:
             d[np.arange(len(q)), np.arange(s, s + len(q))] = np.inf
-        cand = np.argpartition(d, m - 1, axis=1)[:, :m] if m < R.shape[0] else \
-            np.broadcast_to(np.arange(R.shape[0]), (len(q), R.shape[0])).copy()
+        cand = (
+            np.argpartition(d, m - 1, axis=1)[:, :m]
+            if m < R.shape[0]
+            else np.broadcast_to(np.arange(R.shape[0]), (len(q), R.shape[0])).copy()
+        )
         diff = R[cand] - q[:, None, :]
         exact = np.sqrt(np.einsum("nmd,nmd->nm", diff, diff))
         if metric == "cosine":
-            exact = 0.5 * exact ** 2  # 1 - cos for unit vectors
+            exact = 0.5 * exact**2  # 1 - cos for unit vectors
         if exclude_self:
             exact[cand == np.arange(s, s + len(q))[:, None]] = np.inf
         order = np.lexsort((cand, exact), axis=1)[:, :k]
-        dist[s:s + len(q)] = np.take_along_axis(exact, order, axis=1)
-        idx[s:s + len(q)] = np.take_along_axis(cand, order, axis=1)
+        dist[s : s + len(q)] = np.take_along_axis(exact, order, axis=1)
+        idx[s : s + len(q)] = np.take_along_axis(cand, order, axis=1)
     return dist, idx
 
 
@@ -286,8 +319,15 @@ class NearestNeighbourBaseline:
 
     kind = "nn-baseline"
 
-    def __init__(self, k: int = 1, *, metric: str = "euclidean", weights: str = "uniform",
-                 embedding: str = "pixels", threads: int = 0):
+    def __init__(
+        self,
+        k: int = 1,
+        *,
+        metric: str = "euclidean",
+        weights: str = "uniform",
+        embedding: str = "pixels",
+        threads: int = 0,
+    ):
         self.k = check_int(k, "k", min_value=1)
         self.metric = _check_metric(metric)
         if weights not in ("uniform", "distance"):
@@ -425,16 +465,23 @@ class ClassMeanOracle:
         pos = np.minimum(pos, len(self.classes_) - 1)
         bad = self.classes_[pos] != lab
         if bad.any():
-            raise ValueError(f"labels: class {str(lab[np.flatnonzero(bad)[0]])!r} was not in the training data "
-                             f"(known: {''.join(self.classes_) if all(len(c) == 1 for c in self.classes_) else list(self.classes_)})")
+            raise ValueError(
+                f"labels: class {str(lab[np.flatnonzero(bad)[0]])!r} was not in the training data "
+                f"(known: {''.join(self.classes_) if all(len(c) == 1 for c in self.classes_) else list(self.classes_)})"
+            )
         return self.means_[pos].copy()
 
     def save(self, path: str | os.PathLike):
         """Write the class means to one bundle."""
         if not hasattr(self, "means_"):
             raise RuntimeError("this baseline is not fitted yet: call fit(motions, labels) first")
-        return save_bundle(path, {"means": self.means_, "counts": self.counts_}, kind=self.kind, version=1,
-                           meta={"classes": [str(c) for c in self.classes_]})
+        return save_bundle(
+            path,
+            {"means": self.means_, "counts": self.counts_},
+            kind=self.kind,
+            version=1,
+            meta={"classes": [str(c) for c in self.classes_]},
+        )
 
     @classmethod
     @refuse_malformed

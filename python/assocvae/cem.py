@@ -176,10 +176,18 @@ def minimize(
         if np.any(spread <= 0):
             raise ValueError("std0: must be > 0")
     opts = _cem_options(
-        iterations=iterations, samples=samples, elite=elite, weighting=weighting,
-        temperature=temperature, covariance=covariance, smoothing=smoothing,
-        variance_floor=variance_floor, std_tolerance=std_tolerance,
-        cost_tolerance=cost_tolerance, patience=patience, seed=seed,
+        iterations=iterations,
+        samples=samples,
+        elite=elite,
+        weighting=weighting,
+        temperature=temperature,
+        covariance=covariance,
+        smoothing=smoothing,
+        variance_floor=variance_floor,
+        std_tolerance=std_tolerance,
+        cost_tolerance=cost_tolerance,
+        patience=patience,
+        seed=seed,
     )
 
     def wrapped(z):
@@ -187,14 +195,21 @@ def minimize(
 
     r = _core.cem.minimize(wrapped, mean0, spread, opts)
     return MinimizeResult(
-        x=r["best"], cost=float(r["best_cost"]), mean=r["mean"], covariance=r["covariance"],
-        start_cost=float(r["start_cost"]), final_mean_cost=float(r["final_mean_cost"]),
-        iterations_run=int(r["iterations_run"]), converged=bool(r["converged"]),
-        evaluations=int(r["evaluations"]), mean_history=r["mean_history"],
+        x=r["best"],
+        cost=float(r["best_cost"]),
+        mean=r["mean"],
+        covariance=r["covariance"],
+        start_cost=float(r["start_cost"]),
+        final_mean_cost=float(r["final_mean_cost"]),
+        iterations_run=int(r["iterations_run"]),
+        converged=bool(r["converged"]),
+        evaluations=int(r["evaluations"]),
+        mean_history=r["mean_history"],
         best_sample_history=r["best_sample_history"],
         best_sample_cost_history=r["best_sample_cost_history"],
         mean_sample_cost_history=r["mean_sample_cost_history"],
-        cost_history=r["best_cost_history"], max_std_history=r["max_std_history"],
+        cost_history=r["best_cost_history"],
+        max_std_history=r["max_std_history"],
     )
 
 
@@ -213,7 +228,7 @@ def quarter_mask(quarter: int, side: int = IMAGE_SIDE) -> np.ndarray:
     h = side // 2
     m = np.ones((side, side), dtype=np.float32)
     r, c = divmod(quarter, 2)
-    m[r * h:(r + 1) * h, c * h:(c + 1) * h] = 0.0
+    m[r * h : (r + 1) * h, c * h : (c + 1) * h] = 0.0
     return m
 
 
@@ -239,9 +254,7 @@ def occlude(images, quarter=None, rng=None, fill: float = 0.0):
     single = images.ndim == 1 or (images.ndim == 2 and images.shape == (IMAGE_SIDE, IMAGE_SIDE))
     flat = images.reshape(1 if single else images.shape[0], -1)
     if flat.shape[1] != IMAGE_SIDE * IMAGE_SIDE:
-        raise ValueError(
-            f"images: expected (N, 784), (N, 28, 28), (784,) or (28, 28), got {images.shape}"
-        )
+        raise ValueError(f"images: expected (N, 784), (N, 28, 28), (784,) or (28, 28), got {images.shape}")
     n = flat.shape[0]
     if quarter is None:
         if rng is None or isinstance(rng, (int, np.integer)):
@@ -288,8 +301,7 @@ def _image_rows(images, masks, single: bool):
     """Validate images and masks and return them as (N, 784) float32 rows plus the image shape."""
     side2 = IMAGE_SIDE * IMAGE_SIDE
     name_i, name_m = ("image", "mask") if single else ("images", "masks")
-    imgs = as_array(images, name_i, dtype=np.float32, ndim=(1, 2) if single else (2, 3),
-                    min_value=0.0, max_value=1.0)
+    imgs = as_array(images, name_i, dtype=np.float32, ndim=(1, 2) if single else (2, 3), min_value=0.0, max_value=1.0)
     m = _as_mask(masks, name_m)
     if m.shape != imgs.shape:
         raise ValueError(f"{name_m}: expected the shape of {name_i} {imgs.shape}, got {m.shape}")
@@ -366,13 +378,22 @@ def complete_batch(
     """
     rows, mrows, shape = _image_rows(images, masks, single=False)
     search = _cem_options(
-        iterations=iterations, samples=samples, elite=elite, weighting=weighting,
-        temperature=temperature, covariance=covariance, smoothing=smoothing,
-        variance_floor=variance_floor, std_tolerance=std_tolerance,
-        cost_tolerance=cost_tolerance, patience=patience, seed=seed,
+        iterations=iterations,
+        samples=samples,
+        elite=elite,
+        weighting=weighting,
+        temperature=temperature,
+        covariance=covariance,
+        smoothing=smoothing,
+        variance_floor=variance_floor,
+        std_tolerance=std_tolerance,
+        cost_tolerance=cost_tolerance,
+        patience=patience,
+        seed=seed,
     )
-    opts = engine_settings(_core.cem.CompletionOptions, eta=eta, initial_std=initial_std, distance=distance,
-                           snapshot=snapshot)
+    opts = engine_settings(
+        _core.cem.CompletionOptions, eta=eta, initial_std=initial_std, distance=distance, snapshot=snapshot
+    )
     opts.cem = search
     opts.validate()
     threads = check_int(threads, "threads", min_value=0)
@@ -497,9 +518,26 @@ def complete(
         starts = as_array(start, "start", dtype=np.float32, ndim=1).reshape(1, -1)
     # a batch of one in the caller's image shape, so the result comes back in it
     return complete_batch(
-        model, rows.reshape(1, *shape), mrows.reshape(1, *shape), iterations=iterations, samples=samples,
-        eta=eta, seed=seed, elite=elite, weighting=weighting, temperature=temperature,
-        covariance=covariance, smoothing=smoothing, variance_floor=variance_floor,
-        initial_std=initial_std, distance=distance, snapshot=snapshot, std_tolerance=std_tolerance,
-        cost_tolerance=cost_tolerance, patience=patience, starts=starts, motion=motion, threads=threads,
+        model,
+        rows.reshape(1, *shape),
+        mrows.reshape(1, *shape),
+        iterations=iterations,
+        samples=samples,
+        eta=eta,
+        seed=seed,
+        elite=elite,
+        weighting=weighting,
+        temperature=temperature,
+        covariance=covariance,
+        smoothing=smoothing,
+        variance_floor=variance_floor,
+        initial_std=initial_std,
+        distance=distance,
+        snapshot=snapshot,
+        std_tolerance=std_tolerance,
+        cost_tolerance=cost_tolerance,
+        patience=patience,
+        starts=starts,
+        motion=motion,
+        threads=threads,
     )[0]

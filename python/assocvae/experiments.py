@@ -61,8 +61,9 @@ def _weights(xm, name, features, arm) -> np.ndarray:
     w = as_array(xm, name, ndim=2)
     width = arm.n_joints * features.n_weights
     if w.shape[1] != width:
-        raise ValueError(f"{name}: expected shape (N, {width}) ({arm.n_joints} joints x {features.n_weights} "
-                         f"weights), got {w.shape}")
+        raise ValueError(
+            f"{name}: expected shape (N, {width}) ({arm.n_joints} joints x {features.n_weights} weights), got {w.shape}"
+        )
     return w
 
 
@@ -91,8 +92,9 @@ def _paths_and_error(pred_xm, true_paths, features, arm, threads):
 def _paths_arg(paths, name: str) -> np.ndarray:
     p = as_array(paths, name, ndim=3)
     if p.shape[2] not in (2, 3) or p.shape[1] < 1:
-        raise ValueError(f"{name}: expected pen paths of shape (N, T, 3) (or (N, T, 2) in the writing "
-                         f"plane), got {p.shape}")
+        raise ValueError(
+            f"{name}: expected pen paths of shape (N, T, 3) (or (N, T, 2) in the writing plane), got {p.shape}"
+        )
     return p
 
 
@@ -113,15 +115,16 @@ def shape_error_mm(pred_paths, true_paths, *, chunk: int = 256) -> np.ndarray:
     p = _paths_arg(pred_paths, "pred_paths")
     t = _paths_arg(true_paths, "true_paths")
     if p.shape[0] != t.shape[0] or p.shape[2] != t.shape[2]:
-        raise ValueError(f"pred_paths {p.shape} and true_paths {t.shape}: need the same number of paths "
-                         "in the same units")
+        raise ValueError(
+            f"pred_paths {p.shape} and true_paths {t.shape}: need the same number of paths in the same units"
+        )
     if p.shape[2] == 3:
         p, t = writing_plane_mm(p), writing_plane_mm(t)
     out = np.empty(p.shape[0])
     for s in range(0, p.shape[0], chunk):
-        a, b = p[s:s + chunk], t[s:s + chunk]
+        a, b = p[s : s + chunk], t[s : s + chunk]
         d = np.sqrt(((a[:, :, None, :] - b[:, None, :, :]) ** 2).sum(-1))  # (n, Tp, Tt)
-        out[s:s + chunk] = 0.5 * (d.min(axis=2).mean(axis=1) + d.min(axis=1).mean(axis=1))
+        out[s : s + chunk] = 0.5 * (d.min(axis=2).mean(axis=1) + d.min(axis=1).mean(axis=1))
     return out
 
 
@@ -130,7 +133,7 @@ def letter_size_mm(paths) -> np.ndarray:
     p = _paths_arg(paths, "paths")
     xy = writing_plane_mm(p) if p.shape[2] == 3 else p
     c = xy - xy.mean(axis=1, keepdims=True)
-    return np.sqrt((c ** 2).sum(-1).mean(axis=1))
+    return np.sqrt((c**2).sum(-1).mean(axis=1))
 
 
 def render_paths(paths, *, threads: int = 0) -> np.ndarray:
@@ -179,8 +182,7 @@ class LetterClassifier:
     classifier of the 28x28 image can tell them apart.
     """
 
-    def __init__(self, k: int = 5, *, embedding: str = "pca:40", blur: float = 1.5,
-                 metric: str = "euclidean"):
+    def __init__(self, k: int = 5, *, embedding: str = "pca:40", blur: float = 1.5, metric: str = "euclidean"):
         from .baselines import NearestNeighbourBaseline
 
         self._nn = NearestNeighbourBaseline(k, metric=metric, embedding=embedding)
@@ -310,8 +312,15 @@ def score_predictions(
             coh = (said == lab).astype(float)
             coh_fold = (np.char.lower(said) == np.char.lower(lab)).astype(float)
     if per_sample is not None:
-        per_sample.update(basis_error=b, cartesian_mm=c, shape_mm=sh, image_iou=iou, coherent=coh,
-                          coherent_casefold=coh_fold, size_ratio=size)
+        per_sample.update(
+            basis_error=b,
+            cartesian_mm=c,
+            shape_mm=sh,
+            image_iou=iou,
+            coherent=coh,
+            coherent_casefold=coh_fold,
+            size_ratio=size,
+        )
     return ModelScore(
         name=name,
         basis_error=float(b.mean()),
@@ -352,9 +361,11 @@ def figure5_table(scores_by_seed: Sequence[Sequence[ModelScore]]) -> str:
     for seed in scores_by_seed[1:]:
         if [s.name for s in seed] != names:
             raise ValueError("scores_by_seed: every seed must score the same models in the same order")
-    rows = ["| model | basis-space error | Cartesian error [mm] | shape error [mm] | image IoU | "
-            "coherence | coherence, case-folded | size ratio | test samples | fit time [s] |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    rows = [
+        "| model | basis-space error | Cartesian error [mm] | shape error [mm] | image IoU | "
+        "coherence | coherence, case-folded | size ratio | test samples | fit time [s] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for i, name in enumerate(names):
         per_seed = [seed[i] for seed in scores_by_seed]
         cells = []
@@ -372,8 +383,10 @@ def figure5_table(scores_by_seed: Sequence[Sequence[ModelScore]]) -> str:
                 cells.append(f"{v[0]:.{digits}f}" + (" %" if scale == 100 else ""))
         t = np.array([s.seconds_fit for s in per_seed])
         label = f"{name} *(oracle)*" if per_seed[0].oracle and "oracle" not in name else name
-        rows.append(f"| {label} | " + " | ".join(cells) + f" | {per_seed[0].n_test} | "
-                    f"{np.nanmean(t) if np.isfinite(t).any() else float('nan'):.1f} |")
+        rows.append(
+            f"| {label} | " + " | ".join(cells) + f" | {per_seed[0].n_test} | "
+            f"{np.nanmean(t) if np.isfinite(t).any() else float('nan'):.1f} |"
+        )
     return "\n".join(rows)
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
-from ._io import load_bundle, save_bundle, refuse_malformed
+from ._io import load_bundle, refuse_malformed, save_bundle
 from ._settings import engine_settings
 from ._validate import as_array, check_choice, check_float, check_int
 
@@ -79,8 +79,10 @@ def _resolve_seed(seed, random_state):
         return seed
     if isinstance(seed, int) and isinstance(random_state, int) and seed == random_state:
         return seed
-    raise ValueError(f"seed={seed!r} and random_state={random_state!r}: give one of them "
-                     "(random_state is scikit-learn's name for seed)")
+    raise ValueError(
+        f"seed={seed!r} and random_state={random_state!r}: give one of them "
+        "(random_state is scikit-learn's name for seed)"
+    )
 
 
 def _progress_bar(enabled: bool, total: int, desc: str):
@@ -166,9 +168,18 @@ class GaussianMixture:
     ):
         self.n_components = check_int(n_components, "n_components", min_value=1, max_value=1_000_000)
         self.covariance_type = check_choice(covariance_type, "covariance_type", _COV_TYPES)
-        opts = engine_settings(_C.FitOptions, tol=tol, reg_covar=reg_covar, max_iter=max_iter, n_init=n_init,
-                               init_params=init_params, kmeans_iter=kmeans_iter, kmeans_tol=kmeans_tol,
-                               kmeans_refine=bool(kmeans_refine), threads=threads)
+        opts = engine_settings(
+            _C.FitOptions,
+            tol=tol,
+            reg_covar=reg_covar,
+            max_iter=max_iter,
+            n_init=n_init,
+            init_params=init_params,
+            kmeans_iter=kmeans_iter,
+            kmeans_tol=kmeans_tol,
+            kmeans_refine=bool(kmeans_refine),
+            threads=threads,
+        )
         self.tol, self.reg_covar, self.max_iter, self.n_init = opts.tol, opts.reg_covar, opts.max_iter, opts.n_init
         self.init_params, self.kmeans_iter, self.kmeans_tol = opts.init_params, opts.kmeans_iter, opts.kmeans_tol
         self.kmeans_refine, self.threads = opts.kmeans_refine, opts.threads
@@ -185,8 +196,7 @@ class GaussianMixture:
                     "weights_init, means_init and exactly one of precisions_init/"
                     "covariances_init must be given together"
                 )
-            self._init = self._check_params(weights_init, means_init, precisions_init,
-                                            covariances_init)
+            self._init = self._check_params(weights_init, means_init, precisions_init, covariances_init)
         else:
             self._init = None
 
@@ -211,8 +221,7 @@ class GaussianMixture:
                 try:
                     np.linalg.cholesky(prec)
                 except np.linalg.LinAlgError:
-                    raise ValueError(
-                        "precisions_init: must be symmetric positive definite") from None
+                    raise ValueError("precisions_init: must be symmetric positive definite") from None
                 cov = np.linalg.inv(prec)
                 cov = 0.5 * (cov + np.transpose(cov, (0, 2, 1)))
         if self.covariance_type == "diag":
@@ -275,8 +284,7 @@ class GaussianMixture:
         elif self._init is not None:
             start = self._init
         if start is not None and start[1].shape[1] != D:
-            raise ValueError(
-                f"X: expected {start[1].shape[1]} features (from the initial means), got {D}")
+            raise ValueError(f"X: expected {start[1].shape[1]} features (from the initial means), got {D}")
         n_runs = 1 if start is not None else self.n_init
         bar = _progress_bar(self.progress, n_runs * self.max_iter, "GMM EM")
         state = {"init": 0}
@@ -295,15 +303,24 @@ class GaussianMixture:
         callback = cb if (bar is not None or self.verbose > 1) else None
         try:
             if start is not None:
-                opts = engine_settings(_C.FitOptions, max_iter=self.max_iter, tol=self.tol,
-                                       reg_covar=self.reg_covar, threads=self.threads)
+                opts = engine_settings(
+                    _C.FitOptions, max_iter=self.max_iter, tol=self.tol, reg_covar=self.reg_covar, threads=self.threads
+                )
                 r = _C.fit_from(X, *start, self.covariance_type, opts, callback)
             else:
                 opts = engine_settings(
-                    _C.FitOptions, max_iter=self.max_iter, tol=self.tol, reg_covar=self.reg_covar,
-                    n_init=self.n_init, init_params=self.init_params, kmeans_iter=self.kmeans_iter,
-                    kmeans_tol=self.kmeans_tol, kmeans_refine=bool(self.kmeans_refine), seed=_seed(self.seed),
-                    threads=self.threads)
+                    _C.FitOptions,
+                    max_iter=self.max_iter,
+                    tol=self.tol,
+                    reg_covar=self.reg_covar,
+                    n_init=self.n_init,
+                    init_params=self.init_params,
+                    kmeans_iter=self.kmeans_iter,
+                    kmeans_tol=self.kmeans_tol,
+                    kmeans_refine=bool(self.kmeans_refine),
+                    seed=_seed(self.seed),
+                    threads=self.threads,
+                )
                 r = _C.fit(X, K, self.covariance_type, opts, callback)
         finally:
             if bar is not None:
@@ -315,8 +332,10 @@ class GaussianMixture:
         self.lower_bounds_ = np.asarray(r["history"], dtype=np.float64)
         self.best_init_ = int(r["best_init"])
         if self.verbose:
-            print(f"[GaussianMixture] K={K} {self.covariance_type}: {self.n_iter_} iterations, "
-                  f"converged={self.converged_}, lower bound {self.lower_bound_:.6f}")
+            print(
+                f"[GaussianMixture] K={K} {self.covariance_type}: {self.n_iter_} iterations, "
+                f"converged={self.converged_}, lower bound {self.lower_bound_:.6f}"
+            )
         if r["repaired"]:
             warnings.warn(
                 f"{r['repaired']} covariance(s) were singular and got extra regularisation; "
@@ -345,15 +364,15 @@ class GaussianMixture:
 
     # ------------------------------------------------------------------ scores
     def _log_prob(self, X, normalize):
-        out, lse, _ = _C.log_prob(self.weights_, self.means_, self.covariances_,
-                                  self.covariance_type, X, normalize, self.threads)
+        out, lse, _ = _C.log_prob(
+            self.weights_, self.means_, self.covariances_, self.covariance_type, X, normalize, self.threads
+        )
         return out, lse
 
     def score_samples(self, X) -> np.ndarray:
         """Log-likelihood ``log p(x_i)`` of every sample, shape (N,)."""
         X = self._check_X(X)
-        return _C.score_samples(self.weights_, self.means_, self.covariances_,
-                                self.covariance_type, X, self.threads)
+        return _C.score_samples(self.weights_, self.means_, self.covariances_, self.covariance_type, X, self.threads)
 
     def score(self, X, y=None) -> float:
         """Mean log-likelihood of ``X``."""
@@ -388,26 +407,35 @@ class GaussianMixture:
         """Draw ``(X, labels)``: ``n_samples`` points and the component of each."""
         self._check_fitted()
         n = check_int(n_samples, "n_samples", min_value=1, max_value=100_000_000)
-        X, y = _C.sample(self.weights_, self.means_, self.covariances_, self.covariance_type, n,
-                         _seed(seed))
+        X, y = _C.sample(self.weights_, self.means_, self.covariances_, self.covariance_type, n, _seed(seed))
         return X, y.astype(np.int64)
 
     # -------------------------------------------------------------------- I/O
     def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
         """The fitted parameters as named arrays (for bundles)."""
         self._check_fitted()
-        return {f"{prefix}weights": self.weights_, f"{prefix}means": self.means_,
-                f"{prefix}covariances": self.covariances_}
+        return {
+            f"{prefix}weights": self.weights_,
+            f"{prefix}means": self.means_,
+            f"{prefix}covariances": self.covariances_,
+        }
 
     def settings(self) -> dict:
         """The constructor settings and fit diagnostics as plain JSON values."""
-        d = {"n_components": self.n_components, "covariance_type": self.covariance_type,
-             "tol": self.tol, "reg_covar": self.reg_covar, "max_iter": self.max_iter,
-             "n_init": self.n_init, "init_params": self.init_params,
-             "kmeans_iter": self.kmeans_iter, "kmeans_tol": self.kmeans_tol,
-             "kmeans_refine": self.kmeans_refine,
-             "seed": self.seed if self.seed is None or isinstance(self.seed, int) else None,
-             "threads": self.threads}
+        d = {
+            "n_components": self.n_components,
+            "covariance_type": self.covariance_type,
+            "tol": self.tol,
+            "reg_covar": self.reg_covar,
+            "max_iter": self.max_iter,
+            "n_init": self.n_init,
+            "init_params": self.init_params,
+            "kmeans_iter": self.kmeans_iter,
+            "kmeans_tol": self.kmeans_tol,
+            "kmeans_refine": self.kmeans_refine,
+            "seed": self.seed if self.seed is None or isinstance(self.seed, int) else None,
+            "threads": self.threads,
+        }
         if hasattr(self, "converged_"):
             d.update(converged=self.converged_, n_iter=self.n_iter_, lower_bound=self.lower_bound_)
         return d
@@ -415,8 +443,20 @@ class GaussianMixture:
     @classmethod
     def from_arrays(cls, arrays, settings: dict, prefix: str = "") -> GaussianMixture:
         """Rebuild a fitted mixture from :meth:`to_arrays` output and :meth:`settings`."""
-        keys = ("n_components", "covariance_type", "tol", "reg_covar", "max_iter", "n_init",
-                "init_params", "kmeans_iter", "kmeans_tol", "kmeans_refine", "seed", "threads")
+        keys = (
+            "n_components",
+            "covariance_type",
+            "tol",
+            "reg_covar",
+            "max_iter",
+            "n_init",
+            "init_params",
+            "kmeans_iter",
+            "kmeans_tol",
+            "kmeans_refine",
+            "seed",
+            "threads",
+        )
         g = cls(**{k: settings[k] for k in keys if k in settings})
         w, mu, cov = (arrays[f"{prefix}{n}"] for n in ("weights", "means", "covariances"))
         g._check_params(w, mu, None, cov)
@@ -530,12 +570,9 @@ class PCA:
     ``inverse_transform(Z) = Z @ components_ + mean_``.
     """
 
-    def __init__(self, variance: float = 0.99, *, n_components: int | None = None,
-                 threads: int = 0):
-        self.variance = check_float(variance, "variance", min_value=0.0, max_value=1.0,
-                                    strict_min=True)
-        self.n_components = (None if n_components is None
-                             else check_int(n_components, "n_components", min_value=1))
+    def __init__(self, variance: float = 0.99, *, n_components: int | None = None, threads: int = 0):
+        self.variance = check_float(variance, "variance", min_value=0.0, max_value=1.0, strict_min=True)
+        self.n_components = None if n_components is None else check_int(n_components, "n_components", min_value=1)
         self.threads = check_int(threads, "threads", min_value=0)
 
     def fit(self, X, y=None) -> PCA:
@@ -544,8 +581,7 @@ class PCA:
         if X.shape[0] < 2:
             raise ValueError(f"X: PCA needs at least 2 samples, got {X.shape[0]}")
         if self.n_components is not None and self.n_components > min(X.shape):
-            raise ValueError(f"n_components: must be <= min(N, D) = {min(X.shape)}, "
-                             f"got {self.n_components}")
+            raise ValueError(f"n_components: must be <= min(N, D) = {min(X.shape)}, got {self.n_components}")
         r = _C.pca_fit(X, self.variance, self.n_components or 0, self.threads)
         self.mean_ = r["mean"]
         self.components_ = r["components"]
@@ -580,9 +616,12 @@ class PCA:
     def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
         """The fitted state as named arrays (for bundles)."""
         self._check_fitted()
-        return {f"{prefix}mean": self.mean_, f"{prefix}components": self.components_,
-                f"{prefix}explained_variance": self.explained_variance_,
-                f"{prefix}total_variance": np.array(self.total_variance_)}
+        return {
+            f"{prefix}mean": self.mean_,
+            f"{prefix}components": self.components_,
+            f"{prefix}explained_variance": self.explained_variance_,
+            f"{prefix}total_variance": np.array(self.total_variance_),
+        }
 
     @classmethod
     def from_arrays(cls, arrays, prefix: str = "", variance: float = 0.99, threads: int = 0) -> PCA:
@@ -593,8 +632,12 @@ class PCA:
                 raise ValueError(f"PCA arrays: {prefix}{k} is missing")
         p.components_ = as_array(arrays[f"{prefix}components"], f"{prefix}components", ndim=2)
         p.mean_ = as_array(arrays[f"{prefix}mean"], f"{prefix}mean", shape=(p.components_.shape[1],))
-        p.explained_variance_ = as_array(arrays[f"{prefix}explained_variance"], f"{prefix}explained_variance",
-                                         shape=(p.components_.shape[0],), min_value=0.0)
+        p.explained_variance_ = as_array(
+            arrays[f"{prefix}explained_variance"],
+            f"{prefix}explained_variance",
+            shape=(p.components_.shape[0],),
+            min_value=0.0,
+        )
         tv = as_array(arrays[f"{prefix}total_variance"], f"{prefix}total_variance", ndim=(0, 1), min_value=0.0)
         if tv.size != 1:
             raise ValueError(f"{prefix}total_variance: expected one number, got shape {tv.shape}")
@@ -609,8 +652,7 @@ class PCA:
 
     def save(self, path: str | os.PathLike):
         """Write the fitted PCA to ``path``."""
-        return save_bundle(path, self.to_arrays(), kind="pca", version=1,
-                           meta={"variance": self.variance})
+        return save_bundle(path, self.to_arrays(), kind="pca", version=1, meta={"variance": self.variance})
 
     @classmethod
     @refuse_malformed
@@ -649,10 +691,8 @@ class GMR:
         self.out_dims = _dims(out_dims, "out_dims", D)
         if set(self.in_dims) & set(self.out_dims):
             raise ValueError("in_dims and out_dims: must be disjoint")
-        self.threads = (gmm.threads if threads is None
-                        else check_int(threads, "threads", min_value=0))
-        self._args = (gmm.weights_, gmm.means_, gmm.covariances_, gmm.covariance_type,
-                      self.in_dims, self.out_dims)
+        self.threads = gmm.threads if threads is None else check_int(threads, "threads", min_value=0)
+        self._args = (gmm.weights_, gmm.means_, gmm.covariances_, gmm.covariance_type, self.in_dims, self.out_dims)
 
     def predict(self, X_in, *, return_gating: bool = False, return_components: bool = False):
         """Conditional mean (N, len(out_dims)) of ``x_out`` given ``X_in`` (N, len(in_dims)).
@@ -664,10 +704,8 @@ class GMR:
         if X.ndim == 1:
             X = X[None, :]
         if X.shape[1] != len(self.in_dims):
-            raise ValueError(f"X_in: expected shape (N, {len(self.in_dims)}) (len(in_dims)), "
-                             f"got {X.shape}")
-        mean, gating, comps = _C.gmr_predict(*self._args, X, bool(return_gating),
-                                             bool(return_components), self.threads)
+            raise ValueError(f"X_in: expected shape (N, {len(self.in_dims)}) (len(in_dims)), got {X.shape}")
+        mean, gating, comps = _C.gmr_predict(*self._args, X, bool(return_gating), bool(return_components), self.threads)
         extra = [a for a, want in ((gating, return_gating), (comps, return_components)) if want]
         return (mean, *extra) if extra else mean
 

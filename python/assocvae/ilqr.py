@@ -240,8 +240,7 @@ def _settings(cost, options):
 
 def _engine(cost: WritingCost, options: SolverOptions | None):
     """The engine's structs for the settings (the solver's only when given)."""
-    return (engine_of(cost, _ilqr.WritingCost),
-            None if options is None else engine_of(options, _ilqr.Options))
+    return (engine_of(cost, _ilqr.WritingCost), None if options is None else engine_of(options, _ilqr.Options))
 
 
 def _ik_options(max_iterations):
@@ -255,8 +254,9 @@ def _threads(threads) -> int:
     return check_int(threads, "threads", min_value=0)
 
 
-def solve_writing(arm, targets, q_init, *, cost: WritingCost | None = None,
-                  options: SolverOptions | None = None, threads: int = 0) -> WritingSolution:
+def solve_writing(
+    arm, targets, q_init, *, cost: WritingCost | None = None, options: SolverOptions | None = None, threads: int = 0
+) -> WritingSolution:
     """Optimise writing motions from initial joint paths.
 
     ``targets``: ``(T, 3)`` or ``(N, T, 3)`` Cartesian points (m, base frame);
@@ -285,9 +285,17 @@ def solve_writing(arm, targets, q_init, *, cost: WritingCost | None = None,
     return WritingSolution._from_engine(out, P)
 
 
-def write_letters(uv, arm=None, *, cost: WritingCost | None = None, options: SolverOptions | None = None,
-                  basis: str = "sigmoid", n_basis: int = 20, threads: int = 0,
-                  ik_max_iterations: int = _core.robot.IkOptions().max_iterations) -> WritingSolution:
+def write_letters(
+    uv,
+    arm=None,
+    *,
+    cost: WritingCost | None = None,
+    options: SolverOptions | None = None,
+    basis: str = "sigmoid",
+    n_basis: int = 20,
+    threads: int = 0,
+    ik_max_iterations: int = _core.robot.IkOptions().max_iterations,
+) -> WritingSolution:
     """Letters ``uv`` ``(T, 2)`` or ``(N, T, 2)`` in [-1.5, 1.5] -> IK -> iLQR -> basis weights.
 
     Targets on the paper's writing plane (:func:`assocvae.robot.writing_targets`),
@@ -314,13 +322,15 @@ def write_letters(uv, arm=None, *, cost: WritingCost | None = None, options: Sol
         raise ValueError(f"arm: the writing setting needs a {len(WRITING_Q0)}-joint arm, got {arm.n_joints}")
     P = writing_targets(a)
     R = writing_orientation(arm)
-    out = _ilqr.generate(h, P, R, np.asarray(WRITING_Q0, dtype=float), ik, *_engine(cost, options), basis, n_basis,
-                         _threads(threads))
+    out = _ilqr.generate(
+        h, P, R, np.asarray(WRITING_Q0, dtype=float), ik, *_engine(cost, options), basis, n_basis, _threads(threads)
+    )
     return WritingSolution._from_engine(out, P)
 
 
-def writing_step(arm, targets, t: int, x, u, *, cost: WritingCost | None = None, numdiff: bool = False,
-                 h: float = 1e-6) -> dict:
+def writing_step(
+    arm, targets, t: int, x, u, *, cost: WritingCost | None = None, numdiff: bool = False, h: float = 1e-6
+) -> dict:
     """Cost, next state and derivatives of step ``t`` of the writing problem.
 
     ``targets (T, 3)``, ``x (2n,)``, ``u (n,)``. Returns a dict with ``cost``,

@@ -143,8 +143,14 @@ def preprocess_image(image, *, size: int = 28, ink: str = "auto", stroke_width: 
     y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
     crop = mask[y0:y1, x0:x1].astype(np.uint8)
     scale = _WORK / max(crop.shape)
-    work = cv2.resize(crop * 255, (max(1, round(crop.shape[1] * scale)), max(1, round(crop.shape[0] * scale))),
-                      interpolation=cv2.INTER_AREA) > 127
+    work = (
+        cv2.resize(
+            crop * 255,
+            (max(1, round(crop.shape[1] * scale)), max(1, round(crop.shape[0] * scale))),
+            interpolation=cv2.INTER_AREA,
+        )
+        > 127
+    )
     width = training_stroke_width(size) if stroke_width is None else float(stroke_width)
     radius_work = max(0.5, 0.5 * width * _WORK / size)
     pad = int(np.ceil(radius_work)) + 2
@@ -153,11 +159,11 @@ def preprocess_image(image, *, size: int = 28, ink: str = "auto", stroke_width: 
     # anti-aliased redraw: coverage falls off linearly over one working pixel at the rim
     redrawn = np.clip(radius_work + 0.5 - dist, 0.0, 1.0).astype(np.float32)
     ys, xs = np.nonzero(redrawn > 0)
-    redrawn = redrawn[ys.min(): ys.max() + 1, xs.min(): xs.max() + 1]
+    redrawn = redrawn[ys.min() : ys.max() + 1, xs.min() : xs.max() + 1]
     h, w = redrawn.shape
     side = max(h, w)
     square = np.zeros((side, side), np.float32)
-    square[(side - h) // 2:(side - h) // 2 + h, (side - w) // 2:(side - w) // 2 + w] = redrawn
+    square[(side - h) // 2 : (side - h) // 2 + h, (side - w) // 2 : (side - w) // 2 + w] = redrawn
     out = cv2.resize(square, (size, size), interpolation=cv2.INTER_AREA)
     peak = float(out.max())
     if peak > 0:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from ._io import load_bundle, save_bundle, refuse_malformed
+from ._io import load_bundle, refuse_malformed, save_bundle
 from ._validate import as_array, check_choice, check_float, check_int
 
 __all__ = ["BasisFeatures", "Standardizer", "weight_index"]
@@ -47,9 +47,7 @@ class BasisFeatures:
     ``(N, n (K + 1))``; ``evaluate(w)`` maps weights back to trajectories.
     """
 
-    def __init__(
-        self, kind: str = "sigmoid", n_basis: int = 20, n_steps: int = 100, rcond: float = 1e-10
-    ):
+    def __init__(self, kind: str = "sigmoid", n_basis: int = 20, n_steps: int = 100, rcond: float = 1e-10):
         self.kind = check_choice(kind, "kind", _KINDS)
         self.n_basis = check_int(n_basis, "n_basis", min_value=1, max_value=1000)
         self.n_steps = check_int(n_steps, "n_steps", min_value=2, max_value=100000)
@@ -105,9 +103,7 @@ class BasisFeatures:
         if single:
             a = a[None]
         if a.shape[1] % self.n_weights:
-            raise ValueError(
-                f"w: length {a.shape[1]} is not a multiple of {self.n_weights} weights per joint"
-            )
+            raise ValueError(f"w: length {a.shape[1]} is not a multiple of {self.n_weights} weights per joint")
         q = self._core.evaluate(a, check_int(threads, "threads", min_value=0))
         return q[0] if single else q
 
@@ -185,9 +181,7 @@ class Standardizer:
         self._need()
         a = as_array(x, name, ndim=(1, 2))
         if a.shape[-1] != self.dim:
-            raise ValueError(
-                f"{name}: expected {self.dim} dimensions on the last axis, got shape {a.shape}"
-            )
+            raise ValueError(f"{name}: expected {self.dim} dimensions on the last axis, got shape {a.shape}")
         return a
 
     def transform(self, x) -> np.ndarray:

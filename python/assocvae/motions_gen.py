@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from . import ilqr as _ilqr
-from ._io import FileFormatError, load_bundle, save_bundle, refuse_malformed
+from ._io import FileFormatError, load_bundle, refuse_malformed, save_bundle
 from ._validate import as_array, check_choice, check_int
 
 __all__ = ["MotionPairs", "generate_motions", "load_handwriting"]
@@ -90,8 +90,10 @@ class MotionPairs:
         return int(self.q.shape[0])
 
     def __repr__(self) -> str:
-        return (f"MotionPairs({len(self)} pairs, {len(self.failed_index)} failed, xm dim {self.xm.shape[1]}, "
-                f"basis {self.meta.get('basis', {}).get('kind')})")
+        return (
+            f"MotionPairs({len(self)} pairs, {len(self.failed_index)} failed, xm dim {self.xm.shape[1]}, "
+            f"basis {self.meta.get('basis', {}).get('kind')})"
+        )
 
     @property
     def xm_standardized(self) -> np.ndarray:
@@ -131,7 +133,7 @@ class MotionPairs:
         missing = [k for k in (*_ARRAY_FIELDS, "xm_mean", "xm_std", "failed_index", "failed_reason") if k not in arrays]
         if missing:
             raise FileFormatError(f"{path}: missing arrays {missing}")
-        report = {k[len("report_"):]: v for k, v in arrays.items() if k.startswith("report_")}
+        report = {k[len("report_") :]: v for k, v in arrays.items() if k.startswith("report_")}
         return cls(
             **{k: arrays[k] for k in _ARRAY_FIELDS},
             xm_mean=arrays["xm_mean"],
@@ -166,8 +168,10 @@ def _inputs(dataset):
         dataset = load_handwriting(dataset)
     strokes = _field(dataset, "strokes")
     if strokes is None:
-        raise TypeError("dataset: expected a handwriting set (with .strokes, .images, .labels, .writers), "
-                        f"a mapping with those keys or a file path; got {type(dataset).__name__}")
+        raise TypeError(
+            "dataset: expected a handwriting set (with .strokes, .images, .labels, .writers), "
+            f"a mapping with those keys or a file path; got {type(dataset).__name__}"
+        )
     S = as_array(strokes, "dataset.strokes", ndim=3)
     if S.shape[2] != 2 or S.shape[1] < 2:
         raise ValueError(f"dataset.strokes: expected shape (N, T, 2) with T >= 2, got {S.shape}")
@@ -255,8 +259,11 @@ def generate_motions(
         "cost": cost.to_dict(),
         "solver": options.to_dict(),
         "basis": {"kind": basis, "n_basis": n_basis, "n_steps": int(T)},
-        "arm": {"source": str(getattr(arm, "source", None)), "joints": list(arm.joint_names),
-                "tip": [float(x) for x in np.asarray(arm.tip_translation).ravel()]},
+        "arm": {
+            "source": str(getattr(arm, "source", None)),
+            "joints": list(arm.joint_names),
+            "tip": [float(x) for x in np.asarray(arm.tip_translation).ravel()],
+        },
         "ik": {"max_iterations": 200},
         "thresholds": {"max_mean_error_mm": max_mean_error_mm, "max_max_error_mm": max_max_error_mm},
         "format": _VERSION,
@@ -292,23 +299,39 @@ def generate_motions(
                 try:
                     arr, hdr = load_bundle(cpath, kind=_CHUNK_KIND, versions=(_VERSION,))
                     m = hdr.get("meta", {})
-                    if m.get("fingerprint") == fp and m.get("begin") == b and m.get("end") == e and m.get("input") == digest:
+                    if (
+                        m.get("fingerprint") == fp
+                        and m.get("begin") == b
+                        and m.get("end") == e
+                        and m.get("input") == digest
+                    ):
                         chunk = (arr, list(m.get("errors", [])))
                 except (FileFormatError, OSError, ValueError):
                     chunk = None  # unreadable or stale: recompute
             if chunk is None:
-                sol = _ilqr.write_letters(S[b:e], arm, cost=cost, options=options, basis=basis,
-                                          n_basis=n_basis, threads=threads)
+                sol = _ilqr.write_letters(
+                    S[b:e], arm, cost=cost, options=options, basis=basis, n_basis=n_basis, threads=threads
+                )
                 arr = {
-                    "q": sol.q, "qd": sol.qd, "path": sol.path, "targets": sol.targets, "xm": sol.extra["xm"],
-                    "ok": sol.ok, "ik_converged": sol.extra["ik_converged"],
+                    "q": sol.q,
+                    "qd": sol.qd,
+                    "path": sol.path,
+                    "targets": sol.targets,
+                    "xm": sol.extra["xm"],
+                    "ok": sol.ok,
+                    "ik_converged": sol.extra["ik_converged"],
                     "ik_worst_point": sol.extra["ik_worst_point"],
                     **{k: (sol.extra[k] if k in sol.extra else getattr(sol, k)) for k in _REPORT_FIELDS},
                 }
                 errs = list(sol.errors)
                 if cpath is not None:
-                    save_bundle(cpath, arr, kind=_CHUNK_KIND, version=_VERSION,
-                                meta={"fingerprint": fp, "begin": b, "end": e, "input": digest, "errors": errs})
+                    save_bundle(
+                        cpath,
+                        arr,
+                        kind=_CHUNK_KIND,
+                        version=_VERSION,
+                        meta={"fingerprint": fp, "begin": b, "end": e, "input": digest, "errors": errs},
+                    )
                 chunk = (arr, errs)
             chunks.append(chunk)
             if bar is not None:
@@ -358,10 +381,22 @@ def generate_motions(
     meta["fingerprint"], meta["input"] = fp, whole
     meta["stop_reasons"] = list(_ilqr.STOP_REASONS)
     pairs = MotionPairs(
-        images=images[rows], strokes=S[rows], q=cat("q")[rows], qd=cat("qd")[rows], path=cat("path")[rows],
-        targets=cat("targets")[rows], xm=xm, xm_mean=mean, xm_std=std, labels=labels[rows],
-        writers=writers[rows], index=rows.astype(np.int64), report=report,
-        failed_index=bad.astype(np.int64), failed_reason=[reasons[i] for i in bad], meta=meta,
+        images=images[rows],
+        strokes=S[rows],
+        q=cat("q")[rows],
+        qd=cat("qd")[rows],
+        path=cat("path")[rows],
+        targets=cat("targets")[rows],
+        xm=xm,
+        xm_mean=mean,
+        xm_std=std,
+        labels=labels[rows],
+        writers=writers[rows],
+        index=rows.astype(np.int64),
+        report=report,
+        failed_index=bad.astype(np.int64),
+        failed_reason=[reasons[i] for i in bad],
+        meta=meta,
     )
     if out is not None:
         pairs.save(out)

@@ -119,9 +119,18 @@ class RunConfig:
     @classmethod
     def quick(cls, **overrides) -> RunConfig:
         """A smoke-test configuration that runs in about a minute."""
-        base = dict(per_class=8, classes="0123abcdeo", epochs=15, early_stopping=None,
-                    gmm_full_candidates=(1, 2), gmm_diag_candidates=(2, 4), gmm_max_iter=30,
-                    cem_images=6, cem_iterations=8, cem_samples=10)
+        base = dict(
+            per_class=8,
+            classes="0123abcdeo",
+            epochs=15,
+            early_stopping=None,
+            gmm_full_candidates=(1, 2),
+            gmm_diag_candidates=(2, 4),
+            gmm_max_iter=30,
+            cem_images=6,
+            cem_iterations=8,
+            cem_samples=10,
+        )
         base.update(overrides)
         return cls(**base)
 
@@ -140,10 +149,26 @@ class RunConfig:
         if root is None:
             shared = os.environ.get("ASSOCVAE_SHARED_DATA", os.path.join("..", "shared", "data"))
             root = os.path.join(shared, "unipen")
-        base = dict(source="unipen", root=str(root), max_per_class=None, augment_per_class=1200,
-                    latent_dim=4, assoc_weight=8.0, w_v=50.0, w_m=1.0, lr=1e-3, epochs=1000, batch_size=64,
-                    early_stopping=50, gmm_full_candidates=(5, 10), gmm_diag_candidates=(50, 150, 350),
-                    gmm_max_iter=100, split=(0.8, 0.1, 0.1), seeds=(0, 1, 2), cem_images=100)
+        base = dict(
+            source="unipen",
+            root=str(root),
+            max_per_class=None,
+            augment_per_class=1200,
+            latent_dim=4,
+            assoc_weight=8.0,
+            w_v=50.0,
+            w_m=1.0,
+            lr=1e-3,
+            epochs=1000,
+            batch_size=64,
+            early_stopping=50,
+            gmm_full_candidates=(5, 10),
+            gmm_diag_candidates=(50, 150, 350),
+            gmm_max_iter=100,
+            split=(0.8, 0.1, 0.1),
+            seeds=(0, 1, 2),
+            cem_images=100,
+        )
         base.update(overrides)
         return cls(**base)
 
@@ -162,8 +187,14 @@ class RunConfig:
         check_int(self.augment_per_class, "augment_per_class", min_value=0, max_value=big)
         # the model's settings are checked by the engine (one limit per setting)
         engine_settings(_core.vae.Architecture, latent_dim=self.latent_dim)
-        engine_settings(_core.vae.TrainOptions, assoc_weight=self.assoc_weight, w_v=self.w_v, w_m=self.w_m,
-                        lr=self.lr, batch_size=self.batch_size)
+        engine_settings(
+            _core.vae.TrainOptions,
+            assoc_weight=self.assoc_weight,
+            w_v=self.w_v,
+            w_m=self.w_m,
+            lr=self.lr,
+            batch_size=self.batch_size,
+        )
         check_float(self.pca_variance, "pca_variance", min_value=0.0, strict_min=True, max_value=1.0)
         check_int(self.epochs, "epochs", min_value=1, max_value=big)
         if self.early_stopping is not None:
@@ -231,9 +262,17 @@ def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None):
     """The run's handwriting set; with ``saved`` (a set an earlier run of the same data settings wrote), that one."""
     from .data import HandwritingSet, build_set
 
-    key = {"source": cfg.source, "path": cfg.path, "root": cfg.root, "categories": list(cfg.categories),
-           "classes": cfg.classes, "per_class": cfg.per_class, "max_per_class": cfg.max_per_class,
-           "augment_per_class": cfg.augment_per_class, "seed": seed}
+    key = {
+        "source": cfg.source,
+        "path": cfg.path,
+        "root": cfg.root,
+        "categories": list(cfg.categories),
+        "classes": cfg.classes,
+        "per_class": cfg.per_class,
+        "max_per_class": cfg.max_per_class,
+        "augment_per_class": cfg.augment_per_class,
+        "seed": seed,
+    }
     if saved is not None and saved.exists():
         try:
             hs = HandwritingSet.load(saved)
@@ -241,9 +280,18 @@ def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None):
             hs = None
         if hs is not None and hs.meta.get("run_data") == key:
             return hs
-    hs = build_set(cfg.source, path=cfg.path, root=cfg.root, categories=cfg.categories,
-                   per_class=cfg.per_class, augment_per_class=cfg.augment_per_class,
-                   classes=cfg.classes, seed=seed, threads=cfg.threads, progress=cfg.progress)
+    hs = build_set(
+        cfg.source,
+        path=cfg.path,
+        root=cfg.root,
+        categories=cfg.categories,
+        per_class=cfg.per_class,
+        augment_per_class=cfg.augment_per_class,
+        classes=cfg.classes,
+        seed=seed,
+        threads=cfg.threads,
+        progress=cfg.progress,
+    )
     hs = _cap_per_class(hs, cfg.max_per_class, seed)
     hs.meta["run_data"] = key
     return hs
@@ -256,11 +304,25 @@ def _train_vae(cfg: RunConfig, lam: float, seed: int, X, M, tr, va, checkpoint: 
     from .vae import AssociativeVAE
 
     def fresh():
-        return AssociativeVAE(latent_dim=cfg.latent_dim, assoc_weight=lam, w_v=cfg.w_v, w_m=cfg.w_m,
-                              lr=cfg.lr, threads=cfg.threads, seed=seed, motion_dim=M.shape[1])
+        return AssociativeVAE(
+            latent_dim=cfg.latent_dim,
+            assoc_weight=lam,
+            w_v=cfg.w_v,
+            w_m=cfg.w_m,
+            lr=cfg.lr,
+            threads=cfg.threads,
+            seed=seed,
+            motion_dim=M.shape[1],
+        )
 
-    kw = dict(validation=(X[va], M[va]) if len(va) else None, epochs=cfg.epochs, batch_size=cfg.batch_size,
-              seed=seed, early_stopping=cfg.early_stopping if len(va) else None, progress=cfg.progress)
+    kw = dict(
+        validation=(X[va], M[va]) if len(va) else None,
+        epochs=cfg.epochs,
+        batch_size=cfg.batch_size,
+        seed=seed,
+        early_stopping=cfg.early_stopping if len(va) else None,
+        progress=cfg.progress,
+    )
     if checkpoint is not None:
         checkpoint.parent.mkdir(parents=True, exist_ok=True)
         kw.update(checkpoint=checkpoint, checkpoint_every=10)
@@ -295,8 +357,10 @@ def load_skill(path):
         raise ValueError(f"{path}: unknown arm {arm_name!r} (this version knows baxter_right)")
     n_joints = 7
     if model.config["motion_dim"] != n_joints * (int(basis["n_basis"]) + 1):
-        raise ValueError(f"{path}: motion dimension {model.config['motion_dim']} does not fit "
-                         f"{n_joints} joints x {basis['n_basis']} + 1 basis weights")
+        raise ValueError(
+            f"{path}: motion dimension {model.config['motion_dim']} does not fit "
+            f"{n_joints} joints x {basis['n_basis']} + 1 basis weights"
+        )
     return model, BasisFeatures.from_config(basis), Arm.baxter_right()
 
 
@@ -342,16 +406,19 @@ class MotionFromImage:
             raise ValueError(f"names: {len(names)} names for {len(self.xm)} motions")
         written: list[Path] = []
         for i, name in enumerate(names):
-            written.append(atomic_write(folder / f"{name}_joints.csv",
-                                        lambda f, i=i: f.write(self.csv(i, "joints").encode())))
+            written.append(
+                atomic_write(folder / f"{name}_joints.csv", lambda f, i=i: f.write(self.csv(i, "joints").encode()))
+            )
             written.append(atomic_write(folder / f"{name}_joints.npy", lambda f, a=self.q[i]: np.save(f, a)))
-            written.append(atomic_write(folder / f"{name}_path.csv",
-                                        lambda f, i=i: f.write(self.csv(i, "path").encode())))
+            written.append(
+                atomic_write(folder / f"{name}_path.csv", lambda f, i=i: f.write(self.csv(i, "path").encode()))
+            )
             if plot:
                 from . import plots
 
-                fig = plots.motion_from_images_figure(self.images[i:i + 1], {"associative VAE": self.path[i:i + 1]},
-                                                      titles=[name])
+                fig = plots.motion_from_images_figure(
+                    self.images[i : i + 1], {"associative VAE": self.path[i : i + 1]}, titles=[name]
+                )
                 written.append(plots.save_figure(fig, folder / f"{name}_motion.png"))
         return written
 
@@ -408,8 +475,14 @@ def image_to_motion(
             arr = arr[None] if arr.ndim == 2 else arr
             x = np.stack([preprocess_image(a) for a in arr])
         else:
-            x = as_array(arr.reshape(-1, 784) if arr.ndim == 3 else arr, "images", dtype=np.float32,
-                         shape=(None, 784), min_value=0.0, max_value=1.0)
+            x = as_array(
+                arr.reshape(-1, 784) if arr.ndim == 3 else arr,
+                "images",
+                dtype=np.float32,
+                shape=(None, 784),
+                min_value=0.0,
+                max_value=1.0,
+            )
     completions = None
     if masks is not None:
         from .cem import complete_batch
@@ -418,8 +491,9 @@ def image_to_motion(
         m = m.reshape(1, -1) if m.ndim == 1 else m.reshape(m.shape[0], -1)
         if m.shape != x.shape:
             raise ValueError(f"masks: expected shape {x.shape} (one mask per image), got {m.shape}")
-        completions = complete_batch(model, x, m, iterations=cem_iterations, samples=cem_samples,
-                                     seed=seed, threads=threads)
+        completions = complete_batch(
+            model, x, m, iterations=cem_iterations, samples=cem_samples, seed=seed, threads=threads
+        )
         xm = np.stack([c.motion for c in completions])
         x = np.stack([c.recovered for c in completions]).reshape(len(x), -1)
     else:
@@ -448,8 +522,12 @@ def _figure_indices(labels, n_per_class: int = 1, classes: str = FIGURE_CLASSES,
 
 
 def _environment() -> dict:
-    return {"python": platform.python_version(), "machine": platform.machine(),
-            "cpus": os.cpu_count(), "platform": platform.platform()}
+    return {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "platform": platform.platform(),
+    }
 
 
 @dataclass
@@ -553,8 +631,9 @@ def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer=None)
     cfg, out, stage = config.validate(), Path(out), _timer(timer)
     arm = Arm.baxter_right()
     with stage("arm motions (IK + iLQR + basis features)"):
-        pairs = generate_motions(data.handwriting, arm=arm, out=out / "pairs.npz", threads=cfg.threads,
-                                 progress=cfg.progress)
+        pairs = generate_motions(
+            data.handwriting, arm=arm, out=out / "pairs.npz", threads=cfg.threads, progress=cfg.progress
+        )
     rep = pairs.report
     quality = {
         "pairs": len(pairs),
@@ -565,12 +644,14 @@ def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer=None)
     }
     if len(pairs) < 10:
         raise ValueError(f"only {len(pairs)} motion pairs could be generated; need at least 10")
-    return MotionsStage(pairs, BasisFeatures.from_config(pairs.meta["basis"]), arm, quality,
-                        {"motion pairs": str(out / "pairs.npz")})
+    return MotionsStage(
+        pairs, BasisFeatures.from_config(pairs.meta["basis"]), arm, quality, {"motion pairs": str(out / "pairs.npz")}
+    )
 
 
-def fit_models(config: RunConfig, out: Path, motions: MotionsStage, seed: int, *, timer=None,
-               save: bool = False) -> ModelsStage:
+def fit_models(
+    config: RunConfig, out: Path, motions: MotionsStage, seed: int, *, timer=None, save: bool = False
+) -> ModelsStage:
     """Stage 3, one seed: the letter classifier, the associative VAE (and lambda = 0), the four GMM
     baselines, the nearest-neighbour baseline and the class-mean oracle on that seed's split.
 
@@ -596,7 +677,9 @@ def fit_models(config: RunConfig, out: Path, motions: MotionsStage, seed: int, *
         truth_renders = experiments.render_paths(pairs.path[te], threads=cfg.threads)
         said = clf.predict(X[te])
         judge = {
-            "k": cfg.classifier_k, "embedding": clf.embedding, "blur": clf.blur,
+            "k": cfg.classifier_k,
+            "embedding": clf.embedding,
+            "blur": clf.blur,
             "accuracy_test_images": float(np.mean(said == L[te])),
             "accuracy_test_images_casefold": float(np.mean(np.char.lower(said) == np.char.lower(L[te]))),
             "accuracy_ilqr_paths": clf.score(truth_renders, L[te]),
@@ -612,55 +695,89 @@ def fit_models(config: RunConfig, out: Path, motions: MotionsStage, seed: int, *
         with stage(f"train {name} (seed {seed})"):
             t0 = time.perf_counter()
             tag = "vae" if lam > 0 else "vae_no_assoc"
-            vae, hist = _train_vae(cfg, lam, seed, X, M, tr, va,
-                                   out / "checkpoints" / f"{tag}_seed{seed}.npz" if cfg.resume else None)
-            models.append(FittedModel(name, lambda x, _labels, m=vae: m.image_to_motion(x),
-                                      time.perf_counter() - t0, {"latent_dim": cfg.latent_dim, "assoc_weight": lam,
-                                                                 "epochs_run": hist["epochs"]}, model=vae))
+            vae, hist = _train_vae(
+                cfg, lam, seed, X, M, tr, va, out / "checkpoints" / f"{tag}_seed{seed}.npz" if cfg.resume else None
+            )
+            models.append(
+                FittedModel(
+                    name,
+                    lambda x, _labels, m=vae: m.image_to_motion(x),
+                    time.perf_counter() - t0,
+                    {"latent_dim": cfg.latent_dim, "assoc_weight": lam, "epochs_run": hist["epochs"]},
+                    model=vae,
+                )
+            )
             histories[name] = hist
             if save:
-                files[f"model: {name}"] = str(save_skill(vae, out / "models" / f"{tag}.npz",
-                                                         basis=pairs.meta["basis"]))
+                files[f"model: {name}"] = str(save_skill(vae, out / "models" / f"{tag}.npz", basis=pairs.meta["basis"]))
             if lam == cfg.assoc_weight:
                 vae_main = vae
     if cfg.gmm:
         with stage(f"GMM baselines (seed {seed})"):
             t0 = time.perf_counter()
             baselines = fit_paper_baselines(
-                X[tr], M[tr], candidates_full=cfg.gmm_full_candidates,
-                candidates_diag=cfg.gmm_diag_candidates, pca_variance=cfg.pca_variance,
-                max_iter=cfg.gmm_max_iter, seed=seed, threads=cfg.threads, progress=cfg.progress,
-                cache_dir=out / "checkpoints" / "gmm" if cfg.resume else None)
+                X[tr],
+                M[tr],
+                candidates_full=cfg.gmm_full_candidates,
+                candidates_diag=cfg.gmm_diag_candidates,
+                pca_variance=cfg.pca_variance,
+                max_iter=cfg.gmm_max_iter,
+                seed=seed,
+                threads=cfg.threads,
+                progress=cfg.progress,
+                cache_dir=out / "checkpoints" / "gmm" if cfg.resume else None,
+            )
             fit_s = (time.perf_counter() - t0) / max(len(baselines), 1)
             for vname, bl in baselines.items():
-                models.append(FittedModel(f"GMM {vname}", lambda x, _labels, b=bl: b.predict(x), fit_s,
-                                          {k: v for k, v in bl.settings.items() if k != "warnings"}, model=bl))
+                models.append(
+                    FittedModel(
+                        f"GMM {vname}",
+                        lambda x, _labels, b=bl: b.predict(x),
+                        fit_s,
+                        {k: v for k, v in bl.settings.items() if k != "warnings"},
+                        model=bl,
+                    )
+                )
                 if save:
                     files[f"model: GMM {vname}"] = str(bl.save(out / "models" / f"gmm_{vname.replace('+', '_')}.npz"))
     if cfg.trivial_baselines:
         with stage(f"nearest-neighbour and class-mean baselines (seed {seed})"):
             t0 = time.perf_counter()
             nn = NearestNeighbourBaseline(cfg.nn_k).fit(X[tr], M[tr])
-            models.append(FittedModel(nn.name, lambda x, _labels, b=nn: b.predict(x), time.perf_counter() - t0,
-                                      nn.settings(), model=nn))
+            models.append(
+                FittedModel(
+                    nn.name, lambda x, _labels, b=nn: b.predict(x), time.perf_counter() - t0, nn.settings(), model=nn
+                )
+            )
             t0 = time.perf_counter()
             cm = ClassMeanOracle().fit(M[tr], L[tr])
-            models.append(FittedModel(cm.name, lambda _x, labels, b=cm: b.predict(labels), time.perf_counter() - t0,
-                                      oracle=True, model=cm))
+            models.append(
+                FittedModel(
+                    cm.name, lambda _x, labels, b=cm: b.predict(labels), time.perf_counter() - t0, oracle=True, model=cm
+                )
+            )
             if save:
                 files["model: nearest neighbour"] = str(nn.save(out / "models" / "nearest_neighbour.npz"))
                 files["model: class mean"] = str(cm.save(out / "models" / "class_mean.npz"))
     return ModelsStage(seed, (tr, va, te), clf, judge, models, histories, vae_main, files)
 
 
-def evaluate_models(config: RunConfig, motions: MotionsStage, fitted: ModelsStage, *, timer=None,
-                    per_sample: bool = False, reconstruction: bool = False) -> EvaluationStage:
+def evaluate_models(
+    config: RunConfig,
+    motions: MotionsStage,
+    fitted: ModelsStage,
+    *,
+    timer=None,
+    per_sample: bool = False,
+    reconstruction: bool = False,
+) -> EvaluationStage:
     """Stage 4, one seed: every metric of every model on the seed's test split (Figure 5's rows);
     ``per_sample`` keeps the per-sample values, ``reconstruction`` the VAEs' within- and
     cross-modality reconstruction errors."""
     from . import experiments
 
-    cfg, stage = config.validate(), _timer(timer)
+    config.validate()
+    stage = _timer(timer)
     pairs, features, arm = motions.pairs, motions.features, motions.arm
     te = fitted.split[2]
     X, M = pairs.images[te], pairs.xm[te]
@@ -669,10 +786,23 @@ def evaluate_models(config: RunConfig, motions: MotionsStage, fitted: ModelsStag
     with stage(f"evaluation (seed {fitted.seed})"):
         for m in fitted.models:
             store = samples.setdefault(m.name, {}) if per_sample else None
-            scores.append(experiments.score_predictions(
-                m.name, m.predict(X, L), M, pairs.path[te], features, arm, seconds_fit=m.seconds_fit,
-                images=X, labels=L, classifier=fitted.classifier, oracle=m.oracle, per_sample=store,
-                settings=m.settings))
+            scores.append(
+                experiments.score_predictions(
+                    m.name,
+                    m.predict(X, L),
+                    M,
+                    pairs.path[te],
+                    features,
+                    arm,
+                    seconds_fit=m.seconds_fit,
+                    images=X,
+                    labels=L,
+                    classifier=fitted.classifier,
+                    oracle=m.oracle,
+                    per_sample=store,
+                    settings=m.settings,
+                )
+            )
             if reconstruction and m.name in fitted.histories:
                 vae = m.model
                 recon[m.name] = {
@@ -699,8 +829,15 @@ def complete_occluded(config: RunConfig, motions: MotionsStage, fitted: ModelsSt
         rng = np.random.default_rng(fitted.seed)
         sel = te[rng.permutation(len(te))[: cfg.cem_images]]
         occ, masks, _ = occlude(pairs.images[sel], rng=rng)
-        res = complete_batch(vae, occ, masks, iterations=cfg.cem_iterations, samples=cfg.cem_samples,
-                             seed=fitted.seed, threads=cfg.threads)
+        res = complete_batch(
+            vae,
+            occ,
+            masks,
+            iterations=cfg.cem_iterations,
+            samples=cfg.cem_samples,
+            seed=fitted.seed,
+            threads=cfg.threads,
+        )
         full = vae.image_to_motion(pairs.images[sel])
         direct = vae.image_to_motion(occ)
         completed = np.stack([r.motion for r in res])
@@ -708,14 +845,17 @@ def complete_occluded(config: RunConfig, motions: MotionsStage, fitted: ModelsSt
         kinds = (("full image", full), ("occluded, encoded directly", direct), ("CEM completion", completed))
         e = {k: experiments.basis_error(v, truth) for k, v in kinds}
         c = {k: experiments.cartesian_error_mm(v, pairs.path[sel], features, arm) for k, v in kinds}
-        sh = {k: experiments.shape_error_mm(experiments.motion_paths(v, features, arm), pairs.path[sel])
-              for k, v in kinds}
+        sh = {
+            k: experiments.shape_error_mm(experiments.motion_paths(v, features, arm), pairs.path[sel]) for k, v in kinds
+        }
         hidden = masks < 0.5
         rec = np.stack([r.recovered for r in res]).reshape(len(sel), -1)
         pix = np.abs(rec - pairs.images[sel])[hidden].mean()
         pix_occ = np.abs(occ - pairs.images[sel])[hidden].mean()
         gap = e["occluded, encoded directly"].mean() - e["full image"].mean()
-        removed = (e["occluded, encoded directly"].mean() - e["CEM completion"].mean()) / gap if gap > 0 else float("nan")
+        removed = (
+            (e["occluded, encoded directly"].mean() - e["CEM completion"].mean()) / gap if gap > 0 else float("nan")
+        )
         summary = {
             "images": int(len(sel)),
             "basis_error": {k: float(v.mean()) for k, v in e.items()},
@@ -728,8 +868,16 @@ def complete_occluded(config: RunConfig, motions: MotionsStage, fitted: ModelsSt
     return CemStage(summary, sel, occ, res, completed, sh["CEM completion"])
 
 
-def make_figures(config: RunConfig, out: Path, motions: MotionsStage, fitted: ModelsStage,
-                 evaluations: Sequence[EvaluationStage], cem: CemStage | None = None, *, timer=None) -> dict:
+def make_figures(
+    config: RunConfig,
+    out: Path,
+    motions: MotionsStage,
+    fitted: ModelsStage,
+    evaluations: Sequence[EvaluationStage],
+    cem: CemStage | None = None,
+    *,
+    timer=None,
+) -> dict:
     """Stage 6: Figures 4, 5 and 6, the training curve and the latent codes as PNG under
     ``out/figures``; returns their paths by name."""
     from . import experiments, plots
@@ -743,13 +891,15 @@ def make_figures(config: RunConfig, out: Path, motions: MotionsStage, fitted: Mo
         pick = te[_figure_indices(pairs.labels[te])]
         lab = np.asarray(pairs.labels).astype(str)[pick]
         shown = [m for m in fitted.models if not m.oracle and m.name != "VAE without association (lambda=0)"]
-        paths = {m.name: experiments.motion_paths(m.predict(pairs.images[pick], lab), features, arm)
-                 for m in shown}
+        paths = {m.name: experiments.motion_paths(m.predict(pairs.images[pick], lab), features, arm) for m in shown}
         shape_of = {k: experiments.shape_error_mm(v, pairs.path[pick]) for k, v in paths.items()}
         paths["ground truth (iLQR)"] = pairs.path[pick]
-        fig = plots.motion_from_images_figure(pairs.images[pick], paths, titles=list(pairs.labels[pick]),
-                                              panel_notes={k: [f"shape {e:.1f} mm" for e in v]
-                                                           for k, v in shape_of.items()})
+        fig = plots.motion_from_images_figure(
+            pairs.images[pick],
+            paths,
+            titles=list(pairs.labels[pick]),
+            panel_notes={k: [f"shape {e:.1f} mm" for e in v] for k, v in shape_of.items()},
+        )
         files["figure 4"] = str(plots.save_figure(fig, out / "figures" / "fig4_motion_from_images.png"))
         first = evaluations[0]
         errs = {s.name: [ev.scores[i].basis_error for ev in evaluations] for i, s in enumerate(first.scores)}
@@ -762,17 +912,21 @@ def make_figures(config: RunConfig, out: Path, motions: MotionsStage, fitted: Mo
             files["training curve"] = str(plots.save_figure(fig, out / "figures" / "training_loss.png"))
         zi, _ = fitted.vae.encode(pairs.images[te], "image")
         zm, _ = fitted.vae.encode(pairs.xm[te], "motion")
-        fig = plots.latent_scatter_figure({"image": zi, "motion": zm}, pairs.labels[te],
-                                          dims="pca" if zi.shape[1] > 2 else (0, 1))
+        fig = plots.latent_scatter_figure(
+            {"image": zi, "motion": zm}, pairs.labels[te], dims="pca" if zi.shape[1] > 2 else (0, 1)
+        )
         files["latent codes"] = str(plots.save_figure(fig, out / "figures" / "latent_codes.png"))
         if cem is not None:
             its = [i for i in (3, 8, 13, 18) if i <= cfg.cem_iterations] or [cfg.cem_iterations]
             k = min(6, len(cem.selection))
             snaps = np.stack([[r.iteration_images[i - 1].reshape(-1) for i in its] for r in cem.results[:k]])
-            fig = plots.occlusion_figure(cem.occluded[:k], snaps,
-                                         experiments.motion_paths(cem.completed[:k], features, arm),
-                                         iterations=its, notes=[f"{pairs.labels[cem.selection[i]]}: shape "
-                                                                f"{cem.shape_mm[i]:.1f} mm" for i in range(k)])
+            fig = plots.occlusion_figure(
+                cem.occluded[:k],
+                snaps,
+                experiments.motion_paths(cem.completed[:k], features, arm),
+                iterations=its,
+                notes=[f"{pairs.labels[cem.selection[i]]}: shape {cem.shape_mm[i]:.1f} mm" for i in range(k)],
+            )
             files["figure 6"] = str(plots.save_figure(fig, out / "figures" / "fig6_occluded_images.png"))
     return files
 
@@ -802,8 +956,11 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
         fitted = fit_models(cfg, out, motions, int(seed), timer=stage, save=int(seed) == seed0)
         judge[int(seed)] = fitted.judge
         files.update(fitted.files)
-        evaluations.append(evaluate_models(cfg, motions, fitted, timer=stage, per_sample=int(seed) == seed0,
-                                           reconstruction=int(seed) == seed0))
+        evaluations.append(
+            evaluate_models(
+                cfg, motions, fitted, timer=stage, per_sample=int(seed) == seed0, reconstruction=int(seed) == seed0
+            )
+        )
         if first is None:
             first = fitted
     scores_by_seed = [ev.scores for ev in evaluations]
@@ -814,19 +971,44 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
     recon = evaluations[0].reconstruction
     per_sample = evaluations[0].per_sample
 
-    arrays = {f"{name}/{k}": np.asarray(v) for name, d in per_sample.items() for k, v in d.items()
-              if v is not None}
+    arrays = {f"{name}/{k}": np.asarray(v) for name, d in per_sample.items() for k, v in d.items() if v is not None}
     atomic_write(out / "per_sample.npz", lambda f: np.savez(f, **arrays))
     files["per-sample metrics"] = str(out / "per_sample.npz")
-    report = _write_report(out, cfg, data.handwriting, motions.pairs, motions.quality, table, cem_summary,
-                           stage.seconds, files, recon, judge)
-    summary = {"config": _config_dict(cfg), "stage_seconds": stage.seconds, "motion_quality": motions.quality,
-               "reconstruction": recon, "classifier": {str(k): v for k, v in judge.items()},
-               "scores": [[s.to_dict() for s in seed] for seed in scores_by_seed], "cem": cem_summary,
-               "environment": _environment(), "files": files}
+    report = _write_report(
+        out,
+        cfg,
+        data.handwriting,
+        motions.pairs,
+        motions.quality,
+        table,
+        cem_summary,
+        stage.seconds,
+        files,
+        recon,
+        judge,
+    )
+    summary = {
+        "config": _config_dict(cfg),
+        "stage_seconds": stage.seconds,
+        "motion_quality": motions.quality,
+        "reconstruction": recon,
+        "classifier": {str(k): v for k, v in judge.items()},
+        "scores": [[s.to_dict() for s in seed] for seed in scores_by_seed],
+        "cem": cem_summary,
+        "environment": _environment(),
+        "files": files,
+    }
     atomic_write(out / "results.json", lambda f: f.write(json.dumps(summary, indent=2, default=str).encode()))
-    return RunResult(out=out, report=report, scores=scores_by_seed, stage_seconds=stage.seconds, files=files,
-                     cem=cem_summary, motion_quality=motions.quality, per_sample=per_sample)
+    return RunResult(
+        out=out,
+        report=report,
+        scores=scores_by_seed,
+        stage_seconds=stage.seconds,
+        files=files,
+        cem=cem_summary,
+        motion_quality=motions.quality,
+        per_sample=per_sample,
+    )
 
 
 def _config_dict(cfg: RunConfig) -> dict:
@@ -836,64 +1018,106 @@ def _config_dict(cfg: RunConfig) -> dict:
 
 def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, files, recon, judge) -> Path:
     lines = ["# assocvae run report", ""]
-    lines += [f"Source: **{cfg.source}**, {len(hs)} handwriting samples in {len(hs.classes)} classes, "
-              f"{len(np.unique(hs.writers))} writers; {motion_quality['pairs']} motion pairs generated, "
-              f"{motion_quality['failed']} failed.", ""]
-    lines += ["## Image -> motion on the writer-independent test split (Figure 5)", "",
-              "Basis-space error: Euclidean distance between predicted and true basis weights x_m "
-              "(original units). Cartesian error: mean distance between the pen paths of the predicted and "
-              "the true motion (basis functions -> joint trajectory -> forward kinematics), in mm. "
-              "Shape error: symmetric mean nearest-point (Chamfer) distance between the two pen paths in the "
-              "writing plane, in mm (blind to writing direction and start point). Image IoU: the predicted "
-              "pen path drawn with the training renderer against the input image (ink above 0.5). "
-              "Coherence: share of predicted pen paths that the letter classifier assigns to the true "
-              "class. Size ratio: predicted over true letter size (RMS radius of the pen path). "
-              "The class-mean row is an oracle: it is given the true label. "
-              f"Mean ± std over {'seeds ' + str(list(cfg.seeds)) if len(cfg.seeds) > 1 else 'test samples'}.",
-              "", table, ""]
+    lines += [
+        f"Source: **{cfg.source}**, {len(hs)} handwriting samples in {len(hs.classes)} classes, "
+        f"{len(np.unique(hs.writers))} writers; {motion_quality['pairs']} motion pairs generated, "
+        f"{motion_quality['failed']} failed.",
+        "",
+    ]
+    lines += [
+        "## Image -> motion on the writer-independent test split (Figure 5)",
+        "",
+        "Basis-space error: Euclidean distance between predicted and true basis weights x_m "
+        "(original units). Cartesian error: mean distance between the pen paths of the predicted and "
+        "the true motion (basis functions -> joint trajectory -> forward kinematics), in mm. "
+        "Shape error: symmetric mean nearest-point (Chamfer) distance between the two pen paths in the "
+        "writing plane, in mm (blind to writing direction and start point). Image IoU: the predicted "
+        "pen path drawn with the training renderer against the input image (ink above 0.5). "
+        "Coherence: share of predicted pen paths that the letter classifier assigns to the true "
+        "class. Size ratio: predicted over true letter size (RMS radius of the pen path). "
+        "The class-mean row is an oracle: it is given the true label. "
+        f"Mean ± std over {'seeds ' + str(list(cfg.seeds)) if len(cfg.seeds) > 1 else 'test samples'}.",
+        "",
+        table,
+        "",
+    ]
     if judge:
         j = judge[int(cfg.seeds[0])]
-        lines += [f"Letter classifier (coherence judge): {j['k']}-nearest neighbours on {j['embedding']} codes "
-                  f"of the training writers' images blurred by {j['blur']:g} px; accuracy on the real test images "
-                  f"{100 * j['accuracy_test_images']:.1f} % (the ceiling; case-folded "
-                  f"{100 * j['accuracy_test_images_casefold']:.1f} %), on the rendered pen paths of the "
-                  f"true (iLQR) motions {100 * j['accuracy_ilqr_paths']:.1f} %; image IoU of those renders "
-                  f"with the input images {j['iou_ilqr_paths']:.3f} (seed {cfg.seeds[0]}).", ""]
+        lines += [
+            f"Letter classifier (coherence judge): {j['k']}-nearest neighbours on {j['embedding']} codes "
+            f"of the training writers' images blurred by {j['blur']:g} px; accuracy on the real test images "
+            f"{100 * j['accuracy_test_images']:.1f} % (the ceiling; case-folded "
+            f"{100 * j['accuracy_test_images_casefold']:.1f} %), on the rendered pen paths of the "
+            f"true (iLQR) motions {100 * j['accuracy_ilqr_paths']:.1f} %; image IoU of those renders "
+            f"with the input images {j['iou_ilqr_paths']:.3f} (seed {cfg.seeds[0]}).",
+            "",
+        ]
     n_seeds = len(cfg.seeds)
-    lines += ["![Figure 5](figures/fig5_model_comparison.png)", "",
-              f"Figure 5, top: the mean basis-space error over the test samples, averaged over "
-              f"{n_seeds} seed{'s' if n_seeds > 1 else ''}"
-              + (", whiskers the standard deviation over seeds" if n_seeds > 1 else " (no whiskers: one seed)")
-              + f"; bottom: its spread over the test samples of seed {cfg.seeds[0]} (box: quartiles, whiskers: "
-              "1.5 interquartile ranges, dot: mean); "
-              "`per_sample.npz` holds every per-sample metric.", ""]
+    lines += [
+        "![Figure 5](figures/fig5_model_comparison.png)",
+        "",
+        f"Figure 5, top: the mean basis-space error over the test samples, averaged over "
+        f"{n_seeds} seed{'s' if n_seeds > 1 else ''}"
+        + (", whiskers the standard deviation over seeds" if n_seeds > 1 else " (no whiskers: one seed)")
+        + f"; bottom: its spread over the test samples of seed {cfg.seeds[0]} (box: quartiles, whiskers: "
+        "1.5 interquartile ranges, dot: mean); "
+        "`per_sample.npz` holds every per-sample metric.",
+        "",
+    ]
     if recon:
-        lines += ["## Reconstruction within and across modalities (test split, seed " + str(cfg.seeds[0]) + ")", "",
-                  "| model | image -> image, mean abs pixel error | motion -> motion, basis-space error | "
-                  "motion -> image, mean abs pixel error |", "| --- | --- | --- | --- |"]
-        lines += [f"| {k} | {v['image_mae']:.4f} | {v['motion_basis_error']:.3f} | {v['motion_to_image_mae']:.4f} |"
-                  for k, v in recon.items()]
+        lines += [
+            "## Reconstruction within and across modalities (test split, seed " + str(cfg.seeds[0]) + ")",
+            "",
+            "| model | image -> image, mean abs pixel error | motion -> motion, basis-space error | "
+            "motion -> image, mean abs pixel error |",
+            "| --- | --- | --- | --- |",
+        ]
+        lines += [
+            f"| {k} | {v['image_mae']:.4f} | {v['motion_basis_error']:.3f} | {v['motion_to_image_mae']:.4f} |"
+            for k, v in recon.items()
+        ]
         lines += [""]
-    lines += ["## Motion data", "",
-              f"- iLQR tracking error: mean {motion_quality['mean_tracking_error_mm']:.3f} mm, "
-              f"max {motion_quality['max_tracking_error_mm']:.3f} mm; "
-              f"{100 * motion_quality['converged_fraction']:.1f} % of the solves met a convergence test within "
-              "the iteration cap (25, the paper's setting; the others stop at the cap)", ""]
+    lines += [
+        "## Motion data",
+        "",
+        f"- iLQR tracking error: mean {motion_quality['mean_tracking_error_mm']:.3f} mm, "
+        f"max {motion_quality['max_tracking_error_mm']:.3f} mm; "
+        f"{100 * motion_quality['converged_fraction']:.1f} % of the solves met a convergence test within "
+        "the iteration cap (25, the paper's setting; the others stop at the cap)",
+        "",
+    ]
     if cem:
-        lines += ["## Occluded images (Figure 6)", "",
-                  f"{cem['images']} test images with one random quarter hidden, CEM "
-                  f"{cfg.cem_iterations} iterations x {cfg.cem_samples} samples.", "",
-                  "| input | basis-space error | Cartesian error [mm] | shape error [mm] |",
-                  "| --- | --- | --- | --- |"]
+        lines += [
+            "## Occluded images (Figure 6)",
+            "",
+            f"{cem['images']} test images with one random quarter hidden, CEM "
+            f"{cfg.cem_iterations} iterations x {cfg.cem_samples} samples.",
+            "",
+            "| input | basis-space error | Cartesian error [mm] | shape error [mm] |",
+            "| --- | --- | --- | --- |",
+        ]
         for k in cem["basis_error"]:
-            lines.append(f"| {k} | {cem['basis_error'][k]:.3f} | {cem['cartesian_mm'][k]:.3f} | "
-                         f"{cem['shape_mm'][k]:.2f} |")
-        lines += ["", f"CEM removes {100 * cem['gap_removed_fraction']:.1f} % of the gap between the occluded and "
-                  f"the full image. Hidden-quarter pixel error (mean absolute): "
-                  f"{cem['hidden_pixel_mae_recovered']:.4f} recovered vs {cem['hidden_pixel_mae_occluded']:.4f} "
-                  "occluded.", "", "![Figure 6](figures/fig6_occluded_images.png)", ""]
-    lines += ["## Figures", "", "![Figure 4](figures/fig4_motion_from_images.png)", "",
-              "![latent codes](figures/latent_codes.png)", ""]
+            lines.append(
+                f"| {k} | {cem['basis_error'][k]:.3f} | {cem['cartesian_mm'][k]:.3f} | {cem['shape_mm'][k]:.2f} |"
+            )
+        lines += [
+            "",
+            f"CEM removes {100 * cem['gap_removed_fraction']:.1f} % of the gap between the occluded and "
+            f"the full image. Hidden-quarter pixel error (mean absolute): "
+            f"{cem['hidden_pixel_mae_recovered']:.4f} recovered vs {cem['hidden_pixel_mae_occluded']:.4f} "
+            "occluded.",
+            "",
+            "![Figure 6](figures/fig6_occluded_images.png)",
+            "",
+        ]
+    lines += [
+        "## Figures",
+        "",
+        "![Figure 4](figures/fig4_motion_from_images.png)",
+        "",
+        "![latent codes](figures/latent_codes.png)",
+        "",
+    ]
     lines += ["## Time per stage", "", "| stage | seconds |", "| --- | --- |"]
     lines += [f"| {k} | {v:.1f} |" for k, v in seconds.items()]
     lines += [f"| total | {sum(seconds.values()):.1f} |", ""]

@@ -119,8 +119,13 @@ def _writer_view(ax) -> None:
     ax.set_zlabel("")
 
 
-def motion_from_images_figure(images, paths_by_model: Mapping[str, np.ndarray], *, titles=None,
-                              panel_notes: Mapping[str, Sequence[str]] | None = None):
+def motion_from_images_figure(
+    images,
+    paths_by_model: Mapping[str, np.ndarray],
+    *,
+    titles=None,
+    panel_notes: Mapping[str, Sequence[str]] | None = None,
+):
     """Figure 4: each input image next to the Cartesian letter each model derives from it.
 
     ``paths_by_model`` maps a model name to an array (N, T, 3) of pen paths;
@@ -146,14 +151,17 @@ def motion_from_images_figure(images, paths_by_model: Mapping[str, np.ndarray], 
             if notes is not None:
                 if len(notes) != n:
                     raise ValueError(f"panel_notes[{m!r}]: expected {n} texts, got {len(notes)}")
-                ax3.text2D(0.5, -0.02, str(notes[i]), transform=ax3.transAxes, ha="center", va="top",
-                           fontsize=7)
+                ax3.text2D(0.5, -0.02, str(notes[i]), transform=ax3.transAxes, ha="center", va="top", fontsize=7)
     fig.tight_layout()
     return fig
 
 
-def model_comparison_figure(errors_by_model: Mapping[str, Sequence[float]], *, ylabel: str = "basis-space error",
-                            per_sample: Mapping[str, Sequence[float]] | None = None):
+def model_comparison_figure(
+    errors_by_model: Mapping[str, Sequence[float]],
+    *,
+    ylabel: str = "basis-space error",
+    per_sample: Mapping[str, Sequence[float]] | None = None,
+):
     """Figure 5: the mean error per model, and its spread over the test samples.
 
     ``errors_by_model``: per model, one mean error per seed. The bars are
@@ -190,8 +198,9 @@ def model_comparison_figure(errors_by_model: Mapping[str, Sequence[float]], *, y
     ax.set_xticklabels(names, rotation=20, ha="right", fontsize=8)
     seeds = f"{n_seeds} seeds" if n_seeds > 1 else "1 seed"
     ax.set_ylabel(f"{ylabel}\n(mean over test samples, {seeds})", fontsize=8)
-    ax.set_title("mean; whiskers: std over seeds" if n_seeds > 1 else "mean (one seed: no spread over seeds)",
-                 fontsize=9)
+    ax.set_title(
+        "mean; whiskers: std over seeds" if n_seeds > 1 else "mean (one seed: no spread over seeds)", fontsize=9
+    )
     ax.grid(axis="y", alpha=0.3)
     if spread:
         ax = axes[1, 0]
@@ -231,8 +240,9 @@ def training_curve_figure(history: Mapping[str, Mapping]):
     return fig
 
 
-def occlusion_figure(occluded, snapshots, paths, *, iterations: Sequence[int] = (3, 8, 13, 18),
-                     notes: Sequence[str] | None = None):
+def occlusion_figure(
+    occluded, snapshots, paths, *, iterations: Sequence[int] = (3, 8, 13, 18), notes: Sequence[str] | None = None
+):
     """Figure 6: occluded input, recovered images at the given iterations, final Cartesian letter.
 
     ``snapshots`` is (N, len(iterations), 784) or (N, len(iterations), 28, 28); ``paths`` (N, T, 3);
@@ -304,8 +314,7 @@ def principal_plane(codes, *, n: int = 5, extent: float = 2.0):
     n = check_int(n, "n", min_value=1, max_value=100)
     centre, axes, spread = _principal_axes(z)
     t = np.linspace(-extent, extent, n)
-    grid = (centre + np.repeat(t, n)[:, None] * spread[0] * axes[0]
-            + np.tile(t, n)[:, None] * spread[1] * axes[1])
+    grid = centre + np.repeat(t, n)[:, None] * spread[0] * axes[0] + np.tile(t, n)[:, None] * spread[1] * axes[1]
     return grid.astype(np.float32)
 
 

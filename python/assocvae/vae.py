@@ -44,7 +44,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from . import _core
-from ._io import FileFormatError, load_bundle, save_bundle, refuse_malformed
+from ._io import FileFormatError, load_bundle, refuse_malformed, save_bundle
 from ._settings import engine_settings
 from ._validate import as_array, check_choice, check_float, check_int
 
@@ -89,11 +89,15 @@ def _digest_rows(x) -> str | None:
 
 def _run_identity(config, xv, xm, val, batch_size, seed, early_stopping) -> dict:
     """What a checkpoint must match to be resumed: settings and fingerprints of the data."""
-    return {"config": dict(config, image_hidden=list(config["image_hidden"]),
-                           motion_hidden=list(config["motion_hidden"])),
-            "images": _digest_rows(xv), "motions": _digest_rows(xm),
-            "validation": None if val is None else [_digest_rows(val[0]), _digest_rows(val[1])],
-            "batch_size": batch_size, "seed": seed, "early_stopping": early_stopping}
+    return {
+        "config": dict(config, image_hidden=list(config["image_hidden"]), motion_hidden=list(config["motion_hidden"])),
+        "images": _digest_rows(xv),
+        "motions": _digest_rows(xm),
+        "validation": None if val is None else [_digest_rows(val[0]), _digest_rows(val[1])],
+        "batch_size": batch_size,
+        "seed": seed,
+        "early_stopping": early_stopping,
+    }
 
 
 @refuse_malformed
@@ -156,11 +160,26 @@ class AssociativeVAE:
         kl_weight_v: float = _TRAIN.kl_weight_v,
         kl_weight_m: float = _TRAIN.kl_weight_m,
     ):
-        arch = engine_settings(_core_vae.Architecture, image_dim=image_dim, motion_dim=motion_dim,
-                               latent_dim=latent_dim, image_hidden=image_hidden, motion_hidden=motion_hidden,
-                               logvar_limit=logvar_limit)
-        train = engine_settings(_core_vae.TrainOptions, w_v=w_v, w_m=w_m, assoc_weight=assoc_weight, assoc=assoc,
-                                lr=lr, threads=threads, kl_weight_v=kl_weight_v, kl_weight_m=kl_weight_m)
+        arch = engine_settings(
+            _core_vae.Architecture,
+            image_dim=image_dim,
+            motion_dim=motion_dim,
+            latent_dim=latent_dim,
+            image_hidden=image_hidden,
+            motion_hidden=motion_hidden,
+            logvar_limit=logvar_limit,
+        )
+        train = engine_settings(
+            _core_vae.TrainOptions,
+            w_v=w_v,
+            w_m=w_m,
+            assoc_weight=assoc_weight,
+            assoc=assoc,
+            lr=lr,
+            threads=threads,
+            kl_weight_v=kl_weight_v,
+            kl_weight_m=kl_weight_m,
+        )
         self._config = {
             "image_dim": arch.image_dim,
             "motion_dim": arch.motion_dim,
@@ -188,8 +207,13 @@ class AssociativeVAE:
         self.meta: dict = {}
 
     @staticmethod
-    def authors_scaling(batch_size: int = _TRAIN.batch_size, *, w_v: float = _TRAIN.w_v, w_m: float = _TRAIN.w_m,
-                        assoc_weight: float = _TRAIN.assoc_weight) -> dict:
+    def authors_scaling(
+        batch_size: int = _TRAIN.batch_size,
+        *,
+        w_v: float = _TRAIN.w_v,
+        w_m: float = _TRAIN.w_m,
+        assoc_weight: float = _TRAIN.assoc_weight,
+    ) -> dict:
         """Constructor weights that reproduce the loss of the authors' code for minibatches of ``batch_size``.
 
         Their code averages the image terms and the motion prior KL over the
@@ -199,9 +223,13 @@ class AssociativeVAE:
         ``kl_weight_m -> 1 / B`` and ``lambda -> B lambda`` (``w_v`` unchanged).
         """
         B = check_int(batch_size, "batch_size", min_value=1)
-        return {"w_v": check_float(w_v, "w_v", min_value=0.0), "w_m": B * check_float(w_m, "w_m", min_value=0.0),
-                "kl_weight_v": 1.0, "kl_weight_m": 1.0 / B,
-                "assoc_weight": B * check_float(assoc_weight, "assoc_weight", min_value=0.0)}
+        return {
+            "w_v": check_float(w_v, "w_v", min_value=0.0),
+            "w_m": B * check_float(w_m, "w_m", min_value=0.0),
+            "kl_weight_v": 1.0,
+            "kl_weight_m": 1.0 / B,
+            "assoc_weight": B * check_float(assoc_weight, "assoc_weight", min_value=0.0),
+        }
 
     # ------------------------------------------------------------ properties
     @property
@@ -279,16 +307,26 @@ class AssociativeVAE:
         """The engine's TrainOptions of this model (and ``batch_size``, when given)."""
         c = self._config
         extra = {} if batch_size is None else {"batch_size": batch_size}
-        return engine_settings(_core_vae.TrainOptions, w_v=c["w_v"], w_m=c["w_m"], assoc_weight=c["assoc_weight"],
-                               assoc=c["assoc"], lr=c["lr"], threads=c["threads"], kl_weight_v=c["kl_weight_v"],
-                               kl_weight_m=c["kl_weight_m"], **extra)
+        return engine_settings(
+            _core_vae.TrainOptions,
+            w_v=c["w_v"],
+            w_m=c["w_m"],
+            assoc_weight=c["assoc_weight"],
+            assoc=c["assoc"],
+            lr=c["lr"],
+            threads=c["threads"],
+            kl_weight_v=c["kl_weight_v"],
+            kl_weight_m=c["kl_weight_m"],
+            **extra,
+        )
 
     def _dim(self, modality: str) -> int:
         return self._config["image_dim" if modality == "image" else "motion_dim"]
 
     def _images(self, x, name: str) -> np.ndarray:
-        return as_array(x, name, dtype=np.float32, shape=(None, self._config["image_dim"]),
-                        min_value=0.0, max_value=1.0)
+        return as_array(
+            x, name, dtype=np.float32, shape=(None, self._config["image_dim"]), min_value=0.0, max_value=1.0
+        )
 
     def _motions_raw(self, x, name: str) -> np.ndarray:
         return as_array(x, name, dtype=np.float64, shape=(None, self._config["motion_dim"]))
@@ -433,8 +471,12 @@ class AssociativeVAE:
             val_std = None
             if val is not None:
                 val_std = (val[0], self._standardise(val[1]) if val[1] is not None else None)
-            ck = {"path": checkpoint, "every": checkpoint_every, "resume": resume,
-                  "run": _run_identity(self._config, xv, xm, val_std, batch_size, seed, early_stopping)}
+            ck = {
+                "path": checkpoint,
+                "every": checkpoint_every,
+                "resume": resume,
+                "run": _run_identity(self._config, xv, xm, val_std, batch_size, seed, early_stopping),
+            }
             return self._fit(xv, xm, val_std, epochs, batch_size, seed, early_stopping, progress, ck)
 
     def _save_checkpoint(self, path, trainer, run, history, best, since_best, best_params) -> None:
@@ -445,9 +487,19 @@ class AssociativeVAE:
             arrays["motion_mean"], arrays["motion_std"] = self._motion_mean, self._motion_std
         if best_params is not None:
             arrays.update({f"best/{k}": v for k, v in best_params.items()})
-        save_bundle(path, arrays, kind=CHECKPOINT_KIND, version=CHECKPOINT_VERSION,
-                    meta={"run": run, "step": int(st["step"]), "history": history,
-                          "best": best if math.isfinite(best) else None, "since_best": since_best})
+        save_bundle(
+            path,
+            arrays,
+            kind=CHECKPOINT_KIND,
+            version=CHECKPOINT_VERSION,
+            meta={
+                "run": run,
+                "step": int(st["step"]),
+                "history": history,
+                "best": best if math.isfinite(best) else None,
+                "since_best": since_best,
+            },
+        )
 
     def _fit(self, xv, xm, val, epochs, batch_size, seed, early_stopping, progress, ck=None) -> dict:
         c = self._config
@@ -467,10 +519,15 @@ class AssociativeVAE:
         if ck["resume"] is not None:
             arrays, meta = ck["resume"]
             if meta.get("run") != ck["run"]:
-                diff = sorted(k for k in set(meta.get("run", {})) | set(ck["run"])
-                              if meta.get("run", {}).get(k) != ck["run"].get(k))
-                raise ValueError(f"resume_from: the checkpoint belongs to another run (differs in {diff}); "
-                                 "resume with the same model settings, data, batch size, seed and early stopping")
+                diff = sorted(
+                    k
+                    for k in set(meta.get("run", {})) | set(ck["run"])
+                    if meta.get("run", {}).get(k) != ck["run"].get(k)
+                )
+                raise ValueError(
+                    f"resume_from: the checkpoint belongs to another run (differs in {diff}); "
+                    "resume with the same model settings, data, batch size, seed and early stopping"
+                )
             done = int(meta["history"]["epochs"])
             if done > epochs:
                 raise ValueError(f"resume_from: the checkpoint is at epoch {done}, beyond epochs={epochs}")
@@ -497,7 +554,9 @@ class AssociativeVAE:
                         f"training diverged in epoch {epoch} (step {res['bad_step'] + 1}): the loss term "
                         f"'{res['bad_term']}' is not finite; the weights are those of the last finite step "
                         f"(try a smaller lr, currently {c['lr']:g})",
-                        epoch=epoch, term=res["bad_term"], history=history,
+                        epoch=epoch,
+                        term=res["bad_term"],
+                        history=history,
                     )
                 for t in _TERMS:
                     history["train"][t].append(float(res[t]))
@@ -523,8 +582,7 @@ class AssociativeVAE:
                     bar.update(1)
                 if early_stopping is not None and since_best >= early_stopping:
                     history["stopped_early"] = True
-                if ck["path"] is not None and (epoch % ck["every"] == 0 or epoch == epochs
-                                               or history["stopped_early"]):
+                if ck["path"] is not None and (epoch % ck["every"] == 0 or epoch == epochs or history["stopped_early"]):
                     self._save_checkpoint(ck["path"], trainer, ck["run"], history, best, since_best, best_params)
                 if history["stopped_early"]:
                     break
@@ -649,8 +707,7 @@ class AssociativeVAE:
         if self._motion_mean is not None:
             arrays["motion_mean"] = self._motion_mean
             arrays["motion_std"] = self._motion_std
-        save_bundle(path, arrays, kind=FILE_KIND, version=FILE_VERSION,
-                    meta={"config": self.config, "user": self.meta})
+        save_bundle(path, arrays, kind=FILE_KIND, version=FILE_VERSION, meta={"config": self.config, "user": self.meta})
 
     @classmethod
     @refuse_malformed
@@ -662,28 +719,35 @@ class AssociativeVAE:
             raise FileFormatError(f"{path}: no model configuration in the header")
         stored = sum(int(a.size) for k, a in arrays.items() if k.startswith("param/"))
         try:  # refuse before allocating: a small file cannot describe a huge network
-            implied = sum(int(d) * int(h[0]) for d, h in ((cfg["image_dim"], cfg["image_hidden"]),
-                                                         (cfg["motion_dim"], cfg["motion_hidden"])) if len(h))
+            implied = sum(
+                int(d) * int(h[0])
+                for d, h in ((cfg["image_dim"], cfg["image_hidden"]), (cfg["motion_dim"], cfg["motion_hidden"]))
+                if len(h)
+            )
         except (KeyError, TypeError, ValueError, IndexError, OverflowError):
             implied = 0  # malformed: the constructor below names the problem
         if implied > stored:
-            raise FileFormatError(f"{path}: the configuration implies more weights ({implied}) than the file "
-                                  f"holds ({stored})")
+            raise FileFormatError(
+                f"{path}: the configuration implies more weights ({implied}) than the file holds ({stored})"
+            )
         try:
             model = cls(**cfg)
         except (TypeError, ValueError) as exc:
             raise FileFormatError(f"{path}: invalid model configuration ({exc})") from None
-        params = {k[len("param/"):]: v for k, v in arrays.items() if k.startswith("param/")}
+        params = {k[len("param/") :]: v for k, v in arrays.items() if k.startswith("param/")}
         expected = model._model.param_shapes()
         if set(params) != set(expected):
             missing = sorted(set(expected) - set(params))
             extra = sorted(set(params) - set(expected))
-            raise FileFormatError(f"{path}: weight arrays do not match the configuration "
-                                  f"(missing {missing[:3]}, unexpected {extra[:3]})")
+            raise FileFormatError(
+                f"{path}: weight arrays do not match the configuration (missing {missing[:3]}, unexpected {extra[:3]})"
+            )
         for k, shape in expected.items():
             if tuple(params[k].shape) != tuple(shape) or params[k].dtype != np.float32:
-                raise FileFormatError(f"{path}: array {k!r} has shape {params[k].shape} "
-                                      f"{params[k].dtype}, expected {tuple(shape)} float32")
+                raise FileFormatError(
+                    f"{path}: array {k!r} has shape {params[k].shape} "
+                    f"{params[k].dtype}, expected {tuple(shape)} float32"
+                )
         try:
             model._model.set_params(params)
         except ValueError as exc:

@@ -10,7 +10,9 @@ target_compile_definitions(_core PRIVATE ASSOCVAE_VERSION="${SKBUILD_PROJECT_VER
 install(TARGETS _core DESTINATION assocvae)
 
 if(ASSOCVAE_INPLACE)
-  add_custom_command(TARGET _core POST_BUILD
+  add_custom_command(
+    TARGET _core
+    POST_BUILD
     COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:_core> ${PROJECT_SOURCE_DIR}/python/assocvae/
     COMMENT "Copying _core into python/assocvae for in-place use")
 endif()

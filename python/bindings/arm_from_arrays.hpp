@@ -12,15 +12,15 @@
 
 namespace assocvae::bind {
 
-inline std::shared_ptr<const robot::Arm> make_arm(const std::vector<std::string>& names,
-                                    const std::vector<bool>& revolute, CArray<double> rotations,
-                                    CArray<double> translations, CArray<double> axes,
-                                    CArray<double> lower, CArray<double> upper, CArray<double> masses,
-                                    CArray<double> coms, CArray<double> inertias,
-                                    const std::string& base, const std::string& tip,
-                                    CArray<double> tip_rotation, CArray<double> tip_translation) {
+inline std::shared_ptr<const robot::Arm> make_arm(
+    const std::vector<std::string>& names, const std::vector<bool>& revolute,
+    CArray<double> rotations, CArray<double> translations, CArray<double> axes,
+    CArray<double> lower, CArray<double> upper, CArray<double> masses, CArray<double> coms,
+    CArray<double> inertias, const std::string& base, const std::string& tip,
+    CArray<double> tip_rotation, CArray<double> tip_translation) {
   const py::ssize_t k = static_cast<py::ssize_t>(names.size());
-  if (static_cast<py::ssize_t>(revolute.size()) != k) throw py::value_error("revolute: one flag per joint");
+  if (static_cast<py::ssize_t>(revolute.size()) != k)
+    throw py::value_error("revolute: one flag per joint");
   check_ndim(rotations, 3, "rotations");
   check_dim(rotations, 0, k, "rotations");
   check_dim(rotations, 1, 3, "rotations");

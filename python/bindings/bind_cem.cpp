@@ -121,49 +121,66 @@ Eigen::Map<const RowMatrixXf> map2(const CArray<float>& a) {
 ASSOCVAE_BIND(cem, m) {
   m.doc() = "Cross-entropy method over R^d and latent-space completion of occluded inputs (eq. 8).";
 
-  bind::settings_class(py::class_<cem::Options>(m, "Options",
-                           "Cross-entropy settings (cpp/cem/cem.hpp): the engine's defaults, read/write "
-                           "fields, validate() raises ValueError naming the first bad setting.")
-      .def_readwrite("samples", &cem::Options::samples)
-      .def_readwrite("iterations", &cem::Options::iterations)
-      .def_property(
-          "weighting", [](const cem::Options& o) { return std::string(cem::to_string(o.weighting)); },
-          [](cem::Options& o, const std::string& s) { o.weighting = cem::parse_weighting(s); },
-          "'elite' (top-k refit) or 'exponential'.")
-      .def_readwrite("elite", &cem::Options::elite, "k of the elite refit (0: samples // 4, at least 2).")
-      .def_property_readonly("elite_count", &cem::Options::elite_count, "The k the refit uses.")
-      .def_readwrite("temperature", &cem::Options::temperature)
-      .def_property(
-          "covariance", [](const cem::Options& o) { return std::string(cem::to_string(o.covariance)); },
-          [](cem::Options& o, const std::string& s) { o.covariance = cem::parse_covariance(s); },
-          "'diagonal' or 'full'.")
-      .def_readwrite("smoothing", &cem::Options::smoothing)
-      .def_readwrite("variance_floor", &cem::Options::variance_floor)
-      .def_readwrite("std_tolerance", &cem::Options::std_tolerance)
-      .def_readwrite("cost_tolerance", &cem::Options::cost_tolerance)
-      .def_readwrite("patience", &cem::Options::patience)
-      .def_readwrite("seed", &cem::Options::seed)
-  );
+  bind::settings_class(
+      py::class_<cem::Options>(
+          m, "Options",
+          "Cross-entropy settings (cpp/cem/cem.hpp): the engine's defaults, read/write "
+          "fields, validate() raises ValueError naming the first bad setting.")
+          .def_readwrite("samples", &cem::Options::samples)
+          .def_readwrite("iterations", &cem::Options::iterations)
+          .def_property(
+              "weighting",
+              [](const cem::Options& o) { return std::string(cem::to_string(o.weighting)); },
+              [](cem::Options& o, const std::string& s) { o.weighting = cem::parse_weighting(s); },
+              "'elite' (top-k refit) or 'exponential'.")
+          .def_readwrite("elite", &cem::Options::elite,
+                         "k of the elite refit (0: samples // 4, at least 2).")
+          .def_property_readonly("elite_count", &cem::Options::elite_count, "The k the refit uses.")
+          .def_readwrite("temperature", &cem::Options::temperature)
+          .def_property(
+              "covariance",
+              [](const cem::Options& o) { return std::string(cem::to_string(o.covariance)); },
+              [](cem::Options& o, const std::string& s) {
+                o.covariance = cem::parse_covariance(s);
+              },
+              "'diagonal' or 'full'.")
+          .def_readwrite("smoothing", &cem::Options::smoothing)
+          .def_readwrite("variance_floor", &cem::Options::variance_floor)
+          .def_readwrite("std_tolerance", &cem::Options::std_tolerance)
+          .def_readwrite("cost_tolerance", &cem::Options::cost_tolerance)
+          .def_readwrite("patience", &cem::Options::patience)
+          .def_readwrite("seed", &cem::Options::seed));
 
-  bind::settings_class(py::class_<cem::CompletionOptions>(m, "CompletionOptions",
-                                     "Completion settings (cpp/cem/completion.hpp): the search's Options "
-                                     "in `cem` plus the objective's; validate() checks both.")
-      .def_readwrite("cem", &cem::CompletionOptions::cem)
-      .def_readwrite("eta", &cem::CompletionOptions::eta)
-      .def_property(
-          "distance", [](const cem::CompletionOptions& o) { return std::string(cem::to_string(o.distance)); },
-          [](cem::CompletionOptions& o, const std::string& s) { o.distance = cem::parse_distance(s); },
-          "'euclidean', 'squared' or 'mean_squared'.")
-      .def_readwrite("initial_std", &cem::CompletionOptions::initial_std)
-      .def_property(
-          "snapshot", [](const cem::CompletionOptions& o) { return std::string(cem::to_string(o.snapshot)); },
-          [](cem::CompletionOptions& o, const std::string& s) { o.snapshot = cem::parse_snapshot(s); },
-          "'mean' or 'best'.")
-  );
+  bind::settings_class(py::class_<cem::CompletionOptions>(
+                           m, "CompletionOptions",
+                           "Completion settings (cpp/cem/completion.hpp): the search's Options "
+                           "in `cem` plus the objective's; validate() checks both.")
+                           .def_readwrite("cem", &cem::CompletionOptions::cem)
+                           .def_readwrite("eta", &cem::CompletionOptions::eta)
+                           .def_property(
+                               "distance",
+                               [](const cem::CompletionOptions& o) {
+                                 return std::string(cem::to_string(o.distance));
+                               },
+                               [](cem::CompletionOptions& o, const std::string& s) {
+                                 o.distance = cem::parse_distance(s);
+                               },
+                               "'euclidean', 'squared' or 'mean_squared'.")
+                           .def_readwrite("initial_std", &cem::CompletionOptions::initial_std)
+                           .def_property(
+                               "snapshot",
+                               [](const cem::CompletionOptions& o) {
+                                 return std::string(cem::to_string(o.snapshot));
+                               },
+                               [](cem::CompletionOptions& o, const std::string& s) {
+                                 o.snapshot = cem::parse_snapshot(s);
+                               },
+                               "'mean' or 'best'."));
 
   m.def(
       "minimize",
-      [](py::function cost, CArray<double> mean0, CArray<double> spread, const cem::Options& options) {
+      [](py::function cost, CArray<double> mean0, CArray<double> spread,
+         const cem::Options& options) {
         bind::check_ndim(mean0, 1, "mean0");
         const int d = static_cast<int>(mean0.shape(0));
         cem::Optimizer opt(d, options);
@@ -230,7 +247,8 @@ ASSOCVAE_BIND(cem, m) {
         {
           py::gil_scoped_release release;
           if (have_starts) {
-            res = cem::complete_batch_vae(model, map2(starts), map2(images), map2(masks), o, threads);
+            res =
+                cem::complete_batch_vae(model, map2(starts), map2(images), map2(masks), o, threads);
           } else {
             // Start from the encoder means of the observed (occluded) images.
             enc = cem::encode_image_means(model, map2(images), threads);

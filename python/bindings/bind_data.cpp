@@ -2,13 +2,10 @@
 // synthesis and extraction.
 #include <pybind11/stl.h>
 
-#include <optional>
-
 #include <memory>
+#include <optional>
 #include <vector>
 
-#include "data/render.hpp"
-#include "data/sigma_lognormal.hpp"
 #include "data/render.hpp"
 #include "data/sigma_lognormal.hpp"
 #include "data/strokes.hpp"
@@ -53,13 +50,17 @@ py::dict segments_to_dict(assocvae::data::UnipenSegments&& s) {
 
 void check_offsets(const CArray<std::int64_t>& offsets, py::ssize_t npts, const char* name) {
   assocvae::bind::check_ndim(offsets, 1, name);
-  if (offsets.shape(0) < 1) throw py::value_error(std::string(name) + ": expected shape (N+1,), got (0,)");
+  if (offsets.shape(0) < 1)
+    throw py::value_error(std::string(name) + ": expected shape (N+1,), got (0,)");
   const auto* o = offsets.data();
   if (o[0] != 0) throw py::value_error(std::string(name) + ": must start at 0");
   for (py::ssize_t i = 0; i + 1 < offsets.shape(0); ++i)
-    if (o[i + 1] <= o[i]) throw py::value_error(std::string(name) + ": must increase strictly (empty polyline " + std::to_string(i) + ")");
+    if (o[i + 1] <= o[i])
+      throw py::value_error(std::string(name) + ": must increase strictly (empty polyline " +
+                            std::to_string(i) + ")");
   if (o[offsets.shape(0) - 1] != npts)
-    throw py::value_error(std::string(name) + ": must end at the number of points " + std::to_string(npts));
+    throw py::value_error(std::string(name) + ": must end at the number of points " +
+                          std::to_string(npts));
 }
 
 }  // namespace
@@ -98,7 +99,8 @@ ASSOCVAE_BIND(data, m) {
 
   m.def(
       "resample",
-      [](const CArray<double>& xy, const CArray<std::int64_t>& offsets, int n, bool normalize, int threads) {
+      [](const CArray<double>& xy, const CArray<std::int64_t>& offsets, int n, bool normalize,
+         int threads) {
         assocvae::bind::check_ndim(xy, 2, "xy");
         assocvae::bind::check_dim(xy, 1, 2, "xy");
         check_offsets(offsets, xy.shape(0), "offsets");
@@ -108,8 +110,8 @@ ASSOCVAE_BIND(data, m) {
         double* o = out.mutable_data();
         {
           py::gil_scoped_release release;
-          assocvae::data::resample_batch(xy.data(), xy.shape(0), offsets.data(), count, n, normalize, o,
-                                         threads);
+          assocvae::data::resample_batch(xy.data(), xy.shape(0), offsets.data(), count, n,
+                                         normalize, o, threads);
         }
         return out;
       },
@@ -118,18 +120,20 @@ ASSOCVAE_BIND(data, m) {
       "Resample polylines (xy (P, 2), offsets (N+1,)) to n points by arc length -> (N, n, 2);\n"
       "normalize centres on the mean and scales into [-1.5, 1.5] keeping aspect.");
 
-
   m.def(
       "render",
-      [](const CArray<double>& xy, const CArray<std::int64_t>& stroke_point, const CArray<std::int64_t>& item_stroke,
-         int size, double canvas, double line_width, int supersample, int threads) {
+      [](const CArray<double>& xy, const CArray<std::int64_t>& stroke_point,
+         const CArray<std::int64_t>& item_stroke, int size, double canvas, double line_width,
+         int supersample, int threads) {
         assocvae::bind::check_ndim(xy, 2, "xy");
         assocvae::bind::check_dim(xy, 1, 2, "xy");
         check_offsets(stroke_point, xy.shape(0), "stroke_point");
         check_offsets(item_stroke, stroke_point.shape(0) - 1, "item_stroke");
         if (size < 1 || size > 4096) throw py::value_error("size: must be in [1, 4096]");
-        if (supersample < 1 || supersample > 32) throw py::value_error("supersample: must be in [1, 32]");
-        if (!(canvas > 0) || !(line_width > 0)) throw py::value_error("canvas, line_width: must be positive");
+        if (supersample < 1 || supersample > 32)
+          throw py::value_error("supersample: must be in [1, 32]");
+        if (!(canvas > 0) || !(line_width > 0))
+          throw py::value_error("canvas, line_width: must be positive");
         const py::ssize_t count = item_stroke.shape(0) - 1;
         py::array_t<float> out({count, static_cast<py::ssize_t>(size) * size});
         float* o = out.mutable_data();
@@ -140,14 +144,17 @@ ASSOCVAE_BIND(data, m) {
         opt.supersample = supersample;
         {
           py::gil_scoped_release release;
-          assocvae::data::render_batch(xy.data(), stroke_point.data(), item_stroke.data(), count, opt, o, threads);
+          assocvae::data::render_batch(xy.data(), stroke_point.data(), item_stroke.data(), count,
+                                       opt, o, threads);
         }
         return out;
       },
       py::arg("xy"), py::arg("stroke_point"), py::arg("item_stroke"), py::arg("size") = 28,
-      py::arg("canvas") = 400.0, py::arg("line_width") = 12.0, py::arg("supersample") = 3, py::arg("threads") = 0,
+      py::arg("canvas") = 400.0, py::arg("line_width") = 12.0, py::arg("supersample") = 3,
+      py::arg("threads") = 0,
       "Render items (strokes item_stroke[i]..item_stroke[i+1]-1, points stroke_point[k]..) as\n"
-      "thick anti-aliased lines cropped to their bounding box -> (N, size*size) float32 in [0, 1].");
+      "thick anti-aliased lines cropped to their bounding box -> (N, size*size) float32 in [0, "
+      "1].");
 
   m.def(
       "sl_synthesize",
@@ -169,14 +176,16 @@ ASSOCVAE_BIND(data, m) {
         double* o = out.mutable_data();
         {
           py::gil_scoped_release release;
-          assocvae::data::sigma_lognormal_synthesize(reinterpret_cast<const assocvae::data::Lognormal*>(params.data()),
-                                                     offsets.data(), count, n, o, threads, win);
+          assocvae::data::sigma_lognormal_synthesize(
+              reinterpret_cast<const assocvae::data::Lognormal*>(params.data()), offsets.data(),
+              count, n, o, threads, win);
         }
         return out;
       },
       py::arg("params"), py::arg("offsets"), py::arg("n_times") = 200, py::arg("threads") = 0,
       py::arg("windows") = py::none(),
-      "Pen positions of sigma-lognormal strokes: params (M, 6) rows (D, t0, mu, sigma, theta_s, theta_e),\n"
+      "Pen positions of sigma-lognormal strokes: params (M, 6) rows (D, t0, mu, sigma, theta_s, "
+      "theta_e),\n"
       "item i = rows offsets[i]..offsets[i+1]-1 -> (N, n_times, 2) at equal times over each span\n"
       "(or over windows (N, 2) = (t_begin, t_end)).");
 
@@ -190,10 +199,12 @@ ASSOCVAE_BIND(data, m) {
         double* o = out.mutable_data();
         const auto* c = reinterpret_cast<const assocvae::data::Lognormal*>(params.data());
         for (py::ssize_t k = 0; k < t.shape(0); ++k)
-          assocvae::data::sigma_lognormal_velocity(c, static_cast<int>(params.shape(0)), t.data()[k], o[2 * k], o[2 * k + 1]);
+          assocvae::data::sigma_lognormal_velocity(c, static_cast<int>(params.shape(0)),
+                                                   t.data()[k], o[2 * k], o[2 * k + 1]);
         return out;
       },
-      py::arg("params"), py::arg("t"), "Velocity (T, 2) of one sigma-lognormal stroke at times t (T,).");
+      py::arg("params"), py::arg("t"),
+      "Velocity (T, 2) of one sigma-lognormal stroke at times t (T,).");
 
   m.def(
       "sl_extract",
@@ -205,7 +216,8 @@ ASSOCVAE_BIND(data, m) {
         assocvae::bind::check_ndim(rates, 1, "rates");
         const py::ssize_t count = offsets.shape(0) - 1;
         assocvae::bind::check_dim(rates, 0, count, "rates");
-        if (max_components < 1 || max_components > 64) throw py::value_error("max_components: must be in [1, 64]");
+        if (max_components < 1 || max_components > 64)
+          throw py::value_error("max_components: must be in [1, 64]");
         if (max_iterations < 1) throw py::value_error("max_iterations: must be >= 1");
         if (!(smooth >= 0)) throw py::value_error("smooth: must be >= 0");
         assocvae::data::ExtractOptions opt;
@@ -216,22 +228,25 @@ ASSOCVAE_BIND(data, m) {
         std::vector<assocvae::data::ExtractResult> res;
         {
           py::gil_scoped_release release;
-          res = assocvae::data::sigma_lognormal_extract_batch(xy.data(), offsets.data(), rates.data(), count, opt,
-                                                             threads);
+          res = assocvae::data::sigma_lognormal_extract_batch(xy.data(), offsets.data(),
+                                                              rates.data(), count, opt, threads);
         }
         std::vector<std::int64_t> off{0};
         std::vector<double> params, snr;
         for (auto& r : res) {
-          for (auto& c : r.comps) params.insert(params.end(), {c.D, c.t0, c.mu, c.sigma, c.theta_s, c.theta_e});
+          for (auto& c : r.comps)
+            params.insert(params.end(), {c.D, c.t0, c.mu, c.sigma, c.theta_s, c.theta_e});
           off.push_back(off.back() + static_cast<std::int64_t>(r.comps.size()));
           snr.push_back(r.snr_db);
         }
         const auto M = static_cast<py::ssize_t>(params.size() / 6);
         return py::make_tuple(to_numpy(std::move(params), {M, 6}),
-                              to_numpy(std::move(off), {count + 1}), to_numpy(std::move(snr), {count}));
+                              to_numpy(std::move(off), {count + 1}),
+                              to_numpy(std::move(snr), {count}));
       },
       py::arg("xy"), py::arg("offsets"), py::arg("rates"), py::arg("target_snr_db") = 20.0,
-      py::arg("max_components") = 16, py::arg("max_iterations") = 60, py::arg("smooth") = 1.0, py::arg("threads") = 0,
+      py::arg("max_components") = 16, py::arg("max_iterations") = 60, py::arg("smooth") = 1.0,
+      py::arg("threads") = 0,
       "Fit sigma-lognormal components to strokes (xy (P, 2), offsets (N+1,), rates (N,) Hz)\n"
       "-> (params (M, 6), component offsets (N+1,), velocity SNR in dB (N,)).");
 
@@ -243,7 +258,8 @@ ASSOCVAE_BIND(data, m) {
         if (xy.shape(0) < 2) throw py::value_error("xy: needs at least 2 points");
         if (!(rate > 0)) throw py::value_error("rate: must be positive");
         py::array_t<double> out({xy.shape(0), py::ssize_t(2)});
-        assocvae::data::stroke_velocity(xy.data(), static_cast<int>(xy.shape(0)), rate, smooth, out.mutable_data());
+        assocvae::data::stroke_velocity(xy.data(), static_cast<int>(xy.shape(0)), rate, smooth,
+                                        out.mutable_data());
         return out;
       },
       py::arg("xy"), py::arg("rate"), py::arg("smooth") = 1.0,

@@ -120,23 +120,25 @@ ASSOCVAE_BIND(gmm, m) {
       "kernel is used, and abt_kernel: the diagonal E-step GEMM kernel chosen at run time "
       "('avx512', 'avx2' or 'eigen').");
 
-  bind::settings_class(py::class_<gmm::FitOptions>(m, "FitOptions",
-                                                    "EM settings (cpp/gmm/gmm.hpp): the engine's "
-                                                    "defaults, read/write fields, validate() raises "
-                                                    "ValueError naming the first bad setting.")
-      .def_readwrite("max_iter", &gmm::FitOptions::max_iter)
-      .def_readwrite("tol", &gmm::FitOptions::tol)
-      .def_readwrite("reg_covar", &gmm::FitOptions::reg_covar)
-      .def_readwrite("n_init", &gmm::FitOptions::n_init)
-      .def_property(
-          "init_params", [](const gmm::FitOptions& o) { return std::string(gmm::to_string(o.init)); },
-          [](gmm::FitOptions& o, const std::string& s) { o.init = gmm::parse_init(s); },
-          "'kmeans', 'k-means++', 'random' or 'random_from_data'.")
-      .def_readwrite("kmeans_iter", &gmm::FitOptions::kmeans_iter)
-      .def_readwrite("kmeans_tol", &gmm::FitOptions::kmeans_tol)
-      .def_readwrite("kmeans_refine", &gmm::FitOptions::kmeans_refine)
-      .def_readwrite("seed", &gmm::FitOptions::seed)
-      .def_readwrite("threads", &gmm::FitOptions::threads));
+  bind::settings_class(
+      py::class_<gmm::FitOptions>(m, "FitOptions",
+                                  "EM settings (cpp/gmm/gmm.hpp): the engine's "
+                                  "defaults, read/write fields, validate() raises "
+                                  "ValueError naming the first bad setting.")
+          .def_readwrite("max_iter", &gmm::FitOptions::max_iter)
+          .def_readwrite("tol", &gmm::FitOptions::tol)
+          .def_readwrite("reg_covar", &gmm::FitOptions::reg_covar)
+          .def_readwrite("n_init", &gmm::FitOptions::n_init)
+          .def_property(
+              "init_params",
+              [](const gmm::FitOptions& o) { return std::string(gmm::to_string(o.init)); },
+              [](gmm::FitOptions& o, const std::string& s) { o.init = gmm::parse_init(s); },
+              "'kmeans', 'k-means++', 'random' or 'random_from_data'.")
+          .def_readwrite("kmeans_iter", &gmm::FitOptions::kmeans_iter)
+          .def_readwrite("kmeans_tol", &gmm::FitOptions::kmeans_tol)
+          .def_readwrite("kmeans_refine", &gmm::FitOptions::kmeans_refine)
+          .def_readwrite("seed", &gmm::FitOptions::seed)
+          .def_readwrite("threads", &gmm::FitOptions::threads));
 
   m.def(
       "fit",
@@ -221,7 +223,8 @@ ASSOCVAE_BIND(gmm, m) {
         return res;
       },
       py::arg("weights"), py::arg("means"), py::arg("covariances"), py::arg("covariance_type"),
-      py::arg("X"), py::arg("threads"), "log p(x_i) (N,), in row blocks (memory O(K) per row block).");
+      py::arg("X"), py::arg("threads"),
+      "log p(x_i) (N,), in row blocks (memory O(K) per row block).");
 
   m.def(
       "sample",
@@ -256,8 +259,8 @@ ASSOCVAE_BIND(gmm, m) {
 
   m.def(
       "kmeans",
-      [](const CArray<double>& X, int K, int max_iter, double tol, std::uint64_t seed,
-         int threads, const py::object& centres, bool refine) {
+      [](const CArray<double>& X, int K, int max_iter, double tol, std::uint64_t seed, int threads,
+         const py::object& centres, bool refine) {
         auto Xm = as_matrix(X, "X");
         gmm::KMeansResult r;
         if (!centres.is_none()) {
@@ -369,8 +372,7 @@ ASSOCVAE_BIND(gmm, m) {
         const auto I = static_cast<py::ssize_t>(in_dims.size());
         const auto O = static_cast<py::ssize_t>(out_dims.size());
         py::array_t<double> A({K, O, I}), S({K, O, O});
-        std::copy(g.regression.data(), g.regression.data() + g.regression.size(),
-                  A.mutable_data());
+        std::copy(g.regression.data(), g.regression.data() + g.regression.size(), A.mutable_data());
         std::copy(g.cond_cov.data(), g.cond_cov.data() + g.cond_cov.size(), S.mutable_data());
         return py::make_tuple(to_numpy(g.mean_out), A, S);
       },
@@ -381,9 +383,8 @@ ASSOCVAE_BIND(gmm, m) {
   m.def(
       "gmr_predict",
       [](const CArray<double>& w, const CArray<double>& mu, const CArray<double>& cov,
-         const std::string& type, const std::vector<int>& in_dims,
-         const std::vector<int>& out_dims, const CArray<double>& X_in, bool return_gating,
-         bool return_components, int threads) {
+         const std::string& type, const std::vector<int>& in_dims, const std::vector<int>& out_dims,
+         const CArray<double>& X_in, bool return_gating, bool return_components, int threads) {
         auto mix = make_mixture(w, mu, cov, type);
         auto Xm = as_matrix(X_in, "X_in");
         RowMatrixXd mean, gating, comps;
@@ -407,5 +408,6 @@ ASSOCVAE_BIND(gmm, m) {
       py::arg("weights"), py::arg("means"), py::arg("covariances"), py::arg("covariance_type"),
       py::arg("in_dims"), py::arg("out_dims"), py::arg("X_in"), py::arg("return_gating"),
       py::arg("return_components"), py::arg("threads"),
-      "GMR: (mean prediction (N, O), log gating (N, K) or None, component means (N, K, O) or None).");
+      "GMR: (mean prediction (N, O), log gating (N, K) or None, component means (N, K, O) or "
+      "None).");
 }

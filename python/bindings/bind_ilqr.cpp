@@ -1,4 +1,6 @@
 // assocvae._core.ilqr: the writing problem and its batched solver.
+#include <pybind11/stl.h>
+
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -6,15 +8,13 @@
 #include <type_traits>
 #include <vector>
 
-#include <pybind11/stl.h>
-
+#include "arm_from_arrays.hpp"
 #include "ilqr/batch.hpp"
 #include "ilqr/ilqr.hpp"
 #include "ilqr/numdiff.hpp"
 #include "ilqr/writing.hpp"
-#include "arm_from_arrays.hpp"
-#include "registry.hpp"
 #include "motion/basis.hpp"
+#include "registry.hpp"
 #include "robot/arm.hpp"
 #include "robot/ik.hpp"
 
@@ -63,10 +63,10 @@ ArmHandle make_handle(const std::vector<std::string>& names, const std::vector<b
                       CArray<double> coms, CArray<double> inertias, const std::string& base,
                       const std::string& tip, CArray<double> tip_rotation,
                       CArray<double> tip_translation) {
-  return ArmHandle{bind::make_arm(names, revolute, rotations, translations, axes, lower, upper, masses,
-                                  coms, inertias, base, tip, tip_rotation, tip_translation)};
+  return ArmHandle{bind::make_arm(names, revolute, rotations, translations, axes, lower, upper,
+                                  masses, coms, inertias, base, tip, tip_rotation,
+                                  tip_translation)};
 }
-
 
 // The engine's batch result as numpy arrays that view its buffers (no copy):
 // every array keeps the result alive through a capsule.
@@ -110,46 +110,52 @@ py::dict batch_dict(std::unique_ptr<WritingBatch> owned) {
 ASSOCVAE_BIND(ilqr, m) {
   m.doc() = "iLQR for the letter-writing problem (see assocvae.ilqr)";
 
-  bind::settings_class(py::class_<Options>(m, "Options",
-                      "iLQR settings (cpp/ilqr/ilqr.hpp): the engine's defaults, read/write fields, "
-                      "validate() raises ValueError naming the first bad setting.")
-      .def_readwrite("max_iterations", &Options::max_iterations)
-      .def_readwrite("cost_tol", &Options::cost_tol)
-      .def_readwrite("grad_tol", &Options::grad_tol)
-      .def_readwrite("accept_ratio", &Options::accept_ratio)
-      .def_readwrite("line_search_steps", &Options::line_search_steps)
-      .def_readwrite("alpha_decay", &Options::alpha_decay)
-      .def_readwrite("mu_init", &Options::mu_init)
-      .def_readwrite("mu_min", &Options::mu_min)
-      .def_readwrite("mu_max", &Options::mu_max)
-      .def_readwrite("mu_factor", &Options::mu_factor)
-      .def_readwrite("step_increase", &Options::step_increase)
-      .def_readwrite("step_decrease", &Options::step_decrease)
-      .def_property(
-          "regularisation", [](const Options& o) { return std::string(to_string(o.regularisation)); },
-          [](Options& o, const std::string& s) { o.regularisation = parse_regularisation(s); },
-          "'state' (V_xx + mu I), 'control' (Q_uu + mu I) or 'both'.")
-  );
+  bind::settings_class(
+      py::class_<Options>(
+          m, "Options",
+          "iLQR settings (cpp/ilqr/ilqr.hpp): the engine's defaults, read/write fields, "
+          "validate() raises ValueError naming the first bad setting.")
+          .def_readwrite("max_iterations", &Options::max_iterations)
+          .def_readwrite("cost_tol", &Options::cost_tol)
+          .def_readwrite("grad_tol", &Options::grad_tol)
+          .def_readwrite("accept_ratio", &Options::accept_ratio)
+          .def_readwrite("line_search_steps", &Options::line_search_steps)
+          .def_readwrite("alpha_decay", &Options::alpha_decay)
+          .def_readwrite("mu_init", &Options::mu_init)
+          .def_readwrite("mu_min", &Options::mu_min)
+          .def_readwrite("mu_max", &Options::mu_max)
+          .def_readwrite("mu_factor", &Options::mu_factor)
+          .def_readwrite("step_increase", &Options::step_increase)
+          .def_readwrite("step_decrease", &Options::step_decrease)
+          .def_property(
+              "regularisation",
+              [](const Options& o) { return std::string(to_string(o.regularisation)); },
+              [](Options& o, const std::string& s) { o.regularisation = parse_regularisation(s); },
+              "'state' (V_xx + mu I), 'control' (Q_uu + mu I) or 'both'."));
 
-  bind::settings_class(py::class_<WritingCost>(m, "WritingCost",
-                          "Weights of the writing cost (cpp/ilqr/writing.hpp): the engine's defaults, "
-                          "read/write fields, validate() raises ValueError naming the first bad setting.")
-      .def_property(
-          "weights",
-          [](const WritingCost& c) { return std::vector<double>{c.weights[0], c.weights[1], c.weights[2]}; },
-          [](WritingCost& c, const std::vector<double>& w) {
-            ASSOCVAE_CHECK(w.size() == 3, "weights: expected 3 values, got ", w.size());
-            c.weights = Eigen::Vector3d(w[0], w[1], w[2]);
-          },
-          "Diagonal of W on (x, y, z) of the base frame.")
-      .def_readwrite("effort", &WritingCost::effort)
-      .def_readwrite("position_scale", &WritingCost::position_scale)
-      .def_readwrite("dt", &WritingCost::dt)
-      .def_readwrite("limit_weight", &WritingCost::limit_weight)
-      .def_readwrite("limit_margin", &WritingCost::limit_margin)
-  );
+  bind::settings_class(
+      py::class_<WritingCost>(
+          m, "WritingCost",
+          "Weights of the writing cost (cpp/ilqr/writing.hpp): the engine's defaults, "
+          "read/write fields, validate() raises ValueError naming the first bad setting.")
+          .def_property(
+              "weights",
+              [](const WritingCost& c) {
+                return std::vector<double>{c.weights[0], c.weights[1], c.weights[2]};
+              },
+              [](WritingCost& c, const std::vector<double>& w) {
+                ASSOCVAE_CHECK(w.size() == 3, "weights: expected 3 values, got ", w.size());
+                c.weights = Eigen::Vector3d(w[0], w[1], w[2]);
+              },
+              "Diagonal of W on (x, y, z) of the base frame.")
+          .def_readwrite("effort", &WritingCost::effort)
+          .def_readwrite("position_scale", &WritingCost::position_scale)
+          .def_readwrite("dt", &WritingCost::dt)
+          .def_readwrite("limit_weight", &WritingCost::limit_weight)
+          .def_readwrite("limit_margin", &WritingCost::limit_margin));
 
-  py::class_<ArmHandle>(m, "WritingArm", "Compiled arm for the writing solvers (see assocvae.ilqr).")
+  py::class_<ArmHandle>(m, "WritingArm",
+                        "Compiled arm for the writing solvers (see assocvae.ilqr).")
       .def(py::init(&make_handle), py::arg("names"), py::arg("revolute"), py::arg("rotations"),
            py::arg("translations"), py::arg("axes"), py::arg("lower"), py::arg("upper"),
            py::arg("masses"), py::arg("coms"), py::arg("inertias"), py::arg("base_link"),
@@ -158,8 +164,8 @@ ASSOCVAE_BIND(ilqr, m) {
 
   m.def(
       "solve_writing",
-      [](const ArmHandle& handle, CArray<double> targets, CArray<double> q_init, const WritingCost& c,
-         const Options& o, int threads) {
+      [](const ArmHandle& handle, CArray<double> targets, CArray<double> q_init,
+         const WritingCost& c, const Options& o, int threads) {
         const robot::Arm& arm = *handle.arm;
         bind::check_ndim(targets, 3, "targets");
         bind::check_ndim(q_init, 3, "q_init");
@@ -167,13 +173,15 @@ ASSOCVAE_BIND(ilqr, m) {
         bind::check_dim(q_init, 0, targets.shape(0), "q_init");
         bind::check_dim(q_init, 1, targets.shape(1), "q_init");
         bind::check_dim(q_init, 2, arm.nq(), "q_init");
-        if (targets.shape(1) < 2) throw py::value_error("targets: need at least 2 points per sample");
+        if (targets.shape(1) < 2)
+          throw py::value_error("targets: need at least 2 points per sample");
         const py::ssize_t B = targets.shape(0), T = targets.shape(1);
         auto r = std::make_unique<WritingBatch>();
         {
           py::gil_scoped_release release;
-          solve_writing_batch(arm, mat(targets.data(), B * T, 3), mat(q_init.data(), B * T, arm.nq()),
-                              static_cast<int>(T), WritingOptions{c, o}, threads, *r);
+          solve_writing_batch(arm, mat(targets.data(), B * T, 3),
+                              mat(q_init.data(), B * T, arm.nq()), static_cast<int>(T),
+                              WritingOptions{c, o}, threads, *r);
         }
         return batch_dict(std::move(r));
       },
@@ -214,8 +222,8 @@ ASSOCVAE_BIND(ilqr, m) {
         auto r = std::make_unique<WritingBatch>();
         {
           py::gil_scoped_release release;
-          write_letters(arm, mat(targets.data(), B * T, 3), static_cast<int>(T), ik, WritingOptions{c, o},
-                        features, threads, *r);
+          write_letters(arm, mat(targets.data(), B * T, 3), static_cast<int>(T), ik,
+                        WritingOptions{c, o}, features, threads, *r);
         }
         return batch_dict(std::move(r));
       },
@@ -271,10 +279,13 @@ ASSOCVAE_BIND(ilqr, m) {
       py::arg("numdiff") = false, py::arg("h") = 1e-6,
       "Cost, next state and derivatives of one writing step (analytic or finite differences).");
 
-  m.def("stop_reasons", [] {
-    std::vector<std::string> r;
-    for (int i = 0; i <= static_cast<int>(StopReason::NonFinite); ++i)
-      r.push_back(to_string(static_cast<StopReason>(i)));
-    return r;
-  }, "Descriptions of the solver's stop reasons, indexed by the 'reason' codes.");
+  m.def(
+      "stop_reasons",
+      [] {
+        std::vector<std::string> r;
+        for (int i = 0; i <= static_cast<int>(StopReason::NonFinite); ++i)
+          r.push_back(to_string(static_cast<StopReason>(i)));
+        return r;
+      },
+      "Descriptions of the solver's stop reasons, indexed by the 'reason' codes.");
 }

@@ -1,8 +1,7 @@
 // assocvae._core: the private compiled module. Every capability registers a
 // submodule through ASSOCVAE_BIND (see registry.hpp).
-#include "registry.hpp"
-
 #include "common/parallel.hpp"
+#include "registry.hpp"
 
 #ifndef ASSOCVAE_VERSION
 #define ASSOCVAE_VERSION "dev"
@@ -25,8 +24,9 @@ PYBIND11_MODULE(_core, m) {
     }
   });
 
-  m.def("hardware_threads", [] { return assocvae::resolve_threads(0); },
-        "Number of hardware threads the engine uses when threads=0.");
+  m.def(
+      "hardware_threads", [] { return assocvae::resolve_threads(0); },
+      "Number of hardware threads the engine uses when threads=0.");
 
   for (const auto& [name, fn] : assocvae::bind::registry()) {
     py::module_ sub = m.def_submodule(name.c_str());

@@ -102,8 +102,7 @@ void settings_class(py::class_<T>& c) {
 
 }  // namespace assocvae::bind
 
-#define ASSOCVAE_BIND(name, m)                                                     \
-  static void assocvae_bind_##name(::pybind11::module_& m);                        \
-  static ::assocvae::bind::Registrar assocvae_bind_reg_##name(#name,               \
-                                                              &assocvae_bind_##name); \
+#define ASSOCVAE_BIND(name, m)                                                               \
+  static void assocvae_bind_##name(::pybind11::module_& m);                                  \
+  static ::assocvae::bind::Registrar assocvae_bind_reg_##name(#name, &assocvae_bind_##name); \
   static void assocvae_bind_##name(::pybind11::module_& m)

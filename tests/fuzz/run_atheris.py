@@ -41,8 +41,16 @@ def main() -> None:
     one = targets.TARGETS[name]
     if name.startswith("model_"):
         targets._seed_bundles()  # build the seed models before the clock starts
-    args = [sys.argv[0], f"-max_total_time={seconds}", "-print_final_stats=1", "-rss_limit_mb=4096",
-            "-timeout=20", f"-artifact_prefix={work}{os.sep}", str(work), str(targets.CORPUS / name)]
+    args = [
+        sys.argv[0],
+        f"-max_total_time={seconds}",
+        "-print_final_stats=1",
+        "-rss_limit_mb=4096",
+        "-timeout=20",
+        f"-artifact_prefix={work}{os.sep}",
+        str(work),
+        str(targets.CORPUS / name),
+    ]
     atheris.Setup(args, one)
     atheris.Fuzz()
 

@@ -87,7 +87,7 @@ def bundle(data: bytes) -> None:
 # ------------------------------------------------------------ model files
 def _model_kinds() -> dict:
     """name -> (save small model into path, loader); built once."""
-    from assocvae.baselines import fit_paper_baselines, PaperBaseline
+    from assocvae.baselines import PaperBaseline, fit_paper_baselines
     from assocvae.data import HandwritingSet
     from assocvae.gmm import PCA, GaussianMixture
     from assocvae.motion import Standardizer
@@ -97,10 +97,18 @@ def _model_kinds() -> dict:
     X = rng.normal(size=(40, 3))
     vae = AssociativeVAE(image_dim=6, motion_dim=4, latent_dim=2, image_hidden=(3,), motion_hidden=(3,), threads=1)
     vae.fit(rng.random((8, 6), dtype=np.float32), rng.normal(size=(8, 4)), epochs=1, batch_size=4, progress=False)
-    hs = HandwritingSet(rng.normal(size=(3, 5, 2)), rng.random((3, 4), dtype=np.float32), ["a", "b", "a"],
-                        ["w1", "w2", "w1"])
-    base = fit_paper_baselines(rng.random((30, 4)), rng.normal(size=(30, 2)), variants=("full",),
-                               candidates_full=(2,), candidates_diag=(2,), progress=False, threads=1)["full"]
+    hs = HandwritingSet(
+        rng.normal(size=(3, 5, 2)), rng.random((3, 4), dtype=np.float32), ["a", "b", "a"], ["w1", "w2", "w1"]
+    )
+    base = fit_paper_baselines(
+        rng.random((30, 4)),
+        rng.normal(size=(30, 2)),
+        variants=("full",),
+        candidates_full=(2,),
+        candidates_diag=(2,),
+        progress=False,
+        threads=1,
+    )["full"]
     return {
         "vae": (vae.save, AssociativeVAE.load),
         "gmm": (GaussianMixture(2, seed=0, threads=1).fit(X).save, GaussianMixture.load),
@@ -174,8 +182,20 @@ def model_header(data: bytes) -> None:
     _load(load, path)
 
 
-_DTYPES = (np.float32, np.float64, np.int64, np.int32, np.uint8, np.bool_, np.int8, np.float16, np.complex64,
-           np.uint64, np.dtype("<U2"), np.dtype("S3"))
+_DTYPES = (
+    np.float32,
+    np.float64,
+    np.int64,
+    np.int32,
+    np.uint8,
+    np.bool_,
+    np.int8,
+    np.float16,
+    np.complex64,
+    np.uint64,
+    np.dtype("<U2"),
+    np.dtype("S3"),
+)
 
 
 def model_arrays(data: bytes) -> None:

@@ -67,15 +67,9 @@ class ErrorResponse(BaseModel):
 
 
 class Timings(BaseModel):
-    preprocess: float = Field(
-        description="decode the upload and preprocess it to 28x28 (ms), as assocvae infer"
-    )
-    motion: Optional[float] = Field(
-        None, description="encode, decode, basis functions, pen-tip kinematics (ms)"
-    )
-    completion_and_motion: Optional[float] = Field(
-        None, description="CEM completion, then the motion (ms)"
-    )
+    preprocess: float = Field(description="decode the upload and preprocess it to 28x28 (ms), as assocvae infer")
+    motion: Optional[float] = Field(None, description="encode, decode, basis functions, pen-tip kinematics (ms)")
+    completion_and_motion: Optional[float] = Field(None, description="CEM completion, then the motion (ms)")
     links: float = Field(description="forward kinematics of every link for the stick figure (ms)")
     total: float = Field(description="server time of the request's work (ms)")
 
@@ -89,9 +83,7 @@ class MotionResponse(BaseModel):
     image: list[float] = Field(description="the 28x28 input the model received, row-major (784)")
     q: list[list[float]] = Field(description="joint angles (T, 7) in rad")
     path: list[list[float]] = Field(description="pen-tip path (T, 3) in m, base frame")
-    links: list[list[list[float]]] = Field(
-        description="origins of every link frame per step (T, S + 2, 3), m"
-    )
+    links: list[list[list[float]]] = Field(description="origins of every link frame per step (T, S + 2, 3), m")
     dt: float = Field(description="seconds per step")
     duration_s: float
     timings_ms: Timings
@@ -101,12 +93,8 @@ class MotionResponse(BaseModel):
 class CompletionResponse(MotionResponse):
     occluded: list[float] = Field(description="the input with its hidden pixels cleared (784)")
     mask: list[float] = Field(description="the mask (784), 1 = visible")
-    recovered: list[float] = Field(
-        description="the completed input: hidden pixels from the decoder (784)"
-    )
-    iteration_images: list[list[float]] = Field(
-        description="decoded proposal mean after each CEM iteration"
-    )
+    recovered: list[float] = Field(description="the completed input: hidden pixels from the decoder (784)")
+    iteration_images: list[list[float]] = Field(description="decoded proposal mean after each CEM iteration")
     cost_history: list[float]
     iterations_run: int
     cost: float
@@ -181,8 +169,7 @@ _COMPLETE_BODY = {
                         },
                         "mask": {
                             "type": "array",
-                            "description": "visibility of the 28x28 input: 28 rows of 28 (or 784) 0/1, "
-                            "1 = visible",
+                            "description": "visibility of the 28x28 input: 28 rows of 28 (or 784) 0/1, 1 = visible",
                             "items": {},
                         },
                         "iterations": {
@@ -320,9 +307,7 @@ class _RequestLog:
 
 
 # ---------------------------------------------------------------- the app
-def create_app(
-    service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True, workers: int | None = None
-) -> FastAPI:
+def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True, workers: int | None = None) -> FastAPI:
     """The FastAPI app for ``service`` (a :class:`MotionService` or a model path).
 
     ``workers``: requests computed at once (default: the number of CPUs); the
@@ -364,9 +349,7 @@ def create_app(
 
     @app.exception_handler(RequestValidationError)
     async def _validation_error(request, exc):
-        parts = [
-            f"{'.'.join(str(p) for p in e.get('loc', ()))}: {e.get('msg')}" for e in exc.errors()
-        ]
+        parts = [f"{'.'.join(str(p) for p in e.get('loc', ()))}: {e.get('msg')}" for e in exc.errors()]
         return _error(422, "; ".join(parts) or "invalid request")
 
     @app.exception_handler(Exception)
@@ -403,9 +386,7 @@ def create_app(
         openapi_extra=_MOTION_BODY,
         summary="Image -> motion (preprocessed as assocvae infer does)",
     )
-    async def motion(
-        request: Request, csv: bool = Query(False, description="add the CSV files infer writes")
-    ):
+    async def motion(request: Request, csv: bool = Query(False, description="add the CSV files infer writes")):
         media = _media_type(request)
         if media != "application/json" and media not in _IMAGE_TYPES:
             raise ApiError(
@@ -418,9 +399,7 @@ def create_app(
             obj = _json_object(body)
             extra = set(obj) - {"image"}
             if extra:
-                raise ApiError(
-                    422, f'body: unknown field(s) {sorted(extra)}; expected {{"image": base64}}'
-                )
+                raise ApiError(422, f'body: unknown field(s) {sorted(extra)}; expected {{"image": base64}}')
             if "image" not in obj:
                 raise ApiError(422, 'image: missing (expected {"image": base64})')
             data = _b64_image(obj["image"])
@@ -436,20 +415,14 @@ def create_app(
         openapi_extra=_COMPLETE_BODY,
         summary="Image + mask -> CEM completion of the hidden pixels -> motion",
     )
-    async def complete(
-        request: Request, csv: bool = Query(False, description="add the CSV files infer writes")
-    ):
+    async def complete(request: Request, csv: bool = Query(False, description="add the CSV files infer writes")):
         media = _media_type(request)
         if media != "application/json":
-            raise ApiError(
-                415, f"Content-Type: {media or 'missing'} is not supported; send application/json"
-            )
+            raise ApiError(415, f"Content-Type: {media or 'missing'} is not supported; send application/json")
         obj = _json_object(await _read_body(request, max_body))
         extra = set(obj) - _COMPLETE_FIELDS
         if extra:
-            raise ApiError(
-                422, f"body: unknown field(s) {sorted(extra)}; expected {sorted(_COMPLETE_FIELDS)}"
-            )
+            raise ApiError(422, f"body: unknown field(s) {sorted(extra)}; expected {sorted(_COMPLETE_FIELDS)}")
         for key in ("image", "mask"):
             if key not in obj:
                 raise ApiError(422, f"{key}: missing")

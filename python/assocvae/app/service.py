@@ -52,9 +52,7 @@ def _image_kind(data: bytes, name: str) -> str:
             raise ValueError(f"{name}: truncated PNG (no IHDR header)")
         w, h = struct.unpack(">II", data[16:24])
         if w == 0 or h == 0 or max(w, h) > MAX_IMAGE_SIDE:
-            raise ValueError(
-                f"{name}: PNG of {w} x {h} pixels; width and height must be 1..{MAX_IMAGE_SIDE}"
-            )
+            raise ValueError(f"{name}: PNG of {w} x {h} pixels; width and height must be 1..{MAX_IMAGE_SIDE}")
         return "png"
     if data.startswith(_JPEG):
         return "jpeg"
@@ -71,48 +69,36 @@ def image_from_upload(data, *, name: str = "image") -> np.ndarray:
     from ..imageio import decode_image, preprocess_image
 
     if not isinstance(data, (bytes, bytearray, memoryview)):
-        raise TypeError(
-            f"{name}: expected the bytes of a PNG or JPEG file, got {type(data).__name__}"
-        )
+        raise TypeError(f"{name}: expected the bytes of a PNG or JPEG file, got {type(data).__name__}")
     data = bytes(data)
     if not data:
         raise ValueError(f"{name}: empty upload (no bytes)")
     _image_kind(data, name)
     gray = decode_image(data, name)
     if max(gray.shape[:2]) > MAX_IMAGE_SIDE:
-        raise ValueError(
-            f"{name}: {gray.shape[1]} x {gray.shape[0]} pixels; at most {MAX_IMAGE_SIDE} a side"
-        )
+        raise ValueError(f"{name}: {gray.shape[1]} x {gray.shape[0]} pixels; at most {MAX_IMAGE_SIDE} a side")
     if min(gray.shape[:2]) < 8:
         raise ValueError(f"{name}: {gray.shape[1]} x {gray.shape[0]} pixels; need at least 8 x 8")
     try:
         return preprocess_image(gray)
     except ValueError as exc:
         if "no ink" in str(exc):
-            raise EmptyDrawingError(
-                f"{name}: draw something first (the image holds no ink)"
-            ) from None
+            raise EmptyDrawingError(f"{name}: draw something first (the image holds no ink)") from None
         raise
 
 
 def parse_mask(mask, *, name: str = "mask") -> np.ndarray:
     """A visibility mask of the 28x28 input (28 x 28 or 784 entries, 1 = visible, 0 = hidden) -> (784,) float32."""
     if mask is None or isinstance(mask, (str, bytes, dict)):
-        raise TypeError(
-            f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got {type(mask).__name__}"
-        )
+        raise TypeError(f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got {type(mask).__name__}")
     try:
         arr = np.asarray(mask)
     except (ValueError, TypeError):
-        raise ValueError(
-            f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got a ragged list"
-        ) from None
+        raise ValueError(f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got a ragged list") from None
     if arr.dtype == bool:
         arr = arr.astype(np.float32)
     if arr.dtype == object:
-        raise ValueError(
-            f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got a ragged or mixed list"
-        )
+        raise ValueError(f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got a ragged or mixed list")
     if arr.dtype.kind not in "iuf":
         raise TypeError(f"{name}: expected numbers 0 or 1, got dtype {arr.dtype}")
     if arr.shape not in ((_SIDE, _SIDE), (_SIDE * _SIDE,)):
@@ -142,9 +128,7 @@ class MotionService:
     (the iLQR step the training motions were made with).
     """
 
-    def __init__(
-        self, model, features=None, arm=None, *, threads: int = 1, dt: float | None = None
-    ):
+    def __init__(self, model, features=None, arm=None, *, threads: int = 1, dt: float | None = None):
         from ..ilqr import WritingCost
         from ..motion import BasisFeatures
         from ..pipeline import load_skill
@@ -157,9 +141,7 @@ class MotionService:
             features = features or f0
             arm = arm or a0
         if not hasattr(model, "image_to_motion"):
-            raise TypeError(
-                f"model: expected an AssociativeVAE or a model path, got {type(model).__name__}"
-            )
+            raise TypeError(f"model: expected an AssociativeVAE or a model path, got {type(model).__name__}")
         self.model = model
         self.features = features or BasisFeatures()
         self.arm = arm or Arm.baxter_right()
@@ -227,9 +209,7 @@ class MotionService:
         t0 = time.perf_counter()
         x = image_from_upload(data)
         t1 = time.perf_counter()
-        res = image_to_motion(
-            x[None], self.model, features=self.features, arm=self.arm, threads=self.threads
-        )
+        res = image_to_motion(x[None], self.model, features=self.features, arm=self.arm, threads=self.threads)
         t2 = time.perf_counter()
         out, links_s = self._motion_dict(res, x, csv)
         t3 = time.perf_counter()

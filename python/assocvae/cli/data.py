@@ -28,10 +28,15 @@ def register(subparsers) -> None:
     pr.add_argument("--root", help="UniPen copy (holding data/ and include/) for --source unipen")
     pr.add_argument("--categories", default="1a,1b,1c", help="UniPen categories, comma separated")
     pr.add_argument("--out", required=True, help="output .npz")
-    pr.add_argument("--per-class", type=int, default=1000,
-                    help="synthetic samples per class (--source synthetic; default 1000)")
-    pr.add_argument("--augment-per-class", type=int, default=0,
-                    help="balance real data to N samples per class by sigma-lognormal augmentation")
+    pr.add_argument(
+        "--per-class", type=int, default=1000, help="synthetic samples per class (--source synthetic; default 1000)"
+    )
+    pr.add_argument(
+        "--augment-per-class",
+        type=int,
+        default=0,
+        help="balance real data to N samples per class by sigma-lognormal augmentation",
+    )
     pr.add_argument("--classes", help="keep only these labels (a string such as 0123abc)")
     pr.add_argument("--seed", type=int, default=0)
     pr.add_argument("--threads", type=int, default=0, help="0: all cores")
@@ -72,8 +77,9 @@ def save_grid(hset, out, *, per_class: int = 8, max_classes: int = 62, scale: in
             x = label_w + pad + k * (cell + pad)
             grid[y : y + cell, x : x + cell] = cv2.resize(img, (cell, cell), interpolation=cv2.INTER_NEAREST)
         text = c if c.isascii() else "?"
-        cv2.putText(grid, text, (4, y + int(cell * 0.75)), cv2.FONT_HERSHEY_SIMPLEX, 0.5 * scale / 2 + 0.2, 0, 1,
-                    cv2.LINE_AA)
+        cv2.putText(
+            grid, text, (4, y + int(cell * 0.75)), cv2.FONT_HERSHEY_SIMPLEX, 0.5 * scale / 2 + 0.2, 0, 1, cv2.LINE_AA
+        )
     ok, buf = cv2.imencode(".png", grid)
     if not ok:
         raise ValueError("could not encode the PNG grid")
@@ -90,10 +96,16 @@ def prepare(args: argparse.Namespace) -> int:
 
     try:
         hset = build_set(
-            args.source, path=args.path, root=args.root, categories=_categories(args.categories),
-            per_class=args.per_class, augment_per_class=args.augment_per_class,
-            classes=tuple(args.classes) if args.classes else None, seed=args.seed,
-            threads=args.threads, progress=not args.no_progress,
+            args.source,
+            path=args.path,
+            root=args.root,
+            categories=_categories(args.categories),
+            per_class=args.per_class,
+            augment_per_class=args.augment_per_class,
+            classes=tuple(args.classes) if args.classes else None,
+            seed=args.seed,
+            threads=args.threads,
+            progress=not args.no_progress,
         )
     except ConnectionError as exc:
         print(f"assocvae data prepare: error: {exc}", file=sys.stderr)
@@ -104,8 +116,7 @@ def prepare(args: argparse.Namespace) -> int:
             raise ValueError(f"--{name.replace('_', '-')}: {rest}") from None
         raise
     path = hset.save(args.out)
-    print(f"wrote {path}: {len(hset)} samples, {len(hset.classes)} classes, "
-          f"{len(np.unique(hset.writers))} writers")
+    print(f"wrote {path}: {len(hset)} samples, {len(hset.classes)} classes, {len(np.unique(hset.writers))} writers")
     return 0
 
 

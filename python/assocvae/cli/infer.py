@@ -23,8 +23,11 @@ def register(subparsers) -> None:
     p.add_argument("images", nargs="+", help="image files (PNG/JPEG photos or scans of one letter each)")
     p.add_argument("--model", required=True, help="a trained model (e.g. report/models/vae.npz)")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--occluded-mask", help="mask image (white = visible, black = hidden) of the 28x28 "
-                   "input, or 'q0'..'q3' for a hidden quarter; runs CEM completion first")
+    p.add_argument(
+        "--occluded-mask",
+        help="mask image (white = visible, black = hidden) of the 28x28 "
+        "input, or 'q0'..'q3' for a hidden quarter; runs CEM completion first",
+    )
     p.add_argument("--ink", choices=("auto", "dark", "light"), default="auto")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
     p.add_argument("--threads", type=int, default=0)

@@ -1,7 +1,7 @@
 """``assocvae motions``: generate the arm motions of a handwriting set.
 
-    assocvae motions generate set.npz --out pairs.npz [--threads 0] [--chunk-size 256]
-    assocvae motions info pairs.npz
+assocvae motions generate set.npz --out pairs.npz [--threads 0] [--chunk-size 256]
+assocvae motions info pairs.npz
 """
 
 from __future__ import annotations
@@ -57,14 +57,23 @@ def register(subparsers) -> None:
     g.add_argument("--threads", type=int, default=0, help="worker threads (0: all cores)")
     g.add_argument("--chunk-size", type=int, default=256, help="samples per saved chunk")
     g.add_argument("--iterations", type=int, default=25, help="iLQR iterations (paper: 25)")
-    g.add_argument("--position-scale", type=float, default=1000.0,
-                   help="tracking residual units per metre (1000: mm, the default)")
+    g.add_argument(
+        "--position-scale", type=float, default=1000.0, help="tracking residual units per metre (1000: mm, the default)"
+    )
     g.add_argument("--basis", choices=("sigmoid", "gaussian"), default="sigmoid")
     g.add_argument("--n-basis", type=int, default=20)
-    g.add_argument("--max-mean-error-mm", type=float, default=None,
-                   help="list letters whose mean tracking error exceeds this as failed")
-    g.add_argument("--max-max-error-mm", type=float, default=None,
-                   help="list letters whose worst tracking error exceeds this as failed")
+    g.add_argument(
+        "--max-mean-error-mm",
+        type=float,
+        default=None,
+        help="list letters whose mean tracking error exceeds this as failed",
+    )
+    g.add_argument(
+        "--max-max-error-mm",
+        type=float,
+        default=None,
+        help="list letters whose worst tracking error exceeds this as failed",
+    )
     g.add_argument("--restart", action="store_true", help="ignore finished chunks of an earlier run")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.set_defaults(func=_generate)

@@ -26,14 +26,19 @@ def register(subparsers) -> None:
 
     d = RunConfig()
     p = subparsers.add_parser(
-        "run", help="run the main job end to end (default: built-in synthetic letters)",
+        "run",
+        help="run the main job end to end (default: built-in synthetic letters)",
         description="Handwriting -> images -> iLQR arm motions -> associative VAE and GMM baselines -> "
-                    "writer-independent evaluation -> report folder (report.md, figures, models, data).")
+        "writer-independent evaluation -> report folder (report.md, figures, models, data).",
+    )
     p.add_argument("--out", default="report", help="report folder (default ./report)")
     p.add_argument("--quick", action="store_true", help="small settings: a one-minute smoke run")
-    p.add_argument("--preset", choices=("paper",),
-                   help="paper: the paper's experiment on UniPen at full scale (RunConfig.paper(); "
-                        "--root defaults to ../shared/data/unipen); other options override it")
+    p.add_argument(
+        "--preset",
+        choices=("paper",),
+        help="paper: the paper's experiment on UniPen at full scale (RunConfig.paper(); "
+        "--root defaults to ../shared/data/unipen); other options override it",
+    )
     p.add_argument("--source", choices=("synthetic", "unipen", "uji"), help=f"default {d.source}")
     p.add_argument("--root", help="UniPen copy (holding data/ and include/) for --source unipen")
     p.add_argument("--path", help="UJI file (ujipenchars2.txt) for --source uji")
@@ -52,15 +57,26 @@ def register(subparsers) -> None:
     p.add_argument("--batch-size", type=int, help=f"minibatch size (default {d.batch_size})")
     p.add_argument("--no-assoc-comparison", action="store_true", help="do not also train lambda = 0")
     p.add_argument("--no-gmm", action="store_true", help="skip the GMM baselines")
-    p.add_argument("--gmm-full", type=_ints, help="BIC candidates, full covariance (default "
-                   + ",".join(map(str, d.gmm_full_candidates)) + "; paper best 10)")
-    p.add_argument("--gmm-diag", type=_ints, help="BIC candidates, diagonal (default "
-                   + ",".join(map(str, d.gmm_diag_candidates)) + "; paper best 350)")
+    p.add_argument(
+        "--gmm-full",
+        type=_ints,
+        help="BIC candidates, full covariance (default "
+        + ",".join(map(str, d.gmm_full_candidates))
+        + "; paper best 10)",
+    )
+    p.add_argument(
+        "--gmm-diag",
+        type=_ints,
+        help="BIC candidates, diagonal (default " + ",".join(map(str, d.gmm_diag_candidates)) + "; paper best 350)",
+    )
     p.add_argument("--seeds", type=_ints, help="seeds for error bars, e.g. 0,1,2 (default 0)")
     p.add_argument("--cem-images", type=int, help=f"occluded test images to complete (default {d.cem_images})")
     p.add_argument("--nn-k", type=int, help=f"neighbours of the nearest-neighbour baseline (default {d.nn_k})")
-    p.add_argument("--no-resume", action="store_true",
-                   help="ignore and do not write checkpoints (default: continue a stopped run in --out)")
+    p.add_argument(
+        "--no-resume",
+        action="store_true",
+        help="ignore and do not write checkpoints (default: continue a stopped run in --out)",
+    )
     p.add_argument("--threads", type=int, default=0, help="0: all cores")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run_pipeline)
@@ -71,14 +87,27 @@ def config_from_args(args: argparse.Namespace):
     from ..pipeline import RunConfig
 
     given = {
-        "source": args.source, "root": args.root, "path": args.path,
+        "source": args.source,
+        "root": args.root,
+        "path": args.path,
         "categories": tuple(c for c in args.categories.split(",") if c),
-        "classes": args.classes, "per_class": args.per_class, "max_per_class": args.max_per_class,
-        "augment_per_class": args.augment_per_class, "epochs": args.epochs, "latent_dim": args.latent_dim,
-        "assoc_weight": args.assoc_weight, "w_v": args.w_v, "w_m": args.w_m, "lr": args.lr,
-        "batch_size": args.batch_size, "gmm_full_candidates": args.gmm_full,
-        "gmm_diag_candidates": args.gmm_diag, "seeds": args.seeds, "cem_images": args.cem_images,
-        "threads": args.threads, "nn_k": args.nn_k,
+        "classes": args.classes,
+        "per_class": args.per_class,
+        "max_per_class": args.max_per_class,
+        "augment_per_class": args.augment_per_class,
+        "epochs": args.epochs,
+        "latent_dim": args.latent_dim,
+        "assoc_weight": args.assoc_weight,
+        "w_v": args.w_v,
+        "w_m": args.w_m,
+        "lr": args.lr,
+        "batch_size": args.batch_size,
+        "gmm_full_candidates": args.gmm_full,
+        "gmm_diag_candidates": args.gmm_diag,
+        "seeds": args.seeds,
+        "cem_images": args.cem_images,
+        "threads": args.threads,
+        "nn_k": args.nn_k,
     }
     if args.early_stopping is not None:
         given["early_stopping"] = args.early_stopping or None

@@ -19,20 +19,12 @@ DEFAULT_MODEL = Path("report") / "models" / "vae.npz"
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "serve", help="the browser demonstration: draw a letter, watch the arm write it"
-    )
-    p.add_argument(
-        "--model", help=f"a trained model (default {DEFAULT_MODEL}, made by `assocvae run`)"
-    )
-    p.add_argument(
-        "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)"
-    )
+    p = subparsers.add_parser("serve", help="the browser demonstration: draw a letter, watch the arm write it")
+    p.add_argument("--model", help=f"a trained model (default {DEFAULT_MODEL}, made by `assocvae run`)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=int, default=8765, help="port (default 8765)")
     p.add_argument("--threads", type=int, default=1, help="engine threads per request (default 1)")
-    p.add_argument(
-        "--max-body", type=int, default=None, help="largest request body in bytes (default 2 MiB)"
-    )
+    p.add_argument("--max-body", type=int, default=None, help="largest request body in bytes (default 2 MiB)")
     p.set_defaults(func=serve)
 
 
@@ -55,8 +47,7 @@ def serve(args: argparse.Namespace) -> int:
         from ..app.server import MAX_BODY_BYTES, create_app
     except ImportError as exc:
         print(
-            f"assocvae serve: the web app needs its extra ({exc.name} is missing): "
-            "pip install 'assocvae[app]'",
+            f"assocvae serve: the web app needs its extra ({exc.name} is missing): pip install 'assocvae[app]'",
             file=sys.stderr,
         )
         return 1

@@ -30,8 +30,9 @@ def register(subparsers) -> None:
     p.add_argument("--epochs", type=int, default=100)
     p.add_argument("--batch-size", type=int, default=64)
     p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (paper: 1e-4; default 1e-3)")
-    p.add_argument("--latent-dim", type=int, default=RUN_LATENT_DIM,
-                   help=f"latent size z (default {RUN_LATENT_DIM}; paper 4)")
+    p.add_argument(
+        "--latent-dim", type=int, default=RUN_LATENT_DIM, help=f"latent size z (default {RUN_LATENT_DIM}; paper 4)"
+    )
     p.add_argument("--assoc-weight", type=float, default=8.0, help="lambda (0: no association)")
     p.add_argument("--assoc", choices=("symmetric", "forward"), default="symmetric")
     p.add_argument("--w-v", type=float, default=50.0)
@@ -41,12 +42,20 @@ def register(subparsers) -> None:
     p.add_argument("--threads", type=int, default=0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--history", default=None, help="write the loss history as JSON here")
-    p.add_argument("--checkpoint", default=None,
-                   help="training checkpoint file (default: <out>.ckpt.npz when checkpointing)")
-    p.add_argument("--checkpoint-every", type=int, default=0,
-                   help="write the checkpoint every N epochs (0: only with --resume, then every epoch)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the run saved in the checkpoint, if there is one (same data and settings)")
+    p.add_argument(
+        "--checkpoint", default=None, help="training checkpoint file (default: <out>.ckpt.npz when checkpointing)"
+    )
+    p.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=0,
+        help="write the checkpoint every N epochs (0: only with --resume, then every epoch)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run saved in the checkpoint, if there is one (same data and settings)",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -76,16 +85,23 @@ def run(args: argparse.Namespace) -> int:
     with z:
         images, motions = _pick(z, _IMAGE_KEYS), _pick(z, _MOTION_KEYS)
     if images is None and motions is None:
-        raise ValueError(f"{args.pairs}: holds neither images ({'/'.join(_IMAGE_KEYS)}) nor motions "
-                         f"({'/'.join(_MOTION_KEYS)})")
+        raise ValueError(
+            f"{args.pairs}: holds neither images ({'/'.join(_IMAGE_KEYS)}) nor motions ({'/'.join(_MOTION_KEYS)})"
+        )
     if images is not None and images.ndim == 3:  # (N, 28, 28)
         images = images.reshape(len(images), -1)
     n = len(images) if images is not None else len(motions)
     model = AssociativeVAE(
         image_dim=images.shape[1] if images is not None and images.ndim == 2 else 784,
         motion_dim=motions.shape[1] if motions is not None and motions.ndim == 2 else 147,
-        latent_dim=args.latent_dim, w_v=args.w_v, w_m=args.w_m, assoc_weight=args.assoc_weight,
-        assoc=args.assoc, lr=args.lr, threads=args.threads, seed=args.seed,
+        latent_dim=args.latent_dim,
+        w_v=args.w_v,
+        w_m=args.w_m,
+        assoc_weight=args.assoc_weight,
+        assoc=args.assoc,
+        lr=args.lr,
+        threads=args.threads,
+        seed=args.seed,
     )
     order = np.random.default_rng(args.seed).permutation(n)
     n_val = int(round(args.val_fraction * n))
@@ -103,9 +119,17 @@ def run(args: argparse.Namespace) -> int:
     if resume_from:
         print(f"resuming from {resume_from}")
     hist = model.fit(
-        take(images, tr_idx), take(motions, tr_idx), validation=validation, epochs=args.epochs,
-        batch_size=args.batch_size, seed=args.seed, early_stopping=args.early_stopping,
-        progress=not args.no_progress, checkpoint=ckpt, checkpoint_every=every or 1, resume_from=resume_from,
+        take(images, tr_idx),
+        take(motions, tr_idx),
+        validation=validation,
+        epochs=args.epochs,
+        batch_size=args.batch_size,
+        seed=args.seed,
+        early_stopping=args.early_stopping,
+        progress=not args.no_progress,
+        checkpoint=ckpt,
+        checkpoint_every=every or 1,
+        resume_from=resume_from,
     )
     model.save(args.out)
     last = {k: v[-1] for k, v in hist["train"].items()}

@@ -23,9 +23,9 @@ from ._lognormal import (
 )
 from ._render import render
 from ._sample import Sample, normalize, preprocess, resample, single_stroke
-from ._uji import UJI_URL, download_uji, load_uji, parse_uji
 from ._set import HandwritingSet, Item, writer_split_indices
 from ._synthetic import SYNTHETIC_CLASSES, TEMPLATES, generate_synthetic, template_params
+from ._uji import UJI_URL, download_uji, load_uji, parse_uji
 from ._unipen import UNIPEN_CATEGORIES, load_unipen, parse_unipen
 
 __all__ = [

@@ -64,8 +64,9 @@ def build_set(
         if augment_per_class:
             if source == "uji":
                 # UJI has no time stamps; points are taken as equally spaced in time at 100 Hz.
-                samples = [data.Sample(s.label, s.writer, s.strokes, s.source, s.split, 100.0, s.origin)
-                           for s in samples]
+                samples = [
+                    data.Sample(s.label, s.writer, s.strokes, s.source, s.split, 100.0, s.origin) for s in samples
+                ]
             samples = data.augment(samples, augment_per_class, seed=seed, threads=threads, progress=progress)
             settings["augment_per_class"] = augment_per_class
     else:

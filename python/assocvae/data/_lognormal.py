@@ -78,8 +78,9 @@ def synthesize(params_list: Sequence, n_times: int = 200, *, windows=None, threa
         windows = windows.reshape(len(seq), 2)
         if np.any(windows[:, 1] <= windows[:, 0]):
             raise ValueError("windows: each (t_begin, t_end) needs t_end > t_begin")
-    out = _core.data.sl_synthesize(np.concatenate(arrs), _offsets([len(a) for a in arrs], "params"), n_times,
-                                   threads, windows)
+    out = _core.data.sl_synthesize(
+        np.concatenate(arrs), _offsets([len(a) for a in arrs], "params"), n_times, threads, windows
+    )
     return out[0] if single else out
 
 
@@ -138,8 +139,14 @@ def extract(
         return [], np.zeros(0)
     xy = np.concatenate([_scaled(s) for s in seq])
     params, off, snr = _core.data.sl_extract(
-        xy, _offsets([len(s) for s in seq], "strokes"), np.ascontiguousarray(rates),
-        target_snr_db, max_components, max_iterations, smooth, threads,
+        xy,
+        _offsets([len(s) for s in seq], "strokes"),
+        np.ascontiguousarray(rates),
+        target_snr_db,
+        max_components,
+        max_iterations,
+        smooth,
+        threads,
     )
     return [params[off[i] : off[i + 1]] for i in range(len(seq))], snr
 
@@ -232,8 +239,10 @@ def augment(
         for b in range(0, len(usable), chunk):
             idx = usable[b : b + chunk]
             ps, ss = extract(
-                [samples[i].strokes[0] for i in idx], [samples[i].rate for i in idx],
-                target_snr_db=target_snr_db, threads=threads,
+                [samples[i].strokes[0] for i in idx],
+                [samples[i].rate for i in idx],
+                target_snr_db=target_snr_db,
+                threads=threads,
             )
             for i, p, s in zip(idx, ps, ss):
                 params[i] = p
@@ -253,8 +262,12 @@ def augment(
             out.extend(samples[i] for i in kept)
         good = [i for i in members if snr[i] >= min_snr_db] or members
         for parent in rng.choice(good, size=per_class - len(kept), replace=True):
-            plans.append((int(parent), perturb(params[int(parent)], rng, d_range=d_range,
-                                               angle_range=angle_range, span_range=span_range)))
+            plans.append(
+                (
+                    int(parent),
+                    perturb(params[int(parent)], rng, d_range=d_range, angle_range=angle_range, span_range=span_range),
+                )
+            )
     if plans:
         # re-synthesise over the parent's observed interval: the fit is only constrained there
         win = np.array([[0.0, (len(samples[i].strokes[0]) - 1) / samples[i].rate] for i, _ in plans])
@@ -263,8 +276,13 @@ def augment(
             src = samples[parent]
             out.append(
                 Sample(
-                    label=src.label, writer=src.writer, strokes=(xy,), source=src.source, split=src.split,
-                    rate=float("nan"), origin=f"augmented from {src.origin}",
+                    label=src.label,
+                    writer=src.writer,
+                    strokes=(xy,),
+                    source=src.source,
+                    split=src.split,
+                    rate=float("nan"),
+                    origin=f"augmented from {src.origin}",
                     extra={"augmented": True, "parent": parent, "params": p},
                 )
             )

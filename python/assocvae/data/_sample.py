@@ -74,7 +74,8 @@ def resample(strokes, n_points: int = 100, *, normalize: bool = True, threads: i
     if not seq:
         return np.zeros((0, n_points, 2))
     arrs = [
-        s if isinstance(s, np.ndarray) and s.ndim == 2 and s.shape[1] == 2 and s.dtype.kind == "f" and len(s)
+        s
+        if isinstance(s, np.ndarray) and s.ndim == 2 and s.shape[1] == 2 and s.dtype.kind == "f" and len(s)
         else as_array(s, f"strokes[{i}]", shape=(None, 2))
         for i, s in enumerate(seq)
     ]

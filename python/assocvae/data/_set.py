@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import load_bundle, save_bundle, refuse_malformed
+from .._io import load_bundle, refuse_malformed, save_bundle
 from .._validate import as_array, check_int
 from ._render import render
 from ._sample import Sample, preprocess
@@ -81,8 +81,9 @@ class HandwritingSet:
         self.strokes = as_array(strokes, "strokes", ndim=3, allow_empty=True)
         if self.strokes.shape[-1] != 2:
             raise ValueError(f"strokes: expected shape (N, T, 2), got {self.strokes.shape}")
-        self.images = as_array(images, "images", dtype=np.float32, ndim=2, allow_empty=True,
-                               min_value=0.0, max_value=1.0)
+        self.images = as_array(
+            images, "images", dtype=np.float32, ndim=2, allow_empty=True, min_value=0.0, max_value=1.0
+        )
         self.labels = np.asarray(labels, dtype=str)
         self.writers = np.asarray(writers, dtype=str)
         n = len(self.strokes)
@@ -122,8 +123,10 @@ class HandwritingSet:
         return len(self.strokes)
 
     def __repr__(self) -> str:
-        return (f"HandwritingSet(n={len(self)}, classes={len(self.classes)}, writers={len(np.unique(self.writers))}, "
-                f"source={self.meta.get('source', '?')!r})")
+        return (
+            f"HandwritingSet(n={len(self)}, classes={len(self.classes)}, writers={len(np.unique(self.writers))}, "
+            f"source={self.meta.get('source', '?')!r})"
+        )
 
     def __getitem__(self, index):
         """An int gives an :class:`Item`; a slice, index array or boolean mask a subset."""
@@ -150,8 +153,7 @@ class HandwritingSet:
             idx = as_array(idx, "indices", dtype=np.int64, ndim=1, allow_empty=True)
             if idx.size and (idx.min() < -len(self) or idx.max() >= len(self)):
                 raise IndexError(f"indices out of range for {len(self)} samples")
-        return HandwritingSet(self.strokes[idx], self.images[idx], self.labels[idx], self.writers[idx],
-                              dict(self.meta))
+        return HandwritingSet(self.strokes[idx], self.images[idx], self.labels[idx], self.writers[idx], dict(self.meta))
 
     @property
     def classes(self) -> list[str]:
@@ -185,7 +187,10 @@ class HandwritingSet:
         return save_bundle(
             path,
             {"strokes": self.strokes, "images": self.images, "labels": self.labels, "writers": self.writers},
-            kind=_KIND, version=_VERSION, meta=self.meta, compress=compress,
+            kind=_KIND,
+            version=_VERSION,
+            meta=self.meta,
+            compress=compress,
         )
 
     @classmethod

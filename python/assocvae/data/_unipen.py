@@ -17,8 +17,6 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
 from .. import _core
 from .._validate import check_int
 from ._sample import Sample

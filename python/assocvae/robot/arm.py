@@ -103,13 +103,10 @@ class IKReport:
         """One line: all reached, or which points missed and by how far."""
         n = self.converged.size
         if self.ok:
-            return (
-                f"all {n} targets reached (max position error {self.max_position_error_mm:.2e} mm)"
-            )
+            return f"all {n} targets reached (max position error {self.max_position_error_mm:.2e} mm)"
         bad = self.failed
         parts = [
-            f"point {i} misses by {self.position_error_mm[i]:.3g} mm"
-            f" / {self.orientation_error_deg[i]:.3g} deg"
+            f"point {i} misses by {self.position_error_mm[i]:.3g} mm / {self.orientation_error_deg[i]:.3g} deg"
             for i in bad[:limit]
         ]
         more = f", ... ({bad.size - limit} more)" if bad.size > limit else ""
@@ -132,9 +129,7 @@ def _offset(tip_offset):
             or not np.allclose(R @ R.T, np.eye(3), atol=1e-6)
             or np.linalg.det(R) <= 0
         ):
-            raise ValueError(
-                "tip_offset: a (4, 4) offset must be a rigid transform (rotation + translation)"
-            )
+            raise ValueError("tip_offset: a (4, 4) offset must be a rigid transform (rotation + translation)")
         return R.copy(), a[:3, 3].copy()
     raise ValueError(f"tip_offset: expected shape (3,) or (4, 4), got {a.shape}")
 
@@ -254,9 +249,7 @@ class Arm:
     def _q(self, q, name="q"):
         a = self._arr(q, name)
         if a.shape[-1] != self._n:
-            raise ValueError(
-                f"{name}: expected shape ({self._n},) or (N, {self._n}), got {a.shape}"
-            )
+            raise ValueError(f"{name}: expected shape ({self._n},) or (N, {self._n}), got {a.shape}")
         return a.reshape(-1, self._n), a.ndim == 1
 
     def _like(self, q, x, name):
@@ -372,9 +365,7 @@ class Arm:
         what the torque-effort cost ``||M(q) u||^2`` needs.
         """
         qb, single = self._q(q)
-        Mu, D = self._model.mass_times_derivative(
-            qb, self._like(qb, u, "u"), self._threads(threads)
-        )
+        Mu, D = self._model.mass_times_derivative(qb, self._like(qb, u, "u"), self._threads(threads))
         return (Mu[0], D[0]) if single else (Mu, D)
 
     def effort_terms(self, q, u, threads: int = 0):
@@ -426,8 +417,7 @@ class Arm:
         # The engine's IkOptions hold metres and radians; the tolerances here
         # are given in mm and degrees (converted, so their names carry the unit).
         tol_mm = check_float(position_tolerance_mm, "position_tolerance_mm", min_value=0.0, strict_min=True)
-        tol_deg = check_float(orientation_tolerance_deg, "orientation_tolerance_deg", min_value=0.0,
-                              strict_min=True)
+        tol_deg = check_float(orientation_tolerance_deg, "orientation_tolerance_deg", min_value=0.0, strict_min=True)
         return engine_settings(
             _core.robot.IkOptions,
             max_iterations=max_iterations,
@@ -476,8 +466,7 @@ class Arm:
         R = self._orientation(orientation)
         if q_seed is None:
             seed = np.clip(
-                0.5
-                * (np.nan_to_num(self._lower, neginf=0.0) + np.nan_to_num(self._upper, posinf=0.0)),
+                0.5 * (np.nan_to_num(self._lower, neginf=0.0) + np.nan_to_num(self._upper, posinf=0.0)),
                 self._lower,
                 self._upper,
             )[None]
@@ -485,8 +474,7 @@ class Arm:
             seed = as_array(q_seed, "q_seed", ndim=(1, 2))
             if seed.shape[-1] != self._n or (seed.ndim == 2 and seed.shape[0] not in (1, N)):
                 raise ValueError(
-                    f"q_seed: expected shape ({self._n},), (1, {self._n}) or ({N}, {self._n}), "
-                    f"got {seed.shape}"
+                    f"q_seed: expected shape ({self._n},), (1, {self._n}) or ({N}, {self._n}), got {seed.shape}"
                 )
             seed = seed.reshape(-1, self._n)
         opts = self._ik_options(
@@ -521,9 +509,7 @@ class Arm:
         reports = [IKReport(conv[i], its[i], perr[i] * 1e3, np.degrees(rerr[i])) for i in range(N)]
         return qs, reports
 
-    def ik_path(
-        self, targets, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs
-    ):
+    def ik_path(self, targets, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs):
         """Path IK along ``targets (T, 3)`` -> ``(q (T, n), IKReport)``.
 
         See :meth:`ik_paths` for the options. ``raise_on_failure=True`` raises
@@ -541,12 +527,8 @@ class Arm:
             raise UnreachableTargetError(reports[0])
         return q[0], reports[0]
 
-    def ik(
-        self, target, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs
-    ):
+    def ik(self, target, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs):
         """Single-target IK: ``target (3,)`` -> ``(q (n,), IKReport)`` (one point)."""
         p = as_array(target, "target", shape=(3,))
-        q, rep = self.ik_path(
-            p[None], orientation, q_seed, raise_on_failure=raise_on_failure, **kwargs
-        )
+        q, rep = self.ik_path(p[None], orientation, q_seed, raise_on_failure=raise_on_failure, **kwargs)
         return q[0], rep

@@ -185,9 +185,7 @@ def _parse(path: Path):
             )
         R, xyz = _origin(je, f"joint {name!r}")
         ae = je.find("axis")
-        axis = _floats(
-            ae.get("xyz") if ae is not None else None, 3, f"joint {name!r} axis", default=(1, 0, 0)
-        )
+        axis = _floats(ae.get("xyz") if ae is not None else None, 3, f"joint {name!r} axis", default=(1, 0, 0))
         lower, upper = -math.inf, math.inf
         le = je.find("limit")
         if jtype in ("revolute", "prismatic"):
@@ -270,14 +268,10 @@ def read_chain(path, base_link: str, tip_link: str) -> Chain:
         elif j.type == "fixed":
             revolute = False
         elif j.type == "prismatic":
-            raise URDFError(
-                f"joint {j.name!r} is prismatic: only revolute, continuous and fixed joints "
-                "are supported"
-            )
+            raise URDFError(f"joint {j.name!r} is prismatic: only revolute, continuous and fixed joints are supported")
         else:
             raise URDFError(
-                f"joint {j.name!r} has type {j.type!r}: only revolute, continuous and fixed "
-                "joints are supported"
+                f"joint {j.name!r} has type {j.type!r}: only revolute, continuous and fixed joints are supported"
             )
         ine = _lumped(j.child, chain_links, links, children)
         lower, upper = (j.lower, j.upper) if j.type == "revolute" else (-math.inf, math.inf)
@@ -299,7 +293,5 @@ def read_chain(path, base_link: str, tip_link: str) -> Chain:
             )
         )
     if not any(s.revolute for s in segments):
-        raise URDFError(
-            f"the chain {base_link!r} -> {tip_link!r} has no revolute or continuous joint"
-        )
+        raise URDFError(f"the chain {base_link!r} -> {tip_link!r} has no revolute or continuous joint")
     return Chain(name, base_link, tip_link, segments)
