@@ -39,7 +39,7 @@ K = 20
 
 
 def basis(T: int = 100) -> np.ndarray:
-    """(T, K + 1) sigmoid basis with a constant column (DESIGN.md section 7)."""
+    """(T, K + 1) sigmoid basis with a constant column (docs/design.md §7)."""
     z = np.linspace(0.0, 1.0, T)[:, None]
     t0 = np.linspace(1.0 / K, 1.0, K)[None]
     return np.hstack([1.0 / (1.0 + np.exp(-2 * K * (z - t0))), np.ones((T, 1))])

@@ -49,3 +49,22 @@ def test_the_reference_lists_the_notebooks_and_the_design():
     for nb in (DOCS.parent / "notebooks").glob("*.ipynb"):
         assert f"notebooks/{nb.stem}" in index
     assert "design" in index and (DOCS / "design.md").is_file()
+
+
+def test_the_codes_design_references_point_at_sections_that_exist():
+    import re
+
+    root = DOCS.parent
+    sections = set(re.findall(r"^### §(\d+)", (DOCS / "design.md").read_text(), flags=re.M))
+    cited = {}
+    for folder in ("python", "cpp", "benchmarks"):
+        for path in (root / folder).rglob("*"):
+            if path.suffix in (".py", ".cpp", ".hpp") and path.is_file():
+                for n in re.findall(r"docs/design\.md §(\d+)", path.read_text(errors="replace")):
+                    cited.setdefault(n, path.relative_to(root))
+    for n in re.findall(r"docs/design\.md §(\d+)", (root / "README.md").read_text()):
+        cited.setdefault(n, "README.md")
+    assert cited, "the code cites docs/design.md"
+    missing = {n: str(p) for n, p in cited.items() if n not in sections}
+    assert not missing, f"docs/design.md has no section for {missing}"
+    assert "DESIGN.md" not in (root / "README.md").read_text()

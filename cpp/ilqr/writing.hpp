@@ -1,4 +1,4 @@
-// The letter-writing optimal control problem (DESIGN.md section 6).
+// The letter-writing optimal control problem (docs/design.md §6).
 //
 // State x = (q, qd) in R^{2n}, control u = qdd in R^n (n = 7 for Baxter),
 // T target points r_0 .. r_{T-1} (T = 100), so N = T - 1 control steps and

@@ -1,4 +1,4 @@
-"""iLQR for the letter-writing motions (DESIGN.md section 6), C++ core.
+"""iLQR for the letter-writing motions (docs/design.md §6), C++ core.
 
 The arm follows the letter's Cartesian targets ``r_t`` (``T = 100`` points)
 with state ``x = (q, qd)``, control ``u = qdd``, semi-implicit Euler steps of

@@ -93,7 +93,7 @@ class RunConfig:
     batch_size: int = _TRAIN.batch_size
     early_stopping: int | None = 30
     compare_without_assoc: bool = True
-    # GMM baselines (DESIGN.md §10)
+    # GMM baselines (docs/design.md §10)
     gmm: bool = True
     gmm_full_candidates: tuple = (2, 5, 10)
     gmm_diag_candidates: tuple = (10, 25, 50)

@@ -112,7 +112,7 @@ def _writer_view(ax) -> None:
     """View the writing plane so the letter reads upright (as the writer sees it).
 
     Letters are placed with (u, v) -> (-v, -u) in the robot's base frame
-    (DESIGN.md §5), so the view has -y to the right and -x up.
+    (docs/design.md §5), so the view has -y to the right and -x up.
     """
     ax.view_init(elev=-90, azim=180)
     ax.set_zticks([])

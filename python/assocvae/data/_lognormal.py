@@ -8,7 +8,7 @@ stroke's velocity (peak detection, one initial lognormal per speed peak,
 Levenberg-Marquardt refinement of all parameters, components added while
 the fit is below the target SNR).
 
-Augmentation follows the paper's setup (DESIGN.md section 4): each
+Augmentation follows the paper's setup (docs/design.md §4): each
 component of a fitted stroke is perturbed with truncated normal noise whose
 3-sigma bound is the stated range -- ``D`` by +-20 %, both angles shifted
 together by +-pi/9 and the angle span ``theta_e - theta_s`` scaled by +-10 %
