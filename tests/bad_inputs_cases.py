@@ -1387,6 +1387,7 @@ EXEMPT = {
     "ilqr": {"WritingSolution": "record", "STOP_REASONS": "constant", "LETTER_UNITS": "constant"},
     "motions_gen": {},
     "vae": {
+        "ModelLock": "a lock: no numeric inputs (tests/test_vae.py covers its refusals)",
         "TrainingDiverged": "exception",
         "MODALITIES": "constant",
         "FILE_KIND": "constant",

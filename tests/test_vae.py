@@ -237,14 +237,16 @@ def test_inference_is_thread_safe_and_fit_is_exclusive():
     import time
 
     deadline = time.time() + 10
-    while not m._training and time.time() < deadline:
+    while not m.lock.training_now and time.time() < deadline:
         time.sleep(0.001)
     with pytest.raises(RuntimeError, match="already running"):
         m.fit(x, y, epochs=1, progress=False)
     with pytest.raises(RuntimeError, match="being trained"):
         m.encode(x, "image")
+    with pytest.raises(RuntimeError, match="being trained"), m.lock.reading():  # the public lock says the same
+        pass
     t.join()
-    assert "h" in result
+    assert "h" in result and not m.lock.training_now and m.lock.readers == 0
 
 
 def test_progress_bar_runs(capsys):

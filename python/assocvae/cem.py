@@ -30,6 +30,7 @@ import numpy as np
 
 from . import _core
 from ._settings import engine_settings
+from ._sync import ModelLock
 from ._validate import as_array, check_float, check_int
 
 __all__ = [
@@ -339,8 +340,8 @@ def _encode_means(model, rows: np.ndarray) -> np.ndarray:
 
 def _reading(model):
     """The model's reader lock (no training while a completion runs), if it has one."""
-    lock = getattr(model, "_reading", None)
-    return lock() if lock is not None else contextlib.nullcontext()
+    lock = getattr(model, "lock", None)
+    return lock.reading() if isinstance(lock, ModelLock) else contextlib.nullcontext()
 
 
 def complete_batch(

@@ -37,18 +37,17 @@ from __future__ import annotations
 
 import math
 import os
-import threading
 from collections.abc import Sequence
-from contextlib import contextmanager
 
 import numpy as np
 
 from . import _core
 from ._io import FileFormatError, load_bundle, refuse_malformed, save_bundle
 from ._settings import engine_settings
+from ._sync import ModelLock
 from ._validate import as_array, check_choice, check_float, check_int
 
-__all__ = ["AssociativeVAE", "TrainingDiverged", "MODALITIES", "FILE_KIND", "FILE_VERSION"]
+__all__ = ["AssociativeVAE", "ModelLock", "TrainingDiverged", "MODALITIES", "FILE_KIND", "FILE_VERSION"]
 
 MODALITIES = ("image", "motion")
 FILE_KIND = "assocvae.vae"
@@ -200,9 +199,8 @@ class AssociativeVAE:
         self._model = _core_vae.Model(arch, self._config["seed"])
         self._motion_mean: np.ndarray | None = None
         self._motion_std: np.ndarray | None = None
-        self._cond = threading.Condition()
-        self._training = False
-        self._readers = 0
+        #: readers (inference, completion) share the model, fit holds it alone (ModelLock)
+        self.lock = ModelLock()
         #: Free-form JSON metadata saved with the model (e.g. the motion basis settings).
         self.meta: dict = {}
 
@@ -273,34 +271,6 @@ class AssociativeVAE:
             f"motion {c['motion_dim']}-{'-'.join(map(str, c['motion_hidden']))}-{c['latent_dim']}, "
             f"assoc={c['assoc']!r}, lambda={c['assoc_weight']})"
         )
-
-    # ------------------------------------------------------------ locking
-    @contextmanager
-    def _reading(self):
-        with self._cond:
-            if self._training:
-                raise RuntimeError("the model is being trained (fit is running); call it after fit returns")
-            self._readers += 1
-        try:
-            yield
-        finally:
-            with self._cond:
-                self._readers -= 1
-                self._cond.notify_all()
-
-    @contextmanager
-    def _writing(self):
-        with self._cond:
-            if self._training:
-                raise RuntimeError("fit is already running on this model")
-            self._training = True
-            self._cond.wait_for(lambda: self._readers == 0)
-        try:
-            yield
-        finally:
-            with self._cond:
-                self._training = False
-                self._cond.notify_all()
 
     # ------------------------------------------------------------ checks
     def _train_options(self, batch_size=None):
@@ -462,7 +432,7 @@ class AssociativeVAE:
                 raise ValueError("validation: images and motions have different row counts")
             val = (vv, vmr)
 
-        with self._writing():
+        with self.lock.training():
             if resume is not None and "motion_mean" in resume[0]:  # the statistics of the interrupted run
                 mean, std = resume[0]["motion_mean"], resume[0]["motion_std"]
             if mean is not None:
@@ -603,7 +573,7 @@ class AssociativeVAE:
         if xv is not None and xm is not None and len(xv) != len(xm):
             raise ValueError("evaluate: images and motions must have the same number of rows")
         opts = self._train_options()
-        with self._reading():
+        with self.lock.reading():
             trainer = _core_vae.Trainer(self._model, opts)
             out = trainer.evaluate(xv, xm, seed)
         return {t: float(out[t]) for t in _TERMS}
@@ -613,7 +583,7 @@ class AssociativeVAE:
         """q(z|x): ``(mean, log_var)``, each (N, latent_dim), for x (N, D) of ``modality``."""
         modality = check_choice(modality, "modality", MODALITIES)
         data = self._data(x, modality, "x")
-        with self._reading():
+        with self.lock.reading():
             return self._model.encode(modality, data, self._config["threads"])
 
     def decode(self, z, modality: str) -> np.ndarray:
@@ -621,7 +591,7 @@ class AssociativeVAE:
         (0, 1), or motions (N, motion_dim) in original units (the Gaussian mean)."""
         modality = check_choice(modality, "modality", MODALITIES)
         zz = self._latents(z)
-        with self._reading():
+        with self.lock.reading():
             y = self._model.decode(modality, zz, self._config["threads"])
         return y if modality == "image" else self._unstandardise(y)
 
@@ -636,7 +606,7 @@ class AssociativeVAE:
         seed = check_int(seed, "seed", min_value=0)
         data = self._data(x, src, "x" if src == dst else ("images" if src == "image" else "motions"))
         th = self._config["threads"]
-        with self._reading():
+        with self.lock.reading():
             mean, log_var = self._model.encode(src, data, th)
             if n_samples == 0:
                 y = self._model.decode(dst, mean, th)
@@ -669,7 +639,7 @@ class AssociativeVAE:
         seed = check_int(seed, "seed", min_value=0)
         z = np.random.default_rng(seed).standard_normal((n, self.latent_dim)).astype(np.float32)
         th = self._config["threads"]
-        with self._reading():
+        with self.lock.reading():
             img = self._model.decode("image", z, th)
             mot = self._model.decode("motion", z, th)
         return img, self._unstandardise(mot)
@@ -685,7 +655,7 @@ class AssociativeVAE:
         n_samples = check_int(n_samples, "n_samples", min_value=1, max_value=100000)
         seed = check_int(seed, "seed", min_value=0)
         data = self._data(x, modality, "x")
-        with self._reading():
+        with self.lock.reading():
             out = self._model.elbo(modality, data, n_samples, seed, self._config["threads"])
         out = out.astype(np.float64)
         if modality == "motion" and self._motion_std is not None:
@@ -702,7 +672,7 @@ class AssociativeVAE:
             if not isinstance(meta, dict):
                 raise TypeError(f"meta: expected a dict, got {type(meta).__name__}")
             self.meta = dict(meta)
-        with self._reading():
+        with self.lock.reading():
             arrays = {f"param/{k}": v for k, v in self._model.get_params().items()}
         if self._motion_mean is not None:
             arrays["motion_mean"] = self._motion_mean
