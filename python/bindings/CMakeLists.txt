@@ -6,7 +6,10 @@ find_package(pybind11 CONFIG REQUIRED)
 file(GLOB ASSOCVAE_BIND_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 python_add_library(_core MODULE ${ASSOCVAE_BIND_SOURCES} WITH_SOABI)
 target_link_libraries(_core PRIVATE assocvae_core pybind11::headers)
-target_compile_definitions(_core PRIVATE ASSOCVAE_VERSION="${SKBUILD_PROJECT_VERSION}")
+# the version is pyproject.toml's (scikit-build-core passes it); an in-place build says "dev"
+if(SKBUILD_PROJECT_VERSION)
+  target_compile_definitions(_core PRIVATE ASSOCVAE_VERSION="${SKBUILD_PROJECT_VERSION}")
+endif()
 install(TARGETS _core DESTINATION assocvae)
 
 if(ASSOCVAE_INPLACE)

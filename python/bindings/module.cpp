@@ -28,7 +28,18 @@ PYBIND11_MODULE(_core, m) {
       "hardware_threads", [] { return assocvae::resolve_threads(0); },
       "Number of hardware threads the engine uses when threads=0.");
 
-  for (const auto& [name, fn] : assocvae::bind::registry()) {
+  // The submodules whose classes other submodules take as arguments come first, so that every
+  // signature names them (the committed stubs, python/assocvae/_core/*.pyi, come from these).
+  const auto& reg = assocvae::bind::registry();
+  const std::string first[] = {"robot", "vae"};
+  for (const auto& name : first) {
+    if (auto it = reg.find(name); it != reg.end()) {
+      py::module_ sub = m.def_submodule(name.c_str());
+      it->second(sub);
+    }
+  }
+  for (const auto& [name, fn] : reg) {
+    if (name == first[0] || name == first[1]) continue;
     py::module_ sub = m.def_submodule(name.c_str());
     fn(sub);
   }

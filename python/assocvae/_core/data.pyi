@@ -1,0 +1,48 @@
+"""
+Handwriting data engine: UniPen parsing, resampling, sigma-lognormal model
+"""
+from __future__ import annotations
+import collections.abc
+import numpy
+import numpy.typing
+import typing
+__all__: list[str] = ['parse_unipen_files', 'parse_unipen_text', 'render', 'resample', 'sl_extract', 'sl_synthesize', 'sl_velocity', 'stroke_velocity']
+def parse_unipen_files(paths: collections.abc.Sequence[str], include_root: str, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> dict:
+    """
+    Parse UniPen segment files (includes below include_root) on `threads` threads.
+    Returns a dict: xy (P, 2) float64, stroke_point (S+1,), seg_stroke (N+1,) int64,
+    file, line (N,) int32, rate (N,) float64, label/writer/kind lists of bytes.
+    """
+def parse_unipen_text(text: bytes, name: str, include_root: str) -> dict:
+    """
+    Parse one UniPen text given as bytes (see parse_unipen_files).
+    """
+def render(xy: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], stroke_point: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], item_stroke: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], size: typing.SupportsInt | typing.SupportsIndex = 28, canvas: typing.SupportsFloat | typing.SupportsIndex = 400.0, line_width: typing.SupportsFloat | typing.SupportsIndex = 12.0, supersample: typing.SupportsInt | typing.SupportsIndex = 3, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> numpy.typing.NDArray[numpy.float32]:
+    """
+    Render items (strokes item_stroke[i]..item_stroke[i+1]-1, points stroke_point[k]..) as
+    thick anti-aliased lines cropped to their bounding box -> (N, size*size) float32 in [0, 1].
+    """
+def resample(xy: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], offsets: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], n_points: typing.SupportsInt | typing.SupportsIndex = 100, normalize: bool = True, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Resample polylines (xy (P, 2), offsets (N+1,)) to n points by arc length -> (N, n, 2);
+    normalize centres on the mean and scales into [-1.5, 1.5] keeping aspect.
+    """
+def sl_extract(xy: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], offsets: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], rates: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], target_snr_db: typing.SupportsFloat | typing.SupportsIndex = 20.0, max_components: typing.SupportsInt | typing.SupportsIndex = 16, max_iterations: typing.SupportsInt | typing.SupportsIndex = 60, smooth: typing.SupportsFloat | typing.SupportsIndex = 1.0, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.int64], numpy.typing.NDArray[numpy.float64]]:
+    """
+    Fit sigma-lognormal components to strokes (xy (P, 2), offsets (N+1,), rates (N,) Hz)
+    -> (params (M, 6), component offsets (N+1,), velocity SNR in dB (N,)).
+    """
+def sl_synthesize(params: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], offsets: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], n_times: typing.SupportsInt | typing.SupportsIndex = 200, threads: typing.SupportsInt | typing.SupportsIndex = 0, windows: typing.Annotated[numpy.typing.ArrayLike, numpy.float64] | None = None) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Pen positions of sigma-lognormal strokes: params (M, 6) rows (D, t0, mu, sigma, theta_s, theta_e),
+    item i = rows offsets[i]..offsets[i+1]-1 -> (N, n_times, 2) at equal times over each span
+    (or over windows (N, 2) = (t_begin, t_end)).
+    """
+def sl_velocity(params: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], t: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Velocity (T, 2) of one sigma-lognormal stroke at times t (T,).
+    """
+def stroke_velocity(xy: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], rate: typing.SupportsFloat | typing.SupportsIndex, smooth: typing.SupportsFloat | typing.SupportsIndex = 1.0) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Smoothed central-difference velocity (m, 2) of a stroke sampled at `rate` Hz.
+    """
