@@ -22,6 +22,7 @@ from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +30,14 @@ from . import _core
 from ._io import atomic_write, refuse_malformed
 from ._settings import engine_settings
 from ._validate import as_array, check_choice, check_float, check_int
+
+if TYPE_CHECKING:
+    from .data import HandwritingSet
+    from .experiments import LetterClassifier, ModelScore
+    from .motion import BasisFeatures
+    from .motions_gen import MotionPairs
+    from .robot import Arm
+    from .vae import AssociativeVAE
 
 __all__ = [
     "RunConfig",
@@ -534,7 +543,7 @@ def _environment() -> dict:
 class DataStage:
     """The run's handwriting: the (stroke, image) set and the files written."""
 
-    handwriting: object  # data.HandwritingSet
+    handwriting: HandwritingSet
     files: dict = field(default_factory=dict)
 
 
@@ -542,9 +551,9 @@ class DataStage:
 class MotionsStage:
     """The image/motion pairs, what turns x_m back into pen paths, and the solves' quality."""
 
-    pairs: object  # motions_gen.MotionPairs
-    features: object  # motion.BasisFeatures
-    arm: object  # robot.Arm
+    pairs: MotionPairs
+    features: BasisFeatures
+    arm: Arm
     quality: dict
     files: dict = field(default_factory=dict)
 
@@ -558,7 +567,7 @@ class FittedModel:
     seconds_fit: float
     settings: dict = field(default_factory=dict)
     oracle: bool = False
-    model: object = None
+    model: Any = None
 
 
 @dataclass
@@ -567,11 +576,11 @@ class ModelsStage:
 
     seed: int
     split: tuple  # (train, validation, test) indices into the pairs
-    classifier: object  # experiments.LetterClassifier, the coherence judge
+    classifier: LetterClassifier  # the coherence judge
     judge: dict
-    models: list  # of FittedModel, in table order
+    models: list[FittedModel]  # in table order
     histories: dict = field(default_factory=dict)
-    vae: object = None  # the associative VAE (lambda = config.assoc_weight)
+    vae: AssociativeVAE | None = None  # the associative VAE (lambda = config.assoc_weight)
     files: dict = field(default_factory=dict)
 
     def model(self, name: str) -> FittedModel:
@@ -587,7 +596,7 @@ class EvaluationStage:
     """Scores of one seed's models on its test split."""
 
     seed: int
-    scores: list  # of experiments.ModelScore, the models' order
+    scores: list[ModelScore]  # the models' order
     per_sample: dict = field(default_factory=dict)  # name -> per-sample metrics (when asked)
     reconstruction: dict = field(default_factory=dict)
 
@@ -599,7 +608,7 @@ class CemStage:
     summary: dict
     selection: np.ndarray  # test indices
     occluded: np.ndarray
-    results: list  # of cem.CompletionResult
+    results: list  # cem.CompletionResult per image
     completed: np.ndarray  # x_m of the completions
     shape_mm: np.ndarray  # per image, of the completed motion
 
