@@ -29,14 +29,15 @@ def test_the_package_is_typed():
 
 def test_core_stubs_are_current(tmp_path):
     """Regenerate with `pybind11-stubgen assocvae._core -o python` (from the built tree) when this fails."""
-    if shutil.which("pybind11-stubgen") is None and not (Path(sys.executable).parent / "pybind11-stubgen").exists():
+    beside = Path(sys.executable).parent / "pybind11-stubgen"
+    exe = str(beside) if beside.exists() else shutil.which("pybind11-stubgen")
+    if exe is None:
         pytest.skip("pybind11-stubgen is not installed (the test extra has it)")
     import assocvae._core as core
 
     # the module this test imports, whichever tree it comes from
     root = Path(core.__file__).resolve().parents[1]
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
-    exe = shutil.which("pybind11-stubgen") or str(Path(sys.executable).parent / "pybind11-stubgen")
     proc = subprocess.run(
         [exe, "assocvae._core", "-o", str(tmp_path)], env=env, capture_output=True, text=True, timeout=300
     )
