@@ -82,6 +82,32 @@ def test_resume_reuses_finished_chunks_and_is_deterministic(tmp_path):
     np.testing.assert_array_equal(other.xm, full.xm)
 
 
+def test_finished_pairs_are_reused_wherever_the_urdf_lives(tmp_path):
+    """The cache key is the arm's content, not the URDF's path: a copy of the same file in another
+    folder (another install of the package) reuses the pairs; a changed arm does not."""
+    import shutil
+
+    from assocvae.robot import Arm
+    from assocvae.robot.arm import baxter_right_urdf
+
+    ds = _dataset(2)
+    out = tmp_path / "pairs.npz"
+    generate_motions(ds, out=out, progress=False, threads=1)
+    stamp = out.stat().st_mtime_ns
+    copy = tmp_path / "elsewhere" / "baxter.urdf"
+    copy.parent.mkdir()
+    shutil.copy(baxter_right_urdf(), copy)
+    moved = Arm.from_urdf(copy, "base", "right_gripper")
+    here = Arm.baxter_right()
+    assert moved.source != here.source and moved.fingerprint() == here.fingerprint()
+    generate_motions(ds, arm=moved, out=out, progress=False, threads=1)
+    assert out.stat().st_mtime_ns == stamp
+    pen = Arm.from_urdf(copy, "base", "right_gripper", tip_offset=[0.0, 0.0, 0.05])
+    assert pen.fingerprint() != here.fingerprint()
+    generate_motions(ds, arm=pen, out=out, progress=False, threads=1)
+    assert out.stat().st_mtime_ns != stamp
+
+
 def test_bad_inputs(tmp_path):
     with pytest.raises(TypeError, match="dataset"):
         generate_motions(42, progress=False)

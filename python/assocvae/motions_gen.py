@@ -260,7 +260,7 @@ def generate_motions(
         "solver": options.to_dict(),
         "basis": {"kind": basis, "n_basis": n_basis, "n_steps": int(T)},
         "arm": {
-            "source": str(getattr(arm, "source", None)),
+            "model": arm.fingerprint(),
             "joints": list(arm.joint_names),
             "tip": [float(x) for x in np.asarray(arm.tip_translation).ravel()],
         },

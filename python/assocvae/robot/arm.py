@@ -22,6 +22,7 @@ Conventions (all in the base-link frame, SI units, float64):
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 from dataclasses import dataclass
 from importlib import resources
@@ -188,6 +189,20 @@ class Arm:
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = self.tip_rotation, self.tip_translation
         return (_rebuild_arm, (self.chain, T, self.source))
+
+    def fingerprint(self) -> str:
+        """A short hash of what the solvers use: every segment's kinematics, limits and
+        inertia, the base and tip links and the tool offset -- not the file it came from,
+        so caches built on the arm (motion pairs) survive moving or reinstalling the package."""
+        h = hashlib.sha256()
+        h.update(f"{self.chain.base_link}|{self.chain.tip_link}".encode())
+        for s in self.chain.segments:
+            h.update(f"|{s.name}|{bool(s.revolute)}|".encode())
+            for v in (s.rotation, s.translation, s.axis, s.lower, s.upper, s.mass, s.com, s.inertia):
+                h.update(np.ascontiguousarray(v, dtype=np.float64).tobytes())
+        for v in (self.tip_rotation, self.tip_translation):
+            h.update(np.ascontiguousarray(v, dtype=np.float64).tobytes())
+        return h.hexdigest()[:16]
 
     # ------------------------------------------------------------------ properties
     @property
