@@ -26,6 +26,17 @@ if(NOT SKBUILD
                   "or configure with -DASSOCVAE_INPLACE=ON for an in-place development build.")
 endif()
 
+# Compilation cache: a fresh clone on a machine that built the engine before
+# recompiles nothing (the scripts set CCACHE_BASEDIR to the checkout, so hits do
+# not depend on where the clone lives).
+option(ASSOCVAE_CCACHE "Use ccache when it is installed" ON)
+if(ASSOCVAE_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  find_program(ASSOCVAE_CCACHE_PROGRAM ccache)
+  if(ASSOCVAE_CCACHE_PROGRAM)
+    set(CMAKE_CXX_COMPILER_LAUNCHER "${ASSOCVAE_CCACHE_PROGRAM}")
+  endif()
+endif()
+
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 

@@ -21,9 +21,9 @@ initialised; ``--model PATH`` loads a trained one. Usage::
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
+import machine  # benchmarks/machine.py: processor, load, ISA path, BLAS peaks
 import numpy as np
 from assocvae import _core, cem
 from assocvae.vae import AssociativeVAE
@@ -154,10 +154,8 @@ def main(argv=None) -> None:
 
     model = AssociativeVAE.load(args.model) if args.model else AssociativeVAE(seed=0, threads=1)
     threads = args.threads or _core.hardware_threads()
-    print(
-        f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; "
-        f"GEMM kernel {_core.vae.best_isa()}; model {model.core.param_shapes()['image_decoder.1.weight']} hidden"
-    )
+    print(machine.header((1, threads)))
+    print(f"model: {model.core.param_shapes()['image_decoder.1.weight']} hidden")
     imgs = _test_images(max(args.batch, 1), seed=1)
     occ, masks, _ = cem.occlude(imgs, rng=0)
     one, mone = occ[0], masks[0]
@@ -219,6 +217,7 @@ def main(argv=None) -> None:
             f"  PyTorch peer loop, {threads} threads: {n / np.median(tpb):8.1f} images/s  "
             f"(ratio ours / peer {np.median(tpb) / np.median(tb):.2f}x)"
         )
+    print(machine.load_line())
 
 
 if __name__ == "__main__":

@@ -47,6 +47,7 @@ import time
 import warnings
 from pathlib import Path
 
+import machine  # benchmarks/machine.py: processor, load, ISA path, BLAS peaks
 import numpy as np
 
 SIDE = 28
@@ -246,35 +247,6 @@ def _rss_now_mb() -> float:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def machine_header() -> str:
-    """Load average, CPU model and the measured numpy GEMM rates (2000^3)."""
-    cpu = "unknown"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    rates = {}
-    for dt in (np.float64, np.float32):
-        a = np.random.default_rng(0).standard_normal((2000, 2000)).astype(dt)
-        a @ a
-        best = float("inf")
-        for _ in range(3):
-            t0 = time.perf_counter()
-            a @ a
-            best = min(best, time.perf_counter() - t0)
-        rates[np.dtype(dt).name] = 2 * 2000**3 / best / 1e9
-    load = os.getloadavg()
-    return (
-        f"CPU: {cpu}, {os.cpu_count()} logical cores; load average "
-        f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; numpy matmul 2000^3: dgemm "
-        f"{rates['float64']:.1f} GFLOP/s, sgemm {rates['float32']:.1f} GFLOP/s"
-    )
-
-
 def separated_data(seed: int, N: int = 20000, D: int = 931, K: int = 100, sep: float = 3.0):
     """K spherical unit-variance clusters, centre coordinates N(0, sep^2)."""
     rng = np.random.default_rng(seed)
@@ -378,14 +350,14 @@ def main() -> None:
     from assocvae import _core
 
     print(f"date {time.strftime('%Y-%m-%d %H:%M:%S %Z')}; command: python " + " ".join(sys.argv))
-    print(machine_header())
+    print(machine.header())
     print(
         f"assocvae engine build: {_core.gmm.build_info()}; threads {_core.hardware_threads()}; "
         f"scikit-learn {sklearn.__version__}, numpy {np.__version__}"
     )
     if args.case == "separated":
         run_separated(args)
-        print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+        print(machine.load_line())
         return
     with tempfile.TemporaryDirectory() as tmp:
         for case in cases:

@@ -23,6 +23,7 @@ import subprocess
 import sys
 import time
 
+import machine  # benchmarks/machine.py: processor, load, ISA path, BLAS peaks
 import numpy as np
 from assocvae._core import vae as core
 from assocvae.vae import AssociativeVAE
@@ -218,10 +219,8 @@ def main(argv=None):
     flops = flops_per_step()
     res = {"flops_per_step": flops, "isa": core.best_isa(), "cpu_threads": os.cpu_count()}
     print(f"GEMM FLOPs per training step (batch {B}): {flops / 1e6:.1f} MFLOP; kernels: {core.best_isa()}")
-    print(
-        f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (a shared machine "
-        "slows the 2-thread runs most)"
-    )
+    res["machine"] = machine.collect((1, 2))
+    print(machine.header((1, 2), res["machine"]))
     print(
         f"{'threads':>7} {'ours steps/s':>13} {'torch steps/s':>14} {'ratio':>6} "
         f"{'sgemm peak GF/s':>16} {'ours GF/s':>10} {'% of peak':>9}"
@@ -251,7 +250,7 @@ def main(argv=None):
                 f"({peak_cpu / 1e9:.1f} GF/s)"
             )
         res[f"threads_{t}"]["sgemm_peak_per_cpu_s"] = peak_cpu
-    print(f"load average after: {os.getloadavg()[0]:.2f}")
+    print(machine.load_line())
     res["our_gemm_1536_gflops_1thread"] = our_gemm_rate() / 1e9
     print(f"engine GEMM alone, 1536^3, 1 thread: {res['our_gemm_1536_gflops_1thread']:.1f} GF/s")
     lat, lat_core, thr = inference(images, motions)

@@ -6,6 +6,7 @@
 # site-packages provide the dependencies (default: .venv/bin/python).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1  # ccache hits for any clone path
 PY="${PYTHON:-.venv/bin/python}"
 cmake -S . -B build/dev -G Ninja -DCMAKE_BUILD_TYPE=Release \
       -DASSOCVAE_INPLACE=ON -DASSOCVAE_TESTS=ON \

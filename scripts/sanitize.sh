@@ -3,6 +3,7 @@
 # (CMake option ASSOCVAE_SANITIZE) and run them. Any report fails the run.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1  # ccache hits for any clone path
 cmake -S . -B build/sanitize -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
       -DASSOCVAE_PYTHON=OFF -DASSOCVAE_TESTS=ON -DASSOCVAE_SANITIZE=ON >/dev/null
 cmake --build build/sanitize -j "$(nproc)"

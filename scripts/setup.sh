@@ -31,6 +31,16 @@ if [[ ",$extras," == *",test,"* ]] && ! command -v clang-format >/dev/null; then
     >/dev/null 2>&1 || echo "[setup] could not install clang-format; scripts/lint.sh will fail"
 fi
 
+if [[ ",$extras," == *",test,"* ]] && ! command -v ccache >/dev/null; then
+  # compilation cache: the wheel build and the sanitizer build of a fresh clone reuse earlier objects
+  echo "[setup] installing Debian's ccache"
+  if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
+  { $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq ccache; } \
+    >/dev/null 2>&1 || echo "[setup] could not install ccache; builds will not be cached"
+fi
+# ccache keys relative to the checkout (any clone's path hits the same entries)
+export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
+
 if [ ! -x .venv/bin/python ]; then
   echo "[setup] creating .venv"
   python3 -m venv .venv

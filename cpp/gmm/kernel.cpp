@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <limits>
 
+#include "common/cpu.hpp"
+
 // ASSOCVAE_GMM_NO_DISPATCH (a compile definition) leaves only the portable
 // code, e.g. to test it on a CPU that has AVX-512.
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && \
@@ -41,8 +43,7 @@ double* aligned_buffer(std::vector<double>& v, std::ptrdiff_t n) {
 
 bool cpu_has_avx512() {
 #ifdef ASSOCVAE_GMM_X86_DISPATCH
-  static const bool has = __builtin_cpu_supports("avx512f");
-  return has;
+  return cpu_supports(SimdLevel::Avx512);
 #else
   return false;
 #endif
@@ -50,8 +51,7 @@ bool cpu_has_avx512() {
 
 bool cpu_has_avx2() {
 #ifdef ASSOCVAE_GMM_AVX2_DISPATCH
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
+  return cpu_supports(SimdLevel::Avx2);
 #else
   return false;
 #endif
@@ -512,10 +512,7 @@ bool abt_isa_supported(AbtIsa isa) {
 }
 
 AbtIsa abt_best_isa() {
-  static const AbtIsa best = cpu_has_avx512() ? AbtIsa::Avx512
-                             : cpu_has_avx2() ? AbtIsa::Avx2
-                                              : AbtIsa::Eigen;
-  return best;
+  return cpu_has_avx512() ? AbtIsa::Avx512 : cpu_has_avx2() ? AbtIsa::Avx2 : AbtIsa::Eigen;
 }
 
 const char* abt_isa_name(AbtIsa isa) {

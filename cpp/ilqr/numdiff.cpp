@@ -11,35 +11,29 @@ void numdiff_step(Problem& p, int t, CRef<Eigen::VectorXd> x, CRef<Eigen::Vector
                  " values");
   ASSOCVAE_CHECK(h > 0, "numdiff_step: h must be > 0");
   out.resize(n, m);
-  Eigen::VectorXd xp = x, xm = x, up = u, um = u, fp(n), fm(n);
+  Eigen::VectorXd fp(n), fm(n);
   StepDerivatives dp, dm;
   dp.resize(n, m);
   dm.resize(n, m);
-  for (int i = 0; i < n; ++i) {
-    xp = x;
-    xm = x;
-    xp[i] += h;
-    xm[i] -= h;
-    const double lp = p.step(t, xp, u, fp), lm = p.step(t, xm, u, fm);
-    out.fx.col(i) = (fp - fm) / (2 * h);
-    out.lx[i] = (lp - lm) / (2 * h);
-    p.step_derivatives(t, xp, u, dp);
-    p.step_derivatives(t, xm, u, dm);
-    out.lxx.col(i) = (dp.lx - dm.lx) / (2 * h);
-    out.lux.col(i) = (dp.lu - dm.lu) / (2 * h);
-  }
-  for (int i = 0; i < m; ++i) {
-    up = u;
-    um = u;
-    up[i] += h;
-    um[i] -= h;
-    const double lp = p.step(t, x, up, fp), lm = p.step(t, x, um, fm);
-    out.fu.col(i) = (fp - fm) / (2 * h);
-    out.lu[i] = (lp - lm) / (2 * h);
-    p.step_derivatives(t, x, up, dp);
-    p.step_derivatives(t, x, um, dm);
-    out.luu.col(i) = (dp.lu - dm.lu) / (2 * h);
-  }
+  // Central differences in coordinate i of the state (wrt_x) or of the control.
+  auto column = [&](bool wrt_x, int i) {
+    Eigen::VectorXd xp = x, xm = x, up = u, um = u;
+    (wrt_x ? xp : up)[i] += h;
+    (wrt_x ? xm : um)[i] -= h;
+    const double lp = p.step(t, xp, up, fp), lm = p.step(t, xm, um, fm);
+    p.step_derivatives(t, xp, up, dp);
+    p.step_derivatives(t, xm, um, dm);
+    (wrt_x ? out.fx : out.fu).col(i) = (fp - fm) / (2 * h);
+    (wrt_x ? out.lx : out.lu)[i] = (lp - lm) / (2 * h);
+    if (wrt_x) {
+      out.lxx.col(i) = (dp.lx - dm.lx) / (2 * h);
+      out.lux.col(i) = (dp.lu - dm.lu) / (2 * h);
+    } else {
+      out.luu.col(i) = (dp.lu - dm.lu) / (2 * h);
+    }
+  };
+  for (int i = 0; i < n; ++i) column(true, i);
+  for (int i = 0; i < m; ++i) column(false, i);
 }
 
 void numdiff_terminal(Problem& p, CRef<Eigen::VectorXd> x, double h, Eigen::Ref<Eigen::VectorXd> lx,

@@ -1,11 +1,15 @@
 #include <atomic>
 #include <set>
+#include <string>
 #include <vector>
 
+#include "common/cpu.hpp"
 #include "common/error.hpp"
 #include "common/parallel.hpp"
 #include "common/random.hpp"
+#include "gmm/kernel.hpp"
 #include "harness.hpp"
+#include "vae/gemm.hpp"
 
 using namespace assocvae;
 
@@ -56,4 +60,19 @@ ASSOCVAE_TEST(error_carries_location) {
     CHECK(std::string(e.what()).find("test_common.cpp") != std::string::npos);
     CHECK(e.message() == "value was 3");
   }
+}
+
+ASSOCVAE_TEST(cpu_probe_is_one_answer_for_every_kernel_family) {
+  const SimdLevel level = cpu_simd_level();
+  CHECK(static_cast<int>(level) <= static_cast<int>(cpu_hardware_level()));
+  CHECK(cpu_supports(SimdLevel::Generic));
+  CHECK(cpu_supports(level));
+  if (level != SimdLevel::Avx512) CHECK(!cpu_supports(SimdLevel::Avx512));
+  CHECK(std::string(simd_level_name(SimdLevel::Avx2)) == "avx2");
+  // the networks' GEMM and the GMM's A B^T kernels follow the same probe
+  CHECK(static_cast<int>(vae::best_isa()) == static_cast<int>(level));
+  // (a build with -mavx2 uses Eigen's own product instead of the AVX2 A B^T kernel)
+  const gmm::AbtIsa abt = gmm::abt_best_isa();
+  CHECK((abt == gmm::AbtIsa::Avx512) == (level == SimdLevel::Avx512));
+  if (level == SimdLevel::Generic) CHECK(abt == gmm::AbtIsa::Eigen);
 }

@@ -20,6 +20,7 @@
 #define ASSOCVAE_X86 1
 #include "vae/adam_avx512.hpp"
 #endif
+#include "common/cpu.hpp"
 #include "vae/simd.hpp"
 
 // GCC 12 reports its own _mm512_undefined_ps() placeholders inside the
@@ -29,6 +30,10 @@
 #pragma GCC diagnostic ignored "-Wuninitialized"
 
 namespace assocvae::vae {
+
+static_assert(static_cast<int>(Isa::Avx2) == static_cast<int>(SimdLevel::Avx2) &&
+                  static_cast<int>(Isa::Avx512) == static_cast<int>(SimdLevel::Avx512),
+              "vae::Isa mirrors SimdLevel");
 
 namespace {
 
@@ -440,15 +445,7 @@ void transpose_into(const float* s, int n, int m, float* c, int ldc, bool acc) {
 
 bool cpu_has(Isa isa) {
 #ifdef ASSOCVAE_X86
-  switch (isa) {
-    case Isa::Generic:
-      return true;
-    case Isa::Avx2:
-      return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-    case Isa::Avx512:
-      return __builtin_cpu_supports("avx512f");
-  }
-  return false;
+  return cpu_supports(static_cast<SimdLevel>(static_cast<int>(isa)));
 #else
   return isa == Isa::Generic;
 #endif
@@ -459,10 +456,11 @@ bool cpu_has(Isa isa) {
 bool isa_supported(Isa isa) { return cpu_has(isa); }
 
 Isa best_isa() {
-  static const Isa best = cpu_has(Isa::Avx512) ? Isa::Avx512
-                          : cpu_has(Isa::Avx2) ? Isa::Avx2
-                                               : Isa::Generic;
-  return best;
+#ifdef ASSOCVAE_X86
+  return static_cast<Isa>(static_cast<int>(cpu_simd_level()));
+#else
+  return Isa::Generic;
+#endif
 }
 
 const char* isa_name(Isa isa) {

@@ -22,10 +22,12 @@
 
 namespace assocvae::vae {
 
-/// Instruction-set family of the float GEMM micro-kernel.
+/// Instruction-set family of the float GEMM micro-kernel (values as
+/// assocvae::SimdLevel, common/cpu.hpp).
 enum class Isa { Generic = 0, Avx2 = 1, Avx512 = 2 };
 
-/// The best kernel this CPU supports (cpuid at run time).
+/// The best kernel this CPU supports (common/cpu.hpp's probe, capped by
+/// ASSOCVAE_ISA).
 Isa best_isa();
 /// Whether this CPU can run kernels of `isa`.
 bool isa_supported(Isa isa);

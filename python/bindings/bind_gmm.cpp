@@ -3,6 +3,9 @@
 #include <pybind11/functional.h>
 #include <pybind11/stl.h>
 
+#include <string>
+#include <tuple>
+
 #include "common/eigen.hpp"
 #include "gmm/gmm.hpp"
 #include "gmm/kernel.hpp"
@@ -332,34 +335,27 @@ ASSOCVAE_BIND(gmm, m) {
     p.components = C;
     return p;
   };
-  m.def(
-      "pca_transform",
-      [make_pca](const CArray<double>& mean, const CArray<double>& comps, const CArray<double>& X,
-                 int threads) {
-        auto p = make_pca(mean, comps);
-        auto Xm = as_matrix(X, "X");
-        RowMatrixXd Z;
-        {
-          py::gil_scoped_release nogil;
-          Z = gmm::pca_transform(p, Xm, threads);
-        }
-        return to_numpy(Z);
-      },
-      py::arg("mean"), py::arg("components"), py::arg("X"), py::arg("threads"));
-  m.def(
-      "pca_inverse",
-      [make_pca](const CArray<double>& mean, const CArray<double>& comps, const CArray<double>& Z,
-                 int threads) {
-        auto p = make_pca(mean, comps);
-        auto Zm = as_matrix(Z, "Z");
-        RowMatrixXd X;
-        {
-          py::gil_scoped_release nogil;
-          X = gmm::pca_inverse(p, Zm, threads);
-        }
-        return to_numpy(X);
-      },
-      py::arg("mean"), py::arg("components"), py::arg("Z"), py::arg("threads"));
+  // pca_transform (X -> Z) and pca_inverse (Z -> X): the same conversion around one call
+  using PcaMap = RowMatrixXd (*)(const gmm::Pca&, CRef<RowMatrixXd>, int);
+  for (auto [name, arg, fn] :
+       {std::tuple<const char*, const char*, PcaMap>{"pca_transform", "X", &gmm::pca_transform},
+        std::tuple<const char*, const char*, PcaMap>{"pca_inverse", "Z", &gmm::pca_inverse}}) {
+    const std::string what = arg;
+    m.def(
+        name,
+        [make_pca, fn, what](const CArray<double>& mean, const CArray<double>& comps,
+                             const CArray<double>& A, int threads) {
+          auto p = make_pca(mean, comps);
+          auto Am = as_matrix(A, what.c_str());
+          RowMatrixXd R;
+          {
+            py::gil_scoped_release nogil;
+            R = fn(p, Am, threads);
+          }
+          return to_numpy(R);
+        },
+        py::arg("mean"), py::arg("components"), py::arg(arg), py::arg("threads"));
+  }
 
   m.def(
       "gmr_conditional",

@@ -1,5 +1,6 @@
 // assocvae._core: the private compiled module. Every capability registers a
 // submodule through ASSOCVAE_BIND (see registry.hpp).
+#include "common/cpu.hpp"
 #include "common/parallel.hpp"
 #include "registry.hpp"
 
@@ -27,6 +28,15 @@ PYBIND11_MODULE(_core, m) {
   m.def(
       "hardware_threads", [] { return assocvae::resolve_threads(0); },
       "Number of hardware threads the engine uses when threads=0.");
+  m.def(
+      "simd_level",
+      [] { return std::string(assocvae::simd_level_name(assocvae::cpu_simd_level())); },
+      "Vector instruction set the engine's kernels use: 'avx512', 'avx2' or 'generic' (the CPU's "
+      "best, capped by the ASSOCVAE_ISA environment variable at the first call).");
+  m.def(
+      "hardware_simd_level",
+      [] { return std::string(assocvae::simd_level_name(assocvae::cpu_hardware_level())); },
+      "The best vector instruction set this CPU has, ignoring ASSOCVAE_ISA.");
 
   // The submodules whose classes other submodules take as arguments come first, so that every
   // signature names them (the committed stubs, python/assocvae/_core/*.pyi, come from these).
