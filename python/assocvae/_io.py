@@ -54,7 +54,7 @@ def refuse_malformed(load: Callable) -> Callable:
     return wrapper
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
+def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], object]) -> Path:
     """Call ``write(f)`` on a temporary binary file, then move it onto ``path``."""
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
@@ -112,7 +112,7 @@ def save_bundle(
         "meta": dict(meta or {}),
         "sha256": _digest(arrays),
     }
-    payload = dict(arrays)
+    payload: dict[str, Any] = dict(arrays)  # Any: numpy types savez(**kwds) as ArrayLike next to allow_pickle: bool
     payload[_HEADER_KEY] = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
 
     def write(f: IO[bytes]) -> None:

@@ -12,6 +12,7 @@ message naming the setting.
 from __future__ import annotations
 
 import dataclasses
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -19,8 +20,10 @@ from ._validate import as_array, check_float, check_int
 
 __all__ = ["coerce", "engine_of", "engine_settings", "freeze"]
 
+_T = TypeVar("_T")
 
-def coerce(default, value, name: str):
+
+def coerce(default: Any, value: Any, name: str) -> Any:
     """``value`` as the Python type of the engine field whose default is ``default``.
 
     Integers refuse bools and floats, reals refuse bools, strings and NaN/Inf,
@@ -49,13 +52,13 @@ def coerce(default, value, name: str):
     return value
 
 
-def engine_settings(cls, **values):
+def engine_settings(cls: type[_T], **values: Any) -> _T:
     """An instance of the bound settings class ``cls`` with ``values`` coerced and set, validated."""
     defaults = cls()
     return cls(**{k: coerce(getattr(defaults, k), v, k) for k, v in values.items()})
 
 
-def freeze(obj, cls) -> None:
+def freeze(obj: Any, cls: type) -> None:
     """``__post_init__`` of a frozen dataclass mirroring the bound class ``cls``.
 
     Coerces every field in place (lists are kept as tuples) and validates the
@@ -69,7 +72,7 @@ def freeze(obj, cls) -> None:
     engine_of(obj, cls)
 
 
-def engine_of(obj, cls):
+def engine_of(obj: Any, cls: type[_T]) -> _T:
     """The engine's struct ``cls`` holding the fields of the dataclass ``obj`` (validated)."""
     return cls(
         **{

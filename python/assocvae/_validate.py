@@ -89,7 +89,7 @@ def as_array(
             big = arr.size and np.any(np.abs(arr[np.isfinite(arr)]) > np.finfo(want).max)
         if big:
             raise ValueError(f"{name}: values exceed the range of {want.name}")
-    if hi is not None and max_abs is not None:
+    if hi is not None and lo is not None and max_abs is not None:
         peak = float(max(abs(hi), abs(lo)))
         if peak > max_abs:
             raise ValueError(f"{name}: values of magnitude above {max_abs:g} are refused, got {peak:g}")

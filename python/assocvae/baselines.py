@@ -180,7 +180,8 @@ def fit_paper_baselines(
     out: dict[str, PaperBaseline] = {}
     for n in names:
         cov, use_pca = VARIANTS[n]
-        data = pcas[2] if use_pca else raw
+        pca = pcas if use_pca else None  # pcas is set whenever a variant uses PCA
+        data = pca[2] if pca is not None else raw
         cands = candidates_full if cov == "full" else candidates_diag
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -208,8 +209,8 @@ def fit_paper_baselines(
             "covariance_type": cov,
             "pca": use_pca,
             "pca_variance": pca_variance if use_pca else None,
-            "pca_image_components": pcas[0].n_components_ if use_pca else None,
-            "pca_motion_components": pcas[1].n_components_ if use_pca else None,
+            "pca_image_components": pca[0].n_components_ if pca is not None else None,
+            "pca_motion_components": pca[1].n_components_ if pca is not None else None,
             "n_components": best.n_components,
             "bic": {str(k): v for k, v in table.items()},
             "converged": best.converged_,
@@ -219,7 +220,13 @@ def fit_paper_baselines(
             "warnings": sorted({str(w.message) for w in ours}),
         }
         out[n] = PaperBaseline(
-            n, best, pcas[0] if use_pca else None, pcas[1] if use_pca else None, X_v.shape[1], X_m.shape[1], settings
+            n,
+            best,
+            pca[0] if pca is not None else None,
+            pca[1] if pca is not None else None,
+            X_v.shape[1],
+            X_m.shape[1],
+            settings,
         )
     return out
 

@@ -519,7 +519,7 @@ def select_by_bic(
     bar = _progress_bar(progress, len(cands), f"BIC ({covariance_type})")
     try:
         for k in cands:
-            if digest is None:
+            if digest is None or cache_dir is None:  # both set together
                 g = GaussianMixture(k, covariance_type=covariance_type, **kwargs).fit(X)
             else:
                 g = _cached_fit(cache_dir / f"K{k}_{digest}.npz", X, k, covariance_type, kwargs)
@@ -531,6 +531,7 @@ def select_by_bic(
     finally:
         if bar is not None:
             bar.close()
+    assert best is not None  # cands is not empty
     return best, table
 
 
@@ -642,8 +643,8 @@ class PCA:
         if tv.size != 1:
             raise ValueError(f"{prefix}total_variance: expected one number, got shape {tv.shape}")
         p.total_variance_ = float(tv.reshape(()))
-        tv = p.total_variance_ if p.total_variance_ > 0 else 1.0
-        p.explained_variance_ratio_ = p.explained_variance_ / tv
+        denom = p.total_variance_ if p.total_variance_ > 0 else 1.0
+        p.explained_variance_ratio_ = p.explained_variance_ / denom
         p.n_components_ = int(p.components_.shape[0])
         p.n_features_in_ = int(p.components_.shape[1])
         if p.mean_.shape != (p.n_features_in_,):

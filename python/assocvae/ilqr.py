@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import overload
 
 import numpy as np
 
@@ -238,7 +239,11 @@ def _settings(cost, options):
     return cost, options
 
 
-def _engine(cost: WritingCost, options: SolverOptions | None):
+@overload
+def _engine(cost: WritingCost, options: SolverOptions) -> tuple[_ilqr.WritingCost, _ilqr.Options]: ...
+@overload
+def _engine(cost: WritingCost, options: None) -> tuple[_ilqr.WritingCost, None]: ...
+def _engine(cost: WritingCost, options: SolverOptions | None) -> tuple[_ilqr.WritingCost, _ilqr.Options | None]:
     """The engine's structs for the settings (the solver's only when given)."""
     return (engine_of(cost, _ilqr.WritingCost), None if options is None else engine_of(options, _ilqr.Options))
 

@@ -49,7 +49,7 @@ def decode_image(data, name: str = "image") -> np.ndarray:
 
 def _gray(raw: np.ndarray) -> np.ndarray:
     """A decoded image (8 or 16 bit, gray, BGR or BGRA) -> float32 gray in [0, 1], alpha on white."""
-    img = raw.astype(np.float32)
+    img: np.ndarray = raw.astype(np.float32)
     img /= 65535.0 if raw.dtype == np.uint16 else 255.0
     if img.ndim == 3 and img.shape[2] == 4:
         alpha = img[:, :, 3:4]
@@ -100,9 +100,9 @@ def _largest_components(mask: np.ndarray, keep_fraction: float = 0.08) -> np.nda
 
 def _skeleton(mask: np.ndarray) -> np.ndarray:
     """Morphological skeleton (union of erosion residues); enough to redraw the stroke."""
-    img = mask.astype(np.uint8)
+    img: np.ndarray = mask.astype(np.uint8)
     el = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
-    skel = np.zeros_like(img)
+    skel: np.ndarray = np.zeros_like(img)
     while img.any():
         eroded = cv2.erode(img, el)
         skel |= img - cv2.dilate(eroded, el)

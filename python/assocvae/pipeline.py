@@ -22,7 +22,7 @@ from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -128,7 +128,7 @@ class RunConfig:
     @classmethod
     def quick(cls, **overrides) -> RunConfig:
         """A smoke-test configuration that runs in about a minute."""
-        base = dict(
+        base: dict[str, Any] = dict(
             per_class=8,
             classes="0123abcdeo",
             epochs=15,
@@ -158,7 +158,7 @@ class RunConfig:
         if root is None:
             shared = os.environ.get("ASSOCVAE_SHARED_DATA", os.path.join("..", "shared", "data"))
             root = os.path.join(shared, "unipen")
-        base = dict(
+        base: dict[str, Any] = dict(
             source="unipen",
             root=str(root),
             max_per_class=None,
@@ -324,7 +324,7 @@ def _train_vae(cfg: RunConfig, lam: float, seed: int, X, M, tr, va, checkpoint: 
             motion_dim=M.shape[1],
         )
 
-    kw = dict(
+    kw: dict[str, Any] = dict(
         validation=(X[va], M[va]) if len(va) else None,
         epochs=cfg.epochs,
         batch_size=cfg.batch_size,
@@ -415,12 +415,13 @@ class MotionFromImage:
             raise ValueError(f"names: {len(names)} names for {len(self.xm)} motions")
         written: list[Path] = []
         for i, name in enumerate(names):
+            # mypy cannot type a lambda with a default argument (python/mypy#15459): hence the ignores
             written.append(
-                atomic_write(folder / f"{name}_joints.csv", lambda f, i=i: f.write(self.csv(i, "joints").encode()))
+                atomic_write(folder / f"{name}_joints.csv", lambda f, i=i: f.write(self.csv(i, "joints").encode()))  # type: ignore[misc]
             )
-            written.append(atomic_write(folder / f"{name}_joints.npy", lambda f, a=self.q[i]: np.save(f, a)))
+            written.append(atomic_write(folder / f"{name}_joints.npy", lambda f, a=self.q[i]: np.save(f, a)))  # type: ignore[misc]
             written.append(
-                atomic_write(folder / f"{name}_path.csv", lambda f, i=i: f.write(self.csv(i, "path").encode()))
+                atomic_write(folder / f"{name}_path.csv", lambda f, i=i: f.write(self.csv(i, "path").encode()))  # type: ignore[misc]
             )
             if plot:
                 from . import plots
@@ -503,7 +504,7 @@ def image_to_motion(
         completions = complete_batch(
             model, x, m, iterations=cem_iterations, samples=cem_samples, seed=seed, threads=threads
         )
-        xm = np.stack([c.motion for c in completions])
+        xm = np.stack([cast(np.ndarray, c.motion) for c in completions])  # the VAE decodes motions
         x = np.stack([c.recovered for c in completions]).reshape(len(x), -1)
     else:
         xm = model.image_to_motion(x, n_samples=n_samples, seed=seed)
@@ -791,7 +792,9 @@ def evaluate_models(
     te = fitted.split[2]
     X, M = pairs.images[te], pairs.xm[te]
     L = np.asarray(pairs.labels).astype(str)[te]
-    scores, samples, recon = [], {}, {}
+    scores: list = []
+    samples: dict[str, dict] = {}
+    recon: dict = {}
     with stage(f"evaluation (seed {fitted.seed})"):
         for m in fitted.models:
             store = samples.setdefault(m.name, {}) if per_sample else None
@@ -833,6 +836,7 @@ def complete_occluded(config: RunConfig, motions: MotionsStage, fitted: ModelsSt
     if cfg.cem_images <= 0:
         return None
     pairs, features, arm, vae = motions.pairs, motions.features, motions.arm, fitted.vae
+    assert vae is not None  # fit_models always fits it
     te = fitted.split[2]
     with stage("occluded images (CEM completion)"):
         rng = np.random.default_rng(fitted.seed)
@@ -849,7 +853,7 @@ def complete_occluded(config: RunConfig, motions: MotionsStage, fitted: ModelsSt
         )
         full = vae.image_to_motion(pairs.images[sel])
         direct = vae.image_to_motion(occ)
-        completed = np.stack([r.motion for r in res])
+        completed = np.stack([cast(np.ndarray, r.motion) for r in res])  # the VAE decodes motions
         truth = pairs.xm[sel]
         kinds = (("full image", full), ("occluded, encoded directly", direct), ("CEM completion", completed))
         e = {k: experiments.basis_error(v, truth) for k, v in kinds}
@@ -919,6 +923,7 @@ def make_figures(
         if hist:
             fig = plots.training_curve_figure(hist)
             files["training curve"] = str(plots.save_figure(fig, out / "figures" / "training_loss.png"))
+        assert fitted.vae is not None  # fit_models always fits it
         zi, _ = fitted.vae.encode(pairs.images[te], "image")
         zm, _ = fitted.vae.encode(pairs.xm[te], "motion")
         fig = plots.latent_scatter_figure(
@@ -972,6 +977,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
         )
         if first is None:
             first = fitted
+    assert first is not None  # config.validate() refuses an empty seeds
     scores_by_seed = [ev.scores for ev in evaluations]
     table = experiments.figure5_table(scores_by_seed)
     cem = complete_occluded(cfg, motions, first, timer=stage)
@@ -980,7 +986,9 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
     recon = evaluations[0].reconstruction
     per_sample = evaluations[0].per_sample
 
-    arrays = {f"{name}/{k}": np.asarray(v) for name, d in per_sample.items() for k, v in d.items() if v is not None}
+    arrays: dict[str, Any] = {
+        f"{name}/{k}": np.asarray(v) for name, d in per_sample.items() for k, v in d.items() if v is not None
+    }
     atomic_write(out / "per_sample.npz", lambda f: np.savez(f, **arrays))
     files["per-sample metrics"] = str(out / "per_sample.npz")
     report = _write_report(

@@ -176,10 +176,10 @@ def model_comparison_figure(
     if not names:
         raise ValueError("errors_by_model: is empty")
     vals = [as_array(errors_by_model[k], f"errors_by_model[{k!r}]", ndim=1) for k in names]
-    n_seeds = {len(v) for v in vals}
-    if len(n_seeds) != 1:
-        raise ValueError(f"errors_by_model: every model needs the same number of seeds, got {sorted(n_seeds)}")
-    n_seeds = n_seeds.pop()
+    seed_counts = {len(v) for v in vals}
+    if len(seed_counts) != 1:
+        raise ValueError(f"errors_by_model: every model needs the same number of seeds, got {sorted(seed_counts)}")
+    n_seeds = seed_counts.pop()
     means = [float(v.mean()) for v in vals]
     stds = [float(v.std(ddof=1)) if n_seeds > 1 else 0.0 for v in vals]
     spread = None

@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -179,7 +180,7 @@ class AssociativeVAE:
             kl_weight_v=kl_weight_v,
             kl_weight_m=kl_weight_m,
         )
-        self._config = {
+        self._config: dict[str, Any] = {
             "image_dim": arch.image_dim,
             "motion_dim": arch.motion_dim,
             "latent_dim": arch.latent_dim,
@@ -310,7 +311,7 @@ class AssociativeVAE:
         return np.ascontiguousarray(z, dtype=np.float32)
 
     def _unstandardise(self, y: np.ndarray) -> np.ndarray:
-        if self._motion_mean is None:
+        if self._motion_mean is None or self._motion_std is None:  # set together
             return y.astype(np.float64)
         return y.astype(np.float64) * self._motion_std + self._motion_mean
 
@@ -435,7 +436,7 @@ class AssociativeVAE:
         with self.lock.training():
             if resume is not None and "motion_mean" in resume[0]:  # the statistics of the interrupted run
                 mean, std = resume[0]["motion_mean"], resume[0]["motion_std"]
-            if mean is not None:
+            if mean is not None and std is not None:  # set together
                 self._motion_mean, self._motion_std = mean.astype(np.float64), std.astype(np.float64)
             xm = self._standardise(xm_raw) if xm_raw is not None else None
             val_std = None
@@ -474,7 +475,7 @@ class AssociativeVAE:
     def _fit(self, xv, xm, val, epochs, batch_size, seed, early_stopping, progress, ck=None) -> dict:
         c = self._config
         trainer = _core_vae.Trainer(self._model, self._train_options(batch_size))
-        history = {
+        history: dict[str, Any] = {
             "train": {t: [] for t in _TERMS},
             "validation": {t: [] for t in _TERMS} if val is not None else None,
             "epochs": 0,

@@ -28,7 +28,7 @@ import logging
 import os
 import time
 from importlib import resources
-from typing import Optional
+from typing import Any, Optional
 
 import orjson
 from fastapi import FastAPI, Query, Request
@@ -119,7 +119,7 @@ class InfoResponse(BaseModel):
     cem_defaults: dict
 
 
-_ERRORS = {
+_ERRORS: dict[int | str, dict[str, Any]] = {
     400: {
         "model": ErrorResponse,
         "description": "malformed body (not an image, not JSON, bad base64)",

@@ -263,6 +263,7 @@ class MotionService:
             threads=self.threads,
         )
         t2 = time.perf_counter()
+        assert res.completions is not None  # masks were given
         c = res.completions[0]
         out, links_s = self._motion_dict(res, x, csv)
         out.update(

@@ -2,22 +2,29 @@
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ._set import HandwritingSet
+
 __all__ = ["build_set"]
 
 
 def build_set(
     source: str,
     *,
-    path=None,
-    root=None,
-    categories=("1a", "1b", "1c"),
+    path: str | os.PathLike | None = None,
+    root: str | os.PathLike | None = None,
+    categories: Iterable[str] = ("1a", "1b", "1c"),
     per_class: int = 1000,
     augment_per_class: int = 0,
-    classes=None,
+    classes: Iterable[str] | None = None,
     seed: int = 0,
     threads: int = 0,
     progress: bool = True,
-):
+) -> HandwritingSet:
     """A :class:`~assocvae.data.HandwritingSet` from a source (``assocvae data prepare``, the pipeline).
 
     ``source``: ``"synthetic"`` (``per_class`` letters per class of the built-in
@@ -36,7 +43,7 @@ def build_set(
     seed = check_int(seed, "seed", min_value=0)
     threads = check_int(threads, "threads", min_value=0)
 
-    settings = {"seed": seed, "n_points": 100, "size": 28}
+    settings: dict[str, Any] = {"seed": seed, "n_points": 100, "size": 28}
     if source == "synthetic":
         if augment_per_class:
             raise ValueError("augment_per_class: applies to real data (uji, unipen), not synthetic")

@@ -253,7 +253,8 @@ def generate_synthetic(
     width = np.exp(rng.normal(0.0, 0.08, n_writers))
     tempo = np.exp(rng.normal(0.0, 0.15, n_writers))
     writer_of = np.arange(per_class) % n_writers
-    chunks, meta = [], []
+    chunks: list[np.ndarray] = []
+    meta: list[tuple[str, int]] = []
     for c in classes:
         base = np.stack([template_params(c, tempo=float(tempo[w])) for w in range(n_writers)])  # (W, K, 6)
         p = _perturb_batch(base[writer_of], rng, 0.2 * variation, np.pi / 9 * variation, 0.1 * variation)

@@ -174,7 +174,7 @@ def _parse(path: Path):
         pe, ce = je.find("parent"), je.find("child")
         if pe is None or ce is None or not pe.get("link") or not ce.get("link"):
             raise URDFError(f"joint {name!r}: needs <parent link=...> and <child link=...>")
-        parent, child = pe.get("link"), ce.get("link")
+        parent, child = pe.get("link", ""), ce.get("link", "")  # both checked non-empty above
         for lk in (parent, child):
             if lk not in links:
                 raise URDFError(f"joint {name!r} refers to link {lk!r}, which is not defined")
@@ -187,12 +187,12 @@ def _parse(path: Path):
         ae = je.find("axis")
         axis = _floats(ae.get("xyz") if ae is not None else None, 3, f"joint {name!r} axis", default=(1, 0, 0))
         lower, upper = -math.inf, math.inf
-        le = je.find("limit")
+        lim = je.find("limit")
         if jtype in ("revolute", "prismatic"):
-            if le is None:
+            if lim is None:
                 raise URDFError(f"joint {name!r}: a {jtype} joint needs a <limit>")
-            lower = _attr_float(le, "lower", f"joint {name!r} limit", 0.0)
-            upper = _attr_float(le, "upper", f"joint {name!r} limit", 0.0)
+            lower = _attr_float(lim, "lower", f"joint {name!r} limit", 0.0)
+            upper = _attr_float(lim, "upper", f"joint {name!r} limit", 0.0)
             if lower > upper:
                 raise URDFError(f"joint {name!r}: lower limit {lower} > upper limit {upper}")
         joints[name] = _Joint(name, jtype, parent, child, R, xyz, axis, lower, upper)
