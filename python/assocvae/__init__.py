@@ -13,6 +13,7 @@ Subpackages are imported on demand: ``assocvae.data``, ``assocvae.robot``,
 from __future__ import annotations
 
 import importlib
+from types import ModuleType
 
 from . import _core
 
@@ -35,7 +36,7 @@ _SUBMODULES = (
 __all__ = ["__version__", *_SUBMODULES]
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> ModuleType:
     if name in _SUBMODULES:
         return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'assocvae' has no attribute {name!r}")

@@ -24,7 +24,7 @@ import zipfile
 import zlib
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -32,19 +32,25 @@ __all__ = ["atomic_write", "save_bundle", "load_bundle", "FileFormatError"]
 
 _HEADER_KEY = "__header__"
 
+if TYPE_CHECKING:  # typing.ParamSpec is Python 3.10+; annotations are not evaluated at run time
+    from typing import ParamSpec
+
+    _P = ParamSpec("_P")
+_R = TypeVar("_R")
+
 
 class FileFormatError(ValueError):
     """A file is truncated, corrupted, of another kind or of an unsupported version."""
 
 
-def refuse_malformed(load: Callable) -> Callable:
+def refuse_malformed(load: Callable[_P, _R]) -> Callable[_P, _R]:
     """Decorate a file loader: malformed content found while rebuilding an object
     (a missing header entry, an array of the wrong rank ...) becomes a
     :class:`FileFormatError` naming the file, instead of a KeyError/IndexError.
     The path is the loader's last positional argument (or ``path=``)."""
 
     @functools.wraps(load)
-    def wrapper(*args, **kwargs):
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
         try:
             return load(*args, **kwargs)
         except (KeyError, IndexError, AttributeError, OverflowError, ZeroDivisionError) as exc:

@@ -11,6 +11,7 @@ import numbers
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import DTypeLike
 
 __all__ = [
     "as_array",
@@ -27,10 +28,10 @@ def _fmt_shape(shape: _Shape) -> str:
 
 
 def as_array(
-    x,
+    x: object,
     name: str,
     *,
-    dtype=np.float64,
+    dtype: DTypeLike = np.float64,
     shape: _Shape | None = None,
     ndim: int | Sequence[int] | None = None,
     finite: bool = True,
@@ -104,7 +105,7 @@ def as_array(
     return out
 
 
-def check_int(x, name: str, *, min_value: int | None = None, max_value: int | None = None) -> int:
+def check_int(x: object, name: str, *, min_value: int | None = None, max_value: int | None = None) -> int:
     """Return ``x`` as an int, refusing bools, floats and out-of-range values."""
     if isinstance(x, bool) or not isinstance(x, numbers.Integral):
         raise TypeError(f"{name}: expected an integer, got {type(x).__name__}")
@@ -117,7 +118,7 @@ def check_int(x, name: str, *, min_value: int | None = None, max_value: int | No
 
 
 def check_float(
-    x,
+    x: object,
     name: str,
     *,
     min_value: float | None = None,
@@ -137,7 +138,7 @@ def check_float(
     return v
 
 
-def check_choice(x, name: str, choices: Sequence[str]) -> str:
+def check_choice(x: object, name: str, choices: Sequence[str]) -> str:
     """Return ``x`` if it is one of ``choices``."""
     if not isinstance(x, str) or x not in choices:
         raise ValueError(f"{name}: must be one of {', '.join(map(repr, choices))}, got {x!r}")

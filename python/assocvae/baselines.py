@@ -17,8 +17,10 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._io import load_bundle, refuse_malformed, save_bundle
 from ._validate import as_array, check_float, check_int
@@ -81,14 +83,14 @@ class PaperBaseline:
             raise ValueError(f"gmm: expected {dv + dm} features, got {gmm.means_.shape[1]}")
         self.gmr = GMR(gmm, np.arange(dv), np.arange(dv, dv + dm))
 
-    def predict(self, images) -> np.ndarray:
+    def predict(self, images: ArrayLike) -> np.ndarray:
         """Predicted motions (N, n_motion) for images (N, n_image)."""
         X = as_array(images, "images", shape=(None, self.n_image))
         Z = self.pca_images.transform(X) if self.pca_images is not None else X
         M = self.gmr.predict(Z)
         return self.pca_motions.inverse_transform(M) if self.pca_motions is not None else M
 
-    def save(self, path: str | os.PathLike):
+    def save(self, path: str | os.PathLike) -> Path:
         """Write the baseline (mixture, PCAs, settings) to one checksummed bundle."""
         arrays = self.gmm.to_arrays("gmm/")
         if self.pca_images is not None:
@@ -120,8 +122,8 @@ class PaperBaseline:
 
 
 def fit_paper_baselines(
-    images,
-    motions,
+    images: ArrayLike,
+    motions: ArrayLike,
     *,
     variants: Sequence[str] = tuple(VARIANTS),
     candidates_full: Sequence[int] = (2, 5, 10),
@@ -182,6 +184,7 @@ def fit_paper_baselines(
         cov, use_pca = VARIANTS[n]
         pca = pcas if use_pca else None  # pcas is set whenever a variant uses PCA
         data = pca[2] if pca is not None else raw
+        assert data is not None  # raw is set whenever a variant does not use PCA
         cands = candidates_full if cov == "full" else candidates_diag
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -241,7 +244,13 @@ _METRICS = ("euclidean", "cosine")
 
 
 def nearest_neighbours(
-    query, reference, k: int = 1, *, metric: str = "euclidean", chunk: int = 512, exclude_self: bool = False
+    query: ArrayLike,
+    reference: ArrayLike,
+    k: int = 1,
+    *,
+    metric: str = "euclidean",
+    chunk: int = 512,
+    exclude_self: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact k nearest rows of ``reference`` (M, D) for each row of ``query`` (N, D).
 
@@ -266,7 +275,7 @@ def nearest_neighbours(
         )
     if metric == "cosine":
 
-        def unit(A, name):
+        def unit(A: np.ndarray, name: str) -> np.ndarray:
             n = np.linalg.norm(A, axis=1, keepdims=True)
             if np.any(n == 0):
                 raise ValueError(
@@ -366,7 +375,7 @@ class NearestNeighbourBaseline:
     def _embed(self, X: np.ndarray) -> np.ndarray:
         return X if self.pca is None else self.pca.transform(X)
 
-    def fit(self, images, motions) -> NearestNeighbourBaseline:
+    def fit(self, images: ArrayLike, motions: ArrayLike) -> NearestNeighbourBaseline:
         """Keep the training pairs (N, Dv) images and (N, Dm) motions; returns ``self``."""
         X = as_array(images, "images", ndim=2)
         M = as_array(motions, "motions", ndim=2)
@@ -385,17 +394,17 @@ class NearestNeighbourBaseline:
         self.codes_ = self._embed(X)
         return self
 
-    def _check_fitted(self):
+    def _check_fitted(self) -> None:
         if not hasattr(self, "motions_"):
             raise RuntimeError("this baseline is not fitted yet: call fit(images, motions) first")
 
-    def kneighbors(self, images, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def kneighbors(self, images: ArrayLike, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(distances (N, k), training indices (N, k))`` of the nearest training images."""
         self._check_fitted()
         X = as_array(images, "images", shape=(None, self.images_.shape[1]))
         return nearest_neighbours(self._embed(X), self.codes_, self.k if k is None else k, metric=self.metric)
 
-    def predict(self, images) -> np.ndarray:
+    def predict(self, images: ArrayLike) -> np.ndarray:
         """Predicted motions (N, Dm)."""
         d, idx = self.kneighbors(images)
         M = self.motions_[idx]  # (N, k, Dm)
@@ -412,7 +421,7 @@ class NearestNeighbourBaseline:
         """The settings as a dict (k, metric, weights, embedding), as the report lists them."""
         return {"k": self.k, "metric": self.metric, "weights": self.weights, "embedding": self.embedding}
 
-    def save(self, path: str | os.PathLike):
+    def save(self, path: str | os.PathLike) -> Path:
         """Write the baseline (its settings and the training pairs it searches) to one bundle."""
         self._check_fitted()
         arrays = {"images": self.images_, "motions": self.motions_}
@@ -449,7 +458,7 @@ class ClassMeanOracle:
     kind = "class-mean-oracle"
     name = "class mean (oracle: true label given)"
 
-    def fit(self, motions, labels) -> ClassMeanOracle:
+    def fit(self, motions: ArrayLike, labels: ArrayLike) -> ClassMeanOracle:
         """Per-class mean of ``motions`` (N, Dm) grouped by ``labels`` (N,)."""
         M = as_array(motions, "motions", ndim=2)
         lab = np.asarray(labels)
@@ -463,7 +472,7 @@ class ClassMeanOracle:
         self.means_ = means / self.counts_[:, None]
         return self
 
-    def predict(self, labels) -> np.ndarray:
+    def predict(self, labels: ArrayLike) -> np.ndarray:
         """Mean motions (N, Dm) of the given classes; an unseen class is a ValueError."""
         if not hasattr(self, "means_"):
             raise RuntimeError("this baseline is not fitted yet: call fit(motions, labels) first")
@@ -478,7 +487,7 @@ class ClassMeanOracle:
             )
         return self.means_[pos].copy()
 
-    def save(self, path: str | os.PathLike):
+    def save(self, path: str | os.PathLike) -> Path:
         """Write the class means to one bundle."""
         if not hasattr(self, "means_"):
             raise RuntimeError("this baseline is not fitted yet: call fit(motions, labels) first")

@@ -24,14 +24,20 @@ latent sees them as background (0).
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._settings import engine_settings
 from ._sync import ModelLock
 from ._validate import as_array, check_float, check_int
+
+if TYPE_CHECKING:
+    from .vae import AssociativeVAE
 
 __all__ = [
     "CompletionResult",
@@ -122,7 +128,7 @@ class MinimizeResult:
     max_std_history: np.ndarray
 
 
-def _cem_options(*, elite, **settings):
+def _cem_options(*, elite: int | None, **settings: Any) -> _core.cem.Options:
     """The engine's cem.Options from the keyword settings (``elite=None``: samples // 4, at least 2)."""
     if elite is not None:
         elite = check_int(elite, "elite")
@@ -132,11 +138,11 @@ def _cem_options(*, elite, **settings):
 
 
 def minimize(
-    cost,
-    mean0,
-    std0=1.0,
+    cost: Callable[[np.ndarray], ArrayLike],
+    mean0: ArrayLike,
+    std0: float | ArrayLike = 1.0,
     *,
-    cov0=None,
+    cov0: ArrayLike | None = None,
     iterations: int = _O.iterations,
     samples: int = _O.samples,
     elite: int | None = None,
@@ -191,7 +197,7 @@ def minimize(
         seed=seed,
     )
 
-    def wrapped(z):
+    def wrapped(z: np.ndarray) -> np.ndarray:
         return np.asarray(cost(z), dtype=np.float64).reshape(-1)
 
     r = _core.cem.minimize(wrapped, mean0, spread, opts)
@@ -233,7 +239,12 @@ def quarter_mask(quarter: int, side: int = IMAGE_SIDE) -> np.ndarray:
     return m
 
 
-def occlude(images, quarter=None, rng=None, fill: float = 0.0):
+def occlude(
+    images: ArrayLike,
+    quarter: int | ArrayLike | None = None,
+    rng: np.random.Generator | int | None = None,
+    fill: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Hide one quarter of each image, as in the paper's Figure 6.
 
     Args:
@@ -284,7 +295,7 @@ def occlude(images, quarter=None, rng=None, fill: float = 0.0):
 # ----------------------------------------------------------------------------- completion
 
 
-def _as_mask(mask, name: str) -> np.ndarray:
+def _as_mask(mask: ArrayLike, name: str) -> np.ndarray:
     try:
         m = np.asarray(mask) if mask is not None else None
     except (ValueError, TypeError) as exc:
@@ -298,7 +309,7 @@ def _as_mask(mask, name: str) -> np.ndarray:
     return m
 
 
-def _image_rows(images, masks, single: bool):
+def _image_rows(images: ArrayLike, masks: ArrayLike, single: bool) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
     """Validate images and masks and return them as (N, 784) float32 rows plus the image shape."""
     side2 = IMAGE_SIDE * IMAGE_SIDE
     name_i, name_m = ("image", "mask") if single else ("images", "masks")
@@ -324,13 +335,13 @@ def _image_rows(images, masks, single: bool):
     return np.ascontiguousarray(rows), np.ascontiguousarray(mrows), shape
 
 
-def _engine(model):
+def _engine(model: object) -> _core.vae.Model | None:
     """The C++ associative VAE behind ``model`` (or None for a Python-only model)."""
     core = getattr(model, "core", None)
     return core if isinstance(core, _core.vae.Model) else None
 
 
-def _encode_means(model, rows: np.ndarray) -> np.ndarray:
+def _encode_means(model: Any, rows: np.ndarray) -> np.ndarray:
     if not hasattr(model, "encode"):
         raise TypeError("model: expected an AssociativeVAE (or an object with encode/decode)")
     out = model.encode(rows, "image")
@@ -338,16 +349,16 @@ def _encode_means(model, rows: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(mean, dtype=np.float32).reshape(rows.shape[0], -1))
 
 
-def _reading(model):
+def _reading(model: object) -> contextlib.AbstractContextManager:
     """The model's reader lock (no training while a completion runs), if it has one."""
     lock = getattr(model, "lock", None)
     return lock.reading() if isinstance(lock, ModelLock) else contextlib.nullcontext()
 
 
 def complete_batch(
-    model,
-    images,
-    masks,
+    model: AssociativeVAE | Any,
+    images: ArrayLike,
+    masks: ArrayLike,
     *,
     iterations: int = _O.iterations,
     samples: int = _O.samples,
@@ -365,7 +376,7 @@ def complete_batch(
     std_tolerance: float = _O.std_tolerance,
     cost_tolerance: float = _O.cost_tolerance,
     patience: int = _O.patience,
-    starts=None,
+    starts: ArrayLike | None = None,
     motion: bool = True,
     threads: int = 0,
 ) -> list[CompletionResult]:
@@ -420,7 +431,7 @@ def complete_batch(
         if starts_arr is None:
             starts_arr = _encode_means(model, observed)
 
-        def decode(z):
+        def decode(z: np.ndarray) -> np.ndarray:
             return np.asarray(model.decode(z, "image"), dtype=np.float32).reshape(z.shape[0], -1)
 
         raw = _core.cem.complete_callback(decode, rows.shape[1], starts_arr, observed, mrows, opts)
@@ -456,9 +467,9 @@ def complete_batch(
 
 
 def complete(
-    model,
-    image,
-    mask,
+    model: AssociativeVAE | Any,
+    image: ArrayLike,
+    mask: ArrayLike,
     *,
     iterations: int = _O.iterations,
     samples: int = _O.samples,
@@ -476,7 +487,7 @@ def complete(
     std_tolerance: float = _O.std_tolerance,
     cost_tolerance: float = _O.cost_tolerance,
     patience: int = _O.patience,
-    start=None,
+    start: ArrayLike | None = None,
     motion: bool = True,
     threads: int = 0,
 ) -> CompletionResult:

@@ -27,10 +27,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._validate import as_array, check_float
+
+if TYPE_CHECKING:
+    from .motion import BasisFeatures
+    from .robot import Arm
 
 __all__ = [
     "basis_error",
@@ -48,7 +54,7 @@ __all__ = [
 ]
 
 
-def basis_error(pred_xm, true_xm) -> np.ndarray:
+def basis_error(pred_xm: ArrayLike, true_xm: ArrayLike) -> np.ndarray:
     """Per-sample Euclidean distance ``||pred - true||`` in basis-weight space -> (N,)."""
     p = as_array(pred_xm, "pred_xm", ndim=2)
     t = as_array(true_xm, "true_xm", ndim=2)
@@ -57,7 +63,7 @@ def basis_error(pred_xm, true_xm) -> np.ndarray:
     return np.linalg.norm(p - t, axis=1)
 
 
-def _weights(xm, name, features, arm) -> np.ndarray:
+def _weights(xm: ArrayLike, name: str, features: BasisFeatures, arm: Arm) -> np.ndarray:
     w = as_array(xm, name, ndim=2)
     width = arm.n_joints * features.n_weights
     if w.shape[1] != width:
@@ -67,7 +73,7 @@ def _weights(xm, name, features, arm) -> np.ndarray:
     return w
 
 
-def motion_paths(xm, features, arm, *, threads: int = 0) -> np.ndarray:
+def motion_paths(xm: ArrayLike, features: BasisFeatures, arm: Arm, *, threads: int = 0) -> np.ndarray:
     """Basis weights (N, n*(K+1)) -> pen paths (N, T, 3) in metres through the bases and FK."""
     w = _weights(xm, "xm", features, arm)
     q = features.evaluate(w, threads=threads)
@@ -75,12 +81,16 @@ def motion_paths(xm, features, arm, *, threads: int = 0) -> np.ndarray:
     return np.asarray(arm.position(q.reshape(n * t, j), threads=threads)).reshape(n, t, 3)
 
 
-def cartesian_error_mm(pred_xm, true_paths, features, arm, *, threads: int = 0) -> np.ndarray:
+def cartesian_error_mm(
+    pred_xm: ArrayLike, true_paths: ArrayLike, features: BasisFeatures, arm: Arm, *, threads: int = 0
+) -> np.ndarray:
     """Per-sample mean distance (mm) between the pen paths of ``pred_xm`` and ``true_paths`` (N, T, 3)."""
     return _paths_and_error(pred_xm, true_paths, features, arm, threads)[2]
 
 
-def _paths_and_error(pred_xm, true_paths, features, arm, threads):
+def _paths_and_error(
+    pred_xm: ArrayLike, true_paths: ArrayLike, features: BasisFeatures, arm: Arm, threads: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(predicted pen paths, true pen paths, per-sample mean point distance in mm)."""
     truth = as_array(true_paths, "true_paths", ndim=3)
     paths = motion_paths(_weights(pred_xm, "pred_xm", features, arm), features, arm, threads=threads)
@@ -89,7 +99,7 @@ def _paths_and_error(pred_xm, true_paths, features, arm, threads):
     return paths, truth, 1000.0 * np.linalg.norm(paths - truth, axis=2).mean(axis=1)
 
 
-def _paths_arg(paths, name: str) -> np.ndarray:
+def _paths_arg(paths: ArrayLike, name: str) -> np.ndarray:
     p = as_array(paths, name, ndim=3)
     if p.shape[2] not in (2, 3) or p.shape[1] < 1:
         raise ValueError(
@@ -98,12 +108,12 @@ def _paths_arg(paths, name: str) -> np.ndarray:
     return p
 
 
-def writing_plane_mm(paths) -> np.ndarray:
+def writing_plane_mm(paths: ArrayLike) -> np.ndarray:
     """Pen paths (N, T, 3) in metres (base frame) -> (N, T, 2) in mm in the horizontal writing plane."""
     return 1000.0 * _paths_arg(paths, "paths")[..., :2]
 
 
-def shape_error_mm(pred_paths, true_paths, *, chunk: int = 256) -> np.ndarray:
+def shape_error_mm(pred_paths: ArrayLike, true_paths: ArrayLike, *, chunk: int = 256) -> np.ndarray:
     """Per-sample symmetric Chamfer distance (mm) between pen paths in the writing plane.
 
     ``0.5 * (mean_i min_j |p_i - t_j| + mean_j min_i |t_j - p_i|)`` over the
@@ -128,7 +138,7 @@ def shape_error_mm(pred_paths, true_paths, *, chunk: int = 256) -> np.ndarray:
     return out
 
 
-def letter_size_mm(paths) -> np.ndarray:
+def letter_size_mm(paths: ArrayLike) -> np.ndarray:
     """Size of each letter: RMS distance (mm) of its pen path from its centroid in the writing plane."""
     p = _paths_arg(paths, "paths")
     xy = writing_plane_mm(p) if p.shape[2] == 3 else p
@@ -136,7 +146,7 @@ def letter_size_mm(paths) -> np.ndarray:
     return np.sqrt((c**2).sum(-1).mean(axis=1))
 
 
-def render_paths(paths, *, threads: int = 0) -> np.ndarray:
+def render_paths(paths: ArrayLike, *, threads: int = 0) -> np.ndarray:
     """Pen paths (N, T, 3) (base frame, m) -> (N, 784) images with the training renderer.
 
     The path is mapped back to letter coordinates (the inverse of
@@ -156,7 +166,7 @@ def render_paths(paths, *, threads: int = 0) -> np.ndarray:
     return render(normalize(uv), threads=threads)
 
 
-def ink_iou(images_a, images_b, *, threshold: float = 0.5) -> np.ndarray:
+def ink_iou(images_a: ArrayLike, images_b: ArrayLike, *, threshold: float = 0.5) -> np.ndarray:
     """Per-image IoU of the ink (pixels above ``threshold``) of two image sets (N, D); 1 where both are blank."""
     a = as_array(images_a, "images_a", ndim=2) > threshold
     b = as_array(images_b, "images_b", ndim=2) > threshold
@@ -190,7 +200,7 @@ class LetterClassifier:
         self.blur = check_float(blur, "blur", min_value=0.0, max_value=28.0)
         self.embedding = self._nn.embedding
 
-    def _prepare(self, images, name="images") -> np.ndarray:
+    def _prepare(self, images: ArrayLike, name: str = "images") -> np.ndarray:
         X = as_array(images, name, ndim=2)
         if self.blur <= 0:
             return X
@@ -204,7 +214,7 @@ class LetterClassifier:
             out[i] = cv2.GaussianBlur(a.reshape(side, side), (0, 0), self.blur).ravel()
         return out.astype(np.float64)
 
-    def fit(self, images, labels) -> LetterClassifier:
+    def fit(self, images: ArrayLike, labels: ArrayLike) -> LetterClassifier:
         """Learn from images (N, 784) and their labels (N,); returns ``self``."""
         X = self._prepare(images)
         lab = np.asarray(labels).astype(str)
@@ -220,7 +230,7 @@ class LetterClassifier:
         self._codes = inv
         return self
 
-    def predict(self, images) -> np.ndarray:
+    def predict(self, images: ArrayLike) -> np.ndarray:
         """Predicted labels (N,)."""
         if not hasattr(self, "classes_"):
             raise RuntimeError("this classifier is not fitted yet: call fit(images, labels) first")
@@ -234,7 +244,7 @@ class LetterClassifier:
         best[tie] = self._codes[idx[tie, 0]]
         return self.classes_[best]
 
-    def score(self, images, labels) -> float:
+    def score(self, images: ArrayLike, labels: ArrayLike) -> float:
         """Share of ``images`` assigned to their ``labels``."""
         lab = np.asarray(labels).astype(str)
         return float(np.mean(self.predict(images) == lab))
@@ -272,14 +282,14 @@ class ModelScore:
 
 def score_predictions(
     name: str,
-    pred_xm,
-    true_xm,
-    true_paths,
-    features,
-    arm,
+    pred_xm: ArrayLike,
+    true_xm: ArrayLike,
+    true_paths: ArrayLike,
+    features: BasisFeatures,
+    arm: Arm,
     *,
-    images=None,
-    labels=None,
+    images: ArrayLike | None = None,
+    labels: ArrayLike | None = None,
     classifier: LetterClassifier | None = None,
     seconds_fit: float = float("nan"),
     settings: Mapping | None = None,

@@ -19,10 +19,12 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any, Literal, overload
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._io import load_bundle, refuse_malformed, save_bundle
@@ -52,7 +54,7 @@ class RegularizationWarning(UserWarning):
     """A covariance was singular and got extra regularisation on its diagonal."""
 
 
-def _seed(seed) -> int:
+def _seed(seed: object) -> int:
     if seed is None:
         return int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0])
     if isinstance(seed, np.random.RandomState):
@@ -62,14 +64,14 @@ def _seed(seed) -> int:
     return check_int(seed, "seed", min_value=0, max_value=2**64 - 1)
 
 
-def _check_seed(x, name):
+def _check_seed(x: object, name: str) -> int | np.random.RandomState | np.random.Generator | None:
     """An int >= 0, None, or a numpy RandomState/Generator (drawn from at fit time)."""
     if x is None or isinstance(x, (np.random.RandomState, np.random.Generator)):
         return x
     return check_int(x, name, min_value=0, max_value=2**64 - 1)
 
 
-def _resolve_seed(seed, random_state):
+def _resolve_seed(seed: object, random_state: object) -> int | np.random.RandomState | np.random.Generator | None:
     """scikit-learn's ``random_state`` is accepted as another name for ``seed``."""
     seed = _check_seed(seed, "seed")
     random_state = _check_seed(random_state, "random_state")
@@ -85,7 +87,7 @@ def _resolve_seed(seed, random_state):
     )
 
 
-def _progress_bar(enabled: bool, total: int, desc: str):
+def _progress_bar(enabled: bool, total: int, desc: str) -> Any:
     if not enabled:
         return None
     from tqdm.auto import tqdm
@@ -155,17 +157,17 @@ class GaussianMixture:
         kmeans_iter: int = _FIT.kmeans_iter,
         kmeans_tol: float = _FIT.kmeans_tol,
         kmeans_refine: bool = _FIT.kmeans_refine,
-        weights_init=None,
-        means_init=None,
-        precisions_init=None,
-        covariances_init=None,
+        weights_init: ArrayLike | None = None,
+        means_init: ArrayLike | None = None,
+        precisions_init: ArrayLike | None = None,
+        covariances_init: ArrayLike | None = None,
         warm_start: bool = False,
         seed: int | None = None,
         random_state: int | None = None,
         threads: int = 0,
         verbose: int = 0,
         progress: bool = False,
-    ):
+    ) -> None:
         self.n_components = check_int(n_components, "n_components", min_value=1, max_value=1_000_000)
         self.covariance_type = check_choice(covariance_type, "covariance_type", _COV_TYPES)
         opts = engine_settings(
@@ -196,12 +198,20 @@ class GaussianMixture:
                     "weights_init, means_init and exactly one of precisions_init/"
                     "covariances_init must be given together"
                 )
-            self._init = self._check_params(weights_init, means_init, precisions_init, covariances_init)
+            self._init: tuple[np.ndarray, np.ndarray, np.ndarray] | None = self._check_params(
+                weights_init, means_init, precisions_init, covariances_init
+            )
         else:
             self._init = None
 
     # ------------------------------------------------------------------ params
-    def _check_params(self, weights, means, precisions, covariances):
+    def _check_params(
+        self,
+        weights: ArrayLike | None,
+        means: ArrayLike | None,
+        precisions: ArrayLike | None,
+        covariances: ArrayLike | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         K = self.n_components
         means = as_array(means, "means_init", shape=(K, None))
         D = means.shape[1]
@@ -236,15 +246,15 @@ class GaussianMixture:
                 raise ValueError("covariances_init: must be positive definite") from None
         return np.ascontiguousarray(weights / weights.sum()), means, np.ascontiguousarray(cov)
 
-    def _check_fitted(self):
+    def _check_fitted(self) -> None:
         if not hasattr(self, "means_"):
             raise RuntimeError("this GaussianMixture is not fitted yet: call fit(X) first")
 
-    def _check_X(self, X, name="X"):
+    def _check_X(self, X: ArrayLike, name: str = "X") -> np.ndarray:
         self._check_fitted()
         return as_array(X, name, shape=(None, self.means_.shape[1]))
 
-    def _set(self, weights, means, covariances):
+    def _set(self, weights: ArrayLike, means: ArrayLike, covariances: ArrayLike) -> None:
         self.weights_ = np.asarray(weights, dtype=np.float64)
         self.means_ = np.asarray(means, dtype=np.float64)
         self.covariances_ = np.asarray(covariances, dtype=np.float64)
@@ -269,7 +279,7 @@ class GaussianMixture:
         return np.transpose(np.linalg.solve(L, eye), (0, 2, 1))
 
     # --------------------------------------------------------------------- fit
-    def fit(self, X, y=None) -> GaussianMixture:
+    def fit(self, X: ArrayLike, y: object = None) -> GaussianMixture:
         """Estimate the parameters by EM; returns ``self``. ``y`` is ignored."""
         X = as_array(X, "X", ndim=2)
         N, D = X.shape
@@ -289,7 +299,7 @@ class GaussianMixture:
         bar = _progress_bar(self.progress, n_runs * self.max_iter, "GMM EM")
         state = {"init": 0}
 
-        def cb(init, it, lb):
+        def cb(init: int, it: int, lb: float) -> bool:
             if bar is not None:
                 if init != state["init"]:
                     bar.update(self.max_iter * init - bar.n)
@@ -358,31 +368,31 @@ class GaussianMixture:
             )
         return self
 
-    def fit_predict(self, X, y=None) -> np.ndarray:
+    def fit_predict(self, X: ArrayLike, y: object = None) -> np.ndarray:
         """Fit, then return the component labels of ``X``."""
         return self.fit(X).predict(X)
 
     # ------------------------------------------------------------------ scores
-    def _log_prob(self, X, normalize):
+    def _log_prob(self, X: np.ndarray, normalize: bool) -> tuple[np.ndarray, np.ndarray]:
         out, lse, _ = _C.log_prob(
             self.weights_, self.means_, self.covariances_, self.covariance_type, X, normalize, self.threads
         )
         return out, lse
 
-    def score_samples(self, X) -> np.ndarray:
+    def score_samples(self, X: ArrayLike) -> np.ndarray:
         """Log-likelihood ``log p(x_i)`` of every sample, shape (N,)."""
         X = self._check_X(X)
         return _C.score_samples(self.weights_, self.means_, self.covariances_, self.covariance_type, X, self.threads)
 
-    def score(self, X, y=None) -> float:
+    def score(self, X: ArrayLike, y: object = None) -> float:
         """Mean log-likelihood of ``X``."""
         return float(np.mean(self.score_samples(X)))
 
-    def predict_proba(self, X) -> np.ndarray:
+    def predict_proba(self, X: ArrayLike) -> np.ndarray:
         """Responsibilities ``p(k | x_i)``, shape (N, K)."""
         return np.exp(self._log_prob(self._check_X(X), True)[0])
 
-    def predict(self, X) -> np.ndarray:
+    def predict(self, X: ArrayLike) -> np.ndarray:
         """Most likely component of every sample, shape (N,)."""
         return np.argmax(self._log_prob(self._check_X(X), False)[0], axis=1)
 
@@ -393,17 +403,17 @@ class GaussianMixture:
         cov = K * D * (D + 1) // 2 if self.covariance_type == "full" else K * D
         return int(cov + K * D + K - 1)
 
-    def bic(self, X) -> float:
+    def bic(self, X: ArrayLike) -> float:
         """Bayesian information criterion ``-2 log L + p log N`` (lower is better)."""
         X = self._check_X(X)
         return float(-2.0 * self.score(X) * X.shape[0] + self.n_parameters() * math.log(X.shape[0]))
 
-    def aic(self, X) -> float:
+    def aic(self, X: ArrayLike) -> float:
         """Akaike information criterion ``-2 log L + 2 p`` (lower is better)."""
         X = self._check_X(X)
         return float(-2.0 * self.score(X) * X.shape[0] + 2.0 * self.n_parameters())
 
-    def sample(self, n_samples: int = 1, seed: int | None = None):
+    def sample(self, n_samples: int = 1, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Draw ``(X, labels)``: ``n_samples`` points and the component of each."""
         self._check_fitted()
         n = check_int(n_samples, "n_samples", min_value=1, max_value=100_000_000)
@@ -441,7 +451,7 @@ class GaussianMixture:
         return d
 
     @classmethod
-    def from_arrays(cls, arrays, settings: dict, prefix: str = "") -> GaussianMixture:
+    def from_arrays(cls, arrays: Mapping[str, ArrayLike], settings: dict, prefix: str = "") -> GaussianMixture:
         """Rebuild a fitted mixture from :meth:`to_arrays` output and :meth:`settings`."""
         keys = (
             "n_components",
@@ -466,7 +476,7 @@ class GaussianMixture:
                 setattr(g, k + "_", settings[k])
         return g
 
-    def save(self, path: str | os.PathLike):
+    def save(self, path: str | os.PathLike) -> Path:
         """Write the fitted mixture to ``path`` (checksummed ``.npz``)."""
         return save_bundle(path, self.to_arrays(), kind="gmm", version=1, meta=self.settings())
 
@@ -479,13 +489,13 @@ class GaussianMixture:
 
 
 def select_by_bic(
-    X,
+    X: ArrayLike,
     candidates: Sequence[int],
     *,
     covariance_type: str = "full",
     progress: bool = True,
     cache_dir: str | os.PathLike | None = None,
-    **kwargs,
+    **kwargs: Any,
 ) -> tuple[GaussianMixture, dict[int, float]]:
     """Fit one mixture per candidate number of components; keep the lowest BIC.
 
@@ -539,7 +549,7 @@ _CANDIDATE_KIND = "gmm-candidate"
 _OWN_WARNINGS = {"ConvergenceWarning": ConvergenceWarning, "RegularizationWarning": RegularizationWarning}
 
 
-def _cached_fit(path: Path, X, k: int, covariance_type: str, kwargs: dict) -> GaussianMixture:
+def _cached_fit(path: Path, X: np.ndarray, k: int, covariance_type: str, kwargs: dict) -> GaussianMixture:
     """The mixture saved at ``path`` (its fit's warnings repeated), or a new fit saved there."""
     if path.exists():
         try:
@@ -576,7 +586,7 @@ class PCA:
         self.n_components = None if n_components is None else check_int(n_components, "n_components", min_value=1)
         self.threads = check_int(threads, "threads", min_value=0)
 
-    def fit(self, X, y=None) -> PCA:
+    def fit(self, X: ArrayLike, y: object = None) -> PCA:
         """Estimate mean and principal directions from ``X`` (N, D); returns ``self``."""
         X = as_array(X, "X", ndim=2)
         if X.shape[0] < 2:
@@ -594,21 +604,21 @@ class PCA:
         self.n_features_in_ = int(X.shape[1])
         return self
 
-    def _check_fitted(self):
+    def _check_fitted(self) -> None:
         if not hasattr(self, "components_"):
             raise RuntimeError("this PCA is not fitted yet: call fit(X) first")
 
-    def transform(self, X) -> np.ndarray:
+    def transform(self, X: ArrayLike) -> np.ndarray:
         """Project ``X`` (N, D) onto the kept directions: (N, ``n_components_``)."""
         self._check_fitted()
         X = as_array(X, "X", shape=(None, self.n_features_in_))
         return _C.pca_transform(self.mean_, self.components_, X, self.threads)
 
-    def fit_transform(self, X, y=None) -> np.ndarray:
+    def fit_transform(self, X: ArrayLike, y: object = None) -> np.ndarray:
         """``fit(X)`` then ``transform(X)``."""
         return self.fit(X).transform(X)
 
-    def inverse_transform(self, Z) -> np.ndarray:
+    def inverse_transform(self, Z: ArrayLike) -> np.ndarray:
         """Map codes (N, ``n_components_``) back to the data space (N, D)."""
         self._check_fitted()
         Z = as_array(Z, "Z", shape=(None, self.n_components_))
@@ -625,7 +635,9 @@ class PCA:
         }
 
     @classmethod
-    def from_arrays(cls, arrays, prefix: str = "", variance: float = 0.99, threads: int = 0) -> PCA:
+    def from_arrays(
+        cls, arrays: Mapping[str, ArrayLike], prefix: str = "", variance: float = 0.99, threads: int = 0
+    ) -> PCA:
         """Rebuild a fitted PCA from :meth:`to_arrays` output."""
         p = cls(variance, threads=threads)
         for k in ("mean", "components", "explained_variance", "total_variance"):
@@ -651,7 +663,7 @@ class PCA:
             raise ValueError("PCA arrays: mean and components disagree in size")
         return p
 
-    def save(self, path: str | os.PathLike):
+    def save(self, path: str | os.PathLike) -> Path:
         """Write the fitted PCA to ``path``."""
         return save_bundle(path, self.to_arrays(), kind="pca", version=1, meta={"variance": self.variance})
 
@@ -663,7 +675,7 @@ class PCA:
         return cls.from_arrays(arrays, variance=header["meta"].get("variance", 0.99))
 
 
-def _dims(d, name: str, D: int) -> list[int]:
+def _dims(d: ArrayLike, name: str, D: int) -> list[int]:
     a = as_array(d, name, dtype=np.int64, ndim=1)
     if np.any(a < 0) or np.any(a >= D):
         raise ValueError(f"{name}: indices must be in [0, {D}), got min {a.min()} max {a.max()}")
@@ -682,7 +694,9 @@ class GMR:
     The prediction is the mixture mean ``sum_k h_k m_k``.
     """
 
-    def __init__(self, gmm: GaussianMixture, in_dims, out_dims, *, threads: int | None = None):
+    def __init__(
+        self, gmm: GaussianMixture, in_dims: ArrayLike, out_dims: ArrayLike, *, threads: int | None = None
+    ) -> None:
         if not isinstance(gmm, GaussianMixture):
             raise TypeError(f"gmm: expected a GaussianMixture, got {type(gmm).__name__}")
         gmm._check_fitted()
@@ -695,7 +709,17 @@ class GMR:
         self.threads = gmm.threads if threads is None else check_int(threads, "threads", min_value=0)
         self._args = (gmm.weights_, gmm.means_, gmm.covariances_, gmm.covariance_type, self.in_dims, self.out_dims)
 
-    def predict(self, X_in, *, return_gating: bool = False, return_components: bool = False):
+    @overload
+    def predict(
+        self, X_in: ArrayLike, *, return_gating: Literal[False] = False, return_components: Literal[False] = False
+    ) -> np.ndarray: ...
+    @overload
+    def predict(
+        self, X_in: ArrayLike, *, return_gating: bool = False, return_components: bool = False
+    ) -> np.ndarray | tuple[np.ndarray, ...]: ...
+    def predict(
+        self, X_in: ArrayLike, *, return_gating: bool = False, return_components: bool = False
+    ) -> np.ndarray | tuple[np.ndarray, ...]:
         """Conditional mean (N, len(out_dims)) of ``x_out`` given ``X_in`` (N, len(in_dims)).
 
         With ``return_gating`` also the log gating weights (N, K); with
@@ -710,11 +734,11 @@ class GMR:
         extra = [a for a, want in ((gating, return_gating), (comps, return_components)) if want]
         return (mean, *extra) if extra else mean
 
-    def conditional(self):
+    def conditional(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(mu_out (K, O), A (K, O, I), S (K, O, O))``: affine maps, conditional covariances."""
         return _C.gmr_conditional(*self._args)
 
-    def predict_covariance(self, X_in) -> np.ndarray:
+    def predict_covariance(self, X_in: ArrayLike) -> np.ndarray:
         """Covariance of the conditional mixture for every row: (N, O, O)."""
         mean, log_h, comps = self.predict(X_in, return_gating=True, return_components=True)
         _, _, S = self.conditional()

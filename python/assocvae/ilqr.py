@@ -33,13 +33,17 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import overload
+from typing import TYPE_CHECKING, overload
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._settings import engine_of, engine_settings, freeze
 from ._validate import as_array, check_choice, check_float, check_int
+
+if TYPE_CHECKING:
+    from .robot import Arm
 
 __all__ = [
     "WritingCost",
@@ -83,7 +87,7 @@ class WritingCost:
     limit_weight: float = _COST.limit_weight
     limit_margin: float = _COST.limit_margin
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         freeze(self, _ilqr.WritingCost)
 
     def to_dict(self) -> dict:
@@ -117,7 +121,7 @@ class SolverOptions:
     step_decrease: float = _OPTIONS.step_decrease
     regularisation: str = _OPTIONS.regularisation
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         freeze(self, _ilqr.Options)
 
     def to_dict(self) -> dict:
@@ -192,7 +196,7 @@ class WritingSolution:
 _HANDLES: dict = {}
 
 
-def _arm_handle(arm):
+def _arm_handle(arm: Arm | None) -> tuple[Arm, _ilqr.WritingArm]:
     """The compiled writing arm for an :class:`assocvae.robot.Arm` (cached)."""
     from .robot import Arm
 
@@ -227,7 +231,7 @@ def _arm_handle(arm):
     return arm, h
 
 
-def _settings(cost, options):
+def _settings(cost: WritingCost | None, options: SolverOptions | None) -> tuple[WritingCost, SolverOptions]:
     if cost is None:
         cost = WritingCost()
     if options is None:
@@ -248,19 +252,25 @@ def _engine(cost: WritingCost, options: SolverOptions | None) -> tuple[_ilqr.Wri
     return (engine_of(cost, _ilqr.WritingCost), None if options is None else engine_of(options, _ilqr.Options))
 
 
-def _ik_options(max_iterations):
+def _ik_options(max_iterations: int) -> _core.robot.IkOptions:
     try:
         return engine_settings(_core.robot.IkOptions, max_iterations=max_iterations)
     except (TypeError, ValueError) as exc:  # the argument's name here is ik_max_iterations
         raise type(exc)(f"ik_{exc}") from None
 
 
-def _threads(threads) -> int:
+def _threads(threads: object) -> int:
     return check_int(threads, "threads", min_value=0)
 
 
 def solve_writing(
-    arm, targets, q_init, *, cost: WritingCost | None = None, options: SolverOptions | None = None, threads: int = 0
+    arm: Arm | None,
+    targets: ArrayLike,
+    q_init: ArrayLike,
+    *,
+    cost: WritingCost | None = None,
+    options: SolverOptions | None = None,
+    threads: int = 0,
 ) -> WritingSolution:
     """Optimise writing motions from initial joint paths.
 
@@ -291,8 +301,8 @@ def solve_writing(
 
 
 def write_letters(
-    uv,
-    arm=None,
+    uv: ArrayLike,
+    arm: Arm | None = None,
     *,
     cost: WritingCost | None = None,
     options: SolverOptions | None = None,
@@ -334,7 +344,15 @@ def write_letters(
 
 
 def writing_step(
-    arm, targets, t: int, x, u, *, cost: WritingCost | None = None, numdiff: bool = False, h: float = 1e-6
+    arm: Arm | None,
+    targets: ArrayLike,
+    t: int,
+    x: ArrayLike,
+    u: ArrayLike,
+    *,
+    cost: WritingCost | None = None,
+    numdiff: bool = False,
+    h: float = 1e-6,
 ) -> dict:
     """Cost, next state and derivatives of step ``t`` of the writing problem.
 

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._validate import as_array, check_choice, check_int
 
@@ -34,7 +36,7 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
     return _gray(raw)
 
 
-def decode_image(data, name: str = "image") -> np.ndarray:
+def decode_image(data: bytes | bytearray | memoryview, name: str = "image") -> np.ndarray:
     """Decode the bytes of a PNG/JPEG/... file like :func:`load_image` reads the file."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise TypeError(f"{name}: expected the bytes of an image file, got {type(data).__name__}")
@@ -110,7 +112,9 @@ def _skeleton(mask: np.ndarray) -> np.ndarray:
     return skel.astype(bool)
 
 
-def preprocess_image(image, *, size: int = 28, ink: str = "auto", stroke_width: float | None = None) -> np.ndarray:
+def preprocess_image(
+    image: ArrayLike, *, size: int = 28, ink: str = "auto", stroke_width: float | None = None
+) -> np.ndarray:
     """Turn a picture of one letter into a flat ``size*size`` float32 image with ink = 1.
 
     ``image``: 2-D grayscale or H x W x 3 (BGR) array, uint8 or float in [0, 1].
@@ -171,7 +175,9 @@ def preprocess_image(image, *, size: int = 28, ink: str = "auto", stroke_width: 
     return out.reshape(-1).astype(np.float32)
 
 
-def load_letter_images(paths, *, size: int = 28, ink: str = "auto") -> np.ndarray:
+def load_letter_images(
+    paths: str | os.PathLike | Iterable[str | os.PathLike], *, size: int = 28, ink: str = "auto"
+) -> np.ndarray:
     """Read and preprocess several image files -> (N, size*size) float32."""
     paths = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
     if not paths:

@@ -21,7 +21,12 @@ travel with data sets and models.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._io import load_bundle, refuse_malformed, save_bundle
@@ -82,7 +87,7 @@ class BasisFeatures:
     def __repr__(self) -> str:
         return f"BasisFeatures(kind={self.kind!r}, n_basis={self.n_basis}, n_steps={self.n_steps})"
 
-    def fit(self, q, threads: int = 0) -> np.ndarray:
+    def fit(self, q: ArrayLike, threads: int = 0) -> np.ndarray:
         """Trajectories ``(N, T, n)`` or ``(T, n)`` -> weights ``(N, n W)`` or ``(n W,)``."""
         a = as_array(q, "q", ndim=(2, 3))
         single = a.ndim == 2
@@ -96,7 +101,7 @@ class BasisFeatures:
         w = self._core.fit(a, check_int(threads, "threads", min_value=0))
         return w[0] if single else w
 
-    def evaluate(self, w, threads: int = 0) -> np.ndarray:
+    def evaluate(self, w: ArrayLike, threads: int = 0) -> np.ndarray:
         """Weights ``(N, n W)`` or ``(n W,)`` -> trajectories ``(N, T, n)`` or ``(T, n)``."""
         a = as_array(w, "w", ndim=(1, 2))
         single = a.ndim == 1
@@ -107,7 +112,7 @@ class BasisFeatures:
         q = self._core.evaluate(a, check_int(threads, "threads", min_value=0))
         return q[0] if single else q
 
-    def reconstruct(self, q, threads: int = 0) -> np.ndarray:
+    def reconstruct(self, q: ArrayLike, threads: int = 0) -> np.ndarray:
         """``evaluate(fit(q))``: the trajectory as the bases represent it."""
         return self.evaluate(self.fit(q, threads), threads)
 
@@ -138,11 +143,11 @@ class Standardizer:
     KIND = "standardizer"
     VERSION = 1
 
-    def __init__(self, mean=None, std=None):
+    def __init__(self, mean: ArrayLike | None = None, std: ArrayLike | None = None) -> None:
         if (mean is None) != (std is None):
             raise ValueError("mean and std: give both or neither")
-        self.mean = None
-        self.std = None
+        self.mean: np.ndarray | None = None
+        self.std: np.ndarray | None = None
         if mean is not None:
             m = as_array(mean, "mean", ndim=1)
             s = as_array(std, "std", shape=(m.shape[0],))
@@ -158,17 +163,19 @@ class Standardizer:
     @property
     def dim(self) -> int:
         """Number of dimensions D."""
-        self._need()
-        return int(self.mean.shape[0])
+        mean, _ = self._need()
+        return int(mean.shape[0])
 
     def __repr__(self) -> str:
         return f"Standardizer(dim={self.dim})" if self.fitted else "Standardizer(unfitted)"
 
-    def _need(self):
-        if not self.fitted:
+    def _need(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(mean, std)``; refuses an unfitted standardizer."""
+        if self.mean is None or self.std is None:  # set together
             raise RuntimeError("Standardizer: call fit() first")
+        return self.mean, self.std
 
-    def fit(self, x, min_std: float = 1e-12) -> Standardizer:
+    def fit(self, x: ArrayLike, min_std: float = 1e-12) -> Standardizer:
         """Estimate mean and std over the rows of ``x (N, D)``."""
         a = as_array(x, "x", ndim=2)
         min_std = check_float(min_std, "min_std", min_value=0.0)
@@ -177,45 +184,45 @@ class Standardizer:
         self.std = np.where(s > min_std, s, 1.0)
         return self
 
-    def _x(self, x, name):
+    def _x(self, x: ArrayLike, name: str) -> np.ndarray:
         self._need()
         a = as_array(x, name, ndim=(1, 2))
         if a.shape[-1] != self.dim:
             raise ValueError(f"{name}: expected {self.dim} dimensions on the last axis, got shape {a.shape}")
         return a
 
-    def transform(self, x) -> np.ndarray:
+    def transform(self, x: ArrayLike) -> np.ndarray:
         """``(x - mean) / std`` for ``x (N, D)`` or ``(D,)``."""
         return (self._x(x, "x") - self.mean) / self.std
 
-    def inverse_transform(self, z) -> np.ndarray:
+    def inverse_transform(self, z: ArrayLike) -> np.ndarray:
         """``z * std + mean``."""
         return self._x(z, "z") * self.std + self.mean
 
-    def fit_transform(self, x, min_std: float = 1e-12) -> np.ndarray:
+    def fit_transform(self, x: ArrayLike, min_std: float = 1e-12) -> np.ndarray:
         """``fit(x)`` then ``transform(x)``."""
         return self.fit(x, min_std).transform(x)
 
     def to_arrays(self, prefix: str = "") -> dict:
         """``{prefix + 'mean': ..., prefix + 'std': ...}`` for saving with other arrays."""
-        self._need()
-        return {prefix + "mean": self.mean.copy(), prefix + "std": self.std.copy()}
+        mean, std = self._need()
+        return {prefix + "mean": mean.copy(), prefix + "std": std.copy()}
 
     @classmethod
-    def from_arrays(cls, arrays, prefix: str = "") -> Standardizer:
+    def from_arrays(cls, arrays: Mapping[str, ArrayLike], prefix: str = "") -> Standardizer:
         """Rebuild from the arrays of :meth:`to_arrays` (any mapping of arrays)."""
         try:
             return cls(arrays[prefix + "mean"], arrays[prefix + "std"])
         except KeyError as exc:
             raise ValueError(f"arrays: missing {exc.args[0]!r}") from None
 
-    def save(self, path):
+    def save(self, path: str | os.PathLike) -> Path:
         """Write to a checksummed bundle (atomically)."""
         return save_bundle(path, self.to_arrays(), kind=self.KIND, version=self.VERSION)
 
     @classmethod
     @refuse_malformed
-    def load(cls, path) -> Standardizer:
+    def load(cls, path: str | os.PathLike) -> Standardizer:
         """Read a file written by :meth:`save` (checksum verified)."""
         arrays, _ = load_bundle(path, kind=cls.KIND, versions=(cls.VERSION,))
         return cls.from_arrays(arrays)

@@ -41,6 +41,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._io import FileFormatError, load_bundle, refuse_malformed, save_bundle
@@ -70,14 +71,14 @@ class TrainingDiverged(RuntimeError):
     far) are attributes; the model keeps the weights of the last finite step.
     """
 
-    def __init__(self, message: str, *, epoch: int, term: str, history: dict):
+    def __init__(self, message: str, *, epoch: int, term: str, history: dict) -> None:
         super().__init__(message)
         self.epoch = epoch
         self.term = term
         self.history = history
 
 
-def _digest_rows(x) -> str | None:
+def _digest_rows(x: np.ndarray | None) -> str | None:
     if x is None:
         return None
     import hashlib
@@ -87,7 +88,15 @@ def _digest_rows(x) -> str | None:
     return h.hexdigest()
 
 
-def _run_identity(config, xv, xm, val, batch_size, seed, early_stopping) -> dict:
+def _run_identity(
+    config: dict,
+    xv: np.ndarray | None,
+    xm: np.ndarray | None,
+    val: tuple | None,
+    batch_size: int,
+    seed: int,
+    early_stopping: int | None,
+) -> dict:
     """What a checkpoint must match to be resumed: settings and fingerprints of the data."""
     return {
         "config": dict(config, image_hidden=list(config["image_hidden"]), motion_hidden=list(config["motion_hidden"])),
@@ -101,7 +110,7 @@ def _run_identity(config, xv, xm, val, batch_size, seed, early_stopping) -> dict
 
 
 @refuse_malformed
-def _read_checkpoint(path) -> tuple[dict, dict]:
+def _read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
     arrays, header = load_bundle(path, kind=CHECKPOINT_KIND, versions=(CHECKPOINT_VERSION,))
     meta = header["meta"]
     for key in ("run", "step", "history", "since_best"):
@@ -159,7 +168,7 @@ class AssociativeVAE:
         logvar_limit: float = _ARCH.logvar_limit,
         kl_weight_v: float = _TRAIN.kl_weight_v,
         kl_weight_m: float = _TRAIN.kl_weight_m,
-    ):
+    ) -> None:
         arch = engine_settings(
             _core_vae.Architecture,
             image_dim=image_dim,
@@ -237,7 +246,7 @@ class AssociativeVAE:
         return {k: (list(v) if isinstance(v, list) else v) for k, v in self._config.items()}
 
     @property
-    def core(self):
+    def core(self) -> _core.vae.Model:
         """The engine's ``assocvae._core.vae.Model`` (for other engines, e.g. completion)."""
         return self._model
 
@@ -274,7 +283,7 @@ class AssociativeVAE:
         )
 
     # ------------------------------------------------------------ checks
-    def _train_options(self, batch_size=None):
+    def _train_options(self, batch_size: int | None = None) -> _core.vae.TrainOptions:
         """The engine's TrainOptions of this model (and ``batch_size``, when given)."""
         c = self._config
         extra = {} if batch_size is None else {"batch_size": batch_size}
@@ -294,12 +303,12 @@ class AssociativeVAE:
     def _dim(self, modality: str) -> int:
         return self._config["image_dim" if modality == "image" else "motion_dim"]
 
-    def _images(self, x, name: str) -> np.ndarray:
+    def _images(self, x: ArrayLike, name: str) -> np.ndarray:
         return as_array(
             x, name, dtype=np.float32, shape=(None, self._config["image_dim"]), min_value=0.0, max_value=1.0
         )
 
-    def _motions_raw(self, x, name: str) -> np.ndarray:
+    def _motions_raw(self, x: ArrayLike, name: str) -> np.ndarray:
         return as_array(x, name, dtype=np.float64, shape=(None, self._config["motion_dim"]))
 
     def _standardise(self, xm: np.ndarray) -> np.ndarray:
@@ -315,28 +324,28 @@ class AssociativeVAE:
             return y.astype(np.float64)
         return y.astype(np.float64) * self._motion_std + self._motion_mean
 
-    def _data(self, x, modality: str, name: str) -> np.ndarray:
+    def _data(self, x: ArrayLike, modality: str, name: str) -> np.ndarray:
         """Validated float32 engine input (motions standardised)."""
         if modality == "image":
             return self._images(x, name)
         return self._standardise(self._motions_raw(x, name))
 
-    def _latents(self, z, name: str = "z") -> np.ndarray:
+    def _latents(self, z: ArrayLike, name: str = "z") -> np.ndarray:
         return as_array(z, name, dtype=np.float32, shape=(None, self.latent_dim))
 
     # ------------------------------------------------------------ training
     def fit(
         self,
-        images=None,
-        motions=None,
-        validation=None,
+        images: ArrayLike | None = None,
+        motions: ArrayLike | None = None,
+        validation: tuple[ArrayLike | None, ArrayLike | None] | None = None,
         epochs: int = 100,
         batch_size: int = _TRAIN.batch_size,
         seed: int = 0,
         early_stopping: int | None = None,
         progress: bool = True,
-        motion_mean=None,
-        motion_std=None,
+        motion_mean: ArrayLike | None = None,
+        motion_std: ArrayLike | None = None,
         checkpoint: str | os.PathLike | None = None,
         checkpoint_every: int = 1,
         resume_from: str | os.PathLike | None = None,
@@ -450,7 +459,16 @@ class AssociativeVAE:
             }
             return self._fit(xv, xm, val_std, epochs, batch_size, seed, early_stopping, progress, ck)
 
-    def _save_checkpoint(self, path, trainer, run, history, best, since_best, best_params) -> None:
+    def _save_checkpoint(
+        self,
+        path: str | os.PathLike,
+        trainer: _core.vae.Trainer,
+        run: dict,
+        history: dict,
+        best: float,
+        since_best: int,
+        best_params: dict | None,
+    ) -> None:
         arrays = {f"param/{k}": v for k, v in self._model.get_params().items()}
         st = trainer.adam_state()
         arrays["adam/m1"], arrays["adam/m2"] = st["m1"], st["m2"]
@@ -472,7 +490,18 @@ class AssociativeVAE:
             },
         )
 
-    def _fit(self, xv, xm, val, epochs, batch_size, seed, early_stopping, progress, ck=None) -> dict:
+    def _fit(
+        self,
+        xv: np.ndarray | None,
+        xm: np.ndarray | None,
+        val: tuple | None,
+        epochs: int,
+        batch_size: int,
+        seed: int,
+        early_stopping: int | None,
+        progress: bool,
+        ck: dict | None = None,
+    ) -> dict:
         c = self._config
         trainer = _core_vae.Trainer(self._model, self._train_options(batch_size))
         history: dict[str, Any] = {
@@ -564,7 +593,7 @@ class AssociativeVAE:
             self._model.set_params(best_params)
         return history
 
-    def evaluate(self, images=None, motions=None, seed: int = 0) -> dict:
+    def evaluate(self, images: ArrayLike | None = None, motions: ArrayLike | None = None, seed: int = 0) -> dict:
         """Mean loss terms on pairs (or one modality) without training (one seeded draw per row)."""
         seed = check_int(seed, "seed", min_value=0)
         if images is None and motions is None:
@@ -580,14 +609,14 @@ class AssociativeVAE:
         return {t: float(out[t]) for t in _TERMS}
 
     # ------------------------------------------------------------ inference
-    def encode(self, x, modality: str) -> tuple[np.ndarray, np.ndarray]:
+    def encode(self, x: ArrayLike, modality: str) -> tuple[np.ndarray, np.ndarray]:
         """q(z|x): ``(mean, log_var)``, each (N, latent_dim), for x (N, D) of ``modality``."""
         modality = check_choice(modality, "modality", MODALITIES)
         data = self._data(x, modality, "x")
         with self.lock.reading():
             return self._model.encode(modality, data, self._config["threads"])
 
-    def decode(self, z, modality: str) -> np.ndarray:
+    def decode(self, z: ArrayLike, modality: str) -> np.ndarray:
         """Decoder output for latents z (N, latent_dim): image probabilities (N, image_dim) in
         (0, 1), or motions (N, motion_dim) in original units (the Gaussian mean)."""
         modality = check_choice(modality, "modality", MODALITIES)
@@ -596,13 +625,13 @@ class AssociativeVAE:
             y = self._model.decode(modality, zz, self._config["threads"])
         return y if modality == "image" else self._unstandardise(y)
 
-    def _latent_draws(self, mean, log_var, n_samples: int, seed: int) -> np.ndarray:
+    def _latent_draws(self, mean: np.ndarray, log_var: np.ndarray, n_samples: int, seed: int) -> np.ndarray:
         rng = np.random.default_rng(seed)
         eps = rng.standard_normal((n_samples,) + mean.shape).astype(np.float32)
         z = mean[None] + np.exp(0.5 * log_var)[None] * eps
         return z.reshape(-1, mean.shape[1])
 
-    def _cross(self, x, src: str, dst: str, n_samples, seed) -> np.ndarray:
+    def _cross(self, x: ArrayLike, src: str, dst: str, n_samples: int, seed: int) -> np.ndarray:
         n_samples = check_int(n_samples, "n_samples", min_value=0, max_value=100000)
         seed = check_int(seed, "seed", min_value=0)
         data = self._data(x, src, "x" if src == dst else ("images" if src == "image" else "motions"))
@@ -617,7 +646,7 @@ class AssociativeVAE:
         y = y if dst == "image" else self._unstandardise(y)
         return y.reshape(n_samples, len(data), -1).mean(axis=0)
 
-    def image_to_motion(self, images, n_samples: int = 0, seed: int = 0) -> np.ndarray:
+    def image_to_motion(self, images: ArrayLike, n_samples: int = 0, seed: int = 0) -> np.ndarray:
         """Eq. (6): motions (N, motion_dim, original units) for images (N, image_dim).
 
         ``n_samples=0`` decodes the latent mean of q(z|x_v); otherwise the
@@ -625,11 +654,11 @@ class AssociativeVAE:
         """
         return self._cross(images, "image", "motion", n_samples, seed)
 
-    def motion_to_image(self, motions, n_samples: int = 0, seed: int = 0) -> np.ndarray:
+    def motion_to_image(self, motions: ArrayLike, n_samples: int = 0, seed: int = 0) -> np.ndarray:
         """Image probabilities (N, image_dim) for motions (N, motion_dim), as :meth:`image_to_motion`."""
         return self._cross(motions, "motion", "image", n_samples, seed)
 
-    def reconstruct(self, x, modality: str, n_samples: int = 0, seed: int = 0) -> np.ndarray:
+    def reconstruct(self, x: ArrayLike, modality: str, n_samples: int = 0, seed: int = 0) -> np.ndarray:
         """Encode and decode within one modality (latent mean, or the average over draws)."""
         modality = check_choice(modality, "modality", MODALITIES)
         return self._cross(x, modality, modality, n_samples, seed)
@@ -645,7 +674,7 @@ class AssociativeVAE:
             mot = self._model.decode("motion", z, th)
         return img, self._unstandardise(mot)
 
-    def elbo(self, x, modality: str, n_samples: int = 1, seed: int = 0) -> np.ndarray:
+    def elbo(self, x: ArrayLike, modality: str, n_samples: int = 1, seed: int = 0) -> np.ndarray:
         """Evidence lower bound of log p(x) per row (N,), averaged over ``n_samples`` draws.
 
         Images: Bernoulli likelihood of the pixel values. Motions: unit-variance
