@@ -1,5 +1,5 @@
 # pre-commit install   (then every commit runs the project's style checks on the files it touches)
-# The hooks use the tools the test extra installs (.venv: ruff, cmakelang) and Debian's clang-format,
+# The hooks use the tools the test extra installs (.venv: ruff, cmakelang, mypy) and Debian's clang-format,
 # so they need no download; scripts/lint.sh runs the same checks over the whole tree.
 repos:
   - repo: local
@@ -26,3 +26,9 @@ repos:
         entry: .venv/bin/cmake-format -c .cmake-format.yaml -i
         language: system
         files: CMakeLists\.txt$
+      - id: mypy
+        name: mypy
+        entry: .venv/bin/mypy
+        language: system
+        pass_filenames: false  # the whole package ([tool.mypy] in pyproject.toml): types cross files
+        files: ^(python/assocvae/|pyproject\.toml$)

@@ -23,6 +23,8 @@ exclude_patterns = ["_build", "notebooks/notebook_report*", "notebooks/handdrawn
 autodoc_default_options = {"members": True, "show-inheritance": True}
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
+# the type hints are strings (from __future__ import annotations): show numpy's aliases by name, not expanded
+autodoc_type_aliases = {"ArrayLike": "numpy.typing.ArrayLike", "DTypeLike": "numpy.typing.DTypeLike"}
 napoleon_numpy_docstring = True
 napoleon_google_docstring = True  # cem.py is written in Google style
 html_theme = "alabaster"

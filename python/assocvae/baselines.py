@@ -67,7 +67,7 @@ class PaperBaseline:
         n_image: int,
         n_motion: int,
         settings: dict,
-    ):
+    ) -> None:
         if name not in VARIANTS:
             raise ValueError(f"name: must be one of {', '.join(VARIANTS)}, got {name!r}")
         self.name = name
@@ -343,7 +343,7 @@ class NearestNeighbourBaseline:
         weights: str = "uniform",
         embedding: str = "pixels",
         threads: int = 0,
-    ):
+    ) -> None:
         self.k = check_int(k, "k", min_value=1)
         self.metric = _check_metric(metric)
         if weights not in ("uniform", "distance"):

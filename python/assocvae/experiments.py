@@ -192,7 +192,7 @@ class LetterClassifier:
     classifier of the 28x28 image can tell them apart.
     """
 
-    def __init__(self, k: int = 5, *, embedding: str = "pca:40", blur: float = 1.5, metric: str = "euclidean"):
+    def __init__(self, k: int = 5, *, embedding: str = "pca:40", blur: float = 1.5, metric: str = "euclidean") -> None:
         from .baselines import NearestNeighbourBaseline
 
         self._nn = NearestNeighbourBaseline(k, metric=metric, embedding=embedding)

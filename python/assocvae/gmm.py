@@ -581,7 +581,7 @@ class PCA:
     ``inverse_transform(Z) = Z @ components_ + mean_``.
     """
 
-    def __init__(self, variance: float = 0.99, *, n_components: int | None = None, threads: int = 0):
+    def __init__(self, variance: float = 0.99, *, n_components: int | None = None, threads: int = 0) -> None:
         self.variance = check_float(variance, "variance", min_value=0.0, max_value=1.0, strict_min=True)
         self.n_components = None if n_components is None else check_int(n_components, "n_components", min_value=1)
         self.threads = check_int(threads, "threads", min_value=0)

@@ -52,7 +52,7 @@ class BasisFeatures:
     ``(N, n (K + 1))``; ``evaluate(w)`` maps weights back to trajectories.
     """
 
-    def __init__(self, kind: str = "sigmoid", n_basis: int = 20, n_steps: int = 100, rcond: float = 1e-10):
+    def __init__(self, kind: str = "sigmoid", n_basis: int = 20, n_steps: int = 100, rcond: float = 1e-10) -> None:
         self.kind = check_choice(kind, "kind", _KINDS)
         self.n_basis = check_int(n_basis, "n_basis", min_value=1, max_value=1000)
         self.n_steps = check_int(n_steps, "n_steps", min_value=2, max_value=100000)

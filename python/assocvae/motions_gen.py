@@ -24,14 +24,21 @@ import hashlib
 import json
 import os
 import shutil
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import ilqr as _ilqr
 from ._io import FileFormatError, load_bundle, refuse_malformed, save_bundle
 from ._validate import as_array, check_choice, check_int
+
+if TYPE_CHECKING:
+    from .data import HandwritingSet
+    from .robot import Arm
 
 __all__ = ["MotionPairs", "generate_motions", "load_handwriting"]
 
@@ -114,7 +121,7 @@ class MotionPairs:
         )
 
     # ------------------------------------------------------------------ files
-    def save(self, path) -> Path:
+    def save(self, path: str | os.PathLike) -> Path:
         """Write atomically as a checksummed ``.npz`` bundle of kind ``motion-pairs``."""
         arrays = {k: getattr(self, k) for k in _ARRAY_FIELDS}
         arrays["xm_mean"] = self.xm_mean
@@ -127,7 +134,7 @@ class MotionPairs:
 
     @classmethod
     @refuse_malformed
-    def load(cls, path) -> MotionPairs:
+    def load(cls, path: str | os.PathLike) -> MotionPairs:
         """Read a file written by :meth:`save` (kind, version and checksum checked)."""
         arrays, header = load_bundle(path, kind=_KIND, versions=(_VERSION,))
         missing = [k for k in (*_ARRAY_FIELDS, "xm_mean", "xm_std", "failed_index", "failed_reason") if k not in arrays]
@@ -147,7 +154,7 @@ class MotionPairs:
 
 # ---------------------------------------------------------------------- input
 @refuse_malformed
-def load_handwriting(path):
+def load_handwriting(path: str | os.PathLike) -> HandwritingSet:
     """Load a handwriting set file with :class:`assocvae.data.HandwritingSet`."""
     from . import data
 
@@ -157,13 +164,13 @@ def load_handwriting(path):
     return loader.load(path)
 
 
-def _field(ds, name):
+def _field(ds: object, name: str) -> Any:
     if isinstance(ds, dict):
         return ds.get(name)
     return getattr(ds, name, None)
 
 
-def _inputs(dataset):
+def _inputs(dataset: object) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if isinstance(dataset, (str, os.PathLike)):
         dataset = load_handwriting(dataset)
     strokes = _field(dataset, "strokes")
@@ -183,7 +190,7 @@ def _inputs(dataset):
     if images.shape[0] != N:
         raise ValueError(f"dataset.images: expected {N} rows like strokes, got {images.shape[0]}")
 
-    def per_sample(name, default):
+    def per_sample(name: str, default: np.ndarray) -> np.ndarray:
         v = _field(dataset, name)
         v = np.asarray(default if v is None else v)
         if v.shape[:1] != (N,):
@@ -207,10 +214,10 @@ def _digest(a: np.ndarray) -> str:
 
 # ---------------------------------------------------------------------- generation
 def generate_motions(
-    dataset,
+    dataset: HandwritingSet | Mapping[str, ArrayLike] | str | os.PathLike,
     *,
-    arm=None,
-    out=None,
+    arm: Arm | None = None,
+    out: str | os.PathLike | None = None,
     cost: _ilqr.WritingCost | None = None,
     options: _ilqr.SolverOptions | None = None,
     basis: str = "sigmoid",
@@ -340,7 +347,7 @@ def generate_motions(
         if bar is not None:
             bar.close()
 
-    def cat(key):
+    def cat(key: str) -> np.ndarray:
         return np.concatenate([c[0][key] for c in chunks]) if chunks else np.zeros((0,))
 
     ok = cat("ok").astype(bool)

@@ -18,13 +18,14 @@ import json
 import os
 import platform
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._io import atomic_write, refuse_malformed
@@ -32,12 +33,16 @@ from ._settings import engine_settings
 from ._validate import as_array, check_choice, check_float, check_int
 
 if TYPE_CHECKING:
+    from contextlib import AbstractContextManager
+
     from .data import HandwritingSet
     from .experiments import LetterClassifier, ModelScore
     from .motion import BasisFeatures
     from .motions_gen import MotionPairs
     from .robot import Arm
     from .vae import AssociativeVAE
+
+    _Timer = Callable[[str], AbstractContextManager[None]]  # a stage timer: timer(name) is a context
 
 __all__ = [
     "RunConfig",
@@ -126,7 +131,7 @@ class RunConfig:
     resume: bool = True
 
     @classmethod
-    def quick(cls, **overrides) -> RunConfig:
+    def quick(cls, **overrides: Any) -> RunConfig:
         """A smoke-test configuration that runs in about a minute."""
         base: dict[str, Any] = dict(
             per_class=8,
@@ -144,7 +149,7 @@ class RunConfig:
         return cls(**base)
 
     @classmethod
-    def paper(cls, root: str | None = None, **overrides) -> RunConfig:
+    def paper(cls, root: str | None = None, **overrides: Any) -> RunConfig:
         """The paper's experiment on the shared UniPen copy (``assocvae run --preset paper``).
 
         Every single-stroke letter and digit, classes balanced by
@@ -238,12 +243,12 @@ class RunResult:
 
 
 class _Stages:
-    def __init__(self, progress: bool):
+    def __init__(self, progress: bool) -> None:
         self.seconds: dict[str, float] = {}
         self.progress = progress
 
     @contextmanager
-    def __call__(self, name: str):
+    def __call__(self, name: str) -> Iterator[None]:
         if self.progress:
             print(f"[assocvae run] {name} ...", flush=True)
         t0 = time.perf_counter()
@@ -254,7 +259,7 @@ class _Stages:
             print(f"[assocvae run] {name}: {dt:.1f} s", flush=True)
 
 
-def _cap_per_class(hs, cap: int | None, seed: int):
+def _cap_per_class(hs: HandwritingSet, cap: int | None, seed: int) -> HandwritingSet:
     if cap is None:
         return hs
     rng = np.random.default_rng(seed)
@@ -267,7 +272,7 @@ def _cap_per_class(hs, cap: int | None, seed: int):
     return hs.subset(np.sort(np.concatenate(keep)))
 
 
-def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None):
+def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None) -> HandwritingSet:
     """The run's handwriting set; with ``saved`` (a set an earlier run of the same data settings wrote), that one."""
     from .data import HandwritingSet, build_set
 
@@ -306,13 +311,22 @@ def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None):
     return hs
 
 
-def _train_vae(cfg: RunConfig, lam: float, seed: int, X, M, tr, va, checkpoint: Path | None):
+def _train_vae(
+    cfg: RunConfig,
+    lam: float,
+    seed: int,
+    X: np.ndarray,
+    M: np.ndarray,
+    tr: np.ndarray,
+    va: np.ndarray,
+    checkpoint: Path | None,
+) -> tuple[AssociativeVAE, dict]:
     """Train one associative VAE of the main job; continue from ``checkpoint`` when it fits this run."""
     import warnings
 
     from .vae import AssociativeVAE
 
-    def fresh():
+    def fresh() -> AssociativeVAE:
         return AssociativeVAE(
             latent_dim=cfg.latent_dim,
             assoc_weight=lam,
@@ -345,14 +359,16 @@ def _train_vae(cfg: RunConfig, lam: float, seed: int, X, M, tr, va, checkpoint: 
     return vae, vae.fit(X[tr], M[tr], **kw)
 
 
-def save_skill(model, path, *, basis: dict, arm: str = "baxter_right", extra: dict | None = None) -> Path:
+def save_skill(
+    model: AssociativeVAE, path: str | os.PathLike, *, basis: dict, arm: str = "baxter_right", extra: dict | None = None
+) -> Path:
     """Save a trained model together with what turns its motions into joint trajectories."""
     model.save(path, meta={"basis": dict(basis), "arm": arm, **(extra or {})})
     return Path(path)
 
 
 @refuse_malformed
-def load_skill(path):
+def load_skill(path: str | os.PathLike) -> tuple[AssociativeVAE, BasisFeatures, Arm]:
     """Load a model saved by :func:`save_skill` -> ``(model, features, arm)``."""
     from .motion import BasisFeatures
     from .robot import Arm
@@ -406,7 +422,7 @@ class MotionFromImage:
         np.savetxt(buf, arr, delimiter=",", header=header, comments="", fmt="%.9g")
         return buf.getvalue()
 
-    def save(self, folder, names: Sequence[str] | None = None, *, plot: bool = True) -> list[Path]:
+    def save(self, folder: str | os.PathLike, names: Sequence[str] | None = None, *, plot: bool = True) -> list[Path]:
         """Write ``<name>_joints.csv``, ``<name>_joints.npy``, ``<name>_path.csv`` (and a plot) per image."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -434,12 +450,12 @@ class MotionFromImage:
 
 
 def image_to_motion(
-    images,
-    model,
+    images: ArrayLike | str | os.PathLike | Sequence[str | os.PathLike],
+    model: AssociativeVAE | str | os.PathLike,
     *,
-    features=None,
-    arm=None,
-    masks=None,
+    features: BasisFeatures | None = None,
+    arm: Arm | None = None,
+    masks: ArrayLike | None = None,
     preprocess: bool | None = None,
     n_samples: int = 0,
     cem_iterations: int = 20,
@@ -518,7 +534,9 @@ def image_to_motion(
 # --------------------------------------------------------------------------- the main job
 
 
-def _figure_indices(labels, n_per_class: int = 1, classes: str = FIGURE_CLASSES, limit: int = 8):
+def _figure_indices(
+    labels: np.ndarray, n_per_class: int = 1, classes: str = FIGURE_CLASSES, limit: int = 8
+) -> np.ndarray:
     picks = []
     for c in classes:
         idx = np.flatnonzero(labels == c)[:n_per_class]
@@ -614,11 +632,11 @@ class CemStage:
     shape_mm: np.ndarray  # per image, of the completed motion
 
 
-def _timer(timer):
+def _timer(timer: _Timer | None) -> _Timer:
     return timer if timer is not None else _Stages(False)
 
 
-def prepare_data(config: RunConfig, out: Path, *, timer=None) -> DataStage:
+def prepare_data(config: RunConfig, out: Path, *, timer: _Timer | None = None) -> DataStage:
     """Stage 1: the handwriting set (reused from ``out/handwriting.npz`` when it fits), a sample grid."""
     from . import plots
 
@@ -632,7 +650,7 @@ def prepare_data(config: RunConfig, out: Path, *, timer=None) -> DataStage:
     return DataStage(hs, files)
 
 
-def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer=None) -> MotionsStage:
+def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer: _Timer | None = None) -> MotionsStage:
     """Stage 2: the arm motion of every letter (IK + iLQR + basis features), resumable in ``out/pairs.npz``."""
     from .motion import BasisFeatures
     from .motions_gen import generate_motions
@@ -660,7 +678,7 @@ def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer=None)
 
 
 def fit_models(
-    config: RunConfig, out: Path, motions: MotionsStage, seed: int, *, timer=None, save: bool = False
+    config: RunConfig, out: Path, motions: MotionsStage, seed: int, *, timer: _Timer | None = None, save: bool = False
 ) -> ModelsStage:
     """Stage 3, one seed: the letter classifier, the associative VAE (and lambda = 0), the four GMM
     baselines, the nearest-neighbour baseline and the class-mean oracle on that seed's split.
@@ -777,7 +795,7 @@ def evaluate_models(
     motions: MotionsStage,
     fitted: ModelsStage,
     *,
-    timer=None,
+    timer: _Timer | None = None,
     per_sample: bool = False,
     reconstruction: bool = False,
 ) -> EvaluationStage:
@@ -825,7 +843,9 @@ def evaluate_models(
     return EvaluationStage(fitted.seed, scores, samples, recon)
 
 
-def complete_occluded(config: RunConfig, motions: MotionsStage, fitted: ModelsStage, *, timer=None):
+def complete_occluded(
+    config: RunConfig, motions: MotionsStage, fitted: ModelsStage, *, timer: _Timer | None = None
+) -> CemStage | None:
     """Stage 5: ``config.cem_images`` test images with a random quarter hidden, completed by CEM with the
     associative VAE, scored against the full and the occluded image (Figure 6); None when
     ``cem_images`` is 0."""
@@ -889,7 +909,7 @@ def make_figures(
     evaluations: Sequence[EvaluationStage],
     cem: CemStage | None = None,
     *,
-    timer=None,
+    timer: _Timer | None = None,
 ) -> dict:
     """Stage 6: Figures 4, 5 and 6, the training curve and the latent codes as PNG under
     ``out/figures``; returns their paths by name."""
@@ -1033,7 +1053,19 @@ def _config_dict(cfg: RunConfig) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
-def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, files, recon, judge) -> Path:
+def _write_report(
+    out: Path,
+    cfg: RunConfig,
+    hs: HandwritingSet,
+    pairs: MotionPairs,
+    motion_quality: dict,
+    table: str,
+    cem: dict,
+    seconds: dict[str, float],
+    files: dict,
+    recon: dict,
+    judge: dict,
+) -> Path:
     lines = ["# assocvae run report", ""]
     lines += [
         f"Source: **{cfg.source}**, {len(hs)} handwriting samples in {len(hs.classes)} classes, "

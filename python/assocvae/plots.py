@@ -11,11 +11,19 @@ import io
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._io import atomic_write
 from ._validate import as_array, check_int
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d import Axes3D
 
 __all__ = [
     "save_figure",
@@ -31,7 +39,7 @@ __all__ = [
 ]
 
 
-def _plt():
+def _plt() -> ModuleType:
     import matplotlib
 
     if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
@@ -44,7 +52,7 @@ def _plt():
     return plt
 
 
-def save_figure(fig, path: str | os.PathLike, *, dpi: int = 120) -> Path:
+def save_figure(fig: Figure, path: str | os.PathLike, *, dpi: int = 120) -> Path:
     """Save ``fig`` to ``path`` (format from the suffix) atomically and close it."""
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower() or "png"
@@ -54,7 +62,7 @@ def save_figure(fig, path: str | os.PathLike, *, dpi: int = 120) -> Path:
     return atomic_write(path, lambda f: f.write(buf.getvalue()))
 
 
-def _as_images(images, name="images") -> np.ndarray:
+def _as_images(images: ArrayLike, name: str = "images") -> np.ndarray:
     arr = as_array(images, name, dtype=np.float32, ndim=(2, 3))
     if arr.ndim == 2:
         side = int(round(np.sqrt(arr.shape[1])))
@@ -64,21 +72,23 @@ def _as_images(images, name="images") -> np.ndarray:
     return arr
 
 
-def _paths(paths, name: str, n: int) -> np.ndarray:
+def _paths(paths: ArrayLike, name: str, n: int) -> np.ndarray:
     p = as_array(paths, name, ndim=3)
     if p.shape[0] != n or p.shape[2] != 3:
         raise ValueError(f"{name}: expected shape ({n}, T, 3), got {p.shape}")
     return p
 
 
-def _show(ax, image, title: str | None = None) -> None:
+def _show(ax: Axes, image: np.ndarray, title: str | None = None) -> None:
     ax.imshow(1.0 - image, cmap="gray", vmin=0, vmax=1, interpolation="nearest")
     ax.axis("off")
     if title is not None:
         ax.set_title(title, fontsize=8)
 
 
-def image_grid(images, labels: Sequence[str] | None = None, *, ncols: int = 10, title: str | None = None):
+def image_grid(
+    images: ArrayLike, labels: Sequence[str] | None = None, *, ncols: int = 10, title: str | None = None
+) -> Figure:
     """A grid of grayscale images (ink = 1 shown dark on white)."""
     plt = _plt()
     imgs = _as_images(images)
@@ -95,7 +105,9 @@ def image_grid(images, labels: Sequence[str] | None = None, *, ncols: int = 10, 
     return fig
 
 
-def plot_letter_3d(ax, path, *, color="C0", label: str | None = None, mark_start: bool = True):
+def plot_letter_3d(
+    ax: Axes3D, path: ArrayLike, *, color: str = "C0", label: str | None = None, mark_start: bool = True
+) -> Axes3D:
     """Draw a Cartesian pen path (T, 3) in metres on a 3-D axis."""
     p = as_array(path, "path", shape=(None, 3))
     ax.plot(p[:, 0], p[:, 1], p[:, 2], color=color, lw=1.5, label=label)
@@ -108,7 +120,7 @@ def plot_letter_3d(ax, path, *, color="C0", label: str | None = None, mark_start
     return ax
 
 
-def _writer_view(ax) -> None:
+def _writer_view(ax: Axes3D) -> None:
     """View the writing plane so the letter reads upright (as the writer sees it).
 
     Letters are placed with (u, v) -> (-v, -u) in the robot's base frame
@@ -120,12 +132,12 @@ def _writer_view(ax) -> None:
 
 
 def motion_from_images_figure(
-    images,
+    images: ArrayLike,
     paths_by_model: Mapping[str, np.ndarray],
     *,
-    titles=None,
+    titles: Sequence[str] | None = None,
     panel_notes: Mapping[str, Sequence[str]] | None = None,
-):
+) -> Figure:
     """Figure 4: each input image next to the Cartesian letter each model derives from it.
 
     ``paths_by_model`` maps a model name to an array (N, T, 3) of pen paths;
@@ -161,7 +173,7 @@ def model_comparison_figure(
     *,
     ylabel: str = "basis-space error",
     per_sample: Mapping[str, Sequence[float]] | None = None,
-):
+) -> Figure:
     """Figure 5: the mean error per model, and its spread over the test samples.
 
     ``errors_by_model``: per model, one mean error per seed. The bars are
@@ -218,7 +230,7 @@ def model_comparison_figure(
     return fig
 
 
-def training_curve_figure(history: Mapping[str, Mapping]):
+def training_curve_figure(history: Mapping[str, Mapping]) -> Figure:
     """The total loss per epoch (log scale) of a training history (``AssociativeVAE.fit``'s), train and
     validation."""
     plt = _plt()
@@ -241,8 +253,13 @@ def training_curve_figure(history: Mapping[str, Mapping]):
 
 
 def occlusion_figure(
-    occluded, snapshots, paths, *, iterations: Sequence[int] = (3, 8, 13, 18), notes: Sequence[str] | None = None
-):
+    occluded: ArrayLike,
+    snapshots: ArrayLike,
+    paths: ArrayLike,
+    *,
+    iterations: Sequence[int] = (3, 8, 13, 18),
+    notes: Sequence[str] | None = None,
+) -> Figure:
     """Figure 6: occluded input, recovered images at the given iterations, final Cartesian letter.
 
     ``snapshots`` is (N, len(iterations), 784) or (N, len(iterations), 28, 28); ``paths`` (N, T, 3);
@@ -275,7 +292,7 @@ def occlusion_figure(
     return fig
 
 
-def latent_grid_figure(images, paths, *, nrows: int, ncols: int):
+def latent_grid_figure(images: ArrayLike, paths: ArrayLike, *, nrows: int, ncols: int) -> Figure:
     """A grid of decoded images (top) and decoded Cartesian letters (bottom) over two latent axes.
 
     ``images`` (nrows*ncols, 784) and ``paths`` (nrows*ncols, T, 3), row-major over the grid.
@@ -300,7 +317,7 @@ def latent_grid_figure(images, paths, *, nrows: int, ncols: int):
     return fig
 
 
-def principal_plane(codes, *, n: int = 5, extent: float = 2.0):
+def principal_plane(codes: ArrayLike, *, n: int = 5, extent: float = 2.0) -> np.ndarray:
     """A grid of latents over the plane of the codes' two largest principal directions.
 
     ``codes`` (N, d), d >= 2: the grid (n*n, d), row-major, runs through the
@@ -318,7 +335,7 @@ def principal_plane(codes, *, n: int = 5, extent: float = 2.0):
     return grid.astype(np.float32)
 
 
-def _principal_axes(z: np.ndarray):
+def _principal_axes(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean, two principal directions (2, d) with a fixed sign, and their standard deviations."""
     z = np.asarray(z, dtype=np.float64)
     centre = z.mean(axis=0)
@@ -327,7 +344,9 @@ def _principal_axes(z: np.ndarray):
     return centre, axes, s[:2] / np.sqrt(len(z))
 
 
-def latent_scatter_figure(codes_by_modality: Mapping[str, np.ndarray], labels, *, dims=(0, 1)):
+def latent_scatter_figure(
+    codes_by_modality: Mapping[str, np.ndarray], labels: ArrayLike, *, dims: tuple[int, int] | str = (0, 1)
+) -> Figure:
     """Scatter of latent codes (N, d) per modality, coloured by class label.
 
     ``dims``: two latent indices, or ``"pca"``: every modality projected on the

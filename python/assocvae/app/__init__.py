@@ -16,6 +16,9 @@ serves that loop as a local web app:
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
 from .service import (
     CEM_LIMITS,
     MAX_IMAGE_SIDE,
@@ -24,6 +27,9 @@ from .service import (
     image_from_upload,
     parse_mask,
 )
+
+if TYPE_CHECKING:
+    from fastapi import FastAPI
 
 __all__ = [
     "MotionService",
@@ -36,7 +42,7 @@ __all__ = [
 ]
 
 
-def create_app(service, **kw):
+def create_app(service: MotionService | str | Path, **kw: Any) -> FastAPI:
     """The FastAPI app (see :func:`assocvae.app.server.create_app`); needs ``pip install 'assocvae[app]'``."""
     from .server import create_app as _create
 

@@ -27,7 +27,9 @@ import binascii
 import logging
 import os
 import time
+from collections.abc import Callable
 from importlib import resources
+from pathlib import Path
 from typing import Any, Optional
 
 import orjson
@@ -37,6 +39,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from .service import CEM_LIMITS, EmptyDrawingError, MotionService
 
@@ -54,7 +57,7 @@ _COMPLETE_FIELDS = {"image", "mask", "iterations", "samples", "seed"}
 class ApiError(Exception):
     """An error answered as JSON ``{"error": message, "status": status}``."""
 
-    def __init__(self, status: int, message: str):
+    def __init__(self, status: int, message: str) -> None:
         super().__init__(message)
         self.status = status
         self.message = message
@@ -194,7 +197,7 @@ _COMPLETE_BODY = {
 
 
 # ---------------------------------------------------------------- helpers
-def _json(obj, status: int = 200, headers: dict | None = None) -> Response:
+def _json(obj: object, status: int = 200, headers: dict | None = None) -> Response:
     return Response(
         orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY),
         status_code=status,
@@ -238,7 +241,7 @@ def _json_object(body: bytes) -> dict:
     return obj
 
 
-def _b64_image(value) -> bytes:
+def _b64_image(value: object) -> bytes:
     if not isinstance(value, str):
         raise ApiError(
             422,
@@ -274,17 +277,17 @@ def _timing_header(timings: dict) -> dict:
 class _RequestLog:
     """ASGI middleware: one log line per HTTP request (client, method, path, status, bytes, ms)."""
 
-    def __init__(self, app):
+    def __init__(self, app: ASGIApp) -> None:
         self.app = app
 
-    async def __call__(self, scope, receive, send):
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
         t0 = time.perf_counter()
         state = {"status": 0, "bytes": 0}
 
-        async def send_logged(message):
+        async def send_logged(message: Message) -> None:
             if message["type"] == "http.response.start":
                 state["status"] = message["status"]
             elif message["type"] == "http.response.body":
@@ -307,7 +310,13 @@ class _RequestLog:
 
 
 # ---------------------------------------------------------------- the app
-def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True, workers: int | None = None) -> FastAPI:
+def create_app(
+    service: MotionService | str | Path,
+    *,
+    max_body: int = MAX_BODY_BYTES,
+    warm_up: bool = True,
+    workers: int | None = None,
+) -> FastAPI:
     """The FastAPI app for ``service`` (a :class:`MotionService` or a model path).
 
     ``workers``: requests computed at once (default: the number of CPUs); the
@@ -340,24 +349,24 @@ def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True,
     app.add_middleware(_RequestLog)
 
     @app.exception_handler(ApiError)
-    async def _api_error(request, exc: ApiError):
+    async def _api_error(request: Request, exc: ApiError) -> Response:
         return _error(exc.status, exc.message)
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http_error(request, exc):
+    async def _http_error(request: Request, exc: StarletteHTTPException) -> Response:
         return _error(exc.status_code, str(exc.detail))
 
     @app.exception_handler(RequestValidationError)
-    async def _validation_error(request, exc):
+    async def _validation_error(request: Request, exc: RequestValidationError) -> Response:
         parts = [f"{'.'.join(str(p) for p in e.get('loc', ()))}: {e.get('msg')}" for e in exc.errors()]
         return _error(422, "; ".join(parts) or "invalid request")
 
     @app.exception_handler(Exception)
-    async def _internal(request, exc):
+    async def _internal(request: Request, exc: Exception) -> Response:
         log.exception("internal error on %s %s", request.method, request.url.path)
         return _error(500, f"internal error ({type(exc).__name__}); the server goes on serving")
 
-    async def run(fn, *args, **kw):
+    async def run(fn: Callable[..., Any], *args: Any, **kw: Any) -> Any:
         try:
             async with turns:
                 return await run_in_threadpool(fn, *args, **kw)
@@ -365,18 +374,18 @@ def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True,
             raise ApiError(_status_of(exc), str(exc)) from None
 
     @app.get("/", include_in_schema=False)
-    async def index():
+    async def index() -> Response:
         return Response(page, media_type="text/html; charset=utf-8")
 
     @app.get("/static/{name}", include_in_schema=False)
-    async def static_file(name: str):
+    async def static_file(name: str) -> Response:
         if name not in static:
             raise ApiError(404, f"no static file {name[:60]!r}")
         body, media = static[name]
         return Response(body, media_type=media, headers={"Cache-Control": "no-cache"})
 
     @app.get("/api/info", response_model=InfoResponse, summary="The model and the arm")
-    async def info():
+    async def info() -> Response:
         return _json(service.info())
 
     @app.post(
@@ -386,7 +395,9 @@ def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True,
         openapi_extra=_MOTION_BODY,
         summary="Image -> motion (preprocessed as assocvae infer does)",
     )
-    async def motion(request: Request, csv: bool = Query(False, description="add the CSV files infer writes")):
+    async def motion(
+        request: Request, csv: bool = Query(False, description="add the CSV files infer writes")
+    ) -> Response:
         media = _media_type(request)
         if media != "application/json" and media not in _IMAGE_TYPES:
             raise ApiError(
@@ -415,7 +426,9 @@ def create_app(service, *, max_body: int = MAX_BODY_BYTES, warm_up: bool = True,
         openapi_extra=_COMPLETE_BODY,
         summary="Image + mask -> CEM completion of the hidden pixels -> motion",
     )
-    async def complete(request: Request, csv: bool = Query(False, description="add the CSV files infer writes")):
+    async def complete(
+        request: Request, csv: bool = Query(False, description="add the CSV files infer writes")
+    ) -> Response:
         media = _media_type(request)
         if media != "application/json":
             raise ApiError(415, f"Content-Type: {media or 'missing'} is not supported; send application/json")

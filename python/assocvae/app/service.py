@@ -16,13 +16,22 @@ several threads at once (``tests/test_concurrency.py``).
 
 from __future__ import annotations
 
+import os
 import struct
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validate import as_array, check_int
+
+if TYPE_CHECKING:
+    from ..motion import BasisFeatures
+    from ..pipeline import MotionFromImage
+    from ..robot import Arm
+    from ..vae import AssociativeVAE
 
 __all__ = [
     "MotionService",
@@ -59,7 +68,7 @@ def _image_kind(data: bytes, name: str) -> str:
     raise ValueError(f"{name}: not a PNG or JPEG image (the file starts with {bytes(data[:8])!r})")
 
 
-def image_from_upload(data, *, name: str = "image") -> np.ndarray:
+def image_from_upload(data: bytes | bytearray | memoryview, *, name: str = "image") -> np.ndarray:
     """The bytes of a PNG/JPEG letter image -> the model's input (784,) float32, as ``assocvae infer`` makes it.
 
     Raises :class:`EmptyDrawingError` for an image without ink, ``ValueError``
@@ -87,7 +96,7 @@ def image_from_upload(data, *, name: str = "image") -> np.ndarray:
         raise
 
 
-def parse_mask(mask, *, name: str = "mask") -> np.ndarray:
+def parse_mask(mask: ArrayLike, *, name: str = "mask") -> np.ndarray:
     """A visibility mask of the 28x28 input (28 x 28 or 784 entries, 1 = visible, 0 = hidden) -> (784,) float32."""
     if mask is None or isinstance(mask, (str, bytes, dict)):
         raise TypeError(f"{name}: expected 28 x 28 (or 784) numbers 0 or 1, got {type(mask).__name__}")
@@ -128,7 +137,15 @@ class MotionService:
     (the iLQR step the training motions were made with).
     """
 
-    def __init__(self, model, features=None, arm=None, *, threads: int = 1, dt: float | None = None):
+    def __init__(
+        self,
+        model: AssociativeVAE | str | Path,
+        features: BasisFeatures | None = None,
+        arm: Arm | None = None,
+        *,
+        threads: int = 1,
+        dt: float | None = None,
+    ) -> None:
         from ..ilqr import WritingCost
         from ..motion import BasisFeatures
         from ..pipeline import load_skill
@@ -159,7 +176,7 @@ class MotionService:
         self.complete(data, np.ones(_SIDE * _SIDE, np.float32), iterations=1, samples=2)
 
     @classmethod
-    def load(cls, path, **kw) -> MotionService:
+    def load(cls, path: str | os.PathLike, **kw: Any) -> MotionService:
         """The service for a saved model (``report/models/vae.npz``)."""
         return cls(Path(path), **kw)
 
@@ -186,7 +203,7 @@ class MotionService:
             "cem_defaults": {"iterations": 20, "samples": 20, "seed": 0},
         }
 
-    def _motion_dict(self, res, x, csv: bool) -> tuple[dict, float]:
+    def _motion_dict(self, res: MotionFromImage, x: np.ndarray, csv: bool) -> tuple[dict, float]:
         t0 = time.perf_counter()
         q = res.q[0]
         out = {
@@ -202,7 +219,7 @@ class MotionService:
             out["csv"] = {"joints": res.csv(0, "joints"), "path": res.csv(0, "path")}
         return out, t1 - t0
 
-    def motion(self, data, *, csv: bool = False) -> dict:
+    def motion(self, data: bytes | bytearray | memoryview, *, csv: bool = False) -> dict:
         """Image bytes -> {image (784,), q (T, 7), path (T, 3), links (T, S + 2, 3), dt, timings_ms}."""
         from ..pipeline import image_to_motion
 
@@ -223,8 +240,8 @@ class MotionService:
 
     def complete(
         self,
-        data,
-        mask,
+        data: bytes | bytearray | memoryview,
+        mask: ArrayLike,
         *,
         iterations: int = 20,
         samples: int = 20,

@@ -9,15 +9,20 @@ resampled to 100 points, rendered to 28x28); ``assocvae data show set.npz
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..data import HandwritingSet
 
 __all__ = ["register", "prepare", "show", "save_grid"]
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``assocvae data prepare`` and ``assocvae data show``."""
     p = subparsers.add_parser("data", help="build and inspect handwriting sets")
     sub = p.add_subparsers(dest="data_command", metavar="ACTION")
@@ -52,7 +57,9 @@ def register(subparsers) -> None:
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
-def save_grid(hset, out, *, per_class: int = 8, max_classes: int = 62, scale: int = 2) -> Path:
+def save_grid(
+    hset: HandwritingSet, out: str | os.PathLike, *, per_class: int = 8, max_classes: int = 62, scale: int = 2
+) -> Path:
     """Write a PNG grid: one row per class (label on the left), ``per_class`` images each.
 
     Ink is drawn black on white; labels outside ASCII are shown as ``?``.

@@ -18,7 +18,7 @@ import numpy as np
 __all__ = ["register", "infer"]
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("infer", help="derive the arm motion from letter images")
     p.add_argument("images", nargs="+", help="image files (PNG/JPEG photos or scans of one letter each)")
     p.add_argument("--model", required=True, help="a trained model (e.g. report/models/vae.npz)")

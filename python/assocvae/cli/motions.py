@@ -48,7 +48,7 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("motions", help="generate arm motions (IK + iLQR + basis weights) for letters")
     sub = p.add_subparsers(dest="motions_command", metavar="ACTION")
     g = sub.add_parser("generate", help="handwriting set -> motion pairs (resumable, all cores)")

@@ -10,6 +10,10 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..pipeline import RunConfig
 
 __all__ = ["register", "run_pipeline", "config_from_args"]
 
@@ -21,7 +25,7 @@ def _ints(text: str) -> tuple:
         raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     from ..pipeline import RunConfig
 
     d = RunConfig()
@@ -82,7 +86,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=run_pipeline)
 
 
-def config_from_args(args: argparse.Namespace):
+def config_from_args(args: argparse.Namespace) -> RunConfig:
     """The :class:`~assocvae.pipeline.RunConfig` that ``args`` ask for."""
     from ..pipeline import RunConfig
 

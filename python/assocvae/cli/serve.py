@@ -18,7 +18,7 @@ __all__ = ["register", "serve", "DEFAULT_MODEL"]
 DEFAULT_MODEL = Path("report") / "models" / "vae.npz"
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("serve", help="the browser demonstration: draw a letter, watch the arm write it")
     p.add_argument("--model", help=f"a trained model (default {DEFAULT_MODEL}, made by `assocvae run`)")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")

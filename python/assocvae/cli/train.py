@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ _IMAGE_KEYS = ("images", "x_v", "xv")
 _MOTION_KEYS = ("xm", "x_m", "motions")
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     from ..pipeline import RUN_LATENT_DIM
 
     p = subparsers.add_parser(
@@ -60,7 +61,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _pick(z, keys):
+def _pick(z: np.lib.npyio.NpzFile, keys: Iterable[str]) -> np.ndarray | None:
     for k in keys:
         if k in z.files:
             return z[k]
@@ -90,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
         )
     if images is not None and images.ndim == 3:  # (N, 28, 28)
         images = images.reshape(len(images), -1)
-    n = len(images) if images is not None else len(motions)
+    present = images if images is not None else motions
+    assert present is not None  # refused above
+    n = len(present)
     model = AssociativeVAE(
         image_dim=images.shape[1] if images is not None and images.ndim == 2 else 784,
         motion_dim=motions.shape[1] if motions is not None and motions.ndim == 2 else 147,
@@ -107,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     n_val = int(round(args.val_fraction * n))
     val_idx, tr_idx = order[:n_val], order[n_val:]
 
-    def take(a, idx):
+    def take(a: np.ndarray | None, idx: np.ndarray) -> np.ndarray | None:
         return None if a is None else a[idx]
 
     validation = (take(images, val_idx), take(motions, val_idx)) if n_val > 0 else None

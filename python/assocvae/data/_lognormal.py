@@ -22,6 +22,7 @@ from collections import defaultdict
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import _core
 from .._validate import as_array, check_float, check_int
@@ -44,20 +45,22 @@ ANGLE_RANGE = np.pi / 9
 SPAN_RANGE = 0.10
 
 
-def _check_params(params, name="params") -> np.ndarray:
+def _check_params(params: ArrayLike, name: str = "params") -> np.ndarray:
     p = as_array(params, name, shape=(None, 6))
     if np.any(p[:, 3] <= 0) or np.any(p[:, 3] > 10):
         raise ValueError(f"{name}: sigma (column 3) must be in (0, 10]")
     return p
 
 
-def _offsets(counts, name: str) -> np.ndarray:
+def _offsets(counts: Sequence[int], name: str) -> np.ndarray:
     off = np.zeros(len(counts) + 1, dtype=np.int64)
     np.cumsum(counts, out=off[1:])
     return off
 
 
-def synthesize(params_list: Sequence, n_times: int = 200, *, windows=None, threads: int = 0) -> np.ndarray:
+def synthesize(
+    params_list: Sequence, n_times: int = 200, *, windows: ArrayLike | None = None, threads: int = 0
+) -> np.ndarray:
     """Pen positions ``(N, n_times, 2)`` of sigma-lognormal strokes.
 
     ``params_list`` is a sequence of ``(K_i, 6)`` component arrays (or one
@@ -84,12 +87,12 @@ def synthesize(params_list: Sequence, n_times: int = 200, *, windows=None, threa
     return out[0] if single else out
 
 
-def lognormal_velocity(params, t) -> np.ndarray:
+def lognormal_velocity(params: ArrayLike, t: ArrayLike) -> np.ndarray:
     """Velocity ``(T, 2)`` of one stroke ``params (K, 6)`` at times ``t (T,)``."""
     return _core.data.sl_velocity(_check_params(params), as_array(t, "t", ndim=1))
 
 
-def stroke_velocity(points, rate: float, smooth: float = 1.0) -> np.ndarray:
+def stroke_velocity(points: ArrayLike, rate: float, smooth: float = 1.0) -> np.ndarray:
     """Velocity ``(m, 2)`` of a stroke sampled at ``rate`` Hz (Gaussian-smoothed differences)."""
     p = as_array(points, "points", shape=(None, 2))
     rate = check_float(rate, "rate", min_value=0.0, strict_min=True)
@@ -105,7 +108,7 @@ def _scaled(points: np.ndarray) -> np.ndarray:
 
 def extract(
     strokes: Sequence,
-    rates,
+    rates: float | ArrayLike,
     *,
     target_snr_db: float = 20.0,
     max_components: int = 16,
@@ -151,13 +154,13 @@ def extract(
     return [params[off[i] : off[i + 1]] for i in range(len(seq))], snr
 
 
-def _truncnorm(rng: np.random.Generator, bound: float, size) -> np.ndarray:
+def _truncnorm(rng: np.random.Generator, bound: float, size: int | tuple[int, ...]) -> np.ndarray:
     """Normal noise with 3 sigma = bound, clipped to [-bound, bound]."""
     return np.clip(rng.normal(0.0, bound / 3.0, size), -bound, bound)
 
 
 def perturb(
-    params,
+    params: ArrayLike,
     rng: np.random.Generator,
     *,
     d_range: float = D_RANGE,
@@ -179,7 +182,9 @@ def perturb(
     return _perturb_batch(p[None], rng, d_range, angle_range, span_range)[0]
 
 
-def _perturb_batch(p: np.ndarray, rng: np.random.Generator, d_range, angle_range, span_range) -> np.ndarray:
+def _perturb_batch(
+    p: np.ndarray, rng: np.random.Generator, d_range: float, angle_range: float, span_range: float
+) -> np.ndarray:
     """Vectorised :func:`perturb` of ``(..., K, 6)`` parameters (a new array)."""
     p = p.copy()
     shape = p.shape[:-1]

@@ -22,10 +22,13 @@ width, the engine's are exact (see ``tests/test_data_render.py``).
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import _core
 from .._validate import as_array, check_choice, check_float, check_int
@@ -60,7 +63,7 @@ def _render_cv(pts: list, size: int, ppu: float, width: int, out: np.ndarray) ->
     np.multiply(small, 1.0 / 255.0, out=out, casting="unsafe")
 
 
-def _items(strokes) -> tuple[list, bool, np.ndarray | None]:
+def _items(strokes: ArrayLike | Sequence[Any]) -> tuple[list, bool, np.ndarray | None]:
     """-> (list of lists of (n, 2) arrays, single?, regular batch array or None)."""
     if isinstance(strokes, np.ndarray) or not isinstance(strokes, (list, tuple)):
         arr = as_array(strokes, "strokes", ndim=(2, 3))
@@ -84,7 +87,7 @@ def _items(strokes) -> tuple[list, bool, np.ndarray | None]:
 
 
 def render(
-    strokes,
+    strokes: ArrayLike | Sequence[Any],
     size: int = 28,
     *,
     line_width: float = LINE_WIDTH,
@@ -135,7 +138,7 @@ def render(
         nthreads = threads or (os.cpu_count() or 1)
         nthreads = max(1, min(nthreads, n // 64 + 1))
 
-        def work(b) -> None:
+        def work(b: tuple[int, int]) -> None:
             for i in range(b[0], b[1]):
                 _render_cv(items[i], size, ppu, width, out[i])
 

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import _core
 from .._validate import as_array, check_int
@@ -53,11 +54,13 @@ def single_stroke(samples: Sequence[Sample]) -> list[Sample]:
     return [s for s in samples if len(s.strokes) == 1]
 
 
-def _check_n_points(n_points) -> int:
+def _check_n_points(n_points: object) -> int:
     return check_int(n_points, "n_points", min_value=2, max_value=100_000)
 
 
-def resample(strokes, n_points: int = 100, *, normalize: bool = True, threads: int = 0) -> np.ndarray:
+def resample(
+    strokes: np.ndarray | Sequence[ArrayLike], n_points: int = 100, *, normalize: bool = True, threads: int = 0
+) -> np.ndarray:
     """Resample polylines to ``n_points`` points equally spaced in arc length.
 
     ``strokes`` is one ``(m, 2)`` array or a sequence of them; returns
@@ -92,7 +95,7 @@ def resample(strokes, n_points: int = 100, *, normalize: bool = True, threads: i
     return out[0] if single else out
 
 
-def normalize(points) -> np.ndarray:
+def normalize(points: ArrayLike) -> np.ndarray:
     """Centre ``(n, 2)`` or ``(N, n, 2)`` points on their mean and scale into [-1.5, 1.5].
 
     The scale is ``1.5 / max |p - mean|`` over both axes, so the aspect ratio

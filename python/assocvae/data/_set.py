@@ -5,9 +5,11 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._io import load_bundle, refuse_malformed, save_bundle
 from .._validate import as_array, check_int
@@ -30,14 +32,14 @@ class Item:
     writer: str
 
 
-def _check_fractions(fractions) -> np.ndarray:
+def _check_fractions(fractions: ArrayLike) -> np.ndarray:
     f = as_array(fractions, "fractions", shape=(None,), min_value=0.0)
     if len(f) not in (2, 3) or not np.isclose(f.sum(), 1.0) or np.any(f <= 0):
         raise ValueError(f"fractions: expected 2 or 3 positive values summing to 1, got {tuple(f)}")
     return f
 
 
-def writer_split_indices(writers, fractions=(0.8, 0.1, 0.1), *, seed: int = 0) -> tuple:
+def writer_split_indices(writers: ArrayLike, fractions: ArrayLike = (0.8, 0.1, 0.1), *, seed: int = 0) -> tuple:
     """Writer-independent split of sample indices: each writer's samples all go to one part.
 
     Writers are shuffled with ``seed`` and assigned in turn to the first part
@@ -77,7 +79,9 @@ class HandwritingSet:
     ``size x size`` thumbnails flattened row-major (ink = 1).
     """
 
-    def __init__(self, strokes, images, labels, writers, meta: dict | None = None):
+    def __init__(
+        self, strokes: ArrayLike, images: ArrayLike, labels: ArrayLike, writers: ArrayLike, meta: dict | None = None
+    ) -> None:
         self.strokes = as_array(strokes, "strokes", ndim=3, allow_empty=True)
         if self.strokes.shape[-1] != 2:
             raise ValueError(f"strokes: expected shape (N, T, 2), got {self.strokes.shape}")
@@ -128,7 +132,7 @@ class HandwritingSet:
             f"source={self.meta.get('source', '?')!r})"
         )
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: int | np.integer | slice | ArrayLike) -> Item | HandwritingSet:
         """An int gives an :class:`Item`; a slice, index array or boolean mask a subset."""
         if isinstance(index, (int, np.integer)) and not isinstance(index, bool):
             i = int(index)
@@ -139,7 +143,7 @@ class HandwritingSet:
             return self.subset(np.arange(len(self))[index])
         return self.subset(index)
 
-    def subset(self, indices) -> HandwritingSet:
+    def subset(self, indices: ArrayLike) -> HandwritingSet:
         """A new set with the samples at ``indices`` (int array or boolean mask)."""
         try:
             idx = np.asarray(indices)
@@ -166,14 +170,14 @@ class HandwritingSet:
         return {str(a): int(b) for a, b in zip(u, c)}
 
     # -- splits -----------------------------------------------------------------
-    def split_by_writer(self, fractions=(0.8, 0.1, 0.1), *, seed: int = 0) -> tuple:
+    def split_by_writer(self, fractions: ArrayLike = (0.8, 0.1, 0.1), *, seed: int = 0) -> tuple:
         """Writer-independent splits: each writer's samples all go to one part.
 
         See :func:`writer_split_indices` for how writers are assigned.
         """
         return tuple(self.subset(idx) for idx in writer_split_indices(self.writers, fractions, seed=seed))
 
-    def split_random(self, fractions=(0.8, 0.1, 0.1), *, seed: int = 0) -> tuple:
+    def split_random(self, fractions: ArrayLike = (0.8, 0.1, 0.1), *, seed: int = 0) -> tuple:
         """Random splits of the samples (not writer-independent)."""
         f = _check_fractions(fractions)
         seed = check_int(seed, "seed", min_value=0)
@@ -182,7 +186,7 @@ class HandwritingSet:
         return tuple(self.subset(np.sort(p)) for p in np.split(perm, cuts))
 
     # -- files ------------------------------------------------------------------
-    def save(self, path: str | os.PathLike, *, compress: bool = True):
+    def save(self, path: str | os.PathLike, *, compress: bool = True) -> Path:
         """Write the set atomically as a versioned, checksummed ``.npz``."""
         return save_bundle(
             path,

@@ -21,6 +21,8 @@ in the paper's single-stroke selection.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from .. import _core
@@ -221,7 +223,7 @@ def template_params(label: str, *, tempo: float = 1.0) -> np.ndarray:
 def generate_synthetic(
     per_class: int = 100,
     *,
-    classes=None,
+    classes: Iterable[str] | None = None,
     seed: int = 0,
     n_writers: int = 20,
     variation: float = 0.5,

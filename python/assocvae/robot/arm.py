@@ -24,11 +24,15 @@ from __future__ import annotations
 import functools
 import hashlib
 import math
+import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import _core
 from .._core import robot as _robot
@@ -59,14 +63,14 @@ def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
-def _rebuild_arm(chain, tip_offset, source):
+def _rebuild_arm(chain: Chain, tip_offset: ArrayLike | None, source: str | None) -> Arm:
     return Arm(chain, tip_offset, source=source)
 
 
 class UnreachableTargetError(ValueError):
     """Raised by the IK with ``raise_on_failure=True`` when targets are not reached."""
 
-    def __init__(self, report: IKReport):
+    def __init__(self, report: IKReport) -> None:
         super().__init__(report.summary())
         self.report = report
 
@@ -117,7 +121,7 @@ class IKReport:
         return self.summary()
 
 
-def _offset(tip_offset):
+def _offset(tip_offset: ArrayLike | None) -> tuple[np.ndarray, np.ndarray]:
     if tip_offset is None:
         return np.eye(3), np.zeros(3)
     a = as_array(tip_offset, "tip_offset", ndim=(1, 2))
@@ -138,7 +142,7 @@ def _offset(tip_offset):
 class Arm:
     """A fixed-base serial chain of revolute joints (see the module docstring)."""
 
-    def __init__(self, chain: Chain, tip_offset=None, *, source: str | None = None):
+    def __init__(self, chain: Chain, tip_offset: ArrayLike | None = None, *, source: str | None = None) -> None:
         if not isinstance(chain, Chain):
             raise TypeError(f"chain: expected a robot.urdf.Chain, got {type(chain).__name__}")
         tR, tp = _offset(tip_offset)
@@ -169,7 +173,9 @@ class Arm:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_urdf(cls, path, base_link: str, tip_link: str, tip_offset=None) -> Arm:
+    def from_urdf(
+        cls, path: str | os.PathLike, base_link: str, tip_link: str, tip_offset: ArrayLike | None = None
+    ) -> Arm:
         """Arm from the chain ``base_link`` -> ``tip_link`` of a URDF file.
 
         ``tip_offset``: ``None``, a translation ``(3,)`` or a rigid transform
@@ -180,11 +186,11 @@ class Arm:
         return cls(read_chain(path, base_link, tip_link), tip_offset, source=str(path))
 
     @classmethod
-    def baxter_right(cls, tip_offset=None) -> Arm:
+    def baxter_right(cls, tip_offset: ArrayLike | None = None) -> Arm:
         """The Baxter right arm as in the paper: ``base`` -> ``right_gripper``, 39 mm pen tip."""
         return cls(_baxter_chain(), tip_offset, source=str(baxter_right_urdf()))
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Callable[..., Arm], tuple[Chain, np.ndarray, str | None]]:
         # Rebuilt from the chain (plain arrays), e.g. for multiprocessing.
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = self.tip_rotation, self.tip_translation
@@ -206,7 +212,7 @@ class Arm:
 
     # ------------------------------------------------------------------ properties
     @property
-    def model(self):
+    def model(self) -> _robot.ArmModel:
         """The compiled ``ArmModel`` (for the C++ solvers built on the arm)."""
         return self._model
 
@@ -252,7 +258,7 @@ class Arm:
         )
 
     # ------------------------------------------------------------------ helpers
-    def _arr(self, x, name):
+    def _arr(self, x: ArrayLike, name: str) -> np.ndarray:
         # Fast path for float64 arrays (finiteness is checked in C++, which
         # raises ValueError naming the argument); anything else goes through
         # the full validation.
@@ -261,36 +267,36 @@ class Arm:
                 return x
         return as_array(x, name, ndim=(1, 2))
 
-    def _q(self, q, name="q"):
+    def _q(self, q: ArrayLike, name: str = "q") -> tuple[np.ndarray, bool]:
         a = self._arr(q, name)
         if a.shape[-1] != self._n:
             raise ValueError(f"{name}: expected shape ({self._n},) or (N, {self._n}), got {a.shape}")
         return a.reshape(-1, self._n), a.ndim == 1
 
-    def _like(self, q, x, name):
+    def _like(self, q: np.ndarray, x: ArrayLike, name: str) -> np.ndarray:
         a = self._arr(x, name)
         if a.shape[-1] != self._n or a.size != q.size:
             raise ValueError(f"{name}: expected the shape of q {q.shape}, got {a.shape}")
         return a.reshape(-1, self._n)
 
     @staticmethod
-    def _threads(threads):
+    def _threads(threads: object) -> int:
         if type(threads) is int and threads >= 0:
             return threads
         return check_int(threads, "threads", min_value=0)
 
     # ------------------------------------------------------------------ kinematics
-    def fk(self, q, threads: int = 0):
+    def fk(self, q: ArrayLike, threads: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Tip pose: ``(p (..., 3), R (..., 3, 3))`` for ``q (..., n)``."""
         qb, single = self._q(q)
         p, R = self._model.fk(qb, self._threads(threads))
         return (p[0], R[0]) if single else (p, R)
 
-    def position(self, q, threads: int = 0) -> np.ndarray:
+    def position(self, q: ArrayLike, threads: int = 0) -> np.ndarray:
         """Tip position ``(..., 3)``."""
         return self.fk(q, threads)[0]
 
-    def link_positions(self, q) -> np.ndarray:
+    def link_positions(self, q: ArrayLike) -> np.ndarray:
         """Origins of every link frame of the chain and the tool point: ``(..., S + 2, 3)``.
 
         Row 0 is the base origin, rows 1..S the origins of the child frames of
@@ -317,30 +323,32 @@ class Arm:
         pts = np.stack(out, axis=1)
         return pts[0] if single else pts
 
-    def jacobian(self, q, threads: int = 0) -> np.ndarray:
+    def jacobian(self, q: ArrayLike, threads: int = 0) -> np.ndarray:
         """Geometric Jacobian ``(..., 6, n)``: linear rows, then angular (base frame)."""
         qb, single = self._q(q)
         J = self._model.jacobian(qb, self._threads(threads))
         return J[0] if single else J
 
-    def position_jacobian(self, q, threads: int = 0) -> np.ndarray:
+    def position_jacobian(self, q: ArrayLike, threads: int = 0) -> np.ndarray:
         """Position Jacobian ``dp/dq`` ``(..., 3, n)``."""
         return self.jacobian(q, threads)[..., :3, :]
 
-    def position_jacobian_derivative(self, q, threads: int = 0) -> np.ndarray:
+    def position_jacobian_derivative(self, q: ArrayLike, threads: int = 0) -> np.ndarray:
         """``dJ[..., a, k, j] = d J_v[a, k] / d q_j`` ``(..., 3, n, n)`` (exact)."""
         qb, single = self._q(q)
         D = self._model.position_jacobian_derivative(qb, self._threads(threads))
         return D[0] if single else D
 
     # ------------------------------------------------------------------ dynamics
-    def mass_matrix(self, q, threads: int = 0) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike, threads: int = 0) -> np.ndarray:
         """Joint-space inertia ``M(q)`` ``(..., n, n)``."""
         qb, single = self._q(q)
         M = self._model.mass_matrix(qb, self._threads(threads))
         return M[0] if single else M
 
-    def _dynamics_args(self, q, qd, qdd, gravity, threads):
+    def _dynamics_args(
+        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, gravity: bool, threads: int
+    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray, bool, int], bool]:
         """Checked ``(q, qd, qdd, gravity, threads)`` for the inverse-dynamics calls, and ``single``."""
         qb, single = self._q(q)
         if not isinstance(gravity, (bool, np.bool_)):
@@ -348,32 +356,36 @@ class Arm:
         args = (qb, self._like(qb, qd, "qd"), self._like(qb, qdd, "qdd"), bool(gravity), self._threads(threads))
         return args, single
 
-    def inverse_dynamics(self, q, qd, qdd, gravity: bool = True, threads: int = 0) -> np.ndarray:
+    def inverse_dynamics(
+        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, gravity: bool = True, threads: int = 0
+    ) -> np.ndarray:
         """``tau = M(q) qdd + C(q, qd) qd + g(q)`` ``(..., n)`` (Newton-Euler)."""
         args, single = self._dynamics_args(q, qd, qdd, gravity, threads)
         tau = self._model.inverse_dynamics(*args)
         return tau[0] if single else tau
 
-    def inverse_dynamics_derivatives(self, q, qd, qdd, gravity: bool = True, threads: int = 0):
+    def inverse_dynamics_derivatives(
+        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, gravity: bool = True, threads: int = 0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(tau, dtau/dq, dtau/dqd)``; ``dtau/dqdd`` is ``M(q)``. Exact (dual numbers)."""
         args, single = self._dynamics_args(q, qd, qdd, gravity, threads)
         out = self._model.inverse_dynamics_derivatives(*args)
         return tuple(o[0] for o in out) if single else out
 
-    def gravity_torque(self, q, threads: int = 0) -> np.ndarray:
+    def gravity_torque(self, q: ArrayLike, threads: int = 0) -> np.ndarray:
         """Static holding torque ``g(q)`` ``(..., n)``."""
         qb, single = self._q(q)
         z = np.zeros_like(qb)
         tau = self._model.inverse_dynamics(qb, z, z, True, self._threads(threads))
         return tau[0] if single else tau
 
-    def mass_times(self, q, u, threads: int = 0) -> np.ndarray:
+    def mass_times(self, q: ArrayLike, u: ArrayLike, threads: int = 0) -> np.ndarray:
         """``M(q) u`` ``(..., n)`` in one O(n) pass (no gravity, no velocity)."""
         qb, single = self._q(q)
         out = self._model.mass_times(qb, self._like(qb, u, "u"), self._threads(threads))
         return out[0] if single else out
 
-    def mass_times_derivative(self, q, u, threads: int = 0):
+    def mass_times_derivative(self, q: ArrayLike, u: ArrayLike, threads: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """``(M(q) u (..., n), d(M(q) u)/dq (..., n, n))``, exact (analytic, O(n^2)).
 
         ``d(M(q) u)/dq`` equals ``d RNEA(q, 0, u)/dq`` with gravity off; it is
@@ -383,7 +395,7 @@ class Arm:
         Mu, D = self._model.mass_times_derivative(qb, self._like(qb, u, "u"), self._threads(threads))
         return (Mu[0], D[0]) if single else (Mu, D)
 
-    def effort_terms(self, q, u, threads: int = 0):
+    def effort_terms(self, q: ArrayLike, u: ArrayLike, threads: int = 0) -> tuple[np.ndarray, ...]:
         """Tip position, Jacobian, ``M(q)``, ``M(q) u`` and ``d(M(q) u)/dq`` in one pass.
 
         Returns ``(p (..., 3), J (..., 6, n), M (..., n, n), Mu (..., n),
@@ -394,14 +406,14 @@ class Arm:
         return tuple(o[0] for o in out) if single else out
 
     # ------------------------------------------------------------------ limits
-    def within_limits(self, q, tol: float = 0.0):
+    def within_limits(self, q: ArrayLike, tol: float = 0.0) -> bool | np.ndarray:
         """Whether each configuration lies within the joint limits (+- ``tol``)."""
         qb, single = self._q(q)
         tol = check_float(tol, "tol", min_value=0.0)
         ok = np.all((qb >= self._lower - tol) & (qb <= self._upper + tol), axis=1)
         return bool(ok[0]) if single else ok
 
-    def clip(self, q) -> np.ndarray:
+    def clip(self, q: ArrayLike) -> np.ndarray:
         """``q`` clipped into the joint limits."""
         qb, single = self._q(q)
         out = np.clip(qb, self._lower, self._upper)
@@ -422,13 +434,13 @@ class Arm:
     # ------------------------------------------------------------------ inverse kinematics
     def _ik_options(
         self,
-        max_iterations,
-        position_tolerance_mm,
-        orientation_tolerance_deg,
-        orientation_weight,
-        damping,
-        max_step,
-    ):
+        max_iterations: int,
+        position_tolerance_mm: float,
+        orientation_tolerance_deg: float,
+        orientation_weight: float,
+        damping: float,
+        max_step: float,
+    ) -> _robot.IkOptions:
         # The engine's IkOptions hold metres and radians; the tolerances here
         # are given in mm and degrees (converted, so their names carry the unit).
         tol_mm = check_float(position_tolerance_mm, "position_tolerance_mm", min_value=0.0, strict_min=True)
@@ -443,7 +455,7 @@ class Arm:
             max_step=max_step,
         )
 
-    def _orientation(self, orientation):
+    def _orientation(self, orientation: ArrayLike | None) -> np.ndarray | None:
         if orientation is None:
             return None
         R = as_array(orientation, "orientation", shape=(3, 3))
@@ -453,9 +465,9 @@ class Arm:
 
     def ik_paths(
         self,
-        targets,
-        orientation=None,
-        q_seed=None,
+        targets: ArrayLike,
+        orientation: ArrayLike | None = None,
+        q_seed: ArrayLike | None = None,
         *,
         max_iterations: int = _IK.max_iterations,
         position_tolerance_mm: float = 1e-4,
@@ -466,7 +478,7 @@ class Arm:
         threads: int = 0,
         progress: bool = True,
         chunk: int = 256,
-    ):
+    ) -> tuple[np.ndarray, list[IKReport]]:
         """Path IK for many paths: ``targets (N, T, 3)`` -> ``(q (N, T, n), [IKReport] * N)``.
 
         Each path starts from ``q_seed`` (``(n,)`` or ``(N, n)``; default the
@@ -524,7 +536,15 @@ class Arm:
         reports = [IKReport(conv[i], its[i], perr[i] * 1e3, np.degrees(rerr[i])) for i in range(N)]
         return qs, reports
 
-    def ik_path(self, targets, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs):
+    def ik_path(
+        self,
+        targets: ArrayLike,
+        orientation: ArrayLike | None = None,
+        q_seed: ArrayLike | None = None,
+        *,
+        raise_on_failure: bool = False,
+        **kwargs: Any,
+    ) -> tuple[np.ndarray, IKReport]:
         """Path IK along ``targets (T, 3)`` -> ``(q (T, n), IKReport)``.
 
         See :meth:`ik_paths` for the options. ``raise_on_failure=True`` raises
@@ -542,7 +562,15 @@ class Arm:
             raise UnreachableTargetError(reports[0])
         return q[0], reports[0]
 
-    def ik(self, target, orientation=None, q_seed=None, *, raise_on_failure: bool = False, **kwargs):
+    def ik(
+        self,
+        target: ArrayLike,
+        orientation: ArrayLike | None = None,
+        q_seed: ArrayLike | None = None,
+        *,
+        raise_on_failure: bool = False,
+        **kwargs: Any,
+    ) -> tuple[np.ndarray, IKReport]:
         """Single-target IK: ``target (3,)`` -> ``(q (n,), IKReport)`` (one point)."""
         p = as_array(target, "target", shape=(3,))
         q, rep = self.ik_path(p[None], orientation, q_seed, raise_on_failure=raise_on_failure, **kwargs)

@@ -14,7 +14,9 @@ base and play no part in the dynamics.
 from __future__ import annotations
 
 import math
+import os
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,7 +29,7 @@ class URDFError(ValueError):
     """The URDF cannot be read, or does not hold the requested serial chain."""
 
 
-def rpy_to_matrix(rpy) -> np.ndarray:
+def rpy_to_matrix(rpy: Iterable[float]) -> np.ndarray:
     """URDF roll-pitch-yaw (fixed axes x, y, z) -> rotation Rz(yaw) Ry(pitch) Rx(roll)."""
     r, p, y = (float(v) for v in rpy)
     cr, sr, cp, sp, cy, sy = (
@@ -94,7 +96,7 @@ class Chain:
     segments: list
 
 
-def _floats(text: str | None, n: int, what: str, default=None) -> np.ndarray:
+def _floats(text: str | None, n: int, what: str, default: Sequence[float] | None = None) -> np.ndarray:
     if text is None:
         if default is None:
             raise URDFError(f"{what}: missing")
@@ -108,7 +110,7 @@ def _floats(text: str | None, n: int, what: str, default=None) -> np.ndarray:
     return np.asarray(vals)
 
 
-def _origin(elem, what: str):
+def _origin(elem: ET.Element | None, what: str) -> tuple[np.ndarray, np.ndarray]:
     o = elem.find("origin") if elem is not None else None
     if o is None:
         return np.eye(3), np.zeros(3)
@@ -117,7 +119,7 @@ def _origin(elem, what: str):
     return rpy_to_matrix(rpy), xyz
 
 
-def _attr_float(elem, key: str, what: str, default: float | None = None) -> float:
+def _attr_float(elem: ET.Element, key: str, what: str, default: float | None = None) -> float:
     text = elem.get(key)
     if text is None:
         if default is None:
@@ -132,7 +134,7 @@ def _attr_float(elem, key: str, what: str, default: float | None = None) -> floa
     return v
 
 
-def _parse(path: Path):
+def _parse(path: Path) -> tuple[str, dict[str, _Inertial], dict[str, _Joint], dict[str, str]]:
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
@@ -200,13 +202,13 @@ def _parse(path: Path):
     return root.get("name", ""), links, joints, parent_of
 
 
-def _lumped(link: str, exclude: set, links, children) -> _Inertial:
+def _lumped(link: str, exclude: set, links: dict[str, _Inertial], children: dict[str, list[_Joint]]) -> _Inertial:
     """Mass properties of `link` plus its subtree outside `exclude`, in `link`'s frame."""
     m = 0.0
     h = np.zeros(3)
     Io = np.zeros((3, 3))  # about the link origin
 
-    def add(ine: _Inertial, R: np.ndarray, p: np.ndarray):
+    def add(ine: _Inertial, R: np.ndarray, p: np.ndarray) -> None:
         nonlocal m, h, Io
         c = p + R @ ine.com
         m += ine.mass
@@ -226,7 +228,7 @@ def _lumped(link: str, exclude: set, links, children) -> _Inertial:
     return _Inertial(m, com, Ic)
 
 
-def read_chain(path, base_link: str, tip_link: str) -> Chain:
+def read_chain(path: str | os.PathLike, base_link: str, tip_link: str) -> Chain:
     """Read the serial chain from ``base_link`` to ``tip_link`` of the URDF at ``path``.
 
     Revolute and fixed joints are accepted; a continuous joint is a revolute

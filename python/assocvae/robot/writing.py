@@ -8,9 +8,15 @@ orientation of the seed configuration :data:`WRITING_Q0`.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validate import as_array
+
+if TYPE_CHECKING:
+    from .arm import Arm, IKReport
 
 __all__ = [
     "WRITING_Q0",
@@ -29,7 +35,7 @@ WRITING_ORIGIN = np.array([0.844, -0.357, 0.257])
 WRITING_SCALE = 0.03
 
 
-def writing_targets(uv) -> np.ndarray:
+def writing_targets(uv: ArrayLike) -> np.ndarray:
     """Letter coordinates ``uv (..., T, 2)`` -> Cartesian targets ``(..., T, 3)`` (m)."""
     a = as_array(uv, "uv", ndim=(2, 3))
     if a.shape[-1] != 2:
@@ -41,7 +47,7 @@ def writing_targets(uv) -> np.ndarray:
     return out
 
 
-def writing_orientation(arm=None) -> np.ndarray:
+def writing_orientation(arm: Arm | None = None) -> np.ndarray:
     """Tip rotation ``(3, 3)`` of :data:`WRITING_Q0` (Baxter right arm by default)."""
     if arm is None:
         from .arm import Arm
@@ -50,7 +56,9 @@ def writing_orientation(arm=None) -> np.ndarray:
     return arm.fk(WRITING_Q0)[1]
 
 
-def writing_ik(uv, arm=None, **kwargs):
+def writing_ik(
+    uv: ArrayLike, arm: Arm | None = None, **kwargs: Any
+) -> tuple[np.ndarray, IKReport] | tuple[np.ndarray, list[IKReport]]:
     """IK of letters: ``uv (T, 2)`` or ``(N, T, 2)`` -> ``(q, report(s))``.
 
     Seeded from :data:`WRITING_Q0`, orientation held at that of the seed; the
