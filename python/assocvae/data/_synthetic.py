@@ -21,6 +21,8 @@ in the paper's single-stroke selection.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from .. import _core
@@ -221,7 +223,7 @@ def template_params(label: str, *, tempo: float = 1.0) -> np.ndarray:
 def generate_synthetic(
     per_class: int = 100,
     *,
-    classes=None,
+    classes: Iterable[str] | None = None,
     seed: int = 0,
     n_writers: int = 20,
     variation: float = 0.5,
@@ -253,7 +255,8 @@ def generate_synthetic(
     width = np.exp(rng.normal(0.0, 0.08, n_writers))
     tempo = np.exp(rng.normal(0.0, 0.15, n_writers))
     writer_of = np.arange(per_class) % n_writers
-    chunks, meta = [], []
+    chunks: list[np.ndarray] = []
+    meta: list[tuple[str, int]] = []
     for c in classes:
         base = np.stack([template_params(c, tempo=float(tempo[w])) for w in range(n_writers)])  # (W, K, 6)
         p = _perturb_batch(base[writer_of], rng, 0.2 * variation, np.pi / 9 * variation, 0.1 * variation)
