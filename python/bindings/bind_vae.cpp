@@ -95,12 +95,15 @@ ASSOCVAE_BIND(vae, m) {
 
   m.def(
       "gemm",
-      [](CArray<float> a, CArray<float> b, const std::string& isa, int repeat, bool trans_b) {
-        if (a.ndim() != 2 || b.ndim() != 2 || a.shape(1) != b.shape(trans_b ? 1 : 0))
-          throw py::value_error(trans_b ? "gemm: expected a (M, K) and b (N, K)"
-                                        : "gemm: expected a (M, K) and b (K, N)");
+      [](CArray<float> a, CArray<float> b, const std::string& isa, int repeat, bool trans_b,
+         bool trans_a) {
+        // a is (M, K), or (K, M) with trans_a; b is (K, N), or (N, K) with trans_b
+        if (a.ndim() != 2 || b.ndim() != 2 || a.shape(trans_a ? 0 : 1) != b.shape(trans_b ? 1 : 0))
+          throw py::value_error(std::string("gemm: expected a ") + (trans_a ? "(K, M)" : "(M, K)") +
+                                " and b " + (trans_b ? "(N, K)" : "(K, N)"));
         ASSOCVAE_CHECK(repeat >= 1, "repeat must be >= 1");
-        const int M = static_cast<int>(a.shape(0)), K = static_cast<int>(a.shape(1)),
+        const int M = static_cast<int>(a.shape(trans_a ? 1 : 0)),
+                  K = static_cast<int>(a.shape(trans_a ? 0 : 1)),
                   N = static_cast<int>(b.shape(trans_b ? 0 : 1));
         const Isa which = parse_isa(isa);
         ASSOCVAE_CHECK(isa_supported(which), "this CPU does not support ", isa);
@@ -112,15 +115,15 @@ ASSOCVAE_BIND(vae, m) {
         {
           py::gil_scoped_release nogil;
           for (int r = 0; r < repeat; ++r)
-            gemm<float>(which, false, trans_b, M, N, K, pa, K, pb, trans_b ? K : N, pc, N, false,
-                        pack.data());
+            gemm<float>(which, trans_a, trans_b, M, N, K, pa, trans_a ? M : K, pb, trans_b ? K : N,
+                        pc, N, false, pack.data());
         }
         return c;
       },
       py::arg("a"), py::arg("b"), py::arg("isa") = "auto", py::arg("repeat") = 1,
-      py::arg("trans_b") = false,
-      "C = A B (or A B^T with trans_b) with the engine's single-thread GEMM, repeat times "
-      "(for benchmarks and tests).");
+      py::arg("trans_b") = false, py::arg("trans_a") = false,
+      "C = op(A) op(B) (A^T with trans_a, B^T with trans_b) with the engine's single-thread GEMM, "
+      "repeat times (for benchmarks and tests).");
 
   m.attr("MAX_LATENT_DIM") = Architecture::kMaxLatentDim;
   m.attr("MAX_WIDTH") = Architecture::kMaxWidth;

@@ -263,9 +263,9 @@ def best_isa() -> str:
     """
     The fastest GEMM kernel family this CPU supports ('avx512', 'avx2' or 'generic').
     """
-def gemm(a: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], b: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], isa: str = 'auto', repeat: typing.SupportsInt | typing.SupportsIndex = 1, trans_b: bool = False) -> numpy.typing.NDArray[numpy.float32]:
+def gemm(a: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], b: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], isa: str = 'auto', repeat: typing.SupportsInt | typing.SupportsIndex = 1, trans_b: bool = False, trans_a: bool = False) -> numpy.typing.NDArray[numpy.float32]:
     """
-    C = A B (or A B^T with trans_b) with the engine's single-thread GEMM, repeat times (for benchmarks and tests).
+    C = op(A) op(B) (A^T with trans_a, B^T with trans_b) with the engine's single-thread GEMM, repeat times (for benchmarks and tests).
     """
 def isa_supported(isa: str) -> bool:
     """
