@@ -2,7 +2,8 @@
 # Set up .venv with assocvae built and installed from this checkout.
 #   scripts/setup.sh [EXTRAS]   e.g. "test", "test,bench"
 # Installs Debian's Eigen headers (libeigen3-dev) with apt-get when missing, and with
-# the test extra Debian's chromium and chromium-driver (the web app's browser test).
+# the test extra Debian's chromium and chromium-driver (the web app's browser test), with the
+# test or sim extra Debian's EGL libraries (MuJoCo's offscreen renderer).
 # Safe to run again: the C++ build is incremental (build/{wheel_tag}).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -29,6 +30,14 @@ if [[ ",$extras," == *",test,"* ]] && ! command -v clang-format >/dev/null; then
   if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
   { $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq clang-format; } \
     >/dev/null 2>&1 || echo "[setup] could not install clang-format; scripts/lint.sh will fail"
+fi
+
+if [[ ",$extras," == *",test,"* || ",$extras," == *",sim,"* ]] && ! ldconfig -p | grep -q 'libEGL_mesa.so.0'; then
+  # EGL for MuJoCo's offscreen renderer (assocvae simulate's video; tests/test_sim.py skips rendering without it)
+  echo "[setup] installing Debian's libegl1 and libegl-mesa0"
+  if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
+  { $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libegl1 libegl-mesa0; } \
+    >/dev/null 2>&1 || echo "[setup] could not install libegl1 / libegl-mesa0; assocvae simulate will write no video"
 fi
 
 if [ ! -x .venv/bin/python ]; then
