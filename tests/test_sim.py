@@ -265,3 +265,46 @@ def test_simulate_command_on_images_with_a_trained_model(quick_report, tmp_path)
     assert len(summary["letters"]) == 2
     for s in summary["letters"].values():
         assert 0.0 <= s["ink_iou_input"] <= 1.0 and "class_ink" in s
+
+
+# ---------------------------------------------------------------------- a second arm (issue 17, part 3: the model only)
+def _panda() -> Arm:
+    erd = pytest.importorskip("example_robot_data")
+    path = Path(erd.getModelPath("panda_description/urdf/panda.urdf")) / "panda_description/urdf/panda.urdf"
+    if not path.is_file():
+        pytest.skip(f"Panda URDF not found at {path}")
+    return Arm.from_urdf(path, "panda_link0", "panda_hand", tip_offset=[0.0, 0.0, 0.1])
+
+
+def test_panda_model_agrees_with_arm_and_writes_a_straight_stroke():
+    arm = _panda()
+    free = WritingSimulator(arm, SceneSpec(table_centre=(5.0, 5.0), damping=False))
+    rng = np.random.default_rng(2)
+    for q in arm.random_configurations(10, seed=5):
+        np.testing.assert_allclose(free.mass_matrix(q), arm.mass_matrix(q), rtol=0, atol=1e-6)
+        p, R = free.tool_pose(q)
+        np.testing.assert_allclose(p, arm.fk(q)[0], atol=1e-6)
+        np.testing.assert_allclose(R, arm.fk(q)[1], atol=1e-6)
+        qd, qdd = rng.normal(size=7), rng.normal(size=7)
+        tau = arm.inverse_dynamics(q, qd, qdd)
+        np.testing.assert_allclose(free.free_acceleration(q, qd, tau), qdd, atol=1e-6)
+    lim = urdf_joint_limits(arm)
+    np.testing.assert_allclose(lim.effort, [87, 87, 87, 87, 12, 12, 12])
+    # a 6 cm stroke on a table in the Panda's workspace, pen pointing down, IK only
+    R_down = np.diag([1.0, -1.0, -1.0])
+    T = 100
+    s = np.linspace(0.0, 1.0, T)
+    s = 10 * s**3 - 15 * s**4 + 6 * s**5
+    targets = np.stack([np.full(T, 0.45), -0.03 + 0.06 * s, np.full(T, 0.2)], axis=1)
+    seed = np.array([0.0, 0.2, 0.0, -2.0, 0.0, 2.2, 0.785])
+    q, rep = arm.ik_path(targets, R_down, seed)
+    assert rep.ok, rep.summary()
+    sim = WritingSimulator(arm, SceneSpec(plane_z=0.2, table_centre=(0.45, 0.0)))
+    ex = sim.execute(q)
+    m = ex.metrics()
+    assert m["pen_error_mean_mm"] < 0.5 and m["contact_fraction"] > 0.98, m
+    strokes = ink_strokes(ex)
+    assert len(strokes) == 1
+    xy = 1000 * strokes[0][:, :2]
+    assert np.ptp(xy[:, 1]) == pytest.approx(60.0, abs=1.0)
+    assert np.abs(xy[:, 0] - 450.0).max() < 0.5
