@@ -107,6 +107,8 @@ def test_urdf_limits_and_model_settings(arm, sim):
     top = sim.data.geom_xpos[sim.table_geom][2] + sim.model.geom_size[sim.table_geom][2]
     assert top == pytest.approx(sim.spec.table_top)
     assert "<mesh" not in sim.xml
+    assert sim.model.geom_condim[sim.tip_geom] == 3
+    assert WritingSimulator(arm, SceneSpec(friction=0.0)).model.geom_condim[sim.tip_geom] == 1
 
 
 def test_reference_trajectory_passes_through_the_plan_from_rest():

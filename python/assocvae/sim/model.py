@@ -307,7 +307,7 @@ def writing_scene_xml(arm: Arm | None = None, spec: SceneSpec | None = None) -> 
         rgba="0 0 0 1",
         contype=str(_PEN_TIP[0]),
         conaffinity=str(_PEN_TIP[1]),
-        condim="3",
+        condim="3" if spec.friction > 0 else "1",  # friction 0: a frictionless normal contact
         friction=_f([spec.friction, 0.005, 0.0001]),
     )
 
