@@ -206,40 +206,74 @@ def _digest(a: np.ndarray) -> str:
 
 
 # ---------------------------------------------------------------------- generation
-def generate_motions(
-    dataset,
-    *,
-    arm=None,
-    out=None,
-    cost: _ilqr.WritingCost | None = None,
-    options: _ilqr.SolverOptions | None = None,
-    basis: str = "sigmoid",
-    n_basis: int = 20,
-    chunk_size: int = 256,
-    threads: int = 0,
-    progress: bool = True,
-    resume: bool = True,
-    keep_parts: bool = False,
-    max_mean_error_mm: float | None = None,
-    max_max_error_mm: float | None = None,
-) -> MotionPairs:
-    """IK + iLQR + basis features for every letter of ``dataset``.
+@dataclass
+class _Plan:
+    """What one generation works on: the letters, the settings and their keys, where chunks go."""
 
-    ``dataset``: a handwriting set (``.strokes (N, T, 2)`` in [-1.5, 1.5] with
-    y up, ``.images (N, 784)``, ``.labels``, ``.writers``), a mapping with
-    those keys, or the path of a handwriting set file. ``arm``: an
-    :class:`assocvae.robot.Arm` (default Baxter's right arm with the pen tip).
-    ``out``: where to save the :class:`MotionPairs` (chunks go to
-    ``<out>.parts/`` while running; reused on restart when ``resume`` and the
-    settings and input match; removed at the end unless ``keep_parts``). With
-    ``resume``, an ``out`` already written for the same letters and settings
-    is loaded and returned as it is.
-    A sample fails -- and is listed in ``failed_index``/``failed_reason``,
-    not in the pairs -- when its IK does not reach every target, the solve
-    breaks down, or its tracking error exceeds the optional
-    ``max_mean_error_mm``/``max_max_error_mm``; non-convergence within the
-    iteration cap is not a failure, it is recorded in ``report['converged']``.
-    """
+    S: np.ndarray
+    images: np.ndarray
+    labels: np.ndarray
+    writers: np.ndarray
+    arm: object
+    cost: _ilqr.WritingCost
+    options: _ilqr.SolverOptions
+    basis: str
+    n_basis: int
+    chunk_size: int
+    threads: int
+    thresholds: tuple
+    settings: dict
+    fp: str  # fingerprint of the settings
+    whole: str  # digest of every stroke
+    out: Path | None
+    parts: Path | None  # <out>.parts
+
+    def bounds(self) -> list[tuple[int, int, int]]:
+        """``(chunk number, begin, end)`` of every chunk."""
+        N = self.S.shape[0]
+        return [(c, b, min(N, b + self.chunk_size)) for c, b in enumerate(range(0, N, self.chunk_size))]
+
+    def chunk_path(self, c: int) -> Path | None:
+        return self.parts / f"chunk-{c:05d}.npz" if self.parts is not None else None
+
+    def finished(self) -> MotionPairs | None:
+        """``out`` when it already holds these letters generated with these settings."""
+        if self.out is None or not self.out.exists():
+            return None
+        try:
+            done = MotionPairs.load(self.out)
+        except (ValueError, KeyError, OSError):
+            return None
+        if done.meta.get("fingerprint") == self.fp and done.meta.get("input") == self.whole:
+            return done
+        return None
+
+    def load_chunk(self, c: int, b: int, e: int) -> tuple[dict, list] | None:
+        """The saved chunk ``c`` when it holds letters ``b:e`` solved with these settings."""
+        cpath = self.chunk_path(c)
+        if cpath is None or not cpath.exists():
+            return None
+        try:
+            arr, hdr = load_bundle(cpath, kind=_CHUNK_KIND, versions=(_VERSION,))
+        except (FileFormatError, OSError, ValueError):
+            return None  # unreadable: recompute
+        m = hdr.get("meta", {})
+        if m.get("fingerprint") == self.fp and m.get("begin") == b and m.get("end") == e:
+            if m.get("input") == _digest(self.S[b:e]):
+                return arr, list(m.get("errors", []))
+        return None  # stale
+
+    def save_chunk(self, c: int, b: int, e: int, chunk: tuple[dict, list]) -> None:
+        cpath = self.chunk_path(c)
+        if cpath is not None:
+            meta = {"fingerprint": self.fp, "begin": b, "end": e, "input": _digest(self.S[b:e]), "errors": chunk[1]}
+            save_bundle(cpath, chunk[0], kind=_CHUNK_KIND, version=_VERSION, meta=meta)
+
+
+def _plan(
+    dataset, *, arm, out, cost, options, basis, n_basis, chunk_size, threads, max_mean_error_mm, max_max_error_mm
+) -> _Plan:
+    """Read and check the input and settings of :func:`generate_motions`."""
     from .robot import Arm
 
     S, images, labels, writers = _inputs(dataset)
@@ -268,19 +302,99 @@ def generate_motions(
         "thresholds": {"max_mean_error_mm": max_mean_error_mm, "max_max_error_mm": max_max_error_mm},
         "format": _VERSION,
     }
-    fp = _fingerprint(settings)
-    whole = _digest(S)
-    parts = None
-    if out is not None:
-        out = Path(out)
-        if resume and out.exists():  # a finished run of the same letters and settings: nothing to do
-            try:
-                done = MotionPairs.load(out)
-            except (ValueError, KeyError, OSError):
-                done = None
-            if done is not None and done.meta.get("fingerprint") == fp and done.meta.get("input") == whole:
-                return done
-        parts = out.parent / (out.name + ".parts")
+    out = Path(out) if out is not None else None
+    parts = out.parent / (out.name + ".parts") if out is not None else None
+    return _Plan(
+        S, images, labels, writers, arm, cost, options, basis, n_basis, chunk_size, threads,
+        (max_mean_error_mm, max_max_error_mm), settings, _fingerprint(settings), _digest(S), out, parts,
+    )  # fmt: skip
+
+
+def _solve_chunk(strokes, arm, cost, options, basis: str, n_basis: int, threads: int) -> tuple[dict, list]:
+    """IK + iLQR + basis weights of the letters ``strokes``: the chunk's arrays and per-letter error messages."""
+    sol = _ilqr.write_letters(strokes, arm, cost=cost, options=options, basis=basis, n_basis=n_basis, threads=threads)
+    arr = {
+        "q": sol.q,
+        "qd": sol.qd,
+        "path": sol.path,
+        "targets": sol.targets,
+        "xm": sol.extra["xm"],
+        "ok": sol.ok,
+        "ik_converged": sol.extra["ik_converged"],
+        "ik_worst_point": sol.extra["ik_worst_point"],
+        **{k: (sol.extra[k] if k in sol.extra else getattr(sol, k)) for k in _REPORT_FIELDS},
+    }
+    return arr, list(sol.errors)
+
+
+def generate_motions(
+    dataset,
+    *,
+    arm=None,
+    out=None,
+    cost: _ilqr.WritingCost | None = None,
+    options: _ilqr.SolverOptions | None = None,
+    basis: str = "sigmoid",
+    n_basis: int = 20,
+    chunk_size: int = 256,
+    threads: int = 0,
+    progress: bool = True,
+    resume: bool = True,
+    keep_parts: bool = False,
+    max_mean_error_mm: float | None = None,
+    max_max_error_mm: float | None = None,
+    ray: str | bool | None = None,
+) -> MotionPairs:
+    """IK + iLQR + basis features for every letter of ``dataset``.
+
+    ``dataset``: a handwriting set (``.strokes (N, T, 2)`` in [-1.5, 1.5] with
+    y up, ``.images (N, 784)``, ``.labels``, ``.writers``), a mapping with
+    those keys, or the path of a handwriting set file. ``arm``: an
+    :class:`assocvae.robot.Arm` (default Baxter's right arm with the pen tip).
+    ``out``: where to save the :class:`MotionPairs` (chunks go to
+    ``<out>.parts/`` while running; reused on restart when ``resume`` and the
+    settings and input match; removed at the end unless ``keep_parts``). With
+    ``resume``, an ``out`` already written for the same letters and settings
+    is loaded and returned as it is.
+    A sample fails -- and is listed in ``failed_index``/``failed_reason``,
+    not in the pairs -- when its IK does not reach every target, the solve
+    breaks down, or its tracking error exceeds the optional
+    ``max_mean_error_mm``/``max_max_error_mm``; non-convergence within the
+    iteration cap is not a failure, it is recorded in ``report['converged']``.
+    ``ray``: solve the chunks as tasks on a Ray cluster instead (``"local"`` or
+    True: a local instance; ``"auto"`` or ``"HOST:PORT"``: join one; the
+    optional extra ``cluster``): the same result, the same chunk files
+    (:func:`assocvae.cluster.generate_motions_ray`).
+    """
+    if ray is not None and ray is not False:
+        from .cluster import generate_motions_ray
+
+        return generate_motions_ray(
+            dataset, ray=ray, arm=arm, out=out, cost=cost, options=options, basis=basis, n_basis=n_basis,
+            chunk_size=chunk_size, progress=progress, resume=resume, keep_parts=keep_parts,
+            max_mean_error_mm=max_mean_error_mm, max_max_error_mm=max_max_error_mm,
+        )  # fmt: skip
+    plan = _plan(
+        dataset,
+        arm=arm,
+        out=out,
+        cost=cost,
+        options=options,
+        basis=basis,
+        n_basis=n_basis,
+        chunk_size=chunk_size,
+        threads=threads,
+        max_mean_error_mm=max_mean_error_mm,
+        max_max_error_mm=max_max_error_mm,
+    )
+    S, images, labels, writers, arm, n_basis = plan.S, plan.images, plan.labels, plan.writers, plan.arm, plan.n_basis
+    settings, fp, whole, out, parts = plan.settings, plan.fp, plan.whole, plan.out, plan.parts
+    N = S.shape[0]
+    if resume:  # a finished run of the same letters and settings: nothing to do
+        done = plan.finished()
+        if done is not None:
+            return done
+    if parts is not None:
         parts.mkdir(parents=True, exist_ok=True)
 
     bar = None
@@ -290,49 +404,11 @@ def generate_motions(
         bar = tqdm(total=N, desc="motions", unit="letter")
     chunks = []
     try:
-        for c, b in enumerate(range(0, N, chunk_size)):
-            e = min(N, b + chunk_size)
-            digest = _digest(S[b:e])
-            chunk = None
-            cpath = parts / f"chunk-{c:05d}.npz" if parts is not None else None
-            if cpath is not None and resume and cpath.exists():
-                try:
-                    arr, hdr = load_bundle(cpath, kind=_CHUNK_KIND, versions=(_VERSION,))
-                    m = hdr.get("meta", {})
-                    if (
-                        m.get("fingerprint") == fp
-                        and m.get("begin") == b
-                        and m.get("end") == e
-                        and m.get("input") == digest
-                    ):
-                        chunk = (arr, list(m.get("errors", [])))
-                except (FileFormatError, OSError, ValueError):
-                    chunk = None  # unreadable or stale: recompute
+        for c, b, e in plan.bounds():
+            chunk = plan.load_chunk(c, b, e) if resume else None
             if chunk is None:
-                sol = _ilqr.write_letters(
-                    S[b:e], arm, cost=cost, options=options, basis=basis, n_basis=n_basis, threads=threads
-                )
-                arr = {
-                    "q": sol.q,
-                    "qd": sol.qd,
-                    "path": sol.path,
-                    "targets": sol.targets,
-                    "xm": sol.extra["xm"],
-                    "ok": sol.ok,
-                    "ik_converged": sol.extra["ik_converged"],
-                    "ik_worst_point": sol.extra["ik_worst_point"],
-                    **{k: (sol.extra[k] if k in sol.extra else getattr(sol, k)) for k in _REPORT_FIELDS},
-                }
-                errs = list(sol.errors)
-                if cpath is not None:
-                    save_bundle(
-                        cpath,
-                        arr,
-                        kind=_CHUNK_KIND,
-                        version=_VERSION,
-                        meta={"fingerprint": fp, "begin": b, "end": e, "input": digest, "errors": errs},
-                    )
-                chunk = (arr, errs)
+                chunk = _solve_chunk(S[b:e], arm, plan.cost, plan.options, plan.basis, n_basis, plan.threads)
+                plan.save_chunk(c, b, e, chunk)
             chunks.append(chunk)
             if bar is not None:
                 bar.update(e - b)

@@ -121,6 +121,10 @@ class RunConfig:
     # the letter classifier that judges coherence (k-NN on PCA codes)
     classifier_k: int = 5
     threads: int = 0
+    # solve the arm motions as Ray tasks (assocvae.cluster): None = no Ray; "local" = a local instance
+    # (ray_cpus CPUs, default all); "auto" or "HOST:PORT" = join a cluster. Same pairs either way.
+    ray: str | None = None
+    ray_cpus: int | None = None
     progress: bool = True
     # keep checkpoints under out/checkpoints and continue from them
     resume: bool = True
@@ -213,6 +217,10 @@ class RunConfig:
         check_int(self.cem_iterations, "cem_iterations", min_value=1)
         check_int(self.cem_samples, "cem_samples", min_value=2)
         check_int(self.threads, "threads", min_value=0)
+        if self.ray is not None and not isinstance(self.ray, str):
+            raise ValueError(f"ray: expected None, 'local', 'auto' or HOST:PORT, got {self.ray!r}")
+        if self.ray_cpus is not None:
+            check_int(self.ray_cpus, "ray_cpus", min_value=1)
         check_int(self.nn_k, "nn_k", min_value=1)
         check_int(self.classifier_k, "classifier_k", min_value=1)
         if not self.seeds:
@@ -640,9 +648,21 @@ def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer=None)
     cfg, out, stage = config.validate(), Path(out), _timer(timer)
     arm = Arm.baxter_right()
     with stage("arm motions (IK + iLQR + basis features)"):
-        pairs = generate_motions(
-            data.handwriting, arm=arm, out=out / "pairs.npz", threads=cfg.threads, progress=cfg.progress
-        )
+        if cfg.ray is not None:
+            from .cluster import generate_motions_ray
+
+            pairs = generate_motions_ray(
+                data.handwriting,
+                ray=cfg.ray,
+                ray_cpus=cfg.ray_cpus,
+                arm=arm,
+                out=out / "pairs.npz",
+                progress=cfg.progress,
+            )
+        else:
+            pairs = generate_motions(
+                data.handwriting, arm=arm, out=out / "pairs.npz", threads=cfg.threads, progress=cfg.progress
+            )
     rep = pairs.report
     quality = {
         "pairs": len(pairs),

@@ -11,6 +11,8 @@ import importlib
 import pkgutil
 import sys
 
+from ..cluster import ClusterError
+
 __all__ = ["main", "build_parser"]
 
 
@@ -40,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, TypeError) as exc:
+    except (ValueError, FileNotFoundError, TypeError, ClusterError) as exc:
         print(f"assocvae {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -7,8 +7,25 @@ assocvae motions info pairs.npz
 from __future__ import annotations
 
 import argparse
+import functools
 
-__all__ = ["register"]
+__all__ = ["register", "add_ray_arguments"]
+
+
+def add_ray_arguments(p: argparse.ArgumentParser, *, per_task: bool = True) -> None:
+    """``--ray [ADDRESS]``, ``--ray-cpus``, ``--cpus-per-task`` (the optional extra ``cluster``)."""
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="solve the letters as Ray tasks: alone, a local Ray instance; 'auto' or HOST:PORT joins a running "
+        "cluster (needs the extra: pip install 'assocvae[cluster]'); same output as without",
+    )
+    p.add_argument("--ray-cpus", type=int, default=None, help="CPUs of the local Ray instance (default all)")
+    if per_task:
+        p.add_argument("--cpus-per-task", type=int, default=1, help="CPUs (solver threads) per Ray task (default 1)")
 
 
 def _generate(args: argparse.Namespace) -> int:
@@ -17,7 +34,15 @@ def _generate(args: argparse.Namespace) -> int:
 
     cost = ilqr.WritingCost(position_scale=args.position_scale)
     options = ilqr.SolverOptions(max_iterations=args.iterations)
-    pairs = generate_motions(
+    if args.ray is not None:
+        from ..cluster import generate_motions_ray
+
+        run = functools.partial(
+            generate_motions_ray, ray=args.ray, ray_cpus=args.ray_cpus, cpus_per_task=args.cpus_per_task
+        )
+    else:
+        run = generate_motions
+    pairs = run(
         args.dataset,
         out=args.out,
         cost=cost,
@@ -74,6 +99,7 @@ def register(subparsers) -> None:
         default=None,
         help="list letters whose worst tracking error exceeds this as failed",
     )
+    add_ray_arguments(g)
     g.add_argument("--restart", action="store_true", help="ignore finished chunks of an earlier run")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.set_defaults(func=_generate)

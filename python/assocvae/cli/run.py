@@ -79,6 +79,9 @@ def register(subparsers) -> None:
     )
     p.add_argument("--threads", type=int, default=0, help="0: all cores")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    from .motions import add_ray_arguments
+
+    add_ray_arguments(p, per_task=False)
     p.set_defaults(func=run_pipeline)
 
 
@@ -108,6 +111,8 @@ def config_from_args(args: argparse.Namespace):
         "cem_images": args.cem_images,
         "threads": args.threads,
         "nn_k": args.nn_k,
+        "ray": args.ray,
+        "ray_cpus": args.ray_cpus,
     }
     if args.early_stopping is not None:
         given["early_stopping"] = args.early_stopping or None

@@ -1,0 +1,61 @@
+"""``assocvae sweep CONFIG.toml``: a grid or random search over the associative VAE's settings on Ray Tune.
+
+assocvae sweep study.toml --out sweep/ [--ray [ADDRESS]] [--ray-cpus N] [--restart]
+
+The sweep file is described in :mod:`assocvae.sweep`; the results are
+``OUT/results.csv``, ``OUT/results.md`` and ``OUT/sweep.png``. Needs the
+optional extra ``cluster`` (Ray).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+__all__ = ["register"]
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from ..sweep import load_sweep_config, run_sweep
+
+    cfg = load_sweep_config(args.config)  # a bad file is reported before Ray starts
+    out = args.out or f"sweep-{cfg.name}"
+    t0 = time.perf_counter()
+    result = run_sweep(
+        args.config,
+        out,
+        ray=args.ray or "local",
+        ray_cpus=args.ray_cpus,
+        resume=not args.restart,
+        progress=not args.no_progress,
+    )
+    best = result.best
+    print(f"{len(result.rows)} trials in {time.perf_counter() - t0:.1f} s; best {cfg.metric} {best[cfg.metric]:.4g}:")
+    print("  " + ", ".join(f"{k}={best[k]}" for k in ("assoc_weight", "latent_dim", "lr", "epochs", "seed")))
+    for kind, path in result.files.items():
+        print(f"{kind}: {path}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep",
+        help="grid or random search over the associative VAE's settings on Ray Tune (extra: cluster)",
+        description="Train the associative VAE for every setting of a sweep file (TOML) on Ray Tune, score each "
+        "trial on the writer-independent validation split, write results.csv, results.md and sweep.png. "
+        "Needs Ray: pip install 'assocvae[cluster]'.",
+    )
+    p.add_argument("config", help="sweep file (.toml; see assocvae.sweep or examples/sweeps/)")
+    p.add_argument("--out", help="results folder (default ./sweep-NAME); a stopped sweep continues there")
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="default: a local Ray instance; 'auto' or HOST:PORT joins a running cluster",
+    )
+    p.add_argument("--ray-cpus", type=int, default=None, help="CPUs of the local Ray instance (default all)")
+    p.add_argument("--restart", action="store_true", help="start over instead of continuing the sweep in --out")
+    p.add_argument("--no-progress", action="store_true", help="quiet")
+    p.set_defaults(func=_sweep)
