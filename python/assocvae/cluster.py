@@ -104,10 +104,13 @@ def ray_session(address: str | bool | None = None, *, num_cpus: int | None = Non
         _check_reachable(join)
     kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
     if join is None:
+        kw["_node_ip_address"] = "127.0.0.1"  # a local instance: all its traffic on loopback
         if num_cpus is not None:
             kw["num_cpus"] = int(num_cpus)
     else:
         kw["address"] = join
+        if join.split("://")[-1].rsplit(":", 1)[0] in ("127.0.0.1", "localhost"):
+            kw["_node_ip_address"] = "127.0.0.1"  # a cluster on loopback: this driver is reached there too
         if num_cpus is not None:
             raise ValueError("ray_cpus: only for a local instance; a joined cluster has the CPUs its nodes offer")
     try:

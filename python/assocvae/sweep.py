@@ -7,7 +7,7 @@ A sweep file (TOML) names the motion pairs, the search and the settings::
     [data]                     # an existing motion-pairs file ...
     pairs = "report/pairs.npz"
     # ... or the data settings of `assocvae run` (RunConfig fields), built once into OUT/data:
-    # source = "synthetic"; per_class = 20; classes = "0123abcdeo"
+    # source = "synthetic"; per_class = 20; classes = "0123abcdeo"  (paths: relative to the sweep file)
     split = [0.8, 0.1, 0.1]    # writer-independent train/validation/test fractions
 
     [search]
@@ -418,6 +418,9 @@ def _load_pairs(cfg: SweepConfig, out: Path, base: Path, ray: Any, progress: boo
     from .pipeline import RunConfig, generate_pairs, prepare_data
 
     fields = dict(cfg.data)
+    for key in ("root", "path"):  # relative to the sweep file, like pairs
+        if isinstance(fields.get(key), str) and not Path(fields[key]).is_absolute():
+            fields[key] = str(base / fields[key])
     if "categories" in fields:
         fields["categories"] = tuple(fields["categories"])
     try:

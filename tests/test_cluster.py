@@ -1,0 +1,367 @@
+"""Ray: motions on a local instance and a two-node loopback cluster equal the local path; the sweep.
+
+Everything that needs Ray skips with a message where it is not installed (the
+optional extra ``cluster``: ``pip install '.[cluster]'``). The package itself
+and its commands must work, or say how to install Ray, without it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = {
+    **os.environ,
+    "PYTHONPATH": os.pathsep.join([str(ROOT / "python"), os.environ.get("PYTHONPATH", "")]),
+    "RAY_USAGE_STATS_ENABLED": "0",
+}
+
+try:
+    import ray
+except ImportError:
+    ray = None
+needs_ray = pytest.mark.skipif(ray is None, reason="Ray is not installed (the extra: pip install '.[cluster]')")
+
+
+def members(path: Path) -> dict:
+    """Every member of an .npz file, as bytes (the zip's own timestamps aside, the whole content)."""
+    with zipfile.ZipFile(path) as z:
+        return {name: z.read(name) for name in sorted(z.namelist())}
+
+
+def assert_same_bytes(a: Path, b: Path) -> None:
+    ma, mb = members(a), members(b)
+    assert list(ma) == list(mb)
+    for name in ma:
+        assert ma[name] == mb[name], f"{name} differs between {a} and {b}"
+
+
+@pytest.fixture(scope="module")
+def letters(tmp_path_factory):
+    from assocvae.data import build_set
+
+    hs = build_set("synthetic", per_class=30, classes="0123abcdeo", seed=0, progress=False)  # 300 letters, 20 writers
+    folder = tmp_path_factory.mktemp("letters")
+    return hs, hs.save(folder / "hs.npz")
+
+
+@pytest.fixture(scope="module")
+def local_pairs(letters, tmp_path_factory):
+    from assocvae.motions_gen import generate_motions
+
+    out = tmp_path_factory.mktemp("local") / "pairs.npz"
+    generate_motions(letters[0], out=out, chunk_size=64, threads=2, progress=False, keep_parts=True)
+    return out
+
+
+@pytest.fixture(scope="module")
+def ray_local():
+    """One local Ray instance (2 CPUs) for the module; generate_motions_ray and run_sweep use it as it is."""
+    if ray is None:
+        pytest.skip("Ray is not installed (the extra: pip install '.[cluster]')")
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    ray.init(
+        num_cpus=2, include_dashboard=False, log_to_driver=False, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}}
+    )
+    yield ray
+    ray.shutdown()
+
+
+# ---------------------------------------------------------------------- without Ray
+BLOCK_RAY = (
+    "import sys, importlib.abc\n"
+    "class B(importlib.abc.MetaPathFinder):\n"
+    "    def find_spec(self, name, path=None, target=None):\n"
+    "        if name == 'ray' or name.startswith('ray.'):\n"
+    "            raise ImportError('No module named ' + repr(name))\n"
+    "sys.meta_path.insert(0, B())\n"
+)
+
+
+def test_package_and_commands_work_without_ray(tmp_path, letters):
+    code = BLOCK_RAY + (
+        "import assocvae, assocvae.cluster, assocvae.sweep, assocvae.pipeline\n"
+        "from assocvae.cli import main\n"
+        f"sys.exit(main(['motions', 'generate', {str(letters[1])!r}, '--out', {str(tmp_path / 'p.npz')!r}, '--ray']))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], env=ENV, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, r.stderr
+    assert "needs Ray" in r.stderr and "pip install 'assocvae[cluster]'" in r.stderr
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('[data]\npairs = "p.npz"\n')
+    code = BLOCK_RAY + f"from assocvae.cli import main\nsys.exit(main(['sweep', {str(sweep)!r}]))\n"
+    r = subprocess.run([sys.executable, "-c", code], env=ENV, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1 and "pip install 'assocvae[cluster]'" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[data\npairs = 1", "not valid TOML"),
+        ('[data]\npairs = "p.npz"\nfoo = 1\n', "unknown setting(s) foo"),
+        ('[data]\npairs = "p.npz"\n[params]\nlearning_rate = [1e-3]\n', "unknown setting 'learning_rate'"),
+        ('[data]\npairs = "p.npz"\n[params]\nlr = {loguniform = [1e-4, 1e-2]}\n', 'kind = "random"'),
+        ('[data]\npairs = "p.npz"\n[params]\nz = [0, 4]\n', "latent_dim = 0 is out of range"),
+        ('[data]\npairs = "p.npz"\n[search]\nmetric = "accuracy"\n', "metric 'accuracy' unknown"),
+        ('[data]\npairs = "p.npz"\nsplit = [0.5, 0.1, 0.1]\n', "split must sum to 1"),
+        ("[search]\nkind = 'grid'\n", "needs pairs = FILE"),
+        ('[data]\npairs = "p.npz"\n[search]\nasha = {grace_period = 2}\n', 'early_stopping is not "asha"'),
+    ],
+)
+def test_bad_sweep_files_name_the_problem(tmp_path, text, message):
+    from assocvae.sweep import load_sweep_config
+
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=None) as info:
+        load_sweep_config(path)
+    assert message in str(info.value) and str(path) in str(info.value)
+
+
+def test_sweep_file_with_aliases_and_defaults(tmp_path):
+    from assocvae.sweep import load_sweep_config
+
+    path = tmp_path / "ok.toml"
+    path.write_text(
+        'name = "t"\n[data]\nsource = "synthetic"\nper_class = 5\n[search]\nkind = "random"\nsamples = 3\n'
+        "early_stopping = 'asha'\n[params]\nlambda = [0, 8]\nz = {randint = [2, 8]}\nlr = {loguniform = [1e-4, 1e-2]}\n"
+    )
+    cfg = load_sweep_config(path)
+    assert cfg.params["assoc_weight"] == [0.0, 8.0] and cfg.params["latent_dim"] == {"randint": [2, 8]}
+    assert cfg.params["epochs"] == 30 and cfg.mode == "min" and cfg.asha == {"grace_period": 5, "reduction_factor": 2}
+
+
+# ---------------------------------------------------------------------- a local Ray instance
+@needs_ray
+def test_unreachable_address_is_a_clear_error():
+    from assocvae.cluster import ClusterError, ray_session
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ClusterError, match=f"cannot reach a Ray cluster at 127.0.0.1:{port}"):
+        with ray_session(f"127.0.0.1:{port}"):
+            pass
+    with pytest.raises(ValueError, match="expected 'local', 'auto', HOST:PORT"):
+        with ray_session("no-port-here"):
+            pass
+
+
+@needs_ray
+@pytest.mark.parametrize("chunk_size", [37, 300])
+def test_local_ray_instance_equals_local_path_byte_for_byte(ray_local, letters, local_pairs, tmp_path, chunk_size):
+    from assocvae.cluster import generate_motions_ray
+
+    out = tmp_path / "pairs.npz"
+    pairs = generate_motions_ray(letters[0], ray="local", out=out, chunk_size=chunk_size, progress=False)
+    assert len(pairs) + len(pairs.failed_index) == 300
+    assert_same_bytes(out, local_pairs)
+    assert not (tmp_path / "pairs.npz.parts").exists()
+
+
+@needs_ray
+def test_ray_and_local_runs_resume_each_others_chunks(ray_local, letters, local_pairs, tmp_path, monkeypatch):
+    from assocvae import motions_gen
+    from assocvae.cluster import generate_motions_ray
+
+    # a stopped local run: its chunks 0, 2 and 4 on disk -> Ray solves only 1 and 3
+    parts = tmp_path / "pairs.npz.parts"
+    shutil.copytree(local_pairs.parent / "pairs.npz.parts", parts)
+    for c in (1, 3):
+        (parts / f"chunk-{c:05d}.npz").unlink()
+    kept = {p.name: p.stat().st_mtime_ns for p in parts.iterdir()}
+    out = tmp_path / "pairs.npz"
+    generate_motions_ray(letters[0], ray="local", out=out, chunk_size=64, progress=False, keep_parts=True)
+    assert_same_bytes(out, local_pairs)
+    assert all(parts.joinpath(n).stat().st_mtime_ns == t for n, t in kept.items())  # reused, not rewritten
+    # and the other way round: the local path finds every chunk of the Ray run and solves nothing
+    out.unlink()
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("a chunk was solved again")
+
+    monkeypatch.setattr(motions_gen, "_solve_chunk", no_solve)
+    motions_gen.generate_motions(letters[0], out=out, chunk_size=64, progress=False)
+    assert_same_bytes(out, local_pairs)
+
+
+def _cli(args, timeout=600, **kw):
+    return subprocess.run(
+        [sys.executable, "-m", "assocvae", *args], env=ENV, capture_output=True, text=True, timeout=timeout, **kw
+    )
+
+
+@needs_ray
+def test_cli_starts_a_local_instance(letters, local_pairs, tmp_path):
+    from assocvae.data import HandwritingSet
+
+    # the first 64 letters: the first chunk of the local run
+    hs = HandwritingSet.load(letters[1]).subset(np.arange(64))
+    hs.save(tmp_path / "hs64.npz")
+    r = _cli(["motions", "generate", str(tmp_path / "hs64.npz"), "--out", str(tmp_path / "p.npz"), "--ray"])
+    r.check_returncode()
+    assert "motions (ray)" in r.stderr and "wrote" in r.stdout
+    from assocvae.motions_gen import MotionPairs
+
+    mine, full = MotionPairs.load(tmp_path / "p.npz"), MotionPairs.load(local_pairs)
+    first = full.index < 64
+    assert np.array_equal(mine.q, full.q[first]) and np.array_equal(mine.xm, full.xm[first])
+
+
+@needs_ray
+def test_tiny_sweep_writes_its_table(ray_local, local_pairs, tmp_path):
+    from assocvae.sweep import run_sweep
+
+    (tmp_path / "s.toml").write_text(
+        f'name = "tiny"\n[data]\npairs = "{local_pairs}"\n'
+        '[search]\nreport_every = 2\nmetric = "shape_mm"\n'
+        "[params]\nassoc_weight = [0.0, 8.0]\nlatent_dim = [2, 4]\nepochs = 4\nlr = 1e-3\n"
+    )
+    result = run_sweep(tmp_path / "s.toml", tmp_path / "out", progress=False)
+    assert len(result.rows) == 4 and all(r["status"] == "done" for r in result.rows)
+    assert all(r["epochs_trained"] == 4 for r in result.rows)
+    shapes = [r["shape_mm"] for r in result.rows]
+    assert shapes == sorted(shapes) and all(np.isfinite(shapes))
+    csv_text = (tmp_path / "out" / "results.csv").read_text().splitlines()
+    assert len(csv_text) == 5 and csv_text[0].startswith("trial,assoc_weight,latent_dim")
+    md = (tmp_path / "out" / "results.md").read_text()
+    assert "| trial | assoc_weight | latent_dim | status |" in md and md.count("| done |") == 4
+    assert (tmp_path / "out" / "sweep.png").stat().st_size > 10_000
+    # the same file again: the finished sweep is restored, nothing retrained
+    t0 = time.perf_counter()
+    again = run_sweep(tmp_path / "s.toml", tmp_path / "out", progress=False)
+    assert [r["shape_mm"] for r in again.rows] == shapes
+    assert time.perf_counter() - t0 < 60
+    # another file into the same folder is refused
+    (tmp_path / "s.toml").write_text((tmp_path / "s.toml").read_text().replace("epochs = 4", "epochs = 6"))
+    with pytest.raises(ValueError, match="holds a sweep of other settings"):
+        run_sweep(tmp_path / "s.toml", tmp_path / "out", progress=False)
+
+
+# ---------------------------------------------------------------------- a two-node cluster on loopback
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _ray_bin() -> str:
+    exe = Path(sys.executable).with_name("ray")
+    return str(exe) if exe.exists() else "ray"
+
+
+def _start_node(args: list, temp: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [_ray_bin(), "start", "--num-cpus", "1", "--block", "--disable-usage-stats", "--temp-dir", str(temp), *args],
+        env=ENV,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+
+
+def _stop(p: subprocess.Popen) -> None:
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGTERM)
+        try:
+            p.wait(30)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(30)
+
+
+def _wait_cpus(address: str, want: int, timeout: float = 120) -> None:
+    code = (
+        "import ray, sys, time\n"
+        f"ray.init(address={address!r}, log_to_driver=False)\n"
+        f"t = time.time()\nwhile ray.cluster_resources().get('CPU', 0) < {want} and time.time() - t < {timeout}:\n"
+        "    time.sleep(0.5)\n"
+        "print(json.dumps(ray.cluster_resources()))\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", "import json\n" + code], env=ENV, capture_output=True, text=True, timeout=timeout + 60
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert json.loads(r.stdout.strip().splitlines()[-1]).get("CPU", 0) >= want, r.stdout
+
+
+@pytest.fixture
+def two_nodes(tmp_path):
+    if ray is None:
+        pytest.skip("Ray is not installed (the extra: pip install '.[cluster]')")
+    port = _free_port()
+    # short temp dirs: Ray's Unix sockets live there, and their paths are limited to 107 characters
+    temps = [tempfile.mkdtemp(prefix="ray-head-", dir="/tmp"), tempfile.mkdtemp(prefix="ray-node-", dir="/tmp")]
+    head = _start_node(["--head", "--port", str(port), "--node-ip-address", "127.0.0.1"], temps[0])
+    nodes = [head]
+    try:
+        address = f"127.0.0.1:{port}"
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                assert head.poll() is None, "ray start --head exited"
+                time.sleep(0.5)
+        second = _start_node(["--address", address, "--node-ip-address", "127.0.0.1"], temps[1])
+        nodes.append(second)
+        _wait_cpus(address, 2)
+        yield address, second
+    finally:
+        for p in reversed(nodes):
+            _stop(p)
+        for t in temps:
+            shutil.rmtree(t, ignore_errors=True)
+
+
+@needs_ray
+@pytest.mark.slow
+def test_two_node_cluster_equals_local_path_also_when_a_node_dies(two_nodes, letters, local_pairs, tmp_path):
+    address, second = two_nodes
+    out = tmp_path / "pairs.npz"
+    args = ["motions", "generate", str(letters[1]), "--out", str(out), "--chunk-size", "16", "--no-progress"]
+    r = _cli([*args, "--ray", address])
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert_same_bytes(out, local_pairs)
+    # again from nothing, and the second node is killed once the first chunks are saved
+    out.unlink()
+    run = subprocess.Popen(
+        [sys.executable, "-m", "assocvae", *args, "--ray", address, "--restart"],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    parts = tmp_path / "pairs.npz.parts"
+    deadline = time.time() + 300
+    while time.time() < deadline and run.poll() is None and len(list(parts.glob("chunk-*.npz"))) < 3:
+        time.sleep(0.2)
+    assert run.poll() is None, "the run finished before the node could be killed"
+    os.killpg(second.pid, signal.SIGKILL)  # the node's raylet and workers die with their session
+    gone = time.time() + 30
+    while time.time() < gone:
+        try:
+            os.killpg(second.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        pytest.fail("the second node's processes outlived SIGKILL")
+    assert run.poll() is None, "the run finished before the node died"
+    stdout, stderr = run.communicate(timeout=600)
+    assert run.returncode == 0, stderr[-3000:]
+    assert_same_bytes(out, local_pairs)
