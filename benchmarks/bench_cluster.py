@@ -26,6 +26,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,8 @@ from assocvae.motions_gen import MotionPairs, generate_motions  # noqa: E402
 
 
 def letters(n: int):
-    classes = "0123456789abcdefghijklmnopqrstuvwxyz"
+    from assocvae.data._synthetic import SYNTHETIC_CLASSES as classes
+
     hs = build_set("synthetic", per_class=int(np.ceil(n / len(classes))), classes=classes, seed=0, progress=False)
     return hs.subset(np.arange(min(n, len(hs))))
 
@@ -47,7 +49,7 @@ def same(a: MotionPairs, b: MotionPairs) -> bool:
     return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("q", "qd", "xm", "path", "index", "failed_index"))
 
 
-def timed(fn) -> tuple[float, object]:
+def timed(fn) -> tuple[float, Any]:
     t0 = time.perf_counter()
     r = fn()
     return time.perf_counter() - t0, r

@@ -178,8 +178,8 @@ def generate_motions_ray(
     if unknown:
         raise TypeError(f"generate_motions_ray: unknown settings {unknown}")
     require_ray("generate_motions(ray=...)")
-    keyed = {k: settings.get(k) for k in ("arm", "cost", "options")}
-    plain = {"basis": "sigmoid", "n_basis": 20, "chunk_size": 256, **{k: None for k in _THRESHOLDS}}
+    keyed: dict[str, Any] = {k: settings.get(k) for k in ("arm", "cost", "options")}
+    plain: dict[str, Any] = {"basis": "sigmoid", "n_basis": 20, "chunk_size": 256, **{k: None for k in _THRESHOLDS}}
     plain.update({k: v for k, v in settings.items() if k in plain})
     tmp = None
     if out is None:  # the chunks still go to disk, in a folder of our own

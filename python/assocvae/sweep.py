@@ -105,14 +105,17 @@ class SweepConfig:
 
     @property
     def mode(self) -> str:
+        """``"min"`` or ``"max"``: the direction in which ``metric`` is better."""
         return METRICS[self.metric]
 
     def fingerprint(self) -> str:
+        """A digest of everything that decides the trials (a sweep folder holds the sweep of one file)."""
         d = {k: getattr(self, k) for k in ("name", "data", "split", "params", "kind", "samples", "metric")}
         d.update(report_every=self.report_every, asha=self.asha)
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
     def max_epochs(self) -> int:
+        """The most epochs any trial can train (ASHA's ``max_t``)."""
         return int(max(_values(self.params["epochs"], "epochs")))
 
 
@@ -383,6 +386,7 @@ class SweepResult:
 
     @property
     def best(self) -> dict:
+        """The row of the best trial."""
         return self.rows[0]
 
 
@@ -582,7 +586,11 @@ def _write_results(cfg: SweepConfig, out: Path, rows: list[dict]) -> SweepResult
         "|" + " --- |" * len(shown),
     ]
     lines += ["| " + " | ".join(_fmt(r.get(k)) for k in shown) + " |" for r in rows]
-    files["markdown"] = str(atomic_write(out / "results.md", lambda f: f.write(("\n".join(lines) + "\n").encode())))
+
+    def write_md(f: Any) -> None:
+        f.write(("\n".join(lines) + "\n").encode())
+
+    files["markdown"] = str(atomic_write(out / "results.md", write_md))
     files["plot"] = str(_plot(cfg, out, rows, varied))
     return SweepResult(out, rows, files)
 
