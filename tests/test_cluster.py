@@ -365,3 +365,63 @@ def test_two_node_cluster_equals_local_path_also_when_a_node_dies(two_nodes, let
     stdout, stderr = run.communicate(timeout=600)
     assert run.returncode == 0, stderr[-3000:]
     assert_same_bytes(out, local_pairs)
+
+
+@needs_ray
+def test_pipeline_stage_with_ray_equals_local(ray_local, tmp_path):
+    from assocvae import pipeline as p
+
+    cfg = p.RunConfig.quick(progress=False)
+    data = p.prepare_data(cfg, tmp_path / "local")
+    local = p.generate_pairs(cfg, tmp_path / "local", data)
+    on_ray = p.generate_pairs(p.RunConfig.quick(progress=False, ray="local"), tmp_path / "ray", data)
+    assert local.quality == on_ray.quality
+    assert_same_bytes(tmp_path / "local" / "pairs.npz", tmp_path / "ray" / "pairs.npz")
+    with pytest.raises(ValueError, match="ray_cpus"):
+        p.RunConfig(ray="local", ray_cpus=0).validate()
+
+
+@needs_ray
+@pytest.mark.slow
+def test_stopped_ray_driver_resumes_to_the_same_output(letters, local_pairs, tmp_path):
+    out = tmp_path / "pairs.npz"
+    args = ["motions", "generate", str(letters[1]), "--out", str(out), "--chunk-size", "16", "--no-progress"]
+    args += ["--ray", "--ray-cpus", "2"]
+    run = subprocess.Popen(
+        [sys.executable, "-m", "assocvae", *args],
+        env=ENV,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    parts = tmp_path / "pairs.npz.parts"
+    deadline = time.time() + 300
+    while time.time() < deadline and run.poll() is None and len(list(parts.glob("chunk-*.npz"))) < 4:
+        time.sleep(0.2)
+    assert run.poll() is None, "the run finished before it could be stopped"
+    os.killpg(run.pid, signal.SIGKILL)  # the driver and its local Ray instance
+    run.wait(60)
+    saved = {p.name: p.stat().st_mtime_ns for p in parts.glob("chunk-*.npz")}
+    assert 4 <= len(saved) < 19 and not out.exists()
+    r = _cli(args)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert_same_bytes(out, local_pairs)
+
+
+@needs_ray
+@pytest.mark.slow
+def test_random_sweep_with_asha_on_built_data(tmp_path):
+    from assocvae.sweep import run_sweep
+
+    (tmp_path / "s.toml").write_text(
+        'name = "asha"\n[data]\nsource = "synthetic"\nper_class = 12\nclasses = "0123abcdeo"\n'
+        '[search]\nkind = "random"\nsamples = 4\nmetric = "basis_error"\nreport_every = 2\nearly_stopping = "asha"\n'
+        "[search.asha]\ngrace_period = 2\nreduction_factor = 2\n"
+        "[params]\nlr = {loguniform = [3e-4, 3e-3]}\nz = {choice = [2, 4]}\nepochs = 6\n"
+    )
+    result = run_sweep(tmp_path / "s.toml", tmp_path / "out", ray="local", ray_cpus=2, progress=False)
+    assert len(result.rows) == 4
+    assert {r["status"] for r in result.rows} <= {"done", "stopped by ASHA"}
+    assert any(r["status"] == "done" for r in result.rows)
+    assert all(3e-4 <= r["lr"] <= 3e-3 and r["latent_dim"] in (2, 4) for r in result.rows)
+    assert (tmp_path / "out" / "data" / "pairs.npz").is_file() and (tmp_path / "out" / "results.md").is_file()

@@ -187,8 +187,9 @@ def generate_motions_ray(
         out = Path(tmp.name) / "pairs.npz"
     try:
         plan = _plan(dataset, out=out, threads=0, **keyed, **plain)
-        if resume and plan.finished() is not None:
-            return plan.finished()
+        done = plan.finished() if resume else None
+        if done is not None:
+            return done
         if not resume and plan.out is not None and plan.out.exists():
             plan.out.unlink()  # --restart: the assembly below must not return the old file
         assert plan.parts is not None
