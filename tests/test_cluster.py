@@ -298,6 +298,21 @@ def _wait_cpus(address: str, want: int, timeout: float = 120) -> None:
     assert json.loads(r.stdout.strip().splitlines()[-1]).get("CPU", 0) >= want, r.stdout
 
 
+def _alive_in_group(pgid: int) -> list[int]:
+    """The processes of group ``pgid`` that still run (zombies aside)."""
+    alive = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            fields = stat.rsplit(")", 1)[1].split()  # state, ppid, pgrp, ...
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                alive.append(int(d.name))
+    return alive
+
+
 @pytest.fixture
 def two_nodes(tmp_path):
     if ray is None:
@@ -342,27 +357,28 @@ def test_two_node_cluster_equals_local_path_also_when_a_node_dies(two_nodes, let
     run = subprocess.Popen(
         [sys.executable, "-m", "assocvae", *args, "--ray", address, "--restart"],
         env=ENV,
-        stdout=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
     )
-    parts = tmp_path / "pairs.npz.parts"
-    deadline = time.time() + 300
-    while time.time() < deadline and run.poll() is None and len(list(parts.glob("chunk-*.npz"))) < 3:
-        time.sleep(0.2)
-    assert run.poll() is None, "the run finished before the node could be killed"
-    os.killpg(second.pid, signal.SIGKILL)  # the node's raylet and workers die with their session
-    gone = time.time() + 30
-    while time.time() < gone:
-        try:
-            os.killpg(second.pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.2)
-    else:
-        pytest.fail("the second node's processes outlived SIGKILL")
-    assert run.poll() is None, "the run finished before the node died"
-    stdout, stderr = run.communicate(timeout=600)
+    try:
+        parts = tmp_path / "pairs.npz.parts"
+        deadline = time.time() + 300
+        while time.time() < deadline and run.poll() is None and len(list(parts.glob("chunk-*.npz"))) < 3:
+            time.sleep(0.2)
+        assert run.poll() is None, "the run finished before the node could be killed"
+        os.killpg(second.pid, signal.SIGKILL)  # the node's raylet and workers die with their session
+        second.wait(30)
+        gone = time.time() + 30
+        while time.time() < gone and _alive_in_group(second.pid):
+            time.sleep(0.2)
+        assert not _alive_in_group(second.pid), "the second node's processes outlived SIGKILL"
+        assert run.poll() is None, "the run finished before the node died"
+        _, stderr = run.communicate(timeout=600)
+    finally:
+        if run.poll() is None:  # a failed check above: leave nothing running
+            run.kill()
+            run.communicate()
     assert run.returncode == 0, stderr[-3000:]
     assert_same_bytes(out, local_pairs)
 
