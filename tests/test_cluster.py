@@ -74,7 +74,12 @@ def ray_local():
         pytest.skip("Ray is not installed (the extra: pip install '.[cluster]')")
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     ray.init(
-        num_cpus=2, include_dashboard=False, log_to_driver=False, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}}
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        object_store_memory=300 * 2**20,
+        _node_ip_address="127.0.0.1",
+        runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}},
     )
     yield ray
     ray.shutdown()
@@ -286,7 +291,7 @@ def _stop(p: subprocess.Popen) -> None:
 def _wait_cpus(address: str, want: int, timeout: float = 120) -> None:
     code = (
         "import ray, sys, time\n"
-        f"ray.init(address={address!r}, log_to_driver=False)\n"
+        f"ray.init(address={address!r}, log_to_driver=False, _node_ip_address='127.0.0.1')\n"
         f"t = time.time()\nwhile ray.cluster_resources().get('CPU', 0) < {want} and time.time() - t < {timeout}:\n"
         "    time.sleep(0.5)\n"
         "print(json.dumps(ray.cluster_resources()))\n"
