@@ -30,7 +30,18 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    import numpy as np
+    from numpy.typing import ArrayLike
+
+    from .data import HandwritingSet
+    from .ilqr import SolverOptions, WritingCost
+    from .motions_gen import MotionPairs, _Plan
+    from .robot import Arm
 
 __all__ = ["ClusterError", "require_ray", "ray_session", "generate_motions_ray", "INSTALL_HINT"]
 
@@ -134,7 +145,9 @@ def _probe() -> dict:
     return {"version": assocvae.__version__, "node": socket.gethostname()}
 
 
-def _solve_task(strokes, arm, cost, options, basis: str, n_basis: int) -> tuple[dict, list]:
+def _solve_task(
+    strokes: np.ndarray, arm: Arm, cost: WritingCost, options: SolverOptions, basis: str, n_basis: int
+) -> tuple[dict[str, np.ndarray], list[str]]:
     """One chunk on a worker: the batch solver with as many threads as CPUs Ray gave the task."""
     import ray
 
@@ -145,17 +158,17 @@ def _solve_task(strokes, arm, cost, options, basis: str, n_basis: int) -> tuple[
 
 
 def generate_motions_ray(
-    dataset,
+    dataset: HandwritingSet | Mapping[str, ArrayLike] | str | os.PathLike,
     *,
     ray: str | bool | None = "local",
     ray_cpus: int | None = None,
     cpus_per_task: int = 1,
-    out=None,
+    out: str | os.PathLike | None = None,
     progress: bool = True,
     resume: bool = True,
     keep_parts: bool = False,
     **settings: Any,
-):
+) -> MotionPairs:
     """:func:`assocvae.motions_gen.generate_motions` with the chunks solved as Ray tasks.
 
     ``ray``: where (module docstring); ``ray_cpus``: CPUs of a local instance
@@ -216,7 +229,9 @@ def generate_motions_ray(
 _THRESHOLDS = frozenset({"max_mean_error_mm", "max_max_error_mm"})
 
 
-def _run_chunks(ray: Any, plan: Any, todo: list, cpus_per_task: int, progress: bool, done_letters: int) -> None:
+def _run_chunks(
+    ray: Any, plan: _Plan, todo: list[tuple[int, int, int]], cpus_per_task: int, progress: bool, done_letters: int
+) -> None:
     """Submit the missing chunks, at most a few per CPU in flight, and save each one as it completes."""
     probe = ray.remote(num_cpus=0)(_probe)
     try:

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._validate import as_array, check_choice, check_int
 
@@ -34,7 +36,7 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
     return _gray(raw)
 
 
-def decode_image(data, name: str = "image") -> np.ndarray:
+def decode_image(data: bytes | bytearray | memoryview, name: str = "image") -> np.ndarray:
     """Decode the bytes of a PNG/JPEG/... file like :func:`load_image` reads the file."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise TypeError(f"{name}: expected the bytes of an image file, got {type(data).__name__}")
@@ -49,7 +51,7 @@ def decode_image(data, name: str = "image") -> np.ndarray:
 
 def _gray(raw: np.ndarray) -> np.ndarray:
     """A decoded image (8 or 16 bit, gray, BGR or BGRA) -> float32 gray in [0, 1], alpha on white."""
-    img = raw.astype(np.float32)
+    img: np.ndarray = raw.astype(np.float32)
     img /= 65535.0 if raw.dtype == np.uint16 else 255.0
     if img.ndim == 3 and img.shape[2] == 4:
         alpha = img[:, :, 3:4]
@@ -100,9 +102,9 @@ def _largest_components(mask: np.ndarray, keep_fraction: float = 0.08) -> np.nda
 
 def _skeleton(mask: np.ndarray) -> np.ndarray:
     """Morphological skeleton (union of erosion residues); enough to redraw the stroke."""
-    img = mask.astype(np.uint8)
+    img: np.ndarray = mask.astype(np.uint8)
     el = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
-    skel = np.zeros_like(img)
+    skel: np.ndarray = np.zeros_like(img)
     while img.any():
         eroded = cv2.erode(img, el)
         skel |= img - cv2.dilate(eroded, el)
@@ -110,7 +112,9 @@ def _skeleton(mask: np.ndarray) -> np.ndarray:
     return skel.astype(bool)
 
 
-def preprocess_image(image, *, size: int = 28, ink: str = "auto", stroke_width: float | None = None) -> np.ndarray:
+def preprocess_image(
+    image: ArrayLike, *, size: int = 28, ink: str = "auto", stroke_width: float | None = None
+) -> np.ndarray:
     """Turn a picture of one letter into a flat ``size*size`` float32 image with ink = 1.
 
     ``image``: 2-D grayscale or H x W x 3 (BGR) array, uint8 or float in [0, 1].
@@ -171,7 +175,9 @@ def preprocess_image(image, *, size: int = 28, ink: str = "auto", stroke_width: 
     return out.reshape(-1).astype(np.float32)
 
 
-def load_letter_images(paths, *, size: int = 28, ink: str = "auto") -> np.ndarray:
+def load_letter_images(
+    paths: str | os.PathLike | Iterable[str | os.PathLike], *, size: int = 28, ink: str = "auto"
+) -> np.ndarray:
     """Read and preprocess several image files -> (N, size*size) float32."""
     paths = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
     if not paths:

@@ -24,14 +24,21 @@ import hashlib
 import json
 import os
 import shutil
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import ilqr as _ilqr
 from ._io import FileFormatError, load_bundle, refuse_malformed, save_bundle
 from ._validate import as_array, check_choice, check_int
+
+if TYPE_CHECKING:
+    from .data import HandwritingSet
+    from .robot import Arm
 
 __all__ = ["MotionPairs", "generate_motions", "load_handwriting"]
 
@@ -114,7 +121,7 @@ class MotionPairs:
         )
 
     # ------------------------------------------------------------------ files
-    def save(self, path) -> Path:
+    def save(self, path: str | os.PathLike) -> Path:
         """Write atomically as a checksummed ``.npz`` bundle of kind ``motion-pairs``."""
         arrays = {k: getattr(self, k) for k in _ARRAY_FIELDS}
         arrays["xm_mean"] = self.xm_mean
@@ -127,7 +134,7 @@ class MotionPairs:
 
     @classmethod
     @refuse_malformed
-    def load(cls, path) -> MotionPairs:
+    def load(cls, path: str | os.PathLike) -> MotionPairs:
         """Read a file written by :meth:`save` (kind, version and checksum checked)."""
         arrays, header = load_bundle(path, kind=_KIND, versions=(_VERSION,))
         missing = [k for k in (*_ARRAY_FIELDS, "xm_mean", "xm_std", "failed_index", "failed_reason") if k not in arrays]
@@ -147,7 +154,7 @@ class MotionPairs:
 
 # ---------------------------------------------------------------------- input
 @refuse_malformed
-def load_handwriting(path):
+def load_handwriting(path: str | os.PathLike) -> HandwritingSet:
     """Load a handwriting set file with :class:`assocvae.data.HandwritingSet`."""
     from . import data
 
@@ -157,13 +164,13 @@ def load_handwriting(path):
     return loader.load(path)
 
 
-def _field(ds, name):
+def _field(ds: object, name: str) -> Any:
     if isinstance(ds, dict):
         return ds.get(name)
     return getattr(ds, name, None)
 
 
-def _inputs(dataset):
+def _inputs(dataset: object) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if isinstance(dataset, (str, os.PathLike)):
         dataset = load_handwriting(dataset)
     strokes = _field(dataset, "strokes")
@@ -183,7 +190,7 @@ def _inputs(dataset):
     if images.shape[0] != N:
         raise ValueError(f"dataset.images: expected {N} rows like strokes, got {images.shape[0]}")
 
-    def per_sample(name, default):
+    def per_sample(name: str, default: np.ndarray) -> np.ndarray:
         v = _field(dataset, name)
         v = np.asarray(default if v is None else v)
         if v.shape[:1] != (N,):
@@ -214,14 +221,14 @@ class _Plan:
     images: np.ndarray
     labels: np.ndarray
     writers: np.ndarray
-    arm: object
+    arm: Arm
     cost: _ilqr.WritingCost
     options: _ilqr.SolverOptions
     basis: str
     n_basis: int
     chunk_size: int
     threads: int
-    thresholds: tuple
+    thresholds: tuple[float | None, float | None]
     settings: dict
     fp: str  # fingerprint of the settings
     whole: str  # digest of every stroke
@@ -234,6 +241,7 @@ class _Plan:
         return [(c, b, min(N, b + self.chunk_size)) for c, b in enumerate(range(0, N, self.chunk_size))]
 
     def chunk_path(self, c: int) -> Path | None:
+        """Where chunk ``c`` is saved (None without ``out``)."""
         return self.parts / f"chunk-{c:05d}.npz" if self.parts is not None else None
 
     def finished(self) -> MotionPairs | None:
@@ -248,7 +256,7 @@ class _Plan:
             return done
         return None
 
-    def load_chunk(self, c: int, b: int, e: int) -> tuple[dict, list] | None:
+    def load_chunk(self, c: int, b: int, e: int) -> tuple[dict[str, np.ndarray], list[str]] | None:
         """The saved chunk ``c`` when it holds letters ``b:e`` solved with these settings."""
         cpath = self.chunk_path(c)
         if cpath is None or not cpath.exists():
@@ -263,7 +271,8 @@ class _Plan:
                 return arr, list(m.get("errors", []))
         return None  # stale
 
-    def save_chunk(self, c: int, b: int, e: int, chunk: tuple[dict, list]) -> None:
+    def save_chunk(self, c: int, b: int, e: int, chunk: tuple[dict[str, np.ndarray], list[str]]) -> None:
+        """Save chunk ``c`` (letters ``b:e``) atomically with the keys :meth:`load_chunk` checks."""
         cpath = self.chunk_path(c)
         if cpath is not None:
             meta = {"fingerprint": self.fp, "begin": b, "end": e, "input": _digest(self.S[b:e]), "errors": chunk[1]}
@@ -271,15 +280,26 @@ class _Plan:
 
 
 def _plan(
-    dataset, *, arm, out, cost, options, basis, n_basis, chunk_size, threads, max_mean_error_mm, max_max_error_mm
+    dataset: object,
+    *,
+    arm: Arm | None,
+    out: str | os.PathLike | None,
+    cost: _ilqr.WritingCost | None,
+    options: _ilqr.SolverOptions | None,
+    basis: str,
+    n_basis: int,
+    chunk_size: int,
+    threads: int,
+    max_mean_error_mm: float | None,
+    max_max_error_mm: float | None,
 ) -> _Plan:
     """Read and check the input and settings of :func:`generate_motions`."""
-    from .robot import Arm
+    from .robot import Arm as _Arm
 
     S, images, labels, writers = _inputs(dataset)
     N, T = S.shape[:2]
     if arm is None:
-        arm = Arm.baxter_right()
+        arm = _Arm.baxter_right()
     cost, options = _ilqr._settings(cost, options)
     check_choice(basis, "basis", ("sigmoid", "gaussian"))
     n_basis = check_int(n_basis, "n_basis", min_value=1, max_value=T - 1)
@@ -310,7 +330,15 @@ def _plan(
     )  # fmt: skip
 
 
-def _solve_chunk(strokes, arm, cost, options, basis: str, n_basis: int, threads: int) -> tuple[dict, list]:
+def _solve_chunk(
+    strokes: np.ndarray,
+    arm: Arm,
+    cost: _ilqr.WritingCost,
+    options: _ilqr.SolverOptions,
+    basis: str,
+    n_basis: int,
+    threads: int,
+) -> tuple[dict[str, np.ndarray], list[str]]:
     """IK + iLQR + basis weights of the letters ``strokes``: the chunk's arrays and per-letter error messages."""
     sol = _ilqr.write_letters(strokes, arm, cost=cost, options=options, basis=basis, n_basis=n_basis, threads=threads)
     arr = {
@@ -328,10 +356,10 @@ def _solve_chunk(strokes, arm, cost, options, basis: str, n_basis: int, threads:
 
 
 def generate_motions(
-    dataset,
+    dataset: HandwritingSet | Mapping[str, ArrayLike] | str | os.PathLike,
     *,
-    arm=None,
-    out=None,
+    arm: Arm | None = None,
+    out: str | os.PathLike | None = None,
     cost: _ilqr.WritingCost | None = None,
     options: _ilqr.SolverOptions | None = None,
     basis: str = "sigmoid",
@@ -402,7 +430,7 @@ def generate_motions(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=N, desc="motions", unit="letter")
-    chunks = []
+    chunks: list[tuple[dict[str, np.ndarray], list[str]]] = []
     try:
         for c, b, e in plan.bounds():
             chunk = plan.load_chunk(c, b, e) if resume else None
@@ -416,7 +444,7 @@ def generate_motions(
         if bar is not None:
             bar.close()
 
-    def cat(key):
+    def cat(key: str) -> np.ndarray:
         return np.concatenate([c[0][key] for c in chunks]) if chunks else np.zeros((0,))
 
     ok = cat("ok").astype(bool)

@@ -18,13 +18,14 @@ import json
 import os
 import platform
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._io import atomic_write, refuse_malformed
@@ -32,12 +33,16 @@ from ._settings import engine_settings
 from ._validate import as_array, check_choice, check_float, check_int
 
 if TYPE_CHECKING:
+    from contextlib import AbstractContextManager
+
     from .data import HandwritingSet
     from .experiments import LetterClassifier, ModelScore
     from .motion import BasisFeatures
     from .motions_gen import MotionPairs
     from .robot import Arm
     from .vae import AssociativeVAE
+
+    _Timer = Callable[[str], AbstractContextManager[None]]  # a stage timer: timer(name) is a context
 
 __all__ = [
     "RunConfig",
@@ -130,9 +135,9 @@ class RunConfig:
     resume: bool = True
 
     @classmethod
-    def quick(cls, **overrides) -> RunConfig:
+    def quick(cls, **overrides: Any) -> RunConfig:
         """A smoke-test configuration that runs in about a minute."""
-        base = dict(
+        base: dict[str, Any] = dict(
             per_class=8,
             classes="0123abcdeo",
             epochs=15,
@@ -148,7 +153,7 @@ class RunConfig:
         return cls(**base)
 
     @classmethod
-    def paper(cls, root: str | None = None, **overrides) -> RunConfig:
+    def paper(cls, root: str | None = None, **overrides: Any) -> RunConfig:
         """The paper's experiment on the shared UniPen copy (``assocvae run --preset paper``).
 
         Every single-stroke letter and digit, classes balanced by
@@ -162,7 +167,7 @@ class RunConfig:
         if root is None:
             shared = os.environ.get("ASSOCVAE_SHARED_DATA", os.path.join("..", "shared", "data"))
             root = os.path.join(shared, "unipen")
-        base = dict(
+        base: dict[str, Any] = dict(
             source="unipen",
             root=str(root),
             max_per_class=None,
@@ -246,12 +251,12 @@ class RunResult:
 
 
 class _Stages:
-    def __init__(self, progress: bool):
+    def __init__(self, progress: bool) -> None:
         self.seconds: dict[str, float] = {}
         self.progress = progress
 
     @contextmanager
-    def __call__(self, name: str):
+    def __call__(self, name: str) -> Iterator[None]:
         if self.progress:
             print(f"[assocvae run] {name} ...", flush=True)
         t0 = time.perf_counter()
@@ -262,7 +267,7 @@ class _Stages:
             print(f"[assocvae run] {name}: {dt:.1f} s", flush=True)
 
 
-def _cap_per_class(hs, cap: int | None, seed: int):
+def _cap_per_class(hs: HandwritingSet, cap: int | None, seed: int) -> HandwritingSet:
     if cap is None:
         return hs
     rng = np.random.default_rng(seed)
@@ -275,7 +280,7 @@ def _cap_per_class(hs, cap: int | None, seed: int):
     return hs.subset(np.sort(np.concatenate(keep)))
 
 
-def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None):
+def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None) -> HandwritingSet:
     """The run's handwriting set; with ``saved`` (a set an earlier run of the same data settings wrote), that one."""
     from .data import HandwritingSet, build_set
 
@@ -314,13 +319,22 @@ def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None):
     return hs
 
 
-def _train_vae(cfg: RunConfig, lam: float, seed: int, X, M, tr, va, checkpoint: Path | None):
+def _train_vae(
+    cfg: RunConfig,
+    lam: float,
+    seed: int,
+    X: np.ndarray,
+    M: np.ndarray,
+    tr: np.ndarray,
+    va: np.ndarray,
+    checkpoint: Path | None,
+) -> tuple[AssociativeVAE, dict]:
     """Train one associative VAE of the main job; continue from ``checkpoint`` when it fits this run."""
     import warnings
 
     from .vae import AssociativeVAE
 
-    def fresh():
+    def fresh() -> AssociativeVAE:
         return AssociativeVAE(
             latent_dim=cfg.latent_dim,
             assoc_weight=lam,
@@ -332,7 +346,7 @@ def _train_vae(cfg: RunConfig, lam: float, seed: int, X, M, tr, va, checkpoint: 
             motion_dim=M.shape[1],
         )
 
-    kw = dict(
+    kw: dict[str, Any] = dict(
         validation=(X[va], M[va]) if len(va) else None,
         epochs=cfg.epochs,
         batch_size=cfg.batch_size,
@@ -353,14 +367,16 @@ def _train_vae(cfg: RunConfig, lam: float, seed: int, X, M, tr, va, checkpoint: 
     return vae, vae.fit(X[tr], M[tr], **kw)
 
 
-def save_skill(model, path, *, basis: dict, arm: str = "baxter_right", extra: dict | None = None) -> Path:
+def save_skill(
+    model: AssociativeVAE, path: str | os.PathLike, *, basis: dict, arm: str = "baxter_right", extra: dict | None = None
+) -> Path:
     """Save a trained model together with what turns its motions into joint trajectories."""
     model.save(path, meta={"basis": dict(basis), "arm": arm, **(extra or {})})
     return Path(path)
 
 
 @refuse_malformed
-def load_skill(path):
+def load_skill(path: str | os.PathLike) -> tuple[AssociativeVAE, BasisFeatures, Arm]:
     """Load a model saved by :func:`save_skill` -> ``(model, features, arm)``."""
     from .motion import BasisFeatures
     from .robot import Arm
@@ -414,7 +430,7 @@ class MotionFromImage:
         np.savetxt(buf, arr, delimiter=",", header=header, comments="", fmt="%.9g")
         return buf.getvalue()
 
-    def save(self, folder, names: Sequence[str] | None = None, *, plot: bool = True) -> list[Path]:
+    def save(self, folder: str | os.PathLike, names: Sequence[str] | None = None, *, plot: bool = True) -> list[Path]:
         """Write ``<name>_joints.csv``, ``<name>_joints.npy``, ``<name>_path.csv`` (and a plot) per image."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -423,12 +439,13 @@ class MotionFromImage:
             raise ValueError(f"names: {len(names)} names for {len(self.xm)} motions")
         written: list[Path] = []
         for i, name in enumerate(names):
+            # mypy cannot type a lambda with a default argument (python/mypy#15459): hence the ignores
             written.append(
-                atomic_write(folder / f"{name}_joints.csv", lambda f, i=i: f.write(self.csv(i, "joints").encode()))
+                atomic_write(folder / f"{name}_joints.csv", lambda f, i=i: f.write(self.csv(i, "joints").encode()))  # type: ignore[misc]
             )
-            written.append(atomic_write(folder / f"{name}_joints.npy", lambda f, a=self.q[i]: np.save(f, a)))
+            written.append(atomic_write(folder / f"{name}_joints.npy", lambda f, a=self.q[i]: np.save(f, a)))  # type: ignore[misc]
             written.append(
-                atomic_write(folder / f"{name}_path.csv", lambda f, i=i: f.write(self.csv(i, "path").encode()))
+                atomic_write(folder / f"{name}_path.csv", lambda f, i=i: f.write(self.csv(i, "path").encode()))  # type: ignore[misc]
             )
             if plot:
                 from . import plots
@@ -441,12 +458,12 @@ class MotionFromImage:
 
 
 def image_to_motion(
-    images,
-    model,
+    images: ArrayLike | str | os.PathLike | Sequence[str | os.PathLike],
+    model: AssociativeVAE | str | os.PathLike,
     *,
-    features=None,
-    arm=None,
-    masks=None,
+    features: BasisFeatures | None = None,
+    arm: Arm | None = None,
+    masks: ArrayLike | None = None,
     preprocess: bool | None = None,
     n_samples: int = 0,
     cem_iterations: int = 20,
@@ -511,7 +528,7 @@ def image_to_motion(
         completions = complete_batch(
             model, x, m, iterations=cem_iterations, samples=cem_samples, seed=seed, threads=threads
         )
-        xm = np.stack([c.motion for c in completions])
+        xm = np.stack([cast(np.ndarray, c.motion) for c in completions])  # the VAE decodes motions
         x = np.stack([c.recovered for c in completions]).reshape(len(x), -1)
     else:
         xm = model.image_to_motion(x, n_samples=n_samples, seed=seed)
@@ -525,7 +542,9 @@ def image_to_motion(
 # --------------------------------------------------------------------------- the main job
 
 
-def _figure_indices(labels, n_per_class: int = 1, classes: str = FIGURE_CLASSES, limit: int = 8):
+def _figure_indices(
+    labels: np.ndarray, n_per_class: int = 1, classes: str = FIGURE_CLASSES, limit: int = 8
+) -> np.ndarray:
     picks = []
     for c in classes:
         idx = np.flatnonzero(labels == c)[:n_per_class]
@@ -621,11 +640,11 @@ class CemStage:
     shape_mm: np.ndarray  # per image, of the completed motion
 
 
-def _timer(timer):
+def _timer(timer: _Timer | None) -> _Timer:
     return timer if timer is not None else _Stages(False)
 
 
-def prepare_data(config: RunConfig, out: Path, *, timer=None) -> DataStage:
+def prepare_data(config: RunConfig, out: Path, *, timer: _Timer | None = None) -> DataStage:
     """Stage 1: the handwriting set (reused from ``out/handwriting.npz`` when it fits), a sample grid."""
     from . import plots
 
@@ -639,7 +658,7 @@ def prepare_data(config: RunConfig, out: Path, *, timer=None) -> DataStage:
     return DataStage(hs, files)
 
 
-def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer=None) -> MotionsStage:
+def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer: _Timer | None = None) -> MotionsStage:
     """Stage 2: the arm motion of every letter (IK + iLQR + basis features), resumable in ``out/pairs.npz``."""
     from .motion import BasisFeatures
     from .motions_gen import generate_motions
@@ -679,7 +698,7 @@ def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer=None)
 
 
 def fit_models(
-    config: RunConfig, out: Path, motions: MotionsStage, seed: int, *, timer=None, save: bool = False
+    config: RunConfig, out: Path, motions: MotionsStage, seed: int, *, timer: _Timer | None = None, save: bool = False
 ) -> ModelsStage:
     """Stage 3, one seed: the letter classifier, the associative VAE (and lambda = 0), the four GMM
     baselines, the nearest-neighbour baseline and the class-mean oracle on that seed's split.
@@ -796,7 +815,7 @@ def evaluate_models(
     motions: MotionsStage,
     fitted: ModelsStage,
     *,
-    timer=None,
+    timer: _Timer | None = None,
     per_sample: bool = False,
     reconstruction: bool = False,
 ) -> EvaluationStage:
@@ -811,7 +830,9 @@ def evaluate_models(
     te = fitted.split[2]
     X, M = pairs.images[te], pairs.xm[te]
     L = np.asarray(pairs.labels).astype(str)[te]
-    scores, samples, recon = [], {}, {}
+    scores: list = []
+    samples: dict[str, dict] = {}
+    recon: dict = {}
     with stage(f"evaluation (seed {fitted.seed})"):
         for m in fitted.models:
             store = samples.setdefault(m.name, {}) if per_sample else None
@@ -842,7 +863,9 @@ def evaluate_models(
     return EvaluationStage(fitted.seed, scores, samples, recon)
 
 
-def complete_occluded(config: RunConfig, motions: MotionsStage, fitted: ModelsStage, *, timer=None):
+def complete_occluded(
+    config: RunConfig, motions: MotionsStage, fitted: ModelsStage, *, timer: _Timer | None = None
+) -> CemStage | None:
     """Stage 5: ``config.cem_images`` test images with a random quarter hidden, completed by CEM with the
     associative VAE, scored against the full and the occluded image (Figure 6); None when
     ``cem_images`` is 0."""
@@ -853,6 +876,7 @@ def complete_occluded(config: RunConfig, motions: MotionsStage, fitted: ModelsSt
     if cfg.cem_images <= 0:
         return None
     pairs, features, arm, vae = motions.pairs, motions.features, motions.arm, fitted.vae
+    assert vae is not None  # fit_models always fits it
     te = fitted.split[2]
     with stage("occluded images (CEM completion)"):
         rng = np.random.default_rng(fitted.seed)
@@ -869,7 +893,7 @@ def complete_occluded(config: RunConfig, motions: MotionsStage, fitted: ModelsSt
         )
         full = vae.image_to_motion(pairs.images[sel])
         direct = vae.image_to_motion(occ)
-        completed = np.stack([r.motion for r in res])
+        completed = np.stack([cast(np.ndarray, r.motion) for r in res])  # the VAE decodes motions
         truth = pairs.xm[sel]
         kinds = (("full image", full), ("occluded, encoded directly", direct), ("CEM completion", completed))
         e = {k: experiments.basis_error(v, truth) for k, v in kinds}
@@ -905,7 +929,7 @@ def make_figures(
     evaluations: Sequence[EvaluationStage],
     cem: CemStage | None = None,
     *,
-    timer=None,
+    timer: _Timer | None = None,
 ) -> dict:
     """Stage 6: Figures 4, 5 and 6, the training curve and the latent codes as PNG under
     ``out/figures``; returns their paths by name."""
@@ -939,6 +963,7 @@ def make_figures(
         if hist:
             fig = plots.training_curve_figure(hist)
             files["training curve"] = str(plots.save_figure(fig, out / "figures" / "training_loss.png"))
+        assert fitted.vae is not None  # fit_models always fits it
         zi, _ = fitted.vae.encode(pairs.images[te], "image")
         zm, _ = fitted.vae.encode(pairs.xm[te], "motion")
         fig = plots.latent_scatter_figure(
@@ -992,6 +1017,7 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
         )
         if first is None:
             first = fitted
+    assert first is not None  # config.validate() refuses an empty seeds
     scores_by_seed = [ev.scores for ev in evaluations]
     table = experiments.figure5_table(scores_by_seed)
     cem = complete_occluded(cfg, motions, first, timer=stage)
@@ -1000,7 +1026,9 @@ def run_main_job(config: RunConfig | None = None, out: str | os.PathLike = "repo
     recon = evaluations[0].reconstruction
     per_sample = evaluations[0].per_sample
 
-    arrays = {f"{name}/{k}": np.asarray(v) for name, d in per_sample.items() for k, v in d.items() if v is not None}
+    arrays: dict[str, Any] = {
+        f"{name}/{k}": np.asarray(v) for name, d in per_sample.items() for k, v in d.items() if v is not None
+    }
     atomic_write(out / "per_sample.npz", lambda f: np.savez(f, **arrays))
     files["per-sample metrics"] = str(out / "per_sample.npz")
     report = _write_report(
@@ -1045,7 +1073,19 @@ def _config_dict(cfg: RunConfig) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
-def _write_report(out, cfg, hs, pairs, motion_quality, table, cem, seconds, files, recon, judge) -> Path:
+def _write_report(
+    out: Path,
+    cfg: RunConfig,
+    hs: HandwritingSet,
+    pairs: MotionPairs,
+    motion_quality: dict,
+    table: str,
+    cem: dict,
+    seconds: dict[str, float],
+    files: dict,
+    recon: dict,
+    judge: dict,
+) -> Path:
     lines = ["# assocvae run report", ""]
     lines += [
         f"Source: **{cfg.source}**, {len(hs)} handwriting samples in {len(hs.classes)} classes, "

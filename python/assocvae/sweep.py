@@ -178,7 +178,7 @@ def _table(d: Any, where: str) -> dict:
     return d
 
 
-def _unknown(d: Mapping, allowed, where: str) -> None:
+def _unknown(d: Mapping[str, Any], allowed: tuple[str, ...] | list[str] | dict[str, Any], where: str) -> None:
     bad = sorted(set(d) - set(allowed))
     if bad:
         raise ValueError(f"{where}: unknown setting(s) {', '.join(bad)}; known: {', '.join(sorted(allowed))}")
@@ -265,7 +265,7 @@ def load_sweep_config(path: str | os.PathLike) -> SweepConfig:
     try:
         import tomllib
     except ImportError:  # Python < 3.11
-        import tomli as tomllib  # type: ignore[no-redef]
+        import tomli as tomllib  # type: ignore[no-redef,import-not-found,unused-ignore]
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"sweep file not found: {path}")

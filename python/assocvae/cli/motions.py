@@ -8,6 +8,11 @@ from __future__ import annotations
 
 import argparse
 import functools
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..motions_gen import MotionPairs
 
 __all__ = ["register", "add_ray_arguments"]
 
@@ -34,6 +39,7 @@ def _generate(args: argparse.Namespace) -> int:
 
     cost = ilqr.WritingCost(position_scale=args.position_scale)
     options = ilqr.SolverOptions(max_iterations=args.iterations)
+    run: Callable[..., MotionPairs]
     if args.ray is not None:
         from ..cluster import generate_motions_ray
 
@@ -73,7 +79,7 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("motions", help="generate arm motions (IK + iLQR + basis weights) for letters")
     sub = p.add_subparsers(dest="motions_command", metavar="ACTION")
     g = sub.add_parser("generate", help="handwriting set -> motion pairs (resumable, all cores)")

@@ -37,7 +37,7 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "sweep",
         help="grid or random search over the associative VAE's settings on Ray Tune (extra: cluster)",
