@@ -30,10 +30,9 @@ numpy's 1-thread float32 matmul rate (``bench_vae.sgemm_peak``) are printed besi
 
 Needs torch and MultiVae (a separate environment; docs/peers.md):
 
-    python3 -m venv /work/venv_mv && /work/venv_mv/bin/pip install '.[peers]'
-    /work/venv_mv/bin/pip install --no-deps multivae==1.0.3 pythae==0.1.2
+    bash scripts/setup_peers.sh .venv-peers   # the peers extra, then multivae==1.0.3 pythae==0.1.2 --no-deps
 
-Run:  PYTHONPATH=python /work/venv_mv/bin/python benchmarks/peers_multivae.py [--sets synthetic,unipen]
+Run:  PYTHONPATH=python .venv-peers/bin/python benchmarks/peers_multivae.py [--sets synthetic,unipen]
       [--seeds 0,1,2] [--epochs 300 --early-stopping 30] [--max-per-class 150] [--work DIR] [--json F]
 ``--smoke`` is the smallest configuration (what tests/test_peers_multivae.py runs).
 """
