@@ -19,13 +19,16 @@ import time
 import zipfile
 from pathlib import Path
 
+import assocvae
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+# Subprocesses and Ray's workers import the package this test imported (the installed one in CI,
+# the source tree with its in-place module in a development checkout), never another copy.
+_PKG_PARENT = Path(assocvae.__file__).resolve().parents[1]
 ENV = {
     **os.environ,
-    "PYTHONPATH": os.pathsep.join([str(ROOT / "python"), os.environ.get("PYTHONPATH", "")]),
+    "PYTHONPATH": os.pathsep.join([str(_PKG_PARENT), os.environ.get("PYTHONPATH", "")]),
     "RAY_USAGE_STATS_ENABLED": "0",
 }
 
