@@ -1,0 +1,63 @@
+"""Score a model that ``assocvae run`` saved, on one seed's writer-independent test split,
+with the pipeline's own metric functions -- for a run that has not reached its evaluation
+stage yet (e.g. the paper preset, whose report comes only after all its seeds).
+
+Run:  PYTHONPATH=python python benchmarks/score_saved_model.py --out REPORT [--model vae] [--seed 0]
+      [--preset paper]
+
+The split and the classifier's settings come from the run's configuration (``--preset paper``
+or the default ``RunConfig``); the letter classifier is refitted on that seed's training
+writers, as the pipeline does. Prints the score as JSON and the classifier's accuracy on
+the test images (the coherence ceiling).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from assocvae import experiments
+from assocvae.data import writer_split_indices
+from assocvae.motions_gen import MotionPairs
+from assocvae.pipeline import RunConfig, load_skill
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", required=True, help="the run's report folder (holding pairs.npz and models/)")
+    ap.add_argument("--model", default="vae", help="file name in models/ without .npz (default vae)")
+    ap.add_argument("--seed", type=int, default=0, help="the seed whose split to use (default 0)")
+    ap.add_argument("--preset", choices=("paper",), default=None, help="the run's preset (default: none)")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    cfg = RunConfig.paper() if args.preset == "paper" else RunConfig()
+    t0 = time.perf_counter()
+    pairs = MotionPairs.load(out / "pairs.npz")
+    vae, features, arm = load_skill(out / "models" / f"{args.model}.npz")
+    tr, _va, te = writer_split_indices(pairs.writers, cfg.split, seed=args.seed)
+    labels = np.asarray(pairs.labels).astype(str)
+    clf = experiments.LetterClassifier(cfg.classifier_k).fit(pairs.images[tr], labels[tr])
+    X, M = pairs.images[te], pairs.xm[te]
+    score = experiments.score_predictions(
+        f"{args.model} (seed {args.seed})",
+        vae.image_to_motion(X),
+        M,
+        pairs.path[te],
+        features,
+        arm,
+        images=X,
+        labels=labels[te],
+        classifier=clf,
+    )
+    d = score.to_dict()
+    d.pop("settings", None)
+    d["classifier_accuracy_test_images"] = float(np.mean(clf.predict(X) == labels[te]))
+    d["seconds"] = time.perf_counter() - t0
+    print(json.dumps(d, indent=1))
+
+
+if __name__ == "__main__":
+    main()
