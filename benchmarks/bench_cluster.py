@@ -34,6 +34,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "python"))
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 
+import machine  # noqa: E402  benchmarks/machine.py: processor, load, ISA path, BLAS peaks
 from assocvae.data import build_set  # noqa: E402
 from assocvae.motions_gen import MotionPairs, generate_motions  # noqa: E402
 
@@ -99,7 +100,7 @@ def main(argv=None) -> int:
     import ray
     from assocvae.cluster import generate_motions_ray
 
-    print(f"load average before: {os.getloadavg()}")
+    print(machine.header((1, args.cpus)))
     hs = letters(args.letters)
     work = Path(tempfile.mkdtemp(prefix="bench-cluster-"))
     rows = []
@@ -154,7 +155,7 @@ def main(argv=None) -> int:
         print(f"| {name} | {t:.1f} | {len(hs) / t:.1f} | {100 * (t / base - 1):+.1f} % | {ok} |")
     print(f"\nempty-task round trip: local instance {1000 * over:.2f} ms", end="")
     print(f", two nodes {1000 * over2:.2f} ms" if not args.no_two_nodes else "")
-    print(f"load average after: {os.getloadavg()}")
+    print(machine.load_line())
     return 0
 
 

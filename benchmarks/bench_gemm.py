@@ -103,17 +103,18 @@ def main(argv=None) -> None:
     head = f"{'product':38} {'m x n x k':>16} {'numpy':>7}" + "".join(f" {i:>7} {'/np':>5}" for i in isas)
     print("GFLOP/s, 1 thread\n" + head)
     step = {i: 0.0 for i in ["numpy", *isas]}
-    for shape in training_shapes() + other_shapes():
+    train = training_shapes()
+    for shape in train + other_shapes():
         r = measure(shape, isas, args.repeats, rng)
         rows.append(r)
-        if shape in training_shapes():
+        if shape in train:
             for key in step:
                 step[key] += 2.0 * r["m"] * r["n"] * r["k"] / r[key]
         dims = f"{r['m']}x{r['n']}x{r['k']}" + ("'" if r["trans_a"] else "") + ("^T" if r["trans_b"] else "")
         line = f"{r['shape']:38} {dims:>16} {r['numpy'] / 1e9:7.1f}"
         line += "".join(f" {r[i] / 1e9:7.1f} {r[i] / r['numpy']:5.2f}" for i in isas)
         print(line, flush=True)
-    total = sum(2.0 * m * n * k for _, m, n, k, _, _ in training_shapes())
+    total = sum(2.0 * m * n * k for _, m, n, k, _, _ in train)
     peak = info["blas_peak"]["1"]["sgemm"]
     print(f"\none training step's products ({total / 1e6:.1f} MFLOP, batch {BATCH}), summed times:")
     for key, secs in step.items():

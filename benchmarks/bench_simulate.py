@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from typing import Any
 
+import machine  # benchmarks/machine.py: processor, load, ISA path, BLAS peaks
 import numpy as np
 from assocvae.experiments import LetterClassifier
 from assocvae.motions_gen import MotionPairs
@@ -103,7 +103,7 @@ def main() -> None:
     out: dict[str, Any] = {
         "pairs": args.pairs,
         "rows": [int(rows[0]), int(rows[-1])],
-        "load_average": os.getloadavg(),
+        "machine": machine.collect((1,)),
         "spec": sim.spec.__dict__,
         "controller": sim.controller.__dict__,
     }

@@ -19,8 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
 import time
 
 import machine  # benchmarks/machine.py: processor, load, ISA path, BLAS peaks
@@ -142,29 +140,10 @@ def ours(images, motions, threads, steps, repeats, isa="auto"):
     return best, best_cpu
 
 
-PEAK_CODE = """
-import time, numpy as np
-n = {n}
-a = np.random.rand(n, n).astype(np.float32); b = np.random.rand(n, n).astype(np.float32)
-a @ b
-best = best_cpu = 0
-for _ in range(4):
-    t, c = time.perf_counter(), time.process_time(); a @ b
-    best = max(best, 2 * n**3 / (time.perf_counter() - t))
-    best_cpu = max(best_cpu, 2 * n**3 / (time.process_time() - c))
-print(best, best_cpu)
-"""
-
-
 def sgemm_peak(threads, n=3072):
-    env = dict(
-        os.environ, OPENBLAS_NUM_THREADS=str(threads), OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads)
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", PEAK_CODE.format(n=n)], env=env, capture_output=True, text=True, check=True
-    )
-    wall, cpu = map(float, out.stdout.split())
-    return wall, cpu
+    """numpy's sgemm rate on n^3 (wall, per CPU-second) with ``threads`` threads (benchmarks/machine.py)."""
+    r = machine.blas_peak(threads, n=n, repeats=4)
+    return r["sgemm"], r["sgemm_cpu"]
 
 
 def our_gemm_rate(n=1536, isa="auto"):

@@ -26,11 +26,13 @@ for name in ("float32", "float64"):
     a = np.random.default_rng(0).random((n, n)).astype(name)
     b = np.random.default_rng(1).random((n, n)).astype(name)
     a @ b
-    best = 0.0
+    best = best_cpu = 0.0
     for _ in range({repeats}):
-        t = time.perf_counter(); a @ b
+        t, c = time.perf_counter(), time.process_time(); a @ b
         best = max(best, 2 * n**3 / (time.perf_counter() - t))
+        best_cpu = max(best_cpu, 2 * n**3 / (time.process_time() - c))
     out[name] = best
+    out[name + "_cpu"] = best_cpu
 print(json.dumps(out))
 """
 
@@ -57,7 +59,8 @@ def processor() -> dict:
 
 
 def blas_peak(threads: int, n: int = 2048, repeats: int = 3) -> dict:
-    """numpy's float32 and float64 matmul rate (FLOP/s, best of ``repeats``) on n x n, ``threads`` threads."""
+    """numpy's float32 and float64 matmul rate (FLOP/s, best of ``repeats``) on n x n, ``threads`` threads:
+    ``sgemm``/``dgemm`` per wall-clock second, ``sgemm_cpu``/``dgemm_cpu`` per CPU-second (robust to load)."""
     env = dict(os.environ)
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         env[var] = str(threads)
@@ -65,7 +68,7 @@ def blas_peak(threads: int, n: int = 2048, repeats: int = 3) -> dict:
         [sys.executable, "-c", _PEAK.format(n=n, repeats=repeats)], env=env, capture_output=True, text=True, check=True
     )
     r = json.loads(out.stdout)
-    return {"sgemm": r["float32"], "dgemm": r["float64"]}
+    return {"sgemm": r["float32"], "dgemm": r["float64"], "sgemm_cpu": r["float32_cpu"], "dgemm_cpu": r["float64_cpu"]}
 
 
 def engine_isa() -> dict:
@@ -101,6 +104,16 @@ def header(threads=(1, 2), info: dict | None = None) -> str:
         f"load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}\n"
         f"engine kernels: {info['simd_level']}{cap}\n"
         f"BLAS peak (numpy matmul 2048^3): {peaks}"
+    )
+
+
+def summary_line(info: dict) -> str:
+    """:func:`header` in one line (for logs and tables)."""
+    p, la = info["processor"], info["load_before"]
+    peaks = ", ".join(f"sgemm {v['sgemm'] / 1e9:.1f} GFLOP/s on {t}" for t, v in info["blas_peak"].items())
+    return (
+        f"{p['model_name']} (family {p['family']}, model {p['model']}, {p['logical_cpus']} CPUs), "
+        f"load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}, engine {info['simd_level']}, BLAS peak {peaks}"
     )
 
 

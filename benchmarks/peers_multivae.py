@@ -26,7 +26,7 @@ models' public call: ``AssociativeVAE.image_to_motion``, MultiVae's ``predict`` 
 ``return_mean=True``, numpy in and out, motions back in their units) and per image in a batch of
 the test set. Every figure is measured with one thread on each side (``torch.set_num_threads(1)``,
 the engine's ``threads=1``); the processor, the load average before and after each data set and
-numpy's 1-thread float32 matmul rate (``bench_vae.sgemm_peak``) are printed beside them.
+numpy's 1-thread float32 matmul rate (``benchmarks/machine.py``) are printed beside them.
 
 Needs torch and MultiVae (a separate environment; docs/peers.md):
 
@@ -328,25 +328,17 @@ class timed_vae_fit:
         return False
 
 
-def machine(peak_threads=1) -> dict:
-    from bench_serve import processor
-    from bench_vae import sgemm_peak
+def machine_info(peak_threads: int = 1) -> dict:
+    """Processor, load, engine path and BLAS peak (benchmarks/machine.py)."""
+    import machine
 
-    wall, _ = sgemm_peak(peak_threads)
-    return {
-        "processor": processor(),
-        "cpus": os.cpu_count(),
-        "load": list(os.getloadavg()),
-        "sgemm_gflops_1thread": wall / 1e9,
-    }
+    return machine.collect((peak_threads,))
 
 
 def machine_line(m: dict) -> str:
-    la = m["load"]
-    return (
-        f"{m['processor']} ({m['cpus']} CPUs), load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}, "
-        f"numpy float32 matmul 3072^3 with 1 thread (BLAS peak): {m['sgemm_gflops_1thread']:.1f} GFLOP/s"
-    )
+    import machine
+
+    return machine.summary_line(m)
 
 
 # ----------------------------------------------------------------------------- one data set
@@ -356,7 +348,7 @@ def run_set(name: str, cfg, work: Path, args, torch, models, log) -> dict:
     from assocvae import pipeline as p
 
     work.mkdir(parents=True, exist_ok=True)
-    before = machine()
+    before = machine_info()
     log(f"\n## {name}\n\nbefore: {machine_line(before)}")
     data = p.prepare_data(cfg, work)
     motions = p.generate_pairs(cfg, work, data)
@@ -445,7 +437,7 @@ def run_set(name: str, cfg, work: Path, args, torch, models, log) -> dict:
                 row["load_at_seed_start"] = load
             rows[s.name] = row
         per_seed.append(rows)
-    after = machine()
+    after = machine_info()
     log(f"after: {machine_line(after)}")
     return {
         "set": name,

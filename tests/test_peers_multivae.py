@@ -20,6 +20,20 @@ def _peers_available() -> str | None:
     return None
 
 
+@pytest.fixture
+def peers_multivae():
+    """The benchmark module, imported from benchmarks/ (skips where torch or MultiVae is missing)."""
+    why = _peers_available()
+    if why:
+        pytest.skip(why)
+    sys.path.insert(0, str(BENCH))
+    try:
+        import peers_multivae as module
+    finally:
+        sys.path.remove(str(BENCH))
+    return module
+
+
 def test_the_shim_stands_in_and_refuses_use():
     sys.path.insert(0, str(BENCH))
     try:
@@ -37,15 +51,7 @@ def test_the_shim_stands_in_and_refuses_use():
         del sys.modules["assocvae_test_shim_module"]
 
 
-def test_smoke_run_compares_every_model(tmp_path):
-    why = _peers_available()
-    if why:
-        pytest.skip(why)
-    sys.path.insert(0, str(BENCH))
-    try:
-        import peers_multivae
-    finally:
-        sys.path.remove(str(BENCH))
+def test_smoke_run_compares_every_model(tmp_path, peers_multivae):
     out = tmp_path / "peers.json"
     assert peers_multivae.main(["--smoke", "--sets", "synthetic", "--work", str(tmp_path), "--json", str(out)]) == 0
     res = json.loads(out.read_text())["sets"]["synthetic"]
@@ -63,15 +69,7 @@ def test_smoke_run_compares_every_model(tmp_path):
     assert "| MultiVae JMVAE |" in res["table"] and any("JMVAE" in v for v in res["verdict"])
 
 
-def test_unipen_is_skipped_with_a_message_when_absent(tmp_path, capsys):
-    why = _peers_available()
-    if why:
-        pytest.skip(why)
-    sys.path.insert(0, str(BENCH))
-    try:
-        import peers_multivae
-    finally:
-        sys.path.remove(str(BENCH))
+def test_unipen_is_skipped_with_a_message_when_absent(tmp_path, capsys, peers_multivae):
     out = tmp_path / "peers.json"
     nowhere = str(tmp_path / "nowhere")
     code = peers_multivae.main(

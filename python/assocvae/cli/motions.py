@@ -17,16 +17,23 @@ if TYPE_CHECKING:
 __all__ = ["register", "add_ray_arguments"]
 
 
-def add_ray_arguments(p: argparse.ArgumentParser, *, per_task: bool = True) -> None:
-    """``--ray [ADDRESS]``, ``--ray-cpus``, ``--cpus-per-task`` (the optional extra ``cluster``)."""
+def add_ray_arguments(
+    p: argparse.ArgumentParser,
+    *,
+    per_task: bool = True,
+    what: str = "solve the letters as Ray tasks",
+    note: str = "; same output as without",
+) -> None:
+    """``--ray [ADDRESS]``, ``--ray-cpus`` and, with ``per_task``, ``--cpus-per-task`` (the optional extra
+    ``cluster``); ``what`` and ``note`` open and close the help of ``--ray``."""
     p.add_argument(
         "--ray",
         nargs="?",
         const="local",
         default=None,
         metavar="ADDRESS",
-        help="solve the letters as Ray tasks: alone, a local Ray instance; 'auto' or HOST:PORT joins a running "
-        "cluster (needs the extra: pip install 'assocvae[cluster]'); same output as without",
+        help=f"{what}: alone, a local Ray instance; 'auto' or HOST:PORT joins a running "
+        f"cluster (needs the extra: pip install 'assocvae[cluster]'){note}",
     )
     p.add_argument("--ray-cpus", type=int, default=None, help="CPUs of the local Ray instance (default all)")
     if per_task:

@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from .motions import add_ray_arguments
+
 __all__ = ["register"]
 
 
@@ -47,15 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("config", help="sweep file (.toml; see assocvae.sweep or examples/sweeps/)")
     p.add_argument("--out", help="results folder (default ./sweep-NAME); a stopped sweep continues there")
-    p.add_argument(
-        "--ray",
-        nargs="?",
-        const="local",
-        default=None,
-        metavar="ADDRESS",
-        help="default: a local Ray instance; 'auto' or HOST:PORT joins a running cluster",
-    )
-    p.add_argument("--ray-cpus", type=int, default=None, help="CPUs of the local Ray instance (default all)")
+    add_ray_arguments(p, per_task=False, what="the Ray cluster of the trials", note=" (default: a local instance)")
     p.add_argument("--restart", action="store_true", help="start over instead of continuing the sweep in --out")
     p.add_argument("--no-progress", action="store_true", help="quiet")
     p.set_defaults(func=_sweep)
