@@ -11,6 +11,7 @@ import pytest
 from assocvae.robot import (
     WRITING_Q0,
     Arm,
+    MissingRobotDataError,
     UnreachableTargetError,
     URDFError,
     baxter_right_urdf,
@@ -103,8 +104,28 @@ def _pin_compare(arm: Arm, urdf: Path, tip_frame: str, seed: int, n: int = 25):
         model.gravity = g0
 
 
-def test_baxter_shipped_matches_pinocchio(baxter):
-    _pin_compare(baxter, baxter_right_urdf(), "right_gripper", seed=1)
+def _named_arm(name: str) -> tuple[Arm, Path, str]:
+    """The arm of a ``--robot`` name, its URDF and the Pinocchio frame of its tool point."""
+    if name == "panda":
+        arm = _panda_arm()
+        return arm, Path(arm.source or ""), "panda_hand_tcp"
+    return Arm.baxter_right(), baxter_right_urdf(), "right_gripper"
+
+
+def _panda_arm() -> Arm:
+    try:
+        return Arm.panda()
+    except MissingRobotDataError as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.mark.parametrize("robot,seed", [("baxter", 1), ("panda", 3)])
+def test_named_arm_matches_pinocchio(robot, seed):
+    """The arms of --robot against Pinocchio on the same URDF: FK of the tool point, Jacobian, M, RNEA
+    and its derivatives (the Panda's tool point is the URDF's panda_hand_tcp frame)."""
+    arm, urdf, frame = _named_arm(robot)
+    assert arm.n_joints == 7 and arm.name == robot
+    _pin_compare(arm, urdf, frame, seed=seed)
 
 
 def test_baxter_shared_urdf_matches_pinocchio(baxter_urdf):
@@ -121,7 +142,7 @@ def test_baxter_shared_urdf_matches_pinocchio(baxter_urdf):
     _pin_compare(arm, baxter_urdf, "right_gripper", seed=2)
 
 
-def test_panda_matches_pinocchio():
+def test_panda_hand_chain_matches_pinocchio():
     urdf = _panda_urdf()
     arm = Arm.from_urdf(urdf, "panda_link0", "panda_hand")
     assert arm.n_joints == 7

@@ -313,13 +313,13 @@ def write_letters(
 ) -> WritingSolution:
     """Letters ``uv`` ``(T, 2)`` or ``(N, T, 2)`` in [-1.5, 1.5] -> IK -> iLQR -> basis weights.
 
-    Targets on the paper's writing plane (:func:`assocvae.robot.writing_targets`),
-    IK seeded from :data:`assocvae.robot.WRITING_Q0` holding its tip
-    orientation; all in one C++ pass over the samples (GIL released). The
-    solution's ``extra`` holds ``xm`` (N, n (n_basis + 1)) and the IK report
-    (``ik_converged``, ``ik_max_error_mm``, ``ik_worst_point``).
+    Targets on the arm's writing plane (``arm.writing_plane``, Baxter's the
+    paper's: :data:`assocvae.robot.BAXTER_PLANE`), IK seeded from the plane's
+    ``q0`` holding its tip orientation; all in one C++ pass over the samples
+    (GIL released). The solution's ``extra`` holds ``xm`` (N, n (n_basis + 1))
+    and the IK report (``ik_converged``, ``ik_max_error_mm``, ``ik_worst_point``).
     """
-    from .robot import WRITING_Q0, writing_orientation, writing_targets
+    from .robot import writing_orientation
 
     arm, h = _arm_handle(arm)
     cost, options = _settings(cost, options)
@@ -333,13 +333,15 @@ def write_letters(
     check_choice(basis, "basis", ("sigmoid", "gaussian"))
     check_int(n_basis, "n_basis", min_value=1)
     ik = _ik_options(ik_max_iterations)
-    if arm.n_joints != len(WRITING_Q0):
-        raise ValueError(f"arm: the writing setting needs a {len(WRITING_Q0)}-joint arm, got {arm.n_joints}")
-    P = writing_targets(a)
+    plane = arm.writing_plane
+    q0 = plane.q0_array
+    if arm.n_joints != q0.size:
+        raise ValueError(
+            f"arm: the writing plane {plane.name!r} needs a {q0.size}-joint arm, got {arm.n_joints} joints"
+        )
+    P = plane.targets(a)
     R = writing_orientation(arm)
-    out = _ilqr.generate(
-        h, P, R, np.asarray(WRITING_Q0, dtype=float), ik, *_engine(cost, options), basis, n_basis, _threads(threads)
-    )
+    out = _ilqr.generate(h, P, R, q0, ik, *_engine(cost, options), basis, n_basis, _threads(threads))
     return WritingSolution._from_engine(out, P)
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.metadata
 import math
 import os
 from collections.abc import Callable
@@ -39,8 +40,17 @@ from .._core import robot as _robot
 from .._settings import engine_settings
 from .._validate import as_array, check_float, check_int
 from .urdf import Chain, read_chain
+from .writing import BAXTER_PLANE, PANDA_PLANE, WritingPlane
 
-__all__ = ["Arm", "IKReport", "UnreachableTargetError", "baxter_right_urdf"]
+__all__ = [
+    "Arm",
+    "IKReport",
+    "UnreachableTargetError",
+    "MissingRobotDataError",
+    "baxter_right_urdf",
+    "panda_urdf",
+    "PANDA_TIP_OFFSET",
+]
 
 _IK = _robot.IkOptions()  # the engine's IK defaults (metres, radians)
 
@@ -55,6 +65,60 @@ def _baxter_chain() -> Chain:
     return read_chain(baxter_right_urdf(), "base", "right_gripper")
 
 
+#: The Panda's pen tip in the ``panda_hand`` frame (m): 103.4 mm along the hand's z-axis, the
+#: point between the fingertips (the URDF's ``panda_hand_tcp``) where the pen is held.
+PANDA_TIP_OFFSET = (0.0, 0.0, 0.1034)
+
+_PANDA_FILE = "example-robot-data/robots/panda_description/urdf/panda.urdf"
+_PANDA_HINT = (
+    "the Franka Panda's URDF comes with the package example-robot-data, which is not installed: "
+    "pip install 'assocvae[panda]' (from a checkout: pip install '.[panda]', or just pip install example-robot-data)"
+)
+
+
+class MissingRobotDataError(ImportError):
+    """An arm's URDF comes with an optional package that is not installed (the message says which extra)."""
+
+
+def panda_urdf() -> Path:
+    """Path of the Franka Panda URDF installed by the package ``example-robot-data`` (extra ``panda``).
+
+    Found from the package's own install record (its files under the cmeel
+    prefix, ``share/example-robot-data/robots/panda_description/urdf/panda.urdf``);
+    failing that, by ``example_robot_data.getModelPath`` of the loaders'
+    package. Raises :class:`MissingRobotDataError` naming the extra when
+    neither has it.
+    """
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        dist = None
+    if dist is not None:
+        for f in dist.files or ():
+            if str(f).replace(os.sep, "/").endswith(_PANDA_FILE):
+                path = Path(str(dist.locate_file(f)))
+                if path.is_file():
+                    return path
+    try:
+        import example_robot_data  # the loaders' module (imports Pinocchio): only when the record is absent
+    except ImportError:
+        raise MissingRobotDataError(_PANDA_HINT) from None
+    sub = "panda_description/urdf/panda.urdf"
+    try:
+        path = Path(example_robot_data.getModelPath(sub)) / sub
+    except OSError:
+        raise MissingRobotDataError(_PANDA_HINT) from None
+    if not path.is_file():
+        raise MissingRobotDataError(f"{_PANDA_HINT} (not found at {path})")
+    return path
+
+
+@functools.lru_cache(maxsize=1)
+def _panda_chain() -> tuple[Chain, str]:
+    path = panda_urdf()
+    return read_chain(path, "panda_link0", "panda_hand"), str(path)
+
+
 def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """Rotations (N, 3, 3) by ``angles`` (N,) about the unit ``axis`` (3,) (Rodrigues)."""
     a = axis / np.linalg.norm(axis)
@@ -63,8 +127,15 @@ def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
-def _rebuild_arm(chain: Chain, tip_offset: ArrayLike | None, source: str | None) -> Arm:
-    return Arm(chain, tip_offset, source=source)
+def _rebuild_arm(
+    chain: Chain,
+    tip_offset: ArrayLike | None,
+    source: str | None,
+    name: str | None = None,
+    plane: dict | None = None,
+) -> Arm:
+    wp = WritingPlane.from_dict(plane) if plane is not None else None
+    return Arm(chain, tip_offset, source=source, name=name, writing_plane=wp)
 
 
 class UnreachableTargetError(ValueError):
@@ -140,11 +211,29 @@ def _offset(tip_offset: ArrayLike | None) -> tuple[np.ndarray, np.ndarray]:
 
 
 class Arm:
-    """A fixed-base serial chain of revolute joints (see the module docstring)."""
+    """A fixed-base serial chain of revolute joints (see the module docstring).
 
-    def __init__(self, chain: Chain, tip_offset: ArrayLike | None = None, *, source: str | None = None) -> None:
+    ``name``: what files record the arm as (default the URDF's robot name);
+    ``writing_plane``: where it writes letters (default the paper's, Baxter's
+    :data:`~assocvae.robot.BAXTER_PLANE`). :meth:`baxter_right` and
+    :meth:`panda` set both.
+    """
+
+    def __init__(
+        self,
+        chain: Chain,
+        tip_offset: ArrayLike | None = None,
+        *,
+        source: str | None = None,
+        name: str | None = None,
+        writing_plane: WritingPlane | None = None,
+    ) -> None:
         if not isinstance(chain, Chain):
             raise TypeError(f"chain: expected a robot.urdf.Chain, got {type(chain).__name__}")
+        if name is not None and (not isinstance(name, str) or not name):
+            raise TypeError(f"name: expected a non-empty str, got {name!r}")
+        if writing_plane is not None and not isinstance(writing_plane, WritingPlane):
+            raise TypeError(f"writing_plane: expected a robot.WritingPlane, got {type(writing_plane).__name__}")
         tR, tp = _offset(tip_offset)
         segs = chain.segments
         self._model = _robot.ArmModel(
@@ -167,6 +256,8 @@ class Arm:
         self.tip_rotation = tR
         self.tip_translation = tp
         self.source = source
+        self.name: str = name or chain.robot_name or "arm"
+        self.writing_plane: WritingPlane = writing_plane if writing_plane is not None else BAXTER_PLANE
         self._n = self._model.nq
         self._lower = np.asarray(self._model.lower)
         self._upper = np.asarray(self._model.upper)
@@ -174,7 +265,14 @@ class Arm:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_urdf(
-        cls, path: str | os.PathLike, base_link: str, tip_link: str, tip_offset: ArrayLike | None = None
+        cls,
+        path: str | os.PathLike,
+        base_link: str,
+        tip_link: str,
+        tip_offset: ArrayLike | None = None,
+        *,
+        name: str | None = None,
+        writing_plane: WritingPlane | None = None,
     ) -> Arm:
         """Arm from the chain ``base_link`` -> ``tip_link`` of a URDF file.
 
@@ -183,18 +281,40 @@ class Arm:
         """
         if not isinstance(base_link, str) or not isinstance(tip_link, str):
             raise TypeError("base_link and tip_link must be link names (str)")
-        return cls(read_chain(path, base_link, tip_link), tip_offset, source=str(path))
+        return cls(
+            read_chain(path, base_link, tip_link), tip_offset, source=str(path), name=name, writing_plane=writing_plane
+        )
 
     @classmethod
     def baxter_right(cls, tip_offset: ArrayLike | None = None) -> Arm:
-        """The Baxter right arm as in the paper: ``base`` -> ``right_gripper``, 39 mm pen tip."""
-        return cls(_baxter_chain(), tip_offset, source=str(baxter_right_urdf()))
+        """The Baxter right arm as in the paper: ``base`` -> ``right_gripper``, 39 mm pen tip;
+        name ``"baxter"``, writing plane :data:`~assocvae.robot.BAXTER_PLANE`."""
+        return cls(
+            _baxter_chain(), tip_offset, source=str(baxter_right_urdf()), name="baxter", writing_plane=BAXTER_PLANE
+        )
 
-    def __reduce__(self) -> tuple[Callable[..., Arm], tuple[Chain, np.ndarray, str | None]]:
+    @classmethod
+    def panda(cls, tip_offset: ArrayLike | None = PANDA_TIP_OFFSET) -> Arm:
+        """The Franka Panda of ``example-robot-data`` (the optional extra ``panda``).
+
+        The chain ``panda_link0`` -> ``panda_hand`` (7 revolute joints; the
+        fingers, on prismatic joints, are lumped into the hand at their zero
+        opening), the pen tip :data:`PANDA_TIP_OFFSET` = 103.4 mm along the
+        hand's z-axis (the URDF's ``panda_hand_tcp``); name ``"panda"``,
+        writing plane :data:`~assocvae.robot.PANDA_PLANE`. Raises
+        :class:`MissingRobotDataError` when ``example-robot-data`` is not
+        installed.
+        """
+        chain, source = _panda_chain()
+        return cls(chain, tip_offset, source=source, name="panda", writing_plane=PANDA_PLANE)
+
+    def __reduce__(
+        self,
+    ) -> tuple[Callable[..., Arm], tuple[Chain, np.ndarray, str | None, str, dict]]:
         # Rebuilt from the chain (plain arrays), e.g. for multiprocessing.
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = self.tip_rotation, self.tip_translation
-        return (_rebuild_arm, (self.chain, T, self.source))
+        return (_rebuild_arm, (self.chain, T, self.source, self.name, self.writing_plane.to_dict()))
 
     def fingerprint(self) -> str:
         """A short hash of what the solvers use: every segment's kinematics, limits and
@@ -253,7 +373,7 @@ class Arm:
 
     def __repr__(self) -> str:
         return (
-            f"Arm({self.chain.robot_name!r}: {self.base_link!r} -> {self.tip_link!r}, "
+            f"Arm({self.name!r}: {self.base_link!r} -> {self.tip_link!r}, "
             f"{self._n} joints, {self.moving_mass:.3f} kg)"
         )
 
