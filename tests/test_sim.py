@@ -22,7 +22,7 @@ except ImportError as exc:  # pragma: no cover - depends on the environment
         f"MuJoCo not importable ({exc}); pip install '.[sim]' to run the simulation tests", allow_module_level=True
     )
 
-from assocvae.robot import WRITING_Q0, Arm, writing_ik  # noqa: E402
+from assocvae.robot import WRITING_Q0, Arm, MissingRobotDataError, arm_for, writing_ik  # noqa: E402
 from assocvae.sim import (  # noqa: E402
     Controller,
     NoRenderer,
@@ -43,16 +43,39 @@ def arm() -> Arm:
     return Arm.baxter_right()
 
 
-@pytest.fixture(scope="module")
-def free_sim(arm) -> WritingSimulator:
+def _free(arm: Arm) -> WritingSimulator:
     """The arm with the table moved far away (nothing touches anything), without joint damping
     (MuJoCo's Euler integrator integrates damping implicitly, which changes a step's acceleration)."""
-    return WritingSimulator(arm, SceneSpec(table_centre=(5.0, 5.0), damping=False))
+    return WritingSimulator(arm, SceneSpec.for_arm(arm, table_centre=(5.0, 5.0), damping=False))
+
+
+@pytest.fixture(scope="module")
+def free_sim(arm) -> WritingSimulator:
+    return _free(arm)
 
 
 @pytest.fixture(scope="module")
 def sim(arm) -> WritingSimulator:
     return WritingSimulator(arm)
+
+
+@pytest.fixture(scope="module", params=["baxter", "panda"])
+def named_arm(request) -> Arm:
+    """Each arm of --robot (the Panda skips where example-robot-data is not installed)."""
+    try:
+        return arm_for(request.param)
+    except MissingRobotDataError as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.fixture(scope="module")
+def named_free_sim(named_arm) -> WritingSimulator:
+    return _free(named_arm)
+
+
+@pytest.fixture(scope="module")
+def named_sim(named_arm) -> WritingSimulator:
+    return WritingSimulator(named_arm)
 
 
 def _stroke_plan(arm: Arm, T: int = 100) -> np.ndarray:
@@ -65,7 +88,9 @@ def _stroke_plan(arm: Arm, T: int = 100) -> np.ndarray:
     return q
 
 
-def test_mass_matrix_fk_and_bias_agree_with_arm(arm, free_sim):
+def test_mass_matrix_fk_and_bias_agree_with_arm(named_arm, named_free_sim):
+    """For each arm of --robot: MuJoCo's M(q), pen-tip pose and forward dynamics against Arm's, to 1e-6."""
+    arm, free_sim = named_arm, named_free_sim
     rng = np.random.default_rng(0)
     for q in arm.random_configurations(25, seed=3):
         qd = rng.normal(size=arm.n_joints)
@@ -81,7 +106,8 @@ def test_mass_matrix_fk_and_bias_agree_with_arm(arm, free_sim):
         np.testing.assert_allclose(free_sim.free_acceleration(q, qd, tau), qdd, rtol=0, atol=1e-6)
 
 
-def test_free_arm_under_gravity_accelerates_as_both_models_say(arm, free_sim):
+def test_free_arm_under_gravity_accelerates_as_both_models_say(named_arm, named_free_sim):
+    arm, free_sim = named_arm, named_free_sim
     mj = free_sim._mj
     m, d = free_sim.model, free_sim.data
     for q in arm.random_configurations(5, seed=7, margin=0.3):
@@ -109,6 +135,12 @@ def test_urdf_limits_and_model_settings(arm, sim):
     assert "<mesh" not in sim.xml
     assert sim.model.geom_condim[sim.tip_geom] == 3
     assert WritingSimulator(arm, SceneSpec(friction=0.0)).model.geom_condim[sim.tip_geom] == 1
+    with pytest.raises(ValueError, match="letter plane 'baxter' is not the arm's writing plane 'panda'"):
+        try:
+            panda = arm_for("panda")
+        except MissingRobotDataError as exc:
+            pytest.skip(str(exc))
+        WritingSimulator(panda, SceneSpec())
 
 
 def test_reference_trajectory_passes_through_the_plan_from_rest():
@@ -127,7 +159,10 @@ def test_reference_trajectory_passes_through_the_plan_from_rest():
         reference_trajectory(q[:1], 0.01)
 
 
-def test_a_straight_stroke_is_tracked_and_leaves_a_straight_line_of_ink(arm, sim):
+def test_a_straight_stroke_is_tracked_and_leaves_a_straight_line_of_ink(named_arm, named_sim):
+    """For each arm: a 6 cm stroke on its own writing plane, tracked, inked as a straight line."""
+    arm, sim = named_arm, named_sim
+    assert sim.spec.table_top == pytest.approx(arm.writing_plane.z - sim.spec.tip_radius + sim.spec.press_depth)
     q = _stroke_plan(arm)
     ex = sim.execute(q)
     m = ex.metrics()
@@ -149,8 +184,8 @@ def test_a_straight_stroke_is_tracked_and_leaves_a_straight_line_of_ink(arm, sim
     assert abs(vt[0][1]) > 0.999
     from assocvae.experiments import render_paths
 
-    img = render_ink(strokes)
-    plan_img = render_paths(ex.plan_path[None])[0]
+    img = render_ink(strokes, plane=arm.writing_plane)
+    plan_img = render_paths(ex.plan_path[None], plane=arm.writing_plane)[0]
     assert img.shape == (784,) and img.sum() > 5
     assert np.abs(img - plan_img).max() < 0.2
 
@@ -269,44 +304,18 @@ def test_simulate_command_on_images_with_a_trained_model(quick_report, tmp_path)
         assert 0.0 <= s["ink_iou_input"] <= 1.0 and "class_ink" in s
 
 
-# ---------------------------------------------------------------------- a second arm (issue 17, part 3: the model only)
-def _panda() -> Arm:
-    erd = pytest.importorskip("example_robot_data")
-    path = Path(erd.getModelPath("panda_description/urdf/panda.urdf")) / "panda_description/urdf/panda.urdf"
-    if not path.is_file():
-        pytest.skip(f"Panda URDF not found at {path}")
-    return Arm.from_urdf(path, "panda_link0", "panda_hand", tip_offset=[0.0, 0.0, 0.1])
-
-
-def test_panda_model_agrees_with_arm_and_writes_a_straight_stroke():
-    arm = _panda()
-    free = WritingSimulator(arm, SceneSpec(table_centre=(5.0, 5.0), damping=False))
-    rng = np.random.default_rng(2)
-    for q in arm.random_configurations(10, seed=5):
-        np.testing.assert_allclose(free.mass_matrix(q), arm.mass_matrix(q), rtol=0, atol=1e-6)
-        p, R = free.tool_pose(q)
-        np.testing.assert_allclose(p, arm.fk(q)[0], atol=1e-6)
-        np.testing.assert_allclose(R, arm.fk(q)[1], atol=1e-6)
-        qd, qdd = rng.normal(size=7), rng.normal(size=7)
-        tau = arm.inverse_dynamics(q, qd, qdd)
-        np.testing.assert_allclose(free.free_acceleration(q, qd, tau), qdd, atol=1e-6)
+# ---------------------------------------------------------------------- the second arm: the Panda's own settings
+def test_panda_limits_and_scene_on_its_writing_plane():
+    try:
+        arm = Arm.panda()
+    except MissingRobotDataError as exc:
+        pytest.skip(str(exc))
     lim = urdf_joint_limits(arm)
     np.testing.assert_allclose(lim.effort, [87, 87, 87, 87, 12, 12, 12])
-    # a 6 cm stroke on a table in the Panda's workspace, pen pointing down, IK only
-    R_down = np.diag([1.0, -1.0, -1.0])
-    T = 100
-    s = np.linspace(0.0, 1.0, T)
-    s = 10 * s**3 - 15 * s**4 + 6 * s**5
-    targets = np.stack([np.full(T, 0.45), -0.03 + 0.06 * s, np.full(T, 0.2)], axis=1)
-    seed = np.array([0.0, 0.2, 0.0, -2.0, 0.0, 2.2, 0.785])
-    q, rep = arm.ik_path(targets, R_down, seed)
-    assert rep.ok, rep.summary()
-    sim = WritingSimulator(arm, SceneSpec(plane_z=0.2, table_centre=(0.45, 0.0)))
-    ex = sim.execute(q)
-    m = ex.metrics()
-    assert m["pen_error_mean_mm"] < 0.5 and m["contact_fraction"] > 0.98, m
-    strokes = ink_strokes(ex)
-    assert len(strokes) == 1
-    xy = 1000 * strokes[0][:, :2]
-    assert np.ptp(xy[:, 1]) == pytest.approx(60.0, abs=1.0)
-    assert np.abs(xy[:, 0] - 450.0).max() < 0.5
+    np.testing.assert_allclose(lim.velocity, [2.175] * 4 + [2.61] * 3)
+    sim = WritingSimulator(arm)
+    assert sim.spec.letter_plane is arm.writing_plane
+    assert sim.spec.table_centre == (0.55, 0.0) and sim.spec.plane_z == 0.15
+    assert "torso" not in sim.xml and "<mesh" not in sim.xml
+    np.testing.assert_allclose(sim.model.actuator_ctrlrange[:, 1], lim.effort)
+    np.testing.assert_allclose(sim.model.jnt_range[:, 1], arm.upper)

@@ -16,14 +16,18 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ._io import load_bundle, refuse_malformed, save_bundle
 from ._validate import as_array, check_float, check_int
+
+if TYPE_CHECKING:
+    from .robot import Arm
 from .gmm import (
     GMR,
     PCA,
@@ -51,7 +55,39 @@ VARIANTS = {
 }
 
 
-class PaperBaseline:
+class _RecordsArm:
+    """The arm a baseline's motions belong to: :attr:`robot` (``assocvae.robot.arm_record``), saved with it.
+
+    ``save(path, arm=...)`` records ``arm`` (else :attr:`robot`, when set);
+    ``load(path, arm=...)`` reads the record (a file without one: Baxter's,
+    the only arm there was) and refuses another ``arm``.
+    """
+
+    #: The record of the arm (name, fingerprint, plane), or None when not known (not fitted by the pipeline).
+    robot: dict | None = None
+
+    def _record_meta(self, arm: Arm | None) -> dict[str, Any]:
+        if arm is not None:
+            from .robot import arm_record
+
+            self.robot = arm_record(arm)
+        return {"robot": self.robot} if self.robot is not None else {}
+
+    def _read_record(self, meta: Mapping[str, Any], arm: Arm | None, path: str | os.PathLike) -> None:
+        from .robot import check_arm, recorded_arm
+
+        self.robot = recorded_arm(meta)
+        if arm is not None:
+            check_arm(self.robot, arm, str(path))
+
+    def check_arm(self, arm: Arm) -> None:
+        """Refuse ``arm`` unless the record names it (:class:`assocvae.robot.ArmMismatchError`); no record: Baxter."""
+        from .robot import check_arm, legacy_record
+
+        check_arm(self.robot if self.robot is not None else legacy_record(), arm, repr(self))
+
+
+class PaperBaseline(_RecordsArm):
     """One fitted baseline: optional PCAs, the joint mixture and its GMR.
 
     ``predict(images) -> motions``; ``settings`` holds the variant, the chosen
@@ -90,8 +126,8 @@ class PaperBaseline:
         M = self.gmr.predict(Z)
         return self.pca_motions.inverse_transform(M) if self.pca_motions is not None else M
 
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write the baseline (mixture, PCAs, settings) to one checksummed bundle."""
+    def save(self, path: str | os.PathLike, *, arm: Arm | None = None) -> Path:
+        """Write the baseline (mixture, PCAs, settings, the arm's record) to one checksummed bundle."""
         arrays = self.gmm.to_arrays("gmm/")
         if self.pca_images is not None:
             arrays.update(self.pca_images.to_arrays("pca_images/"))
@@ -103,19 +139,22 @@ class PaperBaseline:
             "n_motion": self.n_motion,
             "gmm": self.gmm.settings(),
             "settings": self.settings,
+            **self._record_meta(arm),
         }
         return save_bundle(path, arrays, kind="gmm-baseline", version=1, meta=meta)
 
     @classmethod
     @refuse_malformed
-    def load(cls, path: str | os.PathLike) -> PaperBaseline:
-        """Read a baseline written by :meth:`save`."""
+    def load(cls, path: str | os.PathLike, *, arm: Arm | None = None) -> PaperBaseline:
+        """Read a baseline written by :meth:`save`; with ``arm``, refuse it unless the file was made for it."""
         arrays, header = load_bundle(path, kind="gmm-baseline", versions=(1,))
         meta = header["meta"]
         gmm = GaussianMixture.from_arrays(arrays, meta["gmm"], "gmm/")
         pv = PCA.from_arrays(arrays, "pca_images/") if "pca_images/mean" in arrays else None
         pm = PCA.from_arrays(arrays, "pca_motions/") if "pca_motions/mean" in arrays else None
-        return cls(meta["name"], gmm, pv, pm, meta["n_image"], meta["n_motion"], meta["settings"])
+        out = cls(meta["name"], gmm, pv, pm, meta["n_image"], meta["n_motion"], meta["settings"])
+        out._read_record(meta, arm, path)
+        return out
 
     def __repr__(self) -> str:
         return f"PaperBaseline({self.name!r}, K={self.gmm.n_components}, D={self.gmm.means_.shape[1]})"
@@ -321,7 +360,7 @@ def _check_metric(metric: str) -> str:
     return metric
 
 
-class NearestNeighbourBaseline:
+class NearestNeighbourBaseline(_RecordsArm):
     """Predict a motion from the k training images nearest to the input image.
 
     ``k = 1`` copies the nearest training letter's motion; ``k > 1`` averages
@@ -421,18 +460,19 @@ class NearestNeighbourBaseline:
         """The settings as a dict (k, metric, weights, embedding), as the report lists them."""
         return {"k": self.k, "metric": self.metric, "weights": self.weights, "embedding": self.embedding}
 
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write the baseline (its settings and the training pairs it searches) to one bundle."""
+    def save(self, path: str | os.PathLike, *, arm: Arm | None = None) -> Path:
+        """Write the baseline (its settings, the training pairs it searches, the arm's record) to one bundle."""
         self._check_fitted()
         arrays = {"images": self.images_, "motions": self.motions_}
         if self.pca is not None:
             arrays.update(self.pca.to_arrays("pca/"))
-        return save_bundle(path, arrays, kind=self.kind, version=1, meta=self.settings())
+        meta = {**self.settings(), **self._record_meta(arm)}
+        return save_bundle(path, arrays, kind=self.kind, version=1, meta=meta)
 
     @classmethod
     @refuse_malformed
-    def load(cls, path: str | os.PathLike) -> NearestNeighbourBaseline:
-        """Read a baseline written by :meth:`save`."""
+    def load(cls, path: str | os.PathLike, *, arm: Arm | None = None) -> NearestNeighbourBaseline:
+        """Read a baseline written by :meth:`save`; with ``arm``, refuse it unless the file was made for it."""
         arrays, header = load_bundle(path, kind=cls.kind, versions=(1,))
         meta = header["meta"]
         nn = cls(meta["k"], metric=meta["metric"], weights=meta["weights"], embedding=meta["embedding"])
@@ -440,6 +480,7 @@ class NearestNeighbourBaseline:
         nn.motions_ = as_array(arrays["motions"], "motions", shape=(nn.images_.shape[0], None))
         nn.pca = PCA.from_arrays(arrays, "pca/") if nn.embedding != "pixels" else None
         nn.codes_ = nn._embed(nn.images_.astype(np.float64))
+        nn._read_record(meta, arm, path)
         return nn
 
     def __repr__(self) -> str:
@@ -447,7 +488,7 @@ class NearestNeighbourBaseline:
         return f"NearestNeighbourBaseline(k={self.k}, metric={self.metric!r}, embedding={self.embedding!r}, n={n})"
 
 
-class ClassMeanOracle:
+class ClassMeanOracle(_RecordsArm):
     """Predict the mean training motion of the image's true class.
 
     An **oracle**: it needs the true label of every test image, which no
@@ -487,8 +528,8 @@ class ClassMeanOracle:
             )
         return self.means_[pos].copy()
 
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write the class means to one bundle."""
+    def save(self, path: str | os.PathLike, *, arm: Arm | None = None) -> Path:
+        """Write the class means (and the arm's record) to one bundle."""
         if not hasattr(self, "means_"):
             raise RuntimeError("this baseline is not fitted yet: call fit(motions, labels) first")
         return save_bundle(
@@ -496,13 +537,13 @@ class ClassMeanOracle:
             {"means": self.means_, "counts": self.counts_},
             kind=self.kind,
             version=1,
-            meta={"classes": [str(c) for c in self.classes_]},
+            meta={"classes": [str(c) for c in self.classes_], **self._record_meta(arm)},
         )
 
     @classmethod
     @refuse_malformed
-    def load(cls, path: str | os.PathLike) -> ClassMeanOracle:
-        """Read class means written by :meth:`save`."""
+    def load(cls, path: str | os.PathLike, *, arm: Arm | None = None) -> ClassMeanOracle:
+        """Read class means written by :meth:`save`; with ``arm``, refuse it unless the file was made for it."""
         arrays, header = load_bundle(path, kind=cls.kind, versions=(1,))
         classes = header["meta"].get("classes")
         means = as_array(arrays["means"], "means", ndim=2)
@@ -514,6 +555,7 @@ class ClassMeanOracle:
             raise ValueError(f"{path}: the class list is not sorted and unique")
         o.means_ = means
         o.counts_ = as_array(arrays["counts"], "counts", dtype=np.int64, shape=(means.shape[0],), min_value=1)
+        o._read_record(header["meta"], arm, path)
         return o
 
     def __repr__(self) -> str:

@@ -36,7 +36,7 @@ from ._validate import as_array, check_float
 
 if TYPE_CHECKING:
     from .motion import BasisFeatures
-    from .robot import Arm
+    from .robot import Arm, WritingPlane
 
 __all__ = [
     "basis_error",
@@ -146,23 +146,24 @@ def letter_size_mm(paths: ArrayLike) -> np.ndarray:
     return np.sqrt((c**2).sum(-1).mean(axis=1))
 
 
-def render_paths(paths: ArrayLike, *, threads: int = 0) -> np.ndarray:
+def render_paths(paths: ArrayLike, *, threads: int = 0, plane: WritingPlane | None = None) -> np.ndarray:
     """Pen paths (N, T, 3) (base frame, m) -> (N, 784) images with the training renderer.
 
-    The path is mapped back to letter coordinates (the inverse of
+    The path is mapped back to letter coordinates on ``plane`` (the arm's
+    writing plane, default Baxter's; the inverse of
     :func:`assocvae.robot.writing_targets`), normalised into [-1.5, 1.5] as
     training strokes are, and drawn by :func:`assocvae.data.render`, so the
-    image of the true motion's pen path reproduces the training image.
+    image of the true motion's pen path reproduces the training image. (The
+    normalisation removes the plane's origin and scale: every horizontal
+    plane with the same letter map gives the same image.)
     """
     from .data import normalize, render
-    from .robot.writing import WRITING_ORIGIN, WRITING_SCALE
+    from .robot.writing import BAXTER_PLANE
 
     p = _paths_arg(paths, "paths")
     if p.shape[2] != 3:
         raise ValueError(f"paths: expected (N, T, 3) pen paths in metres, got {p.shape}")
-    uv = np.empty(p.shape[:2] + (2,))
-    uv[..., 0] = -(p[..., 1] - WRITING_ORIGIN[1]) / WRITING_SCALE
-    uv[..., 1] = -(p[..., 0] - WRITING_ORIGIN[0]) / WRITING_SCALE
+    uv = (plane if plane is not None else BAXTER_PLANE).letter_coordinates(p)
     return render(normalize(uv), threads=threads)
 
 
@@ -309,7 +310,7 @@ def score_predictions(
     size = letter_size_mm(paths) / np.maximum(letter_size_mm(truth), 1e-9)
     iou = coh = coh_fold = np.full(len(b), np.nan)
     if images is not None or classifier is not None:
-        rendered = render_paths(paths)
+        rendered = render_paths(paths, plane=arm.writing_plane)
         if images is not None:
             iou = ink_iou(rendered, as_array(images, "images", shape=(len(b), rendered.shape[1])))
         if classifier is not None:

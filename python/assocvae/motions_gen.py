@@ -1,7 +1,8 @@
 """Motion data generation: handwriting set -> (image, arm motion) pairs.
 
-For every letter: Cartesian targets on the writing plane, path IK seeded from
-:data:`assocvae.robot.WRITING_Q0`, the writing iLQR (:mod:`assocvae.ilqr`)
+For every letter: Cartesian targets on the arm's writing plane, path IK seeded
+from the plane's ``q0`` (Baxter's: :data:`assocvae.robot.WRITING_Q0`), the
+writing iLQR (:mod:`assocvae.ilqr`)
 and the basis-function weights x_m of the optimised joint trajectories -- all
 in one C++ pass per chunk of samples over every core, with the GIL released.
 
@@ -73,7 +74,9 @@ class MotionPairs:
     set), ``report`` (per-sample arrays: iterations, converged, cost, ...,
     mean/max tracking error in mm), ``failed_index``/``failed_reason`` (the
     samples that could not be generated), ``meta`` (basis and solver
-    settings, joint names, source).
+    settings, joint names, source, and ``robot``: the arm's record,
+    :func:`assocvae.robot.arm_record`; :attr:`robot` reads it, Baxter's for
+    files written before it was recorded).
     """
 
     images: np.ndarray
@@ -101,6 +104,19 @@ class MotionPairs:
             f"MotionPairs({len(self)} pairs, {len(self.failed_index)} failed, xm dim {self.xm.shape[1]}, "
             f"basis {self.meta.get('basis', {}).get('kind')})"
         )
+
+    @property
+    def robot(self) -> dict:
+        """The record of the arm these motions were made for (``name``, ``fingerprint``, ``plane``)."""
+        from .robot import recorded_arm
+
+        return recorded_arm(self.meta)
+
+    def check_arm(self, arm: Arm, what: str = "the motion pairs") -> None:
+        """Refuse ``arm`` unless these motions were made for it (:class:`assocvae.robot.ArmMismatchError`)."""
+        from .robot import check_arm
+
+        check_arm(self.robot, arm, what)
 
     @property
     def xm_standardized(self) -> np.ndarray:
@@ -294,12 +310,15 @@ def _plan(
     max_max_error_mm: float | None,
 ) -> _Plan:
     """Read and check the input and settings of :func:`generate_motions`."""
+    from .robot import BAXTER_PLANE
     from .robot import Arm as _Arm
 
     S, images, labels, writers = _inputs(dataset)
     N, T = S.shape[:2]
     if arm is None:
         arm = _Arm.baxter_right()
+    if not isinstance(arm, _Arm):
+        raise TypeError(f"arm: expected an assocvae.robot.Arm, got {type(arm).__name__}")
     cost, options = _ilqr._settings(cost, options)
     check_choice(basis, "basis", ("sigmoid", "gaussian"))
     n_basis = check_int(n_basis, "n_basis", min_value=1, max_value=T - 1)
@@ -322,6 +341,9 @@ def _plan(
         "thresholds": {"max_mean_error_mm": max_mean_error_mm, "max_max_error_mm": max_max_error_mm},
         "format": _VERSION,
     }
+    if arm.writing_plane != BAXTER_PLANE:
+        # Only another plane enters the settings, so that Baxter's fingerprints (and cached chunks) are unchanged.
+        settings["plane"] = arm.writing_plane.to_dict()
     out = Path(out) if out is not None else None
     parts = out.parent / (out.name + ".parts") if out is not None else None
     return _Plan(
@@ -415,6 +437,8 @@ def generate_motions(
         max_mean_error_mm=max_mean_error_mm,
         max_max_error_mm=max_max_error_mm,
     )
+    from .robot import arm_record
+
     S, images, labels, writers, arm, n_basis = plan.S, plan.images, plan.labels, plan.writers, plan.arm, plan.n_basis
     settings, fp, whole, out, parts = plan.settings, plan.fp, plan.whole, plan.out, plan.parts
     N = S.shape[0]
@@ -483,6 +507,7 @@ def generate_motions(
     meta = dict(settings)
     meta["n_source"] = int(N)
     meta["fingerprint"], meta["input"] = fp, whole
+    meta["robot"] = arm_record(arm)  # which arm (name, fingerprint, plane): outside the settings' fingerprint
     meta["stop_reasons"] = list(_ilqr.STOP_REASONS)
     pairs = MotionPairs(
         images=images[rows],

@@ -64,6 +64,7 @@ __all__ = [
     "image_to_motion",
     "load_skill",
     "save_skill",
+    "skill_meta",
 ]
 
 # The engine's defaults of the model, EM and completion settings the run exposes.
@@ -126,6 +127,8 @@ class RunConfig:
     # the letter classifier that judges coherence (k-NN on PCA codes)
     classifier_k: int = 5
     threads: int = 0
+    # the arm that writes (assocvae.robot.ROBOTS): "baxter" (the paper's) or "panda" (the Franka Panda, extra "panda")
+    robot: str = "baxter"
     # solve the arm motions as Ray tasks (assocvae.cluster): None = no Ray; "local" = a local instance
     # (ray_cpus CPUs, default all); "auto" or "HOST:PORT" = join a cluster. Same pairs either way.
     ray: str | None = None
@@ -222,6 +225,10 @@ class RunConfig:
         check_int(self.cem_iterations, "cem_iterations", min_value=1)
         check_int(self.cem_samples, "cem_samples", min_value=2)
         check_int(self.threads, "threads", min_value=0)
+        from .robot import ROBOTS
+
+        if not isinstance(self.robot, str) or self.robot not in ROBOTS:
+            raise ValueError(f"robot: must be one of {', '.join(ROBOTS)}, got {self.robot!r}")
         if self.ray is not None and not isinstance(self.ray, str):
             raise ValueError(f"ray: expected None, 'local', 'auto' or HOST:PORT, got {self.ray!r}")
         if self.ray_cpus is not None:
@@ -367,34 +374,87 @@ def _train_vae(
     return vae, vae.fit(X[tr], M[tr], **kw)
 
 
+def _arm_arg(arm: Arm | str | None) -> Arm:
+    from .robot import Arm, arm_for
+
+    if arm is None:
+        return arm_for("baxter")
+    if isinstance(arm, str):
+        return arm_for(arm)
+    if not isinstance(arm, Arm):
+        raise TypeError(f"arm: expected an assocvae.robot.Arm or a robot name, got {type(arm).__name__}")
+    return arm
+
+
+def skill_meta(basis: dict, arm: Arm | str | None = None) -> dict:
+    """The metadata :func:`save_skill` stores: the basis settings and the arm's record.
+
+    ``robot`` is :func:`assocvae.robot.arm_record`; ``arm`` is the arm's name
+    (``"baxter_right"`` for Baxter, as before arms were recorded, so older
+    versions still read Baxter's models and refuse the others).
+    """
+    from .robot import arm_record
+
+    a = _arm_arg(arm)
+    return {"basis": dict(basis), "arm": "baxter_right" if a.name == "baxter" else a.name, "robot": arm_record(a)}
+
+
 def save_skill(
-    model: AssociativeVAE, path: str | os.PathLike, *, basis: dict, arm: str = "baxter_right", extra: dict | None = None
+    model: AssociativeVAE,
+    path: str | os.PathLike,
+    *,
+    basis: dict,
+    arm: Arm | str | None = None,
+    extra: dict | None = None,
 ) -> Path:
-    """Save a trained model together with what turns its motions into joint trajectories."""
-    model.save(path, meta={"basis": dict(basis), "arm": arm, **(extra or {})})
+    """Save a trained model together with what turns its motions into joint trajectories.
+
+    ``arm``: the arm the model was trained for (an :class:`~assocvae.robot.Arm`
+    or a name of :data:`assocvae.robot.ROBOTS`; default Baxter's); its record
+    (name, fingerprint, writing plane) is saved, and :func:`load_skill` refuses
+    another arm.
+    """
+    model.save(path, meta={**skill_meta(basis, arm), **(extra or {})})
     return Path(path)
 
 
+def _skill_arm(meta: dict, what: str, arm: Arm | None) -> Arm:
+    """The arm a model's ``meta`` records (Baxter's without a record), checked against ``arm`` when given."""
+    from .robot import ROBOTS, arm_for, check_arm, recorded_arm
+
+    rec = recorded_arm(meta)
+    if arm is None:
+        if rec.get("name") not in ROBOTS:
+            raise ValueError(f"{what}: made for the arm {rec.get('name')!r}, not one of {', '.join(ROBOTS)}: pass arm=")
+        arm = arm_for(str(rec["name"]))
+    check_arm(rec, arm, what)
+    return arm
+
+
 @refuse_malformed
-def load_skill(path: str | os.PathLike) -> tuple[AssociativeVAE, BasisFeatures, Arm]:
-    """Load a model saved by :func:`save_skill` -> ``(model, features, arm)``."""
+def load_skill(path: str | os.PathLike, arm: Arm | str | None = None) -> tuple[AssociativeVAE, BasisFeatures, Arm]:
+    """Load a model saved by :func:`save_skill` -> ``(model, features, arm)``.
+
+    The arm is the one the model records (a model saved before arms were
+    recorded: Baxter's). With ``arm`` (an :class:`~assocvae.robot.Arm` or a
+    robot name), a model made for another arm is refused with
+    :class:`assocvae.robot.ArmMismatchError` naming both.
+    """
     from .motion import BasisFeatures
-    from .robot import Arm
     from .vae import AssociativeVAE
 
+    given = None if arm is None else _arm_arg(arm)
     model = AssociativeVAE.load(path)
     meta = dict(getattr(model, "meta", {}) or {})
     basis = meta.get("basis", {"kind": "sigmoid", "n_basis": 20, "n_steps": 100})
-    arm_name = meta.get("arm", "baxter_right")
-    if arm_name != "baxter_right":
-        raise ValueError(f"{path}: unknown arm {arm_name!r} (this version knows baxter_right)")
-    n_joints = 7
+    a = _skill_arm(meta, str(path), given)
+    n_joints = a.n_joints
     if model.config["motion_dim"] != n_joints * (int(basis["n_basis"]) + 1):
         raise ValueError(
             f"{path}: motion dimension {model.config['motion_dim']} does not fit "
             f"{n_joints} joints x {basis['n_basis']} + 1 basis weights"
         )
-    return model, BasisFeatures.from_config(basis), Arm.baxter_right()
+    return model, BasisFeatures.from_config(basis), a
 
 
 @dataclass
@@ -478,7 +538,10 @@ def image_to_motion(
     (N, 784) / (N, 28, 28) already in the training representation, or raw
     pictures (H, W) with ``preprocess=True``. ``model``: an
     :class:`~assocvae.vae.AssociativeVAE` or the path of a model saved by
-    ``assocvae run`` / :func:`save_skill`. ``masks`` (same shape as the
+    ``assocvae run`` / :func:`save_skill`. ``arm``: the arm that writes
+    (default: the one the model was trained for; a saved model or one whose
+    ``meta`` records another arm is refused with
+    :class:`assocvae.robot.ArmMismatchError`). ``masks`` (same shape as the
     images, 1 = visible): complete the hidden pixels by the cross-entropy
     method (eq. 8) before deriving the motion.
     """
@@ -486,10 +549,16 @@ def image_to_motion(
     from .motion import BasisFeatures
     from .robot import Arm
 
+    if arm is not None and not isinstance(arm, Arm):
+        raise TypeError(f"arm: expected an assocvae.robot.Arm, got {type(arm).__name__}")
     if isinstance(model, (str, os.PathLike)):
-        model, f0, a0 = load_skill(model)
+        model, f0, a0 = load_skill(model, arm)
         features = features or f0
         arm = arm or a0
+    else:
+        meta = dict(getattr(model, "meta", {}) or {})
+        if "robot" in meta or "arm" in meta:  # a model that knows its arm (loaded, or given a record)
+            arm = _skill_arm(meta, "the model", arm)
     features = features or BasisFeatures()
     arm = arm or Arm.baxter_right()
     if isinstance(images, (str, os.PathLike)) or (
@@ -662,10 +731,10 @@ def generate_pairs(config: RunConfig, out: Path, data: DataStage, *, timer: _Tim
     """Stage 2: the arm motion of every letter (IK + iLQR + basis features), resumable in ``out/pairs.npz``."""
     from .motion import BasisFeatures
     from .motions_gen import generate_motions
-    from .robot import Arm
+    from .robot import arm_for
 
     cfg, out, stage = config.validate(), Path(out), _timer(timer)
-    arm = Arm.baxter_right()
+    arm = arm_for(cfg.robot)
     with stage("arm motions (IK + iLQR + basis features)"):
         if cfg.ray is not None:
             from .cluster import generate_motions_ray
@@ -722,7 +791,7 @@ def fit_models(
         (out / "models").mkdir(parents=True, exist_ok=True)
     with stage(f"letter classifier (seed {seed})"):
         clf = experiments.LetterClassifier(cfg.classifier_k).fit(X[tr], L[tr])
-        truth_renders = experiments.render_paths(pairs.path[te], threads=cfg.threads)
+        truth_renders = experiments.render_paths(pairs.path[te], threads=cfg.threads, plane=motions.arm.writing_plane)
         said = clf.predict(X[te])
         judge = {
             "k": cfg.classifier_k,
@@ -757,7 +826,9 @@ def fit_models(
             )
             histories[name] = hist
             if save:
-                files[f"model: {name}"] = str(save_skill(vae, out / "models" / f"{tag}.npz", basis=pairs.meta["basis"]))
+                files[f"model: {name}"] = str(
+                    save_skill(vae, out / "models" / f"{tag}.npz", basis=pairs.meta["basis"], arm=motions.arm)
+                )
             if lam == cfg.assoc_weight:
                 vae_main = vae
     if cfg.gmm:
@@ -787,7 +858,9 @@ def fit_models(
                     )
                 )
                 if save:
-                    files[f"model: GMM {vname}"] = str(bl.save(out / "models" / f"gmm_{vname.replace('+', '_')}.npz"))
+                    files[f"model: GMM {vname}"] = str(
+                        bl.save(out / "models" / f"gmm_{vname.replace('+', '_')}.npz", arm=motions.arm)
+                    )
     if cfg.trivial_baselines:
         with stage(f"nearest-neighbour and class-mean baselines (seed {seed})"):
             t0 = time.perf_counter()
@@ -805,8 +878,10 @@ def fit_models(
                 )
             )
             if save:
-                files["model: nearest neighbour"] = str(nn.save(out / "models" / "nearest_neighbour.npz"))
-                files["model: class mean"] = str(cm.save(out / "models" / "class_mean.npz"))
+                files["model: nearest neighbour"] = str(
+                    nn.save(out / "models" / "nearest_neighbour.npz", arm=motions.arm)
+                )
+                files["model: class mean"] = str(cm.save(out / "models" / "class_mean.npz", arm=motions.arm))
     return ModelsStage(seed, (tr, va, te), clf, judge, models, histories, vae_main, files)
 
 
@@ -1088,7 +1163,7 @@ def _write_report(
 ) -> Path:
     lines = ["# assocvae run report", ""]
     lines += [
-        f"Source: **{cfg.source}**, {len(hs)} handwriting samples in {len(hs.classes)} classes, "
+        f"Arm: **{cfg.robot}**. Source: **{cfg.source}**, {len(hs)} handwriting samples in {len(hs.classes)} classes, "
         f"{len(np.unique(hs.writers))} writers; {motion_quality['pairs']} motion pairs generated, "
         f"{motion_quality['failed']} failed.",
         "",

@@ -12,6 +12,7 @@ import pkgutil
 import sys
 
 from ..cluster import ClusterError
+from ..robot import MissingRobotDataError
 
 __all__ = ["main", "build_parser"]
 
@@ -42,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, TypeError, ClusterError) as exc:
+    except (ValueError, FileNotFoundError, TypeError, ClusterError, MissingRobotDataError) as exc:
         print(f"assocvae {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

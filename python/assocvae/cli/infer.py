@@ -31,6 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--ink", choices=("auto", "dark", "light"), default="auto")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
     p.add_argument("--threads", type=int, default=0)
+    from ._robot import add_robot_argument
+
+    add_robot_argument(p, "the arm that writes (the model must have been trained for it)")
     p.set_defaults(func=infer)
 
 
@@ -54,13 +57,15 @@ def _mask(spec: str, n: int) -> np.ndarray:
 def infer(args: argparse.Namespace) -> int:
     from ..imageio import load_letter_images
     from ..pipeline import image_to_motion
+    from ._robot import arm_from_args
 
+    arm = arm_from_args(args)
     paths = [Path(p) for p in args.images]
     x = load_letter_images(paths, ink=args.ink)
     masks = _mask(args.occluded_mask, len(x)) if args.occluded_mask else None
     if masks is not None:
         x = x * masks
-    res = image_to_motion(x, args.model, masks=masks, threads=args.threads)
+    res = image_to_motion(x, args.model, arm=arm, masks=masks, threads=args.threads)
     names = [p.stem for p in paths]
     if len(set(names)) != len(names):
         names = [f"{i:03d}_{n}" for i, n in enumerate(names)]

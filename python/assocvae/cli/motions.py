@@ -1,6 +1,6 @@
 """``assocvae motions``: generate the arm motions of a handwriting set.
 
-assocvae motions generate set.npz --out pairs.npz [--threads 0] [--chunk-size 256]
+assocvae motions generate set.npz --out pairs.npz [--robot baxter|panda] [--threads 0] [--chunk-size 256]
 assocvae motions info pairs.npz
 """
 
@@ -43,6 +43,7 @@ def add_ray_arguments(
 def _generate(args: argparse.Namespace) -> int:
     from .. import ilqr
     from ..motions_gen import generate_motions
+    from ._robot import arm_from_args
 
     cost = ilqr.WritingCost(position_scale=args.position_scale)
     options = ilqr.SolverOptions(max_iterations=args.iterations)
@@ -57,6 +58,7 @@ def _generate(args: argparse.Namespace) -> int:
         run = generate_motions
     pairs = run(
         args.dataset,
+        arm=arm_from_args(args),
         out=args.out,
         cost=cost,
         options=options,
@@ -81,12 +83,16 @@ def _info(args: argparse.Namespace) -> int:
     from ..motions_gen import MotionPairs
 
     pairs = MotionPairs.load(args.pairs)
+    rec = pairs.robot
     print(f"{args.pairs}: {pairs!r}")
+    print(f"arm: {rec['name']} (fingerprint {rec['fingerprint']})")
     print(pairs.summary())
     return 0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from ._robot import add_robot_argument
+
     p = subparsers.add_parser("motions", help="generate arm motions (IK + iLQR + basis weights) for letters")
     sub = p.add_subparsers(dest="motions_command", metavar="ACTION")
     g = sub.add_parser("generate", help="handwriting set -> motion pairs (resumable, all cores)")
@@ -113,6 +119,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="list letters whose worst tracking error exceeds this as failed",
     )
     add_ray_arguments(g)
+    add_robot_argument(g)
     g.add_argument("--restart", action="store_true", help="ignore finished chunks of an earlier run")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.set_defaults(func=_generate)

@@ -86,6 +86,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from .motions import add_ray_arguments
 
     add_ray_arguments(p, per_task=False)
+    from ._robot import add_robot_argument
+
+    add_robot_argument(p)
     p.set_defaults(func=run_pipeline)
 
 
@@ -117,6 +120,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         "nn_k": args.nn_k,
         "ray": args.ray,
         "ray_cpus": args.ray_cpus,
+        "robot": args.robot,
     }
     if args.early_stopping is not None:
         given["early_stopping"] = args.early_stopping or None

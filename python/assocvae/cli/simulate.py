@@ -52,6 +52,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--no-video", action="store_true", help="skip the GIF")
     p.add_argument("--ink", choices=("auto", "dark", "light"), default="auto", help="ink of the image files")
     p.add_argument("--threads", type=int, default=0)
+    from ._robot import add_robot_argument
+
+    add_robot_argument(p, "the arm that writes (the model or pairs file must have been made for it)")
     p.set_defaults(func=simulate)
 
 
@@ -89,13 +92,11 @@ def simulate(args: argparse.Namespace) -> int:
     except ImportError as exc:
         print(f"assocvae simulate: {exc}", file=sys.stderr)
         return 1
-    from dataclasses import replace
-
-    from ..robot import Arm
     from ..sim import Controller, SceneSpec, WritingSimulator, simulate_letters
+    from ._robot import arm_from_args
 
-    arm = Arm.baxter_right()
-    spec = replace(SceneSpec(), press_depth=args.press_depth_mm * 1e-3, friction=args.friction)
+    arm = arm_from_args(args)
+    spec = SceneSpec.for_arm(arm, press_depth=args.press_depth_mm * 1e-3, friction=args.friction)
     if not 0 <= spec.press_depth < spec.tip_radius:
         raise ValueError(
             f"--press-depth-mm: expected a value in [0, {1000 * spec.tip_radius:g}), got {args.press_depth_mm}"
@@ -118,11 +119,7 @@ def simulate(args: argparse.Namespace) -> int:
         bad = [i for i in args.index if not 0 <= i < len(P)]
         if bad:
             raise ValueError(f"--index: {bad} out of range: {path} holds {len(P)} motions (0..{len(P) - 1})")
-        fp = (P.meta.get("arm") or {}).get("model")
-        if fp is not None and fp != arm.fingerprint():
-            raise ValueError(
-                f"{path}: its motions were made for another arm (fingerprint {fp}, this one {arm.fingerprint()})"
-            )
+        P.check_arm(arm, str(path))
         idx = np.asarray(args.index)
         q, images = P.q[idx], P.images[idx]
         labels = [str(v) for v in P.labels[idx]] if args.labels is None else _labels(args.labels, len(idx))
@@ -145,7 +142,7 @@ def simulate(args: argparse.Namespace) -> int:
         if not Path(args.model).is_file():
             raise FileNotFoundError(f"--model: file not found: {args.model}")
         x = load_letter_images(paths, ink=args.ink)
-        motion = image_to_motion(x, args.model, threads=args.threads)
+        motion = image_to_motion(x, args.model, arm=arm, threads=args.threads)
         q, images = motion.q, motion.images
         labels = _labels(args.labels, len(paths))
         names = [p.stem for p in paths]

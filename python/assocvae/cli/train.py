@@ -1,4 +1,11 @@
-"""``assocvae train``: fit an associative VAE on image/motion pairs."""
+"""``assocvae train``: fit an associative VAE on image/motion pairs.
+
+The model records the arm it is trained for (``--robot``, default baxter) and
+the basis settings, so that ``assocvae infer`` and ``simulate`` turn its
+motions into joint trajectories of that arm and refuse another. A
+motion-pairs file (``assocvae motions generate``) made for another arm than
+``--robot`` is refused.
+"""
 
 from __future__ import annotations
 
@@ -24,7 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Train an associative VAE on an .npz of pairs: images (N, 784) in [0, 1] under "
         "'images' and motion features (N, 147) under 'xm' (or 'motions'); either may be absent for "
         "a single-modality VAE. A random validation split is held out for the loss report and "
-        "early stopping.",
+        "early stopping. The model records the arm (--robot) and, from a motion-pairs file, its basis settings.",
     )
     p.add_argument("pairs", help="input .npz with 'images' and/or 'xm'")
     p.add_argument("--out", required=True, help="output model file (.npz)")
@@ -58,6 +65,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="continue the run saved in the checkpoint, if there is one (same data and settings)",
     )
     p.add_argument("--no-progress", action="store_true")
+    from ._robot import add_robot_argument
+
+    add_robot_argument(p, "the arm whose motions these are")
     p.set_defaults(func=run)
 
 
@@ -68,14 +78,32 @@ def _pick(z: np.lib.npyio.NpzFile, keys: Iterable[str]) -> np.ndarray | None:
     return None
 
 
+def _bundle_meta(z: np.lib.npyio.NpzFile, name: str) -> dict | None:
+    """The metadata of an assocvae bundle (a motion-pairs file ...), None for a plain .npz."""
+    if "__header__" not in z.files:
+        return None
+    try:
+        header = json.loads(bytes(z["__header__"]).decode("utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{name}: unreadable header ({exc})") from None
+    meta = header.get("meta", {}) if isinstance(header, dict) else None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{name}: the header's meta is not a mapping")
+    return meta
+
+
 def run(args: argparse.Namespace) -> int:
     import io
 
     from .._io import atomic_write, check_archive_sizes
     from .._validate import check_float
+    from ..pipeline import skill_meta
+    from ..robot import check_arm, recorded_arm
     from ..vae import AssociativeVAE
+    from ._robot import arm_from_args
 
     check_float(args.val_fraction, "--val-fraction", min_value=0.0, max_value=0.9)
+    arm = arm_from_args(args)
     try:
         data = Path(args.pairs).read_bytes()
         if data[:2] == b"PK":  # .npz: refuse zip bombs before inflating anything
@@ -85,6 +113,11 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"{args.pairs}: cannot read ({exc})") from None
     with z:
         images, motions = _pick(z, _IMAGE_KEYS), _pick(z, _MOTION_KEYS)
+        meta = _bundle_meta(z, args.pairs)
+    basis = {"kind": "sigmoid", "n_basis": 20, "n_steps": 100}
+    if meta is not None and "basis" in meta:  # a motion-pairs file: its arm must be --robot's
+        check_arm(recorded_arm(meta), arm, args.pairs)
+        basis = dict(meta["basis"])
     if images is None and motions is None:
         raise ValueError(
             f"{args.pairs}: holds neither images ({'/'.join(_IMAGE_KEYS)}) nor motions ({'/'.join(_MOTION_KEYS)})"
@@ -134,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
         checkpoint_every=every or 1,
         resume_from=resume_from,
     )
-    model.save(args.out)
+    model.save(args.out, meta=skill_meta(basis, arm))
     last = {k: v[-1] for k, v in hist["train"].items()}
     msg = f"trained {hist['epochs']} epochs on {len(tr_idx)} pairs; final train loss {last['total']:.4g}"
     if hist["validation"] is not None:

@@ -32,6 +32,7 @@ from .robots import (
     arm_for,
     arm_record,
     check_arm,
+    legacy_record,
     recorded_arm,
     robot_name_of,
 )
@@ -63,6 +64,7 @@ __all__ = [
     "arm_for",
     "arm_record",
     "check_arm",
+    "legacy_record",
     "recorded_arm",
     "robot_name_of",
     "Chain",

@@ -373,8 +373,7 @@ class Arm:
 
     def __repr__(self) -> str:
         return (
-            f"Arm({self.name!r}: {self.base_link!r} -> {self.tip_link!r}, "
-            f"{self._n} joints, {self.moving_mass:.3f} kg)"
+            f"Arm({self.name!r}: {self.base_link!r} -> {self.tip_link!r}, {self._n} joints, {self.moving_mass:.3f} kg)"
         )
 
     # ------------------------------------------------------------------ helpers

@@ -86,18 +86,28 @@ def recorded_arm(meta: Mapping[str, Any] | None) -> dict[str, Any]:
     """The arm record in a file's metadata ``meta`` (its ``"robot"`` entry).
 
     Without one (files from before arms were recorded, or a plain
-    ``"arm": "baxter_right"``) the arm is Baxter's: :func:`legacy_record`.
+    ``"arm": "baxter_right"``) the arm is Baxter's: :func:`legacy_record`; a
+    motion-pairs file of that time whose settings name another arm's
+    fingerprint gives that fingerprint under the name ``"unnamed arm"``.
     """
     rec = (meta or {}).get("robot")
     if rec is None:
         old = (meta or {}).get("arm")
-        if old is not None and not isinstance(old, (str, dict)):
+        if isinstance(old, Mapping) and isinstance(old.get("model"), str):
+            # a motion-pairs file's settings: the arm's fingerprint without a name
+            base = legacy_record()
+            if old["model"] == base["fingerprint"]:
+                return dict(base)
+            return {"name": "unnamed arm", "fingerprint": old["model"]}
+        if old is not None and not isinstance(old, str):
             raise ValueError(f"arm record: expected a name, got {old!r}")
         if isinstance(old, str) and _ALIASES.get(old, old) != "baxter":
             raise ValueError(f"arm record: unknown arm {old!r}; known: {', '.join(ROBOTS)}")
         return dict(legacy_record())
-    if not isinstance(rec, Mapping) or not isinstance(rec.get("name"), str) or not isinstance(
-        rec.get("fingerprint"), str
+    if (
+        not isinstance(rec, Mapping)
+        or not isinstance(rec.get("name"), str)
+        or not isinstance(rec.get("fingerprint"), str)
     ):
         raise ValueError(f"arm record: expected a mapping with 'name' and 'fingerprint', got {rec!r}")
     return dict(rec)

@@ -163,7 +163,8 @@ def writing_orientation(arm: Arm | None = None) -> np.ndarray:
     q0 = arm.writing_plane.q0_array
     if q0.size != arm.n_joints:
         raise ValueError(
-            f"arm: its writing plane {arm.writing_plane.name!r} has a {q0.size}-joint seed, the arm {arm.n_joints} joints"
+            f"arm: its writing plane {arm.writing_plane.name!r} has a {q0.size}-joint seed, "
+            f"the arm {arm.n_joints} joints"
         )
     return arm.fk(q0)[1]
 

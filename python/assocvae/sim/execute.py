@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike
 
 from .._validate import as_array, check_float
 from ..robot.arm import Arm
-from ..robot.writing import WRITING_ORIGIN, WRITING_SCALE
+from ..robot.writing import BAXTER_PLANE, WritingPlane
 from . import _mujoco
 from .model import JointLimits, SceneSpec, urdf_joint_limits, writing_scene_xml
 
@@ -291,7 +291,12 @@ class WritingSimulator:
         mj = _mujoco.require()
         self.arm = arm if arm is not None else Arm.baxter_right()
         self.controller = controller if controller is not None else Controller()
-        spec = spec if spec is not None else SceneSpec()
+        spec = spec if spec is not None else SceneSpec.for_arm(self.arm)
+        if spec.letter_plane != self.arm.writing_plane:
+            raise ValueError(
+                f"spec: its letter plane {spec.letter_plane.name!r} is not the arm's writing plane "
+                f"{self.arm.writing_plane.name!r} (use SceneSpec.for_arm(arm, ...))"
+            )
         if abs(spec.timestep - 1.0 / self.controller.rate) > 1e-12:
             from dataclasses import replace
 
@@ -442,12 +447,10 @@ class WritingSimulator:
 
 
 # ---------------------------------------------------------------------- ink -> image
-def _letter_coords(p: np.ndarray) -> np.ndarray:
-    """Base-frame points (..., 3) -> letter coordinates (..., 2) (inverse of ``writing_targets``)."""
-    uv = np.empty(p.shape[:-1] + (2,))
-    uv[..., 0] = -(p[..., 1] - WRITING_ORIGIN[1]) / WRITING_SCALE
-    uv[..., 1] = -(p[..., 0] - WRITING_ORIGIN[0]) / WRITING_SCALE
-    return uv
+def _letter_coords(p: np.ndarray, plane: WritingPlane | None = None) -> np.ndarray:
+    """Base-frame points (..., 3) -> letter coordinates (..., 2) on ``plane`` (default Baxter's;
+    the inverse of ``writing_targets``)."""
+    return (plane if plane is not None else BAXTER_PLANE).letter_coordinates(np.asarray(p, dtype=float))
 
 
 def ink_strokes(execution: Execution, min_points: int = 2) -> list:
@@ -470,7 +473,7 @@ def _resample(stroke: np.ndarray, n: int) -> np.ndarray:
     return np.stack([np.interp(grid, s, stroke[:, j]) for j in range(stroke.shape[1])], axis=1)
 
 
-def render_ink(strokes: list, n_points: int = 100) -> np.ndarray:
+def render_ink(strokes: list, n_points: int = 100, plane: WritingPlane | None = None) -> np.ndarray:
     """Ink strokes (list of ``(k, 3)`` in metres) -> a 28x28 image (784,) with the training renderer.
 
     As the training images are made (docs/design.md §2-§3): in letter
@@ -484,7 +487,7 @@ def render_ink(strokes: list, n_points: int = 100) -> np.ndarray:
     strokes = [np.asarray(s, dtype=float) for s in strokes if len(s) >= 2]
     if not strokes:
         return np.zeros(784, dtype=np.float32)
-    uv = [_letter_coords(s) for s in strokes]
+    uv = [_letter_coords(s, plane) for s in strokes]
     lengths = np.array([np.linalg.norm(np.diff(s, axis=0), axis=1).sum() for s in uv])
     total = lengths.sum()
     share = lengths / total if total > 0 else np.full(len(uv), 1.0 / len(uv))

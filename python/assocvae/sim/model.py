@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from ..robot.arm import Arm
-from ..robot.writing import WRITING_ORIGIN
+from ..robot.writing import BAXTER_PLANE, WritingPlane
 
 __all__ = ["SceneSpec", "JointLimits", "urdf_joint_limits", "writing_scene_xml", "rotation_to_quaternion"]
 
@@ -113,10 +113,14 @@ class SceneSpec:
     top around ``table_centre``. ``ink_gap``: the pen inks while its tip is
     within this distance of the paper (MuJoCo's soft contact lets a pen that
     rests on the paper hover there by microns from one step to the next).
+    ``letter_plane``: the arm's writing plane, which maps ink back to letter
+    coordinates. The defaults are Baxter's plane; :meth:`for_arm` places
+    the table under another arm's (``plane_z``, ``table_centre`` and
+    ``letter_plane`` from ``arm.writing_plane``).
     """
 
-    plane_z: float = float(WRITING_ORIGIN[2])
-    table_centre: tuple = (float(WRITING_ORIGIN[0]), float(WRITING_ORIGIN[1]))
+    plane_z: float = BAXTER_PLANE.origin[2]
+    table_centre: tuple = (BAXTER_PLANE.origin[0], BAXTER_PLANE.origin[1])
     table_size: tuple = (0.15, 0.15)
     table_thickness: float = 0.02
     tip_radius: float = 0.001
@@ -127,6 +131,17 @@ class SceneSpec:
     timestep: float = 0.001
     damping: bool = True  #: include the URDF's joint damping
     torque_limits: bool = True  #: clamp the motors to the URDF's effort limits
+    letter_plane: WritingPlane = BAXTER_PLANE
+
+    @classmethod
+    def for_arm(cls, arm: Arm, **overrides: Any) -> SceneSpec:
+        """The scene with the table's top on ``arm``'s writing plane, centred on its letter origin."""
+        plane = arm.writing_plane
+        base: dict[str, Any] = dict(
+            plane_z=plane.origin[2], table_centre=(plane.origin[0], plane.origin[1]), letter_plane=plane
+        )
+        base.update(overrides)
+        return cls(**base)
 
     @property
     def table_top(self) -> float:
@@ -173,7 +188,7 @@ def writing_scene_xml(arm: Arm | None = None, spec: SceneSpec | None = None) -> 
     cameras ``side``, ``front`` and ``top``.
     """
     arm = arm if arm is not None else Arm.baxter_right()
-    spec = spec if spec is not None else SceneSpec()
+    spec = spec if spec is not None else SceneSpec.for_arm(arm)
     limits = urdf_joint_limits(arm)
     segs = arm.chain.segments
     n_moving = sum(1 for s in segs if s.revolute)
@@ -226,12 +241,16 @@ def writing_scene_xml(arm: Arm | None = None, spec: SceneSpec | None = None) -> 
         conaffinity=str(_TABLE[1]),
         friction=_f([spec.friction, 0.005, 0.0001]),
     )
-    ET.SubElement(world, "geom", name="floor", type="plane", size="2 2 0.1", pos="0 0 -0.9", rgba=".5 .5 .5 1",
-                  contype="0", conaffinity="0")  # fmt: skip
-    ET.SubElement(world, "geom", name="torso", type="box", size="0.12 0.12 0.25", pos="-0.06 0 0.2", rgba=".6 .1 .1 1",
-                  contype="0", conaffinity="0")  # fmt: skip
-    ET.SubElement(world, "geom", name="pedestal", type="cylinder", size="0.12 0.45", pos="0 0 -0.45", rgba=".3 .3 .3 1",
-                  contype="0", conaffinity="0")  # fmt: skip
+    if arm.name == "baxter":  # Baxter's torso and pedestal, drawn only
+        ET.SubElement(world, "geom", name="floor", type="plane", size="2 2 0.1", pos="0 0 -0.9", rgba=".5 .5 .5 1",
+                      contype="0", conaffinity="0")  # fmt: skip
+        ET.SubElement(world, "geom", name="torso", type="box", size="0.12 0.12 0.25", pos="-0.06 0 0.2",
+                      rgba=".6 .1 .1 1", contype="0", conaffinity="0")  # fmt: skip
+        ET.SubElement(world, "geom", name="pedestal", type="cylinder", size="0.12 0.45", pos="0 0 -0.45",
+                      rgba=".3 .3 .3 1", contype="0", conaffinity="0")  # fmt: skip
+    else:  # another arm stands on the floor beside the table (drawn only)
+        ET.SubElement(world, "geom", name="floor", type="plane", size="2 2 0.1", pos="0 0 -0.001", rgba=".5 .5 .5 1",
+                      contype="0", conaffinity="0")  # fmt: skip
 
     parent = world
     depth = 0

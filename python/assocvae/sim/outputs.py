@@ -6,13 +6,15 @@ import io
 import json
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._io import atomic_write
+from ..robot.robots import arm_record
+from ..robot.writing import WritingPlane
 from .execute import Execution, WritingSimulator, _letter_coords, ink_strokes, render_ink
 
 __all__ = ["SimulatedLetter", "score_execution", "paths_figure", "render_video", "simulate_letters", "NoRenderer"]
@@ -56,8 +58,9 @@ def score_execution(
     from ..experiments import ink_iou, render_paths, shape_error_mm
 
     strokes = ink_strokes(execution)
-    ink_img = render_ink(strokes)
-    plan_img = np.asarray(render_paths(execution.plan_path[None]), dtype=np.float32).reshape(-1)
+    plane = execution.spec.letter_plane
+    ink_img = render_ink(strokes, plane=plane)
+    plan_img = np.asarray(render_paths(execution.plan_path[None], plane=plane), dtype=np.float32).reshape(-1)
     scores: dict[str, Any] = dict(execution.metrics())
     scores["ink_strokes"] = len(strokes)
     scores["ink_iou_plan"] = float(ink_iou(ink_img[None], plan_img[None])[0])
@@ -84,9 +87,9 @@ def score_execution(
     return ink_img, plan_img, scores
 
 
-def _mm_plane(p: np.ndarray) -> np.ndarray:
-    """Base-frame points -> letter orientation in mm (u right, v up), as the letter reads."""
-    return _letter_coords(p) * 30.0
+def _mm_plane(p: np.ndarray, plane: WritingPlane) -> np.ndarray:
+    """Base-frame points -> letter orientation in mm (u right, v up) on ``plane``, as the letter reads."""
+    return _letter_coords(p, plane) * (1000.0 * plane.scale)
 
 
 def paths_figure(letter: SimulatedLetter) -> Any:
@@ -99,12 +102,13 @@ def paths_figure(letter: SimulatedLetter) -> Any:
     fig = plt.figure(figsize=(15, 8.2))
     gs = fig.add_gridspec(2, 4, height_ratios=[1.25, 1])
     ax = fig.add_subplot(gs[0, :2])
-    plan = _mm_plane(ex.plan_path)
-    exe = _mm_plane(ex.pen[m])
+    plane = ex.spec.letter_plane
+    plan = _mm_plane(ex.plan_path, plane)
+    exe = _mm_plane(ex.pen[m], plane)
     ax.plot(plan[:, 0], plan[:, 1], "o-", ms=2.5, lw=1.0, color="tab:blue", label="plan (FK of the joint samples)")
     ax.plot(exe[:, 0], exe[:, 1], "-", lw=0.8, color="tab:orange", label="executed pen tip (1 kHz)")
     for k, s in enumerate(ink_strokes(ex)):
-        inkp = _mm_plane(s)
+        inkp = _mm_plane(s, plane)
         ax.plot(inkp[:, 0], inkp[:, 1], "-", lw=3.0, alpha=0.35, color="k", label="ink" if k == 0 else None)
     ax.set_aspect("equal")
     ax.set_xlabel("letter u [mm]")
@@ -326,7 +330,8 @@ def simulate_letters(
         },
         "coherence": mean("coherent"),
         "video": video_note or ("written" if video else "not requested (--no-video)"),
-        "scene": letters[0].execution.spec.__dict__ if letters else {},
+        "robot": arm_record(sim.arm),
+        "scene": asdict(letters[0].execution.spec) if letters else {},
         "controller": letters[0].execution.controller.__dict__ if letters else {},
     }
     text = json.dumps(summary, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
