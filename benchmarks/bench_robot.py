@@ -1,12 +1,14 @@
 """Kinematics / dynamics calls per second: assocvae.robot against Pinocchio's
 Python API in the same run, single calls and batches; IK path time per letter.
 
-    PYTHONPATH=python python benchmarks/bench_robot.py [--batch 20000] [--repeat 3]
+    PYTHONPATH=python python benchmarks/bench_robot.py [--robot baxter|panda] [--batch 20000] [--repeat 3]
 
-Both sides use the same Baxter right-arm URDF (the one shipped with the
-package, 7 joints). Single calls: one configuration per Python call (ours
-through the public ``Arm`` API, which validates its arguments, and through the
-compiled ``ArmModel``). Batches: ours is one call over N configurations
+Both sides use the same URDF: the Baxter right arm shipped with the package
+(default) or, with ``--robot panda``, the Franka Panda of example-robot-data
+(7 joints each; the tool frame: ``right_gripper``, ``panda_hand_tcp``).
+Single calls: one configuration per Python call (ours through the public
+``Arm`` API, which validates its arguments, and through the compiled
+``ArmModel``). Batches: ours is one call over N configurations
 (threads=1 and all cores); Pinocchio has no batched Python API, so its batch is
 the Python loop a user would write. Pinocchio's d(Mu)/dq is
 computeRNEADerivatives(q, 0, u) with gravity off (it also returns dtau/dv and
@@ -22,7 +24,10 @@ import argparse
 import time
 
 import numpy as np
-from assocvae.robot import Arm, baxter_right_urdf, writing_ik
+from assocvae.robot import ROBOTS, arm_for, writing_ik
+
+#: The Pinocchio frame of each arm's tool point (Arm.fk's frame).
+TOOL_FRAME = {"baxter": "right_gripper", "panda": "panda_hand_tcp"}
 
 
 def rate(fn, n_calls: int, repeat: int) -> float:
@@ -68,9 +73,10 @@ def main() -> None:
     ap.add_argument("--calls", type=int, default=20000, help="single calls per measurement")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--letters", type=int, default=200)
+    ap.add_argument("--robot", choices=ROBOTS, default="baxter", help="the arm (default baxter)")
     args = ap.parse_args()
 
-    arm = Arm.baxter_right()
+    arm = arm_for(args.robot)
     model = arm.model
     n = arm.n_joints
     Q = arm.random_configurations(args.batch, seed=0)
@@ -119,18 +125,27 @@ def main() -> None:
     try:
         import pinocchio as pin
 
-        pm = pin.buildModelFromUrdf(str(baxter_right_urdf()))
+        pm = pin.buildModelFromUrdf(str(arm.source))
         pd = pm.createData()
-        fid = pm.getFrameId("right_gripper")
-        zero = np.zeros(n)
+        fid = pm.getFrameId(TOOL_FRAME[args.robot])
+        # the arm's joints in Pinocchio's configuration (the Panda's model also has its two finger joints, at 0)
+        iq = [pm.joints[pm.getJointId(nm)].idx_q for nm in arm.joint_names]
+        iv = [pm.joints[pm.getJointId(nm)].idx_v for nm in arm.joint_names]
+
+        def full(x, index=iq, size=pm.nq):
+            out = np.zeros(size)
+            out[index] = x
+            return out
+
+        Q_p, QD_p, QDD_p = (np.stack([full(x, i, m) for x in X]) for X, i, m in
+                            ((Q, iq, pm.nq), (QD, iv, pm.nv), (QDD, iv, pm.nv)))  # fmt: skip
+        q_p, qd_p, qdd_p = Q_p[0], QD_p[0], QDD_p[0]
+        zero = np.zeros(pm.nv)
         # Check once that both sides compute the same thing.
-        pin.framesForwardKinematics(pm, pd, q)
+        pin.framesForwardKinematics(pm, pd, q_p)
         assert np.allclose(pd.oMf[fid].translation, arm.fk(q)[0], atol=1e-9)
-        assert np.allclose(
-            pin.crba(pm, pd, q)[np.triu_indices(n)],
-            arm.mass_matrix(q)[np.triu_indices(n)],
-            atol=1e-9,
-        )
+        Mp = pin.crba(pm, pd, q_p)[np.ix_(iv, iv)]
+        assert np.allclose(Mp[np.triu_indices(n)], arm.mass_matrix(q)[np.triu_indices(n)], atol=1e-9)
 
         def pfk(x):
             pin.framesForwardKinematics(pm, pd, x)
@@ -155,27 +170,29 @@ def main() -> None:
             return pd.oMf[fid].translation, J, pcrba(x), pdmu(x, u)
 
         pin_single = {
-            "FK": lambda: pfk(q),
-            "Jacobian": lambda: pjac(q),
-            "M(q)": lambda: pcrba(q),
-            "RNEA": lambda: pin.rnea(pm, pd, q, qd, qdd),
-            "d(Mu)/dq": lambda: pdmu(q, qdd),
-            "d(Mu)/dq dual": lambda: pdmu(q, qdd),
-            "dRNEA/dq,dqd": lambda: pin.computeRNEADerivatives(pm, pd, q, qd, qdd),
-            "effort terms": lambda: peffort(q, qdd),
+            "FK": lambda: pfk(q_p),
+            "Jacobian": lambda: pjac(q_p),
+            "M(q)": lambda: pcrba(q_p),
+            "RNEA": lambda: pin.rnea(pm, pd, q_p, qd_p, qdd_p),
+            "d(Mu)/dq": lambda: pdmu(q_p, qdd_p),
+            "d(Mu)/dq dual": lambda: pdmu(q_p, qdd_p),
+            "dRNEA/dq,dqd": lambda: pin.computeRNEADerivatives(pm, pd, q_p, qd_p, qdd_p),
+            "effort terms": lambda: peffort(q_p, qdd_p),
         }
         nb = min(args.batch, 5000)
         pin_batch = (
             nb,
             {
-                "FK": lambda: [pfk(x) for x in Q[:nb]],
-                "Jacobian": lambda: [pjac(x) for x in Q[:nb]],
-                "M(q)": lambda: [pcrba(x) for x in Q[:nb]],
-                "RNEA": lambda: [pin.rnea(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)],
-                "d(Mu)/dq": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
-                "d(Mu)/dq dual": lambda: [pdmu(Q[i], QDD[i]) for i in range(nb)],
-                "dRNEA/dq,dqd": lambda: [pin.computeRNEADerivatives(pm, pd, Q[i], QD[i], QDD[i]) for i in range(nb)],
-                "effort terms": lambda: [peffort(Q[i], QDD[i]) for i in range(nb)],
+                "FK": lambda: [pfk(x) for x in Q_p[:nb]],
+                "Jacobian": lambda: [pjac(x) for x in Q_p[:nb]],
+                "M(q)": lambda: [pcrba(x) for x in Q_p[:nb]],
+                "RNEA": lambda: [pin.rnea(pm, pd, Q_p[i], QD_p[i], QDD_p[i]) for i in range(nb)],
+                "d(Mu)/dq": lambda: [pdmu(Q_p[i], QDD_p[i]) for i in range(nb)],
+                "d(Mu)/dq dual": lambda: [pdmu(Q_p[i], QDD_p[i]) for i in range(nb)],
+                "dRNEA/dq,dqd": lambda: [
+                    pin.computeRNEADerivatives(pm, pd, Q_p[i], QD_p[i], QDD_p[i]) for i in range(nb)
+                ],
+                "effort terms": lambda: [peffort(Q_p[i], QDD_p[i]) for i in range(nb)],
             },
         )
         pin_version = pin.__version__
@@ -183,7 +200,7 @@ def main() -> None:
         pin_version = None
         print("pinocchio not installed: printing our figures only")
 
-    print(f"Baxter right arm, {n} joints; {cores} cores; pinocchio {pin_version}")
+    print(f"{arm!r}: {n} joints; {cores} cores; pinocchio {pin_version}")
     print("\nSingle calls (calls per second, one configuration per Python call)")
     print(f"{'':16s}{'Arm API':>12s}{'ArmModel':>12s}{'pinocchio':>12s}{'ratio':>8s}")
     for k in ours_single:
