@@ -1,7 +1,8 @@
 """Speed and quality of executing letter motions on the MuJoCo arm (``assocvae.sim``, issue 17).
 
 For every motion of a pairs file (the iLQR motions of ``assocvae motions
-generate`` or a report's ``pairs.npz``; ``--rows`` limits them), and with
+generate`` or a report's ``pairs.npz``; ``--rows`` limits them), on the arm the
+file was made for (Baxter or, from ``--robot panda``, the Panda), and with
 ``--model`` also for the motions a trained model derives from the same images:
 
 * the simulation speed (simulated seconds per wall second, one letter at a
@@ -22,6 +23,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from typing import Any
@@ -30,6 +32,7 @@ import machine  # benchmarks/machine.py: processor, load, ISA path, BLAS peaks
 import numpy as np
 from assocvae.experiments import LetterClassifier
 from assocvae.motions_gen import MotionPairs
+from assocvae.robot import arm_for
 from assocvae.sim import WritingSimulator, score_execution
 
 
@@ -99,19 +102,22 @@ def main() -> None:
         if len(np.unique(P.labels[keep])) > 1:
             by_writer[str(w)] = LetterClassifier(k=int(min(5, keep.sum()))).fit(P.images[keep], P.labels[keep])
     clfs = {k: by_writer[str(P.writers[i])] for k, i in enumerate(rows) if str(P.writers[i]) in by_writer}
-    sim = WritingSimulator()
+    arm = arm_for(str(P.robot["name"]))  # the arm the pairs were made for (Baxter for files without a record)
+    P.check_arm(arm, args.pairs)
+    sim = WritingSimulator(arm)
     out: dict[str, Any] = {
         "pairs": args.pairs,
+        "robot": P.robot,
         "rows": [int(rows[0]), int(rows[-1])],
         "machine": machine.collect((1,)),
-        "spec": sim.spec.__dict__,
+        "spec": dataclasses.asdict(sim.spec),
         "controller": sim.controller.__dict__,
     }
     out["ilqr"] = _run(sim, P.q[rows], P.images[rows], P.labels[rows], clfs)
     if args.model:
         from assocvae.pipeline import image_to_motion
 
-        motion = image_to_motion(P.images[rows], args.model)
+        motion = image_to_motion(P.images[rows], args.model, arm=arm)
         out["model"] = _run(sim, motion.q, P.images[rows], P.labels[rows], clfs)
     text = json.dumps(out, indent=1, default=str)
     print(text)

@@ -481,6 +481,31 @@ def _cases(module: str) -> list[Case]:
                 fixed=("uv",),
             )
         )
+        add(
+            Case(
+                "robot.WritingPlane",
+                lambda **k: np.concatenate(
+                    [
+                        (plane := robot.WritingPlane("test", k["origin"], k["scale"], k["q0"])).origin_array,
+                        plane.q0_array,
+                        [plane.scale],
+                    ]
+                ),
+                dict(origin=np.array([0.5, 0.0, 0.1]), scale=0.03, q0=np.asarray(robot.WRITING_Q0)),
+                arrays=("origin", "q0"),
+                floats=("scale",),
+                fixed=("origin",),
+            )
+        )
+        add(
+            Case(
+                "robot.letter_coordinates",
+                lambda **k: robot.letter_coordinates(k["p"], robot.PANDA_PLANE),
+                dict(p=robot.PANDA_PLANE.targets(_letters(1, 20)[0])),
+                arrays=("p",),
+                fixed=("p",),
+            )
+        )
     elif module == "motion":
         from assocvae.motion import BasisFeatures, Standardizer, weight_index
 
@@ -1382,6 +1407,20 @@ EXEMPT = {
         "WRITING_ORIGIN": "constant",
         "WRITING_SCALE": "constant",
         "writing_orientation": "takes an Arm",
+        "MissingRobotDataError": "exception",
+        "ArmMismatchError": "exception",
+        "panda_urdf": "no arguments",
+        "PANDA_TIP_OFFSET": "constant",
+        "ROBOTS": "constant",
+        "DEFAULT_ROBOT": "constant",
+        "BAXTER_PLANE": "constant",
+        "PANDA_PLANE": "constant",
+        "arm_for": "takes a robot name: another is a ValueError naming the known ones (tests/test_panda.py)",
+        "arm_record": "takes an Arm (anything else: TypeError)",
+        "check_arm": "takes an arm record and an Arm (tests/test_panda.py)",
+        "recorded_arm": "takes a file's metadata: malformed records are ValueErrors (tests/test_panda.py)",
+        "robot_name_of": "takes a file's metadata (as recorded_arm)",
+        "legacy_record": "no arguments",
     },
     "motion": {},
     "ilqr": {"WritingSolution": "record", "STOP_REASONS": "constant", "LETTER_UNITS": "constant"},
@@ -1407,6 +1446,7 @@ EXEMPT = {
         "run_main_job": "whole run; its RunConfig is validated (row)",
         "MotionFromImage": "record",
         "save_skill": "takes a model; file kind checked on load",
+        "skill_meta": "takes a basis configuration and an Arm or robot name (as load_skill's arm)",
         **{
             name: "a stage of run_main_job: takes a RunConfig (validated: row) and stage records"
             for name in (

@@ -295,7 +295,7 @@ def _trial(config: dict, data: dict) -> None:
 
     from . import experiments
     from .motion import BasisFeatures
-    from .robot import Arm
+    from .robot import arm_for
     from .vae import AssociativeVAE
 
     threads = max(1, int(round(ray.get_runtime_context().get_assigned_resources().get("CPU", 1))))
@@ -303,7 +303,7 @@ def _trial(config: dict, data: dict) -> None:
     X, M, P = data["images"], data["xm"], data["path"]
     L = np.asarray(data["labels"]).astype(str)
     tr, va = _trial_split(data["writers"], data["split"], seed, config["train_size"])
-    features, arm = BasisFeatures.from_config(data["basis"]), Arm.baxter_right()
+    features, arm = BasisFeatures.from_config(data["basis"]), arm_for(data.get("robot", "baxter"))
     clf = experiments.LetterClassifier(5).fit(X[tr], L[tr])
     vae = AssociativeVAE(
         latent_dim=int(config["latent_dim"]),
@@ -479,7 +479,12 @@ def run_sweep(
         if int(rt.cluster_resources().get("CPU", 0)) < cfg.cpus_per_trial:
             raise ClusterError(f"cpus_per_trial {cfg.cpus_per_trial}: the cluster has fewer CPUs")
         pairs = _load_pairs(cfg, out, base, rt, progress)
+        from .robot import arm_for, check_arm
+
+        robot = str(pairs.robot["name"])
+        check_arm(pairs.robot, arm_for(robot), f"{cfg.source} [data]: the motion pairs")  # the arm the trials use
         data = {
+            "robot": robot,
             "images": pairs.images,
             "xm": pairs.xm,
             "path": pairs.path,

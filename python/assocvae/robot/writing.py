@@ -13,7 +13,7 @@ configuration :attr:`WritingPlane.q0`. The plane belongs to the arm
   values under their old names;
 * :data:`PANDA_PLANE`: 3 cm per unit at (0.55, 0, 0.15) m in the Panda's
   ``panda_link0`` frame, 55 cm in front of the base and 15 cm above it, the
-  pen pointing straight down (docs/robots.md).
+  pen pointing straight down (docs/design.md §5).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validate import as_array
+from .._validate import as_array, check_float
 
 if TYPE_CHECKING:
     from .arm import Arm, IKReport
@@ -59,17 +59,14 @@ class WritingPlane:
     q0: tuple[float, ...]  #: seed configuration whose tip orientation is held while writing
 
     def __post_init__(self) -> None:
-        o = np.asarray(self.origin, dtype=float)
-        q = np.asarray(self.q0, dtype=float)
-        if o.shape != (3,) or not np.all(np.isfinite(o)):
-            raise ValueError(f"origin: expected 3 finite numbers (m), got {self.origin!r}")
-        if not (isinstance(self.scale, (int, float)) and np.isfinite(self.scale) and self.scale > 0):
-            raise ValueError(f"scale: expected a positive number of metres per letter unit, got {self.scale!r}")
-        if q.ndim != 1 or q.size == 0 or not np.all(np.isfinite(q)):
-            raise ValueError(f"q0: expected a finite joint configuration, got {self.q0!r}")
+        if not isinstance(self.name, str) or not self.name:
+            raise TypeError(f"name: expected a non-empty str, got {self.name!r}")
+        o = as_array(self.origin, "origin", shape=(3,), max_abs=1e3)
+        q = as_array(self.q0, "q0", ndim=1, max_abs=1e3)
+        scale = check_float(self.scale, "scale", min_value=0.0, strict_min=True, max_value=1e3)
         object.__setattr__(self, "origin", tuple(float(v) for v in o))
         object.__setattr__(self, "q0", tuple(float(v) for v in q))
-        object.__setattr__(self, "scale", float(self.scale))
+        object.__setattr__(self, "scale", scale)
 
     @property
     def origin_array(self) -> np.ndarray:
@@ -100,9 +97,9 @@ class WritingPlane:
 
     def letter_coordinates(self, p: ArrayLike) -> np.ndarray:
         """Base-frame points ``(..., 3)`` (m) -> letter coordinates ``(..., 2)`` (inverse of :meth:`targets`)."""
-        a = np.asarray(p, dtype=float)
-        if a.ndim < 1 or a.shape[-1] != 3:
-            raise ValueError(f"p: expected points of shape (..., 3), got {a.shape}")
+        a = as_array(p, "p", ndim=(1, 2, 3))
+        if a.shape[-1] != 3:
+            raise ValueError(f"p: expected points of shape (3,), (T, 3) or (N, T, 3), got {a.shape}")
         ox, oy, _ = self.origin
         uv = np.empty(a.shape[:-1] + (2,))
         uv[..., 0] = -(a[..., 1] - oy) / self.scale
@@ -135,7 +132,7 @@ BAXTER_PLANE = WritingPlane("baxter", (0.844, -0.357, 0.257), 0.03, tuple(WRITIN
 #: The Franka Panda: 55 cm in front of ``panda_link0``, 15 cm above it, the pen (the hand's
 #: TCP) pointing down. ``q0`` is the IK solution at the origin with the hand's x-axis along the
 #: base's x-axis (joints 1, 3, 5 at 0), 0.69 rad or more inside every joint limit over the
-#: letter square (docs/robots.md).
+#: letter square (docs/design.md §5).
 PANDA_PLANE = WritingPlane("panda", (0.55, 0.0, 0.15), 0.03, (0.0, 0.26905, 0.0, -2.22097, 0.0, 2.49003, 0.78540))
 
 
