@@ -131,7 +131,8 @@ class MotionService:
 
     ``model``: an :class:`~assocvae.vae.AssociativeVAE` (then ``features`` and
     ``arm`` default to the paper's) or the path of a model saved by
-    ``assocvae run`` (``report/models/vae.npz``). ``threads``: engine threads per
+    ``assocvae run`` (``report/models/vae.npz``; the arm is the one the model
+    was trained for, and another ``arm`` is refused). ``threads``: engine threads per
     request for the basis functions, kinematics and completion (requests run
     side by side, so 1 is usually fastest). ``dt``: seconds per motion step
     (the iLQR step the training motions were made with).
@@ -154,7 +155,7 @@ class MotionService:
         self.model_path = None
         if isinstance(model, (str, Path)):
             self.model_path = str(model)
-            model, f0, a0 = load_skill(model)
+            model, f0, a0 = load_skill(model, arm)  # another arm than the model's is refused
             features = features or f0
             arm = arm or a0
         if not hasattr(model, "image_to_motion"):
