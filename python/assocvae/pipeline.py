@@ -31,6 +31,8 @@ from . import _core
 from ._io import atomic_write, refuse_malformed
 from ._settings import engine_settings
 from ._validate import as_array, check_choice, check_float, check_int
+from .inkmatch import DEFAULT_ITERATIONS as INK_MATCH_ITERATIONS
+from .inkmatch import InkMatch, match_ink
 
 if TYPE_CHECKING:
     from contextlib import AbstractContextManager
@@ -78,6 +80,8 @@ RUN_LATENT_DIM = 16
 
 #: Classes drawn in Figures 4 and 6 when present (a mix of digits and letters).
 FIGURE_CLASSES = "28aceglmorsz"
+#: The report's name of the associative VAE's motions chosen by ink matching (assocvae.inkmatch).
+INK_MATCHED = "associative VAE, ink-matched"
 
 
 @dataclass
@@ -120,6 +124,9 @@ class RunConfig:
     cem_images: int = 40
     cem_iterations: int = _CEM.iterations
     cem_samples: int = _CEM.samples
+    # ink matching (assocvae.inkmatch): a row "associative VAE, ink-matched" beside eq. (6), searched
+    # for this many iterations (0: no such row)
+    ink_match: int = INK_MATCH_ITERATIONS
     # trivial predictors beside the models: k-NN on the pixels (motion of the
     # nearest training letters) and the class-mean oracle
     trivial_baselines: bool = True
@@ -222,6 +229,7 @@ class RunConfig:
             check_int(self.early_stopping, "early_stopping", min_value=1)
         check_int(self.gmm_max_iter, "gmm_max_iter", min_value=1)
         check_int(self.cem_images, "cem_images", min_value=0)
+        check_int(self.ink_match, "ink_match", min_value=0, max_value=1000)
         check_int(self.cem_iterations, "cem_iterations", min_value=1)
         check_int(self.cem_samples, "cem_samples", min_value=2)
         check_int(self.threads, "threads", min_value=0)
@@ -470,6 +478,7 @@ class MotionFromImage:
     q: np.ndarray  # (N, T, 7) joint angles [rad]
     path: np.ndarray  # (N, T, 3) pen tip [m] in the base frame
     completions: list | None = None
+    ink: InkMatch | None = None  # the ink matching's outcome (costs before and after), when it ran
 
     def csv(self, i: int, kind: str) -> str:
         """The text :meth:`save` writes for motion ``i``.
@@ -528,6 +537,7 @@ def image_to_motion(
     n_samples: int = 0,
     cem_iterations: int = 20,
     cem_samples: int = 20,
+    ink_match: int = INK_MATCH_ITERATIONS,
     seed: int = 0,
     threads: int = 0,
 ) -> MotionFromImage:
@@ -543,8 +553,15 @@ def image_to_motion(
     ``meta`` records another arm is refused with
     :class:`assocvae.robot.ArmMismatchError`). ``masks`` (same shape as the
     images, 1 = visible): complete the hidden pixels by the cross-entropy
-    method (eq. 8) before deriving the motion.
+    method (eq. 8) before deriving the motion. ``ink_match`` > 0: then
+    search that many iterations for the latent whose motion's written ink
+    matches the (visible) image (:func:`assocvae.inkmatch.match_ink`); 0
+    decodes the latent as eq. (6) does (``n_samples`` draws averaged; with
+    ``ink_match`` > 0 ``n_samples`` must be 0).
     """
+    ink_match = check_int(ink_match, "ink_match", min_value=0, max_value=1000)
+    if ink_match > 0 and n_samples:
+        raise ValueError("n_samples: averaging decoded draws (n_samples > 0) needs ink_match=0")
     from .imageio import load_letter_images, preprocess_image
     from .motion import BasisFeatures
     from .robot import Arm
@@ -598,14 +615,30 @@ def image_to_motion(
             model, x, m, iterations=cem_iterations, samples=cem_samples, seed=seed, threads=threads
         )
         xm = np.stack([cast(np.ndarray, c.motion) for c in completions])  # the VAE decodes motions
+        visible = x
         x = np.stack([c.recovered for c in completions]).reshape(len(x), -1)
-    else:
+    elif ink_match == 0:
         xm = model.image_to_motion(x, n_samples=n_samples, seed=seed)
+    ink = None
+    if ink_match > 0:
+        start = None if completions is None else np.stack([c.latent for c in completions])
+        ink = match_ink(
+            model,
+            x if completions is None else visible,
+            features,
+            arm,
+            masks=None if completions is None else m,
+            start=start,
+            iterations=ink_match,
+            seed=seed,
+            threads=threads,
+        )
+        xm = ink.motions
     from .experiments import motion_paths
 
     q = features.evaluate(xm, threads=threads)
     path = motion_paths(xm, features, arm, threads=threads)
-    return MotionFromImage(images=x, xm=xm, q=q, path=path, completions=completions)
+    return MotionFromImage(images=x, xm=xm, q=q, path=path, completions=completions, ink=ink)
 
 
 # --------------------------------------------------------------------------- the main job
@@ -815,11 +848,12 @@ def fit_models(
             vae, hist = _train_vae(
                 cfg, lam, seed, X, M, tr, va, out / "checkpoints" / f"{tag}_seed{seed}.npz" if cfg.resume else None
             )
+            fit_s = time.perf_counter() - t0
             models.append(
                 FittedModel(
                     name,
                     lambda x, _labels, m=vae: m.image_to_motion(x),
-                    time.perf_counter() - t0,
+                    fit_s,
                     {"latent_dim": cfg.latent_dim, "assoc_weight": lam, "epochs_run": hist["epochs"]},
                     model=vae,
                 )
@@ -831,6 +865,20 @@ def fit_models(
                 )
             if lam == cfg.assoc_weight:
                 vae_main = vae
+                if cfg.ink_match > 0:
+                    models.append(
+                        FittedModel(
+                            INK_MATCHED,
+                            lambda x, _labels, m=vae: (
+                                match_ink(
+                                    m, x, motions.features, motions.arm, iterations=cfg.ink_match, threads=cfg.threads
+                                ).motions
+                            ),
+                            fit_s,
+                            {"latent_dim": cfg.latent_dim, "assoc_weight": lam, "ink_match_iterations": cfg.ink_match},
+                            model=vae,
+                        )
+                    )
     if cfg.gmm:
         with stage(f"GMM baselines (seed {seed})"):
             t0 = time.perf_counter()

@@ -227,7 +227,10 @@ class MotionService:
         t0 = time.perf_counter()
         x = image_from_upload(data)
         t1 = time.perf_counter()
-        res = image_to_motion(x[None], self.model, features=self.features, arm=self.arm, threads=self.threads)
+        # eq. (6) as drawn: the app's latency budget (benchmarks/bench_serve.py) has no room for ink matching
+        res = image_to_motion(
+            x[None], self.model, features=self.features, arm=self.arm, ink_match=0, threads=self.threads
+        )
         t2 = time.perf_counter()
         out, links_s = self._motion_dict(res, x, csv)
         t3 = time.perf_counter()
@@ -277,6 +280,7 @@ class MotionService:
             masks=m[None],
             cem_iterations=iterations,
             cem_samples=samples,
+            ink_match=0,
             seed=seed,
             threads=self.threads,
         )

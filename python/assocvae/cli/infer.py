@@ -5,7 +5,10 @@ reduces them to 28x28 like the training images, derives the arm motion with a
 trained model (``models/vae.npz`` of an ``assocvae run`` report), and writes
 per image the joint trajectory (CSV and ``.npy``), the Cartesian pen path
 (CSV) and a plot. ``--occluded-mask`` completes hidden pixels by the
-cross-entropy method first.
+cross-entropy method first. By default the motion is then chosen by ink
+matching (``--ink-match N`` iterations, :mod:`assocvae.inkmatch`): the
+latent whose written letter, rendered, best matches the image; ``--ink-match
+0`` decodes the latent mean as the paper's eq. (6).
 """
 
 from __future__ import annotations
@@ -15,7 +18,21 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["register", "infer"]
+__all__ = ["register", "infer", "add_ink_match_argument"]
+
+
+def add_ink_match_argument(p: argparse.ArgumentParser) -> None:
+    """``--ink-match N``: iterations of ink matching after the image is encoded (0: eq. 6 as the paper)."""
+    from ..inkmatch import DEFAULT_ITERATIONS
+
+    p.add_argument(
+        "--ink-match",
+        type=int,
+        default=DEFAULT_ITERATIONS,
+        metavar="N",
+        help=f"iterations of ink matching: choose the motion whose written letter matches the image "
+        f"(default {DEFAULT_ITERATIONS}; 0: decode the latent mean, the paper's eq. 6)",
+    )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,6 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--ink", choices=("auto", "dark", "light"), default="auto")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
+    add_ink_match_argument(p)
     p.add_argument("--threads", type=int, default=0)
     from ._robot import add_robot_argument
 
@@ -65,7 +83,7 @@ def infer(args: argparse.Namespace) -> int:
     masks = _mask(args.occluded_mask, len(x)) if args.occluded_mask else None
     if masks is not None:
         x = x * masks
-    res = image_to_motion(x, args.model, arm=arm, masks=masks, threads=args.threads)
+    res = image_to_motion(x, args.model, arm=arm, masks=masks, ink_match=args.ink_match, threads=args.threads)
     names = [p.stem for p in paths]
     if len(set(names)) != len(names):
         names = [f"{i:03d}_{n}" for i, n in enumerate(names)]

@@ -75,6 +75,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seeds", type=_ints, help="seeds for error bars, e.g. 0,1,2 (default 0)")
     p.add_argument("--cem-images", type=int, help=f"occluded test images to complete (default {d.cem_images})")
+    p.add_argument(
+        "--ink-match",
+        type=int,
+        metavar="N",
+        help=f"iterations of ink matching for the row 'associative VAE, ink-matched' "
+        f"(default {d.ink_match}; 0: no row)",
+    )
     p.add_argument("--nn-k", type=int, help=f"neighbours of the nearest-neighbour baseline (default {d.nn_k})")
     p.add_argument(
         "--no-resume",
@@ -116,6 +123,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         "gmm_diag_candidates": args.gmm_diag,
         "seeds": args.seeds,
         "cem_images": args.cem_images,
+        "ink_match": args.ink_match,
         "threads": args.threads,
         "nn_k": args.nn_k,
         "ray": args.ray,

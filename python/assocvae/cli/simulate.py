@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from .infer import add_ink_match_argument
+
 __all__ = ["register", "simulate"]
 
 
@@ -51,6 +53,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--friction", type=float, default=0.1, help="pen-paper sliding friction coefficient")
     p.add_argument("--no-video", action="store_true", help="skip the GIF")
     p.add_argument("--ink", choices=("auto", "dark", "light"), default="auto", help="ink of the image files")
+    add_ink_match_argument(p)
     p.add_argument("--threads", type=int, default=0)
     from ._robot import add_robot_argument
 
@@ -142,7 +145,7 @@ def simulate(args: argparse.Namespace) -> int:
         if not Path(args.model).is_file():
             raise FileNotFoundError(f"--model: file not found: {args.model}")
         x = load_letter_images(paths, ink=args.ink)
-        motion = image_to_motion(x, args.model, arm=arm, threads=args.threads)
+        motion = image_to_motion(x, args.model, arm=arm, ink_match=args.ink_match, threads=args.threads)
         q, images = motion.q, motion.images
         labels = _labels(args.labels, len(paths))
         names = [p.stem for p in paths]
