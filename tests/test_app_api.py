@@ -51,9 +51,9 @@ def _expected(data: bytes, mask=None):
     model, features, arm = load_skill(model_path())
     x = preprocess_image(decode_image(data))[None]
     if mask is None:
-        return image_to_motion(x, model, features=features, arm=arm), x
+        return image_to_motion(x, model, features=features, arm=arm, ink_match=0), x
     m = np.asarray(mask, np.float32).reshape(1, -1)
-    return image_to_motion(x * m, model, features=features, arm=arm, masks=m), x
+    return image_to_motion(x * m, model, features=features, arm=arm, masks=m, ink_match=0), x
 
 
 def test_info(client):
@@ -110,6 +110,8 @@ def test_csv_is_what_infer_writes(client, tmp_path):
                 "--out",
                 str(tmp_path / "plain"),
                 "--no-plot",
+                "--ink-match",
+                "0",
             ]
         )
         == 0
@@ -124,6 +126,8 @@ def test_csv_is_what_infer_writes(client, tmp_path):
                 "--out",
                 str(tmp_path / "occluded"),
                 "--no-plot",
+                "--ink-match",
+                "0",
                 "--occluded-mask",
                 "q1",
             ]
@@ -162,7 +166,9 @@ def test_completion_equals_image_to_motion_with_mask(client):
     model, features, arm = load_skill(model_path())
     x = preprocess_image(decode_image(data))[None]
     m = mask.reshape(1, -1).astype(np.float32)
-    ref = image_to_motion(x * m, model, features=features, arm=arm, masks=m, cem_iterations=7, cem_samples=12, seed=3)
+    ref = image_to_motion(
+        x * m, model, features=features, arm=arm, masks=m, cem_iterations=7, cem_samples=12, ink_match=0, seed=3
+    )
     np.testing.assert_array_equal(np.asarray(out["path"]), ref.path[0])
     np.testing.assert_array_equal(np.asarray(out["q"]), ref.q[0])
     its = np.asarray(out["iteration_images"], np.float32)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from assocvae.inkmatch import ink_distance, match_ink
 
 
@@ -79,12 +78,17 @@ def test_match_ink_never_worse_than_its_start_and_better_on_average(skill):
     assert np.all(res.cost <= res.start_cost + 1e-12)
     assert np.all(np.diff(res.history, axis=0) <= 1e-12)
     assert res.cost.mean() < res.start_cost.mean()
+
     # the reported cost is the ink distance of the returned motions' rendered pen paths
-    ink = experiments.render_paths(experiments.motion_paths(res.motions, features, arm))
-    np.testing.assert_allclose(ink_distance(ink, x), res.cost, atol=1e-4)
+    def ink(xm):
+        paths = experiments.motion_paths(xm, features, arm)
+        return experiments.render_paths(paths, plane=arm.writing_plane, normalise=False)
+
+    # drawn as written: the true motions' pen paths give the training images
+    assert ink_distance(ink(pairs.xm[:24]), x).mean() < 0.2
+    np.testing.assert_allclose(ink_distance(ink(res.motions), x), res.cost, atol=1e-4)
     # the start is eq. (6): the decoded latent mean
-    start = experiments.render_paths(experiments.motion_paths(vae.image_to_motion(x), features, arm))
-    np.testing.assert_allclose(ink_distance(start, x), res.start_cost, atol=1e-4)
+    np.testing.assert_allclose(ink_distance(ink(vae.image_to_motion(x)), x), res.start_cost, atol=1e-4)
 
 
 def test_match_ink_is_deterministic_and_zero_iterations_is_eq6(skill):
@@ -93,6 +97,11 @@ def test_match_ink_is_deterministic_and_zero_iterations_is_eq6(skill):
     a = match_ink(vae, x, features, arm, iterations=2, samples=8, elite=2, seed=5, chunk=3, threads=1)
     b = match_ink(vae, x, features, arm, iterations=2, samples=8, elite=2, seed=5, chunk=3, threads=1)
     np.testing.assert_array_equal(a.motions, b.motions)
+    # an image's result does not depend on the batch it is in, nor its place there
+    c = match_ink(vae, x[[7, 2]], features, arm, iterations=2, samples=8, elite=2, seed=5, threads=1)
+    np.testing.assert_array_equal(c.motions, a.motions[[7, 2]])
+    d = match_ink(vae, x, features, arm, iterations=2, samples=8, elite=2, seed=6, chunk=3, threads=1)
+    assert not np.array_equal(d.motions, a.motions)
     z = match_ink(vae, x, features, arm, iterations=0, threads=1)
     np.testing.assert_array_equal(z.motions, vae.image_to_motion(x))
     assert z.history.shape == (0, 10)
@@ -129,4 +138,6 @@ def test_image_to_motion_ink_match_setting(skill, quick_report):
     with pytest.raises(ValueError, match="n_samples"):
         image_to_motion(x, vae, features=features, arm=arm, n_samples=4, ink_match=2)
     # the report of the quick run has the ink-matched row beside eq. (6)
-    assert "associative VAE, ink-matched" in (quick_report / "report.md").read_text()
+    report = (quick_report / "report.md").read_text()
+    assert "| associative VAE, ink-matched |" in report
+    assert "| CEM completion, ink-matched |" in report

@@ -18,6 +18,7 @@ def test_run_quick_writes_the_report(quick_report):
     report = (out / "report.md").read_text()
     for name in (
         "associative VAE",
+        "associative VAE, ink-matched",
         "VAE without association",
         "GMM full",
         "GMM diag",
@@ -33,13 +34,13 @@ def test_run_quick_writes_the_report(quick_report):
     for v in results["reconstruction"].values():
         assert 0 < v["image_mae"] < 1 and v["motion_basis_error"] > 0
     scores = results["scores"][0]
-    assert len(scores) == 8
+    assert len(scores) == 9
     for s in scores:
         assert np.isfinite(s["basis_error"]) and s["basis_error"] > 0
         assert np.isfinite(s["cartesian_mm"]) and s["cartesian_mm"] > 0
         assert 0 < s["shape_mm"] <= s["cartesian_mm"] + 1e-9  # nearest points are never farther
         assert 0 <= s["image_iou"] <= 1 and 0 <= s["coherence"] <= 1 and s["size_ratio"] > 0
-    assert [s["oracle"] for s in scores] == [False] * 7 + [True]
+    assert [s["oracle"] for s in scores] == [False] * 8 + [True]
     judge = results["classifier"]["0"]
     assert 0 < judge["accuracy_test_images"] <= 1 and judge["iou_ilqr_paths"] > 0.5
     assert "shape_mm" in results["cem"]
@@ -102,9 +103,14 @@ def test_infer_on_rendered_and_photographed_letters(quick_report, tmp_path):
         # the pen stays near the writing plane, around the letter's centre
         assert np.all(np.abs(path.mean(axis=0) - [0.844, -0.357, 0.257]) < 0.05)
         assert (out / f"{name}_motion.png").exists()
-    # the photographed letter leads to nearly the motion of the clean image
-    p_clean = np.loadtxt(out / "clean_path.csv", delimiter=",", skiprows=1)
-    p_photo = np.loadtxt(out / "photo_path.csv", delimiter=",", skiprows=1)
+    # the photographed letter leads to nearly the motion of the clean image with eq. (6) (ink
+    # matching, the default, searches from there and may end at another motion for each)
+    eq6 = tmp_path / "eq6"
+    assert (
+        main(["infer", str(clean), str(photo), "--model", str(model_path), "--out", str(eq6), "--ink-match", "0"]) == 0
+    )
+    p_clean = np.loadtxt(eq6 / "clean_path.csv", delimiter=",", skiprows=1)
+    p_photo = np.loadtxt(eq6 / "photo_path.csv", delimiter=",", skiprows=1)
     assert np.linalg.norm(p_clean - p_photo, axis=1).mean() < 0.02
     # an unreadable file is a clear error, not a crash
     bad = tmp_path / "bad.png"
@@ -116,7 +122,7 @@ def test_image_to_motion_api_and_occlusion(quick_report):
     model, features, arm = load_skill(quick_report / "models" / "vae.npz")
     hs = data.HandwritingSet.load(quick_report / "handwriting.npz")
     x = hs.images[:3]
-    res = image_to_motion(x, model, features=features, arm=arm)
+    res = image_to_motion(x, model, features=features, arm=arm, ink_match=0)  # eq. (6)
     assert res.xm.shape == (3, 147) and res.q.shape == (3, 100, 7) and res.path.shape == (3, 100, 3)
     np.testing.assert_allclose(res.xm, model.image_to_motion(x), rtol=1e-6)
     masks = np.ones_like(x)
@@ -234,6 +240,7 @@ def test_run_on_a_uji_file(tmp_path):
     names = [s["name"] for s in results["scores"][0]]
     assert names == [
         "associative VAE",
+        "associative VAE, ink-matched",
         "VAE without association (lambda=0)",
         "nearest neighbour (pixels)",
         "class mean (oracle: true label given)",
@@ -258,19 +265,20 @@ def test_stages_run_and_are_replaced_on_their_own(quick_report, tmp_path):
     fitted = fit_models(cfg, out, motions, seed=0)
     assert [m.name for m in fitted.models] == [
         "associative VAE",
+        "associative VAE, ink-matched",
         "nearest neighbour (pixels)",
         "class mean (oracle: true label given)",
     ]
     assert fitted.vae is fitted.model("associative VAE").model and fitted.histories["associative VAE"]["epochs"] == 2
     ev = evaluate_models(cfg, motions, fitted, per_sample=True)
     ref = {s["name"]: s for s in json.loads((quick_report / "results.json").read_text())["scores"][0]}
-    for s in ev.scores[1:]:  # the baselines that learn nothing are the main job's, bit for bit
+    for s in ev.scores[2:]:  # the baselines that learn nothing are the main job's, bit for bit
         assert s.basis_error == ref[s.name]["basis_error"] and s.shape_mm == ref[s.name]["shape_mm"]
     assert set(ev.per_sample) == {m.name for m in fitted.models}
     # a model of one's own goes into the same table
     width = motions.pairs.xm.shape[1]
     fitted.models.append(FittedModel("zero motion", lambda x, _labels: np.zeros((len(x), width)), 0.0))
     row = evaluate_models(cfg, motions, fitted).scores[-1]
-    assert row.name == "zero motion" and row.basis_error > ev.scores[1].basis_error
+    assert row.name == "zero motion" and row.basis_error > ev.scores[2].basis_error
     with pytest.raises(KeyError, match="no model"):
         fitted.model("GMM full")

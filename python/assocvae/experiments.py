@@ -146,7 +146,9 @@ def letter_size_mm(paths: ArrayLike) -> np.ndarray:
     return np.sqrt((c**2).sum(-1).mean(axis=1))
 
 
-def render_paths(paths: ArrayLike, *, threads: int = 0, plane: WritingPlane | None = None) -> np.ndarray:
+def render_paths(
+    paths: ArrayLike, *, threads: int = 0, plane: WritingPlane | None = None, normalise: bool = True
+) -> np.ndarray:
     """Pen paths (N, T, 3) (base frame, m) -> (N, 784) images with the training renderer.
 
     The path is mapped back to letter coordinates on ``plane`` (the arm's
@@ -155,7 +157,10 @@ def render_paths(paths: ArrayLike, *, threads: int = 0, plane: WritingPlane | No
     training strokes are, and drawn by :func:`assocvae.data.render`, so the
     image of the true motion's pen path reproduces the training image. (The
     normalisation removes the plane's origin and scale: every horizontal
-    plane with the same letter map gives the same image.)
+    plane with the same letter map gives the same image.) ``normalise=False``
+    draws the letter coordinates as written instead: a letter written off
+    centre or at another size than the training letters (which the writing
+    targets place centred, their longer side 3 units) is drawn so.
     """
     from .data import normalize, render
     from .robot.writing import BAXTER_PLANE
@@ -164,7 +169,7 @@ def render_paths(paths: ArrayLike, *, threads: int = 0, plane: WritingPlane | No
     if p.shape[2] != 3:
         raise ValueError(f"paths: expected (N, T, 3) pen paths in metres, got {p.shape}")
     uv = (plane if plane is not None else BAXTER_PLANE).letter_coordinates(p)
-    return render(normalize(uv), threads=threads)
+    return render(normalize(uv) if normalise else uv, threads=threads)
 
 
 def ink_iou(images_a: ArrayLike, images_b: ArrayLike, *, threshold: float = 0.5) -> np.ndarray:

@@ -14,7 +14,10 @@ leaves ink closest to the image's:
     z* = argmin_z  D(render(FK(motion_decoder(z))), x_v)
 
 with D the symmetric chamfer distance between the two ink sets
-(:func:`ink_distance`, in pixels). The search starts at the encoder mean
+(:func:`ink_distance`, in pixels). The pen path is drawn where and as large
+as it is written (``render_paths(..., normalise=False)``): the training
+letters are written centred and at one size, so a letter of the right shape
+but the wrong size or place is not a match. The search starts at the encoder mean
 (``start``: other latents, e.g. the eq. (8) completion of an occluded image)
 with a per-dimension spread of ``spread`` posterior standard deviations, and
 returns the best latent seen, the start included, so its cost is never above
@@ -27,6 +30,7 @@ them in the engine, and refits the proposal to the ``elite`` cheapest.
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -152,8 +156,9 @@ def match_ink(
     iteration draws ``samples`` latents per image from a diagonal Gaussian
     (initially the start with ``spread`` times the posterior standard
     deviations of q(z | x_v)) and refits it to the ``elite`` cheapest.
-    Images are processed ``chunk`` at a time; the result depends only on the
-    inputs and ``seed``.
+    Images are processed ``chunk`` at a time; each image's result depends only
+    on that image (its mask and start) and ``seed``, not on the batch it is in
+    nor its place there.
     """
     from .experiments import motion_paths, render_paths
 
@@ -183,7 +188,8 @@ def match_ink(
         """Latents (K, m, d) of images ``rows`` -> (costs (K, m), motions (K, m, D))."""
         k, m = z.shape[:2]
         motions = model.decode(z.reshape(k * m, d), "motion")
-        ink = render_paths(motion_paths(motions, features, arm, threads=threads), threads=threads)
+        paths = motion_paths(motions, features, arm, threads=threads)
+        ink = render_paths(paths, threads=threads, plane=arm.writing_plane, normalise=False)
         ink = ink.reshape(k, m, SIDE, SIDE) > 0.5
 
         def tile(a: np.ndarray) -> np.ndarray:
@@ -194,7 +200,10 @@ def match_ink(
         c = _chamfer(ink.reshape(-1, SIDE, SIDE), t, tm, v).reshape(k, m)
         return c, motions.reshape(k, m, -1)
 
-    rng = np.random.default_rng(seed)
+    # one random stream per image, seeded by its content: an image's result does not depend on the
+    # others in the batch nor on its place there
+    keys = [x[i].tobytes() + (b"" if vis is None else vis[i].tobytes()) + mean[i].tobytes() for i in range(n)]
+    streams = [np.random.default_rng((seed, zlib.crc32(k))) for k in keys]
     best_z = mean.copy()
     best_c = np.empty(n)
     best_m = np.empty((n, 0), dtype=np.float32)
@@ -209,7 +218,8 @@ def match_ink(
         best_m[rows] = m0[0]
         mu, sig = mean[rows].copy(), sd[rows].copy()
         for it in range(iterations):
-            z = (mu[None] + sig[None] * rng.standard_normal((samples,) + mu.shape)).astype(np.float32)
+            eps = np.stack([streams[i].standard_normal((samples, d)) for i in range(rows.start, rows.stop)], axis=1)
+            z = (mu[None] + sig[None] * eps).astype(np.float32)
             c, m = costs(z, rows)
             order = np.argsort(c, axis=0, kind="stable")
             top = np.take_along_axis(z, order[:elite, :, None], axis=0)

@@ -1018,7 +1018,17 @@ def complete_occluded(
         direct = vae.image_to_motion(occ)
         completed = np.stack([cast(np.ndarray, r.motion) for r in res])  # the VAE decodes motions
         truth = pairs.xm[sel]
-        kinds = (("full image", full), ("occluded, encoded directly", direct), ("CEM completion", completed))
+        kinds: tuple[tuple[str, np.ndarray], ...] = (
+            ("full image", full),
+            ("occluded, encoded directly", direct),
+            ("CEM completion", completed),
+        )
+        if cfg.ink_match > 0:  # then the motion whose ink matches the visible pixels, from z*
+            start = np.stack([r.latent for r in res])
+            inked = match_ink(
+                vae, occ, features, arm, masks=masks, start=start, iterations=cfg.ink_match, threads=cfg.threads
+            )
+            kinds += (("CEM completion, ink-matched", inked.motions),)
         e = {k: experiments.basis_error(v, truth) for k, v in kinds}
         c = {k: experiments.cartesian_error_mm(v, pairs.path[sel], features, arm) for k, v in kinds}
         sh = {
