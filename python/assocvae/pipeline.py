@@ -49,6 +49,7 @@ __all__ = [
     "RunResult",
     "run_main_job",
     "prepare_data",
+    "dataset_samples",
     "generate_pairs",
     "fit_models",
     "evaluate_models",
@@ -267,17 +268,53 @@ class _Stages:
             print(f"[assocvae run] {name}: {dt:.1f} s", flush=True)
 
 
-def _cap_per_class(hs: HandwritingSet, cap: int | None, seed: int) -> HandwritingSet:
-    if cap is None:
-        return hs
+def _cap_indices(labels: np.ndarray, cap: int, seed: int) -> np.ndarray:
+    """The rows kept when every class is capped at ``cap`` letters (a seeded random subset), in order."""
+    labels = np.asarray(labels, dtype=str)
     rng = np.random.default_rng(seed)
     keep = []
-    for c in hs.classes:
-        idx = np.flatnonzero(hs.labels == c)
+    for c in sorted(set(labels.tolist())):
+        idx = np.flatnonzero(labels == c)
         if len(idx) > cap:
             idx = np.sort(rng.choice(idx, cap, replace=False))
         keep.append(idx)
-    return hs.subset(np.sort(np.concatenate(keep)))
+    return np.sort(np.concatenate(keep))
+
+
+def _cap_per_class(hs: HandwritingSet, cap: int | None, seed: int) -> HandwritingSet:
+    if cap is None:
+        return hs
+    return hs.subset(_cap_indices(hs.labels, cap, seed))
+
+
+def _build_args(cfg: RunConfig, seed: int) -> dict:
+    return {
+        "path": cfg.path,
+        "root": cfg.root,
+        "categories": cfg.categories,
+        "per_class": cfg.per_class,
+        "augment_per_class": cfg.augment_per_class,
+        "classes": cfg.classes,
+        "seed": seed,
+        "threads": cfg.threads,
+        "progress": cfg.progress,
+    }
+
+
+def dataset_samples(config: RunConfig, seed: int | None = None) -> list:
+    """The raw letters (:class:`assocvae.data.Sample`) of the run's handwriting set, row for row.
+
+    ``seed`` defaults to the run's first seed (the one :func:`prepare_data` builds with).
+    What augmentation of a set's own letters needs: their strokes with their timing.
+    """
+    from .data import build_samples
+
+    cfg = config.validate()
+    seed = int(cfg.seeds[0]) if seed is None else seed
+    samples, _ = build_samples(cfg.source, **_build_args(cfg, seed))
+    if cfg.max_per_class is None:
+        return samples
+    return [samples[int(i)] for i in _cap_indices(np.array([s.label for s in samples]), cfg.max_per_class, seed)]
 
 
 def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None) -> HandwritingSet:
@@ -302,18 +339,7 @@ def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None) -> Hand
             hs = None
         if hs is not None and hs.meta.get("run_data") == key:
             return hs
-    hs = build_set(
-        cfg.source,
-        path=cfg.path,
-        root=cfg.root,
-        categories=cfg.categories,
-        per_class=cfg.per_class,
-        augment_per_class=cfg.augment_per_class,
-        classes=cfg.classes,
-        seed=seed,
-        threads=cfg.threads,
-        progress=cfg.progress,
-    )
+    hs = build_set(cfg.source, **_build_args(cfg, seed))
     hs = _cap_per_class(hs, cfg.max_per_class, seed)
     hs.meta["run_data"] = key
     return hs

@@ -9,7 +9,7 @@ from.
 
 from __future__ import annotations
 
-from ._build import build_set
+from ._build import build_samples, build_set, timed
 from ._lognormal import (
     ANGLE_RANGE,
     D_RANGE,
@@ -44,6 +44,8 @@ __all__ = [
     "UNIPEN_CATEGORIES",
     "HandwritingSet",
     "build_set",
+    "build_samples",
+    "timed",
     "Item",
     "writer_split_indices",
     "generate_synthetic",

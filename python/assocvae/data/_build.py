@@ -7,12 +7,34 @@ from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from ._sample import Sample
     from ._set import HandwritingSet
 
-__all__ = ["build_set"]
+__all__ = ["build_set", "build_samples", "timed"]
+
+#: The sampling rate taken for letters without time stamps (UJI; the synthetic letters' time-ordered points).
+ASSUMED_RATE = 100.0
 
 
-def build_set(
+def timed(samples: Iterable[Sample], rate: float = ASSUMED_RATE) -> list[Sample]:
+    """``samples`` with the sampling rate ``rate`` where they have none (points taken as equally spaced in time).
+
+    The sigma-lognormal fit of :func:`assocvae.data.augment` needs a rate; UJI and the
+    synthetic letters have none.
+    """
+    import math
+
+    from ._sample import Sample
+
+    return [
+        s
+        if math.isfinite(s.rate) and s.rate > 0
+        else Sample(s.label, s.writer, s.strokes, s.source, s.split, rate, s.origin)
+        for s in samples
+    ]
+
+
+def build_samples(
     source: str,
     *,
     path: str | os.PathLike | None = None,
@@ -24,15 +46,10 @@ def build_set(
     seed: int = 0,
     threads: int = 0,
     progress: bool = True,
-) -> HandwritingSet:
-    """A :class:`~assocvae.data.HandwritingSet` from a source (``assocvae data prepare``, the pipeline).
+) -> tuple[list[Sample], dict[str, Any]]:
+    """The letters of :func:`build_set` (raw :class:`~assocvae.data.Sample` strokes, in its row order) and its settings.
 
-    ``source``: ``"synthetic"`` (``per_class`` letters per class of the built-in
-    templates), ``"uji"`` (the file ``path``) or ``"unipen"`` (the copy ``root``,
-    ``categories``). Real data keeps its single-stroke letters (``classes``: only
-    those labels) and, with ``augment_per_class``, is balanced to that many
-    letters per class by sigma-lognormal augmentation. Raises ``ValueError``
-    naming the argument that is missing or wrong.
+    Arguments as for :func:`build_set`; what augmentation of a set's own letters needs (their timing).
     """
     from .. import data
     from .._validate import check_choice, check_int
@@ -71,13 +88,51 @@ def build_set(
         if augment_per_class:
             if source == "uji":
                 # UJI has no time stamps; points are taken as equally spaced in time at 100 Hz.
-                samples = [
-                    data.Sample(s.label, s.writer, s.strokes, s.source, s.split, 100.0, s.origin) for s in samples
-                ]
+                samples = timed(samples)
             samples = data.augment(samples, augment_per_class, seed=seed, threads=threads, progress=progress)
             settings["augment_per_class"] = augment_per_class
     else:
         raise ValueError(f"source: must be synthetic, uji or unipen, got {source!r}")
+    return samples, settings
+
+
+def build_set(
+    source: str,
+    *,
+    path: str | os.PathLike | None = None,
+    root: str | os.PathLike | None = None,
+    categories: Iterable[str] = ("1a", "1b", "1c"),
+    per_class: int = 1000,
+    augment_per_class: int = 0,
+    classes: Iterable[str] | None = None,
+    seed: int = 0,
+    threads: int = 0,
+    progress: bool = True,
+) -> HandwritingSet:
+    """A :class:`~assocvae.data.HandwritingSet` from a source (``assocvae data prepare``, the pipeline).
+
+    ``source``: ``"synthetic"`` (``per_class`` letters per class of the built-in
+    templates), ``"uji"`` (the file ``path``) or ``"unipen"`` (the copy ``root``,
+    ``categories``). Real data keeps its single-stroke letters (``classes``: only
+    those labels) and, with ``augment_per_class``, is balanced to that many
+    letters per class by sigma-lognormal augmentation. Raises ``ValueError``
+    naming the argument that is missing or wrong. Row ``i`` is letter ``i`` of
+    :func:`build_samples` with the same arguments.
+    """
+    from .. import data
+
+    samples, settings = build_samples(
+        source,
+        path=path,
+        root=root,
+        categories=categories,
+        per_class=per_class,
+        augment_per_class=augment_per_class,
+        classes=classes,
+        seed=seed,
+        threads=threads,
+        progress=progress,
+    )
     return data.HandwritingSet.from_samples(
         samples, meta={"source": source, "settings": settings}, threads=threads, progress=progress
     )
