@@ -24,7 +24,7 @@ import hashlib
 import json
 import os
 import shutil
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -37,10 +37,10 @@ from ._io import FileFormatError, load_bundle, refuse_malformed, save_bundle
 from ._validate import as_array, check_choice, check_int
 
 if TYPE_CHECKING:
-    from .data import HandwritingSet
+    from .data import HandwritingSet, Sample
     from .robot import Arm
 
-__all__ = ["MotionPairs", "generate_motions", "load_handwriting"]
+__all__ = ["MotionPairs", "generate_motions", "load_handwriting", "augmented_pairs"]
 
 _KIND = "motion-pairs"
 _VERSION = 1
@@ -507,3 +507,37 @@ def generate_motions(
         if not keep_parts and parts is not None:
             shutil.rmtree(parts, ignore_errors=True)
     return pairs
+
+
+def augmented_pairs(
+    samples: Sequence[Sample],
+    *,
+    per_letter: int = 2,
+    seed: int = 0,
+    out: str | os.PathLike | None = None,
+    meta: Mapping[str, Any] | None = None,
+    threads: int = 0,
+    progress: bool = True,
+) -> MotionPairs:
+    """Motion pairs of sigma-lognormal re-syntheses of the letters ``samples`` (the originals not included).
+
+    ``per_letter`` re-syntheses per letter on average, balanced over the classes
+    (``ceil(per_letter * N / classes)`` of each, :func:`assocvae.data.augment` with
+    ``include_originals=False``); letters without a sampling rate are taken as
+    equally spaced in time (:func:`assocvae.data.timed`). The motions come from
+    :func:`generate_motions` (resumable in ``out``). This is the augmentation
+    factor of the study of issue 9 (``benchmarks/quality_real.py``) and of the
+    sweep setting ``augment``.
+    """
+    from . import data
+
+    per_letter = check_int(per_letter, "per_letter", min_value=1)
+    src = data.timed(samples)
+    if not src:
+        raise ValueError("augmented_pairs: no letters to augment")
+    per_class = int(np.ceil(per_letter * len(src) / len({s.label for s in src})))
+    aug = data.augment(src, per_class, seed=seed, include_originals=False, threads=threads, progress=progress)
+    hs = data.HandwritingSet.from_samples(
+        aug, meta=dict(meta or {"source": "augmented"}), threads=threads, progress=progress
+    )
+    return generate_motions(hs, out=out, threads=threads, progress=progress)

@@ -28,6 +28,22 @@ A sweep file (TOML) names the motion pairs, the search and the settings::
     epochs = 20
     train_size = "all"         # training rows (a subset of the training writers' letters)
     seed = [0, 1]              # the split's and the training's seed
+    scaling = "paper"          # the loss of the paper's formula, or "authors" (their code's sums)
+    standardise = true         # standardise the motions (false: the raw basis weights)
+    augment = false            # add sigma-lognormal re-syntheses of the training letters (2 per letter)
+
+A one-factor-at-a-time design (``kind = "one_at_a_time"``) takes the base
+cell from ``[params]`` (every setting a value; a list there, e.g. the seeds,
+is crossed with every cell) and one more cell for every value in ``[vary]``::
+
+    [search]
+    kind = "one_at_a_time"
+    [params]
+    lambda = 8.0
+    seed = [0, 1, 2]
+    [vary]                     # each value: the base cell with this one setting changed
+    lambda = [0.0, 50.0]
+    scaling = ["authors"]
 
 The pairs go into the object store once (``tune.with_parameters``); every
 trial splits them by writer with its seed, fits the coherence classifier on
@@ -35,8 +51,15 @@ its training part, trains the VAE, and after every ``report_every`` epochs
 scores it with :func:`assocvae.experiments.score_predictions` on the
 validation part and reports every metric to Tune. The results:
 ``OUT/results.csv``, ``OUT/results.md`` (best first) and ``OUT/sweep.png``.
-A stopped sweep started again with the same file and ``OUT`` continues
-(Tune's experiment state and each trial's last checkpoint).
+A stopped sweep -- its driver killed, even in the middle of a trial --
+started again with the same file and ``OUT`` continues: finished trials are
+not trained again (each writes its reports to ``OUT/trials/`` when it
+finishes; a restarted one reports them again), an interrupted trial continues
+from its last checkpoint (Tune's, every ``report_every`` epochs). Without
+ASHA the table (every column but ``trial``, Tune's id, and ``seconds``) is
+then the uninterrupted sweep's, bit for bit, with the same ``cpus_per_trial``:
+every rung already resumes from the previous rung's checkpoint, with the
+same thread count.
 """
 
 from __future__ import annotations
@@ -49,16 +72,16 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["SweepConfig", "SweepResult", "load_sweep_config", "run_sweep", "PARAMS", "METRICS"]
+__all__ = ["SweepConfig", "SweepResult", "load_sweep_config", "parse_sweep_config", "run_sweep", "PARAMS", "METRICS"]
 
-#: Settings a sweep can vary: name -> (type, default, check). Aliases: lambda -> assoc_weight, z -> latent_dim.
+#: Settings a sweep can vary: name -> (type, default). Aliases: lambda -> assoc_weight, z -> latent_dim.
 PARAMS: dict[str, tuple[type, Any]] = {
     "assoc_weight": (float, 8.0),
     "latent_dim": (int, 16),
@@ -71,7 +94,14 @@ PARAMS: dict[str, tuple[type, Any]] = {
     "batch_size": (int, 64),
     "kl_weight": (float, 1.0),
     "patience": (int, 0),
+    "scaling": (str, "paper"),
+    "standardise": (bool, True),
+    "augment": (bool, False),
 }
+#: Settings added after sweeps were run: at these values they leave a sweep's fingerprint as it was.
+_LATE = {"scaling": "paper", "standardise": True, "augment": False}
+_SCALINGS = ("paper", "authors")
+_KINDS = ("grid", "random", "one_at_a_time")
 _ALIASES = {"lambda": "assoc_weight", "z": "latent_dim"}
 #: Validation metrics (ModelScore fields) and whether lower is better.
 METRICS = {
@@ -102,6 +132,7 @@ class SweepConfig:
     cpus_per_trial: int = 1
     asha: dict | None = None
     source: str = ""
+    vary: dict = field(default_factory=dict)  # one_at_a_time: name -> the other values of that factor
 
     @property
     def mode(self) -> str:
@@ -110,13 +141,37 @@ class SweepConfig:
 
     def fingerprint(self) -> str:
         """A digest of everything that decides the trials (a sweep folder holds the sweep of one file)."""
-        d = {k: getattr(self, k) for k in ("name", "data", "split", "params", "kind", "samples", "metric")}
+        d = {k: getattr(self, k) for k in ("name", "data", "split", "kind", "samples", "metric")}
+        d["params"] = {k: v for k, v in self.params.items() if not (k in _LATE and _same(v, _LATE[k]))}
         d.update(report_every=self.report_every, asha=self.asha)
+        if self.vary:
+            d["vary"] = self.vary
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
     def max_epochs(self) -> int:
         """The most epochs any trial can train (ASHA's ``max_t``)."""
-        return int(max(_values(self.params["epochs"], "epochs")))
+        return int(max([*_values(self.params["epochs"], "epochs"), *self.vary.get("epochs", [])]))
+
+    def cells(self) -> list[tuple[str, dict]]:
+        """A one-factor-at-a-time design's cells: ``(label, settings)``, the base first, then each
+        factor of ``[vary]`` value by value (label ``"factor=value"``); settings as in ``params``
+        (a list there is crossed with every cell). Other designs: one cell, ``("", params)``."""
+        if self.kind != "one_at_a_time":
+            return [("", dict(self.params))]
+        out = [("base", dict(self.params))]
+        for k, values in self.vary.items():
+            for v in values:
+                out.append((f"{k}={v}", dict(self.params, **{k: v})))
+        return out
+
+    def uses(self, name: str, value: Any) -> bool:
+        """Whether some trial can have ``name = value``."""
+        return any(_same(v, value) for v in [*_values(self.params[name], name), *self.vary.get(name, [])])
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal and of the same kind (``True`` is not ``1``)."""
+    return type(a) is type(b) and a == b
 
 
 def _values(spec: Any, name: str) -> list:
@@ -132,6 +187,14 @@ def _values(spec: Any, name: str) -> list:
 def _check_value(name: str, v: Any, where: str) -> Any:
     typ = PARAMS[name][0]
     if name == "train_size" and v == "all":
+        return v
+    if name == "scaling":
+        if v not in _SCALINGS:
+            raise ValueError(f"{where}: scaling must be one of {', '.join(map(repr, _SCALINGS))}, got {v!r}")
+        return v
+    if typ is bool:
+        if not isinstance(v, bool):
+            raise ValueError(f"{where}: {name} must be true or false, got {v!r}")
         return v
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ValueError(f"{where}: {name} must be a number, got {v!r}")
@@ -161,6 +224,8 @@ def _check_param(name: str, spec: Any, kind: str, where: str) -> Any:
         ((dist, args),) = spec.items()
         if kind != "random":
             raise ValueError(f'{where}: {name} is a distribution ({dist}); that needs [search] kind = "random"')
+        if dist != "choice" and PARAMS[name][0] not in (int, float):
+            raise ValueError(f"{where}: {name}: {dist} is for numeric settings; use choice = [...]")
         if not isinstance(args, list) or (dist != "choice" and len(args) != 2):
             raise ValueError(f"{where}: {name}: {dist} takes [low, high], got {args!r}")
         checked = [_check_value(name, v, where) for v in args]
@@ -186,7 +251,7 @@ def _unknown(d: Mapping[str, Any], allowed: tuple[str, ...] | list[str] | dict[s
 
 def parse_sweep_config(doc: Mapping, source: str = "<sweep>") -> SweepConfig:
     """Check a parsed TOML document; ``ValueError`` naming the file, the table and the setting."""
-    _unknown(doc, ("name", "data", "search", "params"), source)
+    _unknown(doc, ("name", "data", "search", "params", "vary"), source)
     name = doc.get("name", Path(source).stem or "sweep")
     if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
         raise ValueError(f"{source}: name must be a plain non-empty string, got {name!r}")
@@ -208,8 +273,8 @@ def parse_sweep_config(doc: Mapping, source: str = "<sweep>") -> SweepConfig:
         f"{source} [search]",
     )
     kind = search.get("kind", "grid")
-    if kind not in ("grid", "random"):
-        raise ValueError(f"{source} [search]: kind must be grid or random, got {kind!r}")
+    if kind not in _KINDS:
+        raise ValueError(f"{source} [search]: kind must be one of {', '.join(_KINDS)}, got {kind!r}")
     metric = search.get("metric", "shape_mm")
     if metric not in METRICS:
         raise ValueError(f"{source} [search]: metric {metric!r} unknown; one of {', '.join(METRICS)}")
@@ -245,6 +310,7 @@ def parse_sweep_config(doc: Mapping, source: str = "<sweep>") -> SweepConfig:
         params[canon] = _check_param(canon, spec, kind, f"{source} [params]")
     for k, (_, default) in PARAMS.items():
         params.setdefault(k, default)
+    vary = _parse_vary(doc, params, kind, source)
     return SweepConfig(
         name=name,
         data=data,
@@ -257,7 +323,40 @@ def parse_sweep_config(doc: Mapping, source: str = "<sweep>") -> SweepConfig:
         cpus_per_trial=ints["cpus_per_trial"],
         asha=asha,
         source=source,
+        vary=vary,
     )
+
+
+def _parse_vary(doc: Mapping, params: dict, kind: str, source: str) -> dict:
+    """``[vary]`` of a one-factor-at-a-time design: name -> the factor's other values (checked)."""
+    where = f"{source} [vary]"
+    if kind != "one_at_a_time":
+        if "vary" in doc:
+            raise ValueError(f'{where}: given, but [search] kind is not "one_at_a_time"')
+        return {}
+    raw = dict(_table(doc.get("vary", {}), where))
+    if not raw:
+        raise ValueError(f'{where}: kind = "one_at_a_time" needs the factors to vary, e.g. [vary] lambda = [0.0, 50.0]')
+    vary: dict[str, list] = {}
+    for key, spec in raw.items():
+        canon = _ALIASES.get(key, key)
+        if canon not in PARAMS:
+            known = sorted(list(PARAMS) + list(_ALIASES))
+            raise ValueError(f"{where}: unknown setting {key!r}; known: {', '.join(known)}")
+        if canon in vary:
+            raise ValueError(f"{where}: {key} given twice (also as {canon})")
+        if not isinstance(spec, list) or not spec:
+            raise ValueError(f"{where}: {key} must be a non-empty list of values, got {spec!r}")
+        if isinstance(params[canon], list):
+            raise ValueError(f"{where}: {key} is a list in [params] too; give its base value there")
+        values = [_check_value(canon, v, where) for v in spec]
+        for i, v in enumerate(values):
+            if _same(v, params[canon]):
+                raise ValueError(f"{where}: {key} = {v!r} is the base value (the base cell has it)")
+            if any(_same(v, w) for w in values[:i]):
+                raise ValueError(f"{where}: {key} = {v!r} given twice")
+        vary[canon] = values
+    return vary
 
 
 def load_sweep_config(path: str | os.PathLike) -> SweepConfig:
@@ -288,60 +387,165 @@ def _trial_split(writers: np.ndarray, split: tuple, seed: int, size: Any) -> tup
     return tr, va
 
 
-def _trial(config: dict, data: dict) -> None:
-    """One trial: train the VAE in rungs of ``report_every`` epochs, score on validation, report to Tune."""
-    import ray
-    from ray import tune
+_CK = "vae_checkpoint.npz"
 
+
+def _settings(config: Mapping[str, Any], cells: Mapping[str, Mapping[str, Any]] | None) -> dict:
+    """A trial's settings: its config (settings a sweep began without at their defaults), with its cell's."""
+    s = {k: config.get(k, default) for k, (_, default) in PARAMS.items()}
+    if cells:
+        s.update(cells[config["cell"]])
+    return s
+
+
+def _trial_key(settings: Mapping[str, Any], data: Mapping[str, Any]) -> str:
+    """What decides a trial's results: its settings, the pairs, the split and the rungs."""
+    d = {"settings": dict(settings), "data": data["digest"], "split": list(data["split"])}
+    d["report_every"] = data["report_every"]
+    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:20]
+
+
+def _vae(settings: Mapping[str, Any], motion_dim: int, threads: int) -> Any:
+    """The trial's model: the loss scaling of ``scaling``, both prior KL terms times ``kl_weight``."""
+    from .vae import AssociativeVAE
+
+    lam, kl = float(settings["assoc_weight"]), float(settings["kl_weight"])
+    if settings["scaling"] == "authors":
+        w = AssociativeVAE.authors_scaling(
+            int(settings["batch_size"]), w_v=float(settings["w_v"]), w_m=float(settings["w_m"]), assoc_weight=lam
+        )
+    else:
+        w = {"w_v": float(settings["w_v"]), "w_m": float(settings["w_m"]), "assoc_weight": lam}
+        w.update(kl_weight_v=1.0, kl_weight_m=1.0)
+    w["kl_weight_v"] *= kl
+    w["kl_weight_m"] *= kl
+    return AssociativeVAE(
+        latent_dim=int(settings["latent_dim"]),
+        lr=float(settings["lr"]),
+        threads=threads,
+        seed=int(settings["seed"]),
+        motion_dim=motion_dim,
+        **w,
+    )
+
+
+def _training_pairs(settings: Mapping[str, Any], data: Mapping[str, Any], tr: np.ndarray, threads: int) -> tuple:
+    """The training images and motions: rows ``tr``, with ``augment`` their re-syntheses added
+    (:func:`assocvae.motions_gen.augmented_pairs`, kept in ``OUT/augmented/``, one per training part)."""
+    X, M = data["images"][tr], data["xm"][tr]
+    if not settings["augment"]:
+        return X, M
+    from .motions_gen import augmented_pairs
+
+    seed = int(settings["seed"])
+    if data.get("samples") is None:
+        raise ValueError("augment: the sweep has no raw letters (it needs [data] settings, not a pairs file)")
+    h = hashlib.sha256(np.asarray(tr, dtype=np.int64).tobytes())
+    h.update(f"{data['digest']}:{seed}".encode())
+    out = Path(data["augment_dir"]) / f"{h.hexdigest()[:20]}.npz"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out.with_suffix(".lock"), "w") as lock:  # one trial makes them, those of the same part wait
+        import fcntl
+
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        ap = augmented_pairs(
+            [data["samples"][int(i)] for i in tr],
+            seed=seed,
+            out=out,
+            meta={"source": "sweep-augmented"},
+            threads=threads,
+            progress=False,
+        )
+    return np.vstack([X, ap.images]), np.vstack([M, ap.xm])
+
+
+def _latest_rung(folder: Path) -> tuple[Path, dict] | None:
+    """The last rung saved in a trial's folder: its checkpoint and its state, or None."""
+    for state in sorted(folder.glob("rung-*.json"), reverse=True):
+        ck = state.with_suffix(".npz")
+        try:
+            st = json.loads(state.read_text())
+        except (OSError, ValueError):
+            continue
+        if ck.is_file() and isinstance(st, dict) and "epochs" in st and "reports" in st:
+            return ck, st
+    return None
+
+
+def _save_rung(folder: Path, ck: Path, state: dict) -> None:
+    """Keep a rung's checkpoint and state (each written atomically, the state last), then drop older rungs."""
+    from ._io import atomic_write
+
+    name = f"rung-{int(state['epochs']):07d}"
+
+    def copy(f: Any) -> None:
+        with open(ck, "rb") as src:
+            shutil.copyfileobj(src, f)
+
+    atomic_write(folder / f"{name}.npz", copy)
+    text = json.dumps(state).encode()
+    atomic_write(folder / f"{name}.json", lambda f: f.write(text))
+    for old in folder.glob("rung-*.*"):
+        if old.stem < name:
+            old.unlink(missing_ok=True)
+
+
+def _train_in_rungs(
+    settings: Mapping[str, Any],
+    data: Mapping[str, Any],
+    threads: int,
+    folder: Path,
+    report: Callable[[dict, bool, list], None],
+) -> None:
+    """Train one trial in rungs of ``report_every`` epochs, scoring on validation after each.
+
+    After every rung its checkpoint and state go to ``folder``, and a trial whose folder holds
+    rungs continues from the last one (what follows is what the uninterrupted trial does: every
+    rung resumes from the previous rung's checkpoint). ``report(metrics, finished, reports)`` gets
+    every rung's metrics, whether the trial is done, and the metrics of every rung so far.
+    """
     from . import experiments
     from .motion import BasisFeatures
     from .robot import Arm
-    from .vae import AssociativeVAE
 
-    threads = max(1, int(round(ray.get_runtime_context().get_assigned_resources().get("CPU", 1))))
-    seed = int(config["seed"])
+    seed = int(settings["seed"])
     X, M, P = data["images"], data["xm"], data["path"]
     L = np.asarray(data["labels"]).astype(str)
-    tr, va = _trial_split(data["writers"], data["split"], seed, config["train_size"])
+    tr, va = _trial_split(data["writers"], data["split"], seed, settings["train_size"])
     features, arm = BasisFeatures.from_config(data["basis"]), Arm.baxter_right()
     clf = experiments.LetterClassifier(5).fit(X[tr], L[tr])
-    vae = AssociativeVAE(
-        latent_dim=int(config["latent_dim"]),
-        assoc_weight=float(config["assoc_weight"]),
-        w_v=float(config["w_v"]),
-        w_m=float(config["w_m"]),
-        lr=float(config["lr"]),
-        kl_weight_v=float(config["kl_weight"]),
-        kl_weight_m=float(config["kl_weight"]),
-        threads=threads,
-        seed=seed,
-        motion_dim=M.shape[1],
-    )
-    epochs, every = int(config["epochs"]), int(data["report_every"])
-    patience = int(config["patience"]) or None
+    Xt, Mt = _training_pairs(settings, data, tr, threads)
+    vae = _vae(settings, M.shape[1], threads)
+    stats = {}
+    if not settings["standardise"]:
+        stats = {"motion_mean": np.zeros(M.shape[1]), "motion_std": np.ones(M.shape[1])}
+    epochs, every = int(settings["epochs"]), int(data["report_every"])
+    patience = int(settings["patience"]) or None
+    folder.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="assocvae-trial-"))
-    ck = work / "vae_checkpoint.npz"
+    ck = work / _CK
+    state: dict[str, Any] = {"epochs": 0, "seconds": 0.0, "reports": []}
     try:
-        start = tune.get_checkpoint()
-        if start is not None:  # a restarted sweep: continue this trial's training
-            with start.as_directory() as d:
-                shutil.copy(Path(d) / ck.name, ck)
-        t0 = time.perf_counter()
-        stop = every
+        last = _latest_rung(folder)
+        if last is not None:  # a restarted sweep: continue this trial's training
+            shutil.copy(last[0], ck)
+            state = last[1]
+        t0 = time.perf_counter() - float(state["seconds"])  # seconds: this trial's training and scoring so far
         while True:
-            stop = min(stop, epochs)
+            stop = min(int(state["epochs"]) + every, epochs)
             hist = vae.fit(
-                X[tr],
-                M[tr],
+                Xt,
+                Mt,
                 validation=(X[va], M[va]),
                 epochs=stop,
-                batch_size=int(config["batch_size"]),
+                batch_size=int(settings["batch_size"]),
                 seed=seed,
                 early_stopping=patience,
                 progress=False,
                 checkpoint=ck,
                 checkpoint_every=every,
                 resume_from=ck if ck.exists() else None,
+                **stats,
             )
             s = experiments.score_predictions(
                 "associative VAE",
@@ -354,25 +558,76 @@ def _trial(config: dict, data: dict) -> None:
                 labels=L[va],
                 classifier=clf,
             )
-            metrics = {k: getattr(s, k) for k in METRICS}
-            done = hist["stopped_early"] or stop >= epochs
+            metrics: dict[str, Any] = {k: getattr(s, k) for k in METRICS}
+            done = bool(hist["stopped_early"] or hist["epochs"] >= epochs)
             metrics.update(
                 epochs_trained=int(hist["epochs"]),
                 validation_loss=float(hist["validation"]["total"][-1]) if hist.get("validation") else math.nan,
                 stopped_early=bool(hist["stopped_early"]),
-                finished=bool(done),
-                train_rows=int(len(tr)),
+                finished=done,
+                train_rows=int(len(Xt)),
                 validation_rows=int(len(va)),
                 seconds=time.perf_counter() - t0,
             )
-            with tempfile.TemporaryDirectory() as d:
-                shutil.copy(ck, Path(d) / ck.name)
-                tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(d))
+            state = {
+                "epochs": metrics["epochs_trained"],
+                "seconds": metrics["seconds"],
+                "reports": [*state["reports"], metrics],
+            }
+            _save_rung(folder, ck, state)
+            report(metrics, done, state["reports"])
             if done:
                 return
-            stop += every
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def _read_record(path: Path, settings: Mapping[str, Any]) -> list | None:
+    """The reports of a finished trial of these settings (None: not finished, or not readable)."""
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(rec, dict) or rec.get("settings") != json.loads(json.dumps(dict(settings))):
+        return None
+    reports = rec.get("reports")
+    return reports if isinstance(reports, list) and reports else None
+
+
+def _trial(config: dict, data: dict) -> None:
+    """One Tune trial (:func:`_train_in_rungs`).
+
+    Its rungs are kept in ``OUT/trials/KEY-TRIAL/`` (not as Tune checkpoints: Tune's experiment
+    state, written every ten seconds or so, can name a checkpoint already replaced when the driver
+    is killed); a finished trial's reports go to ``OUT/trials/KEY.json`` (KEY: a digest of its
+    settings and data), and a trial that finds them reports them again instead of training.
+    """
+    import ray
+    from ray import tune
+
+    from ._io import atomic_write
+
+    threads = max(1, int(round(ray.get_runtime_context().get_assigned_resources().get("CPU", 1))))
+    settings = _settings(config, data.get("cells"))
+    key = _trial_key(settings, data)
+    records = Path(data["records"])
+    record = records / f"{key}.json"
+    folder = records / f"{key}-{tune.get_context().get_trial_id()}"
+    finished = _read_record(record, settings)
+    if finished is not None:  # trained to the end before the sweep was stopped
+        for m in finished:
+            tune.report(m)
+        shutil.rmtree(folder, ignore_errors=True)
+        return
+
+    def report(metrics: dict, done: bool, reports: list) -> None:
+        if done:
+            text = json.dumps({"settings": settings, "reports": reports}, indent=1).encode()
+            atomic_write(record, lambda f: f.write(text))
+        tune.report(metrics)
+
+    _train_in_rungs(settings, data, threads, folder, report)
+    shutil.rmtree(folder, ignore_errors=True)
 
 
 # ---------------------------------------------------------------------- the driver
@@ -394,9 +649,11 @@ def _space(cfg: SweepConfig) -> dict:
     from ray import tune
 
     space: dict[str, Any] = {}
+    if cfg.kind == "one_at_a_time":  # the cells, crossed with the lists of [params]
+        space["cell"] = tune.grid_search([label for label, _ in cfg.cells()])
     for k, spec in cfg.params.items():
         if isinstance(spec, list):
-            space[k] = tune.grid_search(spec) if cfg.kind == "grid" else tune.choice(spec)
+            space[k] = tune.grid_search(spec) if cfg.kind != "random" else tune.choice(spec)
         elif isinstance(spec, dict):
             ((dist, args),) = spec.items()
             if dist == "choice":
@@ -410,16 +667,22 @@ def _space(cfg: SweepConfig) -> dict:
     return space
 
 
-def _load_pairs(cfg: SweepConfig, out: Path, base: Path, ray: Any, progress: bool) -> Any:
+def _load_pairs(cfg: SweepConfig, out: Path, base: Path, ray: Any, progress: bool) -> tuple[Any, list | None]:
+    """The sweep's motion pairs and, when a trial augments, the raw letter of each pair (else None)."""
     from .motions_gen import MotionPairs
 
     if "pairs" in cfg.data:
+        if cfg.uses("augment", True):
+            raise ValueError(
+                f"{cfg.source}: augment = true needs the letters' strokes: give [data] settings "
+                "(source = ...), not a pairs file"
+            )
         p = Path(cfg.data["pairs"])
         p = p if p.is_absolute() else base / p
         if not p.is_file():
             raise FileNotFoundError(f"{cfg.source} [data]: pairs file not found: {p}")
-        return MotionPairs.load(p)
-    from .pipeline import RunConfig, generate_pairs, prepare_data
+        return MotionPairs.load(p), None
+    from .pipeline import RunConfig, dataset_samples, generate_pairs, prepare_data
 
     fields = dict(cfg.data)
     for key in ("root", "path"):  # relative to the sweep file, like pairs
@@ -432,7 +695,25 @@ def _load_pairs(cfg: SweepConfig, out: Path, base: Path, ray: Any, progress: boo
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{cfg.source} [data]: {exc}") from None
     data = prepare_data(rc, out / "data")
-    return generate_pairs(rc, out / "data", data).pairs
+    pairs = generate_pairs(rc, out / "data", data).pairs
+    if not cfg.uses("augment", True):
+        return pairs, None
+    samples = dataset_samples(rc)
+    hs = data.handwriting
+    if len(samples) != len(hs) or [s.label for s in samples] != hs.labels.tolist():
+        raise ValueError(f"{out / 'data'}: the handwriting set does not match its source's letters; use --restart")
+    return pairs, [samples[int(i)] for i in pairs.index]
+
+
+def _digest(pairs: Any) -> str:
+    """A digest of the pairs the trials see."""
+    h = hashlib.sha256()
+    for a in (pairs.images, pairs.xm, pairs.path, np.asarray(pairs.labels).astype(str), pairs.writers):
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(a.tobytes())
+    h.update(json.dumps(pairs.meta["basis"], sort_keys=True, default=str).encode())
+    return h.hexdigest()[:20]
 
 
 def run_sweep(
@@ -448,8 +729,11 @@ def run_sweep(
 
     ``ray``: ``"local"`` starts a local instance (``ray_cpus`` CPUs), ``"auto"`` or ``HOST:PORT``
     joins a cluster (:func:`assocvae.cluster.ray_session`). ``resume``: continue the sweep already
-    in ``out`` (refused when it was made from another sweep file); False starts it over.
+    in ``out`` (refused when it was made from another sweep file), also one whose driver was
+    killed in the middle of a trial; False starts it over. On a cluster ``out`` must be a folder
+    every node sees (Tune's storage, the finished trials' records).
     """
+    from ._io import atomic_write
     from .cluster import ClusterError, ray_session, require_ray
 
     base = Path.cwd()
@@ -469,16 +753,22 @@ def run_sweep(
                 f"{out} holds a sweep of other settings (fingerprint {old}, this file {cfg.fingerprint()}); "
                 "use another --out or --restart"
             )
-    if not resume and exp.exists():
-        shutil.rmtree(exp)
-    stamp.write_text(json.dumps({"fingerprint": cfg.fingerprint(), "source": cfg.source}, indent=2))
+    if not resume:
+        for old_run in (exp, out / "trials"):
+            if old_run.exists():
+                shutil.rmtree(old_run)
+    text = json.dumps({"fingerprint": cfg.fingerprint(), "source": cfg.source}, indent=2).encode()
+    atomic_write(stamp, lambda f: f.write(text))
     with ray_session(ray, num_cpus=ray_cpus) as rt:
         from ray import tune
         from ray.tune.schedulers import ASHAScheduler
 
         if int(rt.cluster_resources().get("CPU", 0)) < cfg.cpus_per_trial:
             raise ClusterError(f"cpus_per_trial {cfg.cpus_per_trial}: the cluster has fewer CPUs")
-        pairs = _load_pairs(cfg, out, base, rt, progress)
+        pairs, samples = _load_pairs(cfg, out, base, rt, progress)
+        cells = None
+        if cfg.kind == "one_at_a_time":
+            cells = {label: {k: c[k] for k in cfg.vary} for label, c in cfg.cells()}
         data = {
             "images": pairs.images,
             "xm": pairs.xm,
@@ -488,6 +778,11 @@ def run_sweep(
             "basis": pairs.meta["basis"],
             "split": cfg.split,
             "report_every": cfg.report_every,
+            "digest": _digest(pairs),
+            "cells": cells,
+            "samples": samples,
+            "records": str(out / "trials"),
+            "augment_dir": str(out / "augmented"),
         }
         trainable = tune.with_resources(tune.with_parameters(_trial, data=data), {"cpu": cfg.cpus_per_trial})
         scheduler = None
@@ -502,7 +797,6 @@ def run_sweep(
             name=cfg.name,
             storage_path=str(out / "tune"),
             verbose=1 if progress else 0,
-            checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
         )
         if resume and tune.Tuner.can_restore(str(exp)):
             tuner = tune.Tuner.restore(str(exp), trainable, resume_unfinished=True, resume_errored=True)
@@ -516,17 +810,21 @@ def run_sweep(
                 run_config=run_config,
             )
         grid = tuner.fit()
-        rows = _rows(cfg, grid)
+        rows = _rows(cfg, grid, data)
     return _write_results(cfg, out, rows)
 
 
-def _rows(cfg: SweepConfig, grid: Any) -> list[dict]:
+def _rows(cfg: SweepConfig, grid: Any, data: Mapping[str, Any] | None = None) -> list[dict]:
+    cells = {label: {k: c[k] for k in cfg.vary} for label, c in cfg.cells()} if cfg.vary else None
+    records = Path(data["records"]) if data else Path()
     rows = []
     for i in range(len(grid)):
         r = grid[i]
         m = dict(r.metrics or {})
         row: dict[str, Any] = {"trial": m.get("trial_id", r.path.rsplit("_", 2)[-2] if r.path else str(i))}
-        row.update({k: r.config.get(k) for k in PARAMS})
+        row["cell"] = r.config.get("cell", "")
+        row_settings = _settings(r.config, cells)
+        row.update(row_settings)
         if r.error is not None:
             status = f"error: {str(r.error).splitlines()[-1][:200]}"
         elif m.get("stopped_early"):
@@ -539,15 +837,21 @@ def _rows(cfg: SweepConfig, grid: Any) -> list[dict]:
         for k in ("epochs_trained", *METRICS, "validation_loss", "train_rows", "validation_rows", "seconds"):
             row[k] = m.get(k, math.nan)
         curve = r.metrics_dataframe
-        if curve is not None and len(curve) and cfg.metric in curve:
-            row["_curve"] = (list(curve["epochs_trained"]), list(curve[cfg.metric]))
+        done = _read_record(records / f"{_trial_key(row_settings, data)}.json", row_settings) if data else None
+        if done is not None:  # every rung of a finished trial, also of one continued after a stop
+            row["_curve"] = ([m["epochs_trained"] for m in done], [m[cfg.metric] for m in done])
+        elif curve is not None and len(curve) and cfg.metric in curve:
+            # a trial continued after a stop reports some rungs twice: the last report of each counts
+            points = dict(zip(curve["epochs_trained"], curve[cfg.metric]))
+            row["_curve"] = (list(points), list(points.values()))
         rows.append(row)
     sign = 1.0 if cfg.mode == "min" else -1.0
 
     def key(r: dict) -> tuple:
         v = r[cfg.metric]
         ok = isinstance(v, (int, float)) and math.isfinite(v)
-        return (not ok, sign * v if ok else 0.0, str(r["trial"]))
+        settings = json.dumps([r["cell"], *(r[k] for k in PARAMS)], default=str)
+        return (not ok, sign * v if ok else 0.0, settings, str(r["trial"]))
 
     return sorted(rows, key=key)
 
@@ -561,7 +865,8 @@ def _fmt(v: Any) -> str:
 def _write_results(cfg: SweepConfig, out: Path, rows: list[dict]) -> SweepResult:
     from ._io import atomic_write
 
-    cols = ["trial", *PARAMS, "status", "epochs_trained", *METRICS, "validation_loss", "train_rows", "seconds"]
+    cell = ["cell"] if cfg.kind == "one_at_a_time" else []
+    cols = ["trial", *cell, *PARAMS, "status", "epochs_trained", *METRICS, "validation_loss", "train_rows", "seconds"]
 
     def write_csv(f: Any) -> None:
         import io
@@ -573,12 +878,12 @@ def _write_results(cfg: SweepConfig, out: Path, rows: list[dict]) -> SweepResult
         f.write(text.getvalue().encode())
 
     files = {"csv": str(atomic_write(out / "results.csv", write_csv))}
-    varied = [k for k in PARAMS if not isinstance(cfg.params[k], (int, float, str))]
-    shown = ["trial", *varied, "status", "epochs_trained", *METRICS]
+    varied = [k for k in PARAMS if isinstance(cfg.params[k], (list, dict)) or k in cfg.vary]
+    shown = ["trial", *cell, *varied, "status", "epochs_trained", *METRICS]
     lines = [
         f"# sweep {cfg.name}",
         "",
-        f"{len(rows)} trials, {cfg.kind} search, scored on the writer-independent validation split "
+        f"{len(rows)} trials, {cfg.kind.replace('_', '-')} search, scored on the writer-independent validation split "
         f"(fractions {list(cfg.split)}); sorted by {cfg.metric} ({'lower' if cfg.mode == 'min' else 'higher'} "
         f"is better). Fixed: " + ", ".join(f"{k} = {cfg.params[k]}" for k in PARAMS if k not in varied) + ".",
         "",
