@@ -44,6 +44,7 @@ sys.path.insert(0, str(HERE.parent / "python"))
 from assocvae import data, experiments  # noqa: E402
 from assocvae.baselines import ClassMeanOracle, NearestNeighbourBaseline, fit_paper_baselines  # noqa: E402
 from assocvae.motion import BasisFeatures  # noqa: E402
+from assocvae.motions_gen import augmented_pairs as package_augmented_pairs  # noqa: E402
 from assocvae.motions_gen import generate_motions  # noqa: E402
 from assocvae.robot import Arm  # noqa: E402
 from assocvae.vae import AssociativeVAE  # noqa: E402
@@ -143,10 +144,14 @@ def prepare(args, work: Path):
 def augmented_pairs(args, work: Path, samples, pairs, rows):
     """Motion pairs of sigma-lognormal re-syntheses of the training letters ``rows`` (as many again)."""
     src = [samples[int(pairs.index[r])] for r in rows]
-    per_class = int(np.ceil(2 * len(src) / len(set(s.label for s in src))))
-    aug = data.augment(src, per_class, seed=0, include_originals=False, progress=True)
-    hs = data.HandwritingSet.from_samples(aug, meta={"source": "unipen-augmented"})
-    return generate_motions(hs, out=work / "pairs_augmented.npz", threads=args.threads, progress=True)
+    return package_augmented_pairs(
+        src,
+        seed=0,
+        out=work / "pairs_augmented.npz",
+        meta={"source": "unipen-augmented"},
+        threads=args.threads,
+        progress=True,
+    )
 
 
 def train_subset(tr, size, seed=1234):
@@ -314,7 +319,7 @@ def plot(results, cells, seeds, out: Path, baselines=None):
     return path
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--root", default=str(HERE.parent.parent / "shared" / "data" / "unipen"))
     ap.add_argument("--work", default="/tmp/assocvae_quality_real", help="cache: data, pairs, finished cells")
@@ -325,7 +330,11 @@ def main(argv=None) -> int:
     ap.add_argument("--patience", type=int, default=20, help="early stopping on the validation loss")
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--report-only", action="store_true", help="write the table from the finished cells, run none")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
     if not Path(args.root, "data").is_dir():
         print(f"UniPen copy not found at {args.root}", file=sys.stderr)
         return 2

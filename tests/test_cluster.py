@@ -127,6 +127,27 @@ def test_package_and_commands_work_without_ray(tmp_path, letters):
         ('[data]\npairs = "p.npz"\nsplit = [0.5, 0.1, 0.1]\n', "split must sum to 1"),
         ("[search]\nkind = 'grid'\n", "needs pairs = FILE"),
         ('[data]\npairs = "p.npz"\n[search]\nasha = {grace_period = 2}\n', 'early_stopping is not "asha"'),
+        ('[data]\npairs = "p.npz"\n[params]\nscaling = "mine"\n', "scaling must be one of 'paper', 'authors'"),
+        ('[data]\npairs = "p.npz"\n[params]\nstandardise = 1\n', "standardise must be true or false"),
+        ('[data]\npairs = "p.npz"\n[params]\naugment = [false, true]\n', "augment = true needs the letters"),
+        ('[data]\npairs = "p.npz"\n[vary]\nlambda = [0.0]\n', 'kind is not "one_at_a_time"'),
+        ('[data]\npairs = "p.npz"\n[search]\nkind = "one_at_a_time"\n', "needs the factors to vary"),
+        (
+            '[data]\npairs = "p.npz"\n[search]\nkind = "one_at_a_time"\n[vary]\nlr_max = [1]\n',
+            "unknown setting 'lr_max'",
+        ),
+        ('[data]\npairs = "p.npz"\n[search]\nkind = "one_at_a_time"\n[vary]\nlambda = 0.0\n', "non-empty list"),
+        ('[data]\npairs = "p.npz"\n[search]\nkind = "one_at_a_time"\n[vary]\nz = [16]\n', "z = 16 is the base"),
+        (
+            '[data]\npairs = "p.npz"\n[search]\nkind = "one_at_a_time"\n[params]\nz = [2, 4]\n[vary]\nz = [8]\n',
+            "list in [params] too",
+        ),
+        (
+            '[data]\npairs = "p.npz"\n[search]\nkind = "one_at_a_time"\n[params]\nlr = {uniform = [0.1, 0.2]}\n'
+            "[vary]\nz = [8]\n",
+            'kind = "random"',
+        ),
+        ('[data]\npairs = "p.npz"\n[search]\nkind = "random"\n[params]\nscaling = {uniform = [1, 2]}\n', "numeric"),
     ],
 )
 def test_bad_sweep_files_name_the_problem(tmp_path, text, message):
@@ -150,6 +171,93 @@ def test_sweep_file_with_aliases_and_defaults(tmp_path):
     cfg = load_sweep_config(path)
     assert cfg.params["assoc_weight"] == [0.0, 8.0] and cfg.params["latent_dim"] == {"randint": [2, 8]}
     assert cfg.params["epochs"] == 30 and cfg.mode == "min" and cfg.asha == {"grace_period": 5, "reduction_factor": 2}
+    assert cfg.params["scaling"] == "paper" and cfg.params["standardise"] is True and cfg.params["augment"] is False
+    assert cfg.cells() == [("", cfg.params)]
+
+
+def test_one_factor_at_a_time_design(tmp_path):
+    from assocvae.sweep import load_sweep_config
+
+    path = tmp_path / "ooat.toml"
+    path.write_text(
+        '[data]\npairs = "p.npz"\n[search]\nkind = "one_at_a_time"\n'
+        "[params]\nlambda = 8.0\nseed = [0, 1]\n"
+        '[vary]\nlambda = [0.0, 50.0]\nscaling = ["authors"]\nstandardise = [false]\n'
+    )
+    cfg = load_sweep_config(path)
+    cells = cfg.cells()
+    assert [label for label, _ in cells] == [
+        "base",
+        "assoc_weight=0.0",
+        "assoc_weight=50.0",
+        "scaling=authors",
+        "standardise=False",
+    ]
+    assert all(c["seed"] == [0, 1] for _, c in cells)  # crossed with every cell
+    assert [c["assoc_weight"] for _, c in cells] == [8.0, 0.0, 50.0, 8.0, 8.0]
+    assert [c["scaling"] for _, c in cells] == ["paper"] * 3 + ["authors", "paper"]
+    assert [c["standardise"] for _, c in cells] == [True] * 4 + [False]
+    # the fingerprint of a sweep file without the later settings is what it was before they existed
+    plain = tmp_path / "plain.toml"
+    plain.write_text('[data]\npairs = "p.npz"\n[params]\nlambda = [0.0, 8.0]\n')
+    assert load_sweep_config(plain).fingerprint() == "572cc5f29c83c89c"
+    plain.write_text('[data]\npairs = "p.npz"\n[params]\nlambda = [0.0, 8.0]\nstandardise = false\n')
+    assert load_sweep_config(plain).fingerprint() != "572cc5f29c83c89c"
+
+
+def _load_benchmark(name: str):
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_quality_real_sweep_file_has_the_studys_cells():
+    """examples/sweeps/quality_real.toml is benchmarks/quality_real.py's study: the same cells and seeds."""
+    from assocvae.sweep import load_sweep_config
+
+    study = _load_benchmark("quality_real")
+    cfg = load_sweep_config(Path(__file__).resolve().parents[1] / "examples" / "sweeps" / "quality_real.toml")
+    names = {  # quality_real.py's factor -> the sweep setting
+        "scaling": "scaling",
+        "kl": "kl_weight",
+        "lambda": "assoc_weight",
+        "latent": "latent_dim",
+        "size": "train_size",
+        "epochs": "epochs",
+        "standardise": "standardise",
+        "augment": "augment",
+    }
+    assert set(names) == set(study.BASE) == set(study.LEVELS)
+
+    def as_study(settings: dict) -> dict:
+        return {f: settings[s] for f, s in names.items()}
+
+    def typed(cell: dict) -> list:  # True is not 1, 8 is 8.0: compare values with their kind
+        return sorted((k, type(v).__name__ if isinstance(v, (bool, str)) else "number", v) for k, v in cell.items())
+
+    theirs = study.cell_list(list(study.LEVELS))
+    ours = cfg.cells()
+    assert len(ours) == len(theirs) == 1 + sum(len(v) for v in study.LEVELS.values())
+    assert sorted(typed(as_study(c)) for _, c in ours) == sorted(typed(c) for _, c in theirs)
+    assert as_study(dict(ours)["base"]) == study.BASE
+    # each cell under the study's label (the sweep names the setting, the study the factor)
+    back = {s: f for f, s in names.items()}
+    relabelled = {}
+    for label, c in ours:
+        k, _, v = label.partition("=")
+        relabelled["base" if label == "base" else f"{back[k]}={v}"] = as_study(c)
+    assert relabelled == dict(theirs)
+    # what every cell shares: quality_real.py's defaults and the constants of its run_cell
+    args = study.build_parser().parse_args([])
+    assert cfg.params["seed"] == [int(s) for s in args.seeds.split(",")]
+    assert cfg.params["patience"] == args.patience and cfg.data["max_per_class"] == args.max_per_class
+    assert (cfg.params["lr"], cfg.params["batch_size"], cfg.params["w_v"], cfg.params["w_m"]) == (1e-3, 64, 50.0, 1.0)
+    assert cfg.params["split_seed"] == 0 and cfg.split == (0.8, 0.1, 0.1) and cfg.data["source"] == "unipen"
+    assert cfg.kind == "one_at_a_time" and cfg.max_epochs() == 300
 
 
 # ---------------------------------------------------------------------- a local Ray instance
@@ -257,6 +365,131 @@ def test_tiny_sweep_writes_its_table(ray_local, local_pairs, tmp_path):
     (tmp_path / "s.toml").write_text((tmp_path / "s.toml").read_text().replace("epochs = 4", "epochs = 6"))
     with pytest.raises(ValueError, match="holds a sweep of other settings"):
         run_sweep(tmp_path / "s.toml", tmp_path / "out", progress=False)
+
+
+# ---------------------------------------------------------------------- a trial stopped and continued (no Ray)
+def _trial_inputs(local_pairs, out, report_every, samples=None):
+    from assocvae.motions_gen import MotionPairs
+    from assocvae.sweep import PARAMS, _trial_data, parse_sweep_config
+
+    cfg = parse_sweep_config({"data": {"pairs": str(local_pairs)}, "search": {"report_every": report_every}}, "t.toml")
+    settings = {k: default for k, (_, default) in PARAMS.items()}
+    return settings, _trial_data(cfg, MotionPairs.load(local_pairs), samples, out)
+
+
+def _rungs(settings, data, folder, stop_after=None):
+    """Every report of a trial trained in ``folder``; ``stop_after`` rungs: the driver goes away there."""
+    from assocvae.sweep import _train_in_rungs
+
+    seen = []
+
+    def report(metrics, done, reports):
+        seen.append((dict(metrics), done, [dict(r) for r in reports]))
+        if stop_after is not None and len(seen) == stop_after:
+            raise KeyboardInterrupt  # after the rung was saved: what a kill between two rungs leaves
+
+    try:
+        _train_in_rungs(settings, data, 1, folder, report)
+    except KeyboardInterrupt:
+        pass
+    return seen
+
+
+TIMING = ("seconds", "resumed_from_epoch")  # what differs between a continued and an uninterrupted trial
+
+
+def _without_timing(reports):
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in reports]
+
+
+def test_a_stopped_trial_continues_from_its_last_rung_to_the_same_result(local_pairs, tmp_path):
+    settings, data = _trial_inputs(local_pairs, tmp_path, 2)
+    settings.update(latent_dim=4, epochs=7, seed=1)
+    whole = _rungs(settings, data, tmp_path / "whole")
+    assert [m["epochs_trained"] for m, _, _ in whole] == [2, 4, 6, 7]
+    assert [done for _, done, _ in whole] == [False, False, False, True]
+    assert all(m["resumed_from_epoch"] == 0 for m, _, _ in whole)
+    part = _rungs(settings, data, tmp_path / "stopped", stop_after=2)
+    assert [m["epochs_trained"] for m, _, _ in part] == [2, 4]
+    assert sorted(p.name for p in (tmp_path / "stopped").iterdir()) == ["rung-0000004.json", "rung-0000004.npz"]
+    rest = _rungs(settings, data, tmp_path / "stopped")
+    assert [m["epochs_trained"] for m, _, _ in rest] == [6, 7]  # continued, not started over
+    assert [m["resumed_from_epoch"] for m, _, _ in rest] == [4, 4]
+    assert rest[-1][1] and len(rest[-1][2]) == 4  # the reports of every rung, those before the stop too
+    # bit for bit the uninterrupted trial's metrics, every rung (all but the clock)
+    assert _without_timing(rest[-1][2]) == _without_timing(whole[-1][2])
+    assert rest[-1][2][-1]["seconds"] > 0 and np.isfinite(whole[-1][0]["shape_mm"])
+    # a finished trial's folder continues to nothing new: it reports its last rung again
+    again = _rungs(settings, data, tmp_path / "stopped")
+    assert len(again) == 1 and _without_timing([again[0][0]]) == _without_timing([whole[-1][0]])
+    # another seed is another run
+    other = _rungs(dict(settings, seed=2, epochs=2), data, tmp_path / "other")
+    assert other[0][0]["shape_mm"] != whole[0][0]["shape_mm"]
+
+
+def test_trial_settings_scaling_prior_weight_and_standardisation(local_pairs, tmp_path):
+    from assocvae.sweep import _trial_split, _vae
+    from assocvae.vae import AssociativeVAE, _read_checkpoint
+
+    settings, data = _trial_inputs(local_pairs, tmp_path, 2)
+    settings.update(latent_dim=4, epochs=2, assoc_weight=8.0, kl_weight=0.1, batch_size=32)
+    authors = _vae(dict(settings, scaling="authors"), 30, 1).config
+    expect = AssociativeVAE.authors_scaling(32, assoc_weight=8.0)
+    assert authors["w_m"] == expect["w_m"] == 32.0 and authors["assoc_weight"] == expect["assoc_weight"] == 256.0
+    assert authors["kl_weight_v"] == pytest.approx(0.1) and authors["kl_weight_m"] == pytest.approx(0.1 / 32)
+    paper = _vae(settings, 30, 1).config
+    assert (paper["w_v"], paper["w_m"], paper["assoc_weight"]) == (50.0, 1.0, 8.0)
+    assert paper["kl_weight_v"] == paper["kl_weight_m"] == pytest.approx(0.1)
+    results = {}
+    for name, change in {"base": {}, "authors": {"scaling": "authors"}, "raw": {"standardise": False}}.items():
+        results[name] = _rungs(dict(settings, **change), data, tmp_path / name)[-1][0]
+        arrays, _ = _read_checkpoint(next((tmp_path / name).glob("rung-*.npz")))
+        if name == "raw":  # the motions as they are: mean 0, std 1
+            assert not arrays["motion_mean"].any() and np.all(arrays["motion_std"] == 1.0)
+        else:
+            tr, _ = _trial_split(data["writers"], data["split"], settings["seed"], "all")
+            assert np.allclose(arrays["motion_mean"], data["xm"][tr].mean(axis=0))  # the training rows' statistics
+    assert len({r["basis_error"] for r in results.values()}) == 3
+
+
+def test_augment_adds_resyntheses_of_the_training_letters(letters, local_pairs, tmp_path):
+    from assocvae.data import build_samples
+    from assocvae.motions_gen import MotionPairs
+    from assocvae.sweep import _training_pairs, _trial_split
+
+    samples, _ = build_samples("synthetic", per_class=30, classes="0123abcdeo", seed=0, progress=False)
+    assert [s.label for s in samples] == letters[0].labels.tolist()  # build_set's letters, row for row
+    pairs = MotionPairs.load(local_pairs)
+    settings, data = _trial_inputs(local_pairs, tmp_path, 2, samples=[samples[int(i)] for i in pairs.index])
+    settings.update(augment=True, train_size=20, seed=3)
+    tr, _ = _trial_split(data["writers"], data["split"], 3, 20)
+    t0 = time.perf_counter()
+    X, M = _training_pairs(settings, data, tr, 2)
+    first = time.perf_counter() - t0
+    classes = len(set(data["labels"][tr]))
+    assert len(X) == len(M) >= 20 + classes * int(np.ceil(2 * 20 / classes)) - 5  # a few may fail their solve
+    assert np.array_equal(X[:20], data["images"][tr]) and np.array_equal(M[:20], data["xm"][tr])
+    assert not any(np.array_equal(a, b) for a in X[20:] for b in data["images"][tr])  # new letters
+    cached = list((tmp_path / "augmented").glob("*.npz"))
+    assert len(cached) == 1
+    t0 = time.perf_counter()
+    X2, M2 = _training_pairs(settings, data, tr, 2)  # made once per training part, then read
+    assert np.array_equal(X, X2) and np.array_equal(M, M2) and time.perf_counter() - t0 < first
+    assert _training_pairs(dict(settings, augment=False), data, tr, 2)[0].shape == (20, X.shape[1])
+    with pytest.raises(ValueError, match="no raw letters"):
+        _training_pairs(settings, dict(data, samples=None), tr, 2)
+
+
+def test_dataset_samples_are_the_runs_letters_row_for_row():
+    from assocvae import pipeline as p
+    from assocvae.data import preprocess
+
+    cfg = p.RunConfig(source="synthetic", per_class=7, classes="0ab", max_per_class=5, progress=False)
+    hs = p._build_dataset(cfg.validate(), int(cfg.seeds[0]))
+    samples = p.dataset_samples(cfg)
+    assert len(samples) == len(hs) == 15
+    assert [s.label for s in samples] == hs.labels.tolist() and [s.writer for s in samples] == hs.writers.tolist()
+    assert np.array_equal(preprocess(samples, 100), hs.strokes)
 
 
 # ---------------------------------------------------------------------- a two-node cluster on loopback

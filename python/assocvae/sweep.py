@@ -27,10 +27,11 @@ A sweep file (TOML) names the motion pairs, the search and the settings::
     lr = {loguniform = [1e-4, 1e-2]}
     epochs = 20
     train_size = "all"         # training rows (a subset of the training writers' letters)
-    seed = [0, 1]              # the split's and the training's seed
+    seed = [0, 1]              # the training's seed (and the split's, see split_seed)
     scaling = "paper"          # the loss of the paper's formula, or "authors" (their code's sums)
     standardise = true         # standardise the motions (false: the raw basis weights)
     augment = false            # add sigma-lognormal re-syntheses of the training letters (2 per letter)
+    split_seed = "seed"        # the split's and the training subset's seed: the trial's seed, or one for all
 
 A one-factor-at-a-time design (``kind = "one_at_a_time"``) takes the base
 cell from ``[params]`` (every setting a value; a list there, e.g. the seeds,
@@ -97,9 +98,10 @@ PARAMS: dict[str, tuple[type, Any]] = {
     "scaling": (str, "paper"),
     "standardise": (bool, True),
     "augment": (bool, False),
+    "split_seed": (int, "seed"),
 }
 #: Settings added after sweeps were run: at these values they leave a sweep's fingerprint as it was.
-_LATE = {"scaling": "paper", "standardise": True, "augment": False}
+_LATE = {"scaling": "paper", "standardise": True, "augment": False, "split_seed": "seed"}
 _SCALINGS = ("paper", "authors")
 _KINDS = ("grid", "random", "one_at_a_time")
 _ALIASES = {"lambda": "assoc_weight", "z": "latent_dim"}
@@ -186,7 +188,7 @@ def _values(spec: Any, name: str) -> list:
 
 def _check_value(name: str, v: Any, where: str) -> Any:
     typ = PARAMS[name][0]
-    if name == "train_size" and v == "all":
+    if (name, v) in (("train_size", "all"), ("split_seed", "seed")):
         return v
     if name == "scaling":
         if v not in _SCALINGS:
@@ -204,7 +206,7 @@ def _check_value(name: str, v: Any, where: str) -> Any:
         v = int(v)
     else:
         v = float(v)
-    lows = {"latent_dim": 1, "epochs": 1, "train_size": 10, "batch_size": 1, "patience": 0, "seed": 0}
+    lows = {"latent_dim": 1, "epochs": 1, "train_size": 10, "batch_size": 1, "patience": 0, "seed": 0, "split_seed": 0}
     low = lows.get(name, 0.0)
     if v < low or (name in ("lr", "kl_weight") and v <= 0):
         raise ValueError(f"{where}: {name} = {v!r} is out of range (must be {'> 0' if v <= 0 else f'>= {low}'})")
@@ -311,6 +313,13 @@ def parse_sweep_config(doc: Mapping, source: str = "<sweep>") -> SweepConfig:
     for k, (_, default) in PARAMS.items():
         params.setdefault(k, default)
     vary = _parse_vary(doc, params, kind, source)
+    if "pairs" in data and any(
+        _same(v, True) for v in [*_values(params["augment"], "augment"), *vary.get("augment", [])]
+    ):
+        raise ValueError(
+            f"{source}: augment = true needs the letters' strokes: give [data] settings "
+            "(source = ...), not a pairs file"
+        )
     return SweepConfig(
         name=name,
         data=data,
@@ -511,7 +520,8 @@ def _train_in_rungs(
     seed = int(settings["seed"])
     X, M, P = data["images"], data["xm"], data["path"]
     L = np.asarray(data["labels"]).astype(str)
-    tr, va = _trial_split(data["writers"], data["split"], seed, settings["train_size"])
+    split_seed = seed if settings["split_seed"] == "seed" else int(settings["split_seed"])
+    tr, va = _trial_split(data["writers"], data["split"], split_seed, settings["train_size"])
     features, arm = BasisFeatures.from_config(data["basis"]), Arm.baxter_right()
     clf = experiments.LetterClassifier(5).fit(X[tr], L[tr])
     Xt, Mt = _training_pairs(settings, data, tr, threads)
@@ -530,6 +540,7 @@ def _train_in_rungs(
         if last is not None:  # a restarted sweep: continue this trial's training
             shutil.copy(last[0], ck)
             state = last[1]
+        resumed_from = int(state["epochs"])  # 0, or the epoch of the rung a restarted sweep continues from
         t0 = time.perf_counter() - float(state["seconds"])  # seconds: this trial's training and scoring so far
         while True:
             stop = min(int(state["epochs"]) + every, epochs)
@@ -568,6 +579,7 @@ def _train_in_rungs(
                 train_rows=int(len(Xt)),
                 validation_rows=int(len(va)),
                 seconds=time.perf_counter() - t0,
+                resumed_from_epoch=resumed_from,
             )
             state = {
                 "epochs": metrics["epochs_trained"],
@@ -672,11 +684,6 @@ def _load_pairs(cfg: SweepConfig, out: Path, base: Path, ray: Any, progress: boo
     from .motions_gen import MotionPairs
 
     if "pairs" in cfg.data:
-        if cfg.uses("augment", True):
-            raise ValueError(
-                f"{cfg.source}: augment = true needs the letters' strokes: give [data] settings "
-                "(source = ...), not a pairs file"
-            )
         p = Path(cfg.data["pairs"])
         p = p if p.is_absolute() else base / p
         if not p.is_file():
@@ -714,6 +721,28 @@ def _digest(pairs: Any) -> str:
         h.update(a.tobytes())
     h.update(json.dumps(pairs.meta["basis"], sort_keys=True, default=str).encode())
     return h.hexdigest()[:20]
+
+
+def _trial_data(cfg: SweepConfig, pairs: Any, samples: list | None, out: Path) -> dict:
+    """What every trial gets (through the object store, once): the pairs and the sweep's settings."""
+    cells = None
+    if cfg.kind == "one_at_a_time":
+        cells = {label: {k: c[k] for k in cfg.vary} for label, c in cfg.cells()}
+    return {
+        "images": pairs.images,
+        "xm": pairs.xm,
+        "path": pairs.path,
+        "labels": np.asarray(pairs.labels).astype(str),
+        "writers": pairs.writers,
+        "basis": pairs.meta["basis"],
+        "split": cfg.split,
+        "report_every": cfg.report_every,
+        "digest": _digest(pairs),
+        "cells": cells,
+        "samples": samples,
+        "records": str(out / "trials"),
+        "augment_dir": str(out / "augmented"),
+    }
 
 
 def run_sweep(
@@ -766,24 +795,7 @@ def run_sweep(
         if int(rt.cluster_resources().get("CPU", 0)) < cfg.cpus_per_trial:
             raise ClusterError(f"cpus_per_trial {cfg.cpus_per_trial}: the cluster has fewer CPUs")
         pairs, samples = _load_pairs(cfg, out, base, rt, progress)
-        cells = None
-        if cfg.kind == "one_at_a_time":
-            cells = {label: {k: c[k] for k in cfg.vary} for label, c in cfg.cells()}
-        data = {
-            "images": pairs.images,
-            "xm": pairs.xm,
-            "path": pairs.path,
-            "labels": np.asarray(pairs.labels).astype(str),
-            "writers": pairs.writers,
-            "basis": pairs.meta["basis"],
-            "split": cfg.split,
-            "report_every": cfg.report_every,
-            "digest": _digest(pairs),
-            "cells": cells,
-            "samples": samples,
-            "records": str(out / "trials"),
-            "augment_dir": str(out / "augmented"),
-        }
+        data = _trial_data(cfg, pairs, samples, out)
         trainable = tune.with_resources(tune.with_parameters(_trial, data=data), {"cpu": cfg.cpus_per_trial})
         scheduler = None
         if cfg.asha is not None:

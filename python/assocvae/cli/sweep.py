@@ -2,6 +2,10 @@
 
 assocvae sweep study.toml --out sweep/ [--ray [ADDRESS]] [--ray-cpus N] [--restart]
 
+Started again with the same file and ``--out`` after being stopped (even killed
+in the middle of a trial), it continues: finished trials are not trained again,
+an interrupted one continues from its last rung.
+
 The sweep file is described in :mod:`assocvae.sweep`; the results are
 ``OUT/results.csv``, ``OUT/results.md`` and ``OUT/sweep.png``. Needs the
 optional extra ``cluster`` (Ray).
@@ -10,6 +14,7 @@ optional extra ``cluster`` (Ray).
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 from .motions import add_ray_arguments
@@ -33,7 +38,13 @@ def _sweep(args: argparse.Namespace) -> int:
     )
     best = result.best
     print(f"{len(result.rows)} trials in {time.perf_counter() - t0:.1f} s; best {cfg.metric} {best[cfg.metric]:.4g}:")
-    print("  " + ", ".join(f"{k}={best[k]}" for k in ("assoc_weight", "latent_dim", "lr", "epochs", "seed")))
+    shown = ("assoc_weight", "latent_dim", "lr", "epochs", "seed")
+    print("  " + (f"cell {best['cell']}: " if best.get("cell") else "") + ", ".join(f"{k}={best[k]}" for k in shown))
+    failed = [r for r in result.rows if str(r["status"]).startswith("error")]
+    if failed:
+        print(
+            f"warning: {len(failed)} of {len(result.rows)} trials failed (their status in results.md)", file=sys.stderr
+        )
     for kind, path in result.files.items():
         print(f"{kind}: {path}")
     return 0
