@@ -350,6 +350,7 @@ def test_tiny_sweep_writes_its_table(ray_local, local_pairs, tmp_path):
     assert len(result.rows) == 4 and all(r["status"] == "done" for r in result.rows)
     assert all(r["epochs_trained"] == 4 for r in result.rows)
     shapes = [r["shape_mm"] for r in result.rows]
+    seconds = [r["seconds"] for r in result.rows]
     assert shapes == sorted(shapes) and all(np.isfinite(shapes))
     csv_text = (tmp_path / "out" / "results.csv").read_text().splitlines()
     assert len(csv_text) == 5 and csv_text[0].startswith("trial,assoc_weight,latent_dim")
@@ -361,6 +362,14 @@ def test_tiny_sweep_writes_its_table(ray_local, local_pairs, tmp_path):
     again = run_sweep(tmp_path / "s.toml", tmp_path / "out", progress=False)
     assert [r["shape_mm"] for r in again.rows] == shapes
     assert time.perf_counter() - t0 < 60
+    # Tune's state lost (a driver killed before it was written): the finished trials' records are
+    # reported again, nothing is trained, the table is the same
+    records = {p: p.stat().st_mtime_ns for p in (tmp_path / "out" / "trials").glob("*.json")}
+    assert len(records) == 4 and not [p for p in (tmp_path / "out" / "trials").iterdir() if p.is_dir()]
+    shutil.rmtree(tmp_path / "out" / "tune")
+    again = run_sweep(tmp_path / "s.toml", tmp_path / "out", progress=False)
+    assert [r["shape_mm"] for r in again.rows] == shapes and [r["seconds"] for r in again.rows] == seconds
+    assert {p: p.stat().st_mtime_ns for p in records} == records
     # another file into the same folder is refused
     (tmp_path / "s.toml").write_text((tmp_path / "s.toml").read_text().replace("epochs = 4", "epochs = 6"))
     with pytest.raises(ValueError, match="holds a sweep of other settings"):
@@ -490,6 +499,112 @@ def test_dataset_samples_are_the_runs_letters_row_for_row():
     assert len(samples) == len(hs) == 15
     assert [s.label for s in samples] == hs.labels.tolist() and [s.writer for s in samples] == hs.writers.tolist()
     assert np.array_equal(preprocess(samples, 100), hs.strokes)
+
+
+@needs_ray
+def test_one_factor_at_a_time_sweep(ray_local, local_pairs, tmp_path):
+    from assocvae.sweep import run_sweep
+
+    (tmp_path / "s.toml").write_text(
+        f'name = "ooat"\n[data]\npairs = "{local_pairs}"\n[search]\nkind = "one_at_a_time"\nreport_every = 2\n'
+        '[params]\nz = 2\nepochs = 2\nseed = [0, 1]\n[vary]\nscaling = ["authors"]\nstandardise = [false]\n'
+    )
+    result = run_sweep(tmp_path / "s.toml", tmp_path / "out", progress=False)
+    assert len(result.rows) == 6 and all(r["status"] == "done" for r in result.rows)
+    got = sorted((r["cell"], r["seed"], r["scaling"], r["standardise"]) for r in result.rows)
+    assert got == sorted(
+        (c, seed, sc, st)
+        for c, sc, st in (
+            ("base", "paper", True),
+            ("scaling=authors", "authors", True),
+            ("standardise=False", "paper", False),
+        )
+        for seed in (0, 1)
+    )
+    assert len({r["basis_error"] for r in result.rows}) == 6
+    header = (tmp_path / "out" / "results.csv").read_text().splitlines()[0]
+    assert header.startswith("trial,cell,assoc_weight,") and "scaling,standardise,augment" in header
+    md = (tmp_path / "out" / "results.md").read_text()
+    assert "| trial | cell | seed | scaling | standardise | status |" in md and "one-at-a-time search" in md
+
+
+def _csv_rows(path: Path) -> list[dict]:
+    import csv
+
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@needs_ray
+@pytest.mark.slow
+def test_sweep_killed_in_the_middle_of_a_trial_resumes_to_the_uninterrupted_table(ray_local, local_pairs, tmp_path):
+    """``assocvae sweep`` SIGKILLed (with its local Ray instance) while a trial trains, then started again."""
+    from assocvae.sweep import run_sweep
+
+    (tmp_path / "s.toml").write_text(
+        f'name = "kill"\n[data]\npairs = "{local_pairs}"\n[search]\nreport_every = 4\n'
+        "[params]\nlambda = [0.0, 8.0]\nz = [2, 4]\nepochs = 32\n"
+    )
+    # the reference: uninterrupted, in this process (one CPU per trial, like the command's)
+    ref = run_sweep(tmp_path / "s.toml", tmp_path / "ref", progress=False)
+    assert len(ref.rows) == 4 and all(r["status"] == "done" for r in ref.rows)
+    out = tmp_path / "out"
+    args = ["sweep", str(tmp_path / "s.toml"), "--out", str(out), "--ray-cpus", "1", "--no-progress"]
+    run = subprocess.Popen(
+        [sys.executable, "-m", "assocvae", *args],
+        env=ENV,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    trials = out / "trials"
+
+    def mid_trial() -> bool:  # a trial finished, another one past its second rung and not finished
+        done = {p.stem for p in trials.glob("*.json")}
+        running = [d for d in trials.glob("*-*") if d.name.split("-")[0] not in done]
+        return bool(done) and any(int(j.stem[5:]) >= 8 for d in running for j in d.glob("rung-*.json"))
+
+    deadline = time.time() + 300
+    while time.time() < deadline and run.poll() is None and not mid_trial():
+        time.sleep(0.02)
+    assert run.poll() is None, "the sweep finished before it could be stopped"
+    os.killpg(run.pid, signal.SIGKILL)  # the driver and its local Ray instance, in the middle of a trial
+    run.wait(60)
+    finished = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in trials.glob("*.json")}
+    stopped = {}
+    for d in trials.glob("*-*"):
+        if d.is_dir() and d.name.split("-")[0] not in {p.stem for p in finished}:
+            rungs = sorted(int(j.stem[5:]) for j in d.glob("rung-*.json"))
+            if rungs:
+                stopped[d.name.split("-")[0]] = rungs[-1]
+    assert 1 <= len(finished) < 4 and stopped and max(stopped.values()) >= 8
+    assert not (out / "results.csv").exists()
+
+    r = _cli(args)
+    assert r.returncode == 0, r.stderr[-3000:]
+    # finished trials were not trained again: their records are untouched
+    for p, (mtime, content) in finished.items():
+        assert p.stat().st_mtime_ns == mtime and p.read_bytes() == content
+    # the interrupted trials continued from their last rung
+    for key, epoch in stopped.items():
+        reports = json.loads((trials / f"{key}.json").read_text())["reports"]
+        assert [m["epochs_trained"] for m in reports] == list(range(4, 33, 4))
+        assert reports[-1]["resumed_from_epoch"] == epoch
+    assert not [d for d in trials.iterdir() if d.is_dir()]  # the rungs of finished trials are gone
+    # the table: the uninterrupted sweep's, every column but Tune's trial id and the seconds
+    mine, theirs = _csv_rows(out / "results.csv"), _csv_rows(tmp_path / "ref" / "results.csv")
+    drop = ("trial", "seconds")
+    assert [{k: v for k, v in row.items() if k not in drop} for row in mine] == [
+        {k: v for k, v in row.items() if k not in drop} for row in theirs
+    ]
+    assert all(row["status"] == "done" for row in mine)
+    md = (out / "results.md").read_text().splitlines()
+    strip = [line.split(" | ", 1)[-1] for line in md if line.startswith("| ")]
+    assert strip == [
+        line.split(" | ", 1)[-1]
+        for line in (tmp_path / "ref" / "results.md").read_text().splitlines()
+        if line.startswith("| ")
+    ]
 
 
 # ---------------------------------------------------------------------- a two-node cluster on loopback
