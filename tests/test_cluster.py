@@ -7,6 +7,7 @@ and its commands must work, or say how to install Ray, without it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -365,7 +366,7 @@ def test_tiny_sweep_writes_its_table(ray_local, local_pairs, tmp_path):
     # Tune's state lost (a driver killed before it was written): the finished trials' records are
     # reported again, nothing is trained, the table is the same
     records = {p: p.stat().st_mtime_ns for p in (tmp_path / "out" / "trials").glob("*.json")}
-    assert len(records) == 4 and not [p for p in (tmp_path / "out" / "trials").iterdir() if p.is_dir()]
+    assert len(records) == 4 and len(list((tmp_path / "out" / "trials").iterdir())) == 4
     shutil.rmtree(tmp_path / "out" / "tune")
     again = run_sweep(tmp_path / "s.toml", tmp_path / "out", progress=False)
     assert [r["shape_mm"] for r in again.rows] == shapes and [r["seconds"] for r in again.rows] == seconds
@@ -528,6 +529,28 @@ def test_one_factor_at_a_time_sweep(ray_local, local_pairs, tmp_path):
     assert "| trial | cell | seed | scaling | standardise | status |" in md and "one-at-a-time search" in md
 
 
+def _kill_session(sid: int, timeout: float = 30.0) -> None:
+    """SIGKILL every process of the session ``sid`` (one this test started) until none is left."""
+    deadline = time.time() + timeout
+    while True:
+        left = []
+        for d in Path("/proc").iterdir():
+            if d.name.isdigit():
+                try:
+                    fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+                except OSError:
+                    continue
+                if int(fields[3]) == sid and fields[0] != "Z":  # the session id; zombies are gone already
+                    left.append(int(d.name))
+        if not left:
+            return
+        assert time.time() < deadline, f"processes of session {sid} left: {left}"
+        for pid in left:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+        time.sleep(0.2)
+
+
 def _csv_rows(path: Path) -> list[dict]:
     import csv
 
@@ -570,6 +593,7 @@ def test_sweep_killed_in_the_middle_of_a_trial_resumes_to_the_uninterrupted_tabl
     assert run.poll() is None, "the sweep finished before it could be stopped"
     os.killpg(run.pid, signal.SIGKILL)  # the driver and its local Ray instance, in the middle of a trial
     run.wait(60)
+    _kill_session(run.pid)  # and the Ray workers, which have process groups of their own
     finished = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in trials.glob("*.json")}
     stopped = {}
     for d in trials.glob("*-*"):
@@ -590,7 +614,7 @@ def test_sweep_killed_in_the_middle_of_a_trial_resumes_to_the_uninterrupted_tabl
         reports = json.loads((trials / f"{key}.json").read_text())["reports"]
         assert [m["epochs_trained"] for m in reports] == list(range(4, 33, 4))
         assert reports[-1]["resumed_from_epoch"] == epoch
-    assert not [d for d in trials.iterdir() if d.is_dir()]  # the rungs of finished trials are gone
+    assert sorted(p.suffix for p in trials.iterdir()) == [".json"] * 4  # the rungs of finished trials are gone
     # the table: the uninterrupted sweep's, every column but Tune's trial id and the seconds
     mine, theirs = _csv_rows(out / "results.csv"), _csv_rows(tmp_path / "ref" / "results.csv")
     drop = ("trial", "seconds")

@@ -625,21 +625,30 @@ def _trial(config: dict, data: dict) -> None:
     records = Path(data["records"])
     record = records / f"{key}.json"
     folder = records / f"{key}-{tune.get_context().get_trial_id()}"
-    finished = _read_record(record, settings)
-    if finished is not None:  # trained to the end before the sweep was stopped
-        for m in finished:
-            tune.report(m)
+    records.mkdir(parents=True, exist_ok=True)
+    with open(folder.with_suffix(".lock"), "w") as lock:
+        import fcntl
+
+        # one process per trial folder: a worker of a killed driver can finish its rung after the
+        # driver is gone (then fails to report and exits); the restarted trial waits for it
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        finished = _read_record(record, settings)
+        if finished is not None:  # trained to the end before the sweep was stopped
+            for m in finished:
+                tune.report(m)
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.with_suffix(".lock").unlink(missing_ok=True)
+            return
+
+        def report(metrics: dict, done: bool, reports: list) -> None:
+            if done:
+                text = json.dumps({"settings": settings, "reports": reports}, indent=1).encode()
+                atomic_write(record, lambda f: f.write(text))
+            tune.report(metrics)
+
+        _train_in_rungs(settings, data, threads, folder, report)
         shutil.rmtree(folder, ignore_errors=True)
-        return
-
-    def report(metrics: dict, done: bool, reports: list) -> None:
-        if done:
-            text = json.dumps({"settings": settings, "reports": reports}, indent=1).encode()
-            atomic_write(record, lambda f: f.write(text))
-        tune.report(metrics)
-
-    _train_in_rungs(settings, data, threads, folder, report)
-    shutil.rmtree(folder, ignore_errors=True)
+        folder.with_suffix(".lock").unlink(missing_ok=True)
 
 
 # ---------------------------------------------------------------------- the driver
