@@ -56,7 +56,8 @@ A stopped sweep -- its driver killed, even in the middle of a trial --
 started again with the same file and ``OUT`` continues: finished trials are
 not trained again (each writes its reports to ``OUT/trials/`` when it
 finishes; a restarted one reports them again), an interrupted trial continues
-from its last checkpoint (Tune's, every ``report_every`` epochs). Without
+from its last rung (checkpoint and state, kept in ``OUT/trials/`` every
+``report_every`` epochs). Without
 ASHA the table (every column but ``trial``, Tune's id, and ``seconds``) is
 then the uninterrupted sweep's, bit for bit, with the same ``cpus_per_trial``:
 every rung already resumes from the previous rung's checkpoint, with the
