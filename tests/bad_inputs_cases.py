@@ -279,6 +279,30 @@ def _cases(module: str) -> list[Case]:
                 ints=("per_class", "augment_per_class"),
             )
         )
+        add(
+            Case(
+                "data.build_samples",
+                lambda **k: np.stack(
+                    [
+                        s.strokes[0]
+                        for s in data.build_samples(
+                            "synthetic", per_class=k["per_class"], classes="a", threads=1, progress=False
+                        )[0]
+                    ]
+                ),
+                dict(per_class=1),
+                ints=("per_class",),
+            )
+        )
+        untimed = [data.Sample("a", "w1", (vel_pts,), "test")]
+        add(
+            Case(
+                "data.timed",
+                lambda **k: np.array([s.rate for s in data.timed(untimed, k["rate"])]),
+                dict(rate=100.0),
+                floats=("rate",),
+            )
+        )
         rated = [data.Sample("a", "w1", (vel_pts,), "test", rate=100.0)]
         add(
             Case(
@@ -640,6 +664,7 @@ def _cases(module: str) -> list[Case]:
             )
         )
     elif module == "motions_gen":
+        from assocvae import data as data_mod
         from assocvae import motions_gen
 
         hs = _fx("hset").subset([0])
@@ -663,6 +688,20 @@ def _cases(module: str) -> list[Case]:
             )
         )
         add(Case("motions_gen.MotionPairs.load", motions_gen.MotionPairs.load, dict(path=None)))
+        one = data_mod.generate_synthetic(1, classes="a", seed=0, threads=1)
+        add(
+            Case(
+                "motions_gen.augmented_pairs",
+                lambda **k: (
+                    motions_gen.augmented_pairs(
+                        one, per_letter=k["per_letter"], seed=k["seed"], threads=1, progress=False
+                    ).xm
+                ),
+                dict(per_letter=1, seed=0),
+                ints=("per_letter", "seed"),
+                huge_ok=("seed",),
+            )
+        )
         add(Case("motions_gen.load_handwriting", motions_gen.load_handwriting, dict(path=None)))
     elif module == "vae":
         from assocvae.vae import AssociativeVAE
@@ -1407,6 +1446,7 @@ EXEMPT = {
         "run_main_job": "whole run; its RunConfig is validated (row)",
         "MotionFromImage": "record",
         "save_skill": "takes a model; file kind checked on load",
+        "dataset_samples": "takes a RunConfig (validated: row); tests/test_cluster.py checks its rows",
         **{
             name: "a stage of run_main_job: takes a RunConfig (validated: row) and stage records"
             for name in (

@@ -531,7 +531,7 @@ def augmented_pairs(
     """
     from . import data
 
-    per_letter = check_int(per_letter, "per_letter", min_value=1)
+    per_letter = check_int(per_letter, "per_letter", min_value=1, max_value=1000)
     src = data.timed(samples)
     if not src:
         raise ValueError("augmented_pairs: no letters to augment")

@@ -301,16 +301,15 @@ def _build_args(cfg: RunConfig, seed: int) -> dict:
     }
 
 
-def dataset_samples(config: RunConfig, seed: int | None = None) -> list:
-    """The raw letters (:class:`assocvae.data.Sample`) of the run's handwriting set, row for row.
+def dataset_samples(config: RunConfig) -> list:
+    """The raw letters (:class:`assocvae.data.Sample`) of the handwriting set :func:`prepare_data` builds, row for row.
 
-    ``seed`` defaults to the run's first seed (the one :func:`prepare_data` builds with).
     What augmentation of a set's own letters needs: their strokes with their timing.
     """
     from .data import build_samples
 
     cfg = config.validate()
-    seed = int(cfg.seeds[0]) if seed is None else seed
+    seed = int(cfg.seeds[0])
     samples, _ = build_samples(cfg.source, **_build_args(cfg, seed))
     if cfg.max_per_class is None:
         return samples

@@ -24,8 +24,10 @@ def timed(samples: Iterable[Sample], rate: float = ASSUMED_RATE) -> list[Sample]
     """
     import math
 
+    from .._validate import check_float
     from ._sample import Sample
 
+    rate = check_float(rate, "rate", min_value=0.0, strict_min=True)
     return [
         s
         if math.isfinite(s.rate) and s.rate > 0
