@@ -551,6 +551,28 @@ def _kill_session(sid: int, timeout: float = 30.0) -> None:
         time.sleep(0.2)
 
 
+@needs_ray
+def test_a_sweep_that_augments_gets_the_raw_letter_of_every_pair(ray_local, tmp_path):
+    from assocvae.data import preprocess
+    from assocvae.sweep import _load_pairs, parse_sweep_config
+
+    doc = {
+        "data": {"source": "synthetic", "per_class": 8, "classes": "0a", "max_per_class": 6},
+        "search": {"kind": "one_at_a_time"},
+        "vary": {"augment": [True]},
+    }
+    pairs, samples = _load_pairs(parse_sweep_config(doc, "a.toml"), tmp_path, tmp_path, ray_local, False)
+    assert len(samples) == len(pairs) == 12  # 2 classes, 6 letters each (capped from 8)
+    assert [s.label for s in samples] == pairs.labels.tolist() and [s.writer for s in samples] == pairs.writers.tolist()
+    assert np.allclose(preprocess(samples, pairs.strokes.shape[1]), pairs.strokes)
+    doc["vary"] = {"augment": [False]}
+    doc["params"] = {"augment": True}
+    assert _load_pairs(parse_sweep_config(doc, "b.toml"), tmp_path, tmp_path, ray_local, False)[1] is not None
+    doc["vary"] = {"lambda": [0.0]}
+    doc["params"] = {}
+    assert _load_pairs(parse_sweep_config(doc, "c.toml"), tmp_path, tmp_path, ray_local, False)[1] is None
+
+
 def _csv_rows(path: Path) -> list[dict]:
     import csv
 
