@@ -8,7 +8,8 @@ reused), per seed:
    [50, 1], 8,000 training letters, early stopping patience 20) is trained
    (or loaded from ``--work``) and scored with eq. (6), with ink matching
    (:mod:`assocvae.inkmatch`) at ``--iterations``, and motion -> motion
-   through its own motion VAE (the motion decoder's ceiling);
+   through its own motion VAE (the motion decoder's ceiling), and with eq. (6)
+   on as many letters of its own training set (seen writers);
 2. image-neighbour predictors on the same training letters: the motion of the
    nearest training letter (Gaussian-blurred pixels), the mean motion of the k
    nearest, and an *oracle* that knows the true motion and picks the best of
@@ -105,6 +106,16 @@ def run_seed(seed, pairs, split, features, arm, clf, args, work: Path) -> dict:
         out[f"ink{it}"].update(
             ms_per_letter=ms, ink_px_start=float(res.start_cost.mean()), ink_px=float(res.cost.mean())
         )
+    seen = np.random.default_rng(seed).choice(rows, min(len(te), len(rows)), replace=False)
+    out["seen"] = qr.score(
+        "associative VAE, eq. (6), on letters of its training writers",
+        vae.image_to_motion(pairs.images[seen]),
+        pairs,
+        seen,
+        features,
+        arm,
+        clf,
+    )
     out["m2m"] = score(
         "motion -> motion through the motion VAE (not a prediction)", vae.reconstruct(pairs.xm[te], "motion")
     )
