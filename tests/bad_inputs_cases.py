@@ -33,6 +33,7 @@ MODULES = (
     "gmm",
     "baselines",
     "cem",
+    "inkmatch",
     "imageio",
     "pipeline",
     "experiments",
@@ -1038,6 +1039,41 @@ def _cases(module: str) -> list[Case]:
             )
         )
         add(Case("baselines.ClassMeanOracle.load", ClassMeanOracle.load, dict(path=None)))
+    elif module == "inkmatch":
+        from assocvae import inkmatch
+
+        m = _fx("vae")
+        imgs = (rng.random((3, 784)) > 0.8).astype(np.float32)
+        add(
+            Case(
+                "inkmatch.ink_distance",
+                lambda **k: inkmatch.ink_distance(k["images_a"], k["images_b"], threshold=k["threshold"]),
+                dict(images_a=imgs, images_b=imgs[::-1].copy(), threshold=0.5),
+                arrays=("images_a", "images_b"),
+                floats=("threshold",),
+            )
+        )
+        add(
+            Case(
+                "inkmatch.match_ink",
+                lambda **k: (
+                    inkmatch.match_ink(
+                        m,
+                        k["images"],
+                        _fx("basis"),
+                        _fx("arm"),
+                        iterations=k["iterations"],
+                        samples=k["samples"],
+                        spread=k["spread"],
+                        threads=1,
+                    ).motions
+                ),
+                dict(images=imgs, iterations=1, samples=4, spread=2.0),
+                arrays=("images",),
+                ints=("iterations", "samples"),
+                floats=("spread",),
+            )
+        )
     elif module == "cem":
         from assocvae import cem
 
@@ -1478,6 +1514,12 @@ EXEMPT = {
         "MinimizeResult": "record",
         "IMAGE_SIDE": "constant",
         "DEFAULT_ETA": "constant",
+        "CompletionSettings": "the keyword settings' type; an unknown name is a TypeError (tests/test_cem_vae.py)",
+        "COMPLETION_DEFAULTS": "constant",
+    },
+    "inkmatch": {
+        "InkMatch": "record",
+        "DEFAULT_ITERATIONS": "constant",
     },
     "imageio": {},
     "pipeline": {

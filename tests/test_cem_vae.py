@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from assocvae import cem
+from assocvae import _core, cem
 from assocvae.vae import AssociativeVAE
 
 
@@ -132,6 +132,13 @@ def test_options_change_the_search(trained):
         r = cem.complete(m, occ, mask, iterations=10, **kw)
         assert r.cost <= r.start_cost
         assert not np.array_equal(r.iteration_latents, base.iteration_latents)
+    # a misspelt setting is refused, not ignored; the defaults are the engine's
+    with pytest.raises(TypeError, match="unknown completion setting.*iteration"):
+        cem.complete(m, occ, mask, iteration=10)
+    with pytest.raises(TypeError, match="unknown completion setting"):
+        cem.complete_batch(m, occ[None], mask[None], sample=4)
+    assert cem.COMPLETION_DEFAULTS["iterations"] == _core.cem.Options().iterations
+    assert cem.COMPLETION_DEFAULTS["eta"] == _core.cem.CompletionOptions().eta
     best = cem.complete(m, occ, mask, iterations=10, snapshot="best")
     # With snapshot="best" each image is the decoded cheapest sample of its iteration.
     np.testing.assert_allclose(

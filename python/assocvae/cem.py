@@ -24,9 +24,9 @@ latent sees them as background (0).
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -37,10 +37,14 @@ from ._sync import ModelLock
 from ._validate import as_array, check_float, check_int
 
 if TYPE_CHECKING:
+    from typing_extensions import Unpack  # in typing from Python 3.11; annotations only
+
     from .vae import AssociativeVAE
 
 __all__ = [
     "CompletionResult",
+    "CompletionSettings",
+    "COMPLETION_DEFAULTS",
     "MinimizeResult",
     "complete",
     "complete_batch",
@@ -355,30 +359,71 @@ def _reading(model: object) -> contextlib.AbstractContextManager:
     return lock.reading() if isinstance(lock, ModelLock) else contextlib.nullcontext()
 
 
+class CompletionSettings(TypedDict, total=False):
+    """The search settings :func:`complete` and :func:`complete_batch` take as keywords (their
+    defaults are the engine's, :data:`COMPLETION_DEFAULTS`; the meanings are in :func:`complete`)."""
+
+    iterations: int
+    samples: int
+    eta: float
+    seed: int
+    elite: int | None
+    weighting: str
+    temperature: float
+    covariance: str
+    smoothing: float
+    variance_floor: float
+    initial_std: float
+    distance: str
+    snapshot: str
+    std_tolerance: float
+    cost_tolerance: float
+    patience: int
+
+
+#: The defaults of :class:`CompletionSettings`, read from the engine (``elite`` None: samples // 4, at least 2).
+COMPLETION_DEFAULTS: dict[str, Any] = {
+    "iterations": _O.iterations,
+    "samples": _O.samples,
+    "eta": _C.eta,
+    "seed": _O.seed,
+    "elite": None,
+    "weighting": _O.weighting,
+    "temperature": _O.temperature,
+    "covariance": _O.covariance,
+    "smoothing": _O.smoothing,
+    "variance_floor": _O.variance_floor,
+    "initial_std": _C.initial_std,
+    "distance": _C.distance,
+    "snapshot": _C.snapshot,
+    "std_tolerance": _O.std_tolerance,
+    "cost_tolerance": _O.cost_tolerance,
+    "patience": _O.patience,
+}
+_OUTER = ("eta", "initial_std", "distance", "snapshot")  # CompletionOptions' own; the rest is its cem search
+
+
+def _completion_options(settings: Mapping[str, Any]) -> _core.cem.CompletionOptions:
+    """Keyword settings -> the engine's CompletionOptions (validated there); unknown names are refused."""
+    unknown = sorted(set(settings) - set(COMPLETION_DEFAULTS))
+    if unknown:
+        raise TypeError(f"unknown completion setting(s) {', '.join(unknown)}; known: {', '.join(COMPLETION_DEFAULTS)}")
+    s = {**COMPLETION_DEFAULTS, **settings}
+    opts = engine_settings(_core.cem.CompletionOptions, **{k: s[k] for k in _OUTER})
+    opts.cem = _cem_options(**{k: v for k, v in s.items() if k not in _OUTER})
+    opts.validate()
+    return opts
+
+
 def complete_batch(
     model: AssociativeVAE | Any,
     images: ArrayLike,
     masks: ArrayLike,
     *,
-    iterations: int = _O.iterations,
-    samples: int = _O.samples,
-    eta: float = _C.eta,
-    seed: int = _O.seed,
-    elite: int | None = None,
-    weighting: str = _O.weighting,
-    temperature: float = _O.temperature,
-    covariance: str = _O.covariance,
-    smoothing: float = _O.smoothing,
-    variance_floor: float = _O.variance_floor,
-    initial_std: float = _C.initial_std,
-    distance: str = _C.distance,
-    snapshot: str = _C.snapshot,
-    std_tolerance: float = _O.std_tolerance,
-    cost_tolerance: float = _O.cost_tolerance,
-    patience: int = _O.patience,
     starts: ArrayLike | None = None,
     motion: bool = True,
     threads: int = 0,
+    **settings: Unpack[CompletionSettings],
 ) -> list[CompletionResult]:
     """Complete N occluded images; see :func:`complete` for the arguments.
 
@@ -389,25 +434,7 @@ def complete_batch(
     depend on the thread count. ``starts`` (N, d) overrides the encoder means.
     """
     rows, mrows, shape = _image_rows(images, masks, single=False)
-    search = _cem_options(
-        iterations=iterations,
-        samples=samples,
-        elite=elite,
-        weighting=weighting,
-        temperature=temperature,
-        covariance=covariance,
-        smoothing=smoothing,
-        variance_floor=variance_floor,
-        std_tolerance=std_tolerance,
-        cost_tolerance=cost_tolerance,
-        patience=patience,
-        seed=seed,
-    )
-    opts = engine_settings(
-        _core.cem.CompletionOptions, eta=eta, initial_std=initial_std, distance=distance, snapshot=snapshot
-    )
-    opts.cem = search
-    opts.validate()
+    opts = _completion_options(settings)
     threads = check_int(threads, "threads", min_value=0)
     if not isinstance(motion, bool):
         raise TypeError(f"motion: expected a bool, got {type(motion).__name__}")
@@ -471,25 +498,10 @@ def complete(
     image: ArrayLike,
     mask: ArrayLike,
     *,
-    iterations: int = _O.iterations,
-    samples: int = _O.samples,
-    eta: float = _C.eta,
-    seed: int = _O.seed,
-    elite: int | None = None,
-    weighting: str = _O.weighting,
-    temperature: float = _O.temperature,
-    covariance: str = _O.covariance,
-    smoothing: float = _O.smoothing,
-    variance_floor: float = _O.variance_floor,
-    initial_std: float = _C.initial_std,
-    distance: str = _C.distance,
-    snapshot: str = _C.snapshot,
-    std_tolerance: float = _O.std_tolerance,
-    cost_tolerance: float = _O.cost_tolerance,
-    patience: int = _O.patience,
     start: ArrayLike | None = None,
     motion: bool = True,
     threads: int = 0,
+    **settings: Unpack[CompletionSettings],
 ) -> CompletionResult:
     """Complete one occluded image by the cross-entropy method in latent space (eq. 8).
 
@@ -533,23 +545,8 @@ def complete(
         model,
         rows.reshape(1, *shape),
         mrows.reshape(1, *shape),
-        iterations=iterations,
-        samples=samples,
-        eta=eta,
-        seed=seed,
-        elite=elite,
-        weighting=weighting,
-        temperature=temperature,
-        covariance=covariance,
-        smoothing=smoothing,
-        variance_floor=variance_floor,
-        initial_std=initial_std,
-        distance=distance,
-        snapshot=snapshot,
-        std_tolerance=std_tolerance,
-        cost_tolerance=cost_tolerance,
-        patience=patience,
         starts=starts,
         motion=motion,
         threads=threads,
+        **settings,
     )[0]

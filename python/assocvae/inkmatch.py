@@ -141,7 +141,7 @@ def match_ink(
     start: ArrayLike | None = None,
     iterations: int = DEFAULT_ITERATIONS,
     samples: int = 32,
-    elite: int = 6,
+    elite: int | None = None,
     spread: float = 2.0,
     seed: int = 0,
     chunk: int = 256,
@@ -155,7 +155,8 @@ def match_ink(
     starting latents. ``iterations`` 0 returns the start's motions. Each
     iteration draws ``samples`` latents per image from a diagonal Gaussian
     (initially the start with ``spread`` times the posterior standard
-    deviations of q(z | x_v)) and refits it to the ``elite`` cheapest.
+    deviations of q(z | x_v)) and refits it to the ``elite`` cheapest
+    (default ``samples // 5``, at least 2: 6 of 32).
     Images are processed ``chunk`` at a time; each image's result depends only
     on that image (its mask and start) and ``seed``, not on the batch it is in
     nor its place there.
@@ -166,7 +167,11 @@ def match_ink(
     n = x.shape[0]
     iterations = check_int(iterations, "iterations", min_value=0, max_value=1000)
     samples = check_int(samples, "samples", min_value=2, max_value=4096)
-    elite = check_int(elite, "elite", min_value=1, max_value=samples)
+    elite = (
+        min(samples, max(2, samples // 5))
+        if elite is None
+        else check_int(elite, "elite", min_value=1, max_value=samples)
+    )
     spread = check_float(spread, "spread", min_value=0.0, strict_min=True, max_value=100.0)
     seed = check_int(seed, "seed", min_value=0)
     chunk = check_int(chunk, "chunk", min_value=1)

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 if TYPE_CHECKING:
+    from typing_extensions import Unpack  # in typing from Python 3.11; annotations only
+
     from ._sample import Sample
     from ._set import HandwritingSet
 
@@ -36,25 +38,36 @@ def timed(samples: Iterable[Sample], rate: float = ASSUMED_RATE) -> list[Sample]
     ]
 
 
-def build_samples(
-    source: str,
-    *,
-    path: str | os.PathLike | None = None,
-    root: str | os.PathLike | None = None,
-    categories: Iterable[str] = ("1a", "1b", "1c"),
-    per_class: int = 1000,
-    augment_per_class: int = 0,
-    classes: Iterable[str] | None = None,
-    seed: int = 0,
-    threads: int = 0,
-    progress: bool = True,
-) -> tuple[list[Sample], dict[str, Any]]:
+class SetOptions(TypedDict, total=False):
+    """The keyword arguments of :func:`build_set` (and :func:`build_samples`); defaults and meanings there."""
+
+    path: str | os.PathLike | None
+    root: str | os.PathLike | None
+    categories: Iterable[str]
+    per_class: int
+    augment_per_class: int
+    classes: Iterable[str] | None
+    seed: int
+    threads: int
+    progress: bool
+
+
+def build_samples(source: str, **options: Unpack[SetOptions]) -> tuple[list[Sample], dict[str, Any]]:
     """The letters of :func:`build_set` (raw :class:`~assocvae.data.Sample` strokes, in its row order) and its settings.
 
-    Arguments as for :func:`build_set`; what augmentation of a set's own letters needs (their timing).
+    Arguments as for :func:`build_set` (its defaults; another name is a ``TypeError``); what
+    augmentation of a set's own letters needs (their timing).
     """
+    import inspect
+
     from .. import data
     from .._validate import check_choice, check_int
+
+    bound = inspect.signature(build_set).bind(source, **options)
+    bound.apply_defaults()
+    a = bound.arguments
+    path, root, categories, classes, progress = a["path"], a["root"], a["categories"], a["classes"], a["progress"]
+    per_class, augment_per_class, seed, threads = a["per_class"], a["augment_per_class"], a["seed"], a["threads"]
 
     check_choice(source, "source", ("synthetic", "uji", "unipen"))
     per_class = check_int(per_class, "per_class", min_value=1, max_value=10_000_000)
