@@ -3,12 +3,13 @@ with the pipeline's own metric functions -- for a run that has not reached its e
 stage yet (e.g. the paper preset, whose report comes only after all its seeds).
 
 Run:  PYTHONPATH=python python benchmarks/score_saved_model.py --out REPORT [--model vae] [--seed 0]
-      [--preset paper]
+      [--preset paper] [--ink-match N]
 
 The split and the classifier's settings come from the run's configuration (``--preset paper``
 or the default ``RunConfig``); the letter classifier is refitted on that seed's training
 writers, as the pipeline does. Prints the score as JSON and the classifier's accuracy on
-the test images (the coherence ceiling).
+the test images (the coherence ceiling). ``--ink-match N`` scores the motions chosen by N
+iterations of ink matching (:mod:`assocvae.inkmatch`) instead of eq. (6).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from assocvae import experiments
 from assocvae.data import writer_split_indices
+from assocvae.inkmatch import match_ink
 from assocvae.motions_gen import MotionPairs
 from assocvae.pipeline import RunConfig, load_skill
 
@@ -31,6 +33,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--model", default="vae", help="file name in models/ without .npz (default vae)")
     ap.add_argument("--seed", type=int, default=0, help="the seed whose split to use (default 0)")
     ap.add_argument("--preset", choices=("paper",), default=None, help="the run's preset (default: none)")
+    ap.add_argument("--ink-match", type=int, default=0, help="iterations of ink matching (default 0: eq. 6)")
+    ap.add_argument("--threads", type=int, default=0)
     args = ap.parse_args(argv)
     out = Path(args.out)
     cfg = RunConfig.paper() if args.preset == "paper" else RunConfig()
@@ -41,9 +45,16 @@ def main(argv: list[str] | None = None) -> None:
     labels = np.asarray(pairs.labels).astype(str)
     clf = experiments.LetterClassifier(cfg.classifier_k).fit(pairs.images[tr], labels[tr])
     X, M = pairs.images[te], pairs.xm[te]
+    if args.ink_match > 0:
+        pred = match_ink(vae, X, features, arm, iterations=args.ink_match, seed=args.seed, threads=args.threads).motions
+    else:
+        pred = vae.image_to_motion(X)
+    name = f"{args.model} (seed {args.seed})" + (
+        f", ink-matched ({args.ink_match} iterations)" if args.ink_match else ""
+    )
     score = experiments.score_predictions(
-        f"{args.model} (seed {args.seed})",
-        vae.image_to_motion(X),
+        name,
+        pred,
         M,
         pairs.path[te],
         features,
