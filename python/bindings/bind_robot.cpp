@@ -55,6 +55,16 @@ void same_rows(const CArray<double>& a, const CArray<double>& b, const char* nam
                           " rows like q, got " + std::to_string(b.shape(0)));
 }
 
+// q, qd, qdd checked as (N, n) batches of the same N; returns N
+py::ssize_t state_rows(int n, CArray<double>& q, CArray<double>& qd, CArray<double>& qdd) {
+  q = q_array(q, n, "q");
+  qd = q_array(qd, n, "qd");
+  qdd = q_array(qdd, n, "qdd");
+  same_rows(q, qd, "qd");
+  same_rows(q, qdd, "qdd");
+  return q.shape(0);
+}
+
 template <class M>
 void copy_out(const M& src, double* dst) {  // row-major copy of an Eigen matrix
   for (Eigen::Index r = 0; r < src.rows(); ++r)
@@ -206,12 +216,7 @@ ASSOCVAE_BIND(robot, m) {
           [](PyArm& self, CArray<double> q, CArray<double> qd, CArray<double> qdd, bool gravity,
              int threads) {
             const int n = self.arm->nq();
-            q = q_array(q, n, "q");
-            qd = q_array(qd, n, "qd");
-            qdd = q_array(qdd, n, "qdd");
-            same_rows(q, qd, "qd");
-            same_rows(q, qdd, "qdd");
-            const py::ssize_t N = q.shape(0);
+            const py::ssize_t N = state_rows(n, q, qd, qdd);
             CArray<double> tau({N, py::ssize_t(n)});
             const double *qp = q.data(), *vp = qd.data(), *ap = qdd.data();
             double* tp = tau.mutable_data();
@@ -229,12 +234,7 @@ ASSOCVAE_BIND(robot, m) {
           [](PyArm& self, CArray<double> q, CArray<double> qd, CArray<double> qdd, bool gravity,
              int threads) {
             const int n = self.arm->nq();
-            q = q_array(q, n, "q");
-            qd = q_array(qd, n, "qd");
-            qdd = q_array(qdd, n, "qdd");
-            same_rows(q, qd, "qd");
-            same_rows(q, qdd, "qdd");
-            const py::ssize_t N = q.shape(0);
+            const py::ssize_t N = state_rows(n, q, qd, qdd);
             CArray<double> tau({N, py::ssize_t(n)}), dq({N, py::ssize_t(n), py::ssize_t(n)}),
                 dqd({N, py::ssize_t(n), py::ssize_t(n)});
             const double *qp = q.data(), *vp = qd.data(), *ap = qdd.data();
