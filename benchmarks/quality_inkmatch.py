@@ -18,7 +18,8 @@ reused), per seed:
 3. the true basis weights, scored as a prediction (the representation's floor
    of the image metrics: coherence and IoU of a perfect motion).
 
-Writes ``--out/inkmatch.md`` and ``inkmatch.json``; resumable per seed::
+Writes ``--out/inkmatch.md`` and ``inkmatch.json`` (``inkmatch_wmW.*`` with ``--w-m W``);
+resumable per seed::
 
     nohup .venv/bin/python benchmarks/quality_inkmatch.py --work /work/qr > /tmp/inkmatch.log 2>&1 &
 """
@@ -73,14 +74,15 @@ def run_seed(seed, pairs, split, features, arm, clf, args, work: Path) -> dict:
     def score(name, pred, **kw):
         return qr.score(name, pred, pairs, te, features, arm, clf, **kw)
 
-    path = work / "inkmatch" / f"vae_z16_seed{seed}.npz"
+    tag = "" if args.w_m == 1.0 else f"_wm{args.w_m:g}"
+    path = work / "inkmatch" / f"vae_z16{tag}_seed{seed}.npz"
     if path.exists():
         vae = AssociativeVAE.load(path)
         secs = float("nan")
     else:
         path.parent.mkdir(parents=True, exist_ok=True)
         vae = AssociativeVAE(
-            latent_dim=16, lr=1e-3, seed=seed, threads=args.threads, w_v=50.0, w_m=1.0, assoc_weight=8.0
+            latent_dim=16, lr=1e-3, seed=seed, threads=args.threads, w_v=50.0, w_m=args.w_m, assoc_weight=8.0
         )
         t0 = time.perf_counter()
         vae.fit(
@@ -158,6 +160,7 @@ def main(argv=None) -> int:
     ap.add_argument("--k", default="5,20,50", help="neighbour counts of the k-NN mean and the oracle")
     ap.add_argument("--max-per-class", type=int, default=400)
     ap.add_argument("--patience", type=int, default=20)
+    ap.add_argument("--w-m", type=float, default=1.0, help="the motion VAE's weight w_m (default 1, the paper's)")
     ap.add_argument("--threads", type=int, default=0)
     args = ap.parse_args(argv)
     args.iterations = [int(v) for v in args.iterations.split(",") if v]
@@ -178,7 +181,8 @@ def main(argv=None) -> int:
     split = data.writer_split_indices(pairs.writers, (0.8, 0.1, 0.1), seed=0)
     tr, _, te = split
     clf = experiments.LetterClassifier().fit(pairs.images[tr], pairs.labels[tr].astype(str))
-    store = out / "inkmatch.json"
+    stem = "inkmatch" if args.w_m == 1.0 else f"inkmatch_wm{args.w_m:g}"
+    store = out / f"{stem}.json"
     results: dict = json.loads(store.read_text())["seeds"] if store.exists() else {}
     for s in [int(v) for v in args.seeds.split(",") if v]:
         if str(s) in results:
@@ -191,15 +195,15 @@ def main(argv=None) -> int:
             "",
             f"`{' '.join(sys.argv)}`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
             "",
-            f"{len(te)} test letters of unseen writers (the split of `quality_real.py`); models and neighbours "
-            f"on its 8,000 base training letters. Mean ± std over seeds.",
+            f"{len(te)} test letters of unseen writers (the split of `quality_real.py`); models (w_m = {args.w_m:g}) "
+            f"and neighbours on its 8,000 base training letters. Mean ± std over seeds.",
             "",
             table(results),
             "",
         ]
         for name, body in (
-            ("inkmatch.md", "\n".join(text)),
-            ("inkmatch.json", json.dumps({"seeds": results}, indent=1, default=str)),
+            (f"{stem}.md", "\n".join(text)),
+            (f"{stem}.json", json.dumps({"seeds": results}, indent=1, default=str)),
         ):
             tmp = out / (name + ".tmp")
             tmp.write_text(body)
