@@ -304,12 +304,7 @@ def parse_sweep_config(doc: Mapping, source: str = "<sweep>") -> SweepConfig:
     raw = dict(_table(doc.get("params", {}), f"{source} [params]"))
     params: dict[str, Any] = {}
     for key, spec in raw.items():
-        canon = _ALIASES.get(key, key)
-        if canon not in PARAMS:
-            known = sorted(list(PARAMS) + list(_ALIASES))
-            raise ValueError(f"{source} [params]: unknown setting {key!r}; known: {', '.join(known)}")
-        if canon in params:
-            raise ValueError(f"{source} [params]: {key} given twice (also as {canon})")
+        canon = _setting_name(key, params, f"{source} [params]")
         params[canon] = _check_param(canon, spec, kind, f"{source} [params]")
     for k, (_, default) in PARAMS.items():
         params.setdefault(k, default)
@@ -337,6 +332,17 @@ def parse_sweep_config(doc: Mapping, source: str = "<sweep>") -> SweepConfig:
     )
 
 
+def _setting_name(key: str, seen: Mapping[str, Any], where: str) -> str:
+    """The setting ``key`` names (aliases resolved); unknown names and a second mention are refused."""
+    canon = _ALIASES.get(key, key)
+    if canon not in PARAMS:
+        known = sorted(list(PARAMS) + list(_ALIASES))
+        raise ValueError(f"{where}: unknown setting {key!r}; known: {', '.join(known)}")
+    if canon in seen:
+        raise ValueError(f"{where}: {key} given twice (also as {canon})")
+    return canon
+
+
 def _parse_vary(doc: Mapping, params: dict, kind: str, source: str) -> dict:
     """``[vary]`` of a one-factor-at-a-time design: name -> the factor's other values (checked)."""
     where = f"{source} [vary]"
@@ -349,12 +355,7 @@ def _parse_vary(doc: Mapping, params: dict, kind: str, source: str) -> dict:
         raise ValueError(f'{where}: kind = "one_at_a_time" needs the factors to vary, e.g. [vary] lambda = [0.0, 50.0]')
     vary: dict[str, list] = {}
     for key, spec in raw.items():
-        canon = _ALIASES.get(key, key)
-        if canon not in PARAMS:
-            known = sorted(list(PARAMS) + list(_ALIASES))
-            raise ValueError(f"{where}: unknown setting {key!r}; known: {', '.join(known)}")
-        if canon in vary:
-            raise ValueError(f"{where}: {key} given twice (also as {canon})")
+        canon = _setting_name(key, vary, where)
         if not isinstance(spec, list) or not spec:
             raise ValueError(f"{where}: {key} must be a non-empty list of values, got {spec!r}")
         if isinstance(params[canon], list):
