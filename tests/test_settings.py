@@ -68,11 +68,12 @@ def test_cem_keyword_defaults_are_the_engines():
     o = c.cem
     want = {k: v for k, v in _fields(o).items() if k not in ("elite", "elite_count")}
     want.update(eta=c.eta, initial_std=c.initial_std, distance=c.distance, snapshot=c.snapshot)
-    for fn in (cem.complete, cem.complete_batch):
-        d = _defaults(fn)
-        for k, v in want.items():
-            assert _same(d[k], v), (fn.__name__, k, d[k], v)
-        assert d["elite"] is None and o.elite == 0  # both spell "samples // 4, at least 2"
+    # complete and complete_batch take these as keywords (CompletionSettings), defaults in one place
+    d = cem.COMPLETION_DEFAULTS
+    assert set(cem.CompletionSettings.__annotations__) == set(d) == set(want) | {"elite"}
+    for k, v in want.items():
+        assert _same(d[k], v), ("COMPLETION_DEFAULTS", k, d[k], v)
+    assert d["elite"] is None and o.elite == 0  # both spell "samples // 4, at least 2"
     d = _defaults(cem.minimize)
     for k, v in want.items():
         if k in d:

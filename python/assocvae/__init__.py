@@ -7,7 +7,7 @@ that the motion can be derived from an image, even an incomplete one.
 
 Subpackages are imported on demand: ``assocvae.data``, ``assocvae.robot``,
 ``assocvae.ilqr``, ``assocvae.motion``, ``assocvae.vae``, ``assocvae.gmm``,
-``assocvae.cem``, ``assocvae.pipeline``.
+``assocvae.cem``, ``assocvae.inkmatch``, ``assocvae.pipeline``.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ _SUBMODULES = (
     "gmm",
     "baselines",
     "cem",
+    "inkmatch",
     "pipeline",
     "experiments",
     "plots",
