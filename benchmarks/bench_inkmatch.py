@@ -55,9 +55,8 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             r = match_ink(vae, x, features, arm, iterations=it, threads=th)
             ms = 1000 * (time.perf_counter() - t0) / len(x)
-            print(
-                f"| {th} | ink matching, {it} iterations | {ms:.1f} | {r.start_cost.mean():.2f} -> {r.cost.mean():.2f} |"
-            )
+            ink = f"{r.start_cost.mean():.2f} -> {r.cost.mean():.2f}"
+            print(f"| {th} | ink matching, {it} iterations | {ms:.1f} | {ink} |")
     print("\nload average after: " + " ".join(f"{v:.2f}" for v in os.getloadavg()))
     return 0
 
