@@ -89,6 +89,13 @@ def main() -> None:
         "--test-split", action="store_true", help="only the writer-independent test split (80/10/10, seed 0)"
     )
     ap.add_argument("--json", help="write the results here")
+    ap.add_argument(
+        "--ink-match",
+        type=int,
+        default=0,
+        metavar="N",
+        help="derive the model's motions with N iterations of ink matching (default 0: eq. 6)",
+    )
     args = ap.parse_args()
     P = MotionPairs.load(args.pairs)
     rows = _rows(args.rows, len(P))
@@ -117,7 +124,8 @@ def main() -> None:
     if args.model:
         from assocvae.pipeline import image_to_motion
 
-        motion = image_to_motion(P.images[rows], args.model, arm=arm)
+        motion = image_to_motion(P.images[rows], args.model, arm=arm, ink_match=args.ink_match)
+        out["model_ink_match_iterations"] = args.ink_match
         out["model"] = _run(sim, motion.q, P.images[rows], P.labels[rows], clfs)
     text = json.dumps(out, indent=1, default=str)
     print(text)
