@@ -175,6 +175,13 @@ def test_records_and_legacy_files(panda, baxter):
         assert recorded_arm(meta)["name"] == "baxter"
         assert recorded_arm(meta)["fingerprint"] == baxter.fingerprint()
     assert recorded_arm({"arm": {"model": "0123"}}) == {"name": "unnamed arm", "fingerprint": "0123"}
+    # pairs files of before fingerprints describe the arm by its URDF and joints
+    old = {"source": "/x/baxter_right_arm.urdf", "joints": baxter.joint_names, "tip": [0.0, 0.0, 0.0]}
+    assert recorded_arm({"arm": old})["fingerprint"] == baxter.fingerprint()
+    with pytest.raises(ValueError, match="only Baxter's right arm"):
+        recorded_arm({"arm": dict(old, joints=panda.joint_names)})
+    with pytest.raises(ValueError, match="only Baxter's right arm"):
+        recorded_arm({"arm": dict(old, tip=[0.0, 0.0, 0.1])})
     with pytest.raises(ValueError, match="unknown arm 'ur5'"):
         recorded_arm({"arm": "ur5"})
     with pytest.raises(ValueError, match="arm record"):

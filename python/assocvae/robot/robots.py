@@ -88,7 +88,10 @@ def recorded_arm(meta: Mapping[str, Any] | None) -> dict[str, Any]:
     Without one (files from before arms were recorded, or a plain
     ``"arm": "baxter_right"``) the arm is Baxter's: :func:`legacy_record`; a
     motion-pairs file of that time whose settings name another arm's
-    fingerprint gives that fingerprint under the name ``"unnamed arm"``.
+    fingerprint gives that fingerprint under the name ``"unnamed arm"``, and
+    one that describes the arm by its URDF and joint names (the files of
+    before fingerprints) is Baxter's when the joints are Baxter's (refused
+    otherwise).
     """
     rec = (meta or {}).get("robot")
     if rec is None:
@@ -99,6 +102,15 @@ def recorded_arm(meta: Mapping[str, Any] | None) -> dict[str, Any]:
             if old["model"] == base["fingerprint"]:
                 return dict(base)
             return {"name": "unnamed arm", "fingerprint": old["model"]}
+        if isinstance(old, Mapping) and isinstance(old.get("joints"), (list, tuple)):
+            # a motion-pairs file's description of the arm before fingerprints: its URDF and joints
+            base = legacy_record()
+            if list(old["joints"]) == list(Arm.baxter_right().joint_names) and not any(old.get("tip") or ()):
+                return dict(base)
+            raise ValueError(
+                f"arm record: an arm of joints {list(old['joints'])} from {old.get('source')!r}, "
+                "written before arms were recorded by name; only Baxter's right arm can be recognised"
+            )
         if old is not None and not isinstance(old, str):
             raise ValueError(f"arm record: expected a name, got {old!r}")
         if isinstance(old, str) and _ALIASES.get(old, old) != "baxter":
