@@ -1520,6 +1520,7 @@ EXEMPT = {
     "inkmatch": {
         "InkMatch": "record",
         "DEFAULT_ITERATIONS": "constant",
+        "DEFAULT_HEIGHT": "constant",
     },
     "imageio": {},
     "pipeline": {

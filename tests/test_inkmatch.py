@@ -71,7 +71,7 @@ def test_match_ink_never_worse_than_its_start_and_better_on_average(skill):
 
     vae, features, arm, pairs = skill
     x = pairs.images[:24]
-    res = match_ink(vae, x, features, arm, iterations=4, samples=16, elite=4, seed=3, threads=1)
+    res = match_ink(vae, x, features, arm, iterations=4, samples=16, elite=4, seed=3, height=0.0, threads=1)
     assert res.motions.shape == (24, pairs.xm.shape[1])
     assert res.latents.shape == (24, vae.latent_dim)
     assert res.history.shape == (4, 24)
@@ -94,13 +94,13 @@ def test_match_ink_never_worse_than_its_start_and_better_on_average(skill):
 def test_match_ink_is_deterministic_and_zero_iterations_is_eq6(skill):
     vae, features, arm, pairs = skill
     x = pairs.images[:10]
-    a = match_ink(vae, x, features, arm, iterations=2, samples=8, elite=2, seed=5, chunk=3, threads=1)
-    b = match_ink(vae, x, features, arm, iterations=2, samples=8, elite=2, seed=5, chunk=3, threads=1)
+    a = match_ink(vae, x, features, arm, iterations=2, samples=8, elite=2, seed=5, chunk=3, height=0.0, threads=1)
+    b = match_ink(vae, x, features, arm, iterations=2, samples=8, elite=2, seed=5, chunk=3, height=0.0, threads=1)
     np.testing.assert_array_equal(a.motions, b.motions)
     # an image's result does not depend on the batch it is in, nor its place there
-    c = match_ink(vae, x[[7, 2]], features, arm, iterations=2, samples=8, elite=2, seed=5, threads=1)
+    c = match_ink(vae, x[[7, 2]], features, arm, iterations=2, samples=8, elite=2, seed=5, height=0.0, threads=1)
     np.testing.assert_array_equal(c.motions, a.motions[[7, 2]])
-    d = match_ink(vae, x, features, arm, iterations=2, samples=8, elite=2, seed=6, chunk=3, threads=1)
+    d = match_ink(vae, x, features, arm, iterations=2, samples=8, elite=2, seed=6, chunk=3, height=0.0, threads=1)
     assert not np.array_equal(d.motions, a.motions)
     z = match_ink(vae, x, features, arm, iterations=0, threads=1)
     np.testing.assert_array_equal(z.motions, vae.image_to_motion(x))
@@ -141,3 +141,20 @@ def test_image_to_motion_ink_match_setting(skill, quick_report):
     report = (quick_report / "report.md").read_text()
     assert "| associative VAE, ink-matched |" in report
     assert "| CEM completion, ink-matched |" in report
+
+
+def test_the_height_term_keeps_the_pen_on_the_paper(skill):
+    from assocvae import experiments
+
+    vae, features, arm, pairs = skill
+    x = pairs.images[:24]
+    z0 = arm.writing_plane.origin[2]
+
+    def lift(xm):
+        return np.abs(experiments.motion_paths(xm, features, arm)[..., 2] - z0).mean()
+
+    flat = match_ink(vae, x, features, arm, iterations=3, samples=16, height=0.0, threads=1)
+    kept = match_ink(vae, x, features, arm, iterations=3, samples=16, height=20.0, threads=1)
+    assert lift(kept.motions) < lift(flat.motions)
+    with pytest.raises(ValueError, match="height"):
+        match_ink(vae, x, features, arm, height=-1.0)

@@ -11,10 +11,12 @@ cross-entropy method for the latent whose *decoded motion*, executed by the
 arm and rendered with the training renderer (:func:`assocvae.experiments.render_paths`),
 leaves ink closest to the image's:
 
-    z* = argmin_z  D(render(FK(motion_decoder(z))), x_v)
+    z* = argmin_z  D(render(FK(motion_decoder(z))), x_v) + h * lift(z)
 
 with D the symmetric chamfer distance between the two ink sets
-(:func:`ink_distance`, in pixels). The pen path is drawn where and as large
+(:func:`ink_distance`, in pixels) and lift the pen's mean height off the
+paper in the same pixels (``height`` h: the rendered path ignores the
+height, a real pen inks only on the paper). The pen path is drawn where and as large
 as it is written (``render_paths(..., normalise=False)``): the training
 letters are written centred and at one size, so a letter of the right shape
 but the wrong size or place is not a match. The search starts at the encoder mean
@@ -44,12 +46,16 @@ if TYPE_CHECKING:
     from .robot import Arm
     from .vae import AssociativeVAE
 
-__all__ = ["InkMatch", "ink_distance", "match_ink", "DEFAULT_ITERATIONS"]
+__all__ = ["InkMatch", "ink_distance", "match_ink", "DEFAULT_ITERATIONS", "DEFAULT_HEIGHT"]
 
 SIDE = 28
 #: Iterations of :func:`match_ink` that ``assocvae run``/``infer`` use by default; chosen on the
 #: writer-independent UniPen split of ``benchmarks/quality_real.py`` (``benchmarks/RESULTS.md``).
 DEFAULT_ITERATIONS = 5
+#: Weight of the pen's mean height off the paper (in pixels of the letter box) in the cost: the ink
+#: of a real arm needs contact; 5 keeps 96 % of the steps within 0.5 mm of the paper on the default
+#: synthetic report (71 % without), with the same shape error (``benchmarks/RESULTS.md``).
+DEFAULT_HEIGHT = 5.0
 _FAR = float(SIDE * np.sqrt(2.0))  # the cost of ink that has no counterpart at all
 
 
@@ -119,8 +125,9 @@ class InkMatch:
     Attributes:
         motions: (N, motion_dim) decoded motions of the best latents, original units.
         latents: (N, latent_dim) the best latents z*.
-        cost: (N,) their ink distance to the image (pixels).
-        start_cost: (N,) the ink distance of the start latents' motions (eq. 6 when the start is the mean).
+        cost: (N,) their cost: ink distance to the image plus ``height`` times the pen's mean
+            lift off the paper (pixels).
+        start_cost: (N,) the cost of the start latents' motions (eq. 6 when the start is the mean).
         history: (iterations, N) the best cost after each iteration.
     """
 
@@ -143,6 +150,7 @@ def match_ink(
     samples: int = 32,
     elite: int | None = None,
     spread: float = 2.0,
+    height: float = DEFAULT_HEIGHT,
     seed: int = 0,
     chunk: int = 256,
     threads: int = 0,
@@ -157,7 +165,8 @@ def match_ink(
     (initially the start with ``spread`` times the posterior standard
     deviations of q(z | x_v)) and refits it to the ``elite`` cheapest
     (default ``samples // 5``, at least 2: 6 of 32).
-    Images are processed ``chunk`` at a time; each image's result depends only
+    ``height`` weighs the pen's mean height off the paper (pixels of the
+    letter box) against the ink distance. Images are processed ``chunk`` at a time; each image's result depends only
     on that image (its mask and start) and ``seed``, not on the batch it is in
     nor its place there.
     """
@@ -173,6 +182,7 @@ def match_ink(
         else check_int(elite, "elite", min_value=1, max_value=samples)
     )
     spread = check_float(spread, "spread", min_value=0.0, strict_min=True, max_value=100.0)
+    height = check_float(height, "height", min_value=0.0, max_value=1e6)
     seed = check_int(seed, "seed", min_value=0)
     chunk = check_int(chunk, "chunk", min_value=1)
     threads = check_int(threads, "threads", min_value=0)
@@ -186,6 +196,7 @@ def match_ink(
     if start is not None:
         mean = as_array(start, "start", dtype=np.float32, shape=(n, d))
     sd = (spread * np.exp(0.5 * log_var)).astype(np.float32)
+    pixel_m = 3.0 * arm.writing_plane.scale / SIDE  # the 28-pixel box spans 3 letter units
     target = x.reshape(n, SIDE, SIDE) > 0.5
     target_maps = _distance_maps(target)
 
@@ -195,6 +206,8 @@ def match_ink(
         motions = model.decode(z.reshape(k * m, d), "motion")
         paths = motion_paths(motions, features, arm, threads=threads)
         ink = render_paths(paths, threads=threads, plane=arm.writing_plane, normalise=False)
+        # the pen's mean height off the paper, in pixels of the letter box (the ink needs contact)
+        lift = np.abs(paths[..., 2] - arm.writing_plane.origin[2]).mean(axis=1) / pixel_m
         ink = ink.reshape(k, m, SIDE, SIDE) > 0.5
 
         def tile(a: np.ndarray) -> np.ndarray:
@@ -202,7 +215,7 @@ def match_ink(
 
         t, tm = tile(target), tile(target_maps)
         v = None if vis is None else tile(vis)
-        c = _chamfer(ink.reshape(-1, SIDE, SIDE), t, tm, v).reshape(k, m)
+        c = (_chamfer(ink.reshape(-1, SIDE, SIDE), t, tm, v) + height * lift).reshape(k, m)
         return c, motions.reshape(k, m, -1)
 
     # one random stream per image, seeded by its content: an image's result does not depend on the
