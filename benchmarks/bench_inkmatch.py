@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     x = pairs.images[te[: args.letters]]
     print(header())
     print(f"{len(x)} test letters of {report}; latent size {vae.latent_dim}\n")
-    print("| threads | method | ms per letter | ink distance [px] |")
+    print("| threads | method | ms per letter | cost [px]: start -> end |")
     print("| --- | --- | --- | --- |")
     for th in [int(t) for t in args.threads.split(",")]:
         t0 = time.perf_counter()

@@ -49,22 +49,7 @@ from assocvae.robot import Arm  # noqa: E402
 from assocvae.vae import AssociativeVAE  # noqa: E402
 from machine import header  # noqa: E402
 
-COLS = [
-    ("basis_error", "basis-space error", 1.0, 3),
-    ("cartesian_mm", "Cartesian [mm]", 1.0, 2),
-    ("shape_mm", "shape [mm]", 1.0, 2),
-    ("image_iou", "image IoU", 1.0, 3),
-    ("coherence", "coherence [%]", 100.0, 1),
-    ("coherence_casefold", "coherence, case-folded [%]", 100.0, 1),
-    ("size_ratio", "size ratio", 1.0, 2),
-]
-
-
-def _blur(x: np.ndarray) -> np.ndarray:
-    import cv2
-
-    img = x.reshape(-1, 28, 28)
-    return np.stack([cv2.GaussianBlur(a, (0, 0), 1.5) for a in img]).reshape(len(x), -1)
+COLS = [*qr.COLUMNS[:5], ("coherence_casefold", "coherence, case-folded [%]", 100.0, 1), qr.COLUMNS[5]]
 
 
 def run_seed(seed, pairs, split, features, arm, clf, args, work: Path) -> dict:
@@ -122,8 +107,14 @@ def run_seed(seed, pairs, split, features, arm, clf, args, work: Path) -> dict:
         "motion -> motion through the motion VAE (not a prediction)", vae.reconstruct(pairs.xm[te], "motion")
     )
     # image neighbours on the same training letters
-    _, nb = nearest_neighbours(_blur(X), _blur(pairs.images[rows]), max(args.k))
+    blurred = experiments.blur_images(X, 1.5), experiments.blur_images(pairs.images[rows], 1.5)
+    _, nb = nearest_neighbours(*blurred, max(args.k))
     M = pairs.xm[rows]
+    # is it the writing direction? the nearest training letter's pen path reversed in time against as written
+    near, true_path = pairs.path[rows][nb[:, 0]], pairs.path[te]
+    fwd = np.linalg.norm(near - true_path, axis=2).mean(axis=1)
+    rev = np.linalg.norm(near[:, ::-1] - true_path, axis=2).mean(axis=1)
+    out["nearest_closer_reversed"] = float(np.mean(rev < fwd))
     out["nn1"] = score("nearest training letter's motion (blurred pixels)", M[nb[:, 0]])
     truth = pairs.xm[te]
     for k in args.k:
@@ -136,17 +127,12 @@ def run_seed(seed, pairs, split, features, arm, clf, args, work: Path) -> dict:
 
 
 def table(results: dict) -> str:
-    keys = list(next(iter(results.values())).keys())
-    keys = [k for k in keys if isinstance(results[next(iter(results))][k], dict)]
-    head = "| predictor | seeds | " + " | ".join(c[1] for c in COLS) + " |"
-    rows = [head, "|" + " --- |" * (len(COLS) + 2)]
+    first = results[next(iter(results))]
+    keys = [k for k, v in first.items() if isinstance(v, dict)]
+    rows = qr.table_head("predictor", COLS)
     for k in keys:
         recs = [results[s][k] for s in sorted(results) if k in results[s]]
-        cells = []
-        for key, _, scale, d in COLS:
-            v = scale * np.array([r[key] for r in recs], dtype=float)
-            cells.append(f"{v.mean():.{d}f} ± {v.std(ddof=1):.{d}f}" if len(v) > 1 else f"{v[0]:.{d}f}")
-        rows.append(f"| {recs[0]['name']} | {len(recs)} | " + " | ".join(cells) + " |")
+        rows.append(qr.table_row(recs[0]["name"], recs, COLS))
     return "\n".join(rows)
 
 
@@ -199,6 +185,11 @@ def main(argv=None) -> int:
             f"and neighbours on its 8,000 base training letters. Mean ± std over seeds.",
             "",
             table(results),
+            "",
+            "Share of the test letters whose nearest training letter's pen path is closer reversed in "
+            "time than as written: "
+            + ", ".join(f"{100 * results[s]['nearest_closer_reversed']:.1f} %" for s in sorted(results))
+            + " (per seed).",
             "",
         ]
         for name, body in (

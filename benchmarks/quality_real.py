@@ -239,24 +239,34 @@ def run_baselines(seed, pairs, split, features, arm, clf, args):
     return out
 
 
-def summarise(results: dict, cells, seeds, baselines) -> str:
-    cols = [
-        ("basis_error", "basis-space error", 1.0, 3),
-        ("cartesian_mm", "Cartesian [mm]", 1.0, 2),
-        ("shape_mm", "shape [mm]", 1.0, 2),
-        ("image_iou", "image IoU", 1.0, 3),
-        ("coherence", "coherence [%]", 100.0, 1),
-        ("size_ratio", "size ratio", 1.0, 2),
-    ]
-    head = "| cell | seeds | " + " | ".join(c[1] for c in cols) + " |"
-    rows = [head, "|" + " --- |" * (len(cols) + 2)]
+#: The table's columns: score key, heading, scale, decimals.
+COLUMNS = [
+    ("basis_error", "basis-space error", 1.0, 3),
+    ("cartesian_mm", "Cartesian [mm]", 1.0, 2),
+    ("shape_mm", "shape [mm]", 1.0, 2),
+    ("image_iou", "image IoU", 1.0, 3),
+    ("coherence", "coherence [%]", 100.0, 1),
+    ("size_ratio", "size ratio", 1.0, 2),
+]
 
-    def line(label, recs):
-        cells_txt = []
-        for key, _, scale, d in cols:
-            v = scale * np.array([r[key] for r in recs], dtype=float)
-            cells_txt.append(f"{v.mean():.{d}f} ± {v.std(ddof=1):.{d}f}" if len(v) > 1 else f"{v[0]:.{d}f}")
-        return f"| {label} | {len(recs)} | " + " | ".join(cells_txt) + " |"
+
+def table_head(first: str, cols=COLUMNS) -> list[str]:
+    """The markdown heading and rule of a table of ``cols`` after a ``first`` and a seeds column."""
+    return [f"| {first} | seeds | " + " | ".join(c[1] for c in cols) + " |", "|" + " --- |" * (len(cols) + 2)]
+
+
+def table_row(label: str, recs: list, cols=COLUMNS) -> str:
+    """One markdown row: mean ± std over the seeds' score records ``recs`` (one value: as it is)."""
+    cells_txt = []
+    for key, _, scale, d in cols:
+        v = scale * np.array([r[key] for r in recs], dtype=float)
+        cells_txt.append(f"{v.mean():.{d}f} ± {v.std(ddof=1):.{d}f}" if len(v) > 1 else f"{v[0]:.{d}f}")
+    return f"| {label} | {len(recs)} | " + " | ".join(cells_txt) + " |"
+
+
+def summarise(results: dict, cells, seeds, baselines) -> str:
+    rows = table_head("cell")
+    line = table_row
 
     for label, c in cells:
         recs = [results[f"{cell_key(c)}_seed{s}"] for s in seeds if f"{cell_key(c)}_seed{s}" in results]

@@ -1286,6 +1286,15 @@ def _cases(module: str) -> list[Case]:
         )
         add(
             Case(
+                "experiments.blur_images",
+                lambda **k: experiments.blur_images(k["images"], k["sigma"]),
+                dict(images=imgs, sigma=1.5),
+                arrays=("images",),
+                floats=("sigma",),
+            )
+        )
+        add(
+            Case(
                 "experiments.LetterClassifier.fit",
                 lambda **k: (
                     experiments.LetterClassifier(k["k"], embedding="pixels")

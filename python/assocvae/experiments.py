@@ -47,6 +47,7 @@ __all__ = [
     "letter_size_mm",
     "render_paths",
     "ink_iou",
+    "blur_images",
     "LetterClassifier",
     "ModelScore",
     "score_predictions",
@@ -183,6 +184,21 @@ def ink_iou(images_a: ArrayLike, images_b: ArrayLike, *, threshold: float = 0.5)
     return np.where(union > 0, inter / np.maximum(union, 1), 1.0)
 
 
+def blur_images(images: ArrayLike, sigma: float, *, name: str = "images") -> np.ndarray:
+    """Square images (N, side*side) blurred by a Gaussian of ``sigma`` pixels -> (N, side*side) float32."""
+    X = as_array(images, name, ndim=2)
+    sigma = check_float(sigma, "sigma", min_value=0.0, strict_min=True, max_value=1e3)
+    side = int(round(np.sqrt(X.shape[1])))
+    if side * side != X.shape[1]:
+        raise ValueError(f"{name}: expected square images (N, side*side), got {X.shape}")
+    import cv2
+
+    out = np.empty(X.shape, dtype=np.float32)
+    for i, a in enumerate(X.astype(np.float32)):
+        out[i] = cv2.GaussianBlur(a.reshape(side, side), (0, 0), sigma).ravel()
+    return out
+
+
 class LetterClassifier:
     """k-nearest-neighbour letter classifier on 28x28 images (the coherence metric's judge).
 
@@ -208,17 +224,7 @@ class LetterClassifier:
 
     def _prepare(self, images: ArrayLike, name: str = "images") -> np.ndarray:
         X = as_array(images, name, ndim=2)
-        if self.blur <= 0:
-            return X
-        side = int(round(np.sqrt(X.shape[1])))
-        if side * side != X.shape[1]:
-            raise ValueError(f"{name}: expected square images (N, side*side), got {X.shape}")
-        import cv2
-
-        out = np.empty(X.shape, dtype=np.float32)
-        for i, a in enumerate(X.astype(np.float32)):
-            out[i] = cv2.GaussianBlur(a.reshape(side, side), (0, 0), self.blur).ravel()
-        return out.astype(np.float64)
+        return X if self.blur <= 0 else blur_images(X, self.blur, name=name).astype(np.float64)
 
     def fit(self, images: ArrayLike, labels: ArrayLike) -> LetterClassifier:
         """Learn from images (N, 784) and their labels (N,); returns ``self``."""

@@ -81,13 +81,18 @@ def _images(x: ArrayLike, name: str) -> np.ndarray:
 def _chamfer(
     rendered_ink: np.ndarray, target_ink: np.ndarray, target_maps: np.ndarray, visible: np.ndarray | None
 ) -> np.ndarray:
-    """Symmetric mean nearest-ink distance (px) between (M, 28, 28) rendered and target ink sets."""
+    """Symmetric mean nearest-ink distance (px) between rendered and target ink sets.
+
+    ``rendered_ink`` (..., 28, 28); the target's ink, distance maps and ``visible`` broadcast
+    against it (e.g. (m, 28, 28) targets for (K, m, 28, 28) candidates), without copies.
+    """
     r = rendered_ink if visible is None else rendered_ink & visible
     t = target_ink if visible is None else target_ink & visible
-    nr, nt = r.sum(axis=(1, 2)), t.sum(axis=(1, 2))
-    rendered_maps = _distance_maps(rendered_ink)
-    to_target = (r * target_maps).sum(axis=(1, 2)) / np.maximum(nr, 1)
-    to_rendered = (t * rendered_maps).sum(axis=(1, 2)) / np.maximum(nt, 1)
+    t = np.broadcast_to(t, r.shape)
+    nr, nt = r.sum(axis=(-2, -1)), t.sum(axis=(-2, -1))
+    rendered_maps = _distance_maps(rendered_ink.reshape(-1, SIDE, SIDE)).reshape(rendered_ink.shape)
+    to_target = (r * target_maps).sum(axis=(-2, -1)) / np.maximum(nr, 1)
+    to_rendered = (t * rendered_maps).sum(axis=(-2, -1)) / np.maximum(nt, 1)
     d = 0.5 * (np.where(nr > 0, to_target, _FAR) + np.where(nt > 0, to_rendered, _FAR))
     return np.where((nr == 0) & (nt == 0), 0.0, d)
 
@@ -209,13 +214,8 @@ def match_ink(
         # the pen's mean height off the paper, in pixels of the letter box (the ink needs contact)
         lift = np.abs(paths[..., 2] - arm.writing_plane.origin[2]).mean(axis=1) / pixel_m
         ink = ink.reshape(k, m, SIDE, SIDE) > 0.5
-
-        def tile(a: np.ndarray) -> np.ndarray:
-            return np.broadcast_to(a[rows][None], (k, m, SIDE, SIDE)).reshape(-1, SIDE, SIDE)
-
-        t, tm = tile(target), tile(target_maps)
-        v = None if vis is None else tile(vis)
-        c = (_chamfer(ink.reshape(-1, SIDE, SIDE), t, tm, v) + height * lift).reshape(k, m)
+        v = None if vis is None else vis[rows]
+        c = _chamfer(ink, target[rows], target_maps[rows], v) + height * lift.reshape(k, m)
         return c, motions.reshape(k, m, -1)
 
     # one random stream per image, seeded by its content: an image's result does not depend on the

@@ -637,9 +637,17 @@ def image_to_motion(
         if m.shape != x.shape:
             raise ValueError(f"masks: expected shape {x.shape} (one mask per image), got {m.shape}")
         completions = complete_batch(
-            model, x, m, iterations=cem_iterations, samples=cem_samples, seed=seed, threads=threads
+            model,
+            x,
+            m,
+            iterations=cem_iterations,
+            samples=cem_samples,
+            seed=seed,
+            motion=ink_match == 0,  # ink matching derives its own
+            threads=threads,
         )
-        xm = np.stack([cast(np.ndarray, c.motion) for c in completions])  # the VAE decodes motions
+        if ink_match == 0:
+            xm = np.stack([cast(np.ndarray, c.motion) for c in completions])  # the VAE decodes motions
         visible = x
         x = np.stack([c.recovered for c in completions]).reshape(len(x), -1)
     elif ink_match == 0:
