@@ -48,6 +48,27 @@ def _times(fn, repeats: int, warmup: int = 3) -> np.ndarray:
     return arr
 
 
+def _paired(ours_fn, peer_fn, repeats: int, block: int = 1, settle: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Wall-clock seconds of ours_fn and peer_fn called in alternating blocks of `block` calls
+    (the first call of each block untimed), so that the machine's drifting speed (other jobs,
+    a host that throttles) slows both alike: the median of the per-block ratios is a steadier
+    figure than the ratio of two medians taken minutes apart. `settle` seconds of sleep after
+    each peer block let the peer's OpenMP threads, which spin for a while after a call, go to
+    sleep before ours run (with several threads they would take our second core)."""
+    a, b = [], []
+    for _ in range(max(1, repeats // block)):
+        for fn, out in ((ours_fn, a), (peer_fn, b)):
+            fn()
+            ts = []
+            for _ in range(block):
+                t = time.perf_counter()
+                fn()
+                ts.append(time.perf_counter() - t)
+            out.append(np.median(ts))
+        time.sleep(settle)
+    return np.array(a), np.array(b)
+
+
 def _fmt(ts: np.ndarray) -> str:
     cpu = _CPU.get(id(ts))
     extra = f"  | CPU median {np.median(cpu) * 1e3:7.2f} ms" if cpu is not None else ""
@@ -202,6 +223,21 @@ def main(argv=None) -> None:
         ours1 = dict(rows)["cem.complete, 1 thread"]
         print(f"  ratio PyTorch / ours, 1 thread (median): {np.median(tp1) / np.median(ours1):.2f}x")
         print(f"  ratio PyTorch / ours, {threads} threads (median): {np.median(tpn) / np.median(ts_all):.2f}x")
+        print("Alternating blocks (median of the per-block ratios; sleep 0.3 s after each PyTorch block):")
+        for nt in sorted({1, threads}):
+
+            def peer_call(nt=nt):
+                torch.set_num_threads(nt)
+                return peer.complete(one, mone)
+
+            a, b = _paired(
+                lambda nt=nt: cem.complete(model, one, mone, threads=nt), peer_call, args.repeats * 4, 10, 0.3
+            )
+            print(
+                f"  {nt} thread(s), {len(a)} blocks of 10: ours {np.median(a) * 1e3:7.2f} ms, "
+                f"PyTorch {np.median(b) * 1e3:7.2f} ms, ratio {np.median(b / a):.2f}x "
+                f"(blocks {np.min(b / a):.2f}-{np.max(b / a):.2f}x)"
+            )
 
     n = args.batch
     reps = max(3, args.repeats // 10)

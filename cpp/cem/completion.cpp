@@ -93,12 +93,21 @@ CompletionCost::CompletionCost(BatchDecoder& decoder, CRef<VectorXf> observed, C
 }
 
 double CompletionCost::distance(const float* x) const {
-  double s = 0.0;
+  // Four partial sums (independent chains), combined in a fixed order.
+  double q[4] = {0.0, 0.0, 0.0, 0.0};
   const Eigen::Index nv = observed_.size();
-  for (Eigen::Index k = 0; k < nv; ++k) {
-    const double e = static_cast<double>(x[k]) - static_cast<double>(observed_[k]);
-    s += e * e;
+  const float* o = observed_.data();
+  Eigen::Index k = 0;
+  for (; k + 4 <= nv; k += 4)
+    for (int u = 0; u < 4; ++u) {
+      const double e = static_cast<double>(x[k + u]) - static_cast<double>(o[k + u]);
+      q[u] += e * e;
+    }
+  for (; k < nv; ++k) {
+    const double e = static_cast<double>(x[k]) - static_cast<double>(o[k]);
+    q[0] += e * e;
   }
+  const double s = (q[0] + q[1]) + (q[2] + q[3]);
   switch (distance_) {
     case Distance::Euclidean:
       return std::sqrt(s);

@@ -37,10 +37,16 @@ void VaeImageDecoder::select_outputs(const std::vector<int>& cols) {
   b_sel_.resize(static_cast<std::size_t>(nv));
   const float* W = model_.params() + last.w;
   const float* b = model_.params() + last.b;
-  for (int i = 0; i < last.in; ++i)
-    for (int k = 0; k < nv; ++k)
-      w_sel_[static_cast<std::size_t>(i) * nv + k] =
-          W[static_cast<std::size_t>(i) * last.out + cols[k]];
+  auto gather = [&](int r, int R) {  // rows [in r / R, in (r + 1) / R) of the weights
+    for (int i = last.in * r / R; i < last.in * (r + 1) / R; ++i)
+      for (int k = 0; k < nv; ++k)
+        w_sel_[static_cast<std::size_t>(i) * nv + k] =
+            W[static_cast<std::size_t>(i) * last.out + cols[k]];
+  };
+  if (pool_)
+    pool_->run_team(pool_->team_size(ranks_), gather);
+  else
+    gather(0, 1);
   for (int k = 0; k < nv; ++k) b_sel_[static_cast<std::size_t>(k)] = b[cols[k]];
 }
 
@@ -65,7 +71,13 @@ void VaeImageDecoder::run(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x, const 
     float* z0 = act_a_.data();
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < d; ++j) z0[static_cast<std::size_t>(i) * d + j] = z(r0 + i, j);
+    // Several rows per rank: the rows are split, each rank runs every layer
+    // on its own rows (no barrier). Fewer: each layer's columns are split
+    // and the ranks meet after each layer. Either way each element is the
+    // GEMM's one chain, so the output does not depend on the split.
     auto body = [&](int r, int R) {
+      const bool by_rows = n >= 2 * R;
+      const int i0 = by_rows ? n * r / R : 0, i1 = by_rows ? n * (r + 1) / R : n;
       float* pack = pack_[static_cast<std::size_t>(r)].data();
       const float* in = act_a_.data();
       float* bufs[2] = {act_b_.data(), act_a_.data()};
@@ -78,20 +90,23 @@ void VaeImageDecoder::run(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x, const 
         const float* bias = last ? b_last : P + L.b;
         float* out = bufs[which];
         which ^= 1;
-        int c0, c1;
-        rank_cols(width, r, R, c0, c1);
-        if (c1 > c0) {
-          vae::gemm<float>(isa, false, false, n, c1 - c0, L.in, in, L.in, W + c0, width, out + c0,
-                           width, false, pack);
+        int c0 = 0, c1 = width;
+        if (!by_rows) rank_cols(width, r, R, c0, c1);
+        const int rows = i1 - i0;
+        const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i0) * width;
+        if (c1 > c0 && rows > 0) {
+          vae::gemm<float>(isa, false, false, rows, c1 - c0, L.in,
+                           in + static_cast<std::ptrdiff_t>(i0) * L.in, L.in, W + c0, width,
+                           out + o + c0, width, false, pack);
           if (!last) {
-            vae::ops::bias_act(out, n, width, width, c0, c1, bias, L.relu);
+            vae::ops::bias_act(out + o, rows, width, width, c0, c1, bias, L.relu);
           } else {  // probabilities straight into x's rows (contiguous: row-major)
-            for (int i = 0; i < n; ++i)
-              vae::simd::bias_sigmoid(isa, c1 - c0, out + static_cast<std::size_t>(i) * width + c0,
+            for (int i = i0; i < i1; ++i)
+              vae::simd::bias_sigmoid(isa, c1 - c0, out + static_cast<std::ptrdiff_t>(i) * width + c0,
                                       bias + c0, &x(r0 + i, c0));
           }
         }
-        if (!last) barrier_.wait();  // the next layer reads all columns
+        if (!last && !by_rows) barrier_.wait();  // the next layer reads all columns
         in = out;
       }
     };

@@ -55,6 +55,7 @@ void ThreadPool::worker_loop(int index) {
     }
     if (job) {
       (*job)(index);
+      unfinished_.fetch_sub(1, std::memory_order_release);
       std::lock_guard<std::mutex> lock(mutex_);
       if (--pending_ == 0) done_.notify_all();
     }
@@ -72,6 +73,7 @@ void ThreadPool::run_job(int chunks, const std::function<void(int)>& job) {
     job_ = &job;
     job_chunks_ = chunks;
     pending_ = chunks - 1;
+    unfinished_.store(chunks - 1, std::memory_order_relaxed);
     ++generation_;
     posted_.store(generation_, std::memory_order_release);
   }
@@ -80,6 +82,11 @@ void ThreadPool::run_job(int chunks, const std::function<void(int)>& job) {
   t_in_worker = true;  // nested parallel_for from chunk 0 runs serially
   job(0);
   t_in_worker = was_worker;
+  // The other chunks usually end within microseconds of this one: wait for
+  // them spinning for a while before sleeping (a sleep and a wake-up through
+  // the kernel cost tens of microseconds on a virtual machine, per job).
+  for (int spin = 0; spin < 20000 && unfinished_.load(std::memory_order_acquire) > 0; ++spin)
+    cpu_relax();
   std::unique_lock<std::mutex> lock(mutex_);
   done_.wait(lock, [&] { return pending_ == 0; });
   job_ = nullptr;

@@ -63,6 +63,7 @@ class ThreadPool {
   const std::function<void(int)>* job_ = nullptr;
   int job_chunks_ = 0;
   int pending_ = 0;
+  std::atomic<int> unfinished_{0};  // pending_, readable without the lock
   unsigned long generation_ = 0;
   bool stop_ = false;
   std::mutex run_mutex_;  // one job at a time per pool

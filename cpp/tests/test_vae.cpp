@@ -41,12 +41,14 @@ Architecture small_arch() {
 }  // namespace
 
 ASSOCVAE_TEST(vae_gemm_matches_naive_all_kernels) {
-  // Row counts with 14-row remainders (20, 29, 113 > one A block), column
+  // Row counts with 14-row remainders (20, 29, 113 > one A block), one row
+  // (the AVX2 GEMV tiles; 97: a last A block of one row), column
   // counts below one vector (<= 16) and with partial panels, depths below
   // and above the A B^T switch (32) and over several depth blocks.
   const int shapes[][3] = {{1, 1, 1},      {5, 7, 3},   {64, 500, 300}, {37, 33, 70},
                            {8, 32, 257},   {100, 4, 9}, {20, 17, 40},   {29, 16, 33},
-                           {113, 45, 200}, {3, 70, 64}, {64, 8, 500},   {130, 50, 31}};
+                           {113, 45, 200}, {3, 70, 64}, {64, 8, 500},   {130, 50, 31},
+                           {1, 70, 300},   {1, 64, 5},  {97, 20, 10}};
   for (int isa_i = 0; isa_i < 3; ++isa_i) {
     const Isa isa = static_cast<Isa>(isa_i);
     if (!isa_supported(isa)) continue;
@@ -75,6 +77,30 @@ ASSOCVAE_TEST(vae_gemm_matches_naive_all_kernels) {
             for (std::size_t i = 0; i < C.size(); ++i) err = std::max(err, std::abs(C[i] - ref[i]));
             CHECK(err < 1e-4 * std::sqrt(static_cast<double>(K)) + 1e-5);
           }
+    }
+  }
+}
+
+ASSOCVAE_TEST(vae_gemm_row_alone_is_bit_identical) {
+  // A row computed alone (one-row tiles) gives the bits it gets inside a
+  // 20- or 64-row product (tiles of other heights).
+  for (int isa_i = 0; isa_i < 3; ++isa_i) {
+    const Isa isa = static_cast<Isa>(isa_i);
+    if (!isa_supported(isa)) continue;
+    for (int M : {20, 64}) {
+      const int N = 83, K = 300;
+      auto A = randv<float>(static_cast<std::size_t>(M) * K, 7);
+      auto B = randv<float>(static_cast<std::size_t>(K) * N, 8);
+      std::vector<float> C(M * N), row(N), pack(gemm_pack_size(M, N, K));
+      gemm<float>(isa, false, false, M, N, K, A.data(), K, B.data(), N, C.data(), N, false,
+                  pack.data());
+      bool same = true;
+      for (int i = 0; i < M; ++i) {
+        gemm<float>(isa, false, false, 1, N, K, A.data() + i * K, K, B.data(), N, row.data(), N,
+                    false, pack.data());
+        for (int j = 0; j < N; ++j) same = same && row[j] == C[i * N + j];
+      }
+      CHECK(same);
     }
   }
 }
@@ -451,6 +477,8 @@ ASSOCVAE_TEST(vae_adam_kernels_agree) {
     }
     for (std::size_t i = 0; i < n; ++i) CHECK_NEAR(p1[i], p2[i], 1e-8 + 1e-6 * std::abs(p2[i]));
     CHECK(std::isfinite(p1[0]));
+    // The AVX2 update keeps the generic order of operations: the same bits.
+    if (isa == Isa::Avx2) CHECK(p1 == p2 && m1 == m2 && v1 == v2);
   }
 }
 

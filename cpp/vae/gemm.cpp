@@ -1,14 +1,15 @@
-// Packed GEMM (see gemm.hpp). The generic and AVX2 driver packs op(A) into
-// MR-high panels (zero-padded) and reads B in place (packing transposed B and
-// a partial last panel), then runs an MR x NR micro-kernel over the tiles.
-// The AVX-512 driver (the networks' shapes: 20 or 64 rows against weight
-// matrices of a few hundred columns) reads A in place too, uses tiles of up
-// to 14 x 32 with an exact-height remainder, masks partial panels instead of
-// packing them, and turns A B^T into B A^T so that the weight matrix is the
-// in-place side. The vector micro-kernels are compiled with function-level
-// target attributes and chosen by cpuid, so the rest of the library keeps the
-// default instruction set. This file includes no Eigen (mixing -m flags
-// across Eigen instantiations would break the ODR).
+// Packed GEMM (see gemm.hpp). The generic driver packs op(A) into MR-high
+// panels (zero-padded) and reads B in place (packing transposed B and a
+// partial last panel), then runs an MR x NR micro-kernel over the tiles.
+// The AVX-512 and AVX2 drivers (the networks' shapes: 20 or 64 rows against
+// weight matrices of a few hundred columns) read A in place too, use tiles of
+// up to 14 x 32 (AVX-512) or 6 x 16 (AVX2) whose heights split the rows
+// evenly (20 rows: 10 + 10, or 5 x 4), mask partial panels instead of packing
+// them, and the AVX-512 driver turns A B^T into B A^T so that the weight
+// matrix is the in-place side. The vector micro-kernels are compiled with
+// function-level target attributes and chosen by cpuid, so the rest of the
+// library keeps the default instruction set. This file includes no Eigen
+// (mixing -m flags across Eigen instantiations would break the ODR).
 #include "vae/gemm.hpp"
 
 #include <algorithm>
@@ -68,57 +69,73 @@ void kernel_generic(int kc, const T* a, const T* b, int ldb, T* c, int ldc, bool
 }
 
 #ifdef ASSOCVAE_X86
-__attribute__((target("avx2,fma"))) void kernel_avx2(int kc, const float* a, const float* b,
-                                                     int ldb, float* c, int ldc, bool acc) {
-  constexpr int MR = 6;
-  __m256 r00 = _mm256_setzero_ps(), r01 = _mm256_setzero_ps();
-  __m256 r10 = _mm256_setzero_ps(), r11 = _mm256_setzero_ps();
-  __m256 r20 = _mm256_setzero_ps(), r21 = _mm256_setzero_ps();
-  __m256 r30 = _mm256_setzero_ps(), r31 = _mm256_setzero_ps();
-  __m256 r40 = _mm256_setzero_ps(), r41 = _mm256_setzero_ps();
-  __m256 r50 = _mm256_setzero_ps(), r51 = _mm256_setzero_ps();
+// The AVX2 in-place driver's micro-kernel: MR x (8 NV) tile over depth kc,
+// op(A)(i, p) at a[i * si + p * sp] (in place: si = lda, sp = 1; a packed
+// tile: si = 1, sp = MR), B rows at b + p * ldb. MASKED loads B and stores C
+// under a column mask (cols < 8 NV), so a partial panel is read in place.
+// Each element is one FMA chain over p whatever MR and the edge.
+template <int MR, int NV, bool MASKED>
+__attribute__((target("avx2,fma"))) void kernel256(int kc, const float* a, int si, int sp,
+                                                         const float* b, int ldb, float* c,
+                                                         int ldc, bool acc, int cols) {
+  __m256i mk[NV];
+#pragma GCC unroll 4
+  for (int v = 0; v < NV; ++v) {
+    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    mk[v] = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols - 8 * v), lane);
+  }
+  const float* ar[MR];
+#pragma GCC unroll 6
+  for (int i = 0; i < MR; ++i) ar[i] = a + static_cast<std::ptrdiff_t>(i) * si;
+  __m256 r[MR][NV];
+#pragma GCC unroll 6
+  for (int i = 0; i < MR; ++i)
+#pragma GCC unroll 4
+    for (int v = 0; v < NV; ++v) r[i][v] = _mm256_setzero_ps();
+  std::ptrdiff_t o = 0;
   for (int p = 0; p < kc; ++p) {
-    const __m256 b0 = _mm256_loadu_ps(b), b1 = _mm256_loadu_ps(b + 8);
-    __m256 x;
-    x = _mm256_broadcast_ss(a + 0);
-    r00 = _mm256_fmadd_ps(x, b0, r00);
-    r01 = _mm256_fmadd_ps(x, b1, r01);
-    x = _mm256_broadcast_ss(a + 1);
-    r10 = _mm256_fmadd_ps(x, b0, r10);
-    r11 = _mm256_fmadd_ps(x, b1, r11);
-    x = _mm256_broadcast_ss(a + 2);
-    r20 = _mm256_fmadd_ps(x, b0, r20);
-    r21 = _mm256_fmadd_ps(x, b1, r21);
-    x = _mm256_broadcast_ss(a + 3);
-    r30 = _mm256_fmadd_ps(x, b0, r30);
-    r31 = _mm256_fmadd_ps(x, b1, r31);
-    x = _mm256_broadcast_ss(a + 4);
-    r40 = _mm256_fmadd_ps(x, b0, r40);
-    r41 = _mm256_fmadd_ps(x, b1, r41);
-    x = _mm256_broadcast_ss(a + 5);
-    r50 = _mm256_fmadd_ps(x, b0, r50);
-    r51 = _mm256_fmadd_ps(x, b1, r51);
-    a += MR;
+    __m256 bv[NV];
+#pragma GCC unroll 4
+    for (int v = 0; v < NV; ++v)
+      bv[v] = MASKED ? _mm256_maskload_ps(b + 8 * v, mk[v]) : _mm256_loadu_ps(b + 8 * v);
+#pragma GCC unroll 6
+    for (int i = 0; i < MR; ++i) {
+      const __m256 x = _mm256_broadcast_ss(ar[i] + o);
+#pragma GCC unroll 4
+      for (int v = 0; v < NV; ++v) r[i][v] = _mm256_fmadd_ps(x, bv[v], r[i][v]);
+    }
+    o += sp;
     b += ldb;
   }
-#define ASSOCVAE_ST8(i, lo, hi)                        \
-  do {                                                 \
-    float* ci = c + (i)*ldc;                           \
-    __m256 l_ = lo, h_ = hi;                           \
-    if (acc) {                                         \
-      l_ = _mm256_add_ps(_mm256_loadu_ps(ci), l_);     \
-      h_ = _mm256_add_ps(_mm256_loadu_ps(ci + 8), h_); \
-    }                                                  \
-    _mm256_storeu_ps(ci, l_);                          \
-    _mm256_storeu_ps(ci + 8, h_);                      \
-  } while (0)
-  ASSOCVAE_ST8(0, r00, r01);
-  ASSOCVAE_ST8(1, r10, r11);
-  ASSOCVAE_ST8(2, r20, r21);
-  ASSOCVAE_ST8(3, r30, r31);
-  ASSOCVAE_ST8(4, r40, r41);
-  ASSOCVAE_ST8(5, r50, r51);
-#undef ASSOCVAE_ST8
+#pragma GCC unroll 6
+  for (int i = 0; i < MR; ++i) {
+    float* ci = c + static_cast<std::ptrdiff_t>(i) * ldc;
+#pragma GCC unroll 4
+    for (int v = 0; v < NV; ++v) {
+      __m256 x = r[i][v];
+      if (MASKED) {
+        if (acc) x = _mm256_add_ps(_mm256_maskload_ps(ci + 8 * v, mk[v]), x);
+        _mm256_maskstore_ps(ci + 8 * v, mk[v], x);
+      } else {
+        if (acc) x = _mm256_add_ps(_mm256_loadu_ps(ci + 8 * v), x);
+        _mm256_storeu_ps(ci + 8 * v, x);
+      }
+    }
+  }
+}
+
+// Runs the R-row kernel256 for R = rows (1 <= rows <= MRmax).
+template <int NV, int R>
+__attribute__((target("avx2,fma"))) void tile256(int rows, int kc, const float* a, int si, int sp,
+                                                 const float* b, int ldb, float* c, int ldc,
+                                                 bool acc, int cols) {
+  if constexpr (R > 1) {
+    if (rows < R) return tile256<NV, R - 1>(rows, kc, a, si, sp, b, ldb, c, ldc, acc, cols);
+  }
+  if (cols == 8 * NV)
+    kernel256<R, NV, false>(kc, a, si, sp, b, ldb, c, ldc, acc, cols);
+  else
+    kernel256<R, NV, true>(kc, a, si, sp, b, ldb, c, ldc, acc, cols);
 }
 
 // MR x (16 NV) tile over depth kc, NV = 1 or 2 vectors of 16 columns per
@@ -255,17 +272,22 @@ void pack_b(bool trans, const T* b, int ldb, int n, int p0, int kc, T* dst) {
 
 inline int round_up(int x, int r) { return (x + r - 1) / r * r; }
 
+// m, n or k zero: C is left (accumulate) or zeroed; returns whether the product was empty.
+template <typename T>
+bool empty_product(int m, int n, int k, T* c, int ldc, bool accumulate) {
+  if (m <= 0 || n <= 0) return true;
+  if (k > 0) return false;
+  if (!accumulate)
+    for (int i = 0; i < m; ++i)
+      std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc, c + static_cast<std::ptrdiff_t>(i) * ldc + n,
+                T(0));
+  return true;
+}
+
 template <typename T, int MR, int NR, typename Kernel>
 void gemm_driver(Kernel kernel, bool ta, bool tb, int m, int n, int k, const T* a, int lda,
                  const T* b, int ldb, T* c, int ldc, bool accumulate, T* pack) {
-  if (m <= 0 || n <= 0) return;
-  if (k <= 0) {
-    if (!accumulate)
-      for (int i = 0; i < m; ++i)
-        std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc,
-                  c + static_cast<std::ptrdiff_t>(i) * ldc + n, T(0));
-    return;
-  }
+  if (empty_product(m, n, k, c, ldc, accumulate)) return;
   // Non-transposed B is read in place (full NR-wide panels, row stride ldb);
   // only its last, partial panel is packed (zero-padded). Transposed B is
   // packed whole.
@@ -396,6 +418,59 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
   }
 }
 
+// The AVX2 driver: the AVX-512 driver's scheme (A and non-transposed B read
+// in place, tiles of exactly the rows left, a partial panel masked, equal
+// depth blocks) with tiles of at most kMR256 x 16.
+constexpr int kMR256 = 6;
+constexpr int kMC256 = 16 * kMR256;
+static_assert(kMC256 <= kMC, "pack buffer too small");
+
+void driver256(bool ta, bool tb, int m, int n, int k, const float* a, int lda, const float* b,
+               int ldb, float* c, int ldc, bool accumulate, float* pack) {
+  constexpr int NV = 2, NR = 8 * NV;
+  const int blocks = (k + kKC - 1) / kKC;
+  const int kcb = round_up((k + blocks - 1) / blocks, 4);
+  float* pa = pack;
+  float* pb = pa + kMC * kKC;
+  for (int p0 = 0; p0 < k; p0 += kcb) {
+    const int kc = std::min(kcb, k - p0);
+    const bool acc = accumulate || p0 > 0;
+    if (tb) pack_b<float, NR>(true, b, ldb, n, p0, kc, pb);
+    for (int i0 = 0; i0 < m; i0 += kMC256) {
+      const int mc = std::min(kMC256, m - i0);
+      const int tiles = (mc + kMR256 - 1) / kMR256;
+      const int mr = (mc + tiles - 1) / tiles;
+      if (ta) pack_a512(true, a, lda, i0, mc, mr, p0, kc, pa);
+      if (mc == 1 && !tb) {
+        // One row (a GEMV): 32-column tiles, so that four FMA chains hide the
+        // FMA latency (each element is still its one chain over p).
+        const float* ap = ta ? pa : a + static_cast<std::ptrdiff_t>(i0) * lda + p0;
+        const float* bp = b + static_cast<std::ptrdiff_t>(p0) * ldb;
+        float* ci = c + static_cast<std::ptrdiff_t>(i0) * ldc;
+        for (int jp = 0; jp < n; jp += 2 * NR) {
+          if (n - jp >= 2 * NR)
+            kernel256<1, 2 * NV, false>(kc, ap, 1, 1, bp + jp, ldb, ci + jp, ldc, acc, 2 * NR);
+          else
+            kernel256<1, 2 * NV, true>(kc, ap, 1, 1, bp + jp, ldb, ci + jp, ldc, acc, n - jp);
+        }
+        continue;
+      }
+      for (int jp = 0; jp < n; jp += NR) {
+        const float* bp = tb ? pb + static_cast<std::ptrdiff_t>(jp / NR) * kc * NR
+                             : b + static_cast<std::ptrdiff_t>(p0) * ldb + jp;
+        for (int ip = 0; ip < mc; ip += mr) {
+          const int rows = std::min(mr, mc - ip);
+          const float* ap = ta ? pa + static_cast<std::ptrdiff_t>(ip) * kc
+                               : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda + p0;
+          tile256<NV, kMR256>(rows, kc, ap, ta ? 1 : lda, ta ? rows : 1, bp, tb ? NR : ldb,
+                              c + static_cast<std::ptrdiff_t>(i0 + ip) * ldc + jp, ldc, acc,
+                              std::min(NR, n - jp));
+        }
+      }
+    }
+  }
+}
+
 // G = op(A) B (depth k <= kKC512, one block) with Adam applied tile by tile
 // (see gemm_adam). Row panels outer, column tiles inner: each row's
 // parameters are swept left to right.
@@ -501,14 +576,7 @@ void gemm<float>(Isa isa, bool ta, bool tb, int m, int n, int k, const float* a,
                  const float* b, int ldb, float* c, int ldc, bool accumulate, float* pack) {
 #ifdef ASSOCVAE_X86
   if (isa == Isa::Avx512 && cpu_has(Isa::Avx512)) {
-    if (m <= 0 || n <= 0) return;
-    if (k <= 0) {
-      if (!accumulate)
-        for (int i = 0; i < m; ++i)
-          std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc,
-                    c + static_cast<std::ptrdiff_t>(i) * ldc + n, 0.0f);
-      return;
-    }
+    if (empty_product(m, n, k, c, ldc, accumulate)) return;
     if (!ta && tb && k >= kNtMinDepth) {
       // C = A B^T as C^T = B A^T: B (n x k) is read in place as the 14-row
       // side, A^T (k x m, m small) is packed, C^T lands in scratch after the
@@ -524,9 +592,10 @@ void gemm<float>(Isa isa, bool ta, bool tb, int m, int n, int k, const float* a,
     if (n <= 16) return driver512<1>(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, pack);
     return driver512<2>(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, pack);
   }
-  if (isa == Isa::Avx2 && cpu_has(Isa::Avx2))
-    return gemm_driver<float, 6, 16>(kernel_avx2, ta, tb, m, n, k, a, lda, b, ldb, c, ldc,
-                                     accumulate, pack);
+  if (isa == Isa::Avx2 && cpu_has(Isa::Avx2)) {
+    if (empty_product(m, n, k, c, ldc, accumulate)) return;
+    return driver256(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, pack);
+  }
 #endif
   (void)isa;
   gemm_driver<float, 4, 16>(kernel_generic<float, 4, 16>, ta, tb, m, n, k, a, lda, b, ldb, c, ldc,

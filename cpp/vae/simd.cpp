@@ -143,6 +143,120 @@ __attribute__((target("avx512f"))) double bce_avx512(int n, const float* l, cons
   return _mm512_reduce_add_pd(_mm512_add_pd(acc0, acc1));
 }
 #pragma GCC diagnostic pop
+
+// The AVX2 variants (8 lanes; a partial last vector under a lane mask).
+__attribute__((target("avx2"))) inline __m256i lanes_below(int w) {
+  return _mm256_cmpgt_epi32(_mm256_set1_epi32(w), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+}
+
+// Adam with exact square roots and divisions, in adam_generic's order of
+// operations, so it gives adam_generic's bits (compiled for AVX2 without
+// FMA, so that no multiply and add are contracted into one rounding).
+__attribute__((target("avx2"))) void adam_avx2(std::size_t n, float* p, const float* g,
+                                                   float* m, float* v, float step, float b1,
+                                                   float b2, float isb, float eps) {
+  const __m256 vb1 = _mm256_set1_ps(b1), va1 = _mm256_set1_ps(1.0f - b1);
+  const __m256 vb2 = _mm256_set1_ps(b2), va2 = _mm256_set1_ps(1.0f - b2);
+  const __m256 vstep = _mm256_set1_ps(step), visb = _mm256_set1_ps(isb), veps = _mm256_set1_ps(eps);
+  for (std::size_t i = 0; i < n; i += 8) {
+    const bool full = n - i >= 8;
+    const __m256i mk = lanes_below(full ? 8 : static_cast<int>(n - i));
+    const __m256 gi = full ? _mm256_loadu_ps(g + i) : _mm256_maskload_ps(g + i, mk);
+    const __m256 m0 = full ? _mm256_loadu_ps(m + i) : _mm256_maskload_ps(m + i, mk);
+    const __m256 v0 = full ? _mm256_loadu_ps(v + i) : _mm256_maskload_ps(v + i, mk);
+    const __m256 p0 = full ? _mm256_loadu_ps(p + i) : _mm256_maskload_ps(p + i, mk);
+    const __m256 mi = _mm256_add_ps(_mm256_mul_ps(vb1, m0), _mm256_mul_ps(va1, gi));
+    const __m256 vi =
+        _mm256_add_ps(_mm256_mul_ps(vb2, v0), _mm256_mul_ps(_mm256_mul_ps(va2, gi), gi));
+    const __m256 den = _mm256_add_ps(_mm256_mul_ps(_mm256_sqrt_ps(vi), visb), veps);
+    const __m256 pi = _mm256_sub_ps(p0, _mm256_div_ps(_mm256_mul_ps(vstep, mi), den));
+    if (full) {
+      _mm256_storeu_ps(m + i, mi);
+      _mm256_storeu_ps(v + i, vi);
+      _mm256_storeu_ps(p + i, pi);
+    } else {
+      _mm256_maskstore_ps(m + i, mk, mi);
+      _mm256_maskstore_ps(v + i, mk, vi);
+      _mm256_maskstore_ps(p + i, mk, pi);
+    }
+  }
+}
+
+// exp_neg_avx512 and log1p_unit_avx512 on 8 lanes (2^n by the exponent bits).
+__attribute__((target("avx2,fma"))) inline __m256 exp_neg_avx2(__m256 t) {
+  t = _mm256_max_ps(t, _mm256_set1_ps(-87.3f));
+  const __m256 n = _mm256_round_ps(_mm256_mul_ps(t, _mm256_set1_ps(1.44269504088896341f)),
+                                   _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693145751953125f), t);
+  r = _mm256_fnmadd_ps(n, _mm256_set1_ps(1.428606765330187045e-06f), r);
+  __m256 p = _mm256_set1_ps(1.0f / 5040);
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f / 720));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f / 120));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f / 24));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f / 6));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(0.5f));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f));
+  const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
+  return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
+}
+
+__attribute__((target("avx2,fma"))) inline __m256 log1p_unit_avx2(__m256 e) {
+  const __m256 u = _mm256_div_ps(e, _mm256_add_ps(_mm256_set1_ps(2.0f), e));
+  const __m256 u2 = _mm256_mul_ps(u, u);
+  __m256 p = _mm256_set1_ps(2.0f / 15);
+  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 13));
+  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 11));
+  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 9));
+  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 7));
+  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 5));
+  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 3));
+  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f));
+  return _mm256_mul_ps(p, u);
+}
+
+// sigmoid(v) from e = e^{-|v|}: 1 / (1 + e) for v >= 0, e / (1 + e) below.
+__attribute__((target("avx2,fma"))) inline __m256 sigmoid_avx2(__m256 v, __m256 e) {
+  const __m256 inv = _mm256_div_ps(_mm256_set1_ps(1.0f), _mm256_add_ps(_mm256_set1_ps(1.0f), e));
+  const __m256 pos = _mm256_cmp_ps(v, _mm256_setzero_ps(), _CMP_GE_OQ);
+  return _mm256_blendv_ps(_mm256_mul_ps(e, inv), inv, pos);
+}
+
+__attribute__((target("avx2,fma"))) inline __m256 neg_abs_avx2(__m256 v) {
+  return _mm256_or_ps(v, _mm256_set1_ps(-0.0f));  // -|v|: the sign bit set
+}
+
+__attribute__((target("avx2,fma"))) void bias_sigmoid_avx2(int n, const float* y, const float* b,
+                                                           float* out) {
+  for (int j = 0; j < n; j += 8) {
+    const __m256i mk = lanes_below(n - j);
+    const __m256 yv = _mm256_maskload_ps(y + j, mk);
+    const __m256 v = b ? _mm256_add_ps(yv, _mm256_maskload_ps(b + j, mk)) : yv;
+    _mm256_maskstore_ps(out + j, mk, sigmoid_avx2(v, exp_neg_avx2(neg_abs_avx2(v))));
+  }
+}
+
+__attribute__((target("avx2,fma"))) double bce_avx2(int n, const float* l, const float* x,
+                                                   float* g, float scale) {
+  const __m256 zero = _mm256_setzero_ps(), vs = _mm256_set1_ps(scale);
+  __m256d acc0 = _mm256_setzero_pd(), acc1 = _mm256_setzero_pd();
+  for (int j = 0; j < n; j += 8) {
+    const __m256i mk = lanes_below(n - j);
+    const __m256 lv = _mm256_maskload_ps(l + j, mk);
+    const __m256 xv = _mm256_maskload_ps(x + j, mk);
+    const __m256 e = exp_neg_avx2(neg_abs_avx2(lv));
+    // max(0, l) keeps a NaN logit (the second operand is returned on NaN)
+    __m256 loss = _mm256_add_ps(_mm256_sub_ps(_mm256_max_ps(zero, lv), _mm256_mul_ps(lv, xv)),
+                                log1p_unit_avx2(e));
+    loss = _mm256_and_ps(loss, _mm256_castsi256_ps(mk));
+    _mm256_maskstore_ps(g + j, mk, _mm256_mul_ps(vs, _mm256_sub_ps(sigmoid_avx2(lv, e), xv)));
+    acc0 = _mm256_add_pd(acc0, _mm256_cvtps_pd(_mm256_castps256_ps128(loss)));
+    acc1 = _mm256_add_pd(acc1, _mm256_cvtps_pd(_mm256_extractf128_ps(loss, 1)));
+  }
+  alignas(32) double t[4];
+  _mm256_store_pd(t, _mm256_add_pd(acc0, acc1));
+  return (t[0] + t[1]) + (t[2] + t[3]);
+}
 #endif
 
 }  // namespace
@@ -153,6 +267,8 @@ void adam_update<float>(Isa isa, std::size_t n, float* p, const float* g, float*
 #ifdef ASSOCVAE_X86
   if (isa == Isa::Avx512 && isa_supported(Isa::Avx512))
     return adam_avx512(n, p, g, m, v, step, b1, b2, isb, eps);
+  if (isa == Isa::Avx2 && isa_supported(Isa::Avx2))
+    return adam_avx2(n, p, g, m, v, step, b1, b2, isb, eps);
 #endif
   (void)isa;
   adam_generic<float>(n, p, g, m, v, step, b1, b2, isb, eps);
@@ -169,6 +285,7 @@ double bce_logits_grad<float>(Isa isa, int n, const float* l, const float* x, fl
                               float scale) {
 #ifdef ASSOCVAE_X86
   if (isa == Isa::Avx512 && isa_supported(Isa::Avx512)) return bce_avx512(n, l, x, g, scale);
+  if (isa == Isa::Avx2 && isa_supported(Isa::Avx2)) return bce_avx2(n, l, x, g, scale);
 #endif
   (void)isa;
   return bce_generic<float>(n, l, x, g, scale);
@@ -183,6 +300,7 @@ double bce_logits_grad<double>(Isa, int n, const double* l, const double* x, dou
 void bias_sigmoid(Isa isa, int n, const float* y, const float* b, float* out) {
 #ifdef ASSOCVAE_X86
   if (isa == Isa::Avx512 && isa_supported(Isa::Avx512)) return bias_sigmoid_avx512(n, y, b, out);
+  if (isa == Isa::Avx2 && isa_supported(Isa::Avx2)) return bias_sigmoid_avx2(n, y, b, out);
 #endif
   (void)isa;
   for (int j = 0; j < n; ++j) {
