@@ -5,8 +5,8 @@
 // weight matrices of a few hundred columns) read A in place too, use tiles of
 // up to 14 x 32 (AVX-512) or 6 x 16 (AVX2) whose heights split the rows
 // evenly (20 rows: 10 + 10, or 5 x 4), mask partial panels instead of packing
-// them, and the AVX-512 driver turns A B^T into B A^T so that the weight
-// matrix is the in-place side. The vector micro-kernels are compiled with
+// them, and turn A B^T into B A^T so that the weight matrix is the in-place
+// side. The vector micro-kernels are compiled with
 // function-level target attributes and chosen by cpuid, so the rest of the
 // library keeps the default instruction set. This file includes no Eigen
 // (mixing -m flags across Eigen instantiations would break the ODR).
@@ -563,7 +563,7 @@ std::size_t gemm_pack_size(int max_m, int max_n, int /*max_k*/, bool trans_b) {
   const std::size_t nmax =
       trans_b ? static_cast<std::size_t>(round_up(std::max({max_m, max_n, 1}), kSplitAlign))
               : kSplitAlign;
-  // A B^T products also need an n x m scratch for C^T (AVX-512 path).
+  // A B^T products also need an n x m scratch for C^T (the vector paths).
   const std::size_t scratch = trans_b ? static_cast<std::size_t>(std::max(max_m, 1)) *
                                             static_cast<std::size_t>(std::max(max_n, 1))
                                       : 0;
@@ -575,26 +575,26 @@ template <>
 void gemm<float>(Isa isa, bool ta, bool tb, int m, int n, int k, const float* a, int lda,
                  const float* b, int ldb, float* c, int ldc, bool accumulate, float* pack) {
 #ifdef ASSOCVAE_X86
-  if (isa == Isa::Avx512 && cpu_has(Isa::Avx512)) {
+  const bool v512 = isa == Isa::Avx512 && cpu_has(Isa::Avx512);
+  if (v512 || (isa == Isa::Avx2 && cpu_has(Isa::Avx2))) {
     if (empty_product(m, n, k, c, ldc, accumulate)) return;
     if (!ta && tb && k >= kNtMinDepth) {
-      // C = A B^T as C^T = B A^T: B (n x k) is read in place as the 14-row
+      // C = A B^T as C^T = B A^T: B (n x k) is read in place as the tall
       // side, A^T (k x m, m small) is packed, C^T lands in scratch after the
       // packing buffers and is transposed into C.
       float* ct = pack + kMC * kKC + static_cast<std::ptrdiff_t>(kKC) * round_up(m, kSplitAlign);
-      if (m <= 16)
+      if (!v512)
+        driver256(false, true, n, m, k, b, ldb, a, lda, ct, m, false, pack);
+      else if (m <= 16)
         driver512<1>(false, true, n, m, k, b, ldb, a, lda, ct, m, false, pack);
       else
         driver512<2>(false, true, n, m, k, b, ldb, a, lda, ct, m, false, pack);
       transpose_into(ct, n, m, c, ldc, accumulate);
       return;
     }
+    if (!v512) return driver256(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, pack);
     if (n <= 16) return driver512<1>(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, pack);
     return driver512<2>(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, pack);
-  }
-  if (isa == Isa::Avx2 && cpu_has(Isa::Avx2)) {
-    if (empty_product(m, n, k, c, ldc, accumulate)) return;
-    return driver256(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, pack);
   }
 #endif
   (void)isa;
