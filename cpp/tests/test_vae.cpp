@@ -477,8 +477,6 @@ ASSOCVAE_TEST(vae_adam_kernels_agree) {
     }
     for (std::size_t i = 0; i < n; ++i) CHECK_NEAR(p1[i], p2[i], 1e-8 + 1e-6 * std::abs(p2[i]));
     CHECK(std::isfinite(p1[0]));
-    // The AVX2 update keeps the generic order of operations: the same bits.
-    if (isa == Isa::Avx2) CHECK(p1 == p2 && m1 == m2 && v1 == v2);
   }
 }
 

@@ -19,6 +19,7 @@
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define ASSOCVAE_X86 1
+#include "vae/adam_avx2.hpp"
 #include "vae/adam_avx512.hpp"
 #endif
 #include "common/cpu.hpp"
@@ -71,13 +72,62 @@ void kernel_generic(int kc, const T* a, const T* b, int ldb, T* c, int ldc, bool
 #ifdef ASSOCVAE_X86
 // The AVX2 in-place driver's micro-kernel: MR x (8 NV) tile over depth kc,
 // op(A)(i, p) at a[i * si + p * sp] (in place: si = lda, sp = 1; a packed
-// tile: si = 1, sp = MR), B rows at b + p * ldb. MASKED loads B and stores C
-// under a column mask (cols < 8 NV), so a partial panel is read in place.
-// Each element is one FMA chain over p whatever MR and the edge.
-template <int MR, int NV, bool MASKED>
+// tile: si = 1, sp = MR), B rows at b + p * ldb. MASKED loads B under a
+// column mask (cols < 8 NV), so a partial panel is read in place. Each
+// element is one FMA chain over p whatever MR and the edge. The finished tile
+// goes to out.store(row, vector, value, mask, full) (StoreC256 or
+// AdamTile256).
+struct StoreC256 {
+  float* c;
+  int ldc;
+  bool acc;
+  __attribute__((target("avx2,fma"))) void store(int i, int v, __m256 x, __m256i mk,
+                                                 bool full) const {
+    float* ci = c + static_cast<std::ptrdiff_t>(i) * ldc + 8 * v;
+    if (full) {
+      if (acc) x = _mm256_add_ps(_mm256_loadu_ps(ci), x);
+      _mm256_storeu_ps(ci, x);
+    } else {
+      if (acc) x = _mm256_add_ps(_mm256_maskload_ps(ci, mk), x);
+      _mm256_maskstore_ps(ci, mk, x);
+    }
+  }
+};
+
+// The tile is a gradient: Adam (simd::adam8, as the element-wise update)
+// updates p, m, v (laid out like the tile, row stride ld); nothing else is
+// written.
+struct AdamTile256 {
+  float* p;
+  float* m;
+  float* v;
+  int ld;
+  const AdamStep* s;
+  __attribute__((target("avx2,fma"))) void store(int i, int vec, __m256 g, __m256i mk,
+                                                 bool full) const {
+    const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i) * ld + 8 * vec;
+    __m256 m1, v1;
+    if (full) {
+      const __m256 p1 = simd::adam8(*s, g, _mm256_loadu_ps(m + o), _mm256_loadu_ps(v + o),
+                                    _mm256_loadu_ps(p + o), m1, v1);
+      _mm256_storeu_ps(m + o, m1);
+      _mm256_storeu_ps(v + o, v1);
+      _mm256_storeu_ps(p + o, p1);
+    } else {
+      const __m256 p1 =
+          simd::adam8(*s, g, _mm256_maskload_ps(m + o, mk), _mm256_maskload_ps(v + o, mk),
+                      _mm256_maskload_ps(p + o, mk), m1, v1);
+      _mm256_maskstore_ps(m + o, mk, m1);
+      _mm256_maskstore_ps(v + o, mk, v1);
+      _mm256_maskstore_ps(p + o, mk, p1);
+    }
+  }
+};
+
+template <int MR, int NV, bool MASKED, typename Out>
 __attribute__((target("avx2,fma"))) void kernel256(int kc, const float* a, int si, int sp,
-                                                         const float* b, int ldb, float* c,
-                                                         int ldc, bool acc, int cols) {
+                                                   const float* b, int ldb, const Out& out,
+                                                   int cols) {
   __m256i mk[NV];
 #pragma GCC unroll 4
   for (int v = 0; v < NV; ++v) {
@@ -108,34 +158,23 @@ __attribute__((target("avx2,fma"))) void kernel256(int kc, const float* a, int s
     b += ldb;
   }
 #pragma GCC unroll 6
-  for (int i = 0; i < MR; ++i) {
-    float* ci = c + static_cast<std::ptrdiff_t>(i) * ldc;
+  for (int i = 0; i < MR; ++i)
 #pragma GCC unroll 4
-    for (int v = 0; v < NV; ++v) {
-      __m256 x = r[i][v];
-      if (MASKED) {
-        if (acc) x = _mm256_add_ps(_mm256_maskload_ps(ci + 8 * v, mk[v]), x);
-        _mm256_maskstore_ps(ci + 8 * v, mk[v], x);
-      } else {
-        if (acc) x = _mm256_add_ps(_mm256_loadu_ps(ci + 8 * v), x);
-        _mm256_storeu_ps(ci + 8 * v, x);
-      }
-    }
-  }
+    for (int v = 0; v < NV; ++v) out.store(i, v, r[i][v], mk[v], !MASKED || cols >= 8 * (v + 1));
 }
 
 // Runs the R-row kernel256 for R = rows (1 <= rows <= MRmax).
-template <int NV, int R>
+template <int NV, int R, typename Out>
 __attribute__((target("avx2,fma"))) void tile256(int rows, int kc, const float* a, int si, int sp,
-                                                 const float* b, int ldb, float* c, int ldc,
-                                                 bool acc, int cols) {
+                                                 const float* b, int ldb, const Out& out,
+                                                 int cols) {
   if constexpr (R > 1) {
-    if (rows < R) return tile256<NV, R - 1>(rows, kc, a, si, sp, b, ldb, c, ldc, acc, cols);
+    if (rows < R) return tile256<NV, R - 1>(rows, kc, a, si, sp, b, ldb, out, cols);
   }
   if (cols == 8 * NV)
-    kernel256<R, NV, false>(kc, a, si, sp, b, ldb, c, ldc, acc, cols);
+    kernel256<R, NV, false>(kc, a, si, sp, b, ldb, out, cols);
   else
-    kernel256<R, NV, true>(kc, a, si, sp, b, ldb, c, ldc, acc, cols);
+    kernel256<R, NV, true>(kc, a, si, sp, b, ldb, out, cols);
 }
 
 // MR x (16 NV) tile over depth kc, NV = 1 or 2 vectors of 16 columns per
@@ -448,10 +487,11 @@ void driver256(bool ta, bool tb, int m, int n, int k, const float* a, int lda, c
         const float* bp = b + static_cast<std::ptrdiff_t>(p0) * ldb;
         float* ci = c + static_cast<std::ptrdiff_t>(i0) * ldc;
         for (int jp = 0; jp < n; jp += 2 * NR) {
+          const StoreC256 out{ci + jp, ldc, acc};
           if (n - jp >= 2 * NR)
-            kernel256<1, 2 * NV, false>(kc, ap, 1, 1, bp + jp, ldb, ci + jp, ldc, acc, 2 * NR);
+            kernel256<1, 2 * NV, false>(kc, ap, 1, 1, bp + jp, ldb, out, 2 * NR);
           else
-            kernel256<1, 2 * NV, true>(kc, ap, 1, 1, bp + jp, ldb, ci + jp, ldc, acc, n - jp);
+            kernel256<1, 2 * NV, true>(kc, ap, 1, 1, bp + jp, ldb, out, n - jp);
         }
         continue;
       }
@@ -462,10 +502,34 @@ void driver256(bool ta, bool tb, int m, int n, int k, const float* a, int lda, c
           const int rows = std::min(mr, mc - ip);
           const float* ap = ta ? pa + static_cast<std::ptrdiff_t>(ip) * kc
                                : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda + p0;
-          tile256<NV, kMR256>(rows, kc, ap, ta ? 1 : lda, ta ? rows : 1, bp, tb ? NR : ldb,
-                              c + static_cast<std::ptrdiff_t>(i0 + ip) * ldc + jp, ldc, acc,
+          const StoreC256 out{c + static_cast<std::ptrdiff_t>(i0 + ip) * ldc + jp, ldc, acc};
+          tile256<NV, kMR256>(rows, kc, ap, ta ? 1 : lda, ta ? rows : 1, bp, tb ? NR : ldb, out,
                               std::min(NR, n - jp));
         }
+      }
+    }
+  }
+}
+
+// driver512_adam's scheme on the AVX2 tiles (depth k <= kKC512, one block).
+void driver256_adam(bool ta, int m, int n, int k, const float* a, int lda, const float* b, int ldb,
+                    float* p, float* m1, float* m2, int ld, const AdamStep& s, float* pack) {
+  constexpr int NV = 2, NR = 8 * NV;
+  float* pa = pack;
+  for (int i0 = 0; i0 < m; i0 += kMC256) {
+    const int mc = std::min(kMC256, m - i0);
+    const int tiles = (mc + kMR256 - 1) / kMR256;
+    const int mr = (mc + tiles - 1) / tiles;
+    if (ta) pack_a512(true, a, lda, i0, mc, mr, 0, k, pa);
+    for (int ip = 0; ip < mc; ip += mr) {
+      const int rows = std::min(mr, mc - ip);
+      const float* ap =
+          ta ? pa + static_cast<std::ptrdiff_t>(ip) * k : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda;
+      for (int jp = 0; jp < n; jp += NR) {
+        const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(i0 + ip) * ld + jp;
+        const AdamTile256 out{p + off, m1 + off, m2 + off, ld, &s};
+        tile256<NV, kMR256>(rows, k, ap, ta ? 1 : lda, ta ? rows : 1, b + jp, ldb, out,
+                            std::min(NR, n - jp));
       }
     }
   }
@@ -637,6 +701,8 @@ void gemm_adam<float>(Isa isa, bool ta, int m, int n, int k, const float* a, int
     if (n <= 16) return driver512_adam<1>(ta, m, n, k, a, lda, b, ldb, p, m1, m2, ld, s, pack);
     return driver512_adam<2>(ta, m, n, k, a, lda, b, ldb, p, m1, m2, ld, s, pack);
   }
+  if (isa == Isa::Avx2 && cpu_has(Isa::Avx2) && k > 0 && k <= kKC512)
+    return driver256_adam(ta, m, n, k, a, lda, b, ldb, p, m1, m2, ld, s, pack);
 #endif
   gemm_then_adam<float>(isa, ta, m, n, k, a, lda, b, ldb, g, p, m1, m2, ld, s, pack);
 }

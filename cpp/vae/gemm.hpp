@@ -54,7 +54,7 @@ using AdamStep = AdamStepT<float>;
 
 /// G = op(A) B (m x n, depth k), then one Adam step on the parameters p and
 /// moments m1, m2, which are laid out like G (row-major, leading dimension
-/// ld). For float with the AVX-512 kernels and k <= gemm_adam_max_depth() the
+/// ld). For float with the AVX-512 or AVX2 kernels and k <= gemm_adam_max_depth() the
 /// update runs in the GEMM's epilogue and g is not written; otherwise G goes
 /// to g (same layout) and simd::adam_update runs after. The parameters come
 /// out bit-identical either way.

@@ -5,6 +5,7 @@
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define ASSOCVAE_X86 1
+#include "vae/adam_avx2.hpp"
 #include "vae/adam_avx512.hpp"
 #endif
 
@@ -149,32 +150,24 @@ __attribute__((target("avx2"))) inline __m256i lanes_below(int w) {
   return _mm256_cmpgt_epi32(_mm256_set1_epi32(w), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
 }
 
-// Adam with exact square roots and divisions, in adam_generic's order of
-// operations, so it gives adam_generic's bits (compiled for AVX2 without
-// FMA, so that no multiply and add are contracted into one rounding).
-__attribute__((target("avx2"))) void adam_avx2(std::size_t n, float* p, const float* g,
+// Adam on 8 lanes (adam8, as in the GEMM's epilogue).
+__attribute__((target("avx2,fma"))) void adam_avx2(std::size_t n, float* p, const float* g,
                                                    float* m, float* v, float step, float b1,
                                                    float b2, float isb, float eps) {
-  const __m256 vb1 = _mm256_set1_ps(b1), va1 = _mm256_set1_ps(1.0f - b1);
-  const __m256 vb2 = _mm256_set1_ps(b2), va2 = _mm256_set1_ps(1.0f - b2);
-  const __m256 vstep = _mm256_set1_ps(step), visb = _mm256_set1_ps(isb), veps = _mm256_set1_ps(eps);
+  const AdamStep s{step, b1, b2, isb, eps};
   for (std::size_t i = 0; i < n; i += 8) {
-    const bool full = n - i >= 8;
-    const __m256i mk = lanes_below(full ? 8 : static_cast<int>(n - i));
-    const __m256 gi = full ? _mm256_loadu_ps(g + i) : _mm256_maskload_ps(g + i, mk);
-    const __m256 m0 = full ? _mm256_loadu_ps(m + i) : _mm256_maskload_ps(m + i, mk);
-    const __m256 v0 = full ? _mm256_loadu_ps(v + i) : _mm256_maskload_ps(v + i, mk);
-    const __m256 p0 = full ? _mm256_loadu_ps(p + i) : _mm256_maskload_ps(p + i, mk);
-    const __m256 mi = _mm256_add_ps(_mm256_mul_ps(vb1, m0), _mm256_mul_ps(va1, gi));
-    const __m256 vi =
-        _mm256_add_ps(_mm256_mul_ps(vb2, v0), _mm256_mul_ps(_mm256_mul_ps(va2, gi), gi));
-    const __m256 den = _mm256_add_ps(_mm256_mul_ps(_mm256_sqrt_ps(vi), visb), veps);
-    const __m256 pi = _mm256_sub_ps(p0, _mm256_div_ps(_mm256_mul_ps(vstep, mi), den));
-    if (full) {
+    __m256 mi, vi;
+    if (n - i >= 8) {
+      const __m256 pi = adam8(s, _mm256_loadu_ps(g + i), _mm256_loadu_ps(m + i),
+                              _mm256_loadu_ps(v + i), _mm256_loadu_ps(p + i), mi, vi);
       _mm256_storeu_ps(m + i, mi);
       _mm256_storeu_ps(v + i, vi);
       _mm256_storeu_ps(p + i, pi);
-    } else {
+    } else {  // masked tail: the same arithmetic as full vectors
+      const __m256i mk = lanes_below(static_cast<int>(n - i));
+      const __m256 pi =
+          adam8(s, _mm256_maskload_ps(g + i, mk), _mm256_maskload_ps(m + i, mk),
+                _mm256_maskload_ps(v + i, mk), _mm256_maskload_ps(p + i, mk), mi, vi);
       _mm256_maskstore_ps(m + i, mk, mi);
       _mm256_maskstore_ps(v + i, mk, vi);
       _mm256_maskstore_ps(p + i, mk, pi);
