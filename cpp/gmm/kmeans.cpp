@@ -173,25 +173,56 @@ std::ptrdiff_t assign(const Centred& cx, const RowMatrixXd& C, bool all, Bounds&
   return std::accumulate(changed.begin(), changed.end(), std::ptrdiff_t{0});
 }
 
-/// Centres as the means of their rows (row-order sums, columns split into
-/// blocks); empty clusters take the rows farthest from their centres. Returns
-/// the number of clusters relocated; rows moved get bounds that force a recomputation.
-int update_centres(const Centred& cx, const RowMatrixXd& C, Bounds& b, RowMatrixXd& Cn) {
+/// Lloyd's running centre sums: S (K x D) and counts for the labels `label`.
+struct Sums {
+  RowMatrixXd S;
+  std::vector<std::ptrdiff_t> count;
+  std::vector<int> label;  ///< empty: not formed yet
+};
+
+/// Centres as the means of their rows; empty clusters take the rows farthest
+/// from their centres. The sums are formed once (row-order sums, columns
+/// split into blocks) and then follow the rows whose label changed (taken
+/// out of the old sum and added to the new one, in row order, columns split
+/// into blocks), instead of a pass over every row per iteration. Returns the
+/// number of clusters relocated; rows moved get bounds that force a
+/// recomputation.
+int update_centres(const Centred& cx, const RowMatrixXd& C, Bounds& b, RowMatrixXd& Cn, Sums& s) {
   const auto N = cx.X.rows(), D = cx.X.cols();
   const auto K = C.rows();
-  std::vector<std::ptrdiff_t> count(static_cast<std::size_t>(K), 0);
-  for (Eigen::Index i = 0; i < N; ++i) ++count[b.label[i]];
-  Cn.setZero(K, D);
   const std::ptrdiff_t T = cx.pool.num_threads();
   const std::ptrdiff_t l2 =
       std::max<std::ptrdiff_t>(8, (1 << 20) / (8 * std::max<std::ptrdiff_t>(K, 1)) / 8 * 8);
   const std::ptrdiff_t w = std::min(l2, std::max<std::ptrdiff_t>(8, ((D + T - 1) / T + 7) / 8 * 8));
   const auto nb = (D + w - 1) / w;
-  cx.pool.for_each_dynamic(nb, [&](std::ptrdiff_t blk) {
-    const auto d0 = blk * w, wc = std::min(w, D - d0);
+  if (s.label.empty()) {
+    s.count.assign(static_cast<std::size_t>(K), 0);
+    for (Eigen::Index i = 0; i < N; ++i) ++s.count[b.label[i]];
+    s.S.setZero(K, D);
+    cx.pool.for_each_dynamic(nb, [&](std::ptrdiff_t blk) {
+      const auto d0 = blk * w, wc = std::min(w, D - d0);
+      for (Eigen::Index i = 0; i < N; ++i)
+        s.S.row(b.label[i]).segment(d0, wc) += cx.X.row(i).segment(d0, wc);
+    });
+    s.label = b.label;
+  } else {
+    std::vector<std::ptrdiff_t> moved;
     for (Eigen::Index i = 0; i < N; ++i)
-      Cn.row(b.label[i]).segment(d0, wc) += cx.X.row(i).segment(d0, wc);
-  });
+      if (b.label[i] != s.label[i]) moved.push_back(i);
+    cx.pool.for_each_dynamic(nb, [&](std::ptrdiff_t blk) {
+      const auto d0 = blk * w, wc = std::min(w, D - d0);
+      for (auto i : moved) {
+        s.S.row(s.label[i]).segment(d0, wc) -= cx.X.row(i).segment(d0, wc);
+        s.S.row(b.label[i]).segment(d0, wc) += cx.X.row(i).segment(d0, wc);
+      }
+    });
+    for (auto i : moved) {
+      --s.count[s.label[i]];
+      ++s.count[b.label[i]];
+      s.label[i] = b.label[i];
+    }
+  }
+  auto& count = s.count;
   int relocated = 0;
   std::vector<int> empty;
   for (Eigen::Index k = 0; k < K; ++k)
@@ -213,19 +244,21 @@ int update_centres(const Centred& cx, const RowMatrixXd& C, Bounds& b, RowMatrix
       if (next == order.size()) break;
       const auto i = order[next++];
       const int old = b.label[i];
-      Cn.row(old) -= cx.X.row(i);
+      s.S.row(old) -= cx.X.row(i);
       --count[old];
-      Cn.row(k) = cx.X.row(i);
+      s.S.row(k) = cx.X.row(i);
       count[k] = 1;
       b.label[i] = k;
+      s.label[i] = k;
       b.upper(i) = kInf;
       b.lower(i) = 0.0;  // its old bound was for the centres other than `old`
       ++relocated;
     }
   }
+  Cn.resize(K, D);
   for (Eigen::Index k = 0; k < K; ++k) {
     if (count[k] > 0)
-      Cn.row(k) /= static_cast<double>(count[k]);
+      Cn.row(k) = s.S.row(k) / static_cast<double>(count[k]);
     else
       Cn.row(k) = C.row(k);
   }
@@ -251,10 +284,11 @@ KMeansResult lloyd(const Centred& cx, RowMatrixXd C, int max_iter, double tol,
   const double tol_abs = tol * mean_variance(cx);
   bool strict = false;
   RowMatrixXd Cn;
+  Sums sums;
   Eigen::VectorXd shift(K);
   for (int it = 1; it <= max_iter; ++it) {
     res.n_iter = it;
-    res.relocated += update_centres(cx, C, b, Cn);
+    res.relocated += update_centres(cx, C, b, Cn, sums);
     for (Eigen::Index k = 0; k < K; ++k) shift(k) = (Cn.row(k) - C.row(k)).norm();
     const double total = shift.squaredNorm();
     C.swap(Cn);
