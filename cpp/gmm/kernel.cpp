@@ -652,6 +652,59 @@ void accumulate_moments(const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, s
   }
 }
 
+namespace {
+#ifdef ASSOCVAE_GMM_X86_DISPATCH
+template <int MR>
+__attribute__((target("avx2,fma"))) void narrow_tile(const float* const* rows, const float* Bt,
+                                                    std::ptrdiff_t D, int L, double* G,
+                                                    std::ptrdiff_t ldg) {
+  __m256 r[MR];
+#pragma GCC unroll 12
+  for (int i = 0; i < MR; ++i) r[i] = _mm256_setzero_ps();
+  for (std::ptrdiff_t p = 0; p < D; ++p) {
+    const __m256 b = _mm256_loadu_ps(Bt + 8 * p);
+#pragma GCC unroll 12
+    for (int i = 0; i < MR; ++i) r[i] = _mm256_fmadd_ps(_mm256_broadcast_ss(rows[i] + p), b, r[i]);
+  }
+  alignas(32) float t[8];
+#pragma GCC unroll 12
+  for (int i = 0; i < MR; ++i) {
+    _mm256_store_ps(t, r[i]);
+    for (int j = 0; j < L; ++j) G[i * ldg + j] = static_cast<double>(t[j]);
+  }
+}
+
+template <int R>
+__attribute__((target("avx2,fma"))) void narrow_rest(int rows_left, const float* const* rows,
+                                                    const float* Bt, std::ptrdiff_t D, int L,
+                                                    double* G, std::ptrdiff_t ldg) {
+  if constexpr (R > 1) {
+    if (rows_left < R) return narrow_rest<R - 1>(rows_left, rows, Bt, D, L, G, ldg);
+  }
+  narrow_tile<R>(rows, Bt, D, L, G, ldg);
+}
+#endif
+}  // namespace
+
+void narrow_dots_f32(const float* const* rows, std::ptrdiff_t n, const float* Bt, std::ptrdiff_t D,
+                     int L, double* G, std::ptrdiff_t ldg) {
+#ifdef ASSOCVAE_GMM_X86_DISPATCH
+  if (cpu_supports(SimdLevel::Avx2)) {
+    constexpr int MR = 12;
+    for (std::ptrdiff_t i = 0; i < n; i += MR)
+      narrow_rest<MR>(static_cast<int>(std::min<std::ptrdiff_t>(MR, n - i)), rows + i, Bt, D, L,
+                      G + i * ldg, ldg);
+    return;
+  }
+#endif
+  for (std::ptrdiff_t i = 0; i < n; ++i)
+    for (int j = 0; j < L; ++j) {
+      float s = 0.0f;
+      for (std::ptrdiff_t p = 0; p < D; ++p) s = std::fma(rows[i][p], Bt[8 * p + j], s);
+      G[i * ldg + j] = static_cast<double>(s);
+    }
+}
+
 bool all_finite(CRef<RowMatrixXd> X) {
   // x * 0 is +-0 for finite x and NaN for NaN or Inf; eight independent
   // sums per row let the loop vectorise without reassociation.

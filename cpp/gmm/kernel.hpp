@@ -107,6 +107,16 @@ void accumulate_moments(const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, s
                         const std::ptrdiff_t* ptr, const int* col, const double* val, double* s1,
                         double* s2, std::ptrdiff_t ls);
 
+/// G (n x L doubles, row stride ldg) = the products of n float rows of depth
+/// D (rows[i] points at row i) with L <= 8 float vectors, given as Bt (D x 8,
+/// row p holding the L vectors' p-th values, the rest zero): the k-means++
+/// seeding's distances to its few candidates. Each product is one float FMA
+/// chain over the depth (about 1e-6 relative error at D = 1000), whichever
+/// kernel runs (AVX2/FMA in tiles of 12 rows, or portable), so results do not
+/// depend on the CPU's kernel or on how the rows are split.
+void narrow_dots_f32(const float* const* rows, std::ptrdiff_t n, const float* Bt, std::ptrdiff_t D,
+                     int L, double* G, std::ptrdiff_t ldg);
+
 /// True when X holds no NaN or Inf. About ten times faster than Eigen's
 /// allFinite() on large row-major maps, which it does not vectorise.
 bool all_finite(CRef<RowMatrixXd> X);

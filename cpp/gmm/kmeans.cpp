@@ -1,9 +1,11 @@
-// k-means for the GMM initialisation: greedy k-means++ seeding and Lloyd
-// iterations on the abt() GEMM kernel, with Hamerly's bounds to skip rows
-// whose label cannot change (see gmm.hpp).
+// k-means for the GMM initialisation: greedy k-means++ seeding (its
+// distances in float, narrow_dots_f32) and Lloyd iterations on the abt()
+// GEMM kernel, with Hamerly's bounds to skip rows whose label cannot change
+// (see gmm.hpp).
 //
-// Determinism: a row's distances come from abt() on that row alone (its
-// result does not depend on the other rows of the block, nor on the thread),
+// Determinism: a row's distances come from abt() or narrow_dots_f32() on
+// that row alone (its result does not depend on the other rows of the
+// block, nor on the thread),
 // labels and bounds are per row, the centre sums run over the rows in row
 // order (the columns split between tasks), and every scalar sum runs over
 // fixed 4096-row chunks combined in chunk order. Nothing depends on the
@@ -265,22 +267,16 @@ int update_centres(const Centred& cx, const RowMatrixXd& C, Bounds& b, RowMatrix
   return relocated;
 }
 
-/// Lloyd from centres C; `start` (optional) holds the labels and bounds of
-/// the first assignment (from the seeding), else it is computed.
-KMeansResult lloyd(const Centred& cx, RowMatrixXd C, int max_iter, double tol,
-                   Bounds* start = nullptr) {
+/// Lloyd from centres C (the first assignment computes every row).
+KMeansResult lloyd(const Centred& cx, RowMatrixXd C, int max_iter, double tol) {
   const auto N = cx.X.rows();
   const auto K = C.rows();
   KMeansResult res;
   Bounds b;
-  if (start) {
-    b = std::move(*start);
-  } else {
-    b.label.assign(static_cast<std::size_t>(N), -1);
-    b.upper.setConstant(N, kInf);
-    b.lower.setZero(N);
-    assign(cx, C, true, b);
-  }
+  b.label.assign(static_cast<std::size_t>(N), -1);
+  b.upper.setConstant(N, kInf);
+  b.lower.setZero(N);
+  assign(cx, C, true, b);
   const double tol_abs = tol * mean_variance(cx);
   bool strict = false;
   RowMatrixXd Cn;
@@ -470,12 +466,14 @@ void check_kmeans(CRef<RowMatrixXd> X, int K) {
 /// Greedy k-means++ with triangle-inequality pruning: row i, whose nearest
 /// seed s_i lies at sqrt(D_i^2), cannot get closer to a candidate c with
 /// |s_i - c| >= 2 sqrt(D_i^2) (then |x_i - c| >= |s_i - c| - |x_i - s_i| >=
-/// |x_i - s_i|), so only the other rows get their distances computed; the
-/// potentials are the same. The bookkeeping (nearest seed, its distance and
-/// a lower bound on the distance to the second nearest) is the first
-/// assignment of Lloyd's iterations, in `b`.
+/// |x_i - s_i|), so only the other rows get their distances computed. The
+/// distances to the few candidates of a step come from a float copy of the
+/// centred rows (narrow_dots_f32: half the memory traffic of doubles, the
+/// seeding's cost, and about 1e-6 relative error, which only steers the
+/// sampling); the pruning allows for that error. Every row's nearest seed
+/// goes to `labels` when given.
 std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t seed, int n_trials,
-                                       Bounds* bout = nullptr) {
+                                       std::vector<int>* labels = nullptr) {
   const auto N = cx.X.rows(), D = cx.X.cols();
   const int L =
       n_trials > 0 ? n_trials : 2 + static_cast<int>(std::floor(std::log(static_cast<double>(K))));
@@ -484,34 +482,51 @@ std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t s
   seeds.reserve(static_cast<std::size_t>(K));
   seeds.push_back(static_cast<std::ptrdiff_t>(rng.below(static_cast<std::uint64_t>(N))));
   const auto BR = block_rows(D);
-  Bounds b;
-  b.label.assign(static_cast<std::size_t>(N), 0);
-  b.upper.resize(N);             // here: D_i^2, squared distance to the nearest seed
-  b.lower.setConstant(N, kInf);  // lower bound on the distance to the second nearest
-  RowMatrixXd dc;                // rows x L squared distances of the computed rows
+  // The centred rows in float, and a pointer to each.
+  RowMatrixXf Xf(N, D);
+  std::vector<const float*> ptr(static_cast<std::size_t>(N));
+  cx.pool.for_each_dynamic((N + 255) / 256, [&](std::ptrdiff_t c) {
+    const auto e = std::min<std::ptrdiff_t>(N, (c + 1) * 256);
+    for (auto i = c * 256; i < e; ++i) {
+      Xf.row(i) = (cx.X.row(i) - cx.m).cast<float>();
+      ptr[i] = Xf.row(i).data();
+    }
+  });
+  std::vector<int> label(static_cast<std::size_t>(N), 0);
+  Eigen::VectorXd near2(N);  // D_i^2, squared distance to the nearest seed
+  RowMatrixXd dc;            // rows x L squared distances of the computed rows
+  std::vector<const float*> sel;
+  std::vector<float> bt;
   // Squared distances of the rows `rows` (nullptr: all) to the rows `cand` of X.
   auto distances = [&](const std::vector<std::ptrdiff_t>& cand, const std::ptrdiff_t* rows,
                        std::ptrdiff_t n_rows) {
-    const auto Lc = static_cast<Eigen::Index>(cand.size());
-    RowMatrixXd C(Lc, D);
-    for (Eigen::Index j = 0; j < Lc; ++j) C.row(j) = cx.X.row(cand[j]);
-    PackedBt P;
-    Eigen::VectorXd csq;
-    cx.pack(C, P, csq);
+    const int Lc = static_cast<int>(cand.size());
+    bt.assign(static_cast<std::size_t>(D) * 8, 0.0f);
+    Eigen::VectorXd csq(Lc);
+    for (int j = 0; j < Lc; ++j) {
+      double s2 = 0.0;
+      for (Eigen::Index p = 0; p < D; ++p) {
+        const float v = Xf(cand[j], p);
+        bt[static_cast<std::size_t>(p) * 8 + j] = v;
+        s2 += static_cast<double>(v) * v;
+      }
+      csq(j) = s2;
+    }
     dc.resize(n_rows, Lc);
+    sel.resize(static_cast<std::size_t>(n_rows));
+    for (std::ptrdiff_t r = 0; r < n_rows; ++r) sel[r] = ptr[rows ? rows[r] : r];
     const auto nb = (n_rows + BR - 1) / BR;
     cx.pool.for_each_dynamic(nb, [&](std::ptrdiff_t blk) {
       const auto r0 = blk * BR, n = std::min(BR, n_rows - r0);
-      cx.cross(rows ? rows + r0 : nullptr, r0, n, P, dc.data() + r0 * Lc, Lc);
+      narrow_dots_f32(sel.data() + r0, n, bt.data(), D, Lc, dc.data() + r0 * Lc, Lc);
       for (auto r = r0; r < r0 + n; ++r) {
         const double xs = cx.xsq(rows ? rows[r] : r);
-        for (Eigen::Index j = 0; j < Lc; ++j)
-          dc(r, j) = std::max(xs + csq(j) - 2.0 * dc(r, j), 0.0);
+        for (int j = 0; j < Lc; ++j) dc(r, j) = std::max(xs + csq(j) - 2.0 * dc(r, j), 0.0);
       }
     });
   };
   distances(seeds, nullptr, N);
-  b.upper = dc.col(0);
+  near2 = dc.col(0);
   std::vector<double> cum(static_cast<std::size_t>(N));
   std::vector<std::ptrdiff_t> cand(static_cast<std::size_t>(L));
   std::vector<std::ptrdiff_t> slot(static_cast<std::size_t>(N));  // row -> computed row, or -1
@@ -524,9 +539,9 @@ std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t s
     double acc = 0.0;
     std::ptrdiff_t last_pos = -1;
     for (Eigen::Index i = 0; i < N; ++i) {
-      acc += b.upper(i);
+      acc += near2(i);
       cum[i] = acc;
-      if (b.upper(i) > 0.0) last_pos = i;
+      if (near2(i) > 0.0) last_pos = i;
     }
     for (int j = 0; j < L; ++j) {
       if (last_pos < 0) {  // every row sits on a seed: uniform
@@ -541,16 +556,17 @@ std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t s
     cx.pool.for_each_dynamic(k, [&](std::ptrdiff_t s) {
       for (int j = 0; j < L; ++j) sc(s, j) = (cx.X.row(seeds[s]) - cx.X.row(cand[j])).norm();
     });
-    // Rows some candidate may come closer to than their nearest seed.
+    // Rows some candidate may come closer to than their nearest seed (the
+    // slack covers the float distances' error).
     cx.pool.for_each_dynamic(nc, [&](std::ptrdiff_t c) {
       auto& a = act[c];
       a.clear();
       const auto e = std::min(N, (c + 1) * kSumChunk);
       for (auto i = c * kSumChunk; i < e; ++i) {
-        const double r = std::sqrt(b.upper(i));
-        const double slack = 1e-6 * std::sqrt(cx.xsq(i)) + 1e-300;
+        const double r = std::sqrt(near2(i));
+        const double slack = 1e-3 * std::sqrt(cx.xsq(i)) + 1e-300;
         bool need = false;
-        for (int j = 0; j < L && !need; ++j) need = sc(b.label[i], j) < 2.0 * r + slack;
+        for (int j = 0; j < L && !need; ++j) need = sc(label[i], j) < 2.0 * r + slack;
         if (need) a.push_back(i);
       }
     });
@@ -566,35 +582,23 @@ std::vector<std::ptrdiff_t> seeds_impl(const Centred& cx, int K, std::uint64_t s
     for (int j = 0; j < L; ++j) {
       const double pot = ordered_sum(N, cx.pool, [&](std::ptrdiff_t i) {
         const auto r = slot[i];
-        return r < 0 ? b.upper(i) : std::min(b.upper(i), dc(r, j));
+        return r < 0 ? near2(i) : std::min(near2(i), dc(r, j));
       });
       if (pot < best_pot) {
         best_pot = pot;
         best = j;
       }
     }
-    cx.pool.for_each_dynamic(nc, [&](std::ptrdiff_t c) {
-      const auto e = std::min(N, (c + 1) * kSumChunk);
-      for (auto i = c * kSumChunk; i < e; ++i) {
-        const auto r = slot[i];
-        const double near = std::sqrt(b.upper(i));
-        if (r < 0) {
-          b.lower(i) = std::min(b.lower(i), sc(b.label[i], best) - near);
-        } else if (dc(r, best) < b.upper(i)) {
-          b.lower(i) = near;
-          b.upper(i) = dc(r, best);
-          b.label[i] = k;
-        } else {
-          b.lower(i) = std::min(b.lower(i), std::sqrt(dc(r, best)));
-        }
+    for (std::ptrdiff_t r = 0; r < n_rows; ++r) {
+      const auto i = rows[r];
+      if (dc(r, best) < near2(i)) {
+        near2(i) = dc(r, best);
+        label[i] = k;
       }
-    });
+    }
     seeds.push_back(cand[best]);
   }
-  if (bout) {
-    b.upper = b.upper.cwiseSqrt();
-    *bout = std::move(b);
-  }
+  if (labels) *labels = std::move(label);
   return seeds;
 }
 
@@ -625,11 +629,10 @@ KMeansResult kmeans(CRef<RowMatrixXd> X, int K, int max_iter, double tol, std::u
   ASSOCVAE_CHECK(max_iter >= 0, "max_iter: must be >= 0, got ", max_iter);
   ASSOCVAE_CHECK(tol >= 0.0, "tol: must be >= 0, got ", tol);
   Centred cx(X, ThreadPool::shared(threads));
-  Bounds b;
-  const auto seeds = seeds_impl(cx, K, seed, 0, &b);
+  const auto seeds = seeds_impl(cx, K, seed, 0);
   RowMatrixXd C(K, X.cols());
   for (int k = 0; k < K; ++k) C.row(k) = X.row(seeds[k]);
-  KMeansResult res = lloyd(cx, std::move(C), max_iter, tol, &b);
+  KMeansResult res = lloyd(cx, std::move(C), max_iter, tol);
   // Split-and-merge rounds, each followed by Lloyd, while they improve.
   const int cap = std::max(1, (K + 9) / 10);
   for (int round = 0; refine && max_iter > 0 && round < 3; ++round) {
@@ -670,10 +673,8 @@ void initial_resp(CRef<RowMatrixXd> X, int K, const FitOptions& opt, std::uint64
   } else {
     Centred cx(X, ThreadPool::shared(opt.threads));
     std::vector<std::ptrdiff_t> idx;
-    Bounds b;
     if (opt.init == InitMethod::KMeansPlusPlus) {
-      idx = seeds_impl(cx, K, seed, 0, &b);
-      labels = std::move(b.label);  // every row's nearest seed
+      idx = seeds_impl(cx, K, seed, 0, &labels);  // every row's nearest seed
     } else {                        // RandomFromData: K distinct rows (partial Fisher-Yates)
       Rng rng(seed);
       std::vector<std::ptrdiff_t> perm(static_cast<std::size_t>(N));
