@@ -328,6 +328,122 @@ __attribute__((target("avx512f"))) bool estep_row_avx512(double* o, std::ptrdiff
   return true;
 }
 
+// exp_avx512 on 4 lanes (2^n by the exponent bits; 0 below -708).
+__attribute__((target("avx2,fma"))) inline __m256d exp_avx2(__m256d x) {
+  const __m256d normal = _mm256_cmp_pd(x, _mm256_set1_pd(-708.0), _CMP_NLT_UQ);
+  x = _mm256_max_pd(_mm256_set1_pd(-708.0), x);  // second operand: NaN passes
+  x = _mm256_min_pd(_mm256_set1_pd(709.0), x);
+  const __m256d n = _mm256_round_pd(_mm256_mul_pd(x, _mm256_set1_pd(1.4426950408889634074)),
+                                    _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  __m256d r = _mm256_fnmadd_pd(n, _mm256_set1_pd(6.93147180369123816490e-01), x);
+  r = _mm256_fnmadd_pd(n, _mm256_set1_pd(1.90821492927058770002e-10), r);
+  __m256d p = _mm256_set1_pd(1.0 / 6227020800.0);
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0 / 479001600.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0 / 39916800.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0 / 3628800.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0 / 362880.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0 / 40320.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0 / 5040.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0 / 720.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0 / 120.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0 / 24.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0 / 6.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(0.5));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0));
+  p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(1.0));
+  const __m256i e = _mm256_slli_epi64(
+      _mm256_add_epi64(_mm256_cvtepi32_epi64(_mm256_cvtpd_epi32(n)), _mm256_set1_epi64x(1023)), 52);
+  return _mm256_and_pd(normal, _mm256_mul_pd(p, _mm256_castsi256_pd(e)));
+}
+
+__attribute__((target("avx2"))) inline __m256i tail_mask4(std::ptrdiff_t left) {
+  return _mm256_cmpgt_epi64(_mm256_set1_epi64x(left), _mm256_setr_epi64x(0, 1, 2, 3));
+}
+
+// estep_row_avx512 on 4 lanes (the same steps, in the same order per lane).
+__attribute__((target("avx2,fma"))) bool estep_row_avx2(double* o, std::ptrdiff_t K,
+                                                       const double* c, const double* ld,
+                                                       const double* lw, double cst, int mode,
+                                                       double& lse) {
+  const __m256d half = _mm256_set1_pd(-0.5), vcst = _mm256_set1_pd(cst);
+  const __m256d ninf = _mm256_set1_pd(-std::numeric_limits<double>::infinity());
+  __m256d vmax = ninf;
+  for (std::ptrdiff_t k = 0; k < K; k += 4) {
+    const __m256i mi = tail_mask4(K - k);
+    const __m256d msk = _mm256_castsi256_pd(mi);
+    __m256d v = _mm256_maskload_pd(o + k, mi);
+    if (c) {
+      // -0.5 (o + c) - cst - ld + lw, left to right.
+      v = _mm256_mul_pd(_mm256_add_pd(v, _mm256_maskload_pd(c + k, mi)), half);
+      v = _mm256_sub_pd(v, vcst);
+      v = _mm256_sub_pd(v, _mm256_maskload_pd(ld + k, mi));
+      v = _mm256_add_pd(v, _mm256_maskload_pd(lw + k, mi));
+      _mm256_maskstore_pd(o + k, mi, v);
+    }
+    vmax = _mm256_blendv_pd(vmax, _mm256_max_pd(vmax, v), msk);
+  }
+  alignas(32) double t[4];
+  _mm256_store_pd(t, vmax);
+  const double m = std::max(std::max(t[0], t[1]), std::max(t[2], t[3]));
+  if (!std::isfinite(m)) return false;
+  const __m256d vm = _mm256_set1_pd(m);
+  __m256d acc = _mm256_setzero_pd();
+  for (std::ptrdiff_t k = 0; k < K; k += 4) {
+    const __m256i mi = tail_mask4(K - k);
+    const __m256d e = _mm256_and_pd(_mm256_castsi256_pd(mi),
+                                    exp_avx2(_mm256_sub_pd(_mm256_maskload_pd(o + k, mi), vm)));
+    acc = _mm256_add_pd(acc, e);
+    if (mode == 2) _mm256_maskstore_pd(o + k, mi, e);
+  }
+  _mm256_store_pd(t, acc);
+  const double sum = (t[0] + t[1]) + (t[2] + t[3]);
+  const double s = m + std::log(sum);
+  lse = s;
+  if (mode == 1) {
+    const __m256d vs = _mm256_set1_pd(s);
+    for (std::ptrdiff_t k = 0; k < K; k += 4) {
+      const __m256i mi = tail_mask4(K - k);
+      _mm256_maskstore_pd(o + k, mi, _mm256_sub_pd(_mm256_maskload_pd(o + k, mi), vs));
+    }
+  } else if (mode == 2) {
+    const __m256d inv = _mm256_set1_pd(1.0 / sum), tiny = _mm256_set1_pd(std::exp(-690.0));
+    for (std::ptrdiff_t k = 0; k < K; k += 4) {
+      const __m256i mi = tail_mask4(K - k);
+      const __m256d r = _mm256_mul_pd(_mm256_maskload_pd(o + k, mi), inv);
+      _mm256_maskstore_pd(o + k, mi, _mm256_and_pd(_mm256_cmp_pd(r, tiny, _CMP_NLT_UQ), r));
+    }
+  }
+  return true;
+}
+
+// accumulate_moments on 4 lanes, multiplies and adds unfused as in the
+// portable loop (the same sums).
+__attribute__((target("avx2"))) void accumulate_moments_avx2(
+    const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, std::ptrdiff_t n,
+    const std::ptrdiff_t* ptr, const int* col, const double* val, double* s1, double* s2,
+    std::ptrdiff_t ls) {
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    if (i + kPrefetchRows < n) prefetch_row(X + (i + kPrefetchRows) * ldx, w);
+    const double* x = X + i * ldx;
+    for (std::ptrdiff_t e = ptr[i]; e < ptr[i + 1]; ++e) {
+      const __m256d v = _mm256_set1_pd(val[e]);
+      double* a = s1 + static_cast<std::ptrdiff_t>(col[e]) * ls;
+      double* b = s2 + static_cast<std::ptrdiff_t>(col[e]) * ls;
+      std::ptrdiff_t d = 0;
+      for (; d + 4 <= w; d += 4) {  // plain loads and stores (masked ones are slow on some CPUs)
+        const __m256d xv = _mm256_loadu_pd(x + d);
+        _mm256_storeu_pd(a + d, _mm256_add_pd(_mm256_loadu_pd(a + d), _mm256_mul_pd(v, xv)));
+        _mm256_storeu_pd(
+            b + d, _mm256_add_pd(_mm256_loadu_pd(b + d), _mm256_mul_pd(v, _mm256_mul_pd(xv, xv))));
+      }
+      for (; d < w; ++d) {
+        a[d] += val[e] * x[d];
+        b[d] += val[e] * (x[d] * x[d]);
+      }
+    }
+  }
+}
+
 __attribute__((target("avx512f"))) void accumulate_moments_avx512(
     const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, std::ptrdiff_t n,
     const std::ptrdiff_t* ptr, const int* col, const double* val, double* s1, double* s2,
@@ -636,6 +752,10 @@ void accumulate_moments(const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, s
     accumulate_moments_avx512(X, ldx, w, n, ptr, col, val, s1, s2, ls);
     return;
   }
+  if (cpu_supports(SimdLevel::Avx2)) {
+    accumulate_moments_avx2(X, ldx, w, n, ptr, col, val, s1, s2, ls);
+    return;
+  }
 #endif
   for (std::ptrdiff_t i = 0; i < n; ++i) {
     if (i + kPrefetchRows < n) prefetch_row(X + (i + kPrefetchRows) * ldx, w);
@@ -731,6 +851,13 @@ void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ld
       double* o = O + i * ldo;
       if (!estep_row_avx512(o, K, c, ld, lw, cst, mode, lse[i]))
         estep_row_generic(o, K, mode, lse[i]);
+    }
+    return;
+  }
+  if (cpu_supports(SimdLevel::Avx2)) {
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      double* o = O + i * ldo;
+      if (!estep_row_avx2(o, K, c, ld, lw, cst, mode, lse[i])) estep_row_generic(o, K, mode, lse[i]);
     }
     return;
   }
