@@ -102,8 +102,9 @@ void VaeImageDecoder::run(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x, const 
             vae::ops::bias_act(out + o, rows, width, width, c0, c1, bias, L.relu);
           } else {  // probabilities straight into x's rows (contiguous: row-major)
             for (int i = i0; i < i1; ++i)
-              vae::simd::bias_sigmoid(isa, c1 - c0, out + static_cast<std::ptrdiff_t>(i) * width + c0,
-                                      bias + c0, &x(r0 + i, c0));
+              vae::simd::bias_sigmoid(isa, c1 - c0,
+                                      out + static_cast<std::ptrdiff_t>(i) * width + c0, bias + c0,
+                                      &x(r0 + i, c0));
           }
         }
         if (!last && !by_rows) barrier_.wait();  // the next layer reads all columns

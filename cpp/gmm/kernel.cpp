@@ -362,9 +362,9 @@ __attribute__((target("avx2"))) inline __m256i tail_mask4(std::ptrdiff_t left) {
 
 // estep_row_avx512 on 4 lanes (the same steps, in the same order per lane).
 __attribute__((target("avx2,fma"))) bool estep_row_avx2(double* o, std::ptrdiff_t K,
-                                                       const double* c, const double* ld,
-                                                       const double* lw, double cst, int mode,
-                                                       double& lse) {
+                                                        const double* c, const double* ld,
+                                                        const double* lw, double cst, int mode,
+                                                        double& lse) {
   const __m256d half = _mm256_set1_pd(-0.5), vcst = _mm256_set1_pd(cst);
   const __m256d ninf = _mm256_set1_pd(-std::numeric_limits<double>::infinity());
   __m256d vmax = ninf;
@@ -418,10 +418,12 @@ __attribute__((target("avx2,fma"))) bool estep_row_avx2(double* o, std::ptrdiff_
 
 // accumulate_moments on 4 lanes, multiplies and adds unfused as in the
 // portable loop (the same sums).
-__attribute__((target("avx2"))) void accumulate_moments_avx2(
-    const double* X, std::ptrdiff_t ldx, std::ptrdiff_t w, std::ptrdiff_t n,
-    const std::ptrdiff_t* ptr, const int* col, const double* val, double* s1, double* s2,
-    std::ptrdiff_t ls) {
+__attribute__((target("avx2"))) void accumulate_moments_avx2(const double* X, std::ptrdiff_t ldx,
+                                                             std::ptrdiff_t w, std::ptrdiff_t n,
+                                                             const std::ptrdiff_t* ptr,
+                                                             const int* col, const double* val,
+                                                             double* s1, double* s2,
+                                                             std::ptrdiff_t ls) {
   for (std::ptrdiff_t i = 0; i < n; ++i) {
     if (i + kPrefetchRows < n) prefetch_row(X + (i + kPrefetchRows) * ldx, w);
     const double* x = X + i * ldx;
@@ -776,8 +778,8 @@ namespace {
 #ifdef ASSOCVAE_GMM_X86_DISPATCH
 template <int MR>
 __attribute__((target("avx2,fma"))) void narrow_tile(const float* const* rows, const float* Bt,
-                                                    std::ptrdiff_t D, int L, double* G,
-                                                    std::ptrdiff_t ldg) {
+                                                     std::ptrdiff_t D, int L, double* G,
+                                                     std::ptrdiff_t ldg) {
   __m256 r[MR];
 #pragma GCC unroll 12
   for (int i = 0; i < MR; ++i) r[i] = _mm256_setzero_ps();
@@ -796,8 +798,8 @@ __attribute__((target("avx2,fma"))) void narrow_tile(const float* const* rows, c
 
 template <int R>
 __attribute__((target("avx2,fma"))) void narrow_rest(int rows_left, const float* const* rows,
-                                                    const float* Bt, std::ptrdiff_t D, int L,
-                                                    double* G, std::ptrdiff_t ldg) {
+                                                     const float* Bt, std::ptrdiff_t D, int L,
+                                                     double* G, std::ptrdiff_t ldg) {
   if constexpr (R > 1) {
     if (rows_left < R) return narrow_rest<R - 1>(rows_left, rows, Bt, D, L, G, ldg);
   }
@@ -857,7 +859,8 @@ void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ld
   if (cpu_supports(SimdLevel::Avx2)) {
     for (std::ptrdiff_t i = 0; i < n; ++i) {
       double* o = O + i * ldo;
-      if (!estep_row_avx2(o, K, c, ld, lw, cst, mode, lse[i])) estep_row_generic(o, K, mode, lse[i]);
+      if (!estep_row_avx2(o, K, c, ld, lw, cst, mode, lse[i]))
+        estep_row_generic(o, K, mode, lse[i]);
     }
     return;
   }

@@ -675,7 +675,7 @@ void initial_resp(CRef<RowMatrixXd> X, int K, const FitOptions& opt, std::uint64
     std::vector<std::ptrdiff_t> idx;
     if (opt.init == InitMethod::KMeansPlusPlus) {
       idx = seeds_impl(cx, K, seed, 0, &labels);  // every row's nearest seed
-    } else {                        // RandomFromData: K distinct rows (partial Fisher-Yates)
+    } else {  // RandomFromData: K distinct rows (partial Fisher-Yates)
       Rng rng(seed);
       std::vector<std::ptrdiff_t> perm(static_cast<std::size_t>(N));
       std::iota(perm.begin(), perm.end(), std::ptrdiff_t{0});

@@ -16,8 +16,8 @@ namespace assocvae::vae::simd {
 /// root and division; every multiply-add is an explicit FMA, so the result
 /// does not depend on what the compiler contracts.
 __attribute__((target("avx2,fma"))) inline __m256 adam8(const AdamStep& s, __m256 g, __m256 m0,
-                                                       __m256 v0, __m256 p0, __m256& m1,
-                                                       __m256& v1) {
+                                                        __m256 v0, __m256 p0, __m256& m1,
+                                                        __m256& v1) {
   m1 = _mm256_fmadd_ps(g, _mm256_set1_ps(1.0f - s.b1), _mm256_mul_ps(_mm256_set1_ps(s.b1), m0));
   v1 = _mm256_fmadd_ps(_mm256_mul_ps(g, g), _mm256_set1_ps(1.0f - s.b2),
                        _mm256_mul_ps(_mm256_set1_ps(s.b2), v0));

@@ -318,8 +318,8 @@ bool empty_product(int m, int n, int k, T* c, int ldc, bool accumulate) {
   if (k > 0) return false;
   if (!accumulate)
     for (int i = 0; i < m; ++i)
-      std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc, c + static_cast<std::ptrdiff_t>(i) * ldc + n,
-                T(0));
+      std::fill(c + static_cast<std::ptrdiff_t>(i) * ldc,
+                c + static_cast<std::ptrdiff_t>(i) * ldc + n, T(0));
   return true;
 }
 
@@ -523,8 +523,8 @@ void driver256_adam(bool ta, int m, int n, int k, const float* a, int lda, const
     if (ta) pack_a512(true, a, lda, i0, mc, mr, 0, k, pa);
     for (int ip = 0; ip < mc; ip += mr) {
       const int rows = std::min(mr, mc - ip);
-      const float* ap =
-          ta ? pa + static_cast<std::ptrdiff_t>(ip) * k : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda;
+      const float* ap = ta ? pa + static_cast<std::ptrdiff_t>(ip) * k
+                           : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda;
       for (int jp = 0; jp < n; jp += NR) {
         const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(i0 + ip) * ld + jp;
         const AdamTile256 out{p + off, m1 + off, m2 + off, ld, &s};

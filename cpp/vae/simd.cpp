@@ -165,9 +165,8 @@ __attribute__((target("avx2,fma"))) void adam_avx2(std::size_t n, float* p, cons
       _mm256_storeu_ps(p + i, pi);
     } else {  // masked tail: the same arithmetic as full vectors
       const __m256i mk = lanes_below(static_cast<int>(n - i));
-      const __m256 pi =
-          adam8(s, _mm256_maskload_ps(g + i, mk), _mm256_maskload_ps(m + i, mk),
-                _mm256_maskload_ps(v + i, mk), _mm256_maskload_ps(p + i, mk), mi, vi);
+      const __m256 pi = adam8(s, _mm256_maskload_ps(g + i, mk), _mm256_maskload_ps(m + i, mk),
+                              _mm256_maskload_ps(v + i, mk), _mm256_maskload_ps(p + i, mk), mi, vi);
       _mm256_maskstore_ps(m + i, mk, mi);
       _mm256_maskstore_ps(v + i, mk, vi);
       _mm256_maskstore_ps(p + i, mk, pi);
@@ -190,7 +189,8 @@ __attribute__((target("avx2,fma"))) inline __m256 exp_neg_avx2(__m256 t) {
   p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(0.5f));
   p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f));
   p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f));
-  const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
+  const __m256i e =
+      _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
   return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
 }
 
@@ -229,8 +229,8 @@ __attribute__((target("avx2,fma"))) void bias_sigmoid_avx2(int n, const float* y
   }
 }
 
-__attribute__((target("avx2,fma"))) double bce_avx2(int n, const float* l, const float* x,
-                                                   float* g, float scale) {
+__attribute__((target("avx2,fma"))) double bce_avx2(int n, const float* l, const float* x, float* g,
+                                                    float scale) {
   const __m256 zero = _mm256_setzero_ps(), vs = _mm256_set1_ps(scale);
   __m256d acc0 = _mm256_setzero_pd(), acc1 = _mm256_setzero_pd();
   for (int j = 0; j < n; j += 8) {
