@@ -19,8 +19,7 @@
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define ASSOCVAE_X86 1
-#include "vae/adam_avx2.hpp"
-#include "vae/adam_avx512.hpp"
+#include "vae/adam_simd.hpp"
 #endif
 #include "common/cpu.hpp"
 #include "vae/simd.hpp"

@@ -5,13 +5,21 @@
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define ASSOCVAE_X86 1
-#include "vae/adam_avx2.hpp"
-#include "vae/adam_avx512.hpp"
+#include "vae/adam_simd.hpp"
 #endif
 
 namespace assocvae::vae::simd {
 
 namespace {
+
+// e^r for |r| <= ln2 / 2 by its degree-7 Taylor polynomial, and
+// log(1 + e) = 2 atanh(u), u = e / (2 + e), by its odd series to u^15: the
+// coefficients, highest degree first (Horner), shared by the vector kernels.
+constexpr float kExpTaylor[] = {1.0f / 5040, 1.0f / 720, 1.0f / 120, 1.0f / 24,
+                                1.0f / 6,    0.5f,       1.0f,       1.0f};
+constexpr float kAtanhSeries[] = {2.0f / 15, 2.0f / 13, 2.0f / 11, 2.0f / 9,
+                                  2.0f / 7,  2.0f / 5,  2.0f / 3,  2.0f};
+constexpr int kTerms = 8;
 
 template <typename T>
 void adam_generic(std::size_t n, T* p, const T* g, T* m, T* v, T step, T b1, T b2, T isb, T eps) {
@@ -78,14 +86,9 @@ __attribute__((target("avx512f"))) inline __m512 exp_neg_avx512(__m512 t) {
                                         _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
   __m512 r = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693145751953125f), t);
   r = _mm512_fnmadd_ps(n, _mm512_set1_ps(1.428606765330187045e-06f), r);
-  __m512 p = _mm512_set1_ps(1.0f / 5040);
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 720));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 120));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 24));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 6));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(0.5f));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f));
+  __m512 p = _mm512_set1_ps(kExpTaylor[0]);
+#pragma GCC unroll 8
+  for (int i = 1; i < kTerms; ++i) p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(kExpTaylor[i]));
   return _mm512_scalef_ps(p, n);
 }
 
@@ -93,14 +96,9 @@ __attribute__((target("avx512f"))) inline __m512 exp_neg_avx512(__m512 t) {
 __attribute__((target("avx512f"))) inline __m512 log1p_unit_avx512(__m512 e) {
   const __m512 u = _mm512_div_ps(e, _mm512_add_ps(_mm512_set1_ps(2.0f), e));
   const __m512 u2 = _mm512_mul_ps(u, u);
-  __m512 p = _mm512_set1_ps(2.0f / 15);
-  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 13));
-  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 11));
-  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 9));
-  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 7));
-  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 5));
-  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f / 3));
-  p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(2.0f));
+  __m512 p = _mm512_set1_ps(kAtanhSeries[0]);
+#pragma GCC unroll 8
+  for (int i = 1; i < kTerms; ++i) p = _mm512_fmadd_ps(p, u2, _mm512_set1_ps(kAtanhSeries[i]));
   return _mm512_mul_ps(p, u);
 }
 
@@ -181,14 +179,9 @@ __attribute__((target("avx2,fma"))) inline __m256 exp_neg_avx2(__m256 t) {
                                    _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
   __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693145751953125f), t);
   r = _mm256_fnmadd_ps(n, _mm256_set1_ps(1.428606765330187045e-06f), r);
-  __m256 p = _mm256_set1_ps(1.0f / 5040);
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f / 720));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f / 120));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f / 24));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f / 6));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(0.5f));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.0f));
+  __m256 p = _mm256_set1_ps(kExpTaylor[0]);
+#pragma GCC unroll 8
+  for (int i = 1; i < kTerms; ++i) p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(kExpTaylor[i]));
   const __m256i e =
       _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
   return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
@@ -197,14 +190,9 @@ __attribute__((target("avx2,fma"))) inline __m256 exp_neg_avx2(__m256 t) {
 __attribute__((target("avx2,fma"))) inline __m256 log1p_unit_avx2(__m256 e) {
   const __m256 u = _mm256_div_ps(e, _mm256_add_ps(_mm256_set1_ps(2.0f), e));
   const __m256 u2 = _mm256_mul_ps(u, u);
-  __m256 p = _mm256_set1_ps(2.0f / 15);
-  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 13));
-  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 11));
-  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 9));
-  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 7));
-  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 5));
-  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f / 3));
-  p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(2.0f));
+  __m256 p = _mm256_set1_ps(kAtanhSeries[0]);
+#pragma GCC unroll 8
+  for (int i = 1; i < kTerms; ++i) p = _mm256_fmadd_ps(p, u2, _mm256_set1_ps(kAtanhSeries[i]));
   return _mm256_mul_ps(p, u);
 }
 

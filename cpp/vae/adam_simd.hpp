@@ -1,8 +1,8 @@
-// The Adam update of 16 floats with AVX-512, shared by the element-wise
-// optimiser (simd.cpp) and the weight-gradient GEMM that applies Adam in its
-// epilogue (gemm.cpp), so both give bit-identical parameters. Include only
-// from translation units that compile x86 AVX-512 code behind target
-// attributes (no Eigen there).
+// The Adam update of 16 floats with AVX-512 and of 8 with AVX2/FMA, shared
+// by the element-wise optimiser (simd.cpp) and the weight-gradient GEMM that
+// applies Adam in its epilogue (gemm.cpp), so both give bit-identical
+// parameters on each path. Include only from translation units that compile
+// x86 vector code behind target attributes (no Eigen there).
 #pragma once
 
 #include <immintrin.h>
@@ -36,6 +36,20 @@ __attribute__((target("avx512f"))) inline __m512 adam16(const AdamStep& s, __m51
   __m512 q = _mm512_rcp14_ps(den);
   q = _mm512_mul_ps(q, _mm512_fnmadd_ps(den, q, _mm512_set1_ps(2.0f)));
   return _mm512_fnmadd_ps(_mm512_mul_ps(_mm512_set1_ps(s.step), m1), q, p0);
+}
+
+/// As adam16 on 8 lanes, with an exact square root and division; every
+/// multiply-add is an explicit FMA, so the result does not depend on what the
+/// compiler contracts.
+__attribute__((target("avx2,fma"))) inline __m256 adam8(const AdamStep& s, __m256 g, __m256 m0,
+                                                        __m256 v0, __m256 p0, __m256& m1,
+                                                        __m256& v1) {
+  m1 = _mm256_fmadd_ps(g, _mm256_set1_ps(1.0f - s.b1), _mm256_mul_ps(_mm256_set1_ps(s.b1), m0));
+  v1 = _mm256_fmadd_ps(_mm256_mul_ps(g, g), _mm256_set1_ps(1.0f - s.b2),
+                       _mm256_mul_ps(_mm256_set1_ps(s.b2), v0));
+  const __m256 den =
+      _mm256_fmadd_ps(_mm256_sqrt_ps(v1), _mm256_set1_ps(s.inv_sqrt_bc2), _mm256_set1_ps(s.eps));
+  return _mm256_sub_ps(p0, _mm256_div_ps(_mm256_mul_ps(_mm256_set1_ps(s.step), m1), den));
 }
 
 }  // namespace assocvae::vae::simd
