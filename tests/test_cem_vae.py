@@ -107,13 +107,17 @@ def test_deterministic_over_threads_and_batch_equals_single(trained):
         np.testing.assert_array_equal(r1.iteration_images, r2.iteration_images)
     single = cem.complete(m, occ[0].reshape(28, 28), masks[0].reshape(28, 28), seed=11, iterations=6)
     np.testing.assert_array_equal(single.latent, one[0].latent)
-    split = cem.complete(m, occ[0], masks[0], seed=11, iterations=6, threads=2)
-    np.testing.assert_array_equal(split.latent, one[0].latent)
-    np.testing.assert_array_equal(split.cost_history, one[0].cost_history)
-    # the single image runs with the decoder's layers split by columns over
-    # the threads: the images are bit-identical too
-    np.testing.assert_array_equal(split.iteration_images, one[0].iteration_images.reshape(split.iteration_images.shape))
-    np.testing.assert_array_equal(split.recovered.ravel(), one[0].recovered.ravel())
+    # the single image runs with its 20-row decodes split by rows and its one-row decodes by
+    # columns over the threads: the images are bit-identical too (repeated: a race between the
+    # ranks would show only now and then)
+    for threads in (2, 3, 2, 3):
+        split = cem.complete(m, occ[0], masks[0], seed=11, iterations=6, threads=threads)
+        np.testing.assert_array_equal(split.latent, one[0].latent)
+        np.testing.assert_array_equal(split.cost_history, one[0].cost_history)
+        np.testing.assert_array_equal(
+            split.iteration_images, one[0].iteration_images.reshape(split.iteration_images.shape)
+        )
+        np.testing.assert_array_equal(split.recovered.ravel(), one[0].recovered.ravel())
     assert single.recovered.shape == (28, 28) and single.iteration_images.shape == (6, 28, 28)
 
 

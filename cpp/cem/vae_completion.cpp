@@ -16,6 +16,7 @@ VaeImageDecoder::VaeImageDecoder(const vae::Model& model, int max_rows, int thre
   int width = 1;
   for (const vae::Layer& L : model_.layers(vae::Modality::Image, true))
     width = std::max({width, L.in, L.out});
+  stride_ = width;
   act_a_.assign(static_cast<std::size_t>(max_rows_) * width, 0.0f);
   act_b_.assign(static_cast<std::size_t>(max_rows_) * width, 0.0f);
   if (resolve_threads(threads) > 1) {
@@ -67,10 +68,13 @@ void VaeImageDecoder::run(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x, const 
   const float* P = model_.params();
   for (Eigen::Index r0 = 0; r0 < z.rows(); r0 += max_rows_) {
     const int n = static_cast<int>(std::min<Eigen::Index>(max_rows_, z.rows() - r0));
-    // Latent rows into the first activation buffer (z may be strided).
-    float* z0 = act_a_.data();
+    // Row i of every layer's activations sits at i * S in the buffers (S the
+    // widest layer), so that ranks working on different rows never touch
+    // each other's data, whichever layer each is at.
+    const std::ptrdiff_t S = stride_;
+    float* z0 = act_a_.data();  // the latent rows (z may be strided)
     for (int i = 0; i < n; ++i)
-      for (int j = 0; j < d; ++j) z0[static_cast<std::size_t>(i) * d + j] = z(r0 + i, j);
+      for (int j = 0; j < d; ++j) z0[i * S + j] = z(r0 + i, j);
     // Several rows per rank: the rows are split, each rank runs every layer
     // on its own rows (no barrier). Fewer: each layer's columns are split
     // and the ranks meet after each layer. Either way each element is the
@@ -93,18 +97,16 @@ void VaeImageDecoder::run(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x, const 
         int c0 = 0, c1 = width;
         if (!by_rows) rank_cols(width, r, R, c0, c1);
         const int rows = i1 - i0;
-        const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i0) * width;
         if (c1 > c0 && rows > 0) {
-          vae::gemm<float>(isa, false, false, rows, c1 - c0, L.in,
-                           in + static_cast<std::ptrdiff_t>(i0) * L.in, L.in, W + c0, width,
-                           out + o + c0, width, false, pack);
+          vae::gemm<float>(isa, false, false, rows, c1 - c0, L.in, in + i0 * S,
+                           static_cast<int>(S), W + c0, width, out + i0 * S + c0,
+                           static_cast<int>(S), false, pack);
           if (!last) {
-            vae::ops::bias_act(out + o, rows, width, width, c0, c1, bias, L.relu);
+            vae::ops::bias_act(out + i0 * S, rows, width, static_cast<int>(S), c0, c1, bias,
+                               L.relu);
           } else {  // probabilities straight into x's rows (contiguous: row-major)
             for (int i = i0; i < i1; ++i)
-              vae::simd::bias_sigmoid(isa, c1 - c0,
-                                      out + static_cast<std::ptrdiff_t>(i) * width + c0, bias + c0,
-                                      &x(r0 + i, c0));
+              vae::simd::bias_sigmoid(isa, c1 - c0, out + i * S + c0, bias + c0, &x(r0 + i, c0));
           }
         }
         if (!last && !by_rows) barrier_.wait();  // the next layer reads all columns
