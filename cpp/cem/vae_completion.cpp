@@ -98,9 +98,8 @@ void VaeImageDecoder::run(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x, const 
         if (!by_rows) rank_cols(width, r, R, c0, c1);
         const int rows = i1 - i0;
         if (c1 > c0 && rows > 0) {
-          vae::gemm<float>(isa, false, false, rows, c1 - c0, L.in, in + i0 * S,
-                           static_cast<int>(S), W + c0, width, out + i0 * S + c0,
-                           static_cast<int>(S), false, pack);
+          vae::gemm<float>(isa, false, false, rows, c1 - c0, L.in, in + i0 * S, static_cast<int>(S),
+                           W + c0, width, out + i0 * S + c0, static_cast<int>(S), false, pack);
           if (!last) {
             vae::ops::bias_act(out + i0 * S, rows, width, static_cast<int>(S), c0, c1, bias,
                                L.relu);

@@ -35,7 +35,7 @@ class VaeImageDecoder : public BatchDecoder {
 
   const vae::Model& model_;
   int max_rows_;
-  int stride_ = 1;  // row stride of the activation buffers: the widest layer
+  int stride_ = 1;              // row stride of the activation buffers: the widest layer
   ThreadPool* pool_ = nullptr;  // column split when set
   int ranks_ = 1;
   SpinBarrier barrier_;
