@@ -55,9 +55,12 @@ void ThreadPool::worker_loop(int index) {
     }
     if (job) {
       (*job)(index);
-      unfinished_.fetch_sub(1, std::memory_order_release);
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (--pending_ == 0) done_.notify_all();
+      // The caller checks pending_ under the lock before it sleeps, so a
+      // notification made under the lock after the decrement is not lost.
+      if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        done_.notify_all();
+      }
     }
   }
 }
@@ -72,8 +75,7 @@ void ThreadPool::run_job(int chunks, const std::function<void(int)>& job) {
     std::lock_guard<std::mutex> lock(mutex_);
     job_ = &job;
     job_chunks_ = chunks;
-    pending_ = chunks - 1;
-    unfinished_.store(chunks - 1, std::memory_order_relaxed);
+    pending_.store(chunks - 1, std::memory_order_relaxed);
     ++generation_;
     posted_.store(generation_, std::memory_order_release);
   }
@@ -85,10 +87,10 @@ void ThreadPool::run_job(int chunks, const std::function<void(int)>& job) {
   // The other chunks usually end within microseconds of this one: wait for
   // them spinning for a while before sleeping (a sleep and a wake-up through
   // the kernel cost tens of microseconds on a virtual machine, per job).
-  for (int spin = 0; spin < 20000 && unfinished_.load(std::memory_order_acquire) > 0; ++spin)
+  for (int spin = 0; spin < 20000 && pending_.load(std::memory_order_acquire) > 0; ++spin)
     cpu_relax();
   std::unique_lock<std::mutex> lock(mutex_);
-  done_.wait(lock, [&] { return pending_ == 0; });
+  done_.wait(lock, [&] { return pending_.load(std::memory_order_acquire) == 0; });
   job_ = nullptr;
   job_chunks_ = 0;
 }

@@ -62,8 +62,7 @@ class ThreadPool {
   std::condition_variable done_;
   const std::function<void(int)>* job_ = nullptr;
   int job_chunks_ = 0;
-  int pending_ = 0;
-  std::atomic<int> unfinished_{0};  // pending_, readable without the lock
+  std::atomic<int> pending_{0};  // chunks still running; the caller may spin on it
   unsigned long generation_ = 0;
   bool stop_ = false;
   std::mutex run_mutex_;  // one job at a time per pool

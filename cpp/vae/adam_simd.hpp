@@ -1,4 +1,5 @@
-// The Adam update of 16 floats with AVX-512 and of 8 with AVX2/FMA, shared
+// The Adam update of 16 floats with AVX-512 and of 8 with AVX2/FMA (and the
+// AVX2 lane mask), shared
 // by the element-wise optimiser (simd.cpp) and the weight-gradient GEMM that
 // applies Adam in its epilogue (gemm.cpp), so both give bit-identical
 // parameters on each path. Include only from translation units that compile
@@ -15,6 +16,12 @@
 #pragma GCC diagnostic ignored "-Wuninitialized"
 
 namespace assocvae::vae::simd {
+
+/// The AVX2 lane mask of the first w lanes of 8 (w <= 0: none, w >= 8: all),
+/// for masked loads and stores of a partial vector.
+__attribute__((target("avx2"))) inline __m256i lanes_below(int w) {
+  return _mm256_cmpgt_epi32(_mm256_set1_epi32(w), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+}
 
 /// m1 = b1 m0 + (1-b1) g; v1 = b2 v0 + (1-b2) g^2; returns
 /// p0 - step * m1 / (sqrt(v1) * inv_sqrt_bc2 + eps). sqrt(v) is v rsqrt(v)

@@ -6,9 +6,9 @@
 // up to 14 x 32 (AVX-512) or 6 x 16 (AVX2) whose heights split the rows
 // evenly (20 rows: 10 + 10, or 5 x 4), mask partial panels instead of packing
 // them, and turn A B^T into B A^T so that the weight matrix is the in-place
-// side. The vector micro-kernels are compiled with
-// function-level target attributes and chosen by cpuid, so the rest of the
-// library keeps the default instruction set. This file includes no Eigen
+// side. The vector micro-kernels are compiled with function-level target
+// attributes and chosen by cpuid, so the rest of the library keeps the
+// default instruction set. This file includes no Eigen
 // (mixing -m flags across Eigen instantiations would break the ODR).
 #include "vae/gemm.hpp"
 
@@ -129,10 +129,7 @@ __attribute__((target("avx2,fma"))) void kernel256(int kc, const float* a, int s
                                                    int cols) {
   __m256i mk[NV];
 #pragma GCC unroll 4
-  for (int v = 0; v < NV; ++v) {
-    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    mk[v] = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols - 8 * v), lane);
-  }
+  for (int v = 0; v < NV; ++v) mk[v] = simd::lanes_below(cols - 8 * v);
   const float* ar[MR];
 #pragma GCC unroll 6
   for (int i = 0; i < MR; ++i) ar[i] = a + static_cast<std::ptrdiff_t>(i) * si;
@@ -383,6 +380,9 @@ void gemm_driver(Kernel kernel, bool ta, bool tb, int m, int n, int k, const T* 
 constexpr int kMR512 = 14;
 constexpr int kMC512 = 8 * kMR512;
 static_assert(kMC512 <= kMC, "pack buffer too small");
+constexpr int kMR256 = 6;  // the AVX2 driver's largest tile height
+constexpr int kMC256 = 16 * kMR256;
+static_assert(kMC256 <= kMC, "pack buffer too small");
 
 // Runs the R-row kernel for R = rows (1 <= rows <= kMR512); Out is StoreC
 // or AdamTileOut.
@@ -397,11 +397,19 @@ __attribute__((target("avx512f"))) inline void tile512(int rows, int kc, const f
 }
 
 // Rows per micro-tile for a block of mc rows: as even as possible in tiles of
-// at most kMR512 (20 rows: 10 + 10, 64: 13 x 4 + 12), since short tiles are
-// bound by loads rather than FMAs.
-int panel_rows(int mc) {
-  const int panels = (mc + kMR512 - 1) / kMR512;
+// at most max_mr (kMR512: 20 rows 10 + 10, 64 rows 13 x 4 + 12; kMR256: 20
+// rows 5 x 4), since short tiles are bound by loads rather than FMAs.
+int panel_rows(int mc, int max_mr = kMR512) {
+  const int panels = (mc + max_mr - 1) / max_mr;
   return (mc + panels - 1) / panels;
+}
+
+// Depth of the equal blocks a depth k is split into (at most max_kc each,
+// a multiple of 4): it depends on k only, so column or row blocks of one
+// product take the same blocks and round the same way.
+int depth_block(int k, int max_kc) {
+  const int blocks = (k + max_kc - 1) / max_kc;
+  return round_up((k + blocks - 1) / blocks, 4);
 }
 
 // Packs rows [i0, i0 + mc) x depth [p0, p0 + kc) of op(A) for the AVX-512
@@ -426,8 +434,7 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
   constexpr int NR = 16 * NV;
   // Non-transposed B is read in place (the kernel masks a partial panel);
   // transposed B is packed whole.
-  const int blocks = (k + kKC512 - 1) / kKC512;
-  const int kcb = round_up((k + blocks - 1) / blocks, 4);
+  const int kcb = depth_block(k, kKC512);
   float* pa = pack;
   float* pb = pa + kMC * kKC;
   for (int p0 = 0; p0 < k; p0 += kcb) {
@@ -459,15 +466,11 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
 // The AVX2 driver: the AVX-512 driver's scheme (A and non-transposed B read
 // in place, tiles of exactly the rows left, a partial panel masked, equal
 // depth blocks) with tiles of at most kMR256 x 16.
-constexpr int kMR256 = 6;
-constexpr int kMC256 = 16 * kMR256;
-static_assert(kMC256 <= kMC, "pack buffer too small");
 
 void driver256(bool ta, bool tb, int m, int n, int k, const float* a, int lda, const float* b,
                int ldb, float* c, int ldc, bool accumulate, float* pack) {
   constexpr int NV = 2, NR = 8 * NV;
-  const int blocks = (k + kKC - 1) / kKC;
-  const int kcb = round_up((k + blocks - 1) / blocks, 4);
+  const int kcb = depth_block(k, kKC);
   float* pa = pack;
   float* pb = pa + kMC * kKC;
   for (int p0 = 0; p0 < k; p0 += kcb) {
@@ -476,8 +479,7 @@ void driver256(bool ta, bool tb, int m, int n, int k, const float* a, int lda, c
     if (tb) pack_b<float, NR>(true, b, ldb, n, p0, kc, pb);
     for (int i0 = 0; i0 < m; i0 += kMC256) {
       const int mc = std::min(kMC256, m - i0);
-      const int tiles = (mc + kMR256 - 1) / kMR256;
-      const int mr = (mc + tiles - 1) / tiles;
+      const int mr = panel_rows(mc, kMR256);
       if (ta) pack_a512(true, a, lda, i0, mc, mr, p0, kc, pa);
       if (mc == 1 && !tb) {
         // One row (a GEMV): 32-column tiles, so that four FMA chains hide the
@@ -517,8 +519,7 @@ void driver256_adam(bool ta, int m, int n, int k, const float* a, int lda, const
   float* pa = pack;
   for (int i0 = 0; i0 < m; i0 += kMC256) {
     const int mc = std::min(kMC256, m - i0);
-    const int tiles = (mc + kMR256 - 1) / kMR256;
-    const int mr = (mc + tiles - 1) / tiles;
+    const int mr = panel_rows(mc, kMR256);
     if (ta) pack_a512(true, a, lda, i0, mc, mr, 0, k, pa);
     for (int ip = 0; ip < mc; ip += mr) {
       const int rows = std::min(mr, mc - ip);

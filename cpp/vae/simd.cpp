@@ -143,10 +143,7 @@ __attribute__((target("avx512f"))) double bce_avx512(int n, const float* l, cons
 }
 #pragma GCC diagnostic pop
 
-// The AVX2 variants (8 lanes; a partial last vector under a lane mask).
-__attribute__((target("avx2"))) inline __m256i lanes_below(int w) {
-  return _mm256_cmpgt_epi32(_mm256_set1_epi32(w), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
-}
+// The AVX2 variants (8 lanes; a partial last vector under lanes_below).
 
 // Adam on 8 lanes (adam8, as in the GEMM's epilogue).
 __attribute__((target("avx2,fma"))) void adam_avx2(std::size_t n, float* p, const float* g,
