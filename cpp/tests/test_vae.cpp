@@ -45,10 +45,10 @@ ASSOCVAE_TEST(vae_gemm_matches_naive_all_kernels) {
   // (the AVX2 GEMV tiles; 97: a last A block of one row), column
   // counts below one vector (<= 16) and with partial panels, depths below
   // and above the A B^T switch (32) and over several depth blocks.
-  const int shapes[][3] = {{1, 1, 1},      {5, 7, 3},   {64, 500, 300}, {37, 33, 70},
-                           {8, 32, 257},   {100, 4, 9}, {20, 17, 40},   {29, 16, 33},
-                           {113, 45, 200}, {3, 70, 64}, {64, 8, 500},   {130, 50, 31},
-                           {1, 70, 300},   {1, 64, 5},  {97, 20, 10}};
+  const int shapes[][3] = {
+      {1, 1, 1},    {5, 7, 3},    {64, 500, 300}, {37, 33, 70},   {8, 32, 257}, {100, 4, 9},
+      {20, 17, 40}, {29, 16, 33}, {113, 45, 200}, {3, 70, 64},    {64, 8, 500}, {130, 50, 31},
+      {1, 70, 300}, {1, 64, 5},   {97, 20, 10},   {1, 1100, 301}, {1, 515, 7}};
   for (int isa_i = 0; isa_i < 3; ++isa_i) {
     const Isa isa = static_cast<Isa>(isa_i);
     if (!isa_supported(isa)) continue;
@@ -87,8 +87,9 @@ ASSOCVAE_TEST(vae_gemm_row_alone_is_bit_identical) {
   for (int isa_i = 0; isa_i < 3; ++isa_i) {
     const Isa isa = static_cast<Isa>(isa_i);
     if (!isa_supported(isa)) continue;
-    for (int M : {20, 64}) {
-      const int N = 83, K = 300;
+    for (int M : {20, 64, 21}) {
+      // 21 rows: 600 columns (the GEMV's column chunks) and a depth of 301
+      const int N = M == 21 ? 600 : 83, K = M == 21 ? 301 : 300;
       auto A = randv<float>(static_cast<std::size_t>(M) * K, 7);
       auto B = randv<float>(static_cast<std::size_t>(K) * N, 8);
       std::vector<float> C(M * N), row(N), pack(gemm_pack_size(M, N, K));
@@ -515,4 +516,52 @@ ASSOCVAE_TEST(vae_row_drivers_do_not_depend_on_threads) {
   }
   std::vector<float> el(n);
   CHECK_THROWS(m.elbo_rows(Modality::Image, x.data(), n, 0, 7, el.data(), 2), InvalidArgument);
+  // cross_rows: the bits of encode_rows then decode_rows of the mean, for
+  // any thread count and for one row alone
+  std::vector<float> via(n * a.motion_dim);
+  m.decode_rows(Modality::Motion, mu1.data(), n, via.data(), false, 1);
+  for (int threads : {1, 2, 3}) {
+    std::vector<float> cr(via.size());
+    m.cross_rows(Modality::Image, Modality::Motion, x.data(), n, cr.data(), false, threads);
+    CHECK(cr == via);
+  }
+  std::vector<float> one(a.motion_dim);
+  m.cross_rows(Modality::Image, Modality::Motion, x.data() + 299 * a.image_dim, 1, one.data(),
+               false, 1);
+  CHECK(std::equal(one.begin(), one.end(), via.begin() + 299 * a.motion_dim));
+}
+
+ASSOCVAE_TEST(vae_row_drivers_keep_a_workspace_per_architecture) {
+  // The *_rows calls keep the calling thread's workspaces between calls;
+  // models of other architectures alternating on one thread (more of them
+  // than are kept), with row counts that grow and shrink, still give the
+  // numbers of a fresh workspace.
+  std::vector<Model> models;
+  for (int w = 0; w < 6; ++w) {
+    Architecture a;
+    a.image_dim = 30 + w;
+    a.motion_dim = 9;
+    a.latent_dim = 2 + w % 3;
+    a.image_hidden = {20 + 3 * w};
+    a.motion_hidden = {11};
+    models.emplace_back(a, 5 + w);
+  }
+  for (int round = 0; round < 3; ++round)
+    for (std::size_t i = 0; i < models.size(); ++i) {
+      const Model& m = models[(i * 5 + round) % models.size()];
+      const Architecture& a = m.architecture();
+      const int n = round == 1 ? 300 : 1 + static_cast<int>(i) * 7;
+      const auto x = randv<float>(static_cast<std::size_t>(n) * a.image_dim, 20 + i, 0.0, 1.0);
+      std::vector<float> mu(static_cast<std::size_t>(n) * a.latent_dim), lv(mu.size());
+      std::vector<float> mu0(mu.size()), lv0(mu.size());
+      m.encode_rows(Modality::Image, x.data(), n, mu.data(), lv.data(), 1);
+      auto ws = m.make_workspace(256);
+      for (int r = 0; r < n; r += 256) {
+        const int k = std::min(256, n - r);
+        m.encode(Modality::Image, x.data() + static_cast<std::ptrdiff_t>(r) * a.image_dim, k,
+                 mu0.data() + static_cast<std::ptrdiff_t>(r) * a.latent_dim,
+                 lv0.data() + static_cast<std::ptrdiff_t>(r) * a.latent_dim, ws);
+      }
+      CHECK(mu == mu0 && lv == lv0);
+    }
 }

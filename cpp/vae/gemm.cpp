@@ -159,6 +159,65 @@ __attribute__((target("avx2,fma"))) void kernel256(int kc, const float* a, int s
     for (int v = 0; v < NV; ++v) out.store(i, v, r[i][v], mk[v], !MASKED || cols >= 8 * (v + 1));
 }
 
+// One row of op(A) (a GEMV) over one depth block, the AVX2 driver's path
+// for m = 1: c[0, n) = (or +=) sum_p a[p] b[p][.]. The rows of B are read
+// whole and in order, four at a time, into accumulators that stay in L1
+// (chunks of kGemvCols columns), so the hardware prefetchers stream the
+// weight matrix instead of chasing one short tile down its rows (a single
+// image's encoder reads 2.6 MB of weights and is bound by that stream).
+// Each element is still one FMA chain over p from zero, added to C at the
+// end: the bits of kernel256's tiles, so a row alone matches its row in a
+// taller product.
+constexpr int kGemvCols = 512;
+
+// R consecutive depth steps p0.. p0+R-1 of gemv256 over the chunk's vectors.
+template <int R>
+__attribute__((target("avx2,fma"))) inline void gemv256_steps(const float* a, const float* b,
+                                                              int ldb, int full, bool part,
+                                                              __m256i mk, float* t) {
+  __m256 x[R];
+  const float* br[R];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r) {
+    x[r] = _mm256_broadcast_ss(a + r);
+    br[r] = b + static_cast<std::ptrdiff_t>(r) * ldb;
+  }
+  for (int v = 0; v < full; ++v) {
+    __m256 acc = _mm256_load_ps(t + 8 * v);
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) acc = _mm256_fmadd_ps(x[r], _mm256_loadu_ps(br[r] + 8 * v), acc);
+    _mm256_store_ps(t + 8 * v, acc);
+  }
+  if (part) {
+    const int o = 8 * full;
+    __m256 acc = _mm256_load_ps(t + o);
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) acc = _mm256_fmadd_ps(x[r], _mm256_maskload_ps(br[r] + o, mk), acc);
+    _mm256_store_ps(t + o, acc);
+  }
+}
+
+__attribute__((target("avx2,fma"))) void gemv256(int kc, const float* a, const float* b, int ldb,
+                                                 int n, float* c, bool acc) {
+  alignas(32) float t[kGemvCols];
+  for (int j0 = 0; j0 < n; j0 += kGemvCols) {
+    const int w = std::min(kGemvCols, n - j0);
+    const int full = w / 8;
+    const bool part = w % 8 != 0;
+    const __m256i mk = simd::lanes_below(w % 8);
+    const int vecs = full + (part ? 1 : 0);
+    for (int v = 0; v < vecs; ++v) _mm256_store_ps(t + 8 * v, _mm256_setzero_ps());
+    const float* bj = b + j0;
+    int p = 0;
+    for (; p + 4 <= kc; p += 4)  // 8 steps measured no faster: the stream is the bound
+      gemv256_steps<4>(a + p, bj + static_cast<std::ptrdiff_t>(p) * ldb, ldb, full, part, mk, t);
+    for (; p < kc; ++p)
+      gemv256_steps<1>(a + p, bj + static_cast<std::ptrdiff_t>(p) * ldb, ldb, full, part, mk, t);
+    const StoreC256 out{c + j0, 0, acc};
+    for (int v = 0; v < vecs; ++v) out.store(0, v, _mm256_load_ps(t + 8 * v), mk, v < full);
+  }
+}
+
 // Runs the R-row kernel256 for R = rows (1 <= rows <= MRmax).
 template <int NV, int R, typename Out>
 __attribute__((target("avx2,fma"))) void tile256(int rows, int kc, const float* a, int si, int sp,
@@ -482,18 +541,10 @@ void driver256(bool ta, bool tb, int m, int n, int k, const float* a, int lda, c
       const int mr = panel_rows(mc, kMR256);
       if (ta) pack_a512(true, a, lda, i0, mc, mr, p0, kc, pa);
       if (mc == 1 && !tb) {
-        // One row (a GEMV): 32-column tiles, so that four FMA chains hide the
-        // FMA latency (each element is still its one chain over p).
+        // One row (a GEMV): B streamed row by row (gemv256).
         const float* ap = ta ? pa : a + static_cast<std::ptrdiff_t>(i0) * lda + p0;
-        const float* bp = b + static_cast<std::ptrdiff_t>(p0) * ldb;
-        float* ci = c + static_cast<std::ptrdiff_t>(i0) * ldc;
-        for (int jp = 0; jp < n; jp += 2 * NR) {
-          const StoreC256 out{ci + jp, ldc, acc};
-          if (n - jp >= 2 * NR)
-            kernel256<1, 2 * NV, false>(kc, ap, 1, 1, bp + jp, ldb, out, 2 * NR);
-          else
-            kernel256<1, 2 * NV, true>(kc, ap, 1, 1, bp + jp, ldb, out, n - jp);
-        }
+        gemv256(kc, ap, b + static_cast<std::ptrdiff_t>(p0) * ldb, ldb, n,
+                c + static_cast<std::ptrdiff_t>(i0) * ldc, acc);
         continue;
       }
       for (int jp = 0; jp < n; jp += NR) {

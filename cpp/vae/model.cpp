@@ -141,6 +141,29 @@ WorkspaceT<T> ModelT<T>::make_workspace(int max_rows) const {
   return ws;
 }
 
+// A workspace per thread and architecture, kept for the thread's lifetime
+// (a few of them, most recently used first): a fresh one on every call
+// (pack buffers of about 150 KB, above malloc's mmap threshold) cost page
+// faults and zeroing on each call, 5-7 us of a one-row decode's 12 us.
+// Calls on one thread never overlap, and the pool's workers each have
+// their own.
+template <typename T>
+WorkspaceT<T>& ModelT<T>::thread_workspace(int rows) const {
+  constexpr std::size_t kKept = 4;
+  thread_local std::vector<WorkspaceT<T>> kept;
+  auto it = std::find_if(kept.begin(), kept.end(), [&](const WorkspaceT<T>& w) {
+    return w.signature_ == signature_ && w.width_ == max_width_;
+  });
+  if (it == kept.end() || it->max_rows_ < rows) {
+    if (it != kept.end()) kept.erase(it);
+    if (kept.size() >= kKept) kept.pop_back();
+    kept.insert(kept.begin(), make_workspace(rows));
+  } else if (it != kept.begin()) {
+    std::rotate(kept.begin(), it, it + 1);
+  }
+  return kept.front();
+}
+
 template <typename T>
 void ModelT<T>::check_workspace(const WorkspaceT<T>& ws) const {
   ASSOCVAE_CHECK(ws.signature_ == signature_ && ws.max_rows_ > 0,
@@ -283,7 +306,7 @@ void ModelT<T>::encode_rows(Modality m, const T* x, std::ptrdiff_t n, T* mean, T
                             int threads) const {
   const int D = input_dim(m), d = latent_dim();
   row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
-    auto ws = make_workspace(block_rows(b, e));
+    auto& ws = thread_workspace(block_rows(b, e));
     encode(m, x + b * D, static_cast<int>(e - b), mean + b * d, log_var + b * d, ws);
   });
 }
@@ -293,8 +316,24 @@ void ModelT<T>::decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bo
                             int threads) const {
   const int D = input_dim(m), d = latent_dim();
   row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
-    auto ws = make_workspace(block_rows(b, e));
+    auto& ws = thread_workspace(block_rows(b, e));
     decode(m, z + b * d, static_cast<int>(e - b), out + b * D, ws, logits);
+  });
+}
+
+template <typename T>
+void ModelT<T>::cross_rows(Modality src, Modality dst, const T* x, std::ptrdiff_t n, T* out,
+                           bool logits, int threads) const {
+  const int Din = input_dim(src), Dout = input_dim(dst), d = latent_dim();
+  row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
+    const int rows = block_rows(b, e);
+    auto& ws = thread_workspace(rows);
+    std::vector<T> mean(static_cast<std::size_t>(rows) * d), log_var(mean.size());
+    for (std::ptrdiff_t r = b; r < e; r += rows) {
+      const int k = static_cast<int>(std::min<std::ptrdiff_t>(rows, e - r));
+      encode(src, x + r * Din, k, mean.data(), log_var.data(), ws);
+      decode(dst, mean.data(), k, out + r * Dout, ws, logits);
+    }
   });
 }
 
@@ -304,7 +343,7 @@ void ModelT<T>::elbo_rows(Modality m, const T* x, std::ptrdiff_t n, int n_sample
   ASSOCVAE_CHECK(n_samples >= 1, "n_samples: must be >= 1, got ", n_samples);
   const int D = input_dim(m);
   row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
-    auto ws = make_workspace(block_rows(b, e));
+    auto& ws = thread_workspace(block_rows(b, e));
     elbo(m, x + b * D, static_cast<int>(e - b), n_samples, seed, out + b, ws,
          static_cast<std::uint64_t>(b));
   });

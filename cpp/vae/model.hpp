@@ -153,6 +153,12 @@ class ModelT {
                    int threads) const;
   void elbo_rows(Modality m, const T* x, std::ptrdiff_t n, int n_samples, std::uint64_t seed,
                  T* out, int threads) const;
+  /// Eq. (6) from src to dst in one pass: decode(dst, mean of q(z|x)) for n
+  /// rows x of src (n x input_dim(src)) into out (n x input_dim(dst)); the
+  /// same numbers as encode_rows then decode_rows, without the round trip
+  /// (one workspace, no log-variance output).
+  void cross_rows(Modality src, Modality dst, const T* x, std::ptrdiff_t n, T* out, bool logits,
+                  int threads) const;
 
   /// Apply one network (encoder or decoder) to n <= ws.max_rows() rows;
   /// returns a pointer to the output inside the workspace.
@@ -165,6 +171,9 @@ class ModelT {
  private:
   static int index(Modality m, bool decoder) { return 2 * static_cast<int>(m) + (decoder ? 1 : 0); }
   void check_workspace(const WorkspaceT<T>& ws) const;
+  // The calling thread's workspace of at least `rows` rows for this
+  // architecture, kept between the *_rows calls (see model.cpp).
+  WorkspaceT<T>& thread_workspace(int rows) const;
 
   Architecture arch_;
   std::vector<Layer> nets_[4];  // image enc, image dec, motion enc, motion dec

@@ -20,7 +20,7 @@ class ModelLock:
     """
 
     def __init__(self) -> None:
-        self._cond = threading.Condition()
+        self._cond = threading.Condition(threading.Lock())  # not re-entrant: cheaper
         self._readers = 0
         self._training = False
 
@@ -36,19 +36,9 @@ class ModelLock:
         with self._cond:
             return self._training
 
-    @contextmanager
-    def reading(self) -> Iterator[None]:
+    def reading(self) -> _Reading:
         """Share the model with other readers; refused while it is being trained."""
-        with self._cond:
-            if self._training:
-                raise RuntimeError("the model is being trained (fit is running); call it after fit returns")
-            self._readers += 1
-        try:
-            yield
-        finally:
-            with self._cond:
-                self._readers -= 1
-                self._cond.notify_all()
+        return _Reading(self)
 
     @contextmanager
     def training(self) -> Iterator[None]:
@@ -64,3 +54,26 @@ class ModelLock:
             with self._cond:
                 self._training = False
                 self._cond.notify_all()
+
+
+class _Reading:
+    """``with lock.reading():`` (a plain class, not a generator: a one-image call pays for it)."""
+
+    __slots__ = ("_lock",)
+
+    def __init__(self, lock: ModelLock) -> None:
+        self._lock = lock
+
+    def __enter__(self) -> None:
+        lock = self._lock
+        with lock._cond:
+            if lock._training:
+                raise RuntimeError("the model is being trained (fit is running); call it after fit returns")
+            lock._readers += 1
+
+    def __exit__(self, *exc: object) -> None:
+        lock = self._lock
+        with lock._cond:
+            lock._readers -= 1
+            if lock._readers == 0:
+                lock._cond.notify_all()  # a trainer may wait for the last reader

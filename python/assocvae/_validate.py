@@ -7,6 +7,7 @@ the argument and the expected shape, before any C++ work is done.
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Sequence
 
@@ -83,9 +84,9 @@ def as_array(
     hi = lo = None
     if finite and arr.dtype.kind == "f" and arr.size:
         hi, lo = arr.max(), arr.min()
-        if not (np.isfinite(hi) and np.isfinite(lo)):
+        if not (math.isfinite(hi) and math.isfinite(lo)):
             raise ValueError(f"{name}: contains NaN or Inf")
-    if want.kind == "f" and arr.dtype.kind == "f" and np.finfo(arr.dtype).max > np.finfo(want).max:
+    if want.kind == "f" and arr.dtype.kind == "f" and arr.dtype.itemsize > want.itemsize:
         with np.errstate(over="ignore", invalid="ignore"):
             big = arr.size and np.any(np.abs(arr[np.isfinite(arr)]) > np.finfo(want).max)
         if big:
@@ -98,11 +99,35 @@ def as_array(
     # A conversion (integers, other float widths) may have produced Inf.
     if finite and want.kind == "f" and out.size and out is not arr and not np.all(np.isfinite(out)):
         raise ValueError(f"{name}: contains NaN or Inf")
-    if min_value is not None and out.size and out.min() < min_value:
-        raise ValueError(f"{name}: values must be >= {min_value}, got min {out.min()}")
-    if max_value is not None and out.size and out.max() > max_value:
-        raise ValueError(f"{name}: values must be <= {max_value}, got max {out.max()}")
+    if arr.dtype != want or hi is None or lo is None:  # else the extremes above are out's
+        hi = lo = None
+        if out.size and (min_value is not None or max_value is not None):
+            hi, lo = out.max(), out.min()
+    if lo is not None and hi is not None:
+        check_extremes(lo, hi, name, min_value=min_value, max_value=max_value, finite=False)
     return out
+
+
+def check_extremes(
+    lo: float,
+    hi: float,
+    name: str,
+    *,
+    min_value: float | None = None,
+    max_value: float | None = None,
+    finite: bool = True,
+) -> None:
+    """Raise ``ValueError`` as :func:`as_array` does for an array whose smallest and largest values are ``lo``, ``hi``.
+
+    For callers that read the extremes elsewhere (the engine's one-image path reads them
+    while it reads the data); ``finite`` refuses NaN (a NaN extreme) and Inf.
+    """
+    if finite and not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ValueError(f"{name}: contains NaN or Inf")
+    if min_value is not None and lo < min_value:
+        raise ValueError(f"{name}: values must be >= {min_value}, got min {lo}")
+    if max_value is not None and hi > max_value:
+        raise ValueError(f"{name}: values must be <= {max_value}, got max {hi}")
 
 
 def check_int(x: object, name: str, *, min_value: int | None = None, max_value: int | None = None) -> int:

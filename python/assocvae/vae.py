@@ -47,7 +47,7 @@ from . import _core
 from ._io import FileFormatError, load_bundle, refuse_malformed, save_bundle
 from ._settings import engine_settings
 from ._sync import ModelLock
-from ._validate import as_array, check_choice, check_float, check_int
+from ._validate import as_array, check_choice, check_extremes, check_float, check_int
 
 __all__ = ["AssociativeVAE", "ModelLock", "TrainingDiverged", "MODALITIES", "FILE_KIND", "FILE_VERSION"]
 
@@ -322,7 +322,9 @@ class AssociativeVAE:
     def _unstandardise(self, y: np.ndarray) -> np.ndarray:
         if self._motion_mean is None or self._motion_std is None:  # set together
             return y.astype(np.float64)
-        return y.astype(np.float64) * self._motion_std + self._motion_mean
+        out = np.multiply(y, self._motion_std, dtype=np.float64)
+        out += self._motion_mean
+        return out
 
     def _data(self, x: ArrayLike, modality: str, name: str) -> np.ndarray:
         """Validated float32 engine input (motions standardised)."""
@@ -634,8 +636,11 @@ class AssociativeVAE:
     def _cross(self, x: ArrayLike, src: str, dst: str, n_samples: int, seed: int) -> np.ndarray:
         n_samples = check_int(n_samples, "n_samples", min_value=0, max_value=100000)
         seed = check_int(seed, "seed", min_value=0)
-        data = self._data(x, src, "x" if src == dst else ("images" if src == "image" else "motions"))
+        name = "x" if src == dst else ("images" if src == "image" else "motions")
         th = self._config["threads"]
+        if n_samples == 0 and src == "image":
+            return self._cross_images(x, dst, name, th)
+        data = self._data(x, src, name)
         with self.lock.reading():
             mean, log_var = self._model.encode(src, data, th)
             if n_samples == 0:
@@ -645,6 +650,28 @@ class AssociativeVAE:
             y = self._model.decode(dst, z, th)
         y = y if dst == "image" else self._unstandardise(y)
         return y.reshape(n_samples, len(data), -1).mean(axis=0)
+
+    def _cross_images(self, x: ArrayLike, dst: str, name: str, threads: int) -> np.ndarray:
+        """The latent mean's decoding of images (eq. (6) and image reconstruction) in one engine call.
+
+        One image costs tens of microseconds, so the engine also reads the images'
+        extremes for the range check (the checks of :meth:`_images`) and restores the
+        motion units, instead of separate numpy passes.
+        """
+        data = as_array(x, name, dtype=np.float32, shape=(None, self._config["image_dim"]), finite=False)
+        units = dst == "motion" and self._motion_mean is not None
+        with self.lock.reading():
+            y, lo, hi = self._model.cross(
+                "image",
+                dst,
+                data,
+                threads,
+                False,
+                self._motion_std if units else None,
+                self._motion_mean if units else None,
+            )
+        check_extremes(lo, hi, name, min_value=0.0, max_value=1.0)
+        return y.astype(np.float64) if dst == "motion" and not units else y
 
     def image_to_motion(self, images: ArrayLike, n_samples: int = 0, seed: int = 0) -> np.ndarray:
         """Eq. (6): motions (N, motion_dim, original units) for images (N, image_dim).

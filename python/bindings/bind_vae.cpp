@@ -7,9 +7,11 @@
 // Inference methods release the GIL and split rows over the thread pool.
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -265,6 +267,57 @@ thread-safe.)doc")
           py::arg("modality"), py::arg("z"), py::arg("threads") = 0, py::arg("logits") = false,
           "Decoder output (N, D) for latents z (N, latent_dim): image probabilities (or logits), "
           "or the standardised motion mean.")
+      .def(
+          "cross",
+          [](const Model& s, const std::string& src, const std::string& dst, CArray<float> x,
+             int threads, bool logits, std::optional<CArray<double>> scale,
+             std::optional<CArray<double>> shift) {
+            const Modality from = to_modality(src), to = to_modality(dst);
+            py::ssize_t n;
+            const float* px = matrix(x, s.input_dim(from), "x", &n);
+            const int D = s.input_dim(to);
+            if (scale.has_value() != shift.has_value())
+              throw py::value_error("cross: give scale and shift together");
+            if (scale && (scale->size() != D || shift->size() != D))
+              throw py::value_error("cross: scale and shift need " + std::to_string(D) + " values");
+            CArray<float> out({n, static_cast<py::ssize_t>(D)});
+            float* po = out.mutable_data();
+            float lo = 0.0f, hi = 0.0f;
+            {
+              py::gil_scoped_release nogil;
+              // the input's extremes, read in the same call (NaN if any value is NaN)
+              const std::size_t len = static_cast<std::size_t>(n) * s.input_dim(from);
+              bool nan = false;
+              lo = len ? px[0] : 0.0f;
+              hi = lo;
+              for (std::size_t i = 0; i < len; ++i) {
+                const float v = px[i];
+                nan = nan || v != v;
+                lo = std::min(lo, v);
+                hi = std::max(hi, v);
+              }
+              if (nan) lo = hi = std::nanf("");
+              s.cross_rows(from, to, px, n, po, logits, threads);
+            }
+            py::object y = out;
+            if (scale) {
+              CArray<double> scaled({n, static_cast<py::ssize_t>(D)});
+              double* ps = scaled.mutable_data();
+              const double* a = scale->data();
+              const double* b = shift->data();
+              for (py::ssize_t i = 0; i < n; ++i)
+                for (int j = 0; j < D; ++j)
+                  ps[i * D + j] = static_cast<double>(po[i * D + j]) * a[j] + b[j];
+              y = scaled;
+            }
+            return py::make_tuple(y, lo, hi);
+          },
+          py::arg("src"), py::arg("dst"), py::arg("x"), py::arg("threads") = 0,
+          py::arg("logits") = false, py::arg("scale") = py::none(), py::arg("shift") = py::none(),
+          "decode(dst, mean of q(z|x)) for x (N, D_src) of modality src in one call, the numbers "
+          "of encode then decode: (y, x_min, x_max), y (N, D_dst) float32, or float64 y * scale + "
+          "shift (per column) when both are given; x_min / x_max are the input's extremes, read "
+          "in the same pass (NaN when x holds a NaN), for the caller's range checks.")
       .def(
           "elbo",
           [](const Model& s, const std::string& modality, CArray<float> x, int n_samples,

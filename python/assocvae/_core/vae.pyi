@@ -75,6 +75,10 @@ class Model:
         """
         Model(seed=0, **architecture fields).
         """
+    def cross(self, src: str, dst: str, x: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], threads: typing.SupportsInt | typing.SupportsIndex = 0, logits: bool = False, scale: typing.Annotated[numpy.typing.ArrayLike, numpy.float64] | None = None, shift: typing.Annotated[numpy.typing.ArrayLike, numpy.float64] | None = None) -> tuple[typing.Any, float, float]:
+        """
+        decode(dst, mean of q(z|x)) for x (N, D_src) of modality src in one call, the numbers of encode then decode: (y, x_min, x_max), y (N, D_dst) float32, or float64 y * scale + shift (per column) when both are given; x_min / x_max are the input's extremes, read in the same pass (NaN when x holds a NaN), for the caller's range checks.
+        """
     def decode(self, modality: str, z: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], threads: typing.SupportsInt | typing.SupportsIndex = 0, logits: bool = False) -> numpy.typing.NDArray[numpy.float32]:
         """
         Decoder output (N, D) for latents z (N, latent_dim): image probabilities (or logits), or the standardised motion mean.
