@@ -173,8 +173,7 @@ def inference(images, motions):
     lat_core = []
     for _ in range(300):
         t = time.perf_counter()
-        mu, _ = core_m.encode("image", one, 1)
-        core_m.decode("motion", mu, 1)
+        core_m.cross("image", "motion", one, 1)  # encode and decode of the latent mean, one call
         lat_core.append(time.perf_counter() - t)
     big = np.ascontiguousarray(np.resize(images, (10000, IMG)))
     m.image_to_motion(big)

@@ -17,10 +17,18 @@ echo "[test] C++ unit tests (at $((SECONDS - t0)) s)"
 tree="$(python -c 'import sys,sysconfig; v="".join(map(str,sys.version_info[:2])); print(f"build/cp{v}-cp{v}-" + sysconfig.get_platform().replace("-","_").replace(".","_"))')"
 ctest --test-dir "$tree" --output-on-failure
 
+san_pid=""
+san_log=build/sanitize.log
 if [ "${ASSOCVAE_SKIP_SANITIZE:-0}" != 1 ]; then
-  # second build of the engine with ASan+UBSan (~9 CPU-minutes uncached; ccache keeps it), then the C++ tests under it
-  echo "[test] C++ unit tests under AddressSanitizer + UndefinedBehaviorSanitizer (at $((SECONDS - t0)) s)"
-  bash scripts/sanitize.sh
+  # A second build of the engine with ASan+UBSan (about 8 CPU-minutes uncached;
+  # ccache keeps it), then the C++ tests under it. It runs beside the Python
+  # tests and the docs, which leave a core idle for much of their time; its
+  # output is printed when it ends.
+  echo "[test] C++ unit tests under AddressSanitizer + UndefinedBehaviorSanitizer: built and run beside the Python tests (at $((SECONDS - t0)) s)"
+  mkdir -p build
+  bash scripts/sanitize.sh > "$san_log" 2>&1 &
+  san_pid=$!
+  trap '[ -n "$san_pid" ] && kill "$san_pid" 2>/dev/null || true' EXIT
 fi
 
 echo "[test] Python tests (at $((SECONDS - t0)) s)"
@@ -28,4 +36,17 @@ python -m pytest --durations=15 "$@"
 
 echo "[test] API reference (Sphinx, warnings are errors; the notebooks executed on quick settings) (at $((SECONDS - t0)) s)"
 PYTHON=python bash scripts/docs.sh
+
+if [ -n "$san_pid" ]; then
+  echo "[test] waiting for the sanitizer run (at $((SECONDS - t0)) s)"
+  if wait "$san_pid"; then
+    san_pid=""
+    grep -E "passed|failed" "$san_log" | tail -n 1
+  else
+    san_pid=""
+    cat "$san_log"
+    echo "[test] the C++ tests under the sanitizers FAILED (log above, also in $san_log)"
+    exit 1
+  fi
+fi
 echo "[test] all passed in $((SECONDS - t0)) s"

@@ -123,9 +123,7 @@ ASSOCVAE_BIND(cem, m) {
 
   bind::settings_class(
       py::class_<cem::Options>(
-          m, "Options",
-          "Cross-entropy settings (cpp/cem/cem.hpp): the engine's defaults, read/write "
-          "fields, validate() raises ValueError naming the first bad setting.")
+          m, "Options", bind::settings_doc("Cross-entropy settings", "cpp/cem/cem.hpp").c_str())
           .def_readwrite("samples", &cem::Options::samples)
           .def_readwrite("iterations", &cem::Options::iterations)
           .def_property(

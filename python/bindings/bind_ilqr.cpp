@@ -111,10 +111,8 @@ ASSOCVAE_BIND(ilqr, m) {
   m.doc() = "iLQR for the letter-writing problem (see assocvae.ilqr)";
 
   bind::settings_class(
-      py::class_<Options>(
-          m, "Options",
-          "iLQR settings (cpp/ilqr/ilqr.hpp): the engine's defaults, read/write fields, "
-          "validate() raises ValueError naming the first bad setting.")
+      py::class_<Options>(m, "Options",
+                          bind::settings_doc("iLQR settings", "cpp/ilqr/ilqr.hpp").c_str())
           .def_readwrite("max_iterations", &Options::max_iterations)
           .def_readwrite("cost_tol", &Options::cost_tol)
           .def_readwrite("grad_tol", &Options::grad_tol)

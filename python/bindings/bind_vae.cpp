@@ -131,11 +131,10 @@ ASSOCVAE_BIND(vae, m) {
   m.attr("MAX_WIDTH") = Architecture::kMaxWidth;
   m.attr("MAX_THREADS") = TrainOptions::kMaxThreads;
   bind::settings_class(
-      py::class_<Architecture>(m, "Architecture",
-                               "Layer widths and the log-variance bound "
-                               "(cpp/vae/model.hpp): the engine's defaults, read/write "
-                               "fields, validate() raises ValueError naming the first bad "
-                               "setting.")
+      py::class_<Architecture>(
+          m, "Architecture",
+          bind::settings_doc("Layer widths and the log-variance bound", "cpp/vae/model.hpp")
+              .c_str())
           .def_readwrite("image_dim", &Architecture::image_dim)
           .def_readwrite("motion_dim", &Architecture::motion_dim)
           .def_readwrite("latent_dim", &Architecture::latent_dim)
@@ -338,11 +337,11 @@ thread-safe.)doc")
           py::arg("threads") = 0, "ELBO per row (N,), averaged over n_samples draws.");
 
   bind::settings_class(
-      py::class_<TrainOptions>(m, "TrainOptions",
-                               "Loss weights, Adam settings, batch size, threads "
-                               "(cpp/vae/trainer.hpp): the engine's defaults, read/write "
-                               "fields, validate() raises ValueError naming the first bad "
-                               "setting.")
+      py::class_<TrainOptions>(
+          m, "TrainOptions",
+          bind::settings_doc("Loss weights, Adam settings, batch size, threads",
+                             "cpp/vae/trainer.hpp")
+              .c_str())
           .def_readwrite("w_v", &TrainOptions::w_v)
           .def_readwrite("w_m", &TrainOptions::w_m)
           .def_readwrite("assoc_weight", &TrainOptions::assoc_weight)

@@ -79,6 +79,14 @@ T from_kwargs(const py::kwargs& kwargs) {
   return r;
 }
 
+/// The docstring of a bound settings class: what it holds and the header that
+/// defines it, then what every settings class offers.
+inline std::string settings_doc(const std::string& what, const std::string& header) {
+  return what + " (" + header +
+         "): the engine's defaults, read/write fields, validate() raises ValueError naming the "
+         "first bad setting.";
+}
+
 /// Bind the keyword constructor, validate() and a field-listing __repr__ of
 /// a settings class whose fields `names` are already bound.
 template <typename T>
