@@ -131,8 +131,9 @@ def test_real_copy_counts(unipen_root):
     counts = {c: sum(s.split == c for s in samples) for c in ("1a", "1b", "1c")}
     assert counts == {"1a": 14_321, "1b": 23_265, "1c": 55_406}
     single = data.single_stroke(samples)
-    assert len(single) == 66_495  # "about 66,600" in the data README
-    assert all(s.num_points > 0 for s in single[:1000])
+    # 66,495 one-stroke samples ("about 66,600" in the data README), less 44 dots
+    assert len(single) == 66_451
+    assert all(np.ptp(s.strokes[0], axis=0).max() > 0 for s in single)
     assert len({s.writer for s in samples}) > 100
     assert all("/" in s.writer for s in samples[:100])
     assert elapsed < 10.0, f"loading took {elapsed:.1f} s"
@@ -165,3 +166,14 @@ def test_shared_include_parsed_once_gives_same_result(tmp_path):
     for a, b in zip(both[2:], single):
         assert a.writer.endswith(b.writer.split("/")[-1]) and a.rate == b.rate
         assert all(np.array_equal(x, y) for x, y in zip(a.strokes, b.strokes))
+
+
+def test_single_stroke_leaves_out_dots():
+    def sample(*strokes):
+        return data.Sample("i", "w", tuple(np.asarray(p, dtype=float) for p in strokes), "unipen")
+
+    letter = sample([[0, 0], [1, 2], [2, 0]])
+    dot = sample([[5, 5]])
+    still = sample([[5, 5], [5, 5], [5, 5]])
+    two = sample([[0, 0], [1, 1]], [[2, 2], [3, 3]])
+    assert data.single_stroke([letter, dot, still, two]) == [letter]

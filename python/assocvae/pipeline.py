@@ -336,6 +336,7 @@ def _build_dataset(cfg: RunConfig, seed: int, saved: Path | None = None) -> Hand
     from .data import HandwritingSet, build_set
 
     key = {
+        "filter": 2,  # 2: single strokes that move the pen (dots left out)
         "source": cfg.source,
         "path": cfg.path,
         "root": cfg.root,

@@ -50,8 +50,20 @@ class Sample:
 
 
 def single_stroke(samples: Sequence[Sample]) -> list[Sample]:
-    """Keep the samples written with exactly one pen-down stroke (as in the paper)."""
-    return [s for s in samples if len(s.strokes) == 1]
+    """Keep the samples written with exactly one pen-down stroke (as in the paper) that moves the pen.
+
+    A stroke whose points all coincide draws no letter (a pen path of size zero, so no
+    shape or size to learn or score): 44 of the shared UniPen copy's 66,495 single
+    strokes are such dots, most of them the dot of an ``i`` or ``j`` labelled alone.
+    They are left out too.
+    """
+    return [s for s in samples if len(s.strokes) == 1 and _moves(s.strokes[0])]
+
+
+def _moves(stroke: np.ndarray) -> bool:
+    """Whether a stroke's points do not all coincide."""
+    pts = np.asarray(stroke)
+    return len(pts) >= 2 and bool(np.any(pts != pts[0]))
 
 
 def _check_n_points(n_points: object) -> int:
