@@ -183,6 +183,32 @@ def test_bad_input_is_refused():
         m.fit(x, y, validation=(x, None), epochs=1, progress=False)
 
 
+def test_latent_mean_path_is_encode_then_decode():
+    # image_to_motion / reconstruct(image) without draws run encode and decode in one
+    # engine call that also reads the images' extremes and restores motion units:
+    # the bits of the separate calls, and the refusals of the checked path.
+    m = model()
+    x, y = pairs(40)
+    m.fit(x, y, epochs=2, progress=False)
+    mu, _ = m.encode(x, "image")
+    assert np.array_equal(m.image_to_motion(x), m.decode(mu, "motion"))
+    assert m.image_to_motion(x).dtype == np.float64
+    assert np.array_equal(m.reconstruct(x, "image"), m.decode(mu, "image"))
+    assert np.array_equal(m.image_to_motion(x[3:4]), m.image_to_motion(x)[3:4])
+    assert np.array_equal(m.image_to_motion(x.tolist()), m.image_to_motion(x))  # lists, float64
+    raw = model()  # no motion statistics yet: standardised units are the units
+    assert np.array_equal(raw.image_to_motion(x), raw.decode(raw.encode(x, "image")[0], "motion"))
+    for bad, match in [(np.nan, "NaN"), (np.inf, "NaN or Inf"), (1.5, "<= 1"), (-0.5, ">= 0")]:
+        b = x.copy()
+        b[7, 5] = bad
+        with pytest.raises(ValueError, match=match):
+            m.image_to_motion(b)
+    with pytest.raises(ValueError, match=r"images: expected shape"):
+        m.image_to_motion(np.zeros((2, 35)))
+    with pytest.raises(ValueError, match="empty"):
+        m.image_to_motion(np.zeros((0, 36)))
+
+
 def test_divergence_names_epoch_and_term():
     x, y = pairs(64, 9)
     m = model(lr=1e12)  # one Adam step moves every weight by ~1e12: the next forward overflows
