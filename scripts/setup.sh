@@ -62,10 +62,12 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   fi
 fi
 echo "[setup] building and installing assocvae${extras:+[$extras]}"
-build_args=()
-if has_extra test; then
-  # build the C++ unit tests in the same (incremental) build tree as the wheel
-  build_args=(--config-settings=cmake.define.ASSOCVAE_TESTS=ON)
-fi
+# With the test extra the C++ unit tests are built in the same (incremental)
+# build tree as the wheel, unless ASSOCVAE_WHEEL_CPP_TESTS=0 (scripts/test.sh
+# builds them under the sanitizers instead). Always said, since the tree's
+# CMake cache would keep an earlier ON.
+wheel_tests=OFF
+if has_extra test && [ "${ASSOCVAE_WHEEL_CPP_TESTS:-1}" = 1 ]; then wheel_tests=ON; fi
+build_args=(--config-settings=cmake.define.ASSOCVAE_TESTS=$wheel_tests)
 python -m pip install -q --no-build-isolation "${build_args[@]}" ".${extras:+[$extras]}"
 echo "$want" > "$stamp"

@@ -5,23 +5,29 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 t0=$SECONDS
-bash scripts/setup.sh test
+sanitize=1
+[ "${ASSOCVAE_SKIP_SANITIZE:-0}" = 1 ] && sanitize=0
+# The C++ unit tests are compiled once: under the sanitizers when they run
+# (the wheel's build tree then builds the package only), else in the wheel's tree.
+ASSOCVAE_WHEEL_CPP_TESTS=$((1 - sanitize)) bash scripts/setup.sh test
 echo "[test] set-up and build: $((SECONDS - t0)) s"
 source .venv/bin/activate
 
 echo "[test] style and types (ruff, clang-format, cmake-format, mypy)"
 bash scripts/lint.sh
 
-echo "[test] C++ unit tests (at $((SECONDS - t0)) s)"
-# built by setup.sh in the wheel's build tree (build/<wheel tag>)
-tree="$(python -c 'import sys,sysconfig; v="".join(map(str,sys.version_info[:2])); print(f"build/cp{v}-cp{v}-" + sysconfig.get_platform().replace("-","_").replace(".","_"))')"
-ctest --test-dir "$tree" --output-on-failure
+if [ "$sanitize" = 0 ]; then
+  echo "[test] C++ unit tests (at $((SECONDS - t0)) s)"
+  # built by setup.sh in the wheel's build tree (build/<wheel tag>)
+  tree="$(python -c 'import sys,sysconfig; v="".join(map(str,sys.version_info[:2])); print(f"build/cp{v}-cp{v}-" + sysconfig.get_platform().replace("-","_").replace(".","_"))')"
+  ctest --test-dir "$tree" --output-on-failure
+fi
 
 san_pid=""
 san_log=build/sanitize.log
-if [ "${ASSOCVAE_SKIP_SANITIZE:-0}" != 1 ]; then
-  # A second build of the engine with ASan+UBSan (about 8 CPU-minutes uncached;
-  # ccache keeps it), then the C++ tests under it. It runs beside the Python
+if [ "$sanitize" = 1 ]; then
+  # A build of the engine and the C++ tests with ASan+UBSan (about 7
+  # CPU-minutes uncached; ccache keeps it), then the tests under it. It runs beside the Python
   # tests and the docs, which leave a core idle for much of their time; its
   # output is printed when it ends.
   echo "[test] C++ unit tests under AddressSanitizer + UndefinedBehaviorSanitizer: built and run beside the Python tests (at $((SECONDS - t0)) s)"
