@@ -2,10 +2,11 @@
 instruction-set path (issue 18: measure where the gap to the BLAS peak is).
 
 For every product the engine computes in the paper's networks at batch 64 (forward,
-input gradients A B^T, weight gradients A^T B), in a CEM decode (20 rows) and for large
-squares, the table gives GFLOP/s of the engine's single-thread GEMM on each ISA path
-this CPU has (``avx512``, ``avx2``; ``generic`` with --generic) next to numpy's sgemm
-(OpenBLAS, 1 thread) on the same shape, and the ratio. The engine and numpy run
+input gradients A B^T, weight gradients A^T B), in a CEM decode (20 rows), in one
+image's encoder (one row) and for large squares, the table gives GFLOP/s of the
+engine's single-thread GEMM on each ISA path this CPU has (``avx512``, ``avx2``;
+``generic`` with --generic) next to numpy's sgemm (OpenBLAS, 1 thread) on the same
+shape, and the ratio. The engine and numpy run
 alternately in one process, so load from other jobs slows both alike; each figure is
 the best of --repeats. The header gives the processor, load and the BLAS peak on
 2048^3 (benchmarks/machine.py), the footer the load after.
@@ -53,6 +54,9 @@ def other_shapes():
     H = NETS["image"][1]
     dec = [Z, *reversed(H), IMG]
     out = [(f"CEM decode {a}->{c}", CEM_ROWS, c, a, False, False) for a, c in zip(dec[:-1], dec[1:])]
+    # one image -> motion: one-row products, bound by reading the weights (GB/s = 2 x GFLOP/s)
+    enc = [IMG, *H, 2 * Z]
+    out += [(f"one image, encode {a}->{c}", 1, c, a, False, False) for a, c in zip(enc[:-1], enc[1:])]
     out += [(f"square {n}", n, n, n, False, False) for n in (512, 1536)]
     return out
 
