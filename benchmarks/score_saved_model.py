@@ -3,13 +3,15 @@ with the pipeline's own metric functions -- for a run that has not reached its e
 stage yet (e.g. the paper preset, whose report comes only after all its seeds).
 
 Run:  PYTHONPATH=python python benchmarks/score_saved_model.py --out REPORT [--model vae] [--seed 0]
-      [--preset paper] [--ink-match N]
+      [--preset paper] [--ink-match N] [--gmm diag,full+pca,...] [--json FILE]
 
 The split and the classifier's settings come from the run's configuration (``--preset paper``
 or the default ``RunConfig``); the letter classifier is refitted on that seed's training
 writers, as the pipeline does. Prints the score as JSON and the classifier's accuracy on
 the test images (the coherence ceiling). ``--ink-match N`` scores the motions chosen by N
-iterations of ink matching (:mod:`assocvae.inkmatch`) instead of eq. (6).
+iterations of ink matching (:mod:`assocvae.inkmatch`) instead of eq. (6). ``--gmm``
+also fits those paper baselines (BIC over the run's candidate counts, its EM settings) on
+the seed's training pairs and scores them beside the model, with each fit's seconds.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 from assocvae import experiments
+from assocvae.baselines import VARIANTS, fit_paper_baselines
 from assocvae.data import writer_split_indices
 from assocvae.inkmatch import match_ink
 from assocvae.motions_gen import MotionPairs
@@ -35,7 +38,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--preset", choices=("paper",), default=None, help="the run's preset (default: none)")
     ap.add_argument("--ink-match", type=int, default=0, help="iterations of ink matching (default 0: eq. 6)")
     ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--gmm", default="", help="also fit and score these GMM baselines, e.g. diag,full+pca")
+    ap.add_argument("--json", default=None, help="also write the scores here")
     args = ap.parse_args(argv)
+    variants = [v.strip() for v in args.gmm.split(",") if v.strip()]
+    for v in variants:
+        if v not in VARIANTS:
+            ap.error(f"--gmm: unknown {v!r}; choose from {', '.join(VARIANTS)}")
     out = Path(args.out)
     cfg = RunConfig.paper() if args.preset == "paper" else RunConfig()
     t0 = time.perf_counter()
@@ -52,22 +61,35 @@ def main(argv: list[str] | None = None) -> None:
     name = f"{args.model} (seed {args.seed})" + (
         f", ink-matched ({args.ink_match} iterations)" if args.ink_match else ""
     )
-    score = experiments.score_predictions(
-        name,
-        pred,
-        M,
-        pairs.path[te],
-        features,
-        arm,
-        images=X,
-        labels=labels[te],
-        classifier=clf,
-    )
-    d = score.to_dict()
-    d.pop("settings", None)
-    d["classifier_accuracy_test_images"] = float(np.mean(clf.predict(X) == labels[te]))
-    d["seconds"] = time.perf_counter() - t0
-    print(json.dumps(d, indent=1))
+
+    def scored(label, motions, seconds):
+        score = experiments.score_predictions(
+            label, motions, M, pairs.path[te], features, arm, images=X, labels=labels[te], classifier=clf
+        )
+        d = score.to_dict()
+        d.pop("settings", None)
+        d["classifier_accuracy_test_images"] = float(np.mean(clf.predict(X) == labels[te]))
+        d["seconds"] = seconds
+        print(json.dumps(d, indent=1), flush=True)
+        return d
+
+    results = [scored(name, pred, time.perf_counter() - t0)]
+    for v in variants:
+        t1 = time.perf_counter()
+        bl = fit_paper_baselines(
+            pairs.images[tr],
+            pairs.xm[tr],
+            variants=(v,),
+            **cfg.gmm_settings(),
+            seed=args.seed,
+            threads=args.threads,
+        )[v]
+        fit_s = time.perf_counter() - t1
+        d = scored(f"GMM {v} (seed {args.seed})", bl.predict(X), fit_s)
+        d["components"] = bl.settings.get("n_components")
+        results.append(d)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
 
 
 if __name__ == "__main__":

@@ -201,6 +201,15 @@ class RunConfig:
         base.update(overrides)
         return cls(**base)
 
+    def gmm_settings(self) -> dict[str, Any]:
+        """The keyword settings of :func:`assocvae.baselines.fit_paper_baselines` this run fits its GMMs with."""
+        return dict(
+            candidates_full=self.gmm_full_candidates,
+            candidates_diag=self.gmm_diag_candidates,
+            pca_variance=self.pca_variance,
+            max_iter=self.gmm_max_iter,
+        )
+
     def validate(self) -> RunConfig:
         """Check every setting (type and range); returns ``self``, raises ``ValueError`` naming the setting."""
         if self.source not in ("synthetic", "unipen", "uji"):
@@ -919,10 +928,7 @@ def fit_models(
             baselines = fit_paper_baselines(
                 X[tr],
                 M[tr],
-                candidates_full=cfg.gmm_full_candidates,
-                candidates_diag=cfg.gmm_diag_candidates,
-                pca_variance=cfg.pca_variance,
-                max_iter=cfg.gmm_max_iter,
+                **cfg.gmm_settings(),
                 seed=seed,
                 threads=cfg.threads,
                 progress=cfg.progress,
