@@ -26,10 +26,10 @@ fi
 san_pid=""
 san_log=build/sanitize.log
 if [ "$sanitize" = 1 ]; then
-  # A build of the engine and the C++ tests with ASan+UBSan (about 7
-  # CPU-minutes uncached; ccache keeps it), then the tests under it. It runs beside the Python
-  # tests and the docs, which leave a core idle for much of their time; its
-  # output is printed when it ends.
+  # A build of the engine and the C++ tests with ASan+UBSan (ccache keeps
+  # it), then the tests under it, beside the Python tests and the docs; its
+  # output is printed when it ends. (The whole run is bound by CPU time, so
+  # this saves only what the Python tests leave idle: 13 s on a fresh clone.)
   echo "[test] C++ unit tests under AddressSanitizer + UndefinedBehaviorSanitizer: built and run beside the Python tests (at $((SECONDS - t0)) s)"
   mkdir -p build
   bash scripts/sanitize.sh > "$san_log" 2>&1 &

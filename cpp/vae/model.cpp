@@ -130,7 +130,6 @@ WorkspaceT<T> ModelT<T>::make_workspace(int max_rows) const {
   ASSOCVAE_CHECK(max_rows >= 1, "max_rows must be >= 1, got ", max_rows);
   WorkspaceT<T> ws;
   ws.max_rows_ = max_rows;
-  ws.width_ = max_width_;
   ws.signature_ = signature_;
   const std::size_t act = static_cast<std::size_t>(max_rows) * max_width_;
   ws.a_.assign(act, T(0));
@@ -151,9 +150,8 @@ template <typename T>
 WorkspaceT<T>& ModelT<T>::thread_workspace(int rows) const {
   constexpr std::size_t kKept = 4;
   thread_local std::vector<WorkspaceT<T>> kept;
-  auto it = std::find_if(kept.begin(), kept.end(), [&](const WorkspaceT<T>& w) {
-    return w.signature_ == signature_ && w.width_ == max_width_;
-  });
+  auto it = std::find_if(kept.begin(), kept.end(),
+                         [&](const WorkspaceT<T>& w) { return w.signature_ == signature_; });
   if (it == kept.end() || it->max_rows_ < rows) {
     if (it != kept.end()) kept.erase(it);
     if (kept.size() >= kKept) kept.pop_back();
@@ -324,15 +322,15 @@ void ModelT<T>::decode_rows(Modality m, const T* z, std::ptrdiff_t n, T* out, bo
 template <typename T>
 void ModelT<T>::cross_rows(Modality src, Modality dst, const T* x, std::ptrdiff_t n, T* out,
                            bool logits, int threads) const {
-  const int Din = input_dim(src), Dout = input_dim(dst), d = latent_dim();
+  const int Din = input_dim(src), Dout = input_dim(dst);
   row_blocks(n, threads, kParallelRows, [&](std::ptrdiff_t b, std::ptrdiff_t e) {
-    const int rows = block_rows(b, e);
-    auto& ws = thread_workspace(rows);
-    std::vector<T> mean(static_cast<std::size_t>(rows) * d), log_var(mean.size());
-    for (std::ptrdiff_t r = b; r < e; r += rows) {
-      const int k = static_cast<int>(std::min<std::ptrdiff_t>(rows, e - r));
-      encode(src, x + r * Din, k, mean.data(), log_var.data(), ws);
-      decode(dst, mean.data(), k, out + r * Dout, ws, logits);
+    auto& ws = thread_workspace(block_rows(b, e));
+    // the means go to the workspace's latent rows (z_) and the log-variances
+    // to its lat_, which forward() leaves alone, as elbo() does
+    for (std::ptrdiff_t r = b; r < e; r += ws.max_rows_) {
+      const int k = static_cast<int>(std::min<std::ptrdiff_t>(ws.max_rows_, e - r));
+      encode(src, x + r * Din, k, ws.z_.data(), ws.lat_.data(), ws);
+      decode(dst, ws.z_.data(), k, out + r * Dout, ws, logits);
     }
   });
 }

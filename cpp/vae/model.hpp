@@ -86,7 +86,6 @@ class WorkspaceT {
  private:
   friend class ModelT<T>;
   int max_rows_ = 0;
-  int width_ = 0;  // widest layer of the architecture it was made for
   std::size_t signature_ = 0;
   std::vector<T> a_, b_, lat_, z_, pack_;
 };
