@@ -363,7 +363,15 @@ def run_set(name: str, cfg, work: Path, args, torch, models, log) -> dict:
         model = make_peer(torch, models, peer, cfg.latent_dim, X0.shape[1], M0.shape[1], weights, args.private, warmup)
         train_peer(torch, model, X0, M0, X0, M0, epochs=1, patience=None, batch_size=cfg.batch_size, lr=cfg.lr, seed=0)
     per_seed = []
+    judge = None
     for seed in args.seeds:
+        ckpt = seed_checkpoint(work, cfg, args, seed)
+        if ckpt.exists():  # a run stopped after this seed: its rows are kept, not trained again
+            saved = json.loads(ckpt.read_text())
+            per_seed.append(saved["rows"])
+            judge = saved["judge"]
+            log(f"  seed {seed}: read from {ckpt} (delete it to train this seed again)")
+            continue
         torch.manual_seed(seed)
         np.random.seed(seed)
         load = os.getloadavg()[0]
@@ -437,13 +445,15 @@ def run_set(name: str, cfg, work: Path, args, torch, models, log) -> dict:
                 row["load_at_seed_start"] = load
             rows[s.name] = row
         per_seed.append(rows)
+        judge = fitted.judge
+        write_json(ckpt, {"seed": seed, "judge": judge, "rows": rows})
     after = machine_info()
     log(f"after: {machine_line(after)}")
     return {
         "set": name,
         "pairs": len(pairs),
         "n_test": per_seed[0][OURS]["n_test"],
-        "judge": fitted.judge,
+        "judge": judge,
         "seeds": list(args.seeds),
         "per_seed": per_seed,
         "machine_before": before,
@@ -553,10 +563,38 @@ def markdown(results: dict, command: str | None = None) -> str:
     return "\n".join(out) + "\n"
 
 
+def write_json(path, obj) -> None:
+    """Write ``obj`` as JSON atomically (a stopped run leaves the old file or the new one)."""
+    from assocvae._io import atomic_write
+
+    text = json.dumps(obj, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+    atomic_write(path, lambda f: f.write(text.encode()))
+
+
 def save(results: dict, path) -> None:
     if path:
-        with open(path, "w") as f:
-            json.dump(results, f, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+        write_json(path, results)
+
+
+def seed_checkpoint(work: Path, cfg, args, seed: int) -> Path:
+    """Where one seed's scored rows are kept, named by everything that changes them.
+
+    A run stopped part-way and started again with the same arguments reads the seeds it
+    finished from here; any change of data, budget or models gives another name."""
+    import hashlib
+
+    from assocvae import __version__
+
+    key = {
+        "cfg": {k: str(v) for k, v in sorted(dataclasses.asdict(cfg).items())},
+        "models": list(args.models),
+        "peer_weights": args.peer_weights,
+        "peer_warmup": args.peer_warmup,
+        "private": args.private,
+        "version": __version__,
+    }
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+    return work / "seeds" / f"seed{seed}_{digest}.json"
 
 
 def default_root() -> Path:
