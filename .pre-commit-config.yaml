@@ -20,7 +20,7 @@ repos:
         name: clang-format
         entry: clang-format -i
         language: system
-        types_or: [c++]
+        files: ^(cpp|python/bindings)/.*\.(cpp|hpp|inc)$
       - id: cmake-format
         name: cmake-format
         entry: .venv/bin/cmake-format -c .cmake-format.yaml -i

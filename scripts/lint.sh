@@ -11,7 +11,7 @@ BIN="${VENV_BIN:-.venv/bin}"
 fix=0
 [ "${1:-}" = "--fix" ] && fix=1
 py=(python tests benchmarks docs)
-mapfile -t cxx < <(git ls-files 'cpp/*.cpp' 'cpp/*.hpp' 'python/bindings/*.cpp' 'python/bindings/*.hpp')
+mapfile -t cxx < <(git ls-files 'cpp/*.cpp' 'cpp/*.hpp' 'cpp/*.inc' 'python/bindings/*.cpp' 'python/bindings/*.hpp')
 mapfile -t cmk < <(git ls-files 'CMakeLists.txt' '*/CMakeLists.txt')
 if [ "$fix" = 1 ]; then
   "$BIN/ruff" check --fix "${py[@]}"

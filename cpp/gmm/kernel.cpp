@@ -15,6 +15,8 @@
     !defined(ASSOCVAE_GMM_NO_DISPATCH)
 #define ASSOCVAE_GMM_X86_DISPATCH 1
 #include <immintrin.h>
+
+#include "common/lanes.hpp"
 #if !defined(__AVX2__)
 // Builds compiled for AVX2 use Eigen rather than the AVX2 kernel (the
 // AVX-512 kernel is still chosen where the CPU has it).
@@ -257,159 +259,11 @@ constexpr double kExpTaylor13[] = {1.0 / 6227020800.0,
                                    1.0,
                                    1.0};
 
-// e^x for x <= 709 (NaN propagates): x = n ln2 + r, |r| <= ln2/2, e^r by
-// its degree-13 Taylor polynomial (truncation below 5e-18), scaled by 2^n
-// with scalef. Below -708 (where e^x is subnormal) the result is 0:
-// producing subnormals costs a micro-code assist per lane, and these terms
-// cannot change a sum that holds e^0 = 1.
-__attribute__((target("avx512f"))) inline __m512d exp_avx512(__m512d x) {
-  const __mmask8 normal = _mm512_cmp_pd_mask(x, _mm512_set1_pd(-708.0), _CMP_NLT_UQ);
-  x = _mm512_max_pd(_mm512_set1_pd(-708.0), x);  // second operand: NaN passes
-  x = _mm512_min_pd(_mm512_set1_pd(709.0), x);
-  const __m512d n = _mm512_roundscale_pd(_mm512_mul_pd(x, _mm512_set1_pd(1.4426950408889634074)),
-                                         _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-  __m512d r = _mm512_fnmadd_pd(n, _mm512_set1_pd(6.93147180369123816490e-01), x);
-  r = _mm512_fnmadd_pd(n, _mm512_set1_pd(1.90821492927058770002e-10), r);
-  __m512d p = _mm512_set1_pd(kExpTaylor13[0]);
-#pragma GCC unroll 14
-  for (int i = 1; i < 14; ++i) p = _mm512_fmadd_pd(p, r, _mm512_set1_pd(kExpTaylor13[i]));
-  return _mm512_maskz_scalef_pd(normal, p, n);
-}
-
-inline __mmask8 tail_mask(std::ptrdiff_t left) {
-  return static_cast<__mmask8>(left >= 8 ? 0xFF : (1u << left) - 1u);
-}
-
-// One row of the epilogue (see estep_rows); false when the row's maximum is
-// not finite, with the row left for the scalar code (the affine step done).
-__attribute__((target("avx512f"))) bool estep_row_avx512(double* o, std::ptrdiff_t K,
-                                                         const double* c, const double* ld,
-                                                         const double* lw, double cst, int mode,
-                                                         double& lse) {
-  const __m512d half = _mm512_set1_pd(-0.5), vcst = _mm512_set1_pd(cst);
-  __m512d vmax = _mm512_set1_pd(-std::numeric_limits<double>::infinity());
-  for (std::ptrdiff_t k = 0; k < K; k += 8) {
-    const __mmask8 msk = tail_mask(K - k);
-    __m512d v = _mm512_maskz_loadu_pd(msk, o + k);
-    if (c) {
-      // -0.5 (o + c) - cst - ld + lw, left to right.
-      v = _mm512_mul_pd(_mm512_add_pd(v, _mm512_maskz_loadu_pd(msk, c + k)), half);
-      v = _mm512_sub_pd(v, vcst);
-      v = _mm512_sub_pd(v, _mm512_maskz_loadu_pd(msk, ld + k));
-      v = _mm512_add_pd(v, _mm512_maskz_loadu_pd(msk, lw + k));
-      _mm512_mask_storeu_pd(o + k, msk, v);
-    }
-    vmax = _mm512_mask_max_pd(vmax, msk, vmax, v);
-  }
-  const double m = _mm512_reduce_max_pd(vmax);
-  if (!std::isfinite(m)) return false;
-  const __m512d vm = _mm512_set1_pd(m);
-  __m512d acc = _mm512_setzero_pd();
-  for (std::ptrdiff_t k = 0; k < K; k += 8) {
-    const __mmask8 msk = tail_mask(K - k);
-    const __m512d e = exp_avx512(_mm512_sub_pd(_mm512_maskz_loadu_pd(msk, o + k), vm));
-    acc = _mm512_mask_add_pd(acc, msk, acc, e);
-    if (mode == 2) _mm512_mask_storeu_pd(o + k, msk, e);
-  }
-  const double sum = _mm512_reduce_add_pd(acc);
-  const double s = m + std::log(sum);
-  lse = s;
-  if (mode == 1) {
-    const __m512d vs = _mm512_set1_pd(s);
-    for (std::ptrdiff_t k = 0; k < K; k += 8) {
-      const __mmask8 msk = tail_mask(K - k);
-      _mm512_mask_storeu_pd(o + k, msk, _mm512_sub_pd(_mm512_maskz_loadu_pd(msk, o + k), vs));
-    }
-  } else if (mode == 2) {
-    // r = e^(o - m) / sum; below e^-690 (about 2.3e-300) set to zero, as
-    // the scalar code does with o - lse < -690.
-    const __m512d inv = _mm512_set1_pd(1.0 / sum), tiny = _mm512_set1_pd(std::exp(-690.0));
-    for (std::ptrdiff_t k = 0; k < K; k += 8) {
-      const __mmask8 msk = tail_mask(K - k);
-      const __m512d r = _mm512_mul_pd(_mm512_maskz_loadu_pd(msk, o + k), inv);
-      const __mmask8 keep = _mm512_mask_cmp_pd_mask(msk, r, tiny, _CMP_NLT_UQ);
-      _mm512_mask_storeu_pd(o + k, msk, _mm512_maskz_mov_pd(keep, r));
-    }
-  }
-  return true;
-}
-
-// exp_avx512 on 4 lanes (2^n by the exponent bits; 0 below -708).
-__attribute__((target("avx2,fma"))) inline __m256d exp_avx2(__m256d x) {
-  const __m256d normal = _mm256_cmp_pd(x, _mm256_set1_pd(-708.0), _CMP_NLT_UQ);
-  x = _mm256_max_pd(_mm256_set1_pd(-708.0), x);  // second operand: NaN passes
-  x = _mm256_min_pd(_mm256_set1_pd(709.0), x);
-  const __m256d n = _mm256_round_pd(_mm256_mul_pd(x, _mm256_set1_pd(1.4426950408889634074)),
-                                    _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-  __m256d r = _mm256_fnmadd_pd(n, _mm256_set1_pd(6.93147180369123816490e-01), x);
-  r = _mm256_fnmadd_pd(n, _mm256_set1_pd(1.90821492927058770002e-10), r);
-  __m256d p = _mm256_set1_pd(kExpTaylor13[0]);
-#pragma GCC unroll 14
-  for (int i = 1; i < 14; ++i) p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(kExpTaylor13[i]));
-  const __m256i e = _mm256_slli_epi64(
-      _mm256_add_epi64(_mm256_cvtepi32_epi64(_mm256_cvtpd_epi32(n)), _mm256_set1_epi64x(1023)), 52);
-  return _mm256_and_pd(normal, _mm256_mul_pd(p, _mm256_castsi256_pd(e)));
-}
-
-__attribute__((target("avx2"))) inline __m256i tail_mask4(std::ptrdiff_t left) {
-  return _mm256_cmpgt_epi64(_mm256_set1_epi64x(left), _mm256_setr_epi64x(0, 1, 2, 3));
-}
-
-// estep_row_avx512 on 4 lanes (the same steps, in the same order per lane).
-__attribute__((target("avx2,fma"))) bool estep_row_avx2(double* o, std::ptrdiff_t K,
-                                                        const double* c, const double* ld,
-                                                        const double* lw, double cst, int mode,
-                                                        double& lse) {
-  const __m256d half = _mm256_set1_pd(-0.5), vcst = _mm256_set1_pd(cst);
-  const __m256d ninf = _mm256_set1_pd(-std::numeric_limits<double>::infinity());
-  __m256d vmax = ninf;
-  for (std::ptrdiff_t k = 0; k < K; k += 4) {
-    const __m256i mi = tail_mask4(K - k);
-    const __m256d msk = _mm256_castsi256_pd(mi);
-    __m256d v = _mm256_maskload_pd(o + k, mi);
-    if (c) {
-      // -0.5 (o + c) - cst - ld + lw, left to right.
-      v = _mm256_mul_pd(_mm256_add_pd(v, _mm256_maskload_pd(c + k, mi)), half);
-      v = _mm256_sub_pd(v, vcst);
-      v = _mm256_sub_pd(v, _mm256_maskload_pd(ld + k, mi));
-      v = _mm256_add_pd(v, _mm256_maskload_pd(lw + k, mi));
-      _mm256_maskstore_pd(o + k, mi, v);
-    }
-    vmax = _mm256_blendv_pd(vmax, _mm256_max_pd(vmax, v), msk);
-  }
-  alignas(32) double t[4];
-  _mm256_store_pd(t, vmax);
-  const double m = std::max(std::max(t[0], t[1]), std::max(t[2], t[3]));
-  if (!std::isfinite(m)) return false;
-  const __m256d vm = _mm256_set1_pd(m);
-  __m256d acc = _mm256_setzero_pd();
-  for (std::ptrdiff_t k = 0; k < K; k += 4) {
-    const __m256i mi = tail_mask4(K - k);
-    const __m256d e = _mm256_and_pd(_mm256_castsi256_pd(mi),
-                                    exp_avx2(_mm256_sub_pd(_mm256_maskload_pd(o + k, mi), vm)));
-    acc = _mm256_add_pd(acc, e);
-    if (mode == 2) _mm256_maskstore_pd(o + k, mi, e);
-  }
-  _mm256_store_pd(t, acc);
-  const double sum = (t[0] + t[1]) + (t[2] + t[3]);
-  const double s = m + std::log(sum);
-  lse = s;
-  if (mode == 1) {
-    const __m256d vs = _mm256_set1_pd(s);
-    for (std::ptrdiff_t k = 0; k < K; k += 4) {
-      const __m256i mi = tail_mask4(K - k);
-      _mm256_maskstore_pd(o + k, mi, _mm256_sub_pd(_mm256_maskload_pd(o + k, mi), vs));
-    }
-  } else if (mode == 2) {
-    const __m256d inv = _mm256_set1_pd(1.0 / sum), tiny = _mm256_set1_pd(std::exp(-690.0));
-    for (std::ptrdiff_t k = 0; k < K; k += 4) {
-      const __m256i mi = tail_mask4(K - k);
-      const __m256d r = _mm256_mul_pd(_mm256_maskload_pd(o + k, mi), inv);
-      _mm256_maskstore_pd(o + k, mi, _mm256_and_pd(_mm256_cmp_pd(r, tiny, _CMP_NLT_UQ), r));
-    }
-  }
-  return true;
-}
+// The E-step row epilogue, one body (estep_lanes.inc) per instruction set.
+#define ASSOCVAE_LANES_BODY "gmm/estep_lanes.inc"
+#define ASSOCVAE_LANES_512 lanes::F64x8
+#define ASSOCVAE_LANES_256 lanes::F64x4
+#include "common/lanes_each_isa.hpp"
 
 // accumulate_moments on 4 lanes, multiplies and adds unfused as in the
 // portable loop (the same sums).
@@ -453,7 +307,7 @@ __attribute__((target("avx512f"))) void accumulate_moments_avx512(
       double* a = s1 + static_cast<std::ptrdiff_t>(col[e]) * ls;
       double* b = s2 + static_cast<std::ptrdiff_t>(col[e]) * ls;
       for (std::ptrdiff_t d = 0; d < w; d += 8) {
-        const __mmask8 msk = tail_mask(w - d);
+        const __mmask8 msk = lanes::F64x8::first(w - d);
         const __m512d xv = _mm512_maskz_loadu_pd(msk, x + d);
         _mm512_mask_storeu_pd(
             a + d, msk, _mm512_add_pd(_mm512_maskz_loadu_pd(msk, a + d), _mm512_mul_pd(v, xv)));
@@ -534,7 +388,7 @@ __attribute__((target("avx512f"))) void abt_sq_avx512(const double* X, std::ptrd
       std::ptrdiff_t cnt = 0;
       for (std::ptrdiff_t q = 0; q < words; ++q) w[q] = 0;
       for (std::ptrdiff_t d = 0; d < D; d += 8) {
-        const __mmask8 msk = tail_mask(D - d);
+        const __mmask8 msk = lanes::F64x8::first(D - d);
         const __mmask8 nz =
             _mm512_mask_cmp_pd_mask(msk, _mm512_maskz_loadu_pd(msk, x + d), zero, _CMP_NEQ_UQ);
         w[d / 64] |= static_cast<std::uint64_t>(nz) << (d % 64);
@@ -846,7 +700,7 @@ void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ld
   if (cpu_has_avx512()) {
     for (std::ptrdiff_t i = 0; i < n; ++i) {
       double* o = O + i * ldo;
-      if (!estep_row_avx512(o, K, c, ld, lw, cst, mode, lse[i]))
+      if (!avx512::estep_row(o, K, c, ld, lw, cst, mode, lse[i]))
         estep_row_generic(o, K, mode, lse[i]);
     }
     return;
@@ -854,7 +708,7 @@ void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ld
   if (cpu_supports(SimdLevel::Avx2)) {
     for (std::ptrdiff_t i = 0; i < n; ++i) {
       double* o = O + i * ldo;
-      if (!estep_row_avx2(o, K, c, ld, lw, cst, mode, lse[i]))
+      if (!avx2::estep_row(o, K, c, ld, lw, cst, mode, lse[i]))
         estep_row_generic(o, K, mode, lse[i]);
     }
     return;

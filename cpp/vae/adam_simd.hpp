@@ -1,6 +1,6 @@
-// The Adam update of 16 floats with AVX-512 and of 8 with AVX2/FMA (and the
-// AVX2 lane mask), shared
-// by the element-wise optimiser (simd.cpp) and the weight-gradient GEMM that
+// The Adam update of 16 floats with AVX-512 and of 8 with AVX2/FMA
+// (simd::adam, overloaded by vector width; and the AVX2 lane mask), shared by
+// the element-wise optimiser (simd.cpp) and the weight-gradient GEMM that
 // applies Adam in its epilogue (gemm.cpp), so both give bit-identical
 // parameters on each path. Include only from translation units that compile
 // x86 vector code behind target attributes (no Eigen there).
@@ -8,6 +8,7 @@
 
 #include <immintrin.h>
 
+#include "common/lanes.hpp"
 #include "vae/gemm.hpp"
 
 // GCC 12 flags the intrinsics' own undefined placeholders (spurious).
@@ -19,8 +20,8 @@ namespace assocvae::vae::simd {
 
 /// The AVX2 lane mask of the first w lanes of 8 (w <= 0: none, w >= 8: all),
 /// for masked loads and stores of a partial vector.
-__attribute__((target("avx2"))) inline __m256i lanes_below(int w) {
-  return _mm256_cmpgt_epi32(_mm256_set1_epi32(w), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+__attribute__((target("avx2,fma"))) inline __m256i lanes_below(int w) {
+  return lanes::F32x8::first(w);
 }
 
 /// m1 = b1 m0 + (1-b1) g; v1 = b2 v0 + (1-b2) g^2; returns
@@ -28,9 +29,9 @@ __attribute__((target("avx2"))) inline __m256i lanes_below(int w) {
 /// from rsqrt14 refined by one Newton step (0 for v = 0), 1 / den from rcp14
 /// refined by one Newton step: about 1e-7 relative error, in 16 vector
 /// operations, much cheaper than vsqrtps + vdivps.
-__attribute__((target("avx512f"))) inline __m512 adam16(const AdamStep& s, __m512 g, __m512 m0,
-                                                        __m512 v0, __m512 p0, __m512& m1,
-                                                        __m512& v1) {
+__attribute__((target("avx512f"))) inline __m512 adam(const AdamStep& s, __m512 g, __m512 m0,
+                                                      __m512 v0, __m512 p0, __m512& m1,
+                                                      __m512& v1) {
   m1 = _mm512_fmadd_ps(g, _mm512_set1_ps(1.0f - s.b1), _mm512_mul_ps(_mm512_set1_ps(s.b1), m0));
   v1 = _mm512_fmadd_ps(_mm512_mul_ps(g, g), _mm512_set1_ps(1.0f - s.b2),
                        _mm512_mul_ps(_mm512_set1_ps(s.b2), v0));
@@ -45,12 +46,12 @@ __attribute__((target("avx512f"))) inline __m512 adam16(const AdamStep& s, __m51
   return _mm512_fnmadd_ps(_mm512_mul_ps(_mm512_set1_ps(s.step), m1), q, p0);
 }
 
-/// As adam16 on 8 lanes, with an exact square root and division; every
+/// As the 16-lane adam on 8 lanes, with an exact square root and division; every
 /// multiply-add is an explicit FMA, so the result does not depend on what the
 /// compiler contracts.
-__attribute__((target("avx2,fma"))) inline __m256 adam8(const AdamStep& s, __m256 g, __m256 m0,
-                                                        __m256 v0, __m256 p0, __m256& m1,
-                                                        __m256& v1) {
+__attribute__((target("avx2,fma"))) inline __m256 adam(const AdamStep& s, __m256 g, __m256 m0,
+                                                       __m256 v0, __m256 p0, __m256& m1,
+                                                       __m256& v1) {
   m1 = _mm256_fmadd_ps(g, _mm256_set1_ps(1.0f - s.b1), _mm256_mul_ps(_mm256_set1_ps(s.b1), m0));
   v1 = _mm256_fmadd_ps(_mm256_mul_ps(g, g), _mm256_set1_ps(1.0f - s.b2),
                        _mm256_mul_ps(_mm256_set1_ps(s.b2), v0));

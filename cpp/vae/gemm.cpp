@@ -69,60 +69,20 @@ void kernel_generic(int kc, const T* a, const T* b, int ldb, T* c, int ldc, bool
 }
 
 #ifdef ASSOCVAE_X86
+// Where the kernels' finished tiles go (StoreC, AdamTile), one body
+// (tile_store_lanes.inc) per instruction set.
+#define ASSOCVAE_LANES_BODY "vae/tile_store_lanes.inc"
+#define ASSOCVAE_LANES_512 lanes::F32x16
+#define ASSOCVAE_LANES_256 lanes::F32x8
+#include "common/lanes_each_isa.hpp"
+
 // The AVX2 in-place driver's micro-kernel: MR x (8 NV) tile over depth kc,
 // op(A)(i, p) at a[i * si + p * sp] (in place: si = lda, sp = 1; a packed
 // tile: si = 1, sp = MR), B rows at b + p * ldb. MASKED loads B under a
 // column mask (cols < 8 NV), so a partial panel is read in place. Each
 // element is one FMA chain over p whatever MR and the edge. The finished tile
-// goes to out.store(row, vector, value, mask, full) (StoreC256 or
-// AdamTile256).
-struct StoreC256 {
-  float* c;
-  int ldc;
-  bool acc;
-  __attribute__((target("avx2,fma"))) void store(int i, int v, __m256 x, __m256i mk,
-                                                 bool full) const {
-    float* ci = c + static_cast<std::ptrdiff_t>(i) * ldc + 8 * v;
-    if (full) {
-      if (acc) x = _mm256_add_ps(_mm256_loadu_ps(ci), x);
-      _mm256_storeu_ps(ci, x);
-    } else {
-      if (acc) x = _mm256_add_ps(_mm256_maskload_ps(ci, mk), x);
-      _mm256_maskstore_ps(ci, mk, x);
-    }
-  }
-};
-
-// The tile is a gradient: Adam (simd::adam8, as the element-wise update)
-// updates p, m, v (laid out like the tile, row stride ld); nothing else is
-// written.
-struct AdamTile256 {
-  float* p;
-  float* m;
-  float* v;
-  int ld;
-  const AdamStep* s;
-  __attribute__((target("avx2,fma"))) void store(int i, int vec, __m256 g, __m256i mk,
-                                                 bool full) const {
-    const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i) * ld + 8 * vec;
-    __m256 m1, v1;
-    if (full) {
-      const __m256 p1 = simd::adam8(*s, g, _mm256_loadu_ps(m + o), _mm256_loadu_ps(v + o),
-                                    _mm256_loadu_ps(p + o), m1, v1);
-      _mm256_storeu_ps(m + o, m1);
-      _mm256_storeu_ps(v + o, v1);
-      _mm256_storeu_ps(p + o, p1);
-    } else {
-      const __m256 p1 =
-          simd::adam8(*s, g, _mm256_maskload_ps(m + o, mk), _mm256_maskload_ps(v + o, mk),
-                      _mm256_maskload_ps(p + o, mk), m1, v1);
-      _mm256_maskstore_ps(m + o, mk, m1);
-      _mm256_maskstore_ps(v + o, mk, v1);
-      _mm256_maskstore_ps(p + o, mk, p1);
-    }
-  }
-};
-
+// goes to out.store(row, vector, value, mask, full) (avx2::StoreC or
+// avx2::AdamTile).
 template <int MR, int NV, bool MASKED, typename Out>
 __attribute__((target("avx2,fma"))) void kernel256(int kc, const float* a, int si, int sp,
                                                    const float* b, int ldb, const Out& out,
@@ -213,7 +173,7 @@ __attribute__((target("avx2,fma"))) void gemv256(int kc, const float* a, const f
       gemv256_steps<4>(a + p, bj + static_cast<std::ptrdiff_t>(p) * ldb, ldb, full, part, mk, t);
     for (; p < kc; ++p)
       gemv256_steps<1>(a + p, bj + static_cast<std::ptrdiff_t>(p) * ldb, ldb, full, part, mk, t);
-    const StoreC256 out{c + j0, 0, acc};
+    const avx2::StoreC out{c + j0, 0, acc};
     for (int v = 0; v < vecs; ++v) out.store(0, v, _mm256_load_ps(t + 8 * v), mk, v < full);
   }
 }
@@ -239,47 +199,6 @@ __attribute__((target("avx2,fma"))) void tile256(int rows, int kc, const float* 
 // shape chosen for a call. A is a packed micro-panel (MR values per depth
 // step) or, with lda > 0, read in place: row i at a + i * lda. The finished
 // tile goes to out.store(row, vector, value, mask, full).
-struct StoreC {
-  float* c;
-  int ldc;
-  bool acc;
-  __attribute__((target("avx512f"))) void store(int i, int v, __m512 x, __mmask16 mk,
-                                                bool full) const {
-    float* ci = c + static_cast<std::ptrdiff_t>(i) * ldc + 16 * v;
-    if (full) {
-      if (acc) x = _mm512_add_ps(_mm512_loadu_ps(ci), x);
-      _mm512_storeu_ps(ci, x);
-    } else {
-      if (acc) x = _mm512_add_ps(_mm512_maskz_loadu_ps(mk, ci), x);
-      _mm512_mask_storeu_ps(ci, mk, x);
-    }
-  }
-};
-
-// The tile is a gradient: Adam updates p, m, v (laid out like the tile, row
-// stride ld) with it; nothing else is written. (Software prefetching of the
-// next tile's parameters was tried and measured slower.)
-struct AdamTileOut {
-  float* p;
-  float* m;
-  float* v;
-  int ld;
-  const AdamStep* s;
-  // Masked loads and stores throughout (an all-ones mask costs the same), so
-  // each row vector compiles to one short branch-free sequence.
-  __attribute__((target("avx512f"))) void store(int i, int vec, __m512 g, __mmask16 mk,
-                                                bool) const {
-    const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(i) * ld + 16 * vec;
-    __m512 m1, v1;
-    const __m512 p1 =
-        simd::adam16(*s, g, _mm512_maskz_loadu_ps(mk, m + o), _mm512_maskz_loadu_ps(mk, v + o),
-                     _mm512_maskz_loadu_ps(mk, p + o), m1, v1);
-    _mm512_mask_storeu_ps(m + o, mk, m1);
-    _mm512_mask_storeu_ps(v + o, mk, v1);
-    _mm512_mask_storeu_ps(p + o, mk, p1);
-  }
-};
-
 template <int MR, int NV, typename Out>
 __attribute__((target("avx512f"))) inline void kernel512(int kc, const float* a, int lda,
                                                          const float* b, int ldb, const Out& out,
@@ -443,8 +362,8 @@ constexpr int kMR256 = 6;  // the AVX2 driver's largest tile height
 constexpr int kMC256 = 16 * kMR256;
 static_assert(kMC256 <= kMC, "pack buffer too small");
 
-// Runs the R-row kernel for R = rows (1 <= rows <= kMR512); Out is StoreC
-// or AdamTileOut.
+// Runs the R-row kernel for R = rows (1 <= rows <= kMR512); Out is
+// avx512::StoreC or avx512::AdamTile.
 template <int NV, int R, typename Out>
 __attribute__((target("avx512f"))) inline void tile512(int rows, int kc, const float* a, int lda,
                                                        const float* b, int ldb, const Out& out,
@@ -498,7 +417,7 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
   float* pb = pa + kMC * kKC;
   for (int p0 = 0; p0 < k; p0 += kcb) {
     const int kc = std::min(kcb, k - p0);
-    const StoreC out0{c, ldc, accumulate || p0 > 0};
+    const avx512::StoreC out0{c, ldc, accumulate || p0 > 0};
     if (tb) pack_b<float, NR>(true, b, ldb, n, p0, kc, pb);
     for (int i0 = 0; i0 < m; i0 += kMC512) {
       const int mc = std::min(kMC512, m - i0);
@@ -511,7 +430,7 @@ __attribute__((target("avx512f"))) void driver512(bool ta, bool tb, int m, int n
         const int bld = tb ? NR : ldb;
         for (int ip = 0; ip < mc; ip += mr) {
           const int rows = std::min(mr, mc - ip);
-          StoreC out = out0;
+          avx512::StoreC out = out0;
           out.c = c + static_cast<std::ptrdiff_t>(i0 + ip) * ldc + jp;
           const float* ap = ta ? pa + static_cast<std::ptrdiff_t>(ip) * kc
                                : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda + p0;
@@ -554,7 +473,7 @@ void driver256(bool ta, bool tb, int m, int n, int k, const float* a, int lda, c
           const int rows = std::min(mr, mc - ip);
           const float* ap = ta ? pa + static_cast<std::ptrdiff_t>(ip) * kc
                                : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda + p0;
-          const StoreC256 out{c + static_cast<std::ptrdiff_t>(i0 + ip) * ldc + jp, ldc, acc};
+          const avx2::StoreC out{c + static_cast<std::ptrdiff_t>(i0 + ip) * ldc + jp, ldc, acc};
           tile256<NV, kMR256>(rows, kc, ap, ta ? 1 : lda, ta ? rows : 1, bp, tb ? NR : ldb, out,
                               std::min(NR, n - jp));
         }
@@ -578,7 +497,7 @@ void driver256_adam(bool ta, int m, int n, int k, const float* a, int lda, const
                            : a + static_cast<std::ptrdiff_t>(i0 + ip) * lda;
       for (int jp = 0; jp < n; jp += NR) {
         const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(i0 + ip) * ld + jp;
-        const AdamTile256 out{p + off, m1 + off, m2 + off, ld, &s};
+        const avx2::AdamTile out{p + off, m1 + off, m2 + off, ld, &s};
         tile256<NV, kMR256>(rows, k, ap, ta ? 1 : lda, ta ? rows : 1, b + jp, ldb, out,
                             std::min(NR, n - jp));
       }
@@ -607,7 +526,7 @@ __attribute__((target("avx512f"))) void driver512_adam(bool ta, int m, int n, in
       for (int jp = 0; jp < n; jp += NR) {
         const int cols = std::min(NR, n - jp);
         const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(i0 + ip) * ld + jp;
-        const AdamTileOut out{p + off, m1 + off, m2 + off, ld, &s};
+        const avx512::AdamTile out{p + off, m1 + off, m2 + off, ld, &s};
         tile512<NV, kMR512>(rows, k, ap, ta ? 0 : lda, b + jp, ldb, out, cols);
       }
     }

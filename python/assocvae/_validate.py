@@ -88,7 +88,8 @@ def as_array(
             raise ValueError(f"{name}: contains NaN or Inf")
     if want.kind == "f" and arr.dtype.kind == "f" and arr.dtype.itemsize > want.itemsize:
         with np.errstate(over="ignore", invalid="ignore"):
-            big = arr.size and np.any(np.abs(arr[np.isfinite(arr)]) > np.finfo(want).max)
+            top = float(np.finfo(np.dtype(want.str)).max)  # want is a float dtype here
+            big = arr.size and np.any(np.abs(arr[np.isfinite(arr)]) > top)
         if big:
             raise ValueError(f"{name}: values exceed the range of {want.name}")
     if hi is not None and lo is not None and max_abs is not None:
