@@ -173,3 +173,12 @@ def test_complete_bad_input():
     # A bool mask is fine.
     r = cem.complete(model, img, mask.astype(bool), iterations=2)
     assert r.iterations_run == 2
+
+
+def test_minimize_keywords_are_the_search_settings():
+    """minimize forwards its keyword settings to the engine by name: they must be exactly
+    the search settings of CompletionSettings (a new engine setting is added to both)."""
+    import inspect
+
+    keywords = set(inspect.signature(cem.minimize).parameters) - {"cost", "mean0", "std0", "cov0"}
+    assert keywords == set(cem._SEARCH)

@@ -186,20 +186,8 @@ def minimize(
         spread = as_array(std0, "std0", shape=(d,))
         if np.any(spread <= 0):
             raise ValueError("std0: must be > 0")
-    opts = _cem_options(
-        iterations=iterations,
-        samples=samples,
-        elite=elite,
-        weighting=weighting,
-        temperature=temperature,
-        covariance=covariance,
-        smoothing=smoothing,
-        variance_floor=variance_floor,
-        std_tolerance=std_tolerance,
-        cost_tolerance=cost_tolerance,
-        patience=patience,
-        seed=seed,
-    )
+    # the keyword settings above, by name (the names of CompletionSettings' search)
+    opts = _cem_options(**{k: v for k, v in locals().items() if k in _SEARCH})
 
     def wrapped(z: np.ndarray) -> np.ndarray:
         return np.asarray(cost(z), dtype=np.float64).reshape(-1)
@@ -401,6 +389,7 @@ COMPLETION_DEFAULTS: dict[str, Any] = {
     "patience": _O.patience,
 }
 _OUTER = ("eta", "initial_std", "distance", "snapshot")  # CompletionOptions' own; the rest is its cem search
+_SEARCH = tuple(k for k in COMPLETION_DEFAULTS if k not in _OUTER)  # cem.Options' settings (minimize's keywords)
 
 
 def _completion_options(settings: Mapping[str, Any]) -> _core.cem.CompletionOptions:
@@ -410,7 +399,7 @@ def _completion_options(settings: Mapping[str, Any]) -> _core.cem.CompletionOpti
         raise TypeError(f"unknown completion setting(s) {', '.join(unknown)}; known: {', '.join(COMPLETION_DEFAULTS)}")
     s = {**COMPLETION_DEFAULTS, **settings}
     opts = engine_settings(_core.cem.CompletionOptions, **{k: s[k] for k in _OUTER})
-    opts.cem = _cem_options(**{k: v for k, v in s.items() if k not in _OUTER})
+    opts.cem = _cem_options(**{k: s[k] for k in _SEARCH})
     opts.validate()
     return opts
 
