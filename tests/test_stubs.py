@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import os
+import importlib.util
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -28,25 +27,37 @@ def test_the_package_is_typed():
 
 
 def test_core_stubs_are_current(tmp_path):
-    """Regenerate with `pybind11-stubgen assocvae._core -o python` (from the built tree) when this fails."""
+    """Regenerate with `PYTHONPATH=python python scripts/stubs.py` (from the built tree) when this fails."""
+    spec = importlib.util.spec_from_file_location("stubs_script", PKG.parents[1] / "scripts" / "stubs.py")
+    stubs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(stubs)
     beside = Path(sys.executable).parent / "pybind11-stubgen"
-    exe = str(beside) if beside.exists() else shutil.which("pybind11-stubgen")
-    if exe is None:
+    if not beside.exists() and shutil.which("pybind11-stubgen") is None:
         pytest.skip("pybind11-stubgen is not installed (the test extra has it)")
     import assocvae._core as core
 
     # the module this test imports, whichever tree it comes from
-    root = Path(core.__file__).resolve().parents[1]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.run(
-        [exe, "assocvae._core", "-o", str(tmp_path)], env=env, capture_output=True, text=True, timeout=300
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "ERROR" not in proc.stderr, proc.stderr[-2000:]
-    for made in sorted((tmp_path / "assocvae" / "_core").glob("*.pyi")):
-        committed = PKG / "_core" / made.name
+    made = stubs.generate(tmp_path, Path(core.__file__).resolve().parents[1])
+    assert made
+    for path in made:
+        committed = PKG / "_core" / path.name
         assert committed.is_file(), f"no committed stub {committed.name}"
-        assert _body(committed.read_text()) == _body(made.read_text()), f"{committed.name} is out of date"
+        assert _body(committed.read_text()) == _body(path.read_text()), f"{committed.name} is out of date"
+
+
+def test_condensed_property_pairs():
+    """Only an undocumented getter/setter pair becomes an attribute; the rest is left as stubgen wrote it."""
+    spec = importlib.util.spec_from_file_location("stubs_script", PKG.parents[1] / "scripts" / "stubs.py")
+    stubs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(stubs)
+    pair = (
+        "    @property\n    def eta(self) -> float:\n        ...\n"
+        "    @eta.setter\n    def eta(self, arg0: typing.SupportsFloat) -> None:\n        ...\n"
+    )
+    documented = '    @property\n    def kind(self) -> str:\n        """\n        A or B.\n        """\n'
+    read_only = "    @property\n    def size(self) -> int:\n        ...\n"
+    text = "class O:\n" + pair + documented + read_only
+    assert stubs.condense(text) == "class O:\n    eta: float\n" + documented + read_only
 
 
 def _body(text: str) -> str:

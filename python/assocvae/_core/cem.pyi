@@ -22,12 +22,7 @@ class Options:
         """
         Raise ValueError naming the first bad setting.
         """
-    @property
-    def cost_tolerance(self) -> float:
-        ...
-    @cost_tolerance.setter
-    def cost_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
+    cost_tolerance: float
     @property
     def covariance(self) -> str:
         """
@@ -49,54 +44,14 @@ class Options:
         """
         The k the refit uses.
         """
-    @property
-    def iterations(self) -> int:
-        ...
-    @iterations.setter
-    def iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def patience(self) -> int:
-        ...
-    @patience.setter
-    def patience(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def samples(self) -> int:
-        ...
-    @samples.setter
-    def samples(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def seed(self) -> int:
-        ...
-    @seed.setter
-    def seed(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def smoothing(self) -> float:
-        ...
-    @smoothing.setter
-    def smoothing(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def std_tolerance(self) -> float:
-        ...
-    @std_tolerance.setter
-    def std_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def temperature(self) -> float:
-        ...
-    @temperature.setter
-    def temperature(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def variance_floor(self) -> float:
-        ...
-    @variance_floor.setter
-    def variance_floor(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
+    iterations: int
+    patience: int
+    samples: int
+    seed: int
+    smoothing: float
+    std_tolerance: float
+    temperature: float
+    variance_floor: float
     @property
     def weighting(self) -> str:
         """
@@ -128,18 +83,8 @@ class CompletionOptions:
     @distance.setter
     def distance(self, arg1: str) -> None:
         ...
-    @property
-    def eta(self) -> float:
-        ...
-    @eta.setter
-    def eta(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def initial_std(self) -> float:
-        ...
-    @initial_std.setter
-    def initial_std(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
+    eta: float
+    initial_std: float
     @property
     def snapshot(self) -> str:
         """

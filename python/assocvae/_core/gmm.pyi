@@ -30,54 +30,14 @@ class FitOptions:
     @init_params.setter
     def init_params(self, arg1: str) -> None:
         ...
-    @property
-    def kmeans_iter(self) -> int:
-        ...
-    @kmeans_iter.setter
-    def kmeans_iter(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def kmeans_tol(self) -> float:
-        ...
-    @kmeans_tol.setter
-    def kmeans_tol(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def max_iter(self) -> int:
-        ...
-    @max_iter.setter
-    def max_iter(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def n_init(self) -> int:
-        ...
-    @n_init.setter
-    def n_init(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def reg_covar(self) -> float:
-        ...
-    @reg_covar.setter
-    def reg_covar(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def seed(self) -> int:
-        ...
-    @seed.setter
-    def seed(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def threads(self) -> int:
-        ...
-    @threads.setter
-    def threads(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def tol(self) -> float:
-        ...
-    @tol.setter
-    def tol(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
+    kmeans_iter: int
+    kmeans_tol: float
+    max_iter: int
+    n_init: int
+    reg_covar: float
+    seed: int
+    threads: int
+    tol: float
 def build_info() -> dict:
     """
     How the GEMM-bound kernels were built: compile-time SIMD, whether the run-time AVX2 kernel is used, and abt_kernel: the diagonal E-step GEMM kernel chosen at run time ('avx512', 'avx2' or 'eigen').

@@ -22,66 +22,16 @@ class Options:
         """
         Raise ValueError naming the first bad setting.
         """
-    @property
-    def accept_ratio(self) -> float:
-        ...
-    @accept_ratio.setter
-    def accept_ratio(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def alpha_decay(self) -> float:
-        ...
-    @alpha_decay.setter
-    def alpha_decay(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def cost_tol(self) -> float:
-        ...
-    @cost_tol.setter
-    def cost_tol(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def grad_tol(self) -> float:
-        ...
-    @grad_tol.setter
-    def grad_tol(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def line_search_steps(self) -> int:
-        ...
-    @line_search_steps.setter
-    def line_search_steps(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def max_iterations(self) -> int:
-        ...
-    @max_iterations.setter
-    def max_iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def mu_factor(self) -> float:
-        ...
-    @mu_factor.setter
-    def mu_factor(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def mu_init(self) -> float:
-        ...
-    @mu_init.setter
-    def mu_init(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def mu_max(self) -> float:
-        ...
-    @mu_max.setter
-    def mu_max(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def mu_min(self) -> float:
-        ...
-    @mu_min.setter
-    def mu_min(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
+    accept_ratio: float
+    alpha_decay: float
+    cost_tol: float
+    grad_tol: float
+    line_search_steps: int
+    max_iterations: int
+    mu_factor: float
+    mu_init: float
+    mu_max: float
+    mu_min: float
     @property
     def regularisation(self) -> str:
         """
@@ -90,18 +40,8 @@ class Options:
     @regularisation.setter
     def regularisation(self, arg1: str) -> None:
         ...
-    @property
-    def step_decrease(self) -> float:
-        ...
-    @step_decrease.setter
-    def step_decrease(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def step_increase(self) -> float:
-        ...
-    @step_increase.setter
-    def step_increase(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
+    step_decrease: float
+    step_increase: float
 class WritingCost:
     """
     Weights of the writing cost (cpp/ilqr/writing.hpp): the engine's defaults, read/write fields, validate() raises ValueError naming the first bad setting.
@@ -116,36 +56,11 @@ class WritingCost:
         """
         Raise ValueError naming the first bad setting.
         """
-    @property
-    def dt(self) -> float:
-        ...
-    @dt.setter
-    def dt(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def effort(self) -> float:
-        ...
-    @effort.setter
-    def effort(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def limit_margin(self) -> float:
-        ...
-    @limit_margin.setter
-    def limit_margin(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def limit_weight(self) -> float:
-        ...
-    @limit_weight.setter
-    def limit_weight(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def position_scale(self) -> float:
-        ...
-    @position_scale.setter
-    def position_scale(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
+    dt: float
+    effort: float
+    limit_margin: float
+    limit_weight: float
+    position_scale: float
     @property
     def weights(self) -> list[float]:
         """

@@ -21,42 +21,12 @@ class IkOptions:
         """
         Raise ValueError naming the first bad setting.
         """
-    @property
-    def damping(self) -> float:
-        ...
-    @damping.setter
-    def damping(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def max_iterations(self) -> int:
-        ...
-    @max_iterations.setter
-    def max_iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def max_step(self) -> float:
-        ...
-    @max_step.setter
-    def max_step(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def orientation_tolerance(self) -> float:
-        ...
-    @orientation_tolerance.setter
-    def orientation_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def orientation_weight(self) -> float:
-        ...
-    @orientation_weight.setter
-    def orientation_weight(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def position_tolerance(self) -> float:
-        ...
-    @position_tolerance.setter
-    def position_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
+    damping: float
+    max_iterations: int
+    max_step: float
+    orientation_tolerance: float
+    orientation_weight: float
+    position_tolerance: float
 class ArmModel:
     """
     Compiled serial-chain arm (see assocvae.robot.Arm).

@@ -21,42 +21,12 @@ class Architecture:
         """
         Raise ValueError naming the first bad setting.
         """
-    @property
-    def image_dim(self) -> int:
-        ...
-    @image_dim.setter
-    def image_dim(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def image_hidden(self) -> list[int]:
-        ...
-    @image_hidden.setter
-    def image_hidden(self, arg0: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex]) -> None:
-        ...
-    @property
-    def latent_dim(self) -> int:
-        ...
-    @latent_dim.setter
-    def latent_dim(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def logvar_limit(self) -> float:
-        ...
-    @logvar_limit.setter
-    def logvar_limit(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def motion_dim(self) -> int:
-        ...
-    @motion_dim.setter
-    def motion_dim(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def motion_hidden(self) -> list[int]:
-        ...
-    @motion_hidden.setter
-    def motion_hidden(self, arg0: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex]) -> None:
-        ...
+    image_dim: int
+    image_hidden: list[int]
+    latent_dim: int
+    logvar_limit: float
+    motion_dim: int
+    motion_hidden: list[int]
 class Model:
     """
     Associative VAE parameters and inference (float32).
@@ -161,72 +131,17 @@ class TrainOptions:
     @assoc.setter
     def assoc(self, arg1: str) -> None:
         ...
-    @property
-    def assoc_weight(self) -> float:
-        ...
-    @assoc_weight.setter
-    def assoc_weight(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def batch_size(self) -> int:
-        ...
-    @batch_size.setter
-    def batch_size(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def beta1(self) -> float:
-        ...
-    @beta1.setter
-    def beta1(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def beta2(self) -> float:
-        ...
-    @beta2.setter
-    def beta2(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def eps(self) -> float:
-        ...
-    @eps.setter
-    def eps(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def kl_weight_m(self) -> float:
-        ...
-    @kl_weight_m.setter
-    def kl_weight_m(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def kl_weight_v(self) -> float:
-        ...
-    @kl_weight_v.setter
-    def kl_weight_v(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def lr(self) -> float:
-        ...
-    @lr.setter
-    def lr(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def threads(self) -> int:
-        ...
-    @threads.setter
-    def threads(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def w_m(self) -> float:
-        ...
-    @w_m.setter
-    def w_m(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
-    @property
-    def w_v(self) -> float:
-        ...
-    @w_v.setter
-    def w_v(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
-        ...
+    assoc_weight: float
+    batch_size: int
+    beta1: float
+    beta2: float
+    eps: float
+    kl_weight_m: float
+    kl_weight_v: float
+    lr: float
+    threads: int
+    w_m: float
+    w_v: float
 class Trainer:
     """
     Adam training of a Model (keeps the model alive). train_epoch / evaluate take
