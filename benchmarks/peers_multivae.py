@@ -55,7 +55,11 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
 IMG_H, MOT_H = (500, 500), (200, 200)
-PEERS = ("JMVAE", "MVAE", "MMVAE", "MoPoE", "MMVAE+")
+# An ablation, not a MultiVae model: MoPoE whose mixture leaves out the image-only subset, so
+# that no term of its objective decodes the motion from the image's posterior alone (as none of
+# the associative VAE's does). It tests why MoPoE leads on image -> motion.
+ABLATION = "MoPoE-no-image-subset"
+PEERS = ("JMVAE", "MVAE", "MMVAE", "MoPoE", "MMVAE+", ABLATION)
 OURS = "associative VAE"
 TIMED_ONE = 300  # single-image latency: median of this many calls
 
@@ -86,6 +90,7 @@ def import_peers():
         "MMVAE": (MMVAE, MMVAEConfig),
         "MoPoE": (MoPoE, MoPoEConfig),
         "MMVAE+": (MMVAEPlus, MMVAEPlusConfig),
+        ABLATION: (MoPoE, MoPoEConfig),
     }
     version = getattr(multivae, "__version__", None)
     if version is None:
@@ -180,6 +185,8 @@ def make_peer(torch, models, name, z, image_dim, motion_dim, weights, private, w
         kw.update(modalities_specific_dim=private)
     if warmup is not None and name in ("JMVAE", "MVAE"):
         kw.update(warmup=warmup)
+    if name == ABLATION:
+        kw.update(subsets=[["image", "motion"], ["motion"]])
     config = config_cls(**kw)
     enc, dec, joint = build_networks(torch, z, image_dim, motion_dim, private if name == "MMVAE+" else 0)
     extra = {"joint_encoder": joint} if name == "JMVAE" else {}
@@ -216,8 +223,13 @@ class PeerModel:
         images = np.asarray(images, np.float32)
         zeros = np.zeros((len(images), len(self.mean)), np.float32)
         with self.torch.no_grad():
-            out = self.model.predict(batch(self.torch, images, zeros), "image", "motion", return_mean=True)
-        return out["motion"].numpy().astype(np.float64) * self.std + self.mean
+            if "image" in getattr(self.model, "subsets", {"image": None}):
+                out = self.model.predict(batch(self.torch, images, zeros), "image", "motion", return_mean=True)
+                motion = out["motion"]
+            else:  # the ablation: predict() refuses a subset outside the mixture; the image expert's mean
+                z = self.model.encoders["image"](self.torch.from_numpy(images)).embedding
+                motion = self.model.decoders["motion"](z).reconstruction
+        return motion.numpy().astype(np.float64) * self.std + self.mean
 
     def motion_to_image(self, motions):
         xm = (np.asarray(motions, np.float64) - self.mean) / self.std

@@ -32,16 +32,28 @@ def main(argv: list[str]) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for m in modules:
             out = Path(tmp) / f"{m}.json"
-            proc = subprocess.run([sys.executable, str(TESTS / "bad_inputs_cases.py"), m, str(out)], env=env,
-                                  capture_output=True, text=True)
+            proc = subprocess.run(
+                [sys.executable, str(TESTS / "bad_inputs_cases.py"), m, str(out)],
+                env=env,
+                capture_output=True,
+                text=True,
+            )
             if proc.returncode != 0:
-                results.append({"module": m, "rows": [], "uncovered": [],
-                                "crash": f"exit {proc.returncode}: {proc.stderr.strip().splitlines()[-1:]}"})
+                results.append(
+                    {
+                        "module": m,
+                        "rows": [],
+                        "uncovered": [],
+                        "crash": f"exit {proc.returncode}: {proc.stderr.strip().splitlines()[-1:]}",
+                    }
+                )
             else:
                 results.append(json.loads(out.read_text()))
     print("# Bad inputs: outcome per public function\n")
-    print("| module | functions | cases | refused (ValueError/TypeError naming the argument) "
-          "| accepted as required (layouts, None defaults, parsable text) | failing | uncovered names |")
+    print(
+        "| module | functions | cases | refused (ValueError/TypeError naming the argument) "
+        "| accepted as required (layouts, None defaults, parsable text) | failing | uncovered names |"
+    )
     print("|---|---|---|---|---|---|---|")
     total = Counter()
     for r in results:
@@ -59,10 +71,14 @@ def main(argv: list[str]) -> int:
         funcs = len({x["func"] for x in rows})
         total["functions"] += funcs
         note = r.get("crash", "")
-        print(f"| {r['module']} | {funcs} | {c['cases']} | {c['refused']} | {c['accepted']} | "
-              f"{c['failing']}{' CRASH ' + note if note else ''} | {', '.join(r['uncovered']) or '-'} |")
-    print(f"| **all** | {total['functions']} | {total['cases']} | {total['refused']} | {total['accepted']} | "
-          f"{total['failing']} | |")
+        print(
+            f"| {r['module']} | {funcs} | {c['cases']} | {c['refused']} | {c['accepted']} | "
+            f"{c['failing']}{' CRASH ' + note if note else ''} | {', '.join(r['uncovered']) or '-'} |"
+        )
+    print(
+        f"| **all** | {total['functions']} | {total['cases']} | {total['refused']} | {total['accepted']} | "
+        f"{total['failing']} | |"
+    )
     print("\n| function | argument | input | outcome | ok |")
     print("|---|---|---|---|---|")
     for r in results:

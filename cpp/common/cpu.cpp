@@ -8,6 +8,11 @@ namespace assocvae {
 namespace {
 
 SimdLevel probe_hardware() {
+#ifdef ASSOCVAE_EMULATED_AVX512
+  // scripts/emulated_avx512.sh only: every intrinsic is SIMDe's portable code, so the
+  // AVX-512 paths run (emulated) on any CPU.
+  return SimdLevel::Avx512;
+#endif
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
   __builtin_cpu_init();
   if (__builtin_cpu_supports("avx512f")) return SimdLevel::Avx512;
