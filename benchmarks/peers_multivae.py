@@ -378,7 +378,7 @@ def run_set(name: str, cfg, work: Path, args, torch, models, log) -> dict:
     judge = None
     for seed in args.seeds:
         ckpt = seed_checkpoint(work, cfg, args, seed)
-        if ckpt.exists():  # a run stopped after this seed: its rows are kept, not trained again
+        if ckpt.exists() and args.resume:  # a run stopped after this seed: its rows are kept, not trained again
             saved = json.loads(ckpt.read_text())
             per_seed.append(saved["rows"])
             judge = saved["judge"]
@@ -637,6 +637,12 @@ def main(argv=None) -> int:
         help="JMVAE/MVAE KL warm-up epochs (0: the library's 10, at most a third of --epochs; -1: the library's)",
     )
     ap.add_argument("--work", default=None, help="folder for the data sets and pairs (reused)")
+    ap.add_argument(
+        "--no-resume",
+        dest="resume",
+        action="store_false",
+        help="train every seed again, even where WORK/SET/seeds/ holds its rows (e.g. to time it again)",
+    )
     ap.add_argument("--json", default=None, help="also write every figure here")
     ap.add_argument("--smoke", action="store_true", help="the smallest configuration (seconds)")
     ap.add_argument("--markdown", default=None, help="also write the tables and targets as Markdown here")
