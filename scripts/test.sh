@@ -30,9 +30,12 @@ if [ "$sanitize" = 1 ]; then
   # it), then the tests under it, beside the Python tests and the docs; its
   # output is printed when it ends. (The whole run is bound by CPU time, so
   # this saves only what the Python tests leave idle: 13 s on a fresh clone.)
+  # At nice 10: with two compilers at the Python tests' priority, the local Ray
+  # instance's workers starved (one 300-letter test took 135-167 s instead of
+  # 9 s on 2 cores), so the compilers take the idle time instead.
   echo "[test] C++ unit tests under AddressSanitizer + UndefinedBehaviorSanitizer: built and run beside the Python tests (at $((SECONDS - t0)) s)"
   mkdir -p build
-  bash scripts/sanitize.sh > "$san_log" 2>&1 &
+  nice -n 10 bash scripts/sanitize.sh > "$san_log" 2>&1 &
   san_pid=$!
   trap '[ -n "$san_pid" ] && kill "$san_pid" 2>/dev/null || true' EXIT
 fi
