@@ -369,16 +369,19 @@ def run_set(name: str, cfg, work: Path, args, torch, models, log) -> dict:
     fit_cfg = dataclasses.replace(cfg, resume=False)
     weights = None if args.peer_weights == "none" else (cfg.w_v, cfg.w_m)
     warmup = None if args.peer_warmup < 0 else (args.peer_warmup or min(10, max(1, cfg.epochs // 3)))
+    # a run stopped after a seed keeps its rows there (not trained again unless --no-resume)
+    kept = {seed: seed_checkpoint(work, cfg, args, seed) for seed in args.seeds}
+    to_train = [s for s in args.seeds if not (args.resume and kept[s].exists())]
     # one untimed epoch of each peer on a few pairs first: torch's one-time set-up costs are not per epoch
     X0, M0 = pairs.images[:128].astype(np.float32), pairs.xm[:128].astype(np.float64)
-    for peer in args.models:
+    for peer in args.models if to_train else ():
         model = make_peer(torch, models, peer, cfg.latent_dim, X0.shape[1], M0.shape[1], weights, args.private, warmup)
         train_peer(torch, model, X0, M0, X0, M0, epochs=1, patience=None, batch_size=cfg.batch_size, lr=cfg.lr, seed=0)
     per_seed = []
     judge = None
     for seed in args.seeds:
-        ckpt = seed_checkpoint(work, cfg, args, seed)
-        if ckpt.exists() and args.resume:  # a run stopped after this seed: its rows are kept, not trained again
+        ckpt = kept[seed]
+        if seed not in to_train:
             saved = json.loads(ckpt.read_text())
             per_seed.append(saved["rows"])
             judge = saved["judge"]

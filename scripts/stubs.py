@@ -39,10 +39,15 @@ def condense(text: str) -> str:
     return _PAIR.sub(lambda m: f"{m['ind']}{m['name']}: {m['type']}\n", text)
 
 
+def stubgen() -> str | None:
+    """pybind11-stubgen beside this Python (a venv's) or on PATH; None where it is not installed."""
+    beside = Path(sys.executable).parent / "pybind11-stubgen"
+    return str(beside) if beside.exists() else shutil.which("pybind11-stubgen")
+
+
 def generate(out: Path, module_root: Path | None = None) -> list[Path]:
     """Run pybind11-stubgen on assocvae._core into ``out``; the condensed stubs written there."""
-    beside = Path(sys.executable).parent / "pybind11-stubgen"
-    exe = str(beside) if beside.exists() else shutil.which("pybind11-stubgen")
+    exe = stubgen()
     if exe is None:
         raise SystemExit("stubs: pybind11-stubgen is not installed (the test extra has it)")
     env = dict(os.environ)

@@ -3,7 +3,7 @@
 scripts/emulated_avx512.sh compiles the engine and its C++ tests with every intrinsic
 from SIMDe and the CPU probe reporting AVX-512, so the AVX-512 kernels run emulated on a
 CPU without them; scripts/simd_equivalence.sh compares the kernels written once against
-a lane type with a revision's. Both need Debian's libsimde-dev.
+a lane type with the hand-written ones they replaced. Both need Debian's libsimde-dev.
 """
 
 from __future__ import annotations
@@ -36,17 +36,23 @@ def test_cpp_tests_pass_with_the_avx512_paths_emulated(tmp_path):
     assert "(skipped: this CPU has no AVX-512F)" not in proc.stdout  # the AVX-512 cases ran
 
 
-def test_lane_kernels_match_the_committed_ones():
-    """The working tree's vector kernels give HEAD's bits on both paths (trivially so on a
-    clean checkout; it fails when a change to a kernel changes what it computes)."""
+# The last commit whose vector kernels were written out by hand for each width.
+HAND_WRITTEN = "1a37b1148a55997106e93d9feac2d4f22abea5a5"
+
+
+def test_lane_kernels_give_the_hand_written_kernels_bits():
+    """The kernels written once against a lane type give, on both paths, the output bits of
+    the hand-written AVX2 and AVX-512 forms they replaced (a kernel change that alters what
+    it computes fails here until the reference is moved on purpose)."""
+    have = subprocess.run(["git", "cat-file", "-e", f"{HAND_WRITTEN}^{{commit}}"], cwd=ROOT, capture_output=True)
+    if have.returncode != 0:
+        pytest.skip(f"not a git checkout with commit {HAND_WRITTEN[:7]} (a shallow clone?)")
     proc = subprocess.run(
-        ["bash", str(ROOT / "scripts" / "simd_equivalence.sh"), "HEAD"],
+        ["bash", str(ROOT / "scripts" / "simd_equivalence.sh"), HAND_WRITTEN],
         capture_output=True,
         text=True,
         timeout=1800,
         cwd=ROOT,
     )
-    if proc.returncode == 128 or "not a git repository" in proc.stderr:
-        pytest.skip("not a git checkout")
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert proc.stdout.count("the same bits") == 6

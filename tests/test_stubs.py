@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import shutil
-import sys
 from pathlib import Path
 
 import pytest
@@ -26,13 +24,18 @@ def test_the_package_is_typed():
     ]
 
 
+def _stubs_script():
+    """scripts/stubs.py as a module (it is not part of the package)."""
+    spec = importlib.util.spec_from_file_location("stubs_script", PKG.parents[1] / "scripts" / "stubs.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_core_stubs_are_current(tmp_path):
     """Regenerate with `PYTHONPATH=python python scripts/stubs.py` (from the built tree) when this fails."""
-    spec = importlib.util.spec_from_file_location("stubs_script", PKG.parents[1] / "scripts" / "stubs.py")
-    stubs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(stubs)
-    beside = Path(sys.executable).parent / "pybind11-stubgen"
-    if not beside.exists() and shutil.which("pybind11-stubgen") is None:
+    stubs = _stubs_script()
+    if stubs.stubgen() is None:
         pytest.skip("pybind11-stubgen is not installed (the test extra has it)")
     import assocvae._core as core
 
@@ -47,9 +50,7 @@ def test_core_stubs_are_current(tmp_path):
 
 def test_condensed_property_pairs():
     """Only an undocumented getter/setter pair becomes an attribute; the rest is left as stubgen wrote it."""
-    spec = importlib.util.spec_from_file_location("stubs_script", PKG.parents[1] / "scripts" / "stubs.py")
-    stubs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(stubs)
+    stubs = _stubs_script()
     pair = (
         "    @property\n    def eta(self) -> float:\n        ...\n"
         "    @eta.setter\n    def eta(self, arg0: typing.SupportsFloat) -> None:\n        ...\n"

@@ -3,9 +3,10 @@
 // L and included once per instruction set, inside a namespace and between
 // `#pragma GCC push_options` / `#pragma GCC target(...)` / `pop_options`, with
 // `using L = F32x16;` (AVX-512) or `using L = F32x8;` (AVX2 + FMA) before it;
-// vae/simd.cpp and gmm/kernel.cpp do this. Each lane operation is the
-// intrinsic the hand-written kernels used, so the code the compiler emits for
-// a path is the same as when each path was written out by hand.
+// vae/simd.cpp, vae/gemm.cpp and gmm/kernel.cpp do this (through
+// lanes_each_isa.hpp). Each lane operation is the intrinsic the hand-written
+// kernels used, so each path computes the bits its hand-written form did
+// (scripts/simd_equivalence.sh checks it; the register allocation may differ).
 //
 //   F32x16, F64x8   AVX-512F: 16 floats / 8 doubles, masks are k-registers;
 //   F32x8,  F64x4   AVX2 + FMA: 8 floats / 4 doubles, masks are vectors.

@@ -697,19 +697,13 @@ bool all_finite(CRef<RowMatrixXd> X) {
 void estep_rows(double* O, std::ptrdiff_t n, std::ptrdiff_t K, std::ptrdiff_t ldo, const double* c,
                 const double* ld, const double* lw, double cst, int mode, double* lse) {
 #ifdef ASSOCVAE_GMM_X86_DISPATCH
-  if (cpu_has_avx512()) {
+  auto* const row = cpu_has_avx512()                ? &avx512::estep_row
+                    : cpu_supports(SimdLevel::Avx2) ? &avx2::estep_row
+                                                    : nullptr;
+  if (row != nullptr) {
     for (std::ptrdiff_t i = 0; i < n; ++i) {
       double* o = O + i * ldo;
-      if (!avx512::estep_row(o, K, c, ld, lw, cst, mode, lse[i]))
-        estep_row_generic(o, K, mode, lse[i]);
-    }
-    return;
-  }
-  if (cpu_supports(SimdLevel::Avx2)) {
-    for (std::ptrdiff_t i = 0; i < n; ++i) {
-      double* o = O + i * ldo;
-      if (!avx2::estep_row(o, K, c, ld, lw, cst, mode, lse[i]))
-        estep_row_generic(o, K, mode, lse[i]);
+      if (!row(o, K, c, ld, lw, cst, mode, lse[i])) estep_row_generic(o, K, mode, lse[i]);
     }
     return;
   }

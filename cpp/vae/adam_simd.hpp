@@ -1,14 +1,12 @@
 // The Adam update of 16 floats with AVX-512 and of 8 with AVX2/FMA
-// (simd::adam, overloaded by vector width; and the AVX2 lane mask), shared by
-// the element-wise optimiser (simd.cpp) and the weight-gradient GEMM that
-// applies Adam in its epilogue (gemm.cpp), so both give bit-identical
+// (simd::adam, overloaded by vector width), shared by the element-wise optimiser (simd.cpp) and the
+// weight-gradient GEMM that applies Adam in its epilogue (gemm.cpp), so both give bit-identical
 // parameters on each path. Include only from translation units that compile
 // x86 vector code behind target attributes (no Eigen there).
 #pragma once
 
 #include <immintrin.h>
 
-#include "common/lanes.hpp"
 #include "vae/gemm.hpp"
 
 // GCC 12 flags the intrinsics' own undefined placeholders (spurious).
@@ -17,12 +15,6 @@
 #pragma GCC diagnostic ignored "-Wuninitialized"
 
 namespace assocvae::vae::simd {
-
-/// The AVX2 lane mask of the first w lanes of 8 (w <= 0: none, w >= 8: all),
-/// for masked loads and stores of a partial vector.
-__attribute__((target("avx2,fma"))) inline __m256i lanes_below(int w) {
-  return lanes::F32x8::first(w);
-}
 
 /// m1 = b1 m0 + (1-b1) g; v1 = b2 v0 + (1-b2) g^2; returns
 /// p0 - step * m1 / (sqrt(v1) * inv_sqrt_bc2 + eps). sqrt(v) is v rsqrt(v)

@@ -19,6 +19,7 @@
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define ASSOCVAE_X86 1
+#include "common/lanes.hpp"
 #include "vae/adam_simd.hpp"
 #endif
 #include "common/cpu.hpp"
@@ -89,7 +90,7 @@ __attribute__((target("avx2,fma"))) void kernel256(int kc, const float* a, int s
                                                    int cols) {
   __m256i mk[NV];
 #pragma GCC unroll 4
-  for (int v = 0; v < NV; ++v) mk[v] = simd::lanes_below(cols - 8 * v);
+  for (int v = 0; v < NV; ++v) mk[v] = lanes::F32x8::first(cols - 8 * v);
   const float* ar[MR];
 #pragma GCC unroll 6
   for (int i = 0; i < MR; ++i) ar[i] = a + static_cast<std::ptrdiff_t>(i) * si;
@@ -164,7 +165,7 @@ __attribute__((target("avx2,fma"))) void gemv256(int kc, const float* a, const f
     const int w = std::min(kGemvCols, n - j0);
     const int full = w / 8;
     const bool part = w % 8 != 0;
-    const __m256i mk = simd::lanes_below(w % 8);
+    const __m256i mk = lanes::F32x8::first(w % 8);
     const int vecs = full + (part ? 1 : 0);
     for (int v = 0; v < vecs; ++v) _mm256_store_ps(t + 8 * v, _mm256_setzero_ps());
     const float* bj = b + j0;

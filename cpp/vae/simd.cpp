@@ -5,6 +5,7 @@
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define ASSOCVAE_X86 1
+#include "common/lanes.hpp"
 #include "vae/adam_simd.hpp"
 #endif
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import DTypeLike
@@ -88,7 +89,7 @@ def as_array(
             raise ValueError(f"{name}: contains NaN or Inf")
     if want.kind == "f" and arr.dtype.kind == "f" and arr.dtype.itemsize > want.itemsize:
         with np.errstate(over="ignore", invalid="ignore"):
-            top = float(np.finfo(np.dtype(want.str)).max)  # want is a float dtype here
+            top = float(np.finfo(cast("np.dtype[np.floating[Any]]", want)).max)  # a float dtype here
             big = arr.size and np.any(np.abs(arr[np.isfinite(arr)]) > top)
         if big:
             raise ValueError(f"{name}: values exceed the range of {want.name}")
