@@ -1,9 +1,12 @@
 """EM for Gaussian mixtures: assocvae.gmm against scikit-learn, side by side.
 
-Two cases from the paper's baselines (Figure 5):
+Three cases from the paper's baselines (Figure 5):
   full: N = 20,000, D = 240 + 37 = 277 (PCA codes of letter images and of
         their motions), K = 10;
-  diag: N = 70,000, D = 784 + 147 = 931 (raw images and motions), K = 350.
+  diag: N = 70,000, D = 784 + 147 = 931 (raw images and motions), K = 350;
+  full-joint: N = 20,000, D = 931 (raw images and motions), K = 5, full
+        covariances (the paper preset's smallest full candidate; not part of
+        --case both).
 The data are rendered letter-like images (strokes of 26 templates under random
 affine jitter, splatted and blurred on a 28 x 28 canvas) paired with smooth
 7-joint x 21-step "motion" vectors derived from the same strokes.
@@ -118,8 +121,16 @@ def _pca_codes(X: np.ndarray, k: int) -> np.ndarray:
     return Xc @ V[:, ::-1][:, :k]
 
 
+def covariance_type(case: str) -> str:
+    return "full" if case in ("full", "full-joint") else "diag"
+
+
 def make_case(case: str, quick: bool, seed: int):
-    if case == "full":
+    if case == "full-joint":
+        N, K = (3000, 3) if quick else (20000, 5)
+        img, mot = letter_data(N, seed)
+        X = np.hstack([img, mot])
+    elif case == "full":
         N, K = (3000, 5) if quick else (20000, 10)
         img, mot = letter_data(N, seed)
         X = np.hstack([_pca_codes(img, 240 if not quick else 60), _pca_codes(mot, 37 if not quick else 12)])
@@ -160,7 +171,7 @@ def initial_params(X: np.ndarray, K: int, ct: str, reg: float, seed: int):
 def worker(args) -> None:
     z = np.load(args.data)
     X, w, mu, cov = z["X"], z["w"], z["mu"], z["cov"]
-    ct = args.case
+    ct = covariance_type(args.case)
     if args.init == "own":
         if args.impl == "ours":
             from assocvae.gmm import GaussianMixture
@@ -322,7 +333,7 @@ def run_separated(args) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small smoke run")
-    ap.add_argument("--case", choices=["full", "diag", "both", "separated"], default="both")
+    ap.add_argument("--case", choices=["full", "diag", "both", "separated", "full-joint"], default="both")
     ap.add_argument(
         "--init",
         choices=["given", "own"],
@@ -363,7 +374,7 @@ def main() -> None:
         for case in cases:
             t0 = time.perf_counter()
             X, K = make_case(case, args.quick, args.seed)
-            w, mu, cov = initial_params(X, K, case, args.reg, args.seed)
+            w, mu, cov = initial_params(X, K, covariance_type(case), args.reg, args.seed)
             path = Path(tmp) / f"{case}.npz"
             N, D = X.shape
             np.savez(path, X=X, w=w, mu=mu, cov=cov)

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <numeric>
 
 #include "common/error.hpp"
@@ -23,6 +24,10 @@ constexpr double kNegInf = -std::numeric_limits<double>::infinity();
 
 using ColMap = Eigen::Map<Eigen::MatrixXd>;
 using ConstColMap = Eigen::Map<const Eigen::MatrixXd>;
+
+/// Columns per band of the triangular products (a multiple of both kernels'
+/// panel widths, 8 and 16).
+constexpr std::ptrdiff_t kBand = 96;
 
 /// Rows per chunk of the E-step: about 1 MiB of doubles per chunk buffer,
 /// a function of D only so that chunking never depends on the thread count.
@@ -115,49 +120,50 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
   if (mix.type == CovType::Diag) Wp.pack(W);
   // Full: the Mahalanobis terms as one product per row chunk, as scikit-learn
   // does: y_k = x P_k - mu_k P_k with P_k = L_k^{-T} (Sigma_k = L_k L_k^T), so
-  // ||y_k||^2 = (x - mu_k)^T Sigma_k^{-1} (x - mu_k). B stacks the L_k^{-1}
-  // (K D x D), packed once; c_k = mu_k P_k.
-  RowMatrixXd Linv, cP;
-  PackedBt Bp;
-  std::ptrdiff_t CHF = CH;
+  // ||y_k||^2 = (x - mu_k)^T Sigma_k^{-1} (x - mu_k). Bp[k] holds L_k^{-1}
+  // (D x D, lower triangular), packed once; c_k = mu_k P_k. Its rows [c0, c1)
+  // are zero past column c1, so each band of kBand columns of y_k is a product
+  // over depth c1 only (abt_window): about half the multiplications, the
+  // same bits.
+  RowMatrixXd cP;
+  std::unique_ptr<PackedBt[]> Bp;
   if (mix.type == CovType::Full) {
-    Linv.resize(static_cast<Eigen::Index>(K) * D, D);
+    Bp = std::make_unique<PackedBt[]>(static_cast<std::size_t>(K));
     cP.resize(K, D);
+    RowMatrixXd Ik(D, D);
     for (int k = 0; k < K; ++k) {
       auto Lk = mix.chol.middleRows(static_cast<Eigen::Index>(k) * D, D);
-      auto Ik = Linv.middleRows(static_cast<Eigen::Index>(k) * D, D);
       Ik.setIdentity();
       Lk.triangularView<Eigen::Lower>().solveInPlace(Ik);
       Ik.triangularView<Eigen::StrictlyUpper>().setZero();
       cP.row(k) = (Ik * mix.means.row(k).transpose()).transpose();
+      Bp[static_cast<std::size_t>(k)].pack(Ik);
     }
-    Bp.pack(Linv);
-    // rows per chunk: the n x K D product stays around 2 MB
-    CHF = std::clamp<std::ptrdiff_t>(
-        262144 / std::max<std::ptrdiff_t>(static_cast<std::ptrdiff_t>(K) * D, 1), 16, CH);
   }
   ThreadPool& pool = ThreadPool::shared(threads);
   // Chunks are scheduled dynamically (every row's result is independent of
   // the thread that computes it): a core shared with another process then
   // slows the step by its share only, not by the slowest static half.
   const bool full = mix.type == CovType::Full;
-  const auto CHE = full ? CHF : CH;
-  const auto n_chunks_e = (N + CHE - 1) / CHE;
+  const auto n_chunks_e = (N + CH - 1) / CH;
   pool.for_each_dynamic(n_chunks_e, [&](std::ptrdiff_t ch) {
     thread_local RowMatrixXd Y;
-    const auto r0 = ch * CHE;
-    const auto n = std::min(CHE, N - r0);
+    const auto r0 = ch * CH;
+    const auto n = std::min(CH, N - r0);
     auto Xc = X.middleRows(r0, n);
     auto O = out.middleRows(r0, n);
     if (full) {
-      const Eigen::Index KD = static_cast<Eigen::Index>(K) * D;
-      if (Y.rows() != CHE || Y.cols() != KD) Y.resize(CHE, KD);
-      abt(Xc.data(), X.outerStride(), n, Bp, Y.data(), KD);  // Y = [x P_1, ..., x P_K]
-      for (Eigen::Index i = 0; i < n; ++i)
-        for (int k = 0; k < K; ++k)
-          O(i, k) = -0.5 * (Y.row(i).segment(static_cast<Eigen::Index>(k) * D, D) - cP.row(k))
-                               .squaredNorm() -
-                    cst - mix.log_det_half(k) + logw(k);
+      if (Y.rows() != CH || Y.cols() != D) Y.resize(CH, D);  // one component at a time
+      for (int k = 0; k < K; ++k) {                          // Y = x P_k, band by band
+        const PackedBt& P = Bp[static_cast<std::size_t>(k)];
+        for (std::ptrdiff_t c0 = 0; c0 < D; c0 += kBand) {
+          const auto c1 = std::min<std::ptrdiff_t>(D, c0 + kBand);
+          abt_window(Xc.data(), X.outerStride(), n, P, c0, c1, c1, Y.data() + c0, D);
+        }
+        for (Eigen::Index i = 0; i < n; ++i)
+          O(i, k) =
+              -0.5 * (Y.row(i) - cP.row(k)).squaredNorm() - cst - mix.log_det_half(k) + logw(k);
+      }
     } else {
       abt_sq(Xc.data(), X.outerStride(), n, Wp, out.data() + r0 * K, K);  // O = [x^2, x] W^T
     }
@@ -349,9 +355,11 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
     for (std::ptrdiff_t j = 0; j < m; ++j) mu.noalias() += vals[j] * X.row(rows[j]);
     mu /= nk(k);
     mix.means.row(k) = mu;
-    // S = Z^T Z for Z the weighted centred rows, as Zt Zt^T (abt, both
-    // triangles: C_ij and C_ji are the same products in the same order) over
-    // chunks of CH gathered rows, Zt = Z^T (D x CH).
+    // S = Z^T Z for Z the weighted centred rows, as Zt Zt^T over chunks of
+    // CH gathered rows, Zt = Z^T (D x CH). Only the lower triangle is
+    // multiplied, kBand rows of S at a time (abt_window over columns [0, r1)),
+    // and mirrored: S_ij and S_ji are the same products in the same order, so
+    // this is the matrix that both triangles gave.
     const auto CH = chunk_rows(D);
     thread_local RowMatrixXd Zt, S, Sc;
     if (Zt.rows() != D || Zt.cols() != CH) Zt.resize(D, CH);
@@ -362,13 +370,17 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
       if (fill == CH || (j == m && fill > 0)) {
         PackedBt Zp;
         Zp.pack(Zt.leftCols(fill));
-        abt(Zt.data(), CH, D, Zp, Sc.data(), D);
-        S += Sc;
+        for (std::ptrdiff_t r0 = 0; r0 < D; r0 += kBand) {
+          const auto r1 = std::min<std::ptrdiff_t>(D, r0 + kBand);
+          abt_window(Zt.data() + r0 * CH, CH, r1 - r0, Zp, 0, r1, fill, Sc.data() + r0 * D, D);
+          S.block(r0, 0, r1 - r0, r1) += Sc.block(r0, 0, r1 - r0, r1);
+        }
         fill = 0;
       }
       if (j == m) break;
       Zt.col(fill++) = (std::sqrt(vals[j]) * (X.row(rows[j]) - mu)).transpose();
     }
+    S.triangularView<Eigen::StrictlyUpper>() = S.transpose();
     auto cov = mix.covariances.middleRows(k * D, D);
     cov = S / nk(k);
     cov.diagonal().array() += reg_covar;

@@ -20,8 +20,10 @@
 //   size N x K x D is ever formed: the E-step works on row chunks, the M-step
 //   gathers, per component, only the rows with a non-zero responsibility
 //   (exact: zero terms add nothing) and accumulates the scatter with a
-//   symmetric rank-k update, or uses a dense GEMM where responsibilities are
-//   dense. Memory O(N K + K D^2).
+//   symmetric rank-k update (its lower triangle, mirrored), or uses a dense
+//   GEMM where responsibilities are dense. The full E-step's products
+//   x L_k^{-T} run band by band over the depth each band needs (L_k^{-1} is
+//   lower triangular). Memory O(N K + K D^2).
 //
 // Work is spread over the project ThreadPool; partial sums are combined in a
 // fixed order, so results depend only on the inputs, the seed and the thread count.

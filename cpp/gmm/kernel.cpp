@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "common/cpu.hpp"
+#include "common/error.hpp"
 
 // ASSOCVAE_GMM_NO_DISPATCH (a compile definition) leaves only the portable
 // code, e.g. to test it on a CPU that has AVX-512.
@@ -113,9 +114,12 @@ __attribute__((target("avx2,fma"))) void micro6(const double* Ap, const double* 
 
 // Loop order (GotoBLAS style): depth block; pack A's mc x kc block into
 // 6-row micro-panels (L2); then each 8-wide panel of B (kc x 8, L1) against
-// every row micro-panel.
+// every row micro-panel. Only B's rows [j0, j1) (j0 a multiple of 8) and
+// depth [0, kd) are used; C's column 0 is B's row j0 (see abt_window).
 __attribute__((target("avx2,fma"))) void abt_avx2(const double* A, std::ptrdiff_t lda,
-                                                  std::ptrdiff_t m, const PackedBt& B, double* C,
+                                                  std::ptrdiff_t m, const PackedBt& B,
+                                                  std::ptrdiff_t j0, std::ptrdiff_t j1,
+                                                  std::ptrdiff_t kd, double* C,
                                                   std::ptrdiff_t ldc) {
   const std::ptrdiff_t n = B.rows(), k = B.depth();
   static_assert(kMc % 6 == 0, "A blocks hold whole micro-panels");
@@ -123,21 +127,22 @@ __attribute__((target("avx2,fma"))) void abt_avx2(const double* A, std::ptrdiff_
   thread_local std::vector<double> ap_buf;
   double* ap = aligned_buffer(ap_buf, kMc * kKc);
   alignas(32) double acc[48];
-  for (std::ptrdiff_t pc = 0; pc < k; pc += kKc) {
-    const std::ptrdiff_t kc = std::min(kKc, k - pc);
+  for (std::ptrdiff_t pc = 0; pc < kd; pc += kKc) {
+    const std::ptrdiff_t kb = std::min(kKc, k - pc);  // the packed block's depth
+    const std::ptrdiff_t kc = std::min(kb, kd - pc);  // the depth used of it
     const double* base = B.data() + pc * panels * 8;
     for (std::ptrdiff_t i0 = 0; i0 < m; i0 += kMc) {
       const std::ptrdiff_t mc = std::min(kMc, m - i0);
       const std::ptrdiff_t tiles = (mc + 5) / 6;
       pack_a<6>(A, lda, m, i0, mc, pc, kc, ap);
-      for (std::ptrdiff_t jp = 0; jp < panels; ++jp) {
-        const double* Bp = base + jp * kc * 8;
-        const std::ptrdiff_t j0 = jp * 8, w = std::min<std::ptrdiff_t>(8, n - j0);
+      for (std::ptrdiff_t jp = j0 / 8; jp * 8 < j1; ++jp) {
+        const double* Bp = base + jp * kb * 8;
+        const std::ptrdiff_t c0 = jp * 8 - j0, w = std::min<std::ptrdiff_t>(8, j1 - jp * 8);
         for (std::ptrdiff_t t = 0; t < tiles; ++t) {
           micro6(ap + t * 6 * kc, Bp, kc, acc);
           const int rows = static_cast<int>(std::min<std::ptrdiff_t>(6, mc - t * 6));
           for (int r = 0; r < rows; ++r) {
-            double* c = C + (i0 + t * 6 + r) * ldc + j0;
+            double* c = C + (i0 + t * 6 + r) * ldc + c0;
             if (pc == 0)
               for (std::ptrdiff_t j = 0; j < w; ++j) c[j] = acc[r * 8 + j];
             else
@@ -212,29 +217,33 @@ __attribute__((target("avx512f"))) void micro16(const double* __restrict Ap,
 // Loop order as abt_avx2: depth block (kc <= kKc); A block of up to kMc
 // rows packed into MR-row micro-panels (L2); each 16-wide panel of B
 // (kc x 16 doubles, 32 KiB at kc = 256, L1) against every micro-panel.
+// The window [j0, j1) x [0, kd) as abt_avx2's, j0 a multiple of 16.
 __attribute__((target("avx512f"))) void abt_avx512(const double* A, std::ptrdiff_t lda,
-                                                   std::ptrdiff_t m, const PackedBt& B, double* C,
+                                                   std::ptrdiff_t m, const PackedBt& B,
+                                                   std::ptrdiff_t j0, std::ptrdiff_t j1,
+                                                   std::ptrdiff_t kd, double* C,
                                                    std::ptrdiff_t ldc) {
   constexpr int MR = kMr512;
   const std::ptrdiff_t n = B.rows(), k = B.depth();
   const std::ptrdiff_t panels = (n + 15) / 16;
   thread_local std::vector<double> ap_buf;
   double* ap = aligned_buffer(ap_buf, kMc * kKc);
-  for (std::ptrdiff_t pc = 0; pc < k; pc += kKc) {
-    const std::ptrdiff_t kc = std::min(kKc, k - pc);
+  for (std::ptrdiff_t pc = 0; pc < kd; pc += kKc) {
+    const std::ptrdiff_t kb = std::min(kKc, k - pc);
+    const std::ptrdiff_t kc = std::min(kb, kd - pc);
     const double* base = B.data() + pc * panels * 16;
     for (std::ptrdiff_t i0 = 0; i0 < m; i0 += kMc) {
       const std::ptrdiff_t mc = std::min(kMc, m - i0);
       const std::ptrdiff_t tiles = (mc + MR - 1) / MR;
       pack_a<MR>(A, lda, m, i0, mc, pc, kc, ap);
-      for (std::ptrdiff_t jp = 0; jp < panels; ++jp) {
-        const double* Bp = base + jp * kc * 16;
-        const std::ptrdiff_t j0 = jp * 16, w = std::min<std::ptrdiff_t>(16, n - j0);
+      for (std::ptrdiff_t jp = j0 / 16; jp * 16 < j1; ++jp) {
+        const double* Bp = base + jp * kb * 16;
+        const std::ptrdiff_t c0 = jp * 16 - j0, w = std::min<std::ptrdiff_t>(16, j1 - jp * 16);
         const auto m0 = static_cast<__mmask8>(w >= 8 ? 0xFF : (1u << w) - 1u);
         const auto m1 = static_cast<__mmask8>(w >= 16 ? 0xFF : w <= 8 ? 0u : (1u << (w - 8)) - 1u);
         for (std::ptrdiff_t t = 0; t < tiles; ++t) {
           const int rows = static_cast<int>(std::min<std::ptrdiff_t>(MR, mc - t * MR));
-          micro16<MR>(ap + t * MR * kc, Bp, kc, C + (i0 + t * MR) * ldc + j0, ldc, rows, m0, m1,
+          micro16<MR>(ap + t * MR * kc, Bp, kc, C + (i0 + t * MR) * ldc + c0, ldc, rows, m0, m1,
                       pc > 0);
         }
       }
@@ -529,23 +538,34 @@ void PackedBt::pack(CRef<RowMatrixXd> B, AbtIsa isa) {
 
 void abt(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, const PackedBt& B, double* C,
          std::ptrdiff_t ldc) {
-  if (m <= 0 || B.rows() <= 0) return;
+  abt_window(A, lda, m, B, 0, B.rows(), B.depth(), C, ldc);
+}
+
+void abt_window(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, const PackedBt& B,
+                std::ptrdiff_t j0, std::ptrdiff_t j1, std::ptrdiff_t kd, double* C,
+                std::ptrdiff_t ldc) {
+  ASSOCVAE_CHECK(0 <= j0 && j0 <= j1 && j1 <= B.rows() && 0 <= kd && kd <= B.depth() &&
+                     (B.panel() == 0 || j0 % B.panel() == 0),
+                 "abt_window: rows [", j0, ", ", j1, ") and depth ", kd, " outside B (", B.rows(),
+                 " x ", B.depth(), ", panels of ", B.panel(), ")");
+  if (m <= 0 || j1 <= j0) return;
 #ifdef ASSOCVAE_GMM_X86_DISPATCH
-  if (B.isa() == AbtIsa::Avx512 && B.depth() > 0) {
-    abt_avx512(A, lda, m, B, C, ldc);
+  if (B.isa() == AbtIsa::Avx512 && kd > 0) {
+    abt_avx512(A, lda, m, B, j0, j1, kd, C, ldc);
     return;
   }
 #endif
 #ifdef ASSOCVAE_GMM_AVX2_DISPATCH
-  if (B.isa() == AbtIsa::Avx2 && B.depth() > 0) {
-    abt_avx2(A, lda, m, B, C, ldc);
+  if (B.isa() == AbtIsa::Avx2 && kd > 0) {
+    abt_avx2(A, lda, m, B, j0, j1, kd, C, ldc);
     return;
   }
 #endif
+  // Eigen: the whole depth (its blocking would change with kd).
   using Stride = Eigen::OuterStride<>;
   Eigen::Map<const RowMatrixXd, 0, Stride> a(A, m, B.depth(), Stride(lda));
-  Eigen::Map<RowMatrixXd, 0, Stride> c(C, m, B.rows(), Stride(ldc));
-  c.noalias() = a * B.source().transpose();
+  Eigen::Map<RowMatrixXd, 0, Stride> c(C, m, j1 - j0, Stride(ldc));
+  c.noalias() = a * B.source().middleRows(j0, j1 - j0).transpose();
 }
 
 void abt_sq(const double* X, std::ptrdiff_t ldx, std::ptrdiff_t m, const PackedBt& B, double* C,

@@ -73,6 +73,19 @@ class PackedBt {
 void abt(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, const PackedBt& B, double* C,
          std::ptrdiff_t ldc);
 
+/// C (m x (j1 - j0)) = A (m x kd) B[j0:j1, 0:kd]^T: a window of abt()'s
+/// product, for triangular and symmetric products (the full-covariance
+/// E-step and M-step). j0 must be a multiple of B.panel(). Where B's rows
+/// [j0, j1) are zero past depth kd and A is finite, the result has the bits
+/// of the same columns of abt() (up to the sign of zeros): every element is
+/// the same FMA chains with the zero terms left out. kd = B.depth() gives
+/// those columns of abt() exactly. The Eigen kernel multiplies over the whole
+/// depth (A must then have B.depth() columns) and blocks the narrower product
+/// its own way: the same values to rounding, not the same bits.
+void abt_window(const double* A, std::ptrdiff_t lda, std::ptrdiff_t m, const PackedBt& B,
+                std::ptrdiff_t j0, std::ptrdiff_t j1, std::ptrdiff_t kd, double* C,
+                std::ptrdiff_t ldc);
+
 /// C (m x n) = [X o X, X] B^T for B of depth 2 D and X (m x D, row stride
 /// ldx): the diagonal E-step product, with the same results as abt() on the
 /// explicit [X o X, X]. The AVX-512 path packs straight from X and skips the

@@ -229,6 +229,58 @@ ASSOCVAE_TEST(gmm_abt_avx512_matches_reference) {
   }
 }
 
+ASSOCVAE_TEST(gmm_abt_window_gives_the_bits_of_abt) {
+  // Windows of rows [j0, j1) and depth kd of a packed B, on every kernel:
+  // with kd the whole depth the columns of abt() exactly; with B's window
+  // rows zero past kd (a lower-triangular B, as the full-covariance E-step
+  // packs) the same values from the shorter product (Eigen: to rounding).
+  // Nothing outside the
+  // window's columns of C is written; windows off the panel grid are refused.
+  Rng rng(11);
+  for (const int k : {7, 200, 257, 600}) {
+    const int m = 29, n = 2 * k / 3 + 5;
+    RowMatrixXd A = RowMatrixXd::NullaryExpr(m, k, [&] { return rng.normal(); });
+    RowMatrixXd B = RowMatrixXd::NullaryExpr(n, k, [&] { return rng.normal(); });
+    RowMatrixXd T = B;  // row j zero past column j
+    for (int j = 0; j < n; ++j)
+      for (int p = j + 1; p < k; ++p) T(j, p) = 0.0;
+    for (AbtIsa isa : {AbtIsa::Avx512, AbtIsa::Avx2, AbtIsa::Eigen}) {
+      if (!abt_isa_supported(isa)) continue;
+      PackedBt P, PT;
+      P.pack(B, isa);
+      PT.pack(T, isa);
+      const std::ptrdiff_t step = std::max<std::ptrdiff_t>(P.panel(), 1);
+      RowMatrixXd full(m, n), fullT(m, n);
+      abt(A.data(), k, m, P, full.data(), n);
+      abt(A.data(), k, m, PT, fullT.data(), n);
+      for (std::ptrdiff_t j0 = 0; j0 < n; j0 += 3 * step) {
+        const std::ptrdiff_t j1 = std::min<std::ptrdiff_t>(n, j0 + 2 * step + 3), w = j1 - j0;
+        RowMatrixXd buf = RowMatrixXd::Constant(m, w + 2, -3.25);
+        abt_window(A.data(), k, m, P, j0, j1, k, buf.data(), buf.cols());
+        // Eigen blocks a narrower product differently: the same values to rounding.
+        const double tol = isa == AbtIsa::Eigen ? 1e-13 * k : 0.0;
+        CHECK((buf.leftCols(w) - full.middleCols(j0, w)).cwiseAbs().maxCoeff() <= tol);
+        CHECK((buf.rightCols(2).array() == -3.25).all());
+        const std::ptrdiff_t kd = std::min<std::ptrdiff_t>(k, j1);
+        buf.setConstant(-3.25);
+        abt_window(A.data(), k, m, PT, j0, j1, kd, buf.data(), buf.cols());
+        CHECK((buf.leftCols(w) - fullT.middleCols(j0, w)).cwiseAbs().maxCoeff() <= tol);
+        CHECK((buf.rightCols(2).array() == -3.25).all());
+      }
+      if (step > 1) {
+        RowMatrixXd buf(m, n);
+        CHECK_THROWS(abt_window(A.data(), k, m, P, 1, n, k, buf.data(), n),
+                     assocvae::InvalidArgument);
+      }
+      RowMatrixXd buf(m, n);
+      CHECK_THROWS(abt_window(A.data(), k, m, P, 0, n + 1, k, buf.data(), n),
+                   assocvae::InvalidArgument);
+      CHECK_THROWS(abt_window(A.data(), k, m, P, 0, n, k + 1, buf.data(), n),
+                   assocvae::InvalidArgument);
+    }
+  }
+}
+
 ASSOCVAE_TEST(gmm_abt_sq_matches_explicit_product) {
   // [X o X, X] B^T with many exact zeros in X (whole columns, whole rows,
   // scattered), odd sizes, rows past one A block: the same bits as abt() on
