@@ -78,3 +78,18 @@ def test_figure5_says_what_its_bars_are():
         plots.model_comparison_figure({"VAE": [0.3, 0.2], "GMM": [0.4]})
     with pytest.raises(ValueError, match="per_sample"):
         plots.model_comparison_figure({"VAE": [0.3], "GMM": [0.4]}, per_sample={"VAE": [0.1, 0.2]})
+
+
+def test_figure4_panels_keep_their_tick_labels_apart():
+    # a 5 cm letter in a 2-inch panel: at most 3 ticks a side, or the labels print over one another
+    rng = np.random.default_rng(4)
+    paths = np.stack([np.c_[0.8 + 0.05 * rng.random(40), -0.36 + 0.05 * rng.random(40), np.zeros(40)]] * 2)
+    fig = plots.motion_from_images_figure(rng.random((2, 784)), {"VAE": paths})
+    panels = [ax for ax in fig.axes if ax.name == "3d"]
+    assert len(panels) == 2
+    for ax in panels:
+        fig.canvas.draw()
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            inside = [t for t in axis.get_majorticklocs() if lo <= t <= hi]
+            assert 1 <= len(inside) <= 4

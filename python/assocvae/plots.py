@@ -126,9 +126,15 @@ def _writer_view(ax: Axes3D) -> None:
     Letters are placed with (u, v) -> (-v, -u) in the robot's base frame
     (docs/design.md §5), so the view has -y to the right and -x up.
     """
+    from matplotlib.ticker import MaxNLocator
+
     ax.view_init(elev=-90, azim=180)
     ax.set_zticks([])
     ax.set_zlabel("")
+    # at most 3 ticks a side: a 5 cm letter in panels 2 inches wide otherwise prints labels
+    # (-0.355 -0.360 ...) over one another
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(MaxNLocator(3))
 
 
 def motion_from_images_figure(
