@@ -47,7 +47,7 @@ def main() -> None:
     print(f"date {time.strftime('%Y-%m-%d %H:%M:%S %Z')}; command: python " + " ".join(sys.argv))
     print(machine.header(), flush=True)
     X, K = bench_gmm.make_case(args.case, args.quick, args.seed)
-    w, mu, cov = bench_gmm.initial_params(X, K, "full", 1e-6, args.seed)
+    w, mu, cov = bench_gmm.initial_params(X, K, bench_gmm.covariance_type(args.case), 1e-6, args.seed)
     print(f"case {args.case}: N={X.shape[0]} D={X.shape[1]} K={K}, {args.max_iter} EM iterations", flush=True)
     runs: dict[str, list[dict]] = {"old": [], "new": []}
     with tempfile.TemporaryDirectory() as tmp:

@@ -87,8 +87,8 @@ def test_figure4_panels_keep_their_tick_labels_apart():
     fig = plots.motion_from_images_figure(rng.random((2, 784)), {"VAE": paths})
     panels = [ax for ax in fig.axes if ax.name == "3d"]
     assert len(panels) == 2
+    fig.canvas.draw()
     for ax in panels:
-        fig.canvas.draw()
         for axis in (ax.xaxis, ax.yaxis):
             lo, hi = sorted(axis.get_view_interval())
             inside = [t for t in axis.get_majorticklocs() if lo <= t <= hi]

@@ -118,8 +118,8 @@ void estep(const Mixture& mix, CRef<RowMatrixXd> X, RowMatrixXd& out, Eigen::Vec
   }
   PackedBt Wp;
   if (mix.type == CovType::Diag) Wp.pack(W);
-  // Full: the Mahalanobis terms as one product per row chunk, as scikit-learn
-  // does: y_k = x P_k - mu_k P_k with P_k = L_k^{-T} (Sigma_k = L_k L_k^T), so
+  // Full: the Mahalanobis terms as one product per row chunk and component, as
+  // scikit-learn does: y_k = x P_k - mu_k P_k with P_k = L_k^{-T} (Sigma_k = L_k L_k^T), so
   // ||y_k||^2 = (x - mu_k)^T Sigma_k^{-1} (x - mu_k). Bp[k] holds L_k^{-1}
   // (D x D, lower triangular), packed once; c_k = mu_k P_k. Its rows [c0, c1)
   // are zero past column c1, so each band of kBand columns of y_k is a product
@@ -361,19 +361,19 @@ int m_step_ws(CRef<RowMatrixXd> X, const RowMatrixXd& resp, CovType type, double
     // and mirrored: S_ij and S_ji are the same products in the same order, so
     // this is the matrix that both triangles gave.
     const auto CH = chunk_rows(D);
-    thread_local RowMatrixXd Zt, S, Sc;
+    thread_local RowMatrixXd Zt, S, Sc;  // Sc: one band of S's rows
+    thread_local PackedBt Zp;            // its buffers kept from chunk to chunk
     if (Zt.rows() != D || Zt.cols() != CH) Zt.resize(D, CH);
     S.setZero(D, D);
-    Sc.resize(D, D);
+    Sc.resize(kBand, D);
     std::ptrdiff_t fill = 0;
     for (std::ptrdiff_t j = 0; j <= m; ++j) {
       if (fill == CH || (j == m && fill > 0)) {
-        PackedBt Zp;
         Zp.pack(Zt.leftCols(fill));
         for (std::ptrdiff_t r0 = 0; r0 < D; r0 += kBand) {
           const auto r1 = std::min<std::ptrdiff_t>(D, r0 + kBand);
-          abt_window(Zt.data() + r0 * CH, CH, r1 - r0, Zp, 0, r1, fill, Sc.data() + r0 * D, D);
-          S.block(r0, 0, r1 - r0, r1) += Sc.block(r0, 0, r1 - r0, r1);
+          abt_window(Zt.data() + r0 * CH, CH, r1 - r0, Zp, 0, r1, fill, Sc.data(), D);
+          S.block(r0, 0, r1 - r0, r1) += Sc.topLeftCorner(r1 - r0, r1);
         }
         fill = 0;
       }

@@ -234,8 +234,8 @@ ASSOCVAE_TEST(gmm_abt_window_gives_the_bits_of_abt) {
   // with kd the whole depth the columns of abt() exactly; with B's window
   // rows zero past kd (a lower-triangular B, as the full-covariance E-step
   // packs) the same values from the shorter product (Eigen: to rounding).
-  // Nothing outside the
-  // window's columns of C is written; windows off the panel grid are refused.
+  // Nothing outside the window's columns of C is written; windows off the
+  // panel grid, past B's rows or past its depth are refused.
   Rng rng(11);
   for (const int k : {7, 200, 257, 600}) {
     const int m = 29, n = 2 * k / 3 + 5;
