@@ -21,6 +21,8 @@ initialised; ``--model PATH`` loads a trained one. Usage::
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import time
 
 import machine  # benchmarks/machine.py: processor, load, ISA path, BLAS peaks
@@ -171,11 +173,14 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--batch", type=int, default=64, help="images for the throughput of complete_batch")
     ap.add_argument("--threads", type=int, default=0, help="threads for the multi-thread figures (0 = all)")
+    ap.add_argument("--json", default=None, help="also write the figures here (seconds)")
     args = ap.parse_args(argv)
 
     model = AssociativeVAE.load(args.model) if args.model else AssociativeVAE(seed=0, threads=1)
     threads = args.threads or _core.hardware_threads()
-    print(machine.header((1, threads)))
+    info = machine.collect((1, threads))
+    print(machine.header((1, threads), info))
+    res: dict = {"machine": info, "threads": threads, "median_s": {}, "alternating": {}}
     print(f"model: {model.core.param_shapes()['image_decoder.1.weight']} hidden")
     imgs = _test_images(max(args.batch, 1), seed=1)
     occ, masks, _ = cem.occlude(imgs, rng=0)
@@ -219,6 +224,7 @@ def main(argv=None) -> None:
     print("\nOne completion, 20 iterations x 20 samples (target <= 5 ms):")
     for name, ts in rows:
         print(f"  {name:48s} {_fmt(ts)}")
+        res["median_s"][name] = float(np.median(ts))
     if peer is not None:
         ours1 = dict(rows)["cem.complete, 1 thread"]
         print(f"  ratio PyTorch / ours, 1 thread (median): {np.median(tp1) / np.median(ours1):.2f}x")
@@ -233,6 +239,13 @@ def main(argv=None) -> None:
             a, b = _paired(
                 lambda nt=nt: cem.complete(model, one, mone, threads=nt), peer_call, args.repeats * 4, 10, 0.3
             )
+            res["alternating"][str(nt)] = {
+                "ours_s": float(np.median(a)),
+                "torch_s": float(np.median(b)),
+                "ratio": float(np.median(b / a)),
+                "ratio_min": float(np.min(b / a)),
+                "ratio_max": float(np.max(b / a)),
+            }
             print(
                 f"  {nt} thread(s), {len(a)} blocks of 10: ours {np.median(a) * 1e3:7.2f} ms, "
                 f"PyTorch {np.median(b) * 1e3:7.2f} ms, ratio {np.median(b / a):.2f}x "
@@ -246,6 +259,7 @@ def main(argv=None) -> None:
     print(f"\nBatched form, {n} images:")
     print(f"  complete_batch, 1 thread:  {n / np.median(tb1):8.1f} images/s")
     print(f"  complete_batch, {threads} threads: {n / np.median(tb):8.1f} images/s")
+    res["batch_images_per_s"] = {"1": n / float(np.median(tb1)), str(threads): n / float(np.median(tb))}
     if peer is not None:
         torch.set_num_threads(threads)
         tpb = _times(lambda: [peer.complete(occ[i], masks[i]) for i in range(n)], reps, warmup=1)
@@ -253,7 +267,12 @@ def main(argv=None) -> None:
             f"  PyTorch peer loop, {threads} threads: {n / np.median(tpb):8.1f} images/s  "
             f"(ratio ours / peer {np.median(tpb) / np.median(tb):.2f}x)"
         )
+        res["batch_torch_loop_images_per_s"] = n / float(np.median(tpb))
     print(machine.load_line())
+    res["load_after"] = list(os.getloadavg())
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(res, f, indent=1)
 
 
 if __name__ == "__main__":

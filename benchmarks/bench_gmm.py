@@ -346,6 +346,7 @@ def main() -> None:
     ap.add_argument("--tol", type=float, default=1e-3)
     ap.add_argument("--reg", type=float, default=1e-6)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", default=None, help="also write the figures of the full/diag cases here")
     ap.add_argument("--impl", choices=["ours", "sklearn"], help=argparse.SUPPRESS)
     ap.add_argument("--data", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -361,7 +362,9 @@ def main() -> None:
     from assocvae import _core
 
     print(f"date {time.strftime('%Y-%m-%d %H:%M:%S %Z')}; command: python " + " ".join(sys.argv))
-    print(machine.header())
+    info = machine.collect()
+    print(machine.header(info=info))
+    report: dict = {"machine": info, "command": sys.argv, "cases": {}}
     print(
         f"assocvae engine build: {_core.gmm.build_info()}; threads {_core.hardware_threads()}; "
         f"scikit-learn {sklearn.__version__}, numpy {np.__version__}"
@@ -434,6 +437,21 @@ def main() -> None:
                 f"sklearn {s['peak_rss_mb'] - s['rss_before_fit_mb']:.0f} MB",
                 flush=True,
             )
+            report["cases"][case] = {
+                "N": N,
+                "D": D,
+                "K": K,
+                "init": args.init,
+                "max_iter": args.max_iter,
+                "ours": o,
+                "sklearn": s,
+                "speedup": s["fit_s"] / o["fit_s"],
+            }
+    print(machine.load_line())
+    report["load_after"] = list(os.getloadavg())
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=1)
 
 
 if __name__ == "__main__":
