@@ -48,6 +48,21 @@ namespace assocvae::lanes {
   ASSOCVAE_LANE V fmadd(V a, V b, V c) { return P##_fmadd_##S(a, b, c); } \
   ASSOCVAE_LANE V fnmadd(V a, V b, V c) { return P##_fnmadd_##S(a, b, c); }
 
+// The load and store of lane group j of an n-element array, whole = (n - j >= kLanes): the
+// plain forms for a whole vector unless masked ones cost the same (AVX-512); AVX2's masked
+// forms (vmaskmov) cost about ten times a plain load and store on AMD's Zen 3. Both give the
+// same lanes, so a kernel computes the same bits either way.
+#define ASSOCVAE_LANES_PART                                   \
+  ASSOCVAE_LANE V load_part(const E* p, M m, bool whole) {    \
+    return kMaskedIsCheap || !whole ? load(p, m) : loadu(p);  \
+  }                                                           \
+  ASSOCVAE_LANE void store_part(E* p, M m, V x, bool whole) { \
+    if (kMaskedIsCheap || !whole)                             \
+      store(p, m, x);                                         \
+    else                                                      \
+      storeu(p, x);                                           \
+  }
+
 // to the nearest integer, ties to even, no exception
 constexpr int kNearest = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
 
@@ -68,6 +83,7 @@ struct F32x16 {
   }
   ASSOCVAE_LANE V load(const float* p, M m) { return _mm512_maskz_loadu_ps(m, p); }
   ASSOCVAE_LANE void store(float* p, M m, V x) { _mm512_mask_storeu_ps(p, m, x); }
+  ASSOCVAE_LANES_PART
   ASSOCVAE_LANE V zero_outside(M m, V x) { return _mm512_maskz_mov_ps(m, x); }
   ASSOCVAE_LANE V neg_abs(V x) { return _mm512_sub_ps(_mm512_setzero_ps(), _mm512_abs_ps(x)); }
   // per lane: x >= 0 ? pos : neg
@@ -92,6 +108,7 @@ struct F64x8 {
   using M = __mmask8;
   using C = __mmask8;  // a comparison's result
   static constexpr int kLanes = 8;
+  static constexpr bool kMaskedIsCheap = true;
   ASSOCVAE_LANES_ARITHMETIC(_mm512, pd)
   ASSOCVAE_LANE V round(V x) { return _mm512_roundscale_pd(x, kNearest); }  // ties to even
   template <typename I>
@@ -100,6 +117,7 @@ struct F64x8 {
   }
   ASSOCVAE_LANE V load(const double* p, M m) { return _mm512_maskz_loadu_pd(m, p); }
   ASSOCVAE_LANE void store(double* p, M m, V x) { _mm512_mask_storeu_pd(p, m, x); }
+  ASSOCVAE_LANES_PART
   ASSOCVAE_LANE V max_where(V acc, M m, V x) { return _mm512_mask_max_pd(acc, m, acc, x); }
   ASSOCVAE_LANE V add_where(V acc, M m, V x) { return _mm512_mask_add_pd(acc, m, acc, x); }
   ASSOCVAE_LANE C not_less(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_NLT_UQ); }
@@ -133,6 +151,7 @@ struct F32x8 {
   }
   ASSOCVAE_LANE V load(const float* p, M m) { return _mm256_maskload_ps(p, m); }
   ASSOCVAE_LANE void store(float* p, M m, V x) { _mm256_maskstore_ps(p, m, x); }
+  ASSOCVAE_LANES_PART
   ASSOCVAE_LANE V zero_outside(M m, V x) { return _mm256_and_ps(x, _mm256_castsi256_ps(m)); }
   ASSOCVAE_LANE V neg_abs(V x) { return _mm256_or_ps(x, _mm256_set1_ps(-0.0f)); }  // sign bit set
   ASSOCVAE_LANE V if_nonneg(V x, V neg, V pos) {
@@ -161,6 +180,7 @@ struct F64x4 {
   using M = __m256i;
   using C = __m256d;
   static constexpr int kLanes = 4;
+  static constexpr bool kMaskedIsCheap = false;
   ASSOCVAE_LANES_ARITHMETIC(_mm256, pd)
   ASSOCVAE_LANE V round(V x) { return _mm256_round_pd(x, kNearest); }  // ties to even
   template <typename I>
@@ -169,6 +189,7 @@ struct F64x4 {
   }
   ASSOCVAE_LANE V load(const double* p, M m) { return _mm256_maskload_pd(p, m); }
   ASSOCVAE_LANE void store(double* p, M m, V x) { _mm256_maskstore_pd(p, m, x); }
+  ASSOCVAE_LANES_PART
   ASSOCVAE_LANE V max_where(V acc, M m, V x) {
     return _mm256_blendv_pd(acc, _mm256_max_pd(acc, x), _mm256_castsi256_pd(m));
   }
@@ -200,6 +221,7 @@ struct F64x4 {
 #pragma GCC pop_options
 
 #undef ASSOCVAE_LANES_ARITHMETIC
+#undef ASSOCVAE_LANES_PART
 #undef ASSOCVAE_LANE
 
 }  // namespace assocvae::lanes

@@ -28,14 +28,15 @@ bool estep_row(double* o, std::ptrdiff_t K, const double* c, const double* ld, c
   L::V vmax = L::set1(-std::numeric_limits<double>::infinity());
   for (std::ptrdiff_t k = 0; k < K; k += L::kLanes) {
     const L::M msk = L::first(K - k);
-    L::V v = L::load(o + k, msk);
+    const bool whole = K - k >= L::kLanes;
+    L::V v = L::load_part(o + k, msk, whole);
     if (c) {
       // -0.5 (o + c) - cst - ld + lw, left to right.
-      v = L::mul(L::add(v, L::load(c + k, msk)), half);
+      v = L::mul(L::add(v, L::load_part(c + k, msk, whole)), half);
       v = L::sub(v, vcst);
-      v = L::sub(v, L::load(ld + k, msk));
-      v = L::add(v, L::load(lw + k, msk));
-      L::store(o + k, msk, v);
+      v = L::sub(v, L::load_part(ld + k, msk, whole));
+      v = L::add(v, L::load_part(lw + k, msk, whole));
+      L::store_part(o + k, msk, v, whole);
     }
     vmax = L::max_where(vmax, msk, v);
   }
@@ -45,9 +46,10 @@ bool estep_row(double* o, std::ptrdiff_t K, const double* c, const double* ld, c
   L::V acc = L::zero();
   for (std::ptrdiff_t k = 0; k < K; k += L::kLanes) {
     const L::M msk = L::first(K - k);
-    const L::V e = exp(L::sub(L::load(o + k, msk), vm));
+    const bool whole = K - k >= L::kLanes;
+    const L::V e = exp(L::sub(L::load_part(o + k, msk, whole), vm));
     acc = L::add_where(acc, msk, e);
-    if (mode == 2) L::store(o + k, msk, e);
+    if (mode == 2) L::store_part(o + k, msk, e, whole);
   }
   const double sum = L::reduce_add(acc);
   const double s = m + std::log(sum);
@@ -56,7 +58,8 @@ bool estep_row(double* o, std::ptrdiff_t K, const double* c, const double* ld, c
     const L::V vs = L::set1(s);
     for (std::ptrdiff_t k = 0; k < K; k += L::kLanes) {
       const L::M msk = L::first(K - k);
-      L::store(o + k, msk, L::sub(L::load(o + k, msk), vs));
+      const bool whole = K - k >= L::kLanes;
+      L::store_part(o + k, msk, L::sub(L::load_part(o + k, msk, whole), vs), whole);
     }
   } else if (mode == 2) {
     // r = e^(o - m) / sum; below e^-690 (about 2.3e-300) set to zero, as
@@ -64,7 +67,10 @@ bool estep_row(double* o, std::ptrdiff_t K, const double* c, const double* ld, c
     const L::V inv = L::set1(1.0 / sum), tiny = L::set1(std::exp(-690.0));
     for (std::ptrdiff_t k = 0; k < K; k += L::kLanes) {
       const L::M msk = L::first(K - k);
-      L::store(o + k, msk, L::keep_not_less(L::mul(L::load(o + k, msk), inv), tiny, msk));
+      const bool whole = K - k >= L::kLanes;
+      L::store_part(o + k, msk,
+                    L::keep_not_less(L::mul(L::load_part(o + k, msk, whole), inv), tiny, msk),
+                    whole);
     }
   }
   return true;

@@ -59,9 +59,10 @@ inline L::V sigmoid(L::V v, L::V e) {
 void bias_sigmoid(int n, const float* y, const float* b, float* out) {
   for (int j = 0; j < n; j += L::kLanes) {
     const L::M mk = L::first(n - j);
-    const L::V yv = L::load(y + j, mk);
-    const L::V v = b ? L::add(yv, L::load(b + j, mk)) : yv;
-    L::store(out + j, mk, sigmoid(v, exp_neg(L::neg_abs(v))));
+    const bool whole = n - j >= L::kLanes;
+    const L::V yv = L::load_part(y + j, mk, whole);
+    const L::V v = b ? L::add(yv, L::load_part(b + j, mk, whole)) : yv;
+    L::store_part(out + j, mk, sigmoid(v, exp_neg(L::neg_abs(v))), whole);
   }
 }
 
@@ -70,13 +71,14 @@ double bce(int n, const float* l, const float* x, float* g, float scale) {
   L::D acc0 = L::dzero(), acc1 = L::dzero();
   for (int j = 0; j < n; j += L::kLanes) {
     const L::M mk = L::first(n - j);
-    const L::V lv = L::load(l + j, mk);
-    const L::V xv = L::load(x + j, mk);
+    const bool whole = n - j >= L::kLanes;
+    const L::V lv = L::load_part(l + j, mk, whole);
+    const L::V xv = L::load_part(x + j, mk, whole);
     const L::V e = exp_neg(L::neg_abs(lv));  // e^{-|l|}
     // max(0, l) keeps a NaN logit (the second operand is returned on NaN)
     L::V loss = L::add(L::sub(L::max(zero, lv), L::mul(lv, xv)), log1p_unit(e));
     loss = L::zero_outside(mk, loss);
-    L::store(g + j, mk, L::mul(vs, L::sub(sigmoid(lv, e), xv)));
+    L::store_part(g + j, mk, L::mul(vs, L::sub(sigmoid(lv, e), xv)), whole);
     acc0 = L::dadd(acc0, L::low_half(loss));
     acc1 = L::dadd(acc1, L::high_half(loss));
   }
