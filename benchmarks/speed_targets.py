@@ -123,7 +123,7 @@ def fmt(name: str, value: float | None) -> str:
         return f"{100 * value:.1f} %"
     if name.endswith("_ms"):
         return f"{value:.2f} ms"
-    return f"{value:.2f}x"
+    return f"{value:.3f}x"  # three decimals: 1.997x is not read as the 2x it misses
 
 
 def table(paths: list[str], figs: dict[str, dict[str, float | None]], smoke: bool = False) -> str:

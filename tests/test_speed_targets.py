@@ -33,6 +33,7 @@ def test_each_target_is_judged_on_its_own_side_of_its_threshold():
     assert st.met("cem_n_ms", 5.2, 5.0) == "missed"  # a latency: at most
     assert st.met("cem_n_ms", 4.9, 5.0) == "met"
     assert st.met("cem_n_torch", None, 2.0) == "not measured"
+    assert st.met("cem_n_torch", 1.9974, 2.0) == "missed" and st.fmt("cem_n_torch", 1.9974) == "1.997x"
 
 
 def test_table_has_a_row_per_target_and_a_column_pair_per_path():
@@ -43,7 +44,7 @@ def test_table_has_a_row_per_target_and_a_column_pair_per_path():
     train_1 = next(r for r in rows if "1 thread: share" in r)
     assert "61.0 % | met" in train_1 and "30.0 % | missed" in train_1
     gmm = next(r for r in rows if "GMM diag" in r)
-    assert "3.08x | met" in gmm and "- | not measured" in gmm
+    assert "3.080x | met" in gmm and "- | not measured" in gmm
     smoke = st.table(["avx2"], {"avx2": _figs()}, smoke=True)
     assert "met" not in smoke.replace("measured", "") and "smoke run" in smoke
 
