@@ -133,12 +133,21 @@ void CompletionCost::evaluate(CRef<RowMatrixXd> z, Eigen::Ref<VectorXd> costs) {
   decoder_.decode_selected(zf, xf);
   for (Eigen::Index i = 0; i < S; ++i) {
     const double prior = 0.5 * z.row(i).squaredNorm();
-    costs[i] = prior_weight_ * prior + eta_ * distance(xf.row(i).data());
+    const double data = distance(xf.row(i).data());
+    costs[i] = prior_weight_ * prior + eta_ * data;
+    if (!seen_ || costs[i] < seen_cost_) {
+      seen_ = !std::isnan(costs[i]);
+      seen_z_ = z.row(i).transpose();
+      seen_cost_ = costs[i];
+      seen_prior_ = prior;
+      seen_data_ = data;
+    }
   }
 }
 
 std::pair<double, double> CompletionCost::terms(CRef<VectorXd> z) {
   ASSOCVAE_CHECK(z.size() == d_, "completion: latent has ", z.size(), " entries, expected ", d_);
+  if (seen_ && seen_z_ == z) return {seen_prior_, seen_data_};
   zf_.row(0) = z.transpose().cast<float>();
   decoder_.decode_selected(zf_.topRows(1), xf_.topRows(1));
   return {0.5 * z.squaredNorm(), distance(xf_.row(0).data())};
@@ -232,8 +241,8 @@ std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
   ASSOCVAE_CHECK(masks.cols() == observed.cols(), "complete_batch: masks have ", masks.cols(),
                  " columns, images ", observed.cols());
   options.validate();
+  std::unique_ptr<BatchDecoder> probe = make_decoder();  // the first worker's decoder too
   {
-    std::unique_ptr<BatchDecoder> probe = make_decoder();
     ASSOCVAE_CHECK(starts.cols() == probe->latent_dim(), "starts: expected ", probe->latent_dim(),
                    " latent values per row, got ", starts.cols());
     for (Eigen::Index i = 0; i < N; ++i) {
@@ -259,7 +268,8 @@ std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
   const int T =
       static_cast<int>(std::min<Eigen::Index>(pool.num_threads(), std::max<Eigen::Index>(N, 1)));
   std::vector<std::unique_ptr<BatchDecoder>> decoders(static_cast<std::size_t>(T));
-  for (auto& d : decoders) d = make_decoder();
+  decoders.front() = std::move(probe);
+  for (std::size_t c = 1; c < decoders.size(); ++c) decoders[c] = make_decoder();
   // parallel_for gives chunk c (< T) the contiguous items [b, e); each chunk
   // owns decoder c.
   pool.parallel_for(N, [&](std::ptrdiff_t b, std::ptrdiff_t e, int c) {

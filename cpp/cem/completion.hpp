@@ -75,6 +75,8 @@ class CompletionCost : public BatchCost {
   void evaluate(CRef<RowMatrixXd> z, Eigen::Ref<VectorXd> costs) override;
 
   /// The two terms separately for one latent: (0.5 ||z||^2, D(x(z), x~; m)).
+  /// The terms of the cheapest latent evaluate() has seen are kept, so for
+  /// that latent (the search's result) nothing is decoded again.
   std::pair<double, double> terms(CRef<VectorXd> z);
   int visible_count() const { return static_cast<int>(visible_.size()); }
 
@@ -88,6 +90,10 @@ class CompletionCost : public BatchCost {
   double eta_, prior_weight_;
   Distance distance_;
   RowMatrixXf zf_, xf_;
+  // The cheapest latent evaluated so far (the first of equal costs) and its terms.
+  VectorXd seen_z_;
+  double seen_cost_ = 0.0, seen_prior_ = 0.0, seen_data_ = 0.0;
+  bool seen_ = false;
 };
 
 /// Which latent the per-iteration image is decoded from.

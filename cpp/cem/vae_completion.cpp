@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <memory>
+#include <utility>
 
 #include "common/error.hpp"
 #include "common/parallel.hpp"
@@ -34,15 +35,30 @@ void VaeImageDecoder::select_outputs(const std::vector<int>& cols) {
   for (int c : cols)
     ASSOCVAE_CHECK(c >= 0 && c < last.out, "select_outputs: column ", c, " out of range");
   cols_ = cols;
-  w_sel_.resize(static_cast<std::size_t>(last.in) * nv);
+  const std::size_t size = static_cast<std::size_t>(last.in) * nv;
+  if (size > w_sel_size_) {
+    w_sel_.reset(new float[size]);  // every entry is written below
+    w_sel_size_ = size;
+  }
   b_sel_.resize(static_cast<std::size_t>(nv));
+  // The selected columns as runs of consecutive columns (an occluded image's
+  // visible pixels come in runs along its rows), each copied whole per row.
+  std::vector<std::pair<int, int>> runs;  // (first selected index, length)
+  for (int k = 0; k < nv; ++k) {
+    if (k > 0 && cols[k] == cols[k - 1] + 1)
+      ++runs.back().second;
+    else
+      runs.emplace_back(k, 1);
+  }
   const float* W = model_.params() + last.w;
   const float* b = model_.params() + last.b;
+  float* dst = w_sel_.get();
   auto gather = [&](int r, int R) {  // rows [in r / R, in (r + 1) / R) of the weights
-    for (int i = last.in * r / R; i < last.in * (r + 1) / R; ++i)
-      for (int k = 0; k < nv; ++k)
-        w_sel_[static_cast<std::size_t>(i) * nv + k] =
-            W[static_cast<std::size_t>(i) * last.out + cols[k]];
+    for (int i = last.in * r / R; i < last.in * (r + 1) / R; ++i) {
+      const float* row = W + static_cast<std::size_t>(i) * last.out;
+      float* out = dst + static_cast<std::size_t>(i) * nv;
+      for (const auto& [k, len] : runs) std::copy_n(row + cols[k], len, out + k);
+    }
   };
   if (pool_)
     pool_->run_team(pool_->team_size(ranks_), gather);
@@ -128,7 +144,7 @@ void VaeImageDecoder::decode_selected(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixX
                  "VaeImageDecoder::decode_selected: shapes do not fit");
   ASSOCVAE_CHECK(static_cast<std::size_t>(nv) == b_sel_.size(),
                  "decode_selected before select_outputs");
-  run(z, x, w_sel_.data(), b_sel_.data(), nv);
+  run(z, x, w_sel_.get(), b_sel_.data(), nv);
 }
 
 int VaeImageDecoder::latent_dim() const { return model_.latent_dim(); }

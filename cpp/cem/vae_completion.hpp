@@ -3,6 +3,7 @@
 // (encode the occluded images -> start latents -> CEM completion).
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include "cem/completion.hpp"
@@ -39,7 +40,11 @@ class VaeImageDecoder : public BatchDecoder {
   ThreadPool* pool_ = nullptr;  // column split when set
   int ranks_ = 1;
   SpinBarrier barrier_;
-  std::vector<float> w_sel_, b_sel_;  // last layer: (in, |cols|) and (|cols|)
+  // Last layer restricted to the selected columns: weights (in, |cols|), left
+  // uninitialised until select_outputs writes every entry, and biases.
+  std::unique_ptr<float[]> w_sel_;
+  std::size_t w_sel_size_ = 0;
+  std::vector<float> b_sel_;
   std::vector<float> act_a_, act_b_;
   std::vector<std::vector<float>> pack_;  // per rank
 };

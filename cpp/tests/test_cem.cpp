@@ -328,6 +328,38 @@ ASSOCVAE_TEST(cem_completion_recovers_hidden_part_of_decoder_output) {
   CHECK((last - r.iteration_images.bottomRows(1)).cwiseAbs().maxCoeff() == 0.0f);
 }
 
+ASSOCVAE_TEST(cem_completion_terms_of_the_cheapest_latent_are_kept) {
+  // terms() of the cheapest latent evaluate() has seen returns what a fresh
+  // decode of it gives, to the bit; any other latent is decoded afresh.
+  const int n = 40, d = 3;
+  SigmoidDecoder dec = make_decoder(n, d, 4);
+  VectorXf obs = VectorXf::LinSpaced(n, 0.1f, 0.9f), mask = VectorXf::Ones(n);
+  mask.segment(5, 10).setZero();
+  RowMatrixXd z(6, d);
+  z << 0.3, -0.2, 0.5, 2.0, 1.0, -1.5, 0.0, 0.1, 0.0, -0.4, 0.2, 0.9, 3.0, 3.0, 3.0, 0.1, 0.1, -0.2;
+  CompletionCost seen(dec, obs, mask, 30.0, Distance::Euclidean, 6);
+  VectorXd c(6);
+  seen.evaluate(z, c);
+  Eigen::Index best = 0;
+  c.minCoeff(&best);
+  for (Eigen::Index i = 0; i < z.rows(); ++i) {
+    CompletionCost fresh(dec, obs, mask, 30.0, Distance::Euclidean, 6);
+    const VectorXd zi = z.row(i).transpose();
+    const auto want = fresh.terms(zi);
+    const auto got = seen.terms(zi);
+    CHECK(got.first == want.first);
+    CHECK(got.second == want.second);
+    CHECK_NEAR(c[i], want.first + 30.0 * want.second, 1e-9 * (1 + c[i]));
+  }
+  // A cheaper latent seen later replaces the kept one.
+  RowMatrixXd z2 = z.row(best) * 0.5;
+  VectorXd c2(1);
+  seen.evaluate(z2, c2);
+  CompletionCost fresh(dec, obs, mask, 30.0, Distance::Euclidean, 6);
+  const auto want = fresh.terms(z2.row(0).transpose());
+  CHECK(seen.terms(z2.row(0).transpose()).second == want.second);
+}
+
 ASSOCVAE_TEST(cem_completion_rejects_bad_observation) {
   SigmoidDecoder dec = make_decoder(10, 2, 1);
   VectorXf obs = VectorXf::Zero(10), mask = VectorXf::Ones(10);

@@ -423,6 +423,20 @@ def complete_batch(
     depend on the thread count. ``starts`` (N, d) overrides the encoder means.
     """
     rows, mrows, shape = _image_rows(images, masks, single=False)
+    return _complete_rows(model, rows, mrows, shape, starts, motion, threads, settings)
+
+
+def _complete_rows(
+    model: AssociativeVAE | Any,
+    rows: np.ndarray,
+    mrows: np.ndarray,
+    shape: tuple[int, ...],
+    starts: ArrayLike | None,
+    motion: bool,
+    threads: int,
+    settings: Mapping[str, Any],
+) -> list[CompletionResult]:
+    """complete_batch on rows and masks that _image_rows has checked; results in ``shape``."""
     opts = _completion_options(settings)
     threads = check_int(threads, "threads", min_value=0)
     if not isinstance(motion, bool):
@@ -529,13 +543,4 @@ def complete(
     starts = None
     if start is not None:
         starts = as_array(start, "start", dtype=np.float32, ndim=1).reshape(1, -1)
-    # a batch of one in the caller's image shape, so the result comes back in it
-    return complete_batch(
-        model,
-        rows.reshape(1, *shape),
-        mrows.reshape(1, *shape),
-        starts=starts,
-        motion=motion,
-        threads=threads,
-        **settings,
-    )[0]
+    return _complete_rows(model, rows, mrows, shape, starts, motion, threads, settings)[0]
