@@ -182,3 +182,21 @@ def test_minimize_keywords_are_the_search_settings():
 
     keywords = set(inspect.signature(cem.minimize).parameters) - {"cost", "mean0", "std0", "cov0"}
     assert keywords == set(cem._SEARCH)
+
+
+def test_completion_options_reused_only_for_equal_settings_of_equal_types():
+    # Built once per distinct settings; a value equal to an accepted one but of another type
+    # (True or 1.0 for an int) is still refused after the accepted one was cached.
+    first = cem._completion_options({"iterations": 7, "eta": 12.5})
+    assert cem._completion_options({"eta": 12.5, "iterations": 7}) is first
+    assert first.cem.iterations == 7 and first.eta == 12.5
+    other = cem._completion_options({"iterations": 8, "eta": 12.5})
+    assert other is not first and other.cem.iterations == 8
+    for bad in (True, 7.0):
+        with pytest.raises(TypeError, match="iterations"):
+            cem._completion_options({"iterations": bad, "eta": 12.5})
+    with pytest.raises(ValueError, match="eta"):
+        cem._completion_options({"eta": float("nan")})
+    # unhashable values are not cached and still checked
+    with pytest.raises(TypeError):
+        cem._completion_options({"iterations": [7]})

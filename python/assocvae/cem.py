@@ -24,9 +24,10 @@ latent sees them as background (0).
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable, Mapping
+import functools
+from collections.abc import Callable, Hashable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, TypedDict
+from typing import TYPE_CHECKING, Any, TypedDict, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -393,7 +394,27 @@ _SEARCH = tuple(k for k in COMPLETION_DEFAULTS if k not in _OUTER)  # cem.Option
 
 
 def _completion_options(settings: Mapping[str, Any]) -> _core.cem.CompletionOptions:
-    """Keyword settings -> the engine's CompletionOptions (validated there); unknown names are refused."""
+    """Keyword settings -> the engine's CompletionOptions (validated there); unknown names are refused.
+
+    Settings whose values are all hashable are built once and reused (the engine only reads
+    them); the key holds each value's type, so 1, 1.0 and True are told apart."""
+    try:
+        key = cast("_OptionsKey", tuple(sorted((k, type(v), v) for k, v in settings.items())))
+        hash(key)
+    except TypeError:
+        return _build_completion_options(settings)
+    return _cached_completion_options(key)
+
+
+_OptionsKey = tuple[tuple[str, type, Hashable], ...]
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_completion_options(key: _OptionsKey) -> _core.cem.CompletionOptions:
+    return _build_completion_options({k: v for k, _, v in key})
+
+
+def _build_completion_options(settings: Mapping[str, Any]) -> _core.cem.CompletionOptions:
     unknown = sorted(set(settings) - set(COMPLETION_DEFAULTS))
     if unknown:
         raise TypeError(f"unknown completion setting(s) {', '.join(unknown)}; known: {', '.join(COMPLETION_DEFAULTS)}")
