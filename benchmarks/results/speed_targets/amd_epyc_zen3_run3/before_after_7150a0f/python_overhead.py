@@ -1,0 +1,63 @@
+"""The Python side of cem.complete (1 thread): the engine call replaced by a stored copy of its
+result, so what is timed is the checks, the settings, the lock, the motion decode and the result
+objects. Median ms of 300 calls, for the build on PYTHONPATH:
+  PYTHONPATH=<checkout>/python .venv/bin/python <this file>
+Output: python_overhead.txt."""
+
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, "benchmarks")
+from assocvae import _core, cem
+from assocvae.vae import AssociativeVAE
+from bench_cem import _test_images
+
+model = AssociativeVAE(seed=0, threads=1)
+occ, masks, _ = cem.occlude(_test_images(4, seed=1), rng=0)
+one, mone = occ[0], masks[0]
+opts = _core.cem.CompletionOptions()
+stored = _core.cem.complete_vae(model.core, None, one[None], mone[None], opts, 1)
+
+
+class _StoredCem:
+    """_core.cem with complete_vae answering from the stored result."""
+
+    def __getattr__(self, name):
+        return getattr(_core.cem, name)
+
+    def complete_vae(self, *args):
+        return [dict(r) for r in stored]
+
+
+class _StoredCore:
+    cem = _StoredCem()
+    vae = _core.vae
+
+
+def median_ms(fn, n=300):
+    for _ in range(20):
+        fn()
+    ts = []
+    for _ in range(n):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return round(float(np.median(ts)) * 1e3, 4)
+
+
+real = cem._core
+cem._core = _StoredCore()
+print("Python side of cem.complete, motion=True: ", median_ms(lambda: cem.complete(model, one, mone, threads=1)), "ms")
+print(
+    "Python side of cem.complete, motion=False:",
+    median_ms(lambda: cem.complete(model, one, mone, threads=1, motion=False)),
+    "ms",
+)
+cem._core = real
+print(
+    "for scale, the engine call:",
+    median_ms(lambda: _core.cem.complete_vae(model.core, None, one[None], mone[None], opts, 1), 100),
+    "ms",
+)
