@@ -55,11 +55,16 @@ def _paired(ours_fn, peer_fn, repeats: int, block: int = 1, settle: float = 0.0)
     (the first call of each block untimed), so that the machine's drifting speed (other jobs,
     a host that throttles) slows both alike: the median of the per-block ratios is a steadier
     figure than the ratio of two medians taken minutes apart. `settle` seconds of sleep after
-    each peer block let the peer's OpenMP threads, which spin for a while after a call, go to
-    sleep before ours run (with several threads they would take our second core)."""
+    each pair of blocks let the peer's OpenMP threads, which spin for a while after a call, go to
+    sleep before the next block (with several threads they would take our second core). The
+    side that runs first after the sleep alternates from pair to pair: on a host that runs
+    slower for a while after an idle pause (measured on the AMD EPYC: ours at 7.1-7.9 ms on two
+    threads right after the sleep, 4.8-5.5 ms right after the peer's block, benchmarks/results/
+    speed_targets/amd_epyc_zen3_run3/interleaving/), a fixed order would charge that to one side."""
     a, b = [], []
-    for _ in range(max(1, repeats // block)):
-        for fn, out in ((ours_fn, a), (peer_fn, b)):
+    for r in range(max(1, repeats // block)):
+        order = ((ours_fn, a), (peer_fn, b)) if r % 2 == 0 else ((peer_fn, b), (ours_fn, a))
+        for fn, out in order:
             fn()
             ts = []
             for _ in range(block):
@@ -229,7 +234,7 @@ def main(argv=None) -> None:
         ours1 = dict(rows)["cem.complete, 1 thread"]
         print(f"  ratio PyTorch / ours, 1 thread (median): {np.median(tp1) / np.median(ours1):.2f}x")
         print(f"  ratio PyTorch / ours, {threads} threads (median): {np.median(tpn) / np.median(ts_all):.2f}x")
-        print("Alternating blocks (median of the per-block ratios; sleep 0.3 s after each PyTorch block):")
+        print("Alternating blocks (median of per-block ratios; 0.3 s sleep after each pair; first side alternates):")
         for nt in sorted({1, threads}):
 
             def peer_call(nt=nt):

@@ -83,3 +83,15 @@ def test_smoke_run_measures_all_three_benchmarks_and_writes_the_table(tmp_path):
     assert "smoke run" in text and text.count("\n| ") == 2 + len(st.TARGETS)
     for name in ("vae", "cem", "gmm"):  # each benchmark ran on the path asked for, and said so
         assert "engine kernels: generic" in (tmp_path / f"{name}_generic.txt").read_text()
+
+
+def test_paired_blocks_alternate_which_side_runs_first_after_the_settle():
+    import bench_cem  # noqa: PLC0415  (benchmarks/ is on the path above)
+
+    calls: list[str] = []
+    a, b = bench_cem._paired(lambda: calls.append("ours"), lambda: calls.append("peer"), 8, 2, 0.0)
+    assert len(a) == len(b) == 4
+    # each block: one untimed call and two timed ones; pairs alternate ours-first and peer-first
+    firsts = [calls[i] for i in range(0, len(calls), 6)]
+    assert firsts == ["ours", "peer", "ours", "peer"]
+    assert calls.count("ours") == calls.count("peer") == 12
