@@ -50,20 +50,23 @@ def _times(fn, repeats: int, warmup: int = 3) -> np.ndarray:
     return arr
 
 
-def _paired(ours_fn, peer_fn, repeats: int, block: int = 1, settle: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def _paired(
+    ours_fn, peer_fn, repeats: int, block: int = 1, settle: float = 0.0, alternate: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """Wall-clock seconds of ours_fn and peer_fn called in alternating blocks of `block` calls
     (the first call of each block untimed), so that the machine's drifting speed (other jobs,
     a host that throttles) slows both alike: the median of the per-block ratios is a steadier
     figure than the ratio of two medians taken minutes apart. `settle` seconds of sleep after
     each pair of blocks let the peer's OpenMP threads, which spin for a while after a call, go to
     sleep before the next block (with several threads they would take our second core). The
-    side that runs first after the sleep alternates from pair to pair: on a host that runs
-    slower for a while after an idle pause (measured on the AMD EPYC: ours at 7.1-7.9 ms on two
-    threads right after the sleep, 4.8-5.5 ms right after the peer's block, benchmarks/results/
-    speed_targets/amd_epyc_zen3_run3/interleaving/), a fixed order would charge that to one side."""
+    side that runs first after the sleep alternates from pair to pair: on a host that at times
+    runs slower for a while after an idle pause, a fixed order would charge that to one side
+    (measured on the AMD EPYC, benchmarks/results/speed_targets/amd_epyc_zen3_run3/interleaving/:
+    in two runs of four comparisons each, the ratio was lower with ours first in all eight, by
+    0.3-22 %). With alternate=False ours_fn always runs first (for measuring that)."""
     a, b = [], []
     for r in range(max(1, repeats // block)):
-        order = ((ours_fn, a), (peer_fn, b)) if r % 2 == 0 else ((peer_fn, b), (ours_fn, a))
+        order = ((ours_fn, a), (peer_fn, b)) if r % 2 == 0 or not alternate else ((peer_fn, b), (ours_fn, a))
         for fn, out in order:
             fn()
             ts = []
@@ -98,6 +101,12 @@ def _test_images(n: int, seed: int) -> np.ndarray:
             img = np.maximum(img, np.clip(2.0 - d, 0, 1))
         out[i] = img
     return out.reshape(n, 784)
+
+
+def occluded_case(n: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """The benchmark's n occluded test images and their masks (image 0 is the one-completion case)."""
+    occ, masks, _ = cem.occlude(_test_images(n, seed=1), rng=0)
+    return occ, masks
 
 
 class TorchCompletion:
@@ -187,8 +196,7 @@ def main(argv=None) -> None:
     print(machine.header((1, threads), info))
     res: dict = {"machine": info, "threads": threads, "median_s": {}, "alternating": {}}
     print(f"model: {model.core.param_shapes()['image_decoder.1.weight']} hidden")
-    imgs = _test_images(max(args.batch, 1), seed=1)
-    occ, masks, _ = cem.occlude(imgs, rng=0)
+    occ, masks = occluded_case(max(args.batch, 1))
     one, mone = occ[0], masks[0]
     opts = _core.cem.CompletionOptions()  # the engine's defaults: 20 x 20, elite 5, eta 30, seed 0
 

@@ -184,19 +184,20 @@ def test_minimize_keywords_are_the_search_settings():
     assert keywords == set(cem._SEARCH)
 
 
-def test_completion_options_reused_only_for_equal_settings_of_equal_types():
-    # Built once per distinct settings; a value equal to an accepted one but of another type
-    # (True or 1.0 for an int) is still refused after the accepted one was cached.
-    first = cem._completion_options({"iterations": 7, "eta": 12.5})
-    assert cem._completion_options({"eta": 12.5, "iterations": 7}) is first
-    assert first.cem.iterations == 7 and first.eta == 12.5
-    other = cem._completion_options({"iterations": 8, "eta": 12.5})
-    assert other is not first and other.cem.iterations == 8
-    for bad in (True, 7.0):
+def test_completion_options_set_what_is_given_and_keep_the_engine_defaults_otherwise():
+    def fields(o):
+        out = {k: getattr(o, k) for k in cem._OUTER}
+        out.update({k: getattr(o.cem, k) for k in cem._SEARCH})
+        out["elite"] = out["elite"] or None  # the engine's 0 is spelled None here
+        return out
+
+    assert fields(cem._completion_options({})) == cem.COMPLETION_DEFAULTS
+    given = {"iterations": 7, "eta": 12.5, "elite": 3, "distance": "squared"}
+    assert fields(cem._completion_options(given)) == {**cem.COMPLETION_DEFAULTS, **given}
+    for bad in (True, 7.0):  # a given value is coerced, so the wrong type is refused
         with pytest.raises(TypeError, match="iterations"):
-            cem._completion_options({"iterations": bad, "eta": 12.5})
+            cem._completion_options({"iterations": bad})
     with pytest.raises(ValueError, match="eta"):
         cem._completion_options({"eta": float("nan")})
-    # unhashable values are not cached and still checked
-    with pytest.raises(TypeError):
-        cem._completion_options({"iterations": [7]})
+    with pytest.raises(ValueError, match="elite"):
+        cem._completion_options({"elite": 0})

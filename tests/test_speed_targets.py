@@ -95,3 +95,6 @@ def test_paired_blocks_alternate_which_side_runs_first_after_the_settle():
     firsts = [calls[i] for i in range(0, len(calls), 6)]
     assert firsts == ["ours", "peer", "ours", "peer"]
     assert calls.count("ours") == calls.count("peer") == 12
+    calls.clear()  # alternate=False (for measuring the order's effect): ours always first
+    bench_cem._paired(lambda: calls.append("ours"), lambda: calls.append("peer"), 8, 2, 0.0, alternate=False)
+    assert [calls[i] for i in range(0, len(calls), 6)] == ["ours"] * 4

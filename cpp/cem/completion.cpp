@@ -135,8 +135,7 @@ void CompletionCost::evaluate(CRef<RowMatrixXd> z, Eigen::Ref<VectorXd> costs) {
     const double prior = 0.5 * z.row(i).squaredNorm();
     const double data = distance(xf.row(i).data());
     costs[i] = prior_weight_ * prior + eta_ * data;
-    if (!seen_ || costs[i] < seen_cost_) {
-      seen_ = !std::isnan(costs[i]);
+    if (costs[i] < seen_cost_) {
       seen_z_ = z.row(i).transpose();
       seen_cost_ = costs[i];
       seen_prior_ = prior;
@@ -147,7 +146,7 @@ void CompletionCost::evaluate(CRef<RowMatrixXd> z, Eigen::Ref<VectorXd> costs) {
 
 std::pair<double, double> CompletionCost::terms(CRef<VectorXd> z) {
   ASSOCVAE_CHECK(z.size() == d_, "completion: latent has ", z.size(), " entries, expected ", d_);
-  if (seen_ && seen_z_ == z) return {seen_prior_, seen_data_};
+  if (seen_z_.size() == z.size() && seen_z_ == z) return {seen_prior_, seen_data_};
   zf_.row(0) = z.transpose().cast<float>();
   decoder_.decode_selected(zf_.topRows(1), xf_.topRows(1));
   return {0.5 * z.squaredNorm(), distance(xf_.row(0).data())};
@@ -194,10 +193,12 @@ CompletionResult complete(BatchDecoder& decoder, CRef<VectorXf> start, CRef<Vect
   return out;
 }
 
-SplitDecoder::SplitDecoder(const DecoderFactory& make_part, int threads)
+SplitDecoder::SplitDecoder(const DecoderFactory& make_part, int threads,
+                           std::unique_ptr<BatchDecoder> first)
     : pool_(&ThreadPool::shared(threads)) {
   parts_.resize(static_cast<std::size_t>(pool_->num_threads()));
-  for (auto& p : parts_) p = make_part();
+  parts_.front() = first ? std::move(first) : make_part();
+  for (std::size_t c = 1; c < parts_.size(); ++c) parts_[c] = make_part();
 }
 
 void SplitDecoder::decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) {
@@ -258,7 +259,7 @@ std::vector<CompletionResult> complete_batch(const DecoderFactory& make_decoder,
   std::vector<CompletionResult> out(static_cast<std::size_t>(N));
   ThreadPool& pool = ThreadPool::shared(threads);
   if (N == 1 && pool.num_threads() > 1) {
-    SplitDecoder split(make_decoder, threads);
+    SplitDecoder split(make_decoder, threads, std::move(probe));
     CompletionOptions o = options;
     o.cem.seed = item_seed(options.cem.seed, 0);
     out[0] = complete(split, starts.row(0).transpose(), observed.row(0).transpose(),

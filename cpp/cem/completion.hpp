@@ -18,6 +18,7 @@
 #pragma once
 
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <utility>
@@ -90,10 +91,10 @@ class CompletionCost : public BatchCost {
   double eta_, prior_weight_;
   Distance distance_;
   RowMatrixXf zf_, xf_;
-  // The cheapest latent evaluated so far (the first of equal costs) and its terms.
+  // The cheapest latent evaluated so far (the first of equal costs; none
+  // while seen_z_ is empty, as no cost is below infinity) and its terms.
   VectorXd seen_z_;
-  double seen_cost_ = 0.0, seen_prior_ = 0.0, seen_data_ = 0.0;
-  bool seen_ = false;
+  double seen_cost_ = std::numeric_limits<double>::infinity(), seen_prior_ = 0.0, seen_data_ = 0.0;
 };
 
 /// Which latent the per-iteration image is decoded from.
@@ -142,7 +143,9 @@ using DecoderFactory = std::function<std::unique_ptr<BatchDecoder>()>;
 /// independently, so the result does not depend on the split).
 class SplitDecoder : public BatchDecoder {
  public:
-  SplitDecoder(const DecoderFactory& make_part, int threads);
+  /// `first`, when given, is the first part (the others come from make_part).
+  SplitDecoder(const DecoderFactory& make_part, int threads,
+               std::unique_ptr<BatchDecoder> first = nullptr);
   int latent_dim() const override { return parts_.front()->latent_dim(); }
   int output_dim() const override { return parts_.front()->output_dim(); }
   void decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) override;

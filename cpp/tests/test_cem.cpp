@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -58,9 +59,11 @@ struct NanCost : BatchCost {
 struct SigmoidDecoder : BatchDecoder {
   RowMatrixXf W;  // (n, d)
   VectorXf b;
+  long decoded_rows = 0;  // rows decode() has been asked for
   int latent_dim() const override { return static_cast<int>(W.cols()); }
   int output_dim() const override { return static_cast<int>(W.rows()); }
   void decode(CRef<RowMatrixXf> z, Eigen::Ref<RowMatrixXf> x) override {
+    decoded_rows += z.rows();
     for (Eigen::Index i = 0; i < z.rows(); ++i) {
       VectorXf a = W * z.row(i).transpose() + b;
       x.row(i) = (1.0f / (1.0f + (-a.array()).exp())).matrix().transpose();
@@ -329,35 +332,51 @@ ASSOCVAE_TEST(cem_completion_recovers_hidden_part_of_decoder_output) {
 }
 
 ASSOCVAE_TEST(cem_completion_terms_of_the_cheapest_latent_are_kept) {
-  // terms() of the cheapest latent evaluate() has seen returns what a fresh
-  // decode of it gives, to the bit; any other latent is decoded afresh.
+  // terms() of the cheapest latent evaluate() has seen decodes nothing and
+  // returns what a fresh decode of it gives, to the bit; any other latent is
+  // decoded afresh. A cheaper latent seen later takes the kept one's place.
   const int n = 40, d = 3;
   SigmoidDecoder dec = make_decoder(n, d, 4);
   VectorXf obs = VectorXf::LinSpaced(n, 0.1f, 0.9f), mask = VectorXf::Ones(n);
   mask.segment(5, 10).setZero();
   RowMatrixXd z(6, d);
   z << 0.3, -0.2, 0.5, 2.0, 1.0, -1.5, 0.0, 0.1, 0.0, -0.4, 0.2, 0.9, 3.0, 3.0, 3.0, 0.1, 0.1, -0.2;
-  CompletionCost seen(dec, obs, mask, 30.0, Distance::Euclidean, 6);
-  VectorXd c(6);
-  seen.evaluate(z, c);
-  Eigen::Index best = 0;
-  c.minCoeff(&best);
-  for (Eigen::Index i = 0; i < z.rows(); ++i) {
+  auto fresh_terms = [&](const VectorXd& zi) {
     CompletionCost fresh(dec, obs, mask, 30.0, Distance::Euclidean, 6);
+    return fresh.terms(zi);
+  };
+  CompletionCost all(dec, obs, mask, 30.0, Distance::Euclidean, 6);
+  VectorXd c(6);
+  all.evaluate(z, c);
+  std::vector<Eigen::Index> by_cost(6);
+  for (Eigen::Index i = 0; i < 6; ++i) by_cost[i] = i;
+  std::sort(by_cost.begin(), by_cost.end(), [&](auto a, auto b) { return c[a] > c[b]; });
+  CHECK(c[by_cost.front()] > c[by_cost.back()]);
+  for (Eigen::Index i = 0; i < z.rows(); ++i) {
     const VectorXd zi = z.row(i).transpose();
-    const auto want = fresh.terms(zi);
-    const auto got = seen.terms(zi);
+    const auto want = fresh_terms(zi);
+    const long before = dec.decoded_rows;
+    const auto got = all.terms(zi);
+    CHECK(dec.decoded_rows == before + (i == by_cost.back() ? 0 : 1));
     CHECK(got.first == want.first);
     CHECK(got.second == want.second);
     CHECK_NEAR(c[i], want.first + 30.0 * want.second, 1e-9 * (1 + c[i]));
   }
-  // A cheaper latent seen later replaces the kept one.
-  RowMatrixXd z2 = z.row(best) * 0.5;
-  VectorXd c2(1);
-  seen.evaluate(z2, c2);
-  CompletionCost fresh(dec, obs, mask, 30.0, Distance::Euclidean, 6);
-  const auto want = fresh.terms(z2.row(0).transpose());
-  CHECK(seen.terms(z2.row(0).transpose()).second == want.second);
+  // One row at a time, dearest first: each is the cheapest so far when it comes.
+  CompletionCost one_by_one(dec, obs, mask, 30.0, Distance::Euclidean, 6);
+  VectorXd ci(1);
+  for (std::size_t r = 0; r < by_cost.size(); ++r) {
+    one_by_one.evaluate(z.row(by_cost[r]), ci);
+    const long before = dec.decoded_rows;
+    const auto got = one_by_one.terms(z.row(by_cost[r]).transpose());
+    CHECK(dec.decoded_rows == before);
+    CHECK(got.second == fresh_terms(z.row(by_cost[r]).transpose()).second);
+    if (r > 0) {  // the one it replaced is decoded again
+      const long at = dec.decoded_rows;
+      one_by_one.terms(z.row(by_cost[r - 1]).transpose());
+      CHECK(dec.decoded_rows == at + 1);
+    }
+  }
 }
 
 ASSOCVAE_TEST(cem_completion_rejects_bad_observation) {

@@ -24,10 +24,9 @@ latent sees them as background (0).
 from __future__ import annotations
 
 import contextlib
-import functools
-from collections.abc import Callable, Hashable, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, TypedDict, cast
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -396,31 +395,14 @@ _SEARCH = tuple(k for k in COMPLETION_DEFAULTS if k not in _OUTER)  # cem.Option
 def _completion_options(settings: Mapping[str, Any]) -> _core.cem.CompletionOptions:
     """Keyword settings -> the engine's CompletionOptions (validated there); unknown names are refused.
 
-    Settings whose values are all hashable are built once and reused (the engine only reads
-    them); the key holds each value's type, so 1, 1.0 and True are told apart."""
-    try:
-        key = cast("_OptionsKey", tuple(sorted((k, type(v), v) for k, v in settings.items())))
-        hash(key)
-    except TypeError:
-        return _build_completion_options(settings)
-    return _cached_completion_options(key)
-
-
-_OptionsKey = tuple[tuple[str, type, Hashable], ...]
-
-
-@functools.lru_cache(maxsize=64)
-def _cached_completion_options(key: _OptionsKey) -> _core.cem.CompletionOptions:
-    return _build_completion_options({k: v for k, _, v in key})
-
-
-def _build_completion_options(settings: Mapping[str, Any]) -> _core.cem.CompletionOptions:
+    Only the settings given are coerced and set: the others keep the engine's defaults, which
+    are what :data:`COMPLETION_DEFAULTS` reads."""
     unknown = sorted(set(settings) - set(COMPLETION_DEFAULTS))
     if unknown:
         raise TypeError(f"unknown completion setting(s) {', '.join(unknown)}; known: {', '.join(COMPLETION_DEFAULTS)}")
-    s = {**COMPLETION_DEFAULTS, **settings}
-    opts = engine_settings(_core.cem.CompletionOptions, **{k: s[k] for k in _OUTER})
-    opts.cem = _cem_options(**{k: s[k] for k in _SEARCH})
+    opts = engine_settings(_core.cem.CompletionOptions, **{k: v for k, v in settings.items() if k in _OUTER})
+    search = {k: v for k, v in settings.items() if k in _SEARCH and k != "elite"}
+    opts.cem = _cem_options(elite=settings.get("elite"), **search)
     opts.validate()
     return opts
 

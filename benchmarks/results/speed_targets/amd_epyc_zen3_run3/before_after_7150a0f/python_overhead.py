@@ -1,21 +1,24 @@
 """The Python side of cem.complete (1 thread): the engine call replaced by a stored copy of its
 result, so what is timed is the checks, the settings, the lock, the motion decode and the result
-objects. Median ms of 300 calls, for the build on PYTHONPATH:
+objects, and of those the building of the engine's settings alone. Median ms of 300 calls
+(3000 for the settings; bench_cem's timing loop), for the build on PYTHONPATH, after the
+machine header:
   PYTHONPATH=<checkout>/python .venv/bin/python <this file>
 Output: python_overhead.txt."""
 
 import sys
-import time
 
 import numpy as np
 
 sys.path.insert(0, "benchmarks")
+import machine
 from assocvae import _core, cem
 from assocvae.vae import AssociativeVAE
-from bench_cem import _test_images
+from bench_cem import _times, occluded_case
 
+print(machine.summary_line(machine.collect((1,))))
 model = AssociativeVAE(seed=0, threads=1)
-occ, masks, _ = cem.occlude(_test_images(4, seed=1), rng=0)
+occ, masks = occluded_case()
 one, mone = occ[0], masks[0]
 opts = _core.cem.CompletionOptions()
 stored = _core.cem.complete_vae(model.core, None, one[None], mone[None], opts, 1)
@@ -37,14 +40,7 @@ class _StoredCore:
 
 
 def median_ms(fn, n=300):
-    for _ in range(20):
-        fn()
-    ts = []
-    for _ in range(n):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return round(float(np.median(ts)) * 1e3, 4)
+    return round(float(np.median(_times(fn, n, warmup=20))) * 1e3, 4)
 
 
 real = cem._core
@@ -55,6 +51,7 @@ print(
     median_ms(lambda: cem.complete(model, one, mone, threads=1, motion=False)),
     "ms",
 )
+print("of which the engine settings from no keywords:", median_ms(lambda: cem._completion_options({}), 3000), "ms")
 cem._core = real
 print(
     "for scale, the engine call:",

@@ -9,10 +9,10 @@ import numpy as np
 sys.path.insert(0, "benchmarks")
 from assocvae import cem
 from assocvae.vae import AssociativeVAE
-from bench_cem import _test_images
+from bench_cem import occluded_case
 
 m = AssociativeVAE(seed=0, threads=1)
-occ, masks, _ = cem.occlude(_test_images(8, seed=1), rng=0)
+occ, masks = occluded_case(8)
 h = hashlib.sha256()
 for th in (1, 2):
     rs = cem.complete_batch(m, occ, masks, threads=th) + [
