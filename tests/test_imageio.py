@@ -85,3 +85,39 @@ def test_bad_images(tmp_path):
         load_image(bad)
     with pytest.raises(FileNotFoundError):
         load_image(tmp_path / "missing.png")
+
+
+def test_image_size_reads_png_and_jpeg_headers():
+    from assocvae.imageio import image_size
+
+    img = np.zeros((37, 53), np.uint8)
+    for ext in (".png", ".jpg"):
+        ok, buf = cv2.imencode(ext, img)
+        assert ok and image_size(buf.tobytes()) == (53, 37)
+    assert image_size(b"GIF89a" + bytes(30)) is None
+    assert image_size(b"\xff\xd8\xff") is None  # truncated JPEG
+
+
+def test_large_photos_are_reduced_and_huge_ones_refused(tmp_path):
+    from assocvae.imageio import MAX_PIXELS, decode_image
+
+    # a phone-sized photo of an 'o': decoded reduced, the same letter as a small copy of it
+    w, h = 4000, 3000
+    page = np.full((h, w), 200, np.uint8)
+    cv2.circle(page, (w // 2, h // 2), 500, 30, 60)
+    small = cv2.resize(page, (w // 8, h // 8), interpolation=cv2.INTER_AREA)
+    cv2.imwrite(str(tmp_path / "big.jpg"), page)
+    cv2.imwrite(str(tmp_path / "small.png"), small)
+    big, ref = load_letter_images([tmp_path / "big.jpg", tmp_path / "small.png"])
+    inter = np.minimum(big > 0.3, ref > 0.3).sum()
+    assert inter / np.maximum(big > 0.3, ref > 0.3).sum() > 0.7
+    # over MAX_PIXELS: refused from the header, before decoding
+    side = int(np.sqrt(MAX_PIXELS)) + 10
+    ok, buf = cv2.imencode(".png", np.zeros((side, side), np.uint8))
+    with pytest.raises(ValueError, match="megapixels"):
+        decode_image(buf.tobytes())
+    (tmp_path / "huge.png").write_bytes(buf.tobytes())
+    with pytest.raises(ValueError, match="megapixels"):
+        load_letter_images([tmp_path / "huge.png"])
+    with pytest.raises(ValueError, match="megapixels"):
+        preprocess_image(np.zeros((side, side), np.uint8))

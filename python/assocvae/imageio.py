@@ -20,33 +20,102 @@ from numpy.typing import ArrayLike
 
 from ._validate import as_array, check_choice, check_int
 
-__all__ = ["load_image", "decode_image", "preprocess_image", "load_letter_images", "training_stroke_width"]
+__all__ = [
+    "load_image",
+    "decode_image",
+    "image_size",
+    "MAX_PIXELS",
+    "WORK_SIDE",
+    "preprocess_image",
+    "load_letter_images",
+    "training_stroke_width",
+]
 
 _WORK = 112  # working resolution of the longer ink side before the final reduction
+#: Pictures are reduced to at most this many pixels on their longer side before the ink is looked
+#: for: a letter photographed at 12 or 50 megapixels holds no more of its shape than at this size,
+#: and the background estimate's cost grows with the area times the kernel's side.
+WORK_SIDE = 1024
+#: Larger pictures are refused (a file that size is not one letter, or a decompression bomb).
+MAX_PIXELS = 50_000_000
+
+
+def _jpeg_size(buf: bytes) -> tuple[int, int] | None:
+    i = 2
+    while i + 9 < len(buf):
+        if buf[i] != 0xFF:
+            return None
+        marker = buf[i + 1]
+        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
+            i += 2
+            continue
+        length = int.from_bytes(buf[i + 2 : i + 4], "big")
+        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+            return int.from_bytes(buf[i + 7 : i + 9], "big"), int.from_bytes(buf[i + 5 : i + 7], "big")
+        i += 2 + length
+    return None
+
+
+def image_size(head: bytes) -> tuple[int, int] | None:
+    """(width, height) from the first bytes of a PNG or JPEG file; None for other formats."""
+    if head[:8] == b"\x89PNG\r\n\x1a\n" and len(head) >= 24:
+        return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    if head[:2] == b"\xff\xd8":
+        return _jpeg_size(head)
+    return None
+
+
+def _decode(buf: np.ndarray, name: str) -> np.ndarray:
+    """Decode file bytes, refusing pictures over :data:`MAX_PIXELS`; large JPEGs are decoded reduced
+    (by 2, 4 or 8, to no less than :data:`WORK_SIDE` on the longer side), which is several times faster."""
+    if buf.size == 0:
+        raise ValueError(f"{name}: empty (no bytes)")
+    size = image_size(buf[:65536].tobytes())
+    flags = cv2.IMREAD_UNCHANGED
+    if size is not None:
+        w, h = size
+        if w * h > MAX_PIXELS:
+            raise ValueError(
+                f"{name}: {w} x {h} pixels ({w * h / 1e6:.0f} megapixels) is larger than the "
+                f"{MAX_PIXELS / 1e6:.0f} megapixels accepted; reduce the picture first"
+            )
+        if buf[:2].tobytes() == b"\xff\xd8":
+            for factor, mode in (
+                (8, cv2.IMREAD_REDUCED_COLOR_8),
+                (4, cv2.IMREAD_REDUCED_COLOR_4),
+                (2, cv2.IMREAD_REDUCED_COLOR_2),
+            ):
+                if max(w, h) // factor >= WORK_SIDE:
+                    flags = mode
+                    break
+    raw = cv2.imdecode(buf, flags)
+    if raw is None or raw.size == 0:
+        raise ValueError(f"{name}: not a readable image (corrupt or unsupported format)")
+    if raw.shape[0] * raw.shape[1] > MAX_PIXELS:
+        raise ValueError(
+            f"{name}: {raw.shape[1]} x {raw.shape[0]} pixels is larger than the "
+            f"{MAX_PIXELS / 1e6:.0f} megapixels accepted; reduce the picture first"
+        )
+    return _gray(raw)
 
 
 def load_image(path: str | os.PathLike) -> np.ndarray:
-    """Read a PNG/JPEG/... file as a float32 grayscale array in [0, 1] (alpha composited on white)."""
+    """Read a PNG/JPEG/... file as a float32 grayscale array in [0, 1] (alpha composited on white).
+
+    Pictures over :data:`MAX_PIXELS` are refused with a ValueError; large JPEGs are decoded at a
+    half, quarter or eighth of their size, no smaller than :data:`WORK_SIDE` on the longer side.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such image file")
-    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if raw is None or raw.size == 0:
-        raise ValueError(f"{path}: not a readable image (corrupt or unsupported format)")
-    return _gray(raw)
+    return _decode(np.fromfile(str(path), dtype=np.uint8), str(path))
 
 
 def decode_image(data: bytes | bytearray | memoryview, name: str = "image") -> np.ndarray:
     """Decode the bytes of a PNG/JPEG/... file like :func:`load_image` reads the file."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise TypeError(f"{name}: expected the bytes of an image file, got {type(data).__name__}")
-    buf = np.frombuffer(data, dtype=np.uint8)
-    if buf.size == 0:
-        raise ValueError(f"{name}: empty (no bytes)")
-    raw = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
-    if raw is None or raw.size == 0:
-        raise ValueError(f"{name}: not a readable image (corrupt or unsupported format)")
-    return _gray(raw)
+    return _decode(np.frombuffer(data, dtype=np.uint8), name)
 
 
 def _gray(raw: np.ndarray) -> np.ndarray:
@@ -81,9 +150,20 @@ def _ink_map(gray: np.ndarray, ink: str) -> np.ndarray:
     if ink == "auto":
         ink = "dark" if float(np.median(gray)) >= 0.5 else "light"
     g = gray if ink == "dark" else 1.0 - gray
-    k = max(3, (min(g.shape) // 8) | 1)
-    background = cv2.dilate(g, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    # the paper's brightness, estimated on a copy reduced to at most 256 pixels a side (the estimate
+    # is smooth: a dilation by an eighth of the picture, then a blur), then brought back to size
+    f = min(1.0, 256.0 / max(g.shape))
+    small = (
+        g
+        if f >= 1.0
+        else cv2.resize(g, (max(8, round(g.shape[1] * f)), max(8, round(g.shape[0] * f))), interpolation=cv2.INTER_AREA)
+    )
+    k = max(3, (min(small.shape) // 8) | 1)
+    background = cv2.dilate(small, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
     background = cv2.GaussianBlur(background, (0, 0), k / 3.0)
+    if f < 1.0:
+        # the dilation of the full picture is never below the picture: keep that where the copy lost it
+        background = np.maximum(cv2.resize(background, (g.shape[1], g.shape[0]), interpolation=cv2.INTER_LINEAR), g)
     strength = np.clip(background - g, 0.0, None)
     top = float(np.percentile(strength, 99.9))
     if top <= 1e-3:
@@ -129,6 +209,23 @@ def preprocess_image(
         arr = np.asarray(image)
     except (ValueError, TypeError) as exc:
         raise ValueError(f"image: cannot be read as an array ({exc})") from None
+    if arr.ndim in (2, 3) and arr.shape[0] * arr.shape[1] > MAX_PIXELS:
+        raise ValueError(
+            f"image: {arr.shape[1]} x {arr.shape[0]} pixels is larger than the "
+            f"{MAX_PIXELS / 1e6:.0f} megapixels accepted"
+        )
+    if (
+        arr.ndim in (2, 3)
+        and max(arr.shape[:2]) > WORK_SIDE
+        and (arr.ndim == 2 or arr.shape[2] in (3, 4))
+        and arr.dtype in (np.uint8, np.uint16, np.float32, np.float64)
+        and min(arr.shape[:2]) >= 8
+    ):
+        f = WORK_SIDE / max(arr.shape[:2])
+        dsize = (max(8, round(arr.shape[1] * f)), max(8, round(arr.shape[0] * f)))
+        if arr.dtype == np.float64:
+            arr = arr.astype(np.float32)
+        arr = cv2.resize(np.ascontiguousarray(arr), dsize, interpolation=cv2.INTER_AREA)
     if arr.dtype == np.uint8:
         arr = arr.astype(np.float32) / 255.0
     arr = as_array(arr, "image", dtype=np.float32, ndim=(2, 3))
@@ -140,6 +237,10 @@ def preprocess_image(
         raise ValueError(f"image: too small ({arr.shape}); need at least 8 x 8 pixels")
     if arr.min() < 0.0 or arr.max() > 1.0:
         raise ValueError("image: float images must lie in [0, 1]")
+    if max(arr.shape) > WORK_SIDE:  # float arrays of other dtypes, cast above
+        f = WORK_SIDE / max(arr.shape)
+        dsize = (max(8, round(arr.shape[1] * f)), max(8, round(arr.shape[0] * f)))
+        arr = cv2.resize(arr, dsize, interpolation=cv2.INTER_AREA)
     strength = _ink_map(arr, ink)
     level, _ = cv2.threshold((strength * 255).astype(np.uint8), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     mask = _largest_components(strength * 255 > max(level, 40))

@@ -1,0 +1,96 @@
+"""The image front end on phone-sized photos: file -> 28x28 training image.
+
+Writes photos of one letter (a thick pen stroke under uneven light, grey
+paper, sensor noise) at several sizes as JPEG and PNG into a temporary
+folder, then times ``assocvae.imageio.load_letter_images`` (decode,
+background, threshold, redraw, reduce) on each, best of ``--repeats``;
+a picture over 50 megapixels must be refused. The target: at most 0.5 s for
+any photo up to 50 megapixels.
+
+    PYTHONPATH=python .venv/bin/python benchmarks/bench_photo.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from machine import header, load_line  # noqa: E402
+
+SIZES = [(4000, 3000), (6000, 6000), (8160, 6120), (8200, 6200)]
+
+
+def photo(w: int, h: int, seed: int = 0) -> np.ndarray:
+    """A grey, unevenly lit page with a letter 'a' written across its middle third, and noise."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:h:64, 0:w:64].astype(np.float32)
+    light = 0.75 + 0.15 * (xx / w) - 0.1 * (yy / h)
+    page = cv2.resize(light, (w, h), interpolation=cv2.INTER_LINEAR)
+    t = np.linspace(0, 2 * np.pi, 200)
+    cx, cy, r = w / 2, h / 2, min(w, h) / 6
+    pts = np.stack([cx + r * np.cos(t), cy + r * np.sin(t)], 1)
+    pts = np.vstack([pts, np.stack([np.full(50, cx + r), np.linspace(cy - r, cy + 1.3 * r, 50)], 1)])
+    ink = np.zeros((h, w), np.uint8)
+    cv2.polylines(ink, [pts.astype(np.int32)], False, 255, max(3, min(w, h) // 80), cv2.LINE_AA)
+    img = page * (1 - 0.8 * ink.astype(np.float32) / 255)
+    img += rng.normal(0, 0.04, img.shape).astype(np.float32)
+    return np.clip(img * 255, 0, 255).astype(np.uint8)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    from assocvae.imageio import MAX_PIXELS, load_letter_images
+
+    print(header(threads=(2,)))
+    print(f"| picture | format | file size | megapixels | file -> 28x28 [s] (best of {args.repeats}) | within 0.5 s |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    worst = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for w, h in SIZES:
+            img = photo(w, h)
+            for ext in (".jpg", ".png"):
+                path = Path(tmp) / f"letter_{w}x{h}{ext}"
+                cv2.imwrite(str(path), img)
+                mp = w * h / 1e6
+                if w * h > MAX_PIXELS:
+                    try:
+                        load_letter_images(path)
+                    except ValueError as exc:
+                        print(
+                            f"| {w} x {h} | {ext[1:]} | {path.stat().st_size / 1e6:.1f} MB | {mp:.1f} | "
+                            f"refused: {exc} | - |"
+                        )
+                        continue
+                    print(f"| {w} x {h} | {ext[1:]} | | {mp:.1f} | NOT refused | no |")
+                    worst = float("inf")
+                    continue
+                best = float("inf")
+                for _ in range(args.repeats):
+                    t = time.perf_counter()
+                    x = load_letter_images(path)
+                    best = min(best, time.perf_counter() - t)
+                assert x.shape == (1, 784) and x.max() > 0.5
+                worst = max(worst, best)
+                print(
+                    f"| {w} x {h} | {ext[1:]} | {path.stat().st_size / 1e6:.1f} MB | {mp:.1f} | {best:.3f} | "
+                    f"{'yes' if best <= 0.5 else 'no'} |",
+                    flush=True,
+                )
+    print(f"worst accepted picture: {worst:.3f} s (target 0.5 s)")
+    print(load_line())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
