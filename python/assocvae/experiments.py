@@ -14,11 +14,17 @@ Per test sample:
 - **image agreement**: the predicted pen path rendered with the training
   renderer (:func:`render_paths`) against the input image, as the IoU of the
   ink (pixels above 0.5);
-- **coherence**: whether a letter classifier (:class:`LetterClassifier`,
-  trained on the training writers' images only) assigns the rendered pen path
-  to the true class; its accuracy on the real test images is the ceiling.
-  Also case-folded (``c`` for ``C`` counts), since the 28x28 image of a
-  letter cropped to its ink does not show its case;
+- **coherence**: whether the letter reader (:class:`assocvae.reader.LetterReader`,
+  trained on the training writers' images only) reads the rendered pen path
+  as the true glyph (case-folded, the groups of
+  :data:`assocvae.reader.GLYPH_GROUPS` merged: the 28x28 image of a letter
+  cropped to its ink shows neither its case nor its size); its rates on the
+  real test images and on the true pen paths rendered are the ceilings. (With
+  a :class:`LetterClassifier` the labels are compared as they are, and
+  case-folded.)
+- **DTW**: the dynamic-time-warping distance in mm between the predicted and
+  the true pen path resampled by arc length (:func:`dtw_mm`): unlike the
+  shape error it sees where the pen starts and the order it writes in;
 - **size ratio**: the predicted letter's size (RMS distance of its pen path
   from its centroid in the writing plane) over the true letter's.
 """
@@ -36,6 +42,7 @@ from ._validate import as_array, check_float
 
 if TYPE_CHECKING:
     from .motion import BasisFeatures
+    from .reader import LetterReader
     from .robot import Arm, WritingPlane
 
 __all__ = [
@@ -45,6 +52,7 @@ __all__ = [
     "writing_plane_mm",
     "shape_error_mm",
     "letter_size_mm",
+    "dtw_mm",
     "render_paths",
     "ink_iou",
     "blur_images",
@@ -145,6 +153,55 @@ def letter_size_mm(paths: ArrayLike) -> np.ndarray:
     xy = writing_plane_mm(p) if p.shape[2] == 3 else p
     c = xy - xy.mean(axis=1, keepdims=True)
     return np.sqrt((c**2).sum(-1).mean(axis=1))
+
+
+def _arc_resample(xy: np.ndarray, n: int) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(xy, axis=1), axis=2)
+    s = np.concatenate([np.zeros((len(xy), 1)), np.cumsum(seg, axis=1)], axis=1)
+    out = np.empty((len(xy), n, xy.shape[2]))
+    for i in range(len(xy)):
+        t = np.linspace(0.0, s[i, -1], n)
+        for k in range(xy.shape[2]):
+            out[i, :, k] = np.interp(t, s[i], xy[i, :, k]) if s[i, -1] > 0 else xy[i, 0, k]
+    return out
+
+
+def dtw_mm(pred_paths: ArrayLike, true_paths: ArrayLike, *, points: int = 100) -> np.ndarray:
+    """Per-sample dynamic-time-warping distance (mm) between pen paths in the writing plane.
+
+    Unlike :func:`shape_error_mm` it sees the order and direction of writing:
+    both paths (N, T, 3) in metres, or (N, T, 2) in mm in the plane, are
+    resampled to ``points`` equal arc-length steps, and the result is the mean
+    point distance along the cheapest monotone alignment of the two (steps
+    (1, 0), (0, 1), (1, 1); both ends aligned). Zero for a path against
+    itself; a path against itself reversed scores about the letter's size.
+    """
+    p = _paths_arg(pred_paths, "pred_paths")
+    t = _paths_arg(true_paths, "true_paths")
+    if p.shape[0] != t.shape[0] or p.shape[2] != t.shape[2]:
+        raise ValueError(
+            f"pred_paths {p.shape} and true_paths {t.shape}: need the same number of paths in the same units"
+        )
+    if p.shape[2] == 3:
+        p, t = writing_plane_mm(p), writing_plane_mm(t)
+    from ._validate import check_int
+
+    n = check_int(points, "points", min_value=2, max_value=10000)
+    a, b = _arc_resample(p, n), _arc_resample(t, n)
+    c = np.sqrt(((a[:, :, None, :] - b[:, None, :, :]) ** 2).sum(-1))  # (N, n, n)
+    cost = np.full((len(c), n + 1, n + 1), np.inf)
+    steps = np.zeros((len(c), n + 1, n + 1))
+    cost[:, 0, 0] = 0.0
+    # anti-diagonals: every cell of one depends only on the two before it
+    for s in range(2, 2 * n + 1):
+        i = np.arange(max(1, s - n), min(n, s - 1) + 1)
+        j = s - i
+        cand = np.stack([cost[:, i - 1, j], cost[:, i, j - 1], cost[:, i - 1, j - 1]])
+        cl = np.stack([steps[:, i - 1, j], steps[:, i, j - 1], steps[:, i - 1, j - 1]])
+        k = np.argmin(cand, axis=0)
+        cost[:, i, j] = np.take_along_axis(cand, k[None], 0)[0] + c[:, i - 1, j - 1]
+        steps[:, i, j] = np.take_along_axis(cl, k[None], 0)[0] + 1
+    return cost[:, n, n] / steps[:, n, n]
 
 
 def render_paths(
@@ -280,6 +337,8 @@ class ModelScore:
     settings: dict = field(default_factory=dict)
     shape_mm: float = float("nan")
     shape_mm_std: float = float("nan")
+    dtw_mm: float = float("nan")
+    dtw_mm_std: float = float("nan")
     image_iou: float = float("nan")
     image_iou_std: float = float("nan")
     coherence: float = float("nan")
@@ -302,7 +361,7 @@ def score_predictions(
     *,
     images: ArrayLike | None = None,
     labels: ArrayLike | None = None,
-    classifier: LetterClassifier | None = None,
+    classifier: LetterClassifier | LetterReader | None = None,
     seconds_fit: float = float("nan"),
     settings: Mapping | None = None,
     oracle: bool = False,
@@ -318,6 +377,7 @@ def score_predictions(
     b = basis_error(pred_xm, true_xm)
     paths, truth, c = _paths_and_error(pred_xm, true_paths, features, arm, 0)
     sh = shape_error_mm(paths, truth)
+    dtw = dtw_mm(paths, truth)
     size = letter_size_mm(paths) / np.maximum(letter_size_mm(truth), 1e-9)
     iou = coh = coh_fold = np.full(len(b), np.nan)
     if images is not None or classifier is not None:
@@ -331,13 +391,17 @@ def score_predictions(
             if lab.shape != (len(b),):
                 raise ValueError(f"labels: expected shape ({len(b)},), got {lab.shape}")
             said = classifier.predict(rendered)
-            coh = (said == lab).astype(float)
-            coh_fold = (np.char.lower(said) == np.char.lower(lab)).astype(float)
+            if hasattr(classifier, "glyph"):  # a reader of glyphs: already case-folded
+                coh = coh_fold = (said == classifier.glyph(lab)).astype(float)
+            else:
+                coh = (said == lab).astype(float)
+                coh_fold = (np.char.lower(said) == np.char.lower(lab)).astype(float)
     if per_sample is not None:
         per_sample.update(
             basis_error=b,
             cartesian_mm=c,
             shape_mm=sh,
+            dtw_mm=dtw,
             image_iou=iou,
             coherent=coh,
             coherent_casefold=coh_fold,
@@ -354,6 +418,8 @@ def score_predictions(
         settings=dict(settings or {}),
         shape_mm=float(sh.mean()),
         shape_mm_std=float(sh.std()),
+        dtw_mm=float(dtw.mean()),
+        dtw_mm_std=float(dtw.std()),
         image_iou=float(iou.mean()),
         image_iou_std=float(iou.std()),
         coherence=float(coh.mean()),
@@ -384,14 +450,20 @@ def figure5_table(scores_by_seed: Sequence[Sequence[ModelScore]]) -> str:
         if [s.name for s in seed] != names:
             raise ValueError("scores_by_seed: every seed must score the same models in the same order")
     rows = [
-        "| model | basis-space error | Cartesian error [mm] | shape error [mm] | image IoU | "
+        "| model | basis-space error | Cartesian error [mm] | shape error [mm] | DTW [mm] | image IoU | "
         "coherence | coherence, case-folded | size ratio | test samples | fit time [s] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for i, name in enumerate(names):
         per_seed = [seed[i] for seed in scores_by_seed]
         cells = []
-        for key, digits in (("basis_error", 3), ("cartesian_mm", 2), ("shape_mm", 2), ("image_iou", 3)):
+        for key, digits in (
+            ("basis_error", 3),
+            ("cartesian_mm", 2),
+            ("shape_mm", 2),
+            ("dtw_mm", 2),
+            ("image_iou", 3),
+        ):
             v = np.array([getattr(s, key) for s in per_seed])
             sd = v.std(ddof=1) if len(v) > 1 else getattr(per_seed[0], key + "_std")
             cells.append(_fmt(v.mean(), sd, digits))
