@@ -34,6 +34,8 @@ MODULES = (
     "baselines",
     "cem",
     "inkmatch",
+    "inference",
+    "reader",
     "imageio",
     "pipeline",
     "experiments",
@@ -1140,6 +1142,125 @@ def _cases(module: str) -> list[Case]:
             )
         )
         add(Case("cem.quarter_mask", cem.quarter_mask, dict(quarter=1, side=28), ints=("quarter", "side")))
+    elif module == "inference":
+        from assocvae import inference
+        from assocvae.inference import trace
+
+        m = _fx("vae")
+        imgs = np.asarray(_fx("hset").images[:2], np.float32).reshape(2, 784)
+        start = trace.rule_path(imgs)
+        add(
+            Case(
+                "inference.trace.fit_path",
+                lambda **k: trace.fit_path(
+                    k["images"], k["start"], iterations=k["iterations"], radius=k["radius"], points=k["points"]
+                ),
+                dict(images=imgs, start=start, iterations=2, radius=0.8, points=50),
+                arrays=("images", "start"),
+                fixed=("images", "start"),
+                ints=("iterations", "points"),
+                floats=("radius",),
+            )
+        )
+        add(
+            Case(
+                "inference.trace.path_ink_cost",
+                lambda **k: trace.path_ink_cost(k["paths"], k["images"]),
+                dict(paths=start, images=imgs),
+                arrays=("paths", "images"),
+                fixed=("paths", "images"),
+            )
+        )
+        add(
+            Case(
+                "inference.trace.ink_points",
+                lambda **k: trace.ink_points(k["images"], threshold=k["threshold"]).count,
+                dict(images=imgs, threshold=0.15),
+                arrays=("images",),
+                fixed=("images",),
+                floats=("threshold",),
+            )
+        )
+        add(
+            Case(
+                "inference.follow_ink",
+                lambda **k: (
+                    inference.follow_ink(
+                        k["images"], k["prior"], _fx("basis"), _fx("arm"), iterations=k["iterations"], threads=1
+                    ).motions
+                ),
+                dict(images=imgs, prior=m.image_to_motion(imgs), iterations=2),
+                arrays=("images", "prior"),
+                fixed=("images", "prior"),
+                ints=("iterations",),
+            )
+        )
+        add(
+            Case(
+                "inference.trace_without_model",
+                lambda **k: (
+                    inference.trace_without_model(
+                        k["images"], _fx("basis"), _fx("arm"), iterations=k["iterations"], threads=1
+                    ).motions
+                ),
+                dict(images=imgs, iterations=2),
+                arrays=("images",),
+                fixed=("images",),
+                ints=("iterations",),
+            )
+        )
+        add(
+            Case(
+                "inference.image_to_motion",
+                lambda **k: (
+                    inference.image_to_motion(
+                        k["images"], m, arm=_fx("arm"), features=_fx("basis"), trace=k["trace"], threads=1
+                    ).xm
+                ),
+                dict(images=imgs, trace=2),
+                arrays=("images",),
+                paths_ok=("images",),
+                names={"images": ("images", "image")},
+            )
+        )
+    elif module == "reader":
+        from assocvae import reader
+
+        imgs = np.asarray(_fx("hset").images, np.float32).reshape(len(_fx("hset").images), 784)
+        labels = np.asarray(_fx("hset").labels)
+        fitted = reader.LetterReader(hidden=8, epochs=1, seed=0).fit(imgs, labels)
+        add(
+            Case(
+                "reader.LetterReader.fit",
+                lambda **k: (
+                    reader.LetterReader(hidden=k["hidden"], epochs=k["epochs"]).fit(k["images"], labels).classes_
+                ),
+                dict(images=imgs, hidden=8, epochs=1),
+                arrays=("images",),
+                fixed=("images",),
+                ints=("hidden", "epochs"),
+            )
+        )
+        add(
+            Case(
+                "reader.LetterReader.predict",
+                lambda **k: fitted.predict(k["images"]),
+                dict(images=imgs[:3]),
+                arrays=("images",),
+                fixed=("images",),
+            )
+        )
+        add(
+            Case(
+                "reader.hog_features",
+                lambda **k: reader.hog_features(k["images"], blur=k["blur"]),
+                dict(images=imgs[:3], blur=0.8),
+                arrays=("images",),
+                fixed=("images",),
+                floats=("blur",),
+            )
+        )
+        add(Case("reader.glyph", lambda **k: reader.glyph(k["labels"]), dict(labels=labels[:3])))
     elif module == "imageio":
         from assocvae import imageio
 
@@ -1245,6 +1366,16 @@ def _cases(module: str) -> list[Case]:
                 dict(pred_paths=paths, true_paths=paths + 0.001),
                 arrays=("pred_paths", "true_paths"),
                 fixed=("pred_paths", "true_paths"),
+            )
+        )
+        add(
+            Case(
+                "experiments.dtw_mm",
+                lambda **k: experiments.dtw_mm(k["pred_paths"], k["true_paths"], points=k["points"]),
+                dict(pred_paths=paths, true_paths=paths + 0.001, points=50),
+                arrays=("pred_paths", "true_paths"),
+                fixed=("pred_paths", "true_paths"),
+                ints=("points",),
             )
         )
         add(
@@ -1531,7 +1662,17 @@ EXEMPT = {
         "DEFAULT_ITERATIONS": "constant",
         "DEFAULT_HEIGHT": "constant",
     },
-    "imageio": {},
+    "inference": {
+        "follow": "submodule: its names are the cases inference.follow_ink / trace_without_model",
+        "InkTrace": "record",
+        "MotionFromImage": "record",
+    },
+    "reader": {"GLYPH_GROUPS": "constant"},
+    "imageio": {
+        "image_size": "reads a header from file bytes; unknown or truncated ones give None (tests/test_imageio.py)",
+        "MAX_PIXELS": "constant",
+        "WORK_SIDE": "constant",
+    },
     "pipeline": {
         "RunResult": "record",
         "run_main_job": "whole run; its RunConfig is validated (row)",

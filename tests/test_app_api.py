@@ -25,6 +25,7 @@ from app_support import LiveServer, letter_png, model_path  # noqa: E402
 from assocvae.app import MotionService, create_app  # noqa: E402
 from assocvae.cem import quarter_mask  # noqa: E402
 from assocvae.imageio import decode_image, preprocess_image  # noqa: E402
+from assocvae.inference.follow import DEFAULT_ITERATIONS as TRACE_ITERATIONS  # noqa: E402
 from assocvae.pipeline import image_to_motion, load_skill  # noqa: E402
 from fastapi.testclient import TestClient  # noqa: E402
 
@@ -51,9 +52,9 @@ def _expected(data: bytes, mask=None):
     model, features, arm = load_skill(model_path())
     x = preprocess_image(decode_image(data))[None]
     if mask is None:
-        return image_to_motion(x, model, features=features, arm=arm, ink_match=0), x
+        return image_to_motion(x, model, features=features, arm=arm, ink_match=0, trace=TRACE_ITERATIONS), x
     m = np.asarray(mask, np.float32).reshape(1, -1)
-    return image_to_motion(x * m, model, features=features, arm=arm, masks=m, ink_match=0), x
+    return image_to_motion(x * m, model, features=features, arm=arm, masks=m, ink_match=0, trace=TRACE_ITERATIONS), x
 
 
 def test_info(client):
@@ -112,6 +113,8 @@ def test_csv_is_what_infer_writes(client, tmp_path):
                 "--no-plot",
                 "--ink-match",
                 "0",
+                "--trace",
+                str(TRACE_ITERATIONS),
             ]
         )
         == 0
@@ -128,6 +131,8 @@ def test_csv_is_what_infer_writes(client, tmp_path):
                 "--no-plot",
                 "--ink-match",
                 "0",
+                "--trace",
+                str(TRACE_ITERATIONS),
                 "--occluded-mask",
                 "q1",
             ]
@@ -167,7 +172,16 @@ def test_completion_equals_image_to_motion_with_mask(client):
     x = preprocess_image(decode_image(data))[None]
     m = mask.reshape(1, -1).astype(np.float32)
     ref = image_to_motion(
-        x * m, model, features=features, arm=arm, masks=m, cem_iterations=7, cem_samples=12, ink_match=0, seed=3
+        x * m,
+        model,
+        features=features,
+        arm=arm,
+        masks=m,
+        cem_iterations=7,
+        cem_samples=12,
+        ink_match=0,
+        trace=TRACE_ITERATIONS,
+        seed=3,
     )
     np.testing.assert_array_equal(np.asarray(out["path"]), ref.path[0])
     np.testing.assert_array_equal(np.asarray(out["q"]), ref.q[0])

@@ -132,7 +132,7 @@ def test_image_to_motion_ink_match_setting(skill, quick_report):
     plain = image_to_motion(x, vae, features=features, arm=arm, ink_match=0, threads=1)
     np.testing.assert_array_equal(plain.xm, vae.image_to_motion(x))
     assert plain.ink is None
-    matched = image_to_motion(x, vae, features=features, arm=arm, ink_match=2, threads=1)
+    matched = image_to_motion(x, vae, features=features, arm=arm, ink_match=2, trace=0, threads=1)
     assert matched.ink is not None and np.all(matched.ink.cost <= matched.ink.start_cost + 1e-12)
     np.testing.assert_array_equal(matched.xm, matched.ink.motions)
     with pytest.raises(ValueError, match="n_samples"):

@@ -19,6 +19,8 @@ def test_run_quick_writes_the_report(quick_report):
     for name in (
         "associative VAE",
         "associative VAE, ink-matched",
+        "associative VAE, ink traced (default)",
+        "ink traced, no learning",
         "VAE without association",
         "GMM full",
         "GMM diag",
@@ -28,22 +30,27 @@ def test_run_quick_writes_the_report(quick_report):
         "class mean (oracle: true label given)",
     ):
         assert f"| {name}" in report
-    assert "Letter classifier (coherence judge)" in report
+    assert "Letter reader (coherence judge" in report and "DTW [mm]" in report
     assert "| associative VAE | 0." in report.split("## Reconstruction")[1]
     results = json.loads((out / "results.json").read_text())
     for v in results["reconstruction"].values():
         assert 0 < v["image_mae"] < 1 and v["motion_basis_error"] > 0
     scores = results["scores"][0]
-    assert len(scores) == 9
+    assert len(scores) == 11
     for s in scores:
         assert np.isfinite(s["basis_error"]) and s["basis_error"] > 0
         assert np.isfinite(s["cartesian_mm"]) and s["cartesian_mm"] > 0
         assert 0 < s["shape_mm"] <= s["cartesian_mm"] + 1e-9  # nearest points are never farther
         assert 0 <= s["image_iou"] <= 1 and 0 <= s["coherence"] <= 1 and s["size_ratio"] > 0
-    assert [s["oracle"] for s in scores] == [False] * 8 + [True]
+    assert [s["oracle"] for s in scores] == [False] * 10 + [True]
+    assert all(np.isfinite(s["dtw_mm"]) and s["dtw_mm"] > 0 for s in scores)
     judge = results["classifier"]["0"]
     assert 0 < judge["accuracy_test_images"] <= 1 and judge["iou_ilqr_paths"] > 0.5
     assert "shape_mm" in results["cem"]
+    # occluded images: the visible ink followed, the rest from the model
+    assert "| CEM completion, ink traced |" in report
+    cem_shape = results["cem"]["shape_mm"]
+    assert np.isfinite(cem_shape["CEM completion, ink traced"])
     for fig in ("fig4_motion_from_images", "fig5_model_comparison", "fig6_occluded_images", "latent_codes"):
         assert (out / "figures" / f"{fig}.png").read_bytes()[:4] == b"\x89PNG"
     for model in ("vae", "vae_no_assoc", "gmm_full", "gmm_diag", "gmm_full_pca", "gmm_diag_pca"):
@@ -241,7 +248,9 @@ def test_run_on_a_uji_file(tmp_path):
     assert names == [
         "associative VAE",
         "associative VAE, ink-matched",
+        "associative VAE, ink traced (default)",
         "VAE without association (lambda=0)",
+        "ink traced, no learning",
         "nearest neighbour (pixels)",
         "class mean (oracle: true label given)",
     ]
@@ -266,13 +275,15 @@ def test_stages_run_and_are_replaced_on_their_own(quick_report, tmp_path):
     assert [m.name for m in fitted.models] == [
         "associative VAE",
         "associative VAE, ink-matched",
+        "associative VAE, ink traced (default)",
+        "ink traced, no learning",
         "nearest neighbour (pixels)",
         "class mean (oracle: true label given)",
     ]
     assert fitted.vae is fitted.model("associative VAE").model and fitted.histories["associative VAE"]["epochs"] == 2
     ev = evaluate_models(cfg, motions, fitted, per_sample=True)
     ref = {s["name"]: s for s in json.loads((quick_report / "results.json").read_text())["scores"][0]}
-    for s in ev.scores[2:]:  # the baselines that learn nothing are the main job's, bit for bit
+    for s in ev.scores[3:]:  # the rows that learn nothing are the main job's, bit for bit
         assert s.basis_error == ref[s.name]["basis_error"] and s.shape_mm == ref[s.name]["shape_mm"]
     assert set(ev.per_sample) == {m.name for m in fitted.models}
     # a model of one's own goes into the same table

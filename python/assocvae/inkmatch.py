@@ -49,9 +49,11 @@ if TYPE_CHECKING:
 __all__ = ["InkMatch", "ink_distance", "match_ink", "DEFAULT_ITERATIONS", "DEFAULT_HEIGHT"]
 
 SIDE = 28
-#: Iterations of :func:`match_ink` that ``assocvae run``/``infer`` use by default; chosen on the
-#: writer-independent UniPen split of ``benchmarks/quality_real.py`` (``benchmarks/RESULTS.md``).
-DEFAULT_ITERATIONS = 5
+#: Iterations of :func:`match_ink` that ``assocvae run``/``infer`` use by default, before the ink
+#: tracing (:mod:`assocvae.inference`): on unseen UniPen writers the traced letters are as good from
+#: 2 iterations as from 5 (shape 1.79 / 1.74 mm, DTW 5.18 / 5.29 mm on 300 letters) and the whole
+#: inference fits its 20 ms a letter (``benchmarks/bench_trace.py``, ``benchmarks/results/inference``).
+DEFAULT_ITERATIONS = 2
 #: Weight of the pen's mean height off the paper (in pixels of the letter box) in the cost: the ink
 #: of a real arm needs contact; 5 keeps 96 % of the steps within 0.5 mm of the paper on the default
 #: synthetic report (71 % without), with the same shape error (``benchmarks/RESULTS.md``).

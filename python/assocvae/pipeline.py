@@ -25,22 +25,24 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from . import _core
-from ._io import atomic_write, refuse_malformed
+from ._io import atomic_write
 from ._settings import engine_settings
-from ._validate import as_array, check_choice, check_float, check_int
+from ._validate import check_float, check_int
+from .inference.image import TRACE_ITERATIONS, MotionFromImage, image_to_motion
 from .inkmatch import DEFAULT_ITERATIONS as INK_MATCH_ITERATIONS
-from .inkmatch import InkMatch, match_ink
+from .inkmatch import match_ink
+from .skill import load_skill, save_skill, skill_meta
 
 if TYPE_CHECKING:
     from contextlib import AbstractContextManager
 
     from .data import HandwritingSet
-    from .experiments import LetterClassifier, ModelScore
+    from .experiments import ModelScore
     from .motion import BasisFeatures
     from .motions_gen import MotionPairs
+    from .reader import LetterReader
     from .robot import Arm
     from .vae import AssociativeVAE
 
@@ -83,6 +85,10 @@ RUN_LATENT_DIM = 16
 FIGURE_CLASSES = "28aceglmorsz"
 #: The report's name of the associative VAE's motions chosen by ink matching (assocvae.inkmatch).
 INK_MATCHED = "associative VAE, ink-matched"
+#: The row of the package's default inference: the ink-matched motion's pen path moved onto the ink.
+INK_TRACED = "associative VAE, ink traced (default)"
+#: The same tracer from a fixed start and direction rule, with no model.
+NO_LEARNING = "ink traced, no learning"
 
 
 @dataclass
@@ -128,11 +134,15 @@ class RunConfig:
     # ink matching (assocvae.inkmatch): a row "associative VAE, ink-matched" beside eq. (6), searched
     # for this many iterations (0: no such row)
     ink_match: int = INK_MATCH_ITERATIONS
+    # ink tracing (assocvae.inference.follow): the rows "associative VAE, ink traced (default)" (from the
+    # ink-matched motion, or eq. (6) without ink matching) and "ink traced, no learning", with this many
+    # fitting iterations (0: no such rows)
+    trace: int = TRACE_ITERATIONS
     # trivial predictors beside the models: k-NN on the pixels (motion of the
     # nearest training letters) and the class-mean oracle
     trivial_baselines: bool = True
     nn_k: int = 1
-    # the letter classifier that judges coherence (k-NN on PCA codes)
+    # unused since the coherence judge is assocvae.reader.LetterReader; kept so saved configs still load
     classifier_k: int = 5
     threads: int = 0
     # the arm that writes (assocvae.robot.ROBOTS): "baxter" (the paper's) or "panda" (the Franka Panda, extra "panda")
@@ -240,6 +250,7 @@ class RunConfig:
         check_int(self.gmm_max_iter, "gmm_max_iter", min_value=1)
         check_int(self.cem_images, "cem_images", min_value=0)
         check_int(self.ink_match, "ink_match", min_value=0, max_value=1000)
+        check_int(self.trace, "trace", min_value=0, max_value=10000)
         check_int(self.cem_iterations, "cem_iterations", min_value=1)
         check_int(self.cem_samples, "cem_samples", min_value=2)
         check_int(self.threads, "threads", min_value=0)
@@ -417,273 +428,6 @@ def _train_vae(
     return vae, vae.fit(X[tr], M[tr], **kw)
 
 
-def _arm_arg(arm: Arm | str | None) -> Arm:
-    from .robot import Arm, arm_for
-
-    if arm is None:
-        return arm_for("baxter")
-    if isinstance(arm, str):
-        return arm_for(arm)
-    if not isinstance(arm, Arm):
-        raise TypeError(f"arm: expected an assocvae.robot.Arm or a robot name, got {type(arm).__name__}")
-    return arm
-
-
-def skill_meta(basis: dict, arm: Arm | str | None = None) -> dict:
-    """The metadata :func:`save_skill` stores: the basis settings and the arm's record.
-
-    ``robot`` is :func:`assocvae.robot.arm_record`; ``arm`` is the arm's name
-    (``"baxter_right"`` for Baxter, as before arms were recorded, so older
-    versions still read Baxter's models and refuse the others).
-    """
-    from .robot import arm_record
-
-    a = _arm_arg(arm)
-    return {"basis": dict(basis), "arm": "baxter_right" if a.name == "baxter" else a.name, "robot": arm_record(a)}
-
-
-def save_skill(
-    model: AssociativeVAE,
-    path: str | os.PathLike,
-    *,
-    basis: dict,
-    arm: Arm | str | None = None,
-    extra: dict | None = None,
-) -> Path:
-    """Save a trained model together with what turns its motions into joint trajectories.
-
-    ``arm``: the arm the model was trained for (an :class:`~assocvae.robot.Arm`
-    or a name of :data:`assocvae.robot.ROBOTS`; default Baxter's); its record
-    (name, fingerprint, writing plane) is saved, and :func:`load_skill` refuses
-    another arm.
-    """
-    model.save(path, meta={**skill_meta(basis, arm), **(extra or {})})
-    return Path(path)
-
-
-def _skill_arm(meta: dict, what: str, arm: Arm | None) -> Arm:
-    """The arm a model's ``meta`` records (Baxter's without a record), checked against ``arm`` when given."""
-    from .robot import ROBOTS, arm_for, check_arm, recorded_arm
-
-    rec = recorded_arm(meta)
-    if arm is None:
-        if rec.get("name") not in ROBOTS:
-            raise ValueError(f"{what}: made for the arm {rec.get('name')!r}, not one of {', '.join(ROBOTS)}: pass arm=")
-        arm = arm_for(str(rec["name"]))
-    check_arm(rec, arm, what)
-    return arm
-
-
-@refuse_malformed
-def load_skill(path: str | os.PathLike, arm: Arm | str | None = None) -> tuple[AssociativeVAE, BasisFeatures, Arm]:
-    """Load a model saved by :func:`save_skill` -> ``(model, features, arm)``.
-
-    The arm is the one the model records (a model saved before arms were
-    recorded: Baxter's). With ``arm`` (an :class:`~assocvae.robot.Arm` or a
-    robot name), a model made for another arm is refused with
-    :class:`assocvae.robot.ArmMismatchError` naming both.
-    """
-    from .motion import BasisFeatures
-    from .vae import AssociativeVAE
-
-    given = None if arm is None else _arm_arg(arm)
-    model = AssociativeVAE.load(path)
-    meta = dict(getattr(model, "meta", {}) or {})
-    basis = meta.get("basis", {"kind": "sigmoid", "n_basis": 20, "n_steps": 100})
-    a = _skill_arm(meta, str(path), given)
-    n_joints = a.n_joints
-    if model.config["motion_dim"] != n_joints * (int(basis["n_basis"]) + 1):
-        raise ValueError(
-            f"{path}: motion dimension {model.config['motion_dim']} does not fit "
-            f"{n_joints} joints x {basis['n_basis']} + 1 basis weights"
-        )
-    return model, BasisFeatures.from_config(basis), a
-
-
-@dataclass
-class MotionFromImage:
-    """Motions derived from images: basis weights, joint trajectories, pen paths.
-
-    ``images`` are the 28x28 inputs actually used (after preprocessing and, with
-    a mask, CEM completion).
-    """
-
-    images: np.ndarray  # (N, 784)
-    xm: np.ndarray  # (N, 147)
-    q: np.ndarray  # (N, T, 7) joint angles [rad]
-    path: np.ndarray  # (N, T, 3) pen tip [m] in the base frame
-    completions: list | None = None
-    ink: InkMatch | None = None  # the ink matching's outcome (costs before and after), when it ran
-
-    def csv(self, i: int, kind: str) -> str:
-        """The text :meth:`save` writes for motion ``i``.
-
-        ``kind="joints"``: ``<name>_joints.csv`` (phase, q0..q6); ``"path"``: ``<name>_path.csv`` (x, y, z).
-        """
-        import io
-
-        check_choice(kind, "kind", ("joints", "path"))
-        i = check_int(i, "i", min_value=0, max_value=len(self.xm) - 1)
-        if kind == "joints":
-            T = self.q.shape[1]
-            arr = np.column_stack([np.linspace(0.0, 1.0, T), self.q[i]])
-            header = "phase," + ",".join(f"q{j}" for j in range(self.q.shape[2]))
-        else:
-            arr, header = self.path[i], "x,y,z"
-        buf = io.StringIO()
-        np.savetxt(buf, arr, delimiter=",", header=header, comments="", fmt="%.9g")
-        return buf.getvalue()
-
-    def save(self, folder: str | os.PathLike, names: Sequence[str] | None = None, *, plot: bool = True) -> list[Path]:
-        """Write ``<name>_joints.csv``, ``<name>_joints.npy``, ``<name>_path.csv`` (and a plot) per image."""
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        names = list(names) if names is not None else [f"image{i:03d}" for i in range(len(self.xm))]
-        if len(names) != len(self.xm):
-            raise ValueError(f"names: {len(names)} names for {len(self.xm)} motions")
-        written: list[Path] = []
-        for i, name in enumerate(names):
-            # mypy cannot type a lambda with a default argument (python/mypy#15459): hence the ignores
-            written.append(
-                atomic_write(folder / f"{name}_joints.csv", lambda f, i=i: f.write(self.csv(i, "joints").encode()))  # type: ignore[misc]
-            )
-            written.append(atomic_write(folder / f"{name}_joints.npy", lambda f, a=self.q[i]: np.save(f, a)))  # type: ignore[misc]
-            written.append(
-                atomic_write(folder / f"{name}_path.csv", lambda f, i=i: f.write(self.csv(i, "path").encode()))  # type: ignore[misc]
-            )
-            if plot:
-                from . import plots
-
-                fig = plots.motion_from_images_figure(
-                    self.images[i : i + 1], {"associative VAE": self.path[i : i + 1]}, titles=[name]
-                )
-                written.append(plots.save_figure(fig, folder / f"{name}_motion.png"))
-        return written
-
-
-def image_to_motion(
-    images: ArrayLike | str | os.PathLike | Sequence[str | os.PathLike],
-    model: AssociativeVAE | str | os.PathLike,
-    *,
-    features: BasisFeatures | None = None,
-    arm: Arm | None = None,
-    masks: ArrayLike | None = None,
-    preprocess: bool | None = None,
-    n_samples: int = 0,
-    cem_iterations: int = 20,
-    cem_samples: int = 20,
-    ink_match: int = INK_MATCH_ITERATIONS,
-    seed: int = 0,
-    threads: int = 0,
-) -> MotionFromImage:
-    """Derive the arm motion from letter images with a trained model (eq. 6).
-
-    ``images``: file paths (PNG/JPEG photos or scans: thresholded, cropped to
-    the ink, reduced to 28x28 like the training images), or arrays
-    (N, 784) / (N, 28, 28) already in the training representation, or raw
-    pictures (H, W) with ``preprocess=True``. ``model``: an
-    :class:`~assocvae.vae.AssociativeVAE` or the path of a model saved by
-    ``assocvae run`` / :func:`save_skill`. ``arm``: the arm that writes
-    (default: the one the model was trained for; a saved model or one whose
-    ``meta`` records another arm is refused with
-    :class:`assocvae.robot.ArmMismatchError`). ``masks`` (same shape as the
-    images, 1 = visible): complete the hidden pixels by the cross-entropy
-    method (eq. 8) before deriving the motion. ``ink_match`` > 0: then
-    search that many iterations for the latent whose motion's written ink
-    matches the (visible) image (:func:`assocvae.inkmatch.match_ink`); 0
-    decodes the latent as eq. (6) does (``n_samples`` draws averaged; with
-    ``ink_match`` > 0 ``n_samples`` must be 0).
-    """
-    ink_match = check_int(ink_match, "ink_match", min_value=0, max_value=1000)
-    if ink_match > 0 and n_samples:
-        raise ValueError("n_samples: averaging decoded draws (n_samples > 0) needs ink_match=0")
-    from .imageio import load_letter_images, preprocess_image
-    from .motion import BasisFeatures
-    from .robot import Arm
-
-    if arm is not None and not isinstance(arm, Arm):
-        raise TypeError(f"arm: expected an assocvae.robot.Arm, got {type(arm).__name__}")
-    if isinstance(model, (str, os.PathLike)):
-        model, f0, a0 = load_skill(model, arm)
-        features = features or f0
-        arm = arm or a0
-    else:
-        meta = dict(getattr(model, "meta", {}) or {})
-        if "robot" in meta or "arm" in meta:  # a model that knows its arm (loaded, or given a record)
-            arm = _skill_arm(meta, "the model", arm)
-    features = features or BasisFeatures()
-    arm = arm or Arm.baxter_right()
-    if isinstance(images, (str, os.PathLike)) or (
-        isinstance(images, (list, tuple)) and images and isinstance(images[0], (str, os.PathLike))
-    ):
-        x = load_letter_images(images)
-    else:
-        if images is None or isinstance(images, bytes):
-            raise TypeError(f"images: expected an array or image paths, got {type(images).__name__}")
-        try:
-            arr = np.asarray(images)
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"images: cannot be read as an array ({exc})") from None
-        if arr.dtype.kind not in "iuf":
-            raise TypeError(f"images: expected a real numeric array or image paths, got dtype {arr.dtype}")
-        if preprocess or (preprocess is None and arr.ndim >= 2 and arr.shape[-1] not in (784, 28)):
-            arr = arr[None] if arr.ndim == 2 else arr
-            x = np.stack([preprocess_image(a) for a in arr])
-        else:
-            x = as_array(
-                arr.reshape(-1, 784) if arr.ndim == 3 else arr,
-                "images",
-                dtype=np.float32,
-                shape=(None, 784),
-                min_value=0.0,
-                max_value=1.0,
-            )
-    completions = None
-    if masks is not None:
-        from .cem import complete_batch
-
-        m = as_array(masks, "masks", dtype=np.float32, ndim=(1, 2, 3))
-        m = m.reshape(1, -1) if m.ndim == 1 else m.reshape(m.shape[0], -1)
-        if m.shape != x.shape:
-            raise ValueError(f"masks: expected shape {x.shape} (one mask per image), got {m.shape}")
-        completions = complete_batch(
-            model,
-            x,
-            m,
-            iterations=cem_iterations,
-            samples=cem_samples,
-            seed=seed,
-            motion=ink_match == 0,  # ink matching derives its own
-            threads=threads,
-        )
-        if ink_match == 0:
-            xm = np.stack([cast(np.ndarray, c.motion) for c in completions])  # the VAE decodes motions
-        visible = x
-        x = np.stack([c.recovered for c in completions]).reshape(len(x), -1)
-    elif ink_match == 0:
-        xm = model.image_to_motion(x, n_samples=n_samples, seed=seed)
-    ink = None
-    if ink_match > 0:
-        start = None if completions is None else np.stack([c.latent for c in completions])
-        ink = match_ink(
-            model,
-            x if completions is None else visible,
-            features,
-            arm,
-            masks=None if completions is None else m,
-            start=start,
-            iterations=ink_match,
-            seed=seed,
-            threads=threads,
-        )
-        xm = ink.motions
-    from .experiments import motion_paths
-
-    q = features.evaluate(xm, threads=threads)
-    path = motion_paths(xm, features, arm, threads=threads)
-    return MotionFromImage(images=x, xm=xm, q=q, path=path, completions=completions, ink=ink)
-
-
 # --------------------------------------------------------------------------- the main job
 
 
@@ -748,7 +492,7 @@ class ModelsStage:
 
     seed: int
     split: tuple  # (train, validation, test) indices into the pairs
-    classifier: LetterClassifier  # the coherence judge
+    classifier: LetterReader  # the coherence judge
     judge: dict
     models: list[FittedModel]  # in table order
     histories: dict = field(default_factory=dict)
@@ -865,16 +609,15 @@ def fit_models(
     files: dict[str, str] = {}
     if save:
         (out / "models").mkdir(parents=True, exist_ok=True)
-    with stage(f"letter classifier (seed {seed})"):
-        clf = experiments.LetterClassifier(cfg.classifier_k).fit(X[tr], L[tr])
+    with stage(f"letter reader (seed {seed})"):
+        from .reader import LetterReader
+
+        clf = LetterReader(seed=seed).fit(X[tr], L[tr], progress=cfg.progress)
         truth_renders = experiments.render_paths(pairs.path[te], threads=cfg.threads, plane=motions.arm.writing_plane)
-        said = clf.predict(X[te])
         judge = {
-            "k": cfg.classifier_k,
-            "embedding": clf.embedding,
-            "blur": clf.blur,
-            "accuracy_test_images": float(np.mean(said == L[te])),
-            "accuracy_test_images_casefold": float(np.mean(np.char.lower(said) == np.char.lower(L[te]))),
+            "reader": repr(clf),
+            "glyph_groups": list(clf.groups),
+            "accuracy_test_images": clf.score(X[te], L[te]),
             "accuracy_ilqr_paths": clf.score(truth_renders, L[te]),
             "iou_ilqr_paths": float(experiments.ink_iou(truth_renders, X[te]).mean()),
         }
@@ -922,6 +665,36 @@ def fit_models(
                             model=vae,
                         )
                     )
+                if cfg.trace > 0:
+                    models.append(
+                        FittedModel(
+                            INK_TRACED,
+                            lambda x, _labels, m=vae: _traced(m, x, cfg, motions),
+                            fit_s,
+                            {
+                                "latent_dim": cfg.latent_dim,
+                                "assoc_weight": lam,
+                                "ink_match_iterations": cfg.ink_match,
+                                "trace_iterations": cfg.trace,
+                            },
+                            model=vae,
+                        )
+                    )
+    if cfg.trace > 0:
+        from .inference import trace_without_model
+
+        models.append(
+            FittedModel(
+                NO_LEARNING,
+                lambda x, _labels: (
+                    trace_without_model(
+                        x, motions.features, motions.arm, iterations=cfg.trace, threads=cfg.threads
+                    ).motions
+                ),
+                0.0,
+                {"trace_iterations": cfg.trace},
+            )
+        )
     if cfg.gmm:
         with stage(f"GMM baselines (seed {seed})"):
             t0 = time.perf_counter()
@@ -971,6 +744,17 @@ def fit_models(
                 )
                 files["model: class mean"] = str(cm.save(out / "models" / "class_mean.npz", arm=motions.arm))
     return ModelsStage(seed, (tr, va, te), clf, judge, models, histories, vae_main, files)
+
+
+def _traced(vae: AssociativeVAE, x: np.ndarray, cfg: RunConfig, motions: MotionsStage) -> np.ndarray:
+    """The default inference's motions for test images ``x``: ink-matched (or eq. 6), then traced."""
+    from .inference import follow_ink
+
+    if cfg.ink_match > 0:
+        prior = match_ink(vae, x, motions.features, motions.arm, iterations=cfg.ink_match, threads=cfg.threads).motions
+    else:
+        prior = vae.image_to_motion(x)
+    return follow_ink(x, prior, motions.features, motions.arm, iterations=cfg.trace, threads=cfg.threads).motions
 
 
 def evaluate_models(
@@ -1069,6 +853,13 @@ def complete_occluded(
                 vae, occ, features, arm, masks=masks, start=start, iterations=cfg.ink_match, threads=cfg.threads
             )
             kinds += (("CEM completion, ink-matched", inked.motions),)
+            if cfg.trace > 0:  # the visible ink followed, the hidden part from the model
+                from .inference import follow_ink
+
+                traced = follow_ink(
+                    occ, inked.motions, features, arm, masks=masks, iterations=cfg.trace, threads=cfg.threads
+                )
+                kinds += (("CEM completion, ink traced", traced.motions),)
         e = {k: experiments.basis_error(v, truth) for k, v in kinds}
         c = {k: experiments.cartesian_error_mm(v, pairs.path[sel], features, arm) for k, v in kinds}
         sh = {
@@ -1286,12 +1077,12 @@ def _write_report(
     if judge:
         j = judge[int(cfg.seeds[0])]
         lines += [
-            f"Letter classifier (coherence judge): {j['k']}-nearest neighbours on {j['embedding']} codes "
-            f"of the training writers' images blurred by {j['blur']:g} px; accuracy on the real test images "
-            f"{100 * j['accuracy_test_images']:.1f} % (the ceiling; case-folded "
-            f"{100 * j['accuracy_test_images_casefold']:.1f} %), on the rendered pen paths of the "
-            f"true (iLQR) motions {100 * j['accuracy_ilqr_paths']:.1f} %; image IoU of those renders "
-            f"with the input images {j['iou_ilqr_paths']:.3f} (seed {cfg.seeds[0]}).",
+            f"Letter reader (coherence judge, `assocvae.reader`): {j.get('reader', '?')}, trained on the "
+            f"training writers' images; it names glyphs (case-folded, and "
+            f"{', '.join('/'.join(g) for g in j.get('glyph_groups', []))} read as one). Its two ceilings: "
+            f"{100 * j['accuracy_test_images']:.1f} % of the real test images and "
+            f"{100 * j['accuracy_ilqr_paths']:.1f} % of the true (iLQR) motions' pen paths rendered; image IoU "
+            f"of those renders with the input images {j['iou_ilqr_paths']:.3f} (seed {cfg.seeds[0]}).",
             "",
         ]
     n_seeds = len(cfg.seeds)

@@ -1,7 +1,8 @@
-// assocvae._core.data: UniPen parsing, stroke resampling, sigma-lognormal
-// synthesis and extraction.
+// assocvae._core.data: UniPen parsing, stroke resampling, rendering, the pen
+// path's fit to an image's ink, sigma-lognormal synthesis and extraction.
 #include <pybind11/stl.h>
 
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -9,6 +10,7 @@
 #include "data/render.hpp"
 #include "data/sigma_lognormal.hpp"
 #include "data/strokes.hpp"
+#include "data/trace.hpp"
 #include "data/unipen.hpp"
 #include "registry.hpp"
 
@@ -155,6 +157,87 @@ ASSOCVAE_BIND(data, m) {
       "Render items (strokes item_stroke[i]..item_stroke[i+1]-1, points stroke_point[k]..) as\n"
       "thick anti-aliased lines cropped to their bounding box -> (N, size*size) float32 in [0, "
       "1].");
+
+  m.def(
+      "fit_path",
+      [](const CArray<float>& images, const CArray<double>& start,
+         const std::optional<CArray<float>>& masks, int iterations, double radius, double coverage,
+         double smooth, double prior, double threshold, int threads) {
+        assocvae::bind::check_ndim(images, 2, "images");
+        assocvae::bind::check_ndim(start, 3, "start");
+        assocvae::bind::check_dim(start, 0, images.shape(0), "start");
+        assocvae::bind::check_dim(start, 2, 2, "start");
+        const auto side =
+            static_cast<int>(std::lround(std::sqrt(static_cast<double>(images.shape(1)))));
+        if (static_cast<py::ssize_t>(side) * side != images.shape(1) || side < 1)
+          throw py::value_error("images: expected square images (N, side * side)");
+        if (start.shape(1) < 3) throw py::value_error("start: need at least 3 points a path");
+        const float* mk = nullptr;
+        if (masks) {
+          assocvae::bind::check_ndim(*masks, 2, "masks");
+          assocvae::bind::check_dim(*masks, 0, images.shape(0), "masks");
+          assocvae::bind::check_dim(*masks, 1, images.shape(1), "masks");
+          mk = masks->data();
+        }
+        assocvae::data::TraceOptions opt;
+        opt.iterations = iterations;
+        opt.radius = radius;
+        opt.coverage = coverage;
+        opt.smooth = smooth;
+        opt.prior = prior;
+        opt.threshold = threshold;
+        const py::ssize_t n = images.shape(0), t = start.shape(1);
+        py::array_t<double> out({n, t, static_cast<py::ssize_t>(2)});
+        double* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          assocvae::data::fit_path_batch(images.data(), mk, start.data(), n, side,
+                                         static_cast<int>(t), opt, o, threads);
+        }
+        return out;
+      },
+      py::arg("images"), py::arg("start"), py::arg("masks") = py::none(),
+      py::arg("iterations") = 30, py::arg("radius") = 0.8, py::arg("coverage") = 1.0,
+      py::arg("smooth") = 2.5, py::arg("prior") = 0.01, py::arg("threshold") = 0.15,
+      py::arg("threads") = 0,
+      "Move start paths (N, T, 2) (pixels, equal arc-length steps) onto the ink of square images\n"
+      "(N, side*side) float32 -> (N, T, 2); masks (1 = visible) or None (data/trace.hpp).");
+
+  m.def(
+      "path_ink_cost",
+      [](const CArray<float>& images, const CArray<double>& paths,
+         const std::optional<CArray<float>>& masks, double threshold, int threads) {
+        assocvae::bind::check_ndim(images, 2, "images");
+        assocvae::bind::check_ndim(paths, 3, "paths");
+        assocvae::bind::check_dim(paths, 0, images.shape(0), "paths");
+        assocvae::bind::check_dim(paths, 2, 2, "paths");
+        const auto side =
+            static_cast<int>(std::lround(std::sqrt(static_cast<double>(images.shape(1)))));
+        if (static_cast<py::ssize_t>(side) * side != images.shape(1) || side < 1)
+          throw py::value_error("images: expected square images (N, side * side)");
+        if (paths.shape(1) < 1) throw py::value_error("paths: need at least 1 point a path");
+        const float* mk = nullptr;
+        if (masks) {
+          assocvae::bind::check_ndim(*masks, 2, "masks");
+          assocvae::bind::check_dim(*masks, 0, images.shape(0), "masks");
+          assocvae::bind::check_dim(*masks, 1, images.shape(1), "masks");
+          mk = masks->data();
+        }
+        const py::ssize_t n = images.shape(0);
+        py::array_t<double> out(n);
+        double* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          assocvae::data::path_ink_cost_batch(images.data(), mk, paths.data(), n, side,
+                                              static_cast<int>(paths.shape(1)), threshold, o,
+                                              threads);
+        }
+        return out;
+      },
+      py::arg("images"), py::arg("paths"), py::arg("masks") = py::none(),
+      py::arg("threshold") = 0.15, py::arg("threads") = 0,
+      "Symmetric weighted Chamfer distance (pixels) between paths (N, T, 2) and the ink of square\n"
+      "images (N, side*side) float32 -> (N,); masks (1 = visible) or None (data/trace.hpp).");
 
   m.def(
       "sl_synthesize",

@@ -6,7 +6,12 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['parse_unipen_files', 'parse_unipen_text', 'render', 'resample', 'sl_extract', 'sl_synthesize', 'sl_velocity', 'stroke_velocity']
+__all__: list[str] = ['fit_path', 'parse_unipen_files', 'parse_unipen_text', 'path_ink_cost', 'render', 'resample', 'sl_extract', 'sl_synthesize', 'sl_velocity', 'stroke_velocity']
+def fit_path(images: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], start: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], masks: typing.Annotated[numpy.typing.ArrayLike, numpy.float32] | None = None, iterations: typing.SupportsInt | typing.SupportsIndex = 30, radius: typing.SupportsFloat | typing.SupportsIndex = 0.8, coverage: typing.SupportsFloat | typing.SupportsIndex = 1.0, smooth: typing.SupportsFloat | typing.SupportsIndex = 2.5, prior: typing.SupportsFloat | typing.SupportsIndex = 0.01, threshold: typing.SupportsFloat | typing.SupportsIndex = 0.15, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Move start paths (N, T, 2) (pixels, equal arc-length steps) onto the ink of square images
+    (N, side*side) float32 -> (N, T, 2); masks (1 = visible) or None (data/trace.hpp).
+    """
 def parse_unipen_files(paths: collections.abc.Sequence[str], include_root: str, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> dict:
     """
     Parse UniPen segment files (includes below include_root) on `threads` threads.
@@ -16,6 +21,11 @@ def parse_unipen_files(paths: collections.abc.Sequence[str], include_root: str, 
 def parse_unipen_text(text: bytes, name: str, include_root: str) -> dict:
     """
     Parse one UniPen text given as bytes (see parse_unipen_files).
+    """
+def path_ink_cost(images: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], paths: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], masks: typing.Annotated[numpy.typing.ArrayLike, numpy.float32] | None = None, threshold: typing.SupportsFloat | typing.SupportsIndex = 0.15, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Symmetric weighted Chamfer distance (pixels) between paths (N, T, 2) and the ink of square
+    images (N, side*side) float32 -> (N,); masks (1 = visible) or None (data/trace.hpp).
     """
 def render(xy: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], stroke_point: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], item_stroke: typing.Annotated[numpy.typing.ArrayLike, numpy.int64], size: typing.SupportsInt | typing.SupportsIndex = 28, canvas: typing.SupportsFloat | typing.SupportsIndex = 400.0, line_width: typing.SupportsFloat | typing.SupportsIndex = 12.0, supersample: typing.SupportsInt | typing.SupportsIndex = 3, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> numpy.typing.NDArray[numpy.float32]:
     """

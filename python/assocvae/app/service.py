@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validate import as_array, check_int
+from ..inference.follow import DEFAULT_ITERATIONS as TRACE_ITERATIONS
 
 if TYPE_CHECKING:
     from ..motion import BasisFeatures
@@ -227,9 +228,16 @@ class MotionService:
         t0 = time.perf_counter()
         x = image_from_upload(data)
         t1 = time.perf_counter()
-        # eq. (6) as drawn: the app's latency budget (benchmarks/bench_serve.py) has no room for ink matching
+        # eq. (6), then the ink tracing: the app's latency budget (benchmarks/bench_serve.py) has no room
+        # for ink matching
         res = image_to_motion(
-            x[None], self.model, features=self.features, arm=self.arm, ink_match=0, threads=self.threads
+            x[None],
+            self.model,
+            features=self.features,
+            arm=self.arm,
+            ink_match=0,
+            trace=TRACE_ITERATIONS,
+            threads=self.threads,
         )
         t2 = time.perf_counter()
         out, links_s = self._motion_dict(res, x, csv)
@@ -281,6 +289,7 @@ class MotionService:
             cem_iterations=iterations,
             cem_samples=samples,
             ink_match=0,
+            trace=TRACE_ITERATIONS,
             seed=seed,
             threads=self.threads,
         )

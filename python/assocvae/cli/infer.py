@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["register", "infer", "add_ink_match_argument"]
+__all__ = ["register", "infer", "add_ink_match_argument", "add_trace_argument"]
 
 
 def add_ink_match_argument(p: argparse.ArgumentParser) -> None:
@@ -35,6 +35,21 @@ def add_ink_match_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_trace_argument(p: argparse.ArgumentParser) -> None:
+    """``--trace N``: iterations of the ink tracing after the model's prediction (0: none)."""
+    from ..inference.follow import DEFAULT_ITERATIONS
+
+    p.add_argument(
+        "--trace",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"iterations of ink tracing: move the predicted pen path onto the image's ink and have the "
+        f"arm write it (default {DEFAULT_ITERATIONS}; with --ink-match 0 the default is 0, the paper's eq. 6; "
+        f"0: no tracing)",
+    )
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("infer", help="derive the arm motion from letter images")
     p.add_argument("images", nargs="+", help="image files (PNG/JPEG photos or scans of one letter each)")
@@ -48,6 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--ink", choices=("auto", "dark", "light"), default="auto")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
     add_ink_match_argument(p)
+    add_trace_argument(p)
     p.add_argument("--threads", type=int, default=0)
     from ._robot import add_robot_argument
 
@@ -83,7 +99,15 @@ def infer(args: argparse.Namespace) -> int:
     masks = _mask(args.occluded_mask, len(x)) if args.occluded_mask else None
     if masks is not None:
         x = x * masks
-    res = image_to_motion(x, args.model, arm=arm, masks=masks, ink_match=args.ink_match, threads=args.threads)
+    res = image_to_motion(
+        x, args.model, arm=arm, masks=masks, ink_match=args.ink_match, trace=args.trace, threads=args.threads
+    )
+    if res.traced is not None and (res.traced.fallback > 0).any():
+        from ..inference.follow import FALLBACKS
+
+        for p, f in zip(paths, res.traced.fallback):
+            if f:
+                print(f"{p}: not traced ({FALLBACKS[int(f)]})")
     names = [p.stem for p in paths]
     if len(set(names)) != len(names):
         names = [f"{i:03d}_{n}" for i, n in enumerate(names)]

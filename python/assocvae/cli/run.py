@@ -82,6 +82,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"iterations of ink matching for the row 'associative VAE, ink-matched' "
         f"(default {d.ink_match}; 0: no row)",
     )
+    p.add_argument(
+        "--trace",
+        type=int,
+        metavar="N",
+        help=f"iterations of ink tracing for the rows 'associative VAE, ink traced (default)' and "
+        f"'ink traced, no learning' (default {d.trace}; 0: no rows)",
+    )
     p.add_argument("--nn-k", type=int, help=f"neighbours of the nearest-neighbour baseline (default {d.nn_k})")
     p.add_argument(
         "--no-resume",
@@ -124,6 +131,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         "seeds": args.seeds,
         "cem_images": args.cem_images,
         "ink_match": args.ink_match,
+        "trace": args.trace,
         "threads": args.threads,
         "nn_k": args.nn_k,
         "ray": args.ray,

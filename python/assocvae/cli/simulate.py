@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .infer import add_ink_match_argument
+from .infer import add_ink_match_argument, add_trace_argument
 
 __all__ = ["register", "simulate"]
 
@@ -54,6 +54,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--no-video", action="store_true", help="skip the GIF")
     p.add_argument("--ink", choices=("auto", "dark", "light"), default="auto", help="ink of the image files")
     add_ink_match_argument(p)
+    add_trace_argument(p)
     p.add_argument("--threads", type=int, default=0)
     from ._robot import add_robot_argument
 
@@ -145,7 +146,9 @@ def simulate(args: argparse.Namespace) -> int:
         if not Path(args.model).is_file():
             raise FileNotFoundError(f"--model: file not found: {args.model}")
         x = load_letter_images(paths, ink=args.ink)
-        motion = image_to_motion(x, args.model, arm=arm, ink_match=args.ink_match, threads=args.threads)
+        motion = image_to_motion(
+            x, args.model, arm=arm, ink_match=args.ink_match, trace=args.trace, threads=args.threads
+        )
         q, images = motion.q, motion.images
         labels = _labels(args.labels, len(paths))
         names = [p.stem for p in paths]

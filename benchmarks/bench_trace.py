@@ -1,0 +1,107 @@
+"""Image -> motion time a letter, by stage, for the package's inference and today's ink matching.
+
+On unseen-writer test letters of ``benchmarks/quality_real.py``'s split (its work folder and the
+base associative VAE that ``benchmarks/quality_trace.py`` keeps there), in one run on the same
+letters, best of ``--repeats`` per stage, on ``--threads`` threads:
+
+- eq. (6) (the paper's decoding);
+- ink matching, 5 iterations (the default before ink tracing);
+- the pen-path fit to the ink (``assocvae.inference.trace.fit_path``, the engine's loop) and its
+  numpy reference (``tests/trace_reference.py``) on a tenth of the letters;
+- the arm writing the fitted path (IK + iLQR + the basis fit, ``assocvae.ilqr.write_letters``);
+- the whole ``assocvae.inference.image_to_motion`` with ``ink_match=0`` (eq. 6, then traced: the
+  web app's) and with the default (ink-matched, then traced).
+
+The target: at most 20 ms a letter on 2 cores for the default inference.
+
+    PYTHONPATH=python .venv/bin/python benchmarks/bench_trace.py --work /work/qr --threads 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / "python"))
+sys.path.insert(0, str(HERE.parent / "tests"))
+
+from assocvae import data  # noqa: E402
+from assocvae.experiments import motion_paths  # noqa: E402
+from assocvae.ilqr import write_letters  # noqa: E402
+from assocvae.inference import image_to_motion, trace  # noqa: E402
+from assocvae.inkmatch import match_ink  # noqa: E402
+from assocvae.motion import BasisFeatures  # noqa: E402
+from assocvae.motions_gen import MotionPairs  # noqa: E402
+from assocvae.robot import Arm  # noqa: E402
+from assocvae.vae import AssociativeVAE  # noqa: E402
+from machine import header, load_line  # noqa: E402
+
+
+def best(fn, repeats):
+    out, t = None, float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        t = min(t, time.perf_counter() - t0)
+    return out, t
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--work", default="/tmp/assocvae_quality_real", help="quality_trace.py's work folder")
+    ap.add_argument("--letters", type=int, default=400)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args(argv)
+    work = Path(args.work)
+    if not (work / "pairs.npz").is_file() or not (work / "vae_z16.npz").is_file():
+        print(f"{work}: run benchmarks/quality_trace.py --work {work} first (pairs.npz, vae_z16.npz)", file=sys.stderr)
+        return 2
+    print(header(threads=(args.threads,)), flush=True)
+    pairs = MotionPairs.load(work / "pairs.npz")
+    vae = AssociativeVAE.load(work / "vae_z16.npz")
+    features, arm = BasisFeatures.from_config(pairs.meta["basis"]), Arm.baxter_right()
+    _, _, te = data.writer_split_indices(pairs.writers, (0.8, 0.1, 0.1), seed=0)
+    te = np.sort(te[np.random.default_rng(0).permutation(len(te))[: args.letters]])
+    x = pairs.images[te]
+    n, th, r = len(x), args.threads, args.repeats
+    rows = []
+
+    def row(name, secs, count=n):
+        rows.append((name, 1000 * secs / count))
+        print(f"{name:62s} {1000 * secs / count:8.2f} ms a letter", flush=True)
+
+    xm6, t = best(lambda: vae.image_to_motion(x), r)
+    row("eq. (6)", t)
+    _, t = best(lambda: match_ink(vae, x, features, arm, iterations=5, threads=th), r)
+    row("ink matching, 5 iterations (the default before tracing)", t)
+    start = trace.pixel_path(arm.writing_plane.letter_coordinates(motion_paths(xm6, features, arm, threads=th)))
+    px, t = best(lambda: trace.fit_path(x, start, threads=th), r)
+    row("  pen-path fit to the ink (engine)", t)
+    from trace_reference import fit_path_reference
+
+    k = max(1, n // 10)
+    _, t_ref = best(lambda: fit_path_reference(x[:k], start[:k]), 1)
+    row(f"  pen-path fit to the ink (numpy reference, {k} letters)", t_ref, k)
+    letters = trace.letter_path(px)
+    _, t = best(lambda: write_letters(letters, arm, basis=features.kind, n_basis=features.n_basis, threads=th), r)
+    row("  the arm writes it (IK + iLQR + basis fit)", t)
+    _, t = best(lambda: image_to_motion(x, vae, features=features, arm=arm, ink_match=0, trace=30, threads=th), r)
+    row("image_to_motion, eq. (6) then traced (the web app's)", t)
+    _, t = best(lambda: image_to_motion(x, vae, features=features, arm=arm, threads=th), r)
+    row("image_to_motion, ink-matched then traced (the default)", t)
+    fit_ms = dict(rows)["  pen-path fit to the ink (engine)"]
+    ref_ms = dict(rows)[f"  pen-path fit to the ink (numpy reference, {k} letters)"]
+    print(f"engine fit / numpy reference: {ref_ms / fit_ms:.1f}x faster", flush=True)
+    print(load_line(), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

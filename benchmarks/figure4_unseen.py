@@ -1,0 +1,92 @@
+"""Figure 4 for writers the model has never seen: 20 random test letters of the UniPen split.
+
+For each letter: the input image, then the pen path written by eq. (6), by 1-NN (the nearest
+training letter's motion) and by the package's default inference (ink-matched, then ink traced),
+in the writing plane as a reader sees it (a dot where the pen starts). Reuses the work folder of
+``benchmarks/quality_trace.py`` (its pairs, split and trained model)::
+
+    PYTHONPATH=python .venv/bin/python benchmarks/figure4_unseen.py --work /work/qr
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / "python"))
+
+import quality_real as qr  # noqa: E402
+from assocvae import data, experiments  # noqa: E402
+from assocvae.baselines import NearestNeighbourBaseline  # noqa: E402
+from assocvae.inference import image_to_motion  # noqa: E402
+from assocvae.motion import BasisFeatures  # noqa: E402
+from assocvae.robot import Arm  # noqa: E402
+from assocvae.vae import AssociativeVAE  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = qr.build_parser()
+    ap.add_argument("--n", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    work = Path(args.work)
+    out = HERE / "results" / "inference"
+    out.mkdir(parents=True, exist_ok=True)
+    _, _, pairs = qr.prepare(args, work)
+    features, arm = BasisFeatures.from_config(pairs.meta["basis"]), Arm.baxter_right()
+    tr, _va, te = data.writer_split_indices(pairs.writers, (0.8, 0.1, 0.1), seed=0)
+    rows = qr.train_subset(tr, qr.BASE["size"])
+    vae = AssociativeVAE.load(work / "vae_z16.npz")
+    pick = np.sort(np.random.default_rng(args.seed).choice(te, args.n, replace=False))
+    x = pairs.images[pick]
+    traced = image_to_motion(x, vae, features=features, arm=arm)  # the package's default inference
+    nn = NearestNeighbourBaseline(1).fit(pairs.images[rows], pairs.xm[rows])
+    motions = {
+        "eq. (6)": vae.image_to_motion(x),
+        "1-NN": nn.predict(x),
+        "default (traced)": traced.xm,
+    }
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n_rows = 1 + len(motions)
+    fig, axes = plt.subplots(n_rows, args.n, figsize=(1.1 * args.n, 1.25 * n_rows))
+    truth = pairs.path[pick]
+    for j in range(args.n):
+        axes[0, j].imshow(x[j].reshape(28, 28), cmap="gray_r", vmin=0, vmax=1)
+        axes[0, j].set_title(f"'{pairs.labels[pick[j]]}'", fontsize=8)
+        for i, (name, xm) in enumerate(motions.items(), start=1):
+            p = experiments.motion_paths(xm[j : j + 1], features, arm)
+            sh = experiments.shape_error_mm(p, truth[j : j + 1])[0]
+            uv = arm.writing_plane.letter_coordinates(p[0])
+            ax = axes[i, j]
+            ax.plot(uv[:, 0], uv[:, 1], color=f"C{i - 1}", lw=1.2)
+            ax.plot(uv[0, 0], uv[0, 1], "o", color="k", ms=2.5)
+            ax.set_aspect("equal")
+            ax.set_xlim(-1.8, 1.8)
+            ax.set_ylim(-1.8, 1.8)
+            ax.text(0.5, -0.08, f"{sh:.1f} mm", transform=ax.transAxes, ha="center", va="top", fontsize=6)
+            if j == 0:
+                ax.set_ylabel(name, fontsize=8)
+    for ax in axes.ravel():
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(
+        f"{args.n} random letters of writers outside the training set (UniPen); shape error under each path",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    path = out / "figure4_unseen_writers.png"
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

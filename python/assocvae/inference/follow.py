@@ -1,0 +1,170 @@
+"""Motions whose pen path follows the ink: the model supplies what the image does not show.
+
+:func:`follow_ink` takes the images and a *prior* motion per image (the
+associative VAE's, ink-matched: where the pen starts, which way and in what
+order it writes, how it is timed), moves the prior's pen path onto the ink
+(:func:`assocvae.inference.trace.fit_path`), and has the arm write the
+result as the training motions were made: the path, normalised as training
+strokes are, becomes the writing targets, then IK + iLQR + the basis fit
+(:func:`assocvae.ilqr.write_letters`). :func:`trace_without_model` does the
+same from the rule-based start path (the "ink traced, no learning" rows).
+
+Fallbacks, per image, recorded in :attr:`InkTrace.fallback`: an image with no
+(visible) ink, a traced path shorter than two pixels (a dot) and a letter the
+arm cannot write (IK or iLQR failed) keep the prior motion as it is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validate import as_array, check_int
+from . import trace
+
+if TYPE_CHECKING:
+    from ..motion import BasisFeatures
+    from ..robot import Arm
+
+__all__ = ["InkTrace", "follow_ink", "trace_without_model", "DEFAULT_ITERATIONS", "FALLBACKS"]
+
+#: Iterations of :func:`assocvae.inference.trace.fit_path` by default (``benchmarks/quality_trace.py``).
+DEFAULT_ITERATIONS = 30
+#: What :attr:`InkTrace.fallback` codes mean.
+FALLBACKS = {
+    0: "traced",
+    1: "no visible ink: the prior motion",
+    2: "a dot: the prior motion",
+    3: "the arm could not write it: the prior motion",
+}
+
+
+@dataclass(frozen=True)
+class InkTrace:
+    """Outcome of :func:`follow_ink` for N images.
+
+    Attributes:
+        motions: (N, motion_dim) basis weights of the written motions (original units).
+        letters: (N, 100, 2) the letter coordinates the arm was asked to write.
+        pixels: (N, 100, 2) the fitted pen path in the image's pixels (column, row).
+        start_cost: (N,) ink cost (:func:`~assocvae.inference.trace.path_ink_cost`, pixels) of the prior.
+        cost: (N,) ink cost of the fitted path.
+        tracking_mm: (N,) mean distance of the written pen path from its targets (NaN on a fallback).
+        effort: (N,) the iLQR torque effort term of the written motion (NaN on a fallback).
+        fallback: (N,) int codes of :data:`FALLBACKS` (0: traced).
+    """
+
+    motions: np.ndarray
+    letters: np.ndarray
+    pixels: np.ndarray
+    start_cost: np.ndarray
+    cost: np.ndarray
+    tracking_mm: np.ndarray
+    effort: np.ndarray
+    fallback: np.ndarray
+
+
+def _write(
+    images: np.ndarray,
+    start_px: np.ndarray,
+    prior_xm: np.ndarray | None,
+    features: BasisFeatures,
+    arm: Arm,
+    masks: np.ndarray | None,
+    iterations: int,
+    threads: int,
+) -> InkTrace:
+    from ..ilqr import write_letters
+
+    n = len(images)
+    ink = trace.ink_points(images, masks=masks)
+    px = trace.fit_path(images, start_px, masks=masks, iterations=iterations, threads=threads)
+    start_cost = trace.path_ink_cost(trace.resample_path(start_px, px.shape[1]), images, masks=masks, threads=threads)
+    cost = trace.path_ink_cost(px, images, masks=masks, threads=threads)
+    length = np.linalg.norm(np.diff(px, axis=1), axis=2).sum(axis=1)
+    fallback = np.where(ink.count == 0, 1, np.where(length < 2.0, 2, 0))
+    letters = trace.letter_path(px)
+    width = arm.n_joints * features.n_weights
+    motions = np.zeros((n, width)) if prior_xm is None else np.array(prior_xm, dtype=np.float64)
+    tracking = np.full(n, np.nan)
+    effort = np.full(n, np.nan)
+    go = np.flatnonzero(fallback == 0)
+    if len(go):
+        sol = write_letters(letters[go], arm, basis=features.kind, n_basis=features.n_basis, threads=threads)
+        ok = np.asarray(sol.ok, bool)
+        xm = np.asarray(sol.extra["xm"], np.float64)
+        motions[go[ok]] = xm[ok]
+        tracking[go[ok]] = sol.mean_error_mm[ok]
+        effort[go[ok]] = sol.effort_cost[ok]
+        fallback[go[~ok]] = 3
+    if prior_xm is None and (fallback > 0).any():
+        raise ValueError(
+            "images: "
+            + "; ".join(f"image {i}: {FALLBACKS[int(f)]}" for i, f in enumerate(fallback) if f)[:500]
+            + " (no prior motion to fall back on without a model)"
+        )
+    return InkTrace(motions, letters, px, start_cost, cost, tracking, effort, fallback.astype(np.int8))
+
+
+def _images_arg(images: ArrayLike, masks: ArrayLike | None) -> tuple[np.ndarray, np.ndarray | None]:
+    x = as_array(images, "images", dtype=np.float32, ndim=(2, 3), min_value=0.0, max_value=1.0)
+    x = x.reshape(x.shape[0], -1)
+    if x.shape[1] != trace.SIDE * trace.SIDE:
+        raise ValueError(f"images: expected 28x28 images ((N, 784) or (N, 28, 28)), got {np.shape(images)}")
+    m = None
+    if masks is not None:
+        m = as_array(masks, "masks", dtype=np.float32, ndim=(2, 3)).reshape(len(x), -1)
+        if m.shape != x.shape:
+            raise ValueError(f"masks: expected shape {x.shape} (one mask per image), got {m.shape}")
+    return x, m
+
+
+def follow_ink(
+    images: ArrayLike,
+    prior: ArrayLike,
+    features: BasisFeatures,
+    arm: Arm,
+    *,
+    masks: ArrayLike | None = None,
+    iterations: int = DEFAULT_ITERATIONS,
+    threads: int = 0,
+) -> InkTrace:
+    """Motions for ``images`` (N, 784) that write their ink, started from ``prior`` basis weights (N, D).
+
+    See the module doc. ``features``/``arm``: the basis and arm of the prior
+    motions (as saved with the model). ``masks`` (1 = visible): the visible ink
+    is followed, the hidden part of the letter keeps the prior's shape.
+    """
+    from ..experiments import motion_paths
+
+    x, m = _images_arg(images, masks)
+    iterations = check_int(iterations, "iterations", min_value=0, max_value=10000)
+    xm = as_array(prior, "prior", ndim=2)
+    width = arm.n_joints * features.n_weights
+    if xm.shape != (len(x), width):
+        raise ValueError(
+            f"prior: expected shape ({len(x)}, {width}) (one motion per image: {arm.n_joints} joints x "
+            f"{features.n_weights} weights), got {xm.shape}"
+        )
+    paths = motion_paths(xm, features, arm, threads=threads)
+    start = trace.pixel_path(arm.writing_plane.letter_coordinates(paths))
+    return _write(x, start, xm, features, arm, m, iterations, threads)
+
+
+def trace_without_model(
+    images: ArrayLike,
+    features: BasisFeatures,
+    arm: Arm,
+    *,
+    iterations: int = DEFAULT_ITERATIONS,
+    threads: int = 0,
+) -> InkTrace:
+    """Motions that write the ink of ``images`` with no model: the start path of
+    :func:`~assocvae.inference.trace.rule_path` (a fixed rule for the start and direction).
+    An image that cannot be traced (blank, a dot, not writable) raises ValueError."""
+    x, _ = _images_arg(images, None)
+    iterations = check_int(iterations, "iterations", min_value=0, max_value=10000)
+    return _write(x, trace.rule_path(x), None, features, arm, None, iterations, threads)
