@@ -1,7 +1,7 @@
 """The image front end on phone-sized photos: file -> 28x28 training image.
 
 Writes photos of one letter (a thick pen stroke under uneven light, grey
-paper, sensor noise) at several sizes as JPEG and PNG into a temporary
+paper, sensor noise; grey and in colour) at several sizes as JPEG and PNG into a temporary
 folder, then times ``assocvae.imageio.load_letter_images`` (decode,
 background, threshold, redraw, reduce) on each, best of ``--repeats``;
 a picture over 50 megapixels must be refused. The target: at most 0.5 s for
@@ -58,9 +58,11 @@ def main(argv=None) -> int:
     worst = 0.0
     with tempfile.TemporaryDirectory() as tmp:
         for w, h in SIZES:
-            img = photo(w, h)
-            for ext in (".jpg", ".png"):
-                path = Path(tmp) / f"letter_{w}x{h}{ext}"
+            grey = photo(w, h)
+            colour = np.stack([grey, (grey * 0.95).astype(np.uint8), (grey * 0.9).astype(np.uint8)], axis=2)
+            for ext, img in ((".jpg", grey), (".jpg", colour), (".png", grey), (".png", colour)):
+                kind = "colour" if img.ndim == 3 else "grey"
+                path = Path(tmp) / f"letter_{w}x{h}_{kind}{ext}"
                 cv2.imwrite(str(path), img)
                 mp = w * h / 1e6
                 if w * h > MAX_PIXELS:
@@ -68,11 +70,11 @@ def main(argv=None) -> int:
                         load_letter_images(path)
                     except ValueError as exc:
                         print(
-                            f"| {w} x {h} | {ext[1:]} | {path.stat().st_size / 1e6:.1f} MB | {mp:.1f} | "
+                            f"| {w} x {h} | {ext[1:]}, {kind} | {path.stat().st_size / 1e6:.1f} MB | {mp:.1f} | "
                             f"refused: {exc} | - |"
                         )
                         continue
-                    print(f"| {w} x {h} | {ext[1:]} | | {mp:.1f} | NOT refused | no |")
+                    print(f"| {w} x {h} | {ext[1:]}, {kind} | | {mp:.1f} | NOT refused | no |")
                     worst = float("inf")
                     continue
                 best = float("inf")
@@ -83,7 +85,7 @@ def main(argv=None) -> int:
                 assert x.shape == (1, 784) and x.max() > 0.5
                 worst = max(worst, best)
                 print(
-                    f"| {w} x {h} | {ext[1:]} | {path.stat().st_size / 1e6:.1f} MB | {mp:.1f} | {best:.3f} | "
+                    f"| {w} x {h} | {ext[1:]}, {kind} | {path.stat().st_size / 1e6:.1f} MB | {mp:.1f} | {best:.3f} | "
                     f"{'yes' if best <= 0.5 else 'no'} |",
                     flush=True,
                 )

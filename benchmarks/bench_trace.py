@@ -5,7 +5,8 @@ base associative VAE that ``benchmarks/quality_trace.py`` keeps there), in one r
 letters, best of ``--repeats`` per stage, on ``--threads`` threads:
 
 - eq. (6) (the paper's decoding);
-- ink matching, 5 iterations (the default before ink tracing);
+- ink matching, 5 iterations (the default before ink tracing), and with its default iterations
+  (the prior of the default inference);
 - the pen-path fit to the ink (``assocvae.inference.trace.fit_path``, the engine's loop) and its
   numpy reference (``tests/trace_reference.py``) on a tenth of the letters;
 - the arm writing the fitted path (IK + iLQR + the basis fit, ``assocvae.ilqr.write_letters``);
@@ -35,6 +36,7 @@ from assocvae import data  # noqa: E402
 from assocvae.experiments import motion_paths  # noqa: E402
 from assocvae.ilqr import write_letters  # noqa: E402
 from assocvae.inference import image_to_motion, trace  # noqa: E402
+from assocvae.inkmatch import DEFAULT_ITERATIONS as INK_ITERATIONS  # noqa: E402
 from assocvae.inkmatch import match_ink  # noqa: E402
 from assocvae.motion import BasisFeatures  # noqa: E402
 from assocvae.motions_gen import MotionPairs  # noqa: E402
@@ -58,6 +60,7 @@ def main(argv=None) -> int:
     ap.add_argument("--letters", type=int, default=400)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--json", help="also write the rows to this file")
     args = ap.parse_args(argv)
     work = Path(args.work)
     if not (work / "pairs.npz").is_file() or not (work / "vae_z16.npz").is_file():
@@ -81,6 +84,8 @@ def main(argv=None) -> int:
     row("eq. (6)", t)
     _, t = best(lambda: match_ink(vae, x, features, arm, iterations=5, threads=th), r)
     row("ink matching, 5 iterations (the default before tracing)", t)
+    _, t = best(lambda: match_ink(vae, x, features, arm, threads=th), r)
+    row(f"ink matching, {INK_ITERATIONS} iterations (the default's prior)", t)
     start = trace.pixel_path(arm.writing_plane.letter_coordinates(motion_paths(xm6, features, arm, threads=th)))
     px, t = best(lambda: trace.fit_path(x, start, threads=th), r)
     row("  pen-path fit to the ink (engine)", t)
@@ -100,6 +105,10 @@ def main(argv=None) -> int:
     ref_ms = dict(rows)[f"  pen-path fit to the ink (numpy reference, {k} letters)"]
     print(f"engine fit / numpy reference: {ref_ms / fit_ms:.1f}x faster", flush=True)
     print(load_line(), flush=True)
+    if args.json:
+        import json
+
+        Path(args.json).write_text(json.dumps({"letters": n, "threads": th, "ms_a_letter": dict(rows)}, indent=1))
     return 0
 
 

@@ -23,6 +23,7 @@ pytest.importorskip("uvicorn", reason="the web app needs its extra: pip install 
 
 from app_support import LiveServer, letter_png, model_path  # noqa: E402
 from assocvae.app import MotionService, create_app  # noqa: E402
+from assocvae.app.service import APP_ILQR_ITERATIONS  # noqa: E402
 from assocvae.cem import quarter_mask  # noqa: E402
 from assocvae.imageio import decode_image, preprocess_image  # noqa: E402
 from assocvae.inference.follow import DEFAULT_ITERATIONS as TRACE_ITERATIONS  # noqa: E402
@@ -52,9 +53,26 @@ def _expected(data: bytes, mask=None):
     model, features, arm = load_skill(model_path())
     x = preprocess_image(decode_image(data))[None]
     if mask is None:
-        return image_to_motion(x, model, features=features, arm=arm, ink_match=0, trace=TRACE_ITERATIONS), x
+        return image_to_motion(
+            x,
+            model,
+            features=features,
+            arm=arm,
+            ink_match=0,
+            trace=TRACE_ITERATIONS,
+            ilqr_iterations=APP_ILQR_ITERATIONS,
+        ), x
     m = np.asarray(mask, np.float32).reshape(1, -1)
-    return image_to_motion(x * m, model, features=features, arm=arm, masks=m, ink_match=0, trace=TRACE_ITERATIONS), x
+    return image_to_motion(
+        x * m,
+        model,
+        features=features,
+        arm=arm,
+        masks=m,
+        ink_match=0,
+        trace=TRACE_ITERATIONS,
+        ilqr_iterations=APP_ILQR_ITERATIONS,
+    ), x
 
 
 def test_info(client):
@@ -115,6 +133,8 @@ def test_csv_is_what_infer_writes(client, tmp_path):
                 "0",
                 "--trace",
                 str(TRACE_ITERATIONS),
+                "--ilqr-iterations",
+                str(APP_ILQR_ITERATIONS),
             ]
         )
         == 0
@@ -133,6 +153,8 @@ def test_csv_is_what_infer_writes(client, tmp_path):
                 "0",
                 "--trace",
                 str(TRACE_ITERATIONS),
+                "--ilqr-iterations",
+                str(APP_ILQR_ITERATIONS),
                 "--occluded-mask",
                 "q1",
             ]
@@ -181,6 +203,7 @@ def test_completion_equals_image_to_motion_with_mask(client):
         cem_samples=12,
         ink_match=0,
         trace=TRACE_ITERATIONS,
+        ilqr_iterations=APP_ILQR_ITERATIONS,
         seed=3,
     )
     np.testing.assert_array_equal(np.asarray(out["path"]), ref.path[0])

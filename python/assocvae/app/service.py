@@ -28,6 +28,13 @@ from numpy.typing import ArrayLike
 from .._validate import as_array, check_int
 from ..inference.follow import DEFAULT_ITERATIONS as TRACE_ITERATIONS
 
+#: iLQR iterations when the arm writes the traced path in the web app: one letter cannot be split
+#: across threads, and 25 iterations take about 28 ms of the page's 50 ms; 5 take about 9 ms and
+#: still track the path (0.013 mm against 0.006 mm on 200 traced letters) at about 5 times the
+#: torque effort: the page shows the path, `assocvae infer` gives the motion to run
+#: (benchmarks/bench_serve.py, benchmarks/results/inference.md).
+APP_ILQR_ITERATIONS = 5
+
 if TYPE_CHECKING:
     from ..motion import BasisFeatures
     from ..pipeline import MotionFromImage
@@ -237,6 +244,7 @@ class MotionService:
             arm=self.arm,
             ink_match=0,
             trace=TRACE_ITERATIONS,
+            ilqr_iterations=APP_ILQR_ITERATIONS,
             threads=self.threads,
         )
         t2 = time.perf_counter()
@@ -290,6 +298,7 @@ class MotionService:
             cem_samples=samples,
             ink_match=0,
             trace=TRACE_ITERATIONS,
+            ilqr_iterations=APP_ILQR_ITERATIONS,
             seed=seed,
             threads=self.threads,
         )

@@ -36,7 +36,8 @@ def add_ink_match_argument(p: argparse.ArgumentParser) -> None:
 
 
 def add_trace_argument(p: argparse.ArgumentParser) -> None:
-    """``--trace N``: iterations of the ink tracing after the model's prediction (0: none)."""
+    """``--trace N``: iterations of the ink tracing after the model's prediction (0: none), and
+    ``--ilqr-iterations N`` for the arm's writing of the traced path."""
     from ..inference.follow import DEFAULT_ITERATIONS
 
     p.add_argument(
@@ -47,6 +48,14 @@ def add_trace_argument(p: argparse.ArgumentParser) -> None:
         help=f"iterations of ink tracing: move the predicted pen path onto the image's ink and have the "
         f"arm write it (default {DEFAULT_ITERATIONS}; with --ink-match 0 the default is 0, the paper's eq. 6; "
         f"0: no tracing)",
+    )
+    p.add_argument(
+        "--ilqr-iterations",
+        type=int,
+        default=None,
+        metavar="N",
+        help="iLQR iterations when the arm writes the traced path (default 25, as the training motions; "
+        "fewer is faster at a higher torque effort: the web app uses 5)",
     )
 
 
@@ -100,7 +109,14 @@ def infer(args: argparse.Namespace) -> int:
     if masks is not None:
         x = x * masks
     res = image_to_motion(
-        x, args.model, arm=arm, masks=masks, ink_match=args.ink_match, trace=args.trace, threads=args.threads
+        x,
+        args.model,
+        arm=arm,
+        masks=masks,
+        ink_match=args.ink_match,
+        trace=args.trace,
+        ilqr_iterations=args.ilqr_iterations,
+        threads=args.threads,
     )
     if res.traced is not None and (res.traced.fallback > 0).any():
         from ..inference.follow import FALLBACKS

@@ -147,7 +147,13 @@ def simulate(args: argparse.Namespace) -> int:
             raise FileNotFoundError(f"--model: file not found: {args.model}")
         x = load_letter_images(paths, ink=args.ink)
         motion = image_to_motion(
-            x, args.model, arm=arm, ink_match=args.ink_match, trace=args.trace, threads=args.threads
+            x,
+            args.model,
+            arm=arm,
+            ink_match=args.ink_match,
+            trace=args.trace,
+            ilqr_iterations=args.ilqr_iterations,
+            threads=args.threads,
         )
         q, images = motion.q, motion.images
         labels = _labels(args.labels, len(paths))

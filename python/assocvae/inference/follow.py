@@ -76,8 +76,9 @@ def _write(
     masks: np.ndarray | None,
     iterations: int,
     threads: int,
+    ilqr_iterations: int | None = None,
 ) -> InkTrace:
-    from ..ilqr import write_letters
+    from ..ilqr import SolverOptions, write_letters
 
     n = len(images)
     ink = trace.ink_points(images, masks=masks)
@@ -93,7 +94,10 @@ def _write(
     effort = np.full(n, np.nan)
     go = np.flatnonzero(fallback == 0)
     if len(go):
-        sol = write_letters(letters[go], arm, basis=features.kind, n_basis=features.n_basis, threads=threads)
+        options = None if ilqr_iterations is None else SolverOptions(max_iterations=ilqr_iterations)
+        sol = write_letters(
+            letters[go], arm, basis=features.kind, n_basis=features.n_basis, options=options, threads=threads
+        )
         ok = np.asarray(sol.ok, bool)
         xm = np.asarray(sol.extra["xm"], np.float64)
         motions[go[ok]] = xm[ok]
@@ -130,6 +134,7 @@ def follow_ink(
     *,
     masks: ArrayLike | None = None,
     iterations: int = DEFAULT_ITERATIONS,
+    ilqr_iterations: int | None = None,
     threads: int = 0,
 ) -> InkTrace:
     """Motions for ``images`` (N, 784) that write their ink, started from ``prior`` basis weights (N, D).
@@ -137,11 +142,16 @@ def follow_ink(
     See the module doc. ``features``/``arm``: the basis and arm of the prior
     motions (as saved with the model). ``masks`` (1 = visible): the visible ink
     is followed, the hidden part of the letter keeps the prior's shape.
+    ``ilqr_iterations``: iLQR's iterations when the arm writes the path (None:
+    the solver's default, 25, as the training motions were made; fewer is
+    faster and costs torque effort, not tracking: the web app's 5).
     """
     from ..experiments import motion_paths
 
     x, m = _images_arg(images, masks)
     iterations = check_int(iterations, "iterations", min_value=0, max_value=10000)
+    if ilqr_iterations is not None:
+        ilqr_iterations = check_int(ilqr_iterations, "ilqr_iterations", min_value=1, max_value=10000)
     xm = as_array(prior, "prior", ndim=2)
     width = arm.n_joints * features.n_weights
     if xm.shape != (len(x), width):
@@ -151,7 +161,7 @@ def follow_ink(
         )
     paths = motion_paths(xm, features, arm, threads=threads)
     start = trace.pixel_path(arm.writing_plane.letter_coordinates(paths))
-    return _write(x, start, xm, features, arm, m, iterations, threads)
+    return _write(x, start, xm, features, arm, m, iterations, threads, ilqr_iterations)
 
 
 def trace_without_model(

@@ -106,6 +106,7 @@ def image_to_motion(
     cem_samples: int = 20,
     ink_match: int = INK_MATCH_ITERATIONS,
     trace: int | None = None,
+    ilqr_iterations: int | None = None,
     seed: int = 0,
     threads: int = 0,
 ) -> MotionFromImage:
@@ -131,6 +132,8 @@ def image_to_motion(
     has the arm write it (IK + iLQR, :func:`assocvae.inference.follow.follow_ink`):
     the model supplies the start, direction, order and timing, the image the
     shape. ``ink_match=0`` with ``trace`` unset is the paper's eq. (6) as it is.
+    ``ilqr_iterations``: iLQR's iterations when the arm writes the traced path
+    (None: 25, as the training motions were made).
     """
     ink_match = check_int(ink_match, "ink_match", min_value=0, max_value=1000)
     trace = (TRACE_ITERATIONS if ink_match > 0 else 0) if trace is None else trace
@@ -226,6 +229,7 @@ def image_to_motion(
             arm,
             masks=None if completions is None else m,
             iterations=trace,
+            ilqr_iterations=ilqr_iterations,
             threads=threads,
         )
         xm = traced.motions
