@@ -17,6 +17,9 @@ from assocvae.gmm import (
     select_by_bic,
 )
 
+#: data for fits that must be refused by their arguments (checked in fit, scikit-learn's convention)
+_X2 = np.random.default_rng(0).normal(size=(20, 2))
+
 
 def blobs(n=600, d=5, k=3, seed=0, spread=4.0):
     rng = np.random.default_rng(seed)
@@ -279,15 +282,15 @@ def test_bad_input():
     with pytest.raises(ValueError, match="NaN or Inf"):
         GaussianMixture(2).fit(bad)
     with pytest.raises(ValueError, match="covariance_type"):
-        GaussianMixture(2, covariance_type="spherical")
+        GaussianMixture(2, covariance_type="spherical").fit(_X2)
     with pytest.raises(TypeError):
-        GaussianMixture(2.5)
+        GaussianMixture(2.5).fit(_X2)
     with pytest.raises(ValueError, match="X"):
         GaussianMixture(2).fit(X[:, 0])
     with pytest.raises(RuntimeError, match="not fitted"):
         GaussianMixture(2).score(X)
     with pytest.raises(ValueError, match="together"):
-        GaussianMixture(2, means_init=X[:2])
+        GaussianMixture(2, means_init=X[:2]).fit(_X2)
     g = GaussianMixture(2, seed=0).fit(X)
     with pytest.raises(ValueError, match="shape"):
         g.score_samples(X[:, :2])
@@ -299,12 +302,12 @@ def test_bad_input():
         GMR(g, [0, 1], [2]).predict(X[:, :1])
     with pytest.raises(TypeError, match="gmm"):
         GMR("model", [0], [1])
-    with pytest.raises(ValueError, match="variance"):
-        PCA(1.5)
+    with pytest.raises(ValueError, match="variance"):  # PCA's arguments are checked by fit
+        PCA(1.5).fit(X)
     with pytest.raises(ValueError, match="shape"):
         PCA(0.9).fit(X).transform(X[:, :2])
     with pytest.raises(ValueError, match="positive definite"):
-        GaussianMixture(1, weights_init=[1.0], means_init=np.zeros((1, 2)), covariances_init=-np.eye(2)[None])
+        GaussianMixture(1, weights_init=[1.0], means_init=np.zeros((1, 2)), covariances_init=-np.eye(2)[None]).fit(_X2)
 
 
 def test_convergence_warning():
@@ -340,13 +343,14 @@ def test_random_state_is_sklearns_name_for_seed():
     b = GaussianMixture(3, seed=4).fit(X)
     c = GaussianMixture(3, seed=4, random_state=4).fit(X)
     assert np.array_equal(a.means_, b.means_) and np.array_equal(a.means_, c.means_)
-    assert a.seed == 4 and a.random_state == 4
+    assert a.seed is None and a.random_state == 4  # stored as given (scikit-learn's convention)
+    assert a.settings()["seed"] == b.settings()["seed"] == 4
     with pytest.raises(ValueError, match="random_state"):
-        GaussianMixture(3, seed=1, random_state=2)
+        GaussianMixture(3, seed=1, random_state=2).fit(_X2)
     with pytest.raises(ValueError, match="random_state"):
-        GaussianMixture(3, random_state=-1)
+        GaussianMixture(3, random_state=-1).fit(_X2)
     with pytest.raises(TypeError, match="random_state"):
-        GaussianMixture(3, random_state=1.5)
+        GaussianMixture(3, random_state=1.5).fit(_X2)
     # a numpy RandomState is drawn from at fit time, as in scikit-learn
     g = GaussianMixture(3, random_state=np.random.RandomState(0)).fit(X)
     assert np.all(np.isfinite(g.means_))
@@ -370,11 +374,11 @@ def test_init_params_choices(init):
 
 def test_init_params_bad_value_names_the_choices():
     with pytest.raises(ValueError, match=re.escape("'kmeans', 'k-means++', 'random', 'random_from_data'")):
-        GaussianMixture(2, init_params="kmeans||")
+        GaussianMixture(2, init_params="kmeans||").fit(_X2)
     with pytest.raises(ValueError, match="kmeans_iter"):
-        GaussianMixture(2, kmeans_iter=-1)
+        GaussianMixture(2, kmeans_iter=-1).fit(_X2)
     with pytest.raises(ValueError, match="kmeans_tol"):
-        GaussianMixture(2, kmeans_tol=-1.0)
+        GaussianMixture(2, kmeans_tol=-1.0).fit(_X2)
 
 
 def test_default_init_is_kmeans_to_convergence():

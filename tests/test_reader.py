@@ -93,9 +93,9 @@ def test_reader_bad_input(synthetic):
         LetterReader(epochs=1).fit(np.full((4, 784), np.nan), ["a"] * 4)
     with pytest.raises(ValueError, match="28x28"):
         hog_features(np.zeros((2, 700)))
-    with pytest.raises(ValueError, match="hidden"):
-        LetterReader(hidden=0)
+    with pytest.raises(ValueError, match="hidden"):  # the arguments are checked by fit
+        LetterReader(hidden=0).fit(hs.images[:4], ["a", "b", "a", "b"])
     with pytest.raises(ValueError, match="groups"):
-        LetterReader(groups="0o")
+        LetterReader(groups="0o").fit(hs.images[:4], ["a", "b", "a", "b"])
     with pytest.raises(ValueError, match="labels"):
         glyph("a")

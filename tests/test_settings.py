@@ -12,6 +12,7 @@ import inspect
 import math
 import pickle
 
+import numpy as np
 import pytest
 from assocvae import _core, cem, gmm, ilqr, pipeline
 from assocvae._settings import engine_of
@@ -155,7 +156,7 @@ def test_one_latent_size_limit():
         (lambda: _core.gmm.FitOptions(tol=-1.0), "tol"),
         (lambda: _core.gmm.FitOptions(init_params="nope"), "init_params"),
         (lambda: _core.robot.IkOptions(max_step=0.0), "max_step"),
-        (lambda: gmm.GaussianMixture(2, max_iter=0), "max_iter"),
+        (lambda: gmm.GaussianMixture(2, max_iter=0).fit(np.zeros((4, 2))), "max_iter"),
     ],
 )
 def test_bad_settings_are_refused_by_the_engine_with_their_name(make, name):

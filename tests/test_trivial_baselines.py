@@ -72,8 +72,8 @@ def test_nn_baseline_copies_and_averages(tmp_path):
         back = NearestNeighbourBaseline.load(m.save(tmp_path / f"{m.k}{m.embedding}.npz"))
         np.testing.assert_array_equal(back.predict(q), m.predict(q))
         assert back.settings() == m.settings()
-    with pytest.raises(ValueError, match="embedding"):
-        NearestNeighbourBaseline(1, embedding="umap")
+    with pytest.raises(ValueError, match="embedding"):  # the arguments are checked by fit
+        NearestNeighbourBaseline(1, embedding="umap").fit(X, M)
     with pytest.raises(ValueError, match="neighbours for only"):
         NearestNeighbourBaseline(60).fit(X, M)
     with pytest.raises(RuntimeError, match="not fitted"):

@@ -14,6 +14,7 @@ is given and predictions come back in the same units.
 
 from __future__ import annotations
 
+import inspect
 import os
 import warnings
 from collections.abc import Mapping, Sequence
@@ -23,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._estimator import Estimator, RegressorScore, check_input, not_fitted
 from ._io import load_bundle, refuse_malformed, save_bundle
 from ._validate import as_array, check_float, check_int
 
@@ -87,16 +89,82 @@ class _RecordsArm:
         check_arm(self.robot if self.robot is not None else legacy_record(), arm, repr(self))
 
 
-class PaperBaseline(_RecordsArm):
-    """One fitted baseline: optional PCAs, the joint mixture and its GMR.
+class PaperBaseline(RegressorScore, Estimator, _RecordsArm):
+    """One baseline variant: optional PCAs, the joint mixture and its GMR.
 
     ``predict(images) -> motions``; ``settings`` holds the variant, the chosen
     number of components, the BIC table, the PCA sizes and fit diagnostics.
+
+    Made two ways: from fitted parts, ``PaperBaseline(name, gmm, pca_images,
+    pca_motions, n_image, n_motion, settings)`` (what :func:`fit_paper_baselines`
+    and :meth:`load` do), or as a scikit-learn regressor,
+    ``PaperBaseline("full+pca", candidates=(2, 5)).fit(images, motions)``,
+    which runs :func:`fit_paper_baselines` for the variant ``name`` with the
+    keyword arguments (``candidates`` None: that function's defaults for the
+    covariance type). Its parameters (``get_params``, ``clone``) are ``name``
+    and those keywords; the fitted parts are what ``fit`` makes (``gmm``,
+    ``gmr``, ``pca_images``, ``pca_motions``, ``n_image``, ``n_motion``,
+    ``settings``, ``n_features_in_``). :meth:`score` is the R^2 of the motions.
     """
+
+    _estimator_type = "regressor"
+    _fitted_attr = "gmr"
+    _tag_overrides = {"target_multi_output": True}
+    _param_names = (
+        "name",
+        "candidates",
+        "pca_variance",
+        "tol",
+        "reg_covar",
+        "max_iter",
+        "n_init",
+        "seed",
+        "threads",
+        "progress",
+    )
 
     def __init__(
         self,
-        name: str,
+        name: str = "full",
+        gmm: GaussianMixture | None = None,
+        pca_images: PCA | None = None,
+        pca_motions: PCA | None = None,
+        n_image: int | None = None,
+        n_motion: int | None = None,
+        settings: dict | None = None,
+        *,
+        candidates: Sequence[int] | None = None,
+        pca_variance: float = 0.99,
+        tol: float = 1e-3,
+        reg_covar: float = 1e-6,
+        max_iter: int = 100,
+        n_init: int = 1,
+        seed: int = 0,
+        threads: int = 0,
+        progress: bool = False,
+    ) -> None:
+        self.name = name
+        self.candidates = candidates
+        self.pca_variance = pca_variance
+        self.tol = tol
+        self.reg_covar = reg_covar
+        self.max_iter = max_iter
+        self.n_init = n_init
+        self.seed = seed
+        self.threads = threads
+        self.progress = progress
+        self.gmm = gmm
+        self.pca_images = pca_images
+        self.pca_motions = pca_motions
+        if gmm is not None:
+            if n_image is None or n_motion is None:
+                raise ValueError("n_image and n_motion: must be given with gmm")
+            self._assemble(gmm, pca_images, pca_motions, n_image, n_motion, settings or {})
+        elif name not in VARIANTS:
+            raise ValueError(f"name: must be one of {', '.join(VARIANTS)}, got {name!r}")
+
+    def _assemble(
+        self,
         gmm: GaussianMixture,
         pca_images: PCA | None,
         pca_motions: PCA | None,
@@ -104,9 +172,8 @@ class PaperBaseline(_RecordsArm):
         n_motion: int,
         settings: dict,
     ) -> None:
-        if name not in VARIANTS:
-            raise ValueError(f"name: must be one of {', '.join(VARIANTS)}, got {name!r}")
-        self.name = name
+        if self.name not in VARIANTS:
+            raise ValueError(f"name: must be one of {', '.join(VARIANTS)}, got {self.name!r}")
         self.gmm = gmm
         self.pca_images = pca_images
         self.pca_motions = pca_motions
@@ -118,9 +185,44 @@ class PaperBaseline(_RecordsArm):
         if gmm.means_.shape[1] != dv + dm:
             raise ValueError(f"gmm: expected {dv + dm} features, got {gmm.means_.shape[1]}")
         self.gmr = GMR(gmm, np.arange(dv), np.arange(dv, dv + dm))
+        self.n_features_in_ = self.n_image
+
+    def fit(self, images: ArrayLike, motions: ArrayLike) -> PaperBaseline:
+        """Fit the variant ``name`` on images (N, Dv) and motions (N, Dm) (:func:`fit_paper_baselines`); ``self``."""
+        if self.name not in VARIANTS:
+            raise ValueError(f"name: must be one of {', '.join(VARIANTS)}, got {self.name!r}")
+        check_input(images, "images")
+        check_input(motions, "motions")
+        cov = VARIANTS[self.name][0]
+        cands = self.candidates
+        if cands is None:  # the function's defaults for this covariance type
+            cands = inspect.signature(fit_paper_baselines).parameters[f"candidates_{cov}"].default
+        fitted = fit_paper_baselines(
+            images,
+            motions,
+            variants=(self.name,),
+            pca_variance=self.pca_variance,
+            tol=self.tol,
+            reg_covar=self.reg_covar,
+            max_iter=self.max_iter,
+            n_init=self.n_init,
+            seed=self.seed,
+            threads=self.threads,
+            progress=bool(self.progress),
+            candidates_full=tuple(cands),  # the other covariance type's list is not used
+            candidates_diag=tuple(cands),
+        )[self.name]
+        assert fitted.gmm is not None  # made from fitted parts
+        self._assemble(
+            fitted.gmm, fitted.pca_images, fitted.pca_motions, fitted.n_image, fitted.n_motion, fitted.settings
+        )
+        return self
 
     def predict(self, images: ArrayLike) -> np.ndarray:
         """Predicted motions (N, n_motion) for images (N, n_image)."""
+        self._require_fitted("fit(images, motions)")
+        assert self.gmm is not None  # set with gmr
+        check_input(images, "images", n_features=self.n_image, model="PaperBaseline")
         X = as_array(images, "images", shape=(None, self.n_image))
         Z = self.pca_images.transform(X) if self.pca_images is not None else X
         M = self.gmr.predict(Z)
@@ -128,6 +230,8 @@ class PaperBaseline(_RecordsArm):
 
     def save(self, path: str | os.PathLike, *, arm: Arm | None = None) -> Path:
         """Write the baseline (mixture, PCAs, settings, the arm's record) to one checksummed bundle."""
+        self._require_fitted("fit(images, motions)")
+        assert self.gmm is not None  # set with gmr
         arrays = self.gmm.to_arrays("gmm/")
         if self.pca_images is not None:
             arrays.update(self.pca_images.to_arrays("pca_images/"))
@@ -157,7 +261,10 @@ class PaperBaseline(_RecordsArm):
         return out
 
     def __repr__(self) -> str:
-        return f"PaperBaseline({self.name!r}, K={self.gmm.n_components}, D={self.gmm.means_.shape[1]})"
+        if not self.__sklearn_is_fitted__():
+            return super().__repr__()
+        assert self.gmm is not None  # set with gmr
+        return f"PaperBaseline({self.name!r}, K={self.gmm.means_.shape[0]}, D={self.gmm.means_.shape[1]})"
 
 
 def fit_paper_baselines(
@@ -360,7 +467,7 @@ def _check_metric(metric: str) -> str:
     return metric
 
 
-class NearestNeighbourBaseline(_RecordsArm):
+class NearestNeighbourBaseline(RegressorScore, Estimator, _RecordsArm):
     """Predict a motion from the k training images nearest to the input image.
 
     ``k = 1`` copies the nearest training letter's motion; ``k > 1`` averages
@@ -370,9 +477,16 @@ class NearestNeighbourBaseline(_RecordsArm):
     their first N principal components (fitted on the training images).
     Exact search (see :func:`nearest_neighbours`). Saved with the training
     set it searches, so a saved file is about as large as the training data.
+
+    A scikit-learn regressor: the arguments are stored as given and checked
+    by :meth:`fit`; ``fit(images, motions)``, ``predict(images)``,
+    :meth:`score` the R^2 of the motions.
     """
 
     kind = "nn-baseline"
+    _estimator_type = "regressor"
+    _fitted_attr = "motions_"
+    _tag_overrides = {"target_multi_output": True}
 
     def __init__(
         self,
@@ -383,16 +497,26 @@ class NearestNeighbourBaseline(_RecordsArm):
         embedding: str = "pixels",
         threads: int = 0,
     ) -> None:
-        self.k = check_int(k, "k", min_value=1)
-        self.metric = _check_metric(metric)
-        if weights not in ("uniform", "distance"):
-            raise ValueError(f"weights: must be uniform or distance, got {weights!r}")
+        self.k = k
+        self.metric = metric
         self.weights = weights
-        self.embedding = self._check_embedding(embedding)
-        self.threads = check_int(threads, "threads", min_value=0)
+        self.embedding = embedding
+        self.threads = threads
+
+    def _checked(self) -> dict[str, Any]:
+        """The constructor's arguments checked (ValueError / TypeError naming the argument)."""
+        if self.weights not in ("uniform", "distance"):
+            raise ValueError(f"weights: must be uniform or distance, got {self.weights!r}")
+        return {
+            "k": check_int(self.k, "k", min_value=1),
+            "metric": _check_metric(self.metric),
+            "weights": self.weights,
+            "embedding": self._check_embedding(self.embedding),
+            "threads": check_int(self.threads, "threads", min_value=0),
+        }
 
     @staticmethod
-    def _check_embedding(embedding: str) -> str:
+    def _check_embedding(embedding: object) -> str:
         if embedding == "pixels":
             return embedding
         if isinstance(embedding, str) and embedding.startswith("pca:"):
@@ -407,8 +531,9 @@ class NearestNeighbourBaseline(_RecordsArm):
     @property
     def name(self) -> str:
         """The row name in Figure 5 tables, e.g. ``"nearest neighbour (pixels)"``."""
-        on = "pixels" if self.embedding == "pixels" else f"PCA-{self.embedding[4:]} codes"
-        what = "nearest neighbour" if self.k == 1 else f"mean of {self.k} nearest neighbours"
+        c = self.settings()
+        on = "pixels" if c["embedding"] == "pixels" else f"PCA-{c['embedding'][4:]} codes"
+        what = "nearest neighbour" if c["k"] == 1 else f"mean of {c['k']} nearest neighbours"
         return f"{what} ({on})"
 
     def _embed(self, X: np.ndarray) -> np.ndarray:
@@ -416,40 +541,48 @@ class NearestNeighbourBaseline(_RecordsArm):
 
     def fit(self, images: ArrayLike, motions: ArrayLike) -> NearestNeighbourBaseline:
         """Keep the training pairs (N, Dv) images and (N, Dm) motions; returns ``self``."""
+        c = self._checked()
+        check_input(images, "images")
+        check_input(motions, "motions")
         X = as_array(images, "images", ndim=2)
         M = as_array(motions, "motions", ndim=2)
         if X.shape[0] != M.shape[0]:
             raise ValueError(f"images and motions: different numbers of samples ({X.shape[0]} and {M.shape[0]})")
-        if X.shape[0] < self.k:
-            raise ValueError(f"k: {self.k} neighbours for only {X.shape[0]} training samples")
+        if X.shape[0] < c["k"]:
+            raise ValueError(f"k: {c['k']} neighbours for only {X.shape[0]} training samples")
         self.pca = None
-        if self.embedding != "pixels":
-            n = int(self.embedding[4:])
+        if c["embedding"] != "pixels":
+            n = int(c["embedding"][4:])
             if n > min(X.shape):
                 raise ValueError(f"embedding: {n} components for data of shape {X.shape}")
-            self.pca = PCA(n_components=n, threads=self.threads).fit(X)
+            self.pca = PCA(n_components=n, threads=c["threads"]).fit(X)
+        self._fitted = c
         self.images_ = X.astype(np.float32)
         self.motions_ = M
         self.codes_ = self._embed(X)
+        self.n_features_in_ = int(X.shape[1])
         return self
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "motions_"):
-            raise RuntimeError("this baseline is not fitted yet: call fit(images, motions) first")
+            raise not_fitted("this baseline is not fitted yet: call fit(images, motions) first")
 
     def kneighbors(self, images: ArrayLike, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(distances (N, k), training indices (N, k))`` of the nearest training images."""
         self._check_fitted()
-        X = as_array(images, "images", shape=(None, self.images_.shape[1]))
-        return nearest_neighbours(self._embed(X), self.codes_, self.k if k is None else k, metric=self.metric)
+        D = self.images_.shape[1]
+        check_input(images, "images", n_features=D, model="NearestNeighbourBaseline")
+        X = as_array(images, "images", shape=(None, D))
+        c = self._fitted
+        return nearest_neighbours(self._embed(X), self.codes_, c["k"] if k is None else k, metric=c["metric"])
 
     def predict(self, images: ArrayLike) -> np.ndarray:
         """Predicted motions (N, Dm)."""
         d, idx = self.kneighbors(images)
         M = self.motions_[idx]  # (N, k, Dm)
-        if self.k == 1:
+        if self._fitted["k"] == 1:
             return M[:, 0].copy()
-        if self.weights == "uniform":
+        if self._fitted["weights"] == "uniform":
             return M.mean(axis=1)
         w = 1.0 / np.maximum(d, 1e-12)
         exact = d[:, :1] <= 1e-12  # an exact match takes all the weight
@@ -457,8 +590,9 @@ class NearestNeighbourBaseline(_RecordsArm):
         return np.einsum("nk,nkd->nd", w / w.sum(axis=1, keepdims=True), M)
 
     def settings(self) -> dict:
-        """The settings as a dict (k, metric, weights, embedding), as the report lists them."""
-        return {"k": self.k, "metric": self.metric, "weights": self.weights, "embedding": self.embedding}
+        """The settings as a dict (k, metric, weights, embedding), as the report lists them (checked)."""
+        c = self._fitted if hasattr(self, "_fitted") else self._checked()
+        return {k: c[k] for k in ("k", "metric", "weights", "embedding")}
 
     def save(self, path: str | os.PathLike, *, arm: Arm | None = None) -> Path:
         """Write the baseline (its settings, the training pairs it searches, the arm's record) to one bundle."""
@@ -478,30 +612,58 @@ class NearestNeighbourBaseline(_RecordsArm):
         nn = cls(meta["k"], metric=meta["metric"], weights=meta["weights"], embedding=meta["embedding"])
         nn.images_ = as_array(arrays["images"], "images", dtype=np.float32, ndim=2)
         nn.motions_ = as_array(arrays["motions"], "motions", shape=(nn.images_.shape[0], None))
-        nn.pca = PCA.from_arrays(arrays, "pca/") if nn.embedding != "pixels" else None
+        nn._fitted = nn._checked()
+        nn.pca = PCA.from_arrays(arrays, "pca/") if nn._fitted["embedding"] != "pixels" else None
         nn.codes_ = nn._embed(nn.images_.astype(np.float64))
+        nn.n_features_in_ = int(nn.images_.shape[1])
         nn._read_record(meta, arm, path)
         return nn
 
-    def __repr__(self) -> str:
-        n = len(self.motions_) if hasattr(self, "motions_") else 0
-        return f"NearestNeighbourBaseline(k={self.k}, metric={self.metric!r}, embedding={self.embedding!r}, n={n})"
 
-
-class ClassMeanOracle(_RecordsArm):
+class ClassMeanOracle(RegressorScore, Estimator, _RecordsArm):
     """Predict the mean training motion of the image's true class.
 
     An **oracle**: it needs the true label of every test image, which no
     image -> motion model is given; tables mark its row as such. It bounds
     what knowing only *which* letter it is can achieve.
+
+    As a scikit-learn regressor its input X is the labels, not the images:
+    ``fit(labels, motions)``, ``predict(labels)``, :meth:`score` (labels,
+    motions) the R^2 of the motions; so in a cross-validation beside the
+    image models it gets ``X=labels`` and the same ``y``, ``groups`` and
+    ``cv`` (the folds are the same). ``fit(motions, labels)``, the order it
+    always took, still works: a 1-D first argument with a 2-D second one is
+    read as (labels, motions), anything else as (motions, labels).
     """
 
     kind = "class-mean-oracle"
     name = "class mean (oracle: true label given)"
+    _estimator_type = "regressor"
+    _fitted_attr = "means_"
+    _tag_overrides = {
+        "target_multi_output": True,
+        "input_one_d_array": True,
+        "input_two_d_array": False,
+        "input_string": True,
+        "input_categorical": True,
+    }
 
-    def fit(self, motions: ArrayLike, labels: ArrayLike) -> ClassMeanOracle:
-        """Per-class mean of ``motions`` (N, Dm) grouped by ``labels`` (N,)."""
+    def __init__(self) -> None:
+        pass
+
+    def fit(self, X: ArrayLike, y: ArrayLike | None = None) -> ClassMeanOracle:
+        """Per-class mean of the motions (N, Dm) grouped by the labels (N,): ``fit(labels, motions)`` or
+        ``fit(motions, labels)`` (see the class doc); returns ``self``."""
+        labels: Any
+        motions: Any
+        if _ndim(X) == 1 and _ndim(y) == 2:
+            labels, motions = X, y
+        else:
+            motions, labels = X, y
+        check_input(motions, "motions")
         M = as_array(motions, "motions", ndim=2)
+        if labels is None:
+            raise TypeError("labels: expected an array of class labels, got None")
         lab = np.asarray(labels)
         if lab.shape != (M.shape[0],):
             raise ValueError(f"labels: expected shape ({M.shape[0]},), got {lab.shape}")
@@ -511,12 +673,13 @@ class ClassMeanOracle(_RecordsArm):
         self.counts_ = np.bincount(inv, minlength=len(classes))
         self.classes_ = classes
         self.means_ = means / self.counts_[:, None]
+        self.n_features_in_ = 1
         return self
 
     def predict(self, labels: ArrayLike) -> np.ndarray:
         """Mean motions (N, Dm) of the given classes; an unseen class is a ValueError."""
         if not hasattr(self, "means_"):
-            raise RuntimeError("this baseline is not fitted yet: call fit(motions, labels) first")
+            raise not_fitted("this baseline is not fitted yet: call fit(labels, motions) first")
         lab = np.asarray(labels).astype(str).reshape(-1)
         pos = np.searchsorted(self.classes_, lab)
         pos = np.minimum(pos, len(self.classes_) - 1)
@@ -531,7 +694,7 @@ class ClassMeanOracle(_RecordsArm):
     def save(self, path: str | os.PathLike, *, arm: Arm | None = None) -> Path:
         """Write the class means (and the arm's record) to one bundle."""
         if not hasattr(self, "means_"):
-            raise RuntimeError("this baseline is not fitted yet: call fit(motions, labels) first")
+            raise not_fitted("this baseline is not fitted yet: call fit(labels, motions) first")
         return save_bundle(
             path,
             {"means": self.means_, "counts": self.counts_},
@@ -555,9 +718,14 @@ class ClassMeanOracle(_RecordsArm):
             raise ValueError(f"{path}: the class list is not sorted and unique")
         o.means_ = means
         o.counts_ = as_array(arrays["counts"], "counts", dtype=np.int64, shape=(means.shape[0],), min_value=1)
+        o.n_features_in_ = 1
         o._read_record(header["meta"], arm, path)
         return o
 
-    def __repr__(self) -> str:
-        n = len(self.classes_) if hasattr(self, "classes_") else 0
-        return f"ClassMeanOracle(classes={n})"
+
+def _ndim(x: Any) -> int:
+    """``np.ndim(x)``, or -1 where ``x`` is not an array (ragged lists and the like)."""
+    try:
+        return int(np.ndim(x))
+    except (TypeError, ValueError):
+        return -1

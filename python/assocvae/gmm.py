@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _core
+from ._estimator import Estimator, check_input, not_fitted
 from ._io import load_bundle, refuse_malformed, save_bundle
 from ._settings import engine_settings
 from ._validate import as_array, check_choice, check_float, check_int
@@ -95,7 +96,24 @@ def _progress_bar(enabled: bool, total: int, desc: str) -> Any:
     return tqdm(total=total, desc=desc, leave=False)
 
 
-class GaussianMixture:
+#: The settings :meth:`GaussianMixture.settings` writes and :meth:`GaussianMixture.from_arrays` reads.
+_SETTINGS = (
+    "n_components",
+    "covariance_type",
+    "tol",
+    "reg_covar",
+    "max_iter",
+    "n_init",
+    "init_params",
+    "kmeans_iter",
+    "kmeans_tol",
+    "kmeans_refine",
+    "seed",
+    "threads",
+)
+
+
+class GaussianMixture(Estimator):
     """Gaussian mixture fitted by EM (scikit-learn's conventions).
 
     Parameters
@@ -142,7 +160,17 @@ class GaussianMixture:
     threads : worker threads (0: all cores).
     verbose : print one line per start when > 0.
     progress : show a progress bar over EM iterations.
+
+    The arguments are stored as given, checked by the constructor (as every
+    engine setting of the package is) and again by :meth:`fit` (``set_params``
+    stores without checking); ``get_params`` / ``set_params``, ``clone`` and
+    scikit-learn's ``check_estimator`` work on it (a density estimator in its
+    tags). Pickling keeps the fitted arrays; :meth:`save` writes the package's
+    checksummed file.
     """
+
+    _estimator_type = "DensityEstimator"
+    _fitted_attr = "means_"
 
     def __init__(
         self,
@@ -168,62 +196,92 @@ class GaussianMixture:
         verbose: int = 0,
         progress: bool = False,
     ) -> None:
-        self.n_components = check_int(n_components, "n_components", min_value=1, max_value=1_000_000)
-        self.covariance_type = check_choice(covariance_type, "covariance_type", _COV_TYPES)
-        opts = engine_settings(
-            _C.FitOptions,
-            tol=tol,
-            reg_covar=reg_covar,
-            max_iter=max_iter,
-            n_init=n_init,
-            init_params=init_params,
-            kmeans_iter=kmeans_iter,
-            kmeans_tol=kmeans_tol,
-            kmeans_refine=bool(kmeans_refine),
-            threads=threads,
-        )
-        self.tol, self.reg_covar, self.max_iter, self.n_init = opts.tol, opts.reg_covar, opts.max_iter, opts.n_init
-        self.init_params, self.kmeans_iter, self.kmeans_tol = opts.init_params, opts.kmeans_iter, opts.kmeans_tol
-        self.kmeans_refine, self.threads = opts.kmeans_refine, opts.threads
-        self.warm_start = bool(warm_start)
-        self.seed = _resolve_seed(seed, random_state)
-        self.random_state = self.seed
-        self.verbose = check_int(int(verbose), "verbose", min_value=0)
-        self.progress = bool(progress)
-        given = [a is not None for a in (weights_init, means_init)]
-        n_cov = (precisions_init is not None) + (covariances_init is not None)
-        if any(given) or n_cov:
-            if not all(given) or n_cov != 1:
-                raise ValueError(
-                    "weights_init, means_init and exactly one of precisions_init/"
-                    "covariances_init must be given together"
-                )
-            self._init: tuple[np.ndarray, np.ndarray, np.ndarray] | None = self._check_params(
-                weights_init, means_init, precisions_init, covariances_init
-            )
-        else:
-            self._init = None
+        self.n_components = n_components
+        self.covariance_type = covariance_type
+        self.tol = tol
+        self.reg_covar = reg_covar
+        self.max_iter = max_iter
+        self.n_init = n_init
+        self.init_params = init_params
+        self.kmeans_iter = kmeans_iter
+        self.kmeans_tol = kmeans_tol
+        self.kmeans_refine = kmeans_refine
+        self.weights_init = weights_init
+        self.means_init = means_init
+        self.precisions_init = precisions_init
+        self.covariances_init = covariances_init
+        self.warm_start = warm_start
+        self.seed = seed
+        self.random_state = random_state
+        self.threads = threads
+        self.verbose = verbose
+        self.progress = progress
 
     # ------------------------------------------------------------------ params
+    def _options(self) -> dict[str, Any]:
+        """The constructor's arguments checked (ValueError / TypeError naming the argument), as plain values."""
+        opts = engine_settings(
+            _C.FitOptions,
+            tol=self.tol,
+            reg_covar=self.reg_covar,
+            max_iter=self.max_iter,
+            n_init=self.n_init,
+            init_params=self.init_params,
+            kmeans_iter=self.kmeans_iter,
+            kmeans_tol=self.kmeans_tol,
+            kmeans_refine=bool(self.kmeans_refine),
+            threads=self.threads,
+        )
+        return {
+            "n_components": check_int(self.n_components, "n_components", min_value=1, max_value=1_000_000),
+            "covariance_type": check_choice(self.covariance_type, "covariance_type", _COV_TYPES),
+            "tol": opts.tol,
+            "reg_covar": opts.reg_covar,
+            "max_iter": opts.max_iter,
+            "n_init": opts.n_init,
+            "init_params": opts.init_params,
+            "kmeans_iter": opts.kmeans_iter,
+            "kmeans_tol": opts.kmeans_tol,
+            "kmeans_refine": opts.kmeans_refine,
+            "threads": opts.threads,
+            "seed": _resolve_seed(self.seed, self.random_state),
+            "verbose": check_int(int(self.verbose), "verbose", min_value=0),
+        }
+
+    def _initial(self, K: int, covariance_type: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The checked ``weights_init`` / ``means_init`` / ``*_init`` start, or None when not given."""
+        given = [a is not None for a in (self.weights_init, self.means_init)]
+        n_cov = (self.precisions_init is not None) + (self.covariances_init is not None)
+        if not (any(given) or n_cov):
+            return None
+        if not all(given) or n_cov != 1:
+            raise ValueError(
+                "weights_init, means_init and exactly one of precisions_init/covariances_init must be given together"
+            )
+        return self._check_params(
+            self.weights_init, self.means_init, self.precisions_init, self.covariances_init, K, covariance_type
+        )
+
     def _check_params(
         self,
         weights: ArrayLike | None,
         means: ArrayLike | None,
         precisions: ArrayLike | None,
         covariances: ArrayLike | None,
+        K: int,
+        covariance_type: str,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        K = self.n_components
         means = as_array(means, "means_init", shape=(K, None))
         D = means.shape[1]
         weights = as_array(weights, "weights_init", shape=(K,), min_value=0.0)
         if np.any(weights <= 0) or abs(weights.sum() - 1.0) > 1e-6:
             raise ValueError("weights_init: must be positive and sum to 1")
-        shape = (K, D, D) if self.covariance_type == "full" else (K, D)
+        shape = (K, D, D) if covariance_type == "full" else (K, D)
         if covariances is not None:
             cov = as_array(covariances, "covariances_init", shape=shape)
         else:
             prec = as_array(precisions, "precisions_init", shape=shape)
-            if self.covariance_type == "diag":
+            if covariance_type == "diag":
                 if np.any(prec <= 0):
                     raise ValueError("precisions_init: diagonal precisions must be > 0")
                 cov = 1.0 / prec
@@ -234,7 +292,7 @@ class GaussianMixture:
                     raise ValueError("precisions_init: must be symmetric positive definite") from None
                 cov = np.linalg.inv(prec)
                 cov = 0.5 * (cov + np.transpose(cov, (0, 2, 1)))
-        if self.covariance_type == "diag":
+        if covariance_type == "diag":
             if np.any(cov <= 0):
                 raise ValueError("covariances_init: diagonal variances must be > 0")
         else:
@@ -248,23 +306,27 @@ class GaussianMixture:
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "means_"):
-            raise RuntimeError("this GaussianMixture is not fitted yet: call fit(X) first")
+            raise not_fitted("this GaussianMixture is not fitted yet: call fit(X) first")
 
     def _check_X(self, X: ArrayLike, name: str = "X") -> np.ndarray:
         self._check_fitted()
-        return as_array(X, name, shape=(None, self.means_.shape[1]))
+        D = self.means_.shape[1]
+        check_input(X, name, n_features=D, model="GaussianMixture")
+        return as_array(X, name, shape=(None, D))
 
-    def _set(self, weights: ArrayLike, means: ArrayLike, covariances: ArrayLike) -> None:
+    def _set(self, weights: ArrayLike, means: ArrayLike, covariances: ArrayLike, opts: Mapping[str, Any]) -> None:
         self.weights_ = np.asarray(weights, dtype=np.float64)
         self.means_ = np.asarray(means, dtype=np.float64)
         self.covariances_ = np.asarray(covariances, dtype=np.float64)
         self.n_features_in_ = self.means_.shape[1]
+        #: the checked settings of the fit (the constructor's arguments may change after it)
+        self._fitted = dict(opts)
 
     @property
     def precisions_(self) -> np.ndarray:
         """Inverse covariances ((K, D, D) full, (K, D) diag)."""
         self._check_fitted()
-        if self.covariance_type == "diag":
+        if self._fitted["covariance_type"] == "diag":
             return 1.0 / self.covariances_
         return np.linalg.inv(self.covariances_)
 
@@ -272,7 +334,7 @@ class GaussianMixture:
     def precisions_cholesky_(self) -> np.ndarray:
         """scikit-learn's ``precisions_cholesky_``: ``L_k^{-T}`` with ``Sigma_k = L_k L_k^T``."""
         self._check_fitted()
-        if self.covariance_type == "diag":
+        if self._fitted["covariance_type"] == "diag":
             return 1.0 / np.sqrt(self.covariances_)
         L = np.linalg.cholesky(self.covariances_)
         eye = np.broadcast_to(np.eye(L.shape[1]), L.shape)
@@ -280,70 +342,76 @@ class GaussianMixture:
 
     # --------------------------------------------------------------------- fit
     def fit(self, X: ArrayLike, y: object = None) -> GaussianMixture:
-        """Estimate the parameters by EM; returns ``self``. ``y`` is ignored."""
+        """Estimate the parameters by EM; returns ``self``. ``y`` is ignored.
+
+        The constructor's arguments are checked here (ValueError / TypeError naming the argument).
+        """
+        o = self._options()
+        K, cov_type = o["n_components"], o["covariance_type"]
+        check_input(X, "X")
         X = as_array(X, "X", ndim=2)
         N, D = X.shape
-        K = self.n_components
+        if N < 2:
+            raise ValueError(f"X: at least 2 samples are needed, got n_samples={N}")
         if N < K:
             raise ValueError(f"X: n_samples={N} must be >= n_components={K}")
-        if N < 2:
-            raise ValueError("X: at least 2 samples are needed")
+        init = self._initial(K, cov_type)
         start = None
-        if self.warm_start and hasattr(self, "means_"):
+        if self.warm_start and hasattr(self, "means_") and self.means_.shape[0] == K:
             start = (self.weights_, self.means_, self.covariances_)
-        elif self._init is not None:
-            start = self._init
+        elif init is not None:
+            start = init
         if start is not None and start[1].shape[1] != D:
             raise ValueError(f"X: expected {start[1].shape[1]} features (from the initial means), got {D}")
-        n_runs = 1 if start is not None else self.n_init
-        bar = _progress_bar(self.progress, n_runs * self.max_iter, "GMM EM")
+        n_runs = 1 if start is not None else o["n_init"]
+        bar = _progress_bar(bool(self.progress), n_runs * o["max_iter"], "GMM EM")
         state = {"init": 0}
 
         def cb(init: int, it: int, lb: float) -> bool:
             if bar is not None:
                 if init != state["init"]:
-                    bar.update(self.max_iter * init - bar.n)
+                    bar.update(o["max_iter"] * init - bar.n)
                     state["init"] = init
                 bar.update(1)
                 bar.set_postfix(loglik=f"{lb:.4f}")
-            if self.verbose > 1:
+            if o["verbose"] > 1:
                 print(f"[GaussianMixture] init {init} iter {it} mean log-likelihood {lb:.6f}")
             return True
 
-        callback = cb if (bar is not None or self.verbose > 1) else None
+        callback = cb if (bar is not None or o["verbose"] > 1) else None
         try:
             if start is not None:
                 opts = engine_settings(
-                    _C.FitOptions, max_iter=self.max_iter, tol=self.tol, reg_covar=self.reg_covar, threads=self.threads
+                    _C.FitOptions, max_iter=o["max_iter"], tol=o["tol"], reg_covar=o["reg_covar"], threads=o["threads"]
                 )
-                r = _C.fit_from(X, *start, self.covariance_type, opts, callback)
+                r = _C.fit_from(X, *start, cov_type, opts, callback)
             else:
                 opts = engine_settings(
                     _C.FitOptions,
-                    max_iter=self.max_iter,
-                    tol=self.tol,
-                    reg_covar=self.reg_covar,
-                    n_init=self.n_init,
-                    init_params=self.init_params,
-                    kmeans_iter=self.kmeans_iter,
-                    kmeans_tol=self.kmeans_tol,
-                    kmeans_refine=bool(self.kmeans_refine),
-                    seed=_seed(self.seed),
-                    threads=self.threads,
+                    max_iter=o["max_iter"],
+                    tol=o["tol"],
+                    reg_covar=o["reg_covar"],
+                    n_init=o["n_init"],
+                    init_params=o["init_params"],
+                    kmeans_iter=o["kmeans_iter"],
+                    kmeans_tol=o["kmeans_tol"],
+                    kmeans_refine=o["kmeans_refine"],
+                    seed=_seed(o["seed"]),
+                    threads=o["threads"],
                 )
-                r = _C.fit(X, K, self.covariance_type, opts, callback)
+                r = _C.fit(X, K, cov_type, opts, callback)
         finally:
             if bar is not None:
                 bar.close()
-        self._set(r["weights"], r["means"], r["covariances"])
+        self._set(r["weights"], r["means"], r["covariances"], o)
         self.converged_ = bool(r["converged"])
         self.n_iter_ = int(r["n_iter"])
         self.lower_bound_ = float(r["lower_bound"])
         self.lower_bounds_ = np.asarray(r["history"], dtype=np.float64)
         self.best_init_ = int(r["best_init"])
-        if self.verbose:
+        if o["verbose"]:
             print(
-                f"[GaussianMixture] K={K} {self.covariance_type}: {self.n_iter_} iterations, "
+                f"[GaussianMixture] K={K} {cov_type}: {self.n_iter_} iterations, "
                 f"converged={self.converged_}, lower bound {self.lower_bound_:.6f}"
             )
         if r["repaired"]:
@@ -361,8 +429,8 @@ class GaussianMixture:
             )
         if not self.converged_:
             warnings.warn(
-                f"EM did not converge within max_iter={self.max_iter} iterations "
-                f"(tol={self.tol}); increase max_iter or tol",
+                f"EM did not converge within max_iter={o['max_iter']} iterations "
+                f"(tol={o['tol']}); increase max_iter or tol",
                 ConvergenceWarning,
                 stacklevel=2,
             )
@@ -375,14 +443,22 @@ class GaussianMixture:
     # ------------------------------------------------------------------ scores
     def _log_prob(self, X: np.ndarray, normalize: bool) -> tuple[np.ndarray, np.ndarray]:
         out, lse, _ = _C.log_prob(
-            self.weights_, self.means_, self.covariances_, self.covariance_type, X, normalize, self.threads
+            self.weights_,
+            self.means_,
+            self.covariances_,
+            self._fitted["covariance_type"],
+            X,
+            normalize,
+            self._fitted["threads"],
         )
         return out, lse
 
     def score_samples(self, X: ArrayLike) -> np.ndarray:
         """Log-likelihood ``log p(x_i)`` of every sample, shape (N,)."""
         X = self._check_X(X)
-        return _C.score_samples(self.weights_, self.means_, self.covariances_, self.covariance_type, X, self.threads)
+        return _C.score_samples(
+            self.weights_, self.means_, self.covariances_, self._fitted["covariance_type"], X, self._fitted["threads"]
+        )
 
     def score(self, X: ArrayLike, y: object = None) -> float:
         """Mean log-likelihood of ``X``."""
@@ -400,7 +476,7 @@ class GaussianMixture:
         """Free parameters: weights K-1, means K*D, covariances K*D*(D+1)/2 (full) or K*D."""
         self._check_fitted()
         K, D = self.means_.shape
-        cov = K * D * (D + 1) // 2 if self.covariance_type == "full" else K * D
+        cov = K * D * (D + 1) // 2 if self._fitted["covariance_type"] == "full" else K * D
         return int(cov + K * D + K - 1)
 
     def bic(self, X: ArrayLike) -> float:
@@ -417,7 +493,7 @@ class GaussianMixture:
         """Draw ``(X, labels)``: ``n_samples`` points and the component of each."""
         self._check_fitted()
         n = check_int(n_samples, "n_samples", min_value=1, max_value=100_000_000)
-        X, y = _C.sample(self.weights_, self.means_, self.covariances_, self.covariance_type, n, _seed(seed))
+        X, y = _C.sample(self.weights_, self.means_, self.covariances_, self._fitted["covariance_type"], n, _seed(seed))
         return X, y.astype(np.int64)
 
     # -------------------------------------------------------------------- I/O
@@ -431,21 +507,10 @@ class GaussianMixture:
         }
 
     def settings(self) -> dict:
-        """The constructor settings and fit diagnostics as plain JSON values."""
-        d = {
-            "n_components": self.n_components,
-            "covariance_type": self.covariance_type,
-            "tol": self.tol,
-            "reg_covar": self.reg_covar,
-            "max_iter": self.max_iter,
-            "n_init": self.n_init,
-            "init_params": self.init_params,
-            "kmeans_iter": self.kmeans_iter,
-            "kmeans_tol": self.kmeans_tol,
-            "kmeans_refine": self.kmeans_refine,
-            "seed": self.seed if self.seed is None or isinstance(self.seed, int) else None,
-            "threads": self.threads,
-        }
+        """The constructor settings (checked) and fit diagnostics as plain JSON values."""
+        o = self._fitted if hasattr(self, "_fitted") else self._options()
+        d = {k: o[k] for k in _SETTINGS}
+        d["seed"] = o["seed"] if o["seed"] is None or isinstance(o["seed"], int) else None
         if hasattr(self, "converged_"):
             d.update(converged=self.converged_, n_iter=self.n_iter_, lower_bound=self.lower_bound_)
         return d
@@ -453,24 +518,11 @@ class GaussianMixture:
     @classmethod
     def from_arrays(cls, arrays: Mapping[str, ArrayLike], settings: dict, prefix: str = "") -> GaussianMixture:
         """Rebuild a fitted mixture from :meth:`to_arrays` output and :meth:`settings`."""
-        keys = (
-            "n_components",
-            "covariance_type",
-            "tol",
-            "reg_covar",
-            "max_iter",
-            "n_init",
-            "init_params",
-            "kmeans_iter",
-            "kmeans_tol",
-            "kmeans_refine",
-            "seed",
-            "threads",
-        )
-        g = cls(**{k: settings[k] for k in keys if k in settings})
+        g = cls(**{k: settings[k] for k in _SETTINGS if k in settings})
+        o = g._options()
         w, mu, cov = (arrays[f"{prefix}{n}"] for n in ("weights", "means", "covariances"))
-        g._check_params(w, mu, None, cov)
-        g._set(w, mu, cov)
+        w, mu, cov = g._check_params(w, mu, None, cov, o["n_components"], o["covariance_type"])
+        g._set(w, mu, cov, o)
         for k in ("converged", "n_iter", "lower_bound"):
             if k in settings:
                 setattr(g, k + "_", settings[k])
@@ -572,47 +624,61 @@ def _cached_fit(path: Path, X: np.ndarray, k: int, covariance_type: str, kwargs:
     return g
 
 
-class PCA:
+class PCA(Estimator):
     """Principal component analysis keeping a fraction of the variance.
 
     ``variance`` in (0, 1]: keep the fewest leading directions whose explained
     variance reaches that fraction (the paper: 0.99); or fix ``n_components``.
     ``transform(X) = (X - mean_) @ components_.T``;
-    ``inverse_transform(Z) = Z @ components_ + mean_``.
+    ``inverse_transform(Z) = Z @ components_ + mean_``. The arguments are
+    stored as given and checked by :meth:`fit` (scikit-learn's conventions:
+    ``get_params`` / ``set_params``, a transformer in its tags).
     """
 
+    _fitted_attr = "components_"
+    _transformer = True
+
     def __init__(self, variance: float = 0.99, *, n_components: int | None = None, threads: int = 0) -> None:
-        self.variance = check_float(variance, "variance", min_value=0.0, max_value=1.0, strict_min=True)
-        self.n_components = None if n_components is None else check_int(n_components, "n_components", min_value=1)
-        self.threads = check_int(threads, "threads", min_value=0)
+        self.variance = variance
+        self.n_components = n_components
+        self.threads = threads
 
     def fit(self, X: ArrayLike, y: object = None) -> PCA:
         """Estimate mean and principal directions from ``X`` (N, D); returns ``self``."""
+        variance = check_float(self.variance, "variance", min_value=0.0, max_value=1.0, strict_min=True)
+        n_comp = None if self.n_components is None else check_int(self.n_components, "n_components", min_value=1)
+        threads = check_int(self.threads, "threads", min_value=0)
+        check_input(X, "X")
         X = as_array(X, "X", ndim=2)
         if X.shape[0] < 2:
-            raise ValueError(f"X: PCA needs at least 2 samples, got {X.shape[0]}")
-        if self.n_components is not None and self.n_components > min(X.shape):
-            raise ValueError(f"n_components: must be <= min(N, D) = {min(X.shape)}, got {self.n_components}")
-        r = _C.pca_fit(X, self.variance, self.n_components or 0, self.threads)
-        self.mean_ = r["mean"]
-        self.components_ = r["components"]
-        self.explained_variance_ = r["explained_variance"]
-        self.total_variance_ = float(r["total_variance"])
+            raise ValueError(f"X: PCA needs at least 2 samples, got n_samples={X.shape[0]}")
+        if n_comp is not None and n_comp > min(X.shape):
+            raise ValueError(f"n_components: must be <= min(N, D) = {min(X.shape)}, got {n_comp}")
+        r = _C.pca_fit(X, variance, n_comp or 0, threads)
+        self._set(r["mean"], r["components"], r["explained_variance"], float(r["total_variance"]), threads)
+        return self
+
+    def _set(self, mean: np.ndarray, components: np.ndarray, explained: np.ndarray, total: float, threads: int) -> None:
+        self.mean_ = mean
+        self.components_ = components
+        self.explained_variance_ = explained
+        self.total_variance_ = float(total)
         tv = self.total_variance_ if self.total_variance_ > 0 else 1.0
         self.explained_variance_ratio_ = self.explained_variance_ / tv
         self.n_components_ = int(self.components_.shape[0])
-        self.n_features_in_ = int(X.shape[1])
-        return self
+        self.n_features_in_ = int(self.components_.shape[1])
+        self._threads = threads
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "components_"):
-            raise RuntimeError("this PCA is not fitted yet: call fit(X) first")
+            raise not_fitted("this PCA is not fitted yet: call fit(X) first")
 
     def transform(self, X: ArrayLike) -> np.ndarray:
         """Project ``X`` (N, D) onto the kept directions: (N, ``n_components_``)."""
         self._check_fitted()
+        check_input(X, "X", n_features=self.n_features_in_, model="PCA")
         X = as_array(X, "X", shape=(None, self.n_features_in_))
-        return _C.pca_transform(self.mean_, self.components_, X, self.threads)
+        return _C.pca_transform(self.mean_, self.components_, X, self._threads)
 
     def fit_transform(self, X: ArrayLike, y: object = None) -> np.ndarray:
         """``fit(X)`` then ``transform(X)``."""
@@ -622,7 +688,7 @@ class PCA:
         """Map codes (N, ``n_components_``) back to the data space (N, D)."""
         self._check_fitted()
         Z = as_array(Z, "Z", shape=(None, self.n_components_))
-        return _C.pca_inverse(self.mean_, self.components_, Z, self.threads)
+        return _C.pca_inverse(self.mean_, self.components_, Z, self._threads)
 
     def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
         """The fitted state as named arrays (for bundles)."""
@@ -639,28 +705,23 @@ class PCA:
         cls, arrays: Mapping[str, ArrayLike], prefix: str = "", variance: float = 0.99, threads: int = 0
     ) -> PCA:
         """Rebuild a fitted PCA from :meth:`to_arrays` output."""
-        p = cls(variance, threads=threads)
+        variance = check_float(variance, "variance", min_value=0.0, max_value=1.0, strict_min=True)
+        p = cls(variance, threads=check_int(threads, "threads", min_value=0))
         for k in ("mean", "components", "explained_variance", "total_variance"):
             if f"{prefix}{k}" not in arrays:
                 raise ValueError(f"PCA arrays: {prefix}{k} is missing")
-        p.components_ = as_array(arrays[f"{prefix}components"], f"{prefix}components", ndim=2)
-        p.mean_ = as_array(arrays[f"{prefix}mean"], f"{prefix}mean", shape=(p.components_.shape[1],))
-        p.explained_variance_ = as_array(
+        components = as_array(arrays[f"{prefix}components"], f"{prefix}components", ndim=2)
+        mean = as_array(arrays[f"{prefix}mean"], f"{prefix}mean", shape=(components.shape[1],))
+        explained = as_array(
             arrays[f"{prefix}explained_variance"],
             f"{prefix}explained_variance",
-            shape=(p.components_.shape[0],),
+            shape=(components.shape[0],),
             min_value=0.0,
         )
         tv = as_array(arrays[f"{prefix}total_variance"], f"{prefix}total_variance", ndim=(0, 1), min_value=0.0)
         if tv.size != 1:
             raise ValueError(f"{prefix}total_variance: expected one number, got shape {tv.shape}")
-        p.total_variance_ = float(tv.reshape(()))
-        denom = p.total_variance_ if p.total_variance_ > 0 else 1.0
-        p.explained_variance_ratio_ = p.explained_variance_ / denom
-        p.n_components_ = int(p.components_.shape[0])
-        p.n_features_in_ = int(p.components_.shape[1])
-        if p.mean_.shape != (p.n_features_in_,):
-            raise ValueError("PCA arrays: mean and components disagree in size")
+        p._set(mean, components, explained, float(tv.reshape(())), p.threads)
         return p
 
     def save(self, path: str | os.PathLike) -> Path:
@@ -706,8 +767,9 @@ class GMR:
         self.out_dims = _dims(out_dims, "out_dims", D)
         if set(self.in_dims) & set(self.out_dims):
             raise ValueError("in_dims and out_dims: must be disjoint")
-        self.threads = gmm.threads if threads is None else check_int(threads, "threads", min_value=0)
-        self._args = (gmm.weights_, gmm.means_, gmm.covariances_, gmm.covariance_type, self.in_dims, self.out_dims)
+        self.threads = gmm._fitted["threads"] if threads is None else check_int(threads, "threads", min_value=0)
+        cov_type = gmm._fitted["covariance_type"]
+        self._args = (gmm.weights_, gmm.means_, gmm.covariances_, cov_type, self.in_dims, self.out_dims)
 
     @overload
     def predict(

@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._estimator import Estimator, check_input, not_fitted
 from ._validate import as_array, check_float, check_int
 
 __all__ = ["LetterReader", "GLYPH_GROUPS", "glyph", "hog_features"]
@@ -59,6 +60,14 @@ def glyph(labels: ArrayLike, groups: tuple[str, ...] = GLYPH_GROUPS) -> np.ndarr
         for ch in g:
             out[lab == ch.lower()] = g[0]
     return out
+
+
+def _check_groups(groups: object) -> tuple[str, ...]:
+    if isinstance(groups, str) or not isinstance(groups, (tuple, list)):
+        raise ValueError(f"groups: expected a sequence of strings of 2 or more characters, got {groups!r}")
+    if not all(isinstance(g, str) and len(g) >= 2 for g in groups):
+        raise ValueError(f"groups: expected a sequence of strings of 2 or more characters, got {groups!r}")
+    return tuple(groups)
 
 
 def _blur(x: np.ndarray, sigma: float) -> np.ndarray:
@@ -118,14 +127,23 @@ def _jitter(x: np.ndarray, rng: np.random.Generator, shift: float = 1.0, scale: 
     return out
 
 
-class LetterReader:
+class LetterReader(Estimator):
     """Names the glyph (:func:`glyph`) in 28x28 letter images; train with :meth:`fit` (module doc).
 
     ``hidden`` units, ``epochs``, minibatch ``batch``, Adam step ``lr``,
     weight decay ``decay``, ``blur`` of the features, ``jitter`` (False: train
     on the images as they are), ``groups`` of characters read as one glyph
     (``()``: case-folding only), ``seed``. The fit is deterministic for a seed.
+
+    A classifier in scikit-learn's conventions: the arguments are stored as
+    given and checked by :meth:`fit` (``get_params`` / ``set_params``,
+    ``clone``), ``fit(images, labels)``, ``predict``, ``score`` (the share
+    read right), ``classes_`` the glyphs seen in training.
     """
+
+    _estimator_type = "classifier"
+    _fitted_attr = "classes_"
+    _tag_overrides = {"input_three_d_array": True}
 
     def __init__(
         self,
@@ -140,27 +158,36 @@ class LetterReader:
         groups: tuple[str, ...] = GLYPH_GROUPS,
         seed: int = 0,
     ) -> None:
-        self.hidden = check_int(hidden, "hidden", min_value=1, max_value=100000)
-        self.epochs = check_int(epochs, "epochs", min_value=1, max_value=100000)
-        self.batch = check_int(batch, "batch", min_value=1)
-        self.lr = check_float(lr, "lr", min_value=0.0, strict_min=True, max_value=1.0)
-        self.decay = check_float(decay, "decay", min_value=0.0, max_value=1.0)
-        self.blur = check_float(blur, "blur", min_value=0.0, max_value=10.0)
-        self.jitter = bool(jitter)
-        if isinstance(groups, str) or not all(isinstance(g, str) and len(g) >= 2 for g in groups):
-            raise ValueError(f"groups: expected a sequence of strings of 2 or more characters, got {groups!r}")
-        self.groups = tuple(groups)
-        self.seed = check_int(seed, "seed", min_value=0)
+        self.hidden = hidden
+        self.epochs = epochs
+        self.batch = batch
+        self.lr = lr
+        self.decay = decay
+        self.blur = blur
+        self.jitter = jitter
+        self.groups = groups
+        self.seed = seed
 
-    def __repr__(self) -> str:
-        return f"LetterReader(hidden={self.hidden}, epochs={self.epochs}, seed={self.seed})"
+    def _settings(self) -> dict:
+        """The constructor's arguments checked (ValueError / TypeError naming the argument), as plain values."""
+        return dict(
+            hidden=check_int(self.hidden, "hidden", min_value=1, max_value=100000),
+            epochs=check_int(self.epochs, "epochs", min_value=1, max_value=100000),
+            batch=check_int(self.batch, "batch", min_value=1),
+            lr=check_float(self.lr, "lr", min_value=0.0, strict_min=True, max_value=1.0),
+            decay=check_float(self.decay, "decay", min_value=0.0, max_value=1.0),
+            blur=check_float(self.blur, "blur", min_value=0.0, max_value=10.0),
+            jitter=bool(self.jitter),
+            groups=_check_groups(self.groups),
+            seed=check_int(self.seed, "seed", min_value=0),
+        )
 
     def glyph(self, labels: ArrayLike) -> np.ndarray:
         """True labels -> the glyphs this reader names (:func:`glyph` with its ``groups``)."""
-        return glyph(labels, self.groups)
+        return glyph(labels, _check_groups(self.groups))
 
     def _features(self, x: np.ndarray) -> np.ndarray:
-        f = hog_features(x, blur=self.blur)
+        f = hog_features(x, blur=self._blur)
         return (f - self.mean_) / self.scale_
 
     def _forward(self, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -169,20 +196,22 @@ class LetterReader:
 
     def fit(self, images: ArrayLike, labels: ArrayLike, *, progress: bool = False) -> LetterReader:
         """Learn from images (N, 784) in [0, 1] and their labels (N,) (any case); returns ``self``."""
+        cfg = self._settings()
+        check_input(images, "images")
         x = as_array(images, "images", dtype=np.float32, ndim=(2, 3), min_value=0.0, max_value=1.0)
         x = x.reshape(x.shape[0], -1)
-        g = self.glyph(labels)
+        g = glyph(labels, cfg["groups"])
         if g.shape != (x.shape[0],):
             raise ValueError(f"labels: expected shape ({x.shape[0]},), got {g.shape}")
         if x.shape[0] < 2:
             raise ValueError(f"images: need at least 2 training images, got {x.shape[0]}")
         self.classes_, y = np.unique(g, return_inverse=True)
-        rng = np.random.default_rng(self.seed)
-        f0 = hog_features(x, blur=self.blur)
+        rng = np.random.default_rng(cfg["seed"])
+        f0 = hog_features(x, blur=cfg["blur"])
         self.mean_ = f0.mean(axis=0)
         self.scale_ = f0.std(axis=0) + 1e-3
         self.n_features_in_ = x.shape[1]
-        d, k, hdim = f0.shape[1], len(self.classes_), self.hidden
+        d, k, hdim = f0.shape[1], len(self.classes_), cfg["hidden"]
         self.w1_ = (rng.standard_normal((d, hdim)) * np.sqrt(2.0 / d)).astype(np.float32)
         self.b1_ = np.zeros(hdim, np.float32)
         self.w2_ = (rng.standard_normal((hdim, k)) * np.sqrt(1.0 / hdim)).astype(np.float32)
@@ -193,12 +222,12 @@ class LetterReader:
         step = 0
         from tqdm.auto import tqdm
 
-        for _ in tqdm(range(self.epochs), desc="reader", unit="epoch", disable=not progress):
-            f = (hog_features(_jitter(x, rng), blur=self.blur) if self.jitter else f0) - self.mean_
+        for _ in tqdm(range(cfg["epochs"]), desc="reader", unit="epoch", disable=not progress):
+            f = (hog_features(_jitter(x, rng), blur=cfg["blur"]) if cfg["jitter"] else f0) - self.mean_
             f /= self.scale_
             order = rng.permutation(len(f))
-            for s in range(0, len(f), self.batch):
-                idx = order[s : s + self.batch]
+            for s in range(0, len(f), cfg["batch"]):
+                idx = order[s : s + cfg["batch"]]
                 fb, yb = f[idx], y[idx]
                 h, z = self._forward(fb)
                 z -= z.max(axis=1, keepdims=True)
@@ -206,10 +235,10 @@ class LetterReader:
                 p /= p.sum(axis=1, keepdims=True)
                 p[np.arange(len(idx)), yb] -= 1.0
                 p /= len(idx)
-                gw2 = h.T @ p + self.decay * self.w2_
+                gw2 = h.T @ p + cfg["decay"] * self.w2_
                 gb2 = p.sum(axis=0)
                 dh = (p @ self.w2_.T) * (h > 0)
-                gw1 = fb.T @ dh + self.decay * self.w1_
+                gw1 = fb.T @ dh + cfg["decay"] * self.w1_
                 gb1 = dh.sum(axis=0)
                 step += 1
                 for i, gr in enumerate((gw1, gb1, gw2, gb2)):
@@ -217,12 +246,15 @@ class LetterReader:
                     m[i] += 0.1 * gr
                     v[i] *= 0.999
                     v[i] += 0.001 * gr * gr
-                    params[i] -= (self.lr * np.sqrt(1 - 0.999**step) / (1 - 0.9**step)) * m[i] / (np.sqrt(v[i]) + 1e-8)
+                    params[i] -= (
+                        (cfg["lr"] * np.sqrt(1 - 0.999**step) / (1 - 0.9**step)) * m[i] / (np.sqrt(v[i]) + 1e-8)
+                    )
+        self._blur = cfg["blur"]
         return self
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "classes_"):
-            raise RuntimeError("this reader is not fitted yet: call fit(images, labels) first")
+            raise not_fitted("this reader is not fitted yet: call fit(images, labels) first")
 
     def predict_proba(self, images: ArrayLike) -> np.ndarray:
         """Probabilities (N, len(classes_)) of each glyph."""
@@ -249,17 +281,8 @@ class LetterReader:
 
         arrays = {k: getattr(self, k) for k in _ARRAYS}
         arrays["classes_"] = arrays["classes_"].astype("U8")
-        cfg = dict(
-            hidden=self.hidden,
-            epochs=self.epochs,
-            batch=self.batch,
-            lr=self.lr,
-            decay=self.decay,
-            blur=self.blur,
-            jitter=self.jitter,
-            groups=list(self.groups),
-            seed=self.seed,
-        )
+        cfg = self._settings()
+        cfg["groups"] = list(cfg["groups"])
         return save_bundle(path, arrays, kind=_KIND, version=1, meta={"settings": cfg})
 
     @classmethod
@@ -272,6 +295,7 @@ class LetterReader:
             settings = dict(header["meta"]["settings"])
             settings["groups"] = tuple(settings.get("groups", GLYPH_GROUPS))
             r = cls(**settings)
+            r._blur = r._settings()["blur"]
             for k in _ARRAYS:
                 setattr(r, k, arrays[k])
         except (KeyError, TypeError, ValueError) as exc:

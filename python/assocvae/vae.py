@@ -37,13 +37,16 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _core
+from ._estimator import FROM_MODEL, Estimator, ModelDefault, RegressorScore, _FromModel, not_fitted
 from ._io import FileFormatError, load_bundle, refuse_malformed, save_bundle
 from ._settings import engine_settings
 from ._sync import ModelLock
@@ -62,6 +65,9 @@ _core_vae = _core.vae
 # read from them, and their validate() is the one place the settings are checked.
 _ARCH = _core_vae.Architecture()
 _TRAIN = _core_vae.TrainOptions()
+# fit's defaults of epochs and batch_size: the constructor's defaults, replaced by the model's values
+_EPOCHS = ModelDefault(100)
+_BATCH = ModelDefault(_TRAIN.batch_size)
 
 
 class TrainingDiverged(RuntimeError):
@@ -121,7 +127,7 @@ def _read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
     return arrays, meta
 
 
-class AssociativeVAE:
+class AssociativeVAE(RegressorScore, Estimator):
     """Associative VAE over images and motions (see the module docstring).
 
     Parameters
@@ -149,7 +155,25 @@ class AssociativeVAE:
         default 10 keeps the exponentials of the KL terms finite: with the
         paper's weights (w_v = 50, lambda = 8) unbounded log-variances can
         overflow float32 during training.
+    epochs, batch_size : int
+        Defaults of :meth:`fit`'s ``epochs`` and ``batch_size``.
+    progress : bool
+        Default of :meth:`fit`'s ``progress`` (a tqdm bar per fit).
+
+    scikit-learn's conventions: ``get_params`` / ``set_params`` (a changed
+    architecture or ``seed`` builds new, untrained networks), ``clone``, and a
+    multi-output regressor from images to motion features: ``fit(X, y)`` with
+    X the images and y the motions, :meth:`predict` the eq. (6) decoding of
+    the latent mean (:meth:`image_to_motion`; the package's full inference,
+    with ink tracing, is :func:`assocvae.inference.image_to_motion`, which
+    needs the arm and the motion basis), :meth:`score` the R^2 of the motion
+    features. Unlike scikit-learn's estimators, the arguments are also checked
+    (and the networks built) by the constructor, so an untrained model can
+    encode and decode. Pickling carries the bytes of :meth:`save`'s file.
     """
+
+    _estimator_type = "regressor"
+    _tag_overrides = {"target_multi_output": True, "target_single_output": False}
 
     def __init__(
         self,
@@ -168,28 +192,55 @@ class AssociativeVAE:
         logvar_limit: float = _ARCH.logvar_limit,
         kl_weight_v: float = _TRAIN.kl_weight_v,
         kl_weight_m: float = _TRAIN.kl_weight_m,
+        *,
+        epochs: int = 100,
+        batch_size: int = _TRAIN.batch_size,
+        progress: bool = True,
     ) -> None:
-        arch = engine_settings(
-            _core_vae.Architecture,
-            image_dim=image_dim,
-            motion_dim=motion_dim,
-            latent_dim=latent_dim,
-            image_hidden=image_hidden,
-            motion_hidden=motion_hidden,
-            logvar_limit=logvar_limit,
-        )
+        self.image_dim = image_dim
+        self.motion_dim = motion_dim
+        self.latent_dim = latent_dim
+        self.image_hidden = image_hidden
+        self.motion_hidden = motion_hidden
+        self.w_v = w_v
+        self.w_m = w_m
+        self.assoc_weight = assoc_weight
+        self.assoc = assoc
+        self.lr = lr
+        self.threads = threads
+        self.seed = seed
+        self.logvar_limit = logvar_limit
+        self.kl_weight_v = kl_weight_v
+        self.kl_weight_m = kl_weight_m
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.progress = progress
+        self._config: dict[str, Any] = self._checked_config()
+        self._model = _core_vae.Model(self._arch(), self._config["seed"])
+        self._motion_mean: np.ndarray | None = None
+        self._motion_std: np.ndarray | None = None
+        #: readers (inference, completion) share the model, fit holds it alone (ModelLock)
+        self.lock = ModelLock()
+        #: Free-form JSON metadata saved with the model (e.g. the motion basis settings).
+        self.meta: dict = {}
+
+    _ARCH_KEYS = ("image_dim", "motion_dim", "latent_dim", "image_hidden", "motion_hidden", "logvar_limit")
+
+    def _checked_config(self) -> dict[str, Any]:
+        """The constructor's model settings checked by the engine (ValueError / TypeError naming the setting)."""
+        arch = engine_settings(_core_vae.Architecture, **{k: getattr(self, k) for k in self._ARCH_KEYS})
         train = engine_settings(
             _core_vae.TrainOptions,
-            w_v=w_v,
-            w_m=w_m,
-            assoc_weight=assoc_weight,
-            assoc=assoc,
-            lr=lr,
-            threads=threads,
-            kl_weight_v=kl_weight_v,
-            kl_weight_m=kl_weight_m,
+            w_v=self.w_v,
+            w_m=self.w_m,
+            assoc_weight=self.assoc_weight,
+            assoc=self.assoc,
+            lr=self.lr,
+            threads=self.threads,
+            kl_weight_v=self.kl_weight_v,
+            kl_weight_m=self.kl_weight_m,
         )
-        self._config: dict[str, Any] = {
+        return {
             "image_dim": arch.image_dim,
             "motion_dim": arch.motion_dim,
             "latent_dim": arch.latent_dim,
@@ -201,18 +252,63 @@ class AssociativeVAE:
             "assoc": train.assoc,
             "lr": train.lr,
             "threads": train.threads,
-            "seed": check_int(seed, "seed", min_value=0, max_value=2**63 - 1),
+            "seed": check_int(self.seed, "seed", min_value=0, max_value=2**63 - 1),
             "logvar_limit": arch.logvar_limit,
             "kl_weight_v": train.kl_weight_v,
             "kl_weight_m": train.kl_weight_m,
         }
-        self._model = _core_vae.Model(arch, self._config["seed"])
-        self._motion_mean: np.ndarray | None = None
-        self._motion_std: np.ndarray | None = None
-        #: readers (inference, completion) share the model, fit holds it alone (ModelLock)
-        self.lock = ModelLock()
-        #: Free-form JSON metadata saved with the model (e.g. the motion basis settings).
-        self.meta: dict = {}
+
+    def _arch(self) -> _core.vae.Architecture:
+        c = self._config
+        return engine_settings(_core_vae.Architecture, **{k: c[k] for k in self._ARCH_KEYS})
+
+    def _sync(self) -> None:
+        """Take up the constructor's arguments as they are now (after ``set_params`` or an assignment).
+
+        Loss weights, learning rate and threads apply to the next fit; a
+        changed architecture or ``seed`` builds new, untrained networks (and
+        forgets the motion statistics and the fit).
+        """
+        new = self._checked_config()
+        rebuild = any(new[k] != self._config[k] for k in (*self._ARCH_KEYS, "seed"))
+        if rebuild:
+            with self.lock.training():
+                self._config = new
+                self._model = _core_vae.Model(self._arch(), new["seed"])
+                self._motion_mean = self._motion_std = None
+                for k in ("history_", "n_features_in_"):
+                    self.__dict__.pop(k, None)
+        else:
+            self._config = new
+
+    def _params_changed(self) -> None:
+        self._sync()
+
+    def __sklearn_is_fitted__(self) -> bool:
+        """Trained by :meth:`fit` or read by :meth:`load` (an untrained model still encodes and decodes)."""
+        return hasattr(self, "n_features_in_") or hasattr(self, "history_")
+
+    # ------------------------------------------------------------ pickling
+    def __getstate__(self) -> dict[str, Any]:
+        """The attributes, with the networks as the bytes of :meth:`save`'s checksummed file (no engine object)."""
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_model", "lock")}
+        with tempfile.TemporaryDirectory(prefix="assocvae-pickle-") as tmp:
+            path = Path(tmp) / "model.npz"
+            self._write(path)
+            state["_model_file"] = path.read_bytes()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild from :meth:`__getstate__`: the file's bytes go through :meth:`load` (checksums included)."""
+        state = dict(state)
+        blob = state.pop("_model_file")
+        with tempfile.TemporaryDirectory(prefix="assocvae-pickle-") as tmp:
+            path = Path(tmp) / "model.npz"
+            path.write_bytes(blob)
+            loaded = type(self).load(path)
+        self.__dict__.update(loaded.__dict__)
+        self.__dict__.update(state)
+        self._model, self.lock = loaded._model, loaded.lock
 
     @staticmethod
     def authors_scaling(
@@ -251,20 +347,6 @@ class AssociativeVAE:
         return self._model
 
     @property
-    def latent_dim(self) -> int:
-        """Width of the latent code z."""
-        return self._config["latent_dim"]
-
-    @property
-    def lr(self) -> float:
-        """Adam learning rate used by the next :meth:`fit`."""
-        return self._config["lr"]
-
-    @lr.setter
-    def lr(self, value: float) -> None:
-        self._config["lr"] = engine_settings(_core_vae.TrainOptions, lr=value).lr
-
-    @property
     def motion_mean(self) -> np.ndarray | None:
         """Per-dimension mean used to standardise motions (None before fitting motions)."""
         return None if self._motion_mean is None else self._motion_mean.copy()
@@ -273,14 +355,6 @@ class AssociativeVAE:
     def motion_std(self) -> np.ndarray | None:
         """Per-dimension standard deviation used to standardise motions."""
         return None if self._motion_std is None else self._motion_std.copy()
-
-    def __repr__(self) -> str:
-        c = self._config
-        return (
-            f"AssociativeVAE(image {c['image_dim']}-{'-'.join(map(str, c['image_hidden']))}-{c['latent_dim']}, "
-            f"motion {c['motion_dim']}-{'-'.join(map(str, c['motion_hidden']))}-{c['latent_dim']}, "
-            f"assoc={c['assoc']!r}, lambda={c['assoc_weight']})"
-        )
 
     # ------------------------------------------------------------ checks
     def _train_options(self, batch_size: int | None = None) -> _core.vae.TrainOptions:
@@ -333,7 +407,7 @@ class AssociativeVAE:
         return self._standardise(self._motions_raw(x, name))
 
     def _latents(self, z: ArrayLike, name: str = "z") -> np.ndarray:
-        return as_array(z, name, dtype=np.float32, shape=(None, self.latent_dim))
+        return as_array(z, name, dtype=np.float32, shape=(None, self._config["latent_dim"]))
 
     # ------------------------------------------------------------ training
     def fit(
@@ -341,11 +415,11 @@ class AssociativeVAE:
         images: ArrayLike | None = None,
         motions: ArrayLike | None = None,
         validation: tuple[ArrayLike | None, ArrayLike | None] | None = None,
-        epochs: int = 100,
-        batch_size: int = _TRAIN.batch_size,
+        epochs: int = _EPOCHS,
+        batch_size: int = _BATCH,
         seed: int = 0,
         early_stopping: int | None = None,
-        progress: bool = True,
+        progress: bool | _FromModel = FROM_MODEL,
         motion_mean: ArrayLike | None = None,
         motion_std: ArrayLike | None = None,
         checkpoint: str | os.PathLike | None = None,
@@ -366,12 +440,15 @@ class AssociativeVAE:
         epochs, batch_size, seed : int
             Epoch count, minibatch size (the last batch of an epoch may be
             smaller), seed of the shuffling and the reparameterisation noise.
+            ``epochs`` and ``batch_size`` default to the constructor's (100
+            and 64 unless set there).
         early_stopping : int or None
             Patience: stop after this many epochs without improvement of the
             validation total (the training total without validation) and
             restore the best weights.
         progress : bool
-            Show a tqdm progress bar (one tick per epoch).
+            Show a tqdm progress bar (one tick per epoch); default the
+            constructor's ``progress`` (True unless set there).
         motion_mean, motion_std : (motion_dim,) arrays or None
             Standardisation of motions. By default the first fit on motions
             computes them from ``motions`` (std floor 1e-8 -> 1); later fits
@@ -399,7 +476,20 @@ class AssociativeVAE:
 
         Each call starts a fresh Adam state. Raises :class:`TrainingDiverged`
         when a loss term becomes NaN/Inf (weights stay at the last finite step).
+
+        As a scikit-learn regressor, ``fit(X, y)`` is ``fit(images, motions)``;
+        it returns the history (also kept as ``history_``), not ``self``
+        (scikit-learn's tools do not use what ``fit`` returns). The
+        constructor's arguments, as they are now (``set_params``), are
+        checked first.
         """
+        self._sync()
+        if epochs is _EPOCHS:
+            epochs = self.epochs
+        if batch_size is _BATCH:
+            batch_size = self.batch_size
+        if progress is FROM_MODEL:
+            progress = self.progress
         epochs = check_int(epochs, "epochs", min_value=1, max_value=10_000_000)
         batch_size = self._train_options(check_int(batch_size, "batch_size")).batch_size
         seed = check_int(seed, "seed", min_value=0, max_value=2**62)
@@ -459,7 +549,11 @@ class AssociativeVAE:
                 "resume": resume,
                 "run": _run_identity(self._config, xv, xm, val_std, batch_size, seed, early_stopping),
             }
-            return self._fit(xv, xm, val_std, epochs, batch_size, seed, early_stopping, progress, ck)
+            history = self._fit(xv, xm, val_std, epochs, batch_size, seed, early_stopping, bool(progress), ck)
+        self.history_ = history
+        if xv is not None:
+            self.n_features_in_ = int(xv.shape[1])
+        return history
 
     def _save_checkpoint(
         self,
@@ -683,6 +777,25 @@ class AssociativeVAE:
         """
         return self._cross(images, "image", "motion", n_samples, seed)
 
+    def predict(self, X: ArrayLike) -> np.ndarray:
+        """scikit-learn's ``predict``: :meth:`image_to_motion` of the images ``X`` (N, image_dim), latent mean.
+
+        Refused (:class:`~assocvae._estimator.NotFittedError`, a RuntimeError)
+        before :meth:`fit` or :meth:`load`; :meth:`image_to_motion` itself
+        also runs an untrained model.
+        """
+        if not self.__sklearn_is_fitted__():
+            raise not_fitted("this AssociativeVAE is not fitted yet: call fit(images, motions) first")
+        return self.image_to_motion(X)
+
+    def score(self, X: ArrayLike, y: ArrayLike, sample_weight: None = None) -> float:
+        """R^2 of :meth:`predict` against the motions ``y`` (N, motion_dim), averaged over the features.
+
+        scikit-learn's regressor score (``r2_score``, ``multioutput="uniform_average"``): 1 is
+        perfect, 0 is the mean motion's score; in the motions' original units.
+        """
+        return super().score(X, y, sample_weight)
+
     def motion_to_image(self, motions: ArrayLike, n_samples: int = 0, seed: int = 0) -> np.ndarray:
         """Image probabilities (N, image_dim) for motions (N, motion_dim), as :meth:`image_to_motion`."""
         return self._cross(motions, "motion", "image", n_samples, seed)
@@ -696,7 +809,7 @@ class AssociativeVAE:
         """Draw z ~ N(0, I) and decode it: ``(images (n, image_dim), motions (n, motion_dim))``."""
         n = check_int(n, "n", min_value=1, max_value=10_000_000)
         seed = check_int(seed, "seed", min_value=0)
-        z = np.random.default_rng(seed).standard_normal((n, self.latent_dim)).astype(np.float32)
+        z = np.random.default_rng(seed).standard_normal((n, self._config["latent_dim"])).astype(np.float32)
         th = self._config["threads"]
         with self.lock.reading():
             img = self._model.decode("image", z, th)
@@ -731,6 +844,9 @@ class AssociativeVAE:
             if not isinstance(meta, dict):
                 raise TypeError(f"meta: expected a dict, got {type(meta).__name__}")
             self.meta = dict(meta)
+        self._write(path)
+
+    def _write(self, path: str | os.PathLike) -> None:
         with self.lock.reading():
             arrays = {f"param/{k}": v for k, v in self._model.get_params().items()}
         if self._motion_mean is not None:
@@ -791,4 +907,5 @@ class AssociativeVAE:
             model._motion_mean, model._motion_std = mm.astype(np.float64), ms.astype(np.float64)
         user = header.get("meta", {}).get("user", {})
         model.meta = dict(user) if isinstance(user, dict) else {}
+        model.n_features_in_ = model._config["image_dim"]  # trained weights: fitted
         return model
