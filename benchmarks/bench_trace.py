@@ -9,9 +9,10 @@ letters, best of ``--repeats`` per stage, on ``--threads`` threads:
   (the prior of the default inference);
 - the pen-path fit to the ink (``assocvae.inference.trace.fit_path``, the engine's loop) and its
   numpy reference (``tests/trace_reference.py``) on a tenth of the letters;
-- the arm writing the fitted path (IK + iLQR + the basis fit, ``assocvae.ilqr.write_letters``);
-- the whole ``assocvae.inference.image_to_motion`` with ``ink_match=0`` (eq. 6, then traced: the
-  web app's) and with the default (ink-matched, then traced).
+- the arm writing the fitted path (IK + iLQR + the basis fit, ``assocvae.ilqr.write_letters``) with
+  25 iLQR iterations (the training motions'), the inference's default and the web app's;
+- the whole ``assocvae.inference.image_to_motion`` with ``ink_match=0`` (eq. 6, then traced) and
+  with the default (ink-matched, then traced).
 
 The target: at most 20 ms a letter on 2 cores for the default inference.
 
@@ -33,9 +34,11 @@ sys.path.insert(0, str(HERE.parent / "python"))
 sys.path.insert(0, str(HERE.parent / "tests"))
 
 from assocvae import data  # noqa: E402
+from assocvae.app.service import APP_ILQR_ITERATIONS  # noqa: E402
 from assocvae.experiments import motion_paths  # noqa: E402
-from assocvae.ilqr import write_letters  # noqa: E402
+from assocvae.ilqr import SolverOptions, write_letters  # noqa: E402
 from assocvae.inference import image_to_motion, trace  # noqa: E402
+from assocvae.inference.follow import DEFAULT_ILQR_ITERATIONS  # noqa: E402
 from assocvae.inkmatch import DEFAULT_ITERATIONS as INK_ITERATIONS  # noqa: E402
 from assocvae.inkmatch import match_ink  # noqa: E402
 from assocvae.motion import BasisFeatures  # noqa: E402
@@ -95,10 +98,17 @@ def main(argv=None) -> int:
     _, t_ref = best(lambda: fit_path_reference(x[:k], start[:k]), 1)
     row(f"  pen-path fit to the ink (numpy reference, {k} letters)", t_ref, k)
     letters = trace.letter_path(px)
-    _, t = best(lambda: write_letters(letters, arm, basis=features.kind, n_basis=features.n_basis, threads=th), r)
-    row("  the arm writes it (IK + iLQR + basis fit)", t)
+    for its in (25, DEFAULT_ILQR_ITERATIONS, APP_ILQR_ITERATIONS):
+        opts = SolverOptions(max_iterations=its)
+        _, t = best(
+            lambda o=opts: write_letters(
+                letters, arm, basis=features.kind, n_basis=features.n_basis, options=o, threads=th
+            ),
+            r,
+        )
+        row(f"  the arm writes it (IK + {its} iLQR iterations + basis fit)", t)
     _, t = best(lambda: image_to_motion(x, vae, features=features, arm=arm, ink_match=0, trace=30, threads=th), r)
-    row("image_to_motion, eq. (6) then traced (the web app's)", t)
+    row(f"image_to_motion, eq. (6) then traced ({DEFAULT_ILQR_ITERATIONS} iLQR iterations)", t)
     _, t = best(lambda: image_to_motion(x, vae, features=features, arm=arm, threads=th), r)
     row("image_to_motion, ink-matched then traced (the default)", t)
     fit_ms = dict(rows)["  pen-path fit to the ink (engine)"]

@@ -154,7 +154,7 @@ def main(argv=None):
     score("associative VAE, ink-matched (5 iterations: the default before)", ink5.motions, time.perf_counter() - t0)
     t0 = time.perf_counter()
     tr6 = follow_ink(x, vae.image_to_motion(x), features, arm, threads=args.threads)
-    score("associative VAE, eq. (6), ink traced (the web app's)", tr6.motions, time.perf_counter() - t0, tr6)
+    score("associative VAE, eq. (6), ink traced (the web app's prior)", tr6.motions, time.perf_counter() - t0, tr6)
     t0 = time.perf_counter()
     tri5 = follow_ink(x, ink5.motions, features, arm, threads=args.threads)
     score(

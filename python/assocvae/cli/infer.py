@@ -54,7 +54,7 @@ def add_trace_argument(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="iLQR iterations when the arm writes the traced path (default 25, as the training motions; "
+        help="iLQR iterations when the arm writes the traced path (default 15; the training motions had 25; "
         "fewer is faster at a higher torque effort: the web app uses 5)",
     )
 

@@ -29,10 +29,22 @@ if TYPE_CHECKING:
     from ..motion import BasisFeatures
     from ..robot import Arm
 
-__all__ = ["InkTrace", "follow_ink", "trace_without_model", "DEFAULT_ITERATIONS", "FALLBACKS"]
+__all__ = [
+    "InkTrace",
+    "follow_ink",
+    "trace_without_model",
+    "DEFAULT_ITERATIONS",
+    "DEFAULT_ILQR_ITERATIONS",
+    "FALLBACKS",
+]
 
 #: Iterations of :func:`assocvae.inference.trace.fit_path` by default (``benchmarks/quality_trace.py``).
 DEFAULT_ITERATIONS = 30
+#: iLQR iterations when the arm writes a traced path by default. The training motions were solved
+#: with the solver's 25; on 400 unseen-writer letters 15 give the same pen path (tracking 0.008 mm
+#: against 0.006), a torque effort 0.94 of the true motions' (25: 0.73) and the whole inference in
+#: 15.6 ms a letter instead of 21.0 on 2 threads (benchmarks/results/inference.md).
+DEFAULT_ILQR_ITERATIONS = 15
 #: What :attr:`InkTrace.fallback` codes mean.
 FALLBACKS = {
     0: "traced",
@@ -76,7 +88,7 @@ def _write(
     masks: np.ndarray | None,
     iterations: int,
     threads: int,
-    ilqr_iterations: int | None = None,
+    ilqr_iterations: int = DEFAULT_ILQR_ITERATIONS,
 ) -> InkTrace:
     from ..ilqr import SolverOptions, write_letters
 
@@ -94,7 +106,7 @@ def _write(
     effort = np.full(n, np.nan)
     go = np.flatnonzero(fallback == 0)
     if len(go):
-        options = None if ilqr_iterations is None else SolverOptions(max_iterations=ilqr_iterations)
+        options = SolverOptions(max_iterations=ilqr_iterations)
         sol = write_letters(
             letters[go], arm, basis=features.kind, n_basis=features.n_basis, options=options, threads=threads
         )
@@ -134,7 +146,7 @@ def follow_ink(
     *,
     masks: ArrayLike | None = None,
     iterations: int = DEFAULT_ITERATIONS,
-    ilqr_iterations: int | None = None,
+    ilqr_iterations: int = DEFAULT_ILQR_ITERATIONS,
     threads: int = 0,
 ) -> InkTrace:
     """Motions for ``images`` (N, 784) that write their ink, started from ``prior`` basis weights (N, D).
@@ -142,16 +154,15 @@ def follow_ink(
     See the module doc. ``features``/``arm``: the basis and arm of the prior
     motions (as saved with the model). ``masks`` (1 = visible): the visible ink
     is followed, the hidden part of the letter keeps the prior's shape.
-    ``ilqr_iterations``: iLQR's iterations when the arm writes the path (None:
-    the solver's default, 25, as the training motions were made; fewer is
+    ``ilqr_iterations``: iLQR's iterations when the arm writes the path
+    (:data:`DEFAULT_ILQR_ITERATIONS`; the training motions had 25; fewer is
     faster and costs torque effort, not tracking: the web app's 5).
     """
-    from ..experiments import motion_paths
+    from ..pen_paths import motion_paths
 
     x, m = _images_arg(images, masks)
     iterations = check_int(iterations, "iterations", min_value=0, max_value=10000)
-    if ilqr_iterations is not None:
-        ilqr_iterations = check_int(ilqr_iterations, "ilqr_iterations", min_value=1, max_value=10000)
+    ilqr_iterations = check_int(ilqr_iterations, "ilqr_iterations", min_value=1, max_value=10000)
     xm = as_array(prior, "prior", ndim=2)
     width = arm.n_joints * features.n_weights
     if xm.shape != (len(x), width):

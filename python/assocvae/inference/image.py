@@ -20,8 +20,8 @@ from .._validate import as_array, check_choice, check_int
 from ..inkmatch import DEFAULT_ITERATIONS as INK_MATCH_ITERATIONS
 from ..inkmatch import InkMatch, match_ink
 from ..skill import _skill_arm, load_skill
+from .follow import DEFAULT_ILQR_ITERATIONS, InkTrace, follow_ink
 from .follow import DEFAULT_ITERATIONS as TRACE_ITERATIONS
-from .follow import InkTrace, follow_ink
 
 if TYPE_CHECKING:
     from ..motion import BasisFeatures
@@ -133,7 +133,7 @@ def image_to_motion(
     the model supplies the start, direction, order and timing, the image the
     shape. ``ink_match=0`` with ``trace`` unset is the paper's eq. (6) as it is.
     ``ilqr_iterations``: iLQR's iterations when the arm writes the traced path
-    (None: 25, as the training motions were made).
+    (None: :data:`~assocvae.inference.follow.DEFAULT_ILQR_ITERATIONS`).
     """
     ink_match = check_int(ink_match, "ink_match", min_value=0, max_value=1000)
     trace = (TRACE_ITERATIONS if ink_match > 0 else 0) if trace is None else trace
@@ -229,11 +229,11 @@ def image_to_motion(
             arm,
             masks=None if completions is None else m,
             iterations=trace,
-            ilqr_iterations=ilqr_iterations,
+            ilqr_iterations=DEFAULT_ILQR_ITERATIONS if ilqr_iterations is None else ilqr_iterations,
             threads=threads,
         )
         xm = traced.motions
-    from ..experiments import motion_paths
+    from ..pen_paths import motion_paths
 
     q = features.evaluate(xm, threads=threads)
     path = motion_paths(xm, features, arm, threads=threads)
