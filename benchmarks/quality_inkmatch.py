@@ -22,6 +22,11 @@ Writes ``--out/inkmatch.md`` and ``inkmatch.json`` (``inkmatch_wmW.*`` with ``--
 resumable per seed::
 
     nohup .venv/bin/python benchmarks/quality_inkmatch.py --work /work/qr > /tmp/inkmatch.log 2>&1 &
+
+Coherence in this study is judged by the k-nearest-neighbour
+:class:`assocvae.experiments.LetterClassifier` it was run with, so that its committed cells stay
+comparable; the letter reader's coherence (:class:`assocvae.reader.LetterReader`, the package's
+judge) for the current inference is in ``benchmarks/quality_trace.py``.
 """
 
 from __future__ import annotations

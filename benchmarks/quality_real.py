@@ -22,6 +22,11 @@ stopped and run again. Run it in the background::
 
     nohup .venv/bin/python benchmarks/quality_real.py --work /tmp/quality_real > /tmp/quality_real.log 2>&1 &
 
+Coherence in this study is judged by the k-nearest-neighbour
+:class:`assocvae.experiments.LetterClassifier` it was run with, so that its committed cells stay
+comparable; the letter reader's coherence (:class:`assocvae.reader.LetterReader`, the package's
+judge) for the current inference is in ``benchmarks/quality_trace.py``.
+
 It writes ``--out`` (default ``benchmarks/results/quality_real``): ``table.md``,
 ``cells.json`` and ``study.png``.
 """

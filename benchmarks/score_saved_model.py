@@ -3,13 +3,15 @@ with the pipeline's own metric functions -- for a run that has not reached its e
 stage yet (e.g. the paper preset, whose report comes only after all its seeds).
 
 Run:  PYTHONPATH=python python benchmarks/score_saved_model.py --out REPORT [--model vae] [--seed 0]
-      [--preset paper] [--ink-match N] [--gmm diag,full+pca,...] [--json FILE]
+      [--preset paper] [--ink-match N] [--trace N] [--gmm diag,full+pca,...] [--json FILE]
 
-The split and the classifier's settings come from the run's configuration (``--preset paper``
-or the default ``RunConfig``); the letter classifier is refitted on that seed's training
-writers, as the pipeline does. Prints the score as JSON and the classifier's accuracy on
-the test images (the coherence ceiling). ``--ink-match N`` scores the motions chosen by N
-iterations of ink matching (:mod:`assocvae.inkmatch`) instead of eq. (6). ``--gmm``
+The split comes from the run's configuration (``--preset paper`` or the default
+``RunConfig``); the letter reader (:class:`assocvae.reader.LetterReader`) is refitted on that
+seed's training writers, as the pipeline does. Prints the score as JSON with the reader's two
+ceilings (the real test images, the true pen paths rendered). ``--ink-match N`` scores the
+motions chosen by N iterations of ink matching (:mod:`assocvae.inkmatch`) instead of eq. (6);
+``--trace N`` then follows the ink (:func:`assocvae.inference.follow_ink`; the package's
+default inference is ``--ink-match 2 --trace 30``). ``--gmm``
 also fits those paper baselines (BIC over the run's candidate counts, its EM settings) on
 the seed's training pairs and scores them beside the model, with each fit's seconds.
 """
@@ -25,9 +27,11 @@ import numpy as np
 from assocvae import experiments
 from assocvae.baselines import VARIANTS, fit_paper_baselines
 from assocvae.data import writer_split_indices
+from assocvae.inference import follow_ink
 from assocvae.inkmatch import match_ink
 from assocvae.motions_gen import MotionPairs
 from assocvae.pipeline import RunConfig, load_skill
+from assocvae.reader import LetterReader
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -37,6 +41,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=0, help="the seed whose split to use (default 0)")
     ap.add_argument("--preset", choices=("paper",), default=None, help="the run's preset (default: none)")
     ap.add_argument("--ink-match", type=int, default=0, help="iterations of ink matching (default 0: eq. 6)")
+    ap.add_argument(
+        "--trace", type=int, default=0, help="iterations of ink tracing after that (default 0; the package's 30)"
+    )
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--gmm", default="", help="also fit and score these GMM baselines, e.g. diag,full+pca")
     ap.add_argument("--json", default=None, help="also write the scores here")
@@ -52,14 +59,24 @@ def main(argv: list[str] | None = None) -> None:
     vae, features, arm = load_skill(out / "models" / f"{args.model}.npz")
     tr, _va, te = writer_split_indices(pairs.writers, cfg.split, seed=args.seed)
     labels = np.asarray(pairs.labels).astype(str)
-    clf = experiments.LetterClassifier(cfg.classifier_k).fit(pairs.images[tr], labels[tr])
+    clf = LetterReader(seed=args.seed).fit(pairs.images[tr], labels[tr])
     X, M = pairs.images[te], pairs.xm[te]
+    ceilings = {
+        "reader_real_test_images": clf.score(X, labels[te]),
+        "reader_true_paths_rendered": clf.score(
+            experiments.render_paths(pairs.path[te], plane=arm.writing_plane), labels[te]
+        ),
+    }
     if args.ink_match > 0:
         pred = match_ink(vae, X, features, arm, iterations=args.ink_match, seed=args.seed, threads=args.threads).motions
     else:
         pred = vae.image_to_motion(X)
-    name = f"{args.model} (seed {args.seed})" + (
-        f", ink-matched ({args.ink_match} iterations)" if args.ink_match else ""
+    if args.trace > 0:
+        pred = follow_ink(X, pred, features, arm, iterations=args.trace, threads=args.threads).motions
+    name = (
+        f"{args.model} (seed {args.seed})"
+        + (f", ink-matched ({args.ink_match} iterations)" if args.ink_match else "")
+        + (f", ink traced ({args.trace} iterations)" if args.trace else "")
     )
 
     def scored(label, motions, seconds):
@@ -68,7 +85,7 @@ def main(argv: list[str] | None = None) -> None:
         )
         d = score.to_dict()
         d.pop("settings", None)
-        d["classifier_accuracy_test_images"] = float(np.mean(clf.predict(X) == labels[te]))
+        d.update(ceilings)
         d["seconds"] = seconds
         print(json.dumps(d, indent=1), flush=True)
         return d
