@@ -5,6 +5,8 @@
 #include <cmath>
 #include <memory>
 #include <optional>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "data/render.hpp"
@@ -25,6 +27,29 @@ py::array_t<T> to_numpy(std::vector<T>&& v, std::vector<py::ssize_t> shape) {
   auto* heap = new std::vector<T>(std::move(v));
   py::capsule owner(heap, [](void* p) { delete static_cast<std::vector<T>*>(p); });
   return py::array_t<T>(shape, heap->data(), owner);
+}
+
+// The checks shared by fit_path and path_ink_cost: square images (N, side * side), paths
+// (N, T >= min_points, 2), masks None or the images' shape. Returns the side and the masks' data.
+std::pair<int, const float*> image_paths_args(const CArray<float>& images,
+                                              const CArray<double>& paths,
+                                              const std::optional<CArray<float>>& masks,
+                                              py::ssize_t min_points, const char* name) {
+  assocvae::bind::check_ndim(images, 2, "images");
+  assocvae::bind::check_ndim(paths, 3, name);
+  assocvae::bind::check_dim(paths, 0, images.shape(0), name);
+  assocvae::bind::check_dim(paths, 2, 2, name);
+  const auto side = static_cast<int>(std::lround(std::sqrt(static_cast<double>(images.shape(1)))));
+  if (side < 1 || static_cast<py::ssize_t>(side) * side != images.shape(1))
+    throw py::value_error("images: expected square images (N, side * side)");
+  if (paths.shape(1) < min_points)
+    throw py::value_error(std::string(name) + ": need at least " + std::to_string(min_points) +
+                          " points a path");
+  if (!masks) return {side, nullptr};
+  assocvae::bind::check_ndim(*masks, 2, "masks");
+  assocvae::bind::check_dim(*masks, 0, images.shape(0), "masks");
+  assocvae::bind::check_dim(*masks, 1, images.shape(1), "masks");
+  return {side, masks->data()};
 }
 
 py::dict segments_to_dict(assocvae::data::UnipenSegments&& s) {
@@ -163,22 +188,7 @@ ASSOCVAE_BIND(data, m) {
       [](const CArray<float>& images, const CArray<double>& start,
          const std::optional<CArray<float>>& masks, int iterations, double radius, double coverage,
          double smooth, double prior, double threshold, int threads) {
-        assocvae::bind::check_ndim(images, 2, "images");
-        assocvae::bind::check_ndim(start, 3, "start");
-        assocvae::bind::check_dim(start, 0, images.shape(0), "start");
-        assocvae::bind::check_dim(start, 2, 2, "start");
-        const auto side =
-            static_cast<int>(std::lround(std::sqrt(static_cast<double>(images.shape(1)))));
-        if (static_cast<py::ssize_t>(side) * side != images.shape(1) || side < 1)
-          throw py::value_error("images: expected square images (N, side * side)");
-        if (start.shape(1) < 3) throw py::value_error("start: need at least 3 points a path");
-        const float* mk = nullptr;
-        if (masks) {
-          assocvae::bind::check_ndim(*masks, 2, "masks");
-          assocvae::bind::check_dim(*masks, 0, images.shape(0), "masks");
-          assocvae::bind::check_dim(*masks, 1, images.shape(1), "masks");
-          mk = masks->data();
-        }
+        const auto [side, mk] = image_paths_args(images, start, masks, 3, "start");
         assocvae::data::TraceOptions opt;
         opt.iterations = iterations;
         opt.radius = radius;
@@ -207,22 +217,7 @@ ASSOCVAE_BIND(data, m) {
       "path_ink_cost",
       [](const CArray<float>& images, const CArray<double>& paths,
          const std::optional<CArray<float>>& masks, double threshold, int threads) {
-        assocvae::bind::check_ndim(images, 2, "images");
-        assocvae::bind::check_ndim(paths, 3, "paths");
-        assocvae::bind::check_dim(paths, 0, images.shape(0), "paths");
-        assocvae::bind::check_dim(paths, 2, 2, "paths");
-        const auto side =
-            static_cast<int>(std::lround(std::sqrt(static_cast<double>(images.shape(1)))));
-        if (static_cast<py::ssize_t>(side) * side != images.shape(1) || side < 1)
-          throw py::value_error("images: expected square images (N, side * side)");
-        if (paths.shape(1) < 1) throw py::value_error("paths: need at least 1 point a path");
-        const float* mk = nullptr;
-        if (masks) {
-          assocvae::bind::check_ndim(*masks, 2, "masks");
-          assocvae::bind::check_dim(*masks, 0, images.shape(0), "masks");
-          assocvae::bind::check_dim(*masks, 1, images.shape(1), "masks");
-          mk = masks->data();
-        }
+        const auto [side, mk] = image_paths_args(images, paths, masks, 1, "paths");
         const py::ssize_t n = images.shape(0);
         py::array_t<double> out(n);
         double* o = out.mutable_data();
