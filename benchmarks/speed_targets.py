@@ -17,7 +17,7 @@ figure of the table can be read in the run that produced it. PyTorch and scikit-
 peers (``pip install -e .[peers]`` or scripts/setup_peers.sh); without torch the PyTorch ratios
 are left blank.
 
-  PYTHONPATH=python python benchmarks/speed_targets.py --out benchmarks/results/<machine>
+  PYTHONPATH=python python benchmarks/speed_targets.py --out benchmarks/results/speed_targets/<machine>
   PYTHONPATH=python python benchmarks/speed_targets.py --isa avx2 --quick --out /tmp/t   # smoke run
 """
 

@@ -3,8 +3,12 @@
 // engine's AVX2 driver reads them), in GFLOP/s, best of 7 x 200 products; 18 and 21 rows where
 // the tile height does not divide 20, and 20 rows as 6 + 6 + 4 + 4. The engine's scheme is
 // "5x16 kc<=256 j-outer" ("5x16 x4 ... kc<=256" in the first lines).
-//   g++ -O2 -std=c++17 -o /tmp/tile_shapes benchmarks/results/speed_targets/amd_epyc_zen3_run3/tile_shapes.cpp && /tmp/tile_shapes
-// Output: tile_shapes.txt beside this file (with numpy's 1-thread sgemm peak of the same minutes).
+// Stand-alone (not part of the engine's build; needs an AVX2/FMA CPU). Build and run from the
+// repository root, and read it next to numpy's 1-thread sgemm peak of the same minutes
+// (`PYTHONPATH=python .venv/bin/python benchmarks/machine.py --threads 1` before and after):
+//   g++ -O2 -std=c++17 -o /tmp/tile_shapes benchmarks/tile_shapes.cpp && /tmp/tile_shapes
+// The runs on the AMD EPYC (Zen 3), 2026-12-24: benchmarks/results/cem.md, "Tile shapes"; their
+// output: benchmarks/results/speed_targets/amd_epyc_zen3_run3/tile_shapes.txt.
 #include <immintrin.h>
 #include <chrono>
 #include <cstdio>

@@ -10,8 +10,11 @@ Prints: (1) the fragments among the single strokes of the shared UniPen copy; (2
 balanced set per class, of seed 0's writer-independent test split, and the per-sample
 basis-space error and coherence of each model on them and on the other test letters.
 
-  PYTHONPATH=python python benchmarks/results/paper_preset/fragments/straight_fragments.py \
+  PYTHONPATH=python python benchmarks/quality_fragments.py \
       [--root ../shared/data/unipen] [--report /work/paper_run]
+
+What it found in the paper preset's set (2026-12-24): benchmarks/results/paper_preset.md,
+"Straight-line fragments"; its output then: benchmarks/results/paper_preset/fragments/seed0.txt.
 """
 
 from __future__ import annotations
@@ -77,8 +80,8 @@ def report(folder: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--root", default="../shared/data/unipen")
-    ap.add_argument("--report", default=None, help="a paper-preset report folder")
+    ap.add_argument("--root", default="../shared/data/unipen", help="the UniPen copy (default ../shared/data/unipen)")
+    ap.add_argument("--report", default=None, help="a paper-preset report folder (handwriting.npz, per_sample.npz)")
     args = ap.parse_args()
     raw(args.root)
     if args.report:
