@@ -31,6 +31,7 @@ _SUBMODULES = (
     "inkmatch",
     "pipeline",
     "experiments",
+    "pen_paths",
     "plots",
 )
 

@@ -3,7 +3,7 @@
 ``generate_motions(..., ray=ADDRESS)`` (``assocvae motions generate --ray``,
 ``assocvae run --ray``) cuts the letters into the chunks of the local path,
 sends every chunk that is not on disk yet as one Ray task running the C++
-batch solver (:func:`assocvae.motions_gen._solve_chunk`) with the CPUs Ray
+batch solver (``assocvae._motion_pairs._solve_chunk``) with the CPUs Ray
 gave that task, and saves each chunk into ``<out>.parts/chunk-NNNNN.npz`` as
 soon as it comes back, with the local path's keys (the settings' fingerprint,
 the chunk's bounds and the digest of its strokes). The pairs are then
@@ -38,9 +38,9 @@ if TYPE_CHECKING:
     import numpy as np
     from numpy.typing import ArrayLike
 
+    from ._motion_pairs import MotionPairs, _Plan
     from .data import HandwritingSet
     from .ilqr import SolverOptions, WritingCost
-    from .motions_gen import MotionPairs, _Plan
     from .robot import Arm
 
 __all__ = ["ClusterError", "require_ray", "ray_session", "generate_motions_ray", "INSTALL_HINT"]
@@ -151,7 +151,7 @@ def _solve_task(
     """One chunk on a worker: the batch solver with as many threads as CPUs Ray gave the task."""
     import ray
 
-    from .motions_gen import _solve_chunk
+    from ._motion_pairs import _solve_chunk
 
     cpus = ray.get_runtime_context().get_assigned_resources().get("CPU", 1)
     return _solve_chunk(strokes, arm, cost, options, basis, n_basis, max(1, int(round(cpus))))
@@ -179,8 +179,8 @@ def generate_motions_ray(
     ignored: each task uses its CPUs). Returns the same :class:`MotionPairs`
     as the local path, bit for bit.
     """
+    from ._motion_pairs import _generate_local, _plan
     from ._validate import check_int
-    from .motions_gen import _plan, generate_motions
 
     cpus_per_task = check_int(cpus_per_task, "cpus_per_task", min_value=1)
     if ray_cpus is not None:
@@ -218,9 +218,7 @@ def generate_motions_ray(
             with ray_session(ray, num_cpus=ray_cpus) as rt:
                 _run_chunks(rt, plan, todo, cpus_per_task, progress, done_letters)
         # every chunk is on disk now: the local path assembles them (and would solve any that went missing)
-        return generate_motions(
-            dataset, out=out, progress=False, resume=True, keep_parts=keep_parts, threads=0, **keyed, **plain
-        )
+        return _generate_local(plan, progress=False, resume=True, keep_parts=keep_parts)
     finally:
         if tmp is not None:
             tmp.cleanup()

@@ -56,7 +56,7 @@ SIDE = 28
 DEFAULT_ITERATIONS = 2
 #: Weight of the pen's mean height off the paper (in pixels of the letter box) in the cost: the ink
 #: of a real arm needs contact; 5 keeps 96 % of the steps within 0.5 mm of the paper on the default
-#: synthetic report (71 % without), with the same shape error (``benchmarks/RESULTS.md``).
+#: synthetic report (71 % without), with the same shape error (``benchmarks/results/quality_real.md``).
 DEFAULT_HEIGHT = 5.0
 _FAR = float(SIDE * np.sqrt(2.0))  # the cost of ink that has no counterpart at all
 
@@ -177,7 +177,7 @@ def match_ink(
     on that image (its mask and start) and ``seed``, not on the batch it is in
     nor its place there.
     """
-    from .experiments import motion_paths, render_paths
+    from .pen_paths import motion_paths, render_paths
 
     x = _images(images, "images")
     n = x.shape[0]

@@ -60,8 +60,12 @@ def build_samples(source: str, **options: Unpack[SetOptions]) -> tuple[list[Samp
     """
     import inspect
 
-    from .. import data
     from .._validate import check_choice, check_int
+    from ._lognormal import augment
+    from ._sample import single_stroke
+    from ._synthetic import SYNTHETIC_CLASSES, generate_synthetic
+    from ._uji import load_uji
+    from ._unipen import load_unipen
 
     bound = inspect.signature(build_set).bind(source, **options)
     bound.apply_defaults()
@@ -79,21 +83,21 @@ def build_samples(source: str, **options: Unpack[SetOptions]) -> tuple[list[Samp
     if source == "synthetic":
         if augment_per_class:
             raise ValueError("augment_per_class: applies to real data (uji, unipen), not synthetic")
-        samples = data.generate_synthetic(per_class, classes=classes, seed=seed, threads=threads)
-        settings.update(per_class=per_class, classes="".join(classes or data.SYNTHETIC_CLASSES))
+        samples = generate_synthetic(per_class, classes=classes, seed=seed, threads=threads)
+        settings.update(per_class=per_class, classes="".join(classes or SYNTHETIC_CLASSES))
     elif source in ("uji", "unipen"):
         if source == "uji":
             if not path:
                 raise ValueError("path: source uji needs the UJI file (ujipenchars2.txt)")
-            samples = data.load_uji(path)
+            samples = load_uji(path)
             settings["path"] = str(path)
         else:
             if not root:
                 raise ValueError("root: source unipen needs the UniPen copy (the folder holding data/ and include/)")
-            samples = data.load_unipen(root, tuple(categories), threads=threads)
+            samples = load_unipen(root, tuple(categories), threads=threads)
             settings.update(root=str(root), categories=list(categories))
         n_all = len(samples)
-        samples = data.single_stroke(samples)
+        samples = single_stroke(samples)
         if classes:
             keep = set(classes)
             samples = [s for s in samples if s.label in keep]
@@ -104,7 +108,7 @@ def build_samples(source: str, **options: Unpack[SetOptions]) -> tuple[list[Samp
             if source == "uji":
                 # UJI has no time stamps; points are taken as equally spaced in time at 100 Hz.
                 samples = timed(samples)
-            samples = data.augment(samples, augment_per_class, seed=seed, threads=threads, progress=progress)
+            samples = augment(samples, augment_per_class, seed=seed, threads=threads, progress=progress)
             settings["augment_per_class"] = augment_per_class
     else:
         raise ValueError(f"source: must be synthetic, uji or unipen, got {source!r}")
@@ -134,7 +138,7 @@ def build_set(
     naming the argument that is missing or wrong. Row ``i`` is letter ``i`` of
     :func:`build_samples` with the same arguments.
     """
-    from .. import data
+    from ._set import HandwritingSet
 
     samples, settings = build_samples(
         source,
@@ -148,6 +152,6 @@ def build_set(
         threads=threads,
         progress=progress,
     )
-    return data.HandwritingSet.from_samples(
+    return HandwritingSet.from_samples(
         samples, meta={"source": source, "settings": settings}, threads=threads, progress=progress
     )

@@ -39,8 +39,8 @@ from .. import _core
 from .._core import robot as _robot
 from .._settings import engine_settings
 from .._validate import as_array, check_float, check_int
+from .plane import BAXTER_PLANE, PANDA_PLANE, WritingPlane
 from .urdf import Chain, read_chain
-from .writing import BAXTER_PLANE, PANDA_PLANE, WritingPlane
 
 __all__ = [
     "Arm",

@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike
 
 from .._validate import as_array, check_float
 from ..robot.arm import Arm
-from ..robot.writing import BAXTER_PLANE, WritingPlane
+from ..robot.plane import BAXTER_PLANE, WritingPlane
 from . import _mujoco
 from .model import JointLimits, SceneSpec, urdf_joint_limits, writing_scene_xml
 

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from ..robot.arm import Arm
-from ..robot.writing import BAXTER_PLANE, WritingPlane
+from ..robot.plane import BAXTER_PLANE, WritingPlane
 
 __all__ = ["SceneSpec", "JointLimits", "urdf_joint_limits", "writing_scene_xml", "rotation_to_quaternion"]
 

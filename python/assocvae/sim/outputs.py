@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write
+from ..robot.plane import WritingPlane
 from ..robot.robots import arm_record
-from ..robot.writing import WritingPlane
 from .execute import Execution, WritingSimulator, _letter_coords, ink_strokes, render_ink
 
 __all__ = ["SimulatedLetter", "score_execution", "paths_figure", "render_video", "simulate_letters", "NoRenderer"]
@@ -55,7 +55,8 @@ def score_execution(
     ink, the plan and the input, and ``coherent`` (the ink's class is
     ``label``, or without a label the input's class).
     """
-    from ..experiments import ink_iou, render_paths, shape_error_mm
+    from ..experiments import ink_iou, shape_error_mm
+    from ..pen_paths import render_paths
 
     strokes = ink_strokes(execution)
     plane = execution.spec.letter_plane
