@@ -30,8 +30,8 @@ from typing import Any
 
 import machine  # benchmarks/machine.py: processor, load, ISA path, BLAS peaks
 import numpy as np
-from assocvae.experiments import LetterClassifier
 from assocvae.motions_gen import MotionPairs
+from assocvae.reader import LetterReader
 from assocvae.robot import arm_for
 from assocvae.sim import WritingSimulator, score_execution
 
@@ -107,7 +107,7 @@ def main() -> None:
     for w in np.unique(P.writers[rows]):  # a classifier of the other writers' images for each writer's letters
         keep = P.writers != w
         if len(np.unique(P.labels[keep])) > 1:
-            by_writer[str(w)] = LetterClassifier(k=int(min(5, keep.sum()))).fit(P.images[keep], P.labels[keep])
+            by_writer[str(w)] = LetterReader(seed=0).fit(P.images[keep], P.labels[keep])
     clfs = {k: by_writer[str(P.writers[i])] for k, i in enumerate(rows) if str(P.writers[i]) in by_writer}
     arm = arm_for(str(P.robot["name"]))  # the arm the pairs were made for (Baxter for files without a record)
     P.check_arm(arm, args.pairs)

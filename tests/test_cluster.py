@@ -357,6 +357,9 @@ def test_tiny_sweep_writes_its_table(ray_local, local_pairs, tmp_path):
     assert len(csv_text) == 5 and csv_text[0].startswith("trial,assoc_weight,latent_dim")
     md = (tmp_path / "out" / "results.md").read_text()
     assert "| trial | assoc_weight | latent_dim | status |" in md and md.count("| done |") == 4
+    # coherence beside the letter reader's two ceilings
+    assert "reader_real_images | reader_true_paths |" in md
+    assert all(0 <= r["reader_real_images"] <= 1 and 0 <= r["reader_true_paths"] <= 1 for r in result.rows)
     assert (tmp_path / "out" / "sweep.png").stat().st_size > 10_000
     # the same file again: the finished sweep is restored, nothing retrained
     t0 = time.perf_counter()

@@ -47,8 +47,10 @@ is crossed with every cell) and one more cell for every value in ``[vary]``::
     scaling = ["authors"]
 
 The pairs go into the object store once (``tune.with_parameters``); every
-trial splits them by writer with its seed, fits the coherence classifier on
-its training part, trains the VAE, and after every ``report_every`` epochs
+trial splits them by writer with its seed, fits the letter reader (the
+coherence judge, :class:`assocvae.reader.LetterReader`; its rates on the
+validation images and on their true pen paths rendered are reported beside
+the coherence) on its training part, trains the VAE, and after every ``report_every`` epochs
 scores it with :func:`assocvae.experiments.score_predictions` on the
 validation part and reports every metric to Tune. The results:
 ``OUT/results.csv``, ``OUT/results.md`` (best first) and ``OUT/sweep.png``.
@@ -86,7 +88,13 @@ from ._sweep_config import METRICS, PARAMS, SweepConfig, load_sweep_config, pars
 __all__ = ["SweepConfig", "SweepResult", "load_sweep_config", "parse_sweep_config", "run_sweep", "PARAMS", "METRICS"]
 
 
+#: The letter reader's two ceilings, reported beside every trial's coherence.
+_CEILINGS = ("reader_real_images", "reader_true_paths")
+
+
 # ---------------------------------------------------------------------- trials (run on the workers)
+
+
 def _trial_split(writers: np.ndarray, split: tuple, seed: int, size: Any) -> tuple:
     from .data import writer_split_indices
 
@@ -225,7 +233,15 @@ def _train_in_rungs(
     split_seed = seed if settings["split_seed"] == "seed" else int(settings["split_seed"])
     tr, va = _trial_split(data["writers"], data["split"], split_seed, settings["train_size"])
     features, arm = BasisFeatures.from_config(data["basis"]), arm_for(data.get("robot", "baxter"))
-    clf = experiments.LetterClassifier(5).fit(X[tr], L[tr])
+    from .pen_paths import render_paths
+    from .reader import LetterReader
+
+    clf = LetterReader(seed=seed).fit(X[tr], L[tr])
+    # the reader's two ceilings beside every coherence: the real images and the true pen paths rendered
+    ceilings = {
+        "reader_real_images": clf.score(X[va], L[va]),
+        "reader_true_paths": clf.score(render_paths(P[va], plane=arm.writing_plane), L[va]),
+    }
     Xt, Mt = _training_pairs(settings, data, tr, threads)
     vae = _vae(settings, M.shape[1], threads)
     stats = {}
@@ -282,6 +298,7 @@ def _train_in_rungs(
                 validation_rows=int(len(va)),
                 seconds=time.perf_counter() - t0,
                 resumed_from_epoch=resumed_from,
+                **ceilings,
             )
             state = {
                 "epochs": metrics["epochs_trained"],
@@ -562,7 +579,15 @@ def _rows(cfg: SweepConfig, grid: Any, data: Mapping[str, Any] | None = None) ->
         else:
             status = "stopped by ASHA" if cfg.asha is not None else "incomplete"
         row["status"] = status
-        for k in ("epochs_trained", *METRICS, "validation_loss", "train_rows", "validation_rows", "seconds"):
+        for k in (
+            "epochs_trained",
+            *METRICS,
+            *_CEILINGS,
+            "validation_loss",
+            "train_rows",
+            "validation_rows",
+            "seconds",
+        ):
             row[k] = m.get(k, math.nan)
         curve = r.metrics_dataframe
         done = _read_record(records / f"{_trial_key(row_settings, data)}.json", row_settings) if data else None
@@ -594,7 +619,19 @@ def _write_results(cfg: SweepConfig, out: Path, rows: list[dict]) -> SweepResult
     from ._io import atomic_write
 
     cell = ["cell"] if cfg.kind == "one_at_a_time" else []
-    cols = ["trial", *cell, *PARAMS, "status", "epochs_trained", *METRICS, "validation_loss", "train_rows", "seconds"]
+    ceil = list(_CEILINGS)
+    cols = [
+        "trial",
+        *cell,
+        *PARAMS,
+        "status",
+        "epochs_trained",
+        *METRICS,
+        *ceil,
+        "validation_loss",
+        "train_rows",
+        "seconds",
+    ]
 
     def write_csv(f: Any) -> None:
         import io
@@ -607,7 +644,7 @@ def _write_results(cfg: SweepConfig, out: Path, rows: list[dict]) -> SweepResult
 
     files = {"csv": str(atomic_write(out / "results.csv", write_csv))}
     varied = [k for k in PARAMS if isinstance(cfg.params[k], (list, dict)) or k in cfg.vary]
-    shown = ["trial", *cell, *varied, "status", "epochs_trained", *METRICS]
+    shown = ["trial", *cell, *varied, "status", "epochs_trained", *METRICS, *ceil]
     lines = [
         f"# sweep {cfg.name}",
         "",

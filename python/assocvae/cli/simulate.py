@@ -44,7 +44,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--classifier-data",
-        help="pairs file whose images train the letter classifier (default: the pairs file itself with --pairs, "
+        help="pairs file whose images train the letter reader (default: the pairs file itself with --pairs, "
         "other writers only; with --model the report's pairs.npz beside models/ when there is one)",
     )
     p.add_argument("--frequency", type=float, default=20.0, help="PD natural frequency in Hz (default 20)")
@@ -72,8 +72,8 @@ def _labels(spec: str | None, n: int) -> list:
 
 
 def _classifier(path: Path, exclude_writers: np.ndarray | None = None) -> Any:
-    from ..experiments import LetterClassifier
     from ..motions_gen import MotionPairs
+    from ..reader import LetterReader
 
     if not path.is_file():
         raise FileNotFoundError(f"--classifier-data: file not found: {path}")
@@ -83,7 +83,7 @@ def _classifier(path: Path, exclude_writers: np.ndarray | None = None) -> Any:
         keep &= ~np.isin(P.writers, exclude_writers)
     if keep.sum() < 2 or len(np.unique(P.labels[keep])) < 2:
         return None
-    return LetterClassifier(k=int(min(5, keep.sum()))).fit(P.images[keep], P.labels[keep])
+    return LetterReader(seed=0).fit(P.images[keep], P.labels[keep])
 
 
 def simulate(args: argparse.Namespace) -> int:

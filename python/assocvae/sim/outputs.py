@@ -50,10 +50,11 @@ def score_execution(
     image) and ``plan_iou_input`` (the plan's pen path rendered the same way:
     the ceiling a perfect execution reaches), ``ink_iou_plan``,
     ``ink_shape_error_mm`` (Chamfer distance of the ink from the reference pen
-    path in the writing plane); with a ``classifier``
-    (:class:`~assocvae.experiments.LetterClassifier`): the class it gives the
-    ink, the plan and the input, and ``coherent`` (the ink's class is
-    ``label``, or without a label the input's class).
+    path in the writing plane); with a ``classifier`` (the letter reader,
+    :class:`~assocvae.reader.LetterReader`, or a
+    :class:`~assocvae.experiments.LetterClassifier`): the class (glyph) it
+    gives the ink, the plan and the input, and ``coherent`` (the ink's class
+    is ``label``'s, or without a label the input's class).
     """
     from ..experiments import ink_iou, shape_error_mm
     from ..pen_paths import render_paths
@@ -83,8 +84,12 @@ def score_execution(
         target = label if label is not None else scores.get("class_input")
         if target is not None:
             scores["label"] = str(target) if label is not None else None
-            scores["coherent"] = bool(pred[0] == str(target))
-            scores["coherent_case_folded"] = bool(pred[0].lower() == str(target).lower())
+            if hasattr(classifier, "glyph"):  # a reader of glyphs (assocvae.reader): already case-folded
+                want = str(classifier.glyph([str(target)])[0]) if label is not None else str(target)
+                scores["coherent"] = scores["coherent_case_folded"] = bool(pred[0] == want)
+            else:
+                scores["coherent"] = bool(pred[0] == str(target))
+                scores["coherent_case_folded"] = bool(pred[0].lower() == str(target).lower())
     return ink_img, plan_img, scores
 
 
