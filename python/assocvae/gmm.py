@@ -117,6 +117,12 @@ _SETTINGS = (
 class GaussianMixture(Estimator):
     """Gaussian mixture fitted by EM (scikit-learn's conventions).
 
+    The arguments are stored as given and checked by :meth:`fit`;
+    ``get_params`` / ``set_params``, ``clone`` and scikit-learn's
+    ``check_estimator`` work on it (a density estimator in its tags).
+    Pickling keeps the fitted arrays; :meth:`save` writes the package's
+    checksummed file.
+
     Parameters
     ----------
     n_components : number of components K (>= 1).
@@ -162,12 +168,6 @@ class GaussianMixture(Estimator):
     verbose : print one line per start when > 0.
     progress : show a progress bar over EM iterations.
 
-    The arguments are stored as given, checked by the constructor (as every
-    engine setting of the package is) and again by :meth:`fit` (``set_params``
-    stores without checking); ``get_params`` / ``set_params``, ``clone`` and
-    scikit-learn's ``check_estimator`` work on it (a density estimator in its
-    tags). Pickling keeps the fitted arrays; :meth:`save` writes the package's
-    checksummed file.
     """
 
     _estimator_type = "DensityEstimator"

@@ -257,7 +257,7 @@ class LetterReader(Estimator):
             raise not_fitted("this reader is not fitted yet: call fit(images, labels) first")
 
     def predict_proba(self, images: ArrayLike) -> np.ndarray:
-        """Probabilities (N, len(classes_)) of each glyph."""
+        """Probabilities (N, ``len(classes_)``) of each glyph."""
         self._check_fitted()
         x = as_array(images, "images", dtype=np.float32, ndim=(2, 3), min_value=0.0, max_value=1.0)
         z = self._forward(self._features(x.reshape(x.shape[0], -1)))[1]

@@ -72,6 +72,17 @@ _BATCH = ModelDefault(_TRAIN.batch_size)
 class AssociativeVAE(RegressorScore, Estimator):
     """Associative VAE over images and motions (see the module docstring).
 
+    scikit-learn's conventions: ``get_params`` / ``set_params`` (a changed
+    architecture or ``seed`` builds new, untrained networks), ``clone``, and a
+    multi-output regressor from images to motion features: ``fit(X, y)`` with
+    X the images and y the motions, :meth:`predict` the eq. (6) decoding of
+    the latent mean (:meth:`image_to_motion`; the package's full inference,
+    with ink tracing, is :func:`assocvae.inference.image_to_motion`, which
+    needs the arm and the motion basis), :meth:`score` the R^2 of the motion
+    features. Unlike scikit-learn's estimators, the arguments are also checked
+    (and the networks built) by the constructor, so an untrained model can
+    encode and decode. Pickling carries the bytes of :meth:`save`'s file.
+
     Parameters
     ----------
     image_dim, motion_dim, latent_dim : int
@@ -102,16 +113,6 @@ class AssociativeVAE(RegressorScore, Estimator):
     progress : bool
         Default of :meth:`fit`'s ``progress`` (a tqdm bar per fit).
 
-    scikit-learn's conventions: ``get_params`` / ``set_params`` (a changed
-    architecture or ``seed`` builds new, untrained networks), ``clone``, and a
-    multi-output regressor from images to motion features: ``fit(X, y)`` with
-    X the images and y the motions, :meth:`predict` the eq. (6) decoding of
-    the latent mean (:meth:`image_to_motion`; the package's full inference,
-    with ink tracing, is :func:`assocvae.inference.image_to_motion`, which
-    needs the arm and the motion basis), :meth:`score` the R^2 of the motion
-    features. Unlike scikit-learn's estimators, the arguments are also checked
-    (and the networks built) by the constructor, so an untrained model can
-    encode and decode. Pickling carries the bytes of :meth:`save`'s file.
     """
 
     _estimator_type = "regressor"
@@ -376,9 +377,9 @@ class AssociativeVAE(RegressorScore, Estimator):
         motions : (N, motion_dim) array, or None
             Paired rows; with one of them None a plain VAE of the other is
             trained (only its networks change).
-        validation : (images, motions) tuple or None
-            Held-out pairs (same modalities as the training data) whose loss
-            is reported after each epoch.
+        validation : tuple or None
+            Held-out pairs ``(images, motions)`` (same modalities as the
+            training data) whose loss is reported after each epoch.
         epochs, batch_size, seed : int
             Epoch count, minibatch size (the last batch of an epoch may be
             smaller), seed of the shuffling and the reparameterisation noise.
