@@ -96,6 +96,19 @@ def writing_plane_mm(paths: ArrayLike) -> np.ndarray:
     return 1000.0 * _paths_arg(paths, "paths")[..., :2]
 
 
+def _plane_pair(pred_paths: ArrayLike, true_paths: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Predicted and true paths checked against each other, both in mm in the writing plane."""
+    p = _paths_arg(pred_paths, "pred_paths")
+    t = _paths_arg(true_paths, "true_paths")
+    if p.shape[0] != t.shape[0] or p.shape[2] != t.shape[2]:
+        raise ValueError(
+            f"pred_paths {p.shape} and true_paths {t.shape}: need the same number of paths in the same units"
+        )
+    if p.shape[2] == 3:
+        p, t = writing_plane_mm(p), writing_plane_mm(t)
+    return p, t
+
+
 def shape_error_mm(pred_paths: ArrayLike, true_paths: ArrayLike, *, chunk: int = 256) -> np.ndarray:
     """Per-sample symmetric Chamfer distance (mm) between pen paths in the writing plane.
 
@@ -105,14 +118,7 @@ def shape_error_mm(pred_paths: ArrayLike, true_paths: ArrayLike, *, chunk: int =
     against itself or against itself reversed; a straight stroke shifted
     sideways by ``d`` scores ``d``.
     """
-    p = _paths_arg(pred_paths, "pred_paths")
-    t = _paths_arg(true_paths, "true_paths")
-    if p.shape[0] != t.shape[0] or p.shape[2] != t.shape[2]:
-        raise ValueError(
-            f"pred_paths {p.shape} and true_paths {t.shape}: need the same number of paths in the same units"
-        )
-    if p.shape[2] == 3:
-        p, t = writing_plane_mm(p), writing_plane_mm(t)
+    p, t = _plane_pair(pred_paths, true_paths)
     out = np.empty(p.shape[0])
     for s in range(0, p.shape[0], chunk):
         a, b = p[s : s + chunk], t[s : s + chunk]
@@ -150,14 +156,7 @@ def dtw_mm(pred_paths: ArrayLike, true_paths: ArrayLike, *, points: int = 100) -
     (1, 0), (0, 1), (1, 1); both ends aligned). Zero for a path against
     itself; a path against itself reversed scores about the letter's size.
     """
-    p = _paths_arg(pred_paths, "pred_paths")
-    t = _paths_arg(true_paths, "true_paths")
-    if p.shape[0] != t.shape[0] or p.shape[2] != t.shape[2]:
-        raise ValueError(
-            f"pred_paths {p.shape} and true_paths {t.shape}: need the same number of paths in the same units"
-        )
-    if p.shape[2] == 3:
-        p, t = writing_plane_mm(p), writing_plane_mm(t)
+    p, t = _plane_pair(pred_paths, true_paths)
     from ._validate import check_int
 
     n = check_int(points, "points", min_value=2, max_value=10000)
