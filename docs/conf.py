@@ -1,4 +1,5 @@
-"""Sphinx configuration of the assocvae API reference (built by scripts/docs.sh; warnings are errors)."""
+"""Sphinx configuration of the assocvae docs: the user guide, the notebooks, the API reference
+(built by scripts/docs.sh; warnings are errors)."""
 
 import os
 import sys
@@ -27,8 +28,11 @@ autodoc_typehints = "description"
 autodoc_type_aliases = {"ArrayLike": "numpy.typing.ArrayLike", "DTypeLike": "numpy.typing.DTypeLike"}
 napoleon_numpy_docstring = True
 napoleon_google_docstring = True  # cem.py is written in Google style
-html_theme = "alabaster"
-html_static_path: list = []
+html_theme = "furo"
+html_title = f"assocvae {release}"
+html_static_path = ["_static"]
+# "page.md#a-heading" links in the guide (and the README, which links into it)
+myst_heading_anchors = 3
 
 # The four notebooks are executed on quick settings (the tests' settings), into a report folder of
 # the build, so a reader sees Figures 4-6 without running anything.

@@ -21,7 +21,7 @@ fraction of a millimetre at worst, while the torque effort still falls to a
 fraction of that of the IK initialisation. Letter units (``s = 1 / 0.03``,
 :data:`LETTER_UNITS`) or centimetres (``s = 100``) trade more tracking for
 torque; letter units break the 3 mm worst-case bound on some letters.
-The measurements are in the README's iLQR section.
+The measurements are in the user guide's robot page (``docs/guide/robot.md``).
 
 * :func:`solve_writing` -- iLQR from given joint paths (e.g. IK).
 * :func:`write_letters` -- letter coordinates ``(N, 100, 2)`` -> IK -> iLQR.
