@@ -1674,6 +1674,12 @@ EXEMPT = {
         "WORK_SIDE": "constant",
     },
     "pipeline": {
+        "DataSettings": "a section of RunConfig: checked by RunConfig.validate (row)",
+        "ModelSettings": "a section of RunConfig: checked by RunConfig.validate (row)",
+        "BaselineSettings": "a section of RunConfig: checked by RunConfig.validate (row)",
+        "EvaluationSettings": "a section of RunConfig: checked by RunConfig.validate (row)",
+        "RuntimeSettings": "a section of RunConfig: checked by RunConfig.validate (row)",
+        "SECTIONS": "constant",
         "RunResult": "record",
         "run_main_job": "whole run; its RunConfig is validated (row)",
         "MotionFromImage": "record",

@@ -271,8 +271,8 @@ def test_moved_names_import_from_their_old_place(old):
 def test_the_pipelines_public_names_are_all_there():
     from assocvae import pipeline
 
-    assert tuple(pipeline.__all__) == _PIPELINE_ALL
-    assert all(hasattr(pipeline, n) for n in _PIPELINE_ALL)
+    assert set(_PIPELINE_ALL) <= set(pipeline.__all__)  # every name it had still there
+    assert all(hasattr(pipeline, n) for n in pipeline.__all__)
     assert pipeline.__file__.endswith("__init__.py")  # a package of stage modules now
 
 
@@ -282,3 +282,23 @@ def test_the_cli_still_answers():
     with pytest.raises(SystemExit) as info:
         main(["--help"])
     assert info.value.code == 0
+
+
+def test_run_config_is_made_of_small_frozen_sections():
+    import dataclasses
+
+    from assocvae.pipeline import SECTIONS, ModelSettings, RunConfig
+
+    names = [f.name for f in dataclasses.fields(RunConfig)]
+    per_section = [[f.name for f in dataclasses.fields(s)] for s in SECTIONS]
+    assert names == [n for sec in per_section for n in sec]  # every setting in exactly one section, in order
+    assert all(s.__dataclass_params__.frozen for s in SECTIONS) and max(map(len, per_section)) <= 12
+    cfg = RunConfig.quick(epochs=7)
+    m = cfg.section(ModelSettings)
+    assert isinstance(m, ModelSettings) and m.epochs == 7 and m.latent_dim == cfg.latent_dim
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.epochs = 3  # type: ignore[misc]
+    assert dataclasses.replace(cfg, epochs=3).epochs == 3 and cfg.epochs == 7
+    assert RunConfig(**dataclasses.asdict(cfg)) == cfg  # a saved config loads back
+    with pytest.raises(TypeError, match="kind"):
+        cfg.section(dict)  # type: ignore[type-var]

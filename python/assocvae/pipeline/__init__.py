@@ -23,7 +23,15 @@ from __future__ import annotations
 from ..inference.image import MotionFromImage, image_to_motion
 from ..skill import load_skill, save_skill, skill_meta
 from ._config import RUN_LATENT_DIM as RUN_LATENT_DIM
-from ._config import RunConfig
+from ._config import (
+    SECTIONS,
+    BaselineSettings,
+    DataSettings,
+    EvaluationSettings,
+    ModelSettings,
+    RunConfig,
+    RuntimeSettings,
+)
 from ._data import FIGURE_CLASSES as FIGURE_CLASSES
 from ._data import _build_dataset as _build_dataset
 from ._data import dataset_samples, prepare_data
@@ -40,6 +48,12 @@ from ._stages import CemStage, DataStage, EvaluationStage, FittedModel, ModelsSt
 
 __all__ = [
     "RunConfig",
+    "DataSettings",
+    "ModelSettings",
+    "BaselineSettings",
+    "EvaluationSettings",
+    "RuntimeSettings",
+    "SECTIONS",
     "RunResult",
     "run_main_job",
     "prepare_data",

@@ -1,14 +1,16 @@
-"""The main job's settings: :class:`RunConfig` (its presets and checks) and the engine's defaults it starts from.
+"""The main job's settings: :class:`RunConfig` (its presets and checks), made of five small frozen
+sections, and the engine's defaults it starts from.
 
-Kept flat on purpose: ``RunConfig(epochs=...)``, ``dataclasses.replace(cfg, ...)``,
-``cfg.epochs`` and the saved ``results.json`` settings all take one level of names.
+One level of names on purpose: ``RunConfig(epochs=...)``, ``dataclasses.replace(cfg, ...)``,
+``cfg.epochs`` and the saved ``results.json`` settings; :meth:`RunConfig.section` gives a stage
+the settings of its section alone.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import asdict, dataclass
-from typing import Any
+from dataclasses import asdict, dataclass, fields
+from typing import Any, TypeVar
 
 from .. import _core
 from .._settings import engine_settings
@@ -16,7 +18,16 @@ from .._validate import check_float, check_int
 from ..inference.image import TRACE_ITERATIONS
 from ..inkmatch import DEFAULT_ITERATIONS as INK_MATCH_ITERATIONS
 
-__all__ = ["RunConfig", "RUN_LATENT_DIM"]
+__all__ = [
+    "RunConfig",
+    "RUN_LATENT_DIM",
+    "DataSettings",
+    "ModelSettings",
+    "BaselineSettings",
+    "EvaluationSettings",
+    "RuntimeSettings",
+    "SECTIONS",
+]
 
 # The engine's defaults of the model, EM and completion settings the run exposes.
 _ARCH, _TRAIN = _core.vae.Architecture(), _core.vae.TrainOptions()
@@ -27,16 +38,12 @@ _FIT, _CEM = _core.gmm.FitOptions(), _core.cem.Options()
 #: every metric (benchmarks/quality_real.py; docs/design.md §8).
 RUN_LATENT_DIM = 16
 
+_S = TypeVar("_S", "DataSettings", "ModelSettings", "BaselineSettings", "EvaluationSettings", "RuntimeSettings")
 
-@dataclass
-class RunConfig:
-    """Settings of the main job. Defaults: the paper's where this 2-core machine allows.
 
-    The paper trains on >70,000 pairs for 1000 epochs; the defaults here
-    (``per_class`` synthetic letters, ``epochs``) are sized so the whole job
-    finishes in about ten minutes on two cores; pass larger values to get
-    closer to the paper.
-    """
+@dataclass(frozen=True)
+class DataSettings:
+    """Where the letters come from (stage 1, :func:`~assocvae.pipeline.prepare_data`)."""
 
     source: str = "synthetic"  # synthetic | unipen | uji
     path: str | None = None  # UJI file
@@ -46,7 +53,13 @@ class RunConfig:
     per_class: int = 100  # synthetic samples per class
     max_per_class: int | None = None  # cap real samples per class (None: all)
     augment_per_class: int = 0  # sigma-lognormal augmentation of real data
-    # associative VAE (docs/design.md §8); the engine's training defaults, but z = RUN_LATENT_DIM
+
+
+@dataclass(frozen=True)
+class ModelSettings:
+    """The associative VAE and its training (stage 3; docs/design.md §8): the engine's training
+    defaults, but z = :data:`RUN_LATENT_DIM`."""
+
     latent_dim: int = RUN_LATENT_DIM
     assoc_weight: float = _TRAIN.assoc_weight
     w_v: float = _TRAIN.w_v
@@ -56,13 +69,26 @@ class RunConfig:
     batch_size: int = _TRAIN.batch_size
     early_stopping: int | None = 30
     compare_without_assoc: bool = True
-    # GMM baselines (docs/design.md §10)
+
+
+@dataclass(frozen=True)
+class BaselineSettings:
+    """The paper's GMM baselines (docs/design.md §10) and the trivial predictors beside the models:
+    k-NN on the pixels (motion of the nearest training letters) and the class-mean oracle."""
+
     gmm: bool = True
     gmm_full_candidates: tuple = (2, 5, 10)
     gmm_diag_candidates: tuple = (10, 25, 50)
     pca_variance: float = 0.99
     gmm_max_iter: int = _FIT.max_iter
-    # evaluation
+    trivial_baselines: bool = True
+    nn_k: int = 1
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    """The split, the seeds, the occluded images and the inference rows (stages 4-5)."""
+
     split: tuple = (0.8, 0.1, 0.1)
     seeds: tuple = (0,)
     cem_images: int = 40
@@ -75,12 +101,14 @@ class RunConfig:
     # ink-matched motion, or eq. (6) without ink matching) and "ink traced, no learning", with this many
     # fitting iterations (0: no such rows)
     trace: int = TRACE_ITERATIONS
-    # trivial predictors beside the models: k-NN on the pixels (motion of the
-    # nearest training letters) and the class-mean oracle
-    trivial_baselines: bool = True
-    nn_k: int = 1
     # unused since the coherence judge is assocvae.reader.LetterReader; kept so saved configs still load
     classifier_k: int = 5
+
+
+@dataclass(frozen=True)
+class RuntimeSettings:
+    """Threads, the arm, Ray, progress bars and resuming."""
+
     threads: int = 0
     # the arm that writes (assocvae.robot.ROBOTS): "baxter" (the paper's) or "panda" (the Franka Panda, extra "panda")
     robot: str = "baxter"
@@ -91,6 +119,35 @@ class RunConfig:
     progress: bool = True
     # keep checkpoints under out/checkpoints and continue from them
     resume: bool = True
+
+
+#: The sections of :class:`RunConfig`, in the order of its fields.
+SECTIONS = (DataSettings, ModelSettings, BaselineSettings, EvaluationSettings, RuntimeSettings)
+
+
+@dataclass(frozen=True)
+class RunConfig(RuntimeSettings, EvaluationSettings, BaselineSettings, ModelSettings, DataSettings):
+    """Settings of the main job: the fields of its five sections, one level of names.
+
+    Defaults: the paper's where this 2-core machine allows. The paper trains on
+    >70,000 pairs for 1000 epochs; the defaults here (``per_class`` synthetic
+    letters, ``epochs``) are sized so the whole job finishes in about ten
+    minutes on two cores; pass larger values to get closer to the paper.
+
+    Each field is defined in one small frozen section (:class:`DataSettings`,
+    :class:`ModelSettings`, :class:`BaselineSettings`,
+    :class:`EvaluationSettings`, :class:`RuntimeSettings`); ``RunConfig(epochs=...)``,
+    ``cfg.epochs``, ``dataclasses.replace(cfg, ...)`` and the saved
+    ``results.json`` keep one level of names, and :meth:`section` gives a
+    stage the settings of its section alone. Frozen: change a setting with
+    ``dataclasses.replace``.
+    """
+
+    def section(self, kind: type[_S]) -> _S:
+        """This run's settings of one section, e.g. ``cfg.section(ModelSettings)``."""
+        if kind not in SECTIONS:
+            raise TypeError(f"kind: expected one of {', '.join(s.__name__ for s in SECTIONS)}, got {kind!r}")
+        return kind(**{f.name: getattr(self, f.name) for f in fields(kind)})
 
     @classmethod
     def quick(cls, **overrides: Any) -> RunConfig:
