@@ -140,7 +140,12 @@ def check_command(words: list[str], *, run: bool, cwd: Path, where: str) -> None
             redirect = args.index(">") if ">" in args else None
             argv = args[:redirect] if redirect is not None else args
             if "PYTHONPATH" in env:  # the command is written for the checkout's root
-                env["PYTHONPATH"] = str(ROOT / env["PYTHONPATH"])
+                if env["PYTHONPATH"] == "python" and not list((ROOT / "python" / "assocvae").glob("_core*.so")):
+                    # a checkout without the in-place build: its sources would hide the installed
+                    # package (the same commit, built by the test command's set-up)
+                    del env["PYTHONPATH"]
+                else:
+                    env["PYTHONPATH"] = str(ROOT / env["PYTHONPATH"])
             proc = subprocess.run(
                 [sys.executable, str(ROOT / argv[0]), *argv[1:]],
                 cwd=ROOT,

@@ -43,6 +43,12 @@ def _modules(root: Path) -> dict[str, Path]:
         rel = path.relative_to(root.parent)
         name = ".".join([*rel.parts[:-1], rel.name.split(".")[0]])
         out.setdefault(name, path)
+    # the compiled module by its committed stubs too (a checkout without the in-place build)
+    for path in sorted(root.rglob("*.pyi")):
+        parts = list(path.relative_to(root.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts.pop()
+        out.setdefault(".".join(parts), path)
     return out
 
 
