@@ -89,6 +89,35 @@ def main(argv=None) -> int:
                     f"{'yes' if best <= 0.5 else 'no'} |",
                     flush=True,
                 )
+        # what the slowest kind costs to decode alone, in each PNG decoder at hand: the floor under it
+        w, h = SIZES[-2]
+        g = photo(w, h)
+        colour = np.stack([g, (g * 0.95).astype(np.uint8), (g * 0.9).astype(np.uint8)], axis=2)
+        path = Path(tmp) / "decoders.png"
+        cv2.imwrite(str(path), colour)
+        raw = path.read_bytes()
+        decoders = {"OpenCV cv2.imdecode": lambda: cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_UNCHANGED)}
+        try:
+            import io
+
+            from PIL import Image
+
+            decoders["Pillow Image.load"] = lambda: Image.open(io.BytesIO(raw)).load()
+        except ImportError:
+            pass
+        try:
+            import pyspng  # type: ignore[import-not-found]
+
+            decoders["libspng (pyspng)"] = lambda: pyspng.load(raw)
+        except ImportError:
+            pass
+        for dname, fn in decoders.items():
+            best = float("inf")
+            for _ in range(args.repeats):
+                t = time.perf_counter()
+                fn()
+                best = min(best, time.perf_counter() - t)
+            print(f"decoding alone, {w} x {h} colour PNG ({len(raw) / 1e6:.0f} MB), {dname}: {best:.3f} s")
     print(f"worst accepted picture: {worst:.3f} s (target 0.5 s)")
     print(load_line())
     return 0

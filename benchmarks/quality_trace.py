@@ -151,20 +151,14 @@ def main(argv=None):
     score("associative VAE, eq. (6)", xm6, time.perf_counter() - t0)
     t0 = time.perf_counter()
     ink5 = match_ink(vae, x, features, arm, iterations=5, threads=args.threads)
-    score("associative VAE, ink-matched (5 iterations: the default before)", ink5.motions, time.perf_counter() - t0)
+    t_ink5 = time.perf_counter() - t0
+    score("associative VAE, ink-matched (5 iterations: the default before)", ink5.motions, t_ink5)
     t0 = time.perf_counter()
-    tr6 = follow_ink(x, vae.image_to_motion(x), features, arm, threads=args.threads)
+    tr6 = follow_ink(x, xm6, features, arm, threads=args.threads)
     score("associative VAE, eq. (6), ink traced (the web app's prior)", tr6.motions, time.perf_counter() - t0, tr6)
     t0 = time.perf_counter()
     tri5 = follow_ink(x, ink5.motions, features, arm, threads=args.threads)
-    score(
-        "associative VAE, ink-matched (5), ink traced",
-        tri5.motions,
-        time.perf_counter()
-        - t0
-        + results["associative VAE, ink-matched (5 iterations: the default before)"]["ms"] * len(te) / 1000,
-        tri5,
-    )
+    score("associative VAE, ink-matched (5), ink traced", tri5.motions, t_ink5 + time.perf_counter() - t0, tri5)
     t0 = time.perf_counter()
     dflt = image_to_motion(x, vae, features=features, arm=arm, threads=args.threads)
     score(

@@ -293,3 +293,21 @@ def test_stages_run_and_are_replaced_on_their_own(quick_report, tmp_path):
     assert row.name == "zero motion" and row.basis_error > ev.scores[2].basis_error
     with pytest.raises(KeyError, match="no model"):
         fitted.model("GMM full")
+
+
+def test_the_traced_row_reuses_the_ink_matched_rows_search():
+    from assocvae.pipeline._models import _InkMatched
+
+    class CountingModel:
+        calls = 0
+
+        def image_to_motion(self, x):
+            CountingModel.calls += 1
+            return x[:, :3] * 2
+
+    f = _InkMatched(CountingModel(), RunConfig.quick(ink_match=0), None)
+    x = np.random.default_rng(0).random((4, 784))
+    first = f(x)
+    assert f(x) is first and CountingModel.calls == 1  # the same test array: computed once
+    f(x.copy())
+    assert CountingModel.calls == 2  # another array: computed again

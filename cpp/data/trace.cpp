@@ -7,6 +7,7 @@
 
 #include "common/error.hpp"
 #include "common/parallel.hpp"
+#include "data/strokes.hpp"
 
 namespace assocvae::data {
 
@@ -17,30 +18,6 @@ void TraceOptions::validate() const {
   ASSOCVAE_CHECK(smooth >= 0 && smooth <= 1e6, "smooth must be in [0, 1e6]");
   ASSOCVAE_CHECK(prior >= 0 && prior <= 1e6, "prior must be in [0, 1e6]");
   ASSOCVAE_CHECK(threshold > 0 && threshold <= 1, "threshold must be in (0, 1]");
-}
-
-void resample_equal_arc(const double* p, int n, int m, double* out) {
-  std::vector<double> s(n, 0.0);
-  for (int i = 1; i < n; ++i)
-    s[i] = s[i - 1] + std::hypot(p[2 * i] - p[2 * i - 2], p[2 * i + 1] - p[2 * i - 1]);
-  const double total = s[n - 1];
-  if (!(total > 1e-12)) {
-    for (int k = 0; k < m; ++k) out[2 * k] = p[0], out[2 * k + 1] = p[1];
-    return;
-  }
-  int j = 0;  // s[j] <= t < s[j + 1], as numpy.interp (the last of equal knots)
-  for (int k = 0; k < m; ++k) {
-    const double t = m > 1 ? total * k / (m - 1) : 0.0;
-    if (k == m - 1) {
-      out[2 * k] = p[2 * (n - 1)], out[2 * k + 1] = p[2 * (n - 1) + 1];
-      continue;
-    }
-    while (j + 1 < n - 1 && s[j + 1] <= t) ++j;
-    const double len = s[j + 1] - s[j];
-    const double f = len > 0 ? (t - s[j]) / len : 0.0;
-    out[2 * k] = p[2 * j] + f * (p[2 * j + 2] - p[2 * j]);
-    out[2 * k + 1] = p[2 * j + 1] + f * (p[2 * j + 3] - p[2 * j + 1]);
-  }
 }
 
 namespace {
@@ -131,6 +108,7 @@ void fit_one(const float* img, const float* mask, const double* start, int side,
   const double inv2r2 = 0.5 / (opt.radius * opt.radius);
   const double cut = 20.0 / inv2r2;  // weight e^-20 of the peak
   const bool hidden = mask != nullptr;
+  curvature_bands(t, opt.smooth, ws.k0, ws.k1, ws.k2);  // the same every iteration
   for (int it = 0; it < opt.iterations; ++it) {
     // 1. the ridge near each path point, the nearest ink pixel as a fallback
     for (int i = 0; i < t; ++i) {
@@ -173,7 +151,6 @@ void fit_one(const float* img, const float* mask, const double* start, int side,
       ws.rhs[2 * bi] += g * ws.cx[j];
       ws.rhs[2 * bi + 1] += g * ws.cy[j];
     }
-    curvature_bands(t, opt.smooth, ws.k0, ws.k1, ws.k2);
     for (int i = 0; i < t; ++i) {
       const double pw = ws.a[i] > 0 ? opt.prior : std::max(opt.prior, 1.0);
       ws.diag[i] = ws.k0[i] + ws.a[i] + ws.pull_w[i] + pw;
@@ -183,7 +160,7 @@ void fit_one(const float* img, const float* mask, const double* start, int side,
       ws.rhs[2 * i + 1] += pw * ws.p0[2 * i + 1];
     }
     solve_penta(t, ws.diag, ws.e, ws.f, ws.rhs.data());
-    resample_equal_arc(ws.rhs.data(), t, t, ws.p.data());
+    resample_polyline(ws.rhs.data(), t, t, ws.p.data());  // data/strokes.hpp
   }
   std::copy(ws.p.begin(), ws.p.end(), out);
 }

@@ -10,7 +10,8 @@
 //  2. the path is the least-squares solution of those pulls, a curvature
 //     penalty (`smooth` times the squared second differences) and a weak pull
 //     to the start path (`prior`), a pentadiagonal system solved by banded
-//     Cholesky, then resampled to equal arc-length steps.
+//     Cholesky, then resampled to equal arc-length steps (resample_polyline of
+//     data/strokes.hpp, as the training strokes are).
 // With masks (1 = visible) only visible ink pulls, and a path point with no
 // visible ink within 2 pixels keeps to the start path (weight max(prior, 1)).
 // An image without (visible) ink returns the start path.
@@ -48,10 +49,5 @@ void fit_path_batch(const float* images, const float* masks, const double* start
 void path_ink_cost_batch(const float* images, const float* masks, const double* paths,
                          std::int64_t count, int side, int points, double threshold, double* out,
                          int threads);
-
-/// Resample the polyline p (n, 2) to m points at equal arc-length steps into
-/// out (m, 2), as numpy.interp over the cumulative length (a path of zero
-/// length: its first point).
-void resample_equal_arc(const double* p, int n, int m, double* out);
 
 }  // namespace assocvae::data

@@ -1,6 +1,5 @@
-// Unit tests of the pen-path fit to an image's ink (data/trace.hpp): equal
-// arc-length resampling, a path pulled onto a drawn stroke, masks, blank
-// images and the cost.
+// Unit tests of the pen-path fit to an image's ink (data/trace.hpp): a path
+// pulled onto a drawn stroke, masks, blank images and the cost.
 #include <cmath>
 #include <vector>
 
@@ -28,18 +27,6 @@ std::vector<double> line(int n, double x0, double x1, double y) {
 }
 
 }  // namespace
-
-ASSOCVAE_TEST(trace_resample_equal_arc) {
-  // three points with segments of length 1 and 3 -> 5 points a unit apart
-  const std::vector<double> p = {0, 0, 1, 0, 1, 3};
-  std::vector<double> out(10);
-  resample_equal_arc(p.data(), 3, 5, out.data());
-  const double want[10] = {0, 0, 1, 0, 1, 1, 1, 2, 1, 3};
-  for (int k = 0; k < 10; ++k) CHECK_NEAR(out[k], want[k], 1e-12);
-  const std::vector<double> dot = {2, 5, 2, 5};  // zero length: the first point
-  resample_equal_arc(dot.data(), 2, 3, out.data());
-  CHECK(out[0] == 2 && out[1] == 5 && out[4] == 2 && out[5] == 5);
-}
 
 ASSOCVAE_TEST(trace_moves_a_path_onto_the_stroke) {
   const auto img = stroke_image(14);  // ink centres at y = 14.5, x = 4.5 .. 23.5

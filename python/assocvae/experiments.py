@@ -38,7 +38,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validate import as_array, check_float
+from ._validate import as_array, check_float, check_int
+from .data import resample
 from .pen_paths import _paths_arg, _weights, motion_paths, render_paths
 
 if TYPE_CHECKING:
@@ -135,17 +136,6 @@ def letter_size_mm(paths: ArrayLike) -> np.ndarray:
     return np.sqrt((c**2).sum(-1).mean(axis=1))
 
 
-def _arc_resample(xy: np.ndarray, n: int) -> np.ndarray:
-    seg = np.linalg.norm(np.diff(xy, axis=1), axis=2)
-    s = np.concatenate([np.zeros((len(xy), 1)), np.cumsum(seg, axis=1)], axis=1)
-    out = np.empty((len(xy), n, xy.shape[2]))
-    for i in range(len(xy)):
-        t = np.linspace(0.0, s[i, -1], n)
-        for k in range(xy.shape[2]):
-            out[i, :, k] = np.interp(t, s[i], xy[i, :, k]) if s[i, -1] > 0 else xy[i, 0, k]
-    return out
-
-
 def dtw_mm(pred_paths: ArrayLike, true_paths: ArrayLike, *, points: int = 100) -> np.ndarray:
     """Per-sample dynamic-time-warping distance (mm) between pen paths in the writing plane.
 
@@ -157,10 +147,8 @@ def dtw_mm(pred_paths: ArrayLike, true_paths: ArrayLike, *, points: int = 100) -
     itself; a path against itself reversed scores about the letter's size.
     """
     p, t = _plane_pair(pred_paths, true_paths)
-    from ._validate import check_int
-
     n = check_int(points, "points", min_value=2, max_value=10000)
-    a, b = _arc_resample(p, n), _arc_resample(t, n)
+    a, b = resample(p, n, normalize=False), resample(t, n, normalize=False)
     c = np.sqrt(((a[:, :, None, :] - b[:, None, :, :]) ** 2).sum(-1))  # (N, n, n)
     cost = np.full((len(c), n + 1, n + 1), np.inf)
     steps = np.zeros((len(c), n + 1, n + 1))

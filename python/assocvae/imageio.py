@@ -65,6 +65,23 @@ def image_size(head: bytes) -> tuple[int, int] | None:
     return None
 
 
+def _refuse_over_max(name: str, w: int, h: int) -> None:
+    if w * h > MAX_PIXELS:
+        raise ValueError(
+            f"{name}: {w} x {h} pixels ({w * h / 1e6:.0f} megapixels) is larger than the "
+            f"{MAX_PIXELS / 1e6:.0f} megapixels accepted; reduce the picture first"
+        )
+
+
+def _to_work_side(arr: np.ndarray) -> np.ndarray:
+    """A picture reduced (area averaging) to :data:`WORK_SIDE` on its longer side, if larger."""
+    f = WORK_SIDE / max(arr.shape[:2])
+    if f >= 1.0:
+        return arr
+    dsize = (max(8, round(arr.shape[1] * f)), max(8, round(arr.shape[0] * f)))
+    return cv2.resize(np.ascontiguousarray(arr), dsize, interpolation=cv2.INTER_AREA)
+
+
 def _decode(buf: np.ndarray, name: str) -> np.ndarray:
     """Decode file bytes, refusing pictures over :data:`MAX_PIXELS`; large JPEGs are decoded reduced
     (by 2, 4 or 8, to no less than :data:`WORK_SIDE` on the longer side), which is several times faster."""
@@ -74,11 +91,7 @@ def _decode(buf: np.ndarray, name: str) -> np.ndarray:
     flags = cv2.IMREAD_UNCHANGED
     if size is not None:
         w, h = size
-        if w * h > MAX_PIXELS:
-            raise ValueError(
-                f"{name}: {w} x {h} pixels ({w * h / 1e6:.0f} megapixels) is larger than the "
-                f"{MAX_PIXELS / 1e6:.0f} megapixels accepted; reduce the picture first"
-            )
+        _refuse_over_max(name, w, h)
         if buf[:2].tobytes() == b"\xff\xd8":
             for factor, mode in (
                 (8, cv2.IMREAD_REDUCED_COLOR_8),
@@ -91,11 +104,7 @@ def _decode(buf: np.ndarray, name: str) -> np.ndarray:
     raw = cv2.imdecode(buf, flags)
     if raw is None or raw.size == 0:
         raise ValueError(f"{name}: not a readable image (corrupt or unsupported format)")
-    if raw.shape[0] * raw.shape[1] > MAX_PIXELS:
-        raise ValueError(
-            f"{name}: {raw.shape[1]} x {raw.shape[0]} pixels is larger than the "
-            f"{MAX_PIXELS / 1e6:.0f} megapixels accepted; reduce the picture first"
-        )
+    _refuse_over_max(name, raw.shape[1], raw.shape[0])  # formats whose header is not read above
     return _gray(raw)
 
 
@@ -209,23 +218,15 @@ def preprocess_image(
         arr = np.asarray(image)
     except (ValueError, TypeError) as exc:
         raise ValueError(f"image: cannot be read as an array ({exc})") from None
-    if arr.ndim in (2, 3) and arr.shape[0] * arr.shape[1] > MAX_PIXELS:
-        raise ValueError(
-            f"image: {arr.shape[1]} x {arr.shape[0]} pixels is larger than the "
-            f"{MAX_PIXELS / 1e6:.0f} megapixels accepted"
-        )
-    if (
+    if arr.ndim in (2, 3):
+        _refuse_over_max("image", arr.shape[1], arr.shape[0])
+    if (  # reduced before the conversion to float, which costs as much as the rest on a large photo
         arr.ndim in (2, 3)
-        and max(arr.shape[:2]) > WORK_SIDE
         and (arr.ndim == 2 or arr.shape[2] in (3, 4))
         and arr.dtype in (np.uint8, np.uint16, np.float32, np.float64)
         and min(arr.shape[:2]) >= 8
     ):
-        f = WORK_SIDE / max(arr.shape[:2])
-        dsize = (max(8, round(arr.shape[1] * f)), max(8, round(arr.shape[0] * f)))
-        if arr.dtype == np.float64:
-            arr = arr.astype(np.float32)
-        arr = cv2.resize(np.ascontiguousarray(arr), dsize, interpolation=cv2.INTER_AREA)
+        arr = _to_work_side(arr.astype(np.float32) if arr.dtype == np.float64 else arr)
     if arr.dtype == np.uint8:
         arr = arr.astype(np.float32) / 255.0
     arr = as_array(arr, "image", dtype=np.float32, ndim=(2, 3))
@@ -237,10 +238,7 @@ def preprocess_image(
         raise ValueError(f"image: too small ({arr.shape}); need at least 8 x 8 pixels")
     if arr.min() < 0.0 or arr.max() > 1.0:
         raise ValueError("image: float images must lie in [0, 1]")
-    if max(arr.shape) > WORK_SIDE:  # float arrays of other dtypes, cast above
-        f = WORK_SIDE / max(arr.shape)
-        dsize = (max(8, round(arr.shape[1] * f)), max(8, round(arr.shape[0] * f)))
-        arr = cv2.resize(arr, dsize, interpolation=cv2.INTER_AREA)
+    arr = _to_work_side(arr)  # the arrays of other dtypes, cast above
     strength = _ink_map(arr, ink)
     level, _ = cv2.threshold((strength * 255).astype(np.uint8), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     mask = _largest_components(strength * 255 > max(level, 40))

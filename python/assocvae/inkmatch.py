@@ -51,8 +51,9 @@ __all__ = ["InkMatch", "ink_distance", "match_ink", "DEFAULT_ITERATIONS", "DEFAU
 SIDE = 28
 #: Iterations of :func:`match_ink` that ``assocvae run``/``infer`` use by default, before the ink
 #: tracing (:mod:`assocvae.inference`): on unseen UniPen writers the traced letters are as good from
-#: 2 iterations as from 5 (shape 1.79 / 1.74 mm, DTW 5.18 / 5.29 mm on 300 letters) and the whole
-#: inference fits its 20 ms a letter (``benchmarks/bench_trace.py``, ``benchmarks/results/inference``).
+#: 2 iterations as from 5 (shape 1.81 / 1.77 mm, DTW 5.52 / 5.41 mm on 2,035 letters,
+#: ``benchmarks/quality_trace.py``) and the whole inference fits its 20 ms a letter
+#: (``benchmarks/bench_trace.py``; both in benchmarks/results/inference.md).
 DEFAULT_ITERATIONS = 2
 #: Weight of the pen's mean height off the paper (in pixels of the letter box) in the cost: the ink
 #: of a real arm needs contact; 5 keeps 96 % of the steps within 0.5 mm of the paper on the default

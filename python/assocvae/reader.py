@@ -63,9 +63,7 @@ def glyph(labels: ArrayLike, groups: tuple[str, ...] = GLYPH_GROUPS) -> np.ndarr
 
 
 def _check_groups(groups: object) -> tuple[str, ...]:
-    if isinstance(groups, str) or not isinstance(groups, (tuple, list)):
-        raise ValueError(f"groups: expected a sequence of strings of 2 or more characters, got {groups!r}")
-    if not all(isinstance(g, str) and len(g) >= 2 for g in groups):
+    if not isinstance(groups, (tuple, list)) or not all(isinstance(g, str) and len(g) >= 2 for g in groups):
         raise ValueError(f"groups: expected a sequence of strings of 2 or more characters, got {groups!r}")
     return tuple(groups)
 

@@ -492,7 +492,7 @@ class AssociativeVAE(RegressorScore, Estimator):
                 "resume": resume,
                 "run": _run_identity(self._config, xv, xm, val_std, batch_size, seed, early_stopping),
             }
-            history = self._fit(xv, xm, val_std, epochs, batch_size, seed, early_stopping, bool(progress), ck)
+            history = train_epochs(self, xv, xm, val_std, epochs, batch_size, seed, early_stopping, bool(progress), ck)
         self.history_ = history
         if xv is not None:
             self.n_features_in_ = int(xv.shape[1])
@@ -509,20 +509,6 @@ class AssociativeVAE(RegressorScore, Estimator):
         best_params: dict | None,
     ) -> None:
         save_checkpoint(self, path, trainer, run, history, best, since_best, best_params)
-
-    def _fit(
-        self,
-        xv: np.ndarray | None,
-        xm: np.ndarray | None,
-        val: tuple | None,
-        epochs: int,
-        batch_size: int,
-        seed: int,
-        early_stopping: int | None,
-        progress: bool,
-        ck: dict | None = None,
-    ) -> dict:
-        return train_epochs(self, xv, xm, val, epochs, batch_size, seed, early_stopping, progress, ck)
 
     def evaluate(self, images: ArrayLike | None = None, motions: ArrayLike | None = None, seed: int = 0) -> dict:
         """Mean loss terms on pairs (or one modality) without training (one seeded draw per row)."""

@@ -29,10 +29,10 @@ from .._validate import as_array, check_int
 from ..inference.follow import DEFAULT_ITERATIONS as TRACE_ITERATIONS
 
 #: iLQR iterations when the arm writes the traced path in the web app: one letter cannot be split
-#: across threads, and 25 iterations take about 28 ms of the page's 50 ms; 5 take about 9 ms and
-#: still track the path (0.013 mm against 0.006 mm on 200 traced letters) at about 5 times the
-#: torque effort: the page shows the path, `assocvae infer` gives the motion to run
-#: (benchmarks/bench_serve.py, benchmarks/results/inference.md).
+#: across threads, and on one thread 25 iterations take 21.6 ms of the page's 50 ms, 5 take 6.8 ms
+#: and still track the path (0.0116 mm against 0.0057 on 400 traced letters) at 3.4 times the true
+#: motions' torque effort (25: 0.73): the page shows the path, `assocvae infer` gives the motion to
+#: run (``benchmarks/bench_trace.py``, ``benchmarks/bench_serve.py``, benchmarks/results/inference.md).
 APP_ILQR_ITERATIONS = 5
 
 if TYPE_CHECKING:

@@ -41,9 +41,9 @@ __all__ = [
 #: Iterations of :func:`assocvae.inference.trace.fit_path` by default (``benchmarks/quality_trace.py``).
 DEFAULT_ITERATIONS = 30
 #: iLQR iterations when the arm writes a traced path by default. The training motions were solved
-#: with the solver's 25; on 400 unseen-writer letters 15 give the same pen path (tracking 0.008 mm
-#: against 0.006), a torque effort 0.94 of the true motions' (25: 0.73) and the whole inference in
-#: 15.6 ms a letter instead of 21.0 on 2 threads (benchmarks/results/inference.md).
+#: with the solver's 25; on 400 unseen-writer letters 15 write the same pen path (tracking 0.0083 mm
+#: against 0.0057) at a torque effort 0.94 of the true motions' (25: 0.73), in 7.6 ms a letter
+#: instead of 10.4 on 2 threads (``benchmarks/bench_trace.py``, benchmarks/results/inference.md).
 DEFAULT_ILQR_ITERATIONS = 15
 #: What :attr:`InkTrace.fallback` codes mean.
 FALLBACKS = {
@@ -93,12 +93,11 @@ def _write(
     from ..ilqr import SolverOptions, write_letters
 
     n = len(images)
-    ink = trace.ink_points(images, masks=masks)
     px = trace.fit_path(images, start_px, masks=masks, iterations=iterations, threads=threads)
     start_cost = trace.path_ink_cost(trace.resample_path(start_px, px.shape[1]), images, masks=masks, threads=threads)
     cost = trace.path_ink_cost(px, images, masks=masks, threads=threads)
     length = np.linalg.norm(np.diff(px, axis=1), axis=2).sum(axis=1)
-    fallback = np.where(ink.count == 0, 1, np.where(length < 2.0, 2, 0))
+    fallback = np.where(trace.ink_count(images, masks=masks) == 0, 1, np.where(length < 2.0, 2, 0))
     letters = trace.letter_path(px)
     width = arm.n_joints * features.n_weights
     motions = np.zeros((n, width)) if prior_xm is None else np.array(prior_xm, dtype=np.float64)
@@ -125,19 +124,6 @@ def _write(
     return InkTrace(motions, letters, px, start_cost, cost, tracking, effort, fallback.astype(np.int8))
 
 
-def _images_arg(images: ArrayLike, masks: ArrayLike | None) -> tuple[np.ndarray, np.ndarray | None]:
-    x = as_array(images, "images", dtype=np.float32, ndim=(2, 3), min_value=0.0, max_value=1.0)
-    x = x.reshape(x.shape[0], -1)
-    if x.shape[1] != trace.SIDE * trace.SIDE:
-        raise ValueError(f"images: expected 28x28 images ((N, 784) or (N, 28, 28)), got {np.shape(images)}")
-    m = None
-    if masks is not None:
-        m = as_array(masks, "masks", dtype=np.float32, ndim=(2, 3)).reshape(len(x), -1)
-        if m.shape != x.shape:
-            raise ValueError(f"masks: expected shape {x.shape} (one mask per image), got {m.shape}")
-    return x, m
-
-
 def follow_ink(
     images: ArrayLike,
     prior: ArrayLike,
@@ -160,7 +146,7 @@ def follow_ink(
     """
     from ..pen_paths import motion_paths
 
-    x, m = _images_arg(images, masks)
+    x, m = trace.images_and_masks(images, masks)
     iterations = check_int(iterations, "iterations", min_value=0, max_value=10000)
     ilqr_iterations = check_int(ilqr_iterations, "ilqr_iterations", min_value=1, max_value=10000)
     xm = as_array(prior, "prior", ndim=2)
@@ -186,6 +172,6 @@ def trace_without_model(
     """Motions that write the ink of ``images`` with no model: the start path of
     :func:`~assocvae.inference.trace.rule_path` (a fixed rule for the start and direction).
     An image that cannot be traced (blank, a dot, not writable) raises ValueError."""
-    x, _ = _images_arg(images, None)
+    x, _ = trace.images_and_masks(images, None)
     iterations = check_int(iterations, "iterations", min_value=0, max_value=10000)
     return _write(x, trace.rule_path(x), None, features, arm, None, iterations, threads)

@@ -30,10 +30,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validate import as_array, check_float, check_int
+from ..data import resample
 
 __all__ = [
     "InkSet",
     "ink_points",
+    "ink_count",
+    "images_and_masks",
     "pixel_path",
     "letter_path",
     "resample_path",
@@ -70,16 +73,32 @@ def _images(x: ArrayLike, name: str = "images") -> np.ndarray:
     return a
 
 
+def images_and_masks(images: ArrayLike, masks: ArrayLike | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Images (N, 784) or (N, 28, 28) in [0, 1] and optional masks of their shape, checked -> (N, 784) float32."""
+    x = _images(images)
+    if masks is None:
+        return x, None
+    m = _images(masks, "masks")
+    if m.shape != x.shape:
+        raise ValueError(f"masks: expected shape {x.shape} (one mask per image), got {m.shape}")
+    return x, m
+
+
+def _visible_ink(x: np.ndarray, m: np.ndarray | None, threshold: float) -> np.ndarray:
+    return (x if m is None else np.where(m > 0.5, x, 0.0)) >= threshold
+
+
+def ink_count(images: ArrayLike, *, masks: ArrayLike | None = None) -> np.ndarray:
+    """(N,) the number of (visible) ink pixels of each image, as the tracer counts them."""
+    x, m = images_and_masks(images, masks)
+    return _visible_ink(x, m, INK_THRESHOLD).sum(axis=1)
+
+
 def ink_points(images: ArrayLike, *, threshold: float = INK_THRESHOLD, masks: ArrayLike | None = None) -> InkSet:
     """The ink pixels of ``images`` (N, 784): centres and intensities (``masks``: 1 = visible)."""
-    x = _images(images)
+    x, m = images_and_masks(images, masks)
     threshold = check_float(threshold, "threshold", min_value=0.0, strict_min=True, max_value=1.0)
-    if masks is not None:
-        m = _images(masks, "masks")
-        if m.shape != x.shape:
-            raise ValueError(f"masks: expected shape {x.shape}, got {m.shape}")
-        x = np.where(m > 0.5, x, 0.0)
-    on = x >= threshold
+    on = _visible_ink(x, m, threshold)
     count = on.sum(axis=1)
     p = max(int(count.max(initial=0)), 1)
     points = np.zeros((len(x), p, 2))
@@ -106,31 +125,18 @@ def pixel_path(uv: ArrayLike) -> np.ndarray:
     return out
 
 
-def resample_path(p: np.ndarray, n: int) -> np.ndarray:
-    """Paths (N, T, 2) -> (N, n, 2) at equal arc-length steps (a path of zero length: its first point)."""
-    seg = np.linalg.norm(np.diff(p, axis=1), axis=2)
-    s = np.concatenate([np.zeros((len(p), 1)), np.cumsum(seg, axis=1)], axis=1)
-    out = np.empty((len(p), n, 2))
-    for i in range(len(p)):
-        L = s[i, -1]
-        if L <= 1e-12:
-            out[i] = p[i, 0]
-            continue
-        t = np.linspace(0.0, L, n)
-        out[i, :, 0] = np.interp(t, s[i], p[i, :, 0])
-        out[i, :, 1] = np.interp(t, s[i], p[i, :, 1])
-    return out
+def resample_path(p: ArrayLike, n: int) -> np.ndarray:
+    """Paths (N, T, 2) -> (N, n, 2) at equal arc-length steps (a path of zero length: its first point);
+    :func:`assocvae.data.resample`, the training strokes' resampling."""
+    return resample(as_array(p, "paths", ndim=3), n, normalize=False)
 
 
 def letter_path(pixels: ArrayLike, n: int = 100) -> np.ndarray:
     """Pixel paths (N, T, 2) -> letter coordinates (N, n, 2): y up, ``n`` equal arc-length steps,
-    centred on the mean and scaled into [-1.5, 1.5] as training strokes are."""
+    centred on the mean and scaled into [-1.5, 1.5], as training strokes are
+    (:func:`assocvae.data.resample`)."""
     p = as_array(pixels, "pixels", ndim=3)
-    uv = np.stack([p[..., 0], -p[..., 1]], axis=2)
-    uv = resample_path(uv, n)
-    uv -= uv.mean(axis=1, keepdims=True)
-    r = np.abs(uv).max(axis=(1, 2), keepdims=True)
-    return np.where(r > 0, uv * (1.5 / np.maximum(r, 1e-12)), uv)
+    return resample(np.stack([p[..., 0], -p[..., 1]], axis=2), n)
 
 
 def fit_path(
@@ -164,12 +170,7 @@ def fit_path(
     prior = check_float(prior, "prior", min_value=0.0, max_value=1e6)
     points = check_int(points, "points", min_value=3, max_value=10000)
     threads = check_int(threads, "threads", min_value=0, max_value=4096)
-    x = _images(images)
-    m = None
-    if masks is not None:
-        m = _images(masks, "masks")
-        if m.shape != x.shape:
-            raise ValueError(f"masks: expected shape {x.shape}, got {m.shape}")
+    x, m = images_and_masks(images, masks)
     p0 = as_array(start, "start", ndim=3)
     if p0.shape[0] != len(x) or p0.shape[2] != 2:
         raise ValueError(f"start: expected shape ({len(x)}, T, 2) (one pixel path per image), got {p0.shape}")
@@ -199,13 +200,8 @@ def path_ink_cost(
     """
     from .._core import data as _data
 
-    x = _images(images)
+    x, m = images_and_masks(images, masks)
     threads = check_int(threads, "threads", min_value=0, max_value=4096)
-    m = None
-    if masks is not None:
-        m = _images(masks, "masks")
-        if m.shape != x.shape:
-            raise ValueError(f"masks: expected shape {x.shape}, got {m.shape}")
     p = as_array(paths, "paths", ndim=3)
     if p.shape[0] != len(x) or p.shape[2] != 2 or p.shape[1] < 1:
         raise ValueError(f"paths: expected shape ({len(x)}, T, 2) (one pixel path per image), got {p.shape}")

@@ -141,15 +141,12 @@ def fit_models(
                 )
             if lam == cfg.assoc_weight:
                 vae_main = vae
+                inked = _InkMatched(vae, cfg, motions)  # shared: the traced row starts from the same search
                 if cfg.ink_match > 0:
                     models.append(
                         FittedModel(
                             INK_MATCHED,
-                            lambda x, _labels, m=vae: (
-                                match_ink(
-                                    m, x, motions.features, motions.arm, iterations=cfg.ink_match, threads=cfg.threads
-                                ).motions
-                            ),
+                            lambda x, _labels, f=inked: f(x),
                             fit_s,
                             {"latent_dim": cfg.latent_dim, "assoc_weight": lam, "ink_match_iterations": cfg.ink_match},
                             model=vae,
@@ -159,7 +156,7 @@ def fit_models(
                     models.append(
                         FittedModel(
                             INK_TRACED,
-                            lambda x, _labels, m=vae: _traced(m, x, cfg, motions),
+                            lambda x, _labels, f=inked: _traced(f, x, cfg, motions),
                             fit_s,
                             {
                                 "latent_dim": cfg.latent_dim,
@@ -191,12 +188,29 @@ def fit_models(
     return ModelsStage(seed, (tr, va, te), clf, judge, models, histories, vae_main, files)
 
 
-def _traced(vae: AssociativeVAE, x: np.ndarray, cfg: RunConfig, motions: MotionsStage) -> np.ndarray:
+class _InkMatched:
+    """The ink-matched motions of a model for test images, computed once for the same array: the
+    rows "ink-matched" and "ink traced (default)" are scored on one test array, and the second starts
+    from the first's search (eq. 6 with ``ink_match=0``)."""
+
+    def __init__(self, vae: AssociativeVAE, cfg: RunConfig, motions: MotionsStage) -> None:
+        self.vae, self.cfg, self.motions = vae, cfg, motions
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        if self._last is not None and self._last[0] is x:
+            return self._last[1]
+        cfg, mo = self.cfg, self.motions
+        if cfg.ink_match > 0:
+            xm = match_ink(self.vae, x, mo.features, mo.arm, iterations=cfg.ink_match, threads=cfg.threads).motions
+        else:
+            xm = self.vae.image_to_motion(x)
+        self._last = (x, xm)
+        return xm
+
+
+def _traced(prior: _InkMatched, x: np.ndarray, cfg: RunConfig, motions: MotionsStage) -> np.ndarray:
     """The default inference's motions for test images ``x``: ink-matched (or eq. 6), then traced."""
     from ..inference import follow_ink
 
-    if cfg.ink_match > 0:
-        prior = match_ink(vae, x, motions.features, motions.arm, iterations=cfg.ink_match, threads=cfg.threads).motions
-    else:
-        prior = vae.image_to_motion(x)
-    return follow_ink(x, prior, motions.features, motions.arm, iterations=cfg.trace, threads=cfg.threads).motions
+    return follow_ink(x, prior(x), motions.features, motions.arm, iterations=cfg.trace, threads=cfg.threads).motions
