@@ -3,7 +3,9 @@
 Writes photos of one letter (a thick pen stroke under uneven light, grey
 paper, sensor noise; grey and in colour) at several sizes as JPEG and PNG into a temporary
 folder, then times ``assocvae.imageio.load_letter_images`` (decode,
-background, threshold, redraw, reduce) on each, best of ``--repeats``;
+background, threshold, redraw, reduce) on each, best of ``--repeats``, and
+the 50-megapixel colour PNG's decoding alone in our streamed reader, OpenCV
+and Pillow, with the inflation of its zlib stream alone (zlib, ISA-L);
 a picture over 50 megapixels must be refused. The target: at most 0.5 s for
 any photo up to 50 megapixels.
 
@@ -44,6 +46,28 @@ def photo(w: int, h: int, seed: int = 0) -> np.ndarray:
     img = page * (1 - 0.8 * ink.astype(np.float32) / 255)
     img += rng.normal(0, 0.04, img.shape).astype(np.float32)
     return np.clip(img * 255, 0, 255).astype(np.uint8)
+
+
+def _peak_rss_mb(decoder: str, path: Path) -> float:
+    """Peak resident memory of a new Python process that imports the package and reads ``path``
+    with ``decoder`` (ours or OpenCV's), less that of one that only imports it."""
+    import subprocess
+
+    read = (
+        "assocvae.imageio.load_image(p)"
+        if decoder.startswith("assocvae")
+        else "cv2.imdecode(np.fromfile(p, np.uint8), cv2.IMREAD_UNCHANGED)"
+    )
+    peaks = []
+    for work in (read, "None"):
+        # VmHWM, not ru_maxrss: a child's ru_maxrss starts at its parent's peak (it survives exec)
+        code = (
+            "import sys, cv2, numpy as np, assocvae.imageio, assocvae._core; p = sys.argv[1]; "
+            f"{work}; print([l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')][0])"
+        )
+        out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True)
+        peaks.append(int(out.stdout.split()[-1]) / 1024.0)
+    return peaks[0] - peaks[1]
 
 
 def main(argv=None) -> int:
@@ -96,7 +120,15 @@ def main(argv=None) -> int:
         path = Path(tmp) / "decoders.png"
         cv2.imwrite(str(path), colour)
         raw = path.read_bytes()
-        decoders = {"OpenCV cv2.imdecode": lambda: cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_UNCHANGED)}
+        from assocvae.imageio import decode_image, load_image
+
+        decoders = {
+            "assocvae decode_image (bytes -> grey reduced by 7, streamed)": lambda: decode_image(raw),
+            "assocvae load_image (file -> grey reduced by 7, streamed)": lambda: load_image(path),
+            "OpenCV cv2.imdecode (whole picture)": lambda: cv2.imdecode(
+                np.frombuffer(raw, np.uint8), cv2.IMREAD_UNCHANGED
+            ),
+        }
         try:
             import io
 
@@ -111,6 +143,22 @@ def main(argv=None) -> int:
             decoders["libspng (pyspng)"] = lambda: pyspng.load(raw)
         except ImportError:
             pass
+        # the floor: inflating the picture's zlib stream alone (the IDAT chunks joined beforehand)
+        import zlib
+
+        stream, i = bytearray(), 8
+        while i < len(raw):
+            n = int.from_bytes(raw[i : i + 4], "big")
+            if raw[i + 4 : i + 8] == b"IDAT":
+                stream += raw[i + 8 : i + 8 + n]
+            i += 12 + n
+        decoders["inflating alone, zlib"] = lambda: zlib.decompress(stream)
+        try:
+            from isal import isal_zlib
+
+            decoders["inflating alone, ISA-L (isal)"] = lambda: isal_zlib.decompress(stream)
+        except ImportError:
+            pass
         for dname, fn in decoders.items():
             best = float("inf")
             for _ in range(args.repeats):
@@ -118,6 +166,8 @@ def main(argv=None) -> int:
                 fn()
                 best = min(best, time.perf_counter() - t)
             print(f"decoding alone, {w} x {h} colour PNG ({len(raw) / 1e6:.0f} MB), {dname}: {best:.3f} s")
+            if dname.startswith("assocvae load_image") or dname.startswith("OpenCV"):
+                print(f"  peak memory of a fresh process reading the file: {_peak_rss_mb(dname, path):.0f} MB")
     print(f"worst accepted picture: {worst:.3f} s (target 0.5 s)")
     print(load_line())
     return 0

@@ -4,7 +4,7 @@
 # C++ targets (libFuzzer + ASan/UBSan, built with clang in build/fuzz):
 #   unipen, unipen_include          (cpp/fuzz/fuzz_<name>.cpp)
 # Python targets (atheris, tests/fuzz/targets.py):
-#   uji, unipen_py, urdf, bundle, model_header, model_arrays
+#   uji, unipen_py, urdf, bundle, model_header, model_arrays, png
 # Seeds come from tests/fuzz/corpus/<target>/ (never modified); new inputs and
 # crash-* files go to build/fuzz-work/<target>/. Prints one line per target:
 # executions, coverage (libFuzzer's cov/ft) and whether it found a crash.
@@ -16,7 +16,7 @@ shift || true
 PY="${PYTHON:-.venv/bin/python}"
 [ -x "$PY" ] || PY=python
 CXX_TARGETS=(unipen unipen_include)
-PY_TARGETS=(uji unipen_py urdf bundle model_header model_arrays)
+PY_TARGETS=(uji unipen_py urdf bundle model_header model_arrays png)
 want=("$@")
 selected() { [ ${#want[@]} -eq 0 ] && return 0; for w in "${want[@]}"; do [ "$w" = "$1" ] && return 0; done; return 1; }
 

@@ -10,15 +10,25 @@ fine pen give the same input), centred in a square and reduced to 28x28.
 from __future__ import annotations
 
 import functools
+import io
 import os
+import queue
+import threading
 from collections.abc import Iterable
 from pathlib import Path
+from typing import BinaryIO, cast
 
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ._validate import as_array, check_choice, check_int
+
+try:  # Intel's ISA-L inflates about twice as fast as zlib; the output is the same
+    from isal import isal_zlib as _inflate
+except ImportError:  # pragma: no cover - platforms without its wheel
+    import zlib as _inflate  # type: ignore[no-redef]
+_InflateError = cast("type[Exception]", _inflate.error)  # zlib.error, or ISA-L's
 
 __all__ = [
     "load_image",
@@ -82,6 +92,99 @@ def _to_work_side(arr: np.ndarray) -> np.ndarray:
     return cv2.resize(np.ascontiguousarray(arr), dsize, interpolation=cv2.INTER_AREA)
 
 
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_CHANNELS = {0: 1, 2: 3, 4: 2, 6: 4}  # colour type -> samples a pixel (palettes: OpenCV)
+_PNG_GROUP = 1 << 20  # compressed bytes inflated at a time
+
+
+def _png_header(head: bytes) -> tuple[int, int, int, int] | None:
+    """(width, height, channels, bit depth) of a PNG the fast path reads -- not interlaced, 8 or 16
+    bits a sample, grey / grey + alpha / RGB / RGBA -- from its first 33 bytes; None otherwise."""
+    if len(head) < 33 or head[:8] != _PNG_SIGNATURE or head[8:16] != b"\x00\x00\x00\x0dIHDR":
+        return None
+    w, h = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    depth, colour, compression, filtering, interlace = head[24:29]
+    if depth not in (8, 16) or colour not in _PNG_CHANNELS or (compression, filtering, interlace) != (0, 0, 0):
+        return None
+    if min(w, h) < 1 or w * h > MAX_PIXELS:
+        return None
+    return w, h, _PNG_CHANNELS[colour], depth
+
+
+def _png_reduced(stream: BinaryIO, factor: int) -> np.ndarray | None:
+    """A large PNG read from ``stream`` straight to grey reduced by ``factor`` (block means), or None
+    where the fast path does not apply or the file does not decode (OpenCV then decodes it, or says
+    why it cannot).
+
+    The file is read chunk by chunk (every chunk's CRC checked) and its zlib stream inflated (ISA-L
+    where installed) on this thread, while a second thread unfilters, greys and averages the rows in
+    the engine (``_core.data.PngRowReducer``): the two halves of the work overlap, and neither the
+    file nor the full-size picture is ever held in memory. On a 50-megapixel colour photo this is
+    several times faster than decoding it whole (benchmarks/bench_photo.py)."""
+    info = _png_header(stream.read(33))
+    if info is None:
+        return None
+    w, h, channels, depth = info
+    stream.seek(8)
+    from ._core import data as _data
+
+    reducer = _data.PngRowReducer(w, h, channels, depth, factor)
+    pieces: queue.Queue[bytes | None] = queue.Queue(maxsize=8)
+    failed: list[BaseException] = []
+
+    def rows() -> None:
+        while (piece := pieces.get()) is not None:
+            if not failed:
+                try:
+                    reducer.feed(piece)
+                except Exception as exc:  # noqa: BLE001 - keep draining, or the inflating side would block
+                    failed.append(exc)
+
+    worker = threading.Thread(target=rows, name="assocvae-png-rows", daemon=True)
+    worker.start()
+    inflater = _inflate.decompressobj()
+    ok = False
+    try:
+        group = bytearray()
+        while not failed:
+            head = stream.read(8)
+            if len(head) < 8:
+                break  # no IEND
+            n = int.from_bytes(head[:4], "big")
+            kind = head[4:8]
+            if kind == b"tRNS" or n > 0x7FFFFFFF:
+                break  # a colour key (OpenCV's affair), or not a chunk
+            body = stream.read(n + 4)
+            if len(body) < n + 4 or _inflate.crc32(body[:n], _inflate.crc32(kind)) != int.from_bytes(body[n:], "big"):
+                break  # truncated or corrupt
+            if kind == b"IDAT":
+                group += memoryview(body)[:n]
+                if len(group) >= _PNG_GROUP:
+                    pieces.put(inflater.decompress(group))
+                    group = bytearray()
+            elif kind == b"IEND":
+                pieces.put(inflater.decompress(group))
+                ok = inflater.eof
+                break
+    except _InflateError:
+        ok = False
+    finally:
+        pieces.put(None)
+        worker.join()
+    if not ok or failed or not reducer.complete:
+        return None
+    return reducer.result()
+
+
+def _reduced_png_factor(head: bytes) -> int:
+    """The block size the fast path reduces a PNG by (>= 2), or 0 where it would not be used."""
+    info = _png_header(head)
+    if info is None:
+        return 0
+    factor = max(info[0], info[1]) // WORK_SIDE
+    return factor if factor >= 2 else 0
+
+
 def _decode(buf: np.ndarray, name: str) -> np.ndarray:
     """Decode file bytes, refusing pictures over :data:`MAX_PIXELS`; large JPEGs are decoded reduced
     (by 2, 4 or 8, to no less than :data:`WORK_SIDE` on the longer side), which is several times faster."""
@@ -92,6 +195,11 @@ def _decode(buf: np.ndarray, name: str) -> np.ndarray:
     if size is not None:
         w, h = size
         _refuse_over_max(name, w, h)
+        factor = _reduced_png_factor(buf[:33].tobytes())
+        if factor:
+            reduced = _png_reduced(io.BytesIO(buf.data), factor)
+            if reduced is not None:
+                return reduced
         if buf[:2].tobytes() == b"\xff\xd8":
             for factor, mode in (
                 (8, cv2.IMREAD_REDUCED_COLOR_8),
@@ -117,6 +225,17 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such image file")
+    with open(path, "rb", buffering=_PNG_GROUP) as f:
+        head = f.read(33)
+        size = image_size(head)
+        if size is not None and head[:8] == _PNG_SIGNATURE:
+            _refuse_over_max(str(path), *size)
+        factor = _reduced_png_factor(head)
+        if factor:  # a large PNG: streamed from the file, never held whole
+            f.seek(0)
+            reduced = _png_reduced(f, factor)
+            if reduced is not None:
+                return reduced
     return _decode(np.fromfile(str(path), dtype=np.uint8), str(path))
 
 

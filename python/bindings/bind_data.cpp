@@ -2,13 +2,16 @@
 // path's fit to an image's ink, sigma-lognormal synthesis and extraction.
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "data/png_rows.hpp"
 #include "data/render.hpp"
 #include "data/sigma_lognormal.hpp"
 #include "data/strokes.hpp"
@@ -233,6 +236,37 @@ ASSOCVAE_BIND(data, m) {
       py::arg("threshold") = 0.15, py::arg("threads") = 0,
       "Symmetric weighted Chamfer distance (pixels) between paths (N, T, 2) and the ink of square\n"
       "images (N, side*side) float32 -> (N,); masks (1 = visible) or None (data/trace.hpp).");
+
+  py::class_<assocvae::data::PngRowReducer>(
+      m, "PngRowReducer",
+      "The inflated pixel rows of a PNG picture, unfiltered, turned grey and averaged in factor x\n"
+      "factor blocks as they arrive (data/png_rows.hpp); feed() releases the GIL.")
+      .def(py::init<int, int, int, int, int>(), py::arg("width"), py::arg("height"),
+           py::arg("channels"), py::arg("bit_depth"), py::arg("factor"))
+      .def(
+          "feed",
+          [](assocvae::data::PngRowReducer& self, const py::buffer& data) {
+            const py::buffer_info info = data.request();
+            if (info.ndim != 1 || info.itemsize != 1 || (info.ndim == 1 && info.strides[0] != 1))
+              throw py::value_error("data: expected contiguous bytes");
+            const auto* p = static_cast<const std::uint8_t*>(info.ptr);
+            const auto n = static_cast<std::size_t>(info.size);
+            py::gil_scoped_release release;
+            self.feed(p, n);
+          },
+          py::arg("data"), "Take the next inflated bytes of the image data (any split).")
+      .def_property_readonly("rows_done", &assocvae::data::PngRowReducer::rows_done)
+      .def_property_readonly("complete", &assocvae::data::PngRowReducer::complete)
+      .def(
+          "result",
+          [](const assocvae::data::PngRowReducer& self) {
+            const auto& r = self.result();
+            const py::ssize_t w = self.out_width();
+            py::array_t<float> out({static_cast<py::ssize_t>(r.size()) / w, w});
+            std::copy(r.begin(), r.end(), out.mutable_data());
+            return out;
+          },
+          "The reduced grey picture (rows received so far) as (rows, out_width) float32.");
 
   m.def(
       "sl_synthesize",

@@ -17,6 +17,10 @@ model_header the JSON header of a well-formed bundle (valid checksum) holding a
              small model of each kind, loaded by that kind's ``load``
 model_arrays one array of such a bundle replaced by fuzzer-chosen dtype, shape
              and bytes (checksum recomputed), loaded by that kind's ``load``
+png          byte 0 picks a block size 1-8, the rest is a picture file: the large-PNG
+             fast path (``imageio._png_reduced``, engine ``PngRowReducer``) returns
+             None or a grey picture of the header's size reduced, and
+             ``imageio.decode_image`` decodes or refuses it
 """
 
 from __future__ import annotations
@@ -229,6 +233,25 @@ def model_arrays(data: bytes) -> None:
     _load(load, _resave(mutated, header))
 
 
+def png(data: bytes) -> None:
+    if len(data) < 2:
+        return
+    from assocvae import imageio
+
+    factor = 1 + data[0] % 8
+    body = data[1:]
+    out = imageio._png_reduced(io.BytesIO(body), factor)
+    if out is not None:
+        w, h = int.from_bytes(body[16:20], "big"), int.from_bytes(body[20:24], "big")
+        assert out.shape == (-(-h // factor), -(-w // factor)) and out.dtype == np.float32
+        assert np.all((out >= 0) & (out <= 1))
+    try:
+        img = imageio.decode_image(body, "fuzz")
+    except EXPECTED:
+        return
+    assert img.ndim == 2 and img.dtype == np.float32 and np.all(np.isfinite(img))
+
+
 TARGETS = {
     "uji": uji,
     "unipen": unipen,
@@ -236,6 +259,7 @@ TARGETS = {
     "bundle": bundle,
     "model_header": model_header,
     "model_arrays": model_arrays,
+    "png": png,
 }
 
 CORPUS = Path(__file__).resolve().parent / "corpus"

@@ -6,7 +6,29 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['fit_path', 'parse_unipen_files', 'parse_unipen_text', 'path_ink_cost', 'render', 'resample', 'sl_extract', 'sl_synthesize', 'sl_velocity', 'stroke_velocity']
+import typing_extensions
+__all__: list[str] = ['PngRowReducer', 'fit_path', 'parse_unipen_files', 'parse_unipen_text', 'path_ink_cost', 'render', 'resample', 'sl_extract', 'sl_synthesize', 'sl_velocity', 'stroke_velocity']
+class PngRowReducer:
+    """
+    The inflated pixel rows of a PNG picture, unfiltered, turned grey and averaged in factor x
+    factor blocks as they arrive (data/png_rows.hpp); feed() releases the GIL.
+    """
+    def __init__(self, width: typing.SupportsInt | typing.SupportsIndex, height: typing.SupportsInt | typing.SupportsIndex, channels: typing.SupportsInt | typing.SupportsIndex, bit_depth: typing.SupportsInt | typing.SupportsIndex, factor: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def feed(self, data: typing_extensions.Buffer) -> None:
+        """
+        Take the next inflated bytes of the image data (any split).
+        """
+    def result(self) -> numpy.typing.NDArray[numpy.float32]:
+        """
+        The reduced grey picture (rows received so far) as (rows, out_width) float32.
+        """
+    @property
+    def complete(self) -> bool:
+        ...
+    @property
+    def rows_done(self) -> int:
+        ...
 def fit_path(images: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], start: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], masks: typing.Annotated[numpy.typing.ArrayLike, numpy.float32] | None = None, iterations: typing.SupportsInt | typing.SupportsIndex = 30, radius: typing.SupportsFloat | typing.SupportsIndex = 0.8, coverage: typing.SupportsFloat | typing.SupportsIndex = 1.0, smooth: typing.SupportsFloat | typing.SupportsIndex = 2.5, prior: typing.SupportsFloat | typing.SupportsIndex = 0.01, threshold: typing.SupportsFloat | typing.SupportsIndex = 0.15, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> numpy.typing.NDArray[numpy.float64]:
     """
     Move start paths (N, T, 2) (pixels, equal arc-length steps) onto the ink of square images
