@@ -173,3 +173,19 @@ def test_zlib_inflates_the_same_where_isal_is_missing(monkeypatch):
     np.testing.assert_array_equal(decode_image(raw), with_isal)
     broken = raw[: raw.index(b"IEND") - 20] + raw[raw.index(b"IEND") - 4 :]
     assert imageio._png_reduced(io.BytesIO(broken), 2) is None
+
+
+def test_one_idat_chunk_larger_than_a_read_and_a_lying_length():
+    px = _pixels(500, 2 * WORK_SIDE + 1, 3, 8, seed=5)  # about 3 MB of noisy pixels in one chunk
+    raw = _png(px, 2, idat=1 << 30)
+    assert raw.count(b"IDAT") == 1 and len(raw) > 2 << 20
+    decoded = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_UNCHANGED)
+    fast = _png_reduced(io.BytesIO(raw), 2)
+    assert fast is not None
+    np.testing.assert_allclose(fast, _block_means(_gray(decoded), 2), atol=2e-6)
+    # a chunk that says it is 2 GB long in a file of 3 MB: refused without reading that much
+    at = raw.index(b"IDAT") - 4
+    lying = raw[:at] + (0x7FFFFFF0).to_bytes(4, "big") + raw[at + 4 :]
+    assert _png_reduced(io.BytesIO(lying), 2) is None
+    with pytest.raises(ValueError, match="not a readable image"):
+        decode_image(lying)

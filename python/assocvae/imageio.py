@@ -116,11 +116,11 @@ def _png_reduced(stream: BinaryIO, factor: int) -> np.ndarray | None:
     where the fast path does not apply or the file does not decode (OpenCV then decodes it, or says
     why it cannot).
 
-    The file is read chunk by chunk (every chunk's CRC checked) and its zlib stream inflated (ISA-L
-    where installed) on this thread, while a second thread unfilters, greys and averages the rows in
-    the engine (``_core.data.PngRowReducer``): the two halves of the work overlap, and neither the
-    file nor the full-size picture is ever held in memory. On a 50-megapixel colour photo this is
-    several times faster than decoding it whole (benchmarks/bench_photo.py)."""
+    The file is read in pieces of at most a megabyte (every chunk's CRC checked) and its zlib stream
+    inflated (ISA-L where installed) on this thread, while a second thread unfilters, greys and
+    averages the rows in the engine (``_core.data.PngRowReducer``): the two halves of the work
+    overlap, and neither the file nor the full-size picture is ever held in memory. On a
+    50-megapixel colour photo this is twice as fast as decoding it whole (benchmarks/bench_photo.py)."""
     info = _png_header(stream.read(33))
     if info is None:
         return None
@@ -150,19 +150,24 @@ def _png_reduced(stream: BinaryIO, factor: int) -> np.ndarray | None:
             head = stream.read(8)
             if len(head) < 8:
                 break  # no IEND
-            n = int.from_bytes(head[:4], "big")
-            kind = head[4:8]
+            n, kind = int.from_bytes(head[:4], "big"), head[4:8]
             if kind == b"tRNS" or n > 0x7FFFFFFF:
                 break  # a colour key (OpenCV's affair), or not a chunk
-            body = stream.read(n + 4)
-            if len(body) < n + 4 or _inflate.crc32(body[:n], _inflate.crc32(kind)) != int.from_bytes(body[n:], "big"):
+            crc = _inflate.crc32(kind)
+            while n > 0:  # the chunk's data, in pieces of at most _PNG_GROUP bytes
+                body = stream.read(min(n, _PNG_GROUP))
+                if not body:
+                    break
+                n -= len(body)
+                crc = _inflate.crc32(body, crc)
+                if kind == b"IDAT":
+                    group += body
+                    if len(group) >= _PNG_GROUP:
+                        pieces.put(inflater.decompress(group))
+                        group = bytearray()
+            if n > 0 or stream.read(4) != crc.to_bytes(4, "big"):
                 break  # truncated or corrupt
-            if kind == b"IDAT":
-                group += memoryview(body)[:n]
-                if len(group) >= _PNG_GROUP:
-                    pieces.put(inflater.decompress(group))
-                    group = bytearray()
-            elif kind == b"IEND":
+            if kind == b"IEND":
                 pieces.put(inflater.decompress(group))
                 ok = inflater.eof
                 break
