@@ -3,9 +3,12 @@
 For each letter: the input image, then the pen path written by eq. (6), by 1-NN (the nearest
 training letter's motion) and by the package's default inference (ink-matched, then ink traced),
 in the writing plane as a reader sees it (a dot where the pen starts). Reuses the work folder of
-``benchmarks/quality_trace.py`` (its pairs, split and trained model)::
+``benchmarks/quality_trace.py`` (its pairs, split and trained model), or with ``--run`` an
+``assocvae run --preset paper`` folder (the paper preset's split and model)::
 
     PYTHONPATH=python .venv/bin/python benchmarks/figure4_unseen.py --work /work/qr
+    PYTHONPATH=python .venv/bin/python benchmarks/figure4_unseen.py --run /work/paper_run --work /tmp/x \
+        --figure benchmarks/results/paper_preset/figure4_unseen_writers.png
 """
 
 from __future__ import annotations
@@ -20,27 +23,21 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "python"))
 
 import quality_real as qr  # noqa: E402
-from assocvae import data, experiments  # noqa: E402
+from assocvae import experiments  # noqa: E402
 from assocvae.baselines import NearestNeighbourBaseline  # noqa: E402
 from assocvae.inference import image_to_motion  # noqa: E402
-from assocvae.motion import BasisFeatures  # noqa: E402
-from assocvae.robot import Arm  # noqa: E402
-from assocvae.vae import AssociativeVAE  # noqa: E402
+from quality_trace import add_split_arguments, split_and_model  # noqa: E402
 
 
 def main(argv=None) -> int:
     ap = qr.build_parser()
     ap.add_argument("--n", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--figure", default=str(HERE / "results" / "inference" / "figure4_unseen_writers.png"))
+    add_split_arguments(ap)
     args = ap.parse_args(argv)
     work = Path(args.work)
-    out = HERE / "results" / "inference"
-    out.mkdir(parents=True, exist_ok=True)
-    _, _, pairs = qr.prepare(args, work)
-    features, arm = BasisFeatures.from_config(pairs.meta["basis"]), Arm.baxter_right()
-    tr, _va, te = data.writer_split_indices(pairs.writers, (0.8, 0.1, 0.1), seed=0)
-    rows = qr.train_subset(tr, qr.BASE["size"])
-    vae = AssociativeVAE.load(work / "vae_z16.npz")
+    _hs, pairs, features, arm, (_tr, _va, te), rows, vae = split_and_model(args, work)
     pick = np.sort(np.random.default_rng(args.seed).choice(te, args.n, replace=False))
     x = pairs.images[pick]
     traced = image_to_motion(x, vae, features=features, arm=arm)  # the package's default inference
@@ -78,11 +75,13 @@ def main(argv=None) -> int:
         ax.set_xticks([])
         ax.set_yticks([])
     fig.suptitle(
-        f"{args.n} random letters of writers outside the training set (UniPen); shape error under each path",
+        f"{args.n} random letters of writers outside the training set (UniPen{', paper preset' if args.run else ''}); "
+        "shape error under each path",
         fontsize=9,
     )
     fig.tight_layout()
-    path = out / "figure4_unseen_writers.png"
+    path = Path(args.figure)
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     print(f"wrote {path}")
     return 0

@@ -18,6 +18,14 @@ and torque effort (against the true motions', solved the same way), and the time
 Writes ``--out/trace.md`` and ``trace.json``::
 
     nohup .venv/bin/python benchmarks/quality_trace.py --work /work/qr > /tmp/trace.log 2>&1 &
+
+``--run DIR`` scores a finished ``assocvae run --preset paper`` folder instead (the paper preset's
+split): its handwriting set, pairs and writer-independent split of seed 0, its associative VAE
+(``models/vae.npz``: z = 4) and all its training letters for the reader and 1-NN; ``--work``
+then only caches the reader::
+
+    nohup .venv/bin/python benchmarks/quality_trace.py --run /work/paper_run --work /work/paper_trace \
+        --out benchmarks/results/paper_preset/trace_seed0 > /tmp/paper_trace.log 2>&1 &
 """
 
 from __future__ import annotations
@@ -42,6 +50,8 @@ from assocvae.inference import follow_ink, image_to_motion, trace_without_model 
 from assocvae.inkmatch import DEFAULT_ITERATIONS as INK_ITERATIONS  # noqa: E402
 from assocvae.inkmatch import match_ink  # noqa: E402
 from assocvae.motion import BasisFeatures  # noqa: E402
+from assocvae.motions_gen import MotionPairs  # noqa: E402
+from assocvae.pipeline import RunConfig, load_skill  # noqa: E402
 from assocvae.reader import LetterReader  # noqa: E402
 from assocvae.robot import Arm  # noqa: E402
 from assocvae.vae import AssociativeVAE  # noqa: E402
@@ -59,12 +69,53 @@ COLS = [
 ]
 
 
+def add_split_arguments(ap) -> None:
+    """The flags that choose the split and model (shared with ``figure4_unseen.py``)."""
+    ap.add_argument("--latent", type=int, default=16)
+    ap.add_argument("--run", default=None, help="score this `assocvae run --preset paper` folder (see above)")
+
+
+def split_and_model(args, work: Path):
+    """(handwriting set, pairs, features, arm, (train, validation, test) indices, the rows the model
+    and 1-NN learn from, the associative VAE): a ``--run`` folder's, or the quality_real split's with
+    the base model (trained once into ``work``)."""
+    if args.run is not None:
+        run = Path(args.run)
+        hs = data.HandwritingSet.load(run / "handwriting.npz")
+        pairs = MotionPairs.load(run / "pairs.npz")
+        vae, features, arm = load_skill(run / "models" / "vae.npz")
+        tr, va, te = data.writer_split_indices(pairs.writers, RunConfig.paper().split, seed=0)
+        return hs, pairs, features, arm, (tr, va, te), tr, vae
+    _samples, hs, pairs = qr.prepare(args, work)
+    features, arm = BasisFeatures.from_config(pairs.meta["basis"]), Arm.baxter_right()
+    tr, va, te = data.writer_split_indices(pairs.writers, (0.8, 0.1, 0.1), seed=0)
+    rows = qr.train_subset(tr, qr.BASE["size"])
+    mp = work / f"vae_z{args.latent}.npz"
+    if mp.exists():
+        return hs, pairs, features, arm, (tr, va, te), rows, AssociativeVAE.load(mp)
+    vae = AssociativeVAE(
+        latent_dim=args.latent, lr=1e-3, seed=0, threads=args.threads, w_v=50.0, w_m=1.0, assoc_weight=8.0
+    )
+    vae.fit(
+        pairs.images[rows],
+        pairs.xm[rows],
+        validation=(pairs.images[va], pairs.xm[va]),
+        epochs=100,
+        batch_size=64,
+        seed=0,
+        early_stopping=20,
+        progress=False,
+    )
+    vae.save(mp)
+    return hs, pairs, features, arm, (tr, va, te), rows, vae
+
+
 def main(argv=None):
     ap = qr.build_parser()
     ap.add_argument("--limit", type=int, default=0, help="score this many test letters (0: all)")
-    ap.add_argument("--latent", type=int, default=16)
+    add_split_arguments(ap)
     args = ap.parse_args(argv)
-    if not Path(args.root, "data").is_dir():
+    if args.run is None and not Path(args.root, "data").is_dir():
         print(f"UniPen copy not found at {args.root}", file=sys.stderr)
         return 2
     print(header(threads=(2,)), flush=True)
@@ -72,29 +123,8 @@ def main(argv=None):
     work.mkdir(parents=True, exist_ok=True)
     out_dir = Path(args.out).parent / "inference" if args.out.endswith("quality_real") else Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    samples, hs, pairs = qr.prepare(args, work)
-    features, arm = BasisFeatures.from_config(pairs.meta["basis"]), Arm.baxter_right()
-    tr, va, te = data.writer_split_indices(pairs.writers, (0.8, 0.1, 0.1), seed=0)
-    rows = qr.train_subset(tr, qr.BASE["size"])
+    hs, pairs, features, arm, (tr, va, te), rows, vae = split_and_model(args, work)
     labels = pairs.labels.astype(str)
-    mp = work / f"vae_z{args.latent}.npz"
-    if mp.exists():
-        vae = AssociativeVAE.load(mp)
-    else:
-        vae = AssociativeVAE(
-            latent_dim=args.latent, lr=1e-3, seed=0, threads=args.threads, w_v=50.0, w_m=1.0, assoc_weight=8.0
-        )
-        vae.fit(
-            pairs.images[rows],
-            pairs.xm[rows],
-            validation=(pairs.images[va], pairs.xm[va]),
-            epochs=100,
-            batch_size=64,
-            seed=0,
-            early_stopping=20,
-            progress=False,
-        )
-        vae.save(mp)
     rp = work / "reader.npz"
     t0 = time.perf_counter()
     if rp.exists():
@@ -107,6 +137,8 @@ def main(argv=None):
     rp0 = work / "reader_casefold.npz"
     if rp0.exists():
         folded = LetterReader.load(rp0)
+    elif args.run is not None:  # the groups were chosen on the quality_real split; not refitted here
+        folded = reader
     else:
         folded = LetterReader(groups=(), seed=0).fit(pairs.images[tr], labels[tr], progress=True)
         folded.save(rp0)
@@ -188,8 +220,8 @@ def main(argv=None):
             "true_paths": ceiling_paths,
             "fit_s": reader_s,
             "groups": reader.groups,
-            "casefold_only_real_images": folded_acc,
-            "casefold_only_confusions": [[a, b, n] for (a, b), n in confusions],
+            "casefold_only_real_images": folded_acc if args.run is None else None,
+            "casefold_only_confusions": [[a, b, n] for (a, b), n in confusions] if args.run is None else None,
         },
         "load": load_line(),
     }
@@ -217,12 +249,13 @@ def main(argv=None):
             v = 100 * v if k.startswith("coherence") else v
             cells.append("–" if not np.isfinite(v) else f"{v:.{d}f}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    lines += [
-        "",
-        f"The glyph groups: a reader that only folds case (`LetterReader(groups=())`, the same training) names "
-        f"{100 * folded_acc:.1f} % of the real test images; its most frequent confusions (pairs, both ways, "
-        f"of {int(wrong.sum())} errors): " + ", ".join(f"{a}/{b} {n}" for (a, b), n in confusions) + ".",
-    ]
+    if args.run is None:
+        lines += [
+            "",
+            f"The glyph groups: a reader that only folds case (`LetterReader(groups=())`, the same training) names "
+            f"{100 * folded_acc:.1f} % of the real test images; its most frequent confusions (pairs, both ways, "
+            f"of {int(wrong.sum())} errors): " + ", ".join(f"{a}/{b} {n}" for (a, b), n in confusions) + ".",
+        ]
     (out_dir / "trace.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
