@@ -8,7 +8,8 @@ letters, best of ``--repeats`` per stage, on ``--threads`` threads:
 - ink matching, 5 iterations (the default before ink tracing), and with its default iterations
   (the prior of the default inference);
 - the pen-path fit to the ink (``assocvae.inference.trace.fit_path``, the engine's loop) and its
-  numpy reference (``tests/trace_reference.py``) on a tenth of the letters;
+  numpy reference (``tests/trace_reference.py``) on a tenth of the letters; the second start
+  (``follow_ink``'s fit from the rule-based path, on whole images);
 - the arm writing the fitted path (IK + iLQR + the basis fit, ``assocvae.ilqr.write_letters``) with
   25 iLQR iterations (the training motions'), the inference's default and the web app's,
   with the written paths' tracking and torque effort (against the true motions', solved the same
@@ -103,6 +104,8 @@ def main(argv=None) -> int:
     k = max(1, n // 10)
     _, t_ref = best(lambda: fit_path_reference(x[:k], start[:k]), 1)
     row(f"  pen-path fit to the ink (numpy reference, {k} letters)", t_ref, k)
+    _, t = best(lambda: trace.path_ink_cost(trace.fit_path(x, trace.rule_path(x), threads=th), x, threads=th), r)
+    row("  the second start: rule-based path, its fit, its ink cost", t)
     letters = trace.letter_path(px)
     # the true motions' torque effort, solved the same way (25 iterations): what the effort is compared with
     hs = HandwritingSet.load(work / "handwriting.npz")

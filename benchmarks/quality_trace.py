@@ -10,7 +10,8 @@ and torque effort (against the true motions', solved the same way), and the time
 
 - the associative VAE: eq. (6); ink-matched (5 iterations, the default before ink tracing); ink
   traced from eq. (6) (the web app's); ink traced from the 5-iteration ink-matched motion; the
-  package's default (``image_to_motion``: ink-matched with its default iterations, then traced);
+  package's default (``image_to_motion``: ink-matched with its default iterations, then traced, with
+  the second start from the rule-based path); the same without the second start (``rule_margin=None``);
 - ink traced, no learning (:func:`assocvae.inference.trace_without_model`);
 - the nearest training letter's motion (1-NN on pixels);
 - the true motions (the ceiling of every metric).
@@ -198,6 +199,15 @@ def main(argv=None):
         dflt.xm,
         time.perf_counter() - t0,
         dflt.traced,
+    )
+    t0 = time.perf_counter()
+    ink2 = match_ink(vae, x, features, arm, iterations=INK_ITERATIONS, threads=args.threads)
+    only = follow_ink(x, ink2.motions, features, arm, rule_margin=None, threads=args.threads)
+    score(
+        f"associative VAE, ink-matched ({INK_ITERATIONS}), ink traced, no second start (the default before)",
+        only.motions,
+        time.perf_counter() - t0,
+        only,
     )
     t0 = time.perf_counter()
     bare = trace_without_model(x, features, arm, threads=args.threads)

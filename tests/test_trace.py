@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from assocvae import data, experiments
 from assocvae.inference import follow_ink, trace, trace_without_model
+from assocvae.inference.follow import RULE_MARGIN
 
 
 def _letters():
@@ -180,6 +181,32 @@ def test_follow_ink_writes_the_ink_better_than_its_prior(skill):
     # no model: the same tracer from the rule's start path
     bare = trace_without_model(x, features, arm, threads=1)
     assert experiments.shape_error_mm(experiments.motion_paths(bare.motions, features, arm), truth).mean() < 4.0
+
+
+def test_follow_ink_takes_the_rule_start_where_the_prior_is_caught(skill):
+    """Where the prior's fit stays caught (the quick model is weak; a prior of the neighbouring image is
+    worse), the fit from the rule-based start replaces it when it explains the ink better by the margin,
+    and runs the prior's way; masks and rule_margin=None turn the second start off."""
+    vae, features, arm, pairs = skill
+    x = pairs.images[:32]
+    prior = vae.image_to_motion(x)
+    for p in (prior, np.roll(prior, 1, axis=0)):
+        kept = follow_ink(x, p, features, arm, rule_margin=None, threads=1)
+        res = follow_ink(x, p, features, arm, threads=1)
+        assert not kept.from_rule.any() and res.from_rule.any() and not res.from_rule.all()
+        # never worse on the ink than the prior's fit alone; where it took the rule's fit, better by the margin
+        assert np.all(res.cost <= kept.cost + 1e-9) and res.cost.mean() < kept.cost.mean()
+        np.testing.assert_array_less(res.cost[res.from_rule], kept.cost[res.from_rule] - RULE_MARGIN + 1e-9)
+        np.testing.assert_array_equal(res.motions[~res.from_rule], kept.motions[~res.from_rule])
+        assert np.all(res.fallback == 0) and np.nanmean(res.tracking_mm) < 1.0
+        # the prior's way: each replaced path lies nearer the prior's fit than its own reverse does
+        i = res.from_rule
+        forward = np.linalg.norm(res.pixels[i] - kept.pixels[i], axis=2).mean(axis=1)
+        backward = np.linalg.norm(res.pixels[i, ::-1] - kept.pixels[i], axis=2).mean(axis=1)
+        assert np.all(forward <= backward)
+    assert not follow_ink(x, prior, features, arm, masks=np.ones_like(x), threads=1).from_rule.any()
+    with pytest.raises(ValueError, match="rule_margin"):
+        follow_ink(x, prior, features, arm, rule_margin=-1.0)
 
 
 def test_follow_ink_fallbacks(skill):
