@@ -76,6 +76,17 @@ def add_split_arguments(ap) -> None:
     ap.add_argument("--run", default=None, help="score this `assocvae run --preset paper` folder (see above)")
 
 
+def run_meta(script: str, argv, **extra) -> dict:
+    """The command, date, machine and load of a study's output (shared with ``trace_rule_margin.py``)."""
+    return {
+        "command": f"benchmarks/{script} " + " ".join(sys.argv[1:] if argv is None else argv),
+        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "machine": qr.machine(),
+        **extra,
+        "load": load_line(),
+    }
+
+
 def split_and_model(args, work: Path):
     """(handwriting set, pairs, features, arm, (train, validation, test) indices, the rows the model
     and 1-NN learn from, the associative VAE): a ``--run`` folder's, or the quality_real split's with
@@ -219,13 +230,12 @@ def main(argv=None):
     results["the true motions (ceiling)"]["tracking_mm"] = float(np.mean(true_sol.mean_error_mm))
     results["the true motions (ceiling)"]["effort_ratio"] = 1.0
 
-    meta = {
-        "command": "benchmarks/quality_trace.py " + " ".join(sys.argv[1:] if argv is None else argv),
-        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        "machine": qr.machine(),
-        "test_letters": int(len(te)),
-        "test_writers": int(len(set(pairs.writers[te]))),
-        "reader": {
+    meta = run_meta(
+        "quality_trace.py",
+        argv,
+        test_letters=int(len(te)),
+        test_writers=int(len(set(pairs.writers[te]))),
+        reader={
             "real_images": ceiling_real,
             "true_paths": ceiling_paths,
             "fit_s": reader_s,
@@ -233,8 +243,7 @@ def main(argv=None):
             "casefold_only_real_images": folded_acc if args.run is None else None,
             "casefold_only_confusions": [[a, b, n] for (a, b), n in confusions] if args.run is None else None,
         },
-        "load": load_line(),
-    }
+    )
     (out_dir / "trace.json").write_text(json.dumps({"meta": meta, "rows": results}, indent=1, default=str))
     lines = [
         "# Image -> motion on unseen writers (UniPen, writer-independent split)",

@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import sys
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +33,8 @@ from assocvae.inference import follow_ink  # noqa: E402
 from assocvae.inkmatch import DEFAULT_ITERATIONS as INK_ITERATIONS  # noqa: E402
 from assocvae.inkmatch import match_ink  # noqa: E402
 from assocvae.reader import LetterReader  # noqa: E402
-from machine import header, load_line  # noqa: E402
-from quality_trace import add_split_arguments, split_and_model  # noqa: E402
+from machine import header  # noqa: E402
+from quality_trace import add_split_arguments, run_meta, split_and_model  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -77,15 +76,13 @@ def main(argv=None) -> int:
         }
         rows.append(row)
         print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
-    meta = {
-        "command": "benchmarks/trace_rule_margin.py " + " ".join(sys.argv[1:] if argv is None else argv),
-        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        "machine": qr.machine(),
-        "letters": int(len(idx)),
-        "writers": int(len(set(pairs.writers[idx]))),
-        "ceiling_true_paths": ceiling,
-        "load": load_line(),
-    }
+    meta = run_meta(
+        "trace_rule_margin.py",
+        argv,
+        letters=int(len(idx)),
+        writers=int(len(set(pairs.writers[idx]))),
+        ceiling_true_paths=ceiling,
+    )
     lines = [
         "# The second start's margin, on validation letters",
         "",
